@@ -1,0 +1,37 @@
+"""pdg_pin: tune PD + gravity compensation (PD+G) controllers from a robot's dynamics.
+
+The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
+:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`).
+"""
+
+from .bounds import DynamicsBounds, compute_bounds
+from .exceptions import (
+    InputError,
+    ModelError,
+    PdgError,
+    PdgWarning,
+    SimulationDiverged,
+    TuningError,
+    UrdfError,
+)
+from .robot import Robot, load_robot
+from .tuning import Condition, Gains, tune
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Condition",
+    "DynamicsBounds",
+    "Gains",
+    "InputError",
+    "ModelError",
+    "PdgError",
+    "PdgWarning",
+    "Robot",
+    "SimulationDiverged",
+    "TuningError",
+    "UrdfError",
+    "compute_bounds",
+    "load_robot",
+    "tune",
+]

@@ -1,0 +1,7 @@
+"""``python -m pdg_pin``: the same as the ``pdg`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

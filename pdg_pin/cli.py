@@ -1,0 +1,273 @@
+"""The ``pdg`` command: a thin layer over the Python API.
+
+Every command accepts ``--json`` (one JSON object on stdout, nothing else) and
+``--quiet`` (no progress bar). Errors are one line on stderr, ``pdg: error: ...``, with
+exit code 2 for bad input and 1 for run-time failures; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+from .exceptions import PdgError, PdgWarning
+
+PROG = "pdg"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+class _UsageError(PdgError):
+    pass
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+
+
+def _add_robot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="shipped model (planar2), example-robot-data name (ur5) or path to a .urdf")
+    p.add_argument(
+        "--lock",
+        nargs="+",
+        default=[],
+        metavar="J[=VALUE]",
+        help="joints not to tune, locked at VALUE (rad or m, default 0)",
+    )
+
+
+def _add_bounds(p: argparse.ArgumentParser) -> None:
+    from .bounds import DEFAULT_SAMPLES, DEFAULT_SEED
+
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
+
+
+def _add_tuning(p: argparse.ArgumentParser) -> None:
+    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
+
+    p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
+    p.add_argument("--kp", type=float, nargs="+", help="Method 1: proportional gains, one per joint")
+    p.add_argument("--kd", type=float, nargs="+", help="Method 2: derivative gains, one per joint")
+    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
+    p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
+    p.add_argument(
+        "--uniform",
+        action="store_true",
+        help="Methods 3/4: one gain for every joint from k_g instead of k_gi per joint",
+    )
+    p.add_argument(
+        "--min-bandwidth",
+        type=float,
+        default=DEFAULT_MIN_BANDWIDTH,
+        metavar="OMEGA",
+        help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)",
+    )
+    p.add_argument(
+        "--floor-damping",
+        type=float,
+        default=DEFAULT_FLOOR_DAMPING,
+        metavar="ZETA",
+        help="damping ratio of floored joints (default %(default)s)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=PROG, description="Tune PD + gravity compensation controllers from URDF.")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("robots", help="list the shipped and example-robot-data arms")
+    _add_common(p)
+
+    p = sub.add_parser("bounds", help="the paper's dynamics bounds of a robot")
+    _add_robot(p)
+    _add_bounds(p)
+    _add_common(p)
+
+    p = sub.add_parser("tune", help="PD gains by one of the paper's rules")
+    _add_robot(p)
+    _add_tuning(p)
+    _add_bounds(p)
+    _add_common(p)
+    return parser
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def _cmd_robots(args: argparse.Namespace) -> dict[str, Any]:
+    from .robot import example_robot_data_arms, shipped_models
+
+    shipped = {name: str(path) for name, path in shipped_models().items()}
+    erd = example_robot_data_arms()
+    result = {"shipped": shipped, "example_robot_data": erd}
+    if not args.json:
+        print("Shipped models:")
+        for name, path in shipped.items():
+            print(f"  {name:12s} {path}")
+        print("example-robot-data (fixed base):")
+        print("  " + ", ".join(erd))
+        print("Or give a path to any .urdf file.")
+    return result
+
+
+def _load(args: argparse.Namespace):
+    from .robot import load_robot
+
+    return load_robot(args.robot, lock=args.lock)
+
+
+def _bounds(args: argparse.Namespace, robot):
+    from .bounds import compute_bounds
+
+    with _progress(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+        return compute_bounds(
+            robot, samples=args.samples, seed=args.seed, refine=not args.no_refine, progress=update
+        )
+
+
+def _cmd_bounds(args: argparse.Namespace) -> dict[str, Any]:
+    robot = _load(args)
+    bounds = _bounds(args, robot)
+    if not args.json:
+        _print_bounds(bounds)
+    return bounds.to_dict()
+
+
+def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
+    from .tuning import tune
+
+    robot = _load(args)
+    bounds = _bounds(args, robot)
+    gains = tune(
+        robot,
+        args.method,
+        bounds=bounds,
+        kp=args.kp,
+        kd=args.kd,
+        alpha=args.alpha,
+        eq45=args.eq45,
+        per_joint=not args.uniform,
+        min_bandwidth=args.min_bandwidth,
+        floor_damping=args.floor_damping,
+    )
+    if not args.json:
+        _print_bounds(bounds)
+        _print_gains(gains)
+    return {"robot": robot.name, **gains.to_dict(), "bounds": bounds.to_dict()}
+
+
+_COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
+    "robots": _cmd_robots,
+    "bounds": _cmd_bounds,
+    "tune": _cmd_tune,
+}
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def _print_bounds(b) -> None:
+    print(f"{b.robot}: {b.n} joints, bounds over the joint range")
+    print(f"  ({b.samples} random configurations, seed {b.seed}"
+          f"{', refined by L-BFGS-B' if b.refined else ''}; suprema are lower estimates)")
+    print(f"  lambda_min = {b.lambda_min:.6g} kg m^2   beta = {b.beta:.6g} kg m^2   "
+          f"k_c = {b.k_c:.6g}   k_g = {b.k_g:.6g} N m/rad")
+    width = max(len(name) for name in b.joint_names)
+    print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
+    for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
+        print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+
+
+def _print_gains(g) -> None:
+    alpha = f", alpha = {g.alpha:g}" if g.alpha is not None else ""
+    print(f"Method {g.method} ({g.equation}{alpha})")
+    width = max(len(name) for name in g.joint_names)
+    print(f"  {'joint':{width}s}  {'kp':>12s}  {'kd':>12s}")
+    for name, kp, kd in zip(g.joint_names, g.kp, g.kd):
+        mark = "  (floored)" if name in g.floored else ""
+        print(f"  {name:{width}s}  {kp:12.6g}  {kd:12.6g}{mark}")
+    print("Conditions:")
+    for c in g.conditions:
+        print(f"  [{'ok' if c.holds else 'NO'}] {c.name}: {c.detail}")
+
+
+@contextmanager
+def _progress(args: argparse.Namespace, *, total: int, desc: str) -> Iterator[Callable[[int], None] | None]:
+    """A tqdm bar on stderr, unless --json or --quiet; shown only past one second."""
+    if args.json or args.quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, desc=desc, unit="conf", file=sys.stderr, delay=1.0, leave=False) as bar:
+        yield bar.update
+
+
+def _jsonable(value: Any) -> Any:
+    """Replace non-finite floats by None: the JSON printed must be standard."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.version:
+            from importlib.metadata import version
+
+            print(version("pdg_pin"))
+            return 0
+        if args.command is None:
+            parser.print_help()
+            return 2
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PdgWarning)
+            result = _COMMANDS[args.command](args)
+        for w in caught:
+            if issubclass(w.category, PdgWarning):
+                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+        if args.json:
+            print(json.dumps(_jsonable(result), allow_nan=False))
+        return 0
+    except PdgError as exc:
+        if debug:
+            raise
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug of pdg_pin: still one line, unless --debug
+        if debug:
+            raise
+        print(
+            f"{PROG}: internal error: {type(exc).__name__}: {exc} "
+            "(run again with --debug for the traceback and report it)",
+            file=sys.stderr,
+        )
+        return 1

@@ -1,0 +1,322 @@
+"""Loading a robot arm from URDF into Pinocchio: :class:`Robot` and :func:`load_robot`.
+
+A robot is named by a shipped model (``planar2``, ``planar6``), an example-robot-data
+name (``ur5``, ``panda``, ...) or a path to a ``.urdf`` file. Every model goes through
+:mod:`pdg_pin.urdf_intake` first.
+
+Joint coordinates: pdg_pin speaks of configurations as *joint coordinates* ``x`` (one
+number per degree of freedom, shape (n,)): angles [rad] for revolute joints and
+positions [m] for prismatic ones. Pinocchio's configuration ``q`` (shape (nq,)) differs
+for continuous joints, stored as (cos, sin); :meth:`Robot.configuration` and
+:meth:`Robot.coordinates` convert with ``pin.integrate``/``pin.difference`` from the
+neutral configuration.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.resources
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from .dynamics import TreeDynamics
+from .exceptions import InputError, ModelError, UrdfError
+from .urdf_intake import UrdfDocument, read_urdf
+
+#: Joint kinds pdg_pin tunes, by Pinocchio joint model short name.
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_CONTINUOUS = {
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+
+#: A revolute joint whose range spans at least a full turn (less this slack [rad]) is
+#: treated as periodic: the dynamics repeat every 2 pi, so the bounds sample [-pi, pi].
+_FULL_TURN_SLACK = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A fixed-base robot loaded into Pinocchio, with what tuning needs to know.
+
+    Attributes:
+        name: the name it was loaded by (``planar2``, ``ur5``) or the URDF's robot name.
+        model: the Pinocchio model (locked joints already removed).
+        data: a Pinocchio data of ``model``, for quick evaluations.
+        urdf: the checked URDF document it came from.
+        package_dirs: directories where ``package://`` mesh URIs are resolved.
+        locked: joint name -> coordinate [rad or m] of every locked joint.
+        joint_names: names of the n tuned joints, in model order.
+        joint_types: ``revolute``, ``continuous`` or ``prismatic`` per joint.
+        lower, upper: position limits per joint coordinate [rad or m], shape (n,);
+            -inf/inf for continuous joints.
+        effort_limit: actuator torque/force limit per joint [N m or N], shape (n,).
+        velocity_limit: joint velocity limit [rad/s or m/s], shape (n,).
+    """
+
+    name: str
+    model: pin.Model
+    data: pin.Data
+    urdf: UrdfDocument
+    package_dirs: tuple[str, ...]
+    locked: dict[str, float]
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    effort_limit: NDArray[np.float64]
+    velocity_limit: NDArray[np.float64]
+    neutral: NDArray[np.float64] = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of tuned degrees of freedom (= model.nv)."""
+        return self.model.nv
+
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration vector (> n with continuous joints)."""
+        return self.model.nq
+
+    @property
+    def periodic(self) -> NDArray[np.bool_]:
+        """Per joint: True where the dynamics repeat over the joint's whole range."""
+        span = self.upper - self.lower
+        revolute = np.array([t != "prismatic" for t in self.joint_types])
+        return revolute & ~(span < 2 * math.pi - _FULL_TURN_SLACK)
+
+    @property
+    def sample_lower(self) -> NDArray[np.float64]:
+        """Lower corner of the coordinate box the bounds are taken over, shape (n,)."""
+        return np.where(self.periodic, -math.pi, self.lower)
+
+    @property
+    def sample_upper(self) -> NDArray[np.float64]:
+        """Upper corner of the coordinate box the bounds are taken over, shape (n,)."""
+        return np.where(self.periodic, math.pi, self.upper)
+
+    def dynamics(self) -> TreeDynamics:
+        """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`)."""
+        return TreeDynamics(self)
+
+    def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pinocchio configuration q (nq,) of joint coordinates x (n,)."""
+        return pin.integrate(self.model, self.neutral, np.asarray(x, dtype=float))
+
+    def coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Joint coordinates x (n,) of a Pinocchio configuration q (nq,)."""
+        return pin.difference(self.model, self.neutral, np.asarray(q, dtype=float))
+
+    def vector(self, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
+        """Check a per-joint vector given by a user: length n, finite numbers.
+
+        Raises:
+            InputError: naming ``what`` (e.g. ``"--kp"``), the length expected and got.
+        """
+        try:
+            array = np.asarray(values, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise InputError(f"{what} must be numbers, got {values!r}") from None
+        if array.size != self.n:
+            raise InputError(
+                f"{what} has {array.size} value(s) but {self.name} has {self.n} joints "
+                f"({', '.join(self.joint_names)}); give one value per joint"
+            )
+        if not np.all(np.isfinite(array)):
+            raise InputError(f"{what} contains NaN or inf ({array.tolist()}); give finite numbers")
+        return array
+
+
+def shipped_models_dir() -> Path:
+    """Directory of the shipped URDF models (inside the wheel, or the source checkout)."""
+    packaged = importlib.resources.files("pdg_pin") / "urdf"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parent.parent / "urdf"  # editable install / checkout
+
+
+def shipped_models() -> dict[str, Path]:
+    """Shipped model name -> URDF path."""
+    return {p.stem: p for p in sorted(shipped_models_dir().glob("*.urdf"))}
+
+
+def example_robot_data_arms() -> list[str]:
+    """Names of the fixed-base, URDF-described robots of example-robot-data."""
+    try:
+        import example_robot_data as erd
+    except ImportError:  # pragma: no cover - a dependency, but stay usable without it
+        return []
+    return sorted(
+        name for name, loader in erd.ROBOTS.items() if not loader.free_flyer and loader.urdf_filename
+    )
+
+
+def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
+    """URDF path and package directories of an example-robot-data robot, without loading it."""
+    import example_robot_data as erd
+    from example_robot_data.robots_loader import getModelPath
+
+    loader = erd.ROBOTS[name]
+    if loader.free_flyer or not loader.urdf_filename:
+        raise ModelError(
+            f"'{name}' is a floating-base robot in example-robot-data; pdg_pin tunes fixed-base "
+            "arms (see 'pdg robots')"
+        )
+    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    root = getModelPath(relative)
+    return Path(root) / relative, (str(Path(root).parent.parent),)
+
+
+def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
+    """(name, URDF path, package dirs) of a robot spec; see :func:`load_robot`."""
+    text = os.fspath(spec)
+    shipped = shipped_models()
+    if text in shipped:
+        return text, shipped[text], ()
+    looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
+    if looks_like_path or Path(text).is_file():
+        path = Path(text).expanduser()
+        if not path.is_file():
+            raise ModelError(f"URDF file '{text}' does not exist; check the path")
+        return "", path, (str(path.resolve().parent),)
+    arms = example_robot_data_arms()
+    if text in arms:
+        path, dirs = _example_robot_data_urdf(text)
+        return text, path, dirs
+    known = list(shipped) + arms
+    close = difflib.get_close_matches(text, known, n=3, cutoff=0.5)
+    hint = f"did you mean {', '.join(close)}? " if close else ""
+    raise ModelError(
+        f"unknown robot '{text}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file"
+    )
+
+
+def load_robot(
+    spec: str | os.PathLike[str],
+    *,
+    lock: Sequence[str] | dict[str, float] = (),
+    package_dirs: Sequence[str] = (),
+) -> Robot:
+    """Load a fixed-base robot.
+
+    Args:
+        spec: a shipped model name (``planar2``), an example-robot-data name (``ur5``)
+            or a path to a ``.urdf`` file.
+        lock: joints to remove from the tuning, as names (locked at 0) or
+            ``"name=value"`` strings, or a dict name -> coordinate [rad or m].
+        package_dirs: extra directories to resolve ``package://`` mesh URIs.
+
+    Raises:
+        ModelError: unknown name, unknown locked joint, or a joint pdg_pin cannot tune.
+        UrdfError: the URDF is unreadable, hostile or invalid.
+    """
+    name, path, dirs = _resolve(spec)
+    document = read_urdf(path)
+    try:
+        full = pin.buildModelFromXML(document.text)
+    except (RuntimeError, ValueError) as exc:
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UrdfError(f"Pinocchio cannot build a model from '{path}': {message}") from None
+    locked = _parse_locks(lock)
+    model = _lock_joints(full, locked, name or document.name)
+    joint_types = tuple(_joint_type(model, j) for j in range(1, model.njoints))
+    if model.nv == 0:
+        raise ModelError(
+            f"'{name or document.name}' has no movable joint left to tune"
+            + (" after locking" if locked else "")
+        )
+    neutral = pin.neutral(model)
+    lower = np.full(model.nv, -np.inf)
+    upper = np.full(model.nv, np.inf)
+    for j, kind in enumerate(joint_types, start=1):
+        if kind != "continuous":
+            iq, iv = model.idx_qs[j], model.idx_vs[j]
+            lower[iv], upper[iv] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    for j, kind in enumerate(joint_types, start=1):
+        if kind == "prismatic" and not (np.isfinite(lower[model.idx_vs[j]]) and np.isfinite(upper[model.idx_vs[j]])):
+            raise ModelError(
+                f"prismatic joint '{model.names[j]}' has no finite position limits; "
+                "add <limit lower=... upper=...> to the URDF or lock it with --lock"
+            )
+    return Robot(
+        name=name or document.name,
+        model=model,
+        data=model.createData(),
+        urdf=document,
+        package_dirs=tuple(dirs) + tuple(package_dirs),
+        locked=locked,
+        joint_names=tuple(model.names[1:]),
+        joint_types=joint_types,
+        lower=lower,
+        upper=upper,
+        effort_limit=np.array(model.effortLimit, dtype=float),
+        velocity_limit=np.array(model.velocityLimit, dtype=float),
+        neutral=neutral,
+    )
+
+
+def _joint_type(model: pin.Model, joint_id: int) -> str:
+    short = model.joints[joint_id].shortname()
+    if short in _REVOLUTE:
+        return "revolute"
+    if short in _CONTINUOUS:
+        return "continuous"
+    if short in _PRISMATIC:
+        return "prismatic"
+    raise ModelError(
+        f"joint '{model.names[joint_id]}' is a {short.removeprefix('JointModel')} joint; pdg_pin "
+        "tunes fixed-base arms with revolute, continuous and prismatic joints: "
+        "lock it with --lock or fix it in the URDF"
+    )
+
+
+def _parse_locks(lock: Sequence[str] | dict[str, float]) -> dict[str, float]:
+    if isinstance(lock, dict):
+        items = list(lock.items())
+    else:
+        items = []
+        for entry in lock:
+            jname, _, value = str(entry).partition("=")
+            try:
+                items.append((jname, float(value) if value else 0.0))
+            except ValueError:
+                raise InputError(
+                    f"cannot read locked joint '{entry}'; write NAME or NAME=VALUE (rad or m)"
+                ) from None
+    result = {}
+    for jname, value in items:
+        if not math.isfinite(value):
+            raise InputError(f"locked joint '{jname}' has a non-finite value {value}")
+        result[str(jname)] = float(value)
+    return result
+
+
+def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> pin.Model:
+    if not locked:
+        return full
+    names = list(full.names[1:])
+    reference = pin.neutral(full)
+    ids = []
+    for jname, value in locked.items():
+        if jname not in names:
+            close = difflib.get_close_matches(jname, names, n=3, cutoff=0.4)
+            hint = f"did you mean {', '.join(close)}?" if close else f"joints: {', '.join(names)}"
+            raise ModelError(f"cannot lock '{jname}': {robot_name} has no such joint; {hint}")
+        joint_id = full.getJointId(jname)
+        if full.joints[joint_id].nv != 1:
+            raise ModelError(f"cannot lock '{jname}' at {value}: it is not a 1-DOF joint")
+        delta = np.zeros(full.nv)
+        delta[full.idx_vs[joint_id]] = value
+        reference = pin.integrate(full, reference, delta)
+        ids.append(joint_id)
+    return pin.buildReducedModel(full, ids, reference)
