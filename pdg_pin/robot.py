@@ -161,6 +161,14 @@ def example_robot_data_arms() -> list[str]:
     )
 
 
+def _example_robot_data_names() -> set[str]:
+    try:
+        import example_robot_data as erd
+    except ImportError:  # pragma: no cover
+        return set()
+    return set(erd.ROBOTS)
+
+
 def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
     """URDF path and package directories of an example-robot-data robot, without loading it."""
     import example_robot_data as erd
@@ -190,8 +198,8 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
             raise ModelError(f"URDF file '{text}' does not exist; check the path")
         return "", path, (str(path.resolve().parent),)
     arms = example_robot_data_arms()
-    if text in arms:
-        path, dirs = _example_robot_data_urdf(text)
+    if text in arms or text in _example_robot_data_names():
+        path, dirs = _example_robot_data_urdf(text)  # refuses floating-base robots
         return text, path, dirs
     known = list(shipped) + arms
     close = difflib.get_close_matches(text, known, n=3, cutoff=0.5)
