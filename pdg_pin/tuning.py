@@ -333,5 +333,5 @@ def _apply_floor(
         )
     else:
         detail = f"no joint below the floor omega = {omega:.4g} rad/s" if omega > 0 else "floor disabled"
-    note = Condition("every joint at or above the bandwidth floor without flooring", not floored, detail)
+    note = Condition("rule gives kp_i >= omega^2 max M_ii on every joint (bandwidth floor)", not floored, detail)
     return kp, kd, floored, note
