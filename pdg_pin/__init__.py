@@ -16,6 +16,7 @@ from .exceptions import (
 )
 from .robot import Robot, load_robot
 from .tuning import Condition, Gains, tune
+from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
 __version__ = "0.1.0"
 
@@ -24,14 +25,19 @@ __all__ = [
     "DynamicsBounds",
     "Gains",
     "InputError",
+    "LiveView",
     "ModelError",
     "PdgError",
     "PdgWarning",
     "Robot",
+    "SceneStyle",
     "SimulationDiverged",
     "TuningError",
     "UrdfError",
+    "animation_html",
     "compute_bounds",
+    "export_html",
+    "frame_camera",
     "load_robot",
     "tune",
 ]

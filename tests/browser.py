@@ -1,0 +1,85 @@
+"""Rendering an HTML page to PNG in headless Chromium, for the export tests.
+
+The command line is the one that renders WebGL offline on a machine without a GPU:
+ANGLE on SwiftShader (``--use-gl=swiftshader`` gives a white image), a virtual time
+budget so that the page's scripts and animation run before the screenshot, and a proxy
+that does not exist so that any network access the page tried would fail.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+#: Browsers tried, in order (Debian's package installs ``chromium``).
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+#: Screenshot size [px]: small renders fast, large enough for a 2-link arm to cover
+#: thousands of pixels.
+WINDOW = (400, 300)
+#: Virtual time [ms] the page runs before the screenshot: loads the viewer and plays a
+#: 1 s animation to its end with margin (virtual time only passes while the page idles,
+#: so it costs far less wall time).
+VIRTUAL_TIME_MS = 2000
+#: Wall-clock limit of one render [s]; far above the ~3 s a render takes on 2 busy cores.
+TIMEOUT_S = 120
+
+
+def find_browser() -> str | None:
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WINDOW) -> np.ndarray:
+    """Screenshot ``html`` (opened from disk) into ``png``; return its pixels (H, W, 3)."""
+    from PIL import Image
+
+    with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
+        args = [
+            browser,
+            "--headless=new",
+            "--no-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--no-first-run",
+            "--proxy-server=http://127.0.0.1:9",  # nothing listens: no network
+            f"--user-data-dir={profile}",
+            f"--window-size={window[0]},{window[1]}",
+            f"--virtual-time-budget={VIRTUAL_TIME_MS}",
+            f"--screenshot={png}",
+            Path(html).resolve().as_uri(),
+        ]
+        proc = subprocess.Popen(
+            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        )
+        try:
+            _, err = proc.communicate(timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # the browser and its helper processes
+            proc.communicate()
+            raise AssertionError(f"{browser} did not finish rendering {html} in {TIMEOUT_S} s") from None
+        finally:
+            if proc.poll() is None:  # pragma: no cover
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    if proc.returncode != 0 or not png.is_file():
+        raise AssertionError(
+            f"{browser} failed on {html} (exit {proc.returncode}): {err.decode(errors='replace')[-800:]}"
+        )
+    return np.asarray(Image.open(png).convert("RGB")).astype(int)
+
+
+def render_all(browser: str, pages: Sequence[tuple[Path, Path]]) -> list[np.ndarray]:
+    """Render several pages concurrently (one browser process each)."""
+    with ThreadPoolExecutor(max_workers=min(len(pages), 4)) as pool:
+        return list(pool.map(lambda page: render(browser, *page), pages))
