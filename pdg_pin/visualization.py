@@ -89,9 +89,12 @@ _MISSING_MESH = re.compile(r"Mesh (.+?) could not be found")
 def _meshcat():
     """Import meshcat lazily, with an install hint."""
     try:
-        import meshcat
-        import meshcat.animation  # noqa: F401  (submodules used below)
-        import meshcat.geometry  # noqa: F401
+        with warnings.catch_warnings():  # meshcat 0.3.2's server module uses a deprecated zmq API
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat
+            import meshcat.animation  # noqa: F401  (submodules used below)
+            import meshcat.geometry  # noqa: F401
+            import meshcat.servers.tree  # noqa: F401
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         raise PdgError(f"the 3-D view needs meshcat ({exc}); {_INSTALL_HINT}") from None
     return meshcat
@@ -143,7 +146,7 @@ def visual_model(robot) -> pin.GeometryModel:
         warnings.warn(
             PdgWarning(
                 f"{robot.name}: mesh file(s) not found, drawn without them: {', '.join(missing)}; "
-                "pass package_dirs (or --package-dir) where package:// URIs resolve"
+                "pass load_robot(..., package_dirs=[...]) where package:// URIs resolve"
             ),
             stacklevel=2,
         )
