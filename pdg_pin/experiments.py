@@ -1,0 +1,193 @@
+"""The paper's simulation experiments as data: :data:`EXPERIMENTS`.
+
+Each :class:`Experiment` is one robot's setup of Section IV (set point, start, duration,
+the four rules with the values the paper proposes) plus the claims the paper makes
+about the results, in a form :mod:`pdg_pin.report` can check against a measurement.
+Adding an experiment (the four-bar of Section V, say) is adding a table entry, not code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+#: Overshoot [%] below which a response counts as "without overshoot": a peak inside
+#: the 2 % settling band is invisible on the paper's figures.
+VISIBLE_OVERSHOOT = 2.0
+
+
+@dataclass(frozen=True)
+class MethodSetup:
+    """One rule of Table 2 as an experiment uses it.
+
+    Attributes:
+        method: 1-4.
+        kp: Method 1's proposed kp (None otherwise).
+        kd: Method 2's proposed kd (None otherwise).
+        eq45: Method 1 with kd = sqrt(kp) (eq. 45).
+        alpha: Method 4's alpha.
+        paper_kp, paper_kd: the gains the paper's table prints, for the side-by-side.
+    """
+
+    method: int
+    kp: tuple[float, ...] | None = None
+    kd: tuple[float, ...] | None = None
+    eq45: bool = False
+    alpha: float = 1.2
+    paper_kp: tuple[float, ...] = ()
+    paper_kd: tuple[float, ...] = ()
+
+    def tune_options(self) -> dict:
+        """Keyword arguments of :func:`pdg_pin.tuning.tune` for this rule."""
+        options: dict = {"kp": self.kp, "kd": self.kd, "eq45": self.eq45}
+        if self.method == 4:
+            options["alpha"] = self.alpha
+        return options
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A statement of the paper about the results, checkable on metrics.
+
+    ``kind`` is one of:
+
+    - ``"lowest_l2"`` / ``"lowest_tau"``: every method of ``methods`` has a lower L2
+      (resp. tau_rms) than every other method;
+    - ``"greater_tau"``: ``methods[0]`` has a larger tau_rms than ``methods[1]``;
+    - ``"no_overshoot"`` / ``"overshoot"``: every joint of every method in ``methods``
+      stays below (resp. some joint exceeds) :data:`VISIBLE_OVERSHOOT`;
+    - ``"faster"``: the slowest joint's settling time of each method of ``methods`` is
+      shorter than that of every other method.
+    """
+
+    says: str
+    where: str
+    kind: str
+    methods: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One simulation study of the paper.
+
+    Attributes:
+        name: key of :data:`EXPERIMENTS` (``pdg reproduce NAME``).
+        robot: robot spec for :func:`pdg_pin.robot.load_robot`.
+        title: a heading for the report.
+        qd: set point [rad], shape (n,).
+        q0: start [rad], shape (n,) (the paper does not state it for Section IV; zero).
+        duration: simulated time [s].
+        methods: the four rules as used.
+        figures: our figure kind -> the paper's figure it corresponds to.
+        claims: what the paper says about the results.
+    """
+
+    name: str
+    robot: str
+    title: str
+    qd: tuple[float, ...]
+    q0: tuple[float, ...]
+    duration: float
+    methods: tuple[MethodSetup, ...]
+    figures: dict[str, str] = field(default_factory=dict)
+    claims: tuple[Claim, ...] = ()
+
+
+_PLANAR2 = Experiment(
+    name="planar2",
+    robot="planar2",
+    title="2-DOF planar robot (Section IV-A, Table 3)",
+    qd=(math.pi / 3, math.pi / 4),
+    q0=(0.0, 0.0),
+    duration=10.0,
+    methods=(
+        MethodSetup(1, kp=(3.5, 1.0), paper_kp=(3.5, 1.0), paper_kd=(1.2862, 0.6875)),
+        MethodSetup(2, kd=(3.0, 2.0), paper_kp=(4.5, 2.0), paper_kd=(3.0, 2.0)),
+        MethodSetup(3, paper_kp=(3.4531, 0.7063), paper_kd=(0.8633, 0.1766)),
+        MethodSetup(4, alpha=1.2, paper_kp=(4.1437, 0.8476), paper_kd=(1.0359, 0.2119)),
+    ),
+    figures={"positions": "Fig. 2", "l2": "Fig. 3", "tau": "Fig. 4"},
+    claims=(
+        Claim(
+            "method 3 and method 4 show a fast convergence ... both methods [1, 2] show a relatively "
+            "large transient time",
+            "Section IV-A, Fig. 2",
+            "faster",
+            (3, 4),
+        ),
+        Claim("method 3 and method 4 ... without big overshoots", "Section IV-A, Fig. 2", "no_overshoot", (3, 4)),
+        Claim(
+            "our approach (method 3 and method 4) has best performance [L2] in comparison to method 1 and 2",
+            "Section IV-A, Fig. 3",
+            "lowest_l2",
+            (3, 4),
+        ),
+        Claim(
+            "our tuning methods (method 3 and method 4) present less ||tau|| in comparison to the others",
+            "Section IV-A, Fig. 4",
+            "lowest_tau",
+            (3, 4),
+        ),
+        Claim("method 4 is slightly bigger [in ||tau||] than method 3", "Section IV-A, Fig. 4", "greater_tau", (4, 3)),
+    ),
+)
+
+_PLANAR6 = Experiment(
+    name="planar6",
+    robot="planar6",
+    title="6-DOF planar robot (Section IV-B, Table 5)",
+    qd=(math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3),
+    q0=(0.0,) * 6,
+    duration=10.0,
+    methods=(
+        MethodSetup(
+            1,
+            kp=(450.0, 300.0, 200.0, 100.0, 50.0, 25.0),
+            eq45=True,
+            paper_kp=(450, 300, 200, 100, 50, 25),
+            paper_kd=(21.2132, 17.3205, 14.1421, 10, 7.0711, 5),
+        ),
+        MethodSetup(
+            2,
+            kd=(30.0, 25.0, 20.0, 15.0, 10.0, 5.0),
+            paper_kp=(450, 312.5, 200, 112.5, 50, 12.5),
+            paper_kd=(30, 25, 20, 15, 10, 5),
+        ),
+        MethodSetup(
+            3,
+            paper_kp=(444.36, 282.48, 158.88, 85.32, 49.98, 14.7),
+            paper_kd=(111.09, 70.62, 39.72, 21.33, 12.495, 3.675),
+        ),
+        MethodSetup(
+            4,
+            alpha=1.2,
+            paper_kp=(533.232, 338.98, 190.66, 102.384, 59.98, 17.64),
+            paper_kd=(133.308, 84.744, 47.664, 25.60, 14.994, 4.41),  # "840744" is 84.744 (ERRATA)
+        ),
+    ),
+    figures={"positions": "Fig. 6", "l2": "Fig. 7", "tau": "Fig. 8"},
+    claims=(
+        Claim(
+            "method 1 and method 2 ... its response presents overshoots",
+            "Section IV-B, Fig. 6",
+            "overshoot",
+            (1, 2),
+        ),
+        Claim("method 3 and 4 have smooth responses without overshoots", "Section IV-B, Fig. 6", "no_overshoot", (3, 4)),
+        Claim(
+            "our approach presents less RMS error [L2] in comparison to the other tuning methods",
+            "Section IV-B, Fig. 7",
+            "lowest_l2",
+            (3, 4),
+        ),
+        Claim(
+            "our approach presents better control performance in terms of ... the applied torque",
+            "Section IV-B, Fig. 8",
+            "lowest_tau",
+            (3, 4),
+        ),
+    ),
+)
+
+#: The experiments ``pdg reproduce`` knows, by name.
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_PLANAR2, _PLANAR6)}

@@ -1,0 +1,109 @@
+"""Performance indexes of a closed-loop run (paper Section IV): :func:`evaluate`.
+
+With ``e(t) = qd - x(t)`` the position error (joint coordinates, wrapped on continuous
+joints), ``tau(t)`` the applied torque (PD+G law including gravity compensation),
+``T = t_f - t_0`` and every integral taken by the trapezoid rule on the samples:
+
+- ``l2_error = sqrt(1/T * int ||e||^2 dt)``, eq. (44) [rad];
+- ``tau_rms = sqrt(1/T * int ||tau||^2 dt)`` and ``tau_mean = 1/T * int ||tau|| dt``
+  [N m]: the paper's ``||tau|| = sqrt(tau^T tau)`` reduced over the run in two ways;
+- ``overshoot_percent[i] = 100 * max(0, max_t (x_i(t) - x_i(0)) / s_i - 1)`` with the
+  step ``s_i = qd_i - x_i(0)``; None where ``|s_i| <`` :data:`ZERO_STEP` (a joint
+  with no step has no overshoot to speak of);
+- ``settling_time[i]``: the first sample time from which ``|e_i|`` stays within
+  :data:`SETTLING_BAND` (2 %) of ``|s_i|`` to the end of the run [s]; None where the
+  step is zero or the joint never settles within the run;
+- ``peak_tau[i] = max_t |tau_i(t)|`` [N m];
+- ``final_error = ||e(t_f)||`` [rad].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .simulation import Trajectory
+
+#: Width of the settling band, relative to the step (the usual 2 % criterion).
+SETTLING_BAND = 0.02
+#: A step smaller than this [rad or m] counts as no step (overshoot and settling
+#: undefined): far below any set-point change, far above rounding.
+ZERO_STEP = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Metrics:
+    """The indexes of one run (definitions in the module docstring).
+
+    Attributes:
+        l2_error: eq. (44) [rad].
+        tau_rms: RMS over time of ||tau|| [N m].
+        tau_mean: time mean of ||tau|| [N m].
+        overshoot_percent: per joint [%], None where the step is zero.
+        settling_time: per joint [s], None where the step is zero or it never settles.
+        peak_tau: per joint max |tau_i| [N m], shape (n,).
+        final_error: ||qd - x(t_f)|| [rad].
+    """
+
+    l2_error: float
+    tau_rms: float
+    tau_mean: float
+    overshoot_percent: tuple[float | None, ...]
+    settling_time: tuple[float | None, ...]
+    peak_tau: NDArray[np.float64]
+    final_error: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "l2_error": self.l2_error,
+            "tau_rms": self.tau_rms,
+            "tau_mean": self.tau_mean,
+            "overshoot_percent": list(self.overshoot_percent),
+            "settling_time": list(self.settling_time),
+            "peak_tau": self.peak_tau.tolist(),
+            "final_error": self.final_error,
+        }
+
+
+def time_mean(t: NDArray[np.float64], values: NDArray[np.float64]) -> float:
+    """1/T * int values dt by the trapezoid rule (values shape (N,))."""
+    span = float(t[-1] - t[0])
+    return float(np.trapezoid(values, t) / span)
+
+
+def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> Metrics:
+    """Indexes of ``trajectory`` towards ``qd`` (joint coordinates (n,); default: the
+    trajectory's own set point)."""
+    t = trajectory.t
+    target = trajectory.qd if qd is None else np.asarray(qd, dtype=float)
+    error = trajectory.error(target)
+    tau_norm = np.linalg.norm(trajectory.tau, axis=1)
+    step = error[0]  # = qd - x(0), wrapped on continuous joints
+    overshoot: list[float | None] = []
+    settling: list[float | None] = []
+    for i, s in enumerate(step):
+        if abs(s) < ZERO_STEP:
+            overshoot.append(None)
+            settling.append(None)
+            continue
+        progress = 1.0 - error[:, i] / s  # (x_i - x_i(0)) / s_i, 1 at the set point
+        overshoot.append(100.0 * max(0.0, float(progress.max()) - 1.0))
+        outside = np.flatnonzero(np.abs(error[:, i]) > SETTLING_BAND * abs(s))
+        if outside.size == 0:
+            settling.append(float(t[0]))
+        elif outside[-1] == t.size - 1:
+            settling.append(None)
+        else:
+            settling.append(float(t[outside[-1] + 1]))
+    return Metrics(
+        l2_error=float(np.sqrt(time_mean(t, np.sum(error**2, axis=1)))),
+        tau_rms=float(np.sqrt(time_mean(t, tau_norm**2))),
+        tau_mean=time_mean(t, tau_norm),
+        overshoot_percent=tuple(overshoot),
+        settling_time=tuple(settling),
+        peak_tau=np.abs(trajectory.tau).max(axis=0),
+        final_error=float(np.linalg.norm(error[-1])),
+    )

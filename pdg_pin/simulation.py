@@ -1,0 +1,661 @@
+"""Closed-loop PD+G simulation on Pinocchio's ABA: :func:`simulate`, :func:`simulate_batch`.
+
+The plant is the robot's rigid-body dynamics ``M(q) qddot + C(q, qdot) qdot + G(q) = tau``
+(eq. 1), solved for ``qddot`` by Pinocchio's articulated-body algorithm (ABA). The
+controller is the PD+G law of eq. (9)::
+
+    tau = Kp (qd - q) - Kd qdot + G_c(q)
+
+with ``qd - q`` computed by ``pin.difference`` (continuous joints wrap) and ``G_c`` the
+gravity torque of the *controller's* model: the plant's own by default, or another model
+(``gravity_model=``: a payload or a mass error the controller does not know about).
+
+Integration schemes (``scheme=``)
+---------------------------------
+``"semi-implicit"`` (default): semi-implicit Euler with the damping treated implicitly,
+one ABA call per step::
+
+    (M(q_k) + dt Kd) a_k = Kp (qd - q_k) - Kd qdot_k - C(q_k, qdot_k) qdot_k + G_c(q_k) - G(q_k)
+    qdot_{k+1} = qdot_k + dt a_k,    q_{k+1} = q_k (+) dt qdot_{k+1}
+
+Pinocchio's ABA solves ``(M + diag(armature)) a = tau - h``, so a model copy whose
+armature is raised by ``dt Kd`` does the implicit solve in the same single call. The
+damping part is unconditionally stable (Method 1 with eq. 29 gives Kd in the thousands on
+planar6); the stiffness part is stable for ``dt sqrt(lambda_max(M^-1 Kp)) < 2``.
+To spend one Python call per step on the dynamics and little else, the step runs in
+scaled variables: ``w = dt qdot`` (the position increment of a step), on a model copy
+whose inertias are divided by ``dt^2`` (armature ``Kd / dt``, gravity multiplied by
+``dt^2``): the ABA of that model returns ``w_{k+1} - w_k`` directly, with ``tau`` in
+true units. When the controller's G is the plant's, ``G_c - G = 0`` exactly and the
+model copy is gravity-free (no gravity call at all in the loop).
+Measured against a DOP853 reference (tests/test_simulation.py, README): the metrics of
+the paper's 8 runs are within 0.1 % at dt = 1e-3.
+
+``"rk4"``: classical Runge-Kutta 4 on (q, qdot), four ABA calls per step, more
+accurate (< 0.01 %) but 4-5x slower, and explicit in the damping too (stable for
+``dt lambda_max(M^-1 Kd) < 2.78`` and ``dt sqrt(lambda_max(M^-1 Kp)) < 2.83``).
+
+Closed chains
+-------------
+The one dispatch point is :func:`_plant_for`: a robot object that offers
+``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant` is
+simulated with that plant (a constrained step, say) and everything else -- time grid,
+divergence checks, applied-torque trace, :class:`Trajectory` -- stays as it is.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+from numpy.typing import NDArray
+
+from .exceptions import InputError, PdgWarning, SimulationDiverged
+
+SCHEMES = ("semi-implicit", "rk4")
+DEFAULT_SCHEME = "semi-implicit"
+DEFAULT_DURATION = 10.0  # [s], the paper's runs (Section IV)
+DEFAULT_DT = 1e-3  # [s], 1 kHz, a usual joint-control rate
+#: Steps between two divergence checks (and progress reports): cheap enough to be
+#: invisible (one vectorised check per chunk), early enough to stop within 0.25 s at 1 kHz.
+CHECK_EVERY = 256
+#: A joint velocity beyond this [rad/s or m/s] is an exploding state, not a motion: no
+#: arm joint exceeds ~50 rad/s, and a numerical instability grows exponentially, so it
+#: crosses any such threshold within a few steps of leaving the physical range.
+EXPLODING_VELOCITY = 1e4
+#: A joint error beyond this [rad or m] is an exploding state as well.
+EXPLODING_ERROR = 1e4
+#: Stability limits of the schemes on the linearised loop (eigenvalues of M^-1 K):
+#: symplectic Euler is stable for dt omega < 2; RK4's region reaches 2.785 on the
+#: negative real axis and 2.828 on the imaginary axis.
+_STIFFNESS_LIMIT = {"semi-implicit": 2.0, "rk4": 2.828}
+_DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
+#: The suggested dt keeps this fraction of the stability limit, for the variation of
+#: M(q) along the motion that the check at q0 and qd does not see.
+_DT_SAFETY = 0.5
+#: Threads of Pinocchio's parallel algorithms (the machine's cores, at most this many).
+_MAX_THREADS = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A simulated closed-loop run, sampled every ``dt`` from t = 0 to ``duration``.
+
+    Attributes:
+        t: sample times [s], shape (N,), N = steps + 1.
+        q: Pinocchio configurations, shape (N, nq).
+        qdot: joint velocities [rad/s or m/s], shape (N, nv).
+        tau: applied torque [N m or N], shape (N, nv): the PD+G law including the
+            controller's gravity compensation, evaluated at each recorded state.
+        x: joint coordinates of ``q`` [rad or m], shape (N, n) (equal to ``q`` without
+            continuous joints).
+        qd: the set point, joint coordinates, shape (n,).
+        q0: the initial joint coordinates, shape (n,).
+        continuous: per joint, True for a continuous joint (errors wrap to (-pi, pi]).
+        joint_names: the n joints.
+        robot: name of the robot.
+        dt: time step [s].
+        scheme: integration scheme (see :data:`SCHEMES`).
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    qdot: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    x: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    q0: NDArray[np.float64]
+    continuous: NDArray[np.bool_]
+    joint_names: tuple[str, ...]
+    robot: str
+    dt: float
+    scheme: str
+
+    @property
+    def steps(self) -> int:
+        """Number of integration steps (N - 1)."""
+        return self.t.size - 1
+
+    @property
+    def duration(self) -> float:
+        """Simulated time [s]."""
+        return float(self.t[-1])
+
+    def error(self, qd: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Position error qd - x(t) [rad or m], shape (N, n), wrapped on continuous joints."""
+        target = self.qd if qd is None else np.asarray(qd, dtype=float)
+        e = target - self.x
+        wrapped = (e + math.pi) % (2 * math.pi) - math.pi
+        return np.where(self.continuous, wrapped, e)
+
+
+@dataclass(frozen=True, eq=False)
+class Controller:
+    """The PD+G law of eq. (9) for one robot, ready to be evaluated.
+
+    Attributes:
+        kp, kd: diagonal gains, shape (nv,).
+        qd: set point as a Pinocchio configuration, shape (nq,).
+        model: the plant model (for ``pin.difference``).
+        gravity_model: the model the controller's G(q) comes from, or None when it is
+            the plant's (then G cancels exactly in the closed loop).
+    """
+
+    kp: NDArray[np.float64]
+    kd: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    model: pin.Model
+    gravity_model: pin.Model | None
+
+    def torque_trajectory(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """tau(t) of the law at recorded states q (N, nq), v (N, nv) -> (N, nv)."""
+        if _is_vector_space(self.model):
+            error = self.qd - q
+        else:
+            error = np.array([pin.difference(self.model, qk, self.qd) for qk in q])
+        return self.kp * error - self.kd * v + gravity_trajectory(self.gravity_model or self.model, q)
+
+
+class Plant(Protocol):
+    """What :func:`simulate` needs of a plant: advance ``steps`` steps from a state.
+
+    ``run`` writes the states after each step into ``q_out[i]``, ``v_out[i]`` (rows
+    ``0 .. steps-1``) and may stop early (returning the rows written) if asked by
+    ``keep_going`` (called every :data:`CHECK_EVERY` steps with the rows written).
+    """
+
+    def run(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: Callable[[int], bool],
+    ) -> int: ...
+
+
+# ----------------------------------------------------------------------------- public API
+
+
+def simulate(
+    robot,
+    gains,
+    *,
+    qd: Sequence[float] | NDArray[np.float64],
+    q0: Sequence[float] | NDArray[np.float64] | None = None,
+    qdot0: Sequence[float] | NDArray[np.float64] | None = None,
+    duration: float = DEFAULT_DURATION,
+    dt: float = DEFAULT_DT,
+    scheme: str = DEFAULT_SCHEME,
+    gravity_model: Any = None,
+    progress: Callable[[int], None] | None = None,
+    check_stability: bool = True,
+) -> Trajectory:
+    """Simulate the PD+G closed loop of ``robot`` under ``gains`` towards ``qd``.
+
+    Args:
+        robot: a :class:`pdg_pin.robot.Robot` (or any object with the same model
+            attributes, or one offering ``simulation_plant``; see the module docstring).
+        gains: a :class:`pdg_pin.tuning.Gains` (kp, kd of shape (n,)).
+        qd: set point, joint coordinates [rad or m], shape (n,).
+        q0: initial joint coordinates, shape (n,); zeros by default.
+        qdot0: initial joint velocities, shape (n,); zeros by default.
+        duration: simulated time [s] (rounded to a whole number of steps).
+        dt: time step [s].
+        scheme: ``"semi-implicit"`` (default) or ``"rk4"``.
+        gravity_model: the model the controller's G(q) comes from when it is not the
+            plant's: a ``pinocchio.Model`` or a Robot with the same joints.
+        progress: called with the number of steps done since the previous call.
+        check_stability: warn (PdgWarning) before running when dt is outside the
+            scheme's stability region on the linearised loop at q0 and qd.
+
+    Returns:
+        the :class:`Trajectory` of N = steps + 1 samples.
+
+    Raises:
+        InputError: a vector of the wrong length or non-finite, dt or duration not
+            positive, an unknown scheme, a gravity model of another robot.
+        SimulationDiverged: the state left the finite range (with the time and a
+            suggested dt); no partial result is returned.
+    """
+    steps = _steps(duration, dt)
+    if scheme not in SCHEMES:
+        raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
+    model = robot.model
+    x_d = robot.vector(qd, "qd")
+    x_0 = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
+    v_0 = np.zeros(robot.n) if qdot0 is None else robot.vector(qdot0, "qdot0")
+    kp = robot.vector(gains.kp, "kp")
+    kd = robot.vector(gains.kd, "kd")
+    controller = Controller(kp, kd, robot.configuration(x_d), model, _gravity_model(gravity_model, model))
+    q_start = robot.configuration(x_0)
+    if check_stability:
+        _warn_if_unstable(model, controller, (q_start, controller.qd), dt, scheme)
+
+    plant = _plant_for(robot, controller, dt=dt, scheme=scheme)
+    q_traj = np.empty((steps + 1, model.nq))
+    v_traj = np.empty((steps + 1, model.nv))
+    q_traj[0], v_traj[0] = q_start, v_0
+    checker = _DivergenceCheck(q_traj, v_traj, controller, dt, scheme, progress)
+    with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
+        done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
+    checker(done)  # the last, partial chunk
+    tau = controller.torque_trajectory(q_traj, v_traj)
+    return Trajectory(
+        t=np.arange(steps + 1) * dt,
+        q=q_traj,
+        qdot=v_traj,
+        tau=tau,
+        x=_coordinates(robot, q_traj),
+        qd=x_d,
+        q0=x_0,
+        continuous=np.array([kind == "continuous" for kind in robot.joint_types]),
+        joint_names=tuple(robot.joint_names),
+        robot=robot.name,
+        dt=float(dt),
+        scheme=scheme,
+    )
+
+
+def simulate_batch(
+    robot,
+    gains,
+    *,
+    qd: Sequence[float] | NDArray[np.float64],
+    q0: Sequence[float] | NDArray[np.float64] | None = None,
+    qdot0: Sequence[float] | NDArray[np.float64] | None = None,
+    duration: float = DEFAULT_DURATION,
+    dt: float = DEFAULT_DT,
+    num_threads: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    check_stability: bool = True,
+) -> list[Trajectory]:
+    """Many rollouts at once (sweeps over starts, set points or gains), same scheme as
+    :func:`simulate` (``"semi-implicit"``), each step of all rollouts in one call of
+    Pinocchio's ``abaInParallel`` over a ``ModelPool``.
+
+    Args:
+        robot: a :class:`pdg_pin.robot.Robot`.
+        gains: one Gains for every rollout, or a sequence of B Gains.
+        qd, q0, qdot0: shape (n,) (shared) or (B, n) (one row per rollout).
+        duration, dt: as in :func:`simulate`.
+        num_threads: threads of ``abaInParallel`` (default: the machine's cores).
+        progress: called with the number of steps done (of the whole batch).
+
+    Returns:
+        B trajectories, identical (to rounding) to B calls of :func:`simulate`.
+
+    Rollouts sharing the same Kd share one stepping model (the implicit damping sits in
+    its armature); rollouts with different Kd are stepped in one parallel call per
+    distinct Kd.
+    """
+    steps = _steps(duration, dt)
+    model = robot.model
+    gain_list = list(gains) if isinstance(gains, (list, tuple)) else None
+    rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]
+    batch = max([r.shape[0] for r in rows] + [len(gain_list) if gain_list else 1])
+
+    def per_rollout(values, what: str) -> NDArray[np.float64]:
+        if values is None:
+            return np.zeros((batch, robot.n))
+        array = np.atleast_2d(np.asarray(values, dtype=float))
+        if array.shape[0] not in (1, batch):
+            raise InputError(f"{what} has {array.shape[0]} rows but the batch has {batch}; give 1 or {batch}")
+        return np.array([robot.vector(row, what) for row in np.broadcast_to(array, (batch, array.shape[1]))])
+
+    x_d, x_0, v_0 = per_rollout(qd, "qd"), per_rollout(q0, "q0"), per_rollout(qdot0, "qdot0")
+    if gain_list is not None and len(gain_list) != batch:
+        raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}")
+    gain_list = gain_list or [gains] * batch
+    kp = np.array([robot.vector(g.kp, "kp") for g in gain_list])
+    kd = np.array([robot.vector(g.kd, "kd") for g in gain_list])
+    qd_conf = np.array([robot.configuration(x) for x in x_d])
+    q_conf = np.array([robot.configuration(x) for x in x_0])
+    controllers = [Controller(kp[b], kd[b], qd_conf[b], model, None) for b in range(batch)]
+    if check_stability:
+        for b, c in enumerate(controllers):
+            _warn_if_unstable(model, c, (q_conf[b], c.qd), dt, DEFAULT_SCHEME)
+
+    threads = num_threads or min(os.cpu_count() or 1, _MAX_THREADS)
+    q_traj = np.empty((steps + 1, model.nq, batch))
+    v_traj = np.empty((steps + 1, model.nv, batch))
+    q_traj[0], v_traj[0] = q_conf.T, v_0.T
+    groups: dict[bytes, list[int]] = {}
+    for b in range(batch):
+        groups.setdefault(kd[b].tobytes(), []).append(b)
+    steppers = [
+        (np.array(idx), _BatchStepper(model, kp[idx].T, kd[idx[0]], qd_conf[idx].T, dt, threads))
+        for idx in groups.values()
+    ]
+    w = v_traj[0] * dt
+    q = q_traj[0].copy()
+    done = 0
+    while done < steps:
+        chunk = min(CHECK_EVERY, steps - done)
+        for _ in range(chunk):
+            for idx, stepper in steppers:
+                stepper.step(q, w, idx)
+            done += 1
+            q_traj[done] = q
+            v_traj[done] = w / dt
+        bad = ~_finite_rows(q_traj[done - chunk + 1 : done + 1].reshape(chunk, -1), v_traj[done - chunk + 1 : done + 1].reshape(chunk, -1))
+        if bad.any():
+            first = done - chunk + 1 + int(np.argmax(bad))
+            raise _diverged(first * dt, model, controllers[0], (q_conf[0],), dt, DEFAULT_SCHEME)
+        if progress is not None:
+            progress(chunk)
+    t = np.arange(steps + 1) * dt
+    continuous = np.array([kind == "continuous" for kind in robot.joint_types])
+    result = []
+    for b, c in enumerate(controllers):
+        qb = np.ascontiguousarray(q_traj[:, :, b])
+        vb = np.ascontiguousarray(v_traj[:, :, b])
+        result.append(
+            Trajectory(
+                t=t, q=qb, qdot=vb, tau=c.torque_trajectory(qb, vb), x=_coordinates(robot, qb),
+                qd=x_d[b], q0=x_0[b], continuous=continuous, joint_names=tuple(robot.joint_names),
+                robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
+            )
+        )
+    return result
+
+
+def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) -> tuple[float, float]:
+    """(lambda_max(M^-1 Kd) [1/s], sqrt(lambda_max(M^-1 Kp)) [rad/s]) at configuration q."""
+    data = model.createData()
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    lam_d = scipy.linalg.eigh(np.diag(kd), mass, eigvals_only=True).max()
+    lam_p = scipy.linalg.eigh(np.diag(kp), mass, eigvals_only=True).max()
+    return float(lam_d), float(math.sqrt(max(lam_p, 0.0)))
+
+
+def gravity_trajectory(model: pin.Model, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """G(q_k) for every row of q (N, nq) -> (N, nv), with ``rneaInParallel``."""
+    n = q.shape[0]
+    pool = pin.ModelPool(model, 2)
+    zeros = np.zeros((model.nv, n))
+    return np.asarray(
+        pin.rneaInParallel(min(os.cpu_count() or 1, _MAX_THREADS), pool, np.ascontiguousarray(q.T), zeros, zeros)
+    ).T.copy()
+
+
+# ----------------------------------------------------------------------------- plants
+
+
+def _plant_for(robot, controller: Controller, *, dt: float, scheme: str) -> Plant:
+    """The one dispatch point from a robot to its plant step (see the module docstring)."""
+    custom = getattr(robot, "simulation_plant", None)
+    if custom is not None:
+        return custom(controller, dt=dt, scheme=scheme)
+    if scheme == "rk4":
+        return _TreeRK4(controller, dt)
+    return _TreeSemiImplicit(controller, dt)
+
+
+def stepping_model(model: pin.Model, dt: float, kd: NDArray, *, gravity: bool) -> pin.Model:
+    """The model copy whose ABA returns ``w_{k+1} - w_k`` of the semi-implicit step.
+
+    Inertias divided by dt^2, armature ``model.armature + Kd / dt`` (the implicit
+    damping ``dt Kd`` at the same 1/dt^2 scale), gravity times dt^2 (so that the gravity
+    torque comes out in true units) or zero when G cancels (``gravity=False``).
+    """
+    scaled = model.copy()
+    scale = 1.0 / dt**2
+    for i in range(scaled.njoints):
+        inertia = scaled.inertias[i]
+        scaled.inertias[i] = pin.Inertia(inertia.mass * scale, inertia.lever, inertia.inertia * scale)
+    scaled.armature = (np.asarray(model.armature) + dt * kd) * scale
+    if gravity:
+        scaled.gravity = pin.Motion(np.asarray(model.gravity.linear) * dt**2, np.zeros(3))
+    else:
+        scaled.gravity = pin.Motion.Zero()
+    return scaled
+
+
+class _TreeSemiImplicit:
+    """Semi-implicit Euler with implicit damping, one ABA call per step (module docstring)."""
+
+    def __init__(self, controller: Controller, dt: float) -> None:
+        c = controller
+        self._c, self._dt = c, dt
+        self._cancel = c.gravity_model is None
+        self._model = stepping_model(c.model, dt, c.kd, gravity=not self._cancel)
+        self._data = self._model.createData()
+        self._vector = _is_vector_space(c.model)
+        if not self._cancel:
+            self._g_data = c.gravity_model.createData()
+
+    def run(self, q, v, q_out, v_out, keep_going) -> int:
+        if self._vector and self._cancel:
+            return self._run_fast(q, v, q_out, v_out, keep_going)
+        c, dt = self._c, self._dt
+        model, data, plant = self._model, self._data, c.model
+        kd_dt = c.kd / dt
+        w = v * dt
+        for k in range(q_out.shape[0]):
+            tau = c.kp * pin.difference(plant, q, c.qd) - kd_dt * w
+            if not self._cancel:
+                tau += pin.computeGeneralizedGravity(c.gravity_model, self._g_data, q)
+            w = w + pin.aba(model, data, q, w, tau)
+            q = pin.integrate(plant, q, w)
+            q_out[k], v_out[k] = q, w / dt
+            if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
+                return k + 1
+        return q_out.shape[0]
+
+    def _run_fast(self, q, v, q_out, v_out, keep_going) -> int:
+        """Vector-space configuration (q (+) w = q + w exactly) and G cancelling: the
+        whole law is one matrix product on z = [q, w, 1]; 4 calls per step."""
+        c, dt, n = self._c, self._dt, self._c.model.nv
+        gain = np.zeros((n, 2 * n + 1))
+        gain[:, :n] = -np.diag(c.kp)
+        gain[:, n : 2 * n] = -np.diag(c.kd) / dt
+        gain[:, 2 * n] = c.kp * c.qd
+        z = np.empty(2 * n + 1)
+        z[:n], z[n : 2 * n], z[2 * n] = q, v * dt, 1.0
+        qz, wz = z[:n], z[n : 2 * n]
+        tau = np.empty(n)
+        history = np.empty((CHECK_EVERY, 2 * n + 1))
+        dot, add, aba, model, data = np.dot, np.add, pin.aba, self._model, self._data
+        total = q_out.shape[0]
+        done = 0
+        while done < total:
+            chunk = min(CHECK_EVERY, total - done)
+            for i in range(chunk):
+                dot(gain, z, out=tau)
+                add(wz, aba(model, data, qz, wz, tau), out=wz)
+                add(qz, wz, out=qz)
+                history[i] = z
+            q_out[done : done + chunk] = history[:chunk, :n]
+            np.divide(history[:chunk, n : 2 * n], dt, out=v_out[done : done + chunk])
+            done += chunk
+            if done < total and not keep_going(done):
+                return done
+        return total
+
+
+class _TreeRK4:
+    """Classical RK4 on (q, qdot) with pin.integrate, four ABA calls per step."""
+
+    def __init__(self, controller: Controller, dt: float) -> None:
+        c = controller
+        self._c, self._dt = c, dt
+        self._model = c.model.copy()
+        if c.gravity_model is None:
+            self._model.gravity = pin.Motion.Zero()  # G cancels exactly
+            self._g_data = None
+        else:
+            self._g_data = c.gravity_model.createData()
+        self._data = self._model.createData()
+
+    def _accel(self, q, v):
+        c = self._c
+        tau = c.kp * pin.difference(c.model, q, c.qd) - c.kd * v
+        if self._g_data is not None:
+            tau = tau + pin.computeGeneralizedGravity(c.gravity_model, self._g_data, q)
+        return pin.aba(self._model, self._data, q, v, tau)
+
+    def run(self, q, v, q_out, v_out, keep_going) -> int:
+        model, dt, h = self._c.model, self._dt, self._dt / 2
+        for k in range(q_out.shape[0]):
+            a1 = self._accel(q, v)
+            v2 = v + h * a1
+            a2 = self._accel(pin.integrate(model, q, h * v), v2)
+            v3 = v + h * a2
+            a3 = self._accel(pin.integrate(model, q, h * v2), v3)
+            v4 = v + dt * a3
+            a4 = self._accel(pin.integrate(model, q, dt * v3), v4)
+            q = pin.integrate(model, q, dt / 6 * (v + 2 * v2 + 2 * v3 + v4))
+            v = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+            q_out[k], v_out[k] = q, v
+            if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
+                return k + 1
+        return q_out.shape[0]
+
+
+class _BatchStepper:
+    """Semi-implicit steps of the rollouts sharing one Kd, through ``abaInParallel``."""
+
+    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, dt: float, threads: int) -> None:
+        self._plant = model
+        self._model = stepping_model(model, dt, kd, gravity=False)
+        self._pool = pin.ModelPool(self._model, threads)
+        self._threads = threads
+        self._kp, self._kd_dt, self._qd = kp, (kd / dt)[:, None], qd
+        self._vector = _is_vector_space(model)
+        self._dw = np.empty((model.nv, kp.shape[1]))
+
+    def step(self, q: NDArray, w: NDArray, idx: NDArray) -> None:
+        """Advance columns ``idx`` of q (nq, B) and w (nv, B) in place by one step."""
+        qi, wi = np.ascontiguousarray(q[:, idx]), np.ascontiguousarray(w[:, idx])
+        if self._vector:
+            error = self._qd - qi
+        else:
+            error = np.column_stack([pin.difference(self._plant, qi[:, j], self._qd[:, j]) for j in range(qi.shape[1])])
+        tau = self._kp * error - self._kd_dt * wi
+        pin.abaInParallel(self._threads, self._pool, qi, wi, np.ascontiguousarray(tau), self._dw)
+        wi += self._dw
+        if self._vector:
+            qi += wi
+        else:
+            qi = np.column_stack([pin.integrate(self._plant, qi[:, j], wi[:, j]) for j in range(qi.shape[1])])
+        q[:, idx], w[:, idx] = qi, wi
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _steps(duration: float, dt: float) -> int:
+    for value, what in ((duration, "duration"), (dt, "dt")):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"{what} must be a positive number of seconds, got {value!r}")
+    if dt > duration:
+        raise InputError(f"dt = {dt} s is longer than the duration {duration} s; use a smaller --dt")
+    return max(1, round(duration / dt))
+
+
+def _is_vector_space(model: pin.Model) -> bool:
+    """True when every joint's configuration is its coordinate (nq == nv, revolute or
+    prismatic with limits): there pin.integrate(q, w) is exactly q + w."""
+    return model.nq == model.nv
+
+
+def _gravity_model(value: Any, model: pin.Model) -> pin.Model | None:
+    if value is None:
+        return None
+    other = getattr(value, "model", value)
+    if not isinstance(other, pin.Model):
+        raise InputError(f"gravity_model must be a pinocchio Model or a Robot, got {type(value).__name__}")
+    if other.nq != model.nq or other.nv != model.nv or list(other.names) != list(model.names):
+        raise InputError("gravity_model has other joints than the robot; give a model of the same robot")
+    return other
+
+
+def _coordinates(robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    if _is_vector_space(robot.model):
+        return q - robot.neutral
+    return np.array([robot.coordinates(qk) for qk in q])
+
+
+def _finite_rows(q: NDArray, v: NDArray) -> NDArray[np.bool_]:
+    """Per row: finite and not exploding (see EXPLODING_VELOCITY)."""
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+        ok &= (np.abs(v) < EXPLODING_VELOCITY).all(axis=1) & (np.abs(q) < EXPLODING_ERROR).all(axis=1)
+    return ok
+
+
+def _suggested_dt(model: pin.Model, c: Controller, configurations, scheme: str) -> float | None:
+    lam_d, omega = 0.0, 0.0
+    for q in configurations:
+        d, w = stability_numbers(model, c.kp, c.kd, q)
+        lam_d, omega = max(lam_d, d), max(omega, w)
+    limits = [_STIFFNESS_LIMIT[scheme] / omega if omega > 0 else math.inf]
+    if lam_d > 0:
+        limits.append(_DAMPING_LIMIT[scheme] / lam_d)
+    dt = _DT_SAFETY * min(limits)
+    return dt if math.isfinite(dt) else None
+
+
+def _warn_if_unstable(model: pin.Model, c: Controller, configurations, dt: float, scheme: str) -> None:
+    lam_d, omega = 0.0, 0.0
+    for q in configurations:
+        d, w = stability_numbers(model, c.kp, c.kd, q)
+        lam_d, omega = max(lam_d, d), max(omega, w)
+    problems = []
+    if dt * omega >= _STIFFNESS_LIMIT[scheme]:
+        problems.append(f"dt sqrt(lambda_max(M^-1 Kp)) = {dt * omega:.3g} >= {_STIFFNESS_LIMIT[scheme]}")
+    if dt * lam_d >= _DAMPING_LIMIT[scheme]:
+        problems.append(f"dt lambda_max(M^-1 Kd) = {dt * lam_d:.3g} >= {_DAMPING_LIMIT[scheme]}")
+    if problems:
+        suggested = _suggested_dt(model, c, configurations, scheme)
+        warnings.warn(
+            PdgWarning(
+                f"dt = {dt:g} s is outside the {scheme} scheme's stability region ({'; '.join(problems)}); "
+                f"the run may diverge: use dt <= {suggested:.3g} s"
+                + (" or scheme 'semi-implicit' (implicit damping)" if scheme == "rk4" and len(problems) == 1 and "Kd" in problems[0] else "")
+            ),
+            stacklevel=3,
+        )
+
+
+def _diverged(time: float, model, c: Controller, configurations, dt: float, scheme: str) -> SimulationDiverged:
+    suggested = _suggested_dt(model, c, configurations, scheme)
+    if suggested is not None and suggested >= dt:
+        suggested = dt / 10  # the linearised check said dt was fine: the motion disagrees
+    hint = f"use dt <= {suggested:.3g} s or lower gains" if suggested else "use a smaller dt or lower gains"
+    return SimulationDiverged(
+        f"simulation diverged at t = {time:.4g} s (state not finite or |qdot| > {EXPLODING_VELOCITY:g}); {hint}",
+        time=time,
+        suggested_dt=suggested,
+    )
+
+
+class _DivergenceCheck:
+    """Called by a plant every CHECK_EVERY steps: checks the new rows, reports progress."""
+
+    def __init__(self, q_traj, v_traj, controller: Controller, dt: float, scheme: str, progress) -> None:
+        self._q, self._v, self._c, self._dt, self._scheme = q_traj, v_traj, controller, dt, scheme
+        self._progress = progress
+        self._checked = 0
+
+    def __call__(self, done: int) -> bool:
+        start, end = self._checked, done
+        if end <= start:
+            return True
+        rows = _finite_rows(self._q[1 + start : 1 + end], self._v[1 + start : 1 + end])
+        if not rows.all():
+            first = start + 1 + int(np.argmax(~rows))
+            raise _diverged(first * self._dt, self._c.model, self._c, (self._q[0], self._c.qd), self._dt, self._scheme)
+        self._checked = end
+        if self._progress is not None:
+            self._progress(end - start)
+        return True
