@@ -1,7 +1,8 @@
 """pdg_pin: tune PD + gravity compensation (PD+G) controllers from a robot's dynamics.
 
 The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
-:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`).
+:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`)
+-> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`).
 """
 
 from .bounds import DynamicsBounds, compute_bounds
@@ -14,7 +15,9 @@ from .exceptions import (
     TuningError,
     UrdfError,
 )
+from .metrics import Metrics, evaluate
 from .robot import Robot, load_robot
+from .simulation import Trajectory, simulate, simulate_batch
 from .tuning import Condition, Gains, tune
 
 __version__ = "0.1.0"
@@ -24,14 +27,19 @@ __all__ = [
     "DynamicsBounds",
     "Gains",
     "InputError",
+    "Metrics",
     "ModelError",
     "PdgError",
     "PdgWarning",
     "Robot",
     "SimulationDiverged",
+    "Trajectory",
     "TuningError",
     "UrdfError",
     "compute_bounds",
+    "evaluate",
     "load_robot",
+    "simulate",
+    "simulate_batch",
     "tune",
 ]

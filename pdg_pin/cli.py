@@ -104,7 +104,67 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tuning(p)
     _add_bounds(p)
     _add_common(p)
+
+    p = sub.add_parser("simulate", help="simulate the PD+G closed loop under tuned gains")
+    _add_robot(p)
+    _add_tuning(p)
+    _add_task(p)
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run (positions and torques)")
+    _add_bounds(p)
+    _add_common(p)
+
+    p = sub.add_parser("compare", help="the four rules on one task: report.json, figures, report.md")
+    _add_robot(p)
+    _add_compare_tuning(p)
+    _add_task(p)
+    _add_out(p)
+    _add_bounds(p)
+    _add_common(p)
+
+    from .experiments import EXPERIMENTS
+
+    p = sub.add_parser("reproduce", help="the paper's simulation studies (Section IV), with its claims checked")
+    p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which study")
+    _add_sim_numerics(p)
+    _add_out(p)
+    _add_bounds(p)
+    _add_common(p)
     return parser
+
+
+def _add_sim_numerics(p: argparse.ArgumentParser) -> None:
+    from .simulation import DEFAULT_DT, DEFAULT_SCHEME, SCHEMES
+
+    p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+    p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
+
+
+def _add_task(p: argparse.ArgumentParser) -> None:
+    from .simulation import DEFAULT_DURATION
+
+    p.add_argument("--qd", type=float, nargs="+", required=True, metavar="V", help="set point, one value per joint [rad or m]")
+    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
+    _add_sim_numerics(p)
+
+
+def _add_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for the report (must be empty or new)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+
+
+def _add_compare_tuning(p: argparse.ArgumentParser) -> None:
+    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
+
+    p.add_argument("--kp", type=float, nargs="+", required=True, help="Method 1's proportional gains, one per joint")
+    p.add_argument("--kd", type=float, nargs="+", required=True, help="Method 2's derivative gains, one per joint")
+    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
+    p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
+    p.add_argument("--uniform", action="store_true", help="Methods 3/4: one gain from k_g for every joint")
+    p.add_argument("--min-bandwidth", type=float, default=DEFAULT_MIN_BANDWIDTH, metavar="OMEGA",
+                   help="Methods 3/4: bandwidth floor [rad/s] (default pi; 0 disables)")
+    p.add_argument("--floor-damping", type=float, default=DEFAULT_FLOOR_DAMPING, metavar="ZETA",
+                   help="damping ratio of floored joints (default %(default)s)")
 
 
 # ----------------------------------------------------------------------------- commands
@@ -172,10 +232,149 @@ def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     return {"robot": robot.name, **gains.to_dict(), "bounds": bounds.to_dict()}
 
 
+def _steps_bar(args: argparse.Namespace, duration: float, dt: float, runs: int, desc: str):
+    return _progress(args, total=runs * max(1, round(duration / dt)), desc=desc, unit="step")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
+    from .exceptions import SimulationDiverged
+    from .metrics import evaluate
+    from .simulation import simulate
+    from .tuning import tune
+
+    robot = _load(args)
+    bounds = _bounds(args, robot)
+    gains = tune(
+        robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, alpha=args.alpha, eq45=args.eq45,
+        per_joint=not args.uniform, min_bandwidth=args.min_bandwidth, floor_damping=args.floor_damping,
+    )
+    qd = robot.vector(args.qd, "--qd")
+    q0 = robot.vector(args.q0, "--q0") if args.q0 is not None else [0.0] * robot.n
+    result: dict[str, Any] = {
+        "robot": robot.name, "method": args.method, "kp": gains.kp.tolist(), "kd": gains.kd.tolist(),
+        "qd": list(qd), "q0": list(map(float, q0)), "duration": args.duration, "dt": args.dt,
+        "scheme": args.scheme,
+    }
+    try:
+        with _steps_bar(args, args.duration, args.dt, 1, f"simulating {robot.name}") as update:
+            traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                            scheme=args.scheme, progress=update)
+    except SimulationDiverged as exc:
+        if not args.json:
+            raise
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return {**result, "steps": round(exc.time / args.dt), "q_final": None, "diverged": True, "metrics": None,
+                "divergence": {"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)},
+                "_exit_code": exc.exit_code}
+    metrics = evaluate(traj)
+    result.update(steps=traj.steps, q_final=traj.x[-1].tolist(), diverged=False, metrics=metrics.to_dict(),
+                  divergence=None)
+    if args.plot:
+        from .figures import plot_run
+
+        plot_run(traj, args.plot, title=f"{robot.name}, Method {args.method} ({gains.equation})")
+    if not args.json:
+        _print_gains(gains)
+        _print_metrics(robot.joint_names, traj, metrics)
+        if args.plot:
+            print(f"figure: {args.plot}")
+    return result
+
+
+def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
+    from .experiments import MethodSetup
+    from .outputs import output_dir
+    from .report import run_methods, write_report
+
+    robot = _load(args)
+    out = output_dir(args.out, force=args.force)
+    bounds = _bounds(args, robot)
+    qd = robot.vector(args.qd, "--qd").tolist()
+    q0 = robot.vector(args.q0, "--q0").tolist() if args.q0 is not None else [0.0] * robot.n
+    setups = [
+        MethodSetup(1, kp=tuple(robot.vector(args.kp, "--kp")), eq45=args.eq45),
+        MethodSetup(2, kd=tuple(robot.vector(args.kd, "--kd"))),
+        MethodSetup(3),
+        MethodSetup(4, alpha=args.alpha),
+    ]
+    options = {"per_joint": not args.uniform, "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
+    with _steps_bar(args, args.duration, args.dt, 4, f"simulating {robot.name}") as update:
+        runs = run_methods(robot, setups, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                           scheme=args.scheme, tune_options=options, progress=update)
+    conditions = _conditions(robot, bounds, qd, q0, args.duration, args.dt, args.scheme)
+    report = write_report(out, title=f"{robot.name}: the four tuning rules", runs=runs, conditions=conditions)
+    if not args.json:
+        print(f"wrote {', '.join(report['files'])} to {out}")
+    return {"robot": robot.name, "out": str(out), **report}
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
+    from .experiments import EXPERIMENTS
+    from .outputs import output_dir
+    from .report import check_claims, run_methods, write_report
+    from .robot import load_robot
+
+    exp = EXPERIMENTS[args.experiment]
+    out = output_dir(args.out, force=args.force)
+    robot = load_robot(exp.robot)
+    bounds = _bounds(args, robot)
+    with _steps_bar(args, exp.duration, args.dt, len(exp.methods), f"reproducing {exp.name}") as update:
+        runs = run_methods(robot, exp.methods, bounds=bounds, qd=exp.qd, q0=exp.q0, duration=exp.duration,
+                           dt=args.dt, scheme=args.scheme, progress=update)
+    claims = check_claims(exp.claims, runs)
+    conditions = _conditions(robot, bounds, exp.qd, exp.q0, exp.duration, args.dt, args.scheme)
+    notes = [
+        "The paper does not state the initial state of Section IV; q0 = 0, qdot0 = 0 is used.",
+        "The paper's figures come from Matlab/Simulink; the runs here are Pinocchio ABA on the URDF model "
+        "(point masses at the link tips, Tables 1 and 4).",
+    ]
+    report = write_report(out, title=exp.title, runs=runs, conditions=conditions, claims=claims,
+                          paper_figures=exp.figures, notes=notes)
+    if not args.json:
+        print(f"wrote {', '.join(report['files'])} to {out}")
+        for c in claims:
+            print(f"  [{'holds' if c.holds else 'FAILS'}] {c.claim.says}: {c.measured}")
+    return {"experiment": exp.name, "robot": robot.name, "out": str(out), **report}
+
+
+def _conditions(robot, bounds, qd, q0, duration, dt, scheme) -> dict[str, Any]:
+    return {
+        "robot": robot.name,
+        "joints": ", ".join(robot.joint_names),
+        "qd [rad]": _fmt_vec(qd),
+        "q0 [rad]": _fmt_vec(q0),
+        "qdot0": "0",
+        "duration [s]": duration,
+        "dt [s]": dt,
+        "scheme": scheme,
+        "k_gi": _fmt_vec(bounds.k_gi),
+        "beta, k_c": f"{bounds.beta:.5g}, {bounds.k_c:.5g}",
+    }
+
+
+def _fmt_vec(values) -> str:
+    return "(" + ", ".join(f"{float(v):.5g}" for v in values) + ")"
+
+
+def _print_metrics(names, traj, m) -> None:
+    print(f"Simulated {traj.duration:g} s in {traj.steps} steps of {traj.dt:g} s ({traj.scheme})")
+    print(f"  L2[q~] = {m.l2_error:.6g} rad   ||tau|| RMS = {m.tau_rms:.6g}   mean = {m.tau_mean:.6g} N m   "
+          f"final ||q~|| = {m.final_error:.3g} rad")
+    width = max(len(n) for n in names)
+    print(f"  {'joint':{width}s}  {'q_final':>10s}  {'overshoot %':>11s}  {'settling s':>10s}  {'peak |tau|':>10s}")
+    for i, name in enumerate(names):
+        o, s = m.overshoot_percent[i], m.settling_time[i]
+        print(f"  {name:{width}s}  {traj.x[-1, i]:10.5g}  {'-' if o is None else f'{o:.3g}':>11s}  "
+              f"{'-' if s is None else f'{s:.4g}':>10s}  {m.peak_tau[i]:10.4g}")
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "robots": _cmd_robots,
     "bounds": _cmd_bounds,
     "tune": _cmd_tune,
+    "simulate": _cmd_simulate,
+    "compare": _cmd_compare,
+    "reproduce": _cmd_reproduce,
 }
 
 
@@ -208,14 +407,16 @@ def _print_gains(g) -> None:
 
 
 @contextmanager
-def _progress(args: argparse.Namespace, *, total: int, desc: str) -> Iterator[Callable[[int], None] | None]:
+def _progress(
+    args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf"
+) -> Iterator[Callable[[int], None] | None]:
     """A tqdm bar on stderr, unless --json or --quiet; shown only past one second."""
     if args.json or args.quiet:
         yield None
         return
     from tqdm import tqdm
 
-    with tqdm(total=total, desc=desc, unit="conf", file=sys.stderr, delay=1.0, leave=False) as bar:
+    with tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=1.0, leave=False) as bar:
         yield bar.update
 
 
@@ -251,9 +452,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for w in caught:
             if issubclass(w.category, PdgWarning):
                 print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+        exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
             print(json.dumps(_jsonable(result), allow_nan=False))
-        return 0
+        return exit_code
     except PdgError as exc:
         if debug:
             raise

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 #: Overshoot [%] below which a response counts as "without overshoot": a peak inside
 #: the 2 % settling band is invisible on the paper's figures.
 VISIBLE_OVERSHOOT = 2.0
+#: Overshoot [%] beyond which it counts as "big" (the paper's "without big overshoots"):
+#: 5 % is a common specification limit of a step response.
+BIG_OVERSHOOT = 5.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,8 @@ class Claim:
     - ``"greater_tau"``: ``methods[0]`` has a larger tau_rms than ``methods[1]``;
     - ``"no_overshoot"`` / ``"overshoot"``: every joint of every method in ``methods``
       stays below (resp. some joint exceeds) :data:`VISIBLE_OVERSHOOT`;
+    - ``"small_overshoot"``: every joint of every method in ``methods`` stays below
+      :data:`BIG_OVERSHOOT`;
     - ``"faster"``: the slowest joint's settling time of each method of ``methods`` is
       shorter than that of every other method.
     """
@@ -115,7 +120,7 @@ _PLANAR2 = Experiment(
             "faster",
             (3, 4),
         ),
-        Claim("method 3 and method 4 ... without big overshoots", "Section IV-A, Fig. 2", "no_overshoot", (3, 4)),
+        Claim("method 3 and method 4 ... without big overshoots", "Section IV-A, Fig. 2", "small_overshoot", (3, 4)),
         Claim(
             "our approach (method 3 and method 4) has best performance [L2] in comparison to method 1 and 2",
             "Section IV-A, Fig. 3",

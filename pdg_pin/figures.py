@@ -1,0 +1,130 @@
+"""Figures of closed-loop runs (matplotlib, Agg backend, imported lazily).
+
+Every function writes one PNG atomically (:func:`pdg_pin.outputs.atomic_path`) and
+returns its path. The figure kinds follow the paper's: joint positions of every method
+against the set point (Figs. 2 and 6), bar plots of L2 (Figs. 3 and 7) and of ||tau||
+(Figs. 4 and 8), plus the torque traces the paper does not show.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import PdgError
+from .outputs import atomic_path
+from .simulation import Trajectory
+
+#: Resolution of the written PNGs [dots per inch]: sharp on a screen, small on disk.
+DPI = 110
+#: Width of one subplot [in]; heights follow.
+_PANEL_WIDTH = 4.2
+_PANEL_HEIGHT = 2.6
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError:  # pragma: no cover - matplotlib is a dependency
+        raise PdgError("plotting needs matplotlib: pip install matplotlib") from None
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _grid(n: int) -> tuple[int, int]:
+    cols = 1 if n == 1 else 2 if n <= 4 else 3
+    return math.ceil(n / cols), cols
+
+
+def _save(fig, path: str | os.PathLike[str]) -> Path:
+    plt = _pyplot()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_positions(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
+    """Joint coordinates of every run against time, one panel per joint, set point dashed."""
+    plt = _pyplot()
+    first = next(iter(runs.values()))
+    n = first.x.shape[1]
+    rows, cols = _grid(n)
+    fig, axes = plt.subplots(rows, cols, figsize=(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows), squeeze=False)
+    for i in range(n):
+        ax = axes.flat[i]
+        for label, traj in runs.items():
+            ax.plot(traj.t, traj.x[:, i], label=label, linewidth=1.2)
+        ax.axhline(first.qd[i], color="k", linestyle="--", linewidth=0.9, label="q_d")
+        ax.set_title(f"q{i + 1} ({first.joint_names[i]})", fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("[rad]")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_torques(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
+    """Applied torque of every run against time, one panel per joint."""
+    plt = _pyplot()
+    first = next(iter(runs.values()))
+    n = first.tau.shape[1]
+    rows, cols = _grid(n)
+    fig, axes = plt.subplots(rows, cols, figsize=(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows), squeeze=False)
+    for i in range(n):
+        ax = axes.flat[i]
+        for label, traj in runs.items():
+            ax.plot(traj.t, traj.tau[:, i], label=label, linewidth=1.0)
+        ax.set_title(f"tau{i + 1} ({first.joint_names[i]})", fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("[N m]")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_bars(values: Mapping[str, float], path: str | os.PathLike[str], *, title: str, ylabel: str) -> Path:
+    """One bar per run (e.g. L2[q~] or ||tau|| per method), value printed on top."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(_PANEL_WIDTH * 1.2, _PANEL_HEIGHT * 1.3))
+    labels = list(values)
+    heights = np.array([values[k] for k in labels], dtype=float)
+    bars = ax.bar(labels, heights, color=[f"C{i}" for i in range(len(labels))])
+    for bar, value in zip(bars, heights):
+        ax.annotate(f"{value:.4g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                    ha="center", va="bottom", fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_run(trajectory: Trajectory, path: str | os.PathLike[str], *, title: str) -> Path:
+    """One run: joint coordinates with the set point (top) and applied torques (bottom)."""
+    plt = _pyplot()
+    fig, (ax_q, ax_t) = plt.subplots(2, 1, figsize=(_PANEL_WIDTH * 1.6, _PANEL_HEIGHT * 2.2), sharex=True)
+    for i, name in enumerate(trajectory.joint_names):
+        (line,) = ax_q.plot(trajectory.t, trajectory.x[:, i], label=name, linewidth=1.2)
+        ax_q.axhline(trajectory.qd[i], color=line.get_color(), linestyle="--", linewidth=0.8)
+        ax_t.plot(trajectory.t, trajectory.tau[:, i], color=line.get_color(), linewidth=1.0)
+    ax_q.set_ylabel("q [rad] (dashed: q_d)")
+    ax_t.set_ylabel("tau [N m]")
+    ax_t.set_xlabel("t [s]")
+    for ax in (ax_q, ax_t):
+        ax.grid(alpha=0.3)
+    ax_q.legend(fontsize=7, ncol=2)
+    ax_q.set_title(title, fontsize=10)
+    return _save(fig, path)
