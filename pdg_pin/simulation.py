@@ -54,7 +54,6 @@ from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 from numpy.typing import NDArray
 
 from .exceptions import InputError, PdgWarning, SimulationDiverged
@@ -372,8 +371,9 @@ def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) ->
     data = model.createData()
     mass = pin.crba(model, data, q)
     mass = np.triu(mass) + np.triu(mass, 1).T
-    lam_d = scipy.linalg.eigh(np.diag(kd), mass, eigvals_only=True).max()
-    lam_p = scipy.linalg.eigh(np.diag(kp), mass, eigvals_only=True).max()
+    inv_chol = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T: eig(M^-1 K) = eig(L^-1 K L^-T)
+    lam_d = np.linalg.eigvalsh(inv_chol @ np.diag(kd) @ inv_chol.T).max()
+    lam_p = np.linalg.eigvalsh(inv_chol @ np.diag(kp) @ inv_chol.T).max()
     return float(lam_d), float(math.sqrt(max(lam_p, 0.0)))
 
 

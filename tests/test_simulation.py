@@ -1,0 +1,206 @@
+"""The simulator against a slow, obviously-correct twin (DOP853) and closed-form facts."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from _reference import reference_trajectory
+from pdg_pin import SimulationDiverged, compute_bounds, load_robot, tune
+from pdg_pin.exceptions import InputError, PdgWarning
+from pdg_pin.experiments import EXPERIMENTS
+from pdg_pin.metrics import evaluate
+from pdg_pin.simulation import simulate, simulate_batch, stepping_model
+from pdg_pin.tuning import Gains
+
+#: The issue's accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
+ACCURACY = 5e-3
+#: DOP853 tolerances: moderate for speed, yet resolving 0.05 % on the metrics (checked:
+#: tightening to rtol 1e-9 changes them by < 1e-5 relative).
+REF_RTOL, REF_ATOL = 1e-7, 1e-9
+#: RK4 at 1 kHz is within 1e-4 relative of the reference on these runs (measured < 4e-5).
+RK4_ACCURACY = 1e-4
+#: The issue's convergence criterion: final error after 10 s.
+CONVERGED = 1e-3  # [rad]
+#: Two paths through floating point doing the same arithmetic in another order.
+ROUNDING = 1e-9
+
+_ROBOTS: dict = {}
+
+
+def _robot(name: str, lock=()):
+    key = (name, tuple(lock))
+    if key not in _ROBOTS:
+        robot = load_robot(name, lock=list(lock))
+        _ROBOTS[key] = (robot, compute_bounds(robot))
+    return _ROBOTS[key]
+
+
+def _paper_gains(exp_name: str, method: int):
+    exp = EXPERIMENTS[exp_name]
+    robot, bounds = _robot(exp.robot)
+    setup = next(s for s in exp.methods if s.method == method)
+    return exp, robot, tune(robot, method, bounds=bounds, **setup.tune_options())
+
+
+PAPER_RUNS = [(e, m) for e in ("planar2", "planar6") for m in (1, 2, 3, 4)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("exp_name,method", PAPER_RUNS)
+def test_paper_runs_match_dop853(exp_name, method):
+    exp, robot, gains = _paper_gains(exp_name, method)
+    ours = evaluate(simulate(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration))
+    ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration,
+                                        dt=1e-3, rtol=REF_RTOL, atol=REF_ATOL))
+    for name in ("l2_error", "tau_rms", "tau_mean"):
+        assert getattr(ours, name) == pytest.approx(getattr(ref, name), rel=ACCURACY), name
+
+
+def test_rk4_matches_dop853_closely():
+    exp, robot, gains = _paper_gains("planar6", 4)
+    duration = 2.0  # the transient, where the error is made
+    ours = evaluate(simulate(robot, gains, qd=exp.qd, q0=exp.q0, duration=duration, scheme="rk4"))
+    ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=duration,
+                                        dt=1e-3, rtol=1e-9, atol=1e-11))
+    assert ours.l2_error == pytest.approx(ref.l2_error, rel=RK4_ACCURACY)
+    assert ours.tau_rms == pytest.approx(ref.tau_rms, rel=RK4_ACCURACY)
+
+
+def test_stepping_model_aba_is_the_implicit_damping_solve():
+    """ABA of the scaled model = dt^2 (M + dt Kd)^-1 (tau - C v) with v = w / dt."""
+    robot, _ = _robot("planar6")
+    rng = np.random.default_rng(1)
+    dt, kd = 1e-3, rng.uniform(1, 50, robot.n)
+    q, v, tau = rng.uniform(-1, 1, robot.n), rng.uniform(-2, 2, robot.n), rng.uniform(-5, 5, robot.n)
+    scaled = stepping_model(robot.model, dt, kd, gravity=True)
+    dw = pin.aba(scaled, scaled.createData(), q, v * dt, tau)
+    data = robot.model.createData()
+    mass = pin.crba(robot.model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    h = pin.nonLinearEffects(robot.model, data, q, v)  # C v + G
+    expected = dt**2 * np.linalg.solve(mass + np.diag(dt * kd), tau - h)
+    np.testing.assert_allclose(dw, expected, rtol=1e-10, atol=1e-16)
+
+
+def test_fast_path_equals_general_path():
+    """G cancelling (gravity-free fast loop) vs the controller's G from an equal model copy
+    (general loop with gravity): the same closed loop."""
+    exp, robot, gains = _paper_gains("planar6", 3)
+    fast = simulate(robot, gains, qd=exp.qd, duration=1.0)
+    general = simulate(robot, gains, qd=exp.qd, duration=1.0, gravity_model=robot.model.copy())
+    np.testing.assert_allclose(fast.q, general.q, atol=ROUNDING)
+    np.testing.assert_allclose(fast.tau, general.tau, atol=ROUNDING * 1e3)  # torques ~ 1e2 N m
+
+
+def test_payload_error_leaves_the_predicted_offset():
+    """A controller G from a model 20 % lighter settles where Kp e = G_plant(q) - G_c(q)."""
+    exp, robot, gains = _paper_gains("planar2", 4)
+    light = robot.model.copy()
+    for i in range(1, light.njoints):
+        light.inertias[i] = pin.Inertia(0.8 * light.inertias[i].mass, light.inertias[i].lever, light.inertias[i].inertia)
+    traj = simulate(robot, gains, qd=exp.qd, duration=30.0, gravity_model=light)
+    q_end = traj.q[-1]
+    g_plant = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q_end)
+    g_ctrl = pin.computeGeneralizedGravity(light, light.createData(), q_end)
+    offset = traj.error()[-1]
+    assert np.linalg.norm(offset) > 10 * CONVERGED  # the error is real ...
+    np.testing.assert_allclose(gains.kp * offset, g_plant - g_ctrl, rtol=1e-4, atol=1e-7)  # ... and predicted
+
+
+def test_batch_equals_single_runs():
+    robot, bounds = _robot("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
+        gains = tune(robot, 4, bounds=bounds)
+    other = Gains.manual(gains.kp * 1.5, gains.kd * 1.5, robot.joint_names)
+    rng = np.random.default_rng(2)
+    q0 = rng.uniform(-1, 1, (3, robot.n))
+    qd = rng.uniform(-1, 1, robot.n)
+    batch = simulate_batch(robot, [gains, other, gains], qd=qd, q0=q0, duration=0.5, num_threads=2)
+    for b, g in enumerate([gains, other, gains]):
+        single = simulate(robot, g, qd=qd, q0=q0[b], duration=0.5)
+        np.testing.assert_allclose(batch[b].q, single.q, atol=ROUNDING)
+        np.testing.assert_allclose(batch[b].tau, single.tau, atol=ROUNDING * 1e3)
+
+
+@pytest.mark.parametrize("name,lock", [("ur5", ()), ("panda", ("panda_finger_joint1", "panda_finger_joint2"))])
+@pytest.mark.parametrize("method", [3, 4])
+def test_methods_3_4_converge_on_real_arms(name, lock, method):
+    robot, bounds = _robot(name, lock)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on wrist joints
+        gains = tune(robot, method, bounds=bounds)
+    rng = np.random.default_rng(3)
+    low, high = np.maximum(robot.lower, -math.pi), np.minimum(robot.upper, math.pi)
+    span = high - low
+    starts = low + span * rng.uniform(0.1, 0.9, (3, robot.n))
+    target = low + span * rng.uniform(0.1, 0.9, robot.n)
+    for traj in simulate_batch(robot, gains, qd=target, q0=starts, duration=10.0):
+        assert evaluate(traj).final_error < CONVERGED
+
+
+def test_unstable_setup_raises_with_time_and_suggestion():
+    exp, robot, _ = _paper_gains("planar2", 4)
+    stiff = Gains.manual([4e4, 4e4], [1.0, 1.0], robot.joint_names)
+    with pytest.warns(PdgWarning, match="stability region"):
+        with pytest.raises(SimulationDiverged) as info:
+            simulate(robot, stiff, qd=exp.qd, dt=1e-2, duration=5.0)
+    assert 0 < info.value.time < 5.0
+    assert info.value.suggested_dt is not None and info.value.suggested_dt < 1e-2
+    # the suggestion works
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PdgWarning)
+        traj = simulate(robot, stiff, qd=exp.qd, dt=info.value.suggested_dt, duration=0.5)
+    assert np.isfinite(traj.q).all()
+
+
+def test_implicit_damping_survives_what_rk4_cannot():
+    """Huge Kd (eq. 29 style) at 1 kHz: explicit RK4 is warned about and diverges, the
+    default scheme (damping implicit) stays finite."""
+    exp, robot, _ = _paper_gains("planar2", 1)
+    damped = Gains.manual([3.5, 1.0], [300.0, 300.0], robot.joint_names)
+    with pytest.warns(PdgWarning, match="Kd"):
+        with pytest.raises(SimulationDiverged):
+            simulate(robot, damped, qd=exp.qd, duration=2.0, scheme="rk4")
+    traj = simulate(robot, damped, qd=exp.qd, duration=2.0)
+    assert np.isfinite(traj.q).all() and np.isfinite(traj.tau).all()
+
+
+def test_bad_inputs_are_input_errors():
+    exp, robot, gains = _paper_gains("planar2", 3)
+    with pytest.raises(InputError, match="qd"):
+        simulate(robot, gains, qd=[1.0])
+    with pytest.raises(InputError, match="dt"):
+        simulate(robot, gains, qd=exp.qd, dt=0.0)
+    with pytest.raises(InputError, match="scheme"):
+        simulate(robot, gains, qd=exp.qd, scheme="euler")
+    with pytest.raises(InputError, match="gravity_model"):
+        simulate(robot, gains, qd=exp.qd, gravity_model=_robot("planar6")[0])
+
+
+_PENDULUM = """<robot name="pendulum">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit effort="50" velocity="10"/></joint>
+</robot>
+"""
+
+
+def test_continuous_joint_takes_the_short_way_round(tmp_path):
+    """From -pi + 0.1 to pi - 0.1 the error is -0.2 rad through pi, not 2 pi - 0.2."""
+    path = tmp_path / "pendulum.urdf"
+    path.write_text(_PENDULUM)
+    robot = load_robot(path)
+    assert robot.nq == 2 and robot.n == 1
+    gains = Gains.manual([20.0], [5.0], robot.joint_names)
+    traj = simulate(robot, gains, qd=[math.pi - 0.1], q0=[-math.pi + 0.1], duration=5.0)
+    assert traj.error()[0, 0] == pytest.approx(-0.2)
+    assert np.abs(traj.error()[:, 0]).max() <= 0.2 + 1e-9  # never the long way
+    assert evaluate(traj).final_error < CONVERGED
