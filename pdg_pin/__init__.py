@@ -1,7 +1,9 @@
 """pdg_pin: tune PD + gravity compensation (PD+G) controllers from a robot's dynamics.
 
 The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
-:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`).
+:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`)
+-> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`);
+:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat).
 """
 
 from .bounds import DynamicsBounds, compute_bounds
@@ -14,7 +16,9 @@ from .exceptions import (
     TuningError,
     UrdfError,
 )
+from .metrics import Metrics, evaluate
 from .robot import Robot, load_robot
+from .simulation import Trajectory, simulate, simulate_batch
 from .tuning import Condition, Gains, tune
 from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
@@ -26,18 +30,23 @@ __all__ = [
     "Gains",
     "InputError",
     "LiveView",
+    "Metrics",
     "ModelError",
     "PdgError",
     "PdgWarning",
     "Robot",
     "SceneStyle",
     "SimulationDiverged",
+    "Trajectory",
     "TuningError",
     "UrdfError",
     "animation_html",
     "compute_bounds",
+    "evaluate",
     "export_html",
     "frame_camera",
     "load_robot",
+    "simulate",
+    "simulate_batch",
     "tune",
 ]
