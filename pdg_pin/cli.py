@@ -110,6 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tuning(p)
     _add_task(p)
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run (positions and torques)")
+    _add_view(p, per_method=False)
     _add_bounds(p)
     _add_common(p)
 
@@ -118,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare_tuning(p)
     _add_task(p)
     _add_out(p)
+    _add_view(p, per_method=True)
     _add_bounds(p)
     _add_common(p)
 
@@ -127,9 +129,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which study")
     _add_sim_numerics(p)
     _add_out(p)
+    _add_view(p, per_method=True)
     _add_bounds(p)
     _add_common(p)
     return parser
+
+
+def _add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
+    """3-D views of the run(s): HTML animations, and (one run) the live meshcat view."""
+    p.add_argument("--speed", type=float, default=1.0, metavar="S",
+                   help="playback speed of --view and --html (1 = real time, default %(default)s)")
+    if per_method:
+        p.add_argument("--html", action="store_true",
+                       help="also write a self-contained 3-D animation per method, DIR/method<k>.html")
+        return
+    p.add_argument("--html", metavar="FILE.html", help="write a self-contained 3-D animation of the run")
+    p.add_argument("--view", action="store_true",
+                   help="play the run in a live meshcat view (prints its URL; replays on Enter in a terminal)")
 
 
 def _add_sim_numerics(p: argparse.ArgumentParser) -> None:
@@ -273,12 +289,70 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
         from .figures import plot_run
 
         plot_run(traj, args.plot, title=f"{robot.name}, Method {args.method} ({gains.equation})")
+    if args.html:
+        from .visualization import export_html
+
+        result["html"] = str(export_html(args.html, robot, traj.t, traj.q, qd=qd, speed=args.speed,
+                                         title=f"{robot.name}, Method {args.method}"))
     if not args.json:
         _print_gains(gains)
         _print_metrics(robot.joint_names, traj, metrics)
         if args.plot:
             print(f"figure: {args.plot}")
+        if args.html:
+            print(f"animation: {args.html}")
+    if args.view:
+        _view_live(args, robot, traj, qd)
     return result
+
+
+def _interactive() -> bool:
+    try:
+        return sys.stdin.isatty()
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def _view_live(args: argparse.Namespace, robot, traj, qd) -> None:
+    """Play ``traj`` in a live meshcat view; in a terminal, replay on Enter until 'q'.
+
+    Prompts and the URL go to stderr under --json (stdout holds the one JSON object).
+    The server is stopped when this returns, also on Ctrl-C.
+    """
+    from .visualization import LiveView
+
+    out = sys.stderr if args.json else sys.stdout
+    interactive = _interactive()
+    with LiveView(robot, qd=qd) as view:
+        print(f"meshcat: open {view.url} in a browser", file=out, flush=True)
+        if interactive:
+            print("press Enter to play ", end="", file=out, flush=True)
+            sys.stdin.readline()
+        while True:
+            view.play(traj.t, traj.q, speed=args.speed)
+            if not interactive:
+                break
+            print("Enter: replay, q + Enter: quit ", end="", file=out, flush=True)
+            answer = sys.stdin.readline()
+            if not answer or answer.strip().lower().startswith("q"):
+                break
+
+
+def _write_run_animations(args: argparse.Namespace, robot, runs, out, qd) -> list[str]:
+    """One HTML animation per run that did not diverge, all seen from the same camera."""
+    from .visualization import export_html, frame_camera
+
+    done = [run for run in runs if run.trajectory is not None]
+    if not done:
+        return []
+    every = [run.trajectory.q[:: max(1, run.trajectory.q.shape[0] // 200)] for run in done]
+    camera = frame_camera(robot, [q for qs in every for q in qs])
+    files = []
+    for run in done:
+        path = export_html(out / f"method{run.setup.method}.html", robot, run.trajectory.t, run.trajectory.q,
+                           qd=qd, speed=args.speed, camera=camera, title=f"{robot.name}, {run.label}")
+        files.append(path.name)
+    return files
 
 
 def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
@@ -303,9 +377,10 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
                            scheme=args.scheme, tune_options=options, progress=update)
     conditions = _conditions(robot, bounds, qd, q0, args.duration, args.dt, args.scheme)
     report = write_report(out, title=f"{robot.name}: the four tuning rules", runs=runs, conditions=conditions)
+    html = _write_run_animations(args, robot, runs, out, qd) if args.html else []
     if not args.json:
-        print(f"wrote {', '.join(report['files'])} to {out}")
-    return {"robot": robot.name, "out": str(out), **report}
+        print(f"wrote {', '.join(report['files'] + html)} to {out}")
+    return {"robot": robot.name, "out": str(out), **report, "html": html}
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
@@ -330,8 +405,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
     ]
     report = write_report(out, title=exp.title, runs=runs, conditions=conditions, claims=claims,
                           paper_figures=exp.figures, notes=notes)
+    html = _write_run_animations(args, robot, runs, out, exp.qd) if args.html else []
+    report = {**report, "html": html}
     if not args.json:
-        print(f"wrote {', '.join(report['files'])} to {out}")
+        print(f"wrote {', '.join(report['files'] + html)} to {out}")
         for c in claims:
             print(f"  [{'holds' if c.holds else 'FAILS'}] {c.claim.says}: {c.measured}")
     return {"experiment": exp.name, "robot": robot.name, "out": str(out), **report}

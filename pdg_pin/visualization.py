@@ -443,18 +443,26 @@ def _camera_pose(model: pin.Model, points: NDArray[np.float64]) -> tuple[NDArray
     return center, center + _view_direction(model) * distance
 
 
+#: Scene nodes shifted together so that the camera's target sits at the origin: the
+#: robot (everything pdg_pin draws lives under /meshcat), the ground grid and the axes.
+_SHIFTED_NODES = ("/meshcat", "/Grid", "/Axes")
+
+
 def _set_camera(viewer, target: Any, position: Any) -> None:
     """Aim meshcat's default camera at ``target`` from ``position`` (world, m).
 
-    The orbit controls turn around the origin of ``/Cameras/default``, so that node is
-    moved to the target; the camera object sits under ``rotated``, which turns meshcat's
-    z-up world into three.js' y-up frame: world (x, y, z) is (x, z, -y) there.
+    meshcat's orbit controls always look at the origin (moving ``/Cameras/default``
+    moves the camera but not the point it looks at), so the scene itself -- robot, grid
+    and axes alike -- is shifted by ``-target``, and the camera is placed at
+    ``position - target``. The camera object sits under ``rotated``, which turns
+    meshcat's z-up world into three.js' y-up frame: world (x, y, z) is (x, z, -y) there.
     (Pinocchio's setCameraPosition/Target raise with meshcat 0.3.2.)
     """
-    transform = np.eye(4)
-    transform[:3, 3] = target
-    viewer["/Cameras/default"].set_transform(transform)
     target = np.asarray(target, dtype=float).reshape(3)
+    shift = np.eye(4)
+    shift[:3, 3] = -target
+    for node in _SHIFTED_NODES:
+        viewer[node].set_transform(shift)
     x, y, z = (float(v) for v in np.asarray(position, dtype=float).reshape(3) - target)
     viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
 
