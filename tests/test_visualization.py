@@ -40,6 +40,9 @@ MIN_ROBOT_PIXELS = 1200
 #: Pixels by which two renders of the same scene may differ (a few anti-aliased edge
 #: pixels at most; different postures differ by thousands).
 SAME_SCENE_PIXELS = 150
+#: Seconds a server may take to exit after its parent was killed: it gets SIGTERM at
+#: once; this only bounds the wait on a loaded machine.
+ORPHAN_WAIT_S = 30.0
 #: Relative slack on the camera frustum check (the margin of the framing is 15 %).
 FRUSTUM_SLACK = 1e-9
 
@@ -223,3 +226,41 @@ def test_live_view_serves_plays_and_stops_its_server(planar2):
         view.close()
     assert not view.running and proc.poll() is not None
     view.close()  # idempotent
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux-only")
+def test_live_view_server_dies_with_a_killed_parent():
+    """A process holding a LiveView is SIGKILLed (no atexit, no close): its server goes too."""
+    import os
+    import signal
+    import time
+
+    code = (
+        "import sys, time\n"
+        "from pdg_pin import load_robot, LiveView\n"
+        "view = LiveView(load_robot('planar2'))\n"
+        "print(view._proc.pid, flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    root = Path(__file__).resolve().parent.parent
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=root)
+    try:
+        server = int(child.stdout.readline())
+        os.kill(server, 0)  # alive while its parent lives
+    finally:
+        child.kill()
+        child.wait()
+    def gone() -> bool:  # exited, or a zombie waiting for a (container) init to reap it
+        try:
+            stat = Path(f"/proc/{server}/stat").read_text()
+        except OSError:
+            return True
+        return stat.rsplit(")", 1)[1].split()[0] in ("Z", "X")
+
+    deadline = time.monotonic() + ORPHAN_WAIT_S
+    while time.monotonic() < deadline:
+        if gone():
+            return
+        time.sleep(0.05)
+    os.kill(server, signal.SIGKILL)  # do not leave it behind ourselves
+    raise AssertionError(f"meshcat server {server} outlived its killed parent")
