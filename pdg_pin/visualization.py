@@ -214,7 +214,13 @@ def _configurations(robot, t: Any, q: Any) -> tuple[NDArray[np.float64], NDArray
 
 
 def _target_configuration(robot, qd: Any) -> NDArray[np.float64]:
+    """Pinocchio configuration of a target posture given as joint coordinates (n,) --
+    for a closed chain, as its actuated coordinates, the passive joints assembled."""
     array = np.asarray(qd, dtype=float).reshape(-1)
+    if getattr(robot, "closures", ()):
+        from .closed_chain import ClosedChain
+
+        return ClosedChain(robot).assemble(robot.vector(array, "target posture qd"))
     if array.size == robot.nq and robot.nq != robot.n:
         return array
     return robot.configuration(robot.vector(array, "target posture qd"))
