@@ -6,7 +6,9 @@ Two ways to look at a joint trajectory (times ``t`` (N,) [s], configurations ``q
 - :func:`animation_html` / :func:`export_html`: one HTML file that holds the whole
   meshcat viewer (its JavaScript inlined), the robot's geometry and the animation. It
   opens from disk with no network and no server, and plays the motion (the meshcat
-  "Animations" panel replays it). The target posture can be shown as a translucent ghost.
+  "Animations" panel replays it). The target posture can be shown as a translucent ghost
+  (for robots drawn with meshes, as markers at its joints, so that the page does not
+  hold every mesh twice). The camera frames the whole motion.
   The scene is recorded in-process (:class:`_SceneRecorder` mirrors what the meshcat
   server stores), so no server, port or subprocess is involved.
 - :class:`LiveView`: Pinocchio's ``MeshcatVisualizer`` on a meshcat server
