@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .dynamics import Dynamics
-from .exceptions import InputError
+from .exceptions import InputError, ModelError
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
 #: supremum of k_g on UR5, UR10, Z1 and Panda to < 0.01 % (benchmarks/bounds_accuracy.py).
@@ -37,6 +37,14 @@ DEFAULT_SEED = 0
 MAX_SAMPLES = 1_000_000
 #: Samples evaluated between two progress reports.
 _CHUNK = 256
+#: Memory budget of one chunk of evaluated samples [bytes]: a sample holds
+#: 2 + n + n^2 + n^3 numbers (the Christoffel symbols dominate), 1 MB at n = 50, so
+#: large arms get smaller chunks instead of gigabytes.
+_CHUNK_BYTES = 64_000_000
+#: Largest number of tuned joints: the cost per sample grows as n^3 (15 ms per sample
+#: at n = 48, example-robot-data's tiago); beyond this a default run takes many
+#: minutes. Lock the joints that are not tuned instead.
+MAX_JOINTS = 50
 #: Best samples kept per objective as refinement starts (eigenvalue bounds use all).
 _STARTS = 3
 #: A Christoffel or gravity-Jacobian entry is refined when its sampled maximum is at
@@ -180,20 +188,31 @@ def compute_bounds(
     Args:
         robot: a :class:`pdg_pin.robot.Robot`.
         samples: number of random configurations (uniform over the box), 1..MAX_SAMPLES.
-        seed: seed of NumPy's random generator: same seed, same numbers.
+        seed: seed of NumPy's random generator (>= 0): same seed, same numbers.
         refine: refine the best samples with L-BFGS-B (recommended).
         progress: called with the number of samples just evaluated, for progress bars.
         dynamics: the quantities to bound; defaults to ``robot.dynamics()``.
 
     Returns:
         The bounds, with the configuration where each was reached.
+
+    Raises:
+        InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed.
+        ModelError: more than MAX_JOINTS joints.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
         raise InputError(f"samples must be an integer, got {samples!r}")
     if not 1 <= samples <= MAX_SAMPLES:
         raise InputError(f"samples must be between 1 and {MAX_SAMPLES:,}, got {samples:,}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     dyn = dynamics if dynamics is not None else robot.dynamics()
     n = len(dyn.joint_names)
+    if n > MAX_JOINTS:
+        raise ModelError(
+            f"{getattr(robot, 'name', 'the robot')} has {n} joints to tune, above the limit of {MAX_JOINTS} "
+            "(the bounds cost grows as n^3); leave out the joints you do not tune with --lock"
+        )
     lower, upper = np.asarray(dyn.lower, float), np.asarray(dyn.upper, float)
     rng = np.random.default_rng(seed)
     xs = lower + (upper - lower) * rng.random((samples, n))
@@ -201,8 +220,9 @@ def compute_bounds(
     objectives = _Objectives(dyn, n)
     best_val = np.full((0, objectives.width), -np.inf)
     best_idx = np.zeros((0, objectives.width), dtype=int)
-    for start in range(0, samples, _CHUNK):
-        chunk = objectives.evaluate(xs[start : start + _CHUNK])
+    chunk_size = max(1, min(_CHUNK, _CHUNK_BYTES // (8 * objectives.width)))
+    for start in range(0, samples, chunk_size):
+        chunk = objectives.evaluate(xs[start : start + chunk_size])
         values = np.vstack([best_val, chunk])
         indices = np.vstack(
             [best_idx, np.repeat(np.arange(start, start + len(chunk))[:, None], objectives.width, 1)]

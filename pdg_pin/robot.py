@@ -18,6 +18,7 @@ import difflib
 import importlib.resources
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +28,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .dynamics import TreeDynamics
-from .exceptions import InputError, ModelError, UrdfError
-from .urdf_intake import UrdfDocument, read_urdf
+from .exceptions import InputError, ModelError, PdgWarning
+from .urdf_intake import UrdfDocument, build_model, read_urdf
 
 #: Joint kinds pdg_pin tunes, by Pinocchio joint model short name.
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -194,8 +195,10 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
     if looks_like_path or Path(text).is_file():
         path = Path(text).expanduser()
+        if path.is_dir():
+            raise ModelError(f"'{text}' is a directory; give the path of a .urdf file")
         if not path.is_file():
-            raise ModelError(f"URDF file '{text}' does not exist; check the path")
+            raise ModelError(f"URDF file '{text}' does not exist (or is not a regular file); check the path")
         return "", path, (str(path.resolve().parent),)
     arms = example_robot_data_arms()
     if text in arms or text in _example_robot_data_names():
@@ -229,20 +232,34 @@ def load_robot(
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
     name, path, dirs = _resolve(spec)
-    document = read_urdf(path)
-    try:
-        full = pin.buildModelFromXML(document.text)
-    except (RuntimeError, ValueError) as exc:
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UrdfError(f"Pinocchio cannot build a model from '{path}': {message}") from None
+    dirs = tuple(dirs) + tuple(str(d) for d in package_dirs)
+    document = read_urdf(path, package_dirs=dirs)
+    full = build_model(document)
     locked = _parse_locks(lock)
-    model = _lock_joints(full, locked, name or document.name)
+    robot_name = name or document.name
+    model = _lock_joints(full, locked, robot_name)
     joint_types = tuple(_joint_type(model, j) for j in range(1, model.njoints))
     if model.nv == 0:
         raise ModelError(
-            f"'{name or document.name}' has no movable joint left to tune"
-            + (" after locking" if locked else "")
+            f"'{robot_name}' has no actuated joint to tune"
+            + (" after locking " + ", ".join(locked) if locked else ": all its joints are fixed")
+            + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    for joint in document.massless_joints:
+        if joint in model.names:
+            raise ModelError(
+                f"joint '{joint}' moves no mass (every link after it is massless), so its inertia is "
+                f"zero and no gain is meaningful; lock it with --lock {joint} or give those links an <inertial>"
+            )
+    for mimic, target in document.mimic.items():
+        if mimic in model.names:
+            warnings.warn(
+                PdgWarning(
+                    f"joint '{mimic}' mimics '{target}' in the URDF; pdg_pin ignores the coupling and "
+                    f"tunes it as an independent actuated joint (leave it out with --lock {mimic})"
+                ),
+                stacklevel=2,
+            )
     neutral = pin.neutral(model)
     lower = np.full(model.nv, -np.inf)
     upper = np.full(model.nv, np.inf)
@@ -250,6 +267,20 @@ def load_robot(
         if kind != "continuous":
             iq, iv = model.idx_qs[j], model.idx_vs[j]
             lower[iv], upper[iv] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+        if kind == "revolute" and lower[iv] == upper[iv]:
+            # lower = upper (0 = 0, the URDF default) is a placeholder for "no limits"
+            # (example-robot-data's double_pendulum): sampling one point would give
+            # silently wrong bounds, so take the full turn and say so.
+            warnings.warn(
+                PdgWarning(
+                    f"revolute joint '{model.names[j]}' has no range (lower = upper = {lower[iv]:g}); "
+                    "treating it as a full turn [-pi, pi]: give its real <limit lower upper> or make "
+                    'it type="continuous"'
+                ),
+                stacklevel=2,
+            )
+            lower[iv], upper[iv] = -math.pi, math.pi
+            model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = -math.pi, math.pi
     for j, kind in enumerate(joint_types, start=1):
         if kind == "prismatic" and not (np.isfinite(lower[model.idx_vs[j]]) and np.isfinite(upper[model.idx_vs[j]])):
             raise ModelError(
@@ -257,11 +288,11 @@ def load_robot(
                 "add <limit lower=... upper=...> to the URDF or lock it with --lock"
             )
     return Robot(
-        name=name or document.name,
+        name=robot_name,
         model=model,
         data=model.createData(),
         urdf=document,
-        package_dirs=tuple(dirs) + tuple(package_dirs),
+        package_dirs=dirs,
         locked=locked,
         joint_names=tuple(model.names[1:]),
         joint_types=joint_types,

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from .bounds import DynamicsBounds, compute_bounds
 from .exceptions import InputError, PdgWarning, TuningError
+from .validation import finite_number, positive_vector
 
 #: Method 4's alpha in the paper (Sections IV-A and IV-B).
 DEFAULT_ALPHA = 1.2
@@ -237,9 +238,9 @@ def tune(
         raise InputError(f"unknown method {method!r}; choose 1, 2, 3 or 4 (Table 2)")
     rule = _RULES[method]
     given = _given_gain(robot, method, rule, kp, kd)
-    for value, what in ((alpha, "alpha"), (min_bandwidth, "min_bandwidth"), (floor_damping, "floor_damping")):
-        if not math.isfinite(value):
-            raise InputError(f"{what} must be a finite number, got {value}")
+    alpha = finite_number(alpha, "alpha")
+    min_bandwidth = finite_number(min_bandwidth, "min_bandwidth")
+    floor_damping = finite_number(floor_damping, "floor_damping")
     if alpha <= 0:
         raise InputError(f"alpha must be > 0 (Method 4 asks for alpha > 1), got {alpha}")
     if min_bandwidth < 0 or floor_damping <= 0:
@@ -296,10 +297,7 @@ def _given_gain(robot, method: int, rule: _Rule, kp, kd) -> NDArray | None:
             f"Method {method} needs {rule.given}: pass --{rule.given} with {robot.n} values, "
             f"e.g. --{rule.given} {example}"
         )
-    array = robot.vector(value, f"--{rule.given}")
-    if np.any(array <= 0):
-        raise InputError(f"--{rule.given} must be positive, got {array.tolist()}")
-    return array
+    return positive_vector(robot, value, f"--{rule.given}")
 
 
 def _apply_floor(

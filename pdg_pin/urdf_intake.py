@@ -1,29 +1,103 @@
 """Reading URDF text safely: the single door through which every model enters.
 
 Every loader (shipped names, example-robot-data names, user paths) goes through
-:func:`read_urdf`: the text is size-checked, parsed by a hardened XML parser
-(``defusedxml``: no DTD, no entities, no network) and checked for the structure that
-Pinocchio needs, *before* Pinocchio or any other tool sees it. Errors name the offending
-element and the fix.
+:func:`read_urdf` (or :func:`parse_urdf` for text), then :func:`build_model`:
+
+1. the text is size-checked and parsed by a hardened XML parser (``defusedxml``: a
+   ``<!DOCTYPE>`` of any kind, entities and external references are refused, so no
+   entity is ever expanded and its target never read);
+2. the model is checked for what Pinocchio needs and what it would get silently wrong
+   (see :func:`parse_urdf` for the list), each message naming the offending element;
+3. visuals and collisions whose mesh file does not exist are dropped with a
+   :class:`PdgWarning` (they do not enter the dynamics);
+4. only then does Pinocchio's URDF parser see the (cleaned) text, with the C++
+   parser's own diagnostics captured and turned into :class:`UrdfError`.
+
+What Pinocchio 4.1 does on its own with bad input (why step 2 exists): it *segfaults*
+on a 5000-link chain (recursion in the parser; 3000 links still load); it silently
+accepts negative masses, non positive-definite inertias, a zero-length axis (a
+``RevoluteUnaligned`` joint with a NaN motion), ``lower > upper`` and mimic joints
+(ignored); a mass it cannot read (``heavy``, ``0.5kg``, ``1e400``, ``nan``) becomes 0
+after a message on the C stderr; entities are left unexpanded; most other errors give
+only "The XML stream does not contain a valid URDF model.", and a cycle gives the
+misleading "Model does not have any body named ...".
+
+Unknown elements (``<gazebo>``, ``<transmission>``, loop-closure extensions) are
+ignored, as other URDF tools do.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
+import tempfile
+import warnings
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .exceptions import UrdfError
+import numpy as np
 
-#: Largest URDF accepted [bytes]. Real arm descriptions are well below 1 MB; the cap
-#: keeps a hostile or wrong file from exhausting memory.
+from .exceptions import PdgWarning, UrdfError
+
+if TYPE_CHECKING:  # pinocchio is imported lazily by build_model
+    import pinocchio as pin
+
+#: Largest URDF accepted [bytes]. Real arm descriptions are well below 1 MB (the
+#: largest of example-robot-data, tiago_dual, is 0.3 MB); the cap keeps a hostile or
+#: wrong file (a 50 MB mesh dump) from exhausting memory.
 MAX_URDF_BYTES = 20_000_000
 
-#: Largest number of links accepted: far above any arm, far below what stalls parsing.
+#: Largest number of links accepted: far above any arm (example-robot-data's largest
+#: has 130), far below what breaks Pinocchio 4.1's parser (a 5000-link chain
+#: segfaults it with the default 8 MB stack; 3000 links still load).
 MAX_LINKS = 2_000
 
-_JOINT_TYPES = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+#: Joint types pdg_pin tunes (one actuated coordinate each).
+MOVING_JOINT_TYPES = ("revolute", "continuous", "prismatic")
+#: Joint types that need a <limit> element (URDF specification).
+_LIMITED_TYPES = ("revolute", "prismatic")
+
+#: A decimal number as C++ ``std::stod`` (urdfdom) and Python both read it. Python's
+#: ``float`` alone would also take ``1_000``, ``infinity`` or surrounding blanks.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
+
+#: Numeric attributes of the URDF specification: element tag -> attribute -> number
+#: of components. Checked everywhere below <link>, <joint> and <material>.
+_NUMERIC: dict[str, dict[str, int]] = {
+    "origin": {"xyz": 3, "rpy": 3},
+    "axis": {"xyz": 3},
+    "mass": {"value": 1},
+    "inertia": dict.fromkeys(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), 1),
+    "limit": dict.fromkeys(("lower", "upper", "effort", "velocity"), 1),
+    "dynamics": dict.fromkeys(("damping", "friction"), 1),
+    "safety_controller": dict.fromkeys(("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"), 1),
+    "calibration": dict.fromkeys(("rising", "falling", "reference_position"), 1),
+    "mimic": dict.fromkeys(("multiplier", "offset"), 1),
+    "color": {"rgba": 4},
+    "box": {"size": 3},
+    "cylinder": dict.fromkeys(("radius", "length"), 1),
+    "capsule": dict.fromkeys(("radius", "length"), 1),
+    "sphere": {"radius": 1},
+    "mesh": {"scale": 3},
+}
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+#: Relative slack of the inertia checks (positive semi-definite, triangle inequality),
+#: as a fraction of the trace: CAD exports round to ~6 significant digits, and a thin
+#: rod sits exactly on the triangle inequality (I_x ~ 0, I_y = I_z), so rounding alone
+#: can break it by ~1e-5 of the trace. Real errors are of order 1.
+_INERTIA_RTOL = 1e-4
+#: An axis shorter than this is zero-length (Pinocchio normalises the axis).
+_MIN_AXIS_NORM = 1e-9
+#: Missing meshes listed by name in the warning (the rest are counted).
+_LISTED_MESHES = 3
 
 
 @dataclass(frozen=True)
@@ -31,28 +105,45 @@ class UrdfDocument:
     """A URDF that passed the intake checks.
 
     Attributes:
-        text: the URDF XML text, as read.
-        root: the parsed ``<robot>`` element (hardened parser).
+        text: the URDF XML text to build models from: the file's text, or a
+            re-serialisation of it when visuals/collisions with missing meshes were dropped.
+        root: the parsed ``<robot>`` element (hardened parser), matching ``text``.
         path: the file it came from, or None for text given directly.
         name: the ``<robot name=...>`` attribute.
+        mimic: mimic joint name -> name of the joint it mimics (Pinocchio ignores
+            the coupling; :func:`pdg_pin.robot.load_robot` warns).
+        massless_joints: moving joints that move no mass at all (every link after them
+            is massless): their inertia is zero, so :func:`pdg_pin.robot.load_robot`
+            refuses them unless they are locked.
+        missing_meshes: mesh file names that were not found (their visuals dropped).
     """
 
     text: str
     root: ET.Element
     path: Path | None
     name: str
+    mimic: dict[str, str] = field(default_factory=dict)
+    massless_joints: tuple[str, ...] = ()
+    missing_meshes: tuple[str, ...] = ()
 
 
-def read_urdf(path: str | Path) -> UrdfDocument:
-    """Read and check a URDF file.
+def read_urdf(path: str | Path, *, package_dirs: Sequence[str | os.PathLike[str]] = ()) -> UrdfDocument:
+    """Read and check a URDF file (see :func:`parse_urdf`).
+
+    Args:
+        path: the ``.urdf`` file.
+        package_dirs: directories where ``package://`` mesh URIs are resolved (each
+            holds package folders); the URDF's own directory is always searched.
 
     Raises:
-        UrdfError: the file is missing, too large, not well-formed, hostile (DTD or
-            entities) or not a valid robot description.
+        UrdfError: the file is missing, too large, unreadable, not well-formed, hostile
+            (DTD or entities) or not a valid robot description.
     """
     path = Path(path)
+    if path.is_dir():
+        raise UrdfError(f"'{path}' is a directory; give the path of a .urdf file")
     if not path.is_file():
-        raise UrdfError(f"URDF file '{path}' does not exist; check the path")
+        raise UrdfError(f"URDF file '{path}' does not exist (or is not a regular file); check the path")
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise UrdfError(
@@ -60,20 +151,57 @@ def read_urdf(path: str | Path) -> UrdfDocument:
             "limit; is it really a robot description?"
         )
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise UrdfError(f"URDF file '{path}' is not UTF-8 text ({exc.reason})") from None
-    return parse_urdf(text, path=path)
+        raise UrdfError(f"URDF file '{path}' is not UTF-8 text ({exc.reason}); save it as UTF-8") from None
+    except OSError as exc:
+        raise UrdfError(f"cannot read URDF file '{path}': {exc.strerror}") from None
+    return parse_urdf(text, path=path, package_dirs=package_dirs)
 
 
-def parse_urdf(text: str, *, path: Path | None = None) -> UrdfDocument:
-    """Check URDF text (see :func:`read_urdf`); ``path`` only names it in messages."""
+def parse_urdf(
+    text: str,
+    *,
+    path: Path | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+) -> UrdfDocument:
+    """Check URDF text; ``path`` names it in messages and anchors relative mesh paths.
+
+    Refused (:class:`UrdfError`, naming the element): a DTD, entities or external
+    references; XML that is not well-formed or truncated; a root other than
+    ``<robot>``; no link; more than :data:`MAX_LINKS` links; unnamed or duplicate links
+    and joints; joints without type, of an unknown type, or floating/planar (pdg_pin
+    tunes fixed-base arms); a joint referring to a missing link, to its own child, a
+    link with two parents, several roots, a cycle; a numeric attribute that is not a
+    number, not finite or has the wrong number of components; an ``<inertial>``
+    without ``<mass value>`` or ``<inertia>``; a negative mass; an inertia given to a
+    zero mass; an inertia that is not positive semi-definite or breaks the triangle
+    inequality; a zero-length axis; a revolute/prismatic joint without
+    ``<limit effort velocity>``, with ``lower > upper``, a negative effort or
+    velocity, a prismatic joint with no range; an inertia
+    that is not positive semi-definite on a link that moves (it would make M(q)
+    indefinite).
+
+    Warned: an inertia breaking the triangle inequality (M(q) stays positive definite;
+    published models such as example-robot-data's allegro hands have it), a
+    non-positive-semi-definite inertia on a link welded to the base (it does not enter
+    M(q)), a mimic of a missing joint (ignored), a visual or collision whose mesh
+    file does not exist (dropped).
+
+    Accepted: a link without ``<inertial>`` or with zero mass and zero inertia (a
+    massless frame, as UR's ``tool0``); a positive mass with zero inertia (a point
+    mass, as the paper's arms); unknown elements anywhere (``<gazebo>``, extensions).
+    Recorded for :func:`pdg_pin.robot.load_robot`: mimic joints (tuned as independent
+    joints, with a warning) and moving joints that move no mass (refused unless locked).
+    """
     import defusedxml.ElementTree as DET
     from defusedxml import DefusedXmlException
 
     where = f"URDF '{path}'" if path else "URDF text"
     if len(text) > MAX_URDF_BYTES:
-        raise UrdfError(f"{where} is above the {MAX_URDF_BYTES / 1e6:.0f} MB limit")
+        raise UrdfError(f"{where} is above the {MAX_URDF_BYTES / 1e6:.0f} MB limit; is it really a robot description?")
+    if not text.strip():
+        raise UrdfError(f"{where} is empty; give a URDF robot description")
     try:
         root = DET.fromstring(text, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except DefusedXmlException:
@@ -82,85 +210,432 @@ def parse_urdf(text: str, *, path: Path | None = None) -> UrdfDocument:
             "remove the <!DOCTYPE ...> block"
         ) from None
     except ET.ParseError as exc:
-        raise UrdfError(f"{where} is not well-formed XML ({exc}); fix or regenerate the file") from None
+        raise UrdfError(
+            f"{where} is not well-formed XML ({exc}); is it truncated? fix or regenerate the file"
+        ) from None
     if root.tag != "robot":
-        raise UrdfError(f"{where} has root element <{root.tag}>, expected <robot>")
+        raise UrdfError(f"{where} has root element <{_short(root.tag)}>, expected <robot>: is it a URDF?")
     name = root.get("name") or (path.stem if path else "robot")
-    _check_structure(root, where)
-    return UrdfDocument(text=text, root=root, path=path, name=name)
+    links = _check_links(root, where)
+    tree = _check_joints(root, where, links)
+    _check_tree(where, links, tree)
+    joint_type = {j.get("name"): j.get("type") for j in root.findall("joint")}
+    moving = _moving_links(links, tree, joint_type)
+    for link_name, element in links.items():
+        _check_inertial(element, f"link '{_short(link_name)}'", moving=link_name in moving)
+    mimic = _check_mimic(root)
+    massless = _massless_joints(root, links, tree)
+    base = path.parent if path is not None else Path.cwd()
+    missing = _drop_missing_meshes(root, base, package_dirs)
+    if missing:
+        listed = ", ".join(f"'{m}'" for m in missing[:_LISTED_MESHES])
+        more = f" and {len(missing) - _LISTED_MESHES} more" if len(missing) > _LISTED_MESHES else ""
+        warnings.warn(
+            PdgWarning(
+                f"{where}: mesh file(s) {listed}{more} not found; going on without those visuals "
+                "(the dynamics do not use them); check the filename: relative paths start at the URDF's folder, "
+                "package:// URIs are searched there and in ROS_PACKAGE_PATH"
+            ),
+            stacklevel=3,
+        )
+        text = ET.tostring(root, encoding="unicode")
+    return UrdfDocument(
+        text=text,
+        root=root,
+        path=path,
+        name=name,
+        mimic=mimic,
+        massless_joints=massless,
+        missing_meshes=tuple(missing),
+    )
 
 
-def _check_structure(root: ET.Element, where: str) -> None:
-    """Links, joints and the tree they form: the checks every later stage relies on."""
-    links = [link.get("name") for link in root.findall("link")]
-    if not links:
+# ----------------------------------------------------------------------------- checks
+
+
+def _short(tag: str, limit: int = 40) -> str:
+    """A tag or value from the file, shortened for a one-line message."""
+    return tag if len(tag) <= limit else tag[:limit] + "..."
+
+
+def _check_links(root: ET.Element, where: str) -> dict[str, ET.Element]:
+    """Unique, named links with valid numbers and inertials; name -> element."""
+    elements = root.findall("link")
+    if not elements:
         raise UrdfError(f"{where} has no <link>; a robot needs at least one")
-    if len(links) > MAX_LINKS:
-        raise UrdfError(f"{where} has {len(links)} links, above the limit of {MAX_LINKS}")
-    seen: set[str] = set()
-    for name in links:
+    if len(elements) > MAX_LINKS:
+        raise UrdfError(
+            f"{where} has {len(elements)} links, above the limit of {MAX_LINKS} "
+            "(an arm has tens); is it really one robot?"
+        )
+    links: dict[str, ET.Element] = {}
+    for element in elements:
+        name = element.get("name")
         if not name:
-            raise UrdfError(f"{where} has a <link> without a name attribute")
-        if name in seen:
-            raise UrdfError(f"{where} has two links named '{name}'; link names must be unique")
-        seen.add(name)
-    parent_of: dict[str, str] = {}
-    joint_names: set[str] = set()
+            raise UrdfError(f"{where} has a <link> without a name attribute; give every link a unique name")
+        if name in links:
+            raise UrdfError(f"{where} has two links named '{_short(name)}'; link names must be unique")
+        links[name] = element
+        _check_numbers(element, f"link '{_short(name)}'")
+    for material in root.findall("material"):
+        _check_numbers(material, f"material '{_short(material.get('name') or '?')}'")
+    return links
+
+
+def _check_numbers(element: ET.Element, what: str) -> None:
+    """Every numeric attribute of the URDF specification below ``element`` is a finite
+    number with the right number of components."""
+    for child in element.iter():
+        spec = _NUMERIC.get(child.tag)
+        if spec is None:
+            continue
+        for key, size in spec.items():
+            value = child.get(key)
+            if value is None:
+                continue
+            tokens = value.split()
+            shown = _short(value)
+            if len(tokens) != size:
+                raise UrdfError(
+                    f'{what}: <{child.tag} {key}="{shown}"> needs {size} number(s), got {len(tokens)}'
+                )
+            for token in tokens:
+                if _NON_FINITE.match(token) or (_NUMBER.match(token) and not math.isfinite(float(token))):
+                    raise UrdfError(f'{what}: <{child.tag} {key}="{shown}"> is not finite; give a finite number')
+                if not _NUMBER.match(token):
+                    raise UrdfError(
+                        f'{what}: <{child.tag} {key}="{shown}"> is not a number (units and words are not allowed)'
+                    )
+
+
+def _floats(element: ET.Element, key: str, default: str) -> list[float]:
+    """Numbers of an attribute already checked by _check_numbers."""
+    return [float(t) for t in element.get(key, default).split()]
+
+
+def _moving_links(links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], joint_type: dict[str, str]) -> set[str]:
+    """Links with a moving joint between them and the root (the others are welded to it).
+
+    Linear in the number of links (each is resolved once), so a long chain stays fast.
+    """
+    moving: dict[str, bool] = {}
+    for name in links:
+        path, link = [], name
+        while link not in moving and link in tree:
+            path.append(link)
+            link = tree[link][1]
+        state = moving.get(link, False)  # a resolved link, or the root (not moving)
+        for below in reversed(path):  # from the top of the walk down to ``name``
+            state = state or joint_type[tree[below][0]] != "fixed"
+            moving[below] = state
+    return {name for name, flag in moving.items() if flag}
+
+
+def _check_inertial(link: ET.Element, what: str, *, moving: bool) -> None:
+    """Mass and rotational inertia of a link (see parse_urdf for the policy).
+
+    A link welded to the base (``moving=False``) does not enter M(q): an impossible
+    inertia there is only warned about.
+    """
+    inertial = link.find("inertial")
+    if inertial is None:
+        return  # a massless frame: Pinocchio gives it zero inertia
+    mass_element = inertial.find("mass")
+    if mass_element is None or mass_element.get("value") is None:
+        raise UrdfError(
+            f'{what}: <inertial> has no <mass value="...">; give the mass in kg or remove the '
+            "<inertial> of a massless frame"
+        )
+    mass = float(mass_element.get("value"))
+    inertia = inertial.find("inertia")
+    if inertia is None or any(inertia.get(k) is None for k in _INERTIA_KEYS):
+        raise UrdfError(
+            f"{what}: <inertial> needs <inertia ixx ixy ixz iyy iyz izz> (all six, kg m^2; "
+            'all "0" for a point mass)'
+        )
+    ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k)) for k in _INERTIA_KEYS)
+    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if mass < 0:
+        raise UrdfError(f"{what}: <mass value=\"{mass:g}\"> is negative; masses are in kg and positive")
+    if mass == 0:
+        if np.any(matrix != 0):
+            raise UrdfError(
+                f"{what}: <mass value=\"0\"> with a non-zero <inertia>; give the mass in kg, or zero "
+                "inertia (or no <inertial>) for a massless frame"
+            )
+        return
+    moments = np.linalg.eigvalsh(matrix)  # principal moments, ascending
+    slack = _INERTIA_RTOL * max(float(np.trace(matrix)), 0.0)
+    shown = ", ".join(f"{m:.4g}" for m in moments)
+    if moments[0] < -slack:
+        message = f"{what}: <inertia> is not positive semi-definite (principal moments {shown} kg m^2)"
+        if moving:
+            raise UrdfError(f"{message}; M(q) would not be positive definite: check the signs and the units")
+        warnings.warn(PdgWarning(f"{message}; it is welded to the base, so the tuning does not use it"), stacklevel=4)
+    elif moments[0] + moments[1] < moments[2] - slack:
+        # M(q) stays positive definite, so the bounds are computable, but no rigid body
+        # has this inertia: usually a CAD export error. Published models have it
+        # (example-robot-data's allegro hands), so it is a warning, not a refusal.
+        warnings.warn(
+            PdgWarning(
+                f"{what}: <inertia> breaks the triangle inequality (principal moments {shown} kg m^2: "
+                f"{moments[0]:.4g} + {moments[1]:.4g} < {moments[2]:.4g}); no rigid body has it; "
+                "tuning with it as given: check the values (about the centre of mass, in the <inertial> frame)"
+            ),
+            stacklevel=4,
+        )
+
+
+def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) -> dict[str, tuple[str, str]]:
+    """Joint names, types, ends, numbers, axes and limits; child link -> (joint, parent)."""
+    tree: dict[str, tuple[str, str]] = {}
+    names: set[str] = set()
     for joint in root.findall("joint"):
         jname = joint.get("name")
         if not jname:
-            raise UrdfError(f"{where} has a <joint> without a name attribute")
-        if jname in joint_names:
-            raise UrdfError(f"{where} has two joints named '{jname}'; joint names must be unique")
-        joint_names.add(jname)
+            raise UrdfError(f"{where} has a <joint> without a name attribute; give every joint a unique name")
+        what = f"joint '{_short(jname)}'"
+        if jname in names:
+            raise UrdfError(f"{where} has two joints named '{_short(jname)}'; joint names must be unique")
+        names.add(jname)
         jtype = joint.get("type")
-        if jtype not in _JOINT_TYPES:
+        if jtype is None:
+            raise UrdfError(f"{what} has no type; add type=\"revolute\" (or continuous, prismatic, fixed)")
+        if jtype not in JOINT_TYPES:
+            raise UrdfError(f"{what} has unknown type '{_short(jtype)}'; use revolute, continuous, prismatic or fixed")
+        if jtype in ("floating", "planar"):
             raise UrdfError(
-                f"joint '{jname}' has unknown type '{jtype}'; use one of {sorted(_JOINT_TYPES)}"
+                f"{what} is {jtype}: pdg_pin tunes fixed-base arms; bolt the arm to its base by making "
+                f'it type="fixed" (or remove it and its world link)'
             )
         ends = {}
         for end in ("parent", "child"):
             element = joint.find(end)
             link = element.get("link") if element is not None else None
             if link is None:
-                raise UrdfError(f"joint '{jname}' has no <{end} link=...>")
-            if link not in seen:
-                raise UrdfError(f"joint '{jname}' refers to {end} link '{link}', which does not exist")
+                raise UrdfError(f'{what} has no <{end} link="...">; name the {end} link')
+            if link not in links:
+                raise UrdfError(
+                    f"{what} refers to {end} link '{_short(link)}', which does not exist; check the spelling"
+                )
             ends[end] = link
-        if ends["child"] in parent_of:
+        if ends["parent"] == ends["child"]:
+            raise UrdfError(f"{what} connects link '{_short(ends['child'])}' to itself")
+        if ends["child"] in tree:
             raise UrdfError(
-                f"link '{ends['child']}' is the child of two joints; a URDF must be a tree "
-                "(declare loop closures with the pdg_pin extension instead)"
+                f"link '{_short(ends['child'])}' is the child of two joints ('{tree[ends['child']][0]}' and "
+                f"'{_short(jname)}'); a URDF must be a tree (declare loop closures with the pdg_pin extension)"
             )
-        parent_of[ends["child"]] = ends["parent"]
-        _check_numbers(joint, f"joint '{jname}'")
-    roots = [name for name in links if name not in parent_of]
-    if len(roots) != 1:
+        tree[ends["child"]] = (jname, ends["parent"])
+        _check_numbers(joint, what)
+        if jtype in MOVING_JOINT_TYPES:
+            _check_axis_and_limits(joint, what, jtype)
+    return tree
+
+
+def _check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
+    axis = joint.find("axis")
+    if axis is not None and math.hypot(*_floats(axis, "xyz", "1 0 0")) < _MIN_AXIS_NORM:
+        raise UrdfError(f'{what} has a zero-length <axis xyz="{axis.get("xyz")}">; give its direction, e.g. "0 0 1"')
+    limit = joint.find("limit")
+    if jtype not in _LIMITED_TYPES:
+        return
+    if limit is None or limit.get("effort") is None or limit.get("velocity") is None:
         raise UrdfError(
-            f"{where} has {len(roots)} root links ({', '.join(roots[:5]) or 'none: a cycle'}); "
-            "connect them into one tree"
+            f'{what} is {jtype} and needs <limit lower="..." upper="..." effort="..." velocity="...">; '
+            + ('use type="continuous" for a joint without position limits' if jtype == "revolute" else "add it")
         )
-    for name in links:  # walking up from every link must reach the root
-        steps, link = 0, name
-        while link in parent_of:
-            link = parent_of[link]
-            steps += 1
-            if steps > len(links):
-                raise UrdfError(f"{where} has a cycle through link '{name}'; a URDF must be a tree")
+    lower, upper = _floats(limit, "lower", "0")[0], _floats(limit, "upper", "0")[0]
+    if lower > upper:
+        raise UrdfError(f"{what} has lower limit {lower:g} > upper limit {upper:g}; swap them")
+    if jtype == "prismatic" and lower == upper:
+        raise UrdfError(
+            f'{what} is prismatic with no range (lower = upper = {lower:g}); add <limit lower=... upper=...> '
+            'or make it type="fixed"'
+        )
+    for key in ("effort", "velocity"):
+        value = _floats(limit, key, "0")[0]
+        if value < 0:
+            raise UrdfError(f'{what} has a negative <limit {key}="{value:g}">; limits are magnitudes')
+
+
+def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[str, str]]) -> None:
+    """One root, every link reachable from it (no cycle, no second tree)."""
+    roots = [name for name in links if name not in tree]
+    if not roots:
+        raise UrdfError(f"{where} has no root link (every link has a parent): the joints form a cycle")
+    if len(roots) > 1:
+        listed = ", ".join(f"'{_short(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
+        raise UrdfError(
+            f"{where} has {len(roots)} root links ({listed}); connect them into one tree with joints"
+        )
+    children: dict[str, list[str]] = {}
+    for child, (_, parent) in tree.items():
+        children.setdefault(parent, []).append(child)
+    reached, stack = {roots[0]}, [roots[0]]
+    while stack:  # iterative: a deep chain must not exhaust the Python stack
+        for child in children.get(stack.pop(), ()):
+            reached.add(child)
+            stack.append(child)
+    if len(reached) != len(links):
+        looped = next(name for name in links if name not in reached)
+        raise UrdfError(f"{where} has a cycle through link '{_short(looped)}'; a URDF must be a tree")
+
+
+def _check_mimic(root: ET.Element) -> dict[str, str]:
+    """Mimic joint -> the joint it mimics; a mimic of a missing joint is warned about.
+
+    pdg_pin ignores mimic couplings (as Pinocchio does by default), so a broken
+    reference changes nothing; example-robot-data's alex_psyonic_hands has some.
+    """
+    joints = {j.get("name") for j in root.findall("joint")}
+    mimic = {}
+    for joint in root.findall("joint"):
+        element = joint.find("mimic")
+        if element is None:
+            continue
+        target = element.get("joint")
+        if target is None or target not in joints:
+            warnings.warn(
+                PdgWarning(
+                    f"joint '{_short(joint.get('name'))}' mimics joint '{_short(str(target))}', which does "
+                    "not exist; ignoring that <mimic>"
+                ),
+                stacklevel=4,
+            )
+            continue
+        mimic[joint.get("name")] = target
+    return mimic
+
+
+def _massless_joints(
+    root: ET.Element, links: dict[str, ET.Element], tree: dict[str, tuple[str, str]]
+) -> tuple[str, ...]:
+    """Moving joints after which every link is massless (their row of M(q) is zero)."""
+    carries = set()  # links whose subtree (themselves included) has mass
+    for name, element in links.items():
+        value = element.find("inertial/mass")
+        link = name
+        if value is None or float(value.get("value")) <= 0:
+            continue
+        while link not in carries:
+            carries.add(link)
+            if link not in tree:
+                break
+            link = tree[link][1]
+    return tuple(
+        joint.get("name")
+        for joint in root.findall("joint")
+        if joint.get("type") in MOVING_JOINT_TYPES and joint.find("child").get("link") not in carries
+    )
+
+
+# ----------------------------------------------------------------------------- meshes
+
+
+def resolve_mesh(
+    filename: str, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]] = ()
+) -> Path | None:
+    """The file a URDF mesh URI names, or None when it does not exist.
+
+    ``package://pkg/rest`` is looked for as ``<dir>/pkg/rest`` (and ``<dir>/rest`` when
+    ``<dir>`` is the package itself) in ``package_dirs``, then ``ROS_PACKAGE_PATH``;
+    ``file://`` and absolute paths are taken as they are; relative paths are relative to
+    ``base_dir`` (the URDF's directory).
+    """
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://") :].partition("/")
+        search = [Path(d) for d in package_dirs] + [base_dir]
+        search += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        for directory in search:
+            for candidate in (directory / package / rest, directory / rest if directory.name == package else None):
+                if candidate is not None and candidate.is_file():
+                    return candidate
+        return None
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    elif "://" in filename:
+        return None  # model://, http://: nothing pdg_pin can open
+    candidate = Path(filename) if os.path.isabs(filename) else base_dir / filename
+    return candidate if candidate.is_file() else None
+
+
+def _drop_missing_meshes(
+    root: ET.Element, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]]
+) -> list[str]:
+    """Remove <visual>/<collision> elements whose mesh does not exist; their file names."""
+    missing = []
     for link in root.findall("link"):
-        _check_numbers(link, f"link '{link.get('name')}'")
+        for kind in ("visual", "collision"):
+            for element in link.findall(kind):
+                mesh = element.find("geometry/mesh")
+                if mesh is None:
+                    continue
+                filename = mesh.get("filename", "")
+                if not filename or resolve_mesh(filename, base_dir, package_dirs) is None:
+                    missing.append(_short(filename or "(no filename)", 80))
+                    link.remove(element)
+    return missing
 
 
-def _check_numbers(element: ET.Element, what: str) -> None:
-    """Every numeric attribute below ``element`` must be finite."""
-    for child in element.iter():
-        for key, value in child.attrib.items():
-            if key in ("name", "link", "filename", "type", "joint"):
-                continue
-            for token in value.split():
-                try:
-                    number = float(token)
-                except ValueError:
-                    continue  # names, colours given as words, ...
-                if not math.isfinite(number):
-                    raise UrdfError(f"{what} has a non-finite value {key}=\"{value}\" in <{child.tag}>")
+# ----------------------------------------------------------------------------- Pinocchio
+
+
+@contextmanager
+def _captured_stderr_fd() -> Iterator[list[str]]:
+    """Capture what C/C++ code writes to file descriptor 2 (urdfdom's diagnostics).
+
+    Yields a list that holds the captured text once the block exits.
+    """
+    import sys
+
+    sys.stderr.flush()
+    out: list[str] = []
+    try:
+        saved = os.dup(2)
+    except OSError:  # no fd 2 (embedded interpreter): nothing to capture
+        yield out
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            out.append(sink.read().decode("utf-8", errors="replace"))
+
+
+#: urdfdom messages quoted in an error: the first names the fault, the second
+#: usually the element it was in ("Could not parse visual element for Link [x]").
+_QUOTED_DIAGNOSTICS = 2
+
+
+def _first_error(diagnostics: str) -> str | None:
+    """urdfdom's first ``Error:`` messages, on one line, without their source location."""
+    found = re.findall(r"Error:\s*(.*?)\s*(?:at line \d+ in \S+|(?=Error:)|\Z)", diagnostics, re.DOTALL)
+    messages = [" ".join(m.split()) for m in found if m.strip()][:_QUOTED_DIAGNOSTICS]
+    return "; ".join(messages)[:300] if messages else None
+
+
+def build_model(document: UrdfDocument) -> "pin.Model":
+    """Pinocchio model of a checked URDF document.
+
+    Pinocchio's URDF parser (urdfdom) prints its diagnostics on the C stderr and may
+    still return a model (e.g. with a mass it could not read set to 0). Both its
+    exceptions and any diagnostic it prints become a :class:`UrdfError`.
+    """
+    import pinocchio as pin
+
+    where = f"'{document.path}'" if document.path else "the URDF text"
+    with _captured_stderr_fd() as captured:
+        try:
+            model = pin.buildModelFromXML(document.text)
+            failure = None
+        except (RuntimeError, ValueError) as exc:
+            model, failure = None, (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    diagnostic = _first_error(captured[0] if captured else "")
+    if model is None or diagnostic is not None:
+        raise UrdfError(f"Pinocchio cannot build a model from {where}: {diagnostic or failure}")
+    return model

@@ -1,0 +1,122 @@
+"""Checks of user-given values, shared by the library and every CLI command.
+
+Bad input fails here, at the boundary, with an :class:`InputError` that names the
+option and the fix; the numeric core then assumes valid input. Per-joint vectors are
+checked by :meth:`pdg_pin.robot.Robot.vector` (length n, finite numbers); this module
+adds what several commands need on top of it:
+
+- :func:`finite_number`, :func:`positive_number`, :func:`count`: scalars;
+- :func:`positive_vector`: gains (``--kp``, ``--kd``);
+- :func:`joint_target`: a configuration (``--qd``, ``--q0``), warned about outside the
+  joint limits;
+- :func:`time_grid`: ``--dt`` and ``--duration`` of a simulation.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import InputError, PdgWarning
+
+#: Largest number of integration steps of one simulation: 1000 s at dt = 1 ms, or 10 s
+#: at 10 us. A trajectory stores q, v and tau per step, 170 MB for a 7-DOF arm at this
+#: size, and a Python loop takes ~50 us per step (MEASURED.md): ~1 minute.
+MAX_STEPS = 1_000_000
+#: Slack on joint limits before a target is reported outside them [rad or m]: a
+#: target given as the limit itself, rounded, must not be flagged.
+_LIMIT_SLACK = 1e-9
+#: Relative slack when counting steps: 10 s / 1e-3 s is 10000.000000000002 in floating
+#: point and must give 10 000 steps, not 10 001.
+_STEP_ROUNDING = 1e-9
+
+
+def finite_number(value: object, what: str) -> float:
+    """``value`` as a float, refusing non-numbers, booleans, NaN and inf."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        try:
+            value = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise InputError(f"{what} must be a number, got {value!r}") from None
+    number = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(number):
+        raise InputError(f"{what} must be a finite number, got {number}")
+    return number
+
+
+def positive_number(value: object, what: str) -> float:
+    """A finite number > 0."""
+    number = finite_number(value, what)
+    if number <= 0:
+        raise InputError(f"{what} must be > 0, got {number:g}")
+    return number
+
+
+def count(value: object, what: str, *, low: int = 1, high: int) -> int:
+    """An integer in [low, high] (sample counts, steps): absurd values fail fast."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise InputError(f"{what} must be an integer, got {value!r}")
+    if not low <= int(value) <= high:
+        raise InputError(f"{what} must be between {low:,} and {high:,}, got {int(value):,}")
+    return int(value)
+
+
+def positive_vector(robot, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
+    """A per-joint vector of strictly positive gains, shape (n,) (e.g. ``--kp``)."""
+    array = robot.vector(values, what)
+    bad = [name for name, v in zip(robot.joint_names, array) if v <= 0]
+    if bad:
+        raise InputError(
+            f"{what} must be positive on every joint; {', '.join(bad)} got "
+            f"{', '.join(f'{v:g}' for v in array if v <= 0)}"
+        )
+    return array
+
+
+def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str = "--qd") -> NDArray[np.float64]:
+    """Joint coordinates x (n,) [rad or m] given by the user (a target ``--qd`` or a start
+    ``--q0``): length and finiteness checked, a :class:`PdgWarning` per call listing the
+    joints outside their limits (periodic joints never are)."""
+    x = robot.vector(values, what)
+    lower = np.asarray(robot.lower, float)
+    upper = np.asarray(robot.upper, float)
+    periodic = np.asarray(robot.periodic, bool)
+    outside = ~periodic & ((x < lower - _LIMIT_SLACK) | (x > upper + _LIMIT_SLACK))
+    if np.any(outside):
+        listed = ", ".join(
+            f"{robot.joint_names[i]} = {x[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
+            for i in np.flatnonzero(outside)
+        )
+        warnings.warn(
+            PdgWarning(
+                f"{what} is outside the joint limits ({listed}); the bounds were taken over the limits, "
+                "so the gains' guarantees do not cover it"
+            ),
+            stacklevel=2,
+        )
+    return x
+
+
+def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> int:
+    """Check a simulation's time step and duration [s]; return the number of steps.
+
+    Raises:
+        InputError: dt or duration not a finite positive number, dt >= duration, or
+            more than ``max_steps`` steps.
+    """
+    step = positive_number(dt, "--dt")
+    total = positive_number(duration, "--duration")
+    if step >= total:
+        raise InputError(f"--dt ({step:g} s) must be smaller than --duration ({total:g} s)")
+    steps = math.ceil(total / step * (1 - _STEP_ROUNDING))
+    if steps > max_steps:
+        raise InputError(
+            f"--duration {total:g} s at --dt {step:g} s is {steps:,} steps, above the limit of "
+            f"{max_steps:,}; raise --dt or shorten --duration"
+        )
+    return steps
