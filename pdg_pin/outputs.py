@@ -36,14 +36,30 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create directory '{target.parent}': {exc.strerror}") from None
-    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise InputError(f"cannot write in '{target.parent}': {exc.strerror}") from None
     os.close(fd)
     tmp = Path(name)
     try:
         yield tmp
+        # mkstemp makes the file private (0600); the output gets the usual permissions.
+        os.chmod(tmp, _DEFAULT_FILE_MODE & ~_umask())
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+#: Mode of a new file before the umask, as ``open()`` creates it.
+_DEFAULT_FILE_MODE = 0o666
+
+
+def _umask() -> int:
+    """The process umask (reading it means setting it: set it straight back)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write(target: str | os.PathLike[str], content: str | bytes | Callable[[Path], None]) -> Path:
