@@ -38,7 +38,9 @@ _STEP_ROUNDING = 1e-9
 
 def finite_number(value: object, what: str) -> float:
     """``value`` as a float, refusing non-numbers, booleans, NaN and inf."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{what} must be a number, got {value!r}")
+    if not isinstance(value, (numbers.Real, np.floating, np.integer)):
         try:
             value = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):

@@ -1,0 +1,119 @@
+"""Output files (pdg_pin/outputs.py): atomic, parents created, never a partial file,
+never a silently overwritten report directory."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+
+from pdg_pin import InputError
+from pdg_pin.outputs import atomic_path, atomic_write, output_dir
+
+
+class Boom(RuntimeError):
+    pass
+
+
+def _entries(directory):
+    return sorted(p.name for p in directory.iterdir())
+
+
+def test_text_bytes_and_callable_content(tmp_path):
+    assert atomic_write(tmp_path / "a.txt", "héllo").read_text(encoding="utf-8") == "héllo"
+    assert atomic_write(tmp_path / "b.bin", b"\x00\x01").read_bytes() == b"\x00\x01"
+    assert atomic_write(tmp_path / "c.txt", lambda p: p.write_text("cb")).read_text() == "cb"
+    assert _entries(tmp_path) == ["a.txt", "b.bin", "c.txt"]  # no temporary file left
+
+
+def test_parent_directories_are_created(tmp_path):
+    target = tmp_path / "deep" / "er" / "fig.png"
+    atomic_write(target, b"png")
+    assert target.read_bytes() == b"png"
+
+
+def test_failed_write_leaves_no_file(tmp_path):
+    def half_then_fail(path):
+        path.write_text("partial")
+        raise Boom("disk full")
+
+    with pytest.raises(Boom):
+        atomic_write(tmp_path / "out.json", half_then_fail)
+    assert _entries(tmp_path) == []
+
+
+def test_failed_write_keeps_the_previous_file(tmp_path):
+    target = tmp_path / "out.json"
+    target.write_text("old, complete")
+    with pytest.raises(Boom):
+        with atomic_path(target) as tmp:
+            tmp.write_text("new, half")
+            raise Boom
+    assert target.read_text() == "old, complete"
+    assert _entries(tmp_path) == ["out.json"]
+
+
+def test_interrupt_leaves_no_temporary_file(tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(tmp_path / "x.csv") as tmp:
+            tmp.write_text("1,2")
+            raise KeyboardInterrupt
+    assert _entries(tmp_path) == []
+
+
+def test_the_temporary_file_is_beside_the_target(tmp_path):
+    # os.replace is atomic only within one file system: same directory.
+    with atomic_path(tmp_path / "sub" / "x.txt") as tmp:
+        assert tmp.parent == tmp_path / "sub"
+        assert tmp.name.startswith(".x.txt.")
+        tmp.write_text("x")
+
+
+def test_output_gets_normal_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        path = atomic_write(tmp_path / "report.html", "<html/>")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644  # not mkstemp's private 0600
+
+
+def test_target_that_is_a_directory_is_refused(tmp_path):
+    (tmp_path / "fig.png").mkdir()
+    with pytest.raises(InputError, match="is a directory"):
+        atomic_write(tmp_path / "fig.png", b"")
+
+
+def test_parent_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="cannot create directory"):
+        atomic_write(tmp_path / "file" / "out.txt", "y")
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_output_dir_created_with_parents(tmp_path):
+    path = output_dir(tmp_path / "a" / "b")
+    assert path.is_dir() and _entries(path) == []
+
+
+def test_output_dir_empty_existing_is_fine(tmp_path):
+    (tmp_path / "out").mkdir()
+    assert output_dir(tmp_path / "out") == tmp_path / "out"
+
+
+def test_output_dir_non_empty_needs_force(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.png").write_bytes(b"old")
+    with pytest.raises(InputError, match="not empty.*--force"):
+        output_dir(out)
+    assert (out / "old.png").read_bytes() == b"old"  # refused: nothing touched
+    assert output_dir(out, force=True) == out
+    assert (out / "old.png").exists()  # --force allows overwriting, it does not wipe
+
+
+def test_output_dir_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "out").write_text("x")
+    with pytest.raises(InputError, match="is a file"):
+        output_dir(tmp_path / "out", force=True)
