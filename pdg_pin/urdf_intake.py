@@ -57,6 +57,16 @@ MAX_URDF_BYTES = 20_000_000
 #: segfaults it with the default 8 MB stack; 3000 links still load).
 MAX_LINKS = 2_000
 
+#: Longest chain of moving joints accepted (root to tip). Pinocchio's ``createData``
+#: grows as the cube of the depth (0.18 s at 100 joints in a chain, 3.9 s at 300,
+#: so about 20 minutes at 2000): a deeper chain would look like a hang. Serial arms
+#: have under 10, hands and humanoid arms under 30.
+MAX_CHAIN_JOINTS = 100
+#: Most moving joints accepted in all. Pinocchio's ``createData`` memory grows as the
+#: cube of their number (measured: 0.6 GB at 200 joints, 4.3 GB at 400; a MemoryError
+#: at 2000); example-robot-data's largest fixed-base model, tiago_dual, has 101.
+MAX_MOVING_JOINTS = 150
+
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 #: Joint types pdg_pin tunes (one actuated coordinate each).
 MOVING_JOINT_TYPES = ("revolute", "continuous", "prismatic")
@@ -169,7 +179,8 @@ def parse_urdf(
 
     Refused (:class:`UrdfError`, naming the element): a DTD, entities or external
     references; XML that is not well-formed or truncated; a root other than
-    ``<robot>``; no link; more than :data:`MAX_LINKS` links; unnamed or duplicate links
+    ``<robot>``; no link; more than :data:`MAX_LINKS` links, :data:`MAX_MOVING_JOINTS`
+    moving joints or a chain of more than :data:`MAX_CHAIN_JOINTS`; unnamed or duplicate links
     and joints; joints without type, of an unknown type, or floating/planar (pdg_pin
     tunes fixed-base arms); a joint referring to a missing link, to its own child, a
     link with two parents, several roots, a cycle; a numeric attribute that is not a
@@ -220,9 +231,22 @@ def parse_urdf(
     tree = _check_joints(root, where, links)
     _check_tree(where, links, tree)
     joint_type = {j.get("name"): j.get("type") for j in root.findall("joint")}
-    moving = _moving_links(links, tree, joint_type)
+    moving_joints = sum(t in MOVING_JOINT_TYPES for t in joint_type.values())
+    if moving_joints > MAX_MOVING_JOINTS:
+        raise UrdfError(
+            f"{where} has {moving_joints} moving joints, above the limit of {MAX_MOVING_JOINTS} "
+            "(an arm has tens); is it really one robot?"
+        )
+    depth = _moving_depths(links, tree, joint_type)
+    deepest = max(depth.values())
+    if deepest > MAX_CHAIN_JOINTS:
+        raise UrdfError(
+            f"{where} has a chain of {deepest} moving joints (to link "
+            f"'{_short(max(depth, key=depth.get))}'), above the limit of {MAX_CHAIN_JOINTS}; "
+            "an arm has tens: is it really one robot?"
+        )
     for link_name, element in links.items():
-        _check_inertial(element, f"link '{_short(link_name)}'", moving=link_name in moving)
+        _check_inertial(element, f"link '{_short(link_name)}'", moving=depth[link_name] > 0)
     mimic = _check_mimic(root)
     massless = _massless_joints(root, links, tree)
     base = path.parent if path is not None else Path.cwd()
@@ -313,22 +337,23 @@ def _floats(element: ET.Element, key: str, default: str) -> list[float]:
     return [float(t) for t in element.get(key, default).split()]
 
 
-def _moving_links(links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], joint_type: dict[str, str]) -> set[str]:
-    """Links with a moving joint between them and the root (the others are welded to it).
+def _moving_depths(links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], joint_type: dict[str, str]) -> dict[str, int]:
+    """Number of moving joints between each link and the root (0: welded to the root).
 
     Linear in the number of links (each is resolved once), so a long chain stays fast.
     """
-    moving: dict[str, bool] = {}
+    depth: dict[str, int] = {}
     for name in links:
         path, link = [], name
-        while link not in moving and link in tree:
+        while link not in depth and link in tree:
             path.append(link)
             link = tree[link][1]
-        state = moving.get(link, False)  # a resolved link, or the root (not moving)
+        level = depth.get(link, 0)  # a resolved link, or the root
         for below in reversed(path):  # from the top of the walk down to ``name``
-            state = state or joint_type[tree[below][0]] != "fixed"
-            moving[below] = state
-    return {name for name, flag in moving.items() if flag}
+            level += joint_type[tree[below][0]] != "fixed"
+            depth[below] = level
+        depth.setdefault(name, level)
+    return depth
 
 
 def _check_inertial(link: ET.Element, what: str, *, moving: bool) -> None:

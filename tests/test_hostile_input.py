@@ -25,7 +25,8 @@ from hypothesis import strategies as st
 from pdg_pin import PdgWarning, UrdfError, load_robot
 from pdg_pin.cli import main
 from pdg_pin.robot import shipped_models
-from pdg_pin.urdf_intake import MAX_LINKS, MAX_URDF_BYTES, parse_urdf
+from pdg_pin.bounds import MAX_JOINTS
+from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_LINKS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
 
 CORPUS = Path(__file__).parent / "corpus"
 ROOT = Path(__file__).resolve().parent.parent
@@ -212,12 +213,13 @@ def test_symlink_to_a_secret_file_is_not_echoed(tmp_path, capsys):
 # ----------------------------------------------------------------------------- resource limits
 
 
-def _chain(n: int) -> str:
-    """A planar chain of n revolute joints, each link a 0.1 kg point mass 0.1 m out."""
+def _chain(n: int, *, star: bool = False) -> str:
+    """A planar chain of n revolute joints, each link a 0.1 kg point mass 0.1 m out
+    (``star``: n joints all on the base link instead)."""
     parts = ['<robot name="chain"><link name="l0"/>']
     for i in range(1, n + 1):
         parts.append(
-            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<joint name="j{i}" type="revolute"><parent link="l{0 if star else i - 1}"/><child link="l{i}"/>'
             '<origin xyz="0 0.1 0"/><axis xyz="1 0 0"/>'
             '<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>'
             f'<link name="l{i}"><inertial><origin xyz="0 0.1 0"/><mass value="0.1"/>'
@@ -234,11 +236,30 @@ def test_ten_thousand_link_chain_is_refused_before_pinocchio(tmp_path, capsys, s
     _assert_clean_failure(code, out, err, 2, ("10001 links", f"limit of {MAX_LINKS}"))
 
 
-def test_long_chain_within_the_link_limit_is_refused_by_the_joint_limit(tmp_path, capsys, sandbox):
+def test_too_deep_chain_is_refused_before_pinocchio(tmp_path, capsys, sandbox):
+    # Pinocchio's createData grows as depth^3: a 1999-link chain would take ~20 min
+    assert MAX_CHAIN_JOINTS < MAX_MOVING_JOINTS
     path = tmp_path / "chain.urdf"
-    path.write_text(_chain(300))
+    path.write_text(_chain(MAX_CHAIN_JOINTS + 1))
     code, out, err = _run(capsys, ["bounds", str(path), "--json"])
-    _assert_clean_failure(code, out, err, 2, ("300 joints", "--lock"))
+    _assert_clean_failure(
+        code, out, err, 2, (f"chain of {MAX_CHAIN_JOINTS + 1} moving joints", f"limit of {MAX_CHAIN_JOINTS}")
+    )
+
+
+def test_too_many_joints_are_refused_before_pinocchio(tmp_path, capsys, sandbox):
+    # a star of 1998 joints: Pinocchio's createData raised MemoryError on it
+    path = tmp_path / "star.urdf"
+    path.write_text(_chain(MAX_LINKS - 2, star=True))
+    code, out, err = _run(capsys, ["bounds", str(path), "--json"])
+    _assert_clean_failure(code, out, err, 2, (f"{MAX_LINKS - 2} moving joints", f"limit of {MAX_MOVING_JOINTS}"))
+
+
+def test_arm_within_the_chain_limit_is_refused_by_the_bounds_joint_limit(tmp_path, capsys, sandbox):
+    path = tmp_path / "chain.urdf"
+    path.write_text(_chain(MAX_JOINTS + 1))
+    code, out, err = _run(capsys, ["bounds", str(path), "--json"])
+    _assert_clean_failure(code, out, err, 2, (f"{MAX_JOINTS + 1} joints", f"limit of {MAX_JOINTS}", "--lock"))
 
 
 def test_fifty_megabyte_urdf_fails_on_its_size(tmp_path, capsys, sandbox):
