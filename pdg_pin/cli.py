@@ -431,6 +431,11 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _one_line(message: object) -> str:
+    """A message on one line, whatever names from a URDF (``&#10;``) it quotes."""
+    return " ".join(str(message).splitlines())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -451,7 +456,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = _COMMANDS[args.command](args)
         for w in caught:
             if issubclass(w.category, PdgWarning):
-                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+                print(f"{PROG}: warning: {_one_line(w.message)}", file=sys.stderr)
         exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
             print(json.dumps(_jsonable(result), allow_nan=False))
@@ -459,7 +464,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PdgError as exc:
         if debug:
             raise
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)

@@ -64,6 +64,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "two_roots": (2, ("2 root links", "'orphan'")),
     "unknown_joint_type": (2, ("joint 'joint2'", "unknown type 'hinge'")),
     "joint_without_type": (2, ("joint 'joint2'", "no type")),
+    "newline_in_names": (2, ("link 'link2 pdg: error: forged second line '", "negative")),  # still one line
     # inertial
     "zero_mass": (2, ("link 'link2'", 'mass value="0"', "inertia")),
     "negative_mass": (2, ("link 'link1'", "negative")),
