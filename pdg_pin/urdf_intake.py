@@ -97,6 +97,8 @@ _NUMERIC: dict[str, dict[str, int]] = {
     "sphere": {"radius": 1},
     "mesh": {"scale": 3},
 }
+#: Elements of this namespace are xacro macros: the file needs ``xacro`` first.
+_XACRO_NAMESPACE = "{http://www.ros.org/wiki/xacro}"
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 #: Relative slack of the inertia checks (positive semi-definite, triangle inequality),
@@ -186,12 +188,10 @@ def parse_urdf(
     link with two parents, several roots, a cycle; a numeric attribute that is not a
     number, not finite or has the wrong number of components; an ``<inertial>``
     without ``<mass value>`` or ``<inertia>``; a negative mass; an inertia given to a
-    zero mass; an inertia that is not positive semi-definite or breaks the triangle
-    inequality; a zero-length axis; a revolute/prismatic joint without
-    ``<limit effort velocity>``, with ``lower > upper``, a negative effort or
-    velocity, a prismatic joint with no range; an inertia
-    that is not positive semi-definite on a link that moves (it would make M(q)
-    indefinite).
+    zero mass; an inertia that is not positive semi-definite on a link that moves (it
+    would make M(q) indefinite); a zero-length axis; a revolute/prismatic joint
+    without ``<limit effort velocity>``, with ``lower > upper``, a negative effort or
+    velocity, a prismatic joint with no range; an unexpanded xacro file.
 
     Warned: an inertia breaking the triangle inequality (M(q) stays positive definite;
     published models such as example-robot-data's allegro hands have it), a
@@ -227,6 +227,10 @@ def parse_urdf(
     if root.tag != "robot":
         raise UrdfError(f"{where} has root element <{_short(root.tag)}>, expected <robot>: is it a URDF?")
     name = root.get("name") or (path.stem if path else "robot")
+    if any(element.tag.startswith(_XACRO_NAMESPACE) for element in root.iter()):
+        raise UrdfError(
+            f"{where} is a xacro file, not plain URDF; expand it first: xacro model.urdf.xacro > model.urdf"
+        )
     links = _check_links(root, where)
     tree = _check_joints(root, where, links)
     _check_tree(where, links, tree)

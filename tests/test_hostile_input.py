@@ -51,6 +51,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "not_utf8": (2, ("not UTF-8",)),
     "wrong_root_sdf": (2, ("<sdf>", "expected <robot>")),
     "no_links": (2, ("no <link>",)),
+    "xacro_unexpanded": (2, ("xacro file", "expand it first")),
     # structure
     "duplicate_link": (2, ("two links named 'link2'",)),
     "duplicate_joint": (2, ("two joints named 'joint1'",)),
@@ -102,6 +103,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_point_mass_zero_inertia": (0, ()),
     "ok_extension_element": (0, ()),
     "ok_bom_crlf": (0, ()),
+    "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
 }
 
 #: Content of files an entity could point to; none of it may ever be printed.
