@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from typing import Any, Iterator
 
 from .exceptions import PdgError, PdgWarning
+from .validation import time_grid
 
 PROG = "pdg"
 
@@ -242,6 +243,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from .simulation import simulate
     from .tuning import tune
 
+    time_grid(args.dt, args.duration)  # fail before the bounds are computed
     robot = _load(args)
     bounds = _bounds(args, robot)
     gains = tune(
@@ -262,7 +264,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     except SimulationDiverged as exc:
         if not args.json:
             raise
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return {**result, "steps": round(exc.time / args.dt), "q_final": None, "diverged": True, "metrics": None,
                 "divergence": {"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)},
                 "_exit_code": exc.exit_code}
@@ -286,6 +288,7 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from .outputs import output_dir
     from .report import run_methods, write_report
 
+    time_grid(args.dt, args.duration)
     robot = _load(args)
     out = output_dir(args.out, force=args.force)
     bounds = _bounds(args, robot)
@@ -315,6 +318,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
     from .robot import load_robot
 
     exp = EXPERIMENTS[args.experiment]
+    time_grid(args.dt, exp.duration, names=("--dt", "the experiment's duration"))
     out = output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
     bounds = _bounds(args, robot)
@@ -454,9 +458,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
             result = _COMMANDS[args.command](args)
-        for w in caught:
-            if issubclass(w.category, PdgWarning):
-                print(f"{PROG}: warning: {_one_line(w.message)}", file=sys.stderr)
+        shown = dict.fromkeys(_one_line(w.message) for w in caught if issubclass(w.category, PdgWarning))
+        for message in shown:  # once each: compare runs four simulations of one task
+            print(f"{PROG}: warning: {message}", file=sys.stderr)
         exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
             print(json.dumps(_jsonable(result), allow_nan=False))

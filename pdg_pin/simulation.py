@@ -57,6 +57,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, PdgWarning, SimulationDiverged
+from .validation import joint_target, time_grid
 
 SCHEMES = ("semi-implicit", "rk4")
 DEFAULT_SCHEME = "semi-implicit"
@@ -228,8 +229,8 @@ def simulate(
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
     model = robot.model
-    x_d = robot.vector(qd, "qd")
-    x_0 = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
+    x_d = joint_target(robot, qd, "qd")
+    x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
     v_0 = np.zeros(robot.n) if qdot0 is None else robot.vector(qdot0, "qdot0")
     kp = robot.vector(gains.kp, "kp")
     kd = robot.vector(gains.kd, "kd")
@@ -554,12 +555,8 @@ class _BatchStepper:
 
 
 def _steps(duration: float, dt: float) -> int:
-    for value, what in ((duration, "duration"), (dt, "dt")):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise InputError(f"{what} must be a positive number of seconds, got {value!r}")
-    if dt > duration:
-        raise InputError(f"dt = {dt} s is longer than the duration {duration} s; use a smaller --dt")
-    return max(1, round(duration / dt))
+    """Number of steps (duration rounded to whole steps); see validation.time_grid."""
+    return time_grid(dt, duration, names=("dt", "duration"))
 
 
 def _is_vector_space(model: pin.Model) -> bool:

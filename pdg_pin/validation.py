@@ -31,9 +31,6 @@ MAX_STEPS = 1_000_000
 #: Slack on joint limits before a target is reported outside them [rad or m]: a
 #: target given as the limit itself, rounded, must not be flagged.
 _LIMIT_SLACK = 1e-9
-#: Relative slack when counting steps: 10 s / 1e-3 s is 10000.000000000002 in floating
-#: point and must give 10 000 steps, not 10 001.
-_STEP_ROUNDING = 1e-9
 
 
 def finite_number(value: object, what: str) -> float:
@@ -104,21 +101,32 @@ def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str
     return x
 
 
-def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> int:
-    """Check a simulation's time step and duration [s]; return the number of steps.
+def time_grid(
+    dt: object,
+    duration: object,
+    *,
+    max_steps: int = MAX_STEPS,
+    names: tuple[str, str] = ("--dt", "--duration"),
+) -> int:
+    """Check a simulation's time step and duration [s]; return the number of steps,
+    ``round(duration / dt)`` (the duration is rounded to a whole number of steps).
+
+    Args:
+        names: how the two values are called in messages (options or arguments).
 
     Raises:
         InputError: dt or duration not a finite positive number, dt >= duration, or
             more than ``max_steps`` steps.
     """
-    step = positive_number(dt, "--dt")
-    total = positive_number(duration, "--duration")
+    dt_name, duration_name = names
+    step = positive_number(dt, dt_name)
+    total = positive_number(duration, duration_name)
     if step >= total:
-        raise InputError(f"--dt ({step:g} s) must be smaller than --duration ({total:g} s)")
-    steps = math.ceil(total / step * (1 - _STEP_ROUNDING))
+        raise InputError(f"{dt_name} ({step:g} s) must be smaller than {duration_name} ({total:g} s)")
+    steps = round(total / step)
     if steps > max_steps:
         raise InputError(
-            f"--duration {total:g} s at --dt {step:g} s is {steps:,} steps, above the limit of "
-            f"{max_steps:,}; raise --dt or shorten --duration"
+            f"{duration_name} {total:g} s at {dt_name} {step:g} s is {steps:,} steps, above the limit of "
+            f"{max_steps:,}; raise {dt_name} or shorten {duration_name}"
         )
     return steps

@@ -506,3 +506,73 @@ def test_structural_mutation_never_crashes(text, tmp_path_factory, capsys):
         assert all(math.isfinite(v) for v in data["k_gi"]) and data["lambda_min"] > 0
         _accepted_model_is_physical(text, tmp)
     assert sorted(p.name for p in tmp.iterdir()) == ["mutant.urdf"]
+
+
+# ----------------------------------------------------------------------------- simulate / compare / reproduce
+
+SIM = ["simulate", "planar2", "--method", "3", "--qd", "1.0472", "0.7854", *FEW_SAMPLES]
+
+
+@pytest.mark.parametrize(
+    "extra, fragments",
+    [
+        (["--dt", "0"], ("--dt must be > 0",)),
+        (["--dt", "-0.001"], ("--dt must be > 0",)),
+        (["--dt", "nan"], ("--dt must be a finite number",)),
+        (["--duration", "inf"], ("--duration must be a finite number",)),
+        (["--dt", "20"], ("--dt (20 s) must be smaller than --duration (10 s)",)),
+        (["--dt", "1e-9"], ("10,000,000,000 steps", "above the limit")),
+        (["--q0", "0"], ("--q0 has 1 value(s)",)),
+        (["--scheme", "euler"], ("invalid choice",)),
+    ],
+)
+def test_simulate_arguments(extra, fragments, capsys, sandbox):
+    code, out, err = _run(capsys, [*SIM, *extra, "--json"])
+    _assert_clean_failure(code, out, err, 2, fragments)
+
+
+def test_simulate_target_outside_limits_warns_once(capsys, sandbox):
+    qd = ["0", "5", "-1", "0", "0", "0", "-0.5"]  # z1's joint2 is limited to [0, 2.97]
+    code, out, err = _run(capsys, ["simulate", "z1", "--method", "4", "--qd", *qd, "--duration", "0.05",
+                                   "--min-bandwidth", "0", *FEW_SAMPLES, "--json"])
+    assert code == 0, err
+    assert json.loads(out)["diverged"] is False
+    warnings_shown = [line for line in err.splitlines() if "outside the joint limits" in line]
+    assert len(warnings_shown) == 1 and "joint2 = 5 not in" in warnings_shown[0]
+
+
+def test_diverged_run_exits_1_and_leaves_no_figure(capsys, sandbox):
+    plot = sandbox / "figs" / "run.png"
+    argv = ["simulate", "planar2", "--method", "1", "--kp", "3.5", "1", "--qd", "1.0472", "0.7854",
+            "--scheme", "rk4", "--dt", "0.05", "--plot", str(plot), *FEW_SAMPLES]
+    code, out, err = _run(capsys, argv)
+    _assert_clean_failure(code, out, "\n".join(l for l in err.splitlines() if "warning" not in l), 1, ("diverged",))
+    assert not (sandbox / "figs").exists()  # not even the figure's directory
+
+
+def test_plot_into_a_file_path_is_refused(capsys, sandbox, tmp_path):
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("keep")
+    code, out, err = _run(capsys, [*SIM, "--duration", "0.1", "--plot", str(blocker / "run.png"), "--json"])
+    assert code == 2 and "cannot create directory" in err and "Traceback" not in err
+    assert blocker.read_text() == "keep"
+
+
+def test_compare_refuses_a_non_empty_out_without_force(capsys, sandbox, tmp_path):
+    out_dir = tmp_path / "report"
+    out_dir.mkdir()
+    (out_dir / "mine.txt").write_text("precious")
+    argv = ["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", "--qd", "1", "1", "--duration", "0.1",
+            "--out", str(out_dir), *FEW_SAMPLES, "--json"]
+    code, out, err = _run(capsys, argv)
+    _assert_clean_failure(code, out, err, 2, ("not empty", "--force"))
+    assert _entries(out_dir) == ["mine.txt"] and (out_dir / "mine.txt").read_text() == "precious"
+
+
+def test_reproduce_checks_dt_before_running(capsys, sandbox, tmp_path):
+    code, out, err = _run(capsys, ["reproduce", "planar2", "--dt", "0", "--out", str(tmp_path / "r"), "--json"])
+    _assert_clean_failure(code, out, err, 2, ("--dt must be > 0",))
+
+
+def _entries(directory: Path) -> list[str]:
+    return sorted(p.name for p in directory.iterdir())

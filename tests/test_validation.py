@@ -12,7 +12,7 @@ from pdg_pin import InputError, PdgWarning, load_robot
 from pdg_pin.validation import MAX_STEPS, count, finite_number, joint_target, positive_number, positive_vector, time_grid
 
 
-@pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 4), ("0.5", "2", 4)])
+@pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), ("0.5", "2", 4)])
 def test_time_grid_counts_steps(dt, duration, steps):
     assert time_grid(dt, duration) == steps
 
@@ -35,6 +35,11 @@ def test_time_grid_counts_steps(dt, duration, steps):
 def test_time_grid_refuses(dt, duration, fragment):
     with pytest.raises(InputError, match=fragment.replace("-", r"\-")):
         time_grid(dt, duration)
+
+
+def test_time_grid_names_library_arguments():
+    with pytest.raises(InputError, match=r"^dt \(1 s\) must be smaller than duration"):
+        time_grid(1.0, 0.5, names=("dt", "duration"))
 
 
 def test_time_grid_limit_is_inclusive():
