@@ -257,15 +257,23 @@ def tune(
         raise InputError(f"bounds are for {b.n} joints but {robot.name} has {robot.n}")
     kg = b.k_gi.copy() if per_joint else np.full(b.n, b.k_g)
 
-    if rule.gravity_based:
-        kp_a, kd_a = rule.derive(kg, alpha if method == 4 else 1.0)
-        kp_a, kd_a, floored, floor_note = _apply_floor(
-            kp_a, kd_a, b, min_bandwidth, floor_damping, robot.joint_names
-        )
-        extra = [floor_note]
-    else:
-        kp_a, kd_a = rule.derive(given, 1.0 if eq45 else _eq29_factor(b))
-        floored, extra = (), []
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        if rule.gravity_based:
+            kp_a, kd_a = rule.derive(kg, alpha if method == 4 else 1.0)
+            kp_a, kd_a, floored, floor_note = _apply_floor(
+                kp_a, kd_a, b, np.float64(min_bandwidth), np.float64(floor_damping), robot.joint_names
+            )
+            extra = [floor_note]
+        else:
+            kp_a, kd_a = rule.derive(given, 1.0 if eq45 else _eq29_factor(b))
+            floored, extra = (), []
+    for gain, values in (("kp", kp_a), ("kd", kd_a)):
+        bad = [name for name, v in zip(robot.joint_names, values) if not np.isfinite(v)]
+        if bad:
+            raise InputError(
+                f"{gain} overflows on joint(s) {', '.join(bad)}: the inputs are too large "
+                "(--kp/--kd, --alpha, --min-bandwidth or --floor-damping); give realistic values"
+            )
     conditions = (_positive(kp_a, kd_a), *rule.conditions(kp_a, kd_a, b, kg), *extra)
     return Gains(
         kp=kp_a,
