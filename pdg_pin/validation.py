@@ -28,6 +28,10 @@ from .exceptions import InputError, PdgWarning
 #: at 10 us. A trajectory stores q, v and tau per step, 170 MB for a 7-DOF arm at this
 #: size, and a Python loop takes ~50 us per step (MEASURED.md): ~1 minute.
 MAX_STEPS = 1_000_000
+#: Largest joint coordinate accepted in a target or start [rad or m]: 160 000 turns or
+#: 1000 km. Beyond it the error torque Kp (qd - q) overflows, and the run "diverges"
+#: with a misleading hint about dt.
+MAX_COORDINATE = 1e6
 #: Slack on joint limits before a target is reported outside them [rad or m]: a
 #: target given as the limit itself, rounded, must not be flagged.
 _LIMIT_SLACK = 1e-9
@@ -79,9 +83,16 @@ def positive_vector(robot, values: Sequence[float] | NDArray[np.float64], what: 
 
 def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str = "--qd") -> NDArray[np.float64]:
     """Joint coordinates x (n,) [rad or m] given by the user (a target ``--qd`` or a start
-    ``--q0``): length and finiteness checked, a :class:`PdgWarning` per call listing the
-    joints outside their limits (periodic joints never are)."""
+    ``--q0``): length, finiteness and magnitude (:data:`MAX_COORDINATE`) checked, a
+    :class:`PdgWarning` per call listing the joints outside their limits (periodic joints
+    never are)."""
     x = robot.vector(values, what)
+    huge = [name for name, v in zip(robot.joint_names, x) if abs(v) > MAX_COORDINATE]
+    if huge:
+        raise InputError(
+            f"{what} is absurdly large on joint(s) {', '.join(huge)} (|x| > {MAX_COORDINATE:g} rad or m); "
+            "give angles in rad and positions in m"
+        )
     lower = np.asarray(robot.lower, float)
     upper = np.asarray(robot.upper, float)
     periodic = np.asarray(robot.periodic, bool)

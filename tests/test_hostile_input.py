@@ -526,6 +526,7 @@ SIM = ["simulate", "planar2", "--method", "3", "--qd", "1.0472", "0.7854", *FEW_
         (["--dt", "20"], ("--dt (20 s) must be smaller than --duration (10 s)",)),
         (["--dt", "1e-9"], ("10,000,000,000 steps", "above the limit")),
         (["--q0", "0"], ("--q0 has 1 value(s)",)),
+        (["--q0", "1e300", "0"], ("q0 is absurdly large on joint(s) joint1",)),
         (["--scheme", "euler"], ("invalid choice",)),
     ],
 )
