@@ -198,7 +198,7 @@ def compute_bounds(
 
     Raises:
         InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed.
-        ModelError: more than MAX_JOINTS joints.
+        ModelError: more than MAX_JOINTS joints, or dynamics that are not finite.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
         raise InputError(f"samples must be an integer, got {samples!r}")
@@ -244,6 +244,11 @@ def compute_bounds(
                 if -v > value[column]:
                     value[column], where[column] = -v, x
 
+    if not np.all(np.isfinite(value)):
+        raise ModelError(
+            f"the dynamics of {getattr(robot, 'name', 'the robot')} are not finite over the joint range "
+            "(huge lengths, masses or inertias?); check the URDF's values and units (m, kg, kg m^2)"
+        )
     grav = value[objectives.grav].reshape(n, n)
     grav_where = where[objectives.grav].reshape(n, n, n)
     j_star = np.argmax(grav, axis=1)

@@ -108,6 +108,10 @@ _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _INERTIA_RTOL = 1e-4
 #: An axis shorter than this is zero-length (Pinocchio normalises the axis).
 _MIN_AXIS_NORM = 1e-9
+#: An offset longer than this [m] in a joint or inertial <origin> is suspicious: the
+#: largest arms reach a few metres (example-robot-data's longest offset is 1.6 m), and
+#: a URDF written in millimetres has offsets of hundreds.
+_SUSPICIOUS_LENGTH = 50.0
 #: Missing meshes listed by name in the warning (the rest are counted).
 _LISTED_MESHES = 3
 
@@ -251,6 +255,7 @@ def parse_urdf(
         )
     for link_name, element in links.items():
         _check_inertial(element, f"link '{_short(link_name)}'", moving=depth[link_name] > 0)
+    _warn_long_offsets(root, where)
     mimic = _check_mimic(root)
     massless = _massless_joints(root, links, tree)
     base = path.parent if path is not None else Path.cwd()
@@ -509,6 +514,28 @@ def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[
     if len(reached) != len(links):
         looped = next(name for name in links if name not in reached)
         raise UrdfError(f"{where} has a cycle through link '{_short(looped)}'; a URDF must be a tree")
+
+
+def _warn_long_offsets(root: ET.Element, where: str) -> None:
+    """Warn once when a joint or centre-of-mass offset is implausibly long (units?)."""
+    for element, what in [(j, f"joint '{_short(j.get('name'))}'") for j in root.findall("joint")] + [
+        (i, f"link '{_short(link.get('name'))}' <inertial>")
+        for link in root.findall("link")
+        for i in link.findall("inertial")
+    ]:
+        origin = element.find("origin")
+        if origin is None:
+            continue
+        length = math.hypot(*_floats(origin, "xyz", "0 0 0"))
+        if length > _SUSPICIOUS_LENGTH:
+            warnings.warn(
+                PdgWarning(
+                    f"{where}: {what} has an <origin> offset of {length:g} m; URDF lengths are in metres: "
+                    "is the file in millimetres?"
+                ),
+                stacklevel=4,
+            )
+            return
 
 
 def _check_mimic(root: ET.Element) -> dict[str, str]:

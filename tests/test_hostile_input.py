@@ -92,6 +92,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "floating_root": (2, ("joint 'joint1' is floating", "fixed-base", 'type="fixed"')),
     "planar_root": (2, ("joint 'joint1' is planar", "fixed-base")),
     "no_actuated_joint": (2, ("no actuated joint", "fixed")),
+    "huge_lengths": (2, ("not finite over the joint range", "units")),
     # caught by Pinocchio's parser (urdfdom), its C-level diagnostic quoted
     "visual_box_without_size": (2, ("Box shape has no size", "Link [link1]")),
     # accepted, with a warning where something is off
@@ -103,6 +104,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_point_mass_zero_inertia": (0, ()),
     "ok_extension_element": (0, ()),
     "ok_bom_crlf": (0, ()),
+    "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
 }
 
