@@ -88,6 +88,8 @@ def test_locked_joint_geometry_matches_full_model(planar2):
 
 
 def test_missing_mesh_warns_and_draws_the_rest(tmp_path):
+    """The intake drops a visual whose mesh does not exist (with a warning); the rest of
+    the arm is drawn."""
     text = (load_robot("planar2").urdf.text).replace(
         '<geometry><sphere radius="0.025"/></geometry>',
         '<geometry><mesh filename="package://nowhere/ball.stl"/></geometry>',
@@ -95,7 +97,27 @@ def test_missing_mesh_warns_and_draws_the_rest(tmp_path):
     )
     path = tmp_path / "planar2_mesh.urdf"
     path.write_text(text)
-    robot = load_robot(path)
+    with pytest.warns(PdgWarning, match="nowhere/ball.stl"):
+        robot = load_robot(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PdgWarning)
+        assert visual_model(robot).ngeoms == 3
+
+
+def test_mesh_pinocchio_cannot_find_is_dropped_with_a_warning(planar2):
+    """Second line of defence: a mesh that reaches Pinocchio but is not found there (a
+    search path the intake knows and Pinocchio does not) is left out, with a warning."""
+    import dataclasses
+
+    import defusedxml.ElementTree as DET
+
+    text = planar2.urdf.text.replace(
+        '<geometry><sphere radius="0.025"/></geometry>',
+        '<geometry><mesh filename="package://nowhere/ball.stl"/></geometry>',
+        1,
+    )
+    urdf = dataclasses.replace(planar2.urdf, text=text, root=DET.fromstring(text))
+    robot = dataclasses.replace(planar2, urdf=urdf)
     with pytest.warns(PdgWarning, match="nowhere/ball.stl"):
         geometry = visual_model(robot)
     assert geometry.ngeoms == 3
