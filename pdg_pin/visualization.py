@@ -775,6 +775,11 @@ class LiveView:
                 time.sleep(delay)
             self.viz.display(qk)
 
+    def jupyter_cell(self, height: int = 400):
+        """The live view as an IPython HTML iframe, to show inside a notebook (make it
+        the last expression of a cell, or pass it to ``IPython.display.display``)."""
+        return self.viewer.jupyter_cell(height=height)
+
     def close(self) -> None:
         """Stop the meshcat server (idempotent)."""
         proc = getattr(self, "_proc", None)

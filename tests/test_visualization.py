@@ -240,6 +240,7 @@ def test_live_view_serves_plays_and_stops_its_server(planar2):
         assert view.running and view.url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(view.url, timeout=20) as reply:  # the viewer page
             assert b"main.min.js" in reply.read()
+        assert view.url in view.jupyter_cell().data  # the notebook iframe points at it
         view.play(t, x, speed=4.0)
         view.play(t, x, speed=4.0)  # replay
         view.display(x[-1])
