@@ -5,7 +5,15 @@ The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
 -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`).
 """
 
-from .bounds import DynamicsBounds, compute_bounds
+import os as _os
+
+#: Pinocchio's parallel algorithms (simulate_batch) run on OpenMP, whose default *active*
+#: waiting spins on cores the thread does not own: on a shared 2-core machine 2 threads
+#: were 8x slower than 1 (measured). Passive waiting costs nothing measurable on idle
+#: cores. Set before Pinocchio loads OpenMP; a value the user set wins.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
 from .exceptions import (
     InputError,
     ModelError,

@@ -153,13 +153,18 @@ class Controller:
     model: pin.Model
     gravity_model: pin.Model | None
 
-    def torque_trajectory(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-        """tau(t) of the law at recorded states q (N, nq), v (N, nv) -> (N, nv)."""
+    def torque_trajectory(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], gravity: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """tau(t) of the law at recorded states q (N, nq), v (N, nv) -> (N, nv); ``gravity``
+        is the controller's G at those states when already computed."""
         if _is_vector_space(self.model):
             error = self.qd - q
         else:
             error = np.array([pin.difference(self.model, qk, self.qd) for qk in q])
-        return self.kp * error - self.kd * v + gravity_trajectory(self.gravity_model or self.model, q)
+        if gravity is None:
+            gravity = gravity_trajectory(self.gravity_model or self.model, q)
+        return self.kp * error - self.kd * v + gravity
 
 
 class Plant(Protocol):
@@ -322,43 +327,45 @@ def simulate_batch(
         for b, c in enumerate(controllers):
             _warn_if_unstable(model, c, (q_conf[b], c.qd), dt, DEFAULT_SCHEME)
 
-    threads = num_threads or min(os.cpu_count() or 1, _MAX_THREADS)
-    q_traj = np.empty((steps + 1, model.nq, batch))
-    v_traj = np.empty((steps + 1, model.nv, batch))
-    q_traj[0], v_traj[0] = q_conf.T, v_0.T
+    threads = num_threads or _default_threads()
+    q_traj = np.empty((steps + 1, batch, model.nq))
+    w_traj = np.empty((steps + 1, batch, model.nv))  # w = dt qdot, divided by dt at the end
+    q_traj[0], w_traj[0] = q_conf, v_0 * dt
     groups: dict[bytes, list[int]] = {}
     for b in range(batch):
         groups.setdefault(kd[b].tobytes(), []).append(b)
-    steppers = [
-        (np.array(idx), _BatchStepper(model, kp[idx].T, kd[idx[0]], qd_conf[idx].T, dt, threads))
-        for idx in groups.values()
-    ]
-    w = v_traj[0] * dt
-    q = q_traj[0].copy()
+    steppers = []
+    for idx in groups.values():
+        rows = slice(None) if len(idx) == batch else np.array(idx)
+        steppers.append((rows, _BatchStepper(model, kp[idx], kd[idx[0]], qd_conf[idx], q_conf[idx], v_0[idx] * dt,
+                                             dt, threads)))
     done = 0
-    while done < steps:
-        chunk = min(CHECK_EVERY, steps - done)
-        for _ in range(chunk):
-            for idx, stepper in steppers:
-                stepper.step(q, w, idx)
-            done += 1
-            q_traj[done] = q
-            v_traj[done] = w / dt
-        bad = ~_finite_rows(q_traj[done - chunk + 1 : done + 1].reshape(chunk, -1), v_traj[done - chunk + 1 : done + 1].reshape(chunk, -1))
-        if bad.any():
-            first = done - chunk + 1 + int(np.argmax(bad))
-            raise _diverged(first * dt, model, controllers[0], (q_conf[0],), dt, DEFAULT_SCHEME)
-        if progress is not None:
-            progress(chunk)
+    with np.errstate(over="ignore", invalid="ignore"):
+        while done < steps:
+            chunk = min(CHECK_EVERY, steps - done)
+            for _ in range(chunk):
+                done += 1
+                for rows, stepper in steppers:
+                    stepper.step()
+                    q_traj[done, rows] = stepper.q
+                    w_traj[done, rows] = stepper.w
+            first = done - chunk + 1
+            bad = ~_finite_rows(q_traj[first : done + 1].reshape(chunk, -1), w_traj[first : done + 1].reshape(chunk, -1) / dt)
+            if bad.any():
+                at = first + int(np.argmax(bad))
+                raise _diverged(at * dt, model, controllers[0], (q_conf[0],), dt, DEFAULT_SCHEME)
+            if progress is not None:
+                progress(chunk)
     t = np.arange(steps + 1) * dt
     continuous = np.array([kind == "continuous" for kind in robot.joint_types])
+    gravity = gravity_trajectory(model, q_traj.reshape(-1, model.nq), threads).reshape(steps + 1, batch, model.nv)
     result = []
     for b, c in enumerate(controllers):
-        qb = np.ascontiguousarray(q_traj[:, :, b])
-        vb = np.ascontiguousarray(v_traj[:, :, b])
+        qb = np.ascontiguousarray(q_traj[:, b])
+        vb = w_traj[:, b] / dt
         result.append(
             Trajectory(
-                t=t, q=qb, qdot=vb, tau=c.torque_trajectory(qb, vb), x=_coordinates(robot, qb),
+                t=t, q=qb, qdot=vb, tau=c.torque_trajectory(qb, vb, gravity[:, b]), x=_coordinates(robot, qb),
                 qd=x_d[b], q0=x_0[b], continuous=continuous, joint_names=tuple(robot.joint_names),
                 robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
             )
@@ -377,14 +384,20 @@ def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) ->
     return float(lam_d), float(math.sqrt(max(lam_p, 0.0)))
 
 
-def gravity_trajectory(model: pin.Model, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """G(q_k) for every row of q (N, nq) -> (N, nv), with ``rneaInParallel``."""
-    n = q.shape[0]
-    pool = pin.ModelPool(model, 2)
-    zeros = np.zeros((model.nv, n))
-    return np.asarray(
-        pin.rneaInParallel(min(os.cpu_count() or 1, _MAX_THREADS), pool, np.ascontiguousarray(q.T), zeros, zeros)
-    ).T.copy()
+def gravity_trajectory(model: pin.Model, q: NDArray[np.float64], threads: int | None = None) -> NDArray[np.float64]:
+    """G(q_k) for every row of q (N, nq) -> (N, nv), with ``rneaInParallel`` (RNEA at
+    zero velocity and acceleration)."""
+    threads = threads or _default_threads()
+    pool = pin.ModelPool(model, threads)
+    q = np.ascontiguousarray(q)
+    zeros = np.zeros((q.shape[0], model.nv))
+    out = np.empty((q.shape[0], model.nv))
+    pin.rneaInParallel(threads, pool, q.T, zeros.T, zeros.T, out.T)
+    return out
+
+
+def _default_threads() -> int:
+    return min(os.cpu_count() or 1, _MAX_THREADS)
 
 
 # ----------------------------------------------------------------------------- plants
@@ -522,32 +535,39 @@ class _TreeRK4:
 
 
 class _BatchStepper:
-    """Semi-implicit steps of the rollouts sharing one Kd, through ``abaInParallel``."""
+    """Semi-implicit steps of the rollouts sharing one Kd, all in one ``abaInParallel`` call.
 
-    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, dt: float, threads: int) -> None:
+    State rows (one per rollout): ``q`` (B, nq), ``w = dt qdot`` (B, nv), C-contiguous, so
+    that their transposes are the column-major (nq, B) matrices Pinocchio reads in place.
+    """
+
+    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, q: NDArray, w: NDArray,
+                 dt: float, threads: int) -> None:
         self._plant = model
         self._model = stepping_model(model, dt, kd, gravity=False)
         self._pool = pin.ModelPool(self._model, threads)
         self._threads = threads
-        self._kp, self._kd_dt, self._qd = kp, (kd / dt)[:, None], qd
+        self._kp, self._kd_dt, self._qd = kp, kd / dt, qd
         self._vector = _is_vector_space(model)
-        self._dw = np.empty((model.nv, kp.shape[1]))
+        self.q, self.w = q.copy(), w.copy()
+        self._error, self._tau, self._tmp, self._dw = (np.empty_like(self.w) for _ in range(4))
 
-    def step(self, q: NDArray, w: NDArray, idx: NDArray) -> None:
-        """Advance columns ``idx`` of q (nq, B) and w (nv, B) in place by one step."""
-        qi, wi = np.ascontiguousarray(q[:, idx]), np.ascontiguousarray(w[:, idx])
+    def step(self) -> None:
+        """Advance every rollout of the group by one step, in place."""
+        q, w, e, tau, tmp, dw = self.q, self.w, self._error, self._tau, self._tmp, self._dw
         if self._vector:
-            error = self._qd - qi
+            np.subtract(self._qd, q, out=e)
         else:
-            error = np.column_stack([pin.difference(self._plant, qi[:, j], self._qd[:, j]) for j in range(qi.shape[1])])
-        tau = self._kp * error - self._kd_dt * wi
-        pin.abaInParallel(self._threads, self._pool, qi, wi, np.ascontiguousarray(tau), self._dw)
-        wi += self._dw
+            e[:] = [pin.difference(self._plant, qb, qdb) for qb, qdb in zip(q, self._qd)]
+        np.multiply(self._kp, e, out=tau)
+        np.multiply(self._kd_dt, w, out=tmp)
+        np.subtract(tau, tmp, out=tau)
+        pin.abaInParallel(self._threads, self._pool, q.T, w.T, tau.T, dw.T)
+        np.add(w, dw, out=w)
         if self._vector:
-            qi += wi
+            np.add(q, w, out=q)
         else:
-            qi = np.column_stack([pin.integrate(self._plant, qi[:, j], wi[:, j]) for j in range(qi.shape[1])])
-        q[:, idx], w[:, idx] = qi, wi
+            q[:] = [pin.integrate(self._plant, qb, wb) for qb, wb in zip(q, w)]
 
 
 # ----------------------------------------------------------------------------- helpers

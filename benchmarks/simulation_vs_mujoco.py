@@ -1,0 +1,172 @@
+"""pdg_pin's PD+G simulator against the same closed loop in MuJoCo, side by side.
+
+    python benchmarks/simulation_vs_mujoco.py [--repeats 5] [--batch 64] [--threads 2]
+
+(a) one 10 s rollout of ur5 at 1 kHz: ``pdg_pin.simulate`` against a Python loop over
+    ``mujoco.mj_step`` with the PD torque in ``qfrc_applied`` and gravity compensation
+    compiled in (body ``gravcomp = 1``), on the same URDF (meshes stripped: MuJoCo cannot
+    read them, and no contact is involved). Both record q, qdot and the applied torque
+    (PD + gravity compensation) at every step; MuJoCo without the torque record is shown too.
+(b) 64 rollouts x 10 000 steps from different starts: ``pdg_pin.simulate_batch`` against
+    ``mujoco.rollout`` (PD as position actuators kp, kv; gravcomp as above), both on the
+    same number of threads.
+
+Same physics on both sides: no joint damping, armature, friction, limits, torque clamps or contacts in
+MuJoCo (Pinocchio's ABA has none), timestep 1e-3, MuJoCo's Euler integrator (semi-implicit
+Euler, like pdg_pin's default scheme except that pdg_pin takes Kd implicitly).
+Times are the best of ``--repeats`` interleaved runs (the machine is shared). The script
+prints the ratios; it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import time
+import warnings
+
+import numpy as np
+
+from pdg_pin import PdgWarning, compute_bounds, load_robot, simulate, simulate_batch, tune
+
+DT = 1e-3  # [s], 1 kHz
+DURATION = 10.0  # [s]
+STEPS = round(DURATION / DT)
+SEED = 0
+
+
+def mujoco_model(robot, kp=None, kv=None):
+    """MuJoCo model of the robot's URDF (meshes stripped), gravity compensated; with
+    position actuators (kp, kv) when given."""
+    import mujoco
+
+    text = re.sub(r"<(visual|collision)\b.*?</\1>", "", robot.urdf.text, flags=re.S)
+    spec = mujoco.MjSpec.from_string(text)
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+    spec.option.timestep = DT
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # no limits, no contacts
+    if kp is not None:
+        for name, p, v in zip(robot.joint_names, kp, kv):
+            act = spec.add_actuator()
+            act.target = name
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.gainprm[0] = p
+            act.biasprm[0], act.biasprm[1], act.biasprm[2] = 0.0, -p, -v
+    model = spec.compile()
+    model.dof_damping[:] = 0.0
+    model.dof_armature[:] = 0.0
+    model.dof_frictionloss[:] = 0.0
+    model.jnt_actfrclimited[:] = 0  # MuJoCo turns URDF effort limits into actuator clamps; ABA has none
+    return model
+
+
+def mujoco_loop(model, data, kp, kd, qd, q0, *, record_torque=True):
+    """The PD+G loop in Python over mj_step; returns (q, qdot, tau) of every step."""
+    import mujoco
+
+    mujoco.mj_resetData(model, data)
+    data.qpos[:] = q0
+    q_rec = np.empty((STEPS + 1, model.nv))
+    v_rec = np.empty((STEPS + 1, model.nv))
+    tau_rec = np.empty((STEPS + 1, model.nv))
+    qpos, qvel, applied, gravcomp = data.qpos, data.qvel, data.qfrc_applied, data.qfrc_gravcomp
+    for k in range(STEPS):
+        applied[:] = kp * (qd - qpos) - kd * qvel
+        q_rec[k], v_rec[k] = qpos, qvel
+        mujoco.mj_step(model, data)
+        if record_torque:  # mj_step computed the gravity compensation of the state it started from
+            np.add(applied, gravcomp, out=tau_rec[k])
+    q_rec[STEPS], v_rec[STEPS] = qpos, qvel
+    if record_torque:
+        mujoco.mj_forward(model, data)
+        tau_rec[STEPS] = kp * (qd - qpos) - kd * qvel + gravcomp
+    return q_rec, v_rec, tau_rec
+
+
+def best_of(repeats, *functions):
+    """Best wall time [s] of each function over interleaved repeats, and their last results."""
+    best = [math.inf] * len(functions)
+    results = [None] * len(functions)
+    for _ in range(repeats):
+        for i, f in enumerate(functions):
+            start = time.perf_counter()
+            results[i] = f()
+            best[i] = min(best[i], time.perf_counter() - start)
+    return best, results
+
+
+def main() -> None:
+    import mujoco
+    from mujoco import rollout
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--batch", type=int, default=64)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+
+    robot = load_robot("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
+        gains = tune(robot, 4, bounds=compute_bounds(robot))
+    rng = np.random.default_rng(SEED)
+    qd = rng.uniform(-1.0, 1.0, robot.n)
+    q0 = np.zeros(robot.n)
+    print(f"ur5, Method 4 gains kp = {np.round(gains.kp, 3).tolist()}, kd = {np.round(gains.kd, 3).tolist()}")
+    print(f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time")
+
+    # (a) one rollout
+    model = mujoco_model(robot)
+    data = mujoco.MjData(model)
+    (t_pin, t_mj, t_mj_state), (traj, (q_mj, _, _), _) = best_of(
+        args.repeats,
+        lambda: simulate(robot, gains, qd=qd, q0=q0, duration=DURATION, dt=DT),
+        lambda: mujoco_loop(model, data, gains.kp, gains.kd, qd, q0),
+        lambda: mujoco_loop(model, data, gains.kp, gains.kd, qd, q0, record_torque=False),
+    )
+    gap = np.abs(traj.q - q_mj).max()
+    print(f"\n(a) one 10 s rollout at 1 kHz ({STEPS} steps)")
+    print(f"  pdg_pin.simulate                         {t_pin * 1e3:8.1f} ms")
+    print(f"  MuJoCo mj_step loop (q, qdot, tau)       {t_mj * 1e3:8.1f} ms   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}")
+    print(f"  MuJoCo mj_step loop (q, qdot only)       {t_mj_state * 1e3:8.1f} ms   ratio pdg/MuJoCo = {t_pin / t_mj_state:.2f}")
+    print(f"  largest |q_pdg - q_mujoco| over the run: {gap:.2e} rad (implicit vs explicit damping)")
+
+    # (b) batched rollouts
+    starts = rng.uniform(-1.0, 1.0, (args.batch, robot.n))
+    act_model = mujoco_model(robot, gains.kp, gains.kd)
+    datas = [mujoco.MjData(act_model) for _ in range(args.threads)]
+    spec_state = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    nstate = mujoco.mj_stateSize(act_model, spec_state)
+    initial = np.empty((args.batch, nstate))
+    for b in range(args.batch):
+        mujoco.mj_resetData(act_model, datas[0])
+        datas[0].qpos[:] = starts[b]
+        mujoco.mj_getState(act_model, datas[0], initial[b], spec_state)
+    control = np.tile(qd, (args.batch, 1, 1))
+    state_out = np.empty((args.batch, STEPS, nstate))
+
+    def run_mujoco():
+        return rollout.rollout(act_model, datas, initial, control, nstep=STEPS, state=state_out, persistent_pool=True)
+
+    (t_batch, t_roll), (trajs, _) = best_of(
+        args.repeats,
+        lambda: simulate_batch(robot, gains, qd=qd, q0=starts, duration=DURATION, dt=DT,
+                               num_threads=args.threads, check_stability=False),
+        run_mujoco,
+    )
+    total = args.batch * STEPS
+    gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
+    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads")
+    print(f"  pdg_pin.simulate_batch   {t_batch:7.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
+    print(f"  mujoco.rollout           {t_roll:7.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
+    print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}")
+    print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
+
+
+if __name__ == "__main__":
+    main()
