@@ -448,10 +448,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
-            result = _COMMANDS[args.command](args)
-        for w in caught:
-            if issubclass(w.category, PdgWarning):
-                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+            try:
+                result = _COMMANDS[args.command](args)
+            finally:  # warnings given before a failure (e.g. an unstable dt) still reach the user
+                for w in caught:
+                    if issubclass(w.category, PdgWarning):
+                        print(f"{PROG}: warning: {w.message}", file=sys.stderr)
         exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
             print(json.dumps(_jsonable(result), allow_nan=False))

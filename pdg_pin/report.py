@@ -158,9 +158,10 @@ def check_claims(claims: Sequence[Claim], runs: Sequence[MethodRun]) -> list[Cla
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines)
+    def cells(values: Sequence[str]) -> str:
+        return "| " + " | ".join(str(v).replace("|", "\\|") for v in values) + " |"  # ||tau|| inside a cell
+
+    return "\n".join([cells(header), "|" + "---|" * len(header), *(cells(row) for row in rows)])
 
 
 def _vec(values: Sequence[float] | None, digits: int = 5) -> str:
