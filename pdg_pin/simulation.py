@@ -40,7 +40,9 @@ Closed chains
 The one dispatch point is :func:`_plant_for`: a robot object that offers
 ``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant` is
 simulated with that plant (a constrained step, say) and everything else -- time grid,
-divergence checks, applied-torque trace, :class:`Trajectory` -- stays as it is.
+divergence checks, :class:`Trajectory`, metrics -- stays as it is. A plant that also has
+``applied_torque(q (N, nq), qdot (N, nv)) -> (N, nv)`` supplies the recorded torque
+(e.g. with a gravity model that is not a Pinocchio model).
 """
 
 from __future__ import annotations
@@ -172,7 +174,9 @@ class Plant(Protocol):
 
     ``run`` writes the states after each step into ``q_out[i]``, ``v_out[i]`` (rows
     ``0 .. steps-1``) and may stop early (returning the rows written) if asked by
-    ``keep_going`` (called every :data:`CHECK_EVERY` steps with the rows written).
+    ``keep_going`` (called every :data:`CHECK_EVERY` steps with the rows written; it
+    raises :class:`SimulationDiverged` itself when the new rows are not finite).
+    Optionally ``applied_torque(q, qdot)`` gives the recorded torque (module docstring).
     """
 
     def run(
@@ -251,7 +255,8 @@ def simulate(
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
-    tau = controller.torque_trajectory(q_traj, v_traj)
+    applied = getattr(plant, "applied_torque", None)  # a plant with its own law (closed chain)
+    tau = applied(q_traj, v_traj) if applied is not None else controller.torque_trajectory(q_traj, v_traj)
     return Trajectory(
         t=np.arange(steps + 1) * dt,
         q=q_traj,
@@ -465,30 +470,33 @@ class _TreeSemiImplicit:
         return q_out.shape[0]
 
     def _run_fast(self, q, v, q_out, v_out, keep_going) -> int:
-        """Vector-space configuration (q (+) w = q + w exactly) and G cancelling: the
-        whole law is one matrix product on z = [q, w, 1]; 4 calls per step."""
+        """Vector-space configuration (q (+) w = q + w exactly) and G cancelling.
+
+        Row k of ``history`` is z_k = [q_k, w_k, 1]: the law is one matrix product
+        ``tau = gain @ z_k`` and the step writes z_{k+1} in place through views made
+        once, so a step is four calls (law, ABA, two additions) and no copy.
+        """
         c, dt, n = self._c, self._dt, self._c.model.nv
         gain = np.zeros((n, 2 * n + 1))
         gain[:, :n] = -np.diag(c.kp)
         gain[:, n : 2 * n] = -np.diag(c.kd) / dt
         gain[:, 2 * n] = c.kp * c.qd
-        z = np.empty(2 * n + 1)
-        z[:n], z[n : 2 * n], z[2 * n] = q, v * dt, 1.0
-        qz, wz = z[:n], z[n : 2 * n]
-        tau = np.empty(n)
-        history = np.empty((CHECK_EVERY, 2 * n + 1))
-        dot, add, aba, model, data = np.dot, np.add, pin.aba, self._model, self._data
         total = q_out.shape[0]
+        history = np.empty((total + 1, 2 * n + 1))
+        history[0, :n], history[0, n : 2 * n], history[:, 2 * n] = q, v * dt, 1.0
+        qs = [row[:n] for row in history]
+        ws = [row[n : 2 * n] for row in history]
+        tau = np.empty(n)
+        dot, add, aba, model, data = np.dot, np.add, pin.aba, self._model, self._data
         done = 0
         while done < total:
             chunk = min(CHECK_EVERY, total - done)
-            for i in range(chunk):
-                dot(gain, z, out=tau)
-                add(wz, aba(model, data, qz, wz, tau), out=wz)
-                add(qz, wz, out=qz)
-                history[i] = z
-            q_out[done : done + chunk] = history[:chunk, :n]
-            np.divide(history[:chunk, n : 2 * n], dt, out=v_out[done : done + chunk])
+            for k in range(done, done + chunk):
+                dot(gain, history[k], out=tau)
+                add(ws[k], aba(model, data, qs[k], ws[k], tau), out=ws[k + 1])
+                add(qs[k], ws[k + 1], out=qs[k + 1])
+            q_out[done : done + chunk] = history[done + 1 : done + chunk + 1, :n]
+            np.divide(history[done + 1 : done + chunk + 1, n : 2 * n], dt, out=v_out[done : done + chunk])
             done += chunk
             if done < total and not keep_going(done):
                 return done
