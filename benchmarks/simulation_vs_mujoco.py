@@ -29,6 +29,7 @@ import warnings
 import numpy as np
 
 from pdg_pin import PdgWarning, compute_bounds, load_robot, simulate, simulate_batch, tune
+from pdg_pin.simulation import gravity_trajectory
 
 DT = 1e-3  # [s], 1 kHz
 DURATION = 10.0  # [s]
@@ -159,12 +160,17 @@ def main() -> None:
                                num_threads=args.threads, check_stability=False),
         run_mujoco,
     )
+    samples = np.concatenate([trajs[b].q for b in range(args.batch)])
+    (t_gravity,), _ = best_of(args.repeats, lambda: gravity_trajectory(robot.model, samples, args.threads))
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
     print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads")
     print(f"  pdg_pin.simulate_batch   {t_batch:7.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout           {t_roll:7.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}")
+    print(f"  of pdg_pin's time, the applied-torque trace (G(q) at {samples.shape[0]} samples, rneaInParallel)"
+          f" {t_gravity:.2f} s, which mujoco.rollout does not produce;")
+    print(f"  states only, the ratio would be {t_roll / (t_batch - t_gravity):.2f}")
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
 
 
