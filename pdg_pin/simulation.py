@@ -355,10 +355,13 @@ def simulate_batch(
                     q_traj[done, rows] = stepper.q
                     w_traj[done, rows] = stepper.w
             first = done - chunk + 1
-            bad = ~_finite_rows(q_traj[first : done + 1].reshape(chunk, -1), w_traj[first : done + 1].reshape(chunk, -1) / dt)
-            if bad.any():
-                at = first + int(np.argmax(bad))
-                raise _diverged(at * dt, model, controllers[0], (q_conf[0],), dt, DEFAULT_SCHEME)
+            ok = _finite_rows(q_traj[first : done + 1].reshape(chunk * batch, -1),
+                              w_traj[first : done + 1].reshape(chunk * batch, -1) / dt).reshape(chunk, batch)
+            if not ok.all():
+                row, b = divmod(int(np.argmax(~ok.reshape(-1))), batch)
+                exc = _diverged((first + row) * dt, model, controllers[b], (q_conf[b], controllers[b].qd), dt,
+                                DEFAULT_SCHEME)
+                raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
             if progress is not None:
                 progress(chunk)
     t = np.arange(steps + 1) * dt

@@ -229,3 +229,10 @@ def test_a_robot_can_bring_its_own_plant():
     traj = simulate(Wrapped(), gains, qd=exp.qd, q0=[0.1, 0.2], duration=0.5)
     np.testing.assert_array_equal(traj.x[-1], [0.1, 0.2])
     assert evaluate(traj).tau_mean == pytest.approx(math.sqrt(2))
+
+
+def test_batch_names_the_diverged_rollout():
+    exp, robot, gains = _paper_gains("planar2", 4)
+    stiff = Gains.manual([4e4, 4e4], [1.0, 1.0], robot.joint_names)
+    with pytest.raises(SimulationDiverged, match="rollout 1"):
+        simulate_batch(robot, [gains, stiff], qd=exp.qd, dt=1e-2, duration=3.0, check_stability=False)
