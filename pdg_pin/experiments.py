@@ -29,6 +29,8 @@ class MethodSetup:
         kd: Method 2's proposed kd (None otherwise).
         eq45: Method 1 with kd = sqrt(kp) (eq. 45).
         alpha: Method 4's alpha.
+        per_joint: Methods 3/4 with k_gi per joint (True) or k_g for every joint (the
+            paper's choice for the four-bar, Section V).
         paper_kp, paper_kd: the gains the paper's table prints, for the side-by-side.
     """
 
@@ -37,12 +39,13 @@ class MethodSetup:
     kd: tuple[float, ...] | None = None
     eq45: bool = False
     alpha: float = 1.2
+    per_joint: bool = True
     paper_kp: tuple[float, ...] = ()
     paper_kd: tuple[float, ...] = ()
 
     def tune_options(self) -> dict:
         """Keyword arguments of :func:`pdg_pin.tuning.tune` for this rule."""
-        options: dict = {"kp": self.kp, "kd": self.kd, "eq45": self.eq45}
+        options: dict = {"kp": self.kp, "kd": self.kd, "eq45": self.eq45, "per_joint": self.per_joint}
         if self.method == 4:
             options["alpha"] = self.alpha
         return options
