@@ -294,14 +294,13 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     bounds = _bounds(args, robot)
     qd = robot.vector(args.qd, "--qd").tolist()
     q0 = robot.vector(args.q0, "--q0").tolist() if args.q0 is not None else [0.0] * robot.n
-    uniform = {"per_joint": not args.uniform}
     setups = [
         MethodSetup(1, kp=tuple(robot.vector(args.kp, "--kp")), eq45=args.eq45),
         MethodSetup(2, kd=tuple(robot.vector(args.kd, "--kd"))),
-        MethodSetup(3, **uniform),
-        MethodSetup(4, alpha=args.alpha, **uniform),
+        MethodSetup(3),
+        MethodSetup(4, alpha=args.alpha),
     ]
-    options = {"min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
+    options = {"per_joint": not args.uniform, "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
     with _steps_bar(args, args.duration, args.dt, 4, f"simulating {robot.name}") as update:
         runs = run_methods(robot, setups, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                            scheme=args.scheme, tune_options=options, progress=update)

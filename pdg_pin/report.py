@@ -90,10 +90,13 @@ def run_methods(
     tune_options: Mapping[str, Any] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> list[MethodRun]:
-    """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics)."""
+    """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics).
+
+    ``tune_options`` (e.g. the CLI's) override the setup's own options of the same name.
+    """
     runs = []
     for setup in setups:
-        gains = tune(robot, setup.method, bounds=bounds, **setup.tune_options(), **dict(tune_options or {}))
+        gains = tune(robot, setup.method, bounds=bounds, **{**setup.tune_options(), **dict(tune_options or {})})
         try:
             traj = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, progress=progress)
             runs.append(MethodRun(f"Method {setup.method}", setup, gains, traj, evaluate(traj)))
