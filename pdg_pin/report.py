@@ -90,10 +90,13 @@ def run_methods(
     tune_options: Mapping[str, Any] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> list[MethodRun]:
-    """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics)."""
+    """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics).
+
+    ``tune_options`` (e.g. the CLI's) override the setup's own options of the same name.
+    """
     runs = []
     for setup in setups:
-        gains = tune(robot, setup.method, bounds=bounds, **setup.tune_options(), **dict(tune_options or {}))
+        gains = tune(robot, setup.method, bounds=bounds, **{**setup.tune_options(), **dict(tune_options or {})})
         try:
             traj = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, progress=progress)
             runs.append(MethodRun(f"Method {setup.method}", setup, gains, traj, evaluate(traj)))
@@ -158,9 +161,10 @@ def check_claims(claims: Sequence[Claim], runs: Sequence[MethodRun]) -> list[Cla
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines)
+    def cells(values: Sequence[str]) -> str:
+        return "| " + " | ".join(str(v).replace("|", "\\|") for v in values) + " |"  # ||tau|| inside a cell
+
+    return "\n".join([cells(header), "|" + "---|" * len(header), *(cells(row) for row in rows)])
 
 
 def _vec(values: Sequence[float] | None, digits: int = 5) -> str:
