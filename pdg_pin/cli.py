@@ -136,9 +136,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _speed(text: str) -> float:
+    """--speed: a positive, finite factor (checked before any run starts)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number (1 = real time), got {text}")
+    return value
+
+
 def _add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
     """3-D views of the run(s): HTML animations, and (one run) the live meshcat view."""
-    p.add_argument("--speed", type=float, default=1.0, metavar="S",
+    p.add_argument("--speed", type=_speed, default=1.0, metavar="S",
                    help="playback speed of --view and --html (1 = real time, default %(default)s)")
     if per_method:
         p.add_argument("--html", action="store_true",

@@ -64,9 +64,10 @@ def test_compare_html_writes_one_animation_per_method(tmp_path, capsys):
         assert (out / name).stat().st_size > 100_000  # the viewer alone is ~0.85 MB
 
 
-def test_bad_speed_is_an_input_error(tmp_path, capsys):
-    code = main(["simulate", "planar2", "--method", "4", *TASK, *SHORT, "--html", str(tmp_path / "x.html"),
-                 "--speed", "0"])
-    assert code == 2
-    assert "speed must be a positive number" in capsys.readouterr().err
-    assert not (tmp_path / "x.html").exists()
+def test_bad_speed_is_refused_before_anything_runs(tmp_path, capsys):
+    for bad in ("0", "-1", "nan", "fast"):
+        code = main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", *TASK, *SHORT,
+                     "--out", str(tmp_path / "cmp"), "--html", "--speed", bad])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("pdg: error: argument --speed:") and err.count("\n") == 1, err
+    assert not (tmp_path / "cmp").exists()
