@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .closed_chain import LoopClosure, read_closed_chain
 from .dynamics import TreeDynamics
 from .exceptions import InputError, ModelError, UrdfError
 from .urdf_intake import UrdfDocument, read_urdf
@@ -62,6 +63,10 @@ class Robot:
             -inf/inf for continuous joints.
         effort_limit: actuator torque/force limit per joint [N m or N], shape (n,).
         velocity_limit: joint velocity limit [rad/s or m/s], shape (n,).
+        closures: loop closures of a closed chain (``<pdg:loop_closure>``, see
+            :mod:`pdg_pin.closed_chain`); empty for an open chain.
+        actuated: a closed chain's actuated joints (its ``<transmission>`` joints), in
+            model order; empty for an open chain, whose joints are all actuated.
     """
 
     name: str
@@ -77,6 +82,23 @@ class Robot:
     effort_limit: NDArray[np.float64]
     velocity_limit: NDArray[np.float64]
     neutral: NDArray[np.float64] = field(repr=False)
+    closures: tuple[LoopClosure, ...] = ()
+    actuated: tuple[str, ...] = ()
+
+    @property
+    def is_closed_chain(self) -> bool:
+        """True when the URDF declares loop closures."""
+        return bool(self.closures)
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """The joints the controller drives (all joints of an open chain)."""
+        return self.actuated if self.closures else self.joint_names
+
+    @property
+    def passive_joints(self) -> tuple[str, ...]:
+        """The joints that follow from the loop closures (none for an open chain)."""
+        return tuple(name for name in self.joint_names if name not in self.actuated_joints)
 
     @property
     def n(self) -> int:
@@ -105,8 +127,13 @@ class Robot:
         """Upper corner of the coordinate box the bounds are taken over, shape (n,)."""
         return np.where(self.periodic, math.pi, self.upper)
 
-    def dynamics(self) -> TreeDynamics:
-        """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`)."""
+    def dynamics(self):
+        """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`):
+        for a closed chain, the reduced dynamics on the actuated joints."""
+        if self.closures:
+            from .closed_chain import ClosedChainDynamics
+
+            return ClosedChainDynamics(self)
         return TreeDynamics(self)
 
     def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -118,7 +145,8 @@ class Robot:
         return pin.difference(self.model, self.neutral, np.asarray(q, dtype=float))
 
     def vector(self, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
-        """Check a per-joint vector given by a user: length n, finite numbers.
+        """Check a per-joint vector given by a user: one finite number per actuated joint
+        (every joint of an open chain).
 
         Raises:
             InputError: naming ``what`` (e.g. ``"--kp"``), the length expected and got.
@@ -127,10 +155,12 @@ class Robot:
             array = np.asarray(values, dtype=float).reshape(-1)
         except (TypeError, ValueError):
             raise InputError(f"{what} must be numbers, got {values!r}") from None
-        if array.size != self.n:
+        joints = self.actuated_joints
+        if array.size != len(joints):
+            kind = "actuated joints" if self.closures else "joints"
             raise InputError(
-                f"{what} has {array.size} value(s) but {self.name} has {self.n} joints "
-                f"({', '.join(self.joint_names)}); give one value per joint"
+                f"{what} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
+                f"({', '.join(joints)}); give one value per joint"
             )
         if not np.all(np.isfinite(array)):
             raise InputError(f"{what} contains NaN or inf ({array.tolist()}); give finite numbers")
@@ -248,6 +278,7 @@ def load_robot(
                 f"prismatic joint '{model.names[j]}' has no finite position limits; "
                 "add <limit lower=... upper=...> to the URDF or lock it with --lock"
             )
+    closures, actuated = read_closed_chain(document.root, model, name or document.name)
     return Robot(
         name=name or document.name,
         model=model,
@@ -262,6 +293,8 @@ def load_robot(
         effort_limit=np.array(model.effortLimit, dtype=float),
         velocity_limit=np.array(model.velocityLimit, dtype=float),
         neutral=neutral,
+        closures=closures,
+        actuated=actuated,
     )
 
 

@@ -13,6 +13,10 @@ Conventions (shared by every planar arm): the arm moves in the vertical y-z plan
 every joint turns about +x, link i points along +y of its own frame, so that q1 is the
 angle of link 1 above the horizontal (positive upward) and q_i (i > 1) is relative to
 link i-1. Gravity is Pinocchio's default, -z.
+
+The four-bar mechanism with slider (paper Section V, eq. 47) follows the same
+conventions; it is a closed chain, written as a spanning tree plus a loop-closure
+element of the pdg_pin extension namespace (see :func:`fourbar_urdf`).
 """
 
 from __future__ import annotations
@@ -120,9 +124,188 @@ def planar_arm_urdf(arm: PlanarArm) -> str:
     return "\n".join(lines)
 
 
+#: XML namespace of pdg_pin's URDF extension elements (``<pdg:loop_closure>``); must
+#: equal ``pdg_pin.closed_chain.PDG_NAMESPACE``. Tools that do not know it ignore it.
+PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
+
+
+@dataclass(frozen=True)
+class FourBar:
+    """The paper's 2-DOF four-bar mechanism with a slider in the coupler (Section V).
+
+    Kinematics from the paper (eq. 47): crank 1 (length c1) turns about O1 = (0, 0),
+    crank 2 (length c2) about O2 = (c3, 0); the coupler is pinned at crank 1's tip and
+    slides through a block pinned at crank 2's tip. Both cranks are actuated.
+
+    The prototype's mass properties are not published: every bar here is an *assumed*
+    uniform aluminium flat bar of one cross-section, the block a small aluminium block.
+    """
+
+    name: str
+    c1: float  # crank 1 length [m]
+    c2: float  # crank 2 length [m]
+    c3: float  # distance O1 O2 [m]
+    coupler_length: float  # [m]: the slider distance B stays below it
+    density: float  # [kg/m^3]
+    bar_width: float  # in-plane width of the bars [m]
+    bar_thickness: float  # out-of-plane thickness of the bars [m]
+    block_size: tuple[float, float, float]  # slider block (x, y, z) [m]
+    crank1_range: tuple[float, float]  # declared working range of q1 [rad]
+    crank2_range: tuple[float, float]  # declared working range of q2 [rad]
+    slider_range: tuple[float, float]  # travel of B [m]; lower > 0 selects the B > 0 branch
+
+
+#: The experiment's start and goal (Section V): q0 = (0, pi/2), qd = (pi/2, -pi/4).
+_FOURBAR_Q0 = (0.0, math.pi / 2)
+_FOURBAR_QD = (math.pi / 2, -math.pi / 4)
+#: The working range is the crank box spanned by q0 and qd widened by this margin [rad]
+#: on every side (room for overshoot). Over it the slider distance B stays in
+#: [0.135, 0.399] m, far from the closure singularity B = 0 (B >= 0.04 m over the
+#: whole turn, where k_g grows ~ 1/B near the corner B = 0.04 m).
+_FOURBAR_MARGIN = math.pi / 12
+
+FOURBAR = FourBar(
+    name="fourbar",
+    c1=0.1,
+    c2=0.24,
+    c3=0.1,
+    coupler_length=0.45,
+    density=2700.0,  # aluminium
+    bar_width=0.025,  # 25 x 6 mm flat bar, a common stock size
+    bar_thickness=0.006,
+    block_size=(0.02, 0.03, 0.03),
+    crank1_range=(min(_FOURBAR_Q0[0], _FOURBAR_QD[0]) - _FOURBAR_MARGIN,
+                  max(_FOURBAR_Q0[0], _FOURBAR_QD[0]) + _FOURBAR_MARGIN),
+    crank2_range=(min(_FOURBAR_Q0[1], _FOURBAR_QD[1]) - _FOURBAR_MARGIN,
+                  max(_FOURBAR_Q0[1], _FOURBAR_QD[1]) + _FOURBAR_MARGIN),
+    slider_range=(0.02, 0.45),
+)
+
+
+def _bar_inertial(length: float, fb: FourBar) -> list[str]:
+    """<inertial> of a uniform bar along +y from its frame origin."""
+    mass = fb.density * length * fb.bar_width * fb.bar_thickness
+    w, t = fb.bar_width, fb.bar_thickness
+    ixx = mass * (length**2 + w**2) / 12  # in-plane rotation (about x)
+    iyy = mass * (w**2 + t**2) / 12
+    izz = mass * (length**2 + t**2) / 12
+    return [
+        "    <inertial>",
+        f'      <origin xyz="0 {_num(length / 2)} 0" rpy="0 0 0"/>',
+        f'      <mass value="{_num(mass)}"/>',
+        f'      <inertia ixx="{_num(ixx)}" ixy="0" ixz="0" iyy="{_num(iyy)}" iyz="0" izz="{_num(izz)}"/>',
+        "    </inertial>",
+    ]
+
+
+def _bar_visual(length: float) -> list[str]:
+    return [
+        "    <visual>",
+        f'      <origin xyz="0 {_num(length / 2)} 0" rpy="{_num(-math.pi / 2)} 0 0"/>',
+        f'      <geometry><cylinder radius="{_num(LINK_RADIUS)}" length="{_num(length)}"/></geometry>',
+        '      <material name="link"/>',
+        "    </visual>",
+    ]
+
+
+def fourbar_urdf(fb: FourBar) -> str:
+    """URDF text of the four-bar: spanning tree + ``<pdg:loop_closure>`` + transmissions.
+
+    Tree: base -> crank1_joint (q1) -> crank1 -> coupler_joint (passive, angle A - q1)
+    -> coupler -> slider_joint (passive, prismatic, B) -> slider_block; base ->
+    crank2_joint (q2) -> crank2. The cut joint ``slider_pin`` pins slider_block's
+    origin to crank 2's tip, turning about +x. The actuated joints are the ones with a
+    ``<transmission>`` (the cranks).
+    """
+    bx, by, bz = fb.block_size
+    block_mass = fb.density * bx * by * bz
+    lines = [
+        '<?xml version="1.0"?>',
+        "<!-- Generated by tools/generate_models.py from the paper's Section V (eq. 47); do not edit. -->",
+        f"<!-- Kinematics from the paper: C1 = {fb.c1:g} m, C2 = {fb.c2:g} m, C3 = {fb.c3:g} m. -->",
+        "<!-- Mass properties are ASSUMED (the prototype's are not published): uniform aluminium",
+        f"     ({fb.density:g} kg/m^3) flat bars {fb.bar_width * 1e3:g} x {fb.bar_thickness * 1e3:g} mm,"
+        f" coupler {fb.coupler_length:g} m long,",
+        f"     slider block {bx * 1e3:g} x {by * 1e3:g} x {bz * 1e3:g} mm of aluminium. -->",
+        "<!-- Crank limits are the declared working range (q0 -> qd box widened by"
+        f" {math.degrees(_FOURBAR_MARGIN):g} deg), where the slider distance B stays well above",
+        "     the closure singularity B = 0. Joints about +x, links along +y, gravity -z. -->",
+        "<!-- The loop is closed by <pdg:loop_closure> (pdg_pin extension; other URDF tools ignore",
+        "     it): a revolute cut joint pinning slider_block to crank2's tip. -->",
+        f'<robot name="{fb.name}" xmlns:pdg="{PDG_NAMESPACE}">',
+        '  <material name="link"><color rgba="0.2 0.4 0.8 1"/></material>',
+        '  <material name="mass"><color rgba="0.9 0.4 0.1 1"/></material>',
+        '  <link name="base"/>',
+    ]
+
+    def joint(name, kind, parent, child, xyz, axis, lower, upper):
+        return [
+            f'  <joint name="{name}" type="{kind}">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="{child}"/>',
+            f'    <origin xyz="{xyz}" rpy="0 0 0"/>',
+            f'    <axis xyz="{axis}"/>',
+            f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" '
+            f'effort="{_num(EFFORT_LIMIT)}" velocity="{_num(VELOCITY_LIMIT)}"/>',
+            "  </joint>",
+        ]
+
+    def bar(name, length):
+        return [f'  <link name="{name}">', *_bar_inertial(length, fb), *_bar_visual(length), "  </link>"]
+
+    lines += joint("crank1_joint", "revolute", "base", "crank1", "0 0 0", "1 0 0", *fb.crank1_range)
+    lines += bar("crank1", fb.c1)
+    lines += joint("coupler_joint", "revolute", "crank1", "coupler", f"0 {_num(fb.c1)} 0", "1 0 0",
+                   -math.pi, math.pi)
+    lines += bar("coupler", fb.coupler_length)
+    lines += joint("slider_joint", "prismatic", "coupler", "slider_block", "0 0 0", "0 1 0",
+                   *fb.slider_range)
+    lines += [
+        '  <link name="slider_block">',
+        "    <inertial>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <mass value="{_num(block_mass)}"/>',
+        f'      <inertia ixx="{_num(block_mass * (by**2 + bz**2) / 12)}" ixy="0" ixz="0" '
+        f'iyy="{_num(block_mass * (bx**2 + bz**2) / 12)}" iyz="0" '
+        f'izz="{_num(block_mass * (bx**2 + by**2) / 12)}"/>',
+        "    </inertial>",
+        "    <visual>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <geometry><box size="{_num(bx)} {_num(by)} {_num(bz)}"/></geometry>',
+        '      <material name="mass"/>',
+        "    </visual>",
+        "  </link>",
+    ]
+    lines += joint("crank2_joint", "revolute", "base", "crank2", f"0 {_num(fb.c3)} 0", "1 0 0",
+                   *fb.crank2_range)
+    lines += bar("crank2", fb.c2)
+    lines += [
+        "  <!-- Cut joint closing the loop: slider_block's origin turns about +x at crank2's tip. -->",
+        '  <pdg:loop_closure name="slider_pin" type="revolute">',
+        '    <pdg:parent link="crank2"/>',
+        '    <pdg:child link="slider_block"/>',
+        f'    <pdg:origin xyz="0 {_num(fb.c2)} 0" rpy="0 0 0"/>',
+        '    <pdg:axis xyz="1 0 0"/>',
+        "  </pdg:loop_closure>",
+    ]
+    for crank in ("crank1", "crank2"):
+        lines += [
+            f'  <transmission name="{crank}_transmission">',
+            "    <type>transmission_interface/SimpleTransmission</type>",
+            f'    <joint name="{crank}_joint">'
+            "<hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>",
+            f'    <actuator name="{crank}_motor"><mechanicalReduction>1</mechanicalReduction></actuator>',
+            "  </transmission>",
+        ]
+    lines += ["</robot>", ""]
+    return "\n".join(lines)
+
+
 def generated_files() -> dict[str, str]:
     """File name -> text of every shipped model."""
-    return {f"{arm.name}.urdf": planar_arm_urdf(arm) for arm in (PLANAR2, PLANAR6)}
+    files = {f"{arm.name}.urdf": planar_arm_urdf(arm) for arm in (PLANAR2, PLANAR6)}
+    files[f"{FOURBAR.name}.urdf"] = fourbar_urdf(FOURBAR)
+    return files
 
 
 def main(argv: list[str] | None = None) -> int:
