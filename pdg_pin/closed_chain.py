@@ -72,8 +72,9 @@ ASSEMBLY_TOL = 1e-13
 ASSEMBLY_FAIL = 1e-9
 MAX_NEWTON = 30
 #: Largest change of the actuated coordinates [rad or m] per continuation step when
-#: assembling without a guess: small enough for Newton to stay on the branch.
-CONTINUATION_STEP = 0.1
+#: assembling without a nearby guess: small enough for Newton to stay on the branch (the
+#: four-bar's two branches, B > 0 and B < 0, are >= 0.27 m apart over its range).
+CONTINUATION_STEP = 0.25
 #: Singular values of J_p below this fraction of the largest are numerically zero
 #: (rank truncation of the least-squares solves). The four-bar's redundant rows are
 #: exactly zero; its smallest genuine singular value over the working range is ~0.1.
@@ -85,6 +86,11 @@ LIMIT_SLACK = 1e-9
 #: Central finite-difference step on the actuated coordinates [rad] for dG_a/dx_a and
 #: dM_a/dx_a: truncation ~h^2 ~ 1e-8 relative, round-off ~eps/h ~ 1e-11.
 FD_STEP = 1e-4
+#: Rows of the closure residual whose value and Jacobian stay below this at every
+#: sampled assembly are structural zeros (exactly 0.0 on the four-bar).
+STRUCTURAL_ZERO = 1e-12
+#: Random assemblies (plus the reference) on which the structural zeros are detected.
+_STRUCTURE_SAMPLES = 6
 #: Random restarts of the bounded least-squares search for a reference assembly.
 _REFERENCE_STARTS = 16
 _REFERENCE_SEED = 0
@@ -260,6 +266,8 @@ class ClosedChain:
         self.data = model.createData()
         self.nv = model.nv
         self.m = sum(c.rows for c in self.closures)
+        self._rows = np.arange(self.m)  # active residual rows (see _drop_structural_zeros)
+        self._axis = [c.kind == "revolute" for c in self.closures]
         index = {name: i for i, name in enumerate(robot.joint_names)}
         self.actuated_joints: tuple[str, ...] = tuple(robot.actuated_joints)
         self.passive_joints: tuple[str, ...] = tuple(n for n in robot.joint_names if n not in self.actuated_joints)
@@ -270,6 +278,7 @@ class ClosedChain:
         self._upper_p = robot.upper[self.ip]
         self._zero_v = np.zeros(self.nv)
         self.reference_x, self.reference_q = self._find_reference()
+        self._drop_structural_zeros()
         rank = self._rank(self.reference_q)
         if self.nv - rank != self.na:
             raise ModelError(
@@ -301,14 +310,18 @@ class ClosedChain:
     # -- closure residual and Jacobian
 
     def residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
-        """Closure residual r(q), shape (m,): per closure the child origin minus the joint
+        """Closure residual r(q) on the active rows (see :meth:`full_residual`)."""
+        return self.full_residual(q, kinematics=kinematics)[self._rows]
+
+    def full_residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
+        """Closure residual, shape (m,): per closure the child origin minus the joint
         frame origin [m] (world axes), then for revolute closures ``a_parent x a_child``
         (world axes, dimensionless)."""
         if kinematics:
             pin.framesForwardKinematics(self.model, self.data, q)
-        out = np.empty(self.m)
+        out = np.zeros(self.m)
         row = 0
-        for c, (fp, fc) in zip(self.closures, self._frames):
+        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
             op, oc = self.data.oMf[fp], self.data.oMf[fc]
             out[row : row + 3] = oc.translation - op.translation
             if c.kind == "revolute":
@@ -318,7 +331,7 @@ class ClosedChain:
 
     def closure_error(self, q: NDArray[np.float64]) -> float:
         """Largest point-closure violation at q [m] (max over closures of the distance)."""
-        r = self.residual(q)
+        r = self.full_residual(q)
         row, worst = 0, 0.0
         for c in self.closures:
             worst = max(worst, float(np.linalg.norm(r[row : row + 3])))
@@ -329,33 +342,33 @@ class ClosedChain:
         """Closure Jacobian dr/dv, shape (m, nv) (also updates frame placements)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        out = np.empty((self.m, self.nv))
+        out = np.zeros((self.m, self.nv))
         row = 0
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for c, (fp, fc) in zip(self.closures, self._frames):
+        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
             jp = pin.getFrameJacobian(self.model, self.data, fp, world)
             jc = pin.getFrameJacobian(self.model, self.data, fc, world)
             out[row : row + 3] = jc[:3] - jp[:3]
-            if c.kind == "revolute":
+            if axis:
                 u = self.data.oMf[fp].rotation @ c.axis
                 w = self.data.oMf[fc].rotation @ c.axis
                 su, sw = _skew(u), _skew(w)
                 out[row + 3 : row + 6] = sw @ su @ jp[3:] - su @ sw @ jc[3:]
             row += c.rows
-        return out
+        return out[self._rows]
 
     def drift(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         """``Jdot(q, v) v``, shape (m,): the residual's second derivative at zero acceleration."""
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
         pin.updateFramePlacements(self.model, self.data)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = np.empty(self.m)
+        out = np.zeros(self.m)
         row = 0
-        for c, (fp, fc) in zip(self.closures, self._frames):
+        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
             ap = pin.getFrameClassicalAcceleration(self.model, self.data, fp, world)
             ac = pin.getFrameClassicalAcceleration(self.model, self.data, fc, world)
             out[row : row + 3] = ac.linear - ap.linear
-            if c.kind == "revolute":
+            if axis:
                 wp = pin.getFrameVelocity(self.model, self.data, fp, world).angular
                 wc = pin.getFrameVelocity(self.model, self.data, fc, world).angular
                 u = self.data.oMf[fp].rotation @ c.axis
@@ -365,7 +378,7 @@ class ClosedChain:
                 ddw = _cross(ac.angular, w) + _cross(wc, dw)
                 out[row + 3 : row + 6] = _cross(ddu, w) + 2 * _cross(du, dw) + _cross(u, ddw)
             row += c.rows
-        return out
+        return out[self._rows]
 
     def _solve_passive(self, jp: NDArray[np.float64], rhs: NDArray[np.float64], q=None) -> NDArray[np.float64]:
         """Least-squares ``J_p^+ rhs`` (rhs (m,) or (m, k)) by the normal equations
@@ -375,6 +388,11 @@ class ClosedChain:
         Raises:
             ModelError: J_p loses column rank (a closure singularity).
         """
+        if jp.shape[0] == jp.shape[1]:
+            try:
+                return np.linalg.solve(jp, rhs)
+            except np.linalg.LinAlgError:
+                pass  # singular: reported below
         normal = jp.T @ jp
         try:
             chol = np.linalg.cholesky(normal)
@@ -437,11 +455,26 @@ class ClosedChain:
                 joints' limits (another branch), or the closure is singular on the way.
         """
         x_a = np.asarray(x_a, dtype=float)
-        if guess is not None:
-            q, err = self._newton(self._with_actuated(guess, x_a))
-            if err < ASSEMBLY_FAIL and self._within_limits(q):
-                return q
         start_x, q = self.reference_x, self.reference_q
+        if guess is not None:
+            guess_x = self.actuated(guess)
+            if np.max(np.abs(x_a - guess_x), initial=0.0) <= CONTINUATION_STEP:
+                q, err = self._newton(self._with_actuated(guess, x_a))
+                if err < ASSEMBLY_FAIL and self._within_limits(q):
+                    return q
+            else:
+                start_x, q = guess_x, guess  # continuation from the guess
+        q = self._continue(start_x, q, x_a)
+        if not self._within_limits(q):
+            raise ModelError(
+                f"'{self.robot.name}' assembles at {self._fmt(x_a)} only with passive joints "
+                f"outside their limits ({self._fmt_passive(q)}); choose actuated coordinates "
+                "inside the working range"
+            )
+        return q
+
+    def _continue(self, start_x: NDArray[np.float64], q: NDArray[np.float64], x_a: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Newton along the straight path from an assembly (start_x, q) to x_a."""
         span = float(np.max(np.abs(x_a - start_x))) if x_a.size else 0.0
         steps = max(1, math.ceil(span / CONTINUATION_STEP))
         err = 0.0
@@ -454,12 +487,6 @@ class ClosedChain:
                 f"'{self.robot.name}' cannot be assembled at {self._fmt(x_a)}: the loop does not "
                 f"close there (residual {err:.2g} m); choose actuated coordinates inside the "
                 "working range"
-            )
-        if not self._within_limits(q):
-            raise ModelError(
-                f"'{self.robot.name}' assembles at {self._fmt(x_a)} only with passive joints "
-                f"outside their limits ({self._fmt_passive(q)}); choose actuated coordinates "
-                "inside the working range"
             )
         return q
 
@@ -505,6 +532,34 @@ class ClosedChain:
             f"range ({self._fmt(x_a)}) within the passive joints' limits; check the loop closure's "
             "origin and the joint limits"
         )
+
+    def _drop_structural_zeros(self) -> None:
+        """Remove the residual rows that vanish identically (value and Jacobian zero at
+        the reference and at seeded random assemblies over the actuated box): a planar
+        loop's out-of-plane translation and its axis-alignment rows. This is the planar
+        (2-D) form of the constraint; the full residual is still what
+        :meth:`closure_error` and :meth:`assemble` check, so a row dropped wrongly
+        could not go unnoticed."""
+        rng = np.random.default_rng(_REFERENCE_SEED)
+        lo = np.where(self.periodic, -math.pi, self.lower)
+        hi = np.where(self.periodic, math.pi, self.upper)
+        configurations = [self.reference_q]
+        for _ in range(_STRUCTURE_SAMPLES):
+            try:
+                configurations.append(self.assemble(lo + (hi - lo) * rng.random(self.na)))
+            except ModelError:
+                continue
+        size = np.zeros(self.m)
+        for q in configurations:
+            size = np.maximum(size, np.abs(self.full_residual(q)))
+            size = np.maximum(size, np.abs(self.jacobian(q)).max(axis=1))
+        active = size > STRUCTURAL_ZERO
+        row = 0
+        for index, c in enumerate(self.closures):
+            if c.kind == "revolute" and not active[row + 3 : row + 6].any():
+                self._axis[index] = False
+            row += c.rows
+        self._rows = np.flatnonzero(active)
 
     # -- velocity level
 
@@ -629,29 +684,42 @@ class ClosedChainDynamics:
         self.periodic = self.chain.periodic
         self._last_q: NDArray[np.float64] | None = None
         self._last_x: NDArray[np.float64] | None = None
+        self._last_s: NDArray[np.float64] | None = None
+        self._dm_x: NDArray[np.float64] | None = None  # christoffel_column(x, i) for all i
+        self._dm: NDArray[np.float64] | None = None  # reuses dM_a/dx at the same x
 
     @property
     def n(self) -> int:
         return self.chain.na
 
     def configuration(self, x_a: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Assembled q (nq,) at x_a; warm-started from the last call when close."""
+        """Assembled q (nq,) at x_a, from the last call's assembly: first-order prediction
+        q (+) S dx when close (Newton then needs ~2 iterations), continuation otherwise."""
+        return self._state(x_a)[0]
+
+    def _state(self, x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(q, S) at x_a, cached for the last x_a."""
         x_a = np.asarray(x_a, dtype=float)
-        guess = None
-        if self._last_x is not None and np.max(np.abs(x_a - self._last_x)) <= CONTINUATION_STEP:
-            guess = self._last_q
+        if self._last_x is not None and np.array_equal(x_a, self._last_x):
+            return self._last_q, self._last_s
+        guess = self._last_q
+        if guess is not None and np.max(np.abs(x_a - self._last_x)) <= CONTINUATION_STEP:
+            guess = pin.integrate(self.chain.model, guess, self._last_s @ (x_a - self._last_x))
         q = self.chain.assemble(x_a, guess=guess)
-        self._last_x, self._last_q = x_a.copy(), q
-        return q
+        s = self.chain.basis(q)
+        self._last_x, self._last_q, self._last_s = x_a.copy(), q, s
+        return q, s
 
     def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """M_a(x_a), shape (n_a, n_a) [kg m^2], symmetric."""
-        m = self.chain.mass_matrix(self.configuration(x))
+        q, s = self._state(x)
+        m = self.chain.mass_matrix(q, basis=s)
         return (m + m.T) / 2
 
     def gravity(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """G_a(x_a), shape (n_a,) [N m]."""
-        return self.chain.gravity(self.configuration(x))
+        q, s = self._state(x)
+        return self.chain.gravity(q, basis=s)
 
     def _central(self, fun, x: NDArray[np.float64], i: int):
         e = np.zeros(self.n)
@@ -671,7 +739,10 @@ class ClosedChainDynamics:
     def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
         """C_a(x, e_i), shape (n_a, n_a): entry [k, j] = c_ijk of M_a,
         c_ijk = (dM_kj/dx_i + dM_ki/dx_j - dM_ij/dx_k) / 2."""
-        return self._christoffel_column(self.mass_derivatives(x), i)
+        x = np.asarray(x, dtype=float)
+        if self._dm_x is None or not np.array_equal(x, self._dm_x):
+            self._dm, self._dm_x = self.mass_derivatives(x), x.copy()
+        return self._christoffel_column(self._dm, i)
 
     @staticmethod
     def _christoffel_column(d: NDArray[np.float64], i: int) -> NDArray[np.float64]:

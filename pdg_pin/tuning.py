@@ -210,7 +210,7 @@ def tune(
     kd: Sequence[float] | None = None,
     alpha: float = DEFAULT_ALPHA,
     eq45: bool = False,
-    per_joint: bool = True,
+    per_joint: bool | None = None,
     min_bandwidth: float = DEFAULT_MIN_BANDWIDTH,
     floor_damping: float = DEFAULT_FLOOR_DAMPING,
 ) -> Gains:
@@ -224,7 +224,9 @@ def tune(
         kd: Method 2's derivative gains, shape (n,) [N m s/rad].
         alpha: Method 4's factor on k_gi (the rule asks for alpha > 1).
         eq45: Method 1 with kd_i = sqrt(kp_i) (eq. 45), for when M and C are unknown.
-        per_joint: Methods 3/4 with k_gi per joint (True) or k_g for all joints.
+        per_joint: Methods 3/4 with k_gi per joint (True) or k_g for all joints (False);
+            None: per joint for an open chain, one gain k_g for a closed chain (the
+            paper's choice for parallel mechanisms, Section V).
         min_bandwidth: bandwidth floor omega [rad/s] of Methods 3/4; 0 disables it.
         floor_damping: damping ratio zeta of floored joints at their worst-case inertia.
 
@@ -252,14 +254,17 @@ def tune(
     if eq45 and method != 1:
         raise TuningError(f"eq45 applies to Method 1 only, not Method {method}")
     b = bounds if bounds is not None else compute_bounds(robot)
-    if b.n != robot.n:
-        raise InputError(f"bounds are for {b.n} joints but {robot.name} has {robot.n}")
+    joints = tuple(robot.actuated_joints)
+    if b.n != len(joints):
+        raise InputError(f"bounds are for {b.n} joints but {robot.name} has {len(joints)} to tune")
+    if per_joint is None:
+        per_joint = not robot.is_closed_chain
     kg = b.k_gi.copy() if per_joint else np.full(b.n, b.k_g)
 
     if rule.gravity_based:
         kp_a, kd_a = rule.derive(kg, alpha if method == 4 else 1.0)
         kp_a, kd_a, floored, floor_note = _apply_floor(
-            kp_a, kd_a, b, min_bandwidth, floor_damping, robot.joint_names
+            kp_a, kd_a, b, min_bandwidth, floor_damping, joints
         )
         extra = [floor_note]
     else:
@@ -272,7 +277,7 @@ def tune(
         method=method,
         equation="eq. (45)" if eq45 else rule.equation,
         conditions=conditions,
-        joint_names=tuple(robot.joint_names),
+        joint_names=joints,
         alpha=float(alpha) if method == 4 else None,
         floored=floored,
     )
@@ -291,9 +296,10 @@ def _given_gain(robot, method: int, rule: _Rule, kp, kd) -> NDArray | None:
         return None
     value = offered[rule.given]
     if value is None:
-        example = " ".join(["1.0"] * robot.n)
+        count = len(robot.actuated_joints)
+        example = " ".join(["1.0"] * count)
         raise TuningError(
-            f"Method {method} needs {rule.given}: pass --{rule.given} with {robot.n} values, "
+            f"Method {method} needs {rule.given}: pass --{rule.given} with {count} values, "
             f"e.g. --{rule.given} {example}"
         )
     array = robot.vector(value, f"--{rule.given}")

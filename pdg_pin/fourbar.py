@@ -1,0 +1,167 @@
+"""The paper's four-bar mechanism with slider (Section V): eq. 47, its printed G(q), Table 6.
+
+The shipped model ``fourbar`` (``urdf/fourbar.urdf``, a closed chain; see
+:mod:`pdg_pin.closed_chain`) is the physics. This module holds what the *paper* prints
+about the mechanism, for comparison:
+
+- eq. (47): the coupler angle A and slider distance B from the crank angles, in the
+  ``atan2``/``hypot`` form (the printed ``arctan(Y/X)``, ``X / cos A`` is 0/0 at the
+  stated start q0 = (0, pi/2) and jumps for X < 0; ERRATA.md);
+- the printed gravity vector G(q) = (g1, g2), a fitted model rather than physics
+  (``dg1/dq2 != dg2/dq1``: it is not the gradient of a potential; ERRATA.md), as a
+  ``Dynamics`` object for :func:`pdg_pin.bounds.compute_bounds` (``--gravity paper``):
+  its M and C are ours (the paper gives none), only G is the paper's;
+- Table 6's gains and the experiment's set-up (qd, q0, the Method 1/2 inputs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: Kinematic parameters printed in Section V [m].
+C1 = 0.1
+C2 = 0.24
+C3 = 0.1
+
+#: The experiment (Section V): set point and initial posture [rad].
+QD = (math.pi / 2, -math.pi / 4)
+Q0 = (0.0, math.pi / 2)
+#: Method 1 uses eq. (45) with Kp = 3 I; Method 2 is given Kd = 3 I (Section V).
+METHOD1_KP = 3.0
+METHOD2_KD = 3.0
+#: Table 6's Method 4 row (Kp = 5.85 = 2 x 2.9235) is alpha = 2, not the 1.2 of the
+#: text (ERRATA.md); the reproduction uses the value that gives the table.
+TABLE6_ALPHA = 2.0
+#: The paper's gravity bound for the mechanism (Section V), not reproduced (ERRATA.md).
+PAPER_KG = 2.9235
+
+#: Table 6: method -> (Kp, Kd), one gain for both joints.
+TABLE6 = {1: (3.0, 1.73), 2: (4.5, 3.0), 3: (2.9235, 0.73), 4: (5.85, 1.4618)}
+
+#: Finite-difference step [rad] of the printed G's Jacobian (central differences).
+_FD_STEP = 1e-5
+
+
+def coupler(q1: float, q2: float) -> tuple[float, float]:
+    """Eq. (47) in atan2/hypot form: (A [rad], B [m]) at crank angles (q1, q2) [rad]."""
+    x = C3 + C2 * math.cos(q2) - C1 * math.cos(q1)
+    y = C2 * math.sin(q2) - C1 * math.sin(q1)
+    return math.atan2(y, x), math.hypot(x, y)
+
+
+def paper_gravity(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The printed G(q) = (g1, g2) of Section V [N m] at crank angles x = (q1, q2)."""
+    q1, q2 = float(x[0]), float(x[1])
+    a, b = coupler(q1, q2)
+    ca, sa = math.cos(a), math.sin(a)
+    ca1, ca2 = math.cos(a - q1), math.cos(a - q2)
+    g1 = (1.28 * b * math.cos(q1) + 0.078 * ca1 * sa - 0.32 * ca * ca1) / b
+    g2 = (0.32 * ca * ca2 + 0.14 * b * math.cos(q2) - 0.078 * sa * ca2) / b
+    return np.array([g1, g2])
+
+
+class PaperGravityDynamics:
+    """A ``Dynamics`` whose G is the paper's printed one and whose M, C are ``base``'s.
+
+    Args:
+        base: the reduced dynamics of the shipped four-bar (``robot.dynamics()``); its
+            joints, box, M_a and Christoffel symbols are used as they are.
+    """
+
+    def __init__(self, base) -> None:
+        self.base = base
+        self.joint_names = base.joint_names
+        self.lower = base.lower
+        self.upper = base.upper
+        self.periodic = base.periodic
+
+    def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.base.mass_matrix(x)
+
+    def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
+        return self.base.christoffel_column(x, i)
+
+    def gravity(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return paper_gravity(x)
+
+    def gravity_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """d(printed G)/dq, shape (2, 2), entry [i, j] = dg_i/dq_j (central differences)."""
+        x = np.asarray(x, dtype=float)
+        cols = []
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = _FD_STEP
+            cols.append((paper_gravity(x + e) - paper_gravity(x - e)) / (2 * _FD_STEP))
+        return np.stack(cols, axis=1)
+
+
+@dataclass(frozen=True)
+class Table6Row:
+    """One method's gains from three sources (one gain for both joints).
+
+    Attributes:
+        method: 1-4.
+        paper: (Kp, Kd) printed in Table 6.
+        ours: (Kp, Kd) from the shipped model's bounds.
+        paper_gravity: (Kp, Kd) from the paper's printed G used as the gravity model.
+    """
+
+    method: int
+    paper: tuple[float, float]
+    ours: tuple[float, float]
+    paper_gravity: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "paper": list(self.paper),
+            "ours": list(self.ours),
+            "paper_gravity": list(self.paper_gravity),
+        }
+
+
+def table6(robot, *, samples: int | None = None, seed: int | None = None, progress=None):
+    """Table 6 side by side: the paper's gains, ours, and the printed G's.
+
+    Args:
+        robot: the shipped ``fourbar`` (or a four-bar with the same joints).
+        samples, seed: passed to :func:`pdg_pin.bounds.compute_bounds`.
+
+    Returns:
+        (rows, our bounds, the printed G's bounds): rows is a tuple of four
+        :class:`Table6Row`; Method 1 is eq. (45) with Kp = 3, Method 2 Kd = 3,
+        Method 4 alpha = :data:`TABLE6_ALPHA`, Methods 3/4 with one gain from k_g.
+    """
+    from .bounds import DEFAULT_SAMPLES, DEFAULT_SEED, compute_bounds
+
+    options = {"samples": samples or DEFAULT_SAMPLES, "seed": DEFAULT_SEED if seed is None else seed}
+    ours_dyn = robot.dynamics()
+    ours = compute_bounds(robot, dynamics=ours_dyn, progress=progress, **options)
+    paper = compute_bounds(robot, dynamics=PaperGravityDynamics(ours_dyn), progress=progress, **options)
+    rows = []
+    for method in (1, 2, 3, 4):
+        pair = [_table6_gains(robot, method, b) for b in (ours, paper)]
+        rows.append(Table6Row(method, TABLE6[method], pair[0], pair[1]))
+    return tuple(rows), ours, paper
+
+
+def table6_gains(robot, method: int, bounds):
+    """The Gains of Table 6's ``method`` (Section V's inputs) from ``bounds``."""
+    import warnings
+
+    from .tuning import tune
+
+    n = len(robot.actuated_joints)
+    options = {1: {"kp": [METHOD1_KP] * n, "eq45": True}, 2: {"kd": [METHOD2_KD] * n}, 3: {}, 4: {"alpha": TABLE6_ALPHA}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the floor is not reached; conditions are reported
+        return tune(robot, method, bounds=bounds, per_joint=False, **options[method])
+
+
+def _table6_gains(robot, method: int, bounds) -> tuple[float, float]:
+    gains = table6_gains(robot, method, bounds)
+    return float(gains.kp[0]), float(gains.kd[0])
