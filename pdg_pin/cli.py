@@ -55,6 +55,13 @@ def _add_bounds(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
+    p.add_argument(
+        "--gravity",
+        choices=("model", "paper"),
+        default="model",
+        help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
+        "paper's printed G(q) of Section V (comparison only; M and C stay the model's)",
+    )
 
 
 def _add_tuning(p: argparse.ArgumentParser) -> None:
@@ -65,10 +72,16 @@ def _add_tuning(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kd", type=float, nargs="+", help="Method 2: derivative gains, one per joint")
     p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
-    p.add_argument(
+    share = p.add_mutually_exclusive_group()
+    share.add_argument(
         "--uniform",
         action="store_true",
-        help="Methods 3/4: one gain for every joint from k_g instead of k_gi per joint",
+        help="Methods 3/4: one gain for every joint from k_g (default for closed chains)",
+    )
+    share.add_argument(
+        "--per-joint",
+        action="store_true",
+        help="Methods 3/4: k_gi per joint (default for open chains)",
     )
     p.add_argument(
         "--min-bandwidth",
@@ -135,18 +148,58 @@ def _load(args: argparse.Namespace):
 def _bounds(args: argparse.Namespace, robot):
     from .bounds import compute_bounds
 
+    dynamics = None
+    if getattr(args, "gravity", "model") == "paper":
+        from .fourbar import PaperGravityDynamics
+
+        if robot.name != "fourbar":
+            raise _UsageError(f"--gravity paper is the paper's four-bar G(q); it does not apply to {robot.name}")
+        dynamics = PaperGravityDynamics(robot.dynamics())
     with _progress(args, total=args.samples, desc=f"sampling {robot.name}") as update:
         return compute_bounds(
-            robot, samples=args.samples, seed=args.seed, refine=not args.no_refine, progress=update
+            robot,
+            samples=args.samples,
+            seed=args.seed,
+            refine=not args.no_refine,
+            progress=update,
+            dynamics=dynamics,
         )
 
 
 def _cmd_bounds(args: argparse.Namespace) -> dict[str, Any]:
     robot = _load(args)
     bounds = _bounds(args, robot)
+    result = bounds.to_dict()
+    if robot.is_closed_chain:
+        result["closed_chain"] = _closed_chain_info(robot, args)
     if not args.json:
         _print_bounds(bounds)
-    return bounds.to_dict()
+        if robot.is_closed_chain:
+            print(f"  closed chain: {result['closed_chain']['note']}")
+    return result
+
+
+def _closed_chain_info(robot, args: argparse.Namespace) -> dict[str, Any]:
+    """What the bounds of a closed chain are taken over (for ``pdg bounds``)."""
+    import numpy as np
+
+    index = [robot.joint_names.index(name) for name in robot.actuated_joints]
+    lower, upper = robot.sample_lower[index], robot.sample_upper[index]
+    box = ", ".join(f"{n} in [{lo:.4g}, {hi:.4g}]" for n, lo, hi in zip(robot.actuated_joints, lower, upper))
+    gravity = "the paper's printed G(q)" if getattr(args, "gravity", "model") == "paper" else "G_a = S^T G"
+    return {
+        "actuated": list(robot.actuated_joints),
+        "passive": list(robot.passive_joints),
+        "closures": [c.name for c in robot.closures],
+        "box_lower": np.asarray(lower).tolist(),
+        "box_upper": np.asarray(upper).tolist(),
+        "gravity": getattr(args, "gravity", "model"),
+        "note": (
+            f"reduced dynamics on the actuated joints (M_a = S^T M S; k_c from finite differences "
+            f"of M_a; k_g from finite differences of {gravity}) over the declared working range "
+            f"{box}, where the mechanism assembles"
+        ),
+    }
 
 
 def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
@@ -162,7 +215,7 @@ def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         kd=args.kd,
         alpha=args.alpha,
         eq45=args.eq45,
-        per_joint=not args.uniform,
+        per_joint=True if args.per_joint else (False if args.uniform else None),
         min_bandwidth=args.min_bandwidth,
         floor_damping=args.floor_damping,
     )

@@ -1,0 +1,352 @@
+"""The four-bar with slider as a closed chain: URDF extension, kinematics, reduced
+dynamics, bounds, constrained PD+G simulation (issue 4)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pdg_pin import ModelError, UrdfError, compute_bounds, load_robot, tune
+from pdg_pin.bounds import DynamicsBounds
+from pdg_pin.cli import main
+from pdg_pin.closed_chain import (
+    ClosedChain,
+    ClosedChainDynamics,
+    parse_loop_closures,
+    simulate_closed_chain,
+)
+from pdg_pin.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
+from pdg_pin.robot import shipped_models
+from pdg_pin.tuning import Gains
+
+#: The issue's tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].
+CLOSURE_TOL = 1e-9
+KINEMATICS_TOL = 1e-9
+#: Final error of a controlled run [rad] (issue).
+CONVERGED = 1e-3
+#: Relative energy drift over 2 s of free motion (issue).
+ENERGY_RTOL = 1e-4
+#: Samples for bounds in tests: a 2-D box; refinement closes the gap to the supremum.
+SAMPLES = 256
+
+
+@pytest.fixture(scope="module")
+def fourbar():
+    return load_robot("fourbar")
+
+
+@pytest.fixture(scope="module")
+def chain(fourbar):
+    return ClosedChain(fourbar)
+
+
+@pytest.fixture(scope="module")
+def bounds(fourbar) -> DynamicsBounds:
+    return compute_bounds(fourbar, samples=SAMPLES)
+
+
+def _grid(chain: ClosedChain, count: int = 5) -> list[np.ndarray]:
+    lo, hi = chain.lower, chain.upper
+    return [np.array([a, b]) for a in np.linspace(lo[0], hi[0], count) for b in np.linspace(lo[1], hi[1], count)]
+
+
+# ----------------------------------------------------------------------------- URDF
+
+
+def test_fourbar_loads_as_closed_chain(fourbar):
+    assert fourbar.is_closed_chain
+    assert fourbar.actuated_joints == ("crank1_joint", "crank2_joint")
+    assert fourbar.passive_joints == ("coupler_joint", "slider_joint")
+    assert [c.name for c in fourbar.closures] == ["slider_pin"]
+    closure = fourbar.closures[0]
+    assert (closure.parent, closure.child, closure.kind) == ("crank2", "slider_block", "revolute")
+    np.testing.assert_allclose(closure.placement.translation, [0, 0.24, 0])
+
+
+def test_other_urdf_tools_ignore_the_extension():
+    path = str(shipped_models()["fourbar"])
+    model = pin.buildModelFromUrdf(path)  # Pinocchio: the tree only, the closure ignored
+    assert model.nq == 4 and list(model.names[1:]) == [
+        "crank1_joint", "coupler_joint", "slider_joint", "crank2_joint"
+    ]
+    import yourdfpy
+
+    assert len(yourdfpy.URDF.load(path, load_meshes=False).joint_names) == 4
+
+
+def test_open_chains_have_no_closure(planar2):
+    assert not planar2.is_closed_chain
+    assert planar2.actuated_joints == planar2.joint_names and planar2.passive_joints == ()
+
+
+_GENERIC = """<?xml version="1.0"?>
+<robot name="parallelogram" xmlns:pdg="urn:pdg_pin:urdf-extensions:1">
+  <link name="base"/>
+  {links}
+  <joint name="a" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="1 0 0"/><limit lower="0.5" upper="2.5" effort="10" velocity="10"/></joint>
+  <joint name="b" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0.2 0"/>
+    <axis xyz="1 0 0"/><limit lower="-3.0" upper="-0.1" effort="10" velocity="10"/></joint>
+  <joint name="tip" type="fixed"><parent link="l2"/><child link="l2_tip"/><origin xyz="0 0.3 0"/></joint>
+  <link name="l2_tip"/>
+  <joint name="c" type="revolute"><parent link="base"/><child link="l3"/><origin xyz="0 0.3 0"/>
+    <axis xyz="1 0 0"/><limit lower="0.1" upper="3.0" effort="10" velocity="10"/></joint>
+  <pdg:loop_closure name="cut" type="{kind}">
+    <pdg:parent link="l3"/><pdg:child link="l2_tip"/><pdg:origin xyz="0 0.2 0"/>
+  </pdg:loop_closure>
+  {transmission}
+</robot>"""
+_LINK = ('<link name="{0}"><inertial><origin xyz="0 0.1 0"/><mass value="0.1"/>'
+         '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-4"/></inertial></link>')
+_TRANSMISSION = '<transmission name="t"><joint name="a"/><actuator name="m"/></transmission>'
+
+
+def _generic(tmp_path, *, kind="spherical", transmission=_TRANSMISSION):
+    text = _GENERIC.format(
+        links="".join(_LINK.format(n) for n in ("l1", "l2", "l3")), kind=kind, transmission=transmission
+    )
+    path = tmp_path / "parallelogram.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_any_urdf_with_a_closure_loads_the_same_way(tmp_path):
+    """A 1-DOF parallelogram (crank 0.2 m, coupler 0.3 m, rocker 0.2 m, ground 0.3 m):
+    the rocker angle equals the crank angle, the coupler stays parallel to the ground."""
+    robot = load_robot(_generic(tmp_path))
+    assert robot.actuated_joints == ("a",) and set(robot.passive_joints) == {"b", "c"}
+    chain = ClosedChain(robot)
+    for angle in (0.7, 1.3, 2.2):
+        x = robot.coordinates(chain.assemble([angle]))
+        names = robot.joint_names
+        assert chain.closure_error(chain.assemble([angle])) < CLOSURE_TOL
+        assert x[names.index("c")] == pytest.approx(angle, abs=1e-9)
+        assert x[names.index("b")] == pytest.approx(-angle, abs=1e-9)
+    assert compute_bounds(robot, samples=16, refine=False).n == 1
+
+
+def test_closed_chain_without_transmission_is_refused(tmp_path):
+    with pytest.raises(ModelError, match="transmission"):
+        load_robot(_generic(tmp_path, transmission=""))
+
+
+def test_malformed_closure_is_refused(tmp_path):
+    with pytest.raises(UrdfError, match="type"):
+        load_robot(_generic(tmp_path, kind="weld"))
+    from pdg_pin.urdf_intake import parse_urdf
+
+    text = _generic(tmp_path).read_text().replace('<pdg:child link="l2_tip"/>', '<pdg:child link="nope"/>')
+    with pytest.raises(UrdfError, match="nope"):
+        parse_loop_closures(parse_urdf(text).root)
+
+
+def test_mobility_must_match_the_actuated_joints(tmp_path):
+    text = shipped_models()["fourbar"].read_text()
+    start = text.index('<transmission name="crank2_transmission">')
+    path = tmp_path / "fourbar_one_motor.urdf"
+    path.write_text(text[:start] + text[text.index("</transmission>", start) + len("</transmission>"):])
+    with pytest.raises(ModelError, match="2 degree"):
+        ClosedChain(load_robot(path))
+
+
+# ----------------------------------------------------------------------------- kinematics
+
+
+def test_kinematics_agree_with_eq47(fourbar, chain):
+    names = fourbar.joint_names
+    for x_a in _grid(chain) + [np.array(Q0), np.array(QD)]:
+        q = chain.assemble(x_a)
+        x = fourbar.coordinates(q)
+        a, b = coupler(*x_a)
+        angle = x[names.index("crank1_joint")] + x[names.index("coupler_joint")]
+        assert math.remainder(angle - a, 2 * math.pi) == pytest.approx(0.0, abs=KINEMATICS_TOL)
+        assert x[names.index("slider_joint")] == pytest.approx(b, abs=KINEMATICS_TOL)
+        assert chain.closure_error(q) < CLOSURE_TOL
+
+
+def test_the_paper_start_is_degenerate_only_in_the_printed_formula(chain):
+    """q0 = (0, pi/2): X = 0, so the printed B = X / cos(A) is 0/0; the mechanism stands
+    there with a vertical coupler, A = pi/2, B = C2 = 0.24 m."""
+    x = 0.1 + 0.24 * math.cos(Q0[1]) - 0.1 * math.cos(Q0[0])
+    assert abs(x) < 1e-15
+    a, b = coupler(*Q0)
+    assert a == pytest.approx(math.pi / 2) and b == pytest.approx(0.24)
+    q = chain.assemble(Q0)
+    assert chain.closure_error(q) < CLOSURE_TOL
+    assert np.isfinite(chain.basis(q)).all()
+
+
+def test_projection_from_a_perturbed_configuration(fourbar, chain):
+    rng = np.random.default_rng(3)
+    for x_a in _grid(chain, 3):
+        q = chain.assemble(x_a)
+        noisy = pin.integrate(chain.model, q, 1e-3 * rng.standard_normal(chain.nv))
+        projected = chain.assemble(x_a, guess=noisy)
+        assert chain.closure_error(projected) < CLOSURE_TOL
+        np.testing.assert_allclose(projected, q, atol=1e-9)
+
+
+def test_the_fourbar_assembles_on_the_whole_turn(fourbar, chain):
+    """The crank-2 tip circle stays 0.14 m from O1, crank 1 is 0.1 m: B >= 0.04 m, never 0."""
+    q = chain.assemble([math.pi, math.pi])
+    assert fourbar.coordinates(q)[fourbar.joint_names.index("slider_joint")] == pytest.approx(0.04, abs=1e-9)
+
+
+def test_outside_the_assembly_range_is_a_clear_error(tmp_path):
+    chain = ClosedChain(load_robot(_generic(tmp_path)))
+    # the path from the reference crosses the collinear singularity at a = 0, and the
+    # rocker would be at -1.0 rad, below its limit 0.1: either way a one-line error
+    with pytest.raises(ModelError, match="cannot be assembled|outside their limits"):
+        chain.assemble([-1.0])
+
+
+def test_jacobian_and_basis(chain):
+    rng = np.random.default_rng(0)
+    h = 1e-6  # central differences: error ~h^2
+    for x_a in _grid(chain, 3):
+        q = chain.assemble(x_a)
+        v = rng.standard_normal(chain.nv)
+        fd = (chain.residual(pin.integrate(chain.model, q, h * v)) - chain.residual(pin.integrate(chain.model, q, -h * v))) / (2 * h)
+        np.testing.assert_allclose(chain.jacobian(q) @ v, fd, atol=1e-8)
+        s = chain.basis(q)
+        np.testing.assert_allclose(chain.jacobian(q) @ s, 0.0, atol=1e-12)
+        # S = dq/dx_a: compare with assemblies at x_a +- h
+        for i in range(chain.na):
+            e = np.zeros(chain.na)
+            e[i] = 1e-6
+            dq = pin.difference(chain.model, chain.assemble(x_a - e, guess=q), chain.assemble(x_a + e, guess=q)) / 2e-6
+            np.testing.assert_allclose(s[:, i], dq, atol=1e-7)
+
+
+# ----------------------------------------------------------------------------- dynamics
+
+
+def test_reduced_gravity_is_the_gradient_of_the_potential(fourbar, chain):
+    dyn = ClosedChainDynamics(fourbar, chain)
+    h = 1e-5  # central difference of U along the manifold: error ~h^2 U''' ~ 1e-10
+    for x_a in _grid(chain, 4):
+        g = dyn.gravity(x_a)
+        for i in range(2):
+            e = np.zeros(2)
+            e[i] = h
+            du = (chain.potential_energy(chain.assemble(x_a + e)) - chain.potential_energy(chain.assemble(x_a - e))) / (2 * h)
+            assert g[i] == pytest.approx(du, abs=1e-8)
+
+
+@pytest.mark.parametrize("frame", [pin.ReferenceFrame.LOCAL, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED])
+def test_reduced_acceleration_equals_pinocchio_constraint_dynamics(chain, frame):
+    """Independent algorithm: Pinocchio's constraintDynamics with CONTACT_3D (its zero
+    out-of-plane row regularised by the proximal mu > 0)."""
+    models, datas = chain.constraint_models(frame)
+    prox = pin.ProximalSettings(1e-14, 1e-10, 100)  # accuracy, mu, max iterations
+    rng = np.random.default_rng(1)
+    for x_a in _grid(chain, 3):
+        q = chain.assemble(x_a)
+        v_a, tau_a = rng.standard_normal(2), rng.standard_normal(2) * 0.3
+        tau = np.zeros(chain.nv)
+        tau[chain.ia] = tau_a
+        ddq = pin.constraintDynamics(chain.model, chain.data, q, chain.basis(q) @ v_a, tau, models, datas, prox)
+        np.testing.assert_allclose(chain.acceleration(q, v_a, tau_a), ddq[chain.ia], rtol=1e-7, atol=1e-7)
+
+
+def test_reduced_coriolis_is_the_christoffel_form_of_m_a(fourbar, chain):
+    """b_a - G_a (Lagrange on the manifold) = C_a(x, xd) xd with c_ijk of M_a (FD)."""
+    dyn = ClosedChainDynamics(fourbar, chain)
+    rng = np.random.default_rng(2)
+    for x_a in _grid(chain, 3):
+        q = chain.assemble(x_a)
+        v_a = rng.standard_normal(2)
+        _, m_a, b_a = chain.bias(q, v_a)
+        c = dyn.christoffel(x_a)  # [i, j, k]
+        coriolis = np.einsum("ijk,i,j->k", c, v_a, v_a)
+        np.testing.assert_allclose(b_a - dyn.gravity(x_a), coriolis, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(dyn.mass_matrix(x_a), m_a, atol=1e-15)
+        np.testing.assert_allclose(c, np.transpose(c, (1, 0, 2)), atol=1e-9)  # c_ijk = c_jik
+
+
+def test_free_motion_conserves_energy(fourbar, chain):
+    """2 s of uncontrolled, undamped motion (RK4, dt = 5e-4, closure projected)."""
+    zero = Gains.manual([1.0, 1.0], [1.0, 1.0], fourbar.actuated_joints)
+    run = simulate_closed_chain(
+        fourbar, zero, qd=QD, q0=(0.6, 0.4), duration=2.0, dt=5e-4, scheme="rk4", free=True, chain=chain
+    )
+    energy = np.array([
+        chain.kinetic_energy(q, v) + chain.potential_energy(q) for q, v in zip(run.q[::50], run.qdot[::50])
+    ])
+    assert np.ptp(run.x[:, 0]) > 0.5  # it really moved
+    swing = chain.potential_energy(run.q[0]) - min(chain.potential_energy(q) for q in run.q[::50])
+    assert np.max(np.abs(energy - energy[0])) < ENERGY_RTOL * swing
+    assert run.closure_error.max() < CLOSURE_TOL
+
+
+# ----------------------------------------------------------------------------- bounds, tuning
+
+
+def test_bounds_are_of_the_reduced_dynamics(fourbar, chain, bounds):
+    assert bounds.joint_names == fourbar.actuated_joints
+    assert 0 < bounds.lambda_min < bounds.beta
+    dyn = ClosedChainDynamics(fourbar, chain)
+    rng = np.random.default_rng(5)
+    xs = chain.lower + (chain.upper - chain.lower) * rng.random((64, 2))
+    sampled = max(np.abs(dyn.gravity_jacobian(x)).max(axis=1).max() for x in xs)
+    assert 2 * sampled <= bounds.k_g * (1 + 1e-9)  # a supremum is above any sample
+    # dG_a/dx_a (central differences of G_a) against a coarser step
+    x = xs[0]
+    coarse = np.stack([(dyn.gravity(x + e) - dyn.gravity(x - e)) / 2e-3 for e in np.eye(2) * 1e-3], axis=1)
+    np.testing.assert_allclose(dyn.gravity_jacobian(x), coarse, atol=1e-5)
+
+
+def test_closed_chain_gets_one_gain_by_default(fourbar, bounds):
+    uniform = tune(fourbar, 3, bounds=bounds)
+    np.testing.assert_allclose(uniform.kp, [bounds.k_g, bounds.k_g])
+    per_joint = tune(fourbar, 3, bounds=bounds, per_joint=True)
+    np.testing.assert_allclose(per_joint.kp, bounds.k_gi)
+    assert uniform.joint_names == fourbar.actuated_joints
+
+
+def test_paper_gravity_is_not_a_gradient_and_gives_erratas_kg(fourbar):
+    """ERRATA: dg1/dq2 != dg2/dq1; k_g with n = 2 is about 5.7 over the q0-qd box."""
+    dyn = PaperGravityDynamics(fourbar.dynamics())
+    jac = dyn.gravity_jacobian(np.array([0.7, 0.3]))
+    assert abs(jac[0, 1] - jac[1, 0]) > 0.1
+    dyn.lower, dyn.upper = np.array([0.0, -math.pi / 4]), np.array([math.pi / 2, math.pi / 2])
+    b = compute_bounds(fourbar, samples=SAMPLES, dynamics=dyn)
+    assert b.k_g == pytest.approx(5.7, rel=0.02)
+    assert b.k_g != pytest.approx(PAPER_KG, rel=0.1)
+    np.testing.assert_allclose(paper_gravity(np.array(QD)), dyn.gravity(np.array(QD)))
+
+
+# ----------------------------------------------------------------------------- simulation
+
+
+@pytest.mark.parametrize("method", [1, 2, 3, 4])
+def test_every_method_converges_from_the_paper_start(fourbar, chain, bounds, method):
+    gains = table6_gains(fourbar, method, bounds)
+    run = simulate_closed_chain(fourbar, gains, qd=QD, q0=Q0, duration=10.0, dt=1e-3, chain=chain)
+    assert np.max(np.abs(run.x[-1] - np.array(QD))) < CONVERGED
+    assert run.closure_error.max() < CLOSURE_TOL
+    # recorded states are assembled configurations: check them independently
+    for q in run.q[:: len(run.q) // 20]:
+        assert chain.closure_error(q) < CLOSURE_TOL
+    np.testing.assert_allclose(run.x, np.array([chain.actuated(q) for q in run.q]), atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def test_cli_bounds_and_tune(capsys):
+    assert main(["bounds", "fourbar", "--samples", "64", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["joint_names"] == ["crank1_joint", "crank2_joint"]
+    assert out["closed_chain"]["passive"] == ["coupler_joint", "slider_joint"]
+    assert main(["tune", "fourbar", "--method", "3", "--samples", "64", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kp"][0] == out["kp"][1]
+    assert main(["tune", "fourbar", "--method", "3", "--per-joint", "--samples", "64", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kp"][0] != out["kp"][1]
+    assert main(["bounds", "planar2", "--gravity", "paper", "--samples", "8"]) == 2
