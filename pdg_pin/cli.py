@@ -173,7 +173,10 @@ def _add_compare_tuning(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kd", type=float, nargs="+", required=True, help="Method 2's derivative gains, one per joint")
     p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
-    p.add_argument("--uniform", action="store_true", help="Methods 3/4: one gain from k_g for every joint")
+    share = p.add_mutually_exclusive_group()
+    share.add_argument("--uniform", action="store_true",
+                       help="Methods 3/4: one gain from k_g for every joint (default for closed chains)")
+    share.add_argument("--per-joint", action="store_true", help="Methods 3/4: k_gi per joint (default for open chains)")
     p.add_argument("--min-bandwidth", type=float, default=DEFAULT_MIN_BANDWIDTH, metavar="OMEGA",
                    help="Methods 3/4: bandwidth floor [rad/s] (default pi; 0 disables)")
     p.add_argument("--floor-damping", type=float, default=DEFAULT_FLOOR_DAMPING, metavar="ZETA",
@@ -275,7 +278,7 @@ def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         kd=args.kd,
         alpha=args.alpha,
         eq45=args.eq45,
-        per_joint=True if args.per_joint else (False if args.uniform else None),
+        per_joint=_per_joint(args),
         min_bandwidth=args.min_bandwidth,
         floor_damping=args.floor_damping,
     )
@@ -283,6 +286,13 @@ def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         _print_bounds(bounds)
         _print_gains(gains)
     return {"robot": robot.name, **gains.to_dict(), "bounds": bounds.to_dict()}
+
+
+def _per_joint(args: argparse.Namespace) -> bool | None:
+    """--per-joint / --uniform, or None: the robot's default (per joint unless closed chain)."""
+    if getattr(args, "per_joint", False):
+        return True
+    return False if args.uniform else None
 
 
 def _steps_bar(args: argparse.Namespace, duration: float, dt: float, runs: int, desc: str):
@@ -299,10 +309,10 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     bounds = _bounds(args, robot)
     gains = tune(
         robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, alpha=args.alpha, eq45=args.eq45,
-        per_joint=not args.uniform, min_bandwidth=args.min_bandwidth, floor_damping=args.floor_damping,
+        per_joint=_per_joint(args), min_bandwidth=args.min_bandwidth, floor_damping=args.floor_damping,
     )
     qd = robot.vector(args.qd, "--qd")
-    q0 = robot.vector(args.q0, "--q0") if args.q0 is not None else [0.0] * robot.n
+    q0 = robot.vector(args.q0, "--q0") if args.q0 is not None else [0.0] * len(robot.actuated_joints)
     result: dict[str, Any] = {
         "robot": robot.name, "method": args.method, "kp": gains.kp.tolist(), "kd": gains.kd.tolist(),
         "qd": list(qd), "q0": list(map(float, q0)), "duration": args.duration, "dt": args.dt,
@@ -322,13 +332,20 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     metrics = evaluate(traj)
     result.update(steps=traj.steps, q_final=traj.x[-1].tolist(), diverged=False, metrics=metrics.to_dict(),
                   divergence=None)
+    if robot.is_closed_chain:
+        from .closed_chain import closure_summary
+
+        result.update(closure_summary(robot, traj))
     if args.plot:
         from .figures import plot_run
 
         plot_run(traj, args.plot, title=f"{robot.name}, Method {args.method} ({gains.equation})")
     if not args.json:
         _print_gains(gains)
-        _print_metrics(robot.joint_names, traj, metrics)
+        _print_metrics(traj.joint_names, traj, metrics)
+        if robot.is_closed_chain:
+            print(f"  closed chain: largest closure error {result['closure_error_max']:.3g} m; final "
+                  + ", ".join(f"{n} = {v:.5g}" for n, v in zip(result["joint_names_full"], result["q_final_full"])))
         if args.plot:
             print(f"figure: {args.plot}")
     return result
@@ -343,14 +360,14 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     out = output_dir(args.out, force=args.force)
     bounds = _bounds(args, robot)
     qd = robot.vector(args.qd, "--qd").tolist()
-    q0 = robot.vector(args.q0, "--q0").tolist() if args.q0 is not None else [0.0] * robot.n
+    q0 = robot.vector(args.q0, "--q0").tolist() if args.q0 is not None else [0.0] * len(robot.actuated_joints)
     setups = [
         MethodSetup(1, kp=tuple(robot.vector(args.kp, "--kp")), eq45=args.eq45),
         MethodSetup(2, kd=tuple(robot.vector(args.kd, "--kd"))),
         MethodSetup(3),
         MethodSetup(4, alpha=args.alpha),
     ]
-    options = {"per_joint": not args.uniform, "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
+    options = {"per_joint": _per_joint(args), "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
     with _steps_bar(args, args.duration, args.dt, 4, f"simulating {robot.name}") as update:
         runs = run_methods(robot, setups, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                            scheme=args.scheme, tune_options=options, progress=update)
@@ -376,13 +393,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
                            dt=args.dt, scheme=args.scheme, progress=update)
     claims = check_claims(exp.claims, runs)
     conditions = _conditions(robot, bounds, exp.qd, exp.q0, exp.duration, args.dt, args.scheme)
-    notes = [
+    notes = list(exp.notes) or [
         "The paper does not state the initial state of Section IV; q0 = 0, qdot0 = 0 is used.",
         "The paper's figures come from Matlab/Simulink; the runs here are Pinocchio ABA on the URDF model "
         "(point masses at the link tips, Tables 1 and 4).",
     ]
+    extra: dict[str, Any] = {}
+    if robot.is_closed_chain:
+        from .closed_chain import closure_summary
+
+        conditions["closure error max [m]"] = f"{max(closure_summary(robot, r.trajectory)['closure_error_max'] for r in runs if r.trajectory is not None):.3g}"
+        if robot.name == "fourbar":
+            from .fourbar import write_table6
+
+            extra = write_table6(out, robot, ours=bounds, samples=args.samples, seed=args.seed)
+            notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): {extra['file']}.")
     report = write_report(out, title=exp.title, runs=runs, conditions=conditions, claims=claims,
                           paper_figures=exp.figures, notes=notes)
+    if extra:
+        report["table6"] = extra
+        report["files"].append(extra["file"])
     if not args.json:
         print(f"wrote {', '.join(report['files'])} to {out}")
         for c in claims:
@@ -393,7 +423,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
 def _conditions(robot, bounds, qd, q0, duration, dt, scheme) -> dict[str, Any]:
     return {
         "robot": robot.name,
-        "joints": ", ".join(robot.joint_names),
+        "joints": ", ".join(robot.actuated_joints),
         "qd [rad]": _fmt_vec(qd),
         "q0 [rad]": _fmt_vec(q0),
         "qdot0": "0",

@@ -764,6 +764,8 @@ SCHEMES = ("semi-implicit", "rk4")
 PROJECTION_FAIL = 1e-9
 #: Actuated velocities above this [rad/s or m/s] are an exploding state, not a motion.
 EXPLODING_VELOCITY = 1e4
+#: Steps between two progress reports.
+_PROGRESS_EVERY = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -800,6 +802,27 @@ class ClosedChainRun:
     dt: float
     scheme: str
     step_time: float
+
+    def to_trajectory(self, robot):
+        """The run as a :class:`pdg_pin.simulation.Trajectory` of the actuated joints:
+        ``x``, ``tau``, ``qd``, ``q0`` have n_a columns, ``q``/``qdot`` stay full."""
+        from .simulation import Trajectory
+
+        index = [robot.joint_names.index(n) for n in self.joint_names]
+        return Trajectory(
+            t=self.t,
+            q=self.q,
+            qdot=self.qdot,
+            tau=self.tau,
+            x=self.x,
+            qd=self.qd,
+            q0=self.q0,
+            continuous=np.array([robot.joint_types[i] == "continuous" for i in index]),
+            joint_names=self.joint_names,
+            robot=self.robot,
+            dt=self.dt,
+            scheme=self.scheme,
+        )
 
 
 class _ReducedPlant:
@@ -842,7 +865,7 @@ class _ReducedPlant:
             return np.zeros_like(x_a)
         return self.kp * (self.qd - x_a) - self.kd * v_a + g_a
 
-    def run(self, q, x_a, v_a, steps: int, out: dict[str, NDArray]) -> None:
+    def run(self, q, x_a, v_a, steps: int, out: dict[str, NDArray], progress=None) -> None:
         c, dt = self.c, self.dt
         q, jac = self._project(q, x_a, 0.0)
         s, m_a, b_a, g_a = self._terms(q, jac, v_a)
@@ -867,6 +890,10 @@ class _ReducedPlant:
                     suggested_dt=dt / 4,
                 )
             self._record(out, k, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
+            if progress is not None and k % _PROGRESS_EVERY == 0:
+                progress(_PROGRESS_EVERY)
+        if progress is not None and steps % _PROGRESS_EVERY:
+            progress(steps % _PROGRESS_EVERY)
 
     def _accel(self, q_guess, x_a, v_a, t):
         q, jac = self._project(q_guess, x_a, t)
@@ -910,6 +937,7 @@ def simulate_closed_chain(
     scheme: str = "semi-implicit",
     free: bool = False,
     chain: ClosedChain | None = None,
+    progress=None,
 ) -> ClosedChainRun:
     """Simulate PD+G on the actuated joints of a closed chain (reduced coordinates plus
     a Newton projection on the closure every step; see :class:`_ReducedPlant`).
@@ -923,6 +951,7 @@ def simulate_closed_chain(
         scheme: ``"semi-implicit"`` (default) or ``"rk4"``.
         free: no controller at all (tau = 0): the free, undamped motion.
         chain: a prepared :class:`ClosedChain` of ``robot`` (saves the set-up).
+        progress: called with the number of steps done since the previous call.
 
     Raises:
         InputError: bad vectors, dt or duration; ModelError: q0 does not assemble;
@@ -948,7 +977,7 @@ def simulate_closed_chain(
     }
     plant = _ReducedPlant(chain, kp, kd, x_d, dt, scheme, free=free)
     start = time.perf_counter()
-    plant.run(q_start, x_0.copy(), v_0.copy(), steps, out)
+    plant.run(q_start, x_0.copy(), v_0.copy(), steps, out, progress)
     elapsed = time.perf_counter() - start
     return ClosedChainRun(
         t=np.arange(steps + 1) * dt,
@@ -961,3 +990,15 @@ def simulate_closed_chain(
         step_time=elapsed / steps,
         **out,
     )
+
+
+def closure_summary(robot, trajectory) -> dict[str, Any]:
+    """``q_final_full`` (every joint's final coordinate) and ``closure_error_max`` (the
+    largest closure violation [m] over the recorded configurations, recomputed from
+    them) of a closed chain's :class:`pdg_pin.simulation.Trajectory`."""
+    chain = ClosedChain(robot)
+    return {
+        "q_final_full": robot.coordinates(trajectory.q[-1]).tolist(),
+        "joint_names_full": list(robot.joint_names),
+        "closure_error_max": max(chain.closure_error(q) for q in trajectory.q),
+    }

@@ -85,6 +85,7 @@ class Experiment:
         methods: the four rules as used.
         figures: our figure kind -> the paper's figure it corresponds to.
         claims: what the paper says about the results.
+        notes: remarks for the report (default: the Section IV ones).
     """
 
     name: str
@@ -96,6 +97,7 @@ class Experiment:
     methods: tuple[MethodSetup, ...]
     figures: dict[str, str] = field(default_factory=dict)
     claims: tuple[Claim, ...] = ()
+    notes: tuple[str, ...] = ()
 
 
 _PLANAR2 = Experiment(
@@ -194,5 +196,44 @@ _PLANAR6 = Experiment(
     ),
 )
 
+_FOURBAR = Experiment(
+    name="fourbar",
+    robot="fourbar",
+    title="2-DOF four-bar mechanism with slider (Section V, Table 6)",
+    qd=(math.pi / 2, -math.pi / 4),
+    q0=(0.0, math.pi / 2),
+    duration=10.0,
+    methods=(
+        MethodSetup(1, kp=(3.0, 3.0), eq45=True, paper_kp=(3.0, 3.0), paper_kd=(1.73, 1.73)),
+        MethodSetup(2, kd=(3.0, 3.0), paper_kp=(4.5, 4.5), paper_kd=(3.0, 3.0)),
+        MethodSetup(3, paper_kp=(2.9235, 2.9235), paper_kd=(0.73, 0.73)),
+        # Table 6's Method 4 row (5.85 = 2 x 2.9235) is alpha = 2, not the text's 1.2 (ERRATA)
+        MethodSetup(4, alpha=2.0, paper_kp=(5.85, 5.85), paper_kd=(1.4618, 1.4618)),
+    ),
+    figures={"positions": "Fig. 10", "l2": "Fig. 11a", "tau": "Fig. 11b"},
+    claims=(
+        Claim(
+            "our tuning methods (method 3 and method 4) have fast transient time without overshoots",
+            "Section V, Fig. 10",
+            "faster",
+            (3, 4),
+        ),
+        Claim("[methods 3 and 4] without overshoots and any oscillations", "Section V, Fig. 10", "no_overshoot", (3, 4)),
+        Claim("our tuning approach is fast and has minor RMS error", "Section V, Fig. 11a", "lowest_l2", (3, 4)),
+    ),
+    notes=(
+        "The four-bar is a closed chain (urdf/fourbar.urdf: spanning tree + <pdg:loop_closure>); the runs "
+        "integrate the reduced dynamics on the two cranks with a Newton projection of the passive joints "
+        "onto the closure every step.",
+        "The prototype's mass properties are not published: the URDF's are assumed (aluminium bars, a small "
+        "block), so the gains of Methods 3/4 differ from Table 6 (our k_g vs the paper's 2.9235).",
+        "The start q0 = (0, pi/2) is 0/0 in the printed B = X / cos(A); the mechanism assembles there "
+        "(coupler vertical, A = pi/2, B = 0.24 m).",
+        "One gain for both joints from k_g (the paper's choice for parallel robots); Method 4 with alpha = 2, "
+        "the value Table 6's row implies.",
+        "The paper's figures are measurements on the prototype (with slider friction); ours are simulations.",
+    ),
+)
+
 #: The experiments ``pdg reproduce`` knows, by name.
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_PLANAR2, _PLANAR6)}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_PLANAR2, _PLANAR6, _FOURBAR)}

@@ -165,3 +165,59 @@ def table6_gains(robot, method: int, bounds):
 def _table6_gains(robot, method: int, bounds) -> tuple[float, float]:
     gains = table6_gains(robot, method, bounds)
     return float(gains.kp[0]), float(gains.kd[0])
+
+
+TABLE6_FILE = "table6.md"
+
+
+def write_table6(out, robot, *, ours=None, samples: int | None = None, seed: int | None = None) -> dict:
+    """Write ``table6.md`` (Table 6 from the three sources) into ``out``; return its data.
+
+    Args:
+        out: an existing directory.
+        robot: the shipped ``fourbar``.
+        ours: the model's bounds, if already computed (else computed here).
+        samples, seed: for the bounds computed here.
+    """
+    from pathlib import Path
+
+    from .bounds import DEFAULT_SAMPLES, DEFAULT_SEED, compute_bounds
+    from .outputs import atomic_write
+
+    options = {"samples": samples or DEFAULT_SAMPLES, "seed": DEFAULT_SEED if seed is None else seed}
+    base = robot.dynamics()
+    ours = ours if ours is not None else compute_bounds(robot, dynamics=base, **options)
+    paper = compute_bounds(robot, dynamics=PaperGravityDynamics(base), **options)
+    rows = [
+        Table6Row(m, TABLE6[m], _table6_gains(robot, m, ours), _table6_gains(robot, m, paper)) for m in (1, 2, 3, 4)
+    ]
+    lines = [
+        "# Table 6 side by side (one gain for both joints)",
+        "",
+        f"k_g: paper {PAPER_KG}; our model {ours.k_g:.5g} (k_gi {ours.k_gi[0]:.4g}, {ours.k_gi[1]:.4g}); "
+        f"the paper's printed G {paper.k_g:.5g} (k_gi {paper.k_gi[0]:.4g}, {paper.k_gi[1]:.4g}), eq. (7) with "
+        "n = 2, over the declared working range of the cranks.",
+        "",
+        "| method | paper Kp | paper Kd | ours Kp | ours Kd | printed G Kp | printed G Kd |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.method} | {r.paper[0]:.5g} | {r.paper[1]:.5g} | {r.ours[0]:.5g} | {r.ours[1]:.5g} | "
+            f"{r.paper_gravity[0]:.5g} | {r.paper_gravity[1]:.5g} |"
+        )
+    lines += [
+        "",
+        "Method 1: eq. (45), Kp = 3; Method 2: Kd = 3; Method 3: Kp = k_g, Kd = Kp/4; Method 4: "
+        f"alpha = {TABLE6_ALPHA:g} (Table 6's row; the text says 1.2, ERRATA.md). Methods 1/2 do not depend "
+        "on the model. The printed G is a fitted model, not physics (dg1/dq2 != dg2/dq1); its k_g is not "
+        f"the paper's {PAPER_KG} either (ERRATA.md). Suprema are sampled + refined lower estimates.",
+        "",
+    ]
+    path = atomic_write(Path(out) / TABLE6_FILE, "\n".join(lines))
+    return {
+        "file": path.name,
+        "rows": [r.to_dict() for r in rows],
+        "k_g": {"paper": PAPER_KG, "ours": ours.k_g, "paper_gravity": paper.k_g},
+        "k_gi": {"ours": ours.k_gi.tolist(), "paper_gravity": paper.k_gi.tolist()},
+    }

@@ -227,6 +227,9 @@ def simulate(
     steps = _steps(duration, dt)
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
+    if getattr(robot, "is_closed_chain", False):  # reduced coordinates + closure projection
+        return _simulate_closed_chain(robot, gains, qd=qd, q0=q0, qdot0=qdot0, duration=duration, dt=dt,
+                                      scheme=scheme, gravity_model=gravity_model, progress=progress)
     model = robot.model
     x_d = robot.vector(qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
@@ -261,6 +264,19 @@ def simulate(
         dt=float(dt),
         scheme=scheme,
     )
+
+
+def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme, gravity_model, progress):
+    """A closed chain's run (:func:`pdg_pin.closed_chain.simulate_closed_chain`) as a
+    :class:`Trajectory` of its actuated joints (``q``, ``qdot`` full; ``x``, ``tau`` (N, n_a))."""
+    from .closed_chain import simulate_closed_chain
+
+    if gravity_model is not None:
+        raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
+    q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else q0
+    run = simulate_closed_chain(robot, gains, qd=qd, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+                                scheme=scheme, progress=progress)
+    return run.to_trajectory(robot)
 
 
 def simulate_batch(
