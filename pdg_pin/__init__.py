@@ -6,6 +6,7 @@ The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
 """
 
 from .bounds import DynamicsBounds, compute_bounds
+from .closed_chain import ClosedChain, ClosedChainDynamics, LoopClosure
 from .exceptions import (
     InputError,
     ModelError,
@@ -23,10 +24,13 @@ from .tuning import Condition, Gains, tune
 __version__ = "0.1.0"
 
 __all__ = [
+    "ClosedChain",
+    "ClosedChainDynamics",
     "Condition",
     "DynamicsBounds",
     "Gains",
     "InputError",
+    "LoopClosure",
     "Metrics",
     "ModelError",
     "PdgError",

@@ -312,6 +312,8 @@ def simulate_batch(
     distinct Kd.
     """
     steps = _steps(duration, dt)
+    if getattr(robot, "is_closed_chain", False):
+        raise InputError(f"{robot.name} is a closed chain: simulate_batch is for open chains; call simulate per run")
     model = robot.model
     gain_list = list(gains) if isinstance(gains, (list, tuple)) else None
     rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]

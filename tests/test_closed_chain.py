@@ -343,10 +343,47 @@ def test_cli_bounds_and_tune(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["joint_names"] == ["crank1_joint", "crank2_joint"]
     assert out["closed_chain"]["passive"] == ["coupler_joint", "slider_joint"]
-    assert main(["tune", "fourbar", "--method", "3", "--samples", "64", "--json"]) == 0
+    assert main(["tune", "fourbar", "--method", "3", "--samples", "64", "--no-refine", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["kp"][0] == out["kp"][1]
-    assert main(["tune", "fourbar", "--method", "3", "--per-joint", "--samples", "64", "--json"]) == 0
+    assert main(["tune", "fourbar", "--method", "3", "--per-joint", "--samples", "64", "--no-refine", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["kp"][0] != out["kp"][1]
     assert main(["bounds", "planar2", "--gravity", "paper", "--samples", "8"]) == 2
+
+
+def test_semi_implicit_agrees_with_rk4(fourbar, bounds):
+    """The default scheme against RK4 (4 stages, closure projected at each) over the first
+    second, where the transient is: Method 4's Kd / lambda_min(M_a) ~ 2200 1/s makes the
+    damping mode faster than dt = 1 ms, so the first-order scheme's torque is ~2 % off
+    there (L2 ~0.1 %); RK4 at dt/2 is the reference."""
+    from pdg_pin import evaluate, simulate
+
+    gains = table6_gains(fourbar, 4, bounds)
+    fast = evaluate(simulate(fourbar, gains, qd=QD, q0=Q0, duration=1.0, dt=1e-3))
+    slow = evaluate(simulate(fourbar, gains, qd=QD, q0=Q0, duration=1.0, dt=5e-4, scheme="rk4"))
+    assert fast.l2_error == pytest.approx(slow.l2_error, rel=3e-3)
+    assert fast.tau_rms == pytest.approx(slow.tau_rms, rel=4e-2)
+
+
+def test_cli_simulate_fourbar_json(capsys):
+    argv = ["simulate", "fourbar", "--method", "3", "--q0", "0", "1.5708", "--qd", "1.5708", "-0.7854",
+            "--duration", "2", "--samples", "64", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("robot", "method", "kp", "kd", "qd", "q0", "duration", "dt", "steps", "q_final", "diverged",
+                "metrics", "q_final_full", "closure_error_max"):
+        assert key in out, key
+    assert len(out["q_final"]) == len(out["kp"]) == len(out["kd"]) == 2
+    assert len(out["q_final_full"]) == 4 and out["steps"] == 2000
+    assert out["closure_error_max"] < CLOSURE_TOL and not out["diverged"]
+
+
+def test_cli_reproduce_fourbar_writes_table6(tmp_path, capsys):
+    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"positions.png", "l2.png", "tau.png", "table6.md", "report.md"} <= set(out["files"])
+    rows = {row["method"]: row for row in out["table6"]["rows"]}
+    assert rows[4]["paper"] == [5.85, 1.4618]
+    assert rows[3]["ours"][0] == pytest.approx(out["table6"]["k_g"]["ours"])
+    assert all(not run["diverged"] for run in out["runs"])
