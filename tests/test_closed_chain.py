@@ -70,7 +70,7 @@ def test_fourbar_loads_as_closed_chain(fourbar):
 def test_other_urdf_tools_ignore_the_extension():
     path = str(shipped_models()["fourbar"])
     model = pin.buildModelFromUrdf(path)  # Pinocchio: the tree only, the closure ignored
-    assert model.nq == 4 and list(model.names[1:]) == [
+    assert model.nv == 4 and list(model.names[1:]) == [
         "crank1_joint", "coupler_joint", "slider_joint", "crank2_joint"
     ]
     import yourdfpy

@@ -211,7 +211,7 @@ def _bar_visual(length: float) -> list[str]:
 def fourbar_urdf(fb: FourBar) -> str:
     """URDF text of the four-bar: spanning tree + ``<pdg:loop_closure>`` + transmissions.
 
-    Tree: base -> crank1_joint (q1) -> crank1 -> coupler_joint (passive, angle A - q1)
+    Tree: base -> crank1_joint (q1) -> crank1 -> coupler_joint (passive, continuous, A - q1)
     -> coupler -> slider_joint (passive, prismatic, B) -> slider_block; base ->
     crank2_joint (q2) -> crank2. The cut joint ``slider_pin`` pins slider_block's
     origin to crank 2's tip, turning about +x. The actuated joints are the ones with a
@@ -255,7 +255,8 @@ def fourbar_urdf(fb: FourBar) -> str:
 
     lines += joint("crank1_joint", "revolute", "base", "crank1", "0 0 0", "1 0 0", *fb.crank1_range)
     lines += bar("crank1", fb.c1)
-    lines += joint("coupler_joint", "revolute", "crank1", "coupler", f"0 {_num(fb.c1)} 0", "1 0 0",
+    # continuous: the coupler turns all the way round relative to crank 1 over the crank's turn
+    lines += joint("coupler_joint", "continuous", "crank1", "coupler", f"0 {_num(fb.c1)} 0", "1 0 0",
                    -math.pi, math.pi)
     lines += bar("coupler", fb.coupler_length)
     lines += joint("slider_joint", "prismatic", "coupler", "slider_block", "0 0 0", "0 1 0",

@@ -31,7 +31,7 @@
       <material name="link"/>
     </visual>
   </link>
-  <joint name="coupler_joint" type="revolute">
+  <joint name="coupler_joint" type="continuous">
     <parent link="crank1"/>
     <child link="coupler"/>
     <origin xyz="0 0.1 0" rpy="0 0 0"/>
