@@ -23,11 +23,13 @@ the URDF's ``<transmission>`` elements; the other tree joints are passive.
 
 Coordinates. The actuated joints' coordinates ``x_a`` (shape (n_a,)) are the
 generalised coordinates of the mechanism; the passive ones follow from the closure
-``r(q) = 0``. Over-constrained directions (a planar loop's out-of-plane rows, which are
-identically zero) are handled by **least squares**: every solve with the passive
-columns ``J_p`` of the closure Jacobian uses its SVD truncated at the numerical rank
-(minimum-norm least squares), so redundant rows drop out; a rank loss of ``J_p`` itself
-is a closure singularity and is reported.
+``r(q) = 0``. The over-constrained directions of a 3-D cut joint on a planar loop (the
+out-of-plane translation and the axis-alignment rows, identically zero there) are
+detected on sampled assemblies and dropped: the planar (2-D) form of the constraint.
+Any remaining redundancy is solved in the **least-squares** sense (normal equations
+``J_p^T J_p x = J_p^T rhs``, unique while the passive columns ``J_p`` of the closure
+Jacobian keep full column rank); a rank loss of ``J_p`` is a closure singularity and is
+reported. The full residual (all rows) is what :meth:`ClosedChain.closure_error` measures.
 
 - :meth:`ClosedChain.assemble` solves ``r(q) = 0`` for the passive coordinates by
   Gauss-Newton (least-squares steps), by continuation from an assembled reference
@@ -43,6 +45,12 @@ Pinocchio's own constraint dynamics (``RigidConstraintModel(CONTACT_3D, ...)``,
 ``constraintDynamics``) is built by :meth:`ClosedChain.constraint_models` and used as
 an independent reference in the tests: there the over-constrained direction is handled
 by the proximal regularisation (``mu > 0``; ``mu = 0`` gives NaN on a planar loop).
+
+:class:`ClosedChainDynamics` is the ``Dynamics`` of :mod:`pdg_pin.bounds` on the
+actuated joints (``Robot.dynamics()`` of a closed chain), and
+:func:`simulate_closed_chain` runs PD+G on the actuated joints (reduced coordinates, a
+Newton projection of the passive joints every step); :func:`pdg_pin.simulation.simulate`
+dispatches closed chains to it.
 """
 
 from __future__ import annotations
@@ -601,31 +609,20 @@ class ClosedChain:
         v_a: NDArray[np.float64],
         *,
         jacobian: NDArray[np.float64] | None = None,
-        gravity: bool = True,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(S, M_a, b_a) at an assembled q with actuated velocities v_a (n_a,), where
-        b_a = S^T (M a_0 + C(q, v) v + G) (without G if ``gravity`` is False),
-        v = S v_a and a_0 the acceleration at xdd_a = 0 (J a_0 = -Jdot v)."""
+        b_a = S^T (M a_0 + C(q, v) v + G), v = S v_a and a_0 the acceleration at
+        xdd_a = 0 (J a_0 = -Jdot v)."""
         jac = self.jacobian(q) if jacobian is None else jacobian
         s = self.basis(q, jac)
         jac_p = jac[:, self.ip]
         v = s @ v_a
         a0 = np.zeros(self.nv)
         a0[self.ip] = -self._solve_passive(jac_p, self.drift(q, v), q)
-        model = self.model
-        if not gravity:
-            model = self._gravity_free()
-        tau = pin.rnea(model, self.data if gravity else self._data_free, q, v, a0)
+        tau = pin.rnea(self.model, self.data, q, v, a0)
         upper = pin.crba(self.model, self.data, q)
         full = np.triu(upper) + np.triu(upper, 1).T
         return s, s.T @ full @ s, s.T @ tau
-
-    def _gravity_free(self) -> pin.Model:
-        if not hasattr(self, "_model_free"):
-            self._model_free = pin.Model(self.model)
-            self._model_free.gravity = pin.Motion.Zero()
-            self._data_free = self._model_free.createData()
-        return self._model_free
 
     def acceleration(self, q: NDArray[np.float64], v_a: NDArray[np.float64], tau_a: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuated accelerations xdd_a (n_a,) under actuated torques tau_a (n_a,) at an
