@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from typing import Any, Iterator
 
 from .exceptions import PdgError, PdgWarning
+from .validation import time_grid
 
 PROG = "pdg"
 
@@ -305,6 +306,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from .simulation import simulate
     from .tuning import tune
 
+    time_grid(args.dt, args.duration)  # fail before the bounds are computed
     robot = _load(args)
     bounds = _bounds(args, robot)
     gains = tune(
@@ -325,7 +327,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     except SimulationDiverged as exc:
         if not args.json:
             raise
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return {**result, "steps": round(exc.time / args.dt), "q_final": None, "diverged": True, "metrics": None,
                 "divergence": {"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)},
                 "_exit_code": exc.exit_code}
@@ -356,6 +358,7 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from .outputs import output_dir
     from .report import run_methods, write_report
 
+    time_grid(args.dt, args.duration)
     robot = _load(args)
     out = output_dir(args.out, force=args.force)
     bounds = _bounds(args, robot)
@@ -385,6 +388,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
     from .robot import load_robot
 
     exp = EXPERIMENTS[args.experiment]
+    time_grid(args.dt, exp.duration, names=("--dt", "the experiment's duration"))
     out = output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
     bounds = _bounds(args, robot)
@@ -514,6 +518,11 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _one_line(message: object) -> str:
+    """A message on one line, whatever names from a URDF (``&#10;``) it quotes."""
+    return " ".join(str(message).splitlines())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -532,9 +541,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
             result = _COMMANDS[args.command](args)
-        for w in caught:
-            if issubclass(w.category, PdgWarning):
-                print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+        shown = dict.fromkeys(_one_line(w.message) for w in caught if issubclass(w.category, PdgWarning))
+        for message in shown:  # once each: compare runs four simulations of one task
+            print(f"{PROG}: warning: {message}", file=sys.stderr)
         exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
             print(json.dumps(_jsonable(result), allow_nan=False))
@@ -542,7 +551,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PdgError as exc:
         if debug:
             raise
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)

@@ -57,6 +57,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, PdgWarning, SimulationDiverged
+from .validation import joint_target, time_grid
 
 SCHEMES = ("semi-implicit", "rk4")
 DEFAULT_SCHEME = "semi-implicit"
@@ -231,8 +232,8 @@ def simulate(
         return _simulate_closed_chain(robot, gains, qd=qd, q0=q0, qdot0=qdot0, duration=duration, dt=dt,
                                       scheme=scheme, gravity_model=gravity_model, progress=progress)
     model = robot.model
-    x_d = robot.vector(qd, "qd")
-    x_0 = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
+    x_d = joint_target(robot, qd, "qd")
+    x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
     v_0 = np.zeros(robot.n) if qdot0 is None else robot.vector(qdot0, "qdot0")
     kp = robot.vector(gains.kp, "kp")
     kd = robot.vector(gains.kd, "kd")
@@ -273,8 +274,9 @@ def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme,
 
     if gravity_model is not None:
         raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
-    q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else q0
-    run = simulate_closed_chain(robot, gains, qd=qd, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+    x_d = joint_target(robot, qd, "qd")
+    q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else joint_target(robot, q0, "q0")
+    run = simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
                                 scheme=scheme, progress=progress)
     return run.to_trajectory(robot)
 
@@ -572,12 +574,8 @@ class _BatchStepper:
 
 
 def _steps(duration: float, dt: float) -> int:
-    for value, what in ((duration, "duration"), (dt, "dt")):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise InputError(f"{what} must be a positive number of seconds, got {value!r}")
-    if dt > duration:
-        raise InputError(f"dt = {dt} s is longer than the duration {duration} s; use a smaller --dt")
-    return max(1, round(duration / dt))
+    """Number of steps (duration rounded to whole steps); see validation.time_grid."""
+    return time_grid(dt, duration, names=("dt", "duration"))
 
 
 def _is_vector_space(model: pin.Model) -> bool:
