@@ -124,31 +124,6 @@ class Table6Row:
         }
 
 
-def table6(robot, *, samples: int | None = None, seed: int | None = None, progress=None):
-    """Table 6 side by side: the paper's gains, ours, and the printed G's.
-
-    Args:
-        robot: the shipped ``fourbar`` (or a four-bar with the same joints).
-        samples, seed: passed to :func:`pdg_pin.bounds.compute_bounds`.
-
-    Returns:
-        (rows, our bounds, the printed G's bounds): rows is a tuple of four
-        :class:`Table6Row`; Method 1 is eq. (45) with Kp = 3, Method 2 Kd = 3,
-        Method 4 alpha = :data:`TABLE6_ALPHA`, Methods 3/4 with one gain from k_g.
-    """
-    from .bounds import DEFAULT_SAMPLES, DEFAULT_SEED, compute_bounds
-
-    options = {"samples": samples or DEFAULT_SAMPLES, "seed": DEFAULT_SEED if seed is None else seed}
-    ours_dyn = robot.dynamics()
-    ours = compute_bounds(robot, dynamics=ours_dyn, progress=progress, **options)
-    paper = compute_bounds(robot, dynamics=PaperGravityDynamics(ours_dyn), progress=progress, **options)
-    rows = []
-    for method in (1, 2, 3, 4):
-        pair = [_table6_gains(robot, method, b) for b in (ours, paper)]
-        rows.append(Table6Row(method, TABLE6[method], pair[0], pair[1]))
-    return tuple(rows), ours, paper
-
-
 def table6_gains(robot, method: int, bounds):
     """The Gains of Table 6's ``method`` (Section V's inputs) from ``bounds``."""
     import warnings
