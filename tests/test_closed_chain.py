@@ -387,3 +387,45 @@ def test_cli_reproduce_fourbar_writes_table6(tmp_path, capsys):
     assert rows[4]["paper"] == [5.85, 1.4618]
     assert rows[3]["ours"][0] == pytest.approx(out["table6"]["k_g"]["ours"])
     assert all(not run["diverged"] for run in out["runs"])
+
+
+def _constraint_dynamics_run(chain, kp, kd, qd, q0, *, duration, dt):
+    """Slow, independent twin: RK4 on the full (q, v) with Pinocchio's constraintDynamics
+    (CONTACT_3D, proximal mu > 0, Baumgarte stabilisation only, no projection)."""
+    models, datas = chain.constraint_models(pin.ReferenceFrame.LOCAL)
+    models[0].setBaumgarteCorrectorParameters(pin.BaumgarteCorrectorParameters(400.0, 40.0))  # Kp, Kd [1/s^2, 1/s]
+    prox = pin.ProximalSettings(1e-12, 1e-10, 100)
+    qd = np.asarray(qd)
+
+    def accel(q, v):
+        g_a = chain.basis(q).T @ pin.computeGeneralizedGravity(chain.model, chain.data, q)
+        tau = np.zeros(chain.nv)
+        tau[chain.ia] = kp * (qd - chain.actuated(q)) - kd * v[chain.ia] + g_a
+        return pin.constraintDynamics(chain.model, chain.data, q, v, tau, models, datas, prox).copy()
+
+    q, v, h = chain.assemble(q0), np.zeros(chain.nv), dt / 2
+    worst = 0.0
+    for _ in range(round(duration / dt)):
+        a1 = accel(q, v)
+        v2 = v + h * a1
+        a2 = accel(pin.integrate(chain.model, q, h * v), v2)
+        v3 = v + h * a2
+        a3 = accel(pin.integrate(chain.model, q, h * v2), v3)
+        v4 = v + dt * a3
+        a4 = accel(pin.integrate(chain.model, q, dt * v3), v4)
+        q = pin.integrate(chain.model, q, dt / 6 * (v + 2 * v2 + 2 * v3 + v4))
+        v = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        worst = max(worst, chain.closure_error(q))
+    return chain.actuated(q), worst
+
+
+def test_reduced_run_equals_pinocchio_constraint_dynamics_run(fourbar, chain):
+    """1 s of Method 4 (alpha = 2, our k_g) from the paper's start: the reduced-coordinate
+    RK4 and the full-coordinate constraintDynamics RK4 end at the same crank angles."""
+    kp, kd = np.full(2, 5.34), np.full(2, 1.335)
+    x_ref, drift = _constraint_dynamics_run(chain, kp, kd, QD, Q0, duration=1.0, dt=2.5e-4)
+    run = simulate_closed_chain(fourbar, Gains.manual(kp, kd, fourbar.actuated_joints), qd=QD, q0=Q0,
+                                duration=1.0, dt=5e-4, scheme="rk4", chain=chain)
+    np.testing.assert_allclose(run.x[-1], x_ref, atol=1e-7)  # measured 5e-10
+    assert drift < 1e-6  # Baumgarte alone drifts (measured 2e-9 m here); ours is projected
+    assert run.closure_error.max() < CLOSURE_TOL
