@@ -82,7 +82,7 @@ MAX_NEWTON = 30
 #: Largest change of the actuated coordinates [rad or m] per continuation step when
 #: assembling without a nearby guess: small enough for Newton to stay on the branch (the
 #: four-bar's two branches, B > 0 and B < 0, are >= 0.27 m apart over its range).
-CONTINUATION_STEP = 0.25
+CONTINUATION_STEP = 0.5
 #: Singular values of J_p below this fraction of the largest are numerically zero
 #: (rank truncation of the least-squares solves). The four-bar's redundant rows are
 #: exactly zero; its smallest genuine singular value over the working range is ~0.1.
@@ -99,6 +99,8 @@ FD_STEP = 1e-4
 STRUCTURAL_ZERO = 1e-12
 #: Random assemblies (plus the reference) on which the structural zeros are detected.
 _STRUCTURE_SAMPLES = 6
+#: Assembled states kept by ClosedChainDynamics: a sample and its 2 n_a neighbours.
+_STATE_CACHE = 8
 #: Random restarts of the bounded least-squares search for a reference assembly.
 _REFERENCE_STARTS = 16
 _REFERENCE_SEED = 0
@@ -682,6 +684,7 @@ class ClosedChainDynamics:
         self._last_q: NDArray[np.float64] | None = None
         self._last_x: NDArray[np.float64] | None = None
         self._last_s: NDArray[np.float64] | None = None
+        self._cache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         self._dm_x: NDArray[np.float64] | None = None  # christoffel_column(x, i) for all i
         self._dm: NDArray[np.float64] | None = None  # reuses dM_a/dx at the same x
 
@@ -695,16 +698,21 @@ class ClosedChainDynamics:
         return self._state(x_a)[0]
 
     def _state(self, x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(q, S) at x_a, cached for the last x_a."""
+        """(q, S) at x_a; the last few are cached (the finite differences of M_a and G_a
+        visit the same points x +- h e_j)."""
         x_a = np.asarray(x_a, dtype=float)
-        if self._last_x is not None and np.array_equal(x_a, self._last_x):
-            return self._last_q, self._last_s
+        key = x_a.tobytes()
+        if key in self._cache:
+            return self._cache[key]
         guess = self._last_q
         if guess is not None and np.max(np.abs(x_a - self._last_x)) <= CONTINUATION_STEP:
             guess = pin.integrate(self.chain.model, guess, self._last_s @ (x_a - self._last_x))
         q = self.chain.assemble(x_a, guess=guess)
         s = self.chain.basis(q)
         self._last_x, self._last_q, self._last_s = x_a.copy(), q, s
+        if len(self._cache) >= _STATE_CACHE:
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[key] = (q, s)
         return q, s
 
     def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
