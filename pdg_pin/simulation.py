@@ -37,10 +37,14 @@ accurate (< 0.01 %) but 4-5x slower, and explicit in the damping too (stable for
 
 Closed chains
 -------------
-The one dispatch point is :func:`_plant_for`: a robot object that offers
-``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant` is
-simulated with that plant (a constrained step, say) and everything else -- time grid,
-divergence checks, applied-torque trace, :class:`Trajectory` -- stays as it is.
+A robot with loop closures (``robot.is_closed_chain``, e.g. the four-bar) is dispatched
+at the top of :func:`simulate` to :func:`pdg_pin.closed_chain.simulate_closed_chain`:
+PD+G on the actuated joints in reduced coordinates with a Newton projection of the
+passive joints onto the closure every step (same schemes), returned as a
+:class:`Trajectory` whose ``x``, ``tau``, ``qd``, ``q0`` list the actuated joints and
+whose ``q``, ``qdot`` are the full assembled configurations. Another plant for an open
+tree can still be plugged in through :func:`_plant_for`: a robot object that offers
+``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant`.
 """
 
 from __future__ import annotations
