@@ -380,7 +380,7 @@ def test_cli_simulate_fourbar_json(capsys):
 
 
 def test_cli_reproduce_fourbar_writes_table6(tmp_path, capsys):
-    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--json"]) == 0
+    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--no-refine", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"positions.png", "l2.png", "tau.png", "table6.md", "report.md"} <= set(out["files"])
     rows = {row["method"]: row for row in out["table6"]["rows"]}
