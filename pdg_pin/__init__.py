@@ -14,6 +14,7 @@ import os as _os
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
+from .closed_chain import ClosedChain, ClosedChainDynamics, LoopClosure  # noqa: E402
 from .exceptions import (
     InputError,
     ModelError,
@@ -31,10 +32,13 @@ from .tuning import Condition, Gains, tune
 __version__ = "0.1.0"
 
 __all__ = [
+    "ClosedChain",
+    "ClosedChainDynamics",
     "Condition",
     "DynamicsBounds",
     "Gains",
     "InputError",
+    "LoopClosure",
     "Metrics",
     "ModelError",
     "PdgError",

@@ -37,12 +37,14 @@ accurate (< 0.01 %) but 4-5x slower, and explicit in the damping too (stable for
 
 Closed chains
 -------------
-The one dispatch point is :func:`_plant_for`: a robot object that offers
-``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant` is
-simulated with that plant (a constrained step, say) and everything else -- time grid,
-divergence checks, :class:`Trajectory`, metrics -- stays as it is. A plant that also has
-``applied_torque(q (N, nq), qdot (N, nv)) -> (N, nv)`` supplies the recorded torque
-(e.g. with a gravity model that is not a Pinocchio model).
+A robot with loop closures (``robot.is_closed_chain``, e.g. the four-bar) is dispatched
+at the top of :func:`simulate` to :func:`pdg_pin.closed_chain.simulate_closed_chain`:
+PD+G on the actuated joints in reduced coordinates with a Newton projection of the
+passive joints onto the closure every step (same schemes), returned as a
+:class:`Trajectory` whose ``x``, ``tau``, ``qd``, ``q0`` list the actuated joints and
+whose ``q``, ``qdot`` are the full assembled configurations. Another plant for an open
+tree can still be plugged in through :func:`_plant_for`: a robot object that offers
+``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant`.
 """
 
 from __future__ import annotations
@@ -237,6 +239,9 @@ def simulate(
     steps = _steps(duration, dt)
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
+    if getattr(robot, "is_closed_chain", False):  # reduced coordinates + closure projection
+        return _simulate_closed_chain(robot, gains, qd=qd, q0=q0, qdot0=qdot0, duration=duration, dt=dt,
+                                      scheme=scheme, gravity_model=gravity_model, progress=progress)
     model = robot.model
     x_d = joint_target(robot, qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
@@ -274,6 +279,20 @@ def simulate(
     )
 
 
+def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme, gravity_model, progress):
+    """A closed chain's run (:func:`pdg_pin.closed_chain.simulate_closed_chain`) as a
+    :class:`Trajectory` of its actuated joints (``q``, ``qdot`` full; ``x``, ``tau`` (N, n_a))."""
+    from .closed_chain import simulate_closed_chain
+
+    if gravity_model is not None:
+        raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
+    x_d = joint_target(robot, qd, "qd")
+    q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else joint_target(robot, q0, "q0")
+    run = simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+                                scheme=scheme, progress=progress)
+    return run.to_trajectory(robot)
+
+
 def simulate_batch(
     robot,
     gains,
@@ -307,6 +326,8 @@ def simulate_batch(
     distinct Kd.
     """
     steps = _steps(duration, dt)
+    if getattr(robot, "is_closed_chain", False):
+        raise InputError(f"{robot.name} is a closed chain: simulate_batch is for open chains; call simulate per run")
     model = robot.model
     gain_list = list(gains) if isinstance(gains, (list, tuple)) else None
     rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]

@@ -466,8 +466,9 @@ def _accepted_model_is_physical(text: str, tmp_path: Path) -> None:
         robot = load_robot(path)
     masses = [robot.model.inertias[i].mass for i in range(1, robot.model.njoints)]
     assert all(math.isfinite(m) and m >= 0 for m in masses)
-    x = 0.5 * (robot.sample_lower + robot.sample_upper)
-    mass_matrix = robot.dynamics().mass_matrix(x)
+    dynamics = robot.dynamics()  # a closed chain's is on its actuated joints
+    x = 0.5 * (np.asarray(dynamics.lower) + np.asarray(dynamics.upper))
+    mass_matrix = dynamics.mass_matrix(x)
     assert np.all(np.isfinite(mass_matrix))
     assert np.linalg.eigvalsh(mass_matrix)[0] > 0
 
