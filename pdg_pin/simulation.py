@@ -42,9 +42,8 @@ at the top of :func:`simulate` to :func:`pdg_pin.closed_chain.simulate_closed_ch
 PD+G on the actuated joints in reduced coordinates with a Newton projection of the
 passive joints onto the closure every step (same schemes), returned as a
 :class:`Trajectory` whose ``x``, ``tau``, ``qd``, ``q0`` list the actuated joints and
-whose ``q``, ``qdot`` are the full assembled configurations. Another plant for an open
-tree can still be plugged in through :func:`_plant_for`: a robot object that offers
-``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant`.
+whose ``q``, ``qdot`` are the full assembled configurations. Open trees get their
+plant step from :func:`_plant_for` (one of the schemes above).
 """
 
 from __future__ import annotations
@@ -179,7 +178,6 @@ class Plant(Protocol):
     ``0 .. steps-1``) and may stop early (returning the rows written) if asked by
     ``keep_going`` (called every :data:`CHECK_EVERY` steps with the rows written; it
     raises :class:`SimulationDiverged` itself when the new rows are not finite).
-    Optionally ``applied_torque(q, qdot)`` gives the recorded torque (module docstring).
     """
 
     def run(
@@ -212,8 +210,7 @@ def simulate(
     """Simulate the PD+G closed loop of ``robot`` under ``gains`` towards ``qd``.
 
     Args:
-        robot: a :class:`pdg_pin.robot.Robot` (or any object with the same model
-            attributes, or one offering ``simulation_plant``; see the module docstring).
+        robot: a :class:`pdg_pin.robot.Robot` (closed chains: see the module docstring).
         gains: a :class:`pdg_pin.tuning.Gains` (kp, kd of shape (n,)).
         qd: set point, joint coordinates [rad or m], shape (n,).
         q0: initial joint coordinates, shape (n,); zeros by default.
@@ -253,7 +250,7 @@ def simulate(
     if check_stability:
         _warn_if_unstable(model, controller, (q_start, controller.qd), dt, scheme)
 
-    plant = _plant_for(robot, controller, dt=dt, scheme=scheme)
+    plant = _plant_for(controller, dt=dt, scheme=scheme)
     q_traj = np.empty((steps + 1, model.nq))
     v_traj = np.empty((steps + 1, model.nv))
     q_traj[0], v_traj[0] = q_start, v_0
@@ -261,8 +258,7 @@ def simulate(
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
-    applied = getattr(plant, "applied_torque", None)  # a plant with its own law (closed chain)
-    tau = applied(q_traj, v_traj) if applied is not None else controller.torque_trajectory(q_traj, v_traj)
+    tau = controller.torque_trajectory(q_traj, v_traj)
     return Trajectory(
         t=np.arange(steps + 1) * dt,
         q=q_traj,
@@ -433,11 +429,8 @@ def _default_threads() -> int:
 # ----------------------------------------------------------------------------- plants
 
 
-def _plant_for(robot, controller: Controller, *, dt: float, scheme: str) -> Plant:
-    """The one dispatch point from a robot to its plant step (see the module docstring)."""
-    custom = getattr(robot, "simulation_plant", None)
-    if custom is not None:
-        return custom(controller, dt=dt, scheme=scheme)
+def _plant_for(controller: Controller, *, dt: float, scheme: str) -> Plant:
+    """The plant step of an open tree for ``scheme``."""
     if scheme == "rk4":
         return _TreeRK4(controller, dt)
     return _TreeSemiImplicit(controller, dt)

@@ -206,31 +206,6 @@ def test_continuous_joint_takes_the_short_way_round(tmp_path):
     assert evaluate(traj).final_error < CONVERGED
 
 
-def test_a_robot_can_bring_its_own_plant():
-    """The closed-chain hook: ``simulation_plant`` replaces the tree step, the rest stays."""
-    exp, robot, gains = _paper_gains("planar2", 4)
-
-    class Frozen:  # a plant that holds the start: every row equals q0
-        def run(self, q, v, q_out, v_out, keep_going):
-            q_out[:], v_out[:] = q, 0.0
-            return q_out.shape[0]
-
-        def applied_torque(self, q, v):
-            return np.ones((q.shape[0], robot.n))
-
-    class Wrapped:
-        def __getattr__(self, name):
-            return getattr(robot, name)
-
-        def simulation_plant(self, controller, *, dt, scheme):
-            assert controller.kp is not None and scheme == "semi-implicit"
-            return Frozen()
-
-    traj = simulate(Wrapped(), gains, qd=exp.qd, q0=[0.1, 0.2], duration=0.5)
-    np.testing.assert_array_equal(traj.x[-1], [0.1, 0.2])
-    assert evaluate(traj).tau_mean == pytest.approx(math.sqrt(2))
-
-
 def test_batch_names_the_diverged_rollout():
     exp, robot, gains = _paper_gains("planar2", 4)
     stiff = Gains.manual([4e4, 4e4], [1.0, 1.0], robot.joint_names)
