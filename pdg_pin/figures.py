@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .exceptions import PdgError
 from .outputs import atomic_path
@@ -51,49 +52,50 @@ def _save(fig, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
-def plot_positions(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
-    """Joint coordinates of every run against time, one panel per joint, set point dashed."""
+def _plot_per_joint(
+    runs: Mapping[str, Trajectory],
+    path: str | os.PathLike[str],
+    *,
+    title: str,
+    values: Callable[[Trajectory], NDArray[np.float64]],
+    symbol: str,
+    unit: str,
+    linewidth: float,
+    setpoint: bool,
+) -> Path:
+    """One panel per joint, one line per run (``values(traj)``: shape (N, n))."""
     plt = _pyplot()
     first = next(iter(runs.values()))
-    n = first.x.shape[1]
+    n = values(first).shape[1]
     rows, cols = _grid(n)
     fig, axes = plt.subplots(rows, cols, figsize=(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows), squeeze=False)
     for i in range(n):
         ax = axes.flat[i]
         for label, traj in runs.items():
-            ax.plot(traj.t, traj.x[:, i], label=label, linewidth=1.2)
-        ax.axhline(first.qd[i], color="k", linestyle="--", linewidth=0.9, label="q_d")
-        ax.set_title(f"q{i + 1} ({first.joint_names[i]})", fontsize=9)
+            ax.plot(traj.t, values(traj)[:, i], label=label, linewidth=linewidth)
+        if setpoint:
+            ax.axhline(first.qd[i], color="k", linestyle="--", linewidth=0.9, label="q_d")
+        ax.set_title(f"{symbol}{i + 1} ({first.joint_names[i]})", fontsize=9)
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("[rad]")
+        ax.set_ylabel(f"[{unit}]")
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def plot_positions(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
+    """Joint coordinates of every run against time, one panel per joint, set point dashed."""
+    return _plot_per_joint(runs, path, title=title, values=lambda traj: traj.x, symbol="q",
+                           unit="rad", linewidth=1.2, setpoint=True)
 
 
 def plot_torques(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
     """Applied torque of every run against time, one panel per joint."""
-    plt = _pyplot()
-    first = next(iter(runs.values()))
-    n = first.tau.shape[1]
-    rows, cols = _grid(n)
-    fig, axes = plt.subplots(rows, cols, figsize=(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows), squeeze=False)
-    for i in range(n):
-        ax = axes.flat[i]
-        for label, traj in runs.items():
-            ax.plot(traj.t, traj.tau[:, i], label=label, linewidth=1.0)
-        ax.set_title(f"tau{i + 1} ({first.joint_names[i]})", fontsize=9)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("[N m]")
-        ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[n:]:
-        ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return _plot_per_joint(runs, path, title=title, values=lambda traj: traj.tau, symbol="tau",
+                           unit="N m", linewidth=1.0, setpoint=False)
 
 
 def plot_bars(values: Mapping[str, float], path: str | os.PathLike[str], *, title: str, ylabel: str) -> Path:
