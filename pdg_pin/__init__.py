@@ -15,6 +15,7 @@ import os as _os
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
+from .closed_chain import ClosedChain, ClosedChainDynamics, LoopClosure  # noqa: E402
 from .exceptions import (
     InputError,
     ModelError,
@@ -33,11 +34,14 @@ from .visualization import LiveView, SceneStyle, animation_html, export_html, fr
 __version__ = "0.1.0"
 
 __all__ = [
+    "ClosedChain",
+    "ClosedChainDynamics",
     "Condition",
     "DynamicsBounds",
     "Gains",
     "InputError",
     "LiveView",
+    "LoopClosure",
     "Metrics",
     "ModelError",
     "PdgError",

@@ -37,12 +37,13 @@ accurate (< 0.01 %) but 4-5x slower, and explicit in the damping too (stable for
 
 Closed chains
 -------------
-The one dispatch point is :func:`_plant_for`: a robot object that offers
-``simulation_plant(controller, dt=..., scheme=...)`` returning a :class:`Plant` is
-simulated with that plant (a constrained step, say) and everything else -- time grid,
-divergence checks, :class:`Trajectory`, metrics -- stays as it is. A plant that also has
-``applied_torque(q (N, nq), qdot (N, nv)) -> (N, nv)`` supplies the recorded torque
-(e.g. with a gravity model that is not a Pinocchio model).
+A robot with loop closures (``robot.is_closed_chain``, e.g. the four-bar) is dispatched
+at the top of :func:`simulate` to :func:`pdg_pin.closed_chain.simulate_closed_chain`:
+PD+G on the actuated joints in reduced coordinates with a Newton projection of the
+passive joints onto the closure every step (same schemes), returned as a
+:class:`Trajectory` whose ``x``, ``tau``, ``qd``, ``q0`` list the actuated joints and
+whose ``q``, ``qdot`` are the full assembled configurations. Open trees get their
+plant step from :func:`_plant_for` (one of the schemes above).
 """
 
 from __future__ import annotations
@@ -177,7 +178,6 @@ class Plant(Protocol):
     ``0 .. steps-1``) and may stop early (returning the rows written) if asked by
     ``keep_going`` (called every :data:`CHECK_EVERY` steps with the rows written; it
     raises :class:`SimulationDiverged` itself when the new rows are not finite).
-    Optionally ``applied_torque(q, qdot)`` gives the recorded torque (module docstring).
     """
 
     def run(
@@ -210,8 +210,7 @@ def simulate(
     """Simulate the PD+G closed loop of ``robot`` under ``gains`` towards ``qd``.
 
     Args:
-        robot: a :class:`pdg_pin.robot.Robot` (or any object with the same model
-            attributes, or one offering ``simulation_plant``; see the module docstring).
+        robot: a :class:`pdg_pin.robot.Robot` (closed chains: see the module docstring).
         gains: a :class:`pdg_pin.tuning.Gains` (kp, kd of shape (n,)).
         qd: set point, joint coordinates [rad or m], shape (n,).
         q0: initial joint coordinates, shape (n,); zeros by default.
@@ -237,6 +236,9 @@ def simulate(
     steps = _steps(duration, dt)
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
+    if getattr(robot, "is_closed_chain", False):  # reduced coordinates + closure projection
+        return _simulate_closed_chain(robot, gains, qd=qd, q0=q0, qdot0=qdot0, duration=duration, dt=dt,
+                                      scheme=scheme, gravity_model=gravity_model, progress=progress)
     model = robot.model
     x_d = joint_target(robot, qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
@@ -248,7 +250,7 @@ def simulate(
     if check_stability:
         _warn_if_unstable(model, controller, (q_start, controller.qd), dt, scheme)
 
-    plant = _plant_for(robot, controller, dt=dt, scheme=scheme)
+    plant = _plant_for(controller, dt=dt, scheme=scheme)
     q_traj = np.empty((steps + 1, model.nq))
     v_traj = np.empty((steps + 1, model.nv))
     q_traj[0], v_traj[0] = q_start, v_0
@@ -256,8 +258,7 @@ def simulate(
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
-    applied = getattr(plant, "applied_torque", None)  # a plant with its own law (closed chain)
-    tau = applied(q_traj, v_traj) if applied is not None else controller.torque_trajectory(q_traj, v_traj)
+    tau = controller.torque_trajectory(q_traj, v_traj)
     return Trajectory(
         t=np.arange(steps + 1) * dt,
         q=q_traj,
@@ -272,6 +273,20 @@ def simulate(
         dt=float(dt),
         scheme=scheme,
     )
+
+
+def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme, gravity_model, progress):
+    """A closed chain's run (:func:`pdg_pin.closed_chain.simulate_closed_chain`) as a
+    :class:`Trajectory` of its actuated joints (``q``, ``qdot`` full; ``x``, ``tau`` (N, n_a))."""
+    from .closed_chain import simulate_closed_chain
+
+    if gravity_model is not None:
+        raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
+    x_d = joint_target(robot, qd, "qd")
+    q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else joint_target(robot, q0, "q0")
+    run = simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+                                scheme=scheme, progress=progress)
+    return run.to_trajectory(robot)
 
 
 def simulate_batch(
@@ -307,6 +322,8 @@ def simulate_batch(
     distinct Kd.
     """
     steps = _steps(duration, dt)
+    if getattr(robot, "is_closed_chain", False):
+        raise InputError(f"{robot.name} is a closed chain: simulate_batch is for open chains; call simulate per run")
     model = robot.model
     gain_list = list(gains) if isinstance(gains, (list, tuple)) else None
     rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]
@@ -412,11 +429,8 @@ def _default_threads() -> int:
 # ----------------------------------------------------------------------------- plants
 
 
-def _plant_for(robot, controller: Controller, *, dt: float, scheme: str) -> Plant:
-    """The one dispatch point from a robot to its plant step (see the module docstring)."""
-    custom = getattr(robot, "simulation_plant", None)
-    if custom is not None:
-        return custom(controller, dt=dt, scheme=scheme)
+def _plant_for(controller: Controller, *, dt: float, scheme: str) -> Plant:
+    """The plant step of an open tree for ``scheme``."""
     if scheme == "rk4":
         return _TreeRK4(controller, dt)
     return _TreeSemiImplicit(controller, dt)

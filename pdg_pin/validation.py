@@ -72,7 +72,7 @@ def count(value: object, what: str, *, low: int = 1, high: int) -> int:
 def positive_vector(robot, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
     """A per-joint vector of strictly positive gains, shape (n,) (e.g. ``--kp``)."""
     array = robot.vector(values, what)
-    bad = [name for name, v in zip(robot.joint_names, array) if v <= 0]
+    bad = [name for name, v in zip(robot.actuated_joints, array) if v <= 0]
     if bad:
         raise InputError(
             f"{what} must be positive on every joint; {', '.join(bad)} got "
@@ -87,19 +87,21 @@ def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str
     :class:`PdgWarning` per call listing the joints outside their limits (periodic joints
     never are)."""
     x = robot.vector(values, what)
-    huge = [name for name, v in zip(robot.joint_names, x) if abs(v) > MAX_COORDINATE]
+    names = robot.actuated_joints  # every joint of an open chain
+    huge = [name for name, v in zip(names, x) if abs(v) > MAX_COORDINATE]
     if huge:
         raise InputError(
             f"{what} is absurdly large on joint(s) {', '.join(huge)} (|x| > {MAX_COORDINATE:g} rad or m); "
             "give angles in rad and positions in m"
         )
-    lower = np.asarray(robot.lower, float)
-    upper = np.asarray(robot.upper, float)
-    periodic = np.asarray(robot.periodic, bool)
+    index = [robot.joint_names.index(name) for name in names]
+    lower = np.asarray(robot.lower, float)[index]
+    upper = np.asarray(robot.upper, float)[index]
+    periodic = np.asarray(robot.periodic, bool)[index]
     outside = ~periodic & ((x < lower - _LIMIT_SLACK) | (x > upper + _LIMIT_SLACK))
     if np.any(outside):
         listed = ", ".join(
-            f"{robot.joint_names[i]} = {x[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
+            f"{names[i]} = {x[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
             for i in np.flatnonzero(outside)
         )
         warnings.warn(
