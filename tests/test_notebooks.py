@@ -45,7 +45,12 @@ def kernel_env(tmp_path, monkeypatch):
 
 
 def test_there_are_notebooks():
-    assert {p.name for p in NOTEBOOKS} >= {"01_planar2_paper.ipynb", "02_planar6_paper.ipynb", "04_tune_your_arm.ipynb"}
+    assert {p.name for p in NOTEBOOKS} >= {
+        "01_planar2_paper.ipynb",
+        "02_planar6_paper.ipynb",
+        "03_fourbar.ipynb",
+        "04_tune_your_arm.ipynb",
+    }
 
 
 def test_notebooks_are_committed_without_outputs():
