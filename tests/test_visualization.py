@@ -129,12 +129,7 @@ def test_html_is_self_contained_and_animates_every_visual(planar2):
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)\s*=", html, re.IGNORECASE)
     assert "MeshCat.Viewer" in html and "handle_command_bytearray" in html
     # One command per recorded scene node, each decodable: the animation is there.
-    import base64
-
-    import umsgpack
-
-    payloads = re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.MULTILINE)
-    commands = [umsgpack.unpackb(base64.b64decode(p)) for p in payloads]
+    commands = _commands(html)
     animations = [c for c in commands if c["type"] == "set_animation"]
     assert len(animations) == 1
     clips = animations[0]["animations"]
@@ -287,3 +282,38 @@ def test_live_view_server_dies_with_a_killed_parent():
         time.sleep(0.05)
     os.kill(server, signal.SIGKILL)  # do not leave it behind ourselves
     raise AssertionError(f"meshcat server {server} outlived its killed parent")
+
+
+def _commands(html: str) -> list[dict]:
+    import base64
+
+    import umsgpack
+
+    payloads = re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.MULTILINE)
+    return [umsgpack.unpackb(base64.b64decode(p)) for p in payloads]
+
+
+def test_closed_chain_ghost_sits_where_the_motion_ends():
+    """Four-bar: the target is given on the actuated cranks only; the ghost (passive
+    joints assembled) must coincide with the last frame of a motion that ends there."""
+    from pdg_pin.closed_chain import ClosedChain
+
+    robot = load_robot("fourbar")
+    chain = ClosedChain(robot)
+    q0, qd = [0.0, math.pi / 2], [math.pi / 2, -math.pi / 4]
+    t = [0.0, 1.0]
+    q = np.array([chain.assemble(np.array(q0)), chain.assemble(np.array(qd))])
+    commands = _commands(animation_html(robot, t, q, qd=qd))
+    ghost = {
+        c["path"].rsplit("/", 1)[-1]: np.array(c["matrix"]).reshape(4, 4).T[:3, 3]
+        for c in commands
+        if c["type"] == "set_transform" and "/target/visuals/" in c["path"]
+    }
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    last = {}
+    for clip in animation["animations"]:
+        position = next(tr for tr in clip["clip"]["tracks"] if tr["name"] == ".position")
+        last[clip["path"].rsplit("/", 1)[-1]] = np.array(position["keys"][-1]["value"])
+    assert ghost and set(ghost) == set(last)
+    for name in ghost:
+        np.testing.assert_allclose(ghost[name], last[name], atol=1e-9)
