@@ -209,9 +209,10 @@ def _configurations(robot, t: Any, q: Any) -> tuple[NDArray[np.float64], NDArray
         return t_a, q_a
     if q_a.shape[1] == robot.n:
         return t_a, np.array([robot.configuration(x) for x in q_a])
+    closed = " (a closed chain: give every tree joint, e.g. Trajectory.q)" if getattr(robot, "closures", ()) else ""
     raise InputError(
         f"q has {q_a.shape[1]} columns but {robot.name} has nq = {robot.nq} (n = {robot.n}); "
-        "give Pinocchio configurations or joint coordinates"
+        f"give Pinocchio configurations or joint coordinates{closed}"
     )
 
 
