@@ -81,7 +81,10 @@ def test_bounds_of_continuous_and_prismatic_arms():
     assert kinova.nq != kinova.n
     b = compute_bounds(kinova, samples=256)
     assert b.n == 6 and np.all(np.isfinite(b.k_gi)) and b.lambda_min > 0
-    panda = load_robot("panda")  # two prismatic finger joints
+    from pdg_pin import PdgWarning
+
+    with pytest.warns(PdgWarning, match="mimics"):  # finger 2 mimics finger 1: tuned as independent
+        panda = load_robot("panda")  # two prismatic finger joints
     b = compute_bounds(panda, samples=256)
     assert b.n == 9 and b.lambda_min > 0
     # Box of the bounds: the fingers' range, not a full turn.

@@ -70,7 +70,7 @@ def test_rnea_crba_gravity_identities(name):
     and finite differences of G against computeGeneralizedGravityDerivatives."""
     from pdg_pin import load_robot
 
-    robot = load_robot(name)
+    robot = load_robot(name, lock=["panda_finger_joint2"] if name == "panda" else ())
     model, data = robot.model, robot.model.createData()
     rng = np.random.default_rng(3)
     for _ in range(5):

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from pdg_pin import ModelError, load_robot
+from pdg_pin import ModelError, PdgWarning, load_robot
 from pdg_pin.robot import shipped_models
 
 
@@ -43,7 +43,8 @@ def test_continuous_joints_use_integrate_and_difference():
 
 
 def test_lock_joints_with_values():
-    full = load_robot("panda")
+    with pytest.warns(PdgWarning, match="mimics"):
+        full = load_robot("panda")
     assert full.n == 9 and full.joint_types[-1] == "prismatic"
     locked = load_robot("panda", lock=["panda_finger_joint1=0.02", "panda_finger_joint2"])
     assert locked.n == 7 and locked.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.0}
