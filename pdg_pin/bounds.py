@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from .dynamics import Dynamics
 from .exceptions import InputError, ModelError
+from .validation import count
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
 #: supremum of k_g on UR5, UR10, Z1 and Panda to < 0.01 % (benchmarks/bounds_accuracy.py).
@@ -200,10 +201,7 @@ def compute_bounds(
         InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed.
         ModelError: more than MAX_JOINTS joints, or dynamics that are not finite.
     """
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
-        raise InputError(f"samples must be an integer, got {samples!r}")
-    if not 1 <= samples <= MAX_SAMPLES:
-        raise InputError(f"samples must be between 1 and {MAX_SAMPLES:,}, got {samples:,}")
+    samples = count(samples, "samples", high=MAX_SAMPLES)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     dyn = dynamics if dynamics is not None else robot.dynamics()

@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from typing import Any, Iterator
 
 from .exceptions import PdgError, PdgWarning
+from .outputs import jsonable
 from .validation import time_grid
 
 PROG = "pdg"
@@ -323,8 +324,8 @@ def _per_joint(args: argparse.Namespace) -> bool | None:
     return False if args.uniform else None
 
 
-def _steps_bar(args: argparse.Namespace, duration: float, dt: float, runs: int, desc: str):
-    return _progress(args, total=runs * max(1, round(duration / dt)), desc=desc, unit="step")
+def _steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str):
+    return _progress(args, total=runs * steps, desc=desc, unit="step")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
@@ -333,7 +334,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from .simulation import simulate
     from .tuning import tune
 
-    time_grid(args.dt, args.duration)  # fail before the bounds are computed
+    steps = time_grid(args.dt, args.duration)  # fail before the bounds are computed
     robot = _load(args)
     bounds = _bounds(args, robot)
     gains = tune(
@@ -344,11 +345,11 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     q0 = robot.vector(args.q0, "--q0") if args.q0 is not None else [0.0] * len(robot.actuated_joints)
     result: dict[str, Any] = {
         "robot": robot.name, "method": args.method, "kp": gains.kp.tolist(), "kd": gains.kd.tolist(),
-        "qd": list(qd), "q0": list(map(float, q0)), "duration": args.duration, "dt": args.dt,
-        "scheme": args.scheme,
+        "qd": list(qd), "q0": list(map(float, q0)), "duration": steps * args.dt,  # as simulated: a whole number of steps
+        "dt": args.dt, "scheme": args.scheme,
     }
     try:
-        with _steps_bar(args, args.duration, args.dt, 1, f"simulating {robot.name}") as update:
+        with _steps_bar(args, steps, 1, f"simulating {robot.name}") as update:
             traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                             scheme=args.scheme, progress=update)
     except SimulationDiverged as exc:
@@ -443,7 +444,7 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from .outputs import output_dir
     from .report import run_methods, write_report
 
-    time_grid(args.dt, args.duration)
+    steps = time_grid(args.dt, args.duration)
     robot = _load(args)
     out = output_dir(args.out, force=args.force)
     bounds = _bounds(args, robot)
@@ -456,7 +457,7 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         MethodSetup(4, alpha=args.alpha),
     ]
     options = {"per_joint": _per_joint(args), "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
-    with _steps_bar(args, args.duration, args.dt, 4, f"simulating {robot.name}") as update:
+    with _steps_bar(args, steps, 4, f"simulating {robot.name}") as update:
         runs = run_methods(robot, setups, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                            scheme=args.scheme, tune_options=options, progress=update)
     conditions = _conditions(robot, bounds, qd, q0, args.duration, args.dt, args.scheme)
@@ -474,11 +475,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
     from .robot import load_robot
 
     exp = EXPERIMENTS[args.experiment]
-    time_grid(args.dt, exp.duration, names=("--dt", "the experiment's duration"))
+    steps = time_grid(args.dt, exp.duration, names=("--dt", "the experiment's duration"))
     out = output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
     bounds = _bounds(args, robot)
-    with _steps_bar(args, exp.duration, args.dt, len(exp.methods), f"reproducing {exp.name}") as update:
+    with _steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:
         runs = run_methods(robot, exp.methods, bounds=bounds, qd=exp.qd, q0=exp.q0, duration=exp.duration,
                            dt=args.dt, scheme=args.scheme, progress=update)
     claims = check_claims(exp.claims, runs)
@@ -496,7 +497,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
         if robot.name == "fourbar":
             from .fourbar import write_table6
 
-            extra = write_table6(out, robot, ours=bounds, samples=args.samples, seed=args.seed)
+            # "ours" is the model's gravity; with --gravity paper the runs' bounds are the printed G's
+            ours = bounds if getattr(args, "gravity", "model") == "model" else None
+            extra = write_table6(out, robot, ours=ours, samples=args.samples, seed=args.seed)
             notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): {extra['file']}.")
     report = write_report(out, title=exp.title, runs=runs, conditions=conditions, claims=claims,
                           paper_figures=exp.figures, notes=notes)
@@ -595,27 +598,30 @@ def _progress(
         yield bar.update
 
 
-def _jsonable(value: Any) -> Any:
-    """Replace non-finite floats by None: the JSON printed must be standard."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    return value
-
-
 def _one_line(message: object) -> str:
     """A message on one line, whatever names from a URDF (``&#10;``) it quotes."""
     return " ".join(str(message).splitlines())
 
 
+def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
+    """Each PdgWarning once, one line each (compare runs four simulations of one task)."""
+    shown = dict.fromkeys(_one_line(w.message) for w in caught if issubclass(w.category, PdgWarning))
+    for message in shown:
+        print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code.
+
+    Warnings go to stderr before the result. When a command fails at run time (exit 1,
+    e.g. a diverged simulation) its warnings are printed before the error line, since
+    they often explain it (the pre-run stability warning); a bad-input error (exit 2)
+    stays a single line.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
+    caught: list[warnings.WarningMessage] = []
     try:
         args = parser.parse_args(argv)
         if args.version:
@@ -629,16 +635,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
             result = _COMMANDS[args.command](args)
-        shown = dict.fromkeys(_one_line(w.message) for w in caught if issubclass(w.category, PdgWarning))
-        for message in shown:  # once each: compare runs four simulations of one task
-            print(f"{PROG}: warning: {message}", file=sys.stderr)
+        _print_warnings(caught)
         exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
         if args.json:
-            print(json.dumps(_jsonable(result), allow_nan=False))
+            print(json.dumps(jsonable(result), allow_nan=False))
         return exit_code
     except PdgError as exc:
         if debug:
             raise
+        if exc.exit_code != 2:
+            _print_warnings(caught)
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:

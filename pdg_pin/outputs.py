@@ -8,13 +8,26 @@ complete, so a failed or interrupted run leaves no partial file behind.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from .exceptions import InputError
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None: standard JSON (no NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    return value
 
 
 @contextmanager

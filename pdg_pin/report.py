@@ -16,12 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .exceptions import SimulationDiverged
 from .experiments import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, MethodSetup
 from .metrics import Metrics, evaluate
-from .outputs import atomic_write
+from .outputs import atomic_write, jsonable
 from .simulation import Trajectory, simulate
 from .tuning import Gains, tune
 
@@ -213,21 +211,11 @@ def write_report(
         "claims": [c.to_dict() for c in claims],
         "figures": {name: paper.get(name.removesuffix(".png")) for name in files},
     }
-    atomic_write(out / "report.json", json.dumps(_finite(report), indent=2, allow_nan=False))
+    atomic_write(out / "report.json", json.dumps(jsonable(report), indent=2, allow_nan=False))
     files.insert(0, "report.json")
     atomic_write(out / "report.md", _markdown(title, runs, conditions, claims, paper, files, notes))
     files.append("report.md")
     return {**report, "files": files}
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
 
 
 def _markdown(title, runs, conditions, claims, paper, files, notes) -> str:

@@ -103,7 +103,8 @@ class Robot:
 
     @property
     def n(self) -> int:
-        """Number of tuned degrees of freedom (= model.nv)."""
+        """Degrees of freedom of the model (= model.nv); for a closed chain this counts
+        every tree joint, the tuned ones are ``actuated_joints``."""
         return self.model.nv
 
     @property

@@ -439,7 +439,7 @@ def _plant_for(controller: Controller, *, dt: float, scheme: str) -> Plant:
 def stepping_model(model: pin.Model, dt: float, kd: NDArray, *, gravity: bool) -> pin.Model:
     """The model copy whose ABA returns ``w_{k+1} - w_k`` of the semi-implicit step.
 
-    Inertias divided by dt^2, armature ``model.armature + Kd / dt`` (the implicit
+    Inertias divided by dt^2, armature ``(model.armature + dt Kd) / dt^2`` (the implicit
     damping ``dt Kd`` at the same 1/dt^2 scale), gravity times dt^2 (so that the gravity
     torque comes out in true units) or zero when G cancels (``gravity=False``).
     """

@@ -85,3 +85,13 @@ def test_reproduce_planar2_writes_all_files(capsys, tmp_path):
     # a second run refuses the non-empty directory, --force overwrites
     assert main(["reproduce", "planar2", "--out", str(out), "--json"]) == 2
     assert "not empty" in capsys.readouterr().err
+
+
+def test_warnings_that_explain_a_runtime_failure_are_kept(capsys):
+    """A diverged run (exit 1) keeps the pre-run stability warning before the error line."""
+    code = main(["simulate", "planar2", "--method", "2", "--kd", "300", "300", "--qd", "1.047", "0.785",
+                 "--dt", "0.01", "--scheme", "rk4", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1
+    assert err[0].startswith("pdg: warning: ") and "stability region" in err[0]
+    assert err[-1].startswith("pdg: error: ") and "diverged" in err[-1]

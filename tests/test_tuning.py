@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from pdg_pin import Gains, InputError, PdgWarning, TuningError, compute_bounds, load_robot, tune
+from pdg_pin import Gains, InputError, PdgWarning, TuningError, compute_bounds, tune
 
 
 @pytest.fixture(scope="module")
