@@ -329,15 +329,17 @@ def simulate_batch(
     rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]
     batch = max([r.shape[0] for r in rows] + [len(gain_list) if gain_list else 1])
 
-    def per_rollout(values, what: str) -> NDArray[np.float64]:
+    def per_rollout(values, what: str, check) -> NDArray[np.float64]:
         if values is None:
             return np.zeros((batch, robot.n))
         array = np.atleast_2d(np.asarray(values, dtype=float))
         if array.shape[0] not in (1, batch):
             raise InputError(f"{what} has {array.shape[0]} rows but the batch has {batch}; give 1 or {batch}")
-        return np.array([robot.vector(row, what) for row in np.broadcast_to(array, (batch, array.shape[1]))])
+        return np.array([check(robot, row, what) for row in np.broadcast_to(array, (batch, array.shape[1]))])
 
-    x_d, x_0, v_0 = per_rollout(qd, "qd"), per_rollout(q0, "q0"), per_rollout(qdot0, "qdot0")
+    # Targets and starts get simulate's checks (magnitude, a warning outside the limits).
+    x_d, x_0 = per_rollout(qd, "qd", joint_target), per_rollout(q0, "q0", joint_target)
+    v_0 = per_rollout(qdot0, "qdot0", lambda r, row, what: r.vector(row, what))
     if gain_list is not None and len(gain_list) != batch:
         raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}")
     gain_list = gain_list or [gains] * batch
