@@ -222,7 +222,8 @@ def simulate(
             plant's: a ``pinocchio.Model`` or a Robot with the same joints.
         progress: called with the number of steps done since the previous call.
         check_stability: warn (PdgWarning) before running when dt is outside the
-            scheme's stability region on the linearised loop at q0 and qd.
+            scheme's stability region on the linearised loop at q0 and qd (open chains
+            only: a closed chain's run is not pre-checked, its divergence is still caught).
 
     Returns:
         the :class:`Trajectory` of N = steps + 1 samples.
