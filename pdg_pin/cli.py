@@ -66,12 +66,14 @@ def _add_bounds(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_tuning(p: argparse.ArgumentParser) -> None:
+def _add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
+    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required."""
     from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
 
-    p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
-    p.add_argument("--kp", type=float, nargs="+", help="Method 1: proportional gains, one per joint")
-    p.add_argument("--kd", type=float, nargs="+", help="Method 2: derivative gains, one per joint")
+    if not all_methods:
+        p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
+    p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
+    p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
     p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
     share = p.add_mutually_exclusive_group()
@@ -131,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="the four rules on one task: report.json, figures, report.md")
     _add_robot(p)
-    _add_compare_tuning(p)
+    _add_tuning(p, all_methods=True)
     _add_task(p)
     _add_out(p)
     _add_view(p, per_method=True)
@@ -193,23 +195,6 @@ def _add_task(p: argparse.ArgumentParser) -> None:
 def _add_out(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="directory for the report (must be empty or new)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
-
-
-def _add_compare_tuning(p: argparse.ArgumentParser) -> None:
-    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
-
-    p.add_argument("--kp", type=float, nargs="+", required=True, help="Method 1's proportional gains, one per joint")
-    p.add_argument("--kd", type=float, nargs="+", required=True, help="Method 2's derivative gains, one per joint")
-    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
-    p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
-    share = p.add_mutually_exclusive_group()
-    share.add_argument("--uniform", action="store_true",
-                       help="Methods 3/4: one gain from k_g for every joint (default for closed chains)")
-    share.add_argument("--per-joint", action="store_true", help="Methods 3/4: k_gi per joint (default for open chains)")
-    p.add_argument("--min-bandwidth", type=float, default=DEFAULT_MIN_BANDWIDTH, metavar="OMEGA",
-                   help="Methods 3/4: bandwidth floor [rad/s] (default pi; 0 disables)")
-    p.add_argument("--floor-damping", type=float, default=DEFAULT_FLOOR_DAMPING, metavar="ZETA",
-                   help="damping ratio of floored joints (default %(default)s)")
 
 
 # ----------------------------------------------------------------------------- commands
