@@ -67,6 +67,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
+from .validation import time_grid
 
 #: XML namespace of pdg_pin's URDF extension elements.
 PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
@@ -959,14 +960,13 @@ def simulate_closed_chain(
         progress: called with the number of steps done since the previous call.
 
     Raises:
-        InputError: bad vectors, dt or duration; ModelError: q0 does not assemble;
+        InputError: bad vectors, dt or duration (see :func:`pdg_pin.validation.time_grid`);
+        ModelError: q0 does not assemble;
         SimulationDiverged: the state exploded or left the assembly range.
     """
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
-    if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration > 0):
-        raise InputError(f"dt and duration must be positive, got dt = {dt}, duration = {duration}")
-    steps = max(1, round(duration / dt))
+    steps = time_grid(dt, duration, names=("dt", "duration"))
     chain = chain if chain is not None else ClosedChain(robot)
     x_d, x_0 = robot.vector(qd, "qd"), robot.vector(q0, "q0")
     v_0 = np.zeros(chain.na) if qdot0 is None else robot.vector(qdot0, "qdot0")
