@@ -838,8 +838,9 @@ class _ReducedPlant:
     :meth:`ClosedChain.bias`), then the new actuated coordinates, then a Newton
     projection of the passive coordinates onto the closure (warm-started from the
     first-order prediction q (+) dt S v). ``semi-implicit``: Euler with the velocity
-    first and the damping implicit, ``(M_a + dt Kd) dv = dt (Kp e - Kd v - b_a + G_c - G_a)``
-    (unconditionally stable in the damping); ``rk4``: classical RK4 on (x_a, xd_a),
+    first and the damping implicit, ``(M_a + dt Kd) dv = dt (Kp e - Kd v + G_c - b_a)``
+    with ``b_a`` the bias, which includes the plant's gravity G_a (see
+    :meth:`ClosedChain.bias`; unconditionally stable in the damping); ``rk4``: classical RK4 on (x_a, xd_a),
     with the closure projected at each stage. The controller's gravity G_c is the
     plant's G_a unless ``free`` (no control, no gravity compensation: a free motion).
     """
@@ -861,7 +862,7 @@ class _ReducedPlant:
         return q, jac
 
     def _terms(self, q, jac, v_a):
-        """(S, M_a, b_a (with gravity), G_a, tau) at the assembled q."""
+        """(S, M_a, b_a (with gravity), G_a) at the assembled q."""
         s, m_a, b_a = self.c.bias(q, v_a, jacobian=jac)
         g_a = s.T @ pin.computeGeneralizedGravity(self.c.model, self.c.data, q)
         return s, m_a, b_a, g_a
