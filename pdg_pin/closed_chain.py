@@ -56,7 +56,6 @@ dispatches closed chains to it.
 from __future__ import annotations
 
 import math
-import time
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -67,6 +66,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
+from .simulation import Trajectory
 from .validation import time_grid
 
 #: XML namespace of pdg_pin's URDF extension elements.
@@ -677,7 +677,7 @@ class ClosedChainDynamics:
     """
 
     def __init__(self, robot, chain: ClosedChain | None = None) -> None:
-        self.chain = chain if chain is not None else ClosedChain(robot)
+        self.chain = chain if chain is not None else robot.closed_chain
         self.joint_names: tuple[str, ...] = self.chain.actuated_joints
         self.lower = self.chain.lower
         self.upper = self.chain.upper
@@ -772,63 +772,6 @@ PROJECTION_FAIL = 1e-9
 EXPLODING_VELOCITY = 1e4
 #: Steps between two progress reports.
 _PROGRESS_EVERY = 256
-
-
-@dataclass(frozen=True, eq=False)
-class ClosedChainRun:
-    """A simulated PD+G run of a closed chain, sampled every ``dt``.
-
-    Attributes:
-        t: sample times [s], shape (N,).
-        q: assembled Pinocchio configurations, shape (N, nq).
-        qdot: full joint velocities S(q) xd_a, shape (N, nv).
-        x: actuated coordinates [rad or m], shape (N, n_a).
-        xdot: actuated velocities, shape (N, n_a).
-        tau: applied actuated torques Kp (qd - x) - Kd xd + G_a(q) [N m], (N, n_a).
-        closure_error: closure violation after each step [m], shape (N,).
-        qd, q0: set point and start (actuated coordinates), shape (n_a,).
-        joint_names: the actuated joints.
-        robot: robot name.
-        dt: time step [s].
-        scheme: integration scheme.
-        step_time: wall-clock time per step [s] (for reports, not for tests).
-    """
-
-    t: NDArray[np.float64]
-    q: NDArray[np.float64]
-    qdot: NDArray[np.float64]
-    x: NDArray[np.float64]
-    xdot: NDArray[np.float64]
-    tau: NDArray[np.float64]
-    closure_error: NDArray[np.float64]
-    qd: NDArray[np.float64]
-    q0: NDArray[np.float64]
-    joint_names: tuple[str, ...]
-    robot: str
-    dt: float
-    scheme: str
-    step_time: float
-
-    def to_trajectory(self, robot):
-        """The run as a :class:`pdg_pin.simulation.Trajectory` of the actuated joints:
-        ``x``, ``tau``, ``qd``, ``q0`` have n_a columns, ``q``/``qdot`` stay full."""
-        from .simulation import Trajectory
-
-        index = [robot.joint_names.index(n) for n in self.joint_names]
-        return Trajectory(
-            t=self.t,
-            q=self.q,
-            qdot=self.qdot,
-            tau=self.tau,
-            x=self.x,
-            qd=self.qd,
-            q0=self.q0,
-            continuous=np.array([robot.joint_types[i] == "continuous" for i in index]),
-            joint_names=self.joint_names,
-            robot=self.robot,
-            dt=self.dt,
-            scheme=self.scheme,
-        )
 
 
 class _ReducedPlant:
@@ -927,7 +870,6 @@ class _ReducedPlant:
         out["q"][k] = q
         out["qdot"][k] = s @ v_a
         out["x"][k] = x_a
-        out["xdot"][k] = v_a
         out["tau"][k] = tau
         out["closure_error"][k] = c.closure_error(q)
 
@@ -945,7 +887,7 @@ def simulate_closed_chain(
     free: bool = False,
     chain: ClosedChain | None = None,
     progress=None,
-) -> ClosedChainRun:
+) -> Trajectory:
     """Simulate PD+G on the actuated joints of a closed chain (reduced coordinates plus
     a Newton projection on the closure every step; see :class:`_ReducedPlant`).
 
@@ -957,8 +899,14 @@ def simulate_closed_chain(
         duration, dt: simulated time and step [s].
         scheme: ``"semi-implicit"`` (default) or ``"rk4"``.
         free: no controller at all (tau = 0): the free, undamped motion.
-        chain: a prepared :class:`ClosedChain` of ``robot`` (saves the set-up).
+        chain: a :class:`ClosedChain` of ``robot`` (default: ``robot.closed_chain``).
         progress: called with the number of steps done since the previous call.
+
+    Returns:
+        a :class:`pdg_pin.simulation.Trajectory` of the actuated joints: ``x``, ``tau``,
+        ``qd``, ``q0`` have n_a columns, ``q`` (N, nq) and ``qdot`` (N, nv) are the full
+        assembled configurations and velocities ``S(q) xd_a``, ``closure_error`` (N,)
+        the closure violation after each step [m].
 
     Raises:
         InputError: bad vectors, dt or duration (see :func:`pdg_pin.validation.time_grid`);
@@ -968,7 +916,7 @@ def simulate_closed_chain(
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
     steps = time_grid(dt, duration, names=("dt", "duration"))
-    chain = chain if chain is not None else ClosedChain(robot)
+    chain = chain if chain is not None else robot.closed_chain
     x_d, x_0 = robot.vector(qd, "qd"), robot.vector(q0, "q0")
     v_0 = np.zeros(chain.na) if qdot0 is None else robot.vector(qdot0, "qdot0")
     kp, kd = robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")
@@ -977,34 +925,38 @@ def simulate_closed_chain(
         "q": np.empty((steps + 1, chain.model.nq)),
         "qdot": np.empty((steps + 1, chain.nv)),
         "x": np.empty((steps + 1, chain.na)),
-        "xdot": np.empty((steps + 1, chain.na)),
         "tau": np.empty((steps + 1, chain.na)),
         "closure_error": np.empty(steps + 1),
     }
     plant = _ReducedPlant(chain, kp, kd, x_d, dt, scheme, free=free)
-    start = time.perf_counter()
     plant.run(q_start, x_0.copy(), v_0.copy(), steps, out, progress)
-    elapsed = time.perf_counter() - start
-    return ClosedChainRun(
+    return Trajectory(
         t=np.arange(steps + 1) * dt,
+        q=out["q"],
+        qdot=out["qdot"],
+        tau=out["tau"],
+        x=out["x"],
         qd=x_d,
         q0=x_0,
+        continuous=np.array([robot.joint_types[i] == "continuous" for i in chain.ia]),
         joint_names=chain.actuated_joints,
         robot=robot.name,
         dt=float(dt),
         scheme=scheme,
-        step_time=elapsed / steps,
-        **out,
+        closure_error=out["closure_error"],
     )
 
 
 def closure_summary(robot, trajectory) -> dict[str, Any]:
     """``q_final_full`` (every joint's final coordinate) and ``closure_error_max`` (the
-    largest closure violation [m] over the recorded configurations, recomputed from
-    them) of a closed chain's :class:`pdg_pin.simulation.Trajectory`."""
-    chain = ClosedChain(robot)
+    largest closure violation [m] over the recorded configurations: the max of the
+    trajectory's recorded ``closure_error``, recomputed from ``q`` only when the
+    trajectory has none) of a closed chain's :class:`pdg_pin.simulation.Trajectory`."""
+    errors = trajectory.closure_error
+    if errors is None:
+        errors = [robot.closed_chain.closure_error(q) for q in trajectory.q]
     return {
         "q_final_full": robot.coordinates(trajectory.q[-1]).tolist(),
         "joint_names_full": list(robot.joint_names),
-        "closure_error_max": max(chain.closure_error(q) for q in trajectory.q),
+        "closure_error_max": float(np.max(errors)),
     }

@@ -15,6 +15,7 @@ neutral configuration.
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib.resources
 import math
 import os
@@ -27,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .closed_chain import LoopClosure, read_closed_chain
+from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
 from .dynamics import TreeDynamics
 from .exceptions import InputError, ModelError, PdgWarning
 from .urdf_intake import UrdfDocument, build_model, read_urdf
@@ -128,13 +129,24 @@ class Robot:
         """Upper corner of the coordinate box the bounds are taken over, shape (n,)."""
         return np.where(self.periodic, math.pi, self.upper)
 
+    @functools.cached_property
+    def closed_chain(self) -> ClosedChain:
+        """The :class:`pdg_pin.closed_chain.ClosedChain` of a closed chain, built once per
+        Robot (its set-up, the reference assembly and the structural-zero detection, takes
+        ~0.5 s on the four-bar) and shared by the dynamics, the simulation and the views.
+
+        Raises:
+            ModelError: an open chain, or a closure that does not assemble.
+        """
+        return ClosedChain(self)
+
     def dynamics(self):
         """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`):
         for a closed chain, the reduced dynamics on the actuated joints."""
         if self.closures:
             from .closed_chain import ClosedChainDynamics
 
-            return ClosedChainDynamics(self)
+            return ClosedChainDynamics(self, self.closed_chain)
         return TreeDynamics(self)
 
     def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:

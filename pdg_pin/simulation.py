@@ -106,6 +106,9 @@ class Trajectory:
         robot: name of the robot.
         dt: time step [s].
         scheme: integration scheme (see :data:`SCHEMES`).
+        closure_error: a closed chain's loop-closure violation after each step [m],
+            shape (N,) (see :func:`pdg_pin.closed_chain.simulate_closed_chain`); None for
+            an open chain.
     """
 
     t: NDArray[np.float64]
@@ -120,6 +123,7 @@ class Trajectory:
     robot: str
     dt: float
     scheme: str
+    closure_error: NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -284,9 +288,8 @@ def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme,
         raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
     x_d = joint_target(robot, qd, "qd")
     q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else joint_target(robot, q0, "q0")
-    run = simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
-                                scheme=scheme, progress=progress)
-    return run.to_trajectory(robot)
+    return simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+                                 scheme=scheme, progress=progress)
 
 
 def simulate_batch(

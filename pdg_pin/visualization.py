@@ -221,9 +221,7 @@ def _target_configuration(robot, qd: Any) -> NDArray[np.float64]:
     for a closed chain, as its actuated coordinates, the passive joints assembled."""
     array = np.asarray(qd, dtype=float).reshape(-1)
     if getattr(robot, "closures", ()):
-        from .closed_chain import ClosedChain
-
-        return ClosedChain(robot).assemble(robot.vector(array, "target posture qd"))
+        return robot.closed_chain.assemble(robot.vector(array, "target posture qd"))
     if array.size == robot.nq and robot.nq != robot.n:
         return array
     return robot.configuration(robot.vector(array, "target posture qd"))
