@@ -66,7 +66,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
-from .simulation import Trajectory
+from .simulation import CHECK_EVERY, EXPLODING_VELOCITY, SCHEMES, Trajectory
 from .validation import time_grid
 
 #: XML namespace of pdg_pin's URDF extension elements.
@@ -763,15 +763,9 @@ class ClosedChainDynamics:
 
 # ----------------------------------------------------------------------------- simulation
 
-#: Integration schemes of :func:`simulate_closed_chain` (names as in pdg_pin.simulation).
-SCHEMES = ("semi-implicit", "rk4")
 #: A closure violation above this [m] after a step's projection means the mechanism
 #: left the range where it assembles: the run is stopped as diverged.
 PROJECTION_FAIL = 1e-9
-#: Actuated velocities above this [rad/s or m/s] are an exploding state, not a motion.
-EXPLODING_VELOCITY = 1e4
-#: Steps between two progress reports.
-_PROGRESS_EVERY = 256
 
 
 class _ReducedPlant:
@@ -840,10 +834,10 @@ class _ReducedPlant:
                     suggested_dt=dt / 4,
                 )
             self._record(out, k, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
-            if progress is not None and k % _PROGRESS_EVERY == 0:
-                progress(_PROGRESS_EVERY)
-        if progress is not None and steps % _PROGRESS_EVERY:
-            progress(steps % _PROGRESS_EVERY)
+            if progress is not None and k % CHECK_EVERY == 0:
+                progress(CHECK_EVERY)
+        if progress is not None and steps % CHECK_EVERY:
+            progress(steps % CHECK_EVERY)
 
     def _accel(self, q_guess, x_a, v_a, t):
         q, jac = self._project(q_guess, x_a, t)
