@@ -65,6 +65,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .dynamics import mass_matrix
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
 from .simulation import CHECK_EVERY, EXPLODING_VELOCITY, SCHEMES, Trajectory
 from .validation import time_grid
@@ -588,9 +589,7 @@ class ClosedChain:
     def mass_matrix(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """M_a = S^T M S at an assembled q, shape (n_a, n_a) [kg m^2]."""
         s = self.basis(q) if basis is None else basis
-        upper = pin.crba(self.model, self.data, q)
-        full = np.triu(upper) + np.triu(upper, 1).T
-        return s.T @ full @ s
+        return s.T @ mass_matrix(self.model, self.data, q) @ s
 
     def gravity(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """G_a = S^T G at an assembled q, shape (n_a,) [N m]: the actuated torques that hold
@@ -623,9 +622,7 @@ class ClosedChain:
         a0 = np.zeros(self.nv)
         a0[self.ip] = -self._solve_passive(jac_p, self.drift(q, v), q)
         tau = pin.rnea(self.model, self.data, q, v, a0)
-        upper = pin.crba(self.model, self.data, q)
-        full = np.triu(upper) + np.triu(upper, 1).T
-        return s, s.T @ full @ s, s.T @ tau
+        return s, self.mass_matrix(q, s), s.T @ tau
 
     def acceleration(self, q: NDArray[np.float64], v_a: NDArray[np.float64], tau_a: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuated accelerations xdd_a (n_a,) under actuated torques tau_a (n_a,) at an

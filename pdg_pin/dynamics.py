@@ -2,7 +2,7 @@
 
 :class:`TreeDynamics` evaluates, from Pinocchio, at joint coordinates ``x`` (shape (n,)):
 
-- the inertia matrix ``M(q)`` (CRBA, symmetrised), shape (n, n) [kg m^2];
+- the inertia matrix ``M(q)`` (CRBA, symmetrised: :func:`mass_matrix`), shape (n, n) [kg m^2];
 - the gravity torque ``G(q)`` (RNEA at zero velocity), shape (n,) [N m];
 - its Jacobian ``dG/dq`` (``computeGeneralizedGravityDerivatives``), shape (n, n),
   row i = dG_i/dq [N m/rad];
@@ -38,6 +38,13 @@ class Dynamics(Protocol):
     def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]: ...
 
 
+def mass_matrix(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """M(q), shape (nv, nv) [kg m^2 / kg], symmetric: Pinocchio's CRBA fills only the
+    upper triangle, mirrored here."""
+    upper = pin.crba(model, data, q)
+    return np.triu(upper) + np.triu(upper, 1).T
+
+
 class TreeDynamics:
     """Pinocchio dynamics of an open-chain robot as functions of joint coordinates.
 
@@ -64,8 +71,7 @@ class TreeDynamics:
 
     def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """M(q), shape (n, n) [kg m^2 / kg], symmetric."""
-        upper = pin.crba(self._model, self._data, self._q(x))
-        return np.triu(upper) + np.triu(upper, 1).T
+        return mass_matrix(self._model, self._data, self._q(x))
 
     def gravity(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """G(q), shape (n,) [N m or N]."""

@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .validation import joint_target, time_grid
 
@@ -405,8 +406,7 @@ def simulate_batch(
 def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) -> tuple[float, float]:
     """(lambda_max(M^-1 Kd) [1/s], sqrt(lambda_max(M^-1 Kp)) [rad/s]) at configuration q."""
     data = model.createData()
-    mass = pin.crba(model, data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
+    mass = mass_matrix(model, data, q)
     inv_chol = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T: eig(M^-1 K) = eig(L^-1 K L^-T)
     lam_d = np.linalg.eigvalsh(inv_chol @ np.diag(kd) @ inv_chol.T).max()
     lam_p = np.linalg.eigvalsh(inv_chol @ np.diag(kp) @ inv_chol.T).max()
