@@ -425,11 +425,6 @@ class ClosedChain:
 
     # -- assembly
 
-    def _newton(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
-        """Gauss-Newton on the passive coordinates from q; returns (q, |r|)."""
-        q, err, _ = self._project(q)
-        return q, err
-
     def _project(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, NDArray[np.float64]]:
         """Gauss-Newton on the passive coordinates from q: (q, |r|, closure Jacobian at q)."""
         dq = np.zeros(self.nv)
@@ -471,7 +466,7 @@ class ClosedChain:
         if guess is not None:
             guess_x = self.actuated(guess)
             if np.max(np.abs(x_a - guess_x), initial=0.0) <= CONTINUATION_STEP:
-                q, err = self._newton(self._with_actuated(guess, x_a))
+                q, err, _ = self._project(self._with_actuated(guess, x_a))
                 if err < ASSEMBLY_FAIL and self._within_limits(q):
                     return q
             else:
@@ -491,7 +486,7 @@ class ClosedChain:
         steps = max(1, math.ceil(span / CONTINUATION_STEP))
         err = 0.0
         for k in range(1, steps + 1):
-            q, err = self._newton(self._with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
+            q, err, _ = self._project(self._with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
             if err > ASSEMBLY_FAIL:
                 break
         if err > ASSEMBLY_FAIL:
@@ -536,7 +531,7 @@ class ClosedChain:
 
             result = least_squares(fun, start, bounds=(lo, hi), xtol=1e-10, ftol=1e-10, gtol=1e-10)
             x[self.ip] = result.x
-            q, err = self._newton(self.robot.configuration(x))
+            q, err, _ = self._project(self.robot.configuration(x))
             if err < ASSEMBLY_FAIL and self._within_limits(q):
                 return x_a, q
         raise ModelError(
@@ -846,9 +841,9 @@ class _ReducedPlant:
         s = self.c.basis(q, jac)
         _, _, _, a1 = self._accel(q, x, v, t)
         v2 = v + h * a1
-        q2, _, s2, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
+        _, _, _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
         v3 = v + h * a2
-        q3, _, s3, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
+        _, _, _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
         v4 = v + dt * a3
         q4, _, _, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
         x_new = x + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
