@@ -341,9 +341,10 @@ class ClosedChain:
             row += c.rows
         return out
 
-    def closure_error(self, q: NDArray[np.float64]) -> float:
-        """Largest point-closure violation at q [m] (max over closures of the distance)."""
-        r = self.full_residual(q)
+    def closure_error(self, q: NDArray[np.float64], *, kinematics: bool = True) -> float:
+        """Largest point-closure violation at q [m] (max over closures of the distance);
+        ``kinematics=False`` reuses the frame placements already computed at q."""
+        r = self.full_residual(q, kinematics=kinematics)
         row, worst = 0, 0.0
         for c in self.closures:
             worst = max(worst, float(np.linalg.norm(r[row : row + 3])))
@@ -802,30 +803,37 @@ class _ReducedPlant:
         return self.kp * (self.qd - x_a) - self.kd * v_a + g_a
 
     def run(self, q, x_a, v_a, steps: int, out: dict[str, NDArray], progress=None) -> None:
+        """Integrate ``steps`` steps from (q, x_a, v_a), writing every state into ``out``.
+
+        The terms (S, M_a, b_a, G_a) and the torque at the current state are computed
+        once per step and reused by the next step (the semi-implicit solve, RK4's first
+        stage); the frame placements after a projection serve the recorded closure error.
+        """
         c, dt = self.c, self.dt
+        damping = 0.0 if self.free else dt * np.diag(self.kd)
         q, jac = self._project(q, x_a, 0.0)
         s, m_a, b_a, g_a = self._terms(q, jac, v_a)
-        self._record(out, 0, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
+        tau = self._torque(x_a, v_a, g_a)
+        self._record(out, 0, q, s, x_a, v_a, tau, c)
         for k in range(1, steps + 1):
             t = k * dt
             if self.scheme == "rk4":
-                q, jac, x_a, v_a = self._rk4(q, jac, x_a, v_a, t)
-                s, m_a, b_a, g_a = self._terms(q, jac, v_a)
+                a1 = np.linalg.solve(m_a, tau - b_a)
+                q, jac, x_a, v_a = self._rk4(q, s, a1, x_a, v_a, t)
             else:
-                tau = self._torque(x_a, v_a, g_a)
-                damping = 0.0 if self.free else dt * np.diag(self.kd)
                 dv = np.linalg.solve(m_a + damping, dt * (tau - b_a))
                 v_a = v_a + dv
                 x_a = x_a + dt * v_a
                 q, jac = self._project(pin.integrate(c.model, q, dt * (s @ v_a)), x_a, t)
-                s, m_a, b_a, g_a = self._terms(q, jac, v_a)
+            s, m_a, b_a, g_a = self._terms(q, jac, v_a)
             if not (np.all(np.isfinite(v_a)) and np.max(np.abs(v_a)) < EXPLODING_VELOCITY):
                 raise SimulationDiverged(
                     f"the closed-chain simulation diverged at t = {t:.4g} s; try --dt {dt / 4:g}",
                     time=t,
                     suggested_dt=dt / 4,
                 )
-            self._record(out, k, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
+            tau = self._torque(x_a, v_a, g_a)
+            self._record(out, k, q, s, x_a, v_a, tau, c)
             if progress is not None and k % CHECK_EVERY == 0:
                 progress(CHECK_EVERY)
         if progress is not None and steps % CHECK_EVERY:
@@ -834,18 +842,19 @@ class _ReducedPlant:
     def _accel(self, q_guess, x_a, v_a, t):
         q, jac = self._project(q_guess, x_a, t)
         s, m_a, b_a, g_a = self._terms(q, jac, v_a)
-        return q, jac, s, np.linalg.solve(m_a, self._torque(x_a, v_a, g_a) - b_a)
+        return q, np.linalg.solve(m_a, self._torque(x_a, v_a, g_a) - b_a)
 
-    def _rk4(self, q, jac, x, v, t):
+    def _rk4(self, q, s, a1, x, v, t):
+        """One RK4 step from the assembled q with basis s and first-stage acceleration
+        a1 (both computed by :meth:`run` at this state): three more reduced-dynamics
+        evaluations, then the projection of the result."""
         dt, h, model = self.dt, self.dt / 2, self.c.model
-        s = self.c.basis(q, jac)
-        _, _, _, a1 = self._accel(q, x, v, t)
         v2 = v + h * a1
-        _, _, _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
+        _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
         v3 = v + h * a2
-        _, _, _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
+        _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
         v4 = v + dt * a3
-        q4, _, _, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
+        q4, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
         x_new = x + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
         v_new = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         q_new, jac_new = self._project(q4, x_new, t)
@@ -853,11 +862,14 @@ class _ReducedPlant:
 
     @staticmethod
     def _record(out, k, q, s, x_a, v_a, tau, c) -> None:
+        """Row k of ``out``; the frame placements are those of q (set by the projection
+        and left at q by the terms' evaluation), so the closure error needs no new
+        forward kinematics."""
         out["q"][k] = q
         out["qdot"][k] = s @ v_a
         out["x"][k] = x_a
         out["tau"][k] = tau
-        out["closure_error"][k] = c.closure_error(q)
+        out["closure_error"][k] = c.closure_error(q, kinematics=False)
 
 
 def simulate_closed_chain(
