@@ -658,6 +658,14 @@ class ClosedChain:
 # ----------------------------------------------------------------------------- bounds protocol
 
 
+def central_difference(fun, x: NDArray[np.float64], i: int, step: float) -> NDArray[np.float64]:
+    """``d fun / d x_i`` at x (shape (n,)) by the central difference with ``step``:
+    ``(fun(x + h e_i) - fun(x - h e_i)) / (2 h)``, shaped like ``fun(x)``."""
+    e = np.zeros(x.size)
+    e[i] = step
+    return (fun(x + e) - fun(x - e)) / (2 * step)
+
+
 class ClosedChainDynamics:
     """Reduced dynamics of a closed chain on its actuated joints (the ``Dynamics``
     protocol of :mod:`pdg_pin.dynamics`), as functions of x_a (n_a,).
@@ -721,9 +729,7 @@ class ClosedChainDynamics:
         return self.chain.gravity(q, basis=s)
 
     def _central(self, fun, x: NDArray[np.float64], i: int):
-        e = np.zeros(self.n)
-        e[i] = FD_STEP
-        return (fun(x + e) - fun(x - e)) / (2 * FD_STEP)
+        return central_difference(fun, x, i, FD_STEP)
 
     def gravity_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """dG_a/dx_a, shape (n_a, n_a): entry [i, j] = dG_a,i/dx_j (central differences)."""

@@ -22,25 +22,33 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .closed_chain import central_difference
+from .experiments import EXPERIMENTS
+
 #: Kinematic parameters printed in Section V [m].
 C1 = 0.1
 C2 = 0.24
 C3 = 0.1
 
+# The experiment's set-up is the table entry EXPERIMENTS["fourbar"] (pdg_pin.experiments,
+# the one table of the paper's set-ups); the names below are read from it.
+_SETUP = EXPERIMENTS["fourbar"]
+_METHODS = {m.method: m for m in _SETUP.methods}
+
 #: The experiment (Section V): set point and initial posture [rad].
-QD = (math.pi / 2, -math.pi / 4)
-Q0 = (0.0, math.pi / 2)
+QD: tuple[float, ...] = _SETUP.qd
+Q0: tuple[float, ...] = _SETUP.q0
 #: Method 1 uses eq. (45) with Kp = 3 I; Method 2 is given Kd = 3 I (Section V).
-METHOD1_KP = 3.0
-METHOD2_KD = 3.0
+METHOD1_KP: float = _METHODS[1].kp[0]
+METHOD2_KD: float = _METHODS[2].kd[0]
 #: Table 6's Method 4 row (Kp = 5.85 = 2 x 2.9235) is alpha = 2, not the 1.2 of the
 #: text (ERRATA.md); the reproduction uses the value that gives the table.
-TABLE6_ALPHA = 2.0
-#: The paper's gravity bound for the mechanism (Section V), not reproduced (ERRATA.md).
-PAPER_KG = 2.9235
-
+TABLE6_ALPHA: float = _METHODS[4].alpha
 #: Table 6: method -> (Kp, Kd), one gain for both joints.
-TABLE6 = {1: (3.0, 1.73), 2: (4.5, 3.0), 3: (2.9235, 0.73), 4: (5.85, 1.4618)}
+TABLE6: dict[int, tuple[float, float]] = {m.method: (m.paper_kp[0], m.paper_kd[0]) for m in _SETUP.methods}
+#: The paper's gravity bound for the mechanism (Section V), not reproduced (ERRATA.md):
+#: Method 3's Kp = k_g in Table 6.
+PAPER_KG: float = TABLE6[3][0]
 
 #: Finite-difference step [rad] of the printed G's Jacobian (central differences).
 _FD_STEP = 1e-5
@@ -91,12 +99,7 @@ class PaperGravityDynamics:
     def gravity_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """d(printed G)/dq, shape (2, 2), entry [i, j] = dg_i/dq_j (central differences)."""
         x = np.asarray(x, dtype=float)
-        cols = []
-        for j in range(2):
-            e = np.zeros(2)
-            e[j] = _FD_STEP
-            cols.append((paper_gravity(x + e) - paper_gravity(x - e)) / (2 * _FD_STEP))
-        return np.stack(cols, axis=1)
+        return np.stack([central_difference(paper_gravity, x, j, _FD_STEP) for j in range(x.size)], axis=1)
 
 
 @dataclass(frozen=True)
