@@ -56,7 +56,6 @@ dispatches closed chains to it.
 from __future__ import annotations
 
 import math
-import time
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -66,7 +65,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .dynamics import mass_matrix
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
+from .simulation import CHECK_EVERY, EXPLODING_VELOCITY, SCHEMES, Trajectory
+from .validation import time_grid
 
 #: XML namespace of pdg_pin's URDF extension elements.
 PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
@@ -339,9 +341,10 @@ class ClosedChain:
             row += c.rows
         return out
 
-    def closure_error(self, q: NDArray[np.float64]) -> float:
-        """Largest point-closure violation at q [m] (max over closures of the distance)."""
-        r = self.full_residual(q)
+    def closure_error(self, q: NDArray[np.float64], *, kinematics: bool = True) -> float:
+        """Largest point-closure violation at q [m] (max over closures of the distance);
+        ``kinematics=False`` reuses the frame placements already computed at q."""
+        r = self.full_residual(q, kinematics=kinematics)
         row, worst = 0, 0.0
         for c in self.closures:
             worst = max(worst, float(np.linalg.norm(r[row : row + 3])))
@@ -423,11 +426,6 @@ class ClosedChain:
 
     # -- assembly
 
-    def _newton(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
-        """Gauss-Newton on the passive coordinates from q; returns (q, |r|)."""
-        q, err, _ = self._project(q)
-        return q, err
-
     def _project(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, NDArray[np.float64]]:
         """Gauss-Newton on the passive coordinates from q: (q, |r|, closure Jacobian at q)."""
         dq = np.zeros(self.nv)
@@ -469,7 +467,7 @@ class ClosedChain:
         if guess is not None:
             guess_x = self.actuated(guess)
             if np.max(np.abs(x_a - guess_x), initial=0.0) <= CONTINUATION_STEP:
-                q, err = self._newton(self._with_actuated(guess, x_a))
+                q, err, _ = self._project(self._with_actuated(guess, x_a))
                 if err < ASSEMBLY_FAIL and self._within_limits(q):
                     return q
             else:
@@ -489,7 +487,7 @@ class ClosedChain:
         steps = max(1, math.ceil(span / CONTINUATION_STEP))
         err = 0.0
         for k in range(1, steps + 1):
-            q, err = self._newton(self._with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
+            q, err, _ = self._project(self._with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
             if err > ASSEMBLY_FAIL:
                 break
         if err > ASSEMBLY_FAIL:
@@ -534,7 +532,7 @@ class ClosedChain:
 
             result = least_squares(fun, start, bounds=(lo, hi), xtol=1e-10, ftol=1e-10, gtol=1e-10)
             x[self.ip] = result.x
-            q, err = self._newton(self.robot.configuration(x))
+            q, err, _ = self._project(self.robot.configuration(x))
             if err < ASSEMBLY_FAIL and self._within_limits(q):
                 return x_a, q
         raise ModelError(
@@ -587,9 +585,7 @@ class ClosedChain:
     def mass_matrix(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """M_a = S^T M S at an assembled q, shape (n_a, n_a) [kg m^2]."""
         s = self.basis(q) if basis is None else basis
-        upper = pin.crba(self.model, self.data, q)
-        full = np.triu(upper) + np.triu(upper, 1).T
-        return s.T @ full @ s
+        return s.T @ mass_matrix(self.model, self.data, q) @ s
 
     def gravity(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """G_a = S^T G at an assembled q, shape (n_a,) [N m]: the actuated torques that hold
@@ -622,9 +618,7 @@ class ClosedChain:
         a0 = np.zeros(self.nv)
         a0[self.ip] = -self._solve_passive(jac_p, self.drift(q, v), q)
         tau = pin.rnea(self.model, self.data, q, v, a0)
-        upper = pin.crba(self.model, self.data, q)
-        full = np.triu(upper) + np.triu(upper, 1).T
-        return s, s.T @ full @ s, s.T @ tau
+        return s, self.mass_matrix(q, s), s.T @ tau
 
     def acceleration(self, q: NDArray[np.float64], v_a: NDArray[np.float64], tau_a: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuated accelerations xdd_a (n_a,) under actuated torques tau_a (n_a,) at an
@@ -664,6 +658,14 @@ class ClosedChain:
 # ----------------------------------------------------------------------------- bounds protocol
 
 
+def central_difference(fun, x: NDArray[np.float64], i: int, step: float) -> NDArray[np.float64]:
+    """``d fun / d x_i`` at x (shape (n,)) by the central difference with ``step``:
+    ``(fun(x + h e_i) - fun(x - h e_i)) / (2 h)``, shaped like ``fun(x)``."""
+    e = np.zeros(x.size)
+    e[i] = step
+    return (fun(x + e) - fun(x - e)) / (2 * step)
+
+
 class ClosedChainDynamics:
     """Reduced dynamics of a closed chain on its actuated joints (the ``Dynamics``
     protocol of :mod:`pdg_pin.dynamics`), as functions of x_a (n_a,).
@@ -676,7 +678,7 @@ class ClosedChainDynamics:
     """
 
     def __init__(self, robot, chain: ClosedChain | None = None) -> None:
-        self.chain = chain if chain is not None else ClosedChain(robot)
+        self.chain = chain if chain is not None else robot.closed_chain
         self.joint_names: tuple[str, ...] = self.chain.actuated_joints
         self.lower = self.chain.lower
         self.upper = self.chain.upper
@@ -727,9 +729,7 @@ class ClosedChainDynamics:
         return self.chain.gravity(q, basis=s)
 
     def _central(self, fun, x: NDArray[np.float64], i: int):
-        e = np.zeros(self.n)
-        e[i] = FD_STEP
-        return (fun(x + e) - fun(x - e)) / (2 * FD_STEP)
+        return central_difference(fun, x, i, FD_STEP)
 
     def gravity_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """dG_a/dx_a, shape (n_a, n_a): entry [i, j] = dG_a,i/dx_j (central differences)."""
@@ -762,72 +762,9 @@ class ClosedChainDynamics:
 
 # ----------------------------------------------------------------------------- simulation
 
-#: Integration schemes of :func:`simulate_closed_chain` (names as in pdg_pin.simulation).
-SCHEMES = ("semi-implicit", "rk4")
 #: A closure violation above this [m] after a step's projection means the mechanism
 #: left the range where it assembles: the run is stopped as diverged.
 PROJECTION_FAIL = 1e-9
-#: Actuated velocities above this [rad/s or m/s] are an exploding state, not a motion.
-EXPLODING_VELOCITY = 1e4
-#: Steps between two progress reports.
-_PROGRESS_EVERY = 256
-
-
-@dataclass(frozen=True, eq=False)
-class ClosedChainRun:
-    """A simulated PD+G run of a closed chain, sampled every ``dt``.
-
-    Attributes:
-        t: sample times [s], shape (N,).
-        q: assembled Pinocchio configurations, shape (N, nq).
-        qdot: full joint velocities S(q) xd_a, shape (N, nv).
-        x: actuated coordinates [rad or m], shape (N, n_a).
-        xdot: actuated velocities, shape (N, n_a).
-        tau: applied actuated torques Kp (qd - x) - Kd xd + G_a(q) [N m], (N, n_a).
-        closure_error: closure violation after each step [m], shape (N,).
-        qd, q0: set point and start (actuated coordinates), shape (n_a,).
-        joint_names: the actuated joints.
-        robot: robot name.
-        dt: time step [s].
-        scheme: integration scheme.
-        step_time: wall-clock time per step [s] (for reports, not for tests).
-    """
-
-    t: NDArray[np.float64]
-    q: NDArray[np.float64]
-    qdot: NDArray[np.float64]
-    x: NDArray[np.float64]
-    xdot: NDArray[np.float64]
-    tau: NDArray[np.float64]
-    closure_error: NDArray[np.float64]
-    qd: NDArray[np.float64]
-    q0: NDArray[np.float64]
-    joint_names: tuple[str, ...]
-    robot: str
-    dt: float
-    scheme: str
-    step_time: float
-
-    def to_trajectory(self, robot):
-        """The run as a :class:`pdg_pin.simulation.Trajectory` of the actuated joints:
-        ``x``, ``tau``, ``qd``, ``q0`` have n_a columns, ``q``/``qdot`` stay full."""
-        from .simulation import Trajectory
-
-        index = [robot.joint_names.index(n) for n in self.joint_names]
-        return Trajectory(
-            t=self.t,
-            q=self.q,
-            qdot=self.qdot,
-            tau=self.tau,
-            x=self.x,
-            qd=self.qd,
-            q0=self.q0,
-            continuous=np.array([robot.joint_types[i] == "continuous" for i in index]),
-            joint_names=self.joint_names,
-            robot=self.robot,
-            dt=self.dt,
-            scheme=self.scheme,
-        )
 
 
 class _ReducedPlant:
@@ -837,8 +774,9 @@ class _ReducedPlant:
     :meth:`ClosedChain.bias`), then the new actuated coordinates, then a Newton
     projection of the passive coordinates onto the closure (warm-started from the
     first-order prediction q (+) dt S v). ``semi-implicit``: Euler with the velocity
-    first and the damping implicit, ``(M_a + dt Kd) dv = dt (Kp e - Kd v - b_a + G_c - G_a)``
-    (unconditionally stable in the damping); ``rk4``: classical RK4 on (x_a, xd_a),
+    first and the damping implicit, ``(M_a + dt Kd) dv = dt (Kp e - Kd v + G_c - b_a)``
+    with ``b_a`` the bias, which includes the plant's gravity G_a (see
+    :meth:`ClosedChain.bias`; unconditionally stable in the damping); ``rk4``: classical RK4 on (x_a, xd_a),
     with the closure projected at each stage. The controller's gravity G_c is the
     plant's G_a unless ``free`` (no control, no gravity compensation: a free motion).
     """
@@ -860,7 +798,7 @@ class _ReducedPlant:
         return q, jac
 
     def _terms(self, q, jac, v_a):
-        """(S, M_a, b_a (with gravity), G_a, tau) at the assembled q."""
+        """(S, M_a, b_a (with gravity), G_a) at the assembled q."""
         s, m_a, b_a = self.c.bias(q, v_a, jacobian=jac)
         g_a = s.T @ pin.computeGeneralizedGravity(self.c.model, self.c.data, q)
         return s, m_a, b_a, g_a
@@ -871,50 +809,58 @@ class _ReducedPlant:
         return self.kp * (self.qd - x_a) - self.kd * v_a + g_a
 
     def run(self, q, x_a, v_a, steps: int, out: dict[str, NDArray], progress=None) -> None:
+        """Integrate ``steps`` steps from (q, x_a, v_a), writing every state into ``out``.
+
+        The terms (S, M_a, b_a, G_a) and the torque at the current state are computed
+        once per step and reused by the next step (the semi-implicit solve, RK4's first
+        stage); the frame placements after a projection serve the recorded closure error.
+        """
         c, dt = self.c, self.dt
+        damping = 0.0 if self.free else dt * np.diag(self.kd)
         q, jac = self._project(q, x_a, 0.0)
         s, m_a, b_a, g_a = self._terms(q, jac, v_a)
-        self._record(out, 0, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
+        tau = self._torque(x_a, v_a, g_a)
+        self._record(out, 0, q, s, x_a, v_a, tau, c)
         for k in range(1, steps + 1):
             t = k * dt
             if self.scheme == "rk4":
-                q, jac, x_a, v_a = self._rk4(q, jac, x_a, v_a, t)
-                s, m_a, b_a, g_a = self._terms(q, jac, v_a)
+                a1 = np.linalg.solve(m_a, tau - b_a)
+                q, jac, x_a, v_a = self._rk4(q, s, a1, x_a, v_a, t)
             else:
-                tau = self._torque(x_a, v_a, g_a)
-                damping = 0.0 if self.free else dt * np.diag(self.kd)
                 dv = np.linalg.solve(m_a + damping, dt * (tau - b_a))
                 v_a = v_a + dv
                 x_a = x_a + dt * v_a
                 q, jac = self._project(pin.integrate(c.model, q, dt * (s @ v_a)), x_a, t)
-                s, m_a, b_a, g_a = self._terms(q, jac, v_a)
+            s, m_a, b_a, g_a = self._terms(q, jac, v_a)
             if not (np.all(np.isfinite(v_a)) and np.max(np.abs(v_a)) < EXPLODING_VELOCITY):
                 raise SimulationDiverged(
                     f"the closed-chain simulation diverged at t = {t:.4g} s; try --dt {dt / 4:g}",
                     time=t,
                     suggested_dt=dt / 4,
                 )
-            self._record(out, k, q, s, x_a, v_a, self._torque(x_a, v_a, g_a), c)
-            if progress is not None and k % _PROGRESS_EVERY == 0:
-                progress(_PROGRESS_EVERY)
-        if progress is not None and steps % _PROGRESS_EVERY:
-            progress(steps % _PROGRESS_EVERY)
+            tau = self._torque(x_a, v_a, g_a)
+            self._record(out, k, q, s, x_a, v_a, tau, c)
+            if progress is not None and k % CHECK_EVERY == 0:
+                progress(CHECK_EVERY)
+        if progress is not None and steps % CHECK_EVERY:
+            progress(steps % CHECK_EVERY)
 
     def _accel(self, q_guess, x_a, v_a, t):
         q, jac = self._project(q_guess, x_a, t)
         s, m_a, b_a, g_a = self._terms(q, jac, v_a)
-        return q, jac, s, np.linalg.solve(m_a, self._torque(x_a, v_a, g_a) - b_a)
+        return q, np.linalg.solve(m_a, self._torque(x_a, v_a, g_a) - b_a)
 
-    def _rk4(self, q, jac, x, v, t):
+    def _rk4(self, q, s, a1, x, v, t):
+        """One RK4 step from the assembled q with basis s and first-stage acceleration
+        a1 (both computed by :meth:`run` at this state): three more reduced-dynamics
+        evaluations, then the projection of the result."""
         dt, h, model = self.dt, self.dt / 2, self.c.model
-        s = self.c.basis(q, jac)
-        _, _, _, a1 = self._accel(q, x, v, t)
         v2 = v + h * a1
-        q2, _, s2, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
+        _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
         v3 = v + h * a2
-        q3, _, s3, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
+        _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
         v4 = v + dt * a3
-        q4, _, _, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
+        q4, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
         x_new = x + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
         v_new = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         q_new, jac_new = self._project(q4, x_new, t)
@@ -922,12 +868,14 @@ class _ReducedPlant:
 
     @staticmethod
     def _record(out, k, q, s, x_a, v_a, tau, c) -> None:
+        """Row k of ``out``; the frame placements are those of q (set by the projection
+        and left at q by the terms' evaluation), so the closure error needs no new
+        forward kinematics."""
         out["q"][k] = q
         out["qdot"][k] = s @ v_a
         out["x"][k] = x_a
-        out["xdot"][k] = v_a
         out["tau"][k] = tau
-        out["closure_error"][k] = c.closure_error(q)
+        out["closure_error"][k] = c.closure_error(q, kinematics=False)
 
 
 def simulate_closed_chain(
@@ -943,7 +891,7 @@ def simulate_closed_chain(
     free: bool = False,
     chain: ClosedChain | None = None,
     progress=None,
-) -> ClosedChainRun:
+) -> Trajectory:
     """Simulate PD+G on the actuated joints of a closed chain (reduced coordinates plus
     a Newton projection on the closure every step; see :class:`_ReducedPlant`).
 
@@ -955,19 +903,24 @@ def simulate_closed_chain(
         duration, dt: simulated time and step [s].
         scheme: ``"semi-implicit"`` (default) or ``"rk4"``.
         free: no controller at all (tau = 0): the free, undamped motion.
-        chain: a prepared :class:`ClosedChain` of ``robot`` (saves the set-up).
+        chain: a :class:`ClosedChain` of ``robot`` (default: ``robot.closed_chain``).
         progress: called with the number of steps done since the previous call.
 
+    Returns:
+        a :class:`pdg_pin.simulation.Trajectory` of the actuated joints: ``x``, ``tau``,
+        ``qd``, ``q0`` have n_a columns, ``q`` (N, nq) and ``qdot`` (N, nv) are the full
+        assembled configurations and velocities ``S(q) xd_a``, ``closure_error`` (N,)
+        the closure violation after each step [m].
+
     Raises:
-        InputError: bad vectors, dt or duration; ModelError: q0 does not assemble;
+        InputError: bad vectors, dt or duration (see :func:`pdg_pin.validation.time_grid`);
+        ModelError: q0 does not assemble;
         SimulationDiverged: the state exploded or left the assembly range.
     """
     if scheme not in SCHEMES:
         raise InputError(f"unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}")
-    if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration > 0):
-        raise InputError(f"dt and duration must be positive, got dt = {dt}, duration = {duration}")
-    steps = max(1, round(duration / dt))
-    chain = chain if chain is not None else ClosedChain(robot)
+    steps = time_grid(dt, duration, names=("dt", "duration"))
+    chain = chain if chain is not None else robot.closed_chain
     x_d, x_0 = robot.vector(qd, "qd"), robot.vector(q0, "q0")
     v_0 = np.zeros(chain.na) if qdot0 is None else robot.vector(qdot0, "qdot0")
     kp, kd = robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")
@@ -976,34 +929,38 @@ def simulate_closed_chain(
         "q": np.empty((steps + 1, chain.model.nq)),
         "qdot": np.empty((steps + 1, chain.nv)),
         "x": np.empty((steps + 1, chain.na)),
-        "xdot": np.empty((steps + 1, chain.na)),
         "tau": np.empty((steps + 1, chain.na)),
         "closure_error": np.empty(steps + 1),
     }
     plant = _ReducedPlant(chain, kp, kd, x_d, dt, scheme, free=free)
-    start = time.perf_counter()
     plant.run(q_start, x_0.copy(), v_0.copy(), steps, out, progress)
-    elapsed = time.perf_counter() - start
-    return ClosedChainRun(
+    return Trajectory(
         t=np.arange(steps + 1) * dt,
+        q=out["q"],
+        qdot=out["qdot"],
+        tau=out["tau"],
+        x=out["x"],
         qd=x_d,
         q0=x_0,
+        continuous=np.array([robot.joint_types[i] == "continuous" for i in chain.ia]),
         joint_names=chain.actuated_joints,
         robot=robot.name,
         dt=float(dt),
         scheme=scheme,
-        step_time=elapsed / steps,
-        **out,
+        closure_error=out["closure_error"],
     )
 
 
 def closure_summary(robot, trajectory) -> dict[str, Any]:
     """``q_final_full`` (every joint's final coordinate) and ``closure_error_max`` (the
-    largest closure violation [m] over the recorded configurations, recomputed from
-    them) of a closed chain's :class:`pdg_pin.simulation.Trajectory`."""
-    chain = ClosedChain(robot)
+    largest closure violation [m] over the recorded configurations: the max of the
+    trajectory's recorded ``closure_error``, recomputed from ``q`` only when the
+    trajectory has none) of a closed chain's :class:`pdg_pin.simulation.Trajectory`."""
+    errors = trajectory.closure_error
+    if errors is None:
+        errors = [robot.closed_chain.closure_error(q) for q in trajectory.q]
     return {
         "q_final_full": robot.coordinates(trajectory.q[-1]).tolist(),
         "joint_names_full": list(robot.joint_names),
-        "closure_error_max": max(chain.closure_error(q) for q in trajectory.q),
+        "closure_error_max": float(np.max(errors)),
     }

@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .validation import joint_target, time_grid
 
@@ -106,6 +107,9 @@ class Trajectory:
         robot: name of the robot.
         dt: time step [s].
         scheme: integration scheme (see :data:`SCHEMES`).
+        closure_error: a closed chain's loop-closure violation after each step [m],
+            shape (N,) (see :func:`pdg_pin.closed_chain.simulate_closed_chain`); None for
+            an open chain.
     """
 
     t: NDArray[np.float64]
@@ -120,6 +124,7 @@ class Trajectory:
     robot: str
     dt: float
     scheme: str
+    closure_error: NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -285,9 +290,8 @@ def _simulate_closed_chain(robot, gains, *, qd, q0, qdot0, duration, dt, scheme,
         raise InputError(f"{robot.name} is a closed chain: a separate gravity model is not supported")
     x_d = joint_target(robot, qd, "qd")
     q_start = np.zeros(len(robot.actuated_joints)) if q0 is None else joint_target(robot, q0, "q0")
-    run = simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
-                                scheme=scheme, progress=progress)
-    return run.to_trajectory(robot)
+    return simulate_closed_chain(robot, gains, qd=x_d, q0=q_start, qdot0=qdot0, duration=duration, dt=dt,
+                                 scheme=scheme, progress=progress)
 
 
 def simulate_batch(
@@ -405,8 +409,7 @@ def simulate_batch(
 def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) -> tuple[float, float]:
     """(lambda_max(M^-1 Kd) [1/s], sqrt(lambda_max(M^-1 Kp)) [rad/s]) at configuration q."""
     data = model.createData()
-    mass = pin.crba(model, data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
+    mass = mass_matrix(model, data, q)
     inv_chol = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T: eig(M^-1 K) = eig(L^-1 K L^-T)
     lam_d = np.linalg.eigvalsh(inv_chol @ np.diag(kd) @ inv_chol.T).max()
     lam_p = np.linalg.eigvalsh(inv_chol @ np.diag(kp) @ inv_chol.T).max()
