@@ -29,8 +29,9 @@ class MethodSetup:
         kd: Method 2's proposed kd (None otherwise).
         eq45: Method 1 with kd = sqrt(kp) (eq. 45).
         alpha: Method 4's alpha.
-        per_joint: Methods 3/4 with k_gi per joint (True) or k_g for every joint (the
-            paper's choice for the four-bar, Section V).
+        per_joint: Methods 3/4 with k_gi per joint (True), k_g for every joint (False),
+            or the robot's default (None: per joint for open chains, one gain for a
+            closed chain, the paper's choice for the four-bar in Section V).
         paper_kp, paper_kd: the gains the paper's table prints, for the side-by-side.
     """
 
@@ -39,7 +40,7 @@ class MethodSetup:
     kd: tuple[float, ...] | None = None
     eq45: bool = False
     alpha: float = 1.2
-    per_joint: bool = True
+    per_joint: bool | None = None
     paper_kp: tuple[float, ...] = ()
     paper_kd: tuple[float, ...] = ()
 
