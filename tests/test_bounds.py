@@ -7,16 +7,6 @@ from pdg_pin import DynamicsBounds, InputError, compute_bounds
 from planar_analytic import PLANAR6, PlanarArm
 
 
-@pytest.fixture(scope="module")
-def b2(planar2):
-    return compute_bounds(planar2)
-
-
-@pytest.fixture(scope="module")
-def b6(planar6):
-    return compute_bounds(planar6)
-
-
 def test_planar2_bounds_match_errata(b2):
     # ERRATA: lambda_min 0.0024494 (5 digits), beta 0.0529, k_c 0.0288, k_gi (3.4531, 0.7063).
     assert b2.lambda_min == pytest.approx(0.0024494, rel=2e-5)

@@ -8,16 +8,6 @@ import pytest
 from pdg_pin import Gains, InputError, PdgWarning, TuningError, compute_bounds, tune
 
 
-@pytest.fixture(scope="module")
-def b2(planar2):
-    return compute_bounds(planar2)
-
-
-@pytest.fixture(scope="module")
-def b6(planar6):
-    return compute_bounds(planar6)
-
-
 # Table 3, to the 4 digits printed.
 TABLE3 = {
     1: (dict(kp=[3.5, 1.0]), [3.5, 1.0], [1.2862, 0.6875]),
