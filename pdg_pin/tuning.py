@@ -326,6 +326,7 @@ def _apply_floor(
     kp_floor = omega**2 * b.inertia_max
     low = kp < kp_floor
     floored = tuple(name for name, f in zip(names, low) if f)
+    rule_kp = kp
     kp, kd = kp.copy(), kd.copy()
     kp[low] = kp_floor[low]
     kd[low] = 2.0 * zeta * omega * b.inertia_max[low]
@@ -333,7 +334,7 @@ def _apply_floor(
         warnings.warn(
             PdgWarning(
                 f"joint(s) {', '.join(floored)}: the rule gives kp below the bandwidth floor "
-                f"({omega:.3g} rad/s at the worst-case inertia; k_gi ~ {b.k_gi[low].max():.2g}); "
+                f"({omega:.3g} rad/s at the worst-case inertia; the rule's kp there <= {rule_kp[low].max():.2g}); "
                 f"using kp = omega^2 I, kd = 2 zeta omega I (zeta = {zeta:g}); "
                 "set min_bandwidth / --min-bandwidth to change it"
             ),
