@@ -5,11 +5,15 @@
 (a) one 10 s rollout of ur5 at 1 kHz: ``pdg_pin.simulate`` against a Python loop over
     ``mujoco.mj_step`` with the PD torque in ``qfrc_applied`` and gravity compensation
     compiled in (body ``gravcomp = 1``), on the same URDF (meshes stripped: MuJoCo cannot
-    read them, and no contact is involved). Both record q, qdot and the applied torque
-    (PD + gravity compensation) at every step; MuJoCo without the torque record is shown too.
+    read them, and no contact is involved). Compared twice: both recording q, qdot and
+    the applied torque (PD + gravity compensation) at every step (pdg_pin's timing
+    includes reading ``Trajectory.tau``, which computes the trace), and both recording
+    states only.
 (b) 64 rollouts x 10 000 steps from different starts: ``pdg_pin.simulate_batch`` against
     ``mujoco.rollout`` (PD as position actuators kp, kv; gravcomp as above), both on the
-    same number of threads.
+    same number of threads. ``mujoco.rollout`` returns states; the like-for-like ratio is
+    pdg_pin's states-only time. The time with the torque traces of all 64 rollouts read
+    as well is printed beside it.
 
 Same physics on both sides: no joint damping, armature, friction, limits, torque clamps or contacts in
 MuJoCo (Pinocchio's ABA has none), timestep 1e-3, MuJoCo's Euler integrator (semi-implicit
@@ -29,7 +33,6 @@ import warnings
 import numpy as np
 
 from pdg_pin import PdgWarning, compute_bounds, load_robot, simulate, simulate_batch, tune
-from pdg_pin.simulation import gravity_trajectory
 
 DT = 1e-3  # [s], 1 kHz
 DURATION = 10.0  # [s]
@@ -124,18 +127,28 @@ def main() -> None:
     # (a) one rollout
     model = mujoco_model(robot)
     data = mujoco.MjData(model)
-    (t_pin, t_mj, t_mj_state), (traj, (q_mj, _, _), _) = best_of(
+    def run_pdg(with_torque):
+        traj = simulate(robot, gains, qd=qd, q0=q0, duration=DURATION, dt=DT)
+        if with_torque:
+            traj.tau  # computes the trace
+        return traj
+
+    (t_pin, t_mj, t_pin_state, t_mj_state), (traj, (q_mj, _, tau_mj), _, _) = best_of(
         args.repeats,
-        lambda: simulate(robot, gains, qd=qd, q0=q0, duration=DURATION, dt=DT),
+        lambda: run_pdg(True),
         lambda: mujoco_loop(model, data, gains.kp, gains.kd, qd, q0),
+        lambda: run_pdg(False),
         lambda: mujoco_loop(model, data, gains.kp, gains.kd, qd, q0, record_torque=False),
     )
     gap = np.abs(traj.q - q_mj).max()
+    tau_gap = np.abs(traj.tau - tau_mj).max() / np.abs(tau_mj).max()
     print(f"\n(a) one 10 s rollout at 1 kHz ({STEPS} steps)")
-    print(f"  pdg_pin.simulate                         {t_pin * 1e3:8.1f} ms")
-    print(f"  MuJoCo mj_step loop (q, qdot, tau)       {t_mj * 1e3:8.1f} ms   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}")
-    print(f"  MuJoCo mj_step loop (q, qdot only)       {t_mj_state * 1e3:8.1f} ms   ratio pdg/MuJoCo = {t_pin / t_mj_state:.2f}")
-    print(f"  largest |q_pdg - q_mujoco| over the run: {gap:.2e} rad (implicit vs explicit damping)")
+    print(f"  q, qdot, tau:  pdg_pin.simulate {t_pin * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj * 1e3:7.1f} ms"
+          f"   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}")
+    print(f"  q, qdot only:  pdg_pin.simulate {t_pin_state * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj_state * 1e3:7.1f} ms"
+          f"   ratio pdg/MuJoCo = {t_pin_state / t_mj_state:.2f}")
+    print(f"  largest |q_pdg - q_mujoco| over the run: {gap:.2e} rad (implicit vs explicit damping);"
+          f" largest tau gap {tau_gap:.1e} of max |tau|")
 
     # (b) batched rollouts
     starts = rng.uniform(-1.0, 1.0, (args.batch, robot.n))
@@ -154,23 +167,25 @@ def main() -> None:
     def run_mujoco():
         return rollout.rollout(act_model, datas, initial, control, nstep=STEPS, state=state_out, persistent_pool=True)
 
-    (t_batch, t_roll), (trajs, _) = best_of(
-        args.repeats,
-        lambda: simulate_batch(robot, gains, qd=qd, q0=starts, duration=DURATION, dt=DT,
-                               num_threads=args.threads, check_stability=False),
-        run_mujoco,
+    def run_batch(with_torque):
+        trajs = simulate_batch(robot, gains, qd=qd, q0=starts, duration=DURATION, dt=DT,
+                               num_threads=args.threads, check_stability=False)
+        if with_torque:
+            for traj in trajs:
+                traj.tau  # computes the trace
+        return trajs
+
+    (t_batch, t_roll, t_batch_tau), (trajs, _, _) = best_of(
+        args.repeats, lambda: run_batch(False), run_mujoco, lambda: run_batch(True)
     )
-    samples = np.concatenate([trajs[b].q for b in range(args.batch)])
-    (t_gravity,), _ = best_of(args.repeats, lambda: gravity_trajectory(robot.model, samples, args.threads))
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
     print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads")
-    print(f"  pdg_pin.simulate_batch   {t_batch:7.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
-    print(f"  mujoco.rollout           {t_roll:7.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
-    print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}")
-    print(f"  of pdg_pin's time, the applied-torque trace (G(q) at {samples.shape[0]} samples, rneaInParallel)"
-          f" {t_gravity:.2f} s, which mujoco.rollout does not produce;")
-    print(f"  states only, the ratio would be {t_roll / (t_batch - t_gravity):.2f}")
+    print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
+    print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
+    print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
+    print(f"  pdg_pin.simulate_batch + all 64 .tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
+          f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)")
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
 
 

@@ -52,7 +52,7 @@ import math
 import os
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -88,6 +88,27 @@ _DT_SAFETY = 0.5
 _MAX_THREADS = 8
 
 
+class _ComputedOnRead:
+    """A dataclass field that may be given as a zero-argument callable: the callable is
+    called on the first read and its result kept in place of it (the instance stays
+    frozen to its users: assigning the attribute still raises)."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self._name = name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:  # the class attribute: no default, the field is required
+            raise AttributeError(self._name)
+        value = obj.__dict__[self._name]
+        if callable(value):
+            value = value()
+            obj.__dict__[self._name] = value
+        return value
+
+    def __set__(self, obj, value) -> None:  # reached only from the dataclass __init__
+        obj.__dict__[self._name] = value
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A simulated closed-loop run, sampled every ``dt`` from t = 0 to ``duration``.
@@ -97,7 +118,11 @@ class Trajectory:
         q: Pinocchio configurations, shape (N, nq).
         qdot: joint velocities [rad/s or m/s], shape (N, nv).
         tau: applied torque [N m or N], shape (N, nv): the PD+G law including the
-            controller's gravity compensation, evaluated at each recorded state.
+            controller's gravity compensation, evaluated at each recorded state. The
+            simulators compute it on the first read of ``tau`` (one gravity evaluation
+            per sample, 20-45 % of a batch's time), so a sweep that reads only states
+            does not pay for it; the constructor takes an array or a zero-argument
+            callable returning one.
         x: joint coordinates of ``q`` [rad or m], shape (N, n) (equal to ``q`` without
             continuous joints).
         qd: the set point, joint coordinates, shape (n,).
@@ -115,7 +140,7 @@ class Trajectory:
     t: NDArray[np.float64]
     q: NDArray[np.float64]
     qdot: NDArray[np.float64]
-    tau: NDArray[np.float64]
+    tau: NDArray[np.float64] = _ComputedOnRead()
     x: NDArray[np.float64]
     qd: NDArray[np.float64]
     q0: NDArray[np.float64]
@@ -125,6 +150,10 @@ class Trajectory:
     dt: float
     scheme: str
     closure_error: NDArray[np.float64] | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled (and copied) with the torque trace computed."""
+        return {**self.__dict__, "tau": self.tau}
 
     @property
     def steps(self) -> int:
@@ -264,12 +293,13 @@ def simulate(
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
-    tau = controller.torque_trajectory(q_traj, v_traj)
+    snapshot = replace(controller, model=model.copy(),  # the trace is computed later, from the models as they are now
+                       gravity_model=None if controller.gravity_model is None else controller.gravity_model.copy())
     return Trajectory(
         t=np.arange(steps + 1) * dt,
         q=q_traj,
         qdot=v_traj,
-        tau=tau,
+        tau=_TorqueTrace(snapshot, q_traj, v_traj),
         x=_coordinates(robot, q_traj),
         qd=x_d,
         q0=x_0,
@@ -358,52 +388,54 @@ def simulate_batch(
             _warn_if_unstable(model, c, (q_conf[b], c.qd), dt, DEFAULT_SCHEME)
 
     threads = num_threads or _default_threads()
-    q_traj = np.empty((steps + 1, batch, model.nq))
-    w_traj = np.empty((steps + 1, batch, model.nv))  # w = dt qdot, divided by dt at the end
-    q_traj[0], w_traj[0] = q_conf, v_0 * dt
+    # Rollouts grouped by Kd and stored group after group (``order``), so that each
+    # group's rows of a step are one contiguous block the stepper reads and writes in place.
     groups: dict[bytes, list[int]] = {}
     for b in range(batch):
         groups.setdefault(kd[b].tobytes(), []).append(b)
-    steppers = []
+    order = np.array([b for idx in groups.values() for b in idx])
+    q_traj = np.empty((steps + 1, batch, model.nq))
+    w_traj = np.empty((steps + 1, batch, model.nv))  # w = dt qdot, divided by dt at the end
+    q_traj[0], w_traj[0] = q_conf[order], v_0[order] * dt
+    steppers, start = [], 0
     for idx in groups.values():
-        rows = slice(None) if len(idx) == batch else np.array(idx)
-        steppers.append((rows, _BatchStepper(model, kp[idx], kd[idx[0]], qd_conf[idx], q_conf[idx], v_0[idx] * dt,
-                                             dt, threads)))
+        rows = slice(start, start + len(idx))
+        steppers.append((rows, _BatchStepper(model, kp[idx], kd[idx[0]], qd_conf[idx], dt, threads)))
+        start += len(idx)
     done = 0
     with np.errstate(over="ignore", invalid="ignore"):
         while done < steps:
             chunk = min(CHECK_EVERY, steps - done)
-            for _ in range(chunk):
-                done += 1
+            for k in range(done, done + chunk):
                 for rows, stepper in steppers:
-                    stepper.step()
-                    q_traj[done, rows] = stepper.q
-                    w_traj[done, rows] = stepper.w
-            first = done - chunk + 1
-            ok = _finite_rows(q_traj[first : done + 1].reshape(chunk * batch, -1),
-                              w_traj[first : done + 1].reshape(chunk * batch, -1) / dt).reshape(chunk, batch)
-            if not ok.all():
-                row, b = divmod(int(np.argmax(~ok.reshape(-1))), batch)
+                    stepper.step(q_traj[k, rows], w_traj[k, rows], q_traj[k + 1, rows], w_traj[k + 1, rows])
+            first, done = done + 1, done + chunk
+            bad = _first_bad_row(q_traj[first : done + 1].reshape(chunk * batch, -1),
+                                 w_traj[first : done + 1].reshape(chunk * batch, -1), dt)
+            if bad is not None:
+                row, slot = divmod(bad, batch)
+                b = int(order[slot])
                 exc = _diverged((first + row) * dt, model, controllers[b], (q_conf[b], controllers[b].qd), dt,
                                 DEFAULT_SCHEME)
                 raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
             if progress is not None:
                 progress(chunk)
+    inverse = np.argsort(order)
+    q_all = q_traj.transpose(1, 0, 2)[inverse]  # (B, N, nq), C-contiguous: rows are views
+    v_all = w_traj.transpose(1, 0, 2)[inverse]
+    v_all /= dt
+    x_all = _coordinates(robot, q_all.reshape(-1, model.nq)).reshape(batch, steps + 1, robot.n)
     t = np.arange(steps + 1) * dt
     continuous = np.array([kind == "continuous" for kind in robot.joint_types])
-    gravity = gravity_trajectory(model, q_traj.reshape(-1, model.nq), threads).reshape(steps + 1, batch, model.nv)
-    result = []
-    for b, c in enumerate(controllers):
-        qb = np.ascontiguousarray(q_traj[:, b])
-        vb = w_traj[:, b] / dt
-        result.append(
-            Trajectory(
-                t=t, q=qb, qdot=vb, tau=c.torque_trajectory(qb, vb, gravity[:, b]), x=_coordinates(robot, qb),
-                qd=x_d[b], q0=x_0[b], continuous=continuous, joint_names=tuple(robot.joint_names),
-                robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
-            )
+    plant = model.copy()  # the torque traces are computed later, from the model as it is now
+    return [
+        Trajectory(
+            t=t, q=q_all[b], qdot=v_all[b], tau=_TorqueTrace(replace(c, model=plant), q_all[b], v_all[b]),
+            x=x_all[b], qd=x_d[b], q0=x_0[b], continuous=continuous, joint_names=tuple(robot.joint_names),
+            robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
         )
-    return result
+        for b, c in enumerate(controllers)
+    ]
 
 
 def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) -> tuple[float, float]:
@@ -569,24 +601,24 @@ class _TreeRK4:
 class _BatchStepper:
     """Semi-implicit steps of the rollouts sharing one Kd, all in one ``abaInParallel`` call.
 
-    State rows (one per rollout): ``q`` (B, nq), ``w = dt qdot`` (B, nv), C-contiguous, so
-    that their transposes are the column-major (nq, B) matrices Pinocchio reads in place.
+    State blocks (one row per rollout): ``q`` (B, nq), ``w = dt qdot`` (B, nv),
+    C-contiguous, so that their transposes are the column-major (nq, B) matrices
+    Pinocchio reads in place.
     """
 
-    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, q: NDArray, w: NDArray,
-                 dt: float, threads: int) -> None:
+    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, dt: float, threads: int) -> None:
         self._plant = model
         self._model = stepping_model(model, dt, kd, gravity=False)
         self._pool = pin.ModelPool(self._model, threads)
         self._threads = threads
-        self._kp, self._kd_dt, self._qd = kp, kd / dt, qd
+        # Gains as full (B, nv) blocks: a same-shape product is ~2x faster than a broadcast one.
+        self._kp, self._kd_dt, self._qd = kp, np.tile(kd / dt, (len(kp), 1)), qd
         self._vector = _is_vector_space(model)
-        self.q, self.w = q.copy(), w.copy()
-        self._error, self._tau, self._tmp, self._dw = (np.empty_like(self.w) for _ in range(4))
+        self._error, self._tau, self._tmp, self._dw = (np.empty((len(kp), model.nv)) for _ in range(4))
 
-    def step(self) -> None:
-        """Advance every rollout of the group by one step, in place."""
-        q, w, e, tau, tmp, dw = self.q, self.w, self._error, self._tau, self._tmp, self._dw
+    def step(self, q: NDArray, w: NDArray, q_next: NDArray, w_next: NDArray) -> None:
+        """Write the states after one step from (q, w) into (q_next, w_next)."""
+        e, tau, tmp, dw = self._error, self._tau, self._tmp, self._dw
         if self._vector:
             np.subtract(self._qd, q, out=e)
         else:
@@ -595,11 +627,24 @@ class _BatchStepper:
         np.multiply(self._kd_dt, w, out=tmp)
         np.subtract(tau, tmp, out=tau)
         pin.abaInParallel(self._threads, self._pool, q.T, w.T, tau.T, dw.T)
-        np.add(w, dw, out=w)
+        np.add(w, dw, out=w_next)
         if self._vector:
-            np.add(q, w, out=q)
+            np.add(q, w_next, out=q_next)
         else:
-            q[:] = [pin.integrate(self._plant, qb, wb) for qb, wb in zip(q, w)]
+            q_next[:] = [pin.integrate(self._plant, qb, wb) for qb, wb in zip(q, w_next)]
+
+
+@dataclass(frozen=True, eq=False)
+class _TorqueTrace:
+    """The applied torque of ``controller`` at recorded states (N, nq), (N, nv), computed
+    when called: the lazily computed :attr:`Trajectory.tau`."""
+
+    controller: Controller
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+
+    def __call__(self) -> NDArray[np.float64]:
+        return self.controller.torque_trajectory(self.q, self.v)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -631,6 +676,15 @@ def _coordinates(robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     if _is_vector_space(robot.model):
         return q - robot.neutral
     return np.array([robot.coordinates(qk) for qk in q])
+
+
+def _first_bad_row(q: NDArray, w: NDArray, dt: float) -> int | None:
+    """Index of the first row of (q, w = dt qdot) that is not finite or is exploding, or
+    None; one reduction per array when every row is fine (the usual case)."""
+    if np.abs(q).max() < EXPLODING_ERROR and np.abs(w).max() < EXPLODING_VELOCITY * dt:  # False on NaN
+        return None
+    ok = _finite_rows(q, w / dt)
+    return None if ok.all() else int(np.argmax(~ok))
 
 
 def _finite_rows(q: NDArray, v: NDArray) -> NDArray[np.bool_]:

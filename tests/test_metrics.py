@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -92,5 +93,5 @@ def test_continuous_joint_error_wraps():
     t = np.arange(0.0, 1.0 + DT / 2, DT)
     x = np.full((t.size, 1), -math.pi + 0.05)
     traj = _trajectory(t, x, [math.pi - 0.05])
-    traj = Trajectory(**{**traj.__dict__, "continuous": np.array([True])})
+    traj = dataclasses.replace(traj, continuous=np.array([True]))
     assert evaluate(traj).final_error == pytest.approx(0.1)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import pickle
 import warnings
 
 import numpy as np
@@ -207,7 +209,51 @@ def test_continuous_joint_takes_the_short_way_round(tmp_path):
 
 
 def test_batch_names_the_diverged_rollout():
+    """Rollouts are stepped grouped by Kd (here 0, 2 then 1): the report names the caller's index."""
     exp, robot, gains = _paper_gains("planar2", 4)
     stiff = Gains.manual([4e4, 4e4], [1.0, 1.0], robot.joint_names)
     with pytest.raises(SimulationDiverged, match="rollout 1"):
-        simulate_batch(robot, [gains, stiff], qd=exp.qd, dt=1e-2, duration=3.0, check_stability=False)
+        simulate_batch(robot, [gains, stiff, gains], qd=exp.qd, dt=1e-2, duration=3.0, check_stability=False)
+
+
+def test_batch_with_continuous_joints_equals_single_runs(tmp_path):
+    """The batch's pin.difference / pin.integrate path (nq != nv) against simulate."""
+    path = tmp_path / "pendulum.urdf"
+    path.write_text(_PENDULUM)
+    robot = load_robot(path)
+    gains = [Gains.manual([20.0], [5.0], robot.joint_names), Gains.manual([30.0], [4.0], robot.joint_names)]
+    starts = [[-math.pi + 0.1], [1.0]]
+    batch = simulate_batch(robot, gains, qd=[math.pi - 0.1], q0=starts, duration=1.0)
+    for b in range(2):
+        single = simulate(robot, gains[b], qd=[math.pi - 0.1], q0=starts[b], duration=1.0)
+        np.testing.assert_allclose(batch[b].q, single.q, atol=ROUNDING)
+        np.testing.assert_allclose(batch[b].x, single.x, atol=ROUNDING)
+        np.testing.assert_allclose(batch[b].tau, single.tau, atol=ROUNDING * 1e3)
+
+
+def _law(robot_model, gravity_model, gains, traj):
+    """tau = Kp (qd - x) - Kd qdot + G_c(q) at every recorded sample, written out again."""
+    data = gravity_model.createData()
+    gravity = np.array([pin.computeGeneralizedGravity(gravity_model, data, q) for q in traj.q])
+    return gains.kp * traj.error() - gains.kd * traj.qdot + gravity
+
+
+def test_torque_trace_is_the_law_of_the_models_at_simulation_time():
+    """Trajectory.tau is computed on first read, from the models as they were when the
+    run was made: changing the controller's model afterwards changes nothing."""
+    exp, robot, gains = _paper_gains("planar2", 4)
+    light = robot.model.copy()
+    traj = simulate(robot, gains, qd=exp.qd, duration=1.0, gravity_model=light)
+    batch = simulate_batch(robot, gains, qd=exp.qd, q0=[[0.0, 0.0], [0.3, -0.2]], duration=1.0)
+    expected = _law(robot.model, light, gains, traj)
+    for i in range(1, light.njoints):  # after the run, before the first read
+        light.inertias[i] = pin.Inertia(0.5 * light.inertias[i].mass, light.inertias[i].lever,
+                                        light.inertias[i].inertia)
+    np.testing.assert_allclose(traj.tau, expected, atol=1e-12)
+    assert traj.tau is traj.tau  # computed once, then kept
+    for run in batch:
+        np.testing.assert_allclose(run.tau, _law(robot.model, robot.model, gains, run), atol=1e-12)
+    copy = pickle.loads(pickle.dumps(batch[1]))
+    np.testing.assert_array_equal(copy.tau, batch[1].tau)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        traj.tau = expected
