@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._frozen import freeze_arrays
 from .dynamics import Dynamics
 from .exceptions import InputError, ModelError
 from .validation import count
@@ -96,6 +97,9 @@ class DynamicsBounds:
     samples: int
     seed: int
     refined: bool
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
 
     @property
     def n(self) -> int:

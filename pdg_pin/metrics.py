@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._frozen import freeze_arrays
 from .simulation import Trajectory
 
 #: Width of the settling band, relative to the step (the usual 2 % criterion).
@@ -55,6 +56,9 @@ class Metrics:
     settling_time: tuple[float | None, ...]
     peak_tau: NDArray[np.float64]
     final_error: float
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
 
     def to_dict(self) -> dict[str, Any]:
         return {

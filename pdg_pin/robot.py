@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ._frozen import freeze_arrays
 from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
 from .dynamics import TreeDynamics
 from .exceptions import InputError, ModelError, PdgWarning
@@ -86,6 +87,9 @@ class Robot:
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
     actuated: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
 
     @property
     def is_closed_chain(self) -> bool:
@@ -166,7 +170,7 @@ class Robot:
             InputError: naming ``what`` (e.g. ``"--kp"``), the length expected and got.
         """
         try:
-            array = np.asarray(values, dtype=float).reshape(-1)
+            array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
         except (TypeError, ValueError):
             raise InputError(f"{what} must be numbers, got {values!r}") from None
         joints = self.actuated_joints

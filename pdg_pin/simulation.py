@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ._frozen import freeze_arrays, readonly
 from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .validation import joint_target, time_grid
@@ -101,12 +102,12 @@ class _ComputedOnRead:
             raise AttributeError(self._name)
         value = obj.__dict__[self._name]
         if callable(value):
-            value = value()
+            value = readonly(value())
             obj.__dict__[self._name] = value
         return value
 
     def __set__(self, obj, value) -> None:  # reached only from the dataclass __init__
-        obj.__dict__[self._name] = value
+        obj.__dict__[self._name] = readonly(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +151,9 @@ class Trajectory:
     dt: float
     scheme: str
     closure_error: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickled (and copied) with the torque trace computed."""

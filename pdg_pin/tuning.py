@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._frozen import freeze_arrays
 from .bounds import DynamicsBounds, compute_bounds
 from .exceptions import InputError, PdgWarning, TuningError
 from .validation import finite_number, positive_vector
@@ -98,10 +99,13 @@ class Gains:
     alpha: float | None = None
     floored: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
+
     @classmethod
     def manual(cls, kp: Sequence[float], kd: Sequence[float], joint_names: Sequence[str]) -> Gains:
         """Gains chosen by hand (method 0), checked only for positivity."""
-        kp_a, kd_a = np.asarray(kp, float), np.asarray(kd, float)
+        kp_a, kd_a = np.array(kp, float), np.array(kd, float)  # copies: the caller keeps its arrays
         return cls(kp_a, kd_a, 0, "manual", (_positive(kp_a, kd_a),), tuple(joint_names))
 
     def to_dict(self) -> dict[str, Any]:
