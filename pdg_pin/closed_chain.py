@@ -68,7 +68,7 @@ from numpy.typing import NDArray
 from .dynamics import mass_matrix
 from .exceptions import InputError, ModelError, SimulationDiverged, UrdfError
 from .simulation import CHECK_EVERY, EXPLODING_VELOCITY, SCHEMES, Trajectory
-from .validation import time_grid
+from .validation import gain_vectors, time_grid
 
 #: XML namespace of pdg_pin's URDF extension elements.
 PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
@@ -923,7 +923,7 @@ def simulate_closed_chain(
     chain = chain if chain is not None else robot.closed_chain
     x_d, x_0 = robot.vector(qd, "qd"), robot.vector(q0, "q0")
     v_0 = np.zeros(chain.na) if qdot0 is None else robot.vector(qdot0, "qdot0")
-    kp, kd = robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")
+    kp, kd = gain_vectors(robot, gains)
     q_start = chain.assemble(x_0)
     out = {
         "q": np.empty((steps + 1, chain.model.nq)),

@@ -80,10 +80,13 @@ def time_mean(t: NDArray[np.float64], values: NDArray[np.float64]) -> float:
 
 def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> Metrics:
     """Indexes of ``trajectory`` towards ``qd`` (joint coordinates (n,); default: the
-    trajectory's own set point)."""
+    trajectory's own set point).
+
+    Raises:
+        InputError: ``qd`` is not one finite number per joint of the run.
+    """
     t = trajectory.t
-    target = trajectory.qd if qd is None else np.asarray(qd, dtype=float)
-    error = trajectory.error(target)
+    error = trajectory.error(qd)
     tau_norm = np.linalg.norm(trajectory.tau, axis=1)
     step = error[0]  # = qd - x(0), wrapped on continuous joints
     overshoot: list[float | None] = []

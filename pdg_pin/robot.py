@@ -369,9 +369,18 @@ def _joint_type(model: pin.Model, joint_id: int) -> str:
     )
 
 
-def _parse_locks(lock: Sequence[str] | dict[str, float]) -> dict[str, float]:
+def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
+    if isinstance(lock, str):  # one joint, not its characters
+        lock = [lock]
     if isinstance(lock, dict):
-        items = list(lock.items())
+        items = []
+        for jname, value in lock.items():
+            try:
+                items.append((jname, float(value)))
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"locked joint '{jname}' has value {value!r}; give a number (rad or m)"
+                ) from None
     else:
         items = []
         for entry in lock:

@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from ._frozen import freeze_arrays, readonly
 from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
-from .validation import joint_target, time_grid
+from .validation import count, gain_vectors, joint_target, time_grid
 
 SCHEMES = ("semi-implicit", "rk4")
 DEFAULT_SCHEME = "semi-implicit"
@@ -87,6 +87,8 @@ _DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
 _DT_SAFETY = 0.5
 #: Threads of Pinocchio's parallel algorithms (the machine's cores, at most this many).
 _MAX_THREADS = 8
+#: Most threads a caller may ask of simulate_batch (each holds a model and data copy).
+_MAX_POOL = 256
 
 
 class _ComputedOnRead:
@@ -170,8 +172,12 @@ class Trajectory:
         return float(self.t[-1])
 
     def error(self, qd: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        """Position error qd - x(t) [rad or m], shape (N, n), wrapped on continuous joints."""
-        target = self.qd if qd is None else np.asarray(qd, dtype=float)
+        """Position error qd - x(t) [rad or m], shape (N, n), wrapped on continuous joints.
+
+        Raises:
+            InputError: ``qd`` is not n finite numbers.
+        """
+        target = self.qd if qd is None else _set_point(qd, self.joint_names)
         e = target - self.x
         wrapped = (e + math.pi) % (2 * math.pi) - math.pi
         return np.where(self.continuous, wrapped, e)
@@ -282,8 +288,7 @@ def simulate(
     x_d = joint_target(robot, qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
     v_0 = np.zeros(robot.n) if qdot0 is None else robot.vector(qdot0, "qdot0")
-    kp = robot.vector(gains.kp, "kp")
-    kd = robot.vector(gains.kd, "kd")
+    kp, kd = gain_vectors(robot, gains)
     controller = Controller(kp, kd, robot.configuration(x_d), model, _gravity_model(gravity_model, model))
     q_start = robot.configuration(x_0)
     if check_stability:
@@ -364,26 +369,26 @@ def simulate_batch(
     if getattr(robot, "is_closed_chain", False):
         raise InputError(f"{robot.name} is a closed chain: simulate_batch is for open chains; call simulate per run")
     model = robot.model
-    gain_list = list(gains) if isinstance(gains, (list, tuple)) else None
-    rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in (qd,) + tuple(x for x in (q0, qdot0) if x is not None)]
-    batch = max([r.shape[0] for r in rows] + [len(gain_list) if gain_list else 1])
+    gain_list = None if hasattr(gains, "kp") else _gain_sequence(gains)
+    given = {"qd": _rows(qd, "qd")} | {k: _rows(v, k) for k, v in (("q0", q0), ("qdot0", qdot0)) if v is not None}
+    batch = max([r.shape[0] for r in given.values()] + [len(gain_list) if gain_list else 1])
 
-    def per_rollout(values, what: str, check) -> NDArray[np.float64]:
-        if values is None:
+    def per_rollout(what: str, check) -> NDArray[np.float64]:
+        if what not in given:
             return np.zeros((batch, robot.n))
-        array = np.atleast_2d(np.asarray(values, dtype=float))
+        array = given[what]
         if array.shape[0] not in (1, batch):
             raise InputError(f"{what} has {array.shape[0]} rows but the batch has {batch}; give 1 or {batch}")
         return np.array([check(robot, row, what) for row in np.broadcast_to(array, (batch, array.shape[1]))])
 
     # Targets and starts get simulate's checks (magnitude, a warning outside the limits).
-    x_d, x_0 = per_rollout(qd, "qd", joint_target), per_rollout(q0, "q0", joint_target)
-    v_0 = per_rollout(qdot0, "qdot0", lambda r, row, what: r.vector(row, what))
+    x_d, x_0 = per_rollout("qd", joint_target), per_rollout("q0", joint_target)
+    v_0 = per_rollout("qdot0", lambda r, row, what: r.vector(row, what))
     if gain_list is not None and len(gain_list) != batch:
         raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}")
-    gain_list = gain_list or [gains] * batch
-    kp = np.array([robot.vector(g.kp, "kp") for g in gain_list])
-    kd = np.array([robot.vector(g.kd, "kd") for g in gain_list])
+    vectors = [gain_vectors(robot, g) for g in (gain_list or [gains])]
+    kp = np.array([v[0] for v in vectors]) * np.ones((batch, 1))
+    kd = np.array([v[1] for v in vectors]) * np.ones((batch, 1))
     qd_conf = np.array([robot.configuration(x) for x in x_d])
     q_conf = np.array([robot.configuration(x) for x in x_0])
     controllers = [Controller(kp[b], kd[b], qd_conf[b], model, None) for b in range(batch)]
@@ -391,7 +396,7 @@ def simulate_batch(
         for b, c in enumerate(controllers):
             _warn_if_unstable(model, c, (q_conf[b], c.qd), dt, DEFAULT_SCHEME)
 
-    threads = num_threads or _default_threads()
+    threads = _default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
     # Rollouts grouped by Kd and stored group after group (``order``), so that each
     # group's rows of a step are one contiguous block the stepper reads and writes in place.
     groups: dict[bytes, list[int]] = {}
@@ -680,6 +685,43 @@ def _coordinates(robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     if _is_vector_space(robot.model):
         return q - robot.neutral
     return np.array([robot.coordinates(qk) for qk in q])
+
+
+def _rows(values: Any, what: str) -> NDArray[np.float64]:
+    """A batch argument as a (B, n) matrix: a vector (n,) is one row shared by all rollouts."""
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a vector (n,) or a matrix (B, n) of numbers with rows of equal length") from None
+    array = array.reshape(1, -1) if array.ndim == 1 else array
+    if array.ndim != 2 or array.shape[0] == 0:
+        raise InputError(f"{what} has shape {array.shape}; give a vector (n,) or a matrix (B, n) with B >= 1")
+    return array
+
+
+def _gain_sequence(gains: Any) -> list:
+    """simulate_batch's gains when not one Gains: a non-empty sequence of them."""
+    try:
+        listed = list(gains)
+    except TypeError:
+        raise InputError(f"gains must be a Gains or a sequence of Gains, got {type(gains).__name__}") from None
+    if not listed:
+        raise InputError("gains is an empty sequence; give one Gains or one per rollout")
+    return listed
+
+
+def _set_point(qd: Any, joint_names: Sequence[str]) -> NDArray[np.float64]:
+    """A set point given for an existing run: one finite number per joint of the run."""
+    try:
+        target = np.array(qd, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"qd must be numbers, got {qd!r}") from None
+    if target.shape != (len(joint_names),):
+        raise InputError(f"qd has shape {target.shape} but the run has {len(joint_names)} joint(s) "
+                         f"({', '.join(joint_names)}); give one value per joint")
+    if not np.all(np.isfinite(target)):
+        raise InputError(f"qd contains NaN or inf ({target.tolist()}); give finite numbers")
+    return target
 
 
 def _first_bad_row(q: NDArray, w: NDArray, dt: float) -> int | None:

@@ -128,7 +128,8 @@ class _Rule:
     given: str | None  # "kp", "kd" or None (both derived from the bounds)
     #: (source vector, factor) -> (kp, kd); the source is the given gain or k_g(i).
     derive: Callable[[NDArray[np.float64], float], tuple[NDArray, NDArray]]
-    conditions: Callable[[NDArray, NDArray, DynamicsBounds, NDArray], list[Condition]]
+    #: (kp, kd, bounds, k_g(i) used, per_joint) -> the rule's conditions, evaluated.
+    conditions: Callable[[NDArray, NDArray, DynamicsBounds, NDArray, bool], list[Condition]]
     gravity_based: bool
 
 
@@ -136,7 +137,7 @@ def _eq29_factor(b: DynamicsBounds) -> float:
     return 0.5 + b.k_c + 3.0 * b.beta
 
 
-def _lyapunov_v2(kp: NDArray, kd: NDArray, b: DynamicsBounds, _: NDArray) -> list[Condition]:
+def _lyapunov_v2(kp: NDArray, kd: NDArray, b: DynamicsBounds, _kg: NDArray, _per_joint: bool) -> list[Condition]:
     """Conditions (27) and (28) of the strict Lyapunov function V2, gamma2 = sqrt(min kp)."""
     need = math.sqrt(kp.min()) * _eq29_factor(b)
     c27 = Condition(
@@ -152,20 +153,22 @@ def _lyapunov_v2(kp: NDArray, kd: NDArray, b: DynamicsBounds, _: NDArray) -> lis
     return [c27, c28]
 
 
-def _gravity_conditions(kp: NDArray, kd: NDArray, b: DynamicsBounds, kg: NDArray) -> list[Condition]:
-    """Conditions of Methods 3/4 (Section III-C): kp_i > k_gi and Kd below Kp."""
+def _gravity_conditions(kp: NDArray, kd: NDArray, b: DynamicsBounds, kg: NDArray, per_joint: bool) -> list[Condition]:
+    """Conditions of Methods 3/4 (Section III-C): kp_i > k_gi (kp_i > k_g with one gain
+    for all joints) and Kd below Kp."""
+    bound = "k_gi" if per_joint else "k_g"
     on_boundary = np.isclose(kp, kg, rtol=1e-9, atol=0.0)
     strict = (kp > kg) & ~on_boundary
     if np.all(strict):
-        detail = f"smallest kp_i - k_gi = {np.min(kp - kg):.6g}"
+        detail = f"smallest kp_i - {bound} = {np.min(kp - kg):.6g}"
     elif np.all(strict | on_boundary):
         detail = (
-            f"kp_i = k_gi on joint(s) {np.flatnonzero(on_boundary).tolist()}: on the boundary of "
+            f"kp_i = {bound} on joint(s) {np.flatnonzero(on_boundary).tolist()}: on the boundary of "
             "the strict condition (Method 4 with alpha > 1 meets it)"
         )
     else:
-        detail = f"kp_i < k_gi on joint(s) {np.flatnonzero(kp < kg).tolist()}"
-    c_kg = Condition("kp_i > k_gi  [eqs. 33-35]", bool(np.all(strict)), detail)
+        detail = f"kp_i < {bound} on joint(s) {np.flatnonzero(kp < kg).tolist()}"
+    c_kg = Condition(f"kp_i > {bound}  [eqs. 33-35]", bool(np.all(strict)), detail)
     c_kd = Condition(
         "min(kd) <= min(kp) and max(kd) <= max(kp)  [Section III-C, eq. 38]",
         bool(kd.min() <= kp.min() and kd.max() <= kp.max()),
@@ -240,7 +243,7 @@ def tune(
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
             alpha <= 0, a negative bandwidth or damping.
     """
-    if method not in _RULES:
+    if isinstance(method, (bool, np.bool_)) or method not in _RULES:  # True == 1 is not a method
         raise InputError(f"unknown method {method!r}; choose 1, 2, 3 or 4 (Table 2)")
     rule = _RULES[method]
     given = _given_gain(robot, method, rule, kp, kd)
@@ -249,8 +252,10 @@ def tune(
     floor_damping = finite_number(floor_damping, "floor_damping")
     if alpha <= 0:
         raise InputError(f"alpha must be > 0 (Method 4 asks for alpha > 1), got {alpha}")
-    if min_bandwidth < 0 or floor_damping <= 0:
-        raise InputError("min_bandwidth must be >= 0 and floor_damping > 0")
+    if min_bandwidth < 0:
+        raise InputError(f"min_bandwidth must be >= 0 rad/s (0 disables the floor), got {min_bandwidth:g}")
+    if floor_damping <= 0:
+        raise InputError(f"floor_damping must be > 0 (a damping ratio, 1 = critical), got {floor_damping:g}")
     if method == 4 and alpha <= 1:
         warnings.warn(
             PdgWarning(f"alpha = {alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
@@ -260,8 +265,11 @@ def tune(
         raise TuningError(f"eq45 applies to Method 1 only, not Method {method}")
     b = bounds if bounds is not None else compute_bounds(robot)
     joints = tuple(robot.actuated_joints)
-    if b.n != len(joints):
-        raise InputError(f"bounds are for {b.n} joints but {robot.name} has {len(joints)} to tune")
+    if tuple(b.joint_names) != joints:
+        raise InputError(
+            f"the bounds are for joints ({', '.join(b.joint_names)}) of {b.robot} but {robot.name} tunes "
+            f"({', '.join(joints)}); compute them with compute_bounds(robot)"
+        )
     if per_joint is None:
         per_joint = not robot.is_closed_chain
     kg = b.k_gi.copy() if per_joint else np.full(b.n, b.k_g)
@@ -283,7 +291,7 @@ def tune(
                 f"{gain} overflows on joint(s) {', '.join(bad)}: the inputs are too large "
                 "(--kp/--kd, --alpha, --min-bandwidth or --floor-damping); give realistic values"
             )
-    conditions = (_positive(kp_a, kd_a), *rule.conditions(kp_a, kd_a, b, kg), *extra)
+    conditions = (_positive(kp_a, kd_a), *rule.conditions(kp_a, kd_a, b, kg, per_joint), *extra)
     return Gains(
         kp=kp_a,
         kd=kd_a,

@@ -6,7 +6,8 @@ checked by :meth:`pdg_pin.robot.Robot.vector` (length n, finite numbers); this m
 adds what several commands need on top of it:
 
 - :func:`finite_number`, :func:`positive_number`, :func:`count`: scalars;
-- :func:`positive_vector`: gains (``--kp``, ``--kd``);
+- :func:`positive_vector`: gains (``--kp``, ``--kd``); :func:`gain_vectors`: a Gains
+  object given to a simulation;
 - :func:`joint_target`: a configuration (``--qd``, ``--q0``), warned about outside the
   joint limits;
 - :func:`time_grid`: ``--dt`` and ``--duration`` of a simulation.
@@ -79,6 +80,22 @@ def positive_vector(robot, values: Sequence[float] | NDArray[np.float64], what: 
             f"{', '.join(f'{v:g}' for v in array if v <= 0)}"
         )
     return array
+
+
+def gain_vectors(robot, gains: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(kp, kd) of a :class:`pdg_pin.tuning.Gains` given for ``robot``: strictly positive
+    (eq. 21), one per actuated joint, and for the robot's joints."""
+    if not (hasattr(gains, "kp") and hasattr(gains, "kd")):
+        raise InputError(
+            f"gains must be a Gains (from tune(...) or Gains.manual(kp, kd, joint_names)), got {type(gains).__name__}"
+        )
+    names = tuple(getattr(gains, "joint_names", ()) or ())
+    if names and names != tuple(robot.actuated_joints):
+        raise InputError(
+            f"the gains are for joints ({', '.join(names)}) but {robot.name} drives ({', '.join(robot.actuated_joints)}); "
+            "tune for this robot or give Gains.manual(kp, kd, robot.actuated_joints)"
+        )
+    return positive_vector(robot, gains.kp, "kp"), positive_vector(robot, gains.kd, "kd")
 
 
 def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str = "--qd") -> NDArray[np.float64]:

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from pdg_pin.exceptions import InputError
 from pdg_pin.metrics import SETTLING_BAND, evaluate
 from pdg_pin.simulation import Trajectory
 
@@ -95,3 +96,12 @@ def test_continuous_joint_error_wraps():
     traj = _trajectory(t, x, [math.pi - 0.05])
     traj = dataclasses.replace(traj, continuous=np.array([True]))
     assert evaluate(traj).final_error == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("qd,match", [([1.0, 1.0], "shape"), ([[1.0]], "shape"), ([math.nan], "NaN"),
+                                      (["one"], "numbers")])
+def test_a_bad_set_point_is_refused(qd, match):
+    """No silent broadcast of a wrong-length qd, no NaN metrics."""
+    t = np.arange(0.0, 1.0 + DT / 2, DT)
+    with pytest.raises(InputError, match=match):
+        evaluate(_trajectory(t, np.zeros(t.size), [1.0]), qd)

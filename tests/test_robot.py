@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from pdg_pin import ModelError, PdgWarning, load_robot
+from pdg_pin import InputError, ModelError, PdgWarning, load_robot
 from pdg_pin.robot import shipped_models
 
 
@@ -66,3 +66,13 @@ def test_importing_pdg_pin_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_lock_given_as_one_name_or_a_dict():
+    """lock="joint" is one joint (not its characters); a dict value must be a number."""
+    one = load_robot("planar6", lock="joint6")
+    assert "joint6" not in one.joint_names and one.n == 5
+    both = load_robot("planar6", lock={"joint5": 0.1, "joint6": "0.2"})
+    assert both.n == 4 and both.locked == {"joint5": 0.1, "joint6": 0.2}
+    with pytest.raises(InputError, match="joint6.*give a number"):
+        load_robot("planar6", lock={"joint6": "a"})

@@ -257,3 +257,35 @@ def test_torque_trace_is_the_law_of_the_models_at_simulation_time():
     np.testing.assert_array_equal(copy.tau, batch[1].tau)
     with pytest.raises(dataclasses.FrozenInstanceError):
         traj.tau = expected
+
+
+def test_bad_batch_and_gain_inputs_are_input_errors():
+    """Each is one InputError naming the argument, never a numpy/Boost exception."""
+    exp, robot, gains = _paper_gains("planar2", 4)
+    other_robot = _robot("planar6")[0]
+    six = tune(other_robot, 4, bounds=_robot("planar6")[1])
+    cases = [
+        (dict(qd=[[1.0, 1.0], [0.5]]), "qd"),  # ragged
+        (dict(qd=np.ones((2, 2, 1))), "qd has shape"),
+        (dict(qd=np.zeros((0, 2))), "qd has shape"),
+        (dict(qd=exp.qd, num_threads=-1), "num_threads"),
+        (dict(qd=exp.qd, num_threads=1.5), "num_threads"),
+        (dict(qd=exp.qd, q0=np.zeros((3, 2)), gains=[gains, gains]), "2 gains for a batch of 3"),
+        (dict(qd=exp.qd, gains=[]), "empty"),
+        (dict(qd=exp.qd, gains={"kp": [1, 1]}), "gains must be a Gains"),
+        (dict(qd=exp.qd, gains=Gains.manual([-1.0, 1.0], [1.0, 1.0], robot.joint_names)), "kp must be positive"),
+        (dict(qd=exp.qd, gains=Gains.manual([1.0, 1.0], [0.0, 1.0], robot.joint_names)), "kd must be positive"),
+        (dict(qd=exp.qd, gains=Gains.manual([1.0, 1.0], [1.0, 1.0], ["a", "b"])), "the gains are for joints"),
+        (dict(qd=exp.qd, gains=six), "the gains are for joints"),
+    ]
+    for kwargs, match in cases:
+        g = kwargs.pop("gains", gains)
+        with pytest.raises(InputError, match=match):
+            simulate_batch(robot, g, duration=0.1, **kwargs)
+    with pytest.raises(InputError, match="gains must be a Gains"):
+        simulate(robot, {"kp": [1, 1], "kd": [1, 1]}, qd=exp.qd)
+    with pytest.raises(InputError, match="kp must be positive"):
+        simulate(robot, Gains.manual([-1.0, -1.0], [1.0, 1.0], robot.joint_names), qd=exp.qd)
+    # an array of Gains is a sequence like any other
+    runs = simulate_batch(robot, np.array([gains, gains], dtype=object), qd=exp.qd, duration=0.1)
+    assert len(runs) == 2

@@ -135,3 +135,21 @@ def test_alpha_not_above_one_warns(planar2, b2):
 def test_manual_gains():
     g = Gains.manual([1, 2], [0.5, 0.5], ["a", "b"])
     assert g.method == 0 and g.conditions[0].holds
+
+
+def test_argument_mistakes_name_the_argument(planar2, b2, planar6, b6):
+    with pytest.raises(InputError, match="bounds are for joints"):
+        tune(planar2, 3, bounds=b6)  # another robot's bounds
+    with pytest.raises(InputError, match="unknown method True"):
+        tune(planar2, True, bounds=b2, kp=[1.0, 1.0])
+    with pytest.raises(InputError, match="min_bandwidth must be >= 0"):
+        tune(planar2, 3, bounds=b2, min_bandwidth=-1.0)
+    with pytest.raises(InputError, match="floor_damping must be > 0"):
+        tune(planar2, 3, bounds=b2, floor_damping=0.0)
+
+
+def test_one_gain_for_all_joints_is_checked_against_k_g(planar2, b2):
+    """per_joint=False: the condition is kp_i > k_g, and says so."""
+    m3 = tune(planar2, 3, bounds=b2, per_joint=False)
+    (c,) = [c for c in m3.conditions if "eqs. 33-35" in c.name]
+    assert c.name.startswith("kp_i > k_g ") and "k_gi" not in c.detail and not c.holds  # kp = k_g exactly
