@@ -32,7 +32,8 @@ from .exceptions import InputError, ModelError
 from .validation import count
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
-#: supremum of k_g on UR5, UR10, Z1 and Panda to < 0.01 % (benchmarks/bounds_accuracy.py).
+#: supremum of k_g on UR5, UR10, Z1 and Panda to within 2e-6 of a differential-evolution
+#: global search (benchmarks/bounds_speed.py prints the gap).
 DEFAULT_SAMPLES = 4096
 DEFAULT_SEED = 0
 #: Largest sample count accepted: ~2 minutes on a 7-DOF arm; more only adds time.

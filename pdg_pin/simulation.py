@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from ._frozen import freeze_arrays, readonly
 from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
-from .validation import count, gain_vectors, joint_target, time_grid
+from .validation import MAX_COORDINATE, count, gain_vectors, joint_target, time_grid
 
 SCHEMES = ("semi-implicit", "rk4")
 DEFAULT_SCHEME = "semi-implicit"
@@ -75,8 +75,9 @@ CHECK_EVERY = 256
 #: arm joint exceeds ~50 rad/s, and a numerical instability grows exponentially, so it
 #: crosses any such threshold within a few steps of leaving the physical range.
 EXPLODING_VELOCITY = 1e4
-#: A joint error beyond this [rad or m] is an exploding state as well.
-EXPLODING_ERROR = 1e4
+#: A configuration coordinate beyond this [rad or m] is an exploding state as well: ten
+#: times the largest target or start accepted (validation.MAX_COORDINATE).
+EXPLODING_COORDINATE = 10 * MAX_COORDINATE
 #: Stability limits of the schemes on the linearised loop (eigenvalues of M^-1 K):
 #: symplectic Euler is stable for dt omega < 2; RK4's region reaches 2.785 on the
 #: negative real axis and 2.828 on the imaginary axis.
@@ -727,7 +728,7 @@ def _set_point(qd: Any, joint_names: Sequence[str]) -> NDArray[np.float64]:
 def _first_bad_row(q: NDArray, w: NDArray, dt: float) -> int | None:
     """Index of the first row of (q, w = dt qdot) that is not finite or is exploding, or
     None; one reduction per array when every row is fine (the usual case)."""
-    if np.abs(q).max() < EXPLODING_ERROR and np.abs(w).max() < EXPLODING_VELOCITY * dt:  # False on NaN
+    if np.abs(q).max() < EXPLODING_COORDINATE and np.abs(w).max() < EXPLODING_VELOCITY * dt:  # False on NaN
         return None
     ok = _finite_rows(q, w / dt)
     return None if ok.all() else int(np.argmax(~ok))
@@ -737,7 +738,7 @@ def _finite_rows(q: NDArray, v: NDArray) -> NDArray[np.bool_]:
     """Per row: finite and not exploding (see EXPLODING_VELOCITY)."""
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
-        ok &= (np.abs(v) < EXPLODING_VELOCITY).all(axis=1) & (np.abs(q) < EXPLODING_ERROR).all(axis=1)
+        ok &= (np.abs(v) < EXPLODING_VELOCITY).all(axis=1) & (np.abs(q) < EXPLODING_COORDINATE).all(axis=1)
     return ok
 
 

@@ -289,3 +289,15 @@ def test_bad_batch_and_gain_inputs_are_input_errors():
     # an array of Gains is a sequence like any other
     runs = simulate_batch(robot, np.array([gains, gains], dtype=object), qd=exp.qd, duration=0.1)
     assert len(runs) == 2
+
+
+def test_a_legal_far_target_is_not_taken_for_divergence():
+    """Targets up to validation.MAX_COORDINATE are accepted; reaching one is no explosion."""
+    exp, robot, _ = _paper_gains("planar2", 4)
+    gains = Gains.manual([50.0, 50.0], [20.0, 20.0], robot.joint_names)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # outside planar2's joint limits
+        single = simulate(robot, gains, qd=[2e4, 0.0], q0=[2e4 - 0.5, 0.0], duration=1.0)
+        (batch,) = simulate_batch(robot, gains, qd=[2e4, 0.0], q0=[2e4 - 0.5, 0.0], duration=1.0)
+    for traj in (single, batch):
+        assert abs(traj.x[-1, 0] - 2e4) < 0.01
