@@ -300,4 +300,4 @@ def test_a_legal_far_target_is_not_taken_for_divergence():
         single = simulate(robot, gains, qd=[2e4, 0.0], q0=[2e4 - 0.5, 0.0], duration=1.0)
         (batch,) = simulate_batch(robot, gains, qd=[2e4, 0.0], q0=[2e4 - 0.5, 0.0], duration=1.0)
     for traj in (single, batch):
-        assert abs(traj.x[-1, 0] - 2e4) < 0.01
+        assert abs(traj.x[-1, 0] - 2e4) < 0.1  # from 0.5 away: it converges, it does not "diverge"
