@@ -360,7 +360,8 @@ def simulate_batch(
         progress: called with the number of steps done (of the whole batch).
 
     Returns:
-        B trajectories, identical (to rounding) to B calls of :func:`simulate`.
+        B trajectories, identical (to rounding) to B calls of :func:`simulate`; each
+        one's ``tau`` is computed when first read (:class:`Trajectory`).
 
     Rollouts sharing the same Kd share one stepping model (the implicit damping sits in
     its armature); rollouts with different Kd are stepped in one parallel call per
@@ -370,6 +371,7 @@ def simulate_batch(
     if getattr(robot, "is_closed_chain", False):
         raise InputError(f"{robot.name} is a closed chain: simulate_batch is for open chains; call simulate per run")
     model = robot.model
+    threads = _default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
     gain_list = None if hasattr(gains, "kp") else _gain_sequence(gains)
     given = {"qd": _rows(qd, "qd")} | {k: _rows(v, k) for k, v in (("q0", q0), ("qdot0", qdot0)) if v is not None}
     batch = max([r.shape[0] for r in given.values()] + [len(gain_list) if gain_list else 1])
@@ -397,7 +399,6 @@ def simulate_batch(
         for b, c in enumerate(controllers):
             _warn_if_unstable(model, c, (q_conf[b], c.qd), dt, DEFAULT_SCHEME)
 
-    threads = _default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
     # Rollouts grouped by Kd and stored group after group (``order``), so that each
     # group's rows of a step are one contiguous block the stepper reads and writes in place.
     groups: dict[bytes, list[int]] = {}
