@@ -25,7 +25,7 @@ from .exceptions import (
     TuningError,
     UrdfError,
 )
-from .metrics import Metrics, evaluate
+from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .robot import Robot, load_robot
 from .simulation import Trajectory, simulate, simulate_batch
 from .tuning import Condition, Gains, tune
@@ -38,6 +38,7 @@ __all__ = [
     "ClosedChainDynamics",
     "Condition",
     "DynamicsBounds",
+    "EffortExcess",
     "Gains",
     "InputError",
     "LiveView",
@@ -54,6 +55,7 @@ __all__ = [
     "UrdfError",
     "animation_html",
     "compute_bounds",
+    "effort_limit_exceeded",
     "evaluate",
     "export_html",
     "frame_camera",

@@ -10,10 +10,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, Iterator
 
 from .exceptions import PdgError, PdgWarning
@@ -66,15 +68,42 @@ def _add_bounds(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+
+
+def _non_negative(text: str) -> float:
+    """--min-bandwidth: a finite number >= 0 (0 disables the floor)."""
+    value = _number(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {text}")
+    return value
+
+
+def _positive(text: str) -> float:
+    """--floor-damping: a finite number > 0."""
+    value = _number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0 (1 = critical damping), got {text}")
+    return value
+
+
 def _add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
-    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required."""
-    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
+    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required.
+
+    The options of Methods 3/4 default to None here, so that :func:`_tuning_options`
+    can tell a given one from a default (and warn when the method ignores it).
+    """
+    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING
 
     if not all_methods:
         p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
     p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
     p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
-    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA, help="Method 4: kp = alpha k_gi (default %(default)s)")
+    p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
     share = p.add_mutually_exclusive_group()
     share.add_argument(
@@ -89,17 +118,15 @@ def _add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> Non
     )
     p.add_argument(
         "--min-bandwidth",
-        type=float,
-        default=DEFAULT_MIN_BANDWIDTH,
+        type=_non_negative,
         metavar="OMEGA",
         help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)",
     )
     p.add_argument(
         "--floor-damping",
-        type=float,
-        default=DEFAULT_FLOOR_DAMPING,
+        type=_positive,
         metavar="ZETA",
-        help="damping ratio of floored joints (default %(default)s)",
+        help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})",
     )
 
 
@@ -126,7 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot(p)
     _add_tuning(p)
     _add_task(p)
-    p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run (positions and torques)")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="write a figure of the run (positions and torques): .png, .pdf or .svg")
     _add_view(p, per_method=False)
     _add_bounds(p)
     _add_common(p)
@@ -142,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .experiments import EXPERIMENTS
 
-    p = sub.add_parser("reproduce", help="the paper's simulation studies (Section IV), with its claims checked")
+    p = sub.add_parser("reproduce", help="the paper's simulation studies (Sections IV and V), with its claims checked")
     p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which study")
     _add_sim_numerics(p)
     _add_out(p)
@@ -165,8 +193,9 @@ def _speed(text: str) -> float:
 
 def _add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
     """3-D views of the run(s): HTML animations, and (one run) the live meshcat view."""
+    shown = "the --html animations" if per_method else "--view and --html"
     p.add_argument("--speed", type=_speed, default=1.0, metavar="S",
-                   help="playback speed of --view and --html (1 = real time, default %(default)s)")
+                   help=f"playback speed of {shown} (1 = real time, default %(default)s)")
     if per_method:
         p.add_argument("--html", action="store_true",
                        help="also write a self-contained 3-D animation per method, DIR/method<k>.html")
@@ -222,15 +251,106 @@ def _load(args: argparse.Namespace):
     return load_robot(args.robot, lock=args.lock)
 
 
+def _check_gravity(args: argparse.Namespace, robot) -> None:
+    """--gravity paper only on the four-bar (checked before anything is computed or created)."""
+    if getattr(args, "gravity", "model") == "paper" and robot.name != "fourbar":
+        raise _UsageError(f"--gravity paper is the paper's four-bar G(q); it does not apply to {robot.name}")
+
+
+#: Options of Methods 3/4 only: (option, attribute, the methods it applies to).
+_METHOD_OPTIONS = (
+    ("--alpha", "alpha", (4,)),
+    ("--uniform", "uniform", (3, 4)),
+    ("--per-joint", "per_joint", (3, 4)),
+    ("--min-bandwidth", "min_bandwidth", (3, 4)),
+    ("--floor-damping", "floor_damping", (3, 4)),
+)
+
+
+def _tuning_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The Methods 3/4 options with their defaults filled in; a warning for those given to
+    a method that ignores them (``pdg tune/simulate --method 1 --alpha 2``)."""
+    from .tuning import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH
+
+    method = getattr(args, "method", None)  # None: pdg compare, every method runs
+    if method is not None:
+        ignored = [f"{flag} (Method{'s' if len(methods) > 1 else ''} {'/'.join(map(str, methods))} only)"
+                   for flag, name, methods in _METHOD_OPTIONS
+                   if getattr(args, name) not in (None, False) and method not in methods]
+        if ignored:
+            warnings.warn(PdgWarning(
+                f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
+            ))
+    return {
+        "alpha": DEFAULT_ALPHA if args.alpha is None else args.alpha,
+        "per_joint": _per_joint(args),
+        "min_bandwidth": DEFAULT_MIN_BANDWIDTH if args.min_bandwidth is None else args.min_bandwidth,
+        "floor_damping": DEFAULT_FLOOR_DAMPING if args.floor_damping is None else args.floor_damping,
+    }
+
+
+def _check_gains(args: argparse.Namespace, robot) -> None:
+    """--kp / --kd: one positive finite number per joint, before the bounds are computed."""
+    from .validation import positive_vector
+
+    for flag, values in (("--kp", args.kp), ("--kd", args.kd)):
+        if values is not None:
+            positive_vector(robot, values, flag)
+
+
+def _check_targets(args: argparse.Namespace, robot) -> tuple[list[float], list[float] | None]:
+    """--qd and --q0 (length, finite, magnitude) before the bounds are computed.
+
+    Returns qd and q0, None when --q0 was not given (the runs start at the default zeros).
+    The limit warnings about a given qd/q0 come from the simulation itself (once); the
+    default start gets its own warning here, which does not blame a --q0 nobody gave.
+    """
+    import numpy as np
+
+    from .validation import joint_target
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the simulation warns about the limits
+        qd = joint_target(robot, args.qd, "--qd").tolist()
+        q0 = None if args.q0 is None else joint_target(robot, args.q0, "--q0").tolist()
+    if q0 is None:
+        names = robot.actuated_joints
+        index = [robot.joint_names.index(name) for name in names]
+        lower, upper = np.asarray(robot.lower, float)[index], np.asarray(robot.upper, float)[index]
+        periodic = np.asarray(robot.periodic, bool)[index]
+        outside = [i for i in range(len(names)) if not periodic[i] and not lower[i] <= 0.0 <= upper[i]]
+        if outside:
+            listed = ", ".join(f"{names[i]}: [{lower[i]:.4g}, {upper[i]:.4g}]" for i in outside)
+            warnings.warn(PdgWarning(
+                f"the default start q0 = 0 (no --q0 given) is outside the joint limits of {listed}; "
+                "the bounds do not cover it: give a start inside the limits with --q0"
+            ))
+    return qd, q0
+
+
+def _check_plot_html(args: argparse.Namespace) -> None:
+    """--plot and --html (pdg simulate): suffix, not a directory, a writable place."""
+    from .figures import PLOT_SUFFIXES
+    from .outputs import check_output_file
+
+    if args.plot:
+        check_output_file(args.plot, what="--plot", suffixes=tuple(PLOT_SUFFIXES))
+    if args.html:
+        check_output_file(args.html, what="--html", suffixes=_HTML_SUFFIXES)
+
+
+#: File name endings accepted for --html.
+_HTML_SUFFIXES = (".html", ".htm")
+
+
 def _bounds(args: argparse.Namespace, robot):
     from .bounds import compute_bounds
 
     dynamics = None
+    _check_gravity(args, robot)
     if getattr(args, "gravity", "model") == "paper":
         from .fourbar import PaperGravityDynamics
 
-        if robot.name != "fourbar":
-            raise _UsageError(f"--gravity paper is the paper's four-bar G(q); it does not apply to {robot.name}")
         dynamics = PaperGravityDynamics(robot.dynamics())
     with _progress(args, total=args.samples, desc=f"sampling {robot.name}") as update:
         return compute_bounds(
@@ -282,20 +402,12 @@ def _closed_chain_info(robot, args: argparse.Namespace) -> dict[str, Any]:
 def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     from .tuning import tune
 
+    options = _tuning_options(args)
     robot = _load(args)
+    _check_gravity(args, robot)
+    _check_gains(args, robot)
     bounds = _bounds(args, robot)
-    gains = tune(
-        robot,
-        args.method,
-        bounds=bounds,
-        kp=args.kp,
-        kd=args.kd,
-        alpha=args.alpha,
-        eq45=args.eq45,
-        per_joint=_per_joint(args),
-        min_bandwidth=args.min_bandwidth,
-        floor_damping=args.floor_damping,
-    )
+    gains = tune(robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, eq45=args.eq45, **options)
     if not args.json:
         _print_bounds(bounds)
         _print_gains(gains)
@@ -315,51 +427,59 @@ def _steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str):
 
 def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from .exceptions import SimulationDiverged
-    from .metrics import evaluate
+    from .metrics import effort_limit_exceeded, evaluate
+    from .outputs import staged_outputs
     from .simulation import simulate
     from .tuning import tune
 
-    steps = time_grid(args.dt, args.duration)  # fail before the bounds are computed
+    # every input and output checked before the bounds are computed (seconds on big arms)
+    steps = time_grid(args.dt, args.duration)
+    options = _tuning_options(args)
+    _check_plot_html(args)
     robot = _load(args)
+    _check_gravity(args, robot)
+    qd, q0 = _check_targets(args, robot)
+    _check_gains(args, robot)
     bounds = _bounds(args, robot)
-    gains = tune(
-        robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, alpha=args.alpha, eq45=args.eq45,
-        per_joint=_per_joint(args), min_bandwidth=args.min_bandwidth, floor_damping=args.floor_damping,
-    )
-    qd = robot.vector(args.qd, "--qd")
-    q0 = robot.vector(args.q0, "--q0") if args.q0 is not None else [0.0] * len(robot.actuated_joints)
+    gains = tune(robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, eq45=args.eq45, **options)
     result: dict[str, Any] = {
         "robot": robot.name, "method": args.method, "kp": gains.kp.tolist(), "kd": gains.kd.tolist(),
-        "qd": list(qd), "q0": list(map(float, q0)), "duration": steps * args.dt,  # as simulated: a whole number of steps
+        "qd": qd, "q0": [0.0] * len(qd) if q0 is None else q0,
+        "duration": steps * args.dt,  # as simulated: a whole number of steps (the time reached, if diverged)
+        "duration_requested": steps * args.dt,
         "dt": args.dt, "scheme": args.scheme,
     }
-    try:
-        with _steps_bar(args, steps, 1, f"simulating {robot.name}") as update:
-            traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                            scheme=args.scheme, progress=update)
-    except SimulationDiverged as exc:
-        if not args.json:
-            raise
-        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
-        return {**result, "steps": round(exc.time / args.dt), "q_final": None, "diverged": True, "metrics": None,
-                "divergence": {"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)},
-                "_exit_code": exc.exit_code}
-    metrics = evaluate(traj)
-    result.update(steps=traj.steps, q_final=traj.x[-1].tolist(), diverged=False, metrics=metrics.to_dict(),
-                  divergence=None)
-    if robot.is_closed_chain:
-        from .closed_chain import closure_summary
+    with staged_outputs() as stage:  # --plot and --html: both written, or neither
+        try:
+            with _steps_bar(args, steps, 1, f"simulating {robot.name}") as update:
+                traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                                scheme=args.scheme, progress=update)
+        except SimulationDiverged as exc:
+            if not args.json:
+                raise
+            return {**result, "duration": exc.time, "steps": round(exc.time / args.dt), "q_final": None,
+                    "diverged": True, "metrics": None, "effort_limit_exceeded": None,
+                    "divergence": {"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)},
+                    "_error": exc}
+        metrics = evaluate(traj)
+        effort = effort_limit_exceeded(robot, traj, metrics)
+        _warn_effort(effort, robot)
+        result.update(steps=traj.steps, q_final=traj.x[-1].tolist(), diverged=False, metrics=metrics.to_dict(),
+                      effort_limit_exceeded=[e.joint for e in effort], divergence=None)
+        if robot.is_closed_chain:
+            from .closed_chain import closure_summary
 
-        result.update(closure_summary(robot, traj))
-    if args.plot:
-        from .figures import plot_run
+            result.update(closure_summary(robot, traj))
+        if args.plot:
+            from .figures import plot_run
 
-        plot_run(traj, args.plot, title=f"{robot.name}, Method {args.method} ({gains.equation})")
-    if args.html:
-        from .visualization import export_html
+            plot_run(traj, stage.file(args.plot), title=f"{robot.name}, Method {args.method} ({gains.equation})")
+        if args.html:
+            from .visualization import export_html
 
-        result["html"] = str(export_html(args.html, robot, traj.t, traj.q, qd=qd, speed=args.speed,
-                                         title=f"{robot.name}, Method {args.method}"))
+            export_html(stage.file(args.html), robot, traj.t, traj.q, qd=qd, speed=args.speed,
+                        title=f"{robot.name}, Method {args.method}")
+            result["html"] = str(args.html)
     if not args.json:
         _print_gains(gains)
         _print_metrics(traj.joint_names, traj, metrics)
@@ -373,6 +493,18 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     if args.view:
         _view_live(args, robot, traj, qd)
     return result
+
+
+def _warn_effort(effort, robot, label: str = "") -> None:
+    """A warning naming the joints whose peak |tau| exceeds the URDF effort limit."""
+    if not effort:
+        return
+    units = dict(zip(robot.joint_names, ("N" if kind == "prismatic" else "N m" for kind in robot.joint_types)))
+    listed = ", ".join(f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort)
+    warnings.warn(PdgWarning(
+        f"{label + ': ' if label else ''}peak |tau| exceeds the URDF effort limit on {listed}; "
+        "the actuators cannot follow this run: lower the gains or the step"
+    ))
 
 
 def _interactive() -> bool:
@@ -426,43 +558,72 @@ def _write_run_animations(args: argparse.Namespace, robot, runs, out, qd) -> lis
 
 def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from .experiments import MethodSetup
-    from .outputs import output_dir
+    from .outputs import check_output_dir, staged_outputs
     from .report import run_methods, write_report
 
+    # every input and the output directory checked before anything is computed or created
     steps = time_grid(args.dt, args.duration)
+    options = _tuning_options(args)
+    check_output_dir(args.out, force=args.force)
     robot = _load(args)
-    out = output_dir(args.out, force=args.force)
+    _check_gravity(args, robot)
+    qd, q0 = _check_targets(args, robot)
+    _check_gains(args, robot)
     bounds = _bounds(args, robot)
-    qd = robot.vector(args.qd, "--qd").tolist()
-    q0 = robot.vector(args.q0, "--q0").tolist() if args.q0 is not None else [0.0] * len(robot.actuated_joints)
     setups = [
-        MethodSetup(1, kp=tuple(robot.vector(args.kp, "--kp")), eq45=args.eq45),
-        MethodSetup(2, kd=tuple(robot.vector(args.kd, "--kd"))),
+        MethodSetup(1, kp=tuple(args.kp), eq45=args.eq45),
+        MethodSetup(2, kd=tuple(args.kd)),
         MethodSetup(3),
-        MethodSetup(4, alpha=args.alpha),
+        MethodSetup(4, alpha=options.pop("alpha")),
     ]
-    options = {"per_joint": _per_joint(args), "min_bandwidth": args.min_bandwidth, "floor_damping": args.floor_damping}
     with _steps_bar(args, steps, 4, f"simulating {robot.name}") as update:
         runs = run_methods(robot, setups, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                            scheme=args.scheme, tune_options=options, progress=update)
-    conditions = _conditions(robot, bounds, qd, q0, args.duration, args.dt, args.scheme)
-    report = write_report(out, title=f"{robot.name}: the four tuning rules", runs=runs, conditions=conditions)
-    html = _write_run_animations(args, robot, runs, out, qd) if args.html else []
+    start = [0.0] * len(qd) if q0 is None else q0
+    conditions = _conditions(robot, bounds, qd, start, args.duration, args.dt, args.scheme)
+    out = Path(args.out)
+    with staged_outputs() as stage:  # the report appears whole, or not at all
+        staging = stage.directory(out)
+        report = write_report(staging, title=f"{robot.name}: the four tuning rules", runs=runs, conditions=conditions)
+        html = _write_run_animations(args, robot, runs, staging, qd) if args.html else []
     if not args.json:
         print(f"wrote {', '.join(report['files'] + html)} to {out}")
-    return {"robot": robot.name, "out": str(out), **report, "html": html}
+    return {"robot": robot.name, "out": str(out), **report, "html": html, **_run_failures(runs, robot, out)}
+
+
+def _run_failures(runs, robot, out: Path) -> dict[str, Any]:
+    """Warnings for the runs that diverged or exceed the effort limits; when every run
+    diverged, the command's error (exit 1; the report, written anyway, says how)."""
+    from .exceptions import SimulationDiverged
+
+    for run in runs:
+        if run.diverged is not None:
+            warnings.warn(PdgWarning(f"{run.label} diverged: {run.diverged}"))
+        _warn_effort(run.effort, robot, run.label)
+    if not runs or any(run.diverged is None for run in runs):
+        return {}
+    suggested = [run.suggested_dt for run in runs if run.suggested_dt is not None]
+    error = SimulationDiverged(
+        f"every run diverged ({', '.join(run.label for run in runs)}); the report (report.json, report.md: "
+        f"gains and divergence times, no figures) was still written to {out}; lower --dt"
+        + (f" to {min(suggested):.3g} s or less" if suggested else ""),
+        time=min(run.divergence_time or 0.0 for run in runs),
+        suggested_dt=min(suggested) if suggested else None,
+    )
+    return {"_error": error}
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
     from .experiments import EXPERIMENTS
-    from .outputs import output_dir
+    from .outputs import check_output_dir, staged_outputs
     from .report import check_claims, run_methods, write_report
     from .robot import load_robot
 
     exp = EXPERIMENTS[args.experiment]
     steps = time_grid(args.dt, exp.duration, names=("--dt", "the experiment's duration"))
-    out = output_dir(args.out, force=args.force)
+    check_output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
+    _check_gravity(args, robot)
     bounds = _bounds(args, robot)
     with _steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:
         runs = run_methods(robot, exp.methods, bounds=bounds, qd=exp.qd, q0=exp.q0, duration=exp.duration,
@@ -474,30 +635,34 @@ def _cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
         "The paper's figures come from Matlab/Simulink; the runs here are Pinocchio ABA on the URDF model "
         "(point masses at the link tips, Tables 1 and 4).",
     ]
+    out = Path(args.out)
     extra: dict[str, Any] = {}
-    if robot.is_closed_chain:
-        from .closed_chain import closure_summary
+    with staged_outputs() as stage:  # the report appears whole, or not at all
+        staging = stage.directory(out)
+        if robot.is_closed_chain:
+            from .closed_chain import closure_summary
 
-        conditions["closure error max [m]"] = f"{max(closure_summary(robot, r.trajectory)['closure_error_max'] for r in runs if r.trajectory is not None):.3g}"
-        if robot.name == "fourbar":
-            from .fourbar import write_table6
+            errors = [closure_summary(robot, r.trajectory)["closure_error_max"] for r in runs if r.trajectory is not None]
+            conditions["closure error max [m]"] = f"{max(errors):.3g}" if errors else "- (every run diverged)"
+            if robot.name == "fourbar":
+                from .fourbar import write_table6
 
-            # "ours" is the model's gravity; with --gravity paper the runs' bounds are the printed G's
-            ours = bounds if getattr(args, "gravity", "model") == "model" else None
-            extra = write_table6(out, robot, ours=ours, samples=args.samples, seed=args.seed)
-            notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): {extra['file']}.")
-    report = write_report(out, title=exp.title, runs=runs, conditions=conditions, claims=claims,
-                          paper_figures=exp.figures, notes=notes)
-    if extra:
-        report["table6"] = extra
-        report["files"].append(extra["file"])
-    html = _write_run_animations(args, robot, runs, out, exp.qd) if args.html else []
+                # "ours" is the model's gravity; with --gravity paper the runs' bounds are the printed G's
+                ours = bounds if getattr(args, "gravity", "model") == "model" else None
+                extra = write_table6(staging, robot, ours=ours, samples=args.samples, seed=args.seed)
+                notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): {extra['file']}.")
+        report = write_report(staging, title=exp.title, runs=runs, conditions=conditions, claims=claims,
+                              paper_figures=exp.figures, notes=notes)
+        if extra:
+            report["table6"] = extra
+            report["files"].append(extra["file"])
+        html = _write_run_animations(args, robot, runs, staging, exp.qd) if args.html else []
     report = {**report, "html": html}
     if not args.json:
         print(f"wrote {', '.join(report['files'] + html)} to {out}")
         for c in claims:
             print(f"  [{'holds' if c.holds else 'FAILS'}] {c.claim.says}: {c.measured}")
-    return {"experiment": exp.name, "robot": robot.name, "out": str(out), **report}
+    return {"experiment": exp.name, "robot": robot.name, "out": str(out), **report, **_run_failures(runs, robot, out)}
 
 
 def _conditions(robot, bounds, qd, q0, duration, dt, scheme) -> dict[str, Any]:
@@ -595,13 +760,24 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
         print(f"{PROG}: warning: {message}", file=sys.stderr)
 
 
+def _silence_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (in-process capture)
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code.
 
     Warnings go to stderr before the result. When a command fails at run time (exit 1,
     e.g. a diverged simulation) its warnings are printed before the error line, since
-    they often explain it (the pre-run stability warning); a bad-input error (exit 2)
-    stays a single line.
+    they often explain it (the pre-run stability warning), in every mode (also when
+    --json still prints the failed run's JSON object); a bad-input error (exit 2) stays
+    a single line. A closed stdout (``pdg ... --json | head -c 100``) ends the command
+    quietly with exit code 1.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
@@ -620,11 +796,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
             result = _COMMANDS[args.command](args)
+        # a command's run-time failure that still has a result (diverged simulate --json)
+        error: PdgError | None = result.pop("_error", None)
+        exit_code = error.exit_code if error is not None else int(result.pop("_exit_code", 0))
         _print_warnings(caught)
-        exit_code = int(result.pop("_exit_code", 0))  # a command's failure that still has a result
+        if error is not None:
+            print(f"{PROG}: error: {_one_line(error)}", file=sys.stderr)
         if args.json:
             print(json.dumps(jsonable(result), allow_nan=False))
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
         return exit_code
+    except BrokenPipeError:
+        # The reader went away (``| head``): nothing more to say to it. Python's recipe:
+        # point stdout at devnull so the interpreter's final flush does not fail again.
+        _silence_stdout()
+        return 1
     except PdgError as exc:
         if debug:
             raise

@@ -1,7 +1,8 @@
 """Figures of closed-loop runs (matplotlib, Agg backend, imported lazily).
 
-Every function writes one PNG atomically (:func:`pdg_pin.outputs.atomic_path`) and
-returns its path. The figure kinds follow the paper's: joint positions of every method
+Every function writes one figure atomically (:func:`pdg_pin.outputs.atomic_path`) and
+returns its path; the format follows the path's suffix (:data:`PLOT_SUFFIXES`: PNG, PDF
+or SVG), any other suffix is refused before anything is drawn. The figure kinds follow the paper's: joint positions of every method
 against the set point (Figs. 2 and 6), bar plots of L2 (Figs. 3 and 7) and of ||tau||
 (Figs. 4 and 8), plus the torque traces the paper does not show.
 """
@@ -16,12 +17,15 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import PdgError
+from .exceptions import InputError, PdgError
 from .outputs import atomic_path
 from .simulation import Trajectory
 
 #: Resolution of the written PNGs [dots per inch]: sharp on a screen, small on disk.
 DPI = 110
+#: File name endings of the figure formats written (matplotlib's png, pdf and svg backends,
+#: which need nothing beyond matplotlib itself), mapped to matplotlib's format name.
+PLOT_SUFFIXES = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 #: Width of one subplot [in]; heights follow.
 _PANEL_WIDTH = 4.2
 _PANEL_HEIGHT = 2.6
@@ -43,12 +47,29 @@ def _grid(n: int) -> tuple[int, int]:
     return math.ceil(n / cols), cols
 
 
+def plot_format(path: str | os.PathLike[str], what: str = "figure") -> str:
+    """matplotlib's format name for ``path``'s suffix (case-insensitive).
+
+    Raises:
+        InputError: a suffix outside :data:`PLOT_SUFFIXES`, naming the accepted ones.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in PLOT_SUFFIXES:
+        raise InputError(
+            f"{what} '{path}' must end in {', '.join(PLOT_SUFFIXES)}, got {suffix or 'no suffix'}; rename it"
+        )
+    return PLOT_SUFFIXES[suffix]
+
+
 def _save(fig, path: str | os.PathLike[str]) -> Path:
     plt = _pyplot()
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
-    plt.close(fig)
+    try:
+        fmt = plot_format(path)
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=DPI)
+    finally:
+        plt.close(fig)
     return Path(path)
 
 

@@ -15,10 +15,15 @@ joints), ``tau(t)`` the applied torque (PD+G law including gravity compensation)
   step is zero or the joint never settles within the run;
 - ``peak_tau[i] = max_t |tau_i(t)|`` [N m];
 - ``final_error = ||e(t_f)||`` [rad].
+
+:func:`effort_limit_exceeded` sets ``peak_tau`` against the actuators' effort limits of
+the URDF (``<limit effort=...>``, :attr:`pdg_pin.robot.Robot.effort_limit`): the paper's
+rules do not look at them, so a tuned run can ask for more torque than the motors have.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -107,3 +112,47 @@ def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> M
         peak_tau=np.abs(trajectory.tau).max(axis=0),
         final_error=float(np.linalg.norm(error[-1])),
     )
+
+
+@dataclass(frozen=True)
+class EffortExcess:
+    """A joint whose peak applied |tau| is above its actuator's effort limit.
+
+    Attributes:
+        joint: the joint's name.
+        peak: max_t |tau_i(t)| of the run [N m, or N for a prismatic joint].
+        limit: the URDF's effort limit of the joint [N m or N].
+    """
+
+    joint: str
+    peak: float
+    limit: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"joint": self.joint, "peak": self.peak, "limit": self.limit}
+
+
+def effort_limit_exceeded(robot, trajectory: Trajectory, metrics: Metrics | None = None) -> tuple[EffortExcess, ...]:
+    """The joints of ``trajectory`` whose peak |tau| exceeds ``robot``'s effort limit.
+
+    Args:
+        robot: the :class:`pdg_pin.robot.Robot` that was simulated (its ``joint_names``
+            and ``effort_limit`` (n,) [N m or N]).
+        trajectory: the run; its ``joint_names`` name the columns of its ``tau``.
+        metrics: the run's :func:`evaluate` (its ``peak_tau`` is used), or None to take
+            the peak from ``trajectory.tau``.
+
+    Returns:
+        one :class:`EffortExcess` per exceeding joint, in the trajectory's joint order;
+        joints whose limit is missing, zero or not finite (no limit to respect) are skipped.
+    """
+    peak = np.abs(trajectory.tau).max(axis=0) if metrics is None else np.asarray(metrics.peak_tau, dtype=float)
+    limits = dict(zip(robot.joint_names, np.asarray(robot.effort_limit, dtype=float)))
+    found = []
+    for name, value in zip(trajectory.joint_names, peak):
+        limit = limits.get(name)
+        if limit is None or not (np.isfinite(limit) and limit > 0):
+            continue
+        if value > limit:
+            found.append(EffortExcess(name, float(value), float(limit)))
+    return tuple(found)

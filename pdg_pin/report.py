@@ -18,7 +18,7 @@ from typing import Any
 
 from .exceptions import SimulationDiverged
 from .experiments import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, MethodSetup
-from .metrics import Metrics, evaluate
+from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .outputs import atomic_write, jsonable
 from .simulation import Trajectory, simulate
 from .tuning import Gains, tune
@@ -35,6 +35,10 @@ class MethodRun:
         trajectory: the run, or None if it diverged.
         metrics: the run's indexes, or None if it diverged.
         diverged: the divergence message, or None.
+        divergence_time: simulated time at which it diverged [s], or None.
+        suggested_dt: the time step the divergence suggests [s], or None.
+        effort: the joints whose peak |tau| exceeds the URDF effort limit
+            (:func:`pdg_pin.metrics.effort_limit_exceeded`); empty when none or diverged.
     """
 
     label: str
@@ -43,6 +47,9 @@ class MethodRun:
     trajectory: Trajectory | None
     metrics: Metrics | None
     diverged: str | None = None
+    divergence_time: float | None = None
+    suggested_dt: float | None = None
+    effort: tuple[EffortExcess, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -57,6 +64,9 @@ class MethodRun:
             "paper_kd": list(self.setup.paper_kd) or None,
             "diverged": self.diverged is not None,
             "divergence": self.diverged,
+            "divergence_time": self.divergence_time,
+            "suggested_dt": self.suggested_dt,
+            "effort_limit_exceeded": None if self.metrics is None else [e.joint for e in self.effort],
             "q_final": None if self.trajectory is None else self.trajectory.x[-1].tolist(),
             "metrics": None if self.metrics is None else self.metrics.to_dict(),
         }
@@ -81,7 +91,7 @@ def run_methods(
     *,
     bounds,
     qd: Sequence[float],
-    q0: Sequence[float],
+    q0: Sequence[float] | None,
     duration: float,
     dt: float,
     scheme: str,
@@ -90,6 +100,7 @@ def run_methods(
 ) -> list[MethodRun]:
     """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics).
 
+    ``q0`` None starts every run at zeros (as :func:`pdg_pin.simulation.simulate`).
     ``tune_options`` (e.g. the CLI's) override the setup's own options of the same name.
     """
     runs = []
@@ -97,9 +108,13 @@ def run_methods(
         gains = tune(robot, setup.method, bounds=bounds, **{**setup.tune_options(), **dict(tune_options or {})})
         try:
             traj = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, progress=progress)
-            runs.append(MethodRun(f"Method {setup.method}", setup, gains, traj, evaluate(traj)))
         except SimulationDiverged as exc:
-            runs.append(MethodRun(f"Method {setup.method}", setup, gains, None, None, str(exc)))
+            runs.append(MethodRun(f"Method {setup.method}", setup, gains, None, None, str(exc),
+                                  divergence_time=exc.time, suggested_dt=exc.suggested_dt))
+            continue
+        metrics = evaluate(traj)
+        runs.append(MethodRun(f"Method {setup.method}", setup, gains, traj, metrics,
+                              effort=effort_limit_exceeded(robot, traj, metrics)))
     return runs
 
 

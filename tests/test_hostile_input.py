@@ -322,7 +322,7 @@ def test_absurd_sample_counts_fail_fast(argv, fragments, capsys):
         (["tune", "planar2", "--method", "4", "--alpha", "nan"], ("alpha", "finite")),
         (["tune", "planar2", "--method", "4", "--alpha", "-1"], ("alpha must be > 0",)),
         (["tune", "planar2", "--method", "9"], ("invalid choice",)),
-        (["tune", "planar2", "--method", "3", "--min-bandwidth", "-1"], ("min_bandwidth",)),
+        (["tune", "planar2", "--method", "3", "--min-bandwidth", "-1"], ("--min-bandwidth", ">= 0")),
         (["tune", "planar2", "--method", "3", "--min-bandwidth", "1e200"], ("kp overflows", "joint1")),
         (["tune", "planar2", "--method", "4", "--alpha", "1e308"], ("kp overflows on joint(s) joint1",)),
         (["tune", "planar2", "--method", "2", "--kd", "1e200", "1"], ("kp overflows on joint(s) joint1",)),

@@ -9,7 +9,7 @@ import stat
 import pytest
 
 from pdg_pin import InputError
-from pdg_pin.outputs import atomic_path, atomic_write, output_dir
+from pdg_pin.outputs import atomic_path, atomic_write, check_output_dir, check_output_file, output_dir, staged_outputs
 
 
 class Boom(RuntimeError):
@@ -117,3 +117,83 @@ def test_output_dir_that_is_a_file_is_refused(tmp_path):
     (tmp_path / "out").write_text("x")
     with pytest.raises(InputError, match="is a file"):
         output_dir(tmp_path / "out", force=True)
+
+
+# ----------------------------------------------------------------------------- checks before computing
+
+
+def test_check_output_file_creates_nothing(tmp_path):
+    assert check_output_file(tmp_path / "a" / "b" / "fig.png", what="--plot") == tmp_path / "a" / "b" / "fig.png"
+    assert _entries(tmp_path) == []  # neither the parents nor a probe file
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [("dir.html", "is a directory"), ("x.png", "must end in .html, .htm"), ("file/x.html", "is a file")],
+)
+def test_check_output_file_refusals(tmp_path, name, message):
+    (tmp_path / "dir.html").mkdir()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match=message):
+        check_output_file(tmp_path / name, what="--html", suffixes=(".html", ".htm"))
+    assert _entries(tmp_path) == ["dir.html", "file"]
+
+
+def test_check_output_file_unwritable_place():
+    # /proc refuses new files even to root (os.access would say yes to root)
+    with pytest.raises(InputError, match="cannot write --html"):
+        check_output_file("/proc/x.html", what="--html")
+
+
+def test_check_output_dir_creates_nothing(tmp_path):
+    check_output_dir(tmp_path / "new" / "out")
+    assert _entries(tmp_path) == []
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "mine").write_text("x")
+    with pytest.raises(InputError, match="not empty"):
+        check_output_dir(tmp_path / "full")
+    check_output_dir(tmp_path / "full", force=True)
+    assert _entries(tmp_path / "full") == ["mine"]
+
+
+# ----------------------------------------------------------------------------- all or none
+
+
+def test_staged_outputs_all_appear_together(tmp_path):
+    with staged_outputs() as stage:
+        stage.file(tmp_path / "sub" / "a.png").write_bytes(b"a")
+        report = stage.directory(tmp_path / "report")
+        (report / "r.json").write_text("{}")
+        assert not (tmp_path / "sub").exists() and not (tmp_path / "report").exists()  # nothing in place yet
+    assert (tmp_path / "sub" / "a.png").read_bytes() == b"a"
+    assert _entries(tmp_path / "report") == ["r.json"]
+    assert _entries(tmp_path) == ["report", "sub"]  # no temporary left
+
+
+def test_staged_outputs_keep_the_suffix(tmp_path):
+    with staged_outputs() as stage:
+        tmp = stage.file(tmp_path / "fig.svg")
+        assert tmp.suffix == ".svg"  # writers choose the format by it
+        tmp.write_text("<svg/>")
+
+
+def test_staged_outputs_none_on_failure(tmp_path):
+    (tmp_path / "old.png").write_bytes(b"old")
+    with pytest.raises(Boom):
+        with staged_outputs() as stage:
+            stage.file(tmp_path / "old.png").write_bytes(b"new")
+            stage.file(tmp_path / "deep" / "b.html").write_text("b")
+            (stage.directory(tmp_path / "out") / "r.json").write_text("{}")
+            raise Boom
+    assert _entries(tmp_path) == ["old.png"] and (tmp_path / "old.png").read_bytes() == b"old"
+
+
+def test_staged_directory_into_an_existing_one_keeps_other_files(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep")
+    (out / "report.json").write_text("old")
+    with staged_outputs() as stage:
+        (stage.directory(out) / "report.json").write_text("new")
+    assert _entries(out) == ["mine.txt", "report.json"]
+    assert (out / "report.json").read_text() == "new" and (out / "mine.txt").read_text() == "keep"
