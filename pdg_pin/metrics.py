@@ -23,7 +23,6 @@ rules do not look at them, so a tuned run can ask for more torque than the motor
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
