@@ -298,6 +298,18 @@ def _check_gains(args: argparse.Namespace, robot) -> None:
             positive_vector(robot, values, flag)
 
 
+def _check_request(args: argparse.Namespace, robot, options: dict[str, Any]) -> None:
+    """The whole tuning request of ``pdg tune/simulate`` (the method's gains given or
+    missing, --kp/--kd values, Method 4's options), before the bounds are computed."""
+    from .tuning import check_tuning
+
+    _check_gains(args, robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # tune itself warns, once
+        check_tuning(robot, args.method, kp=args.kp, kd=args.kd, eq45=args.eq45,
+                     **{k: v for k, v in options.items() if k != "per_joint"})
+
+
 def _check_targets(args: argparse.Namespace, robot) -> tuple[list[float], list[float] | None]:
     """--qd and --q0 (length, finite, magnitude) before the bounds are computed.
 
@@ -405,7 +417,7 @@ def _cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     options = _tuning_options(args)
     robot = _load(args)
     _check_gravity(args, robot)
-    _check_gains(args, robot)
+    _check_request(args, robot, options)
     bounds = _bounds(args, robot)
     gains = tune(robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, eq45=args.eq45, **options)
     if not args.json:
@@ -439,7 +451,7 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     robot = _load(args)
     _check_gravity(args, robot)
     qd, q0 = _check_targets(args, robot)
-    _check_gains(args, robot)
+    _check_request(args, robot, options)
     bounds = _bounds(args, robot)
     gains = tune(robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, eq45=args.eq45, **options)
     result: dict[str, Any] = {

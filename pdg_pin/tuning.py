@@ -243,26 +243,9 @@ def tune(
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
             alpha <= 0, a negative bandwidth or damping.
     """
-    if isinstance(method, (bool, np.bool_)) or method not in _RULES:  # True == 1 is not a method
-        raise InputError(f"unknown method {method!r}; choose 1, 2, 3 or 4 (Table 2)")
-    rule = _RULES[method]
-    given = _given_gain(robot, method, rule, kp, kd)
-    alpha = finite_number(alpha, "alpha")
-    min_bandwidth = finite_number(min_bandwidth, "min_bandwidth")
-    floor_damping = finite_number(floor_damping, "floor_damping")
-    if alpha <= 0:
-        raise InputError(f"alpha must be > 0 (Method 4 asks for alpha > 1), got {alpha}")
-    if min_bandwidth < 0:
-        raise InputError(f"min_bandwidth must be >= 0 rad/s (0 disables the floor), got {min_bandwidth:g}")
-    if floor_damping <= 0:
-        raise InputError(f"floor_damping must be > 0 (a damping ratio, 1 = critical), got {floor_damping:g}")
-    if method == 4 and alpha <= 1:
-        warnings.warn(
-            PdgWarning(f"alpha = {alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
-            stacklevel=2,
-        )
-    if eq45 and method != 1:
-        raise TuningError(f"eq45 applies to Method 1 only, not Method {method}")
+    rule, given, alpha, min_bandwidth, floor_damping = _checked_request(
+        robot, method, kp=kp, kd=kd, alpha=alpha, eq45=eq45, min_bandwidth=min_bandwidth, floor_damping=floor_damping
+    )
     b = bounds if bounds is not None else compute_bounds(robot)
     joints = tuple(robot.actuated_joints)
     if tuple(b.joint_names) != joints:
@@ -302,6 +285,52 @@ def tune(
         alpha=float(alpha) if method == 4 else None,
         floored=floored,
     )
+
+
+def check_tuning(
+    robot,
+    method: int,
+    *,
+    kp: Sequence[float] | None = None,
+    kd: Sequence[float] | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    eq45: bool = False,
+    min_bandwidth: float = DEFAULT_MIN_BANDWIDTH,
+    floor_damping: float = DEFAULT_FLOOR_DAMPING,
+) -> None:
+    """Raise what :func:`tune` would raise about its arguments, without computing bounds
+    (a command line checks its whole request before the seconds the bounds take).
+
+    Raises:
+        TuningError, InputError: as :func:`tune`.
+    """
+    _checked_request(robot, method, kp=kp, kd=kd, alpha=alpha, eq45=eq45, min_bandwidth=min_bandwidth,
+                     floor_damping=floor_damping)
+
+
+def _checked_request(robot, method, *, kp, kd, alpha, eq45, min_bandwidth, floor_damping):
+    """tune's arguments checked: (rule, given gain, alpha, min_bandwidth, floor_damping)."""
+    if isinstance(method, (bool, np.bool_)) or method not in _RULES:  # True == 1 is not a method
+        raise InputError(f"unknown method {method!r}; choose 1, 2, 3 or 4 (Table 2)")
+    rule = _RULES[method]
+    given = _given_gain(robot, method, rule, kp, kd)
+    alpha = finite_number(alpha, "alpha")
+    min_bandwidth = finite_number(min_bandwidth, "min_bandwidth")
+    floor_damping = finite_number(floor_damping, "floor_damping")
+    if alpha <= 0:
+        raise InputError(f"alpha must be > 0 (Method 4 asks for alpha > 1), got {alpha}")
+    if min_bandwidth < 0:
+        raise InputError(f"min_bandwidth must be >= 0 rad/s (0 disables the floor), got {min_bandwidth:g}")
+    if floor_damping <= 0:
+        raise InputError(f"floor_damping must be > 0 (a damping ratio, 1 = critical), got {floor_damping:g}")
+    if method == 4 and alpha <= 1:
+        warnings.warn(
+            PdgWarning(f"alpha = {alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
+            stacklevel=3,  # the caller of tune / check_tuning
+        )
+    if eq45 and method != 1:
+        raise TuningError(f"eq45 applies to Method 1 only, not Method {method}")
+    return rule, given, alpha, min_bandwidth, floor_damping
 
 
 def _given_gain(robot, method: int, rule: _Rule, kp, kd) -> NDArray | None:

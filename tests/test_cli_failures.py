@@ -244,6 +244,9 @@ def test_no_effort_warning_within_the_limits(capsys, tmp_path):
         (["simulate", "ur5", "--method", "4", "--qd", "1e9", "1", "1", "1", "1", "1"], "absurdly large"),
         (["simulate", "ur5", "--method", "1", "--kp", "1", "--qd", "1", "1", "1", "1", "1", "1"], "--kp has 1"),
         (["tune", "ur5", "--method", "2", "--kd", "1", "0", "1", "1", "1", "1"], "--kd must be positive"),
+        (["tune", "fourbar", "--method", "1"], "Method 1 needs kp"),
+        (["simulate", "fourbar", "--method", "3", "--kp", "1", "1", "--qd", "0.5", "0.5"], "derives kp itself"),
+        (["tune", "ur5", "--method", "4", "--eq45"], "eq45 applies to Method 1 only"),
     ],
 )
 def test_bad_targets_fail_before_the_bounds(capsys, no_bounds, argv, fragment):
