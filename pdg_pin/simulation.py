@@ -540,8 +540,9 @@ class _TreeSemiImplicit:
         """Vector-space configuration (q (+) w = q + w exactly) and G cancelling.
 
         Row k of ``history`` is z_k = [q_k, w_k, 1]: the law is one matrix product
-        ``tau = gain @ z_k`` and the step writes z_{k+1} in place through views made
-        once, so a step is four calls (law, ABA, two additions) and no copy.
+        ``tau = gain @ z_k`` and the step writes z_{k+1} in place through views of its
+        row (each made once, then carried to the next step), so a step is four calls
+        (law, ABA, two additions) and no copy.
         """
         c, dt, n = self._c, self._dt, self._c.model.nv
         gain = np.zeros((n, 2 * n + 1))
@@ -551,17 +552,19 @@ class _TreeSemiImplicit:
         total = q_out.shape[0]
         history = np.empty((total + 1, 2 * n + 1))
         history[0, :n], history[0, n : 2 * n], history[:, 2 * n] = q, v * dt, 1.0
-        qs = [row[:n] for row in history]
-        ws = [row[n : 2 * n] for row in history]
+        qs, ws = history[:, :n], history[:, n : 2 * n]
         tau = np.empty(n)
         dot, add, aba, model, data = np.dot, np.add, pin.aba, self._model, self._data
+        z, q_k, w_k = history[0], qs[0], ws[0]
         done = 0
         while done < total:
             chunk = min(CHECK_EVERY, total - done)
-            for k in range(done, done + chunk):
-                dot(gain, history[k], out=tau)
-                add(ws[k], aba(model, data, qs[k], ws[k], tau), out=ws[k + 1])
-                add(qs[k], ws[k + 1], out=qs[k + 1])
+            for k in range(done + 1, done + chunk + 1):
+                z_next, q_next, w_next = history[k], qs[k], ws[k]
+                dot(gain, z, out=tau)
+                add(w_k, aba(model, data, q_k, w_k, tau), out=w_next)
+                add(q_k, w_next, out=q_next)
+                z, q_k, w_k = z_next, q_next, w_next
             q_out[done : done + chunk] = history[done + 1 : done + chunk + 1, :n]
             np.divide(history[done + 1 : done + chunk + 1, n : 2 * n], dt, out=v_out[done : done + chunk])
             done += chunk
