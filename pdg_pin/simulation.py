@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -88,6 +89,12 @@ _DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
 _DT_SAFETY = 0.5
 #: Threads of Pinocchio's parallel algorithms (the machine's cores, at most this many).
 _MAX_THREADS = 8
+#: simulate_batch measures both of its thread counts (see :class:`_ThreadChoice`) with
+#: probes this many steps long ...
+PROBE_STEPS = 32
+#: ... and re-measures the one it is not using every this many chunks: a probe costs
+#: ~1.5 % of the steps, and a change of the machine's load is followed within ~2000 steps.
+REPROBE_EVERY = 8
 #: Most threads a caller may ask of simulate_batch (each holds a model and data copy).
 _MAX_POOL = 256
 
@@ -413,13 +420,18 @@ def simulate_batch(
         rows = slice(start, start + len(idx))
         steppers.append((rows, _BatchStepper(model, kp[idx], kd[idx[0]], qd_conf[idx], dt, threads)))
         start += len(idx)
+    choice = _ThreadChoice(threads)
     done = 0
     with np.errstate(over="ignore", invalid="ignore"):
         while done < steps:
-            chunk = min(CHECK_EVERY, steps - done)
+            n_threads, longest = choice.next()
+            chunk = min(longest, steps - done)
+            start = time.perf_counter()
             for k in range(done, done + chunk):
                 for rows, stepper in steppers:
-                    stepper.step(q_traj[k, rows], w_traj[k, rows], q_traj[k + 1, rows], w_traj[k + 1, rows])
+                    stepper.step(q_traj[k, rows], w_traj[k, rows], q_traj[k + 1, rows], w_traj[k + 1, rows],
+                                 n_threads)
+            choice.record(n_threads, chunk, time.perf_counter() - start)
             first, done = done + 1, done + chunk
             bad = _first_bad_row(q_traj[first : done + 1].reshape(chunk * batch, -1),
                                  w_traj[first : done + 1].reshape(chunk * batch, -1), dt)
@@ -624,14 +636,14 @@ class _BatchStepper:
         self._plant = model
         self._model = stepping_model(model, dt, kd, gravity=False)
         self._pool = pin.ModelPool(self._model, threads)
-        self._threads = threads
         # Gains as full (B, nv) blocks: a same-shape product is ~2x faster than a broadcast one.
         self._kp, self._kd_dt, self._qd = kp, np.tile(kd / dt, (len(kp), 1)), qd
         self._vector = _is_vector_space(model)
         self._error, self._tau, self._tmp, self._dw = (np.empty((len(kp), model.nv)) for _ in range(4))
 
-    def step(self, q: NDArray, w: NDArray, q_next: NDArray, w_next: NDArray) -> None:
-        """Write the states after one step from (q, w) into (q_next, w_next)."""
+    def step(self, q: NDArray, w: NDArray, q_next: NDArray, w_next: NDArray, threads: int) -> None:
+        """Write the states after one step from (q, w) into (q_next, w_next), with
+        ``threads`` (<= the pool's) threads."""
         e, tau, tmp, dw = self._error, self._tau, self._tmp, self._dw
         if self._vector:
             np.subtract(self._qd, q, out=e)
@@ -640,12 +652,47 @@ class _BatchStepper:
         np.multiply(self._kp, e, out=tau)
         np.multiply(self._kd_dt, w, out=tmp)
         np.subtract(tau, tmp, out=tau)
-        pin.abaInParallel(self._threads, self._pool, q.T, w.T, tau.T, dw.T)
+        pin.abaInParallel(threads, self._pool, q.T, w.T, tau.T, dw.T)
         np.add(w, dw, out=w_next)
         if self._vector:
             np.add(q, w_next, out=q_next)
         else:
             q_next[:] = [pin.integrate(self._plant, qb, wb) for qb, wb in zip(q, w_next)]
+
+
+class _ThreadChoice:
+    """The faster of ``threads`` threads and one thread for simulate_batch's steps, from
+    the measured wall time per step of each.
+
+    Pinocchio's ``abaInParallel`` ends every call (one step of the batch) with a barrier
+    of its threads. On an idle 2-core machine 2 threads step a 64-rollout ur5 batch 1.8x
+    faster than one; when other jobs hold a core, the barrier waits for the descheduled
+    thread each step and 2 threads were measured 2x *slower* than one (1.2-1.6 s against
+    0.6 s for 64 x 3000 steps, same machine, minutes apart). Each count is probed for
+    :data:`PROBE_STEPS` steps, the faster one runs, and the other is probed again every
+    :data:`REPROBE_EVERY` chunks. The results do not depend on the choice: every rollout's
+    ABA is the same arithmetic on any thread.
+    """
+
+    def __init__(self, threads: int) -> None:
+        self.candidates = (threads, 1) if threads > 1 else (1,)
+        self.per_step: dict[int, float] = {}
+        self._chunks = 0
+
+    def next(self) -> tuple[int, int]:
+        """(threads, most steps) of the next chunk."""
+        for c in self.candidates:
+            if c not in self.per_step:
+                return c, PROBE_STEPS
+        best = min(self.candidates, key=self.per_step.__getitem__)
+        self._chunks += 1
+        if len(self.candidates) > 1 and self._chunks % REPROBE_EVERY == 0:
+            return next(c for c in self.candidates if c != best), PROBE_STEPS
+        return best, CHECK_EVERY
+
+    def record(self, threads: int, steps: int, seconds: float) -> None:
+        """The wall time of a chunk of ``steps`` steps run with ``threads`` threads."""
+        self.per_step[threads] = seconds / steps
 
 
 @dataclass(frozen=True, eq=False)

@@ -301,3 +301,32 @@ def test_a_legal_far_target_is_not_taken_for_divergence():
         (batch,) = simulate_batch(robot, gains, qd=[2e4, 0.0], q0=[2e4 - 0.5, 0.0], duration=1.0)
     for traj in (single, batch):
         assert abs(traj.x[-1, 0] - 2e4) < 0.1  # from 0.5 away: it converges, it does not "diverge"
+
+
+def test_thread_choice_runs_the_faster_count_and_reprobes_the_other():
+    """simulate_batch's choice between N threads and 1, driven by made-up timings."""
+    from pdg_pin.simulation import CHECK_EVERY, PROBE_STEPS, REPROBE_EVERY, _ThreadChoice
+
+    choice = _ThreadChoice(2)
+    assert choice.next() == (2, PROBE_STEPS)  # both counts are measured first
+    choice.record(2, PROBE_STEPS, 2.0 * PROBE_STEPS)  # 2 s per step: a loaded machine
+    assert choice.next() == (1, PROBE_STEPS)
+    choice.record(1, PROBE_STEPS, 1.0 * PROBE_STEPS)
+    runs = [choice.next() for _ in range(REPROBE_EVERY)]
+    assert runs[:-1] == [(1, CHECK_EVERY)] * (REPROBE_EVERY - 1) and runs[-1] == (2, PROBE_STEPS)
+    choice.record(2, PROBE_STEPS, 0.5 * PROBE_STEPS)  # the load went away
+    assert choice.next() == (2, CHECK_EVERY)
+    single = _ThreadChoice(1)
+    assert {single.next() for _ in range(3 * REPROBE_EVERY)} <= {(1, PROBE_STEPS), (1, CHECK_EVERY)}
+
+
+def test_batch_results_do_not_depend_on_the_thread_count():
+    robot, bounds = _robot("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
+        gains = tune(robot, 4, bounds=bounds)
+    starts = np.random.default_rng(5).uniform(-1, 1, (8, robot.n))
+    one, two = (simulate_batch(robot, gains, qd=np.zeros(robot.n), q0=starts, duration=1.0, num_threads=t)
+                for t in (1, 2))
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a.q, b.q)
