@@ -734,8 +734,11 @@ def _gravity_model(value: Any, model: pin.Model) -> pin.Model | None:
 
 
 def _coordinates(robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Joint coordinates x (N, n) of configurations q (N, nq); ``q`` itself when they are
+    equal (no continuous joint, neutral 0: Trajectory keeps read-only views, so sharing
+    is safe and saves a copy of the run)."""
     if _is_vector_space(robot.model):
-        return q - robot.neutral
+        return q if not np.any(robot.neutral) else q - robot.neutral
     return np.array([robot.coordinates(qk) for qk in q])
 
 
