@@ -90,10 +90,11 @@ _DT_SAFETY = 0.5
 #: Threads of Pinocchio's parallel algorithms (the machine's cores, at most this many).
 _MAX_THREADS = 8
 #: simulate_batch measures both of its thread counts (see :class:`_ThreadChoice`) with
-#: probes this many steps long ...
-PROBE_STEPS = 32
-#: ... and re-measures the one it is not using every this many chunks: a probe costs
-#: ~1.5 % of the steps, and a change of the machine's load is followed within ~2000 steps.
+#: probes this many steps long (6-15 ms of a 64-rollout ur5 batch: longer than the
+#: scheduler's time slice, so one preemption does not decide) ...
+PROBE_STEPS = 64
+#: ... and re-measures the one it is not using every this many chunks: probes are ~3 %
+#: of the steps, and a change of the machine's load is followed within ~2000 steps.
 REPROBE_EVERY = 8
 #: Most threads a caller may ask of simulate_batch (each holds a model and data copy).
 _MAX_POOL = 256
@@ -426,12 +427,12 @@ def simulate_batch(
         while done < steps:
             n_threads, longest = choice.next()
             chunk = min(longest, steps - done)
-            start = time.perf_counter()
+            began = time.perf_counter()
             for k in range(done, done + chunk):
                 for rows, stepper in steppers:
                     stepper.step(q_traj[k, rows], w_traj[k, rows], q_traj[k + 1, rows], w_traj[k + 1, rows],
                                  n_threads)
-            choice.record(n_threads, chunk, time.perf_counter() - start)
+            choice.record(n_threads, chunk, time.perf_counter() - began)
             first, done = done + 1, done + chunk
             bad = _first_bad_row(q_traj[first : done + 1].reshape(chunk * batch, -1),
                                  w_traj[first : done + 1].reshape(chunk * batch, -1), dt)
@@ -665,22 +666,26 @@ class _ThreadChoice:
     the measured wall time per step of each.
 
     Pinocchio's ``abaInParallel`` ends every call (one step of the batch) with a barrier
-    of its threads. On an idle 2-core machine 2 threads step a 64-rollout ur5 batch 1.8x
-    faster than one; when other jobs hold a core, the barrier waits for the descheduled
-    thread each step and 2 threads were measured 2x *slower* than one (1.2-1.6 s against
-    0.6 s for 64 x 3000 steps, same machine, minutes apart). Each count is probed for
-    :data:`PROBE_STEPS` steps, the faster one runs, and the other is probed again every
-    :data:`REPROBE_EVERY` chunks. The results do not depend on the choice: every rollout's
-    ABA is the same arithmetic on any thread.
+    of its threads. On a quiet 2-core machine 2 threads stepped a 64-rollout ur5 batch
+    1.3-1.5x faster than one; when other jobs hold a core, the barrier waits for the
+    descheduled thread every step and 2 threads were slower than one
+    (benchmarks/batch_threads.py prints both, and this choice, side by side). After an
+    untimed first chunk (thread start, first touch of the trajectory's memory), each
+    count is probed for :data:`PROBE_STEPS` steps, the faster one runs, and the other is
+    probed again every :data:`REPROBE_EVERY` chunks. The results do not depend on the
+    choice: every rollout's ABA is the same arithmetic on any thread.
     """
 
     def __init__(self, threads: int) -> None:
         self.candidates = (threads, 1) if threads > 1 else (1,)
         self.per_step: dict[int, float] = {}
         self._chunks = 0
+        self._warm = False
 
     def next(self) -> tuple[int, int]:
         """(threads, most steps) of the next chunk."""
+        if not self._warm:  # the first chunk starts the threads and touches fresh memory: not timed
+            return self.candidates[0], PROBE_STEPS
         for c in self.candidates:
             if c not in self.per_step:
                 return c, PROBE_STEPS
@@ -692,6 +697,9 @@ class _ThreadChoice:
 
     def record(self, threads: int, steps: int, seconds: float) -> None:
         """The wall time of a chunk of ``steps`` steps run with ``threads`` threads."""
+        if not self._warm:
+            self._warm = True
+            return
         self.per_step[threads] = seconds / steps
 
 

@@ -308,6 +308,8 @@ def test_thread_choice_runs_the_faster_count_and_reprobes_the_other():
     from pdg_pin.simulation import CHECK_EVERY, PROBE_STEPS, REPROBE_EVERY, _ThreadChoice
 
     choice = _ThreadChoice(2)
+    assert choice.next() == (2, PROBE_STEPS)  # a warm-up chunk, not counted
+    choice.record(2, PROBE_STEPS, 100.0 * PROBE_STEPS)
     assert choice.next() == (2, PROBE_STEPS)  # both counts are measured first
     choice.record(2, PROBE_STEPS, 2.0 * PROBE_STEPS)  # 2 s per step: a loaded machine
     assert choice.next() == (1, PROBE_STEPS)
