@@ -14,16 +14,15 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import subprocess
 import sys
 import time
-import warnings
 
 import numpy as np
 
 import pdg_pin.simulation as simulation
-from pdg_pin import PdgWarning, compute_bounds, load_robot, simulate_batch, tune
+from _common import best_of, ur5_method4
+from pdg_pin import simulate_batch
 
 BATCH = 64
 SEED = 0
@@ -69,29 +68,24 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     args = parser.parse_args()
 
-    robot = load_robot("ur5")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
-        gains = tune(robot, 4, bounds=compute_bounds(robot))
+    robot, gains = ur5_method4()
     rng = np.random.default_rng(SEED)
     qd, starts = rng.uniform(-1.0, 1.0, robot.n), rng.uniform(-1.0, 1.0, (BATCH, robot.n))
     duration = args.steps * simulation.DEFAULT_DT
 
-    def run(threads: int, fixed: bool) -> float:
-        with fixed_threads() if fixed else contextlib.nullcontext():
-            start = time.perf_counter()
-            simulate_batch(robot, gains, qd=qd, q0=starts, duration=duration, num_threads=threads,
-                           check_stability=False)
-            return time.perf_counter() - start
+    def run(threads: int, fixed: bool):
+        def once():
+            with fixed_threads() if fixed else contextlib.nullcontext():
+                simulate_batch(robot, gains, qd=qd, q0=starts, duration=duration, num_threads=threads,
+                               check_stability=False)
+        return once
 
     cases = {"1 thread": (1, True), "2 threads, fixed": (2, True), "2 threads, measured choice (default)": (2, False)}
     print(f"{BATCH} ur5 rollouts x {args.steps} steps, best of {args.repeats}")
     for condition in ("as the machine is", "one busy process beside it"):
         with busy_process() if condition.startswith("one") else contextlib.nullcontext():
-            best = dict.fromkeys(cases, math.inf)
-            for _ in range(args.repeats):
-                for name, (threads, fixed) in cases.items():
-                    best[name] = min(best[name], run(threads, fixed))
+            times, _ = best_of(args.repeats, *(run(threads, fixed) for threads, fixed in cases.values()))
+            best = dict(zip(cases, times))
         print(f"\n{condition}:")
         for name, seconds in best.items():
             print(f"  {name:38s} {seconds:6.2f} s   {best['1 thread'] / seconds:5.2f}x one thread")

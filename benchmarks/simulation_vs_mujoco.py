@@ -25,14 +25,12 @@ prints the ratios; it asserts nothing.
 from __future__ import annotations
 
 import argparse
-import math
 import re
-import time
-import warnings
 
 import numpy as np
 
-from pdg_pin import PdgWarning, compute_bounds, load_robot, simulate, simulate_batch, tune
+from _common import best_of, ur5_method4
+from pdg_pin import simulate, simulate_batch
 
 DT = 1e-3  # [s], 1 kHz
 DURATION = 10.0  # [s]
@@ -92,18 +90,6 @@ def mujoco_loop(model, data, kp, kd, qd, q0, *, record_torque=True):
     return q_rec, v_rec, tau_rec
 
 
-def best_of(repeats, *functions):
-    """Best wall time [s] of each function over interleaved repeats, and their last results."""
-    best = [math.inf] * len(functions)
-    results = [None] * len(functions)
-    for _ in range(repeats):
-        for i, f in enumerate(functions):
-            start = time.perf_counter()
-            results[i] = f()
-            best[i] = min(best[i], time.perf_counter() - start)
-    return best, results
-
-
 def main() -> None:
     import mujoco
     from mujoco import rollout
@@ -114,10 +100,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
 
-    robot = load_robot("ur5")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
-        gains = tune(robot, 4, bounds=compute_bounds(robot))
+    robot, gains = ur5_method4()
     rng = np.random.default_rng(SEED)
     qd = rng.uniform(-1.0, 1.0, robot.n)
     q0 = np.zeros(robot.n)
@@ -184,7 +167,7 @@ def main() -> None:
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
-    print(f"  pdg_pin.simulate_batch + all 64 .tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
+    print(f"  pdg_pin.simulate_batch + all {args.batch:<3d}.tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
           f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)")
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
 
