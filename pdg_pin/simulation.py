@@ -130,11 +130,13 @@ class Trajectory:
         q: Pinocchio configurations, shape (N, nq).
         qdot: joint velocities [rad/s or m/s], shape (N, nv).
         tau: applied torque [N m or N], shape (N, nv): the PD+G law including the
-            controller's gravity compensation, evaluated at each recorded state. The
-            simulators compute it on the first read of ``tau`` (one gravity evaluation
-            per sample, 20-45 % of a batch's time), so a sweep that reads only states
-            does not pay for it; the constructor takes an array or a zero-argument
-            callable returning one.
+            controller's gravity compensation, evaluated at each recorded state
+            (q_k, qdot_k), i.e. what a controller sampling every dt outputs. (The
+            semi-implicit step takes the damping at qdot_{k+1}; the O(dt) difference is
+            inside the accuracy measured against DOP853.) The simulators compute it on
+            the first read of ``tau`` (one gravity evaluation per sample, 20-45 % of a
+            batch's time), so a sweep that reads only states does not pay for it; the
+            constructor takes an array or a zero-argument callable returning one.
         x: joint coordinates of ``q`` [rad or m], shape (N, n) (equal to ``q`` without
             continuous joints).
         qd: the set point, joint coordinates, shape (n,).
