@@ -216,6 +216,18 @@ def _configurations(robot, t: Any, q: Any) -> tuple[NDArray[np.float64], NDArray
     )
 
 
+def _rest_configuration(robot) -> NDArray[np.float64]:
+    """What a view shows before anything is played: the neutral configuration, or for a
+    closed chain the mechanism assembled at zero actuated coordinates (its neutral
+    configuration violates the closure) when it assembles there."""
+    if not getattr(robot, "closures", ()):
+        return robot.neutral
+    try:
+        return robot.closed_chain.assemble(np.zeros(len(robot.actuated_joints)))
+    except ModelError:  # no assembly at zero: show the tree as it is
+        return robot.neutral
+
+
 def _target_configuration(robot, qd: Any) -> NDArray[np.float64]:
     """Pinocchio configuration of a target posture given as joint coordinates (n,) --
     for a closed chain, as its actuated coordinates, the passive joints assembled."""
@@ -738,8 +750,9 @@ class LiveView:
                 )
                 _draw_target(self.viewer, robot, self._geometry, qd, float(np.linalg.norm(position - target)))
             self.viz = _load_robot_nodes(self.viewer, robot, self._geometry, root="pinocchio")
-            self.viz.display(robot.neutral)
-            self._frame([robot.neutral])
+            rest = _rest_configuration(robot)
+            self.viz.display(rest)
+            self._frame([rest])
         except BaseException:
             self.close()
             raise

@@ -317,3 +317,17 @@ def test_closed_chain_ghost_sits_where_the_motion_ends():
     assert ghost and set(ghost) == set(last)
     for name in ghost:
         np.testing.assert_allclose(ghost[name], last[name], atol=1e-9)
+
+
+def test_views_start_from_an_assembled_closed_chain(planar2):
+    """Before anything plays, a view shows the four-bar assembled (its neutral tree
+    configuration breaks the loop), and an open chain at its neutral configuration."""
+    from pdg_pin.visualization import _rest_configuration
+
+    robot = load_robot("fourbar")
+    assert robot.closed_chain.closure_error(robot.neutral) > 1e-2
+    rest = _rest_configuration(robot)
+    assert robot.closed_chain.closure_error(rest) < 1e-12
+    np.testing.assert_allclose(robot.coordinates(rest)[[robot.joint_names.index(j) for j in robot.actuated_joints]],
+                               0.0, atol=1e-12)
+    np.testing.assert_array_equal(_rest_configuration(planar2), planar2.neutral)
