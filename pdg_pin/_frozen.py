@@ -26,10 +26,23 @@ def readonly(value: Any) -> Any:
 
 
 def freeze_arrays(result: Any) -> None:
-    """Replace every ndarray field of a frozen dataclass instance by a read-only view
-    (call from ``__post_init__``). Fields stored as something else (e.g. a callable
-    computing the value on first read) are left alone."""
+    """Replace every ndarray field of a frozen dataclass instance by a read-only view.
+    Fields stored as something else (e.g. a callable computing the value on first read)
+    are left alone."""
     for f in dataclasses.fields(result):
         value = result.__dict__.get(f.name)
         if isinstance(value, np.ndarray):
             object.__setattr__(result, f.name, readonly(value))
+
+
+class ReadOnlyArrays:
+    """Base of the frozen result dataclasses: their array fields are read-only views when
+    constructed, and again after unpickling or ``copy.deepcopy`` (which rebuild the
+    instance from its state without calling ``__init__``)."""
+
+    def __post_init__(self) -> None:
+        freeze_arrays(self)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        freeze_arrays(self)

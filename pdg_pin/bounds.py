@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._frozen import freeze_arrays
+from ._frozen import ReadOnlyArrays
 from .dynamics import Dynamics
 from .exceptions import InputError, ModelError
 from .validation import count
@@ -64,7 +64,7 @@ _LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-13, "gtol": 1e-11}
 
 
 @dataclass(frozen=True, eq=False)
-class DynamicsBounds:
+class DynamicsBounds(ReadOnlyArrays):
     """The paper's bounds of one robot (see the module docstring for definitions).
 
     Attributes:
@@ -98,9 +98,6 @@ class DynamicsBounds:
     samples: int
     seed: int
     refined: bool
-
-    def __post_init__(self) -> None:
-        freeze_arrays(self)
 
     @property
     def n(self) -> int:

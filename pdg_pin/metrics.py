@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._frozen import freeze_arrays
+from ._frozen import ReadOnlyArrays
 from .simulation import Trajectory
 
 #: Width of the settling band, relative to the step (the usual 2 % criterion).
@@ -40,7 +40,7 @@ ZERO_STEP = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
-class Metrics:
+class Metrics(ReadOnlyArrays):
     """The indexes of one run (definitions in the module docstring).
 
     Attributes:
@@ -60,9 +60,6 @@ class Metrics:
     settling_time: tuple[float | None, ...]
     peak_tau: NDArray[np.float64]
     final_error: float
-
-    def __post_init__(self) -> None:
-        freeze_arrays(self)
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -209,7 +209,7 @@ class Staging:
         """A temporary directory whose entries become ``target``'s (new, or existing and
         checked by :func:`check_output_dir`)."""
         target = Path(target)
-        where = _nearest_existing(target.parent if not target.is_dir() else target)
+        where = _nearest_existing(target.parent)  # beside the target, never inside it
         try:
             name = tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=where)
         except OSError as exc:
@@ -218,7 +218,34 @@ class Staging:
         return Path(name)
 
     def commit(self) -> None:
-        """Rename every temporary onto its target (targets replaced, parents created)."""
+        """Rename every temporary onto its target (targets replaced, parents created).
+
+        Raises:
+            InputError: a target that cannot be replaced (checked for all of them before
+                anything is renamed: a directory where a file goes, or the reverse), or a
+                rename the system refuses.
+        """
+        self._check_targets()
+        try:
+            self._rename_all()
+        except OSError as exc:
+            raise InputError(f"cannot put the output in place: {exc.strerror} ({exc.filename})") from None
+        self._files.clear()
+        self._dirs.clear()
+
+    def _check_targets(self) -> None:
+        pairs = [(tmp, target) for tmp, target in self._files]
+        for tmp, target in self._dirs:
+            if target.exists() and not target.is_dir():
+                raise InputError(f"output directory '{target}' is a file; choose another --out")
+            if target.is_dir():
+                pairs += [(entry, target / entry.name) for entry in tmp.iterdir()]
+        for source, destination in pairs:
+            if destination.is_dir() != source.is_dir() and destination.exists():
+                kind = "a directory" if destination.is_dir() else "a file"
+                raise InputError(f"cannot write '{destination}': {kind} of that name is in the way; move it")
+
+    def _rename_all(self) -> None:
         for tmp, target in self._dirs:
             if target.is_dir():
                 for entry in sorted(tmp.iterdir()):
@@ -232,8 +259,6 @@ class Staging:
             _make_parent(target)
             os.chmod(tmp, _DEFAULT_FILE_MODE & ~_umask())
             os.replace(tmp, target)
-        self._files.clear()
-        self._dirs.clear()
 
     def discard(self) -> None:
         """Remove every temporary; the targets stay as they were."""

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ._frozen import freeze_arrays
+from ._frozen import ReadOnlyArrays
 from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
 from .dynamics import TreeDynamics
 from .exceptions import InputError, ModelError, PdgWarning
@@ -50,7 +50,7 @@ _FULL_TURN_SLACK = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
-class Robot:
+class Robot(ReadOnlyArrays):
     """A fixed-base robot loaded into Pinocchio, with what tuning needs to know.
 
     Attributes:
@@ -87,9 +87,6 @@ class Robot:
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
     actuated: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        freeze_arrays(self)
 
     @property
     def is_closed_chain(self) -> bool:

@@ -60,7 +60,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ._frozen import freeze_arrays, readonly
+from ._frozen import ReadOnlyArrays, readonly
 from .dynamics import mass_matrix
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .validation import MAX_COORDINATE, count, gain_vectors, joint_target, time_grid
@@ -100,10 +100,33 @@ REPROBE_EVERY = 8
 _MAX_POOL = 256
 
 
+#: Trajectory's pickled state says so instead of storing ``x`` when it is ``q``'s array.
+_X_IS_Q = "same array as q"
+
+
+def _owned_readonly(array: NDArray) -> NDArray[np.float64]:
+    """A C-contiguous copy of ``array`` that cannot be made writable again (it owns its
+    memory and is marked read-only), for the simulators' own results."""
+    owned = np.array(array, order="C")
+    owned.flags.writeable = False
+    return owned
+
+
+def _same_memory(a: NDArray, b: NDArray) -> bool:
+    """True when ``a`` and ``b`` view the very same elements (same start, shape, strides)."""
+    return (a.shape == b.shape and a.strides == b.strides
+            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
+
+
 class _ComputedOnRead:
     """A dataclass field that may be given as a zero-argument callable: the callable is
     called on the first read and its result kept in place of it (the instance stays
-    frozen to its users: assigning the attribute still raises)."""
+    frozen to its users: assigning the attribute still raises).
+
+    Until then ``vars(instance)`` holds the callable. Threads reading it at once may
+    each compute it (equal values); the class itself has no such attribute (a required
+    dataclass field has no default).
+    """
 
     def __set_name__(self, owner, name: str) -> None:
         self._name = name
@@ -122,7 +145,7 @@ class _ComputedOnRead:
 
 
 @dataclass(frozen=True, eq=False)
-class Trajectory:
+class Trajectory(ReadOnlyArrays):
     """A simulated closed-loop run, sampled every ``dt`` from t = 0 to ``duration``.
 
     Attributes:
@@ -165,12 +188,18 @@ class Trajectory:
     scheme: str
     closure_error: NDArray[np.float64] | None = None
 
-    def __post_init__(self) -> None:
-        freeze_arrays(self)
-
     def __getstate__(self) -> dict[str, Any]:
-        """Pickled (and copied) with the torque trace computed."""
-        return {**self.__dict__, "tau": self.tau}
+        """Pickled (and deep-copied) with the torque trace computed, and ``x`` stored once
+        when it is ``q``'s array."""
+        state = {**self.__dict__, "tau": self.tau}
+        if _same_memory(self.x, self.q):
+            state["x"] = _X_IS_Q
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        if isinstance(state.get("x"), str) and state["x"] == _X_IS_Q:
+            state = {**state, "x": state["q"]}
+        super().__setstate__(state)
 
     @property
     def steps(self) -> int:
@@ -213,16 +242,18 @@ class Controller:
     gravity_model: pin.Model | None
 
     def torque_trajectory(
-        self, q: NDArray[np.float64], v: NDArray[np.float64], gravity: NDArray[np.float64] | None = None
+        self, q: NDArray[np.float64], v: NDArray[np.float64], gravity: NDArray[np.float64] | None = None,
+        *, threads: int | None = None,
     ) -> NDArray[np.float64]:
         """tau(t) of the law at recorded states q (N, nq), v (N, nv) -> (N, nv); ``gravity``
-        is the controller's G at those states when already computed."""
+        is the controller's G at those states when already computed, else evaluated
+        on ``threads`` threads."""
         if _is_vector_space(self.model):
             error = self.qd - q
         else:
             error = np.array([pin.difference(self.model, qk, self.qd) for qk in q])
         if gravity is None:
-            gravity = gravity_trajectory(self.gravity_model or self.model, q)
+            gravity = gravity_trajectory(self.gravity_model or self.model, q, threads)
         return self.kp * error - self.kd * v + gravity
 
 
@@ -313,6 +344,7 @@ def simulate(
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = plant.run(q_start.copy(), v_0.copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
+    q_traj.flags.writeable = v_traj.flags.writeable = False  # the results' own memory, never changed again
     snapshot = replace(controller, model=model.copy(),  # the trace is computed later, from the models as they are now
                        gravity_model=None if controller.gravity_model is None else controller.gravity_model.copy())
     return Trajectory(
@@ -366,7 +398,9 @@ def simulate_batch(
         gains: one Gains for every rollout, or a sequence of B Gains.
         qd, q0, qdot0: shape (n,) (shared) or (B, n) (one row per rollout).
         duration, dt: as in :func:`simulate`.
-        num_threads: threads of ``abaInParallel`` (default: the machine's cores).
+        num_threads: most threads of ``abaInParallel`` (default None: the machine's
+            cores, at most 8); the run measures this many against one and steps with
+            the faster (see :class:`_ThreadChoice`), and the torque traces use it.
         progress: called with the number of steps done (of the whole batch).
 
     Returns:
@@ -446,22 +480,21 @@ def simulate_batch(
                 raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
             if progress is not None:
                 progress(chunk)
-    inverse = np.argsort(order)
-    q_all = q_traj.transpose(1, 0, 2)[inverse]  # (B, N, nq), C-contiguous: rows are views
-    v_all = w_traj.transpose(1, 0, 2)[inverse]
-    v_all /= dt
-    x_all = _coordinates(robot, q_all.reshape(-1, model.nq)).reshape(batch, steps + 1, robot.n)
     t = np.arange(steps + 1) * dt
     continuous = np.array([kind == "continuous" for kind in robot.joint_types])
     plant = model.copy()  # the torque traces are computed later, from the model as it is now
-    return [
-        Trajectory(
-            t=t, q=q_all[b], qdot=v_all[b], tau=_TorqueTrace(replace(c, model=plant), q_all[b], v_all[b]),
-            x=x_all[b], qd=x_d[b], q0=x_0[b], continuous=continuous, joint_names=tuple(robot.joint_names),
-            robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
-        )
-        for b, c in enumerate(controllers)
-    ]
+    slot_of = np.argsort(order)
+    result = []
+    for b, c in enumerate(controllers):
+        # one contiguous copy per rollout: keeping one trajectory does not keep the batch
+        q_b = _owned_readonly(q_traj[:, slot_of[b]])
+        v_b = _owned_readonly(w_traj[:, slot_of[b]] / dt)
+        result.append(Trajectory(
+            t=t, q=q_b, qdot=v_b, tau=_TorqueTrace(replace(c, model=plant), q_b, v_b, threads),
+            x=_coordinates(robot, q_b), qd=x_d[b], q0=x_0[b], continuous=continuous,
+            joint_names=tuple(robot.joint_names), robot=robot.name, dt=float(dt), scheme=DEFAULT_SCHEME,
+        ))
+    return result
 
 
 def stability_numbers(model: pin.Model, kp: NDArray, kd: NDArray, q: NDArray) -> tuple[float, float]:
@@ -713,9 +746,10 @@ class _TorqueTrace:
     controller: Controller
     q: NDArray[np.float64]
     v: NDArray[np.float64]
+    threads: int | None = None  # of the gravity evaluation (None: the machine's cores)
 
     def __call__(self) -> NDArray[np.float64]:
-        return self.controller.torque_trajectory(self.q, self.v)
+        return self.controller.torque_trajectory(self.q, self.v, threads=self.threads)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -758,7 +792,7 @@ def _rows(values: Any, what: str) -> NDArray[np.float64]:
         array = np.array(values, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"{what} must be a vector (n,) or a matrix (B, n) of numbers with rows of equal length") from None
-    array = array.reshape(1, -1) if array.ndim == 1 else array
+    array = array.reshape(1, -1) if array.ndim <= 1 else array  # a scalar: one joint
     if array.ndim != 2 or array.shape[0] == 0:
         raise InputError(f"{what} has shape {array.shape}; give a vector (n,) or a matrix (B, n) with B >= 1")
     return array
@@ -846,7 +880,8 @@ def _diverged(time: float, model, c: Controller, configurations, dt: float, sche
         suggested = dt / 10  # the linearised check said dt was fine: the motion disagrees
     hint = f"use dt <= {suggested:.3g} s or lower gains" if suggested else "use a smaller dt or lower gains"
     return SimulationDiverged(
-        f"simulation diverged at t = {time:.4g} s (state not finite or |qdot| > {EXPLODING_VELOCITY:g}); {hint}",
+        f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
+        f"|q| > {EXPLODING_COORDINATE:g}); {hint}",
         time=time,
         suggested_dt=suggested,
     )

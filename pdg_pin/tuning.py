@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._frozen import freeze_arrays
+from ._frozen import ReadOnlyArrays
 from .bounds import DynamicsBounds, compute_bounds
 from .exceptions import InputError, PdgWarning, TuningError
 from .validation import finite_number, positive_vector
@@ -76,7 +76,7 @@ class Condition:
 
 
 @dataclass(frozen=True, eq=False)
-class Gains:
+class Gains(ReadOnlyArrays):
     """Diagonal PD gains and how they were obtained.
 
     Attributes:
@@ -98,9 +98,6 @@ class Gains:
     joint_names: tuple[str, ...]
     alpha: float | None = None
     floored: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        freeze_arrays(self)
 
     @classmethod
     def manual(cls, kp: Sequence[float], kd: Sequence[float], joint_names: Sequence[str]) -> Gains:

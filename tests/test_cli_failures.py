@@ -312,3 +312,27 @@ def test_options_of_the_method_are_not_warned(capsys):
     code, _, err = run(capsys, ["tune", "planar2", "--method", "4", "--alpha", "2", "--min-bandwidth", "1",
                                 "--quiet", *FAST_BOUNDS])
     assert code == 0 and "apply" not in err
+
+
+def test_a_failure_after_the_plot_was_made_leaves_no_plot(capsys, tmp_path, monkeypatch):
+    """The plot is staged: when the animation fails after it, neither file appears."""
+    import pdg_pin.visualization
+
+    def broken(*args, **kwargs):
+        raise pdg_pin.ModelError("the animation could not be made")
+
+    monkeypatch.setattr(pdg_pin.visualization, "export_html", broken)
+    code, _, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p.png"), "--html", str(tmp_path / "a.html")])
+    assert code != 0 and "animation could not be made" in err
+    assert _entries(tmp_path) == []  # no p.png, no a.html, no temporary
+
+
+def test_a_report_file_name_taken_by_a_directory_moves_nothing(capsys, tmp_path):
+    """--force replaces the report's files; a directory in the way of one is refused
+    before any file is moved (and the user's directory is kept)."""
+    out = tmp_path / "rep"
+    (out / "report.md").mkdir(parents=True)
+    code, _, err = run(capsys, [*COMPARE, "--qd", "0.5", "0.5", "--duration", "1", "--out", str(out), "--force"])
+    assert code == 2 and err.count("\n") == 1 and "report.md" in err and "in the way" in err
+    assert _entries(out) == ["report.md"] and (out / "report.md").is_dir()
+    assert _entries(tmp_path) == ["rep"]  # no staging directory left

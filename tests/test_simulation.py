@@ -255,6 +255,8 @@ def test_torque_trace_is_the_law_of_the_models_at_simulation_time():
         np.testing.assert_allclose(run.tau, _law(robot.model, robot.model, gains, run), atol=1e-12)
     copy = pickle.loads(pickle.dumps(batch[1]))
     np.testing.assert_array_equal(copy.tau, batch[1].tau)
+    assert not (copy.q.flags.writeable or copy.tau.flags.writeable)  # frozen after unpickling too
+    assert np.shares_memory(copy.x, copy.q)  # x is q's array (no continuous joint), stored once
     with pytest.raises(dataclasses.FrozenInstanceError):
         traj.tau = expected
 
@@ -332,3 +334,20 @@ def test_batch_results_do_not_depend_on_the_thread_count():
                 for t in (1, 2))
     for a, b in zip(one, two):
         np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_batch_rollouts_own_their_memory_and_take_scalars_on_one_joint(tmp_path):
+    """Keeping one rollout of a batch does not keep the batch; a 1-DOF robot takes qd = 0.5."""
+    path = tmp_path / "pendulum.urdf"
+    path.write_text(_PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
+        '<limit effort="50" velocity="10"/>', '<limit lower="-3" upper="3" effort="50" velocity="10"/>'))
+    robot = load_robot(path)
+    gains = Gains.manual([20.0], [5.0], robot.joint_names)
+    runs = simulate_batch(robot, gains, qd=0.5, q0=[[0.0], [0.2], [0.4]], duration=0.2)
+    single = simulate(robot, gains, qd=0.5, q0=[0.4], duration=0.2)
+    np.testing.assert_allclose(runs[2].q, single.q, atol=ROUNDING)
+    for run in runs:
+        assert run.q.base is None or run.q.base.size == run.q.size  # its own (N, nq) block
+        assert not np.shares_memory(run.q, runs[0].q) or run is runs[0]
+        with pytest.raises(ValueError):
+            run.q.setflags(write=True)  # read-only all the way down
