@@ -238,7 +238,7 @@ def tune(
     Raises:
         TuningError: a gain the rule needs is missing, or one it derives is given.
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
-            alpha <= 0, a negative bandwidth or damping.
+            alpha <= 0, a negative bandwidth or damping, bounds of other joints.
     """
     rule, given, alpha, min_bandwidth, floor_damping = _checked_request(
         robot, method, kp=kp, kd=kd, alpha=alpha, eq45=eq45, min_bandwidth=min_bandwidth, floor_damping=floor_damping
