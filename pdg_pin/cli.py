@@ -319,20 +319,16 @@ def _check_targets(args: argparse.Namespace, robot) -> tuple[list[float], list[f
     """
     import numpy as np
 
-    from .validation import joint_target
+    from .validation import joint_target, outside_limits
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # the simulation warns about the limits
         qd = joint_target(robot, args.qd, "--qd").tolist()
         q0 = None if args.q0 is None else joint_target(robot, args.q0, "--q0").tolist()
     if q0 is None:
-        names = robot.actuated_joints
-        index = [robot.joint_names.index(name) for name in names]
-        lower, upper = np.asarray(robot.lower, float)[index], np.asarray(robot.upper, float)[index]
-        periodic = np.asarray(robot.periodic, bool)[index]
-        outside = [i for i in range(len(names)) if not periodic[i] and not lower[i] <= 0.0 <= upper[i]]
+        outside = outside_limits(robot, np.zeros(len(robot.actuated_joints)))
         if outside:
-            listed = ", ".join(f"{names[i]}: [{lower[i]:.4g}, {upper[i]:.4g}]" for i in outside)
+            listed = ", ".join(f"{name}: [{lo:.4g}, {hi:.4g}]" for name, _, lo, hi in outside)
             warnings.warn(PdgWarning(
                 f"the default start q0 = 0 (no --q0 given) is outside the joint limits of {listed}; "
                 "the bounds do not cover it: give a start inside the limits with --q0"

@@ -112,16 +112,9 @@ def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str
             f"{what} is absurdly large on joint(s) {', '.join(huge)} (|x| > {MAX_COORDINATE:g} rad or m); "
             "give angles in rad and positions in m"
         )
-    index = [robot.joint_names.index(name) for name in names]
-    lower = np.asarray(robot.lower, float)[index]
-    upper = np.asarray(robot.upper, float)[index]
-    periodic = np.asarray(robot.periodic, bool)[index]
-    outside = ~periodic & ((x < lower - _LIMIT_SLACK) | (x > upper + _LIMIT_SLACK))
-    if np.any(outside):
-        listed = ", ".join(
-            f"{names[i]} = {x[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
-            for i in np.flatnonzero(outside)
-        )
+    listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]"
+                       for name, value, lo, hi in outside_limits(robot, x))
+    if listed:
         warnings.warn(
             PdgWarning(
                 f"{what} is outside the joint limits ({listed}); the bounds were taken over the limits, "
@@ -130,6 +123,18 @@ def joint_target(robot, values: Sequence[float] | NDArray[np.float64], what: str
             stacklevel=2,
         )
     return x
+
+
+def outside_limits(robot, x: NDArray[np.float64]) -> list[tuple[str, float, float, float]]:
+    """(joint, x_i, lower, upper) of every actuated joint whose coordinate x_i (x: shape
+    (n_actuated,)) is outside its position limits (periodic joints never are)."""
+    names = robot.actuated_joints
+    index = [robot.joint_names.index(name) for name in names]
+    lower = np.asarray(robot.lower, float)[index]
+    upper = np.asarray(robot.upper, float)[index]
+    periodic = np.asarray(robot.periodic, bool)[index]
+    outside = ~periodic & ((x < lower - _LIMIT_SLACK) | (x > upper + _LIMIT_SLACK))
+    return [(names[i], float(x[i]), float(lower[i]), float(upper[i])) for i in np.flatnonzero(outside)]
 
 
 def time_grid(
