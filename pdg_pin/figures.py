@@ -2,9 +2,10 @@
 
 Every function writes one figure atomically (:func:`pdg_pin.outputs.atomic_path`) and
 returns its path; the format follows the path's suffix (:data:`PLOT_SUFFIXES`: PNG, PDF
-or SVG), any other suffix is refused before anything is drawn. The figure kinds follow the paper's: joint positions of every method
-against the set point (Figs. 2 and 6), bar plots of L2 (Figs. 3 and 7) and of ||tau||
-(Figs. 4 and 8), plus the torque traces the paper does not show.
+or SVG), any other suffix is refused before anything is written. The figure kinds follow
+the paper's: joint positions of every method against the set point (Figs. 2 and 6), bar
+plots of L2 (Figs. 3 and 7) and of ||tau|| (Figs. 4 and 8), plus the torque traces the
+paper does not show.
 """
 
 from __future__ import annotations
