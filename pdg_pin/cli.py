@@ -777,6 +777,13 @@ def _silence_stdout() -> None:
         pass
 
 
+def _exit_code(error: PdgError) -> int:
+    """1 for a run-time failure (a diverged simulation), 2 for bad input or usage."""
+    from .exceptions import SimulationDiverged
+
+    return 1 if isinstance(error, SimulationDiverged) else 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pdg`` with ``argv`` (default: sys.argv[1:]); return the exit code.
 
@@ -806,7 +813,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = _COMMANDS[args.command](args)
         # a command's run-time failure that still has a result (diverged simulate --json)
         error: PdgError | None = result.pop("_error", None)
-        exit_code = error.exit_code if error is not None else int(result.pop("_exit_code", 0))
+        exit_code = _exit_code(error) if error is not None else int(result.pop("_exit_code", 0))
         _print_warnings(caught)
         if error is not None:
             print(f"{PROG}: error: {_one_line(error)}", file=sys.stderr)
@@ -822,10 +829,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PdgError as exc:
         if debug:
             raise
-        if exc.exit_code != 2:
+        if _exit_code(exc) != 2:
             _print_warnings(caught)
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
-        return exc.exit_code
+        return _exit_code(exc)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

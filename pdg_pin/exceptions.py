@@ -1,21 +1,72 @@
 """The one error hierarchy of pdg_pin.
 
-Every error a user can cause derives from :class:`PdgError`. Each message says what
-was asked, what is wrong and how to fix it, in one line, so that the CLI can print it
-as it is (``pdg: error: ...``) and exit with :attr:`PdgError.exit_code`.
+Every error a user can cause derives from :class:`PdgError`. Each message says what was
+asked, what is wrong and how to fix it, in one line. Errors carry what they are about as
+fields (``parameter``, ``expected``, ``got``, ``joint``), so that a program can act on them
+without parsing the message.
 
-Exit codes: 2 for bad input or usage (the default), 1 for a run-time failure such as
-a diverged simulation.
+A message names the parameter it is about with the placeholder ``{parameter}``:
+``str(error)`` fills in the library's name (``kp``), and a front end fills in its own
+(the ``pdg`` command: ``--kp``) with :meth:`PdgError.render`. Nothing here knows about
+exit codes: the command line maps error classes to them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
+#: The placeholder of a message that stands for the parameter's name.
+PARAMETER = "{parameter}"
+
 
 class PdgError(Exception):
-    """Base class of every error raised by pdg_pin on purpose."""
+    """Base class of every error raised by pdg_pin on purpose.
 
-    #: Exit code of the ``pdg`` command when this error reaches it.
-    exit_code: int = 2
+    Args:
+        message: one line; ``{parameter}`` stands for the parameter's name.
+        parameter: the library parameter the error is about (``"kp"``, ``"qd"``), or None.
+        expected: what was expected (a shape, a range, a type), or None.
+        got: what was given, or None.
+        joint: the joint the error is about, or None.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        parameter: str | None = None,
+        expected: Any = None,
+        got: Any = None,
+        joint: str | None = None,
+    ) -> None:
+        self.template = message
+        self.parameter = parameter
+        self.expected = expected
+        self.got = got
+        self.joint = joint
+        super().__init__(self.render())
+
+    def render(self, name: Callable[[str], str] | None = None) -> str:
+        """The message with ``{parameter}`` replaced by ``name(parameter)`` (default: the
+        parameter itself)."""
+        if self.parameter is None or PARAMETER not in self.template:
+            return self.template
+        shown = name(self.parameter) if name is not None else self.parameter
+        return self.template.replace(PARAMETER, shown)
+
+    def __str__(self) -> str:
+        return self.render()
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes (sweeps)
+        return (_rebuild, (type(self), self.template, self.__dict__.copy()))
+
+
+def _rebuild(cls: type[PdgError], template: str, state: dict[str, Any]) -> PdgError:
+    error = cls.__new__(cls)
+    Exception.__init__(error, template)
+    error.__dict__.update(state)
+    return error
 
 
 class InputError(PdgError, ValueError):
@@ -42,12 +93,10 @@ class SimulationDiverged(PdgError):
         suggested_dt: a time step expected to be stable [s], or None.
     """
 
-    exit_code = 1
-
-    def __init__(self, message: str, *, time: float, suggested_dt: float | None = None):
-        super().__init__(message)
+    def __init__(self, message: str, *, time: float, suggested_dt: float | None = None, **fields: Any) -> None:
         self.time = time
         self.suggested_dt = suggested_dt
+        super().__init__(message, **fields)
 
 
 class PdgWarning(UserWarning):
