@@ -1,9 +1,11 @@
 """pdg_pin: tune PD + gravity compensation (PD+G) controllers from a robot's dynamics.
 
-The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
-:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`)
--> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`);
-:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat).
+The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) -> its
+:class:`Mechanism` -> :class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains`
+(:func:`tune` with a rule of Table 2: :class:`Method1` ... :class:`Method4`,
+:class:`Manual`) -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics`
+(:func:`evaluate`); :func:`export_html` and :class:`LiveView` show a trajectory in 3-D
+(meshcat). The paper's own studies live in :mod:`pdg_pin.paper`.
 """
 
 import os as _os
@@ -14,9 +16,12 @@ import os as _os
 #: cores. Set before Pinocchio loads OpenMP; a value the user set wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+from .batch import simulate_batch  # noqa: E402
 from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
-from .closed_chain import ClosedChain, ClosedChainDynamics, LoopClosure  # noqa: E402
-from .exceptions import (
+from .closed_chain import ClosedChain  # noqa: E402
+from .closed_chain_mechanism import ClosedChainMechanism  # noqa: E402
+from .comparison import Comparison, RuleRun, compare  # noqa: E402
+from .exceptions import (  # noqa: E402
     InputError,
     ModelError,
     PdgError,
@@ -25,17 +30,23 @@ from .exceptions import (
     TuningError,
     UrdfError,
 )
-from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
-from .robot import Robot, load_robot
-from .simulation import Trajectory, simulate, simulate_batch
-from .tuning import Condition, Gains, check_tuning, tune
-from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
+from .loop_closure import LoopClosure  # noqa: E402
+from .mechanism import Mechanism, TreeMechanism  # noqa: E402
+from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate  # noqa: E402
+from .robot import Robot, load_robot  # noqa: E402
+from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule  # noqa: E402
+from .simulation import simulate  # noqa: E402
+from .trajectory import Trajectory  # noqa: E402
+from .tuning import Gains, tune  # noqa: E402
+from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "BandwidthFloor",
     "ClosedChain",
-    "ClosedChainDynamics",
+    "ClosedChainMechanism",
+    "Comparison",
     "Condition",
     "DynamicsBounds",
     "EffortExcess",
@@ -43,17 +54,27 @@ __all__ = [
     "InputError",
     "LiveView",
     "LoopClosure",
+    "Manual",
+    "Mechanism",
+    "Method1",
+    "Method2",
+    "Method3",
+    "Method4",
     "Metrics",
     "ModelError",
     "PdgError",
     "PdgWarning",
     "Robot",
+    "Rule",
+    "RuleRun",
     "SceneStyle",
     "SimulationDiverged",
     "Trajectory",
+    "TreeMechanism",
     "TuningError",
     "UrdfError",
     "animation_html",
+    "compare",
     "compute_bounds",
     "effort_limit_exceeded",
     "evaluate",
@@ -62,6 +83,5 @@ __all__ = [
     "load_robot",
     "simulate",
     "simulate_batch",
-    "check_tuning",
     "tune",
 ]

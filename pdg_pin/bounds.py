@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .dynamics import Dynamics
+from .mechanism import Dynamics
 from .exceptions import InputError, ModelError
 from .validation import count
 
@@ -206,7 +206,7 @@ def compute_bounds(
     samples = count(samples, "samples", high=MAX_SAMPLES)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
-    dyn = dynamics if dynamics is not None else robot.dynamics()
+    dyn = dynamics if dynamics is not None else robot.mechanism
     n = len(dyn.joint_names)
     if n > MAX_JOINTS:
         raise ModelError(

@@ -29,6 +29,7 @@ class PdgError(Exception):
         expected: what was expected (a shape, a range, a type), or None.
         got: what was given, or None.
         joint: the joint the error is about, or None.
+        also: other parameters the message names, as ``{name}`` placeholders.
     """
 
     def __init__(
@@ -39,8 +40,10 @@ class PdgError(Exception):
         expected: Any = None,
         got: Any = None,
         joint: str | None = None,
+        also: tuple[str, ...] = (),
     ) -> None:
         self.template = message
+        self.also = tuple(also)
         self.parameter = parameter
         self.expected = expected
         self.got = got
@@ -48,12 +51,15 @@ class PdgError(Exception):
         super().__init__(self.render())
 
     def render(self, name: Callable[[str], str] | None = None) -> str:
-        """The message with ``{parameter}`` replaced by ``name(parameter)`` (default: the
-        parameter itself)."""
-        if self.parameter is None or PARAMETER not in self.template:
-            return self.template
-        shown = name(self.parameter) if name is not None else self.parameter
-        return self.template.replace(PARAMETER, shown)
+        """The message with ``{parameter}`` replaced by ``name(parameter)`` and each
+        ``{other}`` of ``also`` by ``name(other)`` (default: the names themselves)."""
+        text = self.template
+        label = name if name is not None else (lambda p: p)
+        if self.parameter is not None:
+            text = text.replace(PARAMETER, label(self.parameter))
+        for other in self.also:
+            text = text.replace("{" + other + "}", label(other))
+        return text
 
     def __str__(self) -> str:
         return self.render()

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .exceptions import InputError, PdgError
 from .outputs import atomic_path
-from .simulation import Trajectory
+from .trajectory import Trajectory
 
 #: Resolution of the written PNGs [dots per inch]: sharp on a screen, small on disk.
 DPI = 110

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .simulation import Trajectory
+from .trajectory import Trajectory
 
 #: Width of the settling band, relative to the step (the usual 2 % criterion).
 SETTLING_BAND = 0.02

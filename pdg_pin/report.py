@@ -1,176 +1,29 @@
-"""Comparing the four rules on one task, checking the paper's claims, writing reports.
+"""Writing a comparison of rules as a report: :func:`write_report`.
 
-:func:`run_methods` tunes and simulates every rule of a list of
-:class:`pdg_pin.experiments.MethodSetup`; :func:`check_claims` sets each claim of an
-:class:`pdg_pin.experiments.Experiment` against the measured metrics;
-:func:`write_report` writes ``report.json``, the figures and ``report.md`` into a
-directory (atomically, file by file).
+``report.json`` (the comparison's data), the figures (positions, L2, ||tau||, torques) and
+``report.md`` (tables of conditions, gains and metrics, the figures embedded) go into one
+directory, each file atomically. A front end adds its own sections (the paper's claims,
+say) as markdown and JSON.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .exceptions import SimulationDiverged
-from .experiments import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, MethodSetup
-from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
+from .comparison import Comparison, RuleRun
 from .outputs import atomic_write, jsonable
-from .simulation import Trajectory, simulate
-from .tuning import Gains, tune
-
-
-@dataclass(frozen=True, eq=False)
-class MethodRun:
-    """One rule tuned and simulated.
-
-    Attributes:
-        label: ``"Method k"``.
-        setup: how the rule was used.
-        gains: the gains it gave.
-        trajectory: the run, or None if it diverged.
-        metrics: the run's indexes, or None if it diverged.
-        diverged: the divergence message, or None.
-        divergence_time: simulated time at which it diverged [s], or None.
-        suggested_dt: the time step the divergence suggests [s], or None.
-        effort: the joints whose peak |tau| exceeds the URDF effort limit
-            (:func:`pdg_pin.metrics.effort_limit_exceeded`); empty when none or diverged.
-    """
-
-    label: str
-    setup: MethodSetup
-    gains: Gains
-    trajectory: Trajectory | None
-    metrics: Metrics | None
-    diverged: str | None = None
-    divergence_time: float | None = None
-    suggested_dt: float | None = None
-    effort: tuple[EffortExcess, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "label": self.label,
-            "method": self.setup.method,
-            "equation": self.gains.equation,
-            "kp": self.gains.kp.tolist(),
-            "kd": self.gains.kd.tolist(),
-            "alpha": self.gains.alpha,
-            "floored": list(self.gains.floored),
-            "paper_kp": list(self.setup.paper_kp) or None,
-            "paper_kd": list(self.setup.paper_kd) or None,
-            "diverged": self.diverged is not None,
-            "divergence": self.diverged,
-            "divergence_time": self.divergence_time,
-            "suggested_dt": self.suggested_dt,
-            "effort_limit_exceeded": None if self.metrics is None else [e.joint for e in self.effort],
-            "q_final": None if self.trajectory is None else self.trajectory.x[-1].tolist(),
-            "metrics": None if self.metrics is None else self.metrics.to_dict(),
-        }
-
-
-@dataclass(frozen=True)
-class ClaimResult:
-    """A claim of the paper and what the measurement says about it."""
-
-    claim: Claim
-    measured: str
-    holds: bool
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"paper_says": self.claim.says, "where": self.claim.where, "kind": self.claim.kind,
-                "methods": list(self.claim.methods), "we_measure": self.measured, "holds": self.holds}
-
-
-def run_methods(
-    robot,
-    setups: Sequence[MethodSetup],
-    *,
-    bounds,
-    qd: Sequence[float],
-    q0: Sequence[float] | None,
-    duration: float,
-    dt: float,
-    scheme: str,
-    tune_options: Mapping[str, Any] | None = None,
-    progress: Callable[[int], None] | None = None,
-) -> list[MethodRun]:
-    """Tune each setup's rule on ``robot`` and simulate it; a diverged run is kept (no metrics).
-
-    ``q0`` None starts every run at zeros (as :func:`pdg_pin.simulation.simulate`).
-    ``tune_options`` (e.g. the CLI's) override the setup's own options of the same name.
-    """
-    runs = []
-    for setup in setups:
-        gains = tune(robot, setup.method, bounds=bounds, **{**setup.tune_options(), **dict(tune_options or {})})
-        try:
-            traj = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, progress=progress)
-        except SimulationDiverged as exc:
-            runs.append(MethodRun(f"Method {setup.method}", setup, gains, None, None, str(exc),
-                                  divergence_time=exc.time, suggested_dt=exc.suggested_dt))
-            continue
-        metrics = evaluate(traj)
-        runs.append(MethodRun(f"Method {setup.method}", setup, gains, traj, metrics,
-                              effort=effort_limit_exceeded(robot, traj, metrics)))
-    return runs
-
-
-# ----------------------------------------------------------------------------- claims
-
-
-def _slowest(m: Metrics) -> float:
-    times = [t for t in m.settling_time if t is not None]
-    unsettled = any(t is None and o is not None for t, o in zip(m.settling_time, m.overshoot_percent))
-    return float("inf") if unsettled or not times else max(times)
-
-
-def _max_overshoot(m: Metrics) -> float:
-    return max([o for o in m.overshoot_percent if o is not None], default=0.0)
-
-
-def _fmt(values: Mapping[int, float], unit: str = "") -> str:
-    return ", ".join(f"M{k} {v:.4g}{unit}" for k, v in values.items())
-
-
-def check_claims(claims: Sequence[Claim], runs: Sequence[MethodRun]) -> list[ClaimResult]:
-    """Each claim against the runs' metrics (see :class:`pdg_pin.experiments.Claim`)."""
-    metrics = {r.setup.method: r.metrics for r in runs if r.metrics is not None}
-    results = []
-    for claim in claims:
-        missing = [k for k in claim.methods if k not in metrics]
-        if missing:
-            results.append(ClaimResult(claim, f"Method(s) {missing} diverged: cannot check", False))
-            continue
-        chosen, others = list(claim.methods), [k for k in metrics if k not in claim.methods]
-        if claim.kind in ("lowest_l2", "lowest_tau", "faster"):
-            key = {"lowest_l2": lambda m: m.l2_error, "lowest_tau": lambda m: m.tau_rms, "faster": _slowest}[claim.kind]
-            values = {k: key(m) for k, m in sorted(metrics.items())}
-            holds = all(values[a] < values[b] for a in chosen for b in others)
-            name = {"lowest_l2": "L2[q~] [rad]", "lowest_tau": "||tau|| RMS [N m]", "faster": "slowest 2 % settling [s]"}
-            measured = f"{name[claim.kind]}: {_fmt(values)}"
-        elif claim.kind == "greater_tau":
-            a, b = claim.methods
-            holds = metrics[a].tau_rms > metrics[b].tau_rms
-            measured = f"||tau|| RMS [N m]: M{a} {metrics[a].tau_rms:.4g}, M{b} {metrics[b].tau_rms:.4g}"
-        elif claim.kind in ("no_overshoot", "overshoot", "small_overshoot"):
-            values = {k: _max_overshoot(metrics[k]) for k in chosen}
-            limit = BIG_OVERSHOOT if claim.kind == "small_overshoot" else VISIBLE_OVERSHOOT
-            if claim.kind == "overshoot":
-                holds = all(v >= limit for v in values.values())
-            else:
-                holds = all(v < limit for v in values.values())
-            what = "big" if claim.kind == "small_overshoot" else "visible"
-            measured = f"largest joint overshoot: {_fmt(values, ' %')} ({what} from {limit:g} %)"
-        else:
-            raise ValueError(f"unknown claim kind {claim.kind!r}")
-        results.append(ClaimResult(claim, measured, bool(holds)))
-    return results
 
 
 # ----------------------------------------------------------------------------- writing
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A markdown table (``|`` inside a cell escaped)."""
+    return _table(header, rows)
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -190,24 +43,53 @@ def _opt(values: Sequence[float | None], digits: int = 3) -> str:
     return "(" + ", ".join("-" if v is None else f"{v:.{digits}g}" for v in values) + ")"
 
 
+def conditions_of(comparison: Comparison) -> dict[str, Any]:
+    """The task and the bounds of a comparison, as the report's "Conditions" table."""
+    b = comparison.bounds
+    return {
+        "robot": comparison.robot,
+        "joints": ", ".join(comparison.joint_names),
+        "qd [rad]": _vec(comparison.qd),
+        "q0 [rad]": _vec(comparison.q0),
+        "qdot0": "0",
+        "duration [s]": comparison.duration,
+        "dt [s]": comparison.dt,
+        "scheme": comparison.scheme,
+        "k_gi": _vec(b.k_gi),
+        "beta, k_c": f"{b.beta:.5g}, {b.k_c:.5g}" if b.beta is not None and b.k_c is not None else "-",
+    }
+
+
 def write_report(
     out: str | os.PathLike[str],
+    comparison: Comparison,
     *,
     title: str,
-    runs: Sequence[MethodRun],
-    conditions: Mapping[str, Any],
-    claims: Sequence[ClaimResult] = (),
+    conditions: Mapping[str, Any] | None = None,
+    sections: Sequence[tuple[str, str]] = (),
+    data: Mapping[str, Any] | None = None,
     paper_figures: Mapping[str, str] | None = None,
     notes: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Write report.json, positions.png, l2.png, tau.png, torques.png and report.md into ``out``.
 
-    ``out`` must exist (see :func:`pdg_pin.outputs.output_dir`). Returns the content of
-    report.json plus the list of files written.
+    Args:
+        out: an existing directory (see :func:`pdg_pin.outputs.staged_outputs`).
+        comparison: the runs.
+        title: the report's heading.
+        conditions: the "Conditions" table (default: :func:`conditions_of`).
+        sections: (heading, markdown body) pairs added after the metrics.
+        data: more keys of report.json (e.g. ``claims``).
+        paper_figures: figure kind (``positions``, ``l2``, ``tau``) -> the paper's figure.
+        notes: lines of the "Notes" section.
+
+    Returns the content of report.json plus the list of files written.
     """
     from . import figures
 
     out = Path(out)
+    runs = comparison.runs
+    conditions = dict(conditions if conditions is not None else conditions_of(comparison))
     paper = dict(paper_figures or {})
     done = {r.label: r.trajectory for r in runs if r.trajectory is not None}
     files: list[str] = []
@@ -223,27 +105,29 @@ def write_report(
         "title": title,
         "conditions": dict(conditions),
         "runs": [r.to_dict() for r in runs],
-        "claims": [c.to_dict() for c in claims],
+        **dict(data or {}),
         "figures": {name: paper.get(name.removesuffix(".png")) for name in files},
     }
     atomic_write(out / "report.json", json.dumps(jsonable(report), indent=2, allow_nan=False))
     files.insert(0, "report.json")
-    atomic_write(out / "report.md", _markdown(title, runs, conditions, claims, paper, files, notes))
+    atomic_write(out / "report.md", _markdown(title, runs, conditions, sections, paper, files, notes))
     files.append("report.md")
     return {**report, "files": files}
 
 
-def _markdown(title, runs, conditions, claims, paper, files, notes) -> str:
+def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any],
+              sections: Sequence[tuple[str, str]], paper: Mapping[str, str], files: Sequence[str],
+              notes: Sequence[str]) -> str:
     parts = [f"# {title}", ""]
     parts += ["## Conditions", "", _table(["", "value"], [[k, str(v)] for k, v in conditions.items()]), ""]
-    has_paper = any(r.setup.paper_kp for r in runs)
+    has_paper = any(r.reference_kp for r in runs)
     header = ["method", "rule", "Kp", "Kd"] + (["paper Kp", "paper Kd"] if has_paper else [])
     rows = []
     for r in runs:
         row = [r.label, r.gains.equation + (f", alpha = {r.gains.alpha:g}" if r.gains.alpha else ""),
                _vec(r.gains.kp), _vec(r.gains.kd)]
         if has_paper:
-            row += [_vec(r.setup.paper_kp), _vec(r.setup.paper_kd)]
+            row += [_vec(r.reference_kp), _vec(r.reference_kd)]
         rows.append(row)
     parts += ["## Gains", "", _table(header, rows), ""]
     rows = []
@@ -261,11 +145,10 @@ def _markdown(title, runs, conditions, claims, paper, files, notes) -> str:
               "compensation), as RMS and time mean over the run (trapezoid rule). '-' where a joint has "
               "no step (overshoot, settling undefined) or never settles.", ""]
     for r in runs:
-        if r.diverged:
-            parts += [f"- {r.label}: {r.diverged}"]
-    if claims:
-        rows = [[c.claim.says, c.claim.where, c.measured, "yes" if c.holds else "**no**"] for c in claims]
-        parts += ["## Paper says / we measure", "", _table(["paper says", "where", "we measure", "holds"], rows), ""]
+        if r.divergence is not None:
+            parts += [f"- {r.label}: {r.divergence}"]
+    for heading, body in sections:
+        parts += [f"## {heading}", "", body, ""]
     if notes:
         parts += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     captions = {"positions.png": "Joint positions", "l2.png": "L2[q~] per method",

@@ -29,47 +29,37 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
-from .dynamics import TreeDynamics
+from .closed_chain import ClosedChain
+from .closed_chain_mechanism import ClosedChainMechanism
 from .exceptions import InputError, ModelError, PdgWarning
+from .joints import JointSet, model_joints
+from .loop_closure import LoopClosure, read_closed_chain
+from .mechanism import Mechanism, TreeMechanism
 from .urdf_intake import UrdfDocument, build_model, read_urdf
-
-#: Joint kinds pdg_pin tunes, by Pinocchio joint model short name.
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
-_CONTINUOUS = {
-    "JointModelRUBX",
-    "JointModelRUBY",
-    "JointModelRUBZ",
-    "JointModelRevoluteUnboundedUnaligned",
-}
-_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-
-#: A revolute joint whose range spans at least a full turn (less this slack [rad]) is
-#: treated as periodic: the dynamics repeat every 2 pi, so the bounds sample [-pi, pi].
-_FULL_TURN_SLACK = 1e-9
+from .validation import shown
 
 
 @dataclass(frozen=True, eq=False)
 class Robot(ReadOnlyArrays):
     """A fixed-base robot loaded into Pinocchio, with what tuning needs to know.
 
+    Every per-joint attribute (``joint_names``, ``joint_types``, ``lower``, ``upper``,
+    ``effort_limit``, ``velocity_limit``, shape (n,)) is about the n *tuned* joints: every
+    joint of an open chain, the actuated joints of a closed chain (``tree`` has all the
+    model's joints).
+
     Attributes:
         name: the name it was loaded by (``planar2``, ``ur5``) or the URDF's robot name.
-        model: the Pinocchio model (locked joints already removed).
+        model: the Pinocchio model of the (spanning) tree, locked joints removed.
         data: a Pinocchio data of ``model``, for quick evaluations.
         urdf: the checked URDF document it came from.
         package_dirs: directories where ``package://`` mesh URIs are resolved.
         locked: joint name -> coordinate [rad or m] of every locked joint.
-        joint_names: names of the n tuned joints, in model order.
-        joint_types: ``revolute``, ``continuous`` or ``prismatic`` per joint.
-        lower, upper: position limits per joint coordinate [rad or m], shape (n,);
-            -inf/inf for continuous joints.
-        effort_limit: actuator torque/force limit per joint [N m or N], shape (n,).
-        velocity_limit: joint velocity limit [rad/s or m/s], shape (n,).
+        tree: the joints of ``model`` (names, types, limits), in model order.
+        joints: the tuned joints, in model order.
+        neutral: Pinocchio's neutral configuration of ``model``, shape (nq,).
         closures: loop closures of a closed chain (``<pdg:loop_closure>``, see
-            :mod:`pdg_pin.closed_chain`); empty for an open chain.
-        actuated: a closed chain's actuated joints (its ``<transmission>`` joints), in
-            model order; empty for an open chain, whose joints are all actuated.
+            :mod:`pdg_pin.loop_closure`); empty for an open chain.
     """
 
     name: str
@@ -78,15 +68,40 @@ class Robot(ReadOnlyArrays):
     urdf: UrdfDocument
     package_dirs: tuple[str, ...]
     locked: dict[str, float]
-    joint_names: tuple[str, ...]
-    joint_types: tuple[str, ...]
-    lower: NDArray[np.float64]
-    upper: NDArray[np.float64]
-    effort_limit: NDArray[np.float64]
-    velocity_limit: NDArray[np.float64]
+    tree: JointSet
+    joints: JointSet
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
-    actuated: tuple[str, ...] = ()
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The n tuned joints, in model order."""
+        return self.joints.names
+
+    @property
+    def joint_types(self) -> tuple[str, ...]:
+        """``revolute``, ``continuous`` or ``prismatic`` per tuned joint."""
+        return self.joints.types
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """Lower position limit per tuned joint [rad or m], shape (n,); -inf when none."""
+        return self.joints.lower
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """Upper position limit per tuned joint [rad or m], shape (n,); inf when none."""
+        return self.joints.upper
+
+    @property
+    def effort_limit(self) -> NDArray[np.float64]:
+        """Actuator torque/force limit per tuned joint [N m or N], shape (n,) (0: none)."""
+        return self.joints.effort_limit
+
+    @property
+    def velocity_limit(self) -> NDArray[np.float64]:
+        """Velocity limit per tuned joint [rad/s or m/s], shape (n,)."""
+        return self.joints.velocity_limit
 
     @property
     def is_closed_chain(self) -> bool:
@@ -95,90 +110,110 @@ class Robot(ReadOnlyArrays):
 
     @property
     def actuated_joints(self) -> tuple[str, ...]:
-        """The joints the controller drives (all joints of an open chain)."""
-        return self.actuated if self.closures else self.joint_names
+        """The joints the controller drives: the tuned joints."""
+        return self.joints.names
 
     @property
     def passive_joints(self) -> tuple[str, ...]:
-        """The joints that follow from the loop closures (none for an open chain)."""
-        return tuple(name for name in self.joint_names if name not in self.actuated_joints)
+        """The tree joints that follow from the loop closures (none for an open chain)."""
+        return tuple(name for name in self.tree.names if name not in self.joints.names)
 
     @property
     def n(self) -> int:
-        """Degrees of freedom of the model (= model.nv); for a closed chain this counts
-        every tree joint, the tuned ones are ``actuated_joints``."""
-        return self.model.nv
+        """Number of tuned coordinates (every joint of an open chain, the actuated joints
+        of a closed chain)."""
+        return len(self.joints)
 
     @property
     def nq(self) -> int:
-        """Size of Pinocchio's configuration vector (> n with continuous joints)."""
-        return self.model.nq
+        """Size of Pinocchio's configuration vector of the tree (> nv with continuous joints)."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Degrees of freedom of the tree model (= model.nv)."""
+        return int(self.model.nv)
 
     @property
     def periodic(self) -> NDArray[np.bool_]:
-        """Per joint: True where the dynamics repeat over the joint's whole range."""
-        span = self.upper - self.lower
-        revolute = np.array([t != "prismatic" for t in self.joint_types])
-        return revolute & ~(span < 2 * math.pi - _FULL_TURN_SLACK)
+        """Per tuned joint: True where the dynamics repeat over the joint's whole range."""
+        return self.joints.periodic
 
     @property
     def sample_lower(self) -> NDArray[np.float64]:
         """Lower corner of the coordinate box the bounds are taken over, shape (n,)."""
-        return np.where(self.periodic, -math.pi, self.lower)
+        return self.joints.sample_lower
 
     @property
     def sample_upper(self) -> NDArray[np.float64]:
         """Upper corner of the coordinate box the bounds are taken over, shape (n,)."""
-        return np.where(self.periodic, math.pi, self.upper)
+        return self.joints.sample_upper
+
+    @functools.cached_property
+    def mechanism(self) -> Mechanism:
+        """The dynamics of the tuned coordinates (:mod:`pdg_pin.mechanism`), built once per
+        Robot (a closed chain's set-up, the reference assembly and the structural-zero
+        detection, takes ~0.5 s on the four-bar) and shared by the bounds, the simulation
+        and the views.
+
+        Raises:
+            ModelError: a closure that does not assemble.
+        """
+        if self.closures:
+            return ClosedChainMechanism(self.closed_chain)
+        return TreeMechanism(self.model, self.tree)
 
     @functools.cached_property
     def closed_chain(self) -> ClosedChain:
-        """The :class:`pdg_pin.closed_chain.ClosedChain` of a closed chain, built once per
-        Robot (its set-up, the reference assembly and the structural-zero detection, takes
-        ~0.5 s on the four-bar) and shared by the dynamics, the simulation and the views.
+        """The :class:`pdg_pin.closed_chain.ClosedChain` of a closed chain, built once.
 
         Raises:
             ModelError: an open chain, or a closure that does not assemble.
         """
-        return ClosedChain(self)
+        return ClosedChain(self.model, self.closures, self.tree, self.joints.names, self.name)
 
-    def dynamics(self):
-        """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`):
-        for a closed chain, the reduced dynamics on the actuated joints."""
-        if self.closures:
-            from .closed_chain import ClosedChainDynamics
+    def dynamics(self) -> Mechanism:
+        """The mechanism (kept for code written against earlier versions: use ``mechanism``)."""
+        return self.mechanism
 
-            return ClosedChainDynamics(self, self.closed_chain)
-        return TreeDynamics(self)
+    def configuration(self, x: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pinocchio configuration q (nq,) of tuned coordinates x (n,) (a closed chain
+        assembled there)."""
+        return self.mechanism.configuration(np.asarray(x, dtype=float))
 
-    def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Pinocchio configuration q (nq,) of joint coordinates x (n,)."""
-        return pin.integrate(self.model, self.neutral, np.asarray(x, dtype=float))
+    def coordinates(self, q: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Tuned coordinates x (n,) of a Pinocchio configuration q (nq,)."""
+        return self.mechanism.coordinates(np.asarray(q, dtype=float))
 
-    def coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Joint coordinates x (n,) of a Pinocchio configuration q (nq,)."""
+    def tree_coordinates(self, q: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Coordinates of every tree joint (nv,) of a configuration q (nq,)."""
         return pin.difference(self.model, self.neutral, np.asarray(q, dtype=float))
 
     def vector(self, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
-        """Check a per-joint vector given by a user: one finite number per actuated joint
-        (every joint of an open chain).
+        """Check a per-joint vector given by a user: one finite number per tuned joint.
+
+        Args:
+            values: the numbers.
+            what: the parameter's name (``"kp"``), for the message and the error's field.
 
         Raises:
-            InputError: naming ``what`` (e.g. ``"--kp"``), the length expected and got.
+            InputError: naming the parameter, the length expected and got.
         """
         try:
             array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
         except (TypeError, ValueError):
-            raise InputError(f"{what} must be numbers, got {values!r}") from None
-        joints = self.actuated_joints
+            raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+        joints = self.joints.names
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"
             raise InputError(
-                f"{what} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
-                f"({', '.join(joints)}); give one value per joint"
+                f"{{parameter}} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
+                f"({', '.join(joints)}); give one value per joint",
+                parameter=what, expected=len(joints), got=int(array.size),
             )
         if not np.all(np.isfinite(array)):
-            raise InputError(f"{what} contains NaN or inf ({array.tolist()}); give finite numbers")
+            raise InputError(f"{{parameter}} contains NaN or inf ({array.tolist()}); give finite numbers",
+                             parameter=what)
         return array
 
 
@@ -282,7 +317,7 @@ def load_robot(
     locked = _parse_locks(lock)
     robot_name = name or document.name
     model = _lock_joints(full, locked, robot_name)
-    joint_types = tuple(_joint_type(model, j) for j in range(1, model.njoints))
+    tree = model_joints(model)
     if model.nv == 0:
         raise ModelError(
             f"'{robot_name}' has no actuated joint to tune"
@@ -293,45 +328,41 @@ def load_robot(
         if joint in model.names:
             raise ModelError(
                 f"joint '{joint}' moves no mass (every link after it is massless), so its inertia is "
-                f"zero and no gain is meaningful; lock it with --lock {joint} or give those links an <inertial>"
+                f"zero and no gain is meaningful; {{parameter}} {joint} or give those links an <inertial>",
+                parameter="lock", joint=joint,
             )
     for mimic, target in document.mimic.items():
         if mimic in model.names:
             warnings.warn(
                 PdgWarning(
                     f"joint '{mimic}' mimics '{target}' in the URDF; pdg_pin ignores the coupling and "
-                    f"tunes it as an independent actuated joint (leave it out with --lock {mimic})"
+                    f"tunes it as an independent actuated joint (leave it out by locking it)"
                 ),
                 stacklevel=2,
             )
-    neutral = pin.neutral(model)
-    lower = np.full(model.nv, -np.inf)
-    upper = np.full(model.nv, np.inf)
-    for j, kind in enumerate(joint_types, start=1):
-        if kind != "continuous":
-            iq, iv = model.idx_qs[j], model.idx_vs[j]
-            lower[iv], upper[iv] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-        if kind == "revolute" and lower[iv] == upper[iv]:
+    for j, kind in enumerate(tree.types, start=1):
+        iq, iv = model.idx_qs[j], model.idx_vs[j]
+        if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
             # lower = upper (0 = 0, the URDF default) is a placeholder for "no limits"
             # (example-robot-data's double_pendulum): sampling one point would give
             # silently wrong bounds, so take the full turn and say so.
             warnings.warn(
                 PdgWarning(
-                    f"revolute joint '{model.names[j]}' has no range (lower = upper = {lower[iv]:g}); "
+                    f"revolute joint '{model.names[j]}' has no range (lower = upper = {tree.lower[iv]:g}); "
                     "treating it as a full turn [-pi, pi]: give its real <limit lower upper> or make "
                     'it type="continuous"'
                 ),
                 stacklevel=2,
             )
-            lower[iv], upper[iv] = -math.pi, math.pi
             model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = -math.pi, math.pi
-    for j, kind in enumerate(joint_types, start=1):
-        if kind == "prismatic" and not (np.isfinite(lower[model.idx_vs[j]]) and np.isfinite(upper[model.idx_vs[j]])):
+        if kind == "prismatic" and not (np.isfinite(tree.lower[iv]) and np.isfinite(tree.upper[iv])):
             raise ModelError(
                 f"prismatic joint '{model.names[j]}' has no finite position limits; "
-                "add <limit lower=... upper=...> to the URDF or lock it with --lock"
+                "add <limit lower=... upper=...> to the URDF or lock it",
+                joint=model.names[j],
             )
-    closures, actuated = read_closed_chain(document.root, model, name or document.name)
+    tree = model_joints(model)  # with the full turns just set
+    closures, actuated = read_closed_chain(document.root, model, robot_name)
     return Robot(
         name=robot_name,
         model=model,
@@ -339,30 +370,10 @@ def load_robot(
         urdf=document,
         package_dirs=dirs,
         locked=locked,
-        joint_names=tuple(model.names[1:]),
-        joint_types=joint_types,
-        lower=lower,
-        upper=upper,
-        effort_limit=np.array(model.effortLimit, dtype=float),
-        velocity_limit=np.array(model.velocityLimit, dtype=float),
-        neutral=neutral,
+        tree=tree,
+        joints=tree.subset(actuated) if closures else tree,
+        neutral=pin.neutral(model),
         closures=closures,
-        actuated=actuated,
-    )
-
-
-def _joint_type(model: pin.Model, joint_id: int) -> str:
-    short = model.joints[joint_id].shortname()
-    if short in _REVOLUTE:
-        return "revolute"
-    if short in _CONTINUOUS:
-        return "continuous"
-    if short in _PRISMATIC:
-        return "prismatic"
-    raise ModelError(
-        f"joint '{model.names[joint_id]}' is a {short.removeprefix('JointModel')} joint; pdg_pin "
-        "tunes fixed-base arms with revolute, continuous and prismatic joints: "
-        "lock it with --lock or fix it in the URDF"
     )
 
 

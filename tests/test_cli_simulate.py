@@ -8,7 +8,7 @@ import math
 import pytest
 
 from pdg_pin.cli import main
-from pdg_pin.experiments import EXPERIMENTS
+from pdg_pin.paper import EXPERIMENTS
 
 #: A small sample count: the CLI contract does not depend on how tight the bounds are.
 FAST_BOUNDS = ["--samples", "256", "--no-refine"]

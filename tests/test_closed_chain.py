@@ -10,16 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pdg_pin import ModelError, UrdfError, compute_bounds, load_robot, tune
+from pdg_pin import ModelError, UrdfError, compute_bounds, load_robot, simulate, tune
 from pdg_pin.bounds import DynamicsBounds
 from pdg_pin.cli import main
-from pdg_pin.closed_chain import (
-    ClosedChain,
-    ClosedChainDynamics,
-    parse_loop_closures,
-    simulate_closed_chain,
-)
-from pdg_pin.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
+from pdg_pin.closed_chain import ClosedChain
+from pdg_pin.controller import Controller
+from pdg_pin.loop_closure import parse_loop_closures
+from pdg_pin.paper.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
 from pdg_pin.robot import shipped_models
 from pdg_pin.tuning import Gains
 
@@ -40,8 +37,8 @@ def fourbar():
 
 
 @pytest.fixture(scope="module")
-def chain(fourbar):
-    return ClosedChain(fourbar)
+def chain(fourbar) -> ClosedChain:
+    return fourbar.closed_chain
 
 
 @pytest.fixture(scope="module")
@@ -119,10 +116,10 @@ def test_any_urdf_with_a_closure_loads_the_same_way(tmp_path):
     the rocker angle equals the crank angle, the coupler stays parallel to the ground."""
     robot = load_robot(_generic(tmp_path))
     assert robot.actuated_joints == ("a",) and set(robot.passive_joints) == {"b", "c"}
-    chain = ClosedChain(robot)
+    chain = robot.closed_chain
     for angle in (0.7, 1.3, 2.2):
-        x = robot.coordinates(chain.assemble([angle]))
-        names = robot.joint_names
+        x = robot.tree_coordinates(chain.assemble([angle]))
+        names = robot.tree.names
         assert chain.closure_error(chain.assemble([angle])) < CLOSURE_TOL
         assert x[names.index("c")] == pytest.approx(angle, abs=1e-9)
         assert x[names.index("b")] == pytest.approx(-angle, abs=1e-9)
@@ -150,17 +147,17 @@ def test_mobility_must_match_the_actuated_joints(tmp_path):
     path = tmp_path / "fourbar_one_motor.urdf"
     path.write_text(text[:start] + text[text.index("</transmission>", start) + len("</transmission>"):])
     with pytest.raises(ModelError, match="2 degree"):
-        ClosedChain(load_robot(path))
+        load_robot(path).closed_chain
 
 
 # ----------------------------------------------------------------------------- kinematics
 
 
 def test_kinematics_agree_with_eq47(fourbar, chain):
-    names = fourbar.joint_names
+    names = fourbar.tree.names
     for x_a in _grid(chain) + [np.array(Q0), np.array(QD)]:
         q = chain.assemble(x_a)
-        x = fourbar.coordinates(q)
+        x = fourbar.tree_coordinates(q)
         a, b = coupler(*x_a)
         angle = x[names.index("crank1_joint")] + x[names.index("coupler_joint")]
         assert math.remainder(angle - a, 2 * math.pi) == pytest.approx(0.0, abs=KINEMATICS_TOL)
@@ -193,11 +190,11 @@ def test_projection_from_a_perturbed_configuration(fourbar, chain):
 def test_the_fourbar_assembles_on_the_whole_turn(fourbar, chain):
     """The crank-2 tip circle stays 0.14 m from O1, crank 1 is 0.1 m: B >= 0.04 m, never 0."""
     q = chain.assemble([math.pi, math.pi])
-    assert fourbar.coordinates(q)[fourbar.joint_names.index("slider_joint")] == pytest.approx(0.04, abs=1e-9)
+    assert fourbar.tree_coordinates(q)[fourbar.tree.names.index("slider_joint")] == pytest.approx(0.04, abs=1e-9)
 
 
 def test_outside_the_assembly_range_is_a_clear_error(tmp_path):
-    chain = ClosedChain(load_robot(_generic(tmp_path)))
+    chain = load_robot(_generic(tmp_path)).closed_chain
     # the path from the reference crosses the collinear singularity at a = 0, and the
     # rocker would be at -1.0 rad, below its limit 0.1: either way a one-line error
     with pytest.raises(ModelError, match="cannot be assembled|outside their limits"):
@@ -226,7 +223,7 @@ def test_jacobian_and_basis(chain):
 
 
 def test_reduced_gravity_is_the_gradient_of_the_potential(fourbar, chain):
-    dyn = ClosedChainDynamics(fourbar, chain)
+    dyn = fourbar.mechanism
     h = 1e-5  # central difference of U along the manifold: error ~h^2 U''' ~ 1e-10
     for x_a in _grid(chain, 4):
         g = dyn.gravity(x_a)
@@ -255,7 +252,7 @@ def test_reduced_acceleration_equals_pinocchio_constraint_dynamics(chain, frame)
 
 def test_reduced_coriolis_is_the_christoffel_form_of_m_a(fourbar, chain):
     """b_a - G_a (Lagrange on the manifold) = C_a(x, xd) xd with c_ijk of M_a (FD)."""
-    dyn = ClosedChainDynamics(fourbar, chain)
+    dyn = fourbar.mechanism
     rng = np.random.default_rng(2)
     for x_a in _grid(chain, 3):
         q = chain.assemble(x_a)
@@ -268,19 +265,30 @@ def test_reduced_coriolis_is_the_christoffel_form_of_m_a(fourbar, chain):
         np.testing.assert_allclose(c, np.transpose(c, (1, 0, 2)), atol=1e-9)  # c_ijk = c_jik
 
 
+def _free_motion(fourbar, chain, x0, *, duration, dt):
+    """The mechanism's own stepper with no control at all: zero gains and a gravity-free
+    controller model (G_c = 0), so tau = 0."""
+    free = fourbar.model.copy()
+    free.gravity = pin.Motion.Zero()
+    zero = np.zeros(chain.na)
+    controller = Controller(zero, zero, zero, chain.reference_q, np.zeros(chain.na, bool), free)
+    steps = round(duration / dt)
+    q = np.empty((steps + 1, chain.model.nq))
+    v = np.zeros((steps + 1, chain.nv))
+    q[0] = chain.assemble(x0)
+    assert fourbar.mechanism.stepper(controller, dt, "rk4").run(q[0], v[0], q[1:], v[1:], lambda k: True) == steps
+    return q, v
+
+
 def test_free_motion_conserves_energy(fourbar, chain):
     """2 s of uncontrolled, undamped motion (RK4, dt = 5e-4, closure projected)."""
-    zero = Gains.manual([1.0, 1.0], [1.0, 1.0], fourbar.actuated_joints)
-    run = simulate_closed_chain(
-        fourbar, zero, qd=QD, q0=(0.6, 0.4), duration=2.0, dt=5e-4, scheme="rk4", free=True, chain=chain
-    )
-    energy = np.array([
-        chain.kinetic_energy(q, v) + chain.potential_energy(q) for q, v in zip(run.q[::50], run.qdot[::50])
-    ])
-    assert np.ptp(run.x[:, 0]) > 0.5  # it really moved
-    swing = chain.potential_energy(run.q[0]) - min(chain.potential_energy(q) for q in run.q[::50])
+    qs, vs = _free_motion(fourbar, chain, (0.6, 0.4), duration=2.0, dt=5e-4)
+    energy = np.array([chain.kinetic_energy(q, v) + chain.potential_energy(q) for q, v in zip(qs[::50], vs[::50])])
+    x = np.array([chain.actuated(q) for q in qs[::50]])
+    assert np.ptp(x[:, 0]) > 0.5  # it really moved
+    swing = chain.potential_energy(qs[0]) - min(chain.potential_energy(q) for q in qs[::50])
     assert np.max(np.abs(energy - energy[0])) < ENERGY_RTOL * swing
-    assert run.closure_error.max() < CLOSURE_TOL
+    assert max(chain.closure_error(q) for q in qs[::50]) < CLOSURE_TOL
 
 
 # ----------------------------------------------------------------------------- bounds, tuning
@@ -289,7 +297,7 @@ def test_free_motion_conserves_energy(fourbar, chain):
 def test_bounds_are_of_the_reduced_dynamics(fourbar, chain, bounds):
     assert bounds.joint_names == fourbar.actuated_joints
     assert 0 < bounds.lambda_min < bounds.beta
-    dyn = ClosedChainDynamics(fourbar, chain)
+    dyn = fourbar.mechanism
     rng = np.random.default_rng(5)
     xs = chain.lower + (chain.upper - chain.lower) * rng.random((64, 2))
     sampled = max(np.abs(dyn.gravity_jacobian(x)).max(axis=1).max() for x in xs)
@@ -310,7 +318,7 @@ def test_closed_chain_gets_one_gain_by_default(fourbar, bounds):
 
 def test_paper_gravity_is_not_a_gradient_and_gives_erratas_kg(fourbar):
     """ERRATA: dg1/dq2 != dg2/dq1; k_g with n = 2 is about 5.7 over the q0-qd box."""
-    dyn = PaperGravityDynamics(fourbar.dynamics())
+    dyn = PaperGravityDynamics(fourbar.mechanism)
     jac = dyn.gravity_jacobian(np.array([0.7, 0.3]))
     assert abs(jac[0, 1] - jac[1, 0]) > 0.1
     dyn.lower, dyn.upper = np.array([0.0, -math.pi / 4]), np.array([math.pi / 2, math.pi / 2])
@@ -326,7 +334,7 @@ def test_paper_gravity_is_not_a_gradient_and_gives_erratas_kg(fourbar):
 @pytest.mark.parametrize("method", [1, 2, 3, 4])
 def test_every_method_converges_from_the_paper_start(fourbar, chain, bounds, method):
     gains = table6_gains(fourbar, method, bounds)
-    run = simulate_closed_chain(fourbar, gains, qd=QD, q0=Q0, duration=10.0, dt=1e-3, chain=chain)
+    run = simulate(fourbar, gains, qd=QD, q0=Q0, duration=10.0, dt=1e-3)
     assert np.max(np.abs(run.x[-1] - np.array(QD))) < CONVERGED
     assert run.closure_error.max() < CLOSURE_TOL
     # recorded states are assembled configurations: check them independently
@@ -424,8 +432,8 @@ def test_reduced_run_equals_pinocchio_constraint_dynamics_run(fourbar, chain):
     RK4 and the full-coordinate constraintDynamics RK4 end at the same crank angles."""
     kp, kd = np.full(2, 5.34), np.full(2, 1.335)
     x_ref, drift = _constraint_dynamics_run(chain, kp, kd, QD, Q0, duration=1.0, dt=2.5e-4)
-    run = simulate_closed_chain(fourbar, Gains.manual(kp, kd, fourbar.actuated_joints), qd=QD, q0=Q0,
-                                duration=1.0, dt=5e-4, scheme="rk4", chain=chain)
+    run = simulate(fourbar, Gains.manual(kp, kd, fourbar.actuated_joints), qd=QD, q0=Q0,
+                   duration=1.0, dt=5e-4, scheme="rk4")
     np.testing.assert_allclose(run.x[-1], x_ref, atol=1e-7)  # measured 5e-10
     assert drift < 1e-6  # Baumgarte alone drifts (measured 2e-9 m here); ours is projected
     assert run.closure_error.max() < CLOSURE_TOL

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pdg_pin import compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
-from pdg_pin.simulation import Trajectory
+from pdg_pin.trajectory import Trajectory
 from pdg_pin.tuning import Gains
 
 

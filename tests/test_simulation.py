@@ -14,9 +14,10 @@ import pytest
 from _reference import reference_trajectory
 from pdg_pin import SimulationDiverged, compute_bounds, load_robot, tune
 from pdg_pin.exceptions import InputError, PdgWarning
-from pdg_pin.experiments import EXPERIMENTS
+from pdg_pin.paper import EXPERIMENTS
 from pdg_pin.metrics import evaluate
-from pdg_pin.simulation import simulate, simulate_batch, stepping_model
+from pdg_pin import simulate, simulate_batch
+from pdg_pin.steppers import stepping_model
 from pdg_pin.tuning import Gains
 
 #: The issue's accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
@@ -46,7 +47,7 @@ def _paper_gains(exp_name: str, method: int):
     exp = EXPERIMENTS[exp_name]
     robot, bounds = _robot(exp.robot)
     setup = next(s for s in exp.methods if s.method == method)
-    return exp, robot, tune(robot, method, bounds=bounds, **setup.tune_options())
+    return exp, robot, tune(robot, setup.rule, bounds=bounds)
 
 
 PAPER_RUNS = [(e, m) for e in ("planar2", "planar6") for m in (1, 2, 3, 4)]
@@ -275,8 +276,6 @@ def test_bad_batch_and_gain_inputs_are_input_errors():
         (dict(qd=exp.qd, q0=np.zeros((3, 2)), gains=[gains, gains]), "2 gains for a batch of 3"),
         (dict(qd=exp.qd, gains=[]), "empty"),
         (dict(qd=exp.qd, gains={"kp": [1, 1]}), "gains must be a Gains"),
-        (dict(qd=exp.qd, gains=Gains.manual([-1.0, 1.0], [1.0, 1.0], robot.joint_names)), "kp must be positive"),
-        (dict(qd=exp.qd, gains=Gains.manual([1.0, 1.0], [0.0, 1.0], robot.joint_names)), "kd must be positive"),
         (dict(qd=exp.qd, gains=Gains.manual([1.0, 1.0], [1.0, 1.0], ["a", "b"])), "the gains are for joints"),
         (dict(qd=exp.qd, gains=six), "the gains are for joints"),
     ]
@@ -286,8 +285,10 @@ def test_bad_batch_and_gain_inputs_are_input_errors():
             simulate_batch(robot, g, duration=0.1, **kwargs)
     with pytest.raises(InputError, match="gains must be a Gains"):
         simulate(robot, {"kp": [1, 1], "kd": [1, 1]}, qd=exp.qd)
-    with pytest.raises(InputError, match="kp must be positive"):
-        simulate(robot, Gains.manual([-1.0, -1.0], [1.0, 1.0], robot.joint_names), qd=exp.qd)
+    with pytest.raises(InputError, match="kp must be positive"):  # refused when the gains are made
+        Gains.manual([-1.0, -1.0], [1.0, 1.0], robot.joint_names)
+    with pytest.raises(InputError, match="kd must be positive"):
+        Gains.manual([1.0, 1.0], [0.0, 1.0], robot.joint_names)
     # an array of Gains is a sequence like any other
     runs = simulate_batch(robot, np.array([gains, gains], dtype=object), qd=exp.qd, duration=0.1)
     assert len(runs) == 2
@@ -307,7 +308,8 @@ def test_a_legal_far_target_is_not_taken_for_divergence():
 
 def test_thread_choice_runs_the_faster_count_and_reprobes_the_other():
     """simulate_batch's choice between N threads and 1, driven by made-up timings."""
-    from pdg_pin.simulation import CHECK_EVERY, PROBE_STEPS, REPROBE_EVERY, _ThreadChoice
+    from pdg_pin.batch import PROBE_STEPS, REPROBE_EVERY, _ThreadChoice
+    from pdg_pin.steppers import CHECK_EVERY
 
     choice = _ThreadChoice(2)
     assert choice.next() == (2, PROBE_STEPS)  # a warm-up chunk, not counted

@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from pdg_pin import Gains, InputError, PdgWarning, TuningError, compute_bounds, tune
+from pdg_pin import Gains, InputError, Manual, PdgWarning, TuningError, compute_bounds, tune
 
 
 # Table 3, to the 4 digits printed.
@@ -134,7 +134,10 @@ def test_alpha_not_above_one_warns(planar2, b2):
 
 def test_manual_gains():
     g = Gains.manual([1, 2], [0.5, 0.5], ["a", "b"])
-    assert g.method == 0 and g.conditions[0].holds
+    assert g.method is None and g.equation == "manual" and g.conditions[0].holds
+    assert isinstance(g.rule, Manual) and g.to_dict()["method"] is None
+    with pytest.raises(InputError, match="kd must be positive"):
+        Gains.manual([1, 2], [0.0, 0.5], ["a", "b"])
 
 
 def test_argument_mistakes_name_the_argument(planar2, b2, planar6, b6):

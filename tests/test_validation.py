@@ -33,13 +33,18 @@ def test_time_grid_counts_steps(dt, duration, steps):
     ],
 )
 def test_time_grid_refuses(dt, duration, fragment):
-    with pytest.raises(InputError, match=fragment.replace("-", r"\-")):
+    """The message names the library's parameters; a front end shows its own names (the
+    CLI's flags) in their place."""
+    with pytest.raises(InputError) as caught:
         time_grid(dt, duration)
+    assert fragment in caught.value.render(lambda p: "--" + p)
+    assert fragment.replace("--", "") in str(caught.value) and "--" not in str(caught.value)
 
 
 def test_time_grid_names_library_arguments():
-    with pytest.raises(InputError, match=r"^dt \(1 s\) must be smaller than duration"):
-        time_grid(1.0, 0.5, names=("dt", "duration"))
+    with pytest.raises(InputError, match=r"^dt \(1 s\) must be smaller than duration") as caught:
+        time_grid(1.0, 0.5)
+    assert caught.value.parameter == "dt" and caught.value.also == ("duration",)
 
 
 def test_time_grid_limit_is_inclusive():

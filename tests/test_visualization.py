@@ -296,10 +296,8 @@ def _commands(html: str) -> list[dict]:
 def test_closed_chain_ghost_sits_where_the_motion_ends():
     """Four-bar: the target is given on the actuated cranks only; the ghost (passive
     joints assembled) must coincide with the last frame of a motion that ends there."""
-    from pdg_pin.closed_chain import ClosedChain
-
     robot = load_robot("fourbar")
-    chain = ClosedChain(robot)
+    chain = robot.closed_chain
     q0, qd = [0.0, math.pi / 2], [math.pi / 2, -math.pi / 4]
     t = [0.0, 1.0]
     q = np.array([chain.assemble(np.array(q0)), chain.assemble(np.array(qd))])
@@ -328,6 +326,5 @@ def test_views_start_from_an_assembled_closed_chain(planar2):
     assert robot.closed_chain.closure_error(robot.neutral) > 1e-2
     rest = _rest_configuration(robot)
     assert robot.closed_chain.closure_error(rest) < 1e-12
-    np.testing.assert_allclose(robot.coordinates(rest)[[robot.joint_names.index(j) for j in robot.actuated_joints]],
-                               0.0, atol=1e-12)
+    np.testing.assert_allclose(robot.coordinates(rest), 0.0, atol=1e-12)  # the actuated cranks
     np.testing.assert_array_equal(_rest_configuration(planar2), planar2.neutral)

@@ -1,9 +1,9 @@
 """The paper's simulation experiments as data: :data:`EXPERIMENTS`.
 
-Each :class:`Experiment` is one robot's setup of Section IV (set point, start, duration,
-the four rules with the values the paper proposes) plus the claims the paper makes
-about the results, in a form :mod:`pdg_pin.report` can check against a measurement.
-Adding an experiment (the four-bar of Section V, say) is adding a table entry, not code.
+Each :class:`Experiment` is one robot's setup of Sections IV and V (set point, start,
+duration, the four rules with the values the paper proposes) plus the claims the paper
+makes about the results, in a form :mod:`pdg_pin.paper.claims` checks against a
+measurement. Adding an experiment is adding a table entry, not code.
 """
 
 from __future__ import annotations
@@ -11,68 +11,29 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-#: Overshoot [%] below which a response counts as "without overshoot": a peak inside
-#: the 2 % settling band is invisible on the paper's figures.
-VISIBLE_OVERSHOOT = 2.0
-#: Overshoot [%] beyond which it counts as "big" (the paper's "without big overshoots"):
-#: 5 % is a common specification limit of a step response.
-BIG_OVERSHOOT = 5.0
+from ..rules import Method1, Method2, Method3, Method4, Rule
+from .claims import Claim
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MethodSetup:
     """One rule of Table 2 as an experiment uses it.
 
     Attributes:
-        method: 1-4.
-        kp: Method 1's proposed kp (None otherwise).
-        kd: Method 2's proposed kd (None otherwise).
-        eq45: Method 1 with kd = sqrt(kp) (eq. 45).
-        alpha: Method 4's alpha.
-        per_joint: Methods 3/4 with k_gi per joint (True), k_g for every joint (False),
-            or the robot's default (None: per joint for open chains, one gain for a
-            closed chain, the paper's choice for the four-bar in Section V).
+        rule: the rule with the values the paper proposes (Methods 3/4 with the robot's
+            default sharing: per joint for open chains, one gain for a closed chain, the
+            paper's choice for the four-bar in Section V).
         paper_kp, paper_kd: the gains the paper's table prints, for the side-by-side.
     """
 
-    method: int
-    kp: tuple[float, ...] | None = None
-    kd: tuple[float, ...] | None = None
-    eq45: bool = False
-    alpha: float = 1.2
-    per_joint: bool | None = None
+    rule: Rule
     paper_kp: tuple[float, ...] = ()
     paper_kd: tuple[float, ...] = ()
 
-    def tune_options(self) -> dict:
-        """Keyword arguments of :func:`pdg_pin.tuning.tune` for this rule."""
-        options: dict = {"kp": self.kp, "kd": self.kd, "eq45": self.eq45, "per_joint": self.per_joint}
-        if self.method == 4:
-            options["alpha"] = self.alpha
-        return options
-
-
-@dataclass(frozen=True)
-class Claim:
-    """A statement of the paper about the results, checkable on metrics.
-
-    ``kind`` is one of:
-
-    - ``"lowest_l2"`` / ``"lowest_tau"``: every method of ``methods`` has a lower L2
-      (resp. tau_rms) than every other method;
-    - ``"greater_tau"``: ``methods[0]`` has a larger tau_rms than ``methods[1]``;
-    - ``"no_overshoot"`` / ``"overshoot"``: every joint of every method in ``methods``
-      stays below (resp. some joint exceeds) :data:`VISIBLE_OVERSHOOT`;
-    - ``"small_overshoot"``: every joint of every method in ``methods`` stays below
-      :data:`BIG_OVERSHOOT`;
-    - ``"faster"``: the slowest joint's settling time of each method of ``methods`` is
-      shorter than that of every other method.
-    """
-
-    says: str
-    where: str
-    kind: str
-    methods: tuple[int, ...]
+    @property
+    def method(self) -> int:
+        assert self.rule.method is not None
+        return self.rule.method
 
 
 @dataclass(frozen=True)
@@ -112,10 +73,10 @@ _PLANAR2 = Experiment(
     q0=(0.0, 0.0),
     duration=10.0,
     methods=(
-        MethodSetup(1, kp=(3.5, 1.0), paper_kp=(3.5, 1.0), paper_kd=(1.2862, 0.6875)),
-        MethodSetup(2, kd=(3.0, 2.0), paper_kp=(4.5, 2.0), paper_kd=(3.0, 2.0)),
-        MethodSetup(3, paper_kp=(3.4531, 0.7063), paper_kd=(0.8633, 0.1766)),
-        MethodSetup(4, alpha=1.2, paper_kp=(4.1437, 0.8476), paper_kd=(1.0359, 0.2119)),
+        MethodSetup(Method1((3.5, 1.0)), paper_kp=(3.5, 1.0), paper_kd=(1.2862, 0.6875)),
+        MethodSetup(Method2((3.0, 2.0)), paper_kp=(4.5, 2.0), paper_kd=(3.0, 2.0)),
+        MethodSetup(Method3(), paper_kp=(3.4531, 0.7063), paper_kd=(0.8633, 0.1766)),
+        MethodSetup(Method4(alpha=1.2), paper_kp=(4.1437, 0.8476), paper_kd=(1.0359, 0.2119)),
     ),
     figures={"positions": "Fig. 2", "l2": "Fig. 3", "tau": "Fig. 4"},
     claims=(
@@ -152,26 +113,22 @@ _PLANAR6 = Experiment(
     duration=10.0,
     methods=(
         MethodSetup(
-            1,
-            kp=(450.0, 300.0, 200.0, 100.0, 50.0, 25.0),
-            eq45=True,
+            Method1((450.0, 300.0, 200.0, 100.0, 50.0, 25.0), variant="eq45"),
             paper_kp=(450, 300, 200, 100, 50, 25),
             paper_kd=(21.2132, 17.3205, 14.1421, 10, 7.0711, 5),
         ),
         MethodSetup(
-            2,
-            kd=(30.0, 25.0, 20.0, 15.0, 10.0, 5.0),
+            Method2((30.0, 25.0, 20.0, 15.0, 10.0, 5.0)),
             paper_kp=(450, 312.5, 200, 112.5, 50, 12.5),
             paper_kd=(30, 25, 20, 15, 10, 5),
         ),
         MethodSetup(
-            3,
+            Method3(),
             paper_kp=(444.36, 282.48, 158.88, 85.32, 49.98, 14.7),
             paper_kd=(111.09, 70.62, 39.72, 21.33, 12.495, 3.675),
         ),
         MethodSetup(
-            4,
-            alpha=1.2,
+            Method4(alpha=1.2),
             paper_kp=(533.232, 338.98, 190.66, 102.384, 59.98, 17.64),
             paper_kd=(133.308, 84.744, 47.664, 25.60, 14.994, 4.41),  # "840744" is 84.744 (ERRATA)
         ),
@@ -208,11 +165,11 @@ _FOURBAR = Experiment(
     q0=(0.0, math.pi / 2),
     duration=10.0,
     methods=(
-        MethodSetup(1, kp=(3.0, 3.0), eq45=True, paper_kp=(3.0, 3.0), paper_kd=(1.73, 1.73)),
-        MethodSetup(2, kd=(3.0, 3.0), paper_kp=(4.5, 4.5), paper_kd=(3.0, 3.0)),
-        MethodSetup(3, paper_kp=(2.9235, 2.9235), paper_kd=(0.73, 0.73)),
+        MethodSetup(Method1((3.0, 3.0), variant="eq45"), paper_kp=(3.0, 3.0), paper_kd=(1.73, 1.73)),
+        MethodSetup(Method2((3.0, 3.0)), paper_kp=(4.5, 4.5), paper_kd=(3.0, 3.0)),
+        MethodSetup(Method3(), paper_kp=(2.9235, 2.9235), paper_kd=(0.73, 0.73)),
         # Table 6's Method 4 row (5.85 = 2 x 2.9235) is alpha = 2, not the text's 1.2 (ERRATA)
-        MethodSetup(4, alpha=2.0, paper_kp=(5.85, 5.85), paper_kd=(1.4618, 1.4618)),
+        MethodSetup(Method4(alpha=2.0), paper_kp=(5.85, 5.85), paper_kd=(1.4618, 1.4618)),
     ),
     figures={"positions": "Fig. 10", "l2": "Fig. 11a", "tau": "Fig. 11b"},
     claims=(

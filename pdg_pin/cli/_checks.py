@@ -1,0 +1,61 @@
+"""Checks of a command's task and outputs, made before anything is computed."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+import numpy as np
+
+from ..exceptions import PdgWarning
+from ..metrics import EffortExcess
+from ..robot import Robot
+from ..validation import joint_target, outside_limits
+
+#: File name endings accepted for --html.
+HTML_SUFFIXES = (".html", ".htm")
+
+
+def targets(args: argparse.Namespace, robot: Robot) -> tuple[list[float], list[float] | None]:
+    """--qd and --q0 (length, finite, magnitude) before the bounds are computed.
+
+    Returns qd and q0, None when --q0 was not given (the runs start at the default zeros).
+    The limit warnings about a given qd/q0 come from the simulation itself (once); the
+    default start gets its own warning here, which does not blame a --q0 nobody gave.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the simulation warns about the limits
+        qd = joint_target(robot, args.qd, "qd").tolist()
+        q0 = None if args.q0 is None else joint_target(robot, args.q0, "q0").tolist()
+    if q0 is None:
+        outside = outside_limits(robot, np.zeros(robot.n))
+        if outside:
+            listed = ", ".join(f"{name}: [{lo:.4g}, {hi:.4g}]" for name, _, lo, hi in outside)
+            warnings.warn(PdgWarning(
+                f"the default start q0 = 0 (no --q0 given) is outside the joint limits of {listed}; "
+                "the bounds do not cover it: give a start inside the limits with --q0"
+            ))
+    return qd, q0
+
+
+def plot_and_html(args: argparse.Namespace) -> None:
+    """--plot and --html (pdg simulate): suffix, not a directory, a writable place."""
+    from ..figures import PLOT_SUFFIXES
+    from ..outputs import check_output_file
+
+    if args.plot:
+        check_output_file(args.plot, what="--plot", suffixes=tuple(PLOT_SUFFIXES))
+    if args.html:
+        check_output_file(args.html, what="--html", suffixes=HTML_SUFFIXES)
+
+
+def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "") -> None:
+    """A warning naming the joints whose peak |tau| exceeds the URDF effort limit."""
+    if not effort:
+        return
+    units = dict(zip(robot.joint_names, ("N" if kind == "prismatic" else "N m" for kind in robot.joint_types)))
+    listed = ", ".join(f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort)
+    warnings.warn(PdgWarning(
+        f"{label + ': ' if label else ''}peak |tau| exceeds the URDF effort limit on {listed}; "
+        "the actuators cannot follow this run: lower the gains or the step"
+    ))

@@ -1,0 +1,234 @@
+"""The options several ``pdg`` commands share, and their translation into library calls.
+
+Each ``add_*`` function adds one group of options to a command's parser; the functions
+below them read the parsed options back into what the library takes (a robot, a rule,
+bounds). Values are checked by the library (the error names the parameter; the command
+line shows it as its flag).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
+from ..exceptions import PdgError, PdgWarning
+from ..robot import Robot, load_robot
+from ..rules import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH, Rule, rule_for
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION
+from ..steppers import DEFAULT_SCHEME, SCHEMES
+
+Progress = Callable[[int], None] | None
+
+
+class UsageError(Exception):
+    """A command line that argparse refuses, or that makes no sense (exit 2)."""
+
+
+@dataclass
+class Outcome:
+    """What a command gives back to ``main``: the JSON object (printed with --json) and,
+    for a run-time failure that still has a result (a diverged ``simulate --json``, every
+    run of a report diverged), the error to print and exit with."""
+
+    data: dict[str, Any] = field(default_factory=dict)
+    failure: PdgError | None = None
+
+
+def number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+
+
+def non_negative(text: str) -> float:
+    """--min-bandwidth: a finite number >= 0 (0 disables the floor)."""
+    value = number(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {text}")
+    return value
+
+
+def positive(text: str) -> float:
+    """--floor-damping, --speed: a finite number > 0."""
+    value = number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+
+
+def add_robot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="shipped model (planar2), example-robot-data name (ur5) or path to a .urdf")
+    p.add_argument("--lock", nargs="+", default=[], metavar="J[=VALUE]",
+                   help="joints not to tune, locked at VALUE (rad or m, default 0)")
+
+
+def add_bounds(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
+    p.add_argument("--gravity", choices=("model", "paper"), default="model",
+                   help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
+                   "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
+
+
+def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
+    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required.
+
+    The options of Methods 3/4 default to None here, so that :func:`tuning_options` can
+    tell a given one from a default (and warn when the method ignores it).
+    """
+    if not all_methods:
+        p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
+    p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
+    p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
+    p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
+    p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
+    share = p.add_mutually_exclusive_group()
+    share.add_argument("--uniform", action="store_true",
+                       help="Methods 3/4: one gain for every joint from k_g (default for closed chains)")
+    share.add_argument("--per-joint", action="store_true", help="Methods 3/4: k_gi per joint (default for open chains)")
+    p.add_argument("--min-bandwidth", type=non_negative, metavar="OMEGA",
+                   help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)")
+    p.add_argument("--floor-damping", type=positive, metavar="ZETA",
+                   help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})")
+
+
+def add_numerics(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+    p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
+
+
+def add_task(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--qd", type=float, nargs="+", required=True, metavar="V",
+                   help="set point, one value per joint [rad or m]")
+    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
+    add_numerics(p)
+
+
+def add_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for the report (must be empty or new)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+
+
+def add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
+    """3-D views of the run(s): HTML animations, and (one run) the live meshcat view."""
+    shown = "the --html animations" if per_method else "--view and --html"
+    p.add_argument("--speed", type=positive, default=1.0, metavar="S",
+                   help=f"playback speed of {shown} (1 = real time, default %(default)s)")
+    if per_method:
+        p.add_argument("--html", action="store_true",
+                       help="also write a self-contained 3-D animation per method, DIR/method<k>.html")
+        return
+    p.add_argument("--html", metavar="FILE.html", help="write a self-contained 3-D animation of the run")
+    p.add_argument("--view", action="store_true",
+                   help="play the run in a live meshcat view (prints its URL; replays on Enter in a terminal)")
+
+
+# ----------------------------------------------------------------------------- reading them back
+
+
+def load(args: argparse.Namespace) -> Robot:
+    return load_robot(args.robot, lock=args.lock)
+
+
+#: Options of Methods 3/4 only: (option, attribute, the methods it applies to).
+_METHOD_OPTIONS = (
+    ("--alpha", "alpha", (4,)),
+    ("--uniform", "uniform", (3, 4)),
+    ("--per-joint", "per_joint", (3, 4)),
+    ("--min-bandwidth", "min_bandwidth", (3, 4)),
+    ("--floor-damping", "floor_damping", (3, 4)),
+)
+
+
+def warn_ignored_options(args: argparse.Namespace) -> None:
+    """A warning for the options given to a method that ignores them (``--method 1 --alpha 2``)."""
+    method = getattr(args, "method", None)  # None: pdg compare, every method runs
+    if method is None:
+        return
+    ignored = [f"{flag} (Method{'s' if len(methods) > 1 else ''} {'/'.join(map(str, methods))} only)"
+               for flag, name, methods in _METHOD_OPTIONS
+               if getattr(args, name) not in (None, False) and method not in methods]
+    if ignored:
+        warnings.warn(PdgWarning(
+            f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
+        ))
+
+
+def sharing(args: argparse.Namespace) -> bool | None:
+    """--per-joint / --uniform, or None: the robot's default (per joint unless closed chain)."""
+    if getattr(args, "per_joint", False):
+        return True
+    return False if args.uniform else None
+
+
+def rule_of(args: argparse.Namespace, robot: Robot, method: int) -> Rule:
+    """The rule ``method`` with the command's options (checked against ``robot``)."""
+    rule = rule_for(
+        method,
+        kp=args.kp if method == 1 or getattr(args, "method", None) is not None else None,
+        kd=args.kd if method == 2 or getattr(args, "method", None) is not None else None,
+        alpha=DEFAULT_ALPHA if args.alpha is None else args.alpha,
+        eq45=args.eq45 if method == 1 or getattr(args, "method", None) is not None else False,
+        per_joint=sharing(args),
+        min_bandwidth=DEFAULT_MIN_BANDWIDTH if args.min_bandwidth is None else args.min_bandwidth,
+        floor_damping=DEFAULT_FLOOR_DAMPING if args.floor_damping is None else args.floor_damping,
+        robot=robot,
+    )
+    rule.check(robot)
+    return rule
+
+
+def check_gravity(args: argparse.Namespace, robot: Robot) -> None:
+    """--gravity paper only where the paper printed a G (checked before anything runs)."""
+    if getattr(args, "gravity", "model") == "paper":
+        from ..paper import printed_gravity
+
+        printed_gravity(robot)
+
+
+def bounds_of(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
+    """The robot's bounds with the command's --samples, --seed, --no-refine, --gravity."""
+    dynamics = None
+    if getattr(args, "gravity", "model") == "paper":
+        from ..paper import printed_gravity
+
+        dynamics = printed_gravity(robot)
+    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+        return compute_bounds(robot, samples=args.samples, seed=args.seed, refine=not args.no_refine,
+                              progress=update, dynamics=dynamics)
+
+
+@contextmanager
+def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf") -> Iterator[Progress]:
+    """A tqdm bar on stderr, unless --json or --quiet; shown only past one second."""
+    if args.json or args.quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=1.0, leave=False) as bar:
+        yield bar.update
+
+
+def steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str) -> Any:
+    return progress_bar(args, total=runs * steps, desc=desc, unit="step")
+
+
+def fmt_vec(values: Any) -> str:
+    return "(" + ", ".join(f"{float(v):.5g}" for v in values) + ")"

@@ -1,0 +1,46 @@
+"""Text output of the ``pdg`` commands (what ``--json`` replaces)."""
+
+from __future__ import annotations
+
+from ..bounds import DynamicsBounds
+from ..metrics import Metrics
+from ..trajectory import Trajectory
+from ..tuning import Gains
+
+
+def print_bounds(b: DynamicsBounds) -> None:
+    print(f"{b.robot}: {b.n} joints, bounds over the joint range")
+    print(f"  ({b.samples} random configurations, seed {b.seed}"
+          f"{', refined by L-BFGS-B' if b.refined else ''}; suprema are lower estimates)")
+    print(f"  lambda_min = {b.lambda_min:.6g} kg m^2   beta = {b.beta:.6g} kg m^2   "
+          f"k_c = {b.k_c:.6g}   k_g = {b.k_g:.6g} N m/rad")
+    width = max(len(name) for name in b.joint_names)
+    print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
+    for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
+        print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+
+
+def print_gains(g: Gains) -> None:
+    alpha = f", alpha = {g.alpha:g}" if g.alpha is not None else ""
+    print(f"Method {g.method} ({g.equation}{alpha})")
+    width = max(len(name) for name in g.joint_names)
+    print(f"  {'joint':{width}s}  {'kp':>12s}  {'kd':>12s}")
+    for name, kp, kd in zip(g.joint_names, g.kp, g.kd):
+        mark = "  (floored)" if name in g.floored else ""
+        print(f"  {name:{width}s}  {kp:12.6g}  {kd:12.6g}{mark}")
+    print("Conditions:")
+    for c in g.conditions:
+        print(f"  [{'ok' if c.holds else 'NO'}] {c.name}: {c.detail}")
+
+
+def print_metrics(traj: Trajectory, m: Metrics) -> None:
+    names = traj.joint_names
+    print(f"Simulated {traj.duration:g} s in {traj.steps} steps of {traj.dt:g} s ({traj.scheme})")
+    print(f"  L2[q~] = {m.l2_error:.6g} rad   ||tau|| RMS = {m.tau_rms:.6g}   mean = {m.tau_mean:.6g} N m   "
+          f"final ||q~|| = {m.final_error:.3g} rad")
+    width = max(len(n) for n in names)
+    print(f"  {'joint':{width}s}  {'q_final':>10s}  {'overshoot %':>11s}  {'settling s':>10s}  {'peak |tau|':>10s}")
+    for i, name in enumerate(names):
+        o, s = m.overshoot_percent[i], m.settling_time[i]
+        print(f"  {name:{width}s}  {traj.x[-1, i]:10.5g}  {'-' if o is None else f'{o:.3g}':>11s}  "
+              f"{'-' if s is None else f'{s:.4g}':>10s}  {m.peak_tau[i]:10.4g}")
