@@ -1,0 +1,151 @@
+"""Take tuned gains elsewhere: :func:`export` writes them for another engine or stack.
+
+========================  ==============================================  ========
+format                    what is written                                 suffix
+========================  ==============================================  ========
+``mjcf``                  the robot as MJCF, PD + G actuators             ``.xml``
+``ros2_control``          controller parameters (YAML)                    ``.yaml``
+``drake``                 a Python script: MultibodyPlant + PD + G        ``.py``
+``isaaclab``              a Python snippet of ImplicitActuatorCfg         ``.py``
+``json``                  gains, bounds, conditions, provenance           ``.json``
+========================  ==============================================  ========
+
+``pdg_pin.export`` (the function) writes a file atomically; :func:`export_text` returns
+the text. :func:`read_gains` reads a ``json`` export (or what ``pdg tune --json``
+prints) back into :class:`pdg_pin.tuning.Gains`. Import the module's other names with
+``from pdg_pin.export import read_gains``: ``pdg_pin.export`` itself is the function.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import InputError
+from ..outputs import atomic_write
+from ..validation import gain_vectors, joint_target, positive_number
+from . import drake, gains_json, isaaclab, mjcf, ros2_control
+from ._common import DEFAULT_CONTROL_PERIOD, ExportJob
+from .gains_json import GAINS_FORMAT, read_gains
+
+#: format name -> (writer, accepted file suffixes).
+FORMATS: dict[str, tuple[Callable[[ExportJob], str], tuple[str, ...]]] = {
+    "mjcf": (mjcf.write, (".xml", ".mjcf")),
+    "ros2_control": (ros2_control.write, (".yaml", ".yml")),
+    "drake": (drake.write, (".py",)),
+    "isaaclab": (isaaclab.write, (".py",)),
+    "json": (gains_json.write, (".json",)),
+}
+
+__all__ = [
+    "DEFAULT_CONTROL_PERIOD",
+    "FORMATS",
+    "GAINS_FORMAT",
+    "ExportJob",
+    "export",
+    "export_text",
+    "read_gains",
+]
+
+
+def export_text(
+    robot: Any,
+    gains: Any,
+    fmt: str,
+    *,
+    qd: Sequence[float] | NDArray[np.float64] | None = None,
+    q0: Sequence[float] | NDArray[np.float64] | None = None,
+    control_period: float | None = None,
+    ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
+    bounds: Any = None,
+    options: Mapping[str, Any] | None = None,
+) -> str:
+    """The text :func:`export` writes (arguments as there)."""
+    return _writer(fmt)(_job(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
+                             ros2_controller=ros2_controller, bounds=bounds, options=options))
+
+
+def export(
+    robot: Any,
+    gains: Any,
+    fmt: str,
+    path: str | os.PathLike[str],
+    *,
+    qd: Sequence[float] | NDArray[np.float64] | None = None,
+    q0: Sequence[float] | NDArray[np.float64] | None = None,
+    control_period: float | None = None,
+    ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
+    bounds: Any = None,
+    options: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write ``gains`` of ``robot`` in format ``fmt`` to ``path`` (atomically: the file
+    appears whole or not at all).
+
+    Args:
+        robot: the :class:`pdg_pin.robot.Robot` the gains were tuned for.
+        gains: its :class:`pdg_pin.tuning.Gains`.
+        fmt: ``mjcf``, ``ros2_control``, ``drake``, ``isaaclab`` or ``json``.
+        path: the file; its suffix must suit the format (see the module docstring).
+        qd: the target, joint coordinates of the actuated joints [rad or m], shape (n,);
+            zeros by default. MJCF: the keyframes' ``ctrl``; Drake: the desired state;
+            ros2_control: where G(q_d) is given in a comment; Isaac Lab: the joint targets.
+        q0: a start, shape (n,) (MJCF: a keyframe ``start``; Drake: the initial state).
+        control_period: the controller's period [s]: MJCF's time step, ros2_control's
+            ``update_rate``, Drake's and Isaac Lab's step; ``DEFAULT_CONTROL_PERIOD``
+            (1 ms) when None.
+        ros2_controller: ``joint_trajectory_controller`` (default) or
+            ``gravity_compensation_pd_controller`` (ros2_control only).
+        bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from (json).
+        options: the tuning options used, for the provenance (json).
+
+    Returns:
+        the path written.
+
+    Raises:
+        InputError: an unknown format or controller, a suffix that does not suit the
+            format, gains of other joints, a target of the wrong length, a period <= 0.
+        ModelError: a closed chain in a format that rebuilds the mechanism (mjcf,
+            drake, isaaclab).
+    """
+    writer, suffixes = FORMATS.get(fmt, (None, ()))
+    target = Path(path)
+    if writer is not None and target.suffix.lower() not in suffixes:
+        raise InputError(
+            f"{{parameter}} '{target}' must end in {', '.join(suffixes)} for the {fmt} format, got "
+            f"{target.suffix or 'no suffix'}; rename it",
+            parameter="path", expected=suffixes, got=target.suffix,
+        )
+    text = export_text(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
+                       ros2_controller=ros2_controller, bounds=bounds, options=options)
+    return atomic_write(target, text)
+
+
+def _writer(fmt: str) -> Callable[[ExportJob], str]:
+    if fmt not in FORMATS:
+        raise InputError(f"unknown export format {fmt!r}; choose one of {', '.join(FORMATS)}",
+                         parameter="fmt", expected=tuple(FORMATS), got=fmt)
+    return FORMATS[fmt][0]
+
+
+def _job(robot: Any, gains: Any, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
+         ros2_controller: str, bounds: Any, options: Mapping[str, Any] | None) -> ExportJob:
+    """The request checked: gains for the robot's joints, target and start, period, controller."""
+    _writer(fmt)
+    kp, kd = gain_vectors(robot, gains)
+    n = len(robot.actuated_joints)
+    x_d = np.zeros(n) if qd is None else joint_target(robot, qd, "qd")
+    x_0 = None if q0 is None else joint_target(robot, q0, "q0")
+    period = DEFAULT_CONTROL_PERIOD if control_period is None else positive_number(control_period, "control_period")
+    if ros2_controller not in ros2_control.CONTROLLERS:
+        raise InputError(
+            f"unknown ros2_control controller {ros2_controller!r}; choose one of {', '.join(ros2_control.CONTROLLERS)}",
+            parameter="ros2_controller", expected=tuple(ros2_control.CONTROLLERS), got=ros2_controller,
+        )
+    return ExportJob(robot=robot, gains=gains, kp=kp, kd=kd, qd=x_d, q0=x_0, control_period=period,
+                     control_period_given=control_period is not None, ros2_controller=ros2_controller,
+                     bounds=bounds, options=dict(options or {}))

@@ -1,0 +1,145 @@
+"""What every export format shares: the checked request (:class:`ExportJob`), number
+formatting at full precision, the provenance header and the URDF's SHA-256."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._frozen import ReadOnlyArrays
+from ..exceptions import ModelError
+
+#: The control period [s] written when none is given: pdg_pin's own simulation step
+#: (``pdg_pin.simulation.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
+DEFAULT_CONTROL_PERIOD = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class ExportJob(ReadOnlyArrays):
+    """One export request, checked: what every format writer reads.
+
+    Attributes:
+        robot: the :class:`pdg_pin.robot.Robot` the gains were tuned for.
+        gains: the :class:`pdg_pin.tuning.Gains`.
+        kp, kd: the gains per actuated joint, shape (n,) [N m/rad, N m s/rad or N/m, N s/m].
+        qd: the target, joint coordinates of the actuated joints, shape (n,) [rad or m].
+        q0: a start, shape (n,), or None.
+        control_period: the controller's period [s] (``DEFAULT_CONTROL_PERIOD`` when
+            none was given; ``control_period_given`` tells which).
+        control_period_given: whether the caller gave the period.
+        ros2_controller: the ros2_control controller to configure.
+        bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from, or None.
+        options: the tuning options, as given (for the provenance).
+    """
+
+    robot: Any
+    gains: Any
+    kp: NDArray[np.float64]
+    kd: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    q0: NDArray[np.float64] | None
+    control_period: float
+    control_period_given: bool
+    ros2_controller: str
+    bounds: Any = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The actuated (tuned) joints, in model order."""
+        return tuple(self.robot.actuated_joints)
+
+    @property
+    def effort_limit(self) -> NDArray[np.float64]:
+        """The URDF effort limit of each actuated joint [N m or N], shape (n,); inf where
+        the URDF gives none (a continuous joint without ``<limit>``)."""
+        index = [self.robot.joint_names.index(name) for name in self.joints]
+        limits = np.asarray(self.robot.effort_limit, dtype=float)[index]
+        return np.where((limits > 0) & (limits < _HUGE), limits, np.inf)
+
+
+#: Pinocchio stores "no limit" as the largest double; anything above this [N m] is none.
+_HUGE = 1e300
+
+
+def refuse_closed_chain(robot: Any, fmt: str) -> None:
+    """The formats that rebuild the mechanism from its tree cannot carry loop closures.
+
+    Raises:
+        ModelError: ``robot`` is a closed chain.
+    """
+    if getattr(robot, "is_closed_chain", False):
+        raise ModelError(
+            f"{robot.name} is a closed chain; the {fmt} export writes open chains only (the loop closures "
+            "would be lost): export its gains as json or ros2_control"
+        )
+
+
+def number(value: float) -> str:
+    """A float at full precision: the shortest text that reads back to the same double."""
+    return repr(float(value))
+
+
+def numbers(values: Any) -> str:
+    """Space-separated :func:`number` of each value (MJCF vectors)."""
+    return " ".join(number(v) for v in np.ravel(values))
+
+
+def urdf_sha256(robot: Any) -> str:
+    """SHA-256 (hex) of the URDF the robot was loaded from: the file's bytes, or the
+    text's UTF-8 encoding when the robot came from text."""
+    path = getattr(robot.urdf, "path", None)
+    data = path.read_bytes() if path is not None and path.is_file() else robot.urdf.text.encode("utf-8")
+    return hashlib.sha256(data).hexdigest()
+
+
+#: Characters that would end or break a one-line comment in some format.
+_UNSAFE = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def one_line(text: object) -> str:
+    """``text`` with control characters (line breaks) replaced by spaces, for comments
+    holding names from a URDF."""
+    return _UNSAFE.sub(" ", str(text))
+
+
+def describe_gains(job: ExportJob) -> str:
+    """One line: the rule the gains come from (``Method 4 (eq. (41), alpha = 1.2)``)."""
+    gains = job.gains
+    if gains.method == 0:
+        return "gains given by hand"
+    alpha = f", alpha = {gains.alpha:g}" if gains.alpha is not None else ""
+    return f"Method {gains.method} ({gains.equation}{alpha})"
+
+
+def header(job: ExportJob) -> list[str]:
+    """The provenance lines every text format starts with (without comment markers)."""
+    from .. import __version__
+
+    robot = job.robot
+    locked = ", ".join(f"{name} = {value:g}" for name, value in robot.locked.items()) or "none"
+    lines = [
+        f"Written by pdg_pin {__version__} for {one_line(robot.name)}: {describe_gains(job)}.",
+        f"URDF SHA-256 {urdf_sha256(robot)}; locked joints: {one_line(locked)}.",
+        "Gains tuned for PD + gravity compensation: tau = Kp (q_d - q) - Kd qdot + G(q).",
+    ]
+    if job.gains.floored:
+        lines.append(f"Joints with the bandwidth floor: {one_line(', '.join(job.gains.floored))}.")
+    return lines
+
+
+def update_rate(job: ExportJob) -> int:
+    """The controller's rate [Hz] from the control period (rounded to a whole number)."""
+    return max(1, round(1.0 / job.control_period))
+
+
+def finite_or_none(value: float) -> float | None:
+    """``value``, or None where it is not finite (JSON has no inf)."""
+    return float(value) if math.isfinite(value) else None
