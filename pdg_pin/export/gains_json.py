@@ -1,3 +1,200 @@
-def write(job): raise NotImplementedError
-GAINS_FORMAT="pdg_pin.gains/1"
-def read_gains(path, robot): raise NotImplementedError
+"""The gains as a versioned JSON document, and its reader :func:`read_gains`.
+
+Format ``pdg_pin.gains/1`` (one JSON object; every key always present, ``null`` where a
+value does not apply; numbers at full precision, no NaN or inf):
+
+====================  ==========================================================
+key                   value
+====================  ==========================================================
+``format``            ``"pdg_pin.gains/1"``: the schema and its version
+``robot``             the robot's name
+``joint_names``       the n tuned joints, the order of every per-joint list
+``kp``, ``kd``        the gains, n numbers each [N m/rad, N m s/rad; N/m, N s/m]
+``method``            the rule of Table 2 (1-4), 0 for gains given by hand
+``equation``          the paper's equation of the rule (``"eq. (41)"``)
+``alpha``             Method 4's factor, else null
+``floored``           joints whose gains come from the bandwidth floor
+``conditions``        the rule's stability conditions: ``{name, holds, detail}``
+``effort_limit``      the URDF effort limit per joint [N m or N] (null: none)
+``control_period``    the controller's period [s], or null when none was given
+``bounds``            the dynamics bounds (the keys of ``pdg bounds --json``), or null
+``provenance``        ``{pdg_pin, urdf, urdf_sha256, method, options, locked}``: the
+                      version that wrote it, the URDF's path and SHA-256, the rule,
+                      the tuning options and the locked joints {name: value}
+====================  ==========================================================
+
+A reader refuses a file of another format or of a later version, and gains for other
+joints; a later minor addition (a new key) keeps the version.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InputError, PdgWarning
+from ..outputs import jsonable
+from ..validation import positive_vector
+from ._common import ExportJob, finite_or_none, urdf_sha256
+
+#: The schema written, and the one version read.
+GAINS_FORMAT = "pdg_pin.gains/1"
+_FORMAT = re.compile(r"pdg_pin\.gains/(\d+)\Z")
+_VERSION = 1
+#: Largest gains file read [bytes]: a 50-joint robot's file with its bounds is < 100 kB.
+_MAX_BYTES = 10_000_000
+
+
+def write(job: ExportJob) -> str:
+    """The JSON text of ``job`` (see the module docstring)."""
+    from .. import __version__
+
+    robot, gains = job.robot, job.gains
+    document = {
+        "format": GAINS_FORMAT,
+        "robot": robot.name,
+        "joint_names": list(job.joints),
+        "kp": job.kp.tolist(),
+        "kd": job.kd.tolist(),
+        "method": gains.method,
+        "equation": gains.equation,
+        "alpha": gains.alpha,
+        "floored": list(gains.floored),
+        "conditions": [c.to_dict() for c in gains.conditions],
+        "effort_limit": [finite_or_none(v) for v in job.effort_limit],
+        "control_period": job.control_period if job.control_period_given else None,
+        "bounds": job.bounds.to_dict() if job.bounds is not None else None,
+        "provenance": {
+            "pdg_pin": __version__,
+            "urdf": str(robot.urdf.path) if robot.urdf.path is not None else None,
+            "urdf_sha256": urdf_sha256(robot),
+            "method": gains.method,
+            "options": dict(job.options),
+            "locked": dict(robot.locked),
+        },
+    }
+    return json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n"
+
+
+def read_gains(path: str | os.PathLike[str], robot: Any) -> Any:
+    """Read gains for ``robot`` from a ``pdg_pin.gains/1`` file, or from what
+    ``pdg tune --json`` prints.
+
+    Args:
+        path: the JSON file.
+        robot: the :class:`pdg_pin.robot.Robot` the gains are for.
+
+    Returns:
+        the :class:`pdg_pin.tuning.Gains` (its conditions as written in the file).
+
+    Raises:
+        InputError: the file is missing or not JSON, of another format or a later
+            version, for other joints than ``robot``'s, or with malformed gains.
+
+    Warns:
+        PdgWarning: the file was tuned on a URDF with another SHA-256, or with other
+            locked joint values.
+    """
+    from ..tuning import Condition, Gains
+
+    source = Path(path)
+    data = _load(source)
+    declared = data.get("format")
+    if declared is None:  # what `pdg tune --json` prints
+        if not isinstance(data.get("bounds"), dict) or "kp" not in data:
+            raise InputError(
+                f"'{source}' is neither a {GAINS_FORMAT} file nor the output of 'pdg tune --json' "
+                "(no \"format\" key, no \"kp\" and \"bounds\"); export the gains as json",
+                parameter="gains", expected=GAINS_FORMAT, got=None,
+            )
+        names = data["bounds"].get("joint_names")
+    else:
+        match = _FORMAT.match(str(declared))
+        if match is None:
+            raise InputError(f"'{source}' has format {declared!r}, not a pdg_pin gains file ({GAINS_FORMAT})",
+                             parameter="gains", expected=GAINS_FORMAT, got=declared)
+        if int(match.group(1)) > _VERSION:
+            raise InputError(
+                f"'{source}' is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
+                "upgrade pdg_pin",
+                parameter="gains", expected=GAINS_FORMAT, got=declared,
+            )
+        names = data.get("joint_names")
+    joints = tuple(robot.actuated_joints)
+    if not isinstance(names, list) or tuple(names) != joints:
+        shown = ", ".join(map(str, names)) if isinstance(names, list) else "none listed"
+        raise InputError(
+            f"'{source}' holds gains of {data.get('robot', 'another robot')} for joints ({shown}), but "
+            f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same --lock)",
+            parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
+        )
+    kp = positive_vector(robot, _numbers(data, "kp", source), "kp")
+    kd = positive_vector(robot, _numbers(data, "kd", source), "kd")
+    if declared is not None:
+        _warn_provenance(source, data.get("provenance") or {}, robot)
+    conditions = tuple(
+        Condition(str(c.get("name", "")), bool(c.get("holds")), str(c.get("detail", "")))
+        for c in data.get("conditions") or [] if isinstance(c, dict)
+    )
+    alpha = data.get("alpha")
+    return Gains(
+        kp=kp,
+        kd=kd,
+        method=int(data.get("method", 0) or 0),
+        equation=str(data.get("equation", "manual")),
+        conditions=conditions,
+        joint_names=joints,
+        alpha=float(alpha) if isinstance(alpha, (int, float)) else None,
+        floored=tuple(str(j) for j in data.get("floored") or []),
+    )
+
+
+def _load(source: Path) -> dict[str, Any]:
+    if not source.is_file():
+        raise InputError(f"gains file '{source}' does not exist (or is not a file); check the path",
+                         parameter="gains", got=str(source))
+    if source.stat().st_size > _MAX_BYTES:
+        raise InputError(f"gains file '{source}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
+                         parameter="gains", got=str(source))
+    try:
+        data = json.loads(source.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"gains file '{source}' is not JSON ({exc}); give a file written by 'pdg export --format json'",
+                         parameter="gains", got=str(source)) from None
+    if not isinstance(data, dict):
+        raise InputError(f"gains file '{source}' holds a JSON {type(data).__name__}, not an object",
+                         parameter="gains", got=type(data).__name__)
+    return data
+
+
+def _numbers(data: dict[str, Any], key: str, source: Path) -> list[float]:
+    values = data.get(key)
+    if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise InputError(f"'{source}': \"{key}\" must be a list of numbers, got {values!r}",
+                         parameter=key, got=values)
+    return [float(v) for v in values]
+
+
+def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Any) -> None:
+    """A warning when the file was tuned on another URDF or other locked values."""
+    written = provenance.get("urdf_sha256")
+    if isinstance(written, str) and written != urdf_sha256(robot):
+        warnings.warn(PdgWarning(
+            f"'{source}' was tuned on a URDF with SHA-256 {written[:12]}..., but {robot.name}'s is "
+            f"{urdf_sha256(robot)[:12]}...: the model changed since, so re-tune or check that the gains still fit"
+        ), stacklevel=3)
+    locked = provenance.get("locked")
+    if isinstance(locked, dict) and not all(
+        name in robot.locked and np.isclose(float(value), robot.locked[name], rtol=0, atol=1e-12)
+        for name, value in locked.items() if isinstance(value, (int, float))
+    ):
+        warnings.warn(PdgWarning(
+            f"'{source}' was tuned with locked joints {locked}, but {robot.name} has {dict(robot.locked)}: "
+            "the gains may not fit"
+        ), stacklevel=3)
