@@ -3,7 +3,10 @@
 The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
 :class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`)
 -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`);
-:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat).
+:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat);
+:func:`export` writes the gains for MuJoCo, ros2_control, Drake, Isaac Lab or as JSON
+(:func:`read_gains` reads them back); :func:`crosscheck` compares Pinocchio's G and M
+with MuJoCo's on the same URDF.
 """
 
 import os as _os
@@ -16,6 +19,7 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
 from .closed_chain import ClosedChain, ClosedChainDynamics, LoopClosure  # noqa: E402
+from .crosscheck import CrossCheck, crosscheck  # noqa: E402
 from .exceptions import (
     InputError,
     ModelError,
@@ -31,12 +35,17 @@ from .simulation import Trajectory, simulate, simulate_batch
 from .tuning import Condition, Gains, check_tuning, tune
 from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
+# The function shadows its package's name on pdg_pin: use `from pdg_pin.export import ...`
+# for the package's other names.
+from .export import export, read_gains  # noqa: E402  (after the modules it needs)
+
 __version__ = "0.1.0"
 
 __all__ = [
     "ClosedChain",
     "ClosedChainDynamics",
     "Condition",
+    "CrossCheck",
     "DynamicsBounds",
     "EffortExcess",
     "Gains",
@@ -55,11 +64,14 @@ __all__ = [
     "UrdfError",
     "animation_html",
     "compute_bounds",
+    "crosscheck",
     "effort_limit_exceeded",
     "evaluate",
+    "export",
     "export_html",
     "frame_camera",
     "load_robot",
+    "read_gains",
     "simulate",
     "simulate_batch",
     "check_tuning",

@@ -113,15 +113,15 @@ def build(builder):
         if name in actuated:
             plant.RemoveJointActuator(plant.get_joint_actuator(actuated[name]))
         _weld(plant, plant.GetJointByName(name), value)
-    for name, limit in zip(JOINTS, EFFORT_LIMIT):
-        if name not in actuated:
-            plant.AddJointActuator(name, plant.GetJointByName(name), limit)
-    plant.Finalize()
     moving = sorted(plant.get_joint(index).name() for index in plant.GetJointIndices()
                     if plant.get_joint(index).num_positions() > 0)
     if moving != sorted(JOINTS):
         raise RuntimeError(f"the plant's joints {{moving}} are not the tuned joints {{sorted(JOINTS)}}: "
                            "is URDF the file the gains were tuned on?")
+    for name, limit in zip(JOINTS, EFFORT_LIMIT):
+        if name not in actuated:
+            plant.AddJointActuator(name, plant.GetJointByName(name), limit)
+    plant.Finalize()
     controller = builder.AddSystem(JointStiffnessController(plant, _plant_order(plant, KP), _plant_order(plant, KD)))
     builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
     builder.Connect(controller.get_output_port_actuation(), plant.get_actuation_input_port())
