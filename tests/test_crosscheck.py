@@ -75,8 +75,8 @@ def test_a_centre_of_mass_in_the_wrong_frame_is_caught():
 def test_another_robots_model_is_refused():
     with pytest.raises(ModelError, match="has no joint"):
         crosscheck(_robot("planar2"), mujoco_model=mujoco_model_of(_robot("ur5")))
-    with pytest.raises(ModelError, match="neither tunes nor locks"):
-        crosscheck(_robot("ur5", lock=["elbow_joint"]), mujoco_model=mujoco_model_of(_robot("ur5")))
+    with pytest.raises(ModelError, match="joint3, joint4, joint5, joint6 that planar2 neither tunes nor locks"):
+        crosscheck(_robot("planar2"), mujoco_model=mujoco_model_of(_robot("planar6")))  # same names, more joints
 
 
 def test_result_is_frozen_and_serialisable():
