@@ -91,6 +91,14 @@ def _positive(text: str) -> float:
     return value
 
 
+def _positive_number(text: str) -> float:
+    """--control-period, --tolerance: a finite number > 0."""
+    value = _number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return value
+
+
 def _add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
     """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required.
 
@@ -167,6 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view(p, per_method=True)
     _add_bounds(p)
     _add_common(p)
+
+    _add_export_parser(sub)
+    _add_crosscheck_parser(sub)
 
     from .experiments import EXPERIMENTS
 
@@ -704,6 +715,93 @@ def _print_metrics(names, traj, m) -> None:
               f"{'-' if s is None else f'{s:.4g}':>10s}  {m.peak_tau[i]:10.4g}")
 
 
+# ----------------------------------------------------------------------------- export, crosscheck
+
+
+def _add_export_parser(sub: Any) -> None:
+    from .export import FORMATS
+    from .export.ros2_control import CONTROLLERS, DEFAULT_CONTROLLER
+
+    p = sub.add_parser("export", help="tune, then write the gains for MuJoCo, ros2_control, Drake, Isaac Lab or JSON")
+    _add_robot(p)
+    p.add_argument("--format", required=True, choices=tuple(FORMATS), dest="format",
+                   help="mjcf (.xml), ros2_control (.yaml), drake (.py), isaaclab (.py) or json (.json)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="the file to write (replaced atomically)")
+    _add_tuning(p)
+    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+                   help="target, one value per joint [rad or m] (default zeros): MJCF keyframes, Drake, Isaac Lab, "
+                        "G(q_d) in the ros2_control comment")
+    p.add_argument("--q0", type=float, nargs="+", metavar="V",
+                   help="start, one value per joint (MJCF keyframe 'start', Drake's initial state)")
+    p.add_argument("--control-period", type=_positive_number, metavar="S",
+                   help="controller period [s]: MJCF time step, ros2_control update_rate, Drake step (default 0.001)")
+    p.add_argument("--ros2-controller", choices=CONTROLLERS, default=None,
+                   help=f"ros2_control: the controller to configure (default {DEFAULT_CONTROLLER}; "
+                        "gravity_compensation_pd_controller is a proposed PD+G controller)")
+    _add_bounds(p)
+    _add_common(p)
+
+
+def _add_crosscheck_parser(sub: Any) -> None:
+    from .crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, DEFAULT_TOLERANCE
+
+    p = sub.add_parser("crosscheck", help="G(q) and M(q) of Pinocchio against MuJoCo on the same URDF (exit 1 if they differ)")
+    _add_robot(p)
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--tolerance", type=_positive_number, default=DEFAULT_TOLERANCE,
+                   help="largest relative difference accepted (default %(default)g)")
+    _add_common(p)
+
+
+def _cmd_export(args: argparse.Namespace) -> dict[str, Any]:
+    from .export import FORMATS, export
+    from .export.ros2_control import DEFAULT_CONTROLLER
+    from .outputs import check_output_file
+    from .tuning import tune
+    from .validation import joint_target
+
+    options = _tuning_options(args)
+    check_output_file(args.output, what="-o", suffixes=FORMATS[args.format][1])
+    if args.ros2_controller is not None and args.format != "ros2_control":
+        warnings.warn(PdgWarning(f"--ros2-controller applies to --format ros2_control only; ignored for {args.format}"))
+    robot = _load(args)
+    _check_gravity(args, robot)
+    _check_request(args, robot, options)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # export checks them again, and warns once
+        qd = None if args.qd is None else joint_target(robot, args.qd, "--qd")
+        q0 = None if args.q0 is None else joint_target(robot, args.q0, "--q0")
+    bounds = _bounds(args, robot)
+    gains = tune(robot, args.method, bounds=bounds, kp=args.kp, kd=args.kd, eq45=args.eq45, **options)
+    provenance = {"method": args.method, **options, "eq45": args.eq45, "kp": args.kp, "kd": args.kd,
+                  "samples": args.samples, "seed": args.seed, "refine": not args.no_refine, "gravity": args.gravity}
+    path = export(robot, gains, args.format, args.output, qd=qd, q0=q0, control_period=args.control_period,
+                  ros2_controller=args.ros2_controller or DEFAULT_CONTROLLER, bounds=bounds, options=provenance)
+    if not args.json:
+        print(f"wrote {path} ({args.format}: {robot.name}, Method {gains.method}, {len(gains.kp)} joints)")
+    return {"robot": robot.name, "format": args.format, "file": str(path), "method": gains.method,
+            "joint_names": list(gains.joint_names), "kp": gains.kp.tolist(), "kd": gains.kd.tolist()}
+
+
+def _cmd_crosscheck(args: argparse.Namespace) -> dict[str, Any]:
+    from .crosscheck import crosscheck
+
+    robot = _load(args)
+    result = crosscheck(robot, samples=args.samples, seed=args.seed, tolerance=args.tolerance)
+    if not args.json:
+        print(f"{robot.name}: Pinocchio {__import__('pinocchio').__version__} against {result.engine}, "
+              f"{result.samples} random configurations (seed {result.seed})")
+        width = max(len(name) for name in result.joint_names)
+        print(f"  {'joint':{width}s}  {'G rel. diff':>12s}  {'M rel. diff':>12s}")
+        for name, g, m in zip(result.joint_names, result.gravity_error, result.inertia_error):
+            mark = "  (above the tolerance)" if name in result.failing else ""
+            print(f"  {name:{width}s}  {g:12.3g}  {m:12.3g}{mark}")
+        verdict = "agree" if result.passed else "DISAGREE"
+        print(f"largest {result.largest:.3g}, tolerance {result.tolerance:g}: the engines {verdict}")
+    return {**result.to_dict(), "_exit_code": 0 if result.passed else 1}
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "robots": _cmd_robots,
     "bounds": _cmd_bounds,
@@ -711,6 +809,8 @@ _COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "simulate": _cmd_simulate,
     "compare": _cmd_compare,
     "reproduce": _cmd_reproduce,
+    "export": _cmd_export,
+    "crosscheck": _cmd_crosscheck,
 }
 
 
