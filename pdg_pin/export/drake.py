@@ -31,7 +31,7 @@ _TEMPLATE = '''\
 
 {header}
 
-Run: python {{this file}} [DURATION]  simulates the step START -> TARGET and prints the final state.
+Run: python <this file> [DURATION]  simulates the step START -> TARGET and prints the final state.
 Import: build(builder) -> (plant, controller), the plant with its controller in a diagram.
 """
 
