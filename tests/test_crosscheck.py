@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import warnings
 
-import numpy as np
 import pytest
 
-from pdg_pin import CrossCheck, InputError, ModelError, PdgWarning, crosscheck, load_robot
+from pdg_pin import (
+    CrossCheck,
+    InputError,
+    ModelError,
+    PdgWarning,
+    crosscheck,
+    load_robot,
+)
 from pdg_pin.crosscheck import DEFAULT_TOLERANCE, mujoco_model_of
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is the optional [mujoco] extra")

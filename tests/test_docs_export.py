@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 import shlex
 from pathlib import Path
@@ -21,7 +22,7 @@ def _blocks() -> list[tuple[str, str]]:
 def _examples() -> list[tuple[str, str]]:
     """(pdg command, the text block shown after it)."""
     found, blocks = [], _blocks()
-    for (language, code), (next_language, shown) in zip(blocks, blocks[1:]):
+    for (language, code), (next_language, shown) in itertools.pairwise(blocks):
         if language == "bash" and next_language == "text":
             found.append((code.strip(), shown))
     return found

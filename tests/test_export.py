@@ -14,7 +14,16 @@ import numpy as np
 import pytest
 
 import pdg_pin
-from pdg_pin import Gains, InputError, ModelError, PdgWarning, evaluate, load_robot, simulate, tune
+from pdg_pin import (
+    Gains,
+    InputError,
+    ModelError,
+    PdgWarning,
+    evaluate,
+    load_robot,
+    simulate,
+    tune,
+)
 from pdg_pin.export import GAINS_FORMAT, export_text, read_gains
 
 #: The exported MJCF and pdg_pin's default scheme are one integrator: semi-implicit
@@ -141,19 +150,17 @@ def test_mjcf_dynamics_equal_pinocchio_with_locked_joints(ur5_locked):
     assert not pdg_pin.crosscheck(wrong, mujoco_model=model).passed
 
 
-def test_mjcf_of_point_masses_loads(planar2, g2):
+def test_mjcf_of_point_masses_loads(planar2, g2, tmp_path):
     """Zero inertia (a point mass) gets MuJoCo's floors; the paper's 1e-9 does not need them."""
     mujoco = pytest.importorskip("mujoco")
     assert "boundinertia" not in export_text(planar2, g2, "mjcf")
-    text = planar2.urdf.text.replace('ixx="1e-09"', 'ixx="0"').replace('iyy="1e-09"', 'iyy="0"').replace('izz="1e-09"', 'izz="0"')
-    from pdg_pin.robot import load_robot as load
-    import tempfile, pathlib
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = pathlib.Path(tmp) / "point.urdf"
-        path.write_text(text)
-        robot = load(path)
-        xml = export_text(robot, Gains.manual(g2.kp, g2.kd, robot.joint_names), "mjcf")
+    text = planar2.urdf.text
+    for axis in ("ixx", "iyy", "izz"):
+        text = text.replace(f'{axis}="1e-09"', f'{axis}="0"')
+    path = tmp_path / "point.urdf"
+    path.write_text(text)
+    robot = load_robot(path)
+    xml = export_text(robot, Gains.manual(g2.kp, g2.kd, robot.joint_names), "mjcf")
     assert "boundinertia" in xml
     mujoco.MjModel.from_xml_string(xml)
 
@@ -212,7 +219,7 @@ def test_ros2_control_warns_when_the_joints_are_not_one_chain():
 def _run_drake(text: str, tmp_path, duration: float):
     script = tmp_path / "pdg_drake.py"
     script.write_text(text)
-    return subprocess.run([sys.executable, str(script), str(duration)], capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, str(script), str(duration)], capture_output=True, text=True, timeout=300, check=False)
 
 
 @pytest.mark.parametrize(("lock", "step"), [({}, [0.2] * 6), ({"elbow_joint": 0.3}, [0.2] * 5)])

@@ -88,8 +88,8 @@ def write(job: ExportJob) -> str:
     effort = dict(zip(job.joints, job.effort_limit))
     for j in range(1, model.njoints):
         name = model.names[j]
-        body = ET.SubElement(bodies[model.parents[j]], "body", name=_body_name(model, j),
-                             **_pose(model.jointPlacements[j]), gravcomp="1")
+        body = ET.SubElement(bodies[model.parents[j]], "body",
+                             {"name": _body_name(model, j), **_pose(model.jointPlacements[j]), "gravcomp": "1"})
         inertia = model.inertias[j]
         inertia_matrix = inertia.inertia
         ET.SubElement(body, "inertial", pos=numbers(inertia.lever), mass=number(inertia.mass),
@@ -106,7 +106,7 @@ def write(job: ExportJob) -> str:
         armature = model.armature[model.idx_vs[j]]
         if armature != 0:
             attributes["armature"] = number(armature)
-        ET.SubElement(body, "joint", **attributes)
+        ET.SubElement(body, "joint", attributes)
         bodies[j] = body
     dropped = _add_geoms(robot, bodies, asset)
     if not len(asset):
@@ -213,8 +213,8 @@ def _add_geoms(robot: Any, bodies: dict[int, ET.Element], asset: ET.Element) -> 
                 shape = _shape(geometry, base, robot.package_dirs, asset, meshes, dropped)
                 if shape is None:
                     continue
-                geom = ET.SubElement(body, "geom", **shape, **_pose(frame.placement * _origin(element)),
-                                     group=group, contype="0", conaffinity="0")
+                geom = ET.SubElement(body, "geom", {**shape, **_pose(frame.placement * _origin(element)),
+                                                    "group": group, "contype": "0", "conaffinity": "0"})
                 if kind == "visual":
                     rgba = _rgba(element, colours)
                     if rgba is not None:
@@ -251,7 +251,7 @@ def _shape(geometry: ET.Element | None, base: Path, package_dirs: Any, asset: ET
         attributes = {"name": meshes[key], "file": key[0]}
         if np.any(np.array(scale.split(), float) != 1):
             attributes["scale"] = numbers(np.array(scale.split(), float))
-        ET.SubElement(asset, "mesh", **attributes)
+        ET.SubElement(asset, "mesh", attributes)
     return {"type": "mesh", "mesh": meshes[key]}
 
 

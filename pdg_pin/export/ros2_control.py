@@ -22,6 +22,7 @@ control period. Numbers are written at full precision, always with a decimal poi
 from __future__ import annotations
 
 import json
+import math
 import re
 import warnings
 from typing import Any
@@ -155,7 +156,7 @@ def _float(value: Any) -> str:
     """A double as YAML and ROS 2 read it: full precision, always with a '.' in the
     mantissa (``1e-09`` would be a string to YAML 1.1 readers), ``.inf`` for infinity."""
     number = float(value)
-    if number != number:
+    if math.isnan(number):
         return ".nan"
     if number in (float("inf"), float("-inf")):
         return ".inf" if number > 0 else "-.inf"
