@@ -551,3 +551,25 @@ def rule_for(
     if method == 3:
         return Method3(sharing, floor, bool(certified))
     return Method4(alpha, sharing, floor, bool(certified))
+
+
+def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: Vector, kd: Vector,
+                     alpha: float | None = None) -> Rule:
+    """The rule a record of gains names (``Gains.to_dict()``: its ``method`` and
+    ``options``; an older record without options gives the method's defaults and its
+    ``alpha``): the inverse of :meth:`Rule.options` for reading gains back."""
+    opts = dict(options or {})
+    if method is None or method == 0:
+        return Manual(kp, kd)  # type: ignore[arg-type]
+    if method == 1:
+        return Method1(opts.get("kp", kp), opts.get("variant", "eq29"))
+    if method == 2:
+        return Method2(opts.get("kd", kd))
+    if method not in (3, 4):
+        raise InputError(f"unknown {{parameter}} {method!r} in the record; 1-4 or none", parameter="method")
+    floor = BandwidthFloor(opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH), opts.get("floor_damping",
+                                                                                      DEFAULT_FLOOR_DAMPING))
+    shared = {"sharing": opts.get("sharing"), "floor": floor, "certified": bool(opts.get("certified", False))}
+    if method == 3:
+        return Method3(**shared)
+    return Method4(alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), **shared)

@@ -39,6 +39,9 @@ class Outcome:
 
     data: dict[str, Any] = field(default_factory=dict)
     failure: PdgError | None = None
+    #: the exit code when nothing failed but a check the command makes did not pass
+    #: (``pdg crosscheck``: the engines disagree), 0 otherwise.
+    exit_code: int = 0
 
 
 def number(text: str) -> float:
