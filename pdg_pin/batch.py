@@ -1,15 +1,24 @@
 """Many closed-loop runs at once: :func:`simulate_batch`.
 
 Sweeps over starts, set points or gains of one open chain, same scheme as
-:func:`pdg_pin.simulation.simulate` (``"semi-implicit"``): each step of all rollouts is one
-call of Pinocchio's ``abaInParallel`` over a ``ModelPool``. A closed chain's step is a
-Newton projection per rollout (no parallel algorithm for it), so its batch runs
-:func:`pdg_pin.simulation.simulate` once per rollout.
+:func:`pdg_pin.simulation.simulate` (``"semi-implicit"``). The batch is cut into contiguous
+shares of rollouts, one per process (the caller's and forked workers, ``num_threads`` in
+all), and each process steps its share from start to end: per step, the rollouts of one Kd
+are one call of Pinocchio's ``abaInParallel`` on one thread. Whole rollouts per process,
+as ``mujoco.rollout`` gives whole rollouts to each thread: no process waits for another
+at each step (a barrier per step made 2 threads slower than 1 when another job held a
+core), and Pinocchio's bindings hold the GIL, so threads could not step in parallel.
+A closed chain's step is a Newton projection per rollout (no parallel algorithm for it),
+so its batch runs :func:`pdg_pin.simulation.simulate` once per rollout.
 """
 
 from __future__ import annotations
 
-import time
+import itertools
+import mmap
+import multiprocessing
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -38,14 +47,21 @@ from .trajectory import Trajectory
 from .tuning import Gains
 from .validation import count, gain_vectors, joint_target, time_grid
 
-#: simulate_batch measures both of its thread counts (see :class:`_ThreadChoice`) with
-#: probes this many steps long (6-15 ms of a 64-rollout ur5 batch: longer than the
-#: scheduler's time slice, so one preemption does not decide) ...
-PROBE_STEPS = 64
-#: ... and re-measures the one it is not using every this many chunks: probes are ~3 %
-#: of the steps, and a change of the machine's load is followed within ~2000 steps.
-REPROBE_EVERY = 8
-#: Most threads a caller may ask of simulate_batch (each holds a model and data copy).
+#: A worker process is forked only for a share of at least this many rollout steps:
+#: starting and joining one takes 10-40 ms (measured), ~1.7 us a rollout step.
+MIN_SHARE = 50_000
+#: How often [s] the parent, done with its own share, reports the workers' progress.
+_POLL = 0.05
+#: The columns of the shared status array: steps done, first diverged step (steps + 1:
+#: none) and its slot.
+_DONE, _BAD_STEP, _BAD_SLOT = 0, 1, 2
+#: Worker processes are forked (cheap, and the batch's buffers are shared memory mapped
+#: before the fork) where the platform forks safely: Linux. A forked child must not start
+#: an OpenMP team when the parent has one (libgomp's thread pool is not fork-safe: a
+#: 2-thread abaInParallel in such a child hangs, measured); a 1-thread call never touches
+#: the pool (libgomp's gomp_team_start returns before it), and the workers make only those.
+_FORK = multiprocessing.get_context("fork") if sys.platform == "linux" else None
+#: Most processes (and torque-trace threads) a caller may ask of simulate_batch.
 _MAX_POOL = 256
 
 
@@ -63,26 +79,31 @@ def simulate_batch(
     check_stability: bool = True,
 ) -> list[Trajectory]:
     """Many rollouts at once (sweeps over starts, set points or gains), same scheme as
-    :func:`simulate` (``"semi-implicit"``), each step of all rollouts in one call of
-    Pinocchio's ``abaInParallel`` over a ``ModelPool``.
+    :func:`simulate` (``"semi-implicit"``), whole rollouts stepped by each of
+    ``num_threads`` processes (module docstring).
 
     Args:
         robot: a :class:`pdg_pin.robot.Robot`.
         gains: one Gains for every rollout, or a sequence of B Gains.
         qd, q0, qdot0: shape (n,) (shared) or (B, n) (one row per rollout).
         duration, dt: as in :func:`simulate`.
-        num_threads: most threads of ``abaInParallel`` (default None: the machine's
-            cores, at most 8); the run measures this many against one and steps with
-            the faster (see :class:`_ThreadChoice`), and the torque traces use it.
-        progress: called with the number of steps done (of the whole batch).
+        num_threads: most processes stepping the batch (default None: the machine's
+            cores, at most 8), the caller's included; fewer when a share would be shorter
+            than :data:`MIN_SHARE` rollout steps, one off Linux. The torque traces use
+            this many threads.
+        progress: called with the number of steps done (that every rollout has done)
+            since the previous call.
 
     Returns:
-        B trajectories, identical (to rounding) to B calls of :func:`simulate`; each
-        one's ``tau`` is computed when first read (:class:`Trajectory`).
+        B trajectories, identical (to rounding) to B calls of :func:`simulate` and
+        bitwise identical for any ``num_threads``; each one's ``tau`` is computed when
+        first read (:class:`Trajectory`).
+
+    Raises:
+        SimulationDiverged: naming the first rollout (caller's index) that diverged.
 
     Rollouts sharing the same Kd share one stepping model (the implicit damping sits in
-    its armature); rollouts with different Kd are stepped in one parallel call per
-    distinct Kd.
+    its armature); rollouts with different Kd are stepped in one ABA call per distinct Kd.
     """
     steps = time_grid(dt, duration)
     model = robot.model
@@ -121,51 +142,35 @@ def simulate_batch(
         for b, c in enumerate(controllers):
             warn_if_unstable(mech, c, (x_0[b], x_d[b]), dt, DEFAULT_SCHEME)
 
-    # Rollouts grouped by Kd and stored group after group (``order``), so that each
-    # group's rows of a step are one contiguous block the stepper reads and writes in place.
+    # Rollouts grouped by Kd and stored group after group (``order``): each group's rows of a
+    # step are one contiguous block that one ABA call steps in place.
     groups: dict[bytes, list[int]] = {}
     for b in range(batch):
         groups.setdefault(kd[b].tobytes(), []).append(b)
     order = np.array([b for idx in groups.values() for b in idx])
-    q_traj = np.empty((steps + 1, batch, model.nq))
-    w_traj = np.empty((steps + 1, batch, model.nv))  # w = dt qdot, divided by dt at the end
-    q_traj[0], w_traj[0] = q_conf[order], v_0[order] * dt
-    steppers, start = [], 0
-    for idx in groups.values():
-        rows = slice(start, start + len(idx))
-        steppers.append((rows, _BatchStepper(model, kp[idx], kd[idx[0]], qd_conf[idx], dt, threads)))
-        start += len(idx)
-    choice = _ThreadChoice(threads)
-    done = 0
-    with np.errstate(over="ignore", invalid="ignore"):
-        while done < steps:
-            n_threads, longest = choice.next()
-            chunk = min(longest, steps - done)
-            began = time.perf_counter()
-            for k in range(done, done + chunk):
-                for rows, stepper in steppers:
-                    stepper.step(q_traj[k, rows], w_traj[k, rows], q_traj[k + 1, rows], w_traj[k + 1, rows],
-                                 n_threads)
-            choice.record(n_threads, chunk, time.perf_counter() - began)
-            first, done = done + 1, done + chunk
-            bad = _first_bad_row(q_traj[first : done + 1].reshape(chunk * batch, -1),
-                                 w_traj[first : done + 1].reshape(chunk * batch, -1), dt)
-            if bad is not None:
-                row, slot = divmod(bad, batch)
-                b = int(order[slot])
-                c = controllers[b]
-                exc = diverged((first + row) * dt, dt,
-                               lambda: suggested_dt(mech, c, (x_0[b], x_d[b]), DEFAULT_SCHEME))
-                raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
-            if progress is not None:
-                progress(chunk)
+    spans = list(itertools.pairwise(np.cumsum([0] + [len(idx) for idx in groups.values()])))
+    cuts = np.linspace(0, batch, _processes(threads, batch, steps) + 1).round().astype(int)
+    shares = [_Share(model, lo, hi, spans, kp[order], kd[order], qd_conf[order], dt)
+              for lo, hi in itertools.pairwise(cuts)]
+    shared = len(shares) > 1
+    q_out = _buffer((batch, steps + 1, model.nq), shared)
+    v_out = _buffer((batch, steps + 1, model.nv), shared)
+    q_out[:, 0], v_out[:, 0] = q_conf[order], v_0[order]
+    status = _buffer((len(shares), 3), shared, np.int64)
+    status[:, _DONE], status[:, _BAD_STEP], status[:, _BAD_SLOT] = 0, steps + 1, 0
+    _run(shares, q_out, v_out, status, steps, dt, progress)
+    step, slot = min((int(s), int(r)) for s, r in status[:, _BAD_STEP : _BAD_SLOT + 1])
+    if step <= steps:
+        b = int(order[slot])
+        c = controllers[b]
+        exc = diverged(step * dt, dt, lambda: suggested_dt(mech, c, (x_0[b], x_d[b]), DEFAULT_SCHEME))
+        raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
     plant = model.copy()  # the torque traces are computed later, from the model as it is now
     slot_of = np.argsort(order)
     result = []
     for b, c in enumerate(controllers):
-        # one contiguous copy per rollout: keeping one trajectory does not keep the batch
-        q_b = _owned_readonly(q_traj[:, slot_of[b]])
-        v_b = _owned_readonly(w_traj[:, slot_of[b]] / dt)
+        # one copy per rollout: keeping one trajectory does not keep the batch
+        q_b, v_b = _owned_readonly(q_out[slot_of[b]]), _owned_readonly(v_out[slot_of[b]])
         result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
                                     threads=threads, gravity_source=plant))
     return result
@@ -227,25 +232,25 @@ def _first_bad_row(q: NDArray, w: NDArray, dt: float) -> int | None:
 
 
 class _BatchStepper:
-    """Semi-implicit steps of the rollouts sharing one Kd, all in one ``abaInParallel`` call.
+    """Semi-implicit steps of rollouts sharing one Kd, all in one ``abaInParallel`` call on
+    one thread.
 
     State blocks (one row per rollout): ``q`` (B, nq), ``w = dt qdot`` (B, nv),
     C-contiguous, so that their transposes are the column-major (nq, B) matrices
     Pinocchio reads in place.
     """
 
-    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, dt: float, threads: int) -> None:
+    def __init__(self, model: pin.Model, kp: NDArray, kd: NDArray, qd: NDArray, dt: float) -> None:
         self._plant = model
         self._model = stepping_model(model, dt, kd, gravity=False)
-        self._pool = pin.ModelPool(self._model, threads)
+        self._pool = pin.ModelPool(self._model, 1)
         # Gains as full (B, nv) blocks: a same-shape product is ~2x faster than a broadcast one.
         self._kp, self._kd_dt, self._qd = kp, np.tile(kd / dt, (len(kp), 1)), qd
         self._vector = is_vector_space(model)
         self._error, self._tau, self._tmp, self._dw = (np.empty((len(kp), model.nv)) for _ in range(4))
 
-    def step(self, q: NDArray, w: NDArray, q_next: NDArray, w_next: NDArray, threads: int) -> None:
-        """Write the states after one step from (q, w) into (q_next, w_next), with
-        ``threads`` (<= the pool's) threads."""
+    def step(self, q: NDArray, w: NDArray, q_next: NDArray, w_next: NDArray) -> None:
+        """Write the states after one step from (q, w) into (q_next, w_next)."""
         e, tau, tmp, dw = self._error, self._tau, self._tmp, self._dw
         if self._vector:
             np.subtract(self._qd, q, out=e)
@@ -254,7 +259,7 @@ class _BatchStepper:
         np.multiply(self._kp, e, out=tau)
         np.multiply(self._kd_dt, w, out=tmp)
         np.subtract(tau, tmp, out=tau)
-        pin.abaInParallel(threads, self._pool, q.T, w.T, tau.T, dw.T)
+        pin.abaInParallel(1, self._pool, q.T, w.T, tau.T, dw.T)
         np.add(w, dw, out=w_next)
         if self._vector:
             np.add(q, w_next, out=q_next)
@@ -262,45 +267,115 @@ class _BatchStepper:
             q_next[:] = [pin.integrate(self._plant, qb, wb) for qb, wb in zip(q, w_next)]
 
 
-class _ThreadChoice:
-    """The faster of ``threads`` threads and one thread for simulate_batch's steps, from
-    the measured wall time per step of each.
+class _Share:
+    """The rollouts in slots ``lo:hi`` of the batch (slots: the rollouts in stepping order),
+    stepped from start to end by one process.
 
-    Pinocchio's ``abaInParallel`` ends every call (one step of the batch) with a barrier
-    of its threads. On a quiet 2-core machine 2 threads stepped a 64-rollout ur5 batch
-    1.3-1.5x faster than one; when other jobs hold a core, the barrier waits for the
-    descheduled thread every step and 2 threads were slower than one
-    (benchmarks/batch_threads.py prints both, and this choice, side by side). After an
-    untimed first chunk (thread start, first touch of the trajectory's memory), each
-    count is probed for :data:`PROBE_STEPS` steps, the faster one runs, and the other is
-    probed again every :data:`REPROBE_EVERY` chunks. The results do not depend on the
-    choice: every rollout's ABA is the same arithmetic on any thread.
+    The steps run in a ring of :data:`CHECK_EVERY` + 1 states of these rollouts (small
+    enough to stay in cache); after each chunk the new rows are checked (one reduction)
+    and copied into the rollouts' own rows of ``q_out`` / ``v_out`` (B, N, nq / nv),
+    velocities divided by dt on the way.
     """
 
-    def __init__(self, threads: int) -> None:
-        self.candidates = (threads, 1) if threads > 1 else (1,)
-        self.per_step: dict[int, float] = {}
-        self._chunks = 0
-        self._warm = False
+    def __init__(self, model: pin.Model, lo: int, hi: int, spans: Sequence[tuple[int, int]], kp: NDArray,
+                 kd: NDArray, qd: NDArray, dt: float) -> None:
+        self.lo, self.hi = lo, hi
+        size = hi - lo
+        self._ring_q = np.empty((CHECK_EVERY + 1, size, model.nq))
+        self._ring_w = np.empty((CHECK_EVERY + 1, size, model.nv))
+        self._groups = []  # (stepper, its rows of each ring state: q views, w views)
+        for start, end in spans:  # each Kd group's slots, cut to this share
+            a, b = max(start, lo), min(end, hi)
+            if a < b:
+                rows = slice(a - lo, b - lo)
+                stepper = _BatchStepper(model, kp[a:b], kd[a], qd[a:b], dt)
+                self._groups.append((stepper, [r[rows] for r in self._ring_q], [r[rows] for r in self._ring_w]))
 
-    def next(self) -> tuple[int, int]:
-        """(threads, most steps) of the next chunk."""
-        if not self._warm:  # the first chunk starts the threads and touches fresh memory: not timed
-            return self.candidates[0], PROBE_STEPS
-        for c in self.candidates:
-            if c not in self.per_step:
-                return c, PROBE_STEPS
-        best = min(self.candidates, key=self.per_step.__getitem__)
-        self._chunks += 1
-        if len(self.candidates) > 1 and self._chunks % REPROBE_EVERY == 0:
-            return next(c for c in self.candidates if c != best), PROBE_STEPS
-        return best, CHECK_EVERY
+    def run(self, q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], index: int, steps: int,
+            dt: float, report: Callable[[], None] | None = None) -> None:
+        """Step every rollout of the share to the end, or to its first divergence (written
+        into ``status[index]``), or until another share's divergence is earlier than
+        the steps done here (nothing later can come first)."""
+        lo, hi, ring_q, ring_w = self.lo, self.hi, self._ring_q, self._ring_w
+        ring_q[0], ring_w[0] = q_out[lo:hi, 0], v_out[lo:hi, 0] * dt
+        done = 0
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
+            while done < steps:
+                chunk = min(CHECK_EVERY, steps - done)
+                for k in range(chunk):
+                    for stepper, qs, ws in self._groups:
+                        stepper.step(qs[k], ws[k], qs[k + 1], ws[k + 1])
+                new_q, new_w = ring_q[1 : chunk + 1], ring_w[1 : chunk + 1]
+                q_out[lo:hi, done + 1 : done + chunk + 1] = new_q.swapaxes(0, 1)
+                np.divide(new_w.swapaxes(0, 1), dt, out=v_out[lo:hi, done + 1 : done + chunk + 1])
+                bad = _first_bad_row(new_q.reshape(-1, new_q.shape[2]), new_w.reshape(-1, new_w.shape[2]), dt)
+                if bad is not None:
+                    row, slot = divmod(bad, hi - lo)
+                    status[index, _BAD_SLOT] = lo + slot
+                    status[index, _BAD_STEP] = done + 1 + row
+                    return
+                ring_q[0], ring_w[0] = ring_q[chunk], ring_w[chunk]
+                done += chunk
+                status[index, _DONE] = done
+                if status[:, _BAD_STEP].min() <= done:
+                    return
+                if report is not None:
+                    report()
 
-    def record(self, threads: int, steps: int, seconds: float) -> None:
-        """The wall time of a chunk of ``steps`` steps run with ``threads`` threads."""
-        if not self._warm:
-            self._warm = True
-            return
-        self.per_step[threads] = seconds / steps
+
+def _run(shares: Sequence[_Share], q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], steps: int,
+         dt: float, progress: Callable[[int], None] | None) -> None:
+    """Every share to its end: the first here, each other one in a forked worker process
+    (writing into the shared ``q_out``, ``v_out`` and ``status``); progress reported as
+    the steps that every share has done."""
+    reported = 0
+
+    def report() -> None:
+        nonlocal reported
+        done = int(status[:, _DONE].min())
+        if progress is not None and done > reported:
+            progress(done - reported)
+            reported = done
+
+    fork = _FORK if len(shares) > 1 else None  # _processes() gave one share where nothing forks
+    workers = [fork.Process(target=_work, args=(share, q_out, v_out, status, i, steps, dt), daemon=True)
+               for i, share in enumerate(shares) if i > 0] if fork is not None else []
+    try:
+        for w in workers:
+            w.start()
+        shares[0].run(q_out, v_out, status, 0, steps, dt, report)
+        for w in workers:
+            while w.exitcode is None:
+                w.join(_POLL)
+                report()
+    finally:
+        for w in workers:
+            if w.exitcode is None:  # the parent's share raised (e.g. KeyboardInterrupt)
+                w.terminate()
+                w.join()
+    failed = [w.exitcode for w in workers if w.exitcode != 0]
+    if failed:
+        raise RuntimeError(f"a simulate_batch worker process failed (exit code {failed[0]}); its error is on stderr")
 
 
+def _work(share: _Share, q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], index: int, steps: int,
+          dt: float) -> None:
+    """A worker process's run of its share (Ctrl-C is the parent's to handle)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    share.run(q_out, v_out, status, index, steps, dt)
+
+
+def _processes(threads: int, batch: int, steps: int) -> int:
+    """How many processes step the batch: ``threads``, fewer when a share would be shorter
+    than :data:`MIN_SHARE`, one where no worker can be forked."""
+    if _FORK is None or multiprocessing.current_process().daemon:
+        return 1
+    return max(1, min(threads, batch, batch * steps // MIN_SHARE))
+
+
+def _buffer(shape: tuple[int, ...], shared: bool, dtype: type = np.float64) -> NDArray:
+    """An uninitialised array; in memory shared with forked processes when ``shared``."""
+    if not shared:
+        return np.empty(shape, dtype)
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    return np.frombuffer(mmap.mmap(-1, size), dtype).reshape(shape)  # anonymous MAP_SHARED

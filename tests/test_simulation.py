@@ -306,36 +306,72 @@ def test_a_legal_far_target_is_not_taken_for_divergence():
         assert abs(traj.x[-1, 0] - 2e4) < 0.1  # from 0.5 away: it converges, it does not "diverge"
 
 
-def test_thread_choice_runs_the_faster_count_and_reprobes_the_other():
-    """simulate_batch's choice between N threads and 1, driven by made-up timings."""
-    from pdg_pin.batch import PROBE_STEPS, REPROBE_EVERY, _ThreadChoice
-    from pdg_pin.steppers import CHECK_EVERY
+@pytest.fixture
+def workers_for_any_size(monkeypatch):
+    """simulate_batch forks its worker processes however short the batch."""
+    import pdg_pin.batch
 
-    choice = _ThreadChoice(2)
-    assert choice.next() == (2, PROBE_STEPS)  # a warm-up chunk, not counted
-    choice.record(2, PROBE_STEPS, 100.0 * PROBE_STEPS)
-    assert choice.next() == (2, PROBE_STEPS)  # both counts are measured first
-    choice.record(2, PROBE_STEPS, 2.0 * PROBE_STEPS)  # 2 s per step: a loaded machine
-    assert choice.next() == (1, PROBE_STEPS)
-    choice.record(1, PROBE_STEPS, 1.0 * PROBE_STEPS)
-    runs = [choice.next() for _ in range(REPROBE_EVERY)]
-    assert runs[:-1] == [(1, CHECK_EVERY)] * (REPROBE_EVERY - 1) and runs[-1] == (2, PROBE_STEPS)
-    choice.record(2, PROBE_STEPS, 0.5 * PROBE_STEPS)  # the load went away
-    assert choice.next() == (2, CHECK_EVERY)
-    single = _ThreadChoice(1)
-    assert {single.next() for _ in range(3 * REPROBE_EVERY)} <= {(1, PROBE_STEPS), (1, CHECK_EVERY)}
+    monkeypatch.setattr(pdg_pin.batch, "MIN_SHARE", 1)
+    return pdg_pin.batch
 
 
-def test_batch_results_do_not_depend_on_the_thread_count():
+def _ur5_gains():
     robot, bounds = _robot("ur5")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # the bandwidth floor on ur5's wrist
-        gains = tune(robot, 4, bounds=bounds)
-    starts = np.random.default_rng(5).uniform(-1, 1, (8, robot.n))
-    one, two = (simulate_batch(robot, gains, qd=np.zeros(robot.n), q0=starts, duration=1.0, num_threads=t)
-                for t in (1, 2))
-    for a, b in zip(one, two):
-        np.testing.assert_array_equal(a.q, b.q)
+        return robot, tune(robot, 4, bounds=bounds)
+
+
+def test_batch_results_do_not_depend_on_the_processes(workers_for_any_size, monkeypatch):
+    """1, 2 and 3 processes (shares cutting through the two Kd groups), and no fork at
+    all, give bitwise the same rollouts, equal to single runs; progress counts every step."""
+    robot, gains = _ur5_gains()
+    other = Gains.manual(gains.kp * 1.5, gains.kd * 1.5, robot.joint_names)
+    rng = np.random.default_rng(5)
+    starts, target = rng.uniform(-1, 1, (7, robot.n)), rng.uniform(-1, 1, robot.n)
+    gain_list = [gains, other, gains, other, other, gains, gains]
+    runs, reports = {}, {}
+    for threads in (1, 2, 3):
+        steps: list[int] = []
+        runs[threads] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=threads,
+                                       progress=steps.append)
+        reports[threads] = steps
+    monkeypatch.setattr(workers_for_any_size, "_FORK", None)
+    runs["no fork"] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=3)
+    for key in (2, 3, "no fork"):
+        for a, b in zip(runs[1], runs[key]):
+            np.testing.assert_array_equal(a.q, b.q)
+            np.testing.assert_array_equal(a.qdot, b.qdot)
+    for threads in (1, 2, 3):
+        assert sum(reports[threads]) == 600 and all(n > 0 for n in reports[threads])
+    for b in (1, 6):
+        single = simulate(robot, gain_list[b], qd=target, q0=starts[b], duration=0.6)
+        np.testing.assert_allclose(runs[3][b].q, single.q, atol=ROUNDING)
+        np.testing.assert_allclose(runs[3][b].qdot, single.qdot, atol=ROUNDING * 1e3)  # qdot = w / dt
+
+
+@pytest.mark.parametrize("unstable", [0, 2])
+def test_batch_names_the_rollout_that_diverged_first_in_any_process(workers_for_any_size, unstable):
+    """The diverged rollout in the caller's share (0) or a worker's (2 of 3, one share each),
+    while the other shares run stable rollouts to the end or stop early."""
+    exp, robot, gains = _paper_gains("planar2", 4)
+    stiff = Gains.manual([4e4, 4e4], [1.0, 1.0], robot.joint_names)
+    gain_list = [stiff if b == unstable else gains for b in range(3)]
+    with pytest.raises(SimulationDiverged, match=f"rollout {unstable}") as info:
+        simulate_batch(robot, gain_list, qd=exp.qd, dt=1e-2, duration=3.0, check_stability=False, num_threads=3)
+    with pytest.raises(SimulationDiverged) as alone:
+        simulate(robot, stiff, qd=exp.qd, dt=1e-2, duration=3.0, check_stability=False)
+    assert info.value.time == alone.value.time  # the same first diverged step as the single run
+
+
+def test_a_failed_worker_process_is_an_error(workers_for_any_size, monkeypatch):
+    def broken(*args):
+        raise MemoryError("made up")
+
+    monkeypatch.setattr(workers_for_any_size, "_work", broken)
+    exp, robot, gains = _paper_gains("planar2", 4)
+    with pytest.raises(RuntimeError, match="worker process failed"):
+        simulate_batch(robot, gains, qd=exp.qd, q0=np.zeros((2, 2)), duration=0.1, num_threads=2)
 
 
 def test_batch_rollouts_own_their_memory_and_take_scalars_on_one_joint(tmp_path):
