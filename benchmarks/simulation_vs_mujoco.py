@@ -10,21 +10,24 @@
     includes reading ``Trajectory.tau``, which computes the trace), and both recording
     states only.
 (b) 64 rollouts x 10 000 steps from different starts: ``pdg_pin.simulate_batch`` against
-    ``mujoco.rollout`` (PD as position actuators kp, kv; gravcomp as above), both on the
-    same number of threads. ``mujoco.rollout`` returns states; the like-for-like ratio is
-    pdg_pin's states-only time. The time with the torque traces of all 64 rollouts read
-    as well is printed beside it.
+    ``mujoco.rollout`` (PD as position actuators kp, kv; gravcomp as above), both with
+    ``--threads`` workers (pdg_pin: processes, each stepping whole rollouts; MuJoCo:
+    threads, each stepping whole rollouts, its pool kept between calls). ``mujoco.rollout``
+    returns states; the like-for-like ratio is pdg_pin's states-only time. The time with
+    the torque traces of all 64 rollouts read as well is printed beside it.
 
 Same physics on both sides: no joint damping, armature, friction, limits, torque clamps or contacts in
 MuJoCo (Pinocchio's ABA has none), timestep 1e-3, MuJoCo's Euler integrator (semi-implicit
 Euler, like pdg_pin's default scheme except that pdg_pin takes Kd implicitly).
-Times are the best of ``--repeats`` interleaved runs (the machine is shared). The script
-prints the ratios; it asserts nothing.
+Times are the best of ``--repeats`` interleaved runs (the machine is shared); the load
+average is printed before and after each part. The script prints the ratios; it asserts
+nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 
 import numpy as np
@@ -90,6 +93,11 @@ def mujoco_loop(model, data, kp, kd, qd, q0, *, record_torque=True):
     return q_rec, v_rec, tau_rec
 
 
+def load() -> str:
+    """The machine's load average over 1, 5 and 15 minutes."""
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> None:
     import mujoco
     from mujoco import rollout
@@ -105,7 +113,8 @@ def main() -> None:
     qd = rng.uniform(-1.0, 1.0, robot.n)
     q0 = np.zeros(robot.n)
     print(f"ur5, Method 4 gains kp = {np.round(gains.kp, 3).tolist()}, kd = {np.round(gains.kd, 3).tolist()}")
-    print(f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time")
+    print(f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time;"
+          f" {os.cpu_count()} cores, {load()}")
 
     # (a) one rollout
     model = mujoco_model(robot)
@@ -125,7 +134,7 @@ def main() -> None:
     )
     gap = np.abs(traj.q - q_mj).max()
     tau_gap = np.abs(traj.tau - tau_mj).max() / np.abs(tau_mj).max()
-    print(f"\n(a) one 10 s rollout at 1 kHz ({STEPS} steps)")
+    print(f"\n(a) one 10 s rollout at 1 kHz ({STEPS} steps); after it: {load()}")
     print(f"  q, qdot, tau:  pdg_pin.simulate {t_pin * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj * 1e3:7.1f} ms"
           f"   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}")
     print(f"  q, qdot only:  pdg_pin.simulate {t_pin_state * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj_state * 1e3:7.1f} ms"
@@ -163,7 +172,7 @@ def main() -> None:
     )
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
-    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads")
+    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads; after it: {load()}")
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")

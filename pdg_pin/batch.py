@@ -152,13 +152,16 @@ def simulate_batch(
     cuts = np.linspace(0, batch, _processes(threads, batch, steps) + 1).round().astype(int)
     shares = [_Share(model, lo, hi, spans, kp[order], kd[order], qd_conf[order], dt)
               for lo, hi in itertools.pairwise(cuts)]
-    shared = len(shares) > 1
-    q_out = _buffer((batch, steps + 1, model.nq), shared)
-    v_out = _buffer((batch, steps + 1, model.nv), shared)
-    q_out[:, 0], v_out[:, 0] = q_conf[order], v_0[order]
-    status = _buffer((len(shares), 3), shared, np.int64)
+    # Each rollout's (N, nq) / (N, nv) arrays: its own for the caller's share, rows of memory
+    # shared with the workers (copied out at the end) for theirs.
+    mine, theirs = int(cuts[1]), batch - int(cuts[1])
+    q_rows = _rollout_arrays(mine, theirs, (steps + 1, model.nq))
+    v_rows = _rollout_arrays(mine, theirs, (steps + 1, model.nv))
+    for slot, b in enumerate(order):
+        q_rows[slot][0], v_rows[slot][0] = q_conf[b], v_0[b]
+    status = _buffer((len(shares), 3), np.int64, shared=theirs > 0)
     status[:, _DONE], status[:, _BAD_STEP], status[:, _BAD_SLOT] = 0, steps + 1, 0
-    _run(shares, q_out, v_out, status, steps, dt, progress)
+    _run(shares, q_rows, v_rows, status, steps, dt, progress)
     step, slot = min((int(s), int(r)) for s, r in status[:, _BAD_STEP : _BAD_SLOT + 1])
     if step <= steps:
         b = int(order[slot])
@@ -169,8 +172,7 @@ def simulate_batch(
     slot_of = np.argsort(order)
     result = []
     for b, c in enumerate(controllers):
-        # one copy per rollout: keeping one trajectory does not keep the batch
-        q_b, v_b = _owned_readonly(q_out[slot_of[b]]), _owned_readonly(v_out[slot_of[b]])
+        q_b, v_b = (_owned_readonly(rows[slot_of[b]]) for rows in (q_rows, v_rows))
         result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
                                     threads=threads, gravity_source=plant))
     return result
@@ -192,9 +194,9 @@ def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], 
 
 
 def _owned_readonly(array: NDArray) -> NDArray[np.float64]:
-    """A C-contiguous copy of ``array`` that cannot be made writable again (it owns its
-    memory and is marked read-only), for the simulators' own results."""
-    owned = np.array(array, order="C")
+    """``array`` read-only for good, copied first unless it owns its memory: keeping one
+    rollout does not keep the batch's shared buffer."""
+    owned = array if array.base is None else np.array(array, order="C")
     owned.flags.writeable = False
     return owned
 
@@ -272,9 +274,8 @@ class _Share:
     stepped from start to end by one process.
 
     The steps run in a ring of :data:`CHECK_EVERY` + 1 states of these rollouts (small
-    enough to stay in cache); after each chunk the new rows are checked (one reduction)
-    and copied into the rollouts' own rows of ``q_out`` / ``v_out`` (B, N, nq / nv),
-    velocities divided by dt on the way.
+    enough to stay in cache); after each chunk the new rows are copied into each rollout's
+    arrays (velocities divided by dt on the way) and checked (one reduction).
     """
 
     def __init__(self, model: pin.Model, lo: int, hi: int, spans: Sequence[tuple[int, int]], kp: NDArray,
@@ -291,13 +292,16 @@ class _Share:
                 stepper = _BatchStepper(model, kp[a:b], kd[a], qd[a:b], dt)
                 self._groups.append((stepper, [r[rows] for r in self._ring_q], [r[rows] for r in self._ring_w]))
 
-    def run(self, q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], index: int, steps: int,
-            dt: float, report: Callable[[], None] | None = None) -> None:
+    def run(self, q_rows: Sequence[NDArray], v_rows: Sequence[NDArray], status: NDArray[np.int64], index: int,
+            steps: int, dt: float, report: Callable[[], None] | None = None) -> None:
         """Step every rollout of the share to the end, or to its first divergence (written
         into ``status[index]``), or until another share's divergence is earlier than
-        the steps done here (nothing later can come first)."""
+        the steps done here (nothing later can come first). ``q_rows[slot]``,
+        ``v_rows[slot]``: a rollout's (N, nq) / (N, nv) arrays, row 0 its start."""
         lo, hi, ring_q, ring_w = self.lo, self.hi, self._ring_q, self._ring_w
-        ring_q[0], ring_w[0] = q_out[lo:hi, 0], v_out[lo:hi, 0] * dt
+        q_mine, v_mine = q_rows[lo:hi], v_rows[lo:hi]
+        ring_q[0] = [q[0] for q in q_mine]
+        ring_w[0] = [v[0] * dt for v in v_mine]
         done = 0
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
             while done < steps:
@@ -306,8 +310,10 @@ class _Share:
                     for stepper, qs, ws in self._groups:
                         stepper.step(qs[k], ws[k], qs[k + 1], ws[k + 1])
                 new_q, new_w = ring_q[1 : chunk + 1], ring_w[1 : chunk + 1]
-                q_out[lo:hi, done + 1 : done + chunk + 1] = new_q.swapaxes(0, 1)
-                np.divide(new_w.swapaxes(0, 1), dt, out=v_out[lo:hi, done + 1 : done + chunk + 1])
+                rows = slice(done + 1, done + chunk + 1)
+                for j, (q, v) in enumerate(zip(q_mine, v_mine)):
+                    q[rows] = new_q[:, j]
+                    np.divide(new_w[:, j], dt, out=v[rows])
                 bad = _first_bad_row(new_q.reshape(-1, new_q.shape[2]), new_w.reshape(-1, new_w.shape[2]), dt)
                 if bad is not None:
                     row, slot = divmod(bad, hi - lo)
@@ -323,11 +329,11 @@ class _Share:
                     report()
 
 
-def _run(shares: Sequence[_Share], q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], steps: int,
-         dt: float, progress: Callable[[int], None] | None) -> None:
+def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[NDArray],
+         status: NDArray[np.int64], steps: int, dt: float, progress: Callable[[int], None] | None) -> None:
     """Every share to its end: the first here, each other one in a forked worker process
-    (writing into the shared ``q_out``, ``v_out`` and ``status``); progress reported as
-    the steps that every share has done."""
+    (writing into its rollouts' shared rows and ``status``); progress reported as the
+    steps that every share has done."""
     reported = 0
 
     def report() -> None:
@@ -338,12 +344,12 @@ def _run(shares: Sequence[_Share], q_out: NDArray, v_out: NDArray, status: NDArr
             reported = done
 
     fork = _FORK if len(shares) > 1 else None  # _processes() gave one share where nothing forks
-    workers = [fork.Process(target=_work, args=(share, q_out, v_out, status, i, steps, dt), daemon=True)
+    workers = [fork.Process(target=_work, args=(share, q_rows, v_rows, status, i, steps, dt), daemon=True)
                for i, share in enumerate(shares) if i > 0] if fork is not None else []
     try:
         for w in workers:
             w.start()
-        shares[0].run(q_out, v_out, status, 0, steps, dt, report)
+        shares[0].run(q_rows, v_rows, status, 0, steps, dt, report)
         for w in workers:
             while w.exitcode is None:
                 w.join(_POLL)
@@ -358,11 +364,11 @@ def _run(shares: Sequence[_Share], q_out: NDArray, v_out: NDArray, status: NDArr
         raise RuntimeError(f"a simulate_batch worker process failed (exit code {failed[0]}); its error is on stderr")
 
 
-def _work(share: _Share, q_out: NDArray, v_out: NDArray, status: NDArray[np.int64], index: int, steps: int,
-          dt: float) -> None:
+def _work(share: _Share, q_rows: Sequence[NDArray], v_rows: Sequence[NDArray], status: NDArray[np.int64],
+          index: int, steps: int, dt: float) -> None:
     """A worker process's run of its share (Ctrl-C is the parent's to handle)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    share.run(q_out, v_out, status, index, steps, dt)
+    share.run(q_rows, v_rows, status, index, steps, dt)
 
 
 def _processes(threads: int, batch: int, steps: int) -> int:
@@ -373,7 +379,14 @@ def _processes(threads: int, batch: int, steps: int) -> int:
     return max(1, min(threads, batch, batch * steps // MIN_SHARE))
 
 
-def _buffer(shape: tuple[int, ...], shared: bool, dtype: type = np.float64) -> NDArray:
+def _rollout_arrays(mine: int, theirs: int, shape: tuple[int, int]) -> list[NDArray[np.float64]]:
+    """One array of ``shape`` per rollout: ``mine`` of their own, then ``theirs`` rows of one
+    buffer shared with forked workers."""
+    own = [np.empty(shape) for _ in range(mine)]
+    return own + list(_buffer((theirs, *shape), np.float64, shared=True)) if theirs else own
+
+
+def _buffer(shape: tuple[int, ...], dtype: type, *, shared: bool) -> NDArray:
     """An uninitialised array; in memory shared with forked processes when ``shared``."""
     if not shared:
         return np.empty(shape, dtype)
