@@ -50,6 +50,9 @@ from .validation import count, gain_vectors, joint_target, time_grid
 #: A worker process is forked only for a share of at least this many rollout steps:
 #: starting and joining one takes 10-40 ms (measured), ~1.7 us a rollout step.
 MIN_SHARE = 50_000
+#: Most rollouts of the workers' shares that get a memory map each (their arrays are then
+#: the results, not copied at the end); Linux allows 65530 maps per process by default.
+_MAX_MAPS = 8192
 #: How often [s] the parent, done with its own share, reports the workers' progress.
 _POLL = 0.05
 #: The columns of the shared status array: steps done, first diverged step (steps + 1:
@@ -152,14 +155,11 @@ def simulate_batch(
     cuts = np.linspace(0, batch, _processes(threads, batch, steps) + 1).round().astype(int)
     shares = [_Share(model, lo, hi, spans, kp[order], kd[order], qd_conf[order], dt)
               for lo, hi in itertools.pairwise(cuts)]
-    # Each rollout's (N, nq) / (N, nv) arrays: its own for the caller's share, rows of memory
-    # shared with the workers (copied out at the end) for theirs.
-    mine, theirs = int(cuts[1]), batch - int(cuts[1])
-    q_rows = _rollout_arrays(mine, theirs, (steps + 1, model.nq))
-    v_rows = _rollout_arrays(mine, theirs, (steps + 1, model.nv))
+    arrays = _RolloutArrays(int(cuts[1]), batch - int(cuts[1]), steps + 1, model.nq, model.nv)
+    q_rows, v_rows = arrays.q, arrays.v
     for slot, b in enumerate(order):
         q_rows[slot][0], v_rows[slot][0] = q_conf[b], v_0[b]
-    status = _buffer((len(shares), 3), np.int64, shared=theirs > 0)
+    status = _buffer((len(shares), 3), np.int64, shared=len(shares) > 1)
     status[:, _DONE], status[:, _BAD_STEP], status[:, _BAD_SLOT] = 0, steps + 1, 0
     _run(shares, q_rows, v_rows, status, steps, dt, progress)
     step, slot = min((int(s), int(r)) for s, r in status[:, _BAD_STEP : _BAD_SLOT + 1])
@@ -172,7 +172,7 @@ def simulate_batch(
     slot_of = np.argsort(order)
     result = []
     for b, c in enumerate(controllers):
-        q_b, v_b = (_owned_readonly(rows[slot_of[b]]) for rows in (q_rows, v_rows))
+        q_b, v_b = arrays.result(int(slot_of[b]))
         result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
                                     threads=threads, gravity_source=plant))
     return result
@@ -191,14 +191,6 @@ def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], 
             raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt) from None
     return runs
 
-
-
-def _owned_readonly(array: NDArray) -> NDArray[np.float64]:
-    """``array`` read-only for good, copied first unless it owns its memory: keeping one
-    rollout does not keep the batch's shared buffer."""
-    owned = array if array.base is None else np.array(array, order="C")
-    owned.flags.writeable = False
-    return owned
 
 
 def _rows(values: Any, what: str) -> NDArray[np.float64]:
@@ -379,11 +371,39 @@ def _processes(threads: int, batch: int, steps: int) -> int:
     return max(1, min(threads, batch, batch * steps // MIN_SHARE))
 
 
-def _rollout_arrays(mine: int, theirs: int, shape: tuple[int, int]) -> list[NDArray[np.float64]]:
-    """One array of ``shape`` per rollout: ``mine`` of their own, then ``theirs`` rows of one
-    buffer shared with forked workers."""
-    own = [np.empty(shape) for _ in range(mine)]
-    return own + list(_buffer((theirs, *shape), np.float64, shared=True)) if theirs else own
+class _RolloutArrays:
+    """The (N, nq) and (N, nv) arrays of each rollout's states, by slot: ``mine`` arrays of
+    their own (the caller's share), then ``theirs`` in memory shared with the workers: a
+    map per rollout, or rows of one map beyond :data:`_MAX_MAPS` rollouts (copied out at
+    the end: keeping one rollout must not keep the batch)."""
+
+    def __init__(self, mine: int, theirs: int, samples: int, nq: int, nv: int) -> None:
+        self.q = [np.empty((samples, nq)) for _ in range(mine)]
+        self.v = [np.empty((samples, nv)) for _ in range(mine)]
+        self._maps: list[mmap.mmap] = []
+        self._mine = mine
+        if theirs > _MAX_MAPS:
+            self.q += list(_buffer((theirs, samples, nq), np.float64, shared=True))
+            self.v += list(_buffer((theirs, samples, nv), np.float64, shared=True))
+            return
+        for _ in range(theirs):
+            self._maps.append(mmap.mmap(-1, samples * (nq + nv) * 8))  # anonymous MAP_SHARED
+            self.q.append(np.ndarray((samples, nq), np.float64, self._maps[-1]))
+            self.v.append(np.ndarray((samples, nv), np.float64, self._maps[-1], offset=samples * nq * 8))
+
+    def result(self, slot: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(q, v) of a slot, read-only all the way down."""
+        q, v = self.q[slot], self.v[slot]
+        if slot < self._mine:
+            q.flags.writeable = v.flags.writeable = False
+            return q, v
+        if self._maps:  # arrays over a read-only view of the map: no copy, and no way back to writing
+            frozen = memoryview(self._maps[slot - self._mine]).toreadonly()
+            return (np.frombuffer(frozen, np.float64, q.size).reshape(q.shape),
+                    np.frombuffer(frozen, np.float64, v.size, q.nbytes).reshape(v.shape))
+        q, v = np.array(q), np.array(v)
+        q.flags.writeable = v.flags.writeable = False
+        return q, v
 
 
 def _buffer(shape: tuple[int, ...], dtype: type, *, shared: bool) -> NDArray:

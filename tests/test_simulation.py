@@ -336,14 +336,22 @@ def test_batch_results_do_not_depend_on_the_processes(workers_for_any_size, monk
         runs[threads] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=threads,
                                        progress=steps.append)
         reports[threads] = steps
+    monkeypatch.setattr(workers_for_any_size, "_MAX_MAPS", 2)  # the workers' 4 or 5 rollouts in one map
+    runs["one map"] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=3)
     monkeypatch.setattr(workers_for_any_size, "_FORK", None)
     runs["no fork"] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=3)
-    for key in (2, 3, "no fork"):
+    for key in (2, 3, "one map", "no fork"):
         for a, b in zip(runs[1], runs[key]):
             np.testing.assert_array_equal(a.q, b.q)
             np.testing.assert_array_equal(a.qdot, b.qdot)
+        for run in runs[key]:  # the workers' rollouts too: each its own memory, read-only
+            for array in (run.q, run.qdot):
+                assert array.base.size == array.size and not np.shares_memory(array, runs[key][0].q) or run is runs[key][0]
+                with pytest.raises(ValueError):
+                    array.setflags(write=True)
     for threads in (1, 2, 3):
         assert sum(reports[threads]) == 600 and all(n > 0 for n in reports[threads])
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(runs[3][-1])).q, runs[1][-1].q)  # a worker's rollout
     for b in (1, 6):
         single = simulate(robot, gain_list[b], qd=target, q0=starts[b], duration=0.6)
         np.testing.assert_allclose(runs[3][b].q, single.q, atol=ROUNDING)
