@@ -16,6 +16,7 @@ from pdg_pin.cli import main
 from pdg_pin.closed_chain import ClosedChain
 from pdg_pin.controller import Controller
 from pdg_pin.loop_closure import parse_loop_closures
+from pdg_pin.paper import errata
 from pdg_pin.paper.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
 from pdg_pin.robot import shipped_models
 from pdg_pin.tuning import Gains
@@ -317,13 +318,13 @@ def test_closed_chain_gets_one_gain_by_default(fourbar, bounds):
 
 
 def test_paper_gravity_is_not_a_gradient_and_gives_erratas_kg(fourbar):
-    """ERRATA: dg1/dq2 != dg2/dq1; k_g with n = 2 is about 5.7 over the q0-qd box."""
+    """Errata: dg1/dq2 != dg2/dq1; k_g with n = 2 is about 5.7 over the q0-qd box."""
     dyn = PaperGravityDynamics(fourbar.mechanism)
     jac = dyn.gravity_jacobian(np.array([0.7, 0.3]))
     assert abs(jac[0, 1] - jac[1, 0]) > 0.1
     dyn.lower, dyn.upper = np.array([0.0, -math.pi / 4]), np.array([math.pi / 2, math.pi / 2])
     b = compute_bounds(fourbar, samples=SAMPLES, dynamics=dyn)
-    assert b.k_g == pytest.approx(5.7, rel=0.02)
+    assert b.k_g == pytest.approx(errata.FOURBAR_PRINTED_G_KG_ON_TASK_BOX, rel=0.02)
     assert b.k_g != pytest.approx(PAPER_KG, rel=0.1)
     np.testing.assert_allclose(paper_gravity(np.array(QD)), dyn.gravity(np.array(QD)))
 

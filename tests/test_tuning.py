@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pdg_pin import Gains, InputError, Manual, PdgWarning, TuningError, compute_bounds, tune
+from pdg_pin.paper import errata
 
 
 # Table 3, to the 4 digits printed.
@@ -27,9 +28,9 @@ def test_table3(planar2, b2, method):
 
 
 def test_table2_literal_method1_is_not_table3(b2):
-    """ERRATA: the square root over the whole product gives (1.5512, 0.8292), not Table 3."""
+    """Errata: the square root over the whole product gives (1.5512, 0.8292), not Table 3."""
     literal = np.sqrt(np.array([3.5, 1.0]) * (0.5 + b2.k_c + 3 * b2.beta))
-    np.testing.assert_allclose(literal, [1.5512, 0.8292], rtol=1e-4)
+    np.testing.assert_allclose(literal, errata.TABLE2_LITERAL_METHOD1_KD, rtol=1e-4)
 
 
 TABLE5_KP1 = [450, 300, 200, 100, 50, 25]
@@ -51,8 +52,8 @@ def test_table5_methods_3_and_4(planar6, b6):
     np.testing.assert_allclose(m3.kd, [111.09, 70.62, 39.72, 21.33, 12.495, 3.675], rtol=2e-3)
     m4 = tune(planar6, 4, bounds=b6)
     np.testing.assert_allclose(m4.kp, [533.232, 338.98, 190.66, 102.384, 59.98, 17.64], rtol=2e-3)
-    # Table 5 prints Kd2 as "840744": it is 84.744 (ERRATA).
-    np.testing.assert_allclose(m4.kd, [133.3080, 84.744, 47.664, 25.60, 14.994, 4.41], rtol=2e-3)
+    # Table 5 prints Kd2 as "840744": it is 84.744 (errata).
+    np.testing.assert_allclose(m4.kd, errata.TABLE5_METHOD4_KD, rtol=2e-3)
     assert m4.alpha == 1.2 and m3.alpha is None
 
 

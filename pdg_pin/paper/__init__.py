@@ -9,6 +9,7 @@ tables and claims by name.
 - :mod:`.reproduce`: a study run and checked (:func:`reproduce`), and its report.
 """
 
+from . import errata
 from .claims import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, ClaimResult, check_claims
 from .experiments import EXPERIMENTS, Experiment, MethodSetup
 from .fourbar import PaperGravityDynamics, Table6, printed_gravity, table6, table6_gains
@@ -27,6 +28,7 @@ __all__ = [
     "Reproduction",
     "Table6",
     "check_claims",
+    "errata",
     "experiment",
     "printed_gravity",
     "reproduce",
