@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -106,7 +106,7 @@ def simulate_batch(
     if gain_list is not None and len(gain_list) != batch:
         raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}",
                          parameter="gains", expected=batch, got=len(gain_list))
-    rollout_gains = gain_list if gain_list is not None else [gains] * batch
+    rollout_gains: list[Gains] = gain_list if gain_list is not None else [cast(Gains, gains)] * batch
     if robot.is_closed_chain:  # no parallel step for a projection: one run after the other
         return _one_by_one(robot, rollout_gains, x_d, x_0, v_0, duration=duration, dt=dt,
                            progress=progress, check_stability=check_stability)

@@ -252,7 +252,7 @@ class ClosedChain:
         """
         if jp.shape[0] == jp.shape[1]:
             try:
-                return np.linalg.solve(jp, rhs)
+                return np.asarray(np.linalg.solve(jp, rhs), dtype=np.float64)
             except np.linalg.LinAlgError:
                 pass  # singular: reported below
         normal = jp.T @ jp
@@ -267,7 +267,7 @@ class ClosedChain:
                 f"'{self.name}': the loop closure is singular{where} (passive joints not "
                 "determined); stay inside the declared working range"
             )
-        return np.linalg.solve(normal, jp.T @ rhs)
+        return np.asarray(np.linalg.solve(normal, jp.T @ rhs), dtype=np.float64)
 
     def _rank(self, q: NDArray[np.float64]) -> int:
         s = np.linalg.svd(self.jacobian(q), compute_uv=False)
@@ -473,7 +473,7 @@ class ClosedChain:
         """Actuated accelerations xdd_a (n_a,) under actuated torques tau_a (n_a,) at an
         assembled q with actuated velocities v_a (reduced Lagrange equations)."""
         _, m_a, b_a = self.bias(q, v_a)
-        return np.linalg.solve(m_a, tau_a - b_a)
+        return np.asarray(np.linalg.solve(m_a, tau_a - b_a), dtype=np.float64)
 
     # -- Pinocchio's constraint models (independent reference)
 

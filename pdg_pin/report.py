@@ -14,6 +14,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .comparison import Comparison, RuleRun
 from .outputs import atomic_write, jsonable
 
@@ -33,7 +36,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([cells(header), "|" + "---|" * len(header), *(cells(row) for row in rows)])
 
 
-def _vec(values: Sequence[float] | None, digits: int = 5) -> str:
+def _vec(values: Sequence[float] | NDArray[np.float64] | None, digits: int = 5) -> str:
     if values is None or len(values) == 0:
         return "-"
     return "(" + ", ".join(f"{v:.{digits}g}" for v in values) + ")"

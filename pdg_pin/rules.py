@@ -40,7 +40,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, Protocol
+from typing import Any, ClassVar, Literal, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -205,12 +205,12 @@ class Method1:
         variant: ``"eq29"`` or ``"eq45"``.
     """
 
-    kp: NDArray[np.float64]
+    kp: Vector
     variant: Literal["eq29", "eq45"] = "eq29"
     method: ClassVar[int | None] = 1
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "kp", _gain(self.kp, "kp"))
+        object.__setattr__(self, "kp", _gain(self.kp, "kp"))  # a read-only copy, shape (n,)
         if self.variant not in ("eq29", "eq45"):
             raise InputError(f"{{parameter}} must be 'eq29' or 'eq45', got {self.variant!r}", parameter="variant")
 
@@ -229,11 +229,11 @@ class Method1:
         kp = positive_vector(robot, self.kp, "kp")
         factor = 1.0 if self.variant == "eq45" or bounds is None else eq29_factor(bounds)
         kd = np.sqrt(kp) * factor
-        conditions = [positivity(kp, kd)] + (lyapunov_v2(kp, kd, bounds) if _has_v2(bounds) else [])
+        conditions = [positivity(kp, kd)] + (lyapunov_v2(kp, kd, bounds) if bounds and _has_v2(bounds) else [])
         return Derived(kp, kd, tuple(conditions))
 
     def options(self) -> dict[str, Any]:
-        return {"kp": self.kp.tolist(), "variant": self.variant}
+        return {"kp": np.asarray(self.kp).tolist(), "variant": self.variant}
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,11 +244,11 @@ class Method2:
         kd: derivative gains, shape (n,) [N m s/rad or N s/m], positive.
     """
 
-    kd: NDArray[np.float64]
+    kd: Vector
     method: ClassVar[int | None] = 2
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "kd", _gain(self.kd, "kd"))
+        object.__setattr__(self, "kd", _gain(self.kd, "kd"))  # a read-only copy, shape (n,)
 
     @property
     def equation(self) -> str:
@@ -264,11 +264,11 @@ class Method2:
     def derive(self, robot: Robot, bounds: DynamicsBounds | None) -> Derived:
         kd = positive_vector(robot, self.kd, "kd")
         kp = kd**2 / 2.0
-        conditions = [positivity(kp, kd)] + (lyapunov_v2(kp, kd, bounds) if _has_v2(bounds) else [])
+        conditions = [positivity(kp, kd)] + (lyapunov_v2(kp, kd, bounds) if bounds and _has_v2(bounds) else [])
         return Derived(kp, kd, tuple(conditions))
 
     def options(self) -> dict[str, Any]:
-        return {"kd": self.kd.tolist()}
+        return {"kd": np.asarray(self.kd).tolist()}
 
 
 def _has_v2(bounds: DynamicsBounds | None) -> bool:
@@ -331,10 +331,10 @@ class BandwidthFloor:
         return kp, kd, floored, note
 
 
-def _sharing(value: Sharing | None) -> Sharing | None:
+def _sharing(value: Any) -> Sharing | None:
     if value is not None and value not in SHARINGS:
         raise InputError(f"{{parameter}} must be 'per_joint', 'uniform' or None, got {value!r}", parameter="sharing")
-    return value
+    return cast("Sharing | None", value)
 
 
 class _GravityRule:
@@ -467,8 +467,8 @@ class Manual:
         kp, kd: shape (n,), positive.
     """
 
-    kp: NDArray[np.float64]
-    kd: NDArray[np.float64]
+    kp: Vector
+    kd: Vector
     method: ClassVar[int | None] = None
 
     def __post_init__(self) -> None:
@@ -488,11 +488,11 @@ class Manual:
         positive_vector(robot, self.kd, "kd")
 
     def derive(self, robot: Robot, bounds: DynamicsBounds | None) -> Derived:
-        self.check(robot)
-        return Derived(self.kp.copy(), self.kd.copy(), (positivity(self.kp, self.kd),))
+        kp, kd = positive_vector(robot, self.kp, "kp"), positive_vector(robot, self.kd, "kd")
+        return Derived(kp, kd, (positivity(kp, kd),))
 
     def options(self) -> dict[str, Any]:
-        return {"kp": self.kp.tolist(), "kd": self.kd.tolist()}
+        return {"kp": np.asarray(self.kp).tolist(), "kd": np.asarray(self.kd).tolist()}
 
 
 METHODS = (1, 2, 3, 4)
@@ -538,14 +538,15 @@ def rule_for(
         example = f" (e.g. {' '.join(['1.0'] * n)})" if n else ""
         raise TuningError(f"Method {method} needs {given}, {what}: give {{parameter}} with {count}{example}",
                           parameter=given)
-    if robot is not None and given is not None:
-        positive_vector(robot, kp if given == "kp" else kd, given)  # type: ignore[arg-type]
+    vector = kp if given == "kp" else kd
+    if robot is not None and given is not None and vector is not None:
+        positive_vector(robot, vector, given)
     if method == 1:
         assert kp is not None
-        return Method1(kp, "eq45" if eq45 else "eq29")  # type: ignore[arg-type]
+        return Method1(kp, "eq45" if eq45 else "eq29")
     if method == 2:
         assert kd is not None
-        return Method2(kd)  # type: ignore[arg-type]
+        return Method2(kd)
     sharing: Sharing | None = None if per_joint is None else ("per_joint" if per_joint else "uniform")
     floor = BandwidthFloor(min_bandwidth, floor_damping)
     if method == 3:
@@ -560,16 +561,16 @@ def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: 
     ``alpha``): the inverse of :meth:`Rule.options` for reading gains back."""
     opts = dict(options or {})
     if method is None or method == 0:
-        return Manual(kp, kd)  # type: ignore[arg-type]
+        return Manual(kp, kd)
     if method == 1:
         return Method1(opts.get("kp", kp), opts.get("variant", "eq29"))
     if method == 2:
         return Method2(opts.get("kd", kd))
     if method not in (3, 4):
         raise InputError(f"unknown {{parameter}} {method!r} in the record; 1-4 or none", parameter="method")
-    floor = BandwidthFloor(opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH), opts.get("floor_damping",
-                                                                                      DEFAULT_FLOOR_DAMPING))
-    shared = {"sharing": opts.get("sharing"), "floor": floor, "certified": bool(opts.get("certified", False))}
+    floor = BandwidthFloor(opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
+                           opts.get("floor_damping", DEFAULT_FLOOR_DAMPING))
+    sharing, certified = _sharing(opts.get("sharing")), bool(opts.get("certified", False))
     if method == 3:
-        return Method3(**shared)
-    return Method4(alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), **shared)
+        return Method3(sharing, floor, certified)
+    return Method4(opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), sharing, floor, certified)

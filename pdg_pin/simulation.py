@@ -22,6 +22,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -136,10 +137,10 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
     source = gravity_source if gravity_source is not None else (controller.gravity_model or robot.model).copy()
     closure = _ClosureTrace(mech, q) if robot.is_closed_chain else None
     return Trajectory(
-        t=np.arange(q.shape[0]) * dt,
+        t=np.arange(q.shape[0], dtype=float) * dt,
         q=q,
         qdot=v,
-        tau=_TorqueTrace(controller, mech, source, q, x, xdot, threads),
+        tau=cast("NDArray[np.float64]", _TorqueTrace(controller, mech, source, q, x, xdot, threads)),  # on first read
         x=x,
         qd=controller.x_d,
         q0=x_0,
@@ -149,7 +150,7 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
         dt=float(dt),
         scheme=scheme,
         xdot=xdot,
-        closure_error=closure,
+        closure_error=cast("NDArray[np.float64] | None", closure),  # on first read
     )
 
 
@@ -275,7 +276,7 @@ def finite_rows(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.bo
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
         ok &= (np.abs(v) < EXPLODING_VELOCITY).all(axis=1) & (np.abs(q) < EXPLODING_COORDINATE).all(axis=1)
-    return ok
+    return np.asarray(ok, dtype=bool)
 
 
 class _DivergenceCheck:

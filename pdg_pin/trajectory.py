@@ -87,8 +87,8 @@ class Trajectory(ReadOnlyArrays):
     t: NDArray[np.float64]
     q: NDArray[np.float64]
     qdot: NDArray[np.float64]
-    tau: NDArray[np.float64] = _ComputedOnRead(required=True)  # type: ignore[assignment]
-    x: NDArray[np.float64]  # type: ignore[misc]
+    tau: NDArray[np.float64]
+    x: NDArray[np.float64]
     qd: NDArray[np.float64]
     q0: NDArray[np.float64]
     continuous: NDArray[np.bool_]
@@ -97,7 +97,7 @@ class Trajectory(ReadOnlyArrays):
     dt: float
     scheme: str
     xdot: NDArray[np.float64] | None = None
-    closure_error: NDArray[np.float64] | None = _ComputedOnRead(required=False)  # type: ignore[assignment]
+    closure_error: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         if self.xdot is None:
@@ -141,6 +141,14 @@ class Trajectory(ReadOnlyArrays):
         e = target - self.x
         wrapped = (e + math.pi) % (2 * math.pi) - math.pi
         return np.where(self.continuous, wrapped, e)
+
+
+# Fields that may be given as a zero-argument callable, computed on first read: installed
+# after the dataclass is made, so that its __init__ stores through them.
+for _name, _required in (("tau", True), ("closure_error", False)):
+    _field = _ComputedOnRead(required=_required)
+    _field.__set_name__(Trajectory, _name)
+    setattr(Trajectory, _name, _field)
 
 
 def set_point(qd: Any, joint_names: Sequence[str]) -> NDArray[np.float64]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,12 +75,12 @@ class Gains(ReadOnlyArrays):
     def manual(cls, kp: Sequence[float] | NDArray[np.float64], kd: Sequence[float] | NDArray[np.float64],
                joint_names: Sequence[str]) -> Gains:
         """Gains chosen by hand, checked for positivity only (copies of kp and kd are kept)."""
-        rule = Manual(kp, kd)  # type: ignore[arg-type]
-        names = tuple(joint_names)
-        if len(names) != rule.kp.size or rule.kd.size != rule.kp.size:
-            raise InputError(f"{{parameter}}: kp has {rule.kp.size} values, kd {rule.kd.size}, joint_names "
+        rule = Manual(kp, kd)
+        kp_a, kd_a, names = np.array(rule.kp, dtype=float), np.array(rule.kd, dtype=float), tuple(joint_names)
+        if len(names) != kp_a.size or kd_a.size != kp_a.size:
+            raise InputError(f"{{parameter}}: kp has {kp_a.size} values, kd {kd_a.size}, joint_names "
                              f"{len(names)}; give one of each per joint", parameter="joint_names")
-        return cls(rule.kp.copy(), rule.kd.copy(), rule, (positivity(rule.kp, rule.kd),), names)
+        return cls(kp_a, kd_a, rule, (positivity(kp_a, kd_a),), names)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the keys of ``pdg tune --json``."""
@@ -129,7 +129,7 @@ def tune(
             alpha <= 0, a negative bandwidth or damping, bounds of other joints.
     """
     if isinstance(rule, (int, np.integer)) or isinstance(rule, bool):
-        rule = rule_for(rule, kp=kp, kd=kd, alpha=alpha, eq45=eq45, per_joint=per_joint,  # type: ignore[arg-type]
+        rule = rule_for(cast(int, rule), kp=kp, kd=kd, alpha=alpha, eq45=eq45, per_joint=per_joint,
                         min_bandwidth=min_bandwidth, floor_damping=floor_damping, certified=certified, robot=robot)
     elif any(v is not None for v in (kp, kd, per_joint)) or eq45 or certified or alpha != DEFAULT_ALPHA \
             or min_bandwidth != DEFAULT_MIN_BANDWIDTH or floor_damping != DEFAULT_FLOOR_DAMPING:
@@ -143,7 +143,8 @@ def tune(
         warnings.warn(PdgWarning(f"alpha = {rule.alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
                       stacklevel=2)
     if rule.needs and bounds is None:
-        bounds = compute_bounds(robot, **({"certify": True} if "certificate" in rule.needs else {}))
+        certify = {"certify": True} if "certificate" in rule.needs else {}
+        bounds = compute_bounds(robot, **certify)  # type: ignore[arg-type]  # certify: the certificate's keyword
     if bounds is not None and tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(
             f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}) of {bounds.robot} but {robot.name} "

@@ -59,10 +59,10 @@ def finite_number(value: object, what: str) -> float:
         raise InputError(f"{{parameter}} must be a number, got {shown(value)}", parameter=what, got=value)
     if not isinstance(value, (numbers.Real, np.floating, np.integer)):
         try:
-            value = float(value)  # type: ignore[arg-type]
+            value = float(value)  # type: ignore[arg-type]  # anything float() takes, e.g. "2.5"
         except (TypeError, ValueError):
             raise InputError(f"{{parameter}} must be a number, got {shown(value)}", parameter=what) from None
-    number = float(value)  # type: ignore[arg-type]
+    number = float(value)
     if not math.isfinite(number):
         raise InputError(f"{{parameter}} must be a finite number, got {number}", parameter=what, got=number)
     return number

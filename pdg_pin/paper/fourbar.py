@@ -153,9 +153,9 @@ class Table6Row:
 def table6_rule(method: int, n: int) -> Rule:
     """Section V's use of ``method`` on the four-bar's n = 2 cranks: one gain for both."""
     if method == 1:
-        return Method1([METHOD1_KP] * n, variant="eq45")  # type: ignore[arg-type]
+        return Method1([METHOD1_KP] * n, variant="eq45")
     if method == 2:
-        return Method2([METHOD2_KD] * n)  # type: ignore[arg-type]
+        return Method2([METHOD2_KD] * n)
     if method == 3:
         return Method3(sharing="uniform")
     return Method4(alpha=TABLE6_ALPHA, sharing="uniform")
