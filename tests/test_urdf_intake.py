@@ -4,6 +4,7 @@ fixes (dropped meshes, captured C diagnostics) leave the dynamics unchanged."""
 from __future__ import annotations
 
 import os
+import re
 import warnings
 
 import numpy as np
@@ -156,9 +157,8 @@ def test_inertia_tolerances(inertia, accepted):
 
 
 def test_urdfdom_diagnostics_become_one_error_and_do_not_leak(capfd):
-    text = shipped_models()["planar2"].read_text().replace(
-        '<sphere radius="0.025"/>', "<sphere/>", 1
-    )
+    text = re.sub(r'<sphere radius="[^"]*"/>', "<sphere/>", shipped_models()["planar2"].read_text(), count=1)
+    assert "<sphere/>" in text
     document = parse_urdf(text)  # our checks pass: a sphere's radius is urdfdom's business
     with pytest.raises(UrdfError, match="Pinocchio cannot build a model .*phere"):
         build_model(document)

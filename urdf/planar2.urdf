@@ -20,12 +20,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.1 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.2"/></geometry>
+      <geometry><cylinder radius="0.0076" length="0.2"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.2 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.0152"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -44,12 +44,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.09 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.18"/></geometry>
+      <geometry><cylinder radius="0.0076" length="0.18"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.18 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.0152"/></geometry>
       <material name="mass"/>
     </visual>
   </link>

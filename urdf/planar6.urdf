@@ -20,12 +20,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.25 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.5"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.5"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.5 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -44,12 +44,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.3 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.6"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.6"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.6 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -68,12 +68,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.25 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.5"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.5"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.5 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -92,12 +92,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.2 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.4"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.4"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.4 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -116,12 +116,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.3 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.6"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.6"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.6 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
@@ -140,12 +140,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0.25 0" rpy="-1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.012" length="0.5"/></geometry>
+      <geometry><cylinder radius="0.062000000000000006" length="0.5"/></geometry>
       <material name="link"/>
     </visual>
     <visual>
       <origin xyz="0 0.5 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.025"/></geometry>
+      <geometry><sphere radius="0.12400000000000001"/></geometry>
       <material name="mass"/>
     </visual>
   </link>
