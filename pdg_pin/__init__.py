@@ -29,7 +29,7 @@ from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .robot import Robot, load_robot
 from .simulation import Trajectory, simulate, simulate_batch
 from .tuning import Condition, Gains, check_tuning, tune
-from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
+from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
 __version__ = "0.1.0"
 

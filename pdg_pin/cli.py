@@ -198,7 +198,8 @@ def _add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
                    help=f"playback speed of {shown} (1 = real time, default %(default)s)")
     if per_method:
         p.add_argument("--html", action="store_true",
-                       help="also write a self-contained 3-D animation per method, DIR/method<k>.html")
+                       help="also write DIR/report.html: the report with the methods' 3-D animations side by side "
+                            "on one clock (self-contained, offline)")
         return
     p.add_argument("--html", metavar="FILE.html", help="write a self-contained 3-D animation of the run")
     p.add_argument("--view", action="store_true",
@@ -479,11 +480,12 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
 
             result.update(closure_summary(robot, traj))
         if args.plot:
-            from .figures import plot_run
+            from .figures import run_figure, save_figure
 
-            plot_run(traj, stage.file(args.plot), title=f"{robot.name}, Method {args.method} ({gains.equation})")
+            save_figure(run_figure(traj, title=f"{robot.name}, Method {args.method} ({gains.equation})"),
+                        stage.file(args.plot))
         if args.html:
-            from .visualization import export_html
+            from .views import export_html
 
             export_html(stage.file(args.html), robot, traj.t, traj.q, qd=qd, speed=args.speed,
                         title=f"{robot.name}, Method {args.method}")
@@ -528,7 +530,7 @@ def _view_live(args: argparse.Namespace, robot, traj, qd) -> None:
     Prompts and the URL go to stderr under --json (stdout holds the one JSON object).
     The server is stopped when this returns, also on Ctrl-C.
     """
-    from .visualization import LiveView
+    from .views import LiveView
 
     out = sys.stderr if args.json else sys.stdout
     interactive = _interactive()
@@ -548,20 +550,20 @@ def _view_live(args: argparse.Namespace, robot, traj, qd) -> None:
 
 
 def _write_run_animations(args: argparse.Namespace, robot, runs, out, qd) -> list[str]:
-    """One HTML animation per run that did not diverge, all seen from the same camera."""
-    from .visualization import export_html, frame_camera
+    """DIR/report.html: the runs' animations side by side on one clock, with report.md's
+    tables and the figures (written into ``out`` before) inlined; nothing when every run
+    diverged."""
+    from .views import write_report_html
 
-    done = [run for run in runs if run.trajectory is not None]
-    if not done:
+    if all(run.trajectory is None for run in runs):
         return []
-    every = [run.trajectory.q[:: max(1, run.trajectory.q.shape[0] // 200)] for run in done]
-    camera = frame_camera(robot, [q for qs in every for q in qs])
-    files = []
-    for run in done:
-        path = export_html(out / f"method{run.setup.method}.html", robot, run.trajectory.t, run.trajectory.q,
-                           qd=qd, speed=args.speed, camera=camera, title=f"{robot.name}, {run.label}")
-        files.append(path.name)
-    return files
+    out = Path(out)
+    shown = {run.label: run.trajectory if run.trajectory is not None else f"{run.label} diverged: {run.diverged}"
+             for run in runs}
+    images = {path.name: path.read_bytes() for path in sorted(out.glob("*.png"))}
+    path = write_report_html(out / "report.html", robot, shown, qd=qd, speed=args.speed,
+                             markdown=(out / "report.md").read_text(encoding="utf-8"), images=images)
+    return [path.name]
 
 
 def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:

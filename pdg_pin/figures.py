@@ -1,11 +1,14 @@
-"""Figures of closed-loop runs (matplotlib, Agg backend, imported lazily).
+"""Figures of closed-loop runs, as matplotlib :class:`~matplotlib.figure.Figure` objects.
 
-Every function writes one figure atomically (:func:`pdg_pin.outputs.atomic_path`) and
-returns its path; the format follows the path's suffix (:data:`PLOT_SUFFIXES`: PNG, PDF
-or SVG), any other suffix is refused before anything is written. The figure kinds follow
-the paper's: joint positions of every method against the set point (Figs. 2 and 6), bar
-plots of L2 (Figs. 3 and 7) and of ||tau|| (Figs. 4 and 8), plus the torque traces the
-paper does not show.
+Every function draws one figure with matplotlib's object-oriented API and returns it: no
+pyplot, no backend switch, nothing written. A notebook shows the figure (make it the last
+expression of a cell); :func:`save_figure` writes it atomically, in the format its path's
+suffix names (:data:`PLOT_SUFFIXES`: PNG, PDF or SVG). The figure kinds follow the
+paper's: joint positions of every run against the set point (Figs. 2 and 6), bar plots of
+L2 (Figs. 3 and 7) and of ||tau|| (Figs. 4 and 8), plus the torque traces the paper does
+not show.
+
+matplotlib is imported when a figure is drawn, not with :mod:`pdg_pin`.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,28 +26,30 @@ from .exceptions import InputError, PdgError
 from .outputs import atomic_path
 from .simulation import Trajectory
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 #: Resolution of the written PNGs [dots per inch]: sharp on a screen, small on disk.
 DPI = 110
 #: File name endings of the figure formats written (matplotlib's png, pdf and svg backends,
 #: which need nothing beyond matplotlib itself), mapped to matplotlib's format name.
 PLOT_SUFFIXES = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
-#: Width of one subplot [in]; heights follow.
+#: Size of one subplot [in]: two columns of them fit a page's width.
 _PANEL_WIDTH = 4.2
 _PANEL_HEIGHT = 2.6
 
 
-def _pyplot():
+def _new_figure(width: float, height: float) -> Figure:
+    """An empty figure that belongs to no pyplot state (garbage-collected when dropped)."""
     try:
-        import matplotlib
+        from matplotlib.figure import Figure
     except ImportError:  # pragma: no cover - matplotlib is a dependency
         raise PdgError("plotting needs matplotlib: pip install matplotlib") from None
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(figsize=(width, height), layout="constrained")
 
 
 def _grid(n: int) -> tuple[int, int]:
+    """(rows, columns) of n panels: one column for one, two up to four, then three."""
     cols = 1 if n == 1 else 2 if n <= 4 else 3
     return math.ceil(n / cols), cols
 
@@ -57,26 +63,29 @@ def plot_format(path: str | os.PathLike[str], what: str = "figure") -> str:
     suffix = Path(path).suffix.lower()
     if suffix not in PLOT_SUFFIXES:
         raise InputError(
-            f"{what} '{path}' must end in {', '.join(PLOT_SUFFIXES)}, got {suffix or 'no suffix'}; rename it"
+            f"{what} '{path}' must end in {', '.join(PLOT_SUFFIXES)}, got {suffix or 'no suffix'}; rename it",
+            expected=tuple(PLOT_SUFFIXES),
+            got=suffix,
         )
     return PLOT_SUFFIXES[suffix]
 
 
-def _save(fig, path: str | os.PathLike[str]) -> Path:
-    plt = _pyplot()
-    try:
-        fmt = plot_format(path)
-        fig.tight_layout()
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=DPI)
-    finally:
-        plt.close(fig)
+def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write ``fig`` to ``path`` atomically, in the format of the path's suffix.
+
+    The parent directories are created; on any failure ``path`` is left as it was.
+
+    Raises:
+        InputError: a suffix outside :data:`PLOT_SUFFIXES` (nothing is written).
+    """
+    fmt = plot_format(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=DPI)
     return Path(path)
 
 
-def _plot_per_joint(
+def _per_joint(
     runs: Mapping[str, Trajectory],
-    path: str | os.PathLike[str],
     *,
     title: str,
     values: Callable[[Trajectory], NDArray[np.float64]],
@@ -84,13 +93,15 @@ def _plot_per_joint(
     unit: str,
     linewidth: float,
     setpoint: bool,
-) -> Path:
+) -> Figure:
     """One panel per joint, one line per run (``values(traj)``: shape (N, n))."""
-    plt = _pyplot()
+    if not runs:
+        raise InputError("no run to plot; give at least one trajectory")
     first = next(iter(runs.values()))
     n = values(first).shape[1]
     rows, cols = _grid(n)
-    fig, axes = plt.subplots(rows, cols, figsize=(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows), squeeze=False)
+    fig = _new_figure(_PANEL_WIDTH * cols, _PANEL_HEIGHT * rows)
+    axes = fig.subplots(rows, cols, squeeze=False)
     for i in range(n):
         ax = axes.flat[i]
         for label, traj in runs.items():
@@ -105,25 +116,27 @@ def _plot_per_joint(
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return fig
 
 
-def plot_positions(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
-    """Joint coordinates of every run against time, one panel per joint, set point dashed."""
-    return _plot_per_joint(runs, path, title=title, values=lambda traj: traj.x, symbol="q",
-                           unit="rad", linewidth=1.2, setpoint=True)
+def positions_figure(runs: Mapping[str, Trajectory], *, title: str) -> Figure:
+    """Joint coordinates [rad or m] of every run against time, one panel per joint, the
+    set point dashed (the paper's Figs. 2 and 6). ``runs``: label -> trajectory."""
+    return _per_joint(runs, title=title, values=lambda traj: traj.x, symbol="q",
+                      unit="rad", linewidth=1.2, setpoint=True)
 
 
-def plot_torques(runs: Mapping[str, Trajectory], path: str | os.PathLike[str], *, title: str) -> Path:
-    """Applied torque of every run against time, one panel per joint."""
-    return _plot_per_joint(runs, path, title=title, values=lambda traj: traj.tau, symbol="tau",
-                           unit="N m", linewidth=1.0, setpoint=False)
+def torques_figure(runs: Mapping[str, Trajectory], *, title: str) -> Figure:
+    """Applied torque [N m] of every run against time, one panel per joint."""
+    return _per_joint(runs, title=title, values=lambda traj: traj.tau, symbol="tau",
+                      unit="N m", linewidth=1.0, setpoint=False)
 
 
-def plot_bars(values: Mapping[str, float], path: str | os.PathLike[str], *, title: str, ylabel: str) -> Path:
-    """One bar per run (e.g. L2[q~] or ||tau|| per method), value printed on top."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(_PANEL_WIDTH * 1.2, _PANEL_HEIGHT * 1.3))
+def bars_figure(values: Mapping[str, float], *, title: str, ylabel: str) -> Figure:
+    """One bar per run (e.g. L2[q~] or ||tau|| per method), its value printed on top
+    (the paper's Figs. 3-4 and 7-8). ``values``: label -> number."""
+    fig = _new_figure(_PANEL_WIDTH * 1.2, _PANEL_HEIGHT * 1.3)
+    ax = fig.subplots()
     labels = list(values)
     heights = np.array([values[k] for k in labels], dtype=float)
     bars = ax.bar(labels, heights, color=[f"C{i}" for i in range(len(labels))])
@@ -133,13 +146,13 @@ def plot_bars(values: Mapping[str, float], path: str | os.PathLike[str], *, titl
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    return _save(fig, path)
+    return fig
 
 
-def plot_run(trajectory: Trajectory, path: str | os.PathLike[str], *, title: str) -> Path:
-    """One run: joint coordinates with the set point (top) and applied torques (bottom)."""
-    plt = _pyplot()
-    fig, (ax_q, ax_t) = plt.subplots(2, 1, figsize=(_PANEL_WIDTH * 1.6, _PANEL_HEIGHT * 2.2), sharex=True)
+def run_figure(trajectory: Trajectory, *, title: str) -> Figure:
+    """One run: joint coordinates with the set point dashed (top), applied torques (bottom)."""
+    fig = _new_figure(_PANEL_WIDTH * 1.6, _PANEL_HEIGHT * 2.2)
+    ax_q, ax_t = fig.subplots(2, 1, sharex=True)
     for i, name in enumerate(trajectory.joint_names):
         (line,) = ax_q.plot(trajectory.t, trajectory.x[:, i], label=name, linewidth=1.2)
         ax_q.axhline(trajectory.qd[i], color=line.get_color(), linestyle="--", linewidth=0.8)
@@ -151,4 +164,4 @@ def plot_run(trajectory: Trajectory, path: str | os.PathLike[str], *, title: str
         ax.grid(alpha=0.3)
     ax_q.legend(fontsize=7, ncol=2)
     ax_q.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return fig

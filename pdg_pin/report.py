@@ -212,12 +212,13 @@ def write_report(
     done = {r.label: r.trajectory for r in runs if r.trajectory is not None}
     files: list[str] = []
     if done:
-        figures.plot_positions(done, out / "positions.png", title=f"{title}: joint positions")
-        figures.plot_bars({r.label: r.metrics.l2_error for r in runs if r.metrics}, out / "l2.png",
-                          title="L2[q~] (eq. 44)", ylabel="L2[q~] [rad]")
-        figures.plot_bars({r.label: r.metrics.tau_rms for r in runs if r.metrics}, out / "tau.png",
-                          title="||tau|| (RMS over the run)", ylabel="||tau|| RMS [N m]")
-        figures.plot_torques(done, out / "torques.png", title=f"{title}: applied torques")
+        figures.save_figure(figures.positions_figure(done, title=f"{title}: joint positions"), out / "positions.png")
+        figures.save_figure(figures.bars_figure({r.label: r.metrics.l2_error for r in runs if r.metrics},
+                                                title="L2[q~] (eq. 44)", ylabel="L2[q~] [rad]"), out / "l2.png")
+        figures.save_figure(figures.bars_figure({r.label: r.metrics.tau_rms for r in runs if r.metrics},
+                                                title="||tau|| (RMS over the run)", ylabel="||tau|| RMS [N m]"),
+                            out / "tau.png")
+        figures.save_figure(figures.torques_figure(done, title=f"{title}: applied torques"), out / "torques.png")
         files += ["positions.png", "l2.png", "tau.png", "torques.png"]
     report = {
         "title": title,

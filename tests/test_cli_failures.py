@@ -316,12 +316,12 @@ def test_options_of_the_method_are_not_warned(capsys):
 
 def test_a_failure_after_the_plot_was_made_leaves_no_plot(capsys, tmp_path, monkeypatch):
     """The plot is staged: when the animation fails after it, neither file appears."""
-    import pdg_pin.visualization
+    import pdg_pin.views
 
     def broken(*args, **kwargs):
         raise pdg_pin.ModelError("the animation could not be made")
 
-    monkeypatch.setattr(pdg_pin.visualization, "export_html", broken)
+    monkeypatch.setattr(pdg_pin.views, "export_html", broken)
     code, _, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p.png"), "--html", str(tmp_path / "a.html")])
     assert code != 0 and "animation could not be made" in err
     assert _entries(tmp_path) == []  # no p.png, no a.html, no temporary

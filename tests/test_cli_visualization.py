@@ -52,16 +52,20 @@ def test_simulate_view_plays_prints_the_url_and_leaves_no_server(capsys):
         assert _meshcat_servers_of(os.getpid()) == []
 
 
-def test_compare_html_writes_one_animation_per_method(tmp_path, capsys):
+def test_compare_html_writes_one_report_page_with_every_method(tmp_path, capsys):
+    """report.html holds report.md's tables, the figures and one animation per method."""
     out = tmp_path / "cmp"
     code = main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", *TASK, *SHORT,
                  "--out", str(out), "--html", "--json", "--quiet"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     result = json.loads(captured.out)
-    assert result["html"] == [f"method{k}.html" for k in (1, 2, 3, 4)]
-    for name in result["html"]:
-        assert (out / name).stat().st_size > 100_000  # the viewer alone is ~0.85 MB
+    assert result["html"] == ["report.html"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(result["files"] + result["html"])
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert html.count("new MeshCat.Viewer(") == 1  # one call, in the loop over the runs
+    assert html.count('class="pdg-pane"') == 4 and html.count("<table>") >= 3
+    assert html.count('src="data:image/png;base64,') == 4  # positions, l2, tau, torques
 
 
 def test_bad_speed_is_refused_before_anything_runs(tmp_path, capsys):

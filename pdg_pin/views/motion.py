@@ -1,0 +1,111 @@
+"""The motion a view shows: a checked trajectory, its frames at a playback rate, and the
+configurations shown at rest and as the target.
+
+Times ``t`` are (N,) [s], strictly increasing; configurations are Pinocchio's ``q``
+(N, nq) or joint coordinates (N, n) (see :meth:`pdg_pin.robot.Robot.configuration`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..exceptions import InputError, ModelError
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+
+def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Check (t, q); return t (N,) and Pinocchio configurations (N, nq).
+
+    Raises:
+        InputError: shapes that do not match, non-finite values, times not increasing.
+    """
+    t_a = np.asarray(t, dtype=float).reshape(-1)
+    q_a = np.asarray(q, dtype=float)
+    if q_a.ndim == 1:
+        q_a = q_a.reshape(1, -1)
+    if q_a.ndim != 2 or q_a.shape[0] != t_a.size or t_a.size == 0:
+        raise InputError(
+            f"trajectory shapes do not match: t has shape {t_a.shape}, q {np.shape(q)}; give t (N,) and q (N, nq)",
+            parameter="q", expected=(t_a.size, robot.nq), got=np.shape(q),
+        )
+    if not (np.all(np.isfinite(t_a)) and np.all(np.isfinite(q_a))):
+        raise InputError("trajectory contains NaN or inf; give finite times and configurations", parameter="q")
+    if np.any(np.diff(t_a) <= 0):
+        raise InputError("trajectory times must be strictly increasing", parameter="t")
+    if q_a.shape[1] == robot.nq:
+        return t_a, q_a
+    if q_a.shape[1] == robot.model.nv:
+        return t_a, np.array([pin.integrate(robot.model, robot.neutral, x) for x in q_a])
+    closed = " (a closed chain: give every tree joint, e.g. Trajectory.q)" if robot.closures else ""
+    raise InputError(
+        f"q has {q_a.shape[1]} columns but {robot.name} has nq = {robot.nq} (nv = {robot.model.nv}); "
+        f"give Pinocchio configurations or joint coordinates{closed}",
+        parameter="q", expected=robot.nq, got=q_a.shape[1],
+    )
+
+
+def frame_times(t: NDArray[np.float64], fps: float, speed: float) -> NDArray[np.float64]:
+    """Trajectory times [s] shown at each frame of a playback at ``speed`` x real time
+    and ``fps`` frames per second of wall time.
+
+    Raises:
+        InputError: ``fps`` or ``speed`` not a positive number.
+    """
+    if not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be a positive number, got {fps}", parameter="fps", got=fps)
+    if not (math.isfinite(speed) and speed > 0):
+        raise InputError(f"speed must be a positive number, got {speed}", parameter="speed", got=speed)
+    duration = t[-1] - t[0]
+    frames = math.floor(duration / speed * fps) + 1
+    return np.minimum(t[0] + np.arange(frames) * speed / fps, t[-1])
+
+
+def resample(model: pin.Model, t: NDArray[np.float64], q: NDArray[np.float64],
+             times: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Configurations at ``times`` (inside [t0, tN]), interpolated on the configuration
+    manifold with ``pin.interpolate`` (right for continuous joints too): (len(times), nq)."""
+    index = np.clip(np.searchsorted(t, times, side="right") - 1, 0, max(t.size - 2, 0))
+    out = np.empty((times.size, q.shape[1]))
+    for k, (i, tk) in enumerate(zip(index, times)):
+        if t.size == 1:
+            out[k] = q[0]
+            continue
+        alpha = float(np.clip((tk - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0))
+        out[k] = pin.interpolate(model, q[i], q[i + 1], alpha)
+    return out
+
+
+def animation_frames(robot: Robot, t: Any, q: Any, *, fps: float, speed: float) -> NDArray[np.float64]:
+    """The checked trajectory's configurations at each frame of a playback: (F, nq)."""
+    t_a, q_a = configurations(robot, t, q)
+    return resample(robot.model, t_a, q_a, frame_times(t_a, fps, speed))
+
+
+def rest_configuration(robot: Robot) -> NDArray[np.float64]:
+    """What a view shows before anything is played: the neutral configuration, or for a
+    closed chain the mechanism assembled at zero actuated coordinates (its neutral
+    configuration violates the closure) when it assembles there."""
+    if not robot.closures:
+        return robot.neutral
+    try:
+        return robot.closed_chain.assemble(np.zeros(len(robot.actuated_joints)))
+    except ModelError:  # no assembly at zero: show the tree as it is
+        return robot.neutral
+
+
+def target_configuration(robot: Robot, qd: Any) -> NDArray[np.float64]:
+    """Pinocchio configuration (nq,) of a target posture given as joint coordinates (n,)
+    -- for a closed chain, as its actuated coordinates, the passive joints assembled."""
+    array = np.asarray(qd, dtype=float).reshape(-1)
+    if robot.closures:
+        return robot.closed_chain.assemble(robot.vector(array, "target posture qd"))
+    if array.size == robot.nq and robot.nq != robot.model.nv:
+        return array
+    return robot.configuration(robot.vector(array, "target posture qd"))

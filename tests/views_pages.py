@@ -1,0 +1,53 @@
+"""Reading pdg_pin's HTML pages back: the meshcat commands they hold, decoded."""
+
+from __future__ import annotations
+
+import base64
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Run:
+    """The least a view needs of a run: times (N,) and configurations (N, nq)."""
+
+    t: np.ndarray
+    q: np.ndarray
+
+
+def decode(payload: str) -> dict[str, Any]:
+    import umsgpack
+
+    return umsgpack.unpackb(base64.b64decode(payload))
+
+
+def commands(html: str) -> list[dict[str, Any]]:
+    """Every meshcat command of a page (one base64 string per line), in page order."""
+    return [decode(p) for p in re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.MULTILINE)]
+
+
+def report_commands(html: str) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]] | None]]:
+    """report.html's shared scene and each run's own commands (None for a note)."""
+    base = re.search(r"^const pdgBase = (\[.*?\]);$", html, re.MULTILINE | re.DOTALL)
+    runs = re.search(r"^const pdgRuns = (\[.*?\]);$", html, re.MULTILINE | re.DOTALL)
+    assert base is not None and runs is not None
+    per_run: list[list[dict[str, Any]] | None] = []
+    for chunk in re.findall(r"null|\[[^\]]*\]", runs.group(1)[1:-1]):
+        per_run.append(None if chunk == "null" else [decode(p) for p in re.findall(r'"([A-Za-z0-9+/=]+)"', chunk)])
+    return [decode(p) for p in re.findall(r'"([A-Za-z0-9+/=]+)"', base.group(1))], per_run
+
+
+def positions(command: dict[str, Any]) -> np.ndarray:
+    """The vertex positions (K, 3) of a set_object command's (first) geometry."""
+    attributes = command["object"]["geometries"][0]["data"]["attributes"]
+    return np.frombuffer(attributes["position"]["array"].data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def floor_points(page_commands: list[dict[str, Any]]) -> np.ndarray:
+    """The vertices (K, 3) of the floor grid's segments."""
+    (floor,) = [c for c in page_commands if c["type"] == "set_object" and c["path"] == "/meshcat/floor"]
+    assert floor["object"]["object"]["type"] == "LineSegments"
+    return positions(floor)
