@@ -40,8 +40,9 @@ def find_browser() -> str | None:
     return None
 
 
-def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WINDOW) -> np.ndarray:
-    """Screenshot ``html`` (opened from disk) into ``png``; return its pixels (H, W, 3)."""
+def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WINDOW, fragment: str = "") -> np.ndarray:
+    """Screenshot ``html`` (opened from disk, with ``#fragment`` if given) into ``png``;
+    return its pixels (H, W, 3)."""
     from PIL import Image
 
     with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
@@ -57,7 +58,7 @@ def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WIN
             f"--window-size={window[0]},{window[1]}",
             f"--virtual-time-budget={VIRTUAL_TIME_MS}",
             f"--screenshot={png}",
-            Path(html).resolve().as_uri(),
+            Path(html).resolve().as_uri() + (f"#{fragment}" if fragment else ""),
         ]
         proc = subprocess.Popen(
             args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
@@ -79,7 +80,14 @@ def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WIN
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
 
-def render_all(browser: str, pages: Sequence[tuple[Path, Path]]) -> list[np.ndarray]:
-    """Render several pages concurrently (one browser process each)."""
-    with ThreadPoolExecutor(max_workers=min(len(pages), 4)) as pool:
-        return list(pool.map(lambda page: render(browser, *page), pages))
+#: Browser processes run at once: two cores, and SwiftShader keeps each busy.
+PARALLEL = 2
+
+
+def render_all(browser: str, pages: Sequence[tuple[Path, Path]], *, window: tuple[int, int] = WINDOW,
+               fragments: Sequence[str] = ()) -> list[np.ndarray]:
+    """Render several pages concurrently (one browser process each), each with its
+    fragment of ``fragments`` (none by default)."""
+    frags = list(fragments) or [""] * len(pages)
+    with ThreadPoolExecutor(max_workers=min(len(pages), PARALLEL)) as pool:
+        return list(pool.map(lambda job: render(browser, *job[0], window=window, fragment=job[1]), zip(pages, frags)))

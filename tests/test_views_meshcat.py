@@ -83,7 +83,9 @@ VIEWER_API = {
     "this.controls=new": "viewer.controls (orbit): refit after a resize until the user moves it",
     'this.set_object(["Cameras","default","rotated"],': "the camera under /Cameras/default/rotated",
     "makeRotationX(Math.PI/2),this.set_transform([\"Cameras\",\"default\",\"rotated\"]": "rotated: z-up world",
-    "PerspectiveCamera(75,1,.01,100)": "CAMERA_FOV_DEG = 75 (vertical)",
+    "PerspectiveCamera(75,1,.01,100)": "a perspective camera, whose fov the views set",
+    'else this.object[e]="top_color"==e||"bottom_color"==e?t.map((e=>255*e)):t': "set_property('fov') assigns",
+    "render(){this.controls.update(),this.camera.updateProjectionMatrix()": "... and each render applies it",
     "void 0===e&&(e=this.dom_element.offsetWidth),void 0===t&&(t=window.innerHeight)":
         "pdgFitPane: meshcat sizes a pane to the window's height",
     'rotateX(Math.PI/2),this.set_object(["Grid"]': "meshcat's own grid, hidden for the floor of pdg_pin",
@@ -95,4 +97,3 @@ def test_the_viewer_script_has_what_the_pages_call():
     script = viewer_script()
     missing = {piece: why for piece, why in VIEWER_API.items() if piece not in script}
     assert not missing, f"meshcat's viewer changed: {missing}"
-    assert camera.CAMERA_FOV_DEG == 75.0

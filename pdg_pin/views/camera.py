@@ -1,7 +1,7 @@
 """Where the camera looks from: a view direction chosen from the robot's joint axes, and
 a distance at which the swept volume's projection fills most of the view.
 
-meshcat's camera is three.js' perspective camera (vertical field of view
+meshcat's camera is three.js' perspective camera (its vertical field of view set to
 :data:`CAMERA_FOV_DEG`), whose orbit controls always look at the scene origin. A view
 therefore shifts the scene by ``-target`` (:func:`set_camera`) and places the camera at
 ``position - target``. The distance is fitted to the projection of the swept points (not
@@ -27,8 +27,10 @@ from .motion import configurations
 if TYPE_CHECKING:
     from ..robot import Robot
 
-#: Vertical field of view of meshcat's default perspective camera [deg] (meshcat 0.3.2).
-CAMERA_FOV_DEG = 75.0
+#: Vertical field of view of the camera [deg], set on meshcat's (whose default is 75): a
+#: longer lens stands farther back, so that an arm filling the view is not distorted
+#: as by a wide angle close up (UR5's base looked detached from its arm at 75).
+CAMERA_FOV_DEG = 40.0
 #: Width / height of the view the camera is fitted to when the real one is unknown (the
 #: live view; a page refits at its own): a usual browser window.
 NOMINAL_ASPECT = 16 / 9
@@ -275,4 +277,6 @@ def set_camera(viewer: Any, framing: Framing) -> None:
     axes[:3, :3] *= _AXES_FRACTION * framing.radius / _MESHCAT_AXES_LENGTH
     viewer[_SHIFTED_NODES[1]].set_transform(axes)
     x, y, z = (float(v) for v in framing.position - framing.target)
-    viewer["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
+    lens = viewer["/Cameras/default/rotated/<object>"]
+    lens.set_property("fov", CAMERA_FOV_DEG)
+    lens.set_property("position", [x, z, -y])

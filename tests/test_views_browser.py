@@ -1,0 +1,194 @@
+"""The views rendered in headless Chromium (offline, from disk, see ``browser.py``) and
+measured from the pixels: the motion plays, the robot fills the view, the floor lies
+under the base, and report.html's panels render and advance together.
+
+Renders are few (about ten, two or three at a time) and small: these tests take tens of
+seconds on two busy cores.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import browser
+import views_pages
+from pdg_pin.views import SceneStyle, animation_html, empty_scene_html, frame_camera, report_html
+from pdg_pin.views import camera as cam
+from pdg_pin.views.motion import animation_frames
+
+#: A white background and nothing but the robot: every pixel that is not white was drawn.
+PLAIN = SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=False)
+#: Colour difference (0-255 per channel) above which two pixels differ: anti-aliasing
+#: and dithering change colours by a few units, a drawn object by far more.
+PIXEL_TOL = 24
+#: Fewest pixels the 2-link arm must cover in a 400x300 render (measured ~15000 px when
+#: framed); 1 % rules out a blank or a speck.
+MIN_ROBOT_PIXELS = 1200
+#: Pixels by which two renders of the same scene may differ (a few anti-aliased edge
+#: pixels at most; different postures differ by thousands).
+SAME_SCENE_PIXELS = 150
+#: The view the issue measured (a browser window's viewer), width x height [px].
+VIEW = (800, 457)
+#: Least fraction of the view's width or height the robot's drawing must span (issue
+#: 15); the framing aims at 80 % for the swept outline.
+MIN_FILL = 0.6
+#: Rows of meshcat's "Open Controls" bar along the top edge of a full-window viewer.
+GUI_ROWS = 20
+#: Least number of floor pixels below the base's screen position in the ur5 view: the
+#: floor in front of the base covers tens of thousands; the grid drawn as a band above
+#: the robot (the bug of issue 15) left none.
+MIN_FLOOR_PIXELS_BELOW = 2000
+#: Window of the report.html renders [px]: four panels in one row.
+REPORT_WINDOW = (1280, 720)
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    path = browser.find_browser()
+    if path is None:
+        pytest.skip(
+            "no headless browser found (tried " + ", ".join(browser.BROWSERS) + "); "
+            "install Debian's 'chromium' package (.ci/run does) to test the HTML pages"
+        )
+    return path
+
+
+def _render(chromium, tmp_path: Path, pages: dict[str, str], window: tuple[int, int]) -> dict[str, np.ndarray]:
+    """Render each named page (HTML text) at ``window``."""
+    jobs = []
+    for name, html in pages.items():
+        page = tmp_path / f"{name}.html"
+        page.write_text(html, encoding="utf-8")
+        jobs.append((page, tmp_path / f"{name}.png"))
+    return dict(zip(pages, browser.render_all(chromium, jobs, window=window)))
+
+
+def _differing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.any(np.abs(a - b) > PIXEL_TOL, axis=2)
+
+
+def _drawn(image: np.ndarray) -> np.ndarray:
+    """Pixels that are not the white background (nor meshcat's control bar)."""
+    mask = _differing(image, np.full_like(image, 255))
+    mask[:GUI_ROWS] = False
+    return mask
+
+
+def test_exported_html_draws_and_moves_the_robot_in_a_browser(chromium, planar2, tmp_path):
+    """Three exports seen from one viewpoint:
+
+    - the empty scene is one colour: the render works and shows only the background;
+    - a still export of the arm covers many pixels more than the empty scene;
+    - an animation from rest (its first frame, shown when the page opens) to the end
+      posture, screenshot after it ended, matches the still export of the end posture:
+      the motion played.
+    """
+    rest, end = [0.0, 0.0], [math.pi / 2, -math.pi / 2]
+    t = np.linspace(0.0, 1.0, 101)
+    camera = frame_camera(planar2, [rest, end])
+    images = _render(chromium, tmp_path, {
+        "empty": empty_scene_html(style=PLAIN),
+        "end": animation_html(planar2, [0.0], [end], style=PLAIN, camera=camera),
+        "moving": animation_html(planar2, t, np.outer(t, end), style=PLAIN, camera=camera),
+    }, browser.WINDOW)
+    assert np.count_nonzero(_drawn(images["empty"])) == 0, "empty scene is not one colour"
+    drawn = int(np.count_nonzero(_differing(images["end"], images["empty"])))
+    assert drawn >= MIN_ROBOT_PIXELS, f"the robot covers only {drawn} px"
+    assert np.count_nonzero(_differing(images["moving"], images["end"])) <= SAME_SCENE_PIXELS, \
+        "animation did not reach its end"
+
+
+#: A motion per robot: from zero to the paper's (or issue 15's) target, in one second.
+TASKS = {
+    "planar2": [math.pi / 3, math.pi / 4],
+    "planar6": [math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3],
+    "ur5": [0.5, -1.0, 1.2, 0.0, 0.5, 0.0],
+}
+
+
+def _task(robot, name: str) -> tuple[np.ndarray, np.ndarray]:
+    t = np.linspace(0.0, 1.0, 51)
+    return t, np.array([robot.configuration(s * np.array(TASKS[name])) for s in t])
+
+
+def test_the_swept_volume_fills_the_view(chromium, planar2, planar6, ur5, tmp_path):
+    """At the issue's 800 x 457 view, the robot at the end of its motion and its tool's
+    path (together: the swept volume's extent) span >= 60 % of the width or the height,
+    and touch no edge (nothing cut off)."""
+    robots = {"planar2": planar2, "planar6": planar6, "ur5": ur5}
+    style = SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=True)
+    pages = {name: animation_html(robot, *_task(robot, name), style=style) for name, robot in robots.items()}
+    images = _render(chromium, tmp_path, pages, VIEW)
+    for name, image in images.items():
+        rows, cols = np.nonzero(_drawn(image))
+        width, height = (cols.max() - cols.min() + 1) / VIEW[0], (rows.max() - rows.min() + 1) / VIEW[1]
+        assert max(width, height) >= MIN_FILL, f"{name} spans {width:.0%} x {height:.0%} of the view"
+        assert cols.min() > 0 and cols.max() < VIEW[0] - 1 and rows.max() < VIEW[1] - 1, f"{name} is cut off"
+
+
+def test_the_floor_is_under_the_base_of_ur5(chromium, ur5, tmp_path):
+    """The floor's pixels (a render with the grid against one without) lie below the
+    base's position on the screen (the floor in front of the arm), reaching the bottom
+    of the view, and at the base's height on both sides of it."""
+    t, q = _task(ur5, "ur5")
+    white = (1.0, 1.0, 1.0)
+    images = _render(chromium, tmp_path, {
+        "floor": animation_html(ur5, t, q, style=SceneStyle(grid=True, axes=False, background=white, path=False)),
+        "bare": animation_html(ur5, t, q, style=SceneStyle(grid=False, axes=False, background=white, path=False)),
+    }, VIEW)
+    floor = _differing(images["floor"], images["bare"])
+    # where the base is on the screen: the page refits the camera distance to its aspect
+    framing = frame_camera(ur5, animation_frames(ur5, t, q, fps=30, speed=1.0))
+    aspect = VIEW[0] / VIEW[1]
+    distance = cam.fit_distance(framing.points - framing.target, framing.direction, aspect=aspect)
+    x, y = cam.project(np.zeros((1, 3)), framing.target, framing.target + framing.direction * distance,
+                       aspect=aspect)[0]
+    column, row = round((x + 1) / 2 * VIEW[0]), round((1 - y) / 2 * VIEW[1])
+    assert 0 < column < VIEW[0] and 0 < row < VIEW[1]
+    below = int(np.count_nonzero(floor[row + 1:]))
+    assert below >= MIN_FLOOR_PIXELS_BELOW, f"only {below} floor pixels below the base (row {row})"
+    assert floor[VIEW[1] - 30:].any(), "the floor does not reach the bottom of the view"
+    band = floor[max(row - 15, 0): row + 15]
+    assert band[:, :column].any() and band[:, column:].any(), "no floor beside the base"
+
+
+def _panels(image: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """(top, bottom, left, right) of report.html's panels: the insides of their 1 px
+    #bbb borders, found as long vertical runs of that grey."""
+    border = np.all(np.abs(image - 187) <= 3, axis=2)
+    tall = np.flatnonzero(border.sum(axis=0) > 200)
+    lines = [int(c) for c in tall if c - 1 not in tall]  # one column per border line
+    rows = np.flatnonzero(border[:, lines[0]])
+    top, bottom = int(rows.min()) + 1, int(rows.max())
+    return [(top, bottom, left + 1, right) for left, right in zip(lines[::2], lines[1::2])]
+
+
+def test_report_panels_render_and_advance_together(chromium, planar2, tmp_path):
+    """report.html with four runs of different amplitude: opened at t = 0 (paused), the
+    four panels show the same start posture; opened plainly, the shared clock plays them
+    to the end: every panel differs from its t = 0 picture, and from the others."""
+    t = np.linspace(0.0, 1.0, 21)
+    runs = {f"Method {k}": views_pages.Run(t, np.array([planar2.configuration(0.4 * k * s * np.ones(2)) for s in t]))
+            for k in (1, 2, 3, 4)}
+    html = report_html(planar2, runs, qd=[1.6, 1.6], markdown="# four runs\n",
+                       style=SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=False))
+    page = tmp_path / "report.html"
+    page.write_text(html, encoding="utf-8")
+    start, end = browser.render_all(chromium, [(page, tmp_path / "start.png"), (page, tmp_path / "end.png")],
+                                    window=REPORT_WINDOW, fragments=["t=0", ""])
+    panels = _panels(end)
+    assert len(panels) == 4, panels
+    crops = [(start[a:b, c:d], end[a:b, c:d]) for a, b, c, d in panels]
+    first = crops[0][0]
+    for k, (at_start, at_end) in enumerate(crops, start=1):
+        assert np.count_nonzero(_drawn(at_start)) >= MIN_ROBOT_PIXELS, f"panel {k} shows no robot"
+        assert np.count_nonzero(_differing(at_start, first)) <= SAME_SCENE_PIXELS, f"panel {k} starts elsewhere"
+        assert np.count_nonzero(_differing(at_start, at_end)) >= MIN_ROBOT_PIXELS, f"panel {k} did not move"
+    ends = [at_end for _, at_end in crops]
+    for i in range(4):
+        for j in range(i + 1, 4):
+            assert np.count_nonzero(_differing(ends[i], ends[j])) > SAME_SCENE_PIXELS, (i + 1, j + 1)
