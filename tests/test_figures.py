@@ -11,7 +11,13 @@ import pytest
 
 from pdg_pin import simulate, tune
 from pdg_pin.exceptions import InputError
-from pdg_pin.figures import bars_figure, positions_figure, run_figure, save_figure, torques_figure
+from pdg_pin.figures import (
+    bars_figure,
+    positions_figure,
+    run_figure,
+    save_figure,
+    torques_figure,
+)
 
 #: A short run: the figures depend on the data's shape, not on its length.
 DURATION = 0.3

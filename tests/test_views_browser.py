@@ -11,12 +11,18 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import browser
 import numpy as np
 import pytest
-
-import browser
 import views_pages
-from pdg_pin.views import SceneStyle, animation_html, empty_scene_html, frame_camera, report_html
+
+from pdg_pin.views import (
+    SceneStyle,
+    animation_html,
+    empty_scene_html,
+    frame_camera,
+    report_html,
+)
 from pdg_pin.views import camera as cam
 from pdg_pin.views.motion import animation_frames
 
