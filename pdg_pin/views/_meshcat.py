@@ -39,7 +39,7 @@ def meshcat() -> ModuleType:
 
 def viewer_script() -> str:
     """The JavaScript of meshcat's viewer (~0.85 MB), as shipped with the package."""
-    return (Path(meshcat().__file__).parent / _VIEWER_SCRIPT).read_text(encoding="utf-8")
+    return (Path(str(meshcat().__file__)).parent / _VIEWER_SCRIPT).read_text(encoding="utf-8")
 
 
 def meshcat_visualizer_class() -> type:

@@ -62,7 +62,7 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
         pass
 
 
-def _start_server() -> tuple[subprocess.Popen, str, str]:
+def _start_server() -> tuple[subprocess.Popen[bytes], str, str]:
     """Start a meshcat server subprocess; return (process, zmq URL, web URL).
 
     The server picks free ports itself (zmq from 6000, web from 7000, counting up when
@@ -107,7 +107,7 @@ def _start_server() -> tuple[subprocess.Popen, str, str]:
     return proc, urls["zmq_url"], urls["web_url"]
 
 
-def _stop_process(proc: subprocess.Popen) -> None:
+def _stop_process(proc: subprocess.Popen[bytes]) -> None:
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -139,6 +139,7 @@ class LiveView:
 
         self.robot = robot
         self._style = style
+        self._proc: subprocess.Popen[bytes] | None = None
         self._proc, zmq_url, self.url = _start_server()
         atexit.register(self.close)
         try:
