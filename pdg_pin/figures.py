@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from .exceptions import InputError, PdgError
 from .outputs import atomic_path
-from .simulation import Trajectory
+from .trajectory import Trajectory
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

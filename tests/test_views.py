@@ -425,6 +425,5 @@ def test_views_start_from_an_assembled_closed_chain(planar2):
     assert robot.closed_chain.closure_error(robot.neutral) > 1e-2
     rest = rest_configuration(robot)
     assert robot.closed_chain.closure_error(rest) < 1e-12
-    np.testing.assert_allclose(robot.coordinates(rest)[[robot.joint_names.index(j) for j in robot.actuated_joints]],
-                               0.0, atol=1e-12)
+    np.testing.assert_allclose(robot.coordinates(rest), 0.0, atol=1e-12)  # the actuated cranks
     np.testing.assert_array_equal(rest_configuration(planar2), planar2.neutral)

@@ -2,7 +2,8 @@
 configurations shown at rest and as the target.
 
 Times ``t`` are (N,) [s], strictly increasing; configurations are Pinocchio's ``q``
-(N, nq) or joint coordinates (N, n) (see :meth:`pdg_pin.robot.Robot.configuration`).
+(N, nq), the coordinates of every tree joint (N, nv), or the tuned coordinates (N, n) (a
+closed chain assembled at each: see :meth:`pdg_pin.robot.Robot.configuration`).
 """
 
 from __future__ import annotations
@@ -41,12 +42,13 @@ def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], N
         raise InputError("trajectory times must be strictly increasing", parameter="t")
     if q_a.shape[1] == robot.nq:
         return t_a, q_a
-    if q_a.shape[1] == robot.model.nv:
+    if q_a.shape[1] == robot.nv:
         return t_a, np.array([pin.integrate(robot.model, robot.neutral, x) for x in q_a])
-    closed = " (a closed chain: give every tree joint, e.g. Trajectory.q)" if robot.closures else ""
+    if q_a.shape[1] == robot.n:
+        return t_a, np.array([robot.configuration(x) for x in q_a])
     raise InputError(
-        f"q has {q_a.shape[1]} columns but {robot.name} has nq = {robot.nq} (nv = {robot.model.nv}); "
-        f"give Pinocchio configurations or joint coordinates{closed}",
+        f"q has {q_a.shape[1]} columns but {robot.name} has nq = {robot.nq}, nv = {robot.nv}, n = {robot.n}; "
+        "give Pinocchio configurations, tree joint coordinates or tuned coordinates",
         parameter="q", expected=robot.nq, got=q_a.shape[1],
     )
 
@@ -92,20 +94,19 @@ def rest_configuration(robot: Robot) -> NDArray[np.float64]:
     """What a view shows before anything is played: the neutral configuration, or for a
     closed chain the mechanism assembled at zero actuated coordinates (its neutral
     configuration violates the closure) when it assembles there."""
-    if not robot.closures:
+    if not robot.is_closed_chain:
         return robot.neutral
     try:
-        return robot.closed_chain.assemble(np.zeros(len(robot.actuated_joints)))
+        return robot.configuration(np.zeros(robot.n))
     except ModelError:  # no assembly at zero: show the tree as it is
         return robot.neutral
 
 
 def target_configuration(robot: Robot, qd: Any) -> NDArray[np.float64]:
-    """Pinocchio configuration (nq,) of a target posture given as joint coordinates (n,)
-    -- for a closed chain, as its actuated coordinates, the passive joints assembled."""
+    """Pinocchio configuration (nq,) of a target posture given as tuned coordinates (n,)
+    -- for a closed chain its actuated coordinates, the passive joints assembled -- or,
+    for an open chain with continuous joints, as a configuration (nq,)."""
     array = np.asarray(qd, dtype=float).reshape(-1)
-    if robot.closures:
-        return robot.closed_chain.assemble(robot.vector(array, "target posture qd"))
-    if array.size == robot.nq and robot.nq != robot.model.nv:
+    if not robot.is_closed_chain and array.size == robot.nq != robot.nv:
         return array
-    return robot.configuration(robot.vector(array, "target posture qd"))
+    return robot.configuration(robot.vector(array, "qd"))
