@@ -121,14 +121,25 @@ def _task(robot, name: str) -> tuple[np.ndarray, np.ndarray]:
     return t, np.array([robot.configuration(s * np.array(TASKS[name])) for s in t])
 
 
-def test_the_swept_volume_fills_the_view(chromium, planar2, planar6, ur5, tmp_path):
+@pytest.fixture(scope="module")
+def ur5_renders(chromium, ur5, tmp_path_factory):
+    """ur5's task on white, with the tool path, with and without the floor grid."""
+    t, q = _task(ur5, "ur5")
+    white = (1.0, 1.0, 1.0)
+    return _render(chromium, tmp_path_factory.mktemp("ur5"), {
+        "floor": animation_html(ur5, t, q, style=SceneStyle(grid=True, axes=False, background=white, path=True)),
+        "bare": animation_html(ur5, t, q, style=SceneStyle(grid=False, axes=False, background=white, path=True)),
+    }, VIEW)
+
+
+def test_the_swept_volume_fills_the_view(chromium, planar2, planar6, ur5_renders, tmp_path):
     """At the issue's 800 x 457 view, the robot at the end of its motion and its tool's
     path (together: the swept volume's extent) span >= 60 % of the width or the height,
     and touch no edge (nothing cut off)."""
-    robots = {"planar2": planar2, "planar6": planar6, "ur5": ur5}
+    robots = {"planar2": planar2, "planar6": planar6}
     style = SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=True)
     pages = {name: animation_html(robot, *_task(robot, name), style=style) for name, robot in robots.items()}
-    images = _render(chromium, tmp_path, pages, VIEW)
+    images = {**_render(chromium, tmp_path, pages, VIEW), "ur5": ur5_renders["bare"]}
     for name, image in images.items():
         rows, cols = np.nonzero(_drawn(image))
         width, height = (cols.max() - cols.min() + 1) / VIEW[0], (rows.max() - rows.min() + 1) / VIEW[1]
@@ -136,17 +147,12 @@ def test_the_swept_volume_fills_the_view(chromium, planar2, planar6, ur5, tmp_pa
         assert cols.min() > 0 and cols.max() < VIEW[0] - 1 and rows.max() < VIEW[1] - 1, f"{name} is cut off"
 
 
-def test_the_floor_is_under_the_base_of_ur5(chromium, ur5, tmp_path):
+def test_the_floor_is_under_the_base_of_ur5(ur5, ur5_renders):
     """The floor's pixels (a render with the grid against one without) lie below the
     base's position on the screen (the floor in front of the arm), reaching the bottom
     of the view, and at the base's height on both sides of it."""
     t, q = _task(ur5, "ur5")
-    white = (1.0, 1.0, 1.0)
-    images = _render(chromium, tmp_path, {
-        "floor": animation_html(ur5, t, q, style=SceneStyle(grid=True, axes=False, background=white, path=False)),
-        "bare": animation_html(ur5, t, q, style=SceneStyle(grid=False, axes=False, background=white, path=False)),
-    }, VIEW)
-    floor = _differing(images["floor"], images["bare"])
+    floor = _differing(ur5_renders["floor"], ur5_renders["bare"])
     # where the base is on the screen: the page refits the camera distance to its aspect
     framing = frame_camera(ur5, animation_frames(ur5, t, q, fps=30, speed=1.0))
     aspect = VIEW[0] / VIEW[1]
