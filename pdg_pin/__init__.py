@@ -5,7 +5,10 @@ The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) -> its
 (:func:`tune` with a rule of Table 2: :class:`Method1` ... :class:`Method4`,
 :class:`Manual`) -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics`
 (:func:`evaluate`); :func:`export_html` and :class:`LiveView` show a trajectory in 3-D
-(meshcat). The paper's own studies live in :mod:`pdg_pin.paper`.
+(meshcat); :func:`export` writes the gains for MuJoCo, ros2_control, Drake, Isaac Lab or
+as JSON (:func:`read_gains` reads them back, :mod:`pdg_pin.exporters` has the formats);
+:func:`crosscheck` compares Pinocchio's G and M with MuJoCo's on the same URDF. The
+paper's own studies live in :mod:`pdg_pin.paper`.
 """
 
 import os as _os
@@ -21,6 +24,7 @@ from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
 from .closed_chain import ClosedChain  # noqa: E402
 from .closed_chain_mechanism import ClosedChainMechanism  # noqa: E402
 from .comparison import Comparison, RuleRun, compare  # noqa: E402
+from .crosscheck import CrossCheck, crosscheck  # noqa: E402
 from .exceptions import (  # noqa: E402
     InputError,
     ModelError,
@@ -39,6 +43,7 @@ from .simulation import simulate  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .tuning import Gains, tune  # noqa: E402
 from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
+from .exporters import export, read_gains  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -48,6 +53,7 @@ __all__ = [
     "ClosedChainMechanism",
     "Comparison",
     "Condition",
+    "CrossCheck",
     "DynamicsBounds",
     "EffortExcess",
     "Gains",
@@ -76,11 +82,14 @@ __all__ = [
     "animation_html",
     "compare",
     "compute_bounds",
+    "crosscheck",
     "effort_limit_exceeded",
     "evaluate",
+    "export",
     "export_html",
     "frame_camera",
     "load_robot",
+    "read_gains",
     "simulate",
     "simulate_batch",
     "tune",
