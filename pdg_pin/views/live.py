@@ -79,7 +79,7 @@ def _start_server() -> tuple[subprocess.Popen[bytes], str, str]:
             stderr=subprocess.DEVNULL,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=preexec,  # noqa: PLW1509 - only prctl, before exec: no lock it could deadlock on
+            preexec_fn=preexec,  # only prctl, before exec: no lock it could deadlock on
         )
     except OSError as exc:
         raise PdgError(f"cannot start the meshcat server: {exc.strerror}") from None
