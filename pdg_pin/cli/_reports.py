@@ -1,4 +1,4 @@
-"""What ``pdg compare`` and ``pdg reproduce`` share: animations beside the report, and the
+"""What ``pdg compare`` and ``pdg reproduce`` share: report.html beside the report, and the
 warnings and error of runs that failed."""
 
 from __future__ import annotations
@@ -16,21 +16,19 @@ from ._checks import warn_effort
 
 def write_run_animations(args: argparse.Namespace, robot: Robot, comparison: Comparison, out: Path,
                          qd: Sequence[float]) -> list[str]:
-    """One HTML animation per run that did not diverge, all seen from the same camera."""
-    from ..visualization import export_html, frame_camera
+    """DIR/report.html: the runs' animations side by side on one clock, with report.md's
+    tables and the figures (written into ``out`` before) inlined; nothing when every run
+    diverged."""
+    from ..views import write_report_html
 
-    done = [run for run in comparison.runs if run.trajectory is not None]
-    if not done:
+    if all(run.trajectory is None for run in comparison.runs):
         return []
-    every = [run.trajectory.q[:: max(1, run.trajectory.q.shape[0] // 200)] for run in done if run.trajectory]
-    camera = frame_camera(robot, [q for qs in every for q in qs])
-    files = []
-    for run in done:
-        assert run.trajectory is not None
-        path = export_html(out / f"method{run.gains.method}.html", robot, run.trajectory.t, run.trajectory.q,
-                           qd=qd, speed=args.speed, camera=camera, title=f"{robot.name}, {run.label}")
-        files.append(path.name)
-    return files
+    shown = {run.label: run.trajectory if run.trajectory is not None else f"{run.label} diverged: {run.divergence}"
+             for run in comparison.runs}
+    images = {path.name: path.read_bytes() for path in sorted(Path(out).glob("*.png"))}
+    path = write_report_html(Path(out) / "report.html", robot, shown, qd=qd, speed=args.speed,
+                             markdown=(Path(out) / "report.md").read_text(encoding="utf-8"), images=images)
+    return [path.name]
 
 
 def run_failures(comparison: Comparison, robot: Robot, out: Path) -> SimulationDiverged | None:

@@ -87,11 +87,12 @@ def run(args: argparse.Namespace) -> Outcome:
         if robot.is_closed_chain:
             result.update(closure_summary(robot, traj))
         if args.plot:
-            from ..figures import plot_run
+            from ..figures import run_figure, save_figure
 
-            plot_run(traj, stage.file(args.plot), title=f"{robot.name}, Method {args.method} ({gains.equation})")
+            save_figure(run_figure(traj, title=f"{robot.name}, Method {args.method} ({gains.equation})"),
+                        stage.file(args.plot))
         if args.html:
-            from ..visualization import export_html
+            from ..views import export_html
 
             export_html(stage.file(args.html), robot, traj.t, traj.q, qd=qd, speed=args.speed,
                         title=f"{robot.name}, Method {args.method}")
@@ -135,7 +136,7 @@ def _view_live(args: argparse.Namespace, robot: Robot, traj: Trajectory, qd: lis
     Prompts and the URL go to stderr under --json (stdout holds the one JSON object).
     The server is stopped when this returns, also on Ctrl-C.
     """
-    from ..visualization import LiveView
+    from ..views import LiveView
 
     out = sys.stderr if args.json else sys.stdout
     interactive = _interactive()
