@@ -345,8 +345,9 @@ def test_batch_results_do_not_depend_on_the_processes(workers_for_any_size, monk
             np.testing.assert_array_equal(a.q, b.q)
             np.testing.assert_array_equal(a.qdot, b.qdot)
         for run in runs[key]:  # the workers' rollouts too: each its own memory, read-only
+            assert run is runs[key][0] or not np.shares_memory(run.q, runs[key][0].q)
             for array in (run.q, run.qdot):
-                assert array.base.size == array.size and not np.shares_memory(array, runs[key][0].q) or run is runs[key][0]
+                assert array.base.size == array.size
                 with pytest.raises(ValueError):
                     array.setflags(write=True)
     for threads in (1, 2, 3):
