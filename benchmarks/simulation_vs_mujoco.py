@@ -20,7 +20,8 @@ Same physics on both sides: no joint damping, armature, friction, limits, torque
 MuJoCo (Pinocchio's ABA has none), timestep 1e-3, MuJoCo's Euler integrator (semi-implicit
 Euler, like pdg_pin's default scheme except that pdg_pin takes Kd implicitly).
 Times are the best of ``--repeats`` interleaved runs (the machine is shared); the load
-average is printed before and after each part. The script prints the ratios; it asserts
+average is printed before and after each part, and (b) prints the CPU time both sides
+used (of every process and thread), which the load changes much less than the wall time. The script prints the ratios; it asserts
 nothing.
 """
 
@@ -29,10 +30,11 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 
 import numpy as np
-
 from _common import best_of, ur5_method4
+
 from pdg_pin import simulate, simulate_batch
 
 DT = 1e-3  # [s], 1 kHz
@@ -93,6 +95,22 @@ def mujoco_loop(model, data, kp, kd, qd, q0, *, record_torque=True):
     return q_rec, v_rec, tau_rec
 
 
+def cpu_seconds() -> float:
+    """CPU time [s] of this process (all its threads) and of its finished child processes."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def with_cpu(function, record):
+    """``function`` appending the CPU time of each call to ``record``."""
+    def timed():
+        start = cpu_seconds()
+        result = function()
+        record.append(cpu_seconds() - start)
+        return result
+    return timed
+
+
 def load() -> str:
     """The machine's load average over 1, 5 and 15 minutes."""
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -122,7 +140,7 @@ def main() -> None:
     def run_pdg(with_torque):
         traj = simulate(robot, gains, qd=qd, q0=q0, duration=DURATION, dt=DT)
         if with_torque:
-            traj.tau  # computes the trace
+            _ = traj.tau  # computes the trace
         return traj
 
     (t_pin, t_mj, t_pin_state, t_mj_state), (traj, (q_mj, _, tau_mj), _, _) = best_of(
@@ -164,11 +182,13 @@ def main() -> None:
                                num_threads=args.threads, check_stability=False)
         if with_torque:
             for traj in trajs:
-                traj.tau  # computes the trace
+                _ = traj.tau  # computes the trace
         return trajs
 
+    cpu_batch, cpu_roll = [], []  # the work done, whatever share of the cores the load left
     (t_batch, t_roll, t_batch_tau), (trajs, _, _) = best_of(
-        args.repeats, lambda: run_batch(False), run_mujoco, lambda: run_batch(True)
+        args.repeats, with_cpu(lambda: run_batch(False), cpu_batch), with_cpu(run_mujoco, cpu_roll),
+        lambda: run_batch(True)
     )
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
@@ -176,6 +196,8 @@ def main() -> None:
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
+    print(f"  CPU time, all processes and threads (least of the repeats): pdg_pin {min(cpu_batch):.2f} s,"
+          f" MuJoCo {min(cpu_roll):.2f} s, ratio MuJoCo/pdg = {min(cpu_roll) / min(cpu_batch):.2f}")
     print(f"  pdg_pin.simulate_batch + all {args.batch:<3d}.tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
           f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)")
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
