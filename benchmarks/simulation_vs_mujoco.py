@@ -192,7 +192,8 @@ def main() -> None:
     )
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
-    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} threads; after it: {load()}")
+    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} workers (pdg_pin processes, MuJoCo threads);"
+          f" after it: {load()}")
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
