@@ -20,6 +20,7 @@ import multiprocessing
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from multiprocessing.process import BaseProcess
 from typing import Any, cast
 
 import numpy as np
@@ -338,17 +339,19 @@ def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[N
     fork = _FORK if len(shares) > 1 else None  # _processes() gave one share where nothing forks
     workers = [fork.Process(target=_work, args=(share, q_rows, v_rows, status, i, steps, dt), daemon=True)
                for i, share in enumerate(shares) if i > 0] if fork is not None else []
+    started: list[BaseProcess] = []
     try:
         for w in workers:
             w.start()
+            started.append(w)
         shares[0].run(q_rows, v_rows, status, 0, steps, dt, report)
         for w in workers:
             while w.exitcode is None:
                 w.join(_POLL)
                 report()
     finally:
-        for w in workers:
-            if w.exitcode is None:  # the parent's share raised (e.g. KeyboardInterrupt)
+        for w in started:
+            if w.exitcode is None:  # the parent raised (e.g. KeyboardInterrupt, a failed fork)
                 w.terminate()
                 w.join()
     failed = [w.exitcode for w in workers if w.exitcode != 0]

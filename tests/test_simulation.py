@@ -373,6 +373,21 @@ def test_batch_names_the_rollout_that_diverged_first_in_any_process(workers_for_
     assert info.value.time == alone.value.time  # the same first diverged step as the single run
 
 
+def _batch_in_a_pool_worker(robot, gains, qd):
+    return simulate_batch(robot, gains, qd=qd, q0=np.zeros((2, 2)), duration=0.1, num_threads=2)[1].q
+
+
+def test_a_daemonic_process_runs_its_batch_alone(workers_for_any_size):
+    """A multiprocessing pool's worker may not have children: the batch runs in it alone."""
+    import multiprocessing
+
+    exp, robot, gains = _paper_gains("planar2", 4)
+    expected = simulate_batch(robot, gains, qd=exp.qd, q0=np.zeros((2, 2)), duration=0.1, num_threads=2)[1].q
+    with multiprocessing.get_context("fork").Pool(1) as pool:  # its workers are daemonic
+        got = pool.apply(_batch_in_a_pool_worker, (robot, gains, exp.qd))
+    np.testing.assert_array_equal(got, expected)
+
+
 def test_a_failed_worker_process_is_an_error(workers_for_any_size, monkeypatch):
     def broken(*args):
         raise MemoryError("made up")
