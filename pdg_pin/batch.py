@@ -350,10 +350,10 @@ def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[N
                 w.join(_POLL)
                 report()
     finally:
-        for w in started:
-            if w.exitcode is None:  # the parent raised (e.g. KeyboardInterrupt, a failed fork)
-                w.terminate()
-                w.join()
+        for worker in started:
+            if worker.exitcode is None:  # the parent raised (e.g. KeyboardInterrupt, a failed fork)
+                worker.terminate()
+                worker.join()
     failed = [w.exitcode for w in workers if w.exitcode != 0]
     if failed:
         raise RuntimeError(f"a simulate_batch worker process failed (exit code {failed[0]}); its error is on stderr")
