@@ -49,7 +49,7 @@ from .tuning import Gains
 from .validation import count, gain_vectors, joint_target, time_grid
 
 #: A worker process is forked only for a share of at least this many rollout steps:
-#: starting and joining one takes 10-40 ms (measured), ~1.7 us a rollout step.
+#: starting and joining one took 10-30 ms here (measured), ~1.7 us a rollout step.
 MIN_SHARE = 50_000
 #: Most rollouts of the workers' shares that get a memory map each (their arrays are then
 #: the results, not copied at the end); Linux allows 65530 maps per process by default.
