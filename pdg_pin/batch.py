@@ -19,6 +19,7 @@ import mmap
 import multiprocessing
 import signal
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from multiprocessing.process import BaseProcess
 from typing import Any, cast
@@ -342,7 +343,11 @@ def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[N
     started: list[BaseProcess] = []
     try:
         for w in workers:
-            w.start()
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns on any fork with threads alive (numpy's BLAS threads
+                # always are); a worker runs only numpy and 1-thread Pinocchio calls (above).
+                warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
+                w.start()
             started.append(w)
         shares[0].run(q_rows, v_rows, status, 0, steps, dt, report)
         for w in workers:
