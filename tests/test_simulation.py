@@ -330,6 +330,9 @@ def test_batch_results_do_not_depend_on_the_processes(workers_for_any_size, monk
     rng = np.random.default_rng(5)
     starts, target = rng.uniform(-1, 1, (7, robot.n)), rng.uniform(-1, 1, robot.n)
     gain_list = [gains, other, gains, other, other, gains, gains]
+    # An OpenMP team of 2 threads in this process first (a torque trace's rneaInParallel):
+    # workers forked after it must still step (libgomp's pool does not survive a fork).
+    _ = simulate_batch(robot, gains, qd=target, duration=0.01, num_threads=2)[0].tau
     runs, reports = {}, {}
     for threads in (1, 2, 3):
         steps: list[int] = []
