@@ -31,6 +31,7 @@ import argparse
 import os
 import re
 import resource
+import time
 
 import numpy as np
 from _common import best_of, ur5_method4
@@ -102,11 +103,11 @@ def cpu_seconds() -> float:
 
 
 def with_cpu(function, record):
-    """``function`` appending the CPU time of each call to ``record``."""
+    """``function`` appending (wall time, CPU time) [s] of each call to ``record``."""
     def timed():
-        start = cpu_seconds()
+        start, start_cpu = time.perf_counter(), cpu_seconds()
         result = function()
-        record.append(cpu_seconds() - start)
+        record.append((time.perf_counter() - start, cpu_seconds() - start_cpu))
         return result
     return timed
 
@@ -197,8 +198,11 @@ def main() -> None:
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
-    print(f"  CPU time, all processes and threads (least of the repeats): pdg_pin {min(cpu_batch):.2f} s,"
-          f" MuJoCo {min(cpu_roll):.2f} s, ratio MuJoCo/pdg = {min(cpu_roll) / min(cpu_batch):.2f}")
+    c_batch, c_roll = min(c for _, c in cpu_batch), min(c for _, c in cpu_roll)
+    print(f"  CPU time, all processes and threads (least of the repeats): pdg_pin {c_batch:.2f} s,"
+          f" MuJoCo {c_roll:.2f} s, ratio MuJoCo/pdg = {c_roll / c_batch:.2f}")
+    for name, record in (("pdg_pin", cpu_batch), ("MuJoCo", cpu_roll)):
+        print(f"  every repeat, {name:7s} wall/CPU [s]: " + "  ".join(f"{w:.2f}/{c:.2f}" for w, c in record))
     print(f"  pdg_pin.simulate_batch + all {args.batch:<3d}.tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
           f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)")
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
