@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
-from .exceptions import PdgError, PdgWarning
+from .exceptions import PdgError, PdgWarning, quoted
 from .outputs import jsonable
 from .validation import time_grid
 
@@ -29,7 +29,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise _UsageError(f"{message} (see '{self.prog} --help')")
+        raise _UsageError(f"{quoted(message)} (see '{self.prog} --help')")
 
 
 class _UsageError(PdgError):
@@ -50,6 +50,20 @@ def _add_robot(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="J[=VALUE]",
         help="joints not to tune, locked at VALUE (rad or m, default 0)",
+    )
+    p.add_argument(
+        "--tune",
+        nargs="+",
+        metavar="JOINT",
+        help="tune only these joints (in model order); lock the others at their --q0 value "
+        "(give --q0 one value per joint of the URDF) or at their --lock value or 0",
+    )
+    p.add_argument(
+        "--allow-mesh-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a directory mesh files may also be in, besides the URDF's folder and package directories",
     )
 
 
@@ -72,14 +86,14 @@ def _number(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        raise argparse.ArgumentTypeError(f"'{quoted(text)}' is not a number") from None
 
 
 def _non_negative(text: str) -> float:
     """--min-bandwidth: a finite number >= 0 (0 disables the floor)."""
     value = _number(text)
     if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {text}")
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {quoted(text)}")
     return value
 
 
@@ -87,7 +101,7 @@ def _positive(text: str) -> float:
     """--floor-damping: a finite number > 0."""
     value = _number(text)
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0 (1 = critical damping), got {text}")
+        raise argparse.ArgumentTypeError(f"must be a number > 0 (1 = critical damping), got {quoted(text)}")
     return value
 
 
@@ -185,9 +199,9 @@ def _speed(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        raise argparse.ArgumentTypeError(f"'{quoted(text)}' is not a number") from None
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number (1 = real time), got {text}")
+        raise argparse.ArgumentTypeError(f"must be a positive number (1 = real time), got {quoted(text)}")
     return value
 
 
@@ -246,9 +260,38 @@ def _cmd_robots(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _load(args: argparse.Namespace):
-    from .robot import load_robot
+    """The robot of ``args``; with --tune and a whole-arm --q0, the other joints are
+    locked at their --q0 value and ``args.q0`` becomes the tuned joints' start."""
+    from .robot import load_robot, moving_joint_names
 
-    return load_robot(args.robot, lock=args.lock)
+    tune, q0, lock = args.tune, getattr(args, "q0", None), list(args.lock)
+    options = {"tune": tune, "allow_mesh_dirs": args.allow_mesh_dir}
+    if tune is None or q0 is None or len(q0) == len(tune):
+        return load_robot(args.robot, lock=lock, **options)
+    names = moving_joint_names(args.robot, allow_mesh_dirs=args.allow_mesh_dir)
+    if len(q0) != len(names):
+        raise _UsageError(
+            f"--q0 has {len(q0)} value(s); with --tune give one per tuned joint ({len(tune)}) or one per "
+            f"joint of the URDF ({len(names)}: {quoted(', '.join(names))})"
+        )
+    start = dict(zip(names, q0))
+    given = {}
+    for entry in lock:
+        name, _, value = entry.partition("=")
+        given[name] = value
+        try:
+            differs = name in start and name not in tune and float(value or 0.0) != start[name]
+        except ValueError:
+            continue  # load_robot says what is wrong with it
+        if differs:
+            raise _UsageError(
+                f"joint '{quoted(name)}' is locked at {quoted(value or 0)} by --lock but at {start[name]:g} by --q0; "
+                "give one value"
+            )
+    lock += [f"{n}={start[n]!r}" for n in names if n not in tune and n not in given]
+    robot = load_robot(args.robot, lock=lock, **options)
+    args.q0 = [start[n] for n in robot.joint_names]
+    return robot
 
 
 def _check_gravity(args: argparse.Namespace, robot) -> None:

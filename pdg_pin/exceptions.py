@@ -13,7 +13,7 @@ exit codes: the command line maps error classes to them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 #: The placeholder of a message that stands for the parameter's name.
@@ -101,3 +101,33 @@ class SimulationDiverged(PdgError):
 
 class PdgWarning(UserWarning):
     """Something works but deserves the user's attention (a floored joint, alpha <= 1)."""
+
+
+#: Most characters of a name or value from the input that a message quotes: a message
+#: stays one readable line even when the input is a 10 MB robot name or joint list.
+QUOTE_LIMIT = 200
+
+
+def quoted(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """``value`` as text for a message, cut to ``limit`` characters.
+
+    Every name or value a message takes from the input (a robot name, a joint name, an
+    attribute, a list the user passed) goes through here; a cut value ends with
+    ``...`` and says how long it was.
+    """
+    text = str(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text):,} characters)"
+
+
+#: Most names one message lists; the rest are counted.
+LISTED_NAMES = 10
+
+
+def quoted_names(names: Sequence[object], *, quote: bool = True) -> str:
+    """``'a', 'b' and 3 more``: names from the input listed in one message, each
+    :func:`quoted` (with ``quote=False`` the items are taken as already formatted)."""
+    items = list(names)
+    shown = ", ".join(f"'{quoted(n)}'" if quote else str(n) for n in items[:LISTED_NAMES])
+    return shown + (f" and {len(items) - LISTED_NAMES} more" if len(items) > LISTED_NAMES else "")

@@ -1,7 +1,10 @@
 """Loading a robot arm from URDF into Pinocchio: :class:`Robot` and :func:`load_robot`.
 
 A robot is named by a shipped model (``planar2``, ``planar6``), an example-robot-data
-name (``ur5``, ``panda``, ...) or a path to a ``.urdf`` file. Every model goes through
+name (``ur5``, ``panda``, ...) or a path to a ``.urdf`` file. A bare name is always a
+registered robot; a path contains a ``/`` or ends in ``.urdf`` (or is a
+:class:`os.PathLike`); a bare name that is also a file in the working directory is
+refused as ambiguous (write ``./ur5`` for the file). Every model goes through
 :mod:`pdg_pin.urdf_intake` first.
 
 Joint coordinates: pdg_pin speaks of configurations as *joint coordinates* ``x`` (one
@@ -31,8 +34,17 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
 from .dynamics import TreeDynamics
-from .exceptions import InputError, ModelError, PdgWarning
-from .urdf_intake import UrdfDocument, build_model, read_urdf
+from .exceptions import (
+    QUOTE_LIMIT,
+    InputError,
+    ModelError,
+    PdgWarning,
+    quoted,
+    quoted_names,
+)
+from .meshes import is_file
+from .urdf_inertia import check_zero_mass_links
+from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
 
 #: Joint kinds pdg_pin tunes, by Pinocchio joint model short name.
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -47,6 +59,11 @@ _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismat
 #: A revolute joint whose range spans at least a full turn (less this slack [rad]) is
 #: treated as periodic: the dynamics repeat every 2 pi, so the bounds sample [-pi, pi].
 _FULL_TURN_SLACK = 1e-9
+
+#: Largest magnitude of a locked coordinate on a joint without finite limits (a
+#: continuous joint) [rad or m]: 1000 rad is 159 turns, 1000 m beyond any arm; a larger
+#: value is a typo or a unit error (and sin/cos of 1e308 keep no digit of the angle).
+MAX_LOCKED_MAGNITUDE = 1e3
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +87,8 @@ class Robot(ReadOnlyArrays):
             :mod:`pdg_pin.closed_chain`); empty for an open chain.
         actuated: a closed chain's actuated joints (its ``<transmission>`` joints), in
             model order; empty for an open chain, whose joints are all actuated.
+        mimic: the URDF's ``<mimic>`` couplings whose mimic joint is in ``model``
+            (tuned, for now, as independent joints; :class:`pdg_pin.urdf_intake.Mimic`).
     """
 
     name: str
@@ -87,6 +106,7 @@ class Robot(ReadOnlyArrays):
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
     actuated: tuple[str, ...] = ()
+    mimic: tuple[Mimic, ...] = ()
 
     @property
     def is_closed_chain(self) -> bool:
@@ -169,7 +189,7 @@ class Robot(ReadOnlyArrays):
         try:
             array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
         except (TypeError, ValueError):
-            raise InputError(f"{what} must be numbers, got {values!r}") from None
+            raise InputError(f"{what} must be numbers, got {quoted(repr(values))}") from None
         joints = self.actuated_joints
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"
@@ -178,7 +198,7 @@ class Robot(ReadOnlyArrays):
                 f"({', '.join(joints)}); give one value per joint"
             )
         if not np.all(np.isfinite(array)):
-            raise InputError(f"{what} contains NaN or inf ({array.tolist()}); give finite numbers")
+            raise InputError(f"{what} contains NaN or inf ({quoted(array.tolist())}); give finite numbers")
         return array
 
 
@@ -232,78 +252,109 @@ def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
 
 def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     """(name, URDF path, package dirs) of a robot spec; see :func:`load_robot`."""
-    text = os.fspath(spec)
+    if isinstance(spec, os.PathLike):
+        return _urdf_path(os.fspath(spec))
+    if not isinstance(spec, str):
+        raise InputError(
+            f"a robot is a registered name or a path to a .urdf file, got {quoted(repr(spec))}", parameter="robot"
+        )
+    if spec.endswith(".urdf") or "/" in spec or os.sep in spec:
+        return _urdf_path(spec)
     shipped = shipped_models()
-    if text in shipped:
-        return text, shipped[text], ()
-    looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
-    if looks_like_path or Path(text).is_file():
-        path = Path(text).expanduser()
-        if path.is_dir():
-            raise ModelError(f"'{text}' is a directory; give the path of a .urdf file")
-        if not path.is_file():
-            raise ModelError(f"URDF file '{text}' does not exist (or is not a regular file); check the path")
-        return "", path, (str(path.resolve().parent),)
     arms = example_robot_data_arms()
-    if text in arms or text in _example_robot_data_names():
-        path, dirs = _example_robot_data_urdf(text)  # refuses floating-base robots
-        return text, path, dirs
+    registered = spec in shipped or spec in arms or spec in _example_robot_data_names()
+    if is_file(Path(spec)):  # a bare name never loads a file, but says so when one is there
+        raise ModelError(
+            f"'{quoted(spec)}' is both a registered robot and a file in the working directory; write "
+            f"./{quoted(spec)} to load the file, or run from another directory to load the robot"
+            if registered
+            else f"unknown robot '{quoted(spec)}'; a bare name is a registered robot: to load the file "
+            f"'{quoted(spec)}' of the working directory as a URDF, write ./{quoted(spec)}",
+            parameter="robot",
+        )
+    if spec in shipped:
+        return spec, shipped[spec], ()
+    if registered:
+        path, dirs = _example_robot_data_urdf(spec)  # refuses floating-base robots
+        return spec, path, dirs
     known = list(shipped) + arms
-    close = difflib.get_close_matches(text, known, n=3, cutoff=0.5)
+    close = difflib.get_close_matches(spec, known, n=3, cutoff=0.5) if len(spec) <= QUOTE_LIMIT else []
     hint = f"did you mean {', '.join(close)}? " if close else ""
     raise ModelError(
-        f"unknown robot '{text}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file"
+        f"unknown robot '{quoted(spec)}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file",
+        parameter="robot",
     )
+
+
+def _urdf_path(text: str) -> tuple[str, Path, tuple[str, ...]]:
+    path = Path(text).expanduser()
+    if path.is_dir():
+        raise ModelError(f"'{quoted(text)}' is a directory; give the path of a .urdf file", parameter="robot")
+    if not is_file(path):
+        raise ModelError(
+            f"URDF file '{quoted(text)}' does not exist (or is not a regular file); check the path", parameter="robot"
+        )
+    return "", path, (str(path.resolve().parent),)
 
 
 def load_robot(
     spec: str | os.PathLike[str],
     *,
     lock: Sequence[str] | dict[str, float] = (),
-    package_dirs: Sequence[str] = (),
+    tune: Sequence[str] | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> Robot:
     """Load a fixed-base robot.
 
     Args:
         spec: a shipped model name (``planar2``), an example-robot-data name (``ur5``)
-            or a path to a ``.urdf`` file.
+            or a path to a ``.urdf`` file (a ``str`` with a ``/`` or ending in ``.urdf``,
+            or a :class:`os.PathLike`).
         lock: joints to remove from the tuning, as names (locked at 0) or
-            ``"name=value"`` strings, or a dict name -> coordinate [rad or m].
+            ``"name=value"`` strings, or a dict name -> coordinate [rad or m]. A value
+            must lie within the joint's limits (within +-:data:`MAX_LOCKED_MAGNITUDE`
+            for a joint without limits).
+        tune: the joints to tune, in model order; every other moving joint is locked, at
+            its value in ``lock`` or at 0 (a joint named in both is refused). None:
+            every joint not in ``lock``.
         package_dirs: extra directories to resolve ``package://`` mesh URIs.
+        allow_mesh_dirs: more directories mesh files may be in, besides the URDF's folder
+            and the package directories (see :mod:`pdg_pin.meshes`).
 
     Raises:
-        ModelError: unknown name, unknown locked joint, or a joint pdg_pin cannot tune.
+        ModelError: unknown name, unknown joint, or a joint pdg_pin cannot tune.
+        InputError: a lock value out of range, ``tune`` and ``lock`` inconsistent.
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
     name, path, dirs = _resolve(spec)
-    dirs = tuple(dirs) + tuple(str(d) for d in package_dirs)
-    document = read_urdf(path, package_dirs=dirs)
+    dirs = tuple(dirs) + tuple(os.fspath(d) for d in package_dirs)
+    document = read_urdf(path, package_dirs=dirs, allow_mesh_dirs=allow_mesh_dirs)
     full = build_model(document)
     locked = _parse_locks(lock)
     robot_name = name or document.name
+    if tune is not None:
+        locked = _locks_of_tune(full, tune, locked, robot_name)
     model = _lock_joints(full, locked, robot_name)
     joint_types = tuple(_joint_type(model, j) for j in range(1, model.njoints))
     if model.nv == 0:
         raise ModelError(
-            f"'{robot_name}' has no actuated joint to tune"
-            + (" after locking " + ", ".join(locked) if locked else ": all its joints are fixed")
+            f"'{quoted(robot_name)}' has no actuated joint to tune"
+            + (" after locking " + quoted_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
             raise ModelError(
-                f"joint '{joint}' moves no mass (every link after it is massless), so its inertia is "
-                f"zero and no gain is meaningful; lock it with --lock {joint} or give those links an <inertial>"
+                f"joint '{quoted(joint)}' moves no mass (every link after it is massless), so its inertia is "
+                f"zero and no gain is meaningful; lock it ({{parameter}} {quoted(joint)}) or give those links an <inertial>",
+                parameter="lock",
+                joint=joint,
             )
-    for mimic, target in document.mimic.items():
-        if mimic in model.names:
-            warnings.warn(
-                PdgWarning(
-                    f"joint '{mimic}' mimics '{target}' in the URDF; pdg_pin ignores the coupling and "
-                    f"tunes it as an independent actuated joint (leave it out with --lock {mimic})"
-                ),
-                stacklevel=2,
-            )
+    mimic = tuple(m for m in document.mimic.values() if m.joint in model.names)
+    if mimic:
+        warnings.warn(PdgWarning(_mimic_warning(mimic, locked)), stacklevel=2)
     neutral = pin.neutral(model)
     lower = np.full(model.nv, -np.inf)
     upper = np.full(model.nv, np.inf)
@@ -331,7 +382,7 @@ def load_robot(
                 f"prismatic joint '{model.names[j]}' has no finite position limits; "
                 "add <limit lower=... upper=...> to the URDF or lock it with --lock"
             )
-    closures, actuated = read_closed_chain(document.root, model, name or document.name)
+    closures, actuated = read_closed_chain(document.root, model, robot_name)
     return Robot(
         name=robot_name,
         model=model,
@@ -348,6 +399,7 @@ def load_robot(
         neutral=neutral,
         closures=closures,
         actuated=actuated,
+        mimic=mimic,
     )
 
 
@@ -366,33 +418,111 @@ def _joint_type(model: pin.Model, joint_id: int) -> str:
     )
 
 
+def _mimic_warning(mimic: Sequence[Mimic], locked: dict[str, float]) -> str:
+    """One warning about the mimic joints left in the model, naming each master."""
+    couplings = []
+    for m in mimic:
+        text = f"joint '{quoted(m.joint)}' mimics '{quoted(m.master)}' (multiplier {m.multiplier:g}, offset {m.offset:g})"
+        if m.master in locked:
+            text += f", whose master is locked: lock it at {m.multiplier * locked[m.master] + m.offset:g} to keep the coupling"
+        couplings.append(text)
+    return (
+        f"{quoted_names(couplings, quote=False)} in the URDF; pdg_pin tunes each as an independent joint for now: "
+        "n counts it, and every gain scales with n (lock it, or tune only the other joints, to leave it out)"
+    )
+
+
+def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str) -> ModelError:
+    """``cannot lock 'elbow': ur5 has no such joint; did you mean ...``"""
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
+    hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {quoted(', '.join(names))}"
+    return ModelError(
+        f"cannot {action} '{quoted(name)}': {quoted(robot_name)} has no such moving joint; {hint}", joint=name
+    )
+
+
+def _locks_of_tune(
+    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str
+) -> dict[str, float]:
+    """The locks that leave exactly ``tune``: every other moving joint, at its ``locked``
+    value or 0."""
+    names = list(full.names[1:])
+    wanted = [tune] if isinstance(tune, str) else [str(t) for t in tune]
+    if not wanted:
+        raise InputError("{parameter} names no joint; give at least one joint to tune", parameter="tune")
+    for joint in wanted:
+        if joint not in names:
+            raise _unknown_joint(joint, names, robot_name, "tune")
+    chosen = set(wanted)
+    order = [n for n in names if n in chosen]
+    if list(dict.fromkeys(wanted)) != order:
+        raise InputError(
+            f"{{parameter}} lists the joints in another order than the model's ({quoted(', '.join(order))}); "
+            "list them in that order, the order of every per-joint value",
+            parameter="tune",
+            expected=order,
+            got=wanted,
+        )
+    both = [j for j in locked if j in chosen]
+    if both:
+        raise InputError(
+            f"joint(s) {quoted_names(both)} are both tuned and locked; name each joint in one of tune and lock",
+            parameter="lock",
+            joint=both[0],
+        )
+    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen}, **locked}
+
+
+def moving_joint_names(
+    spec: str | os.PathLike[str],
+    *,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+) -> tuple[str, ...]:
+    """The moving joints of a robot's URDF in model order, before any lock: the order of
+    a whole-arm vector such as the CLI's ``--q0`` with ``--tune``. Runs the intake
+    without its warnings (:func:`load_robot` gives them).
+
+    Raises:
+        ModelError, UrdfError: as :func:`load_robot`.
+    """
+    _, path, dirs = _resolve(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        document = read_urdf(path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs),
+                             allow_mesh_dirs=allow_mesh_dirs)
+    return tuple(build_model(document).names[1:])
+
+
 def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
+    """Joint name -> locked coordinate, from names, ``NAME=VALUE`` strings or a dict."""
     if isinstance(lock, str):  # one joint, not its characters
         lock = [lock]
+    items: list[tuple[str, object]] = []
     if isinstance(lock, dict):
-        items = []
-        for jname, value in lock.items():
-            try:
-                items.append((jname, float(value)))
-            except (TypeError, ValueError):
-                raise InputError(
-                    f"locked joint '{jname}' has value {value!r}; give a number (rad or m)"
-                ) from None
+        items = [(str(jname), value) for jname, value in lock.items()]
     else:
-        items = []
         for entry in lock:
             jname, _, value = str(entry).partition("=")
-            try:
-                items.append((jname, float(value) if value else 0.0))
-            except ValueError:
-                raise InputError(
-                    f"cannot read locked joint '{entry}'; write NAME or NAME=VALUE (rad or m)"
-                ) from None
+            items.append((jname, value or 0.0))
     result = {}
     for jname, value in items:
-        if not math.isfinite(value):
-            raise InputError(f"locked joint '{jname}' has a non-finite value {value}")
-        result[str(jname)] = float(value)
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            number = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise InputError(
+                f"cannot read locked joint '{quoted(jname)}' = {quoted(repr(value))}; "
+                "give a number (rad or m): NAME or NAME=VALUE",
+                parameter="lock",
+                joint=jname,
+            ) from None
+        if not math.isfinite(number):
+            raise InputError(
+                f"locked joint '{quoted(jname)}' has a non-finite value {number}", parameter="lock", joint=jname
+            )
+        result[jname] = number
     return result
 
 
@@ -404,14 +534,45 @@ def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> 
     ids = []
     for jname, value in locked.items():
         if jname not in names:
-            close = difflib.get_close_matches(jname, names, n=3, cutoff=0.4)
-            hint = f"did you mean {', '.join(close)}?" if close else f"joints: {', '.join(names)}"
-            raise ModelError(f"cannot lock '{jname}': {robot_name} has no such joint; {hint}")
+            raise _unknown_joint(jname, names, robot_name, "lock")
         joint_id = full.getJointId(jname)
         if full.joints[joint_id].nv != 1:
-            raise ModelError(f"cannot lock '{jname}' at {value}: it is not a 1-DOF joint")
+            raise ModelError(f"cannot lock '{quoted(jname)}' at {value:g}: it is not a 1-DOF joint", joint=jname)
+        _check_lock_value(full, joint_id, jname, value)
         delta = np.zeros(full.nv)
         delta[full.idx_vs[joint_id]] = value
         reference = pin.integrate(full, reference, delta)
         ids.append(joint_id)
     return pin.buildReducedModel(full, ids, reference)
+
+
+def _check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -> None:
+    """A locked coordinate within the joint's limits (a zero range counts as the full
+    turn, as for tuning), or within +-MAX_LOCKED_MAGNITUDE on a joint without limits."""
+    kind = _joint_type(full, joint_id)
+    unit = "m" if kind == "prismatic" else "rad"
+    lower, upper = -math.inf, math.inf
+    if kind != "continuous":
+        iq = full.idx_qs[joint_id]
+        lower, upper = float(full.lowerPositionLimit[iq]), float(full.upperPositionLimit[iq])
+        if kind == "revolute" and lower == upper:
+            lower, upper = -math.pi, math.pi
+    if math.isfinite(lower) and math.isfinite(upper):
+        if not lower <= value <= upper:
+            raise InputError(
+                f"cannot lock '{quoted(name)}' at {value:g} {unit}: outside its limits [{lower:.6g}, {upper:.6g}] {unit}; "
+                "give a value within them",
+                parameter="lock",
+                joint=name,
+                expected=(lower, upper),
+                got=value,
+            )
+    elif abs(value) > MAX_LOCKED_MAGNITUDE:
+        raise InputError(
+            f"cannot lock '{quoted(name)}' at {value:g} {unit}: a {kind} joint without limits is locked within "
+            f"+-{MAX_LOCKED_MAGNITUDE:g} {unit}; is it a typo or a unit error?",
+            parameter="lock",
+            joint=name,
+            expected=(-MAX_LOCKED_MAGNITUDE, MAX_LOCKED_MAGNITUDE),
+            got=value,
+        )

@@ -3,13 +3,15 @@
 Every loader (shipped names, example-robot-data names, user paths) goes through
 :func:`read_urdf` (or :func:`parse_urdf` for text), then :func:`build_model`:
 
-1. the text is size-checked and parsed by a hardened XML parser (``defusedxml``: a
-   ``<!DOCTYPE>`` of any kind, entities and external references are refused, so no
-   entity is ever expanded and its target never read);
+1. the text is size-checked and parsed by a hardened XML parser
+   (:mod:`pdg_pin.urdf_xml`: a ``<!DOCTYPE>`` of any kind, entities and external
+   references are refused, so no entity is ever expanded and its target never read;
+   undeclared namespace prefixes are declared and ignored; the nesting depth is capped);
 2. the model is checked for what Pinocchio needs and what it would get silently wrong
    (see :func:`parse_urdf` for the list), each message naming the offending element;
-3. visuals and collisions whose mesh file does not exist are dropped with a
-   :class:`PdgWarning` (they do not enter the dynamics);
+3. mesh and texture files are resolved and confined (:mod:`pdg_pin.meshes`): those
+   missing or outside the allowed directories are dropped with a :class:`PdgWarning`
+   (they do not enter the dynamics), the others named by absolute, resolved paths;
 4. only then does Pinocchio's URDF parser see the (cleaned) text, with the C++
    parser's own diagnostics captured and turned into :class:`UrdfError`.
 
@@ -40,9 +42,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from .exceptions import PdgWarning, UrdfError
+from .exceptions import PdgWarning, UrdfError, quoted, quoted_names
+from .meshes import confine_meshes, mesh_roots
+from .urdf_inertia import (
+    check_inertial,
+    massless_joints,
+    zero_mass_links,
+)
+from .urdf_xml import parse_xml
 
 if TYPE_CHECKING:  # pinocchio is imported lazily by build_model
     import pinocchio as pin
@@ -70,6 +77,13 @@ MAX_MOVING_JOINTS = 150
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 #: Joint types pdg_pin tunes (one actuated coordinate each).
 MOVING_JOINT_TYPES = ("revolute", "continuous", "prismatic")
+#: Moving joints that turn their child: a link's rotational inertia enters M(q) only
+#: through these (a prismatic joint translates, and a massless link's translation
+#: moves no mass).
+ROTATING_JOINT_TYPES = ("revolute", "continuous")
+#: The name of an engine's implicit world frame: a joint may have it as parent in a
+#: file that declares no such link (Drake's convention).
+WORLD = "world"
 #: Joint types that need a <limit> element (URDF specification).
 _LIMITED_TYPES = ("revolute", "prismatic")
 
@@ -99,21 +113,31 @@ _NUMERIC: dict[str, dict[str, int]] = {
 }
 #: Elements of this namespace are xacro macros: the file needs ``xacro`` first.
 _XACRO_NAMESPACE = "{http://www.ros.org/wiki/xacro}"
-_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
-#: Relative slack of the inertia checks (positive semi-definite, triangle inequality),
-#: as a fraction of the trace: CAD exports round to ~6 significant digits, and a thin
-#: rod sits exactly on the triangle inequality (I_x ~ 0, I_y = I_z), so rounding alone
-#: can break it by ~1e-5 of the trace. Real errors are of order 1.
-_INERTIA_RTOL = 1e-4
 #: An axis shorter than this is zero-length (Pinocchio normalises the axis).
 _MIN_AXIS_NORM = 1e-9
 #: An offset longer than this [m] in a joint or inertial <origin> is suspicious: the
 #: largest arms reach a few metres (example-robot-data's longest offset is 1.6 m), and
 #: a URDF written in millimetres has offsets of hundreds.
 _SUSPICIOUS_LENGTH = 50.0
-#: Missing meshes listed by name in the warning (the rest are counted).
-_LISTED_MESHES = 3
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A ``<mimic>`` coupling of the URDF: ``joint = multiplier * master + offset``.
+
+    Attributes:
+        joint: the mimic joint.
+        master: the joint it follows (``<mimic joint=...>``).
+        multiplier: ``<mimic multiplier>`` (default 1) [-, or m/rad and rad/m between a
+            prismatic and a revolute joint].
+        offset: ``<mimic offset>`` (default 0) [rad or m].
+    """
+
+    joint: str
+    master: str
+    multiplier: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -122,57 +146,75 @@ class UrdfDocument:
 
     Attributes:
         text: the URDF XML text to build models from: the file's text, or a
-            re-serialisation of it when visuals/collisions with missing meshes were dropped.
+            re-serialisation of ``root`` when the intake changed something (dropped or
+            rewrote a mesh, added the implicit ``world`` link, zeroed a massless link's
+            inertia). Every mesh and texture file name in it is an absolute, resolved path
+            to an existing file inside the allowed directories (:mod:`pdg_pin.meshes`).
         root: the parsed ``<robot>`` element (hardened parser), matching ``text``.
         path: the file it came from, or None for text given directly.
         name: the ``<robot name=...>`` attribute.
-        mimic: mimic joint name -> name of the joint it mimics (Pinocchio ignores
-            the coupling; :func:`pdg_pin.robot.load_robot` warns).
+        mimic: mimic joint name -> its :class:`Mimic` coupling (Pinocchio's default
+            model ignores it; :func:`pdg_pin.robot.load_robot` warns).
         massless_joints: moving joints that move no mass at all (every link after them
             is massless): their inertia is zero, so :func:`pdg_pin.robot.load_robot`
             refuses them unless they are locked.
-        missing_meshes: mesh file names that were not found (their visuals dropped).
+        zero_mass_links: links with ``<mass value="0">`` and a non-zero ``<inertia>`` ->
+            the revolute/continuous joints between the base and them. They are taken as
+            massless (their inertia is zeroed in ``text`` and ``root``);
+            :func:`pdg_pin.urdf_inertia.check_zero_mass_links` refuses those that a tuned joint turns.
+        missing_meshes: mesh/texture file names that were not found (their elements dropped).
+        refused_meshes: mesh/texture file names outside the allowed directories (their
+            elements dropped; the files were never opened).
     """
 
     text: str
     root: ET.Element
     path: Path | None
     name: str
-    mimic: dict[str, str] = field(default_factory=dict)
+    mimic: dict[str, Mimic] = field(default_factory=dict)
     massless_joints: tuple[str, ...] = ()
+    zero_mass_links: dict[str, tuple[str, ...]] = field(default_factory=dict)
     missing_meshes: tuple[str, ...] = ()
+    refused_meshes: tuple[str, ...] = ()
 
 
-def read_urdf(path: str | Path, *, package_dirs: Sequence[str | os.PathLike[str]] = ()) -> UrdfDocument:
+def read_urdf(
+    path: str | Path,
+    *,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+) -> UrdfDocument:
     """Read and check a URDF file (see :func:`parse_urdf`).
 
     Args:
         path: the ``.urdf`` file.
         package_dirs: directories where ``package://`` mesh URIs are resolved (each
             holds package folders); the URDF's own directory is always searched.
+        allow_mesh_dirs: more directories mesh files may be in (see :mod:`pdg_pin.meshes`).
 
     Raises:
         UrdfError: the file is missing, too large, unreadable, not well-formed, hostile
             (DTD or entities) or not a valid robot description.
     """
     path = Path(path)
+    shown = quoted(path)
     if path.is_dir():
-        raise UrdfError(f"'{path}' is a directory; give the path of a .urdf file")
+        raise UrdfError(f"'{shown}' is a directory; give the path of a .urdf file")
     if not path.is_file():
-        raise UrdfError(f"URDF file '{path}' does not exist (or is not a regular file); check the path")
+        raise UrdfError(f"URDF file '{shown}' does not exist (or is not a regular file); check the path")
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise UrdfError(
-            f"URDF file '{path}' is {size / 1e6:.1f} MB, above the {MAX_URDF_BYTES / 1e6:.0f} MB "
+            f"URDF file '{shown}' is {size / 1e6:.1f} MB, above the {MAX_URDF_BYTES / 1e6:.0f} MB "
             "limit; is it really a robot description?"
         )
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise UrdfError(f"URDF file '{path}' is not UTF-8 text ({exc.reason}); save it as UTF-8") from None
+        raise UrdfError(f"URDF file '{shown}' is not UTF-8 text ({exc.reason}); save it as UTF-8") from None
     except OSError as exc:
-        raise UrdfError(f"cannot read URDF file '{path}': {exc.strerror}") from None
-    return parse_urdf(text, path=path, package_dirs=package_dirs)
+        raise UrdfError(f"cannot read URDF file '{shown}': {exc.strerror}") from None
+    return parse_urdf(text, path=path, package_dirs=package_dirs, allow_mesh_dirs=allow_mesh_dirs)
 
 
 def parse_urdf(
@@ -180,61 +222,55 @@ def parse_urdf(
     *,
     path: Path | None = None,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> UrdfDocument:
     """Check URDF text; ``path`` names it in messages and anchors relative mesh paths.
 
     Refused (:class:`UrdfError`, naming the element): a DTD, entities or external
-    references; XML that is not well-formed or truncated; a root other than
+    references; XML that is not well-formed or truncated, or nested deeper than
+    :data:`pdg_pin.urdf_xml.MAX_XML_DEPTH`; a root other than
     ``<robot>``; no link; more than :data:`MAX_LINKS` links, :data:`MAX_MOVING_JOINTS`
     moving joints or a chain of more than :data:`MAX_CHAIN_JOINTS`; unnamed or duplicate links
     and joints; joints without type, of an unknown type, or floating/planar (pdg_pin
     tunes fixed-base arms); a joint referring to a missing link, to its own child, a
     link with two parents, several roots, a cycle; a numeric attribute that is not a
     number, not finite or has the wrong number of components; an ``<inertial>``
-    without ``<mass value>`` or ``<inertia>``; a negative mass; an inertia given to a
-    zero mass; an inertia that is not positive semi-definite on a link that moves (it
-    would make M(q) indefinite); a zero-length axis; a revolute/prismatic joint
-    without ``<limit effort velocity>``, with ``lower > upper``, a negative effort or
-    velocity, a prismatic joint with no range; an unexpanded xacro file.
+    without ``<mass value>`` or ``<inertia>``; a negative mass; an inertia that is not
+    positive semi-definite on a link that moves (it would make M(q) indefinite); a
+    zero-length axis; a revolute/prismatic joint without ``<limit effort velocity>``,
+    with ``lower > upper``, a negative effort or velocity, a prismatic joint with no
+    range; an unexpanded xacro file.
 
-    Warned: an inertia breaking the triangle inequality (M(q) stays positive definite;
-    published models such as example-robot-data's allegro hands have it), a
-    non-positive-semi-definite inertia on a link welded to the base (it does not enter
-    M(q)), a mimic of a missing joint (ignored), a visual or collision whose mesh
-    file does not exist (dropped).
+    Warned: an inertia breaking the triangle inequality on a link that moves (M(q) stays
+    positive definite; published models such as example-robot-data's allegro hands have
+    it), a mimic of a missing joint (ignored), a mesh or texture file that does not exist
+    or lies outside the allowed directories (dropped, see :mod:`pdg_pin.meshes`).
 
     Accepted: a link without ``<inertial>`` or with zero mass and zero inertia (a
     massless frame, as UR's ``tool0``); a positive mass with zero inertia (a point
-    mass, as the paper's arms); unknown elements anywhere (``<gazebo>``, extensions).
-    Recorded for :func:`pdg_pin.robot.load_robot`: mimic joints (tuned as independent
-    joints, with a warning) and moving joints that move no mass (refused unless locked).
+    mass, as the paper's arms); any inertia on a link welded to the base (it does not
+    enter M(q)); unknown elements anywhere (``<gazebo>``, extensions), also in a
+    namespace prefix the file does not declare (``drake:...``); a joint whose parent is
+    ``world`` in a file without a ``world`` link (an engine's implicit world: it becomes
+    the fixed base). Recorded for :func:`pdg_pin.robot.load_robot`: mimic joints
+    (:class:`Mimic`), moving joints that move no mass (refused unless locked), links
+    with ``<mass value="0">`` and a non-zero inertia (taken as massless; see
+    :func:`pdg_pin.urdf_inertia.check_zero_mass_links`).
     """
-    import defusedxml.ElementTree as DET
-    from defusedxml import DefusedXmlException
-
-    where = f"URDF '{path}'" if path else "URDF text"
+    where = f"URDF '{quoted(path)}'" if path else "URDF text"
     if len(text) > MAX_URDF_BYTES:
         raise UrdfError(f"{where} is above the {MAX_URDF_BYTES / 1e6:.0f} MB limit; is it really a robot description?")
     if not text.strip():
         raise UrdfError(f"{where} is empty; give a URDF robot description")
-    try:
-        root = DET.fromstring(text, forbid_dtd=True, forbid_entities=True, forbid_external=True)
-    except DefusedXmlException:
-        raise UrdfError(
-            f"{where} declares a DTD or entities, which pdg_pin refuses for safety; "
-            "remove the <!DOCTYPE ...> block"
-        ) from None
-    except ET.ParseError as exc:
-        raise UrdfError(
-            f"{where} is not well-formed XML ({exc}); is it truncated? fix or regenerate the file"
-        ) from None
+    root = parse_xml(text, where)
     if root.tag != "robot":
-        raise UrdfError(f"{where} has root element <{_short(root.tag)}>, expected <robot>: is it a URDF?")
+        raise UrdfError(f"{where} has root element <{quoted(root.tag)}>, expected <robot>: is it a URDF?")
     name = root.get("name") or (path.stem if path else "robot")
-    if any(element.tag.startswith(_XACRO_NAMESPACE) for element in root.iter()):
+    if any(str(element.tag).startswith(_XACRO_NAMESPACE) for element in root.iter()):
         raise UrdfError(
             f"{where} is a xacro file, not plain URDF; expand it first: xacro model.urdf.xacro > model.urdf"
         )
+    changed = _add_implicit_world(root)
     links = _check_links(root, where)
     tree = _check_joints(root, where, links)
     _check_tree(where, links, tree)
@@ -250,27 +286,38 @@ def parse_urdf(
     if deepest > MAX_CHAIN_JOINTS:
         raise UrdfError(
             f"{where} has a chain of {deepest} moving joints (to link "
-            f"'{_short(max(depth, key=depth.get))}'), above the limit of {MAX_CHAIN_JOINTS}; "
+            f"'{quoted(max(depth, key=depth.get))}'), above the limit of {MAX_CHAIN_JOINTS}; "
             "an arm has tens: is it really one robot?"
         )
     for link_name, element in links.items():
-        _check_inertial(element, f"link '{_short(link_name)}'", moving=depth[link_name] > 0)
+        check_inertial(element, f"link '{quoted(link_name)}'", moving=depth[link_name] > 0)
+    zero_mass = zero_mass_links(links, tree, [j for j, t in joint_type.items() if t in ROTATING_JOINT_TYPES])
+    changed |= bool(zero_mass)
     _warn_long_offsets(root, where)
-    mimic = _check_mimic(root)
-    massless = _massless_joints(root, links, tree)
+    mimic = _check_mimic(root, joint_type)
+    massless = massless_joints(links, tree, [j for j, t in joint_type.items() if t in MOVING_JOINT_TYPES])
     base = path.parent if path is not None else Path.cwd()
-    missing = _drop_missing_meshes(root, base, package_dirs)
-    if missing:
-        listed = ", ".join(f"'{m}'" for m in missing[:_LISTED_MESHES])
-        more = f" and {len(missing) - _LISTED_MESHES} more" if len(missing) > _LISTED_MESHES else ""
+    roots = mesh_roots(path.parent if path is not None else None, package_dirs, allow_mesh_dirs)
+    meshes = confine_meshes(root, base_dir=base, package_dirs=package_dirs, roots=roots)
+    if meshes.missing:
         warnings.warn(
             PdgWarning(
-                f"{where}: mesh file(s) {listed}{more} not found; going on without those visuals "
+                f"{where}: mesh file(s) {quoted_names(meshes.missing)} not found; going on without those visuals "
                 "(the dynamics do not use them); check the filename: relative paths start at the URDF's folder, "
-                "package:// URIs are searched there and in ROS_PACKAGE_PATH"
+                "package:// URIs are searched there, in the package directories and in ROS_PACKAGE_PATH"
             ),
             stacklevel=3,
         )
+    if meshes.refused:
+        warnings.warn(
+            PdgWarning(
+                f"{where}: mesh file(s) {quoted_names(meshes.refused)} lie outside the URDF's folder and the package "
+                "directories; dropped without opening them (a URDF may only name files there); "
+                "allow another directory with allow_mesh_dirs"
+            ),
+            stacklevel=3,
+        )
+    if changed or meshes.changed:
         text = ET.tostring(root, encoding="unicode")
     return UrdfDocument(
         text=text,
@@ -279,16 +326,13 @@ def parse_urdf(
         name=name,
         mimic=mimic,
         massless_joints=massless,
-        missing_meshes=tuple(missing),
+        zero_mass_links=zero_mass,
+        missing_meshes=tuple(quoted(m) for m in meshes.missing),
+        refused_meshes=tuple(quoted(m) for m in meshes.refused),
     )
 
 
 # ----------------------------------------------------------------------------- checks
-
-
-def _short(tag: str, limit: int = 40) -> str:
-    """A tag or value from the file, shortened for a one-line message."""
-    return tag if len(tag) <= limit else tag[:limit] + "..."
 
 
 def _check_links(root: ET.Element, where: str) -> dict[str, ET.Element]:
@@ -307,11 +351,11 @@ def _check_links(root: ET.Element, where: str) -> dict[str, ET.Element]:
         if not name:
             raise UrdfError(f"{where} has a <link> without a name attribute; give every link a unique name")
         if name in links:
-            raise UrdfError(f"{where} has two links named '{_short(name)}'; link names must be unique")
+            raise UrdfError(f"{where} has two links named '{quoted(name)}'; link names must be unique")
         links[name] = element
-        _check_numbers(element, f"link '{_short(name)}'")
+        _check_numbers(element, f"link '{quoted(name)}'")
     for material in root.findall("material"):
-        _check_numbers(material, f"material '{_short(material.get('name') or '?')}'")
+        _check_numbers(material, f"material '{quoted(material.get('name') or '?')}'")
     return links
 
 
@@ -327,7 +371,7 @@ def _check_numbers(element: ET.Element, what: str) -> None:
             if value is None:
                 continue
             tokens = value.split()
-            shown = _short(value)
+            shown = quoted(value)
             if len(tokens) != size:
                 raise UrdfError(
                     f'{what}: <{child.tag} {key}="{shown}"> needs {size} number(s), got {len(tokens)}'
@@ -365,61 +409,6 @@ def _moving_depths(links: dict[str, ET.Element], tree: dict[str, tuple[str, str]
     return depth
 
 
-def _check_inertial(link: ET.Element, what: str, *, moving: bool) -> None:
-    """Mass and rotational inertia of a link (see parse_urdf for the policy).
-
-    A link welded to the base (``moving=False``) does not enter M(q): an impossible
-    inertia there is only warned about.
-    """
-    inertial = link.find("inertial")
-    if inertial is None:
-        return  # a massless frame: Pinocchio gives it zero inertia
-    mass_element = inertial.find("mass")
-    if mass_element is None or mass_element.get("value") is None:
-        raise UrdfError(
-            f'{what}: <inertial> has no <mass value="...">; give the mass in kg or remove the '
-            "<inertial> of a massless frame"
-        )
-    mass = float(mass_element.get("value"))
-    inertia = inertial.find("inertia")
-    if inertia is None or any(inertia.get(k) is None for k in _INERTIA_KEYS):
-        raise UrdfError(
-            f"{what}: <inertial> needs <inertia ixx ixy ixz iyy iyz izz> (all six, kg m^2; "
-            'all "0" for a point mass)'
-        )
-    ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k)) for k in _INERTIA_KEYS)
-    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    if mass < 0:
-        raise UrdfError(f"{what}: <mass value=\"{mass:g}\"> is negative; masses are in kg and positive")
-    if mass == 0:
-        if np.any(matrix != 0):
-            raise UrdfError(
-                f"{what}: <mass value=\"0\"> with a non-zero <inertia>; give the mass in kg, or zero "
-                "inertia (or no <inertial>) for a massless frame"
-            )
-        return
-    moments = np.linalg.eigvalsh(matrix)  # principal moments, ascending
-    slack = _INERTIA_RTOL * max(float(np.trace(matrix)), 0.0)
-    shown = ", ".join(f"{m:.4g}" for m in moments)
-    if moments[0] < -slack:
-        message = f"{what}: <inertia> is not positive semi-definite (principal moments {shown} kg m^2)"
-        if moving:
-            raise UrdfError(f"{message}; M(q) would not be positive definite: check the signs and the units")
-        warnings.warn(PdgWarning(f"{message}; it is welded to the base, so the tuning does not use it"), stacklevel=4)
-    elif moments[0] + moments[1] < moments[2] - slack:
-        # M(q) stays positive definite, so the bounds are computable, but no rigid body
-        # has this inertia: usually a CAD export error. Published models have it
-        # (example-robot-data's allegro hands), so it is a warning, not a refusal.
-        warnings.warn(
-            PdgWarning(
-                f"{what}: <inertia> breaks the triangle inequality (principal moments {shown} kg m^2: "
-                f"{moments[0]:.4g} + {moments[1]:.4g} < {moments[2]:.4g}); no rigid body has it; "
-                "tuning with it as given: check the values (about the centre of mass, in the <inertial> frame)"
-            ),
-            stacklevel=4,
-        )
-
-
 def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) -> dict[str, tuple[str, str]]:
     """Joint names, types, ends, numbers, axes and limits; child link -> (joint, parent)."""
     tree: dict[str, tuple[str, str]] = {}
@@ -428,15 +417,15 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
         jname = joint.get("name")
         if not jname:
             raise UrdfError(f"{where} has a <joint> without a name attribute; give every joint a unique name")
-        what = f"joint '{_short(jname)}'"
+        what = f"joint '{quoted(jname)}'"
         if jname in names:
-            raise UrdfError(f"{where} has two joints named '{_short(jname)}'; joint names must be unique")
+            raise UrdfError(f"{where} has two joints named '{quoted(jname)}'; joint names must be unique")
         names.add(jname)
         jtype = joint.get("type")
         if jtype is None:
             raise UrdfError(f"{what} has no type; add type=\"revolute\" (or continuous, prismatic, fixed)")
         if jtype not in JOINT_TYPES:
-            raise UrdfError(f"{what} has unknown type '{_short(jtype)}'; use revolute, continuous, prismatic or fixed")
+            raise UrdfError(f"{what} has unknown type '{quoted(jtype)}'; use revolute, continuous, prismatic or fixed")
         if jtype in ("floating", "planar"):
             raise UrdfError(
                 f"{what} is {jtype}: pdg_pin tunes fixed-base arms; bolt the arm to its base by making "
@@ -450,15 +439,15 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
                 raise UrdfError(f'{what} has no <{end} link="...">; name the {end} link')
             if link not in links:
                 raise UrdfError(
-                    f"{what} refers to {end} link '{_short(link)}', which does not exist; check the spelling"
+                    f"{what} refers to {end} link '{quoted(link)}', which does not exist; check the spelling"
                 )
             ends[end] = link
         if ends["parent"] == ends["child"]:
-            raise UrdfError(f"{what} connects link '{_short(ends['child'])}' to itself")
+            raise UrdfError(f"{what} connects link '{quoted(ends['child'])}' to itself")
         if ends["child"] in tree:
             raise UrdfError(
-                f"link '{_short(ends['child'])}' is the child of two joints ('{tree[ends['child']][0]}' and "
-                f"'{_short(jname)}'); a URDF must be a tree (declare loop closures with the pdg_pin extension)"
+                f"link '{quoted(ends['child'])}' is the child of two joints ('{quoted(tree[ends['child']][0])}' and "
+                f"'{quoted(jname)}'); a URDF must be a tree (declare loop closures with the pdg_pin extension)"
             )
         tree[ends["child"]] = (jname, ends["parent"])
         _check_numbers(joint, what)
@@ -470,7 +459,7 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
 def _check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
     axis = joint.find("axis")
     if axis is not None and math.hypot(*_floats(axis, "xyz", "1 0 0")) < _MIN_AXIS_NORM:
-        raise UrdfError(f'{what} has a zero-length <axis xyz="{axis.get("xyz")}">; give its direction, e.g. "0 0 1"')
+        raise UrdfError(f'{what} has a zero-length <axis xyz="{quoted(axis.get("xyz"))}">; give its direction, e.g. "0 0 1"')
     limit = joint.find("limit")
     if jtype not in _LIMITED_TYPES:
         return
@@ -499,7 +488,7 @@ def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[
     if not roots:
         raise UrdfError(f"{where} has no root link (every link has a parent): the joints form a cycle")
     if len(roots) > 1:
-        listed = ", ".join(f"'{_short(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
+        listed = ", ".join(f"'{quoted(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
         raise UrdfError(
             f"{where} has {len(roots)} root links ({listed}); connect them into one tree with joints"
         )
@@ -513,13 +502,13 @@ def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[
             stack.append(child)
     if len(reached) != len(links):
         looped = next(name for name in links if name not in reached)
-        raise UrdfError(f"{where} has a cycle through link '{_short(looped)}'; a URDF must be a tree")
+        raise UrdfError(f"{where} has a cycle through link '{quoted(looped)}'; a URDF must be a tree")
 
 
 def _warn_long_offsets(root: ET.Element, where: str) -> None:
     """Warn once when a joint or centre-of-mass offset is implausibly long (units?)."""
-    for element, what in [(j, f"joint '{_short(j.get('name'))}'") for j in root.findall("joint")] + [
-        (i, f"link '{_short(link.get('name'))}' <inertial>")
+    for element, what in [(j, f"joint '{quoted(j.get('name'))}'") for j in root.findall("joint")] + [
+        (i, f"link '{quoted(link.get('name'))}' <inertial>")
         for link in root.findall("link")
         for i in link.findall("inertial")
     ]:
@@ -538,100 +527,48 @@ def _warn_long_offsets(root: ET.Element, where: str) -> None:
             return
 
 
-def _check_mimic(root: ET.Element) -> dict[str, str]:
-    """Mimic joint -> the joint it mimics; a mimic of a missing joint is warned about.
-
-    pdg_pin ignores mimic couplings (as Pinocchio does by default), so a broken
-    reference changes nothing; example-robot-data's alex_psyonic_hands has some.
-    """
-    joints = {j.get("name") for j in root.findall("joint")}
+def _check_mimic(root: ET.Element, joint_type: dict[str, str]) -> dict[str, Mimic]:
+    """Mimic joint -> its coupling; a mimic of a missing, fixed or its own joint is
+    warned about and ignored (example-robot-data's alex_psyonic_hands has some)."""
     mimic = {}
     for joint in root.findall("joint"):
         element = joint.find("mimic")
-        if element is None:
+        name = joint.get("name")
+        if element is None or joint_type[name] not in MOVING_JOINT_TYPES:
             continue
         target = element.get("joint")
-        if target is None or target not in joints:
+        problem = (
+            "which does not exist" if target not in joint_type
+            else "itself" if target == name
+            else f"a {joint_type[target]} joint" if joint_type[target] not in MOVING_JOINT_TYPES
+            else None
+        )
+        if problem is not None:
             warnings.warn(
                 PdgWarning(
-                    f"joint '{_short(joint.get('name'))}' mimics joint '{_short(str(target))}', which does "
-                    "not exist; ignoring that <mimic>"
+                    f"joint '{quoted(name)}' mimics joint '{quoted(str(target))}', {problem}; ignoring that <mimic>"
+                    if target != name
+                    else f"joint '{quoted(name)}' mimics itself; ignoring that <mimic>"
                 ),
                 stacklevel=4,
             )
             continue
-        mimic[joint.get("name")] = target
+        multiplier, offset = (_floats(element, key, default)[0] for key, default in (("multiplier", "1"), ("offset", "0")))
+        mimic[name] = Mimic(joint=name, master=target, multiplier=multiplier, offset=offset)
     return mimic
 
 
-def _massless_joints(
-    root: ET.Element, links: dict[str, ET.Element], tree: dict[str, tuple[str, str]]
-) -> tuple[str, ...]:
-    """Moving joints after which every link is massless (their row of M(q) is zero)."""
-    carries = set()  # links whose subtree (themselves included) has mass
-    for name, element in links.items():
-        value = element.find("inertial/mass")
-        link = name
-        if value is None or float(value.get("value")) <= 0:
-            continue
-        while link not in carries:
-            carries.add(link)
-            if link not in tree:
-                break
-            link = tree[link][1]
-    return tuple(
-        joint.get("name")
-        for joint in root.findall("joint")
-        if joint.get("type") in MOVING_JOINT_TYPES and joint.find("child").get("link") not in carries
-    )
-
-
-# ----------------------------------------------------------------------------- meshes
-
-
-def resolve_mesh(
-    filename: str, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]] = ()
-) -> Path | None:
-    """The file a URDF mesh URI names, or None when it does not exist.
-
-    ``package://pkg/rest`` is looked for as ``<dir>/pkg/rest`` (and ``<dir>/rest`` when
-    ``<dir>`` is the package itself) in ``package_dirs``, then ``ROS_PACKAGE_PATH``;
-    ``file://`` and absolute paths are taken as they are; relative paths are relative to
-    ``base_dir`` (the URDF's directory).
-    """
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://") :].partition("/")
-        search = [Path(d) for d in package_dirs] + [base_dir]
-        search += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-        for directory in search:
-            for candidate in (directory / package / rest, directory / rest if directory.name == package else None):
-                if candidate is not None and candidate.is_file():
-                    return candidate
-        return None
-    if filename.startswith("file://"):
-        filename = filename[len("file://") :]
-    elif "://" in filename:
-        return None  # model://, http://: nothing pdg_pin can open
-    candidate = Path(filename) if os.path.isabs(filename) else base_dir / filename
-    return candidate if candidate.is_file() else None
-
-
-def _drop_missing_meshes(
-    root: ET.Element, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]]
-) -> list[str]:
-    """Remove <visual>/<collision> elements whose mesh does not exist; their file names."""
-    missing = []
-    for link in root.findall("link"):
-        for kind in ("visual", "collision"):
-            for element in link.findall(kind):
-                mesh = element.find("geometry/mesh")
-                if mesh is None:
-                    continue
-                filename = mesh.get("filename", "")
-                if not filename or resolve_mesh(filename, base_dir, package_dirs) is None:
-                    missing.append(_short(filename or "(no filename)", 80))
-                    link.remove(element)
-    return missing
+def _add_implicit_world(root: ET.Element) -> bool:
+    """Add ``<link name="world"/>`` when a joint's parent is ``world`` and no link has
+    that name (an engine's implicit world frame); True when it was added."""
+    if any(link.get("name") == WORLD for link in root.findall("link")):
+        return False
+    if not any(parent.get("link") == WORLD for parent in root.findall("joint/parent")):
+        return False
+    world = ET.Element("link", {"name": WORLD})
+    world.tail = root.text
+    root.insert(0, world)
+    return True
 
 
 # ----------------------------------------------------------------------------- Pinocchio
@@ -675,7 +612,7 @@ def _first_error(diagnostics: str) -> str | None:
     return "; ".join(messages)[:300] if messages else None
 
 
-def build_model(document: UrdfDocument) -> "pin.Model":
+def build_model(document: UrdfDocument) -> pin.Model:
     """Pinocchio model of a checked URDF document.
 
     Pinocchio's URDF parser (urdfdom) prints its diagnostics on the C stderr and may

@@ -44,7 +44,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "billion_laughs": (2, ("DTD or entities",)),
     "doctype_internal_entity": (2, ("DTD or entities",)),
     # not a URDF at all
-    "truncated": (2, ("not well-formed XML", "line 15", "truncated")),
+    "truncated": (2, ("ends early", "line 15", "truncated")),
     "mismatched_tag": (2, ("not well-formed XML", "mismatched tag")),
     "empty_file": (2, ("is empty",)),
     "not_xml": (2, ("not well-formed XML",)),
@@ -67,7 +67,8 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "joint_without_type": (2, ("joint 'joint2'", "no type")),
     "newline_in_names": (2, ("link 'link2 pdg: error: forged second line '", "negative")),  # still one line
     # inertial
-    "zero_mass": (2, ("link 'link2'", 'mass value="0"', "inertia")),
+    # a massless link that a tuned joint turns: its inertia would enter M(q)
+    "zero_mass": (2, ("link 'link2' (turned by 'joint2')", 'mass value="0"', "non-zero <inertia>", "enter M(q)")),
     "negative_mass": (2, ("link 'link1'", "negative")),
     "mass_not_a_number": (2, ("link 'link1'", "heavy", "not a number")),
     "mass_with_units": (2, ("link 'link1'", "0.5kg", "not a number")),
@@ -78,7 +79,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "inertia_missing_attribute": (2, ("link 'link1'", "all six")),
     "inertia_not_positive_definite": (2, ("link 'link1'", "not positive semi-definite")),
     "inertia_offdiagonal_indefinite": (2, ("link 'link1'", "not positive semi-definite")),
-    "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
+    "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "lock joint2")),
     # numbers, axes, limits
     "inf_origin": (2, ("joint 'joint2'", "<origin xyz", "not finite")),
     "nan_axis": (2, ("joint 'joint1'", "<axis xyz", "not finite")),
@@ -106,6 +107,15 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_bom_crlf": (0, ()),
     "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
+    # what the ecosystem ships (issue 12): accepted, silently unless something is off
+    "ok_zero_mass_static_base": (0, ("links 'base', 'stand' have", 'mass value="0"', "taken as massless")),
+    "ok_undeclared_prefix": (0, ()),
+    "ok_implicit_world": (0, ()),
+    "ok_welded_impossible_inertia": (0, ()),  # no noise about links that cannot matter
+    # ... while every safety check stays
+    "undeclared_prefix_with_doctype": (2, ("DTD or entities",)),
+    "undeclared_prefix_mismatched_tag": (2, ("not well-formed XML", "mismatched tag")),
+    "undeclared_prefix_truncated": (2, ("ends early", "truncated")),
 }
 
 #: Content of files an entity could point to; none of it may ever be printed.

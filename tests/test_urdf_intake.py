@@ -12,7 +12,8 @@ import pytest
 
 from pdg_pin import ModelError, PdgWarning, UrdfError, load_robot
 from pdg_pin.robot import example_robot_data_arms, shipped_models
-from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf, resolve_mesh
+from pdg_pin.meshes import resolve_mesh
+from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf
 
 #: example-robot-data arms that need a word: name -> fragment of the expected warning
 #: (or, for ModelError, of the message). Every other arm must load silently.
@@ -25,9 +26,6 @@ ARMS_WITH_NOTES = {
     "double_pendulum_simple": "no range",
     "panda": "mimics",
     "panda_collision": "mimics",
-    "tiago": "welded to the base",
-    "tiago_dual": "welded to the base",
-    "tiago_no_hand": "welded to the base",
     "tiago_pro": "mimics",
 }
 REFUSED_ARMS = {"bravo7_gripper": "moves no mass"}

@@ -1,0 +1,236 @@
+"""Mesh and texture files a URDF names: where they are looked for, and where they may be.
+
+A URDF names files for its visuals and collisions (``<mesh filename>``) and materials
+(``<texture filename>``). Drawing a robot (``pdg simulate --html``) reads them and embeds
+meshes byte for byte in a page that users share, so a URDF must not be able to name just
+any file of the machine (``/etc/...``, ``../../...``, ``file:///...``,
+``package://pkg/../../...``).
+
+**Where a file name is looked for** (:func:`resolve_mesh`): ``package://pkg/rest`` as
+``<dir>/pkg/rest`` (or ``<dir>/rest`` when ``<dir>`` is itself named ``pkg``) for each
+package directory (those given, the URDF's folder, ``ROS_PACKAGE_PATH``); ``file://`` and
+absolute paths as they are; relative paths from the URDF's folder; other schemes
+(``model://``, ``http://``) nowhere.
+
+**Where it may be** (:func:`mesh_roots`): after symlinks are resolved, inside one of the
+URDF's folder tree, the package directories given, the ``ROS_PACKAGE_PATH`` entries, the
+package roots of known model libraries (example-robot-data's) or the directories allowed
+explicitly (``load_robot(..., allow_mesh_dirs=[...])``, ``pdg --allow-mesh-dir DIR``).
+
+:func:`confine_meshes` applies both to a parsed URDF: a visual or collision whose mesh is
+missing, or lies outside, is dropped (a texture: the ``<texture>`` element), each with
+a :class:`PdgWarning` naming it; a COLLADA (``.dae``) visual whose embedded image
+references lie outside is dropped too (Pinocchio's meshcat viewer inlines those images).
+Every file name left is then an absolute, resolved path to an existing file inside the
+roots: building the geometry from the text needs no further resolution.
+"""
+
+from __future__ import annotations
+
+import functools
+import mmap
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+#: Tag fragment of COLLADA elements that name an image file (``<init_from>``).
+_DAE_IMAGE_TAG = "init_from"
+#: Largest COLLADA file whose image references are checked [bytes]; a larger one is
+#: dropped (its images cannot be vetted). example-robot-data's largest is 29 MB.
+MAX_DAE_BYTES = 100_000_000
+
+
+@dataclass(frozen=True)
+class MeshCheck:
+    """What :func:`confine_meshes` did to a URDF.
+
+    Attributes:
+        missing: file names that were not found (their elements dropped).
+        refused: file names that resolve outside the allowed roots, or a COLLADA mesh
+            whose images do (their elements dropped, nothing opened but the COLLADA file).
+        changed: True when an element was dropped or a file name rewritten.
+    """
+
+    missing: tuple[str, ...] = ()
+    refused: tuple[str, ...] = ()
+    changed: bool = False
+
+
+def resolve_mesh(
+    filename: str, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]] = ()
+) -> Path | None:
+    """The file a URDF file name names, or None when it does not exist (not confined:
+    see :func:`confine_meshes`).
+
+    ``package://pkg/rest`` is looked for as ``<dir>/pkg/rest`` (and ``<dir>/rest`` when
+    ``<dir>`` is the package itself) in ``package_dirs``, ``base_dir``, then
+    ``ROS_PACKAGE_PATH``; ``file://`` and absolute paths are taken as they are; relative
+    paths are relative to ``base_dir`` (the URDF's directory).
+    """
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://") :].partition("/")
+        for directory in [Path(d) for d in package_dirs] + [base_dir] + ros_package_path():
+            for candidate in (directory / package / rest, directory / rest if directory.name == package else None):
+                if candidate is not None and is_file(candidate):
+                    return candidate
+        return None
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    elif "://" in filename:
+        return None  # model://, http://: nothing pdg_pin can open
+    candidate = Path(filename) if os.path.isabs(filename) else base_dir / filename
+    return candidate if is_file(candidate) else None
+
+
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, but False (not an OSError) for a name the system refuses: too
+    long, a symlink loop, an embedded NUL."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def ros_package_path() -> list[Path]:
+    """The directories of the ``ROS_PACKAGE_PATH`` environment variable."""
+    return [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+
+
+@functools.cache
+def known_library_roots() -> tuple[Path, ...]:
+    """Package roots of the model libraries pdg_pin loads robots from by name
+    (example-robot-data's ``share/example-robot-data``), symlinks resolved."""
+    try:
+        import example_robot_data as erd
+        from example_robot_data.robots_loader import getModelPath
+    except ImportError:  # pragma: no cover - a dependency, but stay usable without it
+        return ()
+    try:
+        some_robot = next(iter(erd.ROBOTS.values())).path
+        return (Path(getModelPath(some_robot)).resolve().parent,)
+    except (StopIteration, OSError):  # pragma: no cover - a broken installation
+        return ()
+
+
+def mesh_roots(
+    urdf_dir: Path | None,
+    package_dirs: Iterable[str | os.PathLike[str]] = (),
+    allow_dirs: Iterable[str | os.PathLike[str]] = (),
+) -> tuple[Path, ...]:
+    """The directories mesh and texture files may be in, symlinks resolved: the URDF's
+    folder (None for text without a file), the package directories given,
+    ``ROS_PACKAGE_PATH``, the known model libraries and the directories allowed."""
+    roots = [] if urdf_dir is None else [Path(urdf_dir)]
+    roots += [Path(d) for d in package_dirs] + ros_package_path() + [Path(d) for d in allow_dirs]
+    resolved = dict.fromkeys(r.expanduser().resolve() for r in roots)
+    return tuple(resolved) + tuple(r for r in known_library_roots() if r not in resolved)
+
+
+def is_inside(path: Path, roots: Sequence[Path]) -> bool:
+    """True when ``path`` (symlinks resolved) is inside one of ``roots`` (resolved)."""
+    real = path.resolve()
+    return any(real.is_relative_to(root) for root in roots)
+
+
+def confine_meshes(
+    robot: ET.Element,
+    *,
+    base_dir: Path,
+    package_dirs: Sequence[str | os.PathLike[str]],
+    roots: Sequence[Path],
+) -> MeshCheck:
+    """Resolve and confine every mesh and texture file of a parsed ``<robot>`` in place.
+
+    Each ``<visual>``/``<collision>`` mesh and each ``<texture>`` is resolved
+    (:func:`resolve_mesh`) and its file name replaced by the absolute, resolved path;
+    one that is missing or lies outside ``roots`` is removed (the whole visual or
+    collision; for a texture, the ``<texture>`` element). A COLLADA visual whose image
+    references lie outside ``roots`` is removed too.
+    """
+    missing: list[str] = []
+    refused: list[str] = []
+    changed = False
+
+    def place(filename: str) -> Path | None:
+        """The resolved file inside the roots, or None (then listed as missing or refused)."""
+        found = resolve_mesh(filename, base_dir, package_dirs) if filename else None
+        if found is None:
+            missing.append(filename or "(no filename)")
+            return None
+        real = found.resolve()
+        if not is_inside(real, roots):
+            refused.append(filename)
+            return None
+        return real
+
+    for link in robot.findall("link"):
+        for kind in ("visual", "collision"):
+            for element in link.findall(kind):
+                mesh = element.find("geometry/mesh")
+                if mesh is None:
+                    continue
+                filename = mesh.get("filename", "")
+                real = place(filename)
+                if isinstance(real, Path) and kind == "visual" and not _dae_images_inside(real, roots):
+                    refused.append(filename)
+                    real = None
+                if real is None:
+                    link.remove(element)
+                    changed = True
+                elif str(real) != filename:
+                    mesh.set("filename", str(real))
+                    changed = True
+    for material in robot.iter("material"):
+        for texture in material.findall("texture"):
+            filename = texture.get("filename", "")
+            real = place(filename)
+            if real is None:
+                material.remove(texture)
+                changed = True
+            elif str(real) != filename:
+                texture.set("filename", str(real))
+                changed = True
+    return MeshCheck(missing=tuple(missing), refused=tuple(refused), changed=changed)
+
+
+def _dae_images_inside(path: Path, roots: Sequence[Path]) -> bool:
+    """False when a COLLADA file names an image outside ``roots`` (or cannot be vetted).
+
+    Pinocchio's meshcat viewer inlines every ``<library_images>`` ``<init_from>`` file of
+    a ``.dae`` visual (relative to the COLLADA file's folder) into the scene. Every
+    ``init_from`` element anywhere is checked, a superset of what it reads. A file
+    without the tag in its bytes names no image (tag names cannot be escaped); a DTD
+    or entities (which could spell a path) are refused as in the URDF itself.
+    """
+    if path.suffix.lower() != ".dae":
+        return True
+    size = path.stat().st_size
+    if size > MAX_DAE_BYTES:
+        return False
+    if size == 0:
+        return True
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        utf16 = data[:2] in (b"\xff\xfe", b"\xfe\xff") or data.find(b"\x00", 0, 4096) >= 0
+        if not utf16 and data.find(_DAE_IMAGE_TAG.encode()) < 0:
+            return True
+        raw = data[:]
+    import defusedxml.ElementTree as DET
+    from defusedxml import DefusedXmlException
+
+    try:
+        document = DET.fromstring(raw, forbid_dtd=True, forbid_entities=True, forbid_external=True)
+    except (DefusedXmlException, ET.ParseError):
+        return False
+    folder = path.parent
+    for element in document.iter():
+        if _DAE_IMAGE_TAG not in str(element.tag) or not element.text:
+            continue
+        for text in {element.text, element.text.strip()}:
+            if not text:
+                continue
+            image = Path(text) if os.path.isabs(text) else folder / text
+            if is_file(image) and not is_inside(image, roots):
+                return False
+    return True
