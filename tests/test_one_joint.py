@@ -1,0 +1,120 @@
+"""A one-joint robot through every command (issue 12): a pendulum, whose bounds are known in
+closed form and whose closed loop a reference integrator (SciPy's DOP853) solves.
+
+The 3-D views (``--html``, ``--view``) are the views' part and are tested there."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from pdg_pin import load_robot
+from pdg_pin.cli import main
+
+MASS, LENGTH, INERTIA = 1.0, 0.3, 0.01  # kg, m (to the centre of mass), kg m^2 about it
+G_ACC = 9.81
+#: M = I + m l^2 and k_g = sup |dG/dq| = m g l for a pendulum on a horizontal axis.
+M_PENDULUM = INERTIA + MASS * LENGTH**2
+K_G = MASS * G_ACC * LENGTH
+#: Few samples suffice: the suprema of a pendulum are reached on a grid of a few points,
+#: and the refinement finds them exactly.
+BOUNDS = ["--samples", "32"]
+#: A step of 0.5 rad simulated for 2 s.
+TASK = ["--qd", "0.5", "--duration", "2"]
+
+
+def _pendulum(kind: str) -> str:
+    limit = '<limit lower="-3.14159" upper="3.14159" effort="50" velocity="10"/>' if kind == "revolute" else (
+        '<limit effort="50" velocity="10"/>')
+    return f"""<?xml version="1.0"?>
+<robot name="pendulum">
+  <link name="base"/>
+  <joint name="shoulder" type="{kind}">
+    <parent link="base"/><child link="arm"/><axis xyz="1 0 0"/>{limit}
+  </joint>
+  <link name="arm">
+    <inertial>
+      <origin xyz="0 {LENGTH} 0"/><mass value="{MASS}"/>
+      <inertia ixx="{INERTIA}" ixy="0" ixz="0" iyy="{INERTIA}" iyz="0" izz="{INERTIA}"/>
+    </inertial>
+    <visual><origin xyz="0 0.15 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.02" length="0.3"/></geometry></visual>
+  </link>
+</robot>
+"""
+
+
+@pytest.fixture(params=["revolute", "continuous"])
+def pendulum(request, tmp_path):
+    path = tmp_path / "pendulum.urdf"
+    path.write_text(_pendulum(request.param))
+    return path
+
+
+def _run(capsys, *argv):
+    code = main([*map(str, argv), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+def test_bounds_are_the_pendulum_closed_form(pendulum, capsys):
+    bounds = _run(capsys, "bounds", pendulum, *BOUNDS)
+    assert bounds["n"] == 1 and bounds["joint_names"] == ["shoulder"]
+    assert bounds["lambda_min"] == pytest.approx(M_PENDULUM, rel=1e-12)  # M is constant
+    assert bounds["beta"] == pytest.approx(M_PENDULUM, rel=1e-12)
+    assert bounds["k_c"] == pytest.approx(0.0, abs=1e-12)  # one joint: no Coriolis
+    assert bounds["k_g"] == pytest.approx(K_G, rel=1e-9)  # the refinement reaches the supremum
+
+
+@pytest.mark.parametrize("method, gains", [(1, ["--kp", "10"]), (2, ["--kd", "3"]), (3, []), (4, [])])
+def test_tune_every_method(method, gains, pendulum, capsys):
+    result = _run(capsys, "tune", pendulum, "--method", method, *gains, *BOUNDS)
+    kp, kd = result["kp"], result["kd"]
+    assert len(kp) == len(kd) == 1
+    expected_kp = {1: 10.0, 2: 3.0**2 / 2, 3: K_G, 4: 1.2 * K_G}[method]  # Table 2
+    assert kp[0] == pytest.approx(expected_kp, rel=1e-9)
+
+
+def _reference_final(kp: float, kd: float, qd: float, duration: float) -> float:
+    """M q'' = -kp (q - qd) - kd q' (G cancels), from rest at 0: the final angle."""
+    solution = solve_ivp(
+        lambda t, y: [y[1], (-kp * (y[0] - qd) - kd * y[1]) / M_PENDULUM],
+        (0.0, duration), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-12,
+    )
+    return float(solution.y[0, -1])
+
+
+def test_simulate_matches_a_reference_integration_and_plots(pendulum, capsys, tmp_path):
+    plot = tmp_path / "run.png"
+    result = _run(capsys, "simulate", pendulum, "--method", "4", *TASK, "--scheme", "rk4", *BOUNDS,
+                  "--plot", plot)
+    final = _reference_final(result["kp"][0], result["kd"][0], 0.5, 2.0)
+    # RK4 at 1 ms on a 1-DOF linear loop: far below 1e-8 rad from the reference
+    assert result["q_final"][0] == pytest.approx(final, abs=1e-8)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_compare_writes_its_report(pendulum, capsys, tmp_path):
+    out = tmp_path / "report"
+    result = _run(capsys, "compare", pendulum, "--kp", "10", "--kd", "3", *TASK, *BOUNDS, "--out", out)
+    report = json.loads((out / "report.json").read_text())
+    assert [run["method"] for run in report["runs"]] == [1, 2, 3, 4]
+    assert all(len(run["kp"]) == 1 and not run["diverged"] for run in report["runs"])
+    assert {"report.md", "positions.png"} <= {p.name for p in out.iterdir()}
+    assert result["out"] == str(out)
+
+
+def test_one_joint_left_by_tune_runs_like_the_pendulum(capsys):
+    """--tune down to one joint of planar2: the same as locking the other."""
+    tuned = _run(capsys, "simulate", "planar2", "--tune", "joint2", "--q0", "0.3", "0", "--method", "4",
+                 "--qd", "0.5", "--duration", "0.5", *BOUNDS)
+    locked = _run(capsys, "simulate", "planar2", "--lock", "joint1=0.3", "--method", "4",
+                  "--qd", "0.5", "--duration", "0.5", *BOUNDS)
+    assert tuned["metrics"] == locked["metrics"] and tuned["q0"] == [0.0]
+    robot = load_robot("planar2", tune=["joint2"], lock={"joint1": 0.3})
+    assert robot.n == 1 and math.isclose(robot.locked["joint1"], 0.3)
+    assert np.isfinite(tuned["q_final"][0])
