@@ -200,21 +200,39 @@ def _dae_images_inside(path: Path, roots: Sequence[Path]) -> bool:
 
     Pinocchio's meshcat viewer inlines every ``<library_images>`` ``<init_from>`` file of
     a ``.dae`` visual (relative to the COLLADA file's folder) into the scene. Every
-    ``init_from`` element anywhere is checked, a superset of what it reads. A file
-    without the tag in its bytes names no image (tag names cannot be escaped); a DTD
-    or entities (which could spell a path) are refused as in the URDF itself.
+    ``init_from`` element anywhere is checked, a superset of what it reads.
     """
     if path.suffix.lower() != ".dae":
         return True
-    size = path.stat().st_size
-    if size > MAX_DAE_BYTES:
+    stat = path.stat()
+    images = _dae_image_references(path, stat.st_mtime_ns, stat.st_size)
+    if images is None:
         return False
+    for text in images:  # resolved every time: a symlink may have changed
+        image = Path(text) if os.path.isabs(text) else path.parent / text
+        if is_file(image) and not is_inside(image, roots):
+            return False
+    return True
+
+
+@functools.lru_cache(maxsize=4096)
+def _dae_image_references(path: Path, mtime_ns: int, size: int) -> tuple[str, ...] | None:
+    """The ``init_from`` texts of one version (``mtime_ns``, ``size``) of a COLLADA file,
+    or None when it cannot be vetted (too large, a DTD or entities, not XML).
+
+    Remembered per file version, since a robot's meshes are large and loaded again and
+    again in one process. A file without the tag in its bytes names no image (tag names
+    cannot be escaped); a DTD or entities (which could spell a path) are refused as in
+    the URDF itself.
+    """
+    if size > MAX_DAE_BYTES:
+        return None
     if size == 0:
-        return True
+        return ()
     with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
         utf16 = data[:2] in (b"\xff\xfe", b"\xfe\xff") or data.find(b"\x00", 0, 4096) >= 0
         if not utf16 and data.find(_DAE_IMAGE_TAG.encode()) < 0:
-            return True
+            return ()
         raw = data[:]
     import defusedxml.ElementTree as DET
     from defusedxml import DefusedXmlException
@@ -222,15 +240,12 @@ def _dae_images_inside(path: Path, roots: Sequence[Path]) -> bool:
     try:
         document = DET.fromstring(raw, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except (DefusedXmlException, ET.ParseError):
-        return False
-    folder = path.parent
-    for element in document.iter():
-        if _DAE_IMAGE_TAG not in str(element.tag) or not element.text:
-            continue
-        for text in {element.text, element.text.strip()}:
-            if not text:
-                continue
-            image = Path(text) if os.path.isabs(text) else folder / text
-            if is_file(image) and not is_inside(image, roots):
-                return False
-    return True
+        return None
+    texts = {
+        text
+        for element in document.iter()
+        if _DAE_IMAGE_TAG in str(element.tag) and element.text
+        for text in (element.text, element.text.strip())
+        if text
+    }
+    return tuple(sorted(texts))
