@@ -247,7 +247,9 @@ def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
         )
     relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
     root = getModelPath(relative)
-    return Path(root) / relative, (str(Path(root).parent.parent),)
+    # the package itself (share/example-robot-data), not all of share/: its package://
+    # URIs resolve there, and mesh files may be nowhere else
+    return Path(root) / relative, (str(Path(root).parent),)
 
 
 def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:

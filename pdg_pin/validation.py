@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import InputError, PdgWarning
+from .exceptions import InputError, PdgWarning, quoted
 
 #: Largest number of integration steps of one simulation: 1000 s at dt = 1 ms, or 10 s
 #: at 10 us. A trajectory stores q, v and tau per step, 170 MB for a 7-DOF arm at this
@@ -42,12 +42,12 @@ _LIMIT_SLACK = 1e-9
 def finite_number(value: object, what: str) -> float:
     """``value`` as a float, refusing non-numbers, booleans, NaN and inf."""
     if isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{what} must be a number, got {value!r}")
+        raise InputError(f"{what} must be a number, got {quoted(repr(value))}")
     if not isinstance(value, (numbers.Real, np.floating, np.integer)):
         try:
             value = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
-            raise InputError(f"{what} must be a number, got {value!r}") from None
+            raise InputError(f"{what} must be a number, got {quoted(repr(value))}") from None
     number = float(value)  # type: ignore[arg-type]
     if not math.isfinite(number):
         raise InputError(f"{what} must be a finite number, got {number}")
@@ -65,7 +65,7 @@ def positive_number(value: object, what: str) -> float:
 def count(value: object, what: str, *, low: int = 1, high: int) -> int:
     """An integer in [low, high] (sample counts, steps): absurd values fail fast."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
-        raise InputError(f"{what} must be an integer, got {value!r}")
+        raise InputError(f"{what} must be an integer, got {quoted(repr(value))}")
     if not low <= int(value) <= high:
         raise InputError(f"{what} must be between {low:,} and {high:,}, got {int(value):,}")
     return int(value)
