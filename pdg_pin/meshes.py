@@ -165,6 +165,17 @@ def confine_meshes(
             return None
         return real
 
+    def settle(parent: ET.Element, element: ET.Element, named: ET.Element, filename: str, real: Path | None) -> None:
+        """Drop ``element`` from ``parent`` (no file), or name the resolved file."""
+        nonlocal changed
+        if real is None:
+            parent.remove(element)
+        elif str(real) != filename:
+            named.set("filename", str(real))
+        else:
+            return
+        changed = True
+
     for link in robot.findall("link"):
         for kind in ("visual", "collision"):
             for element in link.findall(kind):
@@ -173,25 +184,14 @@ def confine_meshes(
                     continue
                 filename = mesh.get("filename", "")
                 real = place(filename)
-                if isinstance(real, Path) and kind == "visual" and not _dae_images_inside(real, roots):
+                if real is not None and kind == "visual" and not _dae_images_inside(real, roots):
                     refused.append(filename)
                     real = None
-                if real is None:
-                    link.remove(element)
-                    changed = True
-                elif str(real) != filename:
-                    mesh.set("filename", str(real))
-                    changed = True
+                settle(link, element, mesh, filename, real)
     for material in robot.iter("material"):
         for texture in material.findall("texture"):
             filename = texture.get("filename", "")
-            real = place(filename)
-            if real is None:
-                material.remove(texture)
-                changed = True
-            elif str(real) != filename:
-                texture.set("filename", str(real))
-                changed = True
+            settle(material, texture, texture, filename, place(filename))
     return MeshCheck(missing=tuple(missing), refused=tuple(refused), changed=changed)
 
 

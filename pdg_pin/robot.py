@@ -505,8 +505,8 @@ def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, floa
         items = [(str(jname), value) for jname, value in lock.items()]
     else:
         for entry in lock:
-            jname, _, value = str(entry).partition("=")
-            items.append((jname, value or 0.0))
+            jname, _, text = str(entry).partition("=")
+            items.append((jname, text or 0.0))
     result = {}
     for jname, value in items:
         try:

@@ -43,14 +43,14 @@ def check_inertial(link: ET.Element, what: str, *, moving: bool) -> None:
             f'{what}: <inertial> has no <mass value="...">; give the mass in kg or remove the '
             "<inertial> of a massless frame"
         )
-    mass = float(mass_element.get("value"))
+    mass = float(mass_element.get("value", "0"))
     inertia = inertial.find("inertia")
     if inertia is None or any(inertia.get(k) is None for k in _INERTIA_KEYS):
         raise UrdfError(
             f"{what}: <inertial> needs <inertia ixx ixy ixz iyy iyz izz> (all six, kg m^2; "
             'all "0" for a point mass)'
         )
-    ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k)) for k in _INERTIA_KEYS)
+    ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k, "0")) for k in _INERTIA_KEYS)
     matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     if mass < 0:
         raise UrdfError(f"{what}: <mass value=\"{mass:g}\"> is negative; masses are in kg and positive")
@@ -89,9 +89,9 @@ def zero_mass_links(
     for name, link in links.items():
         mass = link.find("inertial/mass")
         inertia = link.find("inertial/inertia")
-        if mass is None or inertia is None or float(mass.get("value")) != 0:
+        if mass is None or inertia is None or float(mass.get("value", "0")) != 0:
             continue
-        if all(float(inertia.get(k)) == 0 for k in _INERTIA_KEYS):
+        if all(float(inertia.get(k, "0")) == 0 for k in _INERTIA_KEYS):
             continue
         for k in _INERTIA_KEYS:
             inertia.set(k, "0")
@@ -112,7 +112,7 @@ def massless_joints(
     for name, element in links.items():
         value = element.find("inertial/mass")
         link = name
-        if value is None or float(value.get("value")) <= 0:
+        if value is None or float(value.get("value", "0")) <= 0:
             continue
         while link not in carries:
             carries.add(link)

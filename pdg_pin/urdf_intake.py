@@ -274,7 +274,7 @@ def parse_urdf(
     links = _check_links(root, where)
     tree = _check_joints(root, where, links)
     _check_tree(where, links, tree)
-    joint_type = {j.get("name"): j.get("type") for j in root.findall("joint")}
+    joint_type = {str(j.get("name")): str(j.get("type")) for j in root.findall("joint")}  # checked above
     moving_joints = sum(t in MOVING_JOINT_TYPES for t in joint_type.values())
     if moving_joints > MAX_MOVING_JOINTS:
         raise UrdfError(
@@ -286,7 +286,7 @@ def parse_urdf(
     if deepest > MAX_CHAIN_JOINTS:
         raise UrdfError(
             f"{where} has a chain of {deepest} moving joints (to link "
-            f"'{quoted(max(depth, key=depth.get))}'), above the limit of {MAX_CHAIN_JOINTS}; "
+            f"'{quoted(max(depth, key=depth.__getitem__))}'), above the limit of {MAX_CHAIN_JOINTS}; "
             "an arm has tens: is it really one robot?"
         )
     for link_name, element in links.items():
@@ -533,10 +533,10 @@ def _check_mimic(root: ET.Element, joint_type: dict[str, str]) -> dict[str, Mimi
     mimic = {}
     for joint in root.findall("joint"):
         element = joint.find("mimic")
-        name = joint.get("name")
+        name = str(joint.get("name"))
         if element is None or joint_type[name] not in MOVING_JOINT_TYPES:
             continue
-        target = element.get("joint")
+        target = element.get("joint") or ""
         problem = (
             "which does not exist" if target not in joint_type
             else "itself" if target == name

@@ -79,9 +79,10 @@ def parse_xml(text: str, where: str) -> ET.Element:
             if not prefixes or len(declared) + len(prefixes) > MAX_UNDECLARED_PREFIXES:
                 raise UrdfError(_not_well_formed(where, exc)) from None
             declared += prefixes
-            source = _declare(text, declared)
-            if source is None:
+            declaring = _declare(text, declared)
+            if declaring is None:
                 raise UrdfError(_not_well_formed(where, exc)) from None
+            source = declaring
     _check_depth(root, where)
     return root
 

@@ -18,7 +18,11 @@ from pdg_pin.cli import main
 from pdg_pin.exceptions import QUOTE_LIMIT, quoted
 from pdg_pin.robot import MAX_LOCKED_MAGNITUDE, moving_joint_names, shipped_models
 from pdg_pin.urdf_intake import Mimic, parse_urdf, read_urdf
-from pdg_pin.urdf_xml import MAX_UNDECLARED_PREFIXES, MAX_XML_DEPTH, UNDECLARED_NAMESPACE
+from pdg_pin.urdf_xml import (
+    MAX_UNDECLARED_PREFIXES,
+    MAX_XML_DEPTH,
+    UNDECLARED_NAMESPACE,
+)
 
 CORPUS = Path(__file__).parent / "corpus"
 #: Seeded configurations at which two models are compared.
@@ -429,7 +433,7 @@ def test_cli_refuses_an_ambiguous_name(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     shutil.copy(shipped_models()["planar6"], tmp_path / "planar2")
     code, out, err = _cli(capsys, ["bounds", "planar2", "--json"])
-    assert code == 2 and "both a registered robot and a file" in err
+    assert code == 2 and out == "" and "both a registered robot and a file" in err
 
 
 # ----------------------------------------------------------------------------- quoting
@@ -449,7 +453,7 @@ MAX_LINE = 6 * QUOTE_LIMIT
 def test_huge_names_make_short_messages(tmp_path, capsys):
     huge = "r" * 10_000_000
     code, out, err = _cli(capsys, ["bounds", huge, "--json"])
-    assert code == 2 and "unknown robot" in err and len(err) < MAX_LINE
+    assert code == 2 and out == "" and "unknown robot" in err and len(err) < MAX_LINE
     for call in (
         lambda: load_robot("planar6", lock=[huge]),
         lambda: load_robot("planar6", tune=[huge]),
@@ -462,7 +466,7 @@ def test_huge_names_make_short_messages(tmp_path, capsys):
             call()
         assert len(str(info.value)) < MAX_LINE, str(info.value)[:300]
     code, out, err = _cli(capsys, ["tune", "planar2", "--method", "1", "--kp", "1", huge, "--json"])
-    assert code == 2 and len(err) < MAX_LINE
+    assert code == 2 and out == "" and len(err) < MAX_LINE
 
 
 # ----------------------------------------------------------------------------- deep nesting

@@ -95,7 +95,7 @@ def test_files_outside_the_allowed_roots_are_dropped_naming_them(layout):
 
 
 def test_without_package_dirs_only_the_urdf_tree_is_allowed(layout):
-    package, secret = layout
+    package, _secret = layout
     path = _urdf(package, ["package://arm_description/meshes/link.stl", "../meshes/link.stl", "meshes/inside.stl"])
     with pytest.warns(PdgWarning) as caught:
         document = read_urdf(path)
