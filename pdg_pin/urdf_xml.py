@@ -109,16 +109,20 @@ def _not_well_formed(where: str, exc: ET.ParseError) -> str:
 def _unbound_prefixes(text: str, exc: ET.ParseError) -> list[str]:
     """The undeclared prefixes of the start tag expat stopped at (its position).
 
-    expat reports an unbound prefix at the start of the tag that uses it, with the
-    column counted in bytes of UTF-8.
+    expat reports an unbound prefix at the start of the tag that uses it; its column
+    counts characters here (Python's expat 2.x); it counted UTF-8 bytes in some builds, so
+    both readings are tried.
     """
     line, column = exc.position
     lines = text.splitlines(keepends=True)
     if not 0 < line <= len(lines):
         return []
-    tail = lines[line - 1].encode("utf-8")[column:].decode("utf-8", errors="ignore")
-    start = tail + "".join(lines[line:])
-    tag = _START_TAG.match(start)
+    current, rest = lines[line - 1], "".join(lines[line:])
+    tag = None
+    for tail in (current[column:], current.encode("utf-8")[column:].decode("utf-8", errors="ignore")):
+        tag = _START_TAG.match(tail + rest)
+        if tag is not None:
+            break
     if tag is None:
         return []
     names = [tag.group(1)] + _ATTRIBUTE_NAME.findall(tag.group(2))

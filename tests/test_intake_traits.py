@@ -183,6 +183,20 @@ def test_undeclared_prefixes_are_ignored_like_declared_extensions():
     _assert_same_dynamics(pin.buildModelFromXML(document.text), pin.buildModelFromXML(PLAIN))
 
 
+@pytest.mark.parametrize(
+    "text",
+    [
+        # non-ASCII text before the tag on its line (expat's column), a start tag over two lines
+        _robot(_link("a", None), '<!-- é日本 --><link name="b" ab:c="1"\n  cd:e="2"/>', _joint("j", "a", "b", "fixed")),
+        # a prolog of BOM, XML declaration, comment and processing instruction; the prefix on the root
+        '\ufeff<?xml version="1.0"?>\n<!-- c -->\n<?pi x?>\n<robot name="r" q:z="1"><link name="a"/></robot>',
+    ],
+    ids=["non-ascii-line", "prolog"],
+)
+def test_undeclared_prefix_found_wherever_it_is(text):
+    assert parse_urdf(text).root.tag == "robot"
+
+
 def test_undeclared_prefix_keeps_every_safety_check(tmp_path):
     doctype = FOREIGN.replace("<robot", '<!DOCTYPE robot [<!ENTITY s SYSTEM "file:///etc/passwd">]>\n<robot', 1)
     with pytest.raises(UrdfError, match="DTD or entities"):
