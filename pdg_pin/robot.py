@@ -439,7 +439,7 @@ def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str
     close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
     hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {quoted(', '.join(names))}"
     return ModelError(
-        f"cannot {action} '{quoted(name)}': {quoted(robot_name)} has no such moving joint; {hint}", joint=name
+        f"cannot {action} '{quoted(name)}': {quoted(robot_name)} has no such joint; {hint}", joint=name
     )
 
 
