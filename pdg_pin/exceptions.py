@@ -13,7 +13,7 @@ exit codes: the command line maps error classes to them.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 #: The placeholder of a message that stands for the parameter's name.
@@ -29,6 +29,7 @@ class PdgError(Exception):
         expected: what was expected (a shape, a range, a type), or None.
         got: what was given, or None.
         joint: the joint the error is about, or None.
+        also: other parameters the message names, as ``{name}`` placeholders.
     """
 
     def __init__(
@@ -39,8 +40,10 @@ class PdgError(Exception):
         expected: Any = None,
         got: Any = None,
         joint: str | None = None,
+        also: tuple[str, ...] = (),
     ) -> None:
         self.template = message
+        self.also = tuple(also)
         self.parameter = parameter
         self.expected = expected
         self.got = got
@@ -48,12 +51,15 @@ class PdgError(Exception):
         super().__init__(self.render())
 
     def render(self, name: Callable[[str], str] | None = None) -> str:
-        """The message with ``{parameter}`` replaced by ``name(parameter)`` (default: the
-        parameter itself)."""
-        if self.parameter is None or PARAMETER not in self.template:
-            return self.template
-        shown = name(self.parameter) if name is not None else self.parameter
-        return self.template.replace(PARAMETER, shown)
+        """The message with ``{parameter}`` replaced by ``name(parameter)`` and each
+        ``{other}`` of ``also`` by ``name(other)`` (default: the names themselves)."""
+        text = self.template
+        label = name if name is not None else (lambda p: p)
+        if self.parameter is not None:
+            text = text.replace(PARAMETER, label(self.parameter))
+        for other in self.also:
+            text = text.replace("{" + other + "}", label(other))
+        return text
 
     def __str__(self) -> str:
         return self.render()
@@ -101,33 +107,3 @@ class SimulationDiverged(PdgError):
 
 class PdgWarning(UserWarning):
     """Something works but deserves the user's attention (a floored joint, alpha <= 1)."""
-
-
-#: Most characters of a name or value from the input that a message quotes: a message
-#: stays one readable line even when the input is a 10 MB robot name or joint list.
-QUOTE_LIMIT = 200
-
-
-def quoted(value: object, limit: int = QUOTE_LIMIT) -> str:
-    """``value`` as text for a message, cut to ``limit`` characters.
-
-    Every name or value a message takes from the input (a robot name, a joint name, an
-    attribute, a list the user passed) goes through here; a cut value ends with
-    ``...`` and says how long it was.
-    """
-    text = str(value)
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}... ({len(text):,} characters)"
-
-
-#: Most names one message lists; the rest are counted.
-LISTED_NAMES = 10
-
-
-def quoted_names(names: Sequence[object], *, quote: bool = True) -> str:
-    """``'a', 'b' and 3 more``: names from the input listed in one message, each
-    :func:`quoted` (with ``quote=False`` the items are taken as already formatted)."""
-    items = list(names)
-    shown = ", ".join(f"'{quoted(n)}'" if quote else str(n) for n in items[:LISTED_NAMES])
-    return shown + (f" and {len(items) - LISTED_NAMES} more" if len(items) > LISTED_NAMES else "")

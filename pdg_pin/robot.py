@@ -32,33 +32,16 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .closed_chain import ClosedChain, LoopClosure, read_closed_chain
-from .dynamics import TreeDynamics
-from .exceptions import (
-    QUOTE_LIMIT,
-    InputError,
-    ModelError,
-    PdgWarning,
-    quoted,
-    quoted_names,
-)
+from .closed_chain import ClosedChain
+from .closed_chain_mechanism import ClosedChainMechanism
+from .exceptions import InputError, ModelError, PdgWarning
+from .joints import JointSet, joint_type, model_joints
+from .loop_closure import LoopClosure, read_closed_chain
+from .mechanism import Mechanism, TreeMechanism
 from .meshes import is_file
 from .urdf_inertia import check_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
-
-#: Joint kinds pdg_pin tunes, by Pinocchio joint model short name.
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
-_CONTINUOUS = {
-    "JointModelRUBX",
-    "JointModelRUBY",
-    "JointModelRUBZ",
-    "JointModelRevoluteUnboundedUnaligned",
-}
-_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-
-#: A revolute joint whose range spans at least a full turn (less this slack [rad]) is
-#: treated as periodic: the dynamics repeat every 2 pi, so the bounds sample [-pi, pi].
-_FULL_TURN_SLACK = 1e-9
+from .validation import QUOTE_LIMIT, shown, shown_names
 
 #: Largest magnitude of a locked coordinate on a joint without finite limits (a
 #: continuous joint) [rad or m]: 1000 rad is 159 turns, 1000 m beyond any arm; a larger
@@ -70,23 +53,23 @@ MAX_LOCKED_MAGNITUDE = 1e3
 class Robot(ReadOnlyArrays):
     """A fixed-base robot loaded into Pinocchio, with what tuning needs to know.
 
+    Every per-joint attribute (``joint_names``, ``joint_types``, ``lower``, ``upper``,
+    ``effort_limit``, ``velocity_limit``, shape (n,)) is about the n *tuned* joints: every
+    joint of an open chain, the actuated joints of a closed chain (``tree`` has all the
+    model's joints).
+
     Attributes:
         name: the name it was loaded by (``planar2``, ``ur5``) or the URDF's robot name.
-        model: the Pinocchio model (locked joints already removed).
+        model: the Pinocchio model of the (spanning) tree, locked joints removed.
         data: a Pinocchio data of ``model``, for quick evaluations.
         urdf: the checked URDF document it came from.
         package_dirs: directories where ``package://`` mesh URIs are resolved.
         locked: joint name -> coordinate [rad or m] of every locked joint.
-        joint_names: names of the n tuned joints, in model order.
-        joint_types: ``revolute``, ``continuous`` or ``prismatic`` per joint.
-        lower, upper: position limits per joint coordinate [rad or m], shape (n,);
-            -inf/inf for continuous joints.
-        effort_limit: actuator torque/force limit per joint [N m or N], shape (n,).
-        velocity_limit: joint velocity limit [rad/s or m/s], shape (n,).
+        tree: the joints of ``model`` (names, types, limits), in model order.
+        joints: the tuned joints, in model order.
+        neutral: Pinocchio's neutral configuration of ``model``, shape (nq,).
         closures: loop closures of a closed chain (``<pdg:loop_closure>``, see
-            :mod:`pdg_pin.closed_chain`); empty for an open chain.
-        actuated: a closed chain's actuated joints (its ``<transmission>`` joints), in
-            model order; empty for an open chain, whose joints are all actuated.
+            :mod:`pdg_pin.loop_closure`); empty for an open chain.
         mimic: the URDF's ``<mimic>`` couplings whose mimic joint is in ``model``
             (tuned, for now, as independent joints; :class:`pdg_pin.urdf_intake.Mimic`).
     """
@@ -97,16 +80,41 @@ class Robot(ReadOnlyArrays):
     urdf: UrdfDocument
     package_dirs: tuple[str, ...]
     locked: dict[str, float]
-    joint_names: tuple[str, ...]
-    joint_types: tuple[str, ...]
-    lower: NDArray[np.float64]
-    upper: NDArray[np.float64]
-    effort_limit: NDArray[np.float64]
-    velocity_limit: NDArray[np.float64]
+    tree: JointSet
+    joints: JointSet
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
-    actuated: tuple[str, ...] = ()
     mimic: tuple[Mimic, ...] = ()
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The n tuned joints, in model order."""
+        return self.joints.names
+
+    @property
+    def joint_types(self) -> tuple[str, ...]:
+        """``revolute``, ``continuous`` or ``prismatic`` per tuned joint."""
+        return self.joints.types
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """Lower position limit per tuned joint [rad or m], shape (n,); -inf when none."""
+        return self.joints.lower
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """Upper position limit per tuned joint [rad or m], shape (n,); inf when none."""
+        return self.joints.upper
+
+    @property
+    def effort_limit(self) -> NDArray[np.float64]:
+        """Actuator torque/force limit per tuned joint [N m or N], shape (n,) (0: none)."""
+        return self.joints.effort_limit
+
+    @property
+    def velocity_limit(self) -> NDArray[np.float64]:
+        """Velocity limit per tuned joint [rad/s or m/s], shape (n,)."""
+        return self.joints.velocity_limit
 
     @property
     def is_closed_chain(self) -> bool:
@@ -115,90 +123,110 @@ class Robot(ReadOnlyArrays):
 
     @property
     def actuated_joints(self) -> tuple[str, ...]:
-        """The joints the controller drives (all joints of an open chain)."""
-        return self.actuated if self.closures else self.joint_names
+        """The joints the controller drives: the tuned joints."""
+        return self.joints.names
 
     @property
     def passive_joints(self) -> tuple[str, ...]:
-        """The joints that follow from the loop closures (none for an open chain)."""
-        return tuple(name for name in self.joint_names if name not in self.actuated_joints)
+        """The tree joints that follow from the loop closures (none for an open chain)."""
+        return tuple(name for name in self.tree.names if name not in self.joints.names)
 
     @property
     def n(self) -> int:
-        """Degrees of freedom of the model (= model.nv); for a closed chain this counts
-        every tree joint, the tuned ones are ``actuated_joints``."""
-        return self.model.nv
+        """Number of tuned coordinates (every joint of an open chain, the actuated joints
+        of a closed chain)."""
+        return len(self.joints)
 
     @property
     def nq(self) -> int:
-        """Size of Pinocchio's configuration vector (> n with continuous joints)."""
-        return self.model.nq
+        """Size of Pinocchio's configuration vector of the tree (> nv with continuous joints)."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Degrees of freedom of the tree model (= model.nv)."""
+        return int(self.model.nv)
 
     @property
     def periodic(self) -> NDArray[np.bool_]:
-        """Per joint: True where the dynamics repeat over the joint's whole range."""
-        span = self.upper - self.lower
-        revolute = np.array([t != "prismatic" for t in self.joint_types])
-        return revolute & ~(span < 2 * math.pi - _FULL_TURN_SLACK)
+        """Per tuned joint: True where the dynamics repeat over the joint's whole range."""
+        return self.joints.periodic
 
     @property
     def sample_lower(self) -> NDArray[np.float64]:
         """Lower corner of the coordinate box the bounds are taken over, shape (n,)."""
-        return np.where(self.periodic, -math.pi, self.lower)
+        return self.joints.sample_lower
 
     @property
     def sample_upper(self) -> NDArray[np.float64]:
         """Upper corner of the coordinate box the bounds are taken over, shape (n,)."""
-        return np.where(self.periodic, math.pi, self.upper)
+        return self.joints.sample_upper
+
+    @functools.cached_property
+    def mechanism(self) -> Mechanism:
+        """The dynamics of the tuned coordinates (:mod:`pdg_pin.mechanism`), built once per
+        Robot (a closed chain's set-up, the reference assembly and the structural-zero
+        detection, takes ~0.5 s on the four-bar) and shared by the bounds, the simulation
+        and the views.
+
+        Raises:
+            ModelError: a closure that does not assemble.
+        """
+        if self.closures:
+            return ClosedChainMechanism(self.closed_chain)
+        return TreeMechanism(self.model, self.tree)
 
     @functools.cached_property
     def closed_chain(self) -> ClosedChain:
-        """The :class:`pdg_pin.closed_chain.ClosedChain` of a closed chain, built once per
-        Robot (its set-up, the reference assembly and the structural-zero detection, takes
-        ~0.5 s on the four-bar) and shared by the dynamics, the simulation and the views.
+        """The :class:`pdg_pin.closed_chain.ClosedChain` of a closed chain, built once.
 
         Raises:
             ModelError: an open chain, or a closure that does not assemble.
         """
-        return ClosedChain(self)
+        return ClosedChain(self.model, self.closures, self.tree, self.joints.names, self.name)
 
-    def dynamics(self):
-        """The quantities the paper's bounds are taken of (see :mod:`pdg_pin.dynamics`):
-        for a closed chain, the reduced dynamics on the actuated joints."""
-        if self.closures:
-            from .closed_chain import ClosedChainDynamics
+    def dynamics(self) -> Mechanism:
+        """The mechanism (kept for code written against earlier versions: use ``mechanism``)."""
+        return self.mechanism
 
-            return ClosedChainDynamics(self, self.closed_chain)
-        return TreeDynamics(self)
+    def configuration(self, x: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pinocchio configuration q (nq,) of tuned coordinates x (n,) (a closed chain
+        assembled there)."""
+        return self.mechanism.configuration(np.asarray(x, dtype=float))
 
-    def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Pinocchio configuration q (nq,) of joint coordinates x (n,)."""
-        return pin.integrate(self.model, self.neutral, np.asarray(x, dtype=float))
+    def coordinates(self, q: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Tuned coordinates x (n,) of a Pinocchio configuration q (nq,)."""
+        return self.mechanism.coordinates(np.asarray(q, dtype=float))
 
-    def coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Joint coordinates x (n,) of a Pinocchio configuration q (nq,)."""
+    def tree_coordinates(self, q: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+        """Coordinates of every tree joint (nv,) of a configuration q (nq,)."""
         return pin.difference(self.model, self.neutral, np.asarray(q, dtype=float))
 
     def vector(self, values: Sequence[float] | NDArray[np.float64], what: str) -> NDArray[np.float64]:
-        """Check a per-joint vector given by a user: one finite number per actuated joint
-        (every joint of an open chain).
+        """Check a per-joint vector given by a user: one finite number per tuned joint.
+
+        Args:
+            values: the numbers.
+            what: the parameter's name (``"kp"``), for the message and the error's field.
 
         Raises:
-            InputError: naming ``what`` (e.g. ``"--kp"``), the length expected and got.
+            InputError: naming the parameter, the length expected and got.
         """
         try:
             array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
         except (TypeError, ValueError):
-            raise InputError(f"{what} must be numbers, got {quoted(repr(values))}") from None
-        joints = self.actuated_joints
+            raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+        joints = self.joints.names
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"
             raise InputError(
-                f"{what} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
-                f"({', '.join(joints)}); give one value per joint"
+                f"{{parameter}} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
+                f"({', '.join(joints)}); give one value per joint",
+                parameter=what, expected=len(joints), got=int(array.size),
             )
         if not np.all(np.isfinite(array)):
-            raise InputError(f"{what} contains NaN or inf ({quoted(array.tolist())}); give finite numbers")
+            raise InputError(f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers",
+                             parameter=what)
         return array
 
 
@@ -258,7 +286,7 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
         return _urdf_path(os.fspath(spec))
     if not isinstance(spec, str):
         raise InputError(
-            f"a robot is a registered name or a path to a .urdf file, got {quoted(repr(spec))}", parameter="robot"
+            f"a robot is a registered name or a path to a .urdf file, got {shown(repr(spec))}", parameter="robot"
         )
     if spec.endswith(".urdf") or "/" in spec or os.sep in spec:
         return _urdf_path(spec)
@@ -267,11 +295,11 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     registered = spec in shipped or spec in arms or spec in _example_robot_data_names()
     if is_file(Path(spec)):  # a bare name never loads a file, but says so when one is there
         raise ModelError(
-            f"'{quoted(spec)}' is both a registered robot and a file in the working directory; write "
-            f"./{quoted(spec)} to load the file, or run from another directory to load the robot"
+            f"'{shown(spec)}' is both a registered robot and a file in the working directory; write "
+            f"./{shown(spec)} to load the file, or run from another directory to load the robot"
             if registered
-            else f"unknown robot '{quoted(spec)}'; a bare name is a registered robot: to load the file "
-            f"'{quoted(spec)}' of the working directory as a URDF, write ./{quoted(spec)}",
+            else f"unknown robot '{shown(spec)}'; a bare name is a registered robot: to load the file "
+            f"'{shown(spec)}' of the working directory as a URDF, write ./{shown(spec)}",
             parameter="robot",
         )
     if spec in shipped:
@@ -283,7 +311,7 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     close = difflib.get_close_matches(spec, known, n=3, cutoff=0.5) if len(spec) <= QUOTE_LIMIT else []
     hint = f"did you mean {', '.join(close)}? " if close else ""
     raise ModelError(
-        f"unknown robot '{quoted(spec)}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file",
+        f"unknown robot '{shown(spec)}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file",
         parameter="robot",
     )
 
@@ -291,10 +319,10 @@ def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
 def _urdf_path(text: str) -> tuple[str, Path, tuple[str, ...]]:
     path = Path(text).expanduser()
     if path.is_dir():
-        raise ModelError(f"'{quoted(text)}' is a directory; give the path of a .urdf file", parameter="robot")
+        raise ModelError(f"'{shown(text)}' is a directory; give the path of a .urdf file", parameter="robot")
     if not is_file(path):
         raise ModelError(
-            f"URDF file '{quoted(text)}' does not exist (or is not a regular file); check the path", parameter="robot"
+            f"URDF file '{shown(text)}' does not exist (or is not a regular file); check the path", parameter="robot"
         )
     return "", path, (str(path.resolve().parent),)
 
@@ -338,52 +366,46 @@ def load_robot(
     if tune is not None:
         locked = _locks_of_tune(full, tune, locked, robot_name)
     model = _lock_joints(full, locked, robot_name)
-    joint_types = tuple(_joint_type(model, j) for j in range(1, model.njoints))
+    tree = model_joints(model)
     if model.nv == 0:
         raise ModelError(
-            f"'{quoted(robot_name)}' has no actuated joint to tune"
-            + (" after locking " + quoted_names(list(locked)) if locked else ": all its joints are fixed")
+            f"'{shown(robot_name)}' has no actuated joint to tune"
+            + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
     check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
             raise ModelError(
-                f"joint '{quoted(joint)}' moves no mass (every link after it is massless), so its inertia is "
-                f"zero and no gain is meaningful; lock it ({{parameter}} {quoted(joint)}) or give those links an <inertial>",
-                parameter="lock",
-                joint=joint,
+                f"joint '{shown(joint)}' moves no mass (every link after it is massless), so its inertia is "
+                f"zero and no gain is meaningful; {{parameter}} {shown(joint)} or give those links an <inertial>",
+                parameter="lock", joint=joint,
             )
     mimic = tuple(m for m in document.mimic.values() if m.joint in model.names)
     if mimic:
         warnings.warn(PdgWarning(_mimic_warning(mimic, locked)), stacklevel=2)
-    neutral = pin.neutral(model)
-    lower = np.full(model.nv, -np.inf)
-    upper = np.full(model.nv, np.inf)
-    for j, kind in enumerate(joint_types, start=1):
-        if kind != "continuous":
-            iq, iv = model.idx_qs[j], model.idx_vs[j]
-            lower[iv], upper[iv] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-        if kind == "revolute" and lower[iv] == upper[iv]:
+    for j, kind in enumerate(tree.types, start=1):
+        iq, iv = model.idx_qs[j], model.idx_vs[j]
+        if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
             # lower = upper (0 = 0, the URDF default) is a placeholder for "no limits"
             # (example-robot-data's double_pendulum): sampling one point would give
             # silently wrong bounds, so take the full turn and say so.
             warnings.warn(
                 PdgWarning(
-                    f"revolute joint '{model.names[j]}' has no range (lower = upper = {lower[iv]:g}); "
+                    f"revolute joint '{model.names[j]}' has no range (lower = upper = {tree.lower[iv]:g}); "
                     "treating it as a full turn [-pi, pi]: give its real <limit lower upper> or make "
                     'it type="continuous"'
                 ),
                 stacklevel=2,
             )
-            lower[iv], upper[iv] = -math.pi, math.pi
             model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = -math.pi, math.pi
-    for j, kind in enumerate(joint_types, start=1):
-        if kind == "prismatic" and not (np.isfinite(lower[model.idx_vs[j]]) and np.isfinite(upper[model.idx_vs[j]])):
+        if kind == "prismatic" and not (np.isfinite(tree.lower[iv]) and np.isfinite(tree.upper[iv])):
             raise ModelError(
                 f"prismatic joint '{model.names[j]}' has no finite position limits; "
-                "add <limit lower=... upper=...> to the URDF or lock it with --lock"
+                "add <limit lower=... upper=...> to the URDF or lock it",
+                joint=model.names[j],
             )
+    tree = model_joints(model)  # with the full turns just set
     closures, actuated = read_closed_chain(document.root, model, robot_name)
     return Robot(
         name=robot_name,
@@ -392,31 +414,11 @@ def load_robot(
         urdf=document,
         package_dirs=dirs,
         locked=locked,
-        joint_names=tuple(model.names[1:]),
-        joint_types=joint_types,
-        lower=lower,
-        upper=upper,
-        effort_limit=np.array(model.effortLimit, dtype=float),
-        velocity_limit=np.array(model.velocityLimit, dtype=float),
-        neutral=neutral,
+        tree=tree,
+        joints=tree.subset(actuated) if closures else tree,
+        neutral=pin.neutral(model),
         closures=closures,
-        actuated=actuated,
         mimic=mimic,
-    )
-
-
-def _joint_type(model: pin.Model, joint_id: int) -> str:
-    short = model.joints[joint_id].shortname()
-    if short in _REVOLUTE:
-        return "revolute"
-    if short in _CONTINUOUS:
-        return "continuous"
-    if short in _PRISMATIC:
-        return "prismatic"
-    raise ModelError(
-        f"joint '{model.names[joint_id]}' is a {short.removeprefix('JointModel')} joint; pdg_pin "
-        "tunes fixed-base arms with revolute, continuous and prismatic joints: "
-        "lock it with --lock or fix it in the URDF"
     )
 
 
@@ -424,12 +426,12 @@ def _mimic_warning(mimic: Sequence[Mimic], locked: dict[str, float]) -> str:
     """One warning about the mimic joints left in the model, naming each master."""
     couplings = []
     for m in mimic:
-        text = f"joint '{quoted(m.joint)}' mimics '{quoted(m.master)}' (multiplier {m.multiplier:g}, offset {m.offset:g})"
+        text = f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset {m.offset:g})"
         if m.master in locked:
             text += f", whose master is locked: lock it at {m.multiplier * locked[m.master] + m.offset:g} to keep the coupling"
         couplings.append(text)
     return (
-        f"{quoted_names(couplings, quote=False)} in the URDF; pdg_pin tunes each as an independent joint for now: "
+        f"{shown_names(couplings, quote=False)} in the URDF; pdg_pin tunes each as an independent joint for now: "
         "n counts it, and every gain scales with n (lock it, or tune only the other joints, to leave it out)"
     )
 
@@ -437,9 +439,9 @@ def _mimic_warning(mimic: Sequence[Mimic], locked: dict[str, float]) -> str:
 def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str) -> ModelError:
     """``cannot lock 'elbow': ur5 has no such joint; did you mean ...``"""
     close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
-    hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {quoted(', '.join(names))}"
+    hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {shown(', '.join(names))}"
     return ModelError(
-        f"cannot {action} '{quoted(name)}': {quoted(robot_name)} has no such joint; {hint}", joint=name
+        f"cannot {action} '{shown(name)}': {shown(robot_name)} has no such joint; {hint}", joint=name
     )
 
 
@@ -459,7 +461,7 @@ def _locks_of_tune(
     order = [n for n in names if n in chosen]
     if list(dict.fromkeys(wanted)) != order:
         raise InputError(
-            f"{{parameter}} lists the joints in another order than the model's ({quoted(', '.join(order))}); "
+            f"{{parameter}} lists the joints in another order than the model's ({shown(', '.join(order))}); "
             "list them in that order, the order of every per-joint value",
             parameter="tune",
             expected=order,
@@ -468,7 +470,7 @@ def _locks_of_tune(
     both = [j for j in locked if j in chosen]
     if both:
         raise InputError(
-            f"joint(s) {quoted_names(both)} are both tuned and locked; name each joint in one of tune and lock",
+            f"joint(s) {shown_names(both)} are both tuned and locked; name each joint in one of tune and lock",
             parameter="lock",
             joint=both[0],
         )
@@ -515,14 +517,14 @@ def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, floa
             number = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             raise InputError(
-                f"cannot read locked joint '{quoted(jname)}' = {quoted(repr(value))}; "
+                f"cannot read locked joint '{shown(jname)}' = {shown(repr(value))}; "
                 "give a number (rad or m): NAME or NAME=VALUE",
                 parameter="lock",
                 joint=jname,
             ) from None
         if not math.isfinite(number):
             raise InputError(
-                f"locked joint '{quoted(jname)}' has a non-finite value {number}", parameter="lock", joint=jname
+                f"locked joint '{shown(jname)}' has a non-finite value {number}", parameter="lock", joint=jname
             )
         result[jname] = number
     return result
@@ -539,7 +541,7 @@ def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> 
             raise _unknown_joint(jname, names, robot_name, "lock")
         joint_id = full.getJointId(jname)
         if full.joints[joint_id].nv != 1:
-            raise ModelError(f"cannot lock '{quoted(jname)}' at {value:g}: it is not a 1-DOF joint", joint=jname)
+            raise ModelError(f"cannot lock '{shown(jname)}' at {value:g}: it is not a 1-DOF joint", joint=jname)
         _check_lock_value(full, joint_id, jname, value)
         delta = np.zeros(full.nv)
         delta[full.idx_vs[joint_id]] = value
@@ -551,7 +553,7 @@ def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> 
 def _check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -> None:
     """A locked coordinate within the joint's limits (a zero range counts as the full
     turn, as for tuning), or within +-MAX_LOCKED_MAGNITUDE on a joint without limits."""
-    kind = _joint_type(full, joint_id)
+    kind = joint_type(full, joint_id)
     unit = "m" if kind == "prismatic" else "rad"
     lower, upper = -math.inf, math.inf
     if kind != "continuous":
@@ -562,7 +564,7 @@ def _check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -
     if math.isfinite(lower) and math.isfinite(upper):
         if not lower <= value <= upper:
             raise InputError(
-                f"cannot lock '{quoted(name)}' at {value:g} {unit}: outside its limits [{lower:.6g}, {upper:.6g}] {unit}; "
+                f"cannot lock '{shown(name)}' at {value:g} {unit}: outside its limits [{lower:.6g}, {upper:.6g}] {unit}; "
                 "give a value within them",
                 parameter="lock",
                 joint=name,
@@ -571,7 +573,7 @@ def _check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -
             )
     elif abs(value) > MAX_LOCKED_MAGNITUDE:
         raise InputError(
-            f"cannot lock '{quoted(name)}' at {value:g} {unit}: a {kind} joint without limits is locked within "
+            f"cannot lock '{shown(name)}' at {value:g} {unit}: a {kind} joint without limits is locked within "
             f"+-{MAX_LOCKED_MAGNITUDE:g} {unit}; is it a typo or a unit error?",
             parameter="lock",
             joint=name,

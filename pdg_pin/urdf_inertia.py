@@ -15,7 +15,8 @@ from collections.abc import Collection, Mapping
 
 import numpy as np
 
-from .exceptions import ModelError, PdgWarning, UrdfError, quoted, quoted_names
+from .exceptions import ModelError, PdgWarning, UrdfError
+from .validation import shown, shown_names
 
 #: The six components of ``<inertia>`` [kg m^2].
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
@@ -144,8 +145,8 @@ def check_zero_mass_links(zero_mass: Mapping[str, tuple[str, ...]], tuned: Colle
     turned = {link: [j for j in joints if j in tuned] for link, joints in zero_mass.items()}
     moving = {link: joints for link, joints in turned.items() if joints}
     if moving:
-        listed = quoted_names(
-            [f"'{quoted(link)}' (turned by '{quoted(joints[-1])}')" for link, joints in moving.items()], quote=False
+        listed = shown_names(
+            [f"'{shown(link)}' (turned by '{shown(joints[-1])}')" for link, joints in moving.items()], quote=False
         )
         one = len(moving) == 1
         raise ModelError(
@@ -157,7 +158,7 @@ def check_zero_mass_links(zero_mass: Mapping[str, tuple[str, ...]], tuned: Colle
     one = len(zero_mass) == 1
     warnings.warn(
         PdgWarning(
-            f"link{'' if one else 's'} {quoted_names(list(zero_mass))} {'has' if one else 'have'} "
+            f"link{'' if one else 's'} {shown_names(list(zero_mass))} {'has' if one else 'have'} "
             f"<mass value=\"0\"> and a non-zero <inertia>; taken as massless (no tuned joint turns "
             f"{'it' if one else 'them'}, so M(q) does not depend on {'it' if one else 'them'})"
         ),

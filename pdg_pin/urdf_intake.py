@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .exceptions import PdgWarning, UrdfError, quoted, quoted_names
+from .exceptions import PdgWarning, UrdfError
 from .meshes import confine_meshes, mesh_roots
 from .urdf_inertia import (
     check_inertial,
@@ -50,6 +50,7 @@ from .urdf_inertia import (
     zero_mass_links,
 )
 from .urdf_xml import parse_xml
+from .validation import shown, shown_names
 
 if TYPE_CHECKING:  # pinocchio is imported lazily by build_model
     import pinocchio as pin
@@ -197,23 +198,23 @@ def read_urdf(
             (DTD or entities) or not a valid robot description.
     """
     path = Path(path)
-    shown = quoted(path)
+    named = shown(str(path))
     if path.is_dir():
-        raise UrdfError(f"'{shown}' is a directory; give the path of a .urdf file")
+        raise UrdfError(f"'{named}' is a directory; give the path of a .urdf file")
     if not path.is_file():
-        raise UrdfError(f"URDF file '{shown}' does not exist (or is not a regular file); check the path")
+        raise UrdfError(f"URDF file '{named}' does not exist (or is not a regular file); check the path")
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise UrdfError(
-            f"URDF file '{shown}' is {size / 1e6:.1f} MB, above the {MAX_URDF_BYTES / 1e6:.0f} MB "
+            f"URDF file '{named}' is {size / 1e6:.1f} MB, above the {MAX_URDF_BYTES / 1e6:.0f} MB "
             "limit; is it really a robot description?"
         )
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise UrdfError(f"URDF file '{shown}' is not UTF-8 text ({exc.reason}); save it as UTF-8") from None
+        raise UrdfError(f"URDF file '{named}' is not UTF-8 text ({exc.reason}); save it as UTF-8") from None
     except OSError as exc:
-        raise UrdfError(f"cannot read URDF file '{shown}': {exc.strerror}") from None
+        raise UrdfError(f"cannot read URDF file '{named}': {exc.strerror}") from None
     return parse_urdf(text, path=path, package_dirs=package_dirs, allow_mesh_dirs=allow_mesh_dirs)
 
 
@@ -257,14 +258,14 @@ def parse_urdf(
     with ``<mass value="0">`` and a non-zero inertia (taken as massless; see
     :func:`pdg_pin.urdf_inertia.check_zero_mass_links`).
     """
-    where = f"URDF '{quoted(path)}'" if path else "URDF text"
+    where = f"URDF '{shown(str(path))}'" if path else "URDF text"
     if len(text) > MAX_URDF_BYTES:
         raise UrdfError(f"{where} is above the {MAX_URDF_BYTES / 1e6:.0f} MB limit; is it really a robot description?")
     if not text.strip():
         raise UrdfError(f"{where} is empty; give a URDF robot description")
     root = parse_xml(text, where)
     if root.tag != "robot":
-        raise UrdfError(f"{where} has root element <{quoted(root.tag)}>, expected <robot>: is it a URDF?")
+        raise UrdfError(f"{where} has root element <{shown(root.tag)}>, expected <robot>: is it a URDF?")
     name = root.get("name") or (path.stem if path else "robot")
     if any(str(element.tag).startswith(_XACRO_NAMESPACE) for element in root.iter()):
         raise UrdfError(
@@ -286,11 +287,11 @@ def parse_urdf(
     if deepest > MAX_CHAIN_JOINTS:
         raise UrdfError(
             f"{where} has a chain of {deepest} moving joints (to link "
-            f"'{quoted(max(depth, key=depth.__getitem__))}'), above the limit of {MAX_CHAIN_JOINTS}; "
+            f"'{shown(max(depth, key=depth.__getitem__))}'), above the limit of {MAX_CHAIN_JOINTS}; "
             "an arm has tens: is it really one robot?"
         )
     for link_name, element in links.items():
-        check_inertial(element, f"link '{quoted(link_name)}'", moving=depth[link_name] > 0)
+        check_inertial(element, f"link '{shown(link_name)}'", moving=depth[link_name] > 0)
     zero_mass = zero_mass_links(links, tree, [j for j, t in joint_type.items() if t in ROTATING_JOINT_TYPES])
     changed |= bool(zero_mass)
     _warn_long_offsets(root, where)
@@ -302,7 +303,7 @@ def parse_urdf(
     if meshes.missing:
         warnings.warn(
             PdgWarning(
-                f"{where}: mesh file(s) {quoted_names(meshes.missing)} not found; going on without those visuals "
+                f"{where}: mesh file(s) {shown_names(meshes.missing)} not found; going on without those visuals "
                 "(the dynamics do not use them); check the filename: relative paths start at the URDF's folder, "
                 "package:// URIs are searched there, in the package directories and in ROS_PACKAGE_PATH"
             ),
@@ -311,7 +312,7 @@ def parse_urdf(
     if meshes.refused:
         warnings.warn(
             PdgWarning(
-                f"{where}: mesh file(s) {quoted_names(meshes.refused)} lie outside the URDF's folder and the package "
+                f"{where}: mesh file(s) {shown_names(meshes.refused)} lie outside the URDF's folder and the package "
                 "directories; dropped without opening them (a URDF may only name files there); "
                 "allow another directory with allow_mesh_dirs"
             ),
@@ -327,8 +328,8 @@ def parse_urdf(
         mimic=mimic,
         massless_joints=massless,
         zero_mass_links=zero_mass,
-        missing_meshes=tuple(quoted(m) for m in meshes.missing),
-        refused_meshes=tuple(quoted(m) for m in meshes.refused),
+        missing_meshes=tuple(shown(m) for m in meshes.missing),
+        refused_meshes=tuple(shown(m) for m in meshes.refused),
     )
 
 
@@ -351,11 +352,11 @@ def _check_links(root: ET.Element, where: str) -> dict[str, ET.Element]:
         if not name:
             raise UrdfError(f"{where} has a <link> without a name attribute; give every link a unique name")
         if name in links:
-            raise UrdfError(f"{where} has two links named '{quoted(name)}'; link names must be unique")
+            raise UrdfError(f"{where} has two links named '{shown(name)}'; link names must be unique")
         links[name] = element
-        _check_numbers(element, f"link '{quoted(name)}'")
+        _check_numbers(element, f"link '{shown(name)}'")
     for material in root.findall("material"):
-        _check_numbers(material, f"material '{quoted(material.get('name') or '?')}'")
+        _check_numbers(material, f"material '{shown(material.get('name') or '?')}'")
     return links
 
 
@@ -371,17 +372,17 @@ def _check_numbers(element: ET.Element, what: str) -> None:
             if value is None:
                 continue
             tokens = value.split()
-            shown = quoted(value)
+            given = shown(value)
             if len(tokens) != size:
                 raise UrdfError(
-                    f'{what}: <{child.tag} {key}="{shown}"> needs {size} number(s), got {len(tokens)}'
+                    f'{what}: <{child.tag} {key}="{given}"> needs {size} number(s), got {len(tokens)}'
                 )
             for token in tokens:
                 if _NON_FINITE.match(token) or (_NUMBER.match(token) and not math.isfinite(float(token))):
-                    raise UrdfError(f'{what}: <{child.tag} {key}="{shown}"> is not finite; give a finite number')
+                    raise UrdfError(f'{what}: <{child.tag} {key}="{given}"> is not finite; give a finite number')
                 if not _NUMBER.match(token):
                     raise UrdfError(
-                        f'{what}: <{child.tag} {key}="{shown}"> is not a number (units and words are not allowed)'
+                        f'{what}: <{child.tag} {key}="{given}"> is not a number (units and words are not allowed)'
                     )
 
 
@@ -417,15 +418,15 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
         jname = joint.get("name")
         if not jname:
             raise UrdfError(f"{where} has a <joint> without a name attribute; give every joint a unique name")
-        what = f"joint '{quoted(jname)}'"
+        what = f"joint '{shown(jname)}'"
         if jname in names:
-            raise UrdfError(f"{where} has two joints named '{quoted(jname)}'; joint names must be unique")
+            raise UrdfError(f"{where} has two joints named '{shown(jname)}'; joint names must be unique")
         names.add(jname)
         jtype = joint.get("type")
         if jtype is None:
             raise UrdfError(f"{what} has no type; add type=\"revolute\" (or continuous, prismatic, fixed)")
         if jtype not in JOINT_TYPES:
-            raise UrdfError(f"{what} has unknown type '{quoted(jtype)}'; use revolute, continuous, prismatic or fixed")
+            raise UrdfError(f"{what} has unknown type '{shown(jtype)}'; use revolute, continuous, prismatic or fixed")
         if jtype in ("floating", "planar"):
             raise UrdfError(
                 f"{what} is {jtype}: pdg_pin tunes fixed-base arms; bolt the arm to its base by making "
@@ -439,15 +440,15 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
                 raise UrdfError(f'{what} has no <{end} link="...">; name the {end} link')
             if link not in links:
                 raise UrdfError(
-                    f"{what} refers to {end} link '{quoted(link)}', which does not exist; check the spelling"
+                    f"{what} refers to {end} link '{shown(link)}', which does not exist; check the spelling"
                 )
             ends[end] = link
         if ends["parent"] == ends["child"]:
-            raise UrdfError(f"{what} connects link '{quoted(ends['child'])}' to itself")
+            raise UrdfError(f"{what} connects link '{shown(ends['child'])}' to itself")
         if ends["child"] in tree:
             raise UrdfError(
-                f"link '{quoted(ends['child'])}' is the child of two joints ('{quoted(tree[ends['child']][0])}' and "
-                f"'{quoted(jname)}'); a URDF must be a tree (declare loop closures with the pdg_pin extension)"
+                f"link '{shown(ends['child'])}' is the child of two joints ('{shown(tree[ends['child']][0])}' and "
+                f"'{shown(jname)}'); a URDF must be a tree (declare loop closures with the pdg_pin extension)"
             )
         tree[ends["child"]] = (jname, ends["parent"])
         _check_numbers(joint, what)
@@ -459,7 +460,7 @@ def _check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) ->
 def _check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
     axis = joint.find("axis")
     if axis is not None and math.hypot(*_floats(axis, "xyz", "1 0 0")) < _MIN_AXIS_NORM:
-        raise UrdfError(f'{what} has a zero-length <axis xyz="{quoted(axis.get("xyz"))}">; give its direction, e.g. "0 0 1"')
+        raise UrdfError(f'{what} has a zero-length <axis xyz="{shown(axis.get("xyz"))}">; give its direction, e.g. "0 0 1"')
     limit = joint.find("limit")
     if jtype not in _LIMITED_TYPES:
         return
@@ -488,7 +489,7 @@ def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[
     if not roots:
         raise UrdfError(f"{where} has no root link (every link has a parent): the joints form a cycle")
     if len(roots) > 1:
-        listed = ", ".join(f"'{quoted(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
+        listed = ", ".join(f"'{shown(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
         raise UrdfError(
             f"{where} has {len(roots)} root links ({listed}); connect them into one tree with joints"
         )
@@ -502,13 +503,13 @@ def _check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[
             stack.append(child)
     if len(reached) != len(links):
         looped = next(name for name in links if name not in reached)
-        raise UrdfError(f"{where} has a cycle through link '{quoted(looped)}'; a URDF must be a tree")
+        raise UrdfError(f"{where} has a cycle through link '{shown(looped)}'; a URDF must be a tree")
 
 
 def _warn_long_offsets(root: ET.Element, where: str) -> None:
     """Warn once when a joint or centre-of-mass offset is implausibly long (units?)."""
-    for element, what in [(j, f"joint '{quoted(j.get('name'))}'") for j in root.findall("joint")] + [
-        (i, f"link '{quoted(link.get('name'))}' <inertial>")
+    for element, what in [(j, f"joint '{shown(j.get('name'))}'") for j in root.findall("joint")] + [
+        (i, f"link '{shown(link.get('name'))}' <inertial>")
         for link in root.findall("link")
         for i in link.findall("inertial")
     ]:
@@ -546,9 +547,9 @@ def _check_mimic(root: ET.Element, joint_type: dict[str, str]) -> dict[str, Mimi
         if problem is not None:
             warnings.warn(
                 PdgWarning(
-                    f"joint '{quoted(name)}' mimics joint '{quoted(str(target))}', {problem}; ignoring that <mimic>"
+                    f"joint '{shown(name)}' mimics joint '{shown(str(target))}', {problem}; ignoring that <mimic>"
                     if target != name
-                    else f"joint '{quoted(name)}' mimics itself; ignoring that <mimic>"
+                    else f"joint '{shown(name)}' mimics itself; ignoring that <mimic>"
                 ),
                 stacklevel=4,
             )

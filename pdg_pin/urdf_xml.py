@@ -19,7 +19,8 @@ import re
 import xml.etree.ElementTree as ET
 from xml.parsers import expat
 
-from .exceptions import UrdfError, quoted
+from .exceptions import UrdfError
+from .validation import shown
 
 #: Deepest element nesting accepted (the root is level 1). The URDF specification's
 #: deepest element is at level 5 (robot/link/visual/geometry/mesh) and simulator
@@ -148,7 +149,7 @@ def _check_depth(root: ET.Element, where: str) -> None:
         element, depth = stack.pop()
         if depth > MAX_XML_DEPTH:
             raise UrdfError(
-                f"{where}: element nesting is too deep (more than {MAX_XML_DEPTH} levels, in <{quoted(element.tag)}>); "
+                f"{where}: element nesting is too deep (more than {MAX_XML_DEPTH} levels, in <{shown(element.tag)}>); "
                 "a URDF needs about 5: is it really a robot description?"
             )
         stack.extend((child, depth + 1) for child in element)

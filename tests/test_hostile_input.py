@@ -79,7 +79,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "inertia_missing_attribute": (2, ("link 'link1'", "all six")),
     "inertia_not_positive_definite": (2, ("link 'link1'", "not positive semi-definite")),
     "inertia_offdiagonal_indefinite": (2, ("link 'link1'", "not positive semi-definite")),
-    "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "lock joint2")),
+    "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
     # numbers, axes, limits
     "inf_origin": (2, ("joint 'joint2'", "<origin xyz", "not finite")),
     "nan_axis": (2, ("joint 'joint1'", "<axis xyz", "not finite")),

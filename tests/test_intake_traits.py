@@ -15,7 +15,6 @@ import pytest
 
 from pdg_pin import InputError, ModelError, PdgWarning, UrdfError, load_robot
 from pdg_pin.cli import main
-from pdg_pin.exceptions import QUOTE_LIMIT, quoted
 from pdg_pin.robot import MAX_LOCKED_MAGNITUDE, moving_joint_names, shipped_models
 from pdg_pin.urdf_intake import Mimic, parse_urdf, read_urdf
 from pdg_pin.urdf_xml import (
@@ -23,6 +22,7 @@ from pdg_pin.urdf_xml import (
     MAX_XML_DEPTH,
     UNDECLARED_NAMESPACE,
 )
+from pdg_pin.validation import QUOTE_LIMIT, shown
 
 CORPUS = Path(__file__).parent / "corpus"
 #: Seeded configurations at which two models are compared.
@@ -453,9 +453,9 @@ def test_cli_refuses_an_ambiguous_name(tmp_path, monkeypatch, capsys):
 # ----------------------------------------------------------------------------- quoting
 
 
-def test_quoted_cuts_long_values():
-    assert quoted("joint1") == "joint1"
-    long = quoted("x" * 10_000_000)
+def test_shown_cuts_long_values():
+    assert shown("joint1") == "joint1"
+    long = shown("x" * 10_000_000)
     assert len(long) < QUOTE_LIMIT + 40 and long.endswith("... (10,000,000 characters)")
 
 
