@@ -13,12 +13,12 @@ from types import ModuleType
 from ..exceptions import PdgError, PdgWarning, SimulationDiverged
 from ..outputs import jsonable
 from ..validation import shown
-from . import bounds, compare, reproduce, robots, simulate, tune
+from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, tune
 from ._options import Outcome, UsageError
 
 PROG = "pdg"
 #: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, compare, reproduce)
+COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, compare, export, crosscheck, reproduce)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -111,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.json:
             print(json.dumps(jsonable(outcome.data), allow_nan=False))
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
-        return 0 if outcome.failure is None else _exit_code(outcome.failure)
+        return outcome.exit_code if outcome.failure is None else _exit_code(outcome.failure)
     except BrokenPipeError:
         # The reader went away (``| head``): nothing more to say to it. Python's recipe:
         # point stdout at devnull so the interpreter's final flush does not fail again.
