@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..urdf_intake import resolve_mesh
+from ..meshes import resolve_mesh
 from ._common import ExportJob, header, refuse_closed_chain
 
 #: The script's default simulated time [s] (pdg_pin's default run is 10 s).

@@ -38,7 +38,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import PdgWarning
-from ..urdf_intake import resolve_mesh
+from ..meshes import resolve_mesh
 from ._common import ExportJob, header, number, numbers, refuse_closed_chain
 
 #: Mesh files MuJoCo reads (its own decoders); others (COLLADA ``.dae``) are dropped.
