@@ -42,7 +42,7 @@ from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3,
 from .simulation import simulate  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .tuning import Gains, tune  # noqa: E402
-from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
+from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
 from .exporters import export, read_gains  # noqa: E402
 
 __version__ = "0.1.0"

@@ -164,7 +164,7 @@ def test_a_refused_secret_is_never_opened(layout):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PdgWarning)
             robot = load_robot(path)
-            from pdg_pin.visualization import visual_model
+            from pdg_pin.views.geometry import visual_model
 
             geometry = visual_model(robot)
     finally:
