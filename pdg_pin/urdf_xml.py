@@ -126,7 +126,7 @@ def _unbound_prefixes(text: str, exc: ET.ParseError) -> list[str]:
             break
     if tag is None:
         return []
-    names = [tag.group(1)] + _ATTRIBUTE_NAME.findall(tag.group(2))
+    names = [tag.group(1), *_ATTRIBUTE_NAME.findall(tag.group(2))]
     prefixes = dict.fromkeys(
         name.split(":", 1)[0] for name in names if ":" in name and not name.startswith("xmlns")
     )

@@ -201,10 +201,10 @@ def test_undeclared_prefix_keeps_every_safety_check(tmp_path):
     doctype = FOREIGN.replace("<robot", '<!DOCTYPE robot [<!ENTITY s SYSTEM "file:///etc/passwd">]>\n<robot', 1)
     with pytest.raises(UrdfError, match="DTD or entities"):
         parse_urdf(doctype)
-    with pytest.raises(UrdfError, match="link 'link1'.*negative"):
+    with pytest.raises(UrdfError, match=r"link 'link1'.*negative"):
         parse_urdf(FOREIGN.replace('<mass value="0.5"/>', '<mass value="-0.5"/>', 1))
     prefixes = "".join(f"<p{i}:x/>" for i in range(MAX_UNDECLARED_PREFIXES + 1))
-    with pytest.raises(UrdfError, match="not well-formed XML .*unbound prefix"):
+    with pytest.raises(UrdfError, match=r"not well-formed XML .*unbound prefix"):
         parse_urdf(_robot(_link("base"), prefixes))
 
 
@@ -429,7 +429,7 @@ def test_cli_lock_1e308_is_a_clean_error(capsys):
 def test_a_bare_name_is_a_registered_robot_and_a_file_shadowing_it_is_refused(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shutil.copy(shipped_models()["planar6"], tmp_path / "planar2")
-    with pytest.raises(ModelError, match="'planar2' is both a registered robot and a file .*write ./planar2"):
+    with pytest.raises(ModelError, match=r"'planar2' is both a registered robot and a file .*write \./planar2"):
         load_robot("planar2")
     assert load_robot("./planar2").n == 6  # the file, by its path
     assert load_robot(Path("planar2")).n == 6  # a Path is a path
@@ -437,7 +437,7 @@ def test_a_bare_name_is_a_registered_robot_and_a_file_shadowing_it_is_refused(tm
     (tmp_path / "planar2").mkdir()  # a directory cannot be meant as a URDF
     assert load_robot("planar2").n == 2
     shutil.copy(shipped_models()["planar6"], tmp_path / "myarm")
-    with pytest.raises(ModelError, match="unknown robot 'myarm'; a bare name is a registered robot.*write ./myarm"):
+    with pytest.raises(ModelError, match=r"unknown robot 'myarm'; a bare name is a registered robot.*write \./myarm"):
         load_robot("myarm")
     shutil.copy(shipped_models()["planar6"], tmp_path / "arm.urdf")
     assert load_robot("arm.urdf").n == 6  # a .urdf name is a path

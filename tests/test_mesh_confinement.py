@@ -151,7 +151,7 @@ def test_known_model_libraries_are_allowed():
 def test_a_refused_secret_is_never_opened(layout):
     """Python opens nothing outside (audit hook); Pinocchio never sees the name."""
     package, secret = layout
-    path = _urdf(package, _outside_names(secret, package) + ["meshes/inside.stl"])
+    path = _urdf(package, [*_outside_names(secret, package), "meshes/inside.stl"])
     opened: list[str] = []
     active = [True]
 
