@@ -23,7 +23,7 @@ import importlib.resources
 import math
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .closed_chain import ClosedChain
 from .closed_chain_mechanism import ClosedChainMechanism
+from .coupling import CoupledMechanism, LinearCoupling
 from .exceptions import InputError, ModelError, PdgWarning
 from .joints import JointSet, joint_type, model_joints
 from .loop_closure import LoopClosure, read_closed_chain
@@ -70,8 +71,10 @@ class Robot(ReadOnlyArrays):
         neutral: Pinocchio's neutral configuration of ``model``, shape (nq,).
         closures: loop closures of a closed chain (``<pdg:loop_closure>``, see
             :mod:`pdg_pin.loop_closure`); empty for an open chain.
-        mimic: the URDF's ``<mimic>`` couplings whose mimic joint is in ``model``
-            (tuned, for now, as independent joints; :class:`pdg_pin.urdf_intake.Mimic`).
+        mimic: the URDF's ``<mimic>`` couplings whose mimic joint and master are both in
+            ``model`` (:class:`pdg_pin.urdf_intake.Mimic`): each mimic joint follows its master
+            (:mod:`pdg_pin.coupling`) and is not tuned; a mimic joint whose master is locked
+            is locked with it, at the value the coupling gives.
     """
 
     name: str
@@ -174,6 +177,8 @@ class Robot(ReadOnlyArrays):
         """
         if self.closures:
             return ClosedChainMechanism(self.closed_chain)
+        if self.mimic:
+            return CoupledMechanism(LinearCoupling(self.model, self.tree, self.mimic, self.name))
         return TreeMechanism(self.model, self.tree)
 
     @functools.cached_property
@@ -364,7 +369,9 @@ def load_robot(
     locked = _parse_locks(lock)
     robot_name = name or document.name
     if tune is not None:
-        locked = _locks_of_tune(full, tune, locked, robot_name)
+        locked = _locks_of_tune(full, tune, locked, robot_name, _followers(document.mimic.values(), tune))
+    given = dict(locked)
+    locked = _lock_followers(document.mimic.values(), locked)
     model = _lock_joints(full, locked, robot_name)
     tree = model_joints(model)
     if model.nv == 0:
@@ -381,9 +388,10 @@ def load_robot(
                 f"zero and no gain is meaningful; {{parameter}} {shown(joint)} or give those links an <inertial>",
                 parameter="lock", joint=joint,
             )
-    mimic = tuple(m for m in document.mimic.values() if m.joint in model.names)
-    if mimic:
-        warnings.warn(PdgWarning(_mimic_warning(mimic, locked)), stacklevel=2)
+    mimic = tuple(m for m in document.mimic.values() if m.joint in model.names and m.master in model.names)
+    followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
+    if mimic or followers:
+        warnings.warn(PdgWarning(_mimic_note(mimic, followers, locked)), stacklevel=2)
     for j, kind in enumerate(tree.types, start=1):
         iq, iv = model.idx_qs[j], model.idx_vs[j]
         if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
@@ -407,6 +415,11 @@ def load_robot(
             )
     tree = model_joints(model)  # with the full turns just set
     closures, actuated = read_closed_chain(document.root, model, robot_name)
+    if closures and mimic:
+        raise ModelError(f"'{shown(robot_name)}' is a closed chain with mimic joints ({shown_names([m.joint for m in mimic])}); "
+                         "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)
+    if mimic:
+        actuated = tuple(n for n in tree.names if n not in {m.joint for m in mimic})
     return Robot(
         name=robot_name,
         model=model,
@@ -415,25 +428,35 @@ def load_robot(
         package_dirs=dirs,
         locked=locked,
         tree=tree,
-        joints=tree.subset(actuated) if closures else tree,
+        joints=tree.subset(actuated) if closures or mimic else tree,
         neutral=pin.neutral(model),
         closures=closures,
         mimic=mimic,
     )
 
 
-def _mimic_warning(mimic: Sequence[Mimic], locked: dict[str, float]) -> str:
-    """One warning about the mimic joints left in the model, naming each master."""
-    couplings = []
-    for m in mimic:
-        text = f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset {m.offset:g})"
-        if m.master in locked:
-            text += f", whose master is locked: lock it at {m.multiplier * locked[m.master] + m.offset:g} to keep the coupling"
-        couplings.append(text)
-    return (
-        f"{shown_names(couplings, quote=False)} in the URDF; pdg_pin tunes each as an independent joint for now: "
-        "n counts it, and every gain scales with n (lock it, or tune only the other joints, to leave it out)"
-    )
+def _mimic_note(coupled: Sequence[Mimic], followers: Sequence[Mimic], locked: dict[str, float]) -> str:
+    """One line on the URDF's mimic couplings: the joints that follow a tuned master (not
+    tuned themselves), and those locked with their locked master."""
+    parts = [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset "
+             f"{m.offset:g}): it follows its master and is not tuned" for m in coupled]
+    parts += [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}', which is locked: locked with it at "
+              f"{locked[m.joint]:g}" for m in followers]
+    return shown_names(parts, quote=False) + " (lock a mimic joint to leave its coupling out)"
+
+
+def _followers(couplings: Iterable[Mimic], tune: Sequence[str] | str) -> set[str]:
+    """The mimic joints whose master is tuned: they follow it, so ``tune`` does not lock them."""
+    wanted = {tune} if isinstance(tune, str) else {str(t) for t in tune}
+    return {m.joint for m in couplings if m.master in wanted}
+
+
+def _lock_followers(couplings: Iterable[Mimic], locked: dict[str, float]) -> dict[str, float]:
+    """``locked`` plus every mimic joint whose master is locked, at the value the coupling
+    gives it (``multiplier * master + offset``)."""
+    extra = {m.joint: m.multiplier * locked[m.master] + m.offset for m in couplings
+             if m.master in locked and m.joint not in locked}
+    return {**locked, **extra}
 
 
 def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str) -> ModelError:
@@ -446,10 +469,11 @@ def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str
 
 
 def _locks_of_tune(
-    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str
+    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str,
+    followers: Collection[str] = (),
 ) -> dict[str, float]:
-    """The locks that leave exactly ``tune``: every other moving joint, at its ``locked``
-    value or 0."""
+    """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
+    master, ``followers``): every other moving joint, at its ``locked`` value or 0."""
     names = list(full.names[1:])
     wanted = [tune] if isinstance(tune, str) else [str(t) for t in tune]
     if not wanted:
@@ -474,7 +498,7 @@ def _locks_of_tune(
             parameter="lock",
             joint=both[0],
         )
-    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen}, **locked}
+    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen and n not in followers}, **locked}
 
 
 def moving_joint_names(

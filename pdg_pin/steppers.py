@@ -25,26 +25,26 @@ exactly and the copy is gravity-free.
 damping too (stable for ``dt lambda_max(M^-1 Kd) < 2.78`` and
 ``dt sqrt(lambda_max(M^-1 Kp)) < 2.83``).
 
-Closed chains (:class:`ReducedStepper`)
----------------------------------------
+Closed chains and mimic couplings (:class:`ReducedStepper`)
+-----------------------------------------------------------
 PD+G on the actuated joints in reduced coordinates: the reduced Lagrange equations at the
 assembled q (:meth:`pdg_pin.closed_chain.ClosedChain.bias`), then the new actuated
 coordinates, then a Newton projection of the passive coordinates onto the closure,
 warm-started from the first-order prediction ``q (+) dt S v``. ``semi-implicit``:
 ``(M_a + dt Kd) dv = dt (tau - b_a)`` (``b_a`` includes the plant's G_a); ``rk4``: RK4 on
-(x_a, xdot_a) with the closure projected at each stage.
+(x_a, xdot_a) with the closure projected at each stage. Mimic couplings are the linear
+case: S is constant and the "projection" is exact (:class:`pdg_pin.coupling.LinearCoupling`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .closed_chain import ClosedChain
 from .controller import Controller
 from .exceptions import SimulationDiverged
 
@@ -58,6 +58,27 @@ CHECK_EVERY = 256
 PROJECTION_FAIL = 1e-9
 
 KeepGoing = Callable[[int], bool]
+
+
+class ReducedKinematics(Protocol):
+    """What :class:`ReducedStepper` needs of a coupling between a tree and its actuated
+    coordinates: a closed chain's loop closure (:class:`pdg_pin.closed_chain.ClosedChain`)
+    or mimic couplings (:class:`pdg_pin.coupling.LinearCoupling`)."""
+
+    model: pin.Model
+    data: pin.Data
+    ia: NDArray[np.intp]
+
+    def actuated(self, q: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+    def with_actuated(self, q: NDArray[np.float64], x_a: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+    def project(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, Any]: ...
+
+    def bias(self, q: NDArray[np.float64], v_a: NDArray[np.float64], *,
+             jacobian: Any = None) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+
+    def describe(self, x_a: NDArray[np.float64]) -> str: ...
 
 
 class Stepper(Protocol):
@@ -217,7 +238,7 @@ class ReducedStepper:
     first stage).
     """
 
-    def __init__(self, chain: ClosedChain, controller: Controller, dt: float, scheme: str) -> None:
+    def __init__(self, chain: ReducedKinematics, controller: Controller, dt: float, scheme: str) -> None:
         self.c, self.ctl, self.dt, self.scheme = chain, controller, dt, scheme
         g = controller.gravity_model
         self._g_data = None if g is None else g.createData()

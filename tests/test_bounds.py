@@ -73,10 +73,10 @@ def test_bounds_of_continuous_and_prismatic_arms():
     assert b.n == 6 and np.all(np.isfinite(b.k_gi)) and b.lambda_min > 0
     from pdg_pin import PdgWarning
 
-    with pytest.warns(PdgWarning, match="mimics"):  # finger 2 mimics finger 1: tuned as independent
-        panda = load_robot("panda")  # two prismatic finger joints
+    with pytest.warns(PdgWarning, match="follows its master"):  # finger 2 mimics finger 1
+        panda = load_robot("panda")  # two prismatic finger joints, one tuned
     b = compute_bounds(panda, samples=256)
-    assert b.n == 9 and b.lambda_min > 0
+    assert b.n == 8 and b.lambda_min > 0
     # Box of the bounds: the fingers' range, not a full turn.
     assert panda.sample_upper[-1] == pytest.approx(0.04)
 

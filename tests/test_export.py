@@ -209,11 +209,9 @@ def test_ros2_control_gravity_compensation_pd_controller(ur5):
 
 
 def test_ros2_control_warns_when_the_joints_are_not_one_chain():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PdgWarning)  # the fingers' mimic
-        panda = load_robot("panda")
+    fourbar = load_robot("fourbar")  # its two cranks hang from the base side by side
     with pytest.warns(PdgWarning, match="not one chain"):
-        export_text(panda, _gains(panda), "ros2_control", ros2_controller="gravity_compensation_pd_controller")
+        export_text(fourbar, _gains(fourbar), "ros2_control", ros2_controller="gravity_compensation_pd_controller")
 
 
 def _run_drake(text: str, tmp_path, duration: float):

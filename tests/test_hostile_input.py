@@ -97,7 +97,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     # caught by Pinocchio's parser (urdfdom), its C-level diagnostic quoted
     "visual_box_without_size": (2, ("Box shape has no size", "Link [link1]")),
     # accepted, with a warning where something is off
-    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "independent")),
+    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "follows its master")),
     "ok_mimic_missing_target": (0, ("'no_such_joint', which does not exist",)),
     "ok_missing_mesh": (0, ("does_not_exist.stl", "not found")),
     "ok_inertia_triangle_violated": (0, ("link 'link2'", "triangle inequality")),

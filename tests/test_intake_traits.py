@@ -264,18 +264,18 @@ def test_mimic_couplings_are_recorded_and_the_warning_names_each_master(tmp_path
     assert robot.mimic == tuple(robot.urdf.mimic.values())
     messages = _pdg_warnings(caught)
     assert len(messages) == 1, messages
-    assert "joint 'joint2' mimics 'joint1' (multiplier -0.5, offset 0.1), joint 'joint3' mimics 'joint1'" in messages[0]
-    assert "every gain scales with n" in messages[0] and "independent joint" in messages[0]
+    assert "joint 'joint2' mimics 'joint1' (multiplier -0.5, offset 0.1): it follows its master" in messages[0]
+    assert "joint 'joint3' mimics 'joint1'" in messages[0]
+    assert robot.n == 1 and robot.joint_names == ("joint1",)  # the master is tuned once
 
 
-def test_mimic_of_a_locked_master_says_where_to_lock_it(tmp_path):
+def test_mimic_of_a_locked_master_is_locked_with_it(tmp_path):
     path = _write(tmp_path, MIMIC)
-    with pytest.warns(PdgWarning, match="'joint2' mimics 'joint1'.*lock it at -0.1 to keep the coupling"):
-        robot = load_robot(path, lock={"joint1": 0.4, "joint3": 0.4})
-    assert [m.joint for m in robot.mimic] == ["joint2"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", PdgWarning)  # no mimic joint left: no warning
-        load_robot(path, tune=["joint1"])
+    # every joint follows joint1: locking it locks them all (joint2 at -0.5 * 0.4 + 0.1)
+    with pytest.raises(ModelError, match="no actuated joint to tune after locking 'joint1', .*'joint2'"):
+        load_robot(path, lock={"joint1": 0.4, "joint3": 0.4})
+    robot = load_robot(path, tune=["joint1"])  # the followers of a tuned master are not locked
+    assert robot.joint_names == ("joint1",) and {m.joint for m in robot.mimic} == {"joint2", "joint3"}
 
 
 def test_pinocchio_mimic_support_is_as_documented():

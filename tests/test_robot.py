@@ -45,7 +45,7 @@ def test_continuous_joints_use_integrate_and_difference():
 def test_lock_joints_with_values():
     with pytest.warns(PdgWarning, match="mimics"):
         full = load_robot("panda")
-    assert full.n == 9 and full.joint_types[-1] == "prismatic"
+    assert full.n == 8 and full.joint_types[-1] == "prismatic"  # finger 2 follows finger 1
     locked = load_robot("panda", lock=["panda_finger_joint1=0.02", "panda_finger_joint2"])
     assert locked.n == 7 and locked.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.0}
     with pytest.raises(ModelError, match="did you mean"):

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..exceptions import ModelError
 from ..meshes import resolve_mesh
 from ._common import ExportJob, header, refuse_closed_chain
 
@@ -154,6 +155,21 @@ if __name__ == "__main__":
 
 
 def write(job: ExportJob) -> str:
+    """The Drake script of ``job`` (see the module docstring).
+
+    Raises:
+        ModelError: a closed chain, or mimic couplings: JointStiffnessController drives every
+            moving joint of the plant, and a mimic joint follows its master unactuated.
+    """
+    if job.robot.mimic:
+        followers = ", ".join(f"'{m.joint}' follows '{m.master}'" for m in job.robot.mimic)
+        raise ModelError(f"the drake export needs every moving joint actuated (JointStiffnessController), but "
+                         f"{followers} (mimic); lock the mimic joint(s) and their masters, or export as mjcf or json",
+                         joint=job.robot.mimic[0].joint)
+    return _write(job)
+
+
+def _write(job: ExportJob) -> str:
     """The Python text of ``job`` (see the module docstring)."""
     refuse_closed_chain(job.robot, "drake")
     robot = job.robot

@@ -97,9 +97,9 @@ def write(job: ExportJob) -> str:
                                            inertia_matrix[0, 1], inertia_matrix[0, 2], inertia_matrix[1, 2]]))
         kind, axis = axes[j]
         attributes = {"name": name, "type": kind, "axis": numbers(axis), "actuatorgravcomp": "true"}
-        index = robot.joint_names.index(name)
-        if robot.joint_types[index] != "continuous":
-            attributes["range"] = numbers([robot.lower[index], robot.upper[index]])
+        index = robot.tree.names.index(name)  # every joint of the tree, tuned or following a master
+        if robot.tree.types[index] != "continuous":
+            attributes["range"] = numbers([robot.tree.lower[index], robot.tree.upper[index]])
         limit = effort.get(name, np.inf)
         if np.isfinite(limit):
             attributes["actuatorfrcrange"] = numbers([-limit, limit])
@@ -111,13 +111,18 @@ def write(job: ExportJob) -> str:
     dropped = _add_geoms(robot, bodies, asset)
     if not len(asset):
         root.remove(asset)
+    if robot.mimic:  # a mimic joint follows its master: q = offset + multiplier q_master
+        equality = ET.SubElement(root, "equality")
+        for m in robot.mimic:
+            ET.SubElement(equality, "joint", joint1=m.joint, joint2=m.master,
+                          polycoef=numbers([m.offset, m.multiplier, 0.0, 0.0, 0.0]))
     actuators = ET.SubElement(root, "actuator")
     for name, kp, kd in zip(job.joints, job.kp, job.kd):
         ET.SubElement(actuators, "position", name=name, joint=name, kp=number(kp), kv=number(kd))
     keys = ET.SubElement(root, "keyframe")
-    ET.SubElement(keys, "key", name="target", qpos=numbers(job.qd), ctrl=numbers(job.qd))
+    ET.SubElement(keys, "key", name="target", qpos=numbers(_tree_position(robot, job.qd)), ctrl=numbers(job.qd))
     if job.q0 is not None:
-        ET.SubElement(keys, "key", name="start", qpos=numbers(job.q0), ctrl=numbers(job.qd))
+        ET.SubElement(keys, "key", name="start", qpos=numbers(_tree_position(robot, job.q0)), ctrl=numbers(job.qd))
     if dropped:
         listed = ", ".join(f"'{Path(m).name}'" for m in dropped[:_LISTED])
         more = f" and {len(dropped) - _LISTED} more" if len(dropped) > _LISTED else ""
@@ -128,6 +133,12 @@ def write(job: ExportJob) -> str:
         ), stacklevel=3)
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _tree_position(robot: Any, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """MuJoCo's qpos (one coordinate per hinge/slide, model order) of tuned coordinates x:
+    the tree's coordinates, mimic joints where their masters put them."""
+    return np.asarray(robot.tree_coordinates(robot.configuration(x)), dtype=float)
 
 
 def _needs_floors(model: pin.Model) -> bool:
