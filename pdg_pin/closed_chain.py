@@ -70,6 +70,22 @@ _REFERENCE_STARTS = 16
 _REFERENCE_SEED = 0
 
 
+def _lapack():
+    """SciPy's LAPACK wrappers, imported on first use (scipy.linalg takes ~0.3 s to import)."""
+    from scipy.linalg import lapack
+
+    return lapack
+
+
+def _as_slice(rows: NDArray[np.intp]) -> slice | None:
+    """The slice that selects ``rows``, a subset of 0..2 (each is evenly spaced), or None
+    for none: slicing costs ~15x less than indexing with an array."""
+    if not rows.size:
+        return None
+    step = int(rows[1] - rows[0]) if rows.size > 1 else 1
+    return slice(int(rows[0]), int(rows[-1]) + 1, step)
+
+
 def _skew(u: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
 
@@ -120,7 +136,7 @@ class ClosedChain:
         self.nv = model.nv
         self.m = sum(c.rows for c in self.closures)
         self._rows = np.arange(self.m)  # active residual rows (see _drop_structural_zeros)
-        self._axis = [c.kind == "revolute" for c in self.closures]
+        self._set_active(np.ones(self.m, dtype=bool))
         self.tree = tree
         self.actuated_joints: tuple[str, ...] = tuple(actuated)
         self.passive_joints: tuple[str, ...] = tuple(n for n in tree.names if n not in self.actuated_joints)
@@ -129,6 +145,9 @@ class ClosedChain:
         self.na = len(self.ia)
         self._lower_p = tree.lower[self.ip]
         self._upper_p = tree.upper[self.ip]
+        self._inside = (self._lower_p - LIMIT_SLACK, self._upper_p + LIMIT_SLACK)
+        self._identity_a = np.zeros((self.nv, self.na))  # S's actuated rows, S_a = I
+        self._identity_a[self.ia, np.arange(self.na)] = 1.0
         self._zero_v = np.zeros(self.nv)
         self.reference_x, self.reference_q = self._find_reference()
         self._drop_structural_zeros()
@@ -170,9 +189,34 @@ class ClosedChain:
 
     # -- closure residual and Jacobian
 
+    def _set_active(self, active: NDArray[np.bool_]) -> None:
+        """Keep the residual rows where ``active`` (m,) is true: per closure, its kept point
+        rows and axis rows as slices of 0..2 (every subset of three rows is one), in
+        residual order."""
+        self._rows = np.flatnonzero(active)
+        self._layout: list[tuple[int, int, NDArray[np.float64], slice | None, slice | None]] = []
+        row = 0
+        for c, (fp, fc) in zip(self.closures, self._frames):
+            point = _as_slice(np.flatnonzero(active[row : row + 3]))
+            axis = _as_slice(np.flatnonzero(active[row + 3 : row + c.rows]))  # empty unless revolute
+            self._layout.append((fp, fc, np.asarray(c.axis, dtype=float), point, axis))
+            row += c.rows
+
     def residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
-        """Closure residual r(q) on the active rows (see :meth:`full_residual`)."""
-        return self.full_residual(q, kinematics=kinematics)[self._rows]
+        """Closure residual r(q) on the active rows (see :meth:`full_residual`);
+        ``kinematics=False`` reuses the frame placements already computed at q."""
+        if kinematics:
+            pin.framesForwardKinematics(self.model, self.data, q)
+        parts = []
+        for fp, fc, axis, point, rows in self._layout:
+            op, oc = self.data.oMf[fp], self.data.oMf[fc]
+            if point is not None:
+                parts.append((oc.translation - op.translation)[point])
+            if rows is not None:
+                parts.append(_cross(op.rotation @ axis, oc.rotation @ axis)[rows])
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def full_residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
         """Closure residual, shape (m,): per closure the child origin minus the joint
@@ -182,7 +226,7 @@ class ClosedChain:
             pin.framesForwardKinematics(self.model, self.data, q)
         out = np.zeros(self.m)
         row = 0
-        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
+        for c, (fp, fc) in zip(self.closures, self._frames):
             op, oc = self.data.oMf[fp], self.data.oMf[fc]
             out[row : row + 3] = oc.translation - op.translation
             if c.kind == "revolute":
@@ -193,68 +237,72 @@ class ClosedChain:
     def closure_error(self, q: NDArray[np.float64], *, kinematics: bool = True) -> float:
         """Largest point-closure violation at q [m] (max over closures of the distance);
         ``kinematics=False`` reuses the frame placements already computed at q."""
-        r = self.full_residual(q, kinematics=kinematics)
-        row, worst = 0, 0.0
-        for c in self.closures:
-            worst = max(worst, float(np.linalg.norm(r[row : row + 3])))
-            row += c.rows
-        return worst
+        if kinematics:
+            pin.framesForwardKinematics(self.model, self.data, q)
+        return max(
+            float(np.linalg.norm(self.data.oMf[fc].translation - self.data.oMf[fp].translation))
+            for fp, fc in self._frames
+        )
 
     def jacobian(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Closure Jacobian dr/dv, shape (m, nv) (also updates frame placements)."""
+        """Closure Jacobian dr/dv on the active rows, shape (m_active, nv) (also updates
+        frame placements)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        out = np.zeros((self.m, self.nv))
-        row = 0
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
+        blocks = []
+        for fp, fc, axis, point, rows in self._layout:
             jp = pin.getFrameJacobian(self.model, self.data, fp, world)
             jc = pin.getFrameJacobian(self.model, self.data, fc, world)
-            out[row : row + 3] = jc[:3] - jp[:3]
-            if axis:
-                u = self.data.oMf[fp].rotation @ c.axis
-                w = self.data.oMf[fc].rotation @ c.axis
-                su, sw = _skew(u), _skew(w)
-                out[row + 3 : row + 6] = sw @ su @ jp[3:] - su @ sw @ jc[3:]
-            row += c.rows
-        return out[self._rows]
+            if point is not None:
+                blocks.append(jc[point] - jp[point])
+            if rows is not None:
+                su = _skew(self.data.oMf[fp].rotation @ axis)
+                sw = _skew(self.data.oMf[fc].rotation @ axis)
+                blocks.append((sw @ su @ jp[3:] - su @ sw @ jc[3:])[rows])
+        if len(blocks) == 1:
+            return blocks[0]
+        return np.vstack(blocks) if blocks else np.zeros((0, self.nv))
 
     def drift(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``Jdot(q, v) v``, shape (m,): the residual's second derivative at zero acceleration."""
+        """``Jdot(q, v) v`` on the active rows: the residual's second derivative along v at
+        zero acceleration, ``H(v, v)`` with H the (symmetric) second derivative of r in the
+        joint coordinates."""
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
         pin.updateFramePlacements(self.model, self.data)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = np.zeros(self.m)
-        row = 0
-        for c, (fp, fc), axis in zip(self.closures, self._frames, self._axis):
+        parts = []
+        for fp, fc, axis, point, rows in self._layout:
             ap = pin.getFrameClassicalAcceleration(self.model, self.data, fp, world)
             ac = pin.getFrameClassicalAcceleration(self.model, self.data, fc, world)
-            out[row : row + 3] = ac.linear - ap.linear
-            if axis:
+            if point is not None:
+                parts.append((ac.linear - ap.linear)[point])
+            if rows is not None:
                 wp = pin.getFrameVelocity(self.model, self.data, fp, world).angular
                 wc = pin.getFrameVelocity(self.model, self.data, fc, world).angular
-                u = self.data.oMf[fp].rotation @ c.axis
-                w = self.data.oMf[fc].rotation @ c.axis
+                u = self.data.oMf[fp].rotation @ axis
+                w = self.data.oMf[fc].rotation @ axis
                 du, dw = _cross(wp, u), _cross(wc, w)
                 ddu = _cross(ap.angular, u) + _cross(wp, du)
                 ddw = _cross(ac.angular, w) + _cross(wc, dw)
-                out[row + 3 : row + 6] = _cross(ddu, w) + 2 * _cross(du, dw) + _cross(u, ddw)
-            row += c.rows
-        return out[self._rows]
+                parts.append((_cross(ddu, w) + 2 * _cross(du, dw) + _cross(u, ddw))[rows])
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def _solve_passive(self, jp: NDArray[np.float64], rhs: NDArray[np.float64], q=None) -> NDArray[np.float64]:
         """Least-squares ``J_p^+ rhs`` (rhs (m,) or (m, k)) by the normal equations
         ``J_p^T J_p x = J_p^T rhs``: redundant rows (a planar loop's zero out-of-plane
-        rows) drop out, and the solution is unique while J_p has full column rank.
+        rows) drop out, and the solution is unique while J_p has full column rank. A square
+        J_p is solved directly (LAPACK ``gesv``: numpy's ``solve`` costs ~5x more on 2 x 2).
 
         Raises:
             ModelError: J_p loses column rank (a closure singularity).
         """
         if jp.shape[0] == jp.shape[1]:
-            try:
-                return np.linalg.solve(jp, rhs)
-            except np.linalg.LinAlgError:
-                pass  # singular: reported below
+            _, _, x, info = _lapack().dgesv(jp, rhs)
+            if info == 0:
+                return x
         normal = jp.T @ jp
         try:
             chol = np.linalg.cholesky(normal)
@@ -277,22 +325,22 @@ class ClosedChain:
 
     def project(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, NDArray[np.float64]]:
         """Gauss-Newton on the passive coordinates from q: (q, |r|, closure Jacobian at q)."""
-        dq = np.zeros(self.nv)
         for _ in range(MAX_NEWTON):
             jac = self.jacobian(q)
             r = self.residual(q, kinematics=False)
-            err = float(np.linalg.norm(r))
+            err = math.sqrt(float(r @ r))
             if err < ASSEMBLY_TOL:
                 return q, err, jac
             try:
                 step = self._solve_passive(jac[:, self.ip], r)
             except ModelError:
                 return q, err, jac
-            dq[:] = 0.0
+            dq = np.zeros(self.nv)
             dq[self.ip] = -step
             q = pin.integrate(self.model, q, dq)
         jac = self.jacobian(q)
-        return q, float(np.linalg.norm(self.residual(q, kinematics=False))), jac
+        r = self.residual(q, kinematics=False)
+        return q, math.sqrt(float(r @ r)), jac
 
     def with_actuated(self, q: NDArray[np.float64], x_a: NDArray[np.float64]) -> NDArray[np.float64]:
         delta = np.zeros(self.nv)
@@ -311,32 +359,40 @@ class ClosedChain:
             ModelError: the loop does not close at x_a, or only outside the passive
                 joints' limits (another branch), or the closure is singular on the way.
         """
+        return self.assemble_with_jacobian(x_a, guess=guess)[0]
+
+    def assemble_with_jacobian(
+        self, x_a: Sequence[float] | NDArray[np.float64], *, guess: NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`assemble` and the closure Jacobian (m_active, nv) at the assembled q."""
         x_a = np.asarray(x_a, dtype=float)
         start_x, q = self.reference_x, self.reference_q
         if guess is not None:
             guess_x = self.actuated(guess)
             if np.max(np.abs(x_a - guess_x), initial=0.0) <= CONTINUATION_STEP:
-                q, err, _ = self.project(self.with_actuated(guess, x_a))
+                q, err, jac = self.project(self.with_actuated(guess, x_a))
                 if err < ASSEMBLY_FAIL and self._within_limits(q):
-                    return q
+                    return q, jac
             else:
                 start_x, q = guess_x, guess  # continuation from the guess
-        q = self._continue(start_x, q, x_a)
+        q, jac = self._continue(start_x, q, x_a)
         if not self._within_limits(q):
             raise ModelError(
                 f"'{self.name}' assembles at {self.describe(x_a)} only with passive joints "
                 f"outside their limits ({self._fmt_passive(q)}); choose actuated coordinates "
                 "inside the working range"
             )
-        return q
+        return q, jac
 
-    def _continue(self, start_x: NDArray[np.float64], q: NDArray[np.float64], x_a: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Newton along the straight path from an assembly (start_x, q) to x_a."""
+    def _continue(self, start_x: NDArray[np.float64], q: NDArray[np.float64],
+                  x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Newton along the straight path from an assembly (start_x, q) to x_a: (q, its
+        closure Jacobian)."""
         span = float(np.max(np.abs(x_a - start_x))) if x_a.size else 0.0
         steps = max(1, math.ceil(span / CONTINUATION_STEP))
-        err = 0.0
+        err, jac = 0.0, np.zeros(0)
         for k in range(1, steps + 1):
-            q, err, _ = self.project(self.with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
+            q, err, jac = self.project(self.with_actuated(q, start_x + (x_a - start_x) * (k / steps)))
             if err > ASSEMBLY_FAIL:
                 break
         if err > ASSEMBLY_FAIL:
@@ -345,7 +401,7 @@ class ClosedChain:
                 f"close there (residual {err:.2g} m); choose actuated coordinates inside the "
                 "working range"
             )
-        return q
+        return q, jac
 
     def describe(self, x_a: NDArray[np.float64]) -> str:
         return ", ".join(f"{n} = {v:.6g}" for n, v in zip(self.actuated_joints, x_a))
@@ -359,7 +415,7 @@ class ClosedChain:
 
     def _within_limits(self, q: NDArray[np.float64]) -> bool:
         x = self.tree_coordinates(q)[self.ip]
-        return bool(np.all(x >= self._lower_p - LIMIT_SLACK) and np.all(x <= self._upper_p + LIMIT_SLACK))
+        return bool(((x >= self._inside[0]) & (x <= self._inside[1])).all())
 
     def _find_reference(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """An assembled configuration at the centre of the actuated box (bounded least
@@ -410,13 +466,7 @@ class ClosedChain:
         for q in configurations:
             size = np.maximum(size, np.abs(self.full_residual(q)))
             size = np.maximum(size, np.abs(self.jacobian(q)).max(axis=1))
-        active = size > STRUCTURAL_ZERO
-        row = 0
-        for index, c in enumerate(self.closures):
-            if c.kind == "revolute" and not active[row + 3 : row + 6].any():
-                self._axis[index] = False
-            row += c.rows
-        self._rows = np.flatnonzero(active)
+        self._set_active(size > STRUCTURAL_ZERO)
 
     # -- velocity level
 
@@ -424,10 +474,36 @@ class ClosedChain:
         """Null-space basis S = dq/dx_a at an assembled q, shape (nv, n_a): S_a = I,
         S_p = -J_p^+ J_a (least squares: redundant closure rows drop out)."""
         jac = self.jacobian(q) if jacobian is None else jacobian
-        s = np.zeros((self.nv, self.na))
-        s[self.ia, np.arange(self.na)] = 1.0
+        s = self._identity_a.copy()
         s[self.ip] = -self._solve_passive(jac[:, self.ip], jac[:, self.ia], q)
         return s
+
+    def closure_hessian(self, q: NDArray[np.float64], basis: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``H(s_i, s_j)`` for the columns s_i of ``basis`` (nv, k) at q, shape (m_active, k, k):
+        the residual's second derivative, by polarisation of :meth:`drift` (``H(v, v)``):
+        ``H(u, w) = (H(u + w, u + w) - H(u, u) - H(w, w)) / 2``, k (k + 1) / 2 calls."""
+        k = basis.shape[1]
+        out = np.empty((len(self._rows), k, k))
+        for i in range(k):
+            out[:, i, i] = self.drift(q, basis[:, i])
+        for i in range(k):
+            for j in range(i + 1, k):
+                out[:, i, j] = out[:, j, i] = (self.drift(q, basis[:, i] + basis[:, j]) - out[:, i, i] - out[:, j, j]) / 2
+        return out
+
+    def basis_derivative(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None,
+                         jacobian: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """dS/dx_a at an assembled q, shape (nv, n_a, n_a): entry [:, i, j] = dS[:, i]/dx_a,j,
+        the second derivative of q(x_a), symmetric in (i, j). From ``J(q) S = 0`` along the
+        manifold: the actuated rows are 0 and ``J_p dS_p[:, i, j] = -H(s_i, s_j)``
+        (:meth:`closure_hessian`; every joint has one coordinate, so the joint coordinates
+        are a flat chart and v = dq/dt)."""
+        jac = self.jacobian(q) if jacobian is None else jacobian
+        s = self.basis(q, jac) if basis is None else basis
+        h = self.closure_hessian(q, s)
+        out = np.zeros((self.nv, self.na, self.na))
+        out[self.ip] = -self._solve_passive(jac[:, self.ip], h.reshape(len(h), -1), q).reshape(len(self.ip), self.na, self.na)
+        return out
 
     # -- reduced dynamics
 

@@ -2,16 +2,32 @@
 
 The tuned coordinates are the actuated joints' ``x_a`` (n_a,); a configuration of the tree
 is the mechanism assembled there (:meth:`pdg_pin.closed_chain.ClosedChain.assemble`), a
-velocity ``v = S(q) xdot_a``. ``mass_matrix`` is ``M_a = S^T M S``; ``gravity_jacobian``
-is ``dG_a/dx_a`` by central finite differences of ``G_a = S^T G`` along the manifold (step
-:data:`FD_STEP`); ``christoffel_column`` is c_ijk of M_a from central differences of M_a.
-The box is the actuated joints' limits (the declared working range), where the mechanism
-must assemble. The stepper is :class:`pdg_pin.steppers.ReducedStepper`.
+velocity ``v = S(q) xdot_a``. ``mass_matrix`` is ``M_a = S^T M S``, ``gravity`` is
+``G_a = S^T G``, and their derivatives along the manifold are analytic, at the one
+assembled q (with ``T = dS/dx_a``, :meth:`pdg_pin.closed_chain.ClosedChain.basis_derivative`,
+the implicit-function derivative of the closure):
+
+- ``dG_a/dx_j = T[:, :, j]^T G + S^T (dG/dq) S e_j`` (Pinocchio's
+  ``computeGeneralizedGravityDerivatives`` on the tree);
+- ``dM_a/dx_k = T_k^T M S + S^T M T_k + S^T DM[s_k] S``, ``DM[s_k] s_i`` from
+  ``computeRNEADerivatives`` at v = 0, a = s_i on a gravity-free copy of the tree
+  (``d(M a)/dq``).
+
+The central finite differences of G_a and M_a (step :data:`FD_STEP`, an assembly per
+point) are kept as the slow, independent reference (:meth:`ClosedChainMechanism.gravity_jacobian_fd`,
+:meth:`ClosedChainMechanism.mass_derivatives_fd`). Assembly starts Newton from the nearest
+assembled state already known: the last one, or an *anchor* (the first state assembled in each
+cell of a grid of spacing :data:`ANCHOR_SPACING` over the actuated coordinates), predicted to
+first order (``q (+) S dx``). The box is the actuated joints' limits (the declared working
+range), where the mechanism must assemble. The stepper is :class:`pdg_pin.steppers.ReducedStepper`.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -21,11 +37,21 @@ from .closed_chain import CONTINUATION_STEP, ClosedChain
 from .controller import Controller
 from .steppers import ReducedStepper, Stepper
 
-#: Central finite-difference step on the actuated coordinates [rad] for dG_a/dx_a and
-#: dM_a/dx_a: truncation ~h^2 ~ 1e-8 relative, round-off ~eps/h ~ 1e-11.
+#: Central finite-difference step on the actuated coordinates [rad] of the reference
+#: derivatives: truncation ~h^2 ~ 1e-8 relative, round-off ~eps/h ~ 1e-11.
 FD_STEP = 1e-4
-#: Assembled states kept: a sample and its 2 n_a neighbours of a central difference.
+#: Assembled states kept by their x (bounds ask M_a, dG_a and c_ijk at one x; a central
+#: difference visits x and its 2 n_a neighbours).
 _STATE_CACHE = 8
+#: Cell size of the anchor grid [rad or m]: a sample starts Newton from an anchor at most
+#: two cells away (first-order prediction error ~ |dS| (2 h)^2 / 2 ~ 0.03 rad on the
+#: four-bar: 3-4 Newton steps), well inside :data:`CONTINUATION_STEP`.
+ANCHOR_SPACING = CONTINUATION_STEP / 4
+#: Anchors kept at most (memory: one q and one S each); a cell beyond them has none.
+_MAX_ANCHORS = 20_000
+#: Up to this many actuated joints the 3^n neighbouring cells are searched for an anchor;
+#: above, the sample's own cell only.
+_NEIGHBOUR_DIMS = 3
 
 
 def central_difference(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64],
@@ -35,6 +61,21 @@ def central_difference(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]]
     e = np.zeros(x.size)
     e[i] = step
     return (fun(x + e) - fun(x - e)) / (2 * step)
+
+
+@dataclass(eq=False)
+class _State:
+    """An assembled configuration and what has been computed there (filled on demand)."""
+
+    x: NDArray[np.float64]  # actuated coordinates (n_a,)
+    q: NDArray[np.float64]  # configuration (nq,)
+    s: NDArray[np.float64]  # basis S (nv, n_a)
+    jac: NDArray[np.float64]  # closure Jacobian (m_active, nv)
+    tree_mass: NDArray[np.float64] | None = None  # M (nv, nv)
+    mass: NDArray[np.float64] | None = None  # M_a (n_a, n_a)
+    ds: NDArray[np.float64] | None = None  # dS/dx_a (nv, n_a, n_a)
+    dg: NDArray[np.float64] | None = None  # dG_a/dx_a (n_a, n_a)
+    dm: NDArray[np.float64] | None = None  # dM_a/dx_a (n_a, n_a, n_a), [k] = dM_a/dx_k
 
 
 class ClosedChainMechanism:
@@ -52,12 +93,18 @@ class ClosedChainMechanism:
         self.upper = chain.upper
         self.periodic = chain.periodic
         self.continuous = chain.tree.continuous[chain.ia]
-        self._last_q: NDArray[np.float64] | None = None
-        self._last_x: NDArray[np.float64] | None = None
-        self._last_s: NDArray[np.float64] | None = None
-        self._cache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-        self._dm_x: NDArray[np.float64] | None = None  # christoffel_column(x, i) for all i
-        self._dm: NDArray[np.float64] | None = None  # reuses dM_a/dx at the same x
+        # d(M a)/dq from the RNEA derivatives of a gravity-free copy at v = 0
+        self._inertial = pin.Model(chain.model)
+        self._inertial.gravity = pin.Motion.Zero()
+        self._inertial_data = self._inertial.createData()
+        self._zero_v = np.zeros(chain.nv)
+        self._lower_triangle = np.tril_indices(chain.nv, -1)
+        self._cache: dict[bytes, _State] = {}
+        self._anchors: dict[tuple[int, ...], _State] = {}
+        self._offsets = list(itertools.product((-1, 0, 1), repeat=self.n)) if self.n <= _NEIGHBOUR_DIMS else []
+        q, jac = chain.reference_q, chain.jacobian(chain.reference_q)
+        self._last = _State(chain.reference_x.copy(), q, chain.basis(q, jac), jac)
+        self._anchors[self._cell(self._last.x)] = self._last
 
     @property
     def n(self) -> int:
@@ -66,13 +113,13 @@ class ClosedChainMechanism:
     # -- coordinates
 
     def configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Assembled q (nq,) at x_a, from the last call's assembly: first-order prediction
-        q (+) S dx when close (Newton then needs ~2 iterations), continuation otherwise.
+        """Assembled q (nq,) at x_a, Newton from the nearest known assembly (the last one or
+        an anchor, module docstring), continuation when none is within CONTINUATION_STEP.
 
         Raises:
             ModelError: the mechanism does not assemble at x_a within the passive limits.
         """
-        return self._state(x)[0]
+        return self._state(x).q
 
     def coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuated coordinates x_a (n_a,) of a configuration q (nq,)."""
@@ -90,59 +137,118 @@ class ClosedChainMechanism:
         """Actuated velocities (..., n_a) of tree velocities v (..., nv) (S_a = I)."""
         return v[..., self.chain.ia]
 
-    def _state(self, x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(q, S) at x_a; the last few are cached (the finite differences of M_a and G_a
-        visit the same points x +- h e_j)."""
+    @staticmethod
+    def _cell(x: NDArray[np.float64]) -> tuple[int, ...]:
+        return tuple(math.floor(v / ANCHOR_SPACING) for v in x.tolist())
+
+    def _nearest(self, x: NDArray[np.float64]) -> tuple[_State, float]:
+        """A known assembly near x and its distance (max-norm): the last one if within a
+        cell, else the anchor of x's cell, else the nearest of the neighbouring cells'
+        anchors and the last one; the nearest of all anchors when none is within
+        CONTINUATION_STEP."""
+        dist = float(np.abs(x - self._last.x).max())
+        if dist <= ANCHOR_SPACING:
+            return self._last, dist
+        cell = self._cell(x)
+        anchor = self._anchors.get(cell)
+        if anchor is not None:
+            return anchor, float(np.abs(x - anchor.x).max())
+        best = self._last
+        for offset in self._offsets:
+            anchor = self._anchors.get(tuple(c + o for c, o in zip(cell, offset)))
+            if anchor is not None:
+                d = float(np.abs(x - anchor.x).max())
+                if d < dist:
+                    best, dist = anchor, d
+        if dist > CONTINUATION_STEP:
+            anchors = list(self._anchors.values())
+            far = np.abs(np.array([a.x for a in anchors]) - x).max(axis=1)
+            k = int(np.argmin(far))
+            if far[k] < dist:
+                best, dist = anchors[k], float(far[k])
+        return best, dist
+
+    def _state(self, x_a: NDArray[np.float64]) -> _State:
+        """The assembled state at x_a; the last few are cached by x."""
         x_a = np.asarray(x_a, dtype=float)
         key = x_a.tobytes()
-        if key in self._cache:
-            return self._cache[key]
-        guess = self._last_q
-        if guess is not None and self._last_x is not None and self._last_s is not None \
-                and np.max(np.abs(x_a - self._last_x)) <= CONTINUATION_STEP:
-            guess = pin.integrate(self.chain.model, guess, self._last_s @ (x_a - self._last_x))
-        q = self.chain.assemble(x_a, guess=guess)
-        s = self.chain.basis(q)
-        self._last_x, self._last_q, self._last_s = x_a.copy(), q, s
+        state = self._cache.get(key)
+        if state is not None:
+            return state
+        start, dist = self._nearest(x_a)
+        guess = start.q
+        if dist <= CONTINUATION_STEP:
+            guess = pin.integrate(self.chain.model, start.q, start.s @ (x_a - start.x))
+        q, jac = self.chain.assemble_with_jacobian(x_a, guess=guess)
+        state = _State(x_a.copy(), q, self.chain.basis(q, jac), jac)
+        self._last = state
+        cell = self._cell(x_a)
+        if cell not in self._anchors and len(self._anchors) < _MAX_ANCHORS:
+            self._anchors[cell] = state
         if len(self._cache) >= _STATE_CACHE:
             self._cache.pop(next(iter(self._cache)))
-        self._cache[key] = (q, s)
-        return q, s
+        self._cache[key] = state
+        return state
 
     # -- dynamics at x
 
+    def _tree_mass(self, state: _State) -> NDArray[np.float64]:
+        if state.tree_mass is None:
+            m = pin.crba(self.chain.model, self.chain.data, state.q).copy()  # upper triangle
+            m[self._lower_triangle] = m.T[self._lower_triangle]
+            state.tree_mass = m
+        return state.tree_mass
+
     def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """M_a(x_a), shape (n_a, n_a) [kg m^2], symmetric."""
-        q, s = self._state(x)
-        m = self.chain.mass_matrix(q, basis=s)
-        return (m + m.T) / 2
+        state = self._state(x)
+        if state.mass is None:
+            m = state.s.T @ self._tree_mass(state) @ state.s
+            state.mass = (m + m.T) / 2
+        return state.mass.copy()
 
     def gravity(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """G_a(x_a), shape (n_a,) [N m]."""
-        q, s = self._state(x)
-        return self.chain.gravity(q, basis=s)
+        state = self._state(x)
+        return self.chain.gravity(state.q, basis=state.s)
 
-    def _central(self, fun: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64],
-                 i: int) -> NDArray[np.float64]:
-        return central_difference(fun, x, i, FD_STEP)
+    def _basis_derivative(self, state: _State) -> NDArray[np.float64]:
+        if state.ds is None:
+            state.ds = self.chain.basis_derivative(state.q, state.s, state.jac)
+        return state.ds
 
     def gravity_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """dG_a/dx_a, shape (n_a, n_a): entry [i, j] = dG_a,i/dx_j (central differences)."""
-        x = np.asarray(x, dtype=float)
-        return np.stack([self._central(self.gravity, x, j) for j in range(self.n)], axis=1)
+        """dG_a/dx_a, shape (n_a, n_a): entry [i, j] = dG_a,i/dx_j (module docstring),
+        symmetric (the Hessian of the potential along the manifold)."""
+        state = self._state(x)
+        if state.dg is None:
+            ds, s, model, data = self._basis_derivative(state), state.s, self.chain.model, self.chain.data
+            g = pin.computeGeneralizedGravity(model, data, state.q)
+            dg = pin.computeGeneralizedGravityDerivatives(model, data, state.q)
+            state.dg = np.einsum("vij,v->ij", ds, g) + s.T @ dg @ s
+        return state.dg.copy()
 
     def mass_derivatives(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """dM_a/dx_i, shape (n_a, n_a, n_a): entry [i] = dM_a/dx_i (central differences)."""
-        x = np.asarray(x, dtype=float)
-        return np.stack([self._central(self.mass_matrix, x, i) for i in range(self.n)])
+        """dM_a/dx_i, shape (n_a, n_a, n_a): entry [i] = dM_a/dx_i (module docstring)."""
+        return self._mass_derivatives(self._state(x)).copy()
+
+    def _mass_derivatives(self, state: _State) -> NDArray[np.float64]:
+        if state.dm is None:
+            ds, s = self._basis_derivative(state), state.s
+            # dms[:, i, k] = DM[s_k] s_i = d(M s_i)/dq s_k
+            dms = np.empty((self.chain.nv, self.n, self.n))
+            for i in range(self.n):
+                dq = pin.computeRNEADerivatives(self._inertial, self._inertial_data, state.q, self._zero_v, s[:, i])[0]
+                dms[:, i, :] = dq @ s
+            ms = self._tree_mass(state) @ s
+            half = np.einsum("vik,vj->kij", ds, ms)  # [k] = T_k^T M S
+            state.dm = half + half.transpose(0, 2, 1) + np.einsum("va,vik->kai", s, dms)
+        return state.dm
 
     def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
         """C_a(x, e_i), shape (n_a, n_a): entry [k, j] = c_ijk of M_a,
         c_ijk = (dM_kj/dx_i + dM_ki/dx_j - dM_ij/dx_k) / 2."""
-        x = np.asarray(x, dtype=float)
-        if self._dm is None or self._dm_x is None or not np.array_equal(x, self._dm_x):
-            self._dm, self._dm_x = self.mass_derivatives(x), x.copy()
-        return self._christoffel_column(self._dm, i)
+        return self._christoffel_column(self._mass_derivatives(self._state(x)), i)
 
     @staticmethod
     def _christoffel_column(d: NDArray[np.float64], i: int) -> NDArray[np.float64]:
@@ -153,6 +259,20 @@ class ClosedChainMechanism:
         """All Christoffel symbols of M_a, shape (n, n, n): entry [i, j, k] = c_ijk."""
         d = self.mass_derivatives(x)
         return np.stack([self._christoffel_column(d, i).T for i in range(self.n)])
+
+    # -- the slow reference: central finite differences, an assembly per point
+
+    def gravity_jacobian_fd(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """dG_a/dx_a by central differences of G_a (step :data:`FD_STEP`), like
+        :meth:`gravity_jacobian`."""
+        x = np.asarray(x, dtype=float)
+        return np.stack([central_difference(self.gravity, x, j, FD_STEP) for j in range(self.n)], axis=1)
+
+    def mass_derivatives_fd(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """dM_a/dx_a by central differences of M_a (step :data:`FD_STEP`), like
+        :meth:`mass_derivatives`."""
+        x = np.asarray(x, dtype=float)
+        return np.stack([central_difference(self.mass_matrix, x, i, FD_STEP) for i in range(self.n)])
 
     # -- along a run
 
