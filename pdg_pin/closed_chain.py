@@ -70,11 +70,20 @@ _REFERENCE_STARTS = 16
 _REFERENCE_SEED = 0
 
 
-def _lapack():
-    """SciPy's LAPACK wrappers, imported on first use (scipy.linalg takes ~0.3 s to import)."""
-    from scipy.linalg import lapack
+_gesv = None
 
-    return lapack
+
+def _solve_square(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``a^-1 b`` by LAPACK's ``gesv`` (numpy's ``solve`` costs ~5x more on 2 x 2), None
+    when ``a`` is singular. SciPy's LAPACK is imported on first use (scipy.linalg takes
+    ~0.3 s to import)."""
+    global _gesv
+    if _gesv is None:
+        from scipy.linalg.lapack import dgesv
+
+        _gesv = dgesv
+    _, _, x, info = _gesv(a, b)
+    return x if info == 0 else None
 
 
 def _as_slice(rows: NDArray[np.intp]) -> slice | None:
@@ -300,8 +309,8 @@ class ClosedChain:
             ModelError: J_p loses column rank (a closure singularity).
         """
         if jp.shape[0] == jp.shape[1]:
-            _, _, x, info = _lapack().dgesv(jp, rhs)
-            if info == 0:
+            x = _solve_square(jp, rhs)
+            if x is not None:
                 return x
         normal = jp.T @ jp
         try:
@@ -483,12 +492,13 @@ class ClosedChain:
         the residual's second derivative, by polarisation of :meth:`drift` (``H(v, v)``):
         ``H(u, w) = (H(u + w, u + w) - H(u, u) - H(w, w)) / 2``, k (k + 1) / 2 calls."""
         k = basis.shape[1]
+        columns = np.ascontiguousarray(basis.T)
         out = np.empty((len(self._rows), k, k))
         for i in range(k):
-            out[:, i, i] = self.drift(q, basis[:, i])
+            out[:, i, i] = self.drift(q, columns[i])
         for i in range(k):
             for j in range(i + 1, k):
-                out[:, i, j] = out[:, j, i] = (self.drift(q, basis[:, i] + basis[:, j]) - out[:, i, i] - out[:, j, j]) / 2
+                out[:, i, j] = out[:, j, i] = (self.drift(q, columns[i] + columns[j]) - out[:, i, i] - out[:, j, j]) / 2
         return out
 
     def basis_derivative(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None,

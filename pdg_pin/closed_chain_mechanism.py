@@ -225,7 +225,7 @@ class ClosedChainMechanism:
             ds, s, model, data = self._basis_derivative(state), state.s, self.chain.model, self.chain.data
             g = pin.computeGeneralizedGravity(model, data, state.q)
             dg = pin.computeGeneralizedGravityDerivatives(model, data, state.q)
-            state.dg = np.einsum("vij,v->ij", ds, g) + s.T @ dg @ s
+            state.dg = (ds.T @ g).T + s.T @ dg @ s  # (ds.T @ g)[j, i] = sum_v ds[v, i, j] G[v]
         return state.dg.copy()
 
     def mass_derivatives(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -240,9 +240,8 @@ class ClosedChainMechanism:
             for i in range(self.n):
                 dq = pin.computeRNEADerivatives(self._inertial, self._inertial_data, state.q, self._zero_v, s[:, i])[0]
                 dms[:, i, :] = dq @ s
-            ms = self._tree_mass(state) @ s
-            half = np.einsum("vik,vj->kij", ds, ms)  # [k] = T_k^T M S
-            state.dm = half + half.transpose(0, 2, 1) + np.einsum("va,vik->kai", s, dms)
+            half = ds.T @ (self._tree_mass(state) @ s)  # [k] = T_k^T M S
+            state.dm = half + half.transpose(0, 2, 1) + (dms.T @ s).transpose(0, 2, 1)  # [k] += S^T DM[s_k] S
         return state.dm
 
     def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:

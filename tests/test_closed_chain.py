@@ -3,6 +3,8 @@ dynamics, bounds, constrained PD+G simulation (issue 4)."""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import json
 import math
 
@@ -14,6 +16,7 @@ from pdg_pin import ModelError, UrdfError, compute_bounds, load_robot, simulate,
 from pdg_pin.bounds import DynamicsBounds
 from pdg_pin.cli import main
 from pdg_pin.closed_chain import ClosedChain
+from pdg_pin.closed_chain_mechanism import ClosedChainMechanism
 from pdg_pin.controller import Controller
 from pdg_pin.loop_closure import parse_loop_closures
 from pdg_pin.paper import errata
@@ -266,6 +269,90 @@ def test_reduced_coriolis_is_the_christoffel_form_of_m_a(fourbar, chain):
         np.testing.assert_allclose(c, np.transpose(c, (1, 0, 2)), atol=1e-9)  # c_ijk = c_jik
 
 
+def test_closure_derivatives_on_every_row(chain):
+    """J = dr/dv and H(u, w) (polarised drift) = d/dt J(q + t w) u on all six rows of the
+    revolute cut, at random configurations off the manifold. On the planar four-bar the
+    axis rows vanish identically, so the cut's axis is tilted here (a copy of the chain):
+    the axis-alignment formulas are exercised too."""
+    tilted = copy.copy(chain)
+    tilted.closures = (dataclasses.replace(chain.closures[0], axis=np.array([0.6, 0.0, 0.8])),)
+    tilted._set_active(np.ones(chain.m, dtype=bool))  # every row, structural zeros kept
+    rng = np.random.default_rng(7)
+    h = 1e-5  # central differences: error ~h^2 |d3r| ~ 1e-10
+    for _ in range(5):
+        q = tilted.tree_configuration(rng.uniform(-2, 2, tilted.nv))
+        basis = rng.standard_normal((tilted.nv, 3))
+        jac, hess = tilted.jacobian(q), tilted.closure_hessian(q, basis)
+        assert np.abs(hess[3:]).max() > 1e-2 and np.abs(jac[3:]).max() > 1e-2  # the axis rows are there
+        for j in range(3):
+            plus, minus = pin.integrate(tilted.model, q, h * basis[:, j]), pin.integrate(tilted.model, q, -h * basis[:, j])
+            np.testing.assert_allclose(jac @ basis[:, j], (tilted.residual(plus) - tilted.residual(minus)) / (2 * h), atol=1e-8)
+            np.testing.assert_allclose(hess[:, :, j], (tilted.jacobian(plus) - tilted.jacobian(minus)) / (2 * h) @ basis, atol=1e-8)
+    assert chain.jacobian(chain.reference_q).shape == (2, chain.nv)  # the original is untouched
+
+
+def test_basis_derivative_is_the_second_derivative_of_the_assembly(chain):
+    """dS/dx_a (implicit function of J S = 0) against central differences of S between
+    assemblies at x_a +- h e_j."""
+    h = 1e-5  # error ~h^2 |d3q/dx3| ~ 1e-10
+    for x_a in _grid(chain, 3):
+        q = chain.assemble(x_a)
+        ds = chain.basis_derivative(q)
+        for j in range(chain.na):
+            e = np.zeros(chain.na)
+            e[j] = h
+            fd = (chain.basis(chain.assemble(x_a + e, guess=q)) - chain.basis(chain.assemble(x_a - e, guess=q))) / (2 * h)
+            np.testing.assert_allclose(ds[:, :, j], fd, atol=1e-8)
+        np.testing.assert_allclose(ds, np.transpose(ds, (0, 2, 1)), atol=1e-12)  # d2q/dx_i dx_j
+
+
+def _potential_hessian(chain, x_a, h):
+    """d2U/dx_a2 by central second differences of the potential energy at assemblies."""
+    n, out = chain.na, np.empty((chain.na, chain.na))
+    step = np.eye(n) * h
+    for i in range(n):
+        for j in range(n):
+            u = [chain.potential_energy(chain.assemble(x_a + a * step[i] + b * step[j])) for a, b in
+                 ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+            out[i, j] = (u[0] - u[1] - u[2] + u[3]) / (4 * h * h)
+    return out
+
+
+def _box_points(chain):
+    if chain.na == 2:
+        return _grid(chain, 4)
+    return [np.array([v]) for v in np.linspace(chain.lower[0], chain.upper[0], 5)]
+
+
+@pytest.mark.parametrize("robot", ["fourbar", "parallelogram"])
+def test_analytic_derivatives_equal_finite_differences(robot, fourbar, tmp_path):
+    """dG_a/dx_a and dM_a/dx_a (analytic, at one assembly) against the slow reference, the
+    central differences of G_a and M_a between assemblies (step FD_STEP = 1e-4: truncation
+    ~h^2/6 |d3| ~ 1e-9), and dG_a against the Hessian of the potential energy alone (second
+    differences, h = 1e-3: truncation ~h^2/12 |d4 U| ~ 1e-7), which is symmetric."""
+    mech = (fourbar if robot == "fourbar" else load_robot(_generic(tmp_path))).mechanism
+    chain = mech.chain
+    for x_a in _box_points(chain):
+        dg = mech.gravity_jacobian(x_a)
+        np.testing.assert_allclose(dg, mech.gravity_jacobian_fd(x_a), rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(dg, dg.T, atol=1e-12)
+        np.testing.assert_allclose(dg, _potential_hessian(chain, x_a, 1e-3), atol=1e-5)
+        dm = mech.mass_derivatives(x_a)
+        np.testing.assert_allclose(dm, mech.mass_derivatives_fd(x_a), rtol=1e-6, atol=1e-10)
+
+
+def test_assembly_from_anchors_is_the_continuation_from_the_reference(chain):
+    """The mechanism starts Newton from the nearest known assembly (anchors over the box):
+    in random order and revisited, it lands on the same configuration (same branch) as a
+    continuation from the reference."""
+    mech = ClosedChainMechanism(chain)
+    rng = np.random.default_rng(11)
+    xs = chain.lower + (chain.upper - chain.lower) * rng.random((40, 2))
+    for x_a in np.vstack([xs, xs[::-1], xs + 1e-6]):
+        np.testing.assert_allclose(mech.configuration(x_a), chain.assemble(x_a), atol=1e-10)
+    assert len(mech._anchors) > 10
+
+
 def _free_motion(fourbar, chain, x0, *, duration, dt):
     """The mechanism's own stepper with no control at all: zero gains and a gravity-free
     controller model (G_c = 0), so tau = 0."""
@@ -303,10 +390,13 @@ def test_bounds_are_of_the_reduced_dynamics(fourbar, chain, bounds):
     xs = chain.lower + (chain.upper - chain.lower) * rng.random((64, 2))
     sampled = max(np.abs(dyn.gravity_jacobian(x)).max(axis=1).max() for x in xs)
     assert 2 * sampled <= bounds.k_g * (1 + 1e-9)  # a supremum is above any sample
-    # dG_a/dx_a (central differences of G_a) against a coarser step
-    x = xs[0]
-    coarse = np.stack([(dyn.gravity(x + e) - dyn.gravity(x - e)) / 2e-3 for e in np.eye(2) * 1e-3], axis=1)
-    np.testing.assert_allclose(dyn.gravity_jacobian(x), coarse, atol=1e-5)
+
+
+def test_table6_bounds_of_our_model(fourbar):
+    """docs/paper.md's numbers (default samples, seed and refinement), to the printed digits."""
+    b = compute_bounds(fourbar)
+    assert f"{b.k_g:.4g}" == "2.672" and [f"{k:.3g}" for k in b.k_gi] == ["0.95", "2.67"]
+    assert (f"{b.lambda_min:.3g}", f"{b.beta:.3g}", f"{b.k_c:.3g}") == ("0.000616", "0.0406", "0.136")
 
 
 def test_closed_chain_gets_one_gain_by_default(fourbar, bounds):

@@ -39,7 +39,8 @@ def closed_chain_info(robot: Robot, gravity: str) -> dict[str, Any]:
     """What the bounds of a closed chain are taken over."""
     lower, upper = robot.sample_lower, robot.sample_upper
     box = ", ".join(f"{n} in [{lo:.4g}, {hi:.4g}]" for n, lo, hi in zip(robot.joint_names, lower, upper))
-    source = "the paper's printed G(q)" if gravity == "paper" else "G_a = S^T G"
+    source = ("finite differences of the paper's printed G(q)" if gravity == "paper"
+              else "dG_a/dq_a, G_a = S^T G")
     return {
         "actuated": list(robot.joint_names),
         "passive": list(robot.passive_joints),
@@ -48,8 +49,8 @@ def closed_chain_info(robot: Robot, gravity: str) -> dict[str, Any]:
         "box_upper": np.asarray(upper).tolist(),
         "gravity": gravity,
         "note": (
-            f"reduced dynamics on the actuated joints (M_a = S^T M S; k_c from finite differences "
-            f"of M_a; k_g from finite differences of {source}) over the declared working range "
+            f"reduced dynamics on the actuated joints (M_a = S^T M S; k_c from the derivatives of "
+            f"M_a along the closure; k_g from {source}) over the declared working range "
             f"{box}, where the mechanism assembles"
         ),
     }
