@@ -86,13 +86,19 @@ def _solve_square(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
     return x if info == 0 else None
 
 
-def _as_slice(rows: NDArray[np.intp]) -> slice | None:
-    """The slice that selects ``rows``, a subset of 0..2 (each is evenly spaced), or None
-    for none: slicing costs ~15x less than indexing with an array."""
-    if not rows.size:
-        return None
-    step = int(rows[1] - rows[0]) if rows.size > 1 else 1
-    return slice(int(rows[0]), int(rows[-1]) + 1, step)
+_Rows = slice | NDArray[np.intp]
+
+
+def _index(indices: NDArray[np.intp]) -> _Rows:
+    """``indices`` (increasing) as a slice when evenly spaced (any two are, and any subset
+    of 0..2), else as is: slicing costs ~15x less than indexing with an array."""
+    indices = np.asarray(indices)
+    if indices.size < 2:
+        return slice(int(indices[0]), int(indices[0]) + 1) if indices.size else indices
+    step = int(indices[1] - indices[0])
+    if np.array_equal(indices, np.arange(indices[0], indices[-1] + 1, step)):
+        return slice(int(indices[0]), int(indices[-1]) + 1, step)
+    return indices
 
 
 def _skew(u: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -152,6 +158,7 @@ class ClosedChain:
         self.ia = tree.index(self.actuated_joints)
         self.ip = tree.index(self.passive_joints)
         self.na = len(self.ia)
+        self._ia, self._ip = _index(self.ia), _index(self.ip)  # slices where they can be
         self._lower_p = tree.lower[self.ip]
         self._upper_p = tree.upper[self.ip]
         self._inside = (self._lower_p - LIMIT_SLACK, self._upper_p + LIMIT_SLACK)
@@ -194,7 +201,7 @@ class ClosedChain:
 
     def actuated(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Actuated coordinates x_a (n_a,) of a configuration q (nq,)."""
-        return self.tree_coordinates(q)[self.ia]
+        return self.tree_coordinates(q)[self._ia]
 
     # -- closure residual and Jacobian
 
@@ -203,12 +210,13 @@ class ClosedChain:
         rows and axis rows as slices of 0..2 (every subset of three rows is one), in
         residual order."""
         self._rows = np.flatnonzero(active)
-        self._layout: list[tuple[int, int, NDArray[np.float64], slice | None, slice | None]] = []
+        self._layout: list[tuple[int, int, NDArray[np.float64], _Rows | None, _Rows | None]] = []
         row = 0
         for c, (fp, fc) in zip(self.closures, self._frames):
-            point = _as_slice(np.flatnonzero(active[row : row + 3]))
-            axis = _as_slice(np.flatnonzero(active[row + 3 : row + c.rows]))  # empty unless revolute
-            self._layout.append((fp, fc, np.asarray(c.axis, dtype=float), point, axis))
+            point = np.flatnonzero(active[row : row + 3])
+            axis = np.flatnonzero(active[row + 3 : row + c.rows])  # empty unless revolute
+            self._layout.append((fp, fc, np.asarray(c.axis, dtype=float),
+                                 _index(point) if point.size else None, _index(axis) if axis.size else None))
             row += c.rows
 
     def residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
@@ -341,11 +349,11 @@ class ClosedChain:
             if err < ASSEMBLY_TOL:
                 return q, err, jac
             try:
-                step = self._solve_passive(jac[:, self.ip], r)
+                step = self._solve_passive(jac[:, self._ip], r)
             except ModelError:
                 return q, err, jac
             dq = np.zeros(self.nv)
-            dq[self.ip] = -step
+            dq[self._ip] = -step
             q = pin.integrate(self.model, q, dq)
         jac = self.jacobian(q)
         r = self.residual(q, kinematics=False)
@@ -353,7 +361,7 @@ class ClosedChain:
 
     def with_actuated(self, q: NDArray[np.float64], x_a: NDArray[np.float64]) -> NDArray[np.float64]:
         delta = np.zeros(self.nv)
-        delta[self.ia] = x_a - self.actuated(q)
+        delta[self._ia] = x_a - self.actuated(q)
         return pin.integrate(self.model, q, delta)
 
     def assemble(self, x_a: Sequence[float] | NDArray[np.float64], *, guess: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -378,7 +386,7 @@ class ClosedChain:
         start_x, q = self.reference_x, self.reference_q
         if guess is not None:
             guess_x = self.actuated(guess)
-            if np.max(np.abs(x_a - guess_x), initial=0.0) <= CONTINUATION_STEP:
+            if np.abs(x_a - guess_x).max(initial=0.0) <= CONTINUATION_STEP:
                 q, err, jac = self.project(self.with_actuated(guess, x_a))
                 if err < ASSEMBLY_FAIL and self._within_limits(q):
                     return q, jac
@@ -423,7 +431,7 @@ class ClosedChain:
         )
 
     def _within_limits(self, q: NDArray[np.float64]) -> bool:
-        x = self.tree_coordinates(q)[self.ip]
+        x = self.tree_coordinates(q)[self._ip]
         return bool(((x >= self._inside[0]) & (x <= self._inside[1])).all())
 
     def _find_reference(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -484,7 +492,7 @@ class ClosedChain:
         S_p = -J_p^+ J_a (least squares: redundant closure rows drop out)."""
         jac = self.jacobian(q) if jacobian is None else jacobian
         s = self._identity_a.copy()
-        s[self.ip] = -self._solve_passive(jac[:, self.ip], jac[:, self.ia], q)
+        s[self._ip] = -self._solve_passive(jac[:, self._ip], jac[:, self._ia], q)
         return s
 
     def closure_hessian(self, q: NDArray[np.float64], basis: NDArray[np.float64]) -> NDArray[np.float64]:
