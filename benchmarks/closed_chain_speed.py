@@ -7,8 +7,8 @@
 Each run is a fresh interpreter (imports and Pinocchio caches cold, as for a user) in the
 given source tree: the set-up (``load_robot`` and the mechanism: reference assembly,
 structural zeros), ``compute_bounds`` without and with the L-BFGS-B refinement (default
-4096 samples), in wall and CPU seconds, and the bounds it found; then the wall time of the
-command ``python -m pdg_pin bounds fourbar``. The runs of the trees alternate, so that a
+4096 samples), in wall and CPU seconds, and the bounds it found; then the wall and CPU time
+of the command ``python -m pdg_pin bounds fourbar``. The runs of the trees alternate, so that a
 change of the machine's load hits both; every run is printed, with ``uptime`` before and
 after. ``--blas-threads 1`` sets OPENBLAS_NUM_THREADS (SciPy's L-BFGS-B spends most of
 the refinement in multi-threaded BLAS calls on tiny vectors when the cores are busy).
@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tarfile
@@ -63,10 +64,13 @@ def _run(tree: Path, env: dict[str, str]) -> dict:
     env = {**env, "PYTHONPATH": str(tree)}
     child = subprocess.run([sys.executable, "-c", _CHILD], cwd=tree, env=env, capture_output=True, text=True, check=True)
     result = json.loads(child.stdout.strip().splitlines()[-1])
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "pdg_pin", "bounds", "fourbar"], cwd=tree, env=env,
                    capture_output=True, check=True)
-    result["cli"] = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    result["cli"] = [time.perf_counter() - start, cpu]
     return result
 
 
@@ -85,7 +89,7 @@ def main() -> None:
             trees = {args.baseline: _checkout(args.baseline, Path(tmp)), **trees}
         print(f"before: {_uptime()}")
         print(f"{'tree':14s} {'run':>3s}  {'set-up [s]':>11s}  {'sampling [s]':>13s}  {'bounds [s]':>11s}  "
-              f"{'CLI [s]':>7s}   (wall / CPU)")
+              f"{'CLI [s]':>11s}   (wall / CPU)")
         values = {}
         for run in range(1, args.runs + 1):
             for label, tree in trees.items():
@@ -93,7 +97,7 @@ def main() -> None:
                 values[label] = r["values"]
                 print(f"{label:14s} {run:3d}  {r['setup'][0]:5.2f}/{r['setup'][1]:5.2f}  "
                       f"{r['sampling'][0]:6.2f}/{r['sampling'][1]:6.2f}  {r['bounds'][0]:5.2f}/{r['bounds'][1]:5.2f}  "
-                      f"{r['cli']:7.2f}", flush=True)
+                      f"{r['cli'][0]:5.2f}/{r['cli'][1]:5.2f}", flush=True)
         print(f"after:  {_uptime()}")
         for label, v in values.items():
             print(f"{label}: k_g = {v['k_g']:.10g}, k_gi = ({', '.join(f'{k:.10g}' for k in v['k_gi'])}), "
