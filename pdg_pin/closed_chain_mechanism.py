@@ -101,10 +101,12 @@ class ClosedChainMechanism:
         self._lower_triangle = np.tril_indices(chain.nv, -1)
         self._cache: dict[bytes, _State] = {}
         self._anchors: dict[tuple[int, ...], _State] = {}
+        self._anchor_list: list[_State] = []  # the same, in order, with their x as rows of:
+        self._anchor_x = np.empty((64, self.n))
         self._offsets = list(itertools.product((-1, 0, 1), repeat=self.n)) if self.n <= _NEIGHBOUR_DIMS else []
         q, jac = chain.reference_q, chain.jacobian(chain.reference_q)
         self._last = _State(chain.reference_x.copy(), q, chain.basis(q, jac), jac)
-        self._anchors[self._cell(self._last.x)] = self._last
+        self._add_anchor(self._cell(self._last.x), self._last)
 
     @property
     def n(self) -> int:
@@ -161,12 +163,19 @@ class ClosedChainMechanism:
                 if d < dist:
                     best, dist = anchor, d
         if dist > CONTINUATION_STEP:
-            anchors = list(self._anchors.values())
-            far = np.abs(np.array([a.x for a in anchors]) - x).max(axis=1)
+            far = np.abs(self._anchor_x[: len(self._anchor_list)] - x).max(axis=1)
             k = int(np.argmin(far))
             if far[k] < dist:
-                best, dist = anchors[k], float(far[k])
+                best, dist = self._anchor_list[k], float(far[k])
         return best, dist
+
+    def _add_anchor(self, cell: tuple[int, ...], state: _State) -> None:
+        k = len(self._anchor_list)
+        if k == len(self._anchor_x):
+            self._anchor_x = np.vstack([self._anchor_x, np.empty_like(self._anchor_x)])
+        self._anchor_x[k] = state.x
+        self._anchor_list.append(state)
+        self._anchors[cell] = state
 
     def _state(self, x_a: NDArray[np.float64]) -> _State:
         """The assembled state at x_a; the last few are cached by x."""
@@ -183,8 +192,8 @@ class ClosedChainMechanism:
         state = _State(x_a.copy(), q, self.chain.basis(q, jac), jac)
         self._last = state
         cell = self._cell(x_a)
-        if cell not in self._anchors and len(self._anchors) < _MAX_ANCHORS:
-            self._anchors[cell] = state
+        if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
+            self._add_anchor(cell, state)
         if len(self._cache) >= _STATE_CACHE:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = state
