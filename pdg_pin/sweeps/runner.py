@@ -1,0 +1,222 @@
+"""Running the cells of a sweep through a ``concurrent.futures.Executor``: :func:`sweep`.
+
+The request is checked and the nominal bounds computed once, here; each cell then runs
+anywhere (:func:`pdg_pin.sweeps.cells.run_cell`). Executors:
+
+- default: a ``ProcessPoolExecutor`` of ``workers`` processes (the CPU count), started
+  with ``forkserver``. Not ``fork``: a child forked after its parent ran one of
+  Pinocchio's parallel algorithms (OpenMP, GNU libgomp) hangs in its first one (measured:
+  ``rneaInParallel`` in a forked pool worker never returned), and every cell reads its
+  torque through one. Like every non-fork pool, it needs a script to start the sweep
+  under ``if __name__ == "__main__":``, since each worker imports the main module;
+- Dask: ``distributed.Client(address).get_executor(pure=False)`` (a cell's call is never
+  repeated, so Dask's ``pure=True`` default would only spend time hashing it); run the
+  workers with ``processes=True, threads_per_worker=1``, the cells are GIL-bound Python
+  loops;
+- anything else with ``submit`` returning ``concurrent.futures.Future`` (Ray through a
+  small adapter, a cluster's executor).
+
+The results come back in cell order whatever order the cells finish in.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InputError, PdgError
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_SCHEME
+from ..validation import count, joint_target, time_grid
+from .cells import CellResult, Task, run_cell, urdf_digest
+from .parameters import PARAMETERS, grid
+from .plant import payload_frame
+from .result import SweepResult
+
+#: Most processes of the default pool: each holds a robot and runs one cell at a time.
+MAX_WORKERS = 1024
+#: The tuning options :func:`sweep` forwards to :func:`pdg_pin.tune`.
+TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping")
+
+
+def sweep(
+    robot: str | os.PathLike[str],
+    method: int,
+    *,
+    params: Mapping[str, Sequence[float]],
+    qd: Sequence[float],
+    q0: Sequence[float] | None = None,
+    duration: float = DEFAULT_DURATION,
+    dt: float = DEFAULT_DT,
+    scheme: str = DEFAULT_SCHEME,
+    tuning: Mapping[str, Any] | None = None,
+    lock: Sequence[str] | Mapping[str, float] = (),
+    package_dirs: Sequence[str] = (),
+    bounds=None,
+    payload_frame_name: str | None = None,
+    executor: concurrent.futures.Executor | None = None,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """Simulate ``robot`` tuned by ``method`` once per cell of the grid ``params``: the
+    controller uses the nominal model, the plant a perturbed one.
+
+    Args:
+        robot: the robot's spec (a name or a URDF path, as :func:`pdg_pin.load_robot`):
+            each worker loads it itself.
+        method: the rule of Table 2 (1-4).
+        params: {parameter name: values} (:data:`pdg_pin.sweeps.PARAMETERS`: ``alpha``,
+            ``kp_scale``, ``mass_scale``, ``payload``, ``gravity_scale``); the cells are
+            the full grid in C order.
+        qd: set point, joint coordinates [rad or m], shape (n,).
+        q0: start, shape (n,) (zeros by default).
+        duration, dt, scheme: of each cell's run, as :func:`pdg_pin.simulate`.
+        tuning: :func:`pdg_pin.tune`'s options (``kp``, ``kd``, ``alpha``, ``eq45``,
+            ``per_joint``, ``min_bandwidth``, ``floor_damping``); a swept ``alpha``
+            replaces the one given here.
+        lock, package_dirs: as :func:`pdg_pin.load_robot`.
+        bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
+            defaults when None).
+        payload_frame_name: the frame a ``payload`` is attached to (default: the last link).
+        executor: where the cells run (not shut down here); default: a process pool of
+            ``workers`` processes, made and shut down by this call.
+        workers: the default pool's size (default: the CPU count); only without ``executor``.
+        progress: called with the number of cells finished since the previous call.
+
+    Returns:
+        the :class:`SweepResult`, cells in grid order.
+
+    Raises:
+        InputError: a bad parameter, value, target, time grid or tuning request (before
+            any cell runs); ``alpha`` swept for a method other than 4; a plant parameter
+            on a closed chain; both ``executor`` and ``workers``.
+        TuningError: the method lacks a gain it needs.
+    """
+    from ..bounds import compute_bounds
+    from ..robot import load_robot
+    from ..tuning import check_tuning, tune
+
+    cells_grid = grid(params)
+    time_grid(dt, duration, names=("dt", "duration"))
+    options = _tuning(tuning, method, cells_grid.names)
+    if executor is not None and workers is not None:
+        raise InputError("{parameter}: give an executor or a number of workers, not both", parameter="workers")
+    pool_size = (os.cpu_count() or 1) if workers is None else count(workers, "workers", high=MAX_WORKERS)
+    spec = _spec(robot)
+    dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
+    nominal = load_robot(spec, lock=lock, package_dirs=dirs)
+    plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
+    if nominal.is_closed_chain and plant_params:
+        raise InputError(f"{{parameter}}: {nominal.name} is a closed chain, whose simulation takes no separate "
+                         f"gravity model; sweep only alpha and kp_scale on it (not {', '.join(plant_params)})",
+                         parameter="params", got=tuple(plant_params))
+    x_d = joint_target(nominal, qd, "qd")
+    x_0 = np.zeros(len(nominal.actuated_joints)) if q0 is None else joint_target(nominal, q0, "q0")
+    frame = payload_frame(nominal.model, payload_frame_name)
+    check_tuning(nominal, method, **{k: v for k, v in options.items() if k != "per_joint"})
+    if bounds is None:
+        bounds = compute_bounds(nominal)
+    alphas = dict(zip(cells_grid.names, cells_grid.axes)).get("alpha", (options.get("alpha"),))
+    for alpha in sorted(set(alphas) - {None}) or [None]:  # the rule's warnings, once per distinct alpha
+        tune(nominal, method, bounds=bounds, **(options | ({} if alpha is None else {"alpha": alpha})))
+    task = Task(
+        robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
+        method=int(method),
+        tuning=tuple(options.items()), bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
+        q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme, payload_frame=frame,
+    )
+    cells = cells_grid.cells()
+    began = time.perf_counter()
+    if executor is None:
+        context = multiprocessing.get_context("forkserver")
+        try:
+            with concurrent.futures.ProcessPoolExecutor(max_workers=min(pool_size, cells_grid.size),
+                                                        mp_context=context) as pool:
+                results = run_all(pool, task, cells, progress)
+        except concurrent.futures.process.BrokenProcessPool:
+            raise PdgError("a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
+                           "under `if __name__ == \"__main__\":` (each worker imports the main module), and a "
+                           "worker may have run out of memory") from None
+        where = f"process pool, {pool_size} worker{'s' if pool_size != 1 else ''}"
+    else:
+        results = run_all(executor, task, cells, progress)
+        where = type(executor).__name__
+    elapsed = time.perf_counter() - began
+    return _collect(results, task, nominal, cells_grid, cells, options, elapsed, where)
+
+
+def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
+            progress: Callable[[int], None] | None = None) -> list[CellResult]:
+    """Every cell of ``cells`` (C, P) run on ``executor``, in cell order; ``progress(1)``
+    as each finishes. The first cell that raises (a bug, not a divergence) cancels the rest."""
+    futures = [executor.submit(run_cell, task, tuple(row.tolist())) for row in cells]
+    position = {future: i for i, future in enumerate(futures)}
+    results: list[CellResult | None] = [None] * len(futures)
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            results[position[future]] = future.result()
+            if progress is not None:
+                progress(1)
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+    return results  # type: ignore[return-value]
+
+
+def _spec(robot: str | os.PathLike[str]) -> str:
+    """The robot's spec as a worker elsewhere can read it: a URDF path made absolute."""
+    text = os.fspath(robot)
+    path = Path(text).expanduser()
+    looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
+    return str(path.resolve()) if looks_like_path or path.is_file() else text
+
+
+def _tuning(tuning: Mapping[str, Any] | None, method: int, names: tuple[str, ...]) -> dict[str, Any]:
+    """tune's options, checked for unknown names and for a swept alpha the method ignores."""
+    options = dict(tuning or {})
+    unknown = sorted(set(options) - set(TUNING_OPTIONS))
+    if unknown:
+        raise InputError(f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from "
+                         f"{', '.join(TUNING_OPTIONS)}", parameter="tuning", got=tuple(unknown))
+    if "alpha" in names and method != 4:
+        raise InputError(f"{{parameter}}: alpha is Method 4's factor; it does not change Method {method}'s gains "
+                         "(sweep kp_scale instead)", parameter="params", got="alpha")
+    for gain in ("kp", "kd"):
+        if options.get(gain) is not None:
+            options[gain] = tuple(float(v) for v in np.asarray(options[gain], float).ravel())
+    if "alpha" in names:
+        options.pop("alpha", None)
+    return options
+
+
+def _collect(results: list[CellResult], task: Task, nominal, cells_grid, cells: np.ndarray,
+             options: dict[str, Any], elapsed: float, where: str) -> SweepResult:
+    def stacked(field: str) -> np.ndarray:
+        return np.array([getattr(r, field) for r in results], dtype=float)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return SweepResult(
+            robot=nominal.name, method=task.method, tuning=options, joint_names=tuple(nominal.actuated_joints),
+            parameters=cells_grid.names, axes=cells_grid.axes, values=cells, qd=np.array(task.qd),
+            q0=np.array(task.q0), duration=task.duration, dt=task.dt, scheme=task.scheme,
+            payload_frame=task.payload_frame, effort_limit=_effort_limits(nominal),
+            diverged=np.array([r.diverged for r in results], dtype=bool), divergence_time=stacked("divergence_time"),
+            final_error=stacked("final_error"), predicted_error=stacked("predicted_error"),
+            l2_error=stacked("l2_error"), overshoot=stacked("overshoot"), peak_tau=stacked("peak_tau"),
+            kp=stacked("kp"), kd=stacked("kd"), elapsed=elapsed, workers=where,
+        )
+
+
+def _effort_limits(robot) -> np.ndarray:
+    """The effort limits of the actuated joints, in their order."""
+    limits = dict(zip(robot.joint_names, np.asarray(robot.effort_limit, float)))
+    return np.array([limits[name] for name in robot.actuated_joints])
