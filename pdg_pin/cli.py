@@ -177,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view(p, per_method=True)
     _add_bounds(p)
     _add_common(p)
+
+    _add_sweep_parser(sub)
     return parser
 
 
@@ -704,6 +706,175 @@ def _print_metrics(names, traj, m) -> None:
               f"{'-' if s is None else f'{s:.4g}':>10s}  {m.peak_tau[i]:10.4g}")
 
 
+# ----------------------------------------------------------------------------- pdg sweep
+# Self-contained (parser, command, rendering): to be moved to the cli/ package as one module.
+
+#: Seconds to wait for a Dask scheduler to answer before giving up (a wrong address
+#: otherwise hangs for distributed's default 30 s).
+DASK_CONNECT_TIMEOUT_S = 10
+
+
+def _add_sweep_parser(sub) -> None:
+    from .simulation import DEFAULT_DURATION
+    from .sweeps import PARAMETERS
+
+    p = sub.add_parser("sweep", help="many runs over a grid of model errors and gains: sweep.csv, sweep.json, sweep.png",
+                       description="The controller keeps the nominal model; each cell perturbs the plant or the gains. "
+                       "Parameters: " + "; ".join(f"{q.name} ({q.acts_on}: {q.meaning})" for q in PARAMETERS.values()))
+    _add_robot(p)
+    _add_tuning(p)
+    p.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:COUNT",
+                   help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or NAME=VALUE; "
+                   "repeat for a grid")
+    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+                   help="set point, one value per joint [rad or m] (default: the paper's for its robots)")
+    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time per cell [s] (default %(default)s)")
+    _add_sim_numerics(p)
+    p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="processes of the local pool (default: the CPU count)")
+    where.add_argument("--dask-scheduler", metavar="ADDRESS",
+                       help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
+    _add_out(p)
+    _add_bounds(p)
+    _add_common(p)
+
+
+def _sweep_flag(name: str) -> str:
+    """The option of a library parameter named in a sweep's error message."""
+    return {"params": "--param", "tuning": "the tuning options"}.get(name, "--" + name.replace("_", "-"))
+
+
+def _default_set_point(args: argparse.Namespace, robot) -> list[float]:
+    """--qd, or the paper's set point for the paper's robots (the robustness claim's task)."""
+    if args.qd is not None:
+        return args.qd
+    from .experiments import EXPERIMENTS
+
+    for exp in EXPERIMENTS.values():
+        if exp.robot == args.robot and not args.lock:
+            return list(exp.qd)
+    paper = sorted({exp.robot for exp in EXPERIMENTS.values()})
+    raise _UsageError(f"--qd is required for {robot.name} (only the paper's robots, {', '.join(paper)}, have a default "
+                      "set point); give one value per joint")
+
+
+@contextmanager
+def _sweep_executor(args: argparse.Namespace) -> Iterator[Any]:
+    """The Dask executor of --dask-scheduler (closed afterwards), or None: the local pool."""
+    if not args.dask_scheduler:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise _UsageError("--dask-scheduler needs Dask: pip install 'pdg_pin[dask]'") from None
+    try:
+        client = Client(args.dask_scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise _UsageError(f"cannot reach the Dask scheduler at {args.dask_scheduler} ({exc}); check the address "
+                          "or start one with 'dask scheduler'") from None
+    with client:
+        yield client.get_executor(pure=False)  # a cell never repeats: no hashing of its arguments
+
+
+def _cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
+    from .exceptions import InputError, SimulationDiverged
+    from .outputs import check_output_dir, staged_outputs
+    from .sweeps import grid, parse_params, sweep, write_sweep
+
+    # every input and the output directory checked before the bounds are computed
+    try:
+        params = parse_params(args.param)
+        cells = grid(params).size
+    except InputError as exc:
+        raise _UsageError(exc.render(_sweep_flag)) from None
+    if args.alpha is not None and "alpha" in params:
+        raise _UsageError("--alpha and --param alpha=... are both given; give alpha once")
+    time_grid(args.dt, args.duration)
+    options = _tuning_options(args)
+    check_output_dir(args.out, force=args.force)
+    robot = _load(args)
+    _check_gravity(args, robot)
+    args.qd = _default_set_point(args, robot)
+    qd, q0 = _check_targets(args, robot)
+    _check_request(args, robot, options)
+    bounds = _bounds(args, robot)
+    tuning = {"kp": args.kp, "kd": args.kd, "eq45": args.eq45, **options}
+    if "alpha" in params or args.method != 4:
+        tuning.pop("alpha")
+    with _sweep_executor(args) as executor, _progress(args, total=cells, desc=f"sweeping {robot.name}",
+                                                      unit="cell") as update:
+        try:
+            result = sweep(args.robot, args.method, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                           scheme=args.scheme, tuning=tuning, lock=args.lock, bounds=bounds,
+                           payload_frame_name=args.payload_frame, executor=executor, workers=args.workers,
+                           progress=update)
+        except InputError as exc:
+            raise _UsageError(exc.render(_sweep_flag)) from None
+    out = Path(args.out)
+    with staged_outputs() as stage:  # the three files appear together, or not at all
+        files = write_sweep(result, stage.directory(out))
+    summary = result.summary()
+    if summary["diverged"]:
+        warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"))
+    if summary["effort_exceeded"]:
+        warnings.warn(PdgWarning(f"{summary['effort_exceeded']} of {result.size} cells exceed the URDF effort limits "
+                                 "(effort_excess > 0 in sweep.csv)"))
+    if not args.json:
+        _print_sweep(result, files, out)
+    report: dict[str, Any] = {
+        "robot": result.robot, "method": result.method, "out": str(out), "files": files,
+        "parameters": {name: list(axis) for name, axis in zip(result.parameters, result.axes)},
+        "shape": list(result.shape), "summary": summary, "elapsed": result.elapsed, "workers": result.workers,
+    }
+    if summary["diverged"] == result.size:
+        report["_error"] = SimulationDiverged(f"every cell diverged; the files were still written to {out}: lower --dt",
+                                              time=float("nan"))
+    return report
+
+
+#: A grid is printed as a table up to this many columns (wider: see sweep.csv).
+_SWEEP_TABLE_COLUMNS = 12
+
+
+def _print_sweep(result, files: list[str], out: Path) -> None:
+    """The final error over the grid (rows: the first varied parameter), the static
+    prediction beside it, and where the files are."""
+    import numpy as np
+
+    print(f"{result.robot}, Method {result.method}: {result.size} cells "
+          f"({' x '.join(f'{n} {len(a)}' for n, a in zip(result.parameters, result.axes))}), "
+          f"{result.duration:g} s each at dt = {result.dt:g} s; {result.workers}, {result.elapsed:.3g} s")
+    varied = [i for i, size in enumerate(result.shape) if size > 1]
+    simulated = np.where(result.diverged, np.nan, result.final_error_norm)
+    tables = [("final error ||q~(t_f)|| [rad]", simulated), ("static prediction ||e*|| [rad]", result.predicted_error_norm)]
+    if len(varied) == 1:
+        (p,) = varied
+        name = result.parameters[p]
+        print(f"  {name:>14s}  {'||q~(t_f)||':>11s}  {'||e*||':>11s}  {'overshoot %':>11s}  {'peak |tau|':>10s}")
+        for i, value in enumerate(result.axes[p]):
+            cell = result.cell(int(np.ravel_multi_index(tuple(i if k == p else 0 for k in range(len(result.shape))),
+                                                        result.shape)))
+            shown = "diverged" if cell["diverged"] else f"{cell['final_error']:.4g}"
+            print(f"  {value:14.4g}  {shown:>11s}  {cell['predicted_error']:11.4g}  "
+                  f"{cell['overshoot_percent']:11.3g}  {cell['peak_tau']:10.4g}")
+    elif len(varied) == 2 and result.shape[varied[1]] <= _SWEEP_TABLE_COLUMNS:
+        rows, cols = varied
+        columns = result.axes[cols]
+        for title, values in tables:
+            table = values.reshape([s for s in result.shape if s > 1])
+            print(f"  {title}, rows {result.parameters[rows]}, columns {result.parameters[cols]}:")
+            print("  " + f"{'':>8s}" + "".join(f"{c:>9.4g}" for c in columns))
+            for value, row in zip(result.axes[rows], table):
+                print("  " + f"{value:>8.4g}" + "".join("      div" if np.isnan(v) else f"{v:9.3g}" for v in row))
+    summary = result.summary()
+    print(f"  diverged: {summary['diverged']} of {result.size}; over the effort limits: {summary['effort_exceeded']}; "
+          f"largest |simulated - predicted| error: {summary['prediction_gap_max']:.3g} rad")
+    print(f"wrote {', '.join(files)} to {out}")
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "robots": _cmd_robots,
     "bounds": _cmd_bounds,
@@ -711,6 +882,7 @@ _COMMANDS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "simulate": _cmd_simulate,
     "compare": _cmd_compare,
     "reproduce": _cmd_reproduce,
+    "sweep": _cmd_sweep,
 }
 
 

@@ -7,6 +7,7 @@ what can vary), and returns a :class:`SweepResult`; :func:`write_sweep` writes
 or on any ``concurrent.futures.Executor`` (Dask's ``Client.get_executor()``).
 """
 
+from .files import sweep_figure, write_sweep
 from .parameters import MAX_CELLS, PARAMETERS, Grid, Parameter, grid, parse_param, parse_params
 from .plant import perturbed_model, static_error
 from .result import SweepResult
@@ -24,4 +25,6 @@ __all__ = [
     "perturbed_model",
     "static_error",
     "sweep",
+    "sweep_figure",
+    "write_sweep",
 ]

@@ -27,13 +27,17 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..bounds import compute_bounds
 from ..exceptions import InputError, PdgError
+from ..robot import load_robot
 from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_SCHEME
+from ..tuning import DEFAULT_ALPHA, check_tuning, tune
 from ..validation import count, joint_target, time_grid
 from .cells import CellResult, Task, run_cell, urdf_digest
 from .parameters import PARAMETERS, grid
@@ -99,10 +103,6 @@ def sweep(
             on a closed chain; both ``executor`` and ``workers``.
         TuningError: the method lacks a gain it needs.
     """
-    from ..bounds import compute_bounds
-    from ..robot import load_robot
-    from ..tuning import check_tuning, tune
-
     cells_grid = grid(params)
     time_grid(dt, duration, names=("dt", "duration"))
     options = _tuning(tuning, method, cells_grid.names)
@@ -140,7 +140,7 @@ def sweep(
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(pool_size, cells_grid.size),
                                                         mp_context=context) as pool:
                 results = run_all(pool, task, cells, progress)
-        except concurrent.futures.process.BrokenProcessPool:
+        except BrokenProcessPool:
             raise PdgError("a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
                            "under `if __name__ == \"__main__\":` (each worker imports the main module), and a "
                            "worker may have run out of memory") from None
@@ -194,6 +194,8 @@ def _tuning(tuning: Mapping[str, Any] | None, method: int, names: tuple[str, ...
             options[gain] = tuple(float(v) for v in np.asarray(options[gain], float).ravel())
     if "alpha" in names:
         options.pop("alpha", None)
+    elif method == 4:
+        options.setdefault("alpha", DEFAULT_ALPHA)  # recorded in the result: the cells' alpha
     return options
 
 
