@@ -782,7 +782,9 @@ def _sweep_executor(args: argparse.Namespace) -> Iterator[Any]:
 def _cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
     from .exceptions import InputError, SimulationDiverged
     from .outputs import check_output_dir, staged_outputs
-    from .sweeps import grid, parse_params, sweep, write_sweep
+    from .sweeps import check_sweep, grid, parse_params, sweep, write_sweep
+    from .sweeps.runner import MAX_WORKERS
+    from .validation import count
 
     # every input and the output directory checked before the bounds are computed
     try:
@@ -793,6 +795,8 @@ def _cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
     if args.alpha is not None and "alpha" in params:
         raise _UsageError("--alpha and --param alpha=... are both given; give alpha once")
     time_grid(args.dt, args.duration)
+    if args.workers is not None:
+        count(args.workers, "--workers", high=MAX_WORKERS)
     options = _tuning_options(args)
     check_output_dir(args.out, force=args.force)
     robot = _load(args)
@@ -800,16 +804,20 @@ def _cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
     args.qd = _default_set_point(args, robot)
     qd, q0 = _check_targets(args, robot)
     _check_request(args, robot, options)
-    bounds = _bounds(args, robot)
     tuning = {"kp": args.kp, "kd": args.kd, "eq45": args.eq45, **options}
     if "alpha" in params or args.method != 4:
         tuning.pop("alpha")
+    try:
+        check_sweep(robot, args.method, params=params, tuning=tuning, payload_frame=args.payload_frame)
+    except InputError as exc:
+        raise _UsageError(exc.render(_sweep_flag)) from None
+    bounds = _bounds(args, robot)
     with _sweep_executor(args) as executor, _progress(args, total=cells, desc=f"sweeping {robot.name}",
                                                       unit="cell") as update:
         try:
             result = sweep(args.robot, args.method, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                            scheme=args.scheme, tuning=tuning, lock=args.lock, bounds=bounds,
-                           payload_frame_name=args.payload_frame, executor=executor, workers=args.workers,
+                           payload_frame=args.payload_frame, executor=executor, workers=args.workers,
                            progress=update)
         except InputError as exc:
             raise _UsageError(exc.render(_sweep_flag)) from None

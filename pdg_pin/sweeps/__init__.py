@@ -8,17 +8,27 @@ or on any ``concurrent.futures.Executor`` (Dask's ``Client.get_executor()``).
 """
 
 from .files import sweep_figure, write_sweep
-from .parameters import MAX_CELLS, PARAMETERS, Grid, Parameter, grid, parse_param, parse_params
+from .parameters import (
+    MAX_CELLS,
+    PARAMETERS,
+    Grid,
+    Parameter,
+    grid,
+    parse_param,
+    parse_params,
+)
 from .plant import perturbed_model, static_error
 from .result import SweepResult
-from .runner import sweep
+from .runner import SweepRequest, check_sweep, sweep
 
 __all__ = [
     "MAX_CELLS",
     "PARAMETERS",
     "Grid",
     "Parameter",
+    "SweepRequest",
     "SweepResult",
+    "check_sweep",
     "grid",
     "parse_param",
     "parse_params",

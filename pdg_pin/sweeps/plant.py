@@ -30,7 +30,7 @@ EQUILIBRIUM_TOLERANCE = 1e-12
 EQUILIBRIUM_ITERATIONS = 50
 
 
-def payload_frame(model: pin.Model, name: str | None = None) -> str:
+def attachment_frame(model: pin.Model, name: str | None = None) -> str:
     """The frame a payload is attached to: ``name``, or the model's last link (its last
     body frame in Pinocchio's order, e.g. ur5's ``tool0``, planar6's ``link6``).
 
@@ -62,7 +62,7 @@ def perturbed_model(
         mass_scale: every body's mass and rotational inertia multiplied by it (a density
             error: the centres of mass stay where they are).
         payload: a point mass [kg] added at the origin of ``frame`` (after the scaling).
-        frame: the payload's frame (default: the last link, :func:`payload_frame`).
+        frame: the payload's frame (default: the last link, :func:`attachment_frame`).
         gravity_scale: the gravity vector multiplied by it.
     """
     plant = model.copy()
@@ -70,7 +70,7 @@ def perturbed_model(
         inertia = plant.inertias[i]
         plant.inertias[i] = pin.Inertia(inertia.mass * mass_scale, inertia.lever, inertia.inertia * mass_scale)
     if payload:
-        where = plant.frames[plant.getFrameId(payload_frame(plant, frame))]
+        where = plant.frames[plant.getFrameId(attachment_frame(plant, frame))]
         point = pin.Inertia(payload, where.placement.translation, np.zeros((3, 3)))
         plant.inertias[where.parentJoint] = plant.inertias[where.parentJoint] + point
     plant.gravity = pin.Motion(np.asarray(model.gravity.linear) * gravity_scale, np.zeros(3))

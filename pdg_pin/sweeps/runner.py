@@ -28,20 +28,21 @@ import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..bounds import compute_bounds
-from ..exceptions import InputError, PdgError
+from ..exceptions import InputError, PdgError, PdgWarning
 from ..robot import load_robot
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_SCHEME
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_SCHEME, SCHEMES
 from ..tuning import DEFAULT_ALPHA, check_tuning, tune
 from ..validation import count, joint_target, time_grid
 from .cells import CellResult, Task, run_cell, urdf_digest
-from .parameters import PARAMETERS, grid
-from .plant import payload_frame
+from .parameters import PARAMETERS, Grid, grid
+from .plant import attachment_frame
 from .result import SweepResult
 
 #: Most processes of the default pool: each holds a robot and runs one cell at a time.
@@ -61,10 +62,10 @@ def sweep(
     dt: float = DEFAULT_DT,
     scheme: str = DEFAULT_SCHEME,
     tuning: Mapping[str, Any] | None = None,
-    lock: Sequence[str] | Mapping[str, float] = (),
+    lock: Sequence[str] | dict[str, float] = (),
     package_dirs: Sequence[str] = (),
     bounds=None,
-    payload_frame_name: str | None = None,
+    payload_frame: str | None = None,
     executor: concurrent.futures.Executor | None = None,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -88,7 +89,7 @@ def sweep(
         lock, package_dirs: as :func:`pdg_pin.load_robot`.
         bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
             defaults when None).
-        payload_frame_name: the frame a ``payload`` is attached to (default: the last link).
+        payload_frame: the frame a ``payload`` is attached to (default: the last link).
         executor: where the cells run (not shut down here); default: a process pool of
             ``workers`` processes, made and shut down by this call.
         workers: the default pool's size (default: the CPU count); only without ``executor``.
@@ -103,34 +104,32 @@ def sweep(
             on a closed chain; both ``executor`` and ``workers``.
         TuningError: the method lacks a gain it needs.
     """
-    cells_grid = grid(params)
     time_grid(dt, duration, names=("dt", "duration"))
-    options = _tuning(tuning, method, cells_grid.names)
+    if scheme not in SCHEMES:
+        raise InputError(f"{{parameter}}: unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}",
+                         parameter="scheme", expected=SCHEMES, got=scheme)
     if executor is not None and workers is not None:
         raise InputError("{parameter}: give an executor or a number of workers, not both", parameter="workers")
     pool_size = (os.cpu_count() or 1) if workers is None else count(workers, "workers", high=MAX_WORKERS)
     spec = _spec(robot)
     dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
     nominal = load_robot(spec, lock=lock, package_dirs=dirs)
-    plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
-    if nominal.is_closed_chain and plant_params:
-        raise InputError(f"{{parameter}}: {nominal.name} is a closed chain, whose simulation takes no separate "
-                         f"gravity model; sweep only alpha and kp_scale on it (not {', '.join(plant_params)})",
-                         parameter="params", got=tuple(plant_params))
+    request = check_sweep(nominal, method, params=params, tuning=tuning, payload_frame=payload_frame)
+    cells_grid, options = request.grid, request.tuning
     x_d = joint_target(nominal, qd, "qd")
     x_0 = np.zeros(len(nominal.actuated_joints)) if q0 is None else joint_target(nominal, q0, "q0")
-    frame = payload_frame(nominal.model, payload_frame_name)
-    check_tuning(nominal, method, **{k: v for k, v in options.items() if k != "per_joint"})
     if bounds is None:
         bounds = compute_bounds(nominal)
-    alphas = dict(zip(cells_grid.names, cells_grid.axes)).get("alpha", (options.get("alpha"),))
-    for alpha in sorted(set(alphas) - {None}) or [None]:  # the rule's warnings, once per distinct alpha
-        tune(nominal, method, bounds=bounds, **(options | ({} if alpha is None else {"alpha": alpha})))
+    swept_alpha: Sequence[float | None] = sorted(set(dict(zip(cells_grid.names, cells_grid.axes)).get("alpha", ())))
+    for alpha in swept_alpha or [None]:  # the rule's warnings, once per distinct alpha
+        chosen: dict[str, Any] = dict(options) if alpha is None else {**options, "alpha": alpha}
+        tune(nominal, method, bounds=bounds, **chosen)
     task = Task(
         robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
         method=int(method),
         tuning=tuple(options.items()), bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
-        q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme, payload_frame=frame,
+        q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme,
+        payload_frame=request.payload_frame,
     )
     cells = cells_grid.cells()
     began = time.perf_counter()
@@ -150,6 +149,50 @@ def sweep(
         where = type(executor).__name__
     elapsed = time.perf_counter() - began
     return _collect(results, task, nominal, cells_grid, cells, options, elapsed, where)
+
+
+@dataclass(frozen=True)
+class SweepRequest:
+    """A sweep's request, checked (:func:`check_sweep`).
+
+    Attributes:
+        grid: the cells' :class:`~pdg_pin.sweeps.parameters.Grid`.
+        tuning: :func:`pdg_pin.tune`'s options every cell starts from (alpha filled in
+            for Method 4 unless swept).
+        payload_frame: the frame a payload is attached to.
+    """
+
+    grid: Grid
+    tuning: dict[str, Any]
+    payload_frame: str
+
+
+def check_sweep(
+    robot,
+    method: int,
+    *,
+    params: Mapping[str, Sequence[float]],
+    tuning: Mapping[str, Any] | None = None,
+    payload_frame: str | None = None,
+) -> SweepRequest:
+    """Check what :func:`sweep` checks of the parameters and the tuning, on a loaded robot,
+    without computing bounds (a command line checks its whole request first).
+
+    Raises:
+        InputError, TuningError: as :func:`sweep`.
+    """
+    cells_grid = grid(params)
+    options = _tuning(tuning, method, cells_grid.names)
+    plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
+    if robot.is_closed_chain and plant_params:
+        raise InputError(f"{{parameter}}: {robot.name} is a closed chain, whose simulation takes no separate "
+                         f"gravity model; sweep only alpha and kp_scale on it (not {', '.join(plant_params)})",
+                         parameter="params", got=tuple(plant_params))
+    frame = attachment_frame(robot.model, payload_frame)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # tune warns when the sweep starts
+        check_tuning(robot, method, **{k: v for k, v in options.items() if k != "per_joint"})
+    return SweepRequest(cells_grid, options, frame)
 
 
 def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
