@@ -3,7 +3,8 @@
 The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
 :class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune`)
 -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics` (:func:`evaluate`);
-:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat).
+:func:`export_html` and :class:`LiveView` show a trajectory in 3-D (meshcat);
+:func:`sweep` runs a grid of model errors and gains on any executor (:mod:`pdg_pin.sweeps`).
 """
 
 import os as _os
@@ -28,6 +29,7 @@ from .exceptions import (
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .robot import Robot, load_robot
 from .simulation import Trajectory, simulate, simulate_batch
+from .sweeps import SweepResult, sweep
 from .tuning import Condition, Gains, check_tuning, tune
 from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
@@ -50,6 +52,7 @@ __all__ = [
     "Robot",
     "SceneStyle",
     "SimulationDiverged",
+    "SweepResult",
     "Trajectory",
     "TuningError",
     "UrdfError",
@@ -62,6 +65,7 @@ __all__ = [
     "load_robot",
     "simulate",
     "simulate_batch",
+    "sweep",
     "check_tuning",
     "tune",
 ]
