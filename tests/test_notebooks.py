@@ -50,6 +50,7 @@ def test_there_are_notebooks():
         "02_planar6_paper.ipynb",
         "03_fourbar.ipynb",
         "04_tune_your_arm.ipynb",
+        "05_robustness.ipynb",
     }
 
 

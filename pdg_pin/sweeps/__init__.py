@@ -17,7 +17,7 @@ from .parameters import (
     parse_param,
     parse_params,
 )
-from .plant import perturbed_model, static_error
+from .plant import attachment_frame, perturbed_model, perturbed_robot, static_error
 from .result import SweepResult
 from .runner import SweepRequest, check_sweep, sweep
 
@@ -28,11 +28,13 @@ __all__ = [
     "Parameter",
     "SweepRequest",
     "SweepResult",
+    "attachment_frame",
     "check_sweep",
     "grid",
     "parse_param",
     "parse_params",
     "perturbed_model",
+    "perturbed_robot",
     "static_error",
     "sweep",
     "sweep_figure",

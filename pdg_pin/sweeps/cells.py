@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from ..bounds import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
-from .plant import perturbed_model, static_error
+from .plant import perturbed_robot, static_error
 
 #: Robots a worker process keeps loaded (a sweep uses one; a notebook may run a few).
 _ROBOTS_KEPT = 4
@@ -151,8 +151,7 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
         if plant_options == {"mass_scale": 1.0, "payload": 0.0, "gravity_scale": 1.0}:
             plant, gravity_model = nominal, None
         else:
-            model = perturbed_model(nominal.model, frame=task.payload_frame, **plant_options)
-            plant = dataclasses.replace(nominal, model=model, data=model.createData())
+            plant = perturbed_robot(nominal, frame=task.payload_frame, **plant_options)
             gravity_model = nominal.model
         n = len(task.qd)
         predicted = (np.zeros(n) if gravity_model is None

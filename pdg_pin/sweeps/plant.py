@@ -15,6 +15,9 @@ between qd and q* (10 % of e* on planar6 at alpha = 1).
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
@@ -75,6 +78,15 @@ def perturbed_model(
         plant.inertias[where.parentJoint] = plant.inertias[where.parentJoint] + point
     plant.gravity = pin.Motion(np.asarray(model.gravity.linear) * gravity_scale, np.zeros(3))
     return plant
+
+
+def perturbed_robot(robot, **changes: Any):
+    """``robot`` (a :class:`pdg_pin.Robot`) with its model replaced by
+    :func:`perturbed_model` ``(robot.model, **changes)``: the plant to simulate, with the
+    nominal robot's names, limits and joints (pass ``gravity_model=robot.model`` to
+    :func:`pdg_pin.simulate` for a controller that keeps the nominal G)."""
+    model = perturbed_model(robot.model, **changes)
+    return dataclasses.replace(robot, model=model, data=model.createData())
 
 
 def static_error(
