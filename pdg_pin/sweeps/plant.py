@@ -10,7 +10,7 @@ equilibrium q* of eq. (9) with the plant's dynamics (qdot = 0)::
 solved for q* by Newton's method from qd (the Jacobian uses Pinocchio's
 ``computeGeneralizedGravityDerivatives``). Its first iterate is the prediction at the set
 point, ``Kp^-1 (G_plant(qd) - G_model(qd))``, which is off by the change of the mismatch
-between qd and q* (10 % of e* on planar6 at alpha = 1).
+between qd and q* (7 % of e* on planar6 with a 20 % mass error at alpha = 1, 2 % at alpha = 3).
 """
 
 from __future__ import annotations
