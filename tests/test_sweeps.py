@@ -287,3 +287,15 @@ def test_diverged_cells_in_the_files(planar2, b2, tmp_path):
     assert data["cells"][1]["diverged"] is True and data["cells"][1]["final_error"] is None
     row = csv_text(result).splitlines()[2].split(",")
     assert row[2] == "1" and row[4] == ""  # diverged, final_error empty
+
+
+def test_alpha_shrinks_the_static_error_as_one_over_alpha(b2):
+    """The robustness claim on planar2: with a +-20 % mass error, the steady-state error is
+    the static equilibrium's and halves when alpha doubles (e* = (s - 1) Kp^-1 G(q*), Kp = alpha k_gi;
+    only the equilibrium's small shift with alpha breaks the exact 1/alpha)."""
+    result = sweep("planar2", 4, params={"alpha": [1.5, 3.0], "mass_scale": [0.8, 1.2]}, qd=QD2, duration=20.0,
+                   bounds=b2, workers=1)
+    np.testing.assert_allclose(result.final_error, result.predicted_error, atol=1e-8)  # settled after 20 s
+    error = result.grid(result.final_error_norm)
+    assert np.all(error > 1e-3)  # alpha does not remove the error
+    np.testing.assert_allclose(error[1] / error[0], 0.5, rtol=0.05)  # measured 1-2 % off 0.5 on planar6

@@ -24,6 +24,10 @@ from numpy.typing import NDArray
 
 from ..bounds import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
+from ..metrics import evaluate
+from ..robot import load_robot
+from ..simulation import simulate
+from ..tuning import tune
 from .plant import perturbed_robot, static_error
 
 #: Robots a worker process keeps loaded (a sweep uses one; a notebook may run a few).
@@ -106,8 +110,6 @@ def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: 
         ModelError: the URDF read here is not the one of SHA-256 ``digest`` (a worker on
             another machine with another file).
     """
-    from ..robot import load_robot
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         robot = load_robot(spec, lock=dict(lock), package_dirs=package_dirs)
@@ -129,10 +131,6 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
         task: the sweep's shared :class:`Task`.
         values: the cell's value of each of ``task.parameters``.
     """
-    from ..metrics import evaluate
-    from ..simulation import simulate
-    from ..tuning import tune
-
     nominal = nominal_robot(task.robot, task.lock, task.package_dirs, task.urdf_sha256)
     cell = dict(zip(task.parameters, values))
     options = dict(task.tuning)
