@@ -45,7 +45,8 @@ from .parameters import PARAMETERS, Grid, grid
 from .plant import attachment_frame
 from .result import SweepResult
 
-#: Most processes of the default pool: each holds a robot and runs one cell at a time.
+#: Most processes of the default pool (each holds a robot and runs one cell at a time): far
+#: above any machine's cores, so a typo (``workers=100000``) fails instead of forking thousands.
 MAX_WORKERS = 1024
 #: The tuning options :func:`sweep` forwards to :func:`pdg_pin.tune`.
 TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping")
