@@ -240,7 +240,7 @@ def test_dask_local_cluster(one_worker, b2):
     _same(one_worker, on_dask)
 
 
-def test_request_errors_before_any_cell(b2):
+def test_request_errors_before_any_cell(planar2, b2):
     with pytest.raises(InputError, match="alpha is Method 4's factor"):
         sweep("planar2", 3, params={"alpha": [1.0]}, qd=QD2, bounds=b2)
     with pytest.raises(InputError, match="not both"):
@@ -248,6 +248,8 @@ def test_request_errors_before_any_cell(b2):
               executor=concurrent.futures.ThreadPoolExecutor(1))
     with pytest.raises(InputError, match="closed chain"):
         sweep("fourbar", 4, params={"mass_scale": [1.1]}, qd=(0.5,))
+    with pytest.raises(InputError, match="must be a robot's name or URDF path"):
+        sweep(planar2, 4, params={"alpha": [1.5]}, qd=QD2, bounds=b2)
     with pytest.raises(InputError, match="unknown option"):
         sweep("planar2", 4, params={"alpha": [1.5]}, qd=QD2, bounds=b2, tuning={"beta": 1})
 

@@ -217,6 +217,10 @@ def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray
 
 def _spec(robot: str | os.PathLike[str]) -> str:
     """The robot's spec as a worker elsewhere can read it: a URDF path made absolute."""
+    if not isinstance(robot, (str, os.PathLike)):
+        raise InputError(f"{{parameter}} must be a robot's name or URDF path (each worker loads it), got a "
+                         f"{type(robot).__name__}; pass the name or path it was loaded from, and lock=",
+                         parameter="robot", got=type(robot).__name__)
     text = os.fspath(robot)
     path = Path(text).expanduser()
     looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
