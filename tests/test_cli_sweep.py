@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-import pdg_pin.bounds
+import pdg_pin.cli._options
 from pdg_pin.cli import main
 
 #: A small sample count: the sweep's plumbing does not depend on how tight the bounds are.
@@ -28,7 +28,7 @@ def no_bounds(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
-    monkeypatch.setattr(pdg_pin.bounds, "compute_bounds", refuse)
+    monkeypatch.setattr(pdg_pin.cli._options, "compute_bounds", refuse)
 
 
 def test_two_parameters(capsys, tmp_path):

@@ -16,7 +16,7 @@ import pytest
 from planar_analytic import PLANAR2, POINT_INERTIA, PlanarArm
 from scipy.optimize import fsolve
 
-from pdg_pin import simulate, tune
+from pdg_pin import Method3, Method4, simulate, tune
 from pdg_pin.exceptions import InputError, ModelError
 from pdg_pin.sweeps import (
     PARAMETERS,
@@ -172,8 +172,8 @@ def test_a_worker_with_another_urdf_refuses(planar2):
 
 
 def _task(robot, bounds, parameters, *, duration=SHORT) -> Task:
-    return Task(robot="planar2", urdf_sha256=urdf_digest(robot), lock=(), package_dirs=(), method=4,
-                tuning=(("alpha", 1.2),), bounds=bounds, parameters=parameters, qd=QD2, q0=(0.0, 0.0),
+    return Task(robot="planar2", urdf_sha256=urdf_digest(robot), lock=(), package_dirs=(), rule=Method4(alpha=1.2),
+                bounds=bounds, parameters=parameters, qd=QD2, q0=(0.0, 0.0),
                 duration=duration, dt=1e-3, scheme="semi-implicit", payload_frame="link2")
 
 
@@ -243,6 +243,10 @@ def test_dask_local_cluster(one_worker, b2):
 def test_request_errors_before_any_cell(planar2, b2):
     with pytest.raises(InputError, match="alpha is Method 4's factor"):
         sweep("planar2", 3, params={"alpha": [1.0]}, qd=QD2, bounds=b2)
+    with pytest.raises(InputError, match="alpha is Method 4's factor"):
+        sweep("planar2", Method3(), params={"alpha": [1.0]}, qd=QD2, bounds=b2)
+    with pytest.raises(InputError, match="options go into the rule object"):
+        sweep("planar2", Method4(), params={"alpha": [1.5]}, qd=QD2, bounds=b2, tuning={"alpha": 2.0})
     with pytest.raises(InputError, match="not both"):
         sweep("planar2", 4, params={"alpha": [1.5]}, qd=QD2, bounds=b2, workers=1,
               executor=concurrent.futures.ThreadPoolExecutor(1))

@@ -17,7 +17,6 @@ import hashlib
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +25,7 @@ from ..bounds import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
 from ..metrics import evaluate
 from ..robot import load_robot
+from ..rules import Rule
 from ..simulation import simulate
 from ..tuning import tune
 from .plant import perturbed_robot, static_error
@@ -44,8 +44,8 @@ class Task:
             reads another file refuses to run).
         lock: (joint, coordinate) of each locked joint.
         package_dirs: extra directories for ``package://`` mesh URIs.
-        method: the rule of Table 2 (1-4).
-        tuning: :func:`pdg_pin.tune`'s keyword options, as (name, value) pairs.
+        rule: the rule every cell is tuned by (a frozen dataclass of numbers; a swept
+            ``alpha`` replaces Method 4's).
         bounds: the nominal robot's bounds (computed once, before the sweep).
         parameters: the swept parameters, in the order of a cell's values.
         qd, q0: set point and start, joint coordinates [rad or m], shape (n,).
@@ -58,8 +58,7 @@ class Task:
     urdf_sha256: str
     lock: tuple[tuple[str, float], ...]
     package_dirs: tuple[str, ...]
-    method: int
-    tuning: tuple[tuple[str, Any], ...]
+    rule: Rule
     bounds: DynamicsBounds
     parameters: tuple[str, ...]
     qd: tuple[float, ...]
@@ -133,12 +132,10 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
     """
     nominal = nominal_robot(task.robot, task.lock, task.package_dirs, task.urdf_sha256)
     cell = dict(zip(task.parameters, values))
-    options = dict(task.tuning)
-    if "alpha" in cell:
-        options["alpha"] = cell["alpha"]
+    rule = task.rule if "alpha" not in cell else dataclasses.replace(task.rule, alpha=cell["alpha"])  # type: ignore[type-var]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # the sweep warned about the tuning; divergence is a result
-        gains = tune(nominal, task.method, bounds=task.bounds, **options)
+        gains = tune(nominal, rule, bounds=task.bounds)
         if cell.get("kp_scale", 1.0) != 1.0:
             gains = dataclasses.replace(gains, kp=gains.kp * cell["kp_scale"])
         plant_options = {

@@ -18,14 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from ..figures import save_figure
 from ..outputs import atomic_write, jsonable
 from .parameters import PARAMETERS
 from .result import SweepResult
 
 #: The files of a sweep, in the order they are written.
 CSV_NAME, JSON_NAME, FIGURE_NAME = "sweep.csv", "sweep.json", "sweep.png"
-#: Resolution of the figure [dots per inch]: sharp on a screen, small on disk.
-DPI = 110
 #: Size of one panel [in].
 _PANEL = (4.6, 3.6)
 
@@ -157,7 +156,6 @@ def write_sweep(result: SweepResult, directory: str | os.PathLike[str]) -> list[
     atomic_write(directory / JSON_NAME, json_text(result))
     names = [CSV_NAME, JSON_NAME]
     if plotted_parameters(result):
-        figure = sweep_figure(result)
-        atomic_write(directory / FIGURE_NAME, lambda path: figure.savefig(path, format="png", dpi=DPI))
+        save_figure(sweep_figure(result), directory / FIGURE_NAME)
         names.append(FIGURE_NAME)
     return names

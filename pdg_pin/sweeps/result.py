@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
+from ..rules import Rule
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,9 +23,8 @@ class SweepResult(ReadOnlyArrays):
 
     Attributes:
         robot: the robot's name.
-        method: the rule of Table 2 (1-4).
-        tuning: the tuning options the cells started from (``alpha`` is the cell's own
-            when swept).
+        rule: the rule the cells are tuned by (with a swept ``alpha``, each cell's own
+            replaces the rule's).
         joint_names: the n joints.
         parameters: the P swept parameters (:data:`pdg_pin.sweeps.PARAMETERS`).
         axes: each parameter's values, in grid order.
@@ -49,8 +49,7 @@ class SweepResult(ReadOnlyArrays):
     """
 
     robot: str
-    method: int
-    tuning: dict[str, Any]
+    rule: Rule
     joint_names: tuple[str, ...]
     parameters: tuple[str, ...]
     axes: tuple[tuple[float, ...], ...]
@@ -73,6 +72,11 @@ class SweepResult(ReadOnlyArrays):
     kd: NDArray[np.float64]
     elapsed: float
     workers: str
+
+    @property
+    def method(self) -> int | None:
+        """Table 2's method number of the rule (None for gains given by hand)."""
+        return self.rule.method
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -150,7 +154,8 @@ class SweepResult(ReadOnlyArrays):
         return {
             "robot": self.robot,
             "method": self.method,
-            "tuning": dict(self.tuning),
+            "equation": self.rule.equation,
+            "options": {k: v for k, v in self.rule.options().items() if k not in self.parameters},
             "joint_names": list(self.joint_names),
             "parameters": {name: list(axis) for name, axis in zip(self.parameters, self.axes)},
             "shape": list(self.shape),

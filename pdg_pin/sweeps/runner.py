@@ -22,6 +22,7 @@ The results come back in cell order whatever order the cells finish in.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import multiprocessing
 import os
 import time
@@ -36,9 +37,11 @@ import numpy as np
 
 from ..bounds import compute_bounds
 from ..exceptions import InputError, PdgError, PdgWarning
-from ..robot import load_robot
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_SCHEME, SCHEMES
-from ..tuning import DEFAULT_ALPHA, check_tuning, tune
+from ..robot import Robot, load_robot
+from ..rules import Method4, Rule, rule_for
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION
+from ..steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning import tune
 from ..validation import count, joint_target, time_grid
 from .cells import CellResult, Task, run_cell, urdf_digest
 from .parameters import PARAMETERS, Grid, grid
@@ -48,13 +51,13 @@ from .result import SweepResult
 #: Most processes of the default pool (each holds a robot and runs one cell at a time): far
 #: above any machine's cores, so a typo (``workers=100000``) fails instead of forking thousands.
 MAX_WORKERS = 1024
-#: The tuning options :func:`sweep` forwards to :func:`pdg_pin.tune`.
-TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping")
+#: The int form's tuning options (:func:`pdg_pin.rules.rule_for`).
+TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping", "certified")
 
 
 def sweep(
     robot: str | os.PathLike[str],
-    method: int,
+    rule: Rule | int,
     *,
     params: Mapping[str, Sequence[float]],
     qd: Sequence[float],
@@ -71,22 +74,24 @@ def sweep(
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> SweepResult:
-    """Simulate ``robot`` tuned by ``method`` once per cell of the grid ``params``: the
+    """Simulate ``robot`` tuned by ``rule`` once per cell of the grid ``params``: the
     controller uses the nominal model, the plant a perturbed one.
 
     Args:
         robot: the robot's spec (a name or a URDF path, as :func:`pdg_pin.load_robot`):
             each worker loads it itself.
-        method: the rule of Table 2 (1-4).
+        rule: a rule object (``Method4(alpha=1.2)``, ...) or Table 2's method number 1-4
+            with the ``tuning`` options, as :func:`pdg_pin.tune`.
         params: {parameter name: values} (:data:`pdg_pin.sweeps.PARAMETERS`: ``alpha``,
             ``kp_scale``, ``mass_scale``, ``payload``, ``gravity_scale``); the cells are
             the full grid in C order.
         qd: set point, joint coordinates [rad or m], shape (n,).
         q0: start, shape (n,) (zeros by default).
         duration, dt, scheme: of each cell's run, as :func:`pdg_pin.simulate`.
-        tuning: :func:`pdg_pin.tune`'s options (``kp``, ``kd``, ``alpha``, ``eq45``,
-            ``per_joint``, ``min_bandwidth``, ``floor_damping``); a swept ``alpha``
-            replaces the one given here.
+        tuning: the int form's options (``kp``, ``kd``, ``alpha``, ``eq45``, ``per_joint``,
+            ``min_bandwidth``, ``floor_damping``, ``certified``: see
+            :func:`pdg_pin.rules.rule_for`); refused with a rule object. A swept ``alpha``
+            replaces the rule's.
         lock, package_dirs: as :func:`pdg_pin.load_robot`.
         bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
             defaults when None).
@@ -101,11 +106,11 @@ def sweep(
 
     Raises:
         InputError: a bad parameter, value, target, time grid or tuning request (before
-            any cell runs); ``alpha`` swept for a method other than 4; a plant parameter
-            on a closed chain; both ``executor`` and ``workers``.
-        TuningError: the method lacks a gain it needs.
+            any cell runs); ``alpha`` swept for a rule other than Method 4; a plant
+            parameter on a closed chain; both ``executor`` and ``workers``.
+        TuningError: the rule lacks a gain it needs.
     """
-    time_grid(dt, duration, names=("dt", "duration"))
+    time_grid(dt, duration)
     if scheme not in SCHEMES:
         raise InputError(f"{{parameter}}: unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}",
                          parameter="scheme", expected=SCHEMES, got=scheme)
@@ -115,20 +120,17 @@ def sweep(
     spec = _spec(robot)
     dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
     nominal = load_robot(spec, lock=lock, package_dirs=dirs)
-    request = check_sweep(nominal, method, params=params, tuning=tuning, payload_frame=payload_frame)
-    cells_grid, options = request.grid, request.tuning
+    request = check_sweep(nominal, rule, params=params, tuning=tuning, payload_frame=payload_frame)
+    cells_grid = request.grid
     x_d = joint_target(nominal, qd, "qd")
     x_0 = np.zeros(len(nominal.actuated_joints)) if q0 is None else joint_target(nominal, q0, "q0")
     if bounds is None:
         bounds = compute_bounds(nominal)
-    swept_alpha: Sequence[float | None] = sorted(set(dict(zip(cells_grid.names, cells_grid.axes)).get("alpha", ())))
-    for alpha in swept_alpha or [None]:  # the rule's warnings, once per distinct alpha
-        chosen: dict[str, Any] = dict(options) if alpha is None else {**options, "alpha": alpha}
-        tune(nominal, method, bounds=bounds, **chosen)
+    for cell_rule in _distinct_rules(request.rule, cells_grid):  # the rule's warnings, once each
+        tune(nominal, cell_rule, bounds=bounds)
     task = Task(
         robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
-        method=int(method),
-        tuning=tuple(options.items()), bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
+        rule=request.rule, bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
         q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme,
         payload_frame=request.payload_frame,
     )
@@ -149,7 +151,7 @@ def sweep(
         results = run_all(executor, task, cells, progress)
         where = type(executor).__name__
     elapsed = time.perf_counter() - began
-    return _collect(results, task, nominal, cells_grid, cells, options, elapsed, where)
+    return _collect(results, task, nominal, cells_grid, cells, elapsed, where)
 
 
 @dataclass(frozen=True)
@@ -158,42 +160,74 @@ class SweepRequest:
 
     Attributes:
         grid: the cells' :class:`~pdg_pin.sweeps.parameters.Grid`.
-        tuning: :func:`pdg_pin.tune`'s options every cell starts from (alpha filled in
-            for Method 4 unless swept).
+        rule: the rule every cell is tuned by (a swept ``alpha`` replaces its own).
         payload_frame: the frame a payload is attached to.
     """
 
     grid: Grid
-    tuning: dict[str, Any]
+    rule: Rule
     payload_frame: str
 
 
 def check_sweep(
-    robot,
-    method: int,
+    robot: Robot,
+    rule: Rule | int,
     *,
     params: Mapping[str, Sequence[float]],
     tuning: Mapping[str, Any] | None = None,
     payload_frame: str | None = None,
 ) -> SweepRequest:
-    """Check what :func:`sweep` checks of the parameters and the tuning, on a loaded robot,
+    """Check what :func:`sweep` checks of the parameters and the rule, on a loaded robot,
     without computing bounds (a command line checks its whole request first).
 
     Raises:
         InputError, TuningError: as :func:`sweep`.
     """
     cells_grid = grid(params)
-    options = _tuning(tuning, method, cells_grid.names)
+    chosen = _rule(robot, rule, tuning)
+    if "alpha" in cells_grid.names and not isinstance(chosen, Method4):
+        raise InputError(f"{{parameter}}: alpha is Method 4's factor; it does not change the gains of "
+                         f"{_rule_name(chosen)} (sweep kp_scale instead)", parameter="params", got="alpha")
     plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
     if robot.is_closed_chain and plant_params:
-        raise InputError(f"{{parameter}}: {robot.name} is a closed chain, whose simulation takes no separate "
-                         f"gravity model; sweep only alpha and kp_scale on it (not {', '.join(plant_params)})",
-                         parameter="params", got=tuple(plant_params))
+        raise InputError(f"{{parameter}}: {robot.name} is a closed chain; the perturbed plant and its static "
+                         f"prediction are for open chains: sweep only alpha and kp_scale on it (not "
+                         f"{', '.join(plant_params)})", parameter="params", got=tuple(plant_params))
     frame = attachment_frame(robot.model, payload_frame)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PdgWarning)  # tune warns when the sweep starts
-        check_tuning(robot, method, **{k: v for k, v in options.items() if k != "per_joint"})
-    return SweepRequest(cells_grid, options, frame)
+    return SweepRequest(cells_grid, chosen, frame)
+
+
+def _rule(robot: Robot, rule: Rule | int, tuning: Mapping[str, Any] | None) -> Rule:
+    """The rule object of ``rule`` (an int with the ``tuning`` options), checked against ``robot``."""
+    if isinstance(rule, bool) or (not hasattr(rule, "derive") and not isinstance(rule, (int, np.integer))):
+        raise InputError(f"{{parameter}} must be a rule (Method1 ... Method4, Manual) or a method number 1-4, "
+                         f"got {rule!r}", parameter="rule", got=repr(rule))
+    if isinstance(rule, (int, np.integer)):
+        options = dict(tuning or {})
+        unknown = sorted(set(options) - set(TUNING_OPTIONS))
+        if unknown:
+            raise InputError(f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from "
+                             f"{', '.join(TUNING_OPTIONS)}", parameter="tuning", got=tuple(unknown))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PdgWarning)  # tune warns when the sweep starts
+            return rule_for(int(rule), robot=robot, **options)
+    if tuning:
+        raise InputError("{parameter}: options go into the rule object itself (Method4(alpha=...)); give "
+                         "tuning= only with a method number", parameter="tuning")
+    rule.check(robot)
+    return rule
+
+
+def _rule_name(rule: Rule) -> str:
+    return f"Method {rule.method}" if rule.method is not None else "manual gains"
+
+
+def _distinct_rules(rule: Rule, cells_grid: Grid) -> list[Rule]:
+    """The rule of each distinct swept alpha (the rule itself when alpha is not swept)."""
+    alphas = dict(zip(cells_grid.names, cells_grid.axes)).get("alpha")
+    if alphas is None:
+        return [rule]
+    return [dataclasses.replace(rule, alpha=a) for a in sorted(set(alphas))]  # type: ignore[type-var]
 
 
 def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
@@ -227,35 +261,15 @@ def _spec(robot: str | os.PathLike[str]) -> str:
     return str(path.resolve()) if looks_like_path or path.is_file() else text
 
 
-def _tuning(tuning: Mapping[str, Any] | None, method: int, names: tuple[str, ...]) -> dict[str, Any]:
-    """tune's options, checked for unknown names and for a swept alpha the method ignores."""
-    options = dict(tuning or {})
-    unknown = sorted(set(options) - set(TUNING_OPTIONS))
-    if unknown:
-        raise InputError(f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from "
-                         f"{', '.join(TUNING_OPTIONS)}", parameter="tuning", got=tuple(unknown))
-    if "alpha" in names and method != 4:
-        raise InputError(f"{{parameter}}: alpha is Method 4's factor; it does not change Method {method}'s gains "
-                         "(sweep kp_scale instead)", parameter="params", got="alpha")
-    for gain in ("kp", "kd"):
-        if options.get(gain) is not None:
-            options[gain] = tuple(float(v) for v in np.asarray(options[gain], float).ravel())
-    if "alpha" in names:
-        options.pop("alpha", None)
-    elif method == 4:
-        options.setdefault("alpha", DEFAULT_ALPHA)  # recorded in the result: the cells' alpha
-    return options
-
-
-def _collect(results: list[CellResult], task: Task, nominal, cells_grid, cells: np.ndarray,
-             options: dict[str, Any], elapsed: float, where: str) -> SweepResult:
+def _collect(results: list[CellResult], task: Task, nominal: Robot, cells_grid: Grid, cells: np.ndarray,
+             elapsed: float, where: str) -> SweepResult:
     def stacked(field: str) -> np.ndarray:
         return np.array([getattr(r, field) for r in results], dtype=float)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return SweepResult(
-            robot=nominal.name, method=task.method, tuning=options, joint_names=tuple(nominal.actuated_joints),
+            robot=nominal.name, rule=task.rule, joint_names=tuple(nominal.actuated_joints),
             parameters=cells_grid.names, axes=cells_grid.axes, values=cells, qd=np.array(task.qd),
             q0=np.array(task.q0), duration=task.duration, dt=task.dt, scheme=task.scheme,
             payload_frame=task.payload_frame, effort_limit=_effort_limits(nominal),
@@ -266,7 +280,6 @@ def _collect(results: list[CellResult], task: Task, nominal, cells_grid, cells: 
         )
 
 
-def _effort_limits(robot) -> np.ndarray:
-    """The effort limits of the actuated joints, in their order."""
-    limits = dict(zip(robot.joint_names, np.asarray(robot.effort_limit, float)))
-    return np.array([limits[name] for name in robot.actuated_joints])
+def _effort_limits(robot: Robot) -> np.ndarray:
+    """The effort limits of the tuned joints, in their order."""
+    return np.asarray(robot.effort_limit, dtype=float)
