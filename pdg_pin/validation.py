@@ -12,7 +12,8 @@ several stages need on top of it:
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;
 - :func:`time_grid`: ``dt`` and ``duration`` of a simulation;
-- :func:`shown`: a value quoted in a message, shortened.
+- :func:`shown`, :func:`shown_names`: values and names quoted in a message, shortened
+  (every message that quotes the input goes through them).
 """
 
 from __future__ import annotations
@@ -51,6 +52,18 @@ def shown(value: object, limit: int = QUOTE_LIMIT) -> str:
     """``repr(value)`` (``str`` for a string), at most ``limit`` characters."""
     text = value if isinstance(value, str) else repr(value)
     return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
+
+
+#: Most names one message lists; the rest are counted.
+LISTED_NAMES = 10
+
+
+def shown_names(names: Sequence[object], *, quote: bool = True) -> str:
+    """``'a', 'b' and 3 more``: names from the input listed in one message, each
+    :func:`shown` in quotes (with ``quote=False`` the items are taken as formatted)."""
+    items = list(names)
+    listed = ", ".join(f"'{shown(n)}'" if quote else str(n) for n in items[:LISTED_NAMES])
+    return listed + (f" and {len(items) - LISTED_NAMES} more" if len(items) > LISTED_NAMES else "")
 
 
 def finite_number(value: object, what: str) -> float:

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+import pdg_pin.bounds
 import pdg_pin.cli._options
 from pdg_pin.cli import main
 
@@ -107,3 +108,22 @@ def test_unreachable_scheduler(capsys, tmp_path):
                                   "--out", str(tmp_path / "s")])
     assert code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
     assert err.strip().splitlines()[-1].startswith("pdg: error: ")
+
+
+def test_tuned_subset_reaches_the_workers(capsys, tmp_path):
+    """--tune locks the other joints (at their --q0 values); the workers load the same robot."""
+    out_dir = tmp_path / "s"
+    code, _, err = run(capsys, [SWEEP[0], "planar6", *SWEEP[2:], "--tune", "joint1", "joint2",
+                                  "--q0", "0", "0", "0.3", "0", "0", "0", "--qd", "0.5", "0.5",
+                                  "--param", "payload=0:0.5:2", "--out", str(out_dir), "--json"])
+    assert code == 0, err
+    data = json.loads((out_dir / "sweep.json").read_text())
+    assert data["joint_names"] == ["joint1", "joint2"] and data["q0"] == [0.0, 0.0]
+    from pdg_pin import load_robot, simulate, tune
+    from pdg_pin.sweeps import perturbed_robot
+
+    robot = load_robot("planar6", lock=["joint3=0.3", "joint4", "joint5", "joint6"])
+    gains = tune(robot, 4, bounds=pdg_pin.bounds.compute_bounds(robot, samples=256, refine=False))
+    run_here = simulate(perturbed_robot(robot, payload=0.5), gains, qd=[0.5, 0.5], duration=0.5,
+                        gravity_model=robot.model)
+    assert data["cells"][1]["final_error_per_joint"] == pytest.approx(run_here.error()[-1].tolist(), abs=1e-12)

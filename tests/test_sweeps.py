@@ -168,11 +168,12 @@ def test_a_diverging_cell_is_a_result(planar2, b2):
 
 def test_a_worker_with_another_urdf_refuses(planar2):
     with pytest.raises(ModelError, match="differs from the one the sweep started with"):
-        nominal_robot("planar2", (), (), "0" * 64)
+        nominal_robot("planar2", (), (), (), "0" * 64)
 
 
 def _task(robot, bounds, parameters, *, duration=SHORT) -> Task:
-    return Task(robot="planar2", urdf_sha256=urdf_digest(robot), lock=(), package_dirs=(), rule=Method4(alpha=1.2),
+    return Task(robot="planar2", urdf_sha256=urdf_digest(robot), lock=(), package_dirs=(), allow_mesh_dirs=(),
+                rule=Method4(alpha=1.2),
                 bounds=bounds, parameters=parameters, qd=QD2, q0=(0.0, 0.0),
                 duration=duration, dt=1e-3, scheme="semi-implicit", payload_frame="link2")
 

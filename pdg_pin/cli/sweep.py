@@ -91,7 +91,7 @@ def _set_point(args: argparse.Namespace, robot: Robot) -> list[float]:
     from ..paper import EXPERIMENTS
 
     for exp in EXPERIMENTS.values():
-        if exp.robot == args.robot and not args.lock:
+        if exp.robot == args.robot and not robot.locked:
             return list(exp.qd)
     paper = sorted({exp.robot for exp in EXPERIMENTS.values()})
     raise UsageError(f"--qd is required for {robot.name} (only the paper's robots, {', '.join(paper)}, have a default "
@@ -140,7 +140,8 @@ def run(args: argparse.Namespace) -> Outcome:
     with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
                                                    unit="cell") as update, _as_flags():
         result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                       scheme=args.scheme, lock=args.lock, bounds=bounds, payload_frame=args.payload_frame,
+                       scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir, bounds=bounds,
+                       payload_frame=args.payload_frame,
                        executor=executor, workers=args.workers, progress=update)
     out = Path(args.out)
     with staged_outputs() as stage:  # the files appear together, or not at all

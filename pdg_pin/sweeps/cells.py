@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from ..bounds import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
 from ..metrics import evaluate
-from ..robot import load_robot
+from ..robot import Robot, load_robot
 from ..rules import Rule
 from ..simulation import simulate
 from ..tuning import tune
@@ -44,6 +44,7 @@ class Task:
             reads another file refuses to run).
         lock: (joint, coordinate) of each locked joint.
         package_dirs: extra directories for ``package://`` mesh URIs.
+        allow_mesh_dirs: more directories mesh files may be in (:func:`pdg_pin.load_robot`).
         rule: the rule every cell is tuned by (a frozen dataclass of numbers; a swept
             ``alpha`` replaces Method 4's).
         bounds: the nominal robot's bounds (computed once, before the sweep).
@@ -58,6 +59,7 @@ class Task:
     urdf_sha256: str
     lock: tuple[tuple[str, float], ...]
     package_dirs: tuple[str, ...]
+    allow_mesh_dirs: tuple[str, ...]
     rule: Rule
     bounds: DynamicsBounds
     parameters: tuple[str, ...]
@@ -95,13 +97,14 @@ class CellResult:
     kd: NDArray[np.float64]
 
 
-def urdf_digest(robot) -> str:
+def urdf_digest(robot: Robot) -> str:
     """The SHA-256 of the URDF text ``robot`` was built from."""
     return hashlib.sha256(robot.urdf.text.encode("utf-8")).hexdigest()
 
 
 @functools.lru_cache(maxsize=_ROBOTS_KEPT)
-def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: tuple[str, ...], digest: str):
+def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: tuple[str, ...],
+                  allow_mesh_dirs: tuple[str, ...], digest: str) -> Robot:
     """The nominal :class:`pdg_pin.Robot`, loaded once per process (its warnings were
     shown where the sweep started).
 
@@ -111,7 +114,7 @@ def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: 
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
-        robot = load_robot(spec, lock=dict(lock), package_dirs=package_dirs)
+        robot = load_robot(spec, lock=dict(lock), package_dirs=package_dirs, allow_mesh_dirs=allow_mesh_dirs)
     if urdf_digest(robot) != digest:
         raise ModelError(f"the URDF of '{spec}' read by this worker differs from the one the sweep started with "
                          "(another SHA-256); give every worker the same file", got=urdf_digest(robot),
@@ -130,7 +133,7 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
         task: the sweep's shared :class:`Task`.
         values: the cell's value of each of ``task.parameters``.
     """
-    nominal = nominal_robot(task.robot, task.lock, task.package_dirs, task.urdf_sha256)
+    nominal = nominal_robot(task.robot, task.lock, task.package_dirs, task.allow_mesh_dirs, task.urdf_sha256)
     cell = dict(zip(task.parameters, values))
     rule = task.rule if "alpha" not in cell else dataclasses.replace(task.rule, alpha=cell["alpha"])  # type: ignore[type-var]
     with warnings.catch_warnings():

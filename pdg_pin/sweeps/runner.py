@@ -68,6 +68,7 @@ def sweep(
     tuning: Mapping[str, Any] | None = None,
     lock: Sequence[str] | dict[str, float] = (),
     package_dirs: Sequence[str] = (),
+    allow_mesh_dirs: Sequence[str] = (),
     bounds=None,
     payload_frame: str | None = None,
     executor: concurrent.futures.Executor | None = None,
@@ -92,7 +93,8 @@ def sweep(
             ``min_bandwidth``, ``floor_damping``, ``certified``: see
             :func:`pdg_pin.rules.rule_for`); refused with a rule object. A swept ``alpha``
             replaces the rule's.
-        lock, package_dirs: as :func:`pdg_pin.load_robot`.
+        lock, package_dirs, allow_mesh_dirs: as :func:`pdg_pin.load_robot` (the workers
+            get the locked joints with their values, the directories made absolute).
         bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
             defaults when None).
         payload_frame: the frame a ``payload`` is attached to (default: the last link).
@@ -119,7 +121,8 @@ def sweep(
     pool_size = (os.cpu_count() or 1) if workers is None else count(workers, "workers", high=MAX_WORKERS)
     spec = _spec(robot)
     dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
-    nominal = load_robot(spec, lock=lock, package_dirs=dirs)
+    mesh_dirs = tuple(str(Path(d).expanduser().resolve()) for d in allow_mesh_dirs)
+    nominal = load_robot(spec, lock=lock, package_dirs=dirs, allow_mesh_dirs=mesh_dirs)
     request = check_sweep(nominal, rule, params=params, tuning=tuning, payload_frame=payload_frame)
     cells_grid = request.grid
     x_d = joint_target(nominal, qd, "qd")
@@ -130,6 +133,7 @@ def sweep(
         tune(nominal, cell_rule, bounds=bounds)
     task = Task(
         robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
+        allow_mesh_dirs=mesh_dirs,
         rule=request.rule, bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
         q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme,
         payload_frame=request.payload_frame,
