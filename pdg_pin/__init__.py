@@ -8,7 +8,8 @@ The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) -> its
 (meshcat); :func:`export` writes the gains for MuJoCo, ros2_control, Drake, Isaac Lab or
 as JSON (:func:`read_gains` reads them back, :mod:`pdg_pin.exporters` has the formats);
 :func:`crosscheck` compares Pinocchio's G and M with MuJoCo's on the same URDF. The
-paper's own studies live in :mod:`pdg_pin.paper`.
+paper's own studies live in :mod:`pdg_pin.paper`; :func:`sweep` runs a grid of
+model errors and gains on any executor (:mod:`pdg_pin.sweeps`).
 """
 
 import os as _os
@@ -40,6 +41,7 @@ from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate  # n
 from .robot import Robot, load_robot  # noqa: E402
 from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule  # noqa: E402
 from .simulation import simulate  # noqa: E402
+from .sweeps import SweepResult, sweep  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .tuning import Gains, tune  # noqa: E402
 from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
@@ -75,6 +77,7 @@ __all__ = [
     "RuleRun",
     "SceneStyle",
     "SimulationDiverged",
+    "SweepResult",
     "Trajectory",
     "TreeMechanism",
     "TuningError",
@@ -92,5 +95,6 @@ __all__ = [
     "read_gains",
     "simulate",
     "simulate_batch",
+    "sweep",
     "tune",
 ]
