@@ -14,6 +14,11 @@ joints), ``tau(t)`` the applied torque (PD+G law including gravity compensation)
   :data:`SETTLING_BAND` (2 %) of ``|s_i|`` to the end of the run [s]; None where the
   step is zero or the joint never settles within the run;
 - ``peak_tau[i] = max_t |tau_i(t)|`` [N m];
+- ``saturated_time[i]``: the time during which ``|tau_i|`` is at or beyond joint i's
+  effort limit (``Trajectory.effort_limit``) [s]: sample k counts for ``t_{k+1} - t_k``
+  (the torque of a sample is applied until the next one); for a clamped run the time the
+  drive spent at its limit, for an unclamped one the time it was asked for more than it
+  has; 0 where the joint is unlimited;
 - ``final_error = ||e(t_f)||`` [rad].
 
 :func:`effort_limit_exceeded` sets ``peak_tau`` against the actuators' effort limits of
@@ -51,6 +56,7 @@ class Metrics(ReadOnlyArrays):
         settling_time: per joint [s], None where the step is zero or it never settles.
         peak_tau: per joint max |tau_i| [N m], shape (n,).
         final_error: ||qd - x(t_f)|| [rad].
+        saturated_time: per joint, time at or beyond the effort limit [s], shape (n,).
     """
 
     l2_error: float
@@ -60,6 +66,7 @@ class Metrics(ReadOnlyArrays):
     settling_time: tuple[float | None, ...]
     peak_tau: NDArray[np.float64]
     final_error: float
+    saturated_time: NDArray[np.float64]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -70,6 +77,7 @@ class Metrics(ReadOnlyArrays):
             "settling_time": list(self.settling_time),
             "peak_tau": self.peak_tau.tolist(),
             "final_error": self.final_error,
+            "saturated_time": self.saturated_time.tolist(),
         }
 
 
@@ -114,7 +122,18 @@ def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> M
         settling_time=tuple(settling),
         peak_tau=np.abs(trajectory.tau).max(axis=0),
         final_error=float(np.linalg.norm(error[-1])),
+        saturated_time=saturated_time(trajectory),
     )
+
+
+def saturated_time(trajectory: Trajectory) -> NDArray[np.float64]:
+    """Per joint, the time [s] during which |tau_i| is at or beyond the run's effort limit
+    (module docstring), shape (n,); zeros when the run has no limits."""
+    n = trajectory.tau.shape[1]
+    if trajectory.effort_limit is None:
+        return np.zeros(n)
+    at_limit = np.abs(trajectory.tau[:-1]) >= trajectory.effort_limit  # inf: never
+    return np.diff(trajectory.t) @ at_limit
 
 
 @dataclass(frozen=True)
@@ -140,7 +159,8 @@ def effort_limit_exceeded(robot, trajectory: Trajectory, metrics: Metrics | None
 
     Args:
         robot: the :class:`pdg_pin.robot.Robot` that was simulated (its ``joint_names``
-            and ``effort_limit`` (n,) [N m or N]).
+            and ``effort_limit`` (n,) [N m or N], used when the run does not record the
+            limits it was measured against, ``Trajectory.effort_limit``).
         trajectory: the run; its ``joint_names`` name the columns of its ``tau``.
         metrics: the run's :func:`evaluate` (its ``peak_tau`` is used), or None to take
             the peak from ``trajectory.tau``.
@@ -150,7 +170,9 @@ def effort_limit_exceeded(robot, trajectory: Trajectory, metrics: Metrics | None
         joints whose limit is missing, zero or not finite (no limit to respect) are skipped.
     """
     peak = np.abs(trajectory.tau).max(axis=0) if metrics is None else np.asarray(metrics.peak_tau, dtype=float)
-    limits = dict(zip(robot.joint_names, np.asarray(robot.effort_limit, dtype=float)))
+    run_limits = trajectory.effort_limit if trajectory.effort_limit is not None else robot.effort_limit
+    limits = dict(zip(trajectory.joint_names if trajectory.effort_limit is not None else robot.joint_names,
+                      np.asarray(run_limits, dtype=float)))
     found = []
     for name, value in zip(trajectory.joint_names, peak):
         limit = limits.get(name)

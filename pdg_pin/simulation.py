@@ -12,6 +12,11 @@ is computed on first read.
 
 Schemes (``scheme=``): ``"semi-implicit"`` (default; the damping implicit, one ABA call per
 step on a tree) and ``"rk4"`` (classical Runge-Kutta 4, more accurate, 4-5x slower).
+
+What a real drive adds (docs/real-arm.md): ``saturate`` clamps the torque at the effort
+limits, ``ramp`` moves the set point along a minimum-jerk path, ``control_period`` samples
+the law and holds it (zero-order hold) while the plant steps at dt; every mechanism and
+scheme runs them (:mod:`pdg_pin.steppers`).
 Measured against a DOP853 reference (tests/test_simulation.py, docs/simulation.md): the
 metrics of the paper's 8 runs are within 0.1 % at dt = 1e-3.
 """
@@ -27,14 +32,23 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .actuators import effort_limits
+from .control_rate import period_limit
 from .controller import Controller
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .mechanism import Mechanism
 from .robot import Robot
+from .setpoints import MinimumJerk
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES
 from .trajectory import Trajectory
 from .tuning import Gains
-from .validation import MAX_COORDINATE, gain_vectors, joint_target, time_grid
+from .validation import (
+    MAX_COORDINATE,
+    gain_vectors,
+    joint_target,
+    positive_number,
+    time_grid,
+)
 
 __all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "SCHEMES", "simulate"]
 
@@ -70,6 +84,10 @@ def simulate(
     gravity_model: pin.Model | Robot | None = None,
     progress: Callable[[int], None] | None = None,
     check_stability: bool = True,
+    effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
+    saturate: bool = False,
+    ramp: float | None = None,
+    control_period: float | None = None,
 ) -> Trajectory:
     """Simulate the PD+G closed loop of ``robot`` under ``gains`` towards ``qd``.
 
@@ -86,14 +104,29 @@ def simulate(
             plant's: a ``pinocchio.Model`` or a Robot with the same tree joints.
         progress: called with the number of steps done since the previous call.
         check_stability: warn (PdgWarning) before running when dt is outside the
-            scheme's stability region on the linearised loop at q0 and qd.
+            scheme's stability region on the linearised loop at q0 and qd (with a
+            control period: when the period is beyond the sampled loop's limit there,
+            :func:`pdg_pin.control_rate.period_limit`).
+        effort_limit: the actuators' limits, one per tuned joint [N m or N] (0: none);
+            default the URDF's ``<limit effort>`` (:func:`pdg_pin.actuators.effort_limits`).
+            The run records them (``Trajectory.effort_limit``; ``Metrics.saturated_time``
+            is measured against them) and clamps at them with ``saturate``.
+        saturate: clamp the applied torque at the effort limits, like a real drive
+            (joints without a limit are not clamped).
+        ramp: move the set point from q0 to qd along a minimum-jerk path over this many
+            seconds, then hold it (:class:`pdg_pin.setpoints.MinimumJerk`); None: a step.
+            The metrics stay defined against the final qd.
+        control_period: compute the torque every this many seconds and hold it (a
+            sampled controller with a zero-order hold); a whole multiple of dt (to a
+            relative 1e-9). None: a continuous-time controller.
 
     Returns:
         the :class:`Trajectory` of N = steps + 1 samples.
 
     Raises:
         InputError: a vector of the wrong length or non-finite, dt or duration not
-            positive, an unknown scheme, a gravity model of another robot.
+            positive, an unknown scheme, a gravity model of another robot, a negative
+            effort limit, a ramp not > 0, a control period not a multiple of dt.
         ModelError: a closed chain that does not assemble at q0 or qd.
         SimulationDiverged: the state left the finite range (with the time and a
             suggested dt); no partial result is returned.
@@ -105,32 +138,48 @@ def simulate(
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
     xdot_0 = np.zeros(robot.n) if qdot0 is None else robot.vector(qdot0, "qdot0")
     kp, kd = gain_vectors(robot, gains)
+    limits = effort_limits(robot, effort_limit)
+    hold = control_hold(control_period, dt)
     controller = Controller(kp, kd, x_d, mech.configuration(x_d), mech.continuous,
-                            _gravity_model(gravity_model, robot.model))
+                            _gravity_model(gravity_model, robot.model),
+                            effort_limit=limits if saturate else None,
+                            ramp=_ramp(ramp, x_0, x_d, mech.continuous), hold=hold)
     q_start = mech.configuration(x_0)
     if check_stability:
-        warn_if_unstable(mech, controller, (x_0, x_d), dt, scheme)
+        if hold is None:
+            warn_if_unstable(mech, controller, (x_0, x_d), dt, scheme)
+        else:
+            warn_if_period_unstable(mech, controller, (x_0, x_d), hold * dt)
     q_traj = np.empty((steps + 1, robot.nq))
     v_traj = np.empty((steps + 1, robot.nv))
     q_traj[0], v_traj[0] = q_start, mech.velocity(q_start, xdot_0)
-    checker = _DivergenceCheck(q_traj, v_traj, lambda: suggested_dt(mech, controller, (x_0, x_d), scheme),
-                               dt, progress)
+    if hold is None:
+        suggestion: Callable[[], float | None] = lambda: suggested_dt(mech, controller, (x_0, x_d), scheme)
+        hint = None
+    else:
+        suggestion, hint = (lambda: None), _period_hint(mech, controller, (x_0, x_d), hold * dt)
+    checker = _DivergenceCheck(q_traj, v_traj, suggestion, dt, progress, hint)
     stepper = mech.stepper(controller, dt, scheme)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = stepper.run(q_traj[0].copy(), v_traj[0].copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
     q_traj.flags.writeable = v_traj.flags.writeable = False  # the results' own memory, never changed again
-    return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0)
+    return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0, effort_limit=limits)
 
 
 def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], v: NDArray[np.float64], *,
                   dt: float, scheme: str, x_0: NDArray[np.float64], threads: int | None = None,
-                  gravity_source: pin.Model | None = None) -> Trajectory:
+                  gravity_source: pin.Model | None = None,
+                  effort_limit: NDArray[np.float64] | None = None) -> Trajectory:
     """The :class:`Trajectory` of recorded tree states q (N, nq), v (N, nv) under
     ``controller``; its torque (and a closed chain's closure error) computed on first read,
     from the models as they are now (``gravity_source``: a copy of the controller's
-    gravity model already made, shared by the runs of a batch)."""
+    gravity model already made, shared by the runs of a batch). ``effort_limit``: the
+    limits the run is measured against (default: the controller's clamp, else the
+    robot's URDF limits)."""
     mech = robot.mechanism
+    if effort_limit is None:
+        effort_limit = controller.effort_limit if controller.effort_limit is not None else effort_limits(robot)
     x = mech.coordinate_trajectory(q)
     xdot = mech.tuned_velocity(v)
     source = gravity_source if gravity_source is not None else (controller.gravity_model or robot.model).copy()
@@ -139,7 +188,7 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
         t=np.arange(q.shape[0]) * dt,
         q=q,
         qdot=v,
-        tau=_TorqueTrace(controller, mech, source, q, x, xdot, threads),
+        tau=_TorqueTrace(controller, mech, source, q, x, xdot, float(dt), threads),
         x=x,
         qd=controller.x_d,
         q0=x_0,
@@ -150,6 +199,10 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
         scheme=scheme,
         xdot=xdot,
         closure_error=closure,
+        effort_limit=np.asarray(effort_limit, dtype=float),
+        saturated=controller.effort_limit is not None,
+        ramp=controller.ramp.duration if controller.ramp is not None else None,
+        control_period=controller.hold * dt if controller.hold is not None else None,
     )
 
 
@@ -165,11 +218,12 @@ class _TorqueTrace:
     q: NDArray[np.float64]
     x: NDArray[np.float64]
     xdot: NDArray[np.float64]
+    dt: float  # [s], the samples' spacing (the ramp's times, the hold's instants)
     threads: int | None = None  # of the gravity evaluation (None: the machine's cores)
 
     def __call__(self) -> NDArray[np.float64]:
         gravity = self.mechanism.gravity_trajectory(self.q, model=self.model, threads=self.threads)
-        return self.controller.torque(self.x, self.xdot, gravity)
+        return self.controller.applied_torque(np.arange(self.q.shape[0]) * self.dt, self.x, self.xdot, gravity)
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,6 +244,48 @@ def _check_scheme(scheme: str) -> None:
     if scheme not in SCHEMES:
         raise InputError(f"unknown {{parameter}} '{scheme}'; choose one of {', '.join(SCHEMES)}",
                          parameter="scheme", expected=SCHEMES, got=scheme)
+
+
+#: A control period within this relative distance of a whole number of time steps is
+#: that number of steps (T given in ms and dt in s round differently).
+PERIOD_RTOL = 1e-9
+
+
+def control_hold(control_period: float | None, dt: float) -> int | None:
+    """Plant steps per control period (``round(T / dt)``), None without a period.
+
+    Raises:
+        InputError: the period is not a positive number, or not a whole multiple of dt
+            (to a relative :data:`PERIOD_RTOL`).
+    """
+    if control_period is None:
+        return None
+    period = positive_number(control_period, "control_period")
+    hold = round(period / dt)
+    if hold < 1 or abs(hold * dt - period) > PERIOD_RTOL * period:
+        below, above = max(1, math.floor(period / dt)), max(1, math.ceil(period / dt))
+        raise InputError(
+            f"{{parameter}} {period:g} s is not a whole multiple of {{dt}} {dt:g} s; the plant steps at dt "
+            f"and the torque is held for whole steps: use {below * dt:g} or {above * dt:g} s, or a dt that "
+            f"divides it (e.g. {period / 20:g} s)",
+            parameter="control_period", also=("dt",), got=period,
+        )
+    return int(hold)
+
+
+def _ramp(duration: float | None, x_0: NDArray[np.float64], x_d: NDArray[np.float64],
+          continuous: NDArray[np.bool_]) -> MinimumJerk | None:
+    """The ramp from x_0 to x_d (the short way round on continuous joints), or None."""
+    if duration is None:
+        return None
+    if isinstance(duration, str):
+        raise InputError(f"{{parameter}} must be a duration in s, got {duration!r}; find the shortest one "
+                         "within the effort limits with pdg_pin.ramp.shortest_ramp", parameter="ramp")
+    length = positive_number(duration, "ramp")
+    step = x_d - x_0
+    if continuous.any():
+        step = np.where(continuous, (step + math.pi) % (2 * math.pi) - math.pi, step)
+    return MinimumJerk(x_0.copy(), x_0 + step, length)
 
 
 def _gravity_model(value: pin.Model | Robot | None, model: pin.Model) -> pin.Model | None:
@@ -256,12 +352,40 @@ def warn_if_unstable(mech: Mechanism, c: Controller, configurations: Sequence[ND
         )
 
 
-def diverged(time: float, dt: float, suggestion: Callable[[], float | None]) -> SimulationDiverged:
-    """The error of a run that left the finite range at ``time`` [s]."""
+def warn_if_period_unstable(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
+                            period: float) -> None:
+    """A PdgWarning when the sampled loop with ``period`` [s] is unstable, linearised at
+    one of ``configurations`` (:func:`pdg_pin.control_rate.period_limit`)."""
+    limit = _period_limit_at(mech, c, configurations)
+    if period > limit:
+        warnings.warn(PdgWarning(
+            f"control period {period:g} s is beyond the sampled loop's stability limit at q0/qd ({limit:.4g} s, "
+            "zero-order hold linearised there); the run may not converge: use a shorter period or lower gains"
+        ), stacklevel=3)
+
+
+def _period_limit_at(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]]) -> float:
+    return min(period_limit(mech.mass_matrix(x), c.kp, c.kd) for x in configurations)
+
+
+def _period_hint(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
+                 period: float) -> str:
+    limit = _period_limit_at(mech, c, configurations)
+    if period > limit:
+        return (f"the control period {period:g} s is beyond the sampled loop's limit {limit:.4g} s at q0/qd: "
+                "use a shorter period or lower gains")
+    return "the control period is within the linearised limit at q0/qd: lower the gains, the period or dt"
+
+
+def diverged(time: float, dt: float, suggestion: Callable[[], float | None],
+             hint: str | None = None) -> SimulationDiverged:
+    """The error of a run that left the finite range at ``time`` [s] (``hint``: the advice
+    when it is not about dt)."""
     suggested = suggestion()
     if suggested is not None and suggested >= dt:
         suggested = dt / 10  # the linearised check said dt was fine: the motion disagrees
-    hint = f"use dt <= {suggested:.3g} s or lower gains" if suggested else "use a smaller dt or lower gains"
+    if hint is None:
+        hint = f"use dt <= {suggested:.3g} s or lower gains" if suggested else "use a smaller dt or lower gains"
     return SimulationDiverged(
         f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
         f"|q| > {EXPLODING_COORDINATE:g}); {hint}",
@@ -283,9 +407,9 @@ class _DivergenceCheck:
 
     def __init__(self, q_traj: NDArray[np.float64], v_traj: NDArray[np.float64],
                  suggestion: Callable[[], float | None], dt: float,
-                 progress: Callable[[int], None] | None) -> None:
+                 progress: Callable[[int], None] | None, hint: str | None = None) -> None:
         self._q, self._v, self._suggestion, self._dt = q_traj, v_traj, suggestion, dt
-        self._progress = progress
+        self._progress, self._hint = progress, hint
         self._checked = 0
 
     def __call__(self, done: int) -> bool:
@@ -295,7 +419,7 @@ class _DivergenceCheck:
         rows = finite_rows(self._q[1 + start : 1 + end], self._v[1 + start : 1 + end])
         if not rows.all():
             first = start + 1 + int(np.argmax(~rows))
-            raise diverged(first * self._dt, self._dt, self._suggestion)
+            raise diverged(first * self._dt, self._dt, self._suggestion, self._hint)
         self._checked = end
         if self._progress is not None:
             self._progress(end - start)

@@ -33,6 +33,21 @@ coordinates, then a Newton projection of the passive coordinates onto the closur
 warm-started from the first-order prediction ``q (+) dt S v``. ``semi-implicit``:
 ``(M_a + dt Kd) dv = dt (tau - b_a)`` (``b_a`` includes the plant's G_a); ``rk4``: RK4 on
 (x_a, xdot_a) with the closure projected at each stage.
+
+What the controller adds (:class:`pdg_pin.controller.Controller`), on every mechanism
+-------------------------------------------------------------------------------------
+- A ramp: the target of step k is ``x_r(k dt)`` (RK4: at each stage's time). The tree's
+  fast path writes the targets into its history matrix beforehand, so it stays four calls
+  a step.
+- A clamp (``effort_limit``): G no longer cancels (the clamp acts on ``Kp e - Kd v + G_c``),
+  so the plant keeps its gravity and the law its G_c. The semi-implicit step keeps its
+  implicit damping on the joints within their limits and gives the clamped ones their limit
+  (:func:`clamped_step`, an active set): when no joint reaches its limit it is the
+  unclamped step, to rounding. RK4 clamps the law at each stage.
+- A zero-order hold (``hold`` steps per control period): the law is evaluated from the
+  sampled state at steps 0, hold, 2 hold, ... (clamped, if asked) and held; the plant steps
+  at dt under it with its own dynamics only (explicit: a sampled controller cannot damp
+  with the velocity of the next step). ``hold = 1`` is a controller sampled every dt.
 """
 
 from __future__ import annotations
@@ -56,6 +71,12 @@ CHECK_EVERY = 256
 #: A closure violation above this [m] after a step's projection means the mechanism left
 #: the range where it assembles: the run is stopped as diverged.
 PROJECTION_FAIL = 1e-9
+
+#: Most corrections of the set of clamped joints in one clamped step: each correction
+#: follows the joints whose torque crossed its limit; a step of a physical run needs one
+#: or two. Past this the last solve is kept (its torques are within a step's change of
+#: the limits).
+_ACTIVE_SET_ITERATIONS = 8
 
 KeepGoing = Callable[[int], bool]
 
@@ -102,30 +123,147 @@ def tree_stepper(model: pin.Model, controller: Controller, dt: float, scheme: st
     return TreeSemiImplicit(model, controller, dt)
 
 
+def clamped_step(solve: Callable[[NDArray[np.bool_], NDArray[np.float64]], NDArray[np.float64]],
+                 command: NDArray[np.float64], damping: NDArray[np.float64], limit: NDArray[np.float64],
+                 state: NDArray[np.int8]) -> NDArray[np.float64]:
+    """One implicit-damping step with the applied torque clamped at ``limit``, by active set.
+
+    The step solves ``(M + dt Kd_free) dv = dt (tau - b)`` where a free joint's torque is
+    ``command - Kd dv`` (the law with the damping at the new velocity, as in the unclamped
+    step) and a clamped joint's is ``+-limit`` (no damping term: a saturated drive gives
+    its limit whatever the velocity). ``solve(free, tau)`` returns ``d`` (dv, or a scaled
+    dv: then ``damping`` is scaled alike, so that ``command - damping * d`` is the free
+    joints' torque). The set of clamped joints ``state`` (-1, 0 free, +1 per joint) is
+    kept from the previous step and corrected until every free joint's torque is within
+    its limit and every clamped joint's unclamped torque beyond it (one solve when the set
+    does not change, the usual case); it is updated in place. When no joint reaches its
+    limit the step is exactly the unclamped one.
+    """
+    d = solve(state == 0, np.where(state != 0, state * limit, command))
+    for _ in range(_ACTIVE_SET_ITERATIONS):
+        applied = command - damping * d
+        new = np.where(applied > limit, 1, np.where(applied < -limit, -1, 0)).astype(np.int8)
+        if np.array_equal(new, state):
+            break
+        state[:] = new
+        d = solve(state == 0, np.where(state != 0, state * limit, command))
+    return d
+
+
+class _TreeLaw:
+    """The controller's law on a tree's configurations: error, G_c, the (clamped) torque."""
+
+    def __init__(self, plant: pin.Model, controller: Controller) -> None:
+        c = controller
+        self.c, self.plant = c, plant
+        self.neutral = pin.neutral(plant)
+        #: the model of the controller's G; None when it cancels with the plant's exactly
+        self.g_model = c.gravity_model if c.gravity_model is not None else (None if c.cancels_gravity else plant)
+        self.g_data = None if self.g_model is None else self.g_model.createData()
+
+    def error(self, q: NDArray[np.float64], t: float) -> NDArray[np.float64]:
+        """x_r(t) - x of a configuration q, wrapped on continuous joints (pin.difference)."""
+        c = self.c
+        target = c.q_d if c.ramp is None else pin.integrate(self.plant, self.neutral, c.ramp.position(t))
+        return pin.difference(self.plant, q, target)
+
+    def gravity(self, q: NDArray[np.float64]) -> NDArray[np.float64] | float:
+        """G_c(q), or 0.0 when it cancels."""
+        if self.g_model is None:
+            return 0.0
+        return pin.computeGeneralizedGravity(self.g_model, self.g_data, q)
+
+    def command(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float) -> NDArray[np.float64]:
+        """The law before the clamp at (q, v) at time t."""
+        return self.c.kp * self.error(q, t) - self.c.kd * v + self.gravity(q)
+
+
 class TreeSemiImplicit:
-    """Semi-implicit Euler with implicit damping, one ABA call per step (module docstring)."""
+    """Semi-implicit Euler with implicit damping, one ABA call per step (module docstring).
+
+    Paths: the fast one (vector space, G cancelling: a step or a ramp); the general one
+    (continuous joints or another gravity model); clamped (:func:`clamped_step` on the
+    stepping model, the damping of clamped joints taken out of its armature); sampled
+    (the law evaluated every ``hold`` steps from the state and held, explicit: the
+    stepping model has no damping and the plant's gravity).
+    """
 
     def __init__(self, model: pin.Model, controller: Controller, dt: float) -> None:
         c = controller
         self._plant, self._c, self._dt = model, c, dt
-        self._cancel = c.gravity_model is None
-        self._model = stepping_model(model, dt, c.kd, gravity=not self._cancel)
+        self._law = _TreeLaw(model, c)
+        self._cancel = c.cancels_gravity
+        implicit_kd = c.kd if c.hold is None else np.zeros_like(c.kd)  # a sampled law has no v_{k+1}
+        self._model = stepping_model(model, dt, implicit_kd, gravity=not self._cancel)
         self._data = self._model.createData()
         self._vector = is_vector_space(model)
-        self._g_data = None if c.gravity_model is None else c.gravity_model.createData()
 
     def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
             v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+        c = self._c
+        if c.hold is not None:
+            return self._run_sampled(q, v, q_out, v_out, keep_going)
+        if c.effort_limit is not None:
+            return self._run_clamped(q, v, q_out, v_out, keep_going)
         if self._vector and self._cancel:
             return self._run_fast(q, v, q_out, v_out, keep_going)
-        c, dt = self._c, self._dt
+        dt, law = self._dt, self._law
         model, data, plant = self._model, self._data, self._plant
         kd_dt = c.kd / dt
         w = v * dt
         for k in range(q_out.shape[0]):
-            tau = c.kp * pin.difference(plant, q, c.q_d) - kd_dt * w
-            if c.gravity_model is not None:
-                tau += pin.computeGeneralizedGravity(c.gravity_model, self._g_data, q)
+            tau = c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q)
+            w = w + pin.aba(model, data, q, w, tau)
+            q = pin.integrate(plant, q, w)
+            q_out[k], v_out[k] = q, w / dt
+            if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
+                return k + 1
+        return int(q_out.shape[0])
+
+    def _run_clamped(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
+                     v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+        """The implicit step with the torque clamped (:func:`clamped_step`, scaled w = dt v)."""
+        c, dt, law, plant = self._c, self._dt, self._law, self._plant
+        model, data = self._model, self._data
+        assert c.effort_limit is not None
+        damped = np.array(model.armature, dtype=float)
+        plain = damped - c.kd / dt  # (armature + dt Kd) / dt^2 without the dt Kd / dt^2
+        kd_dt, limit = c.kd / dt, c.effort_limit
+        state = np.zeros(c.kd.size, dtype=np.int8)
+        armature_free = np.ones(c.kd.size, dtype=bool)
+
+        def solve(free: NDArray[np.bool_], tau: NDArray[np.float64]) -> NDArray[np.float64]:
+            nonlocal armature_free
+            if not np.array_equal(free, armature_free):
+                model.armature = np.where(free, damped, plain)
+                armature_free = free.copy()
+            return pin.aba(model, data, q, w, tau)
+
+        w = v * dt
+        try:
+            for k in range(q_out.shape[0]):
+                command = c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q)
+                w = w + clamped_step(solve, command, kd_dt, limit, state)
+                q = pin.integrate(plant, q, w)
+                q_out[k], v_out[k] = q, w / dt
+                if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
+                    return k + 1
+        finally:
+            model.armature = damped
+        return int(q_out.shape[0])
+
+    def _run_sampled(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
+                     v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+        """Zero-order hold: the clamped law from the state every ``hold`` steps, held."""
+        c, dt, law, plant = self._c, self._dt, self._law, self._plant
+        model, data = self._model, self._data
+        hold = c.hold
+        assert hold is not None
+        w = v * dt
+        tau = np.zeros(c.kd.size)
+        for k in range(q_out.shape[0]):
+            if k % hold == 0:
+                tau = c.clamp(law.command(q, w / dt, k * dt))
             w = w + pin.aba(model, data, q, w, tau)
             q = pin.integrate(plant, q, w)
             q_out[k], v_out[k] = q, w / dt
@@ -137,19 +275,26 @@ class TreeSemiImplicit:
                   v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
         """Vector-space configuration (q (+) w = q + w exactly) and G cancelling.
 
-        Row k of ``history`` is z_k = [q_k, w_k, 1]: the law is one matrix product
+        Row k of ``history`` is z_k = [q_k, w_k, 1] (a step) or [q_k, w_k, q_r(t_k)] (a
+        ramp, its targets written beforehand): the law is one matrix product
         ``tau = gain @ z_k`` and the step writes z_{k+1} in place through views of its
         row (each made once, then carried to the next step), so a step is four calls
         (law, ABA, two additions) and no copy.
         """
         c, dt, n = self._c, self._dt, self._plant.nv
-        gain = np.zeros((n, 2 * n + 1))
+        total = q_out.shape[0]
+        width = 3 * n if c.ramp is not None else 2 * n + 1
+        gain = np.zeros((n, width))
         gain[:, :n] = -np.diag(c.kp)
         gain[:, n : 2 * n] = -np.diag(c.kd) / dt
-        gain[:, 2 * n] = c.kp * c.q_d
-        total = q_out.shape[0]
-        history = np.empty((total + 1, 2 * n + 1))
-        history[0, :n], history[0, n : 2 * n], history[:, 2 * n] = q, v * dt, 1.0
+        history = np.empty((total + 1, width))
+        if c.ramp is None:
+            gain[:, 2 * n] = c.kp * c.q_d
+            history[:, 2 * n] = 1.0
+        else:
+            gain[:, 2 * n :] = np.diag(c.kp)
+            history[:, 2 * n :] = self._law.neutral + c.ramp.position(np.arange(total + 1) * dt)
+        history[0, :n], history[0, n : 2 * n] = q, v * dt
         qs, ws = history[:, :n], history[:, n : 2 * n]
         tau = np.empty(n)
         dot, add, aba, model, data = np.dot, np.add, pin.aba, self._model, self._data
@@ -172,36 +317,37 @@ class TreeSemiImplicit:
 
 
 class TreeRK4:
-    """Classical RK4 on (q, qdot) with pin.integrate, four ABA calls per step."""
+    """Classical RK4 on (q, qdot) with pin.integrate, four ABA calls per step; the law at
+    each stage's time (clamped), or held over the control period."""
 
     def __init__(self, model: pin.Model, controller: Controller, dt: float) -> None:
         self._plant, self._c, self._dt = model, controller, dt
+        self._law = _TreeLaw(model, controller)
         self._model = model.copy()
-        if controller.gravity_model is None:
+        if controller.cancels_gravity:
             self._model.gravity = pin.Motion.Zero()  # G cancels exactly
-            self._g_data = None
-        else:
-            self._g_data = controller.gravity_model.createData()
         self._data = self._model.createData()
 
-    def _accel(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-        c = self._c
-        tau = c.kp * pin.difference(self._plant, q, c.q_d) - c.kd * v
-        if c.gravity_model is not None:
-            tau = tau + pin.computeGeneralizedGravity(c.gravity_model, self._g_data, q)
+    def _accel(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float,
+               held: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        tau = held if held is not None else self._c.clamp(self._law.command(q, v, t))
         return pin.aba(self._model, self._data, q, v, tau)
 
     def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
             v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
-        model, dt, h = self._plant, self._dt, self._dt / 2
+        model, dt, h, c = self._plant, self._dt, self._dt / 2, self._c
+        held = None
         for k in range(q_out.shape[0]):
-            a1 = self._accel(q, v)
+            t = k * dt
+            if c.hold is not None and k % c.hold == 0:
+                held = c.clamp(self._law.command(q, v, t))
+            a1 = self._accel(q, v, t, held)
             v2 = v + h * a1
-            a2 = self._accel(pin.integrate(model, q, h * v), v2)
+            a2 = self._accel(pin.integrate(model, q, h * v), v2, t + h, held)
             v3 = v + h * a2
-            a3 = self._accel(pin.integrate(model, q, h * v2), v3)
+            a3 = self._accel(pin.integrate(model, q, h * v2), v3, t + h, held)
             v4 = v + dt * a3
-            a4 = self._accel(pin.integrate(model, q, dt * v3), v4)
+            a4 = self._accel(pin.integrate(model, q, dt * v3), v4, t + dt, held)
             q = pin.integrate(model, q, dt / 6 * (v + 2 * v2 + 2 * v3 + v4))
             v = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
             q_out[k], v_out[k] = q, v
@@ -212,9 +358,9 @@ class TreeRK4:
 
 class ReducedStepper:
     """PD+G on the actuated joints of a closed chain, in reduced coordinates (module
-    docstring). The terms (S, M_a, b_a, G_a) and the torque at the current state are
-    computed once per step and reused by the next step (the semi-implicit solve, RK4's
-    first stage).
+    docstring). The terms (S, M_a, b_a, G_a) at the current state are computed once per
+    step and reused by the next step (the semi-implicit solve, RK4's first stage). A
+    clamped law uses :func:`clamped_step`; a sampled law (zero-order hold) is explicit.
     """
 
     def __init__(self, chain: ClosedChain, controller: Controller, dt: float, scheme: str) -> None:
@@ -244,49 +390,62 @@ class ReducedStepper:
             g_c = s.T @ pin.computeGeneralizedGravity(g, self._g_data, q)
         return s, m_a, b_a, g_c
 
-    def _torque(self, x_a, v_a, g_c):
-        return self.ctl.torque(x_a, v_a, g_c)
-
     def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
             v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
-        c, dt = self.c, self.dt
-        damping = dt * np.diag(self.ctl.kd)
+        c, ctl, dt = self.c, self.ctl, self.dt
+        kd = ctl.kd
+        damping = dt * np.diag(kd)
+        state = np.zeros(kd.size, dtype=np.int8)
         x_a, v_a = c.actuated(q), v[c.ia].copy()
         q, jac = self._project(q, x_a, 0.0)
         s, m_a, b_a, g_c = self._terms(q, jac, v_a)
-        tau = self._torque(x_a, v_a, g_c)
+        held = None
         for k in range(q_out.shape[0]):
-            t = (k + 1) * dt
+            t = k * dt
+            command = ctl.command(x_a, v_a, g_c, t)
+            if ctl.hold is not None and k % ctl.hold == 0:
+                held = ctl.clamp(command)
+            tau = held if held is not None else ctl.clamp(command)
             if self.scheme == "rk4":
                 a1 = np.linalg.solve(m_a, tau - b_a)
-                q, jac, x_a, v_a = self._rk4(q, s, a1, x_a, v_a, t)
+                q, jac, x_a, v_a = self._rk4(q, s, a1, x_a, v_a, t, held)
             else:
-                v_a = v_a + np.linalg.solve(m_a + damping, dt * (tau - b_a))
+                if held is not None:  # explicit: the held torque does not see v_{k+1}
+                    v_a = v_a + np.linalg.solve(m_a, dt * (tau - b_a))
+                elif ctl.effort_limit is not None:
+                    def solve(free: NDArray[np.bool_], torque: NDArray[np.float64], m: NDArray[np.float64] = m_a,
+                              b: NDArray[np.float64] = b_a) -> NDArray[np.float64]:
+                        return np.linalg.solve(m + dt * np.diag(kd * free), dt * (torque - b))
+
+                    v_a = v_a + clamped_step(solve, command, kd, ctl.effort_limit, state)
+                else:
+                    v_a = v_a + np.linalg.solve(m_a + damping, dt * (command - b_a))
                 x_a = x_a + dt * v_a
-                q, jac = self._project(pin.integrate(c.model, q, dt * (s @ v_a)), x_a, t)
+                q, jac = self._project(pin.integrate(c.model, q, dt * (s @ v_a)), x_a, t + dt)
             s, m_a, b_a, g_c = self._terms(q, jac, v_a)
-            tau = self._torque(x_a, v_a, g_c)
             q_out[k], v_out[k] = q, s @ v_a
             if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
                 return k + 1
         return int(q_out.shape[0])
 
-    def _accel(self, q_guess, x_a, v_a, t):
+    def _accel(self, q_guess, x_a, v_a, t, held):
         q, jac = self._project(q_guess, x_a, t)
-        s, m_a, b_a, g_c = self._terms(q, jac, v_a)
-        return q, np.linalg.solve(m_a, self._torque(x_a, v_a, g_c) - b_a)
+        _, m_a, b_a, g_c = self._terms(q, jac, v_a)
+        tau = held if held is not None else self.ctl.torque(x_a, v_a, g_c, t)
+        return q, np.linalg.solve(m_a, tau - b_a)
 
-    def _rk4(self, q, s, a1, x, v, t):
-        """One RK4 step from the assembled q with basis s and first-stage acceleration a1:
-        three more reduced-dynamics evaluations, then the projection of the result."""
+    def _rk4(self, q, s, a1, x, v, t, held):
+        """One RK4 step from the assembled q at time t with basis s and first-stage
+        acceleration a1: three more reduced-dynamics evaluations (the law at each stage's
+        time, or ``held``), then the projection of the result."""
         dt, h, model = self.dt, self.dt / 2, self.c.model
         v2 = v + h * a1
-        _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t)
+        _, a2 = self._accel(pin.integrate(model, q, h * (s @ v)), x + h * v, v2, t + h, held)
         v3 = v + h * a2
-        _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t)
+        _, a3 = self._accel(pin.integrate(model, q, h * (s @ v2)), x + h * v2, v3, t + h, held)
         v4 = v + dt * a3
-        q4, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t)
+        q4, a4 = self._accel(pin.integrate(model, q, dt * (s @ v3)), x + dt * v3, v4, t + dt, held)
         x_new = x + dt / 6 * (v + 2 * v2 + 2 * v3 + v4)
         v_new = v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        q_new, jac_new = self._project(q4, x_new, t)
+        q_new, jac_new = self._project(q4, x_new, t + dt)
         return q_new, jac_new, x_new, v_new

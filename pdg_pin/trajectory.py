@@ -64,7 +64,9 @@ class Trajectory(ReadOnlyArrays):
         qdot: tree joint velocities [rad/s or m/s], shape (N, nv).
         tau: applied torque [N m or N] on the n tuned joints, shape (N, n): the PD+G law
             including the controller's gravity compensation, evaluated at each recorded
-            state, i.e. what a controller sampling every dt outputs. (The semi-implicit
+            state, i.e. what a controller sampling every dt outputs (clamped at the
+            effort limits when ``saturated``; held from the last control instant with a
+            ``control_period``). (The semi-implicit
             step takes the damping at qdot_{k+1}; the O(dt) difference is inside the
             accuracy measured against DOP853.) The simulators compute it on the first
             read (one gravity evaluation per sample, 20-45 % of a batch's time), so a
@@ -82,6 +84,13 @@ class Trajectory(ReadOnlyArrays):
         xdot: tuned joint velocities, shape (N, n); defaults to ``qdot`` (an open chain).
         closure_error: a closed chain's loop-closure violation at each sample [m], shape
             (N,), computed on first read; None for an open chain.
+        effort_limit: the actuators' limits the run is measured against [N m or N],
+            shape (n,), inf where unlimited; None when not known (a hand-made run).
+        saturated: whether the applied torque was clamped at ``effort_limit``.
+        ramp: the duration of the set point's minimum-jerk ramp to ``qd`` [s], or None
+            for a step.
+        control_period: the period of a sampled controller (zero-order hold) [s], or None
+            for a continuous-time one; ``tau`` is then the held torque.
     """
 
     t: NDArray[np.float64]
@@ -98,6 +107,10 @@ class Trajectory(ReadOnlyArrays):
     scheme: str
     xdot: NDArray[np.float64] | None = None
     closure_error: NDArray[np.float64] | None = _ComputedOnRead(required=False)  # type: ignore[assignment]
+    effort_limit: NDArray[np.float64] | None = None
+    saturated: bool = False
+    ramp: float | None = None
+    control_period: float | None = None
 
     def __post_init__(self) -> None:
         if self.xdot is None:
