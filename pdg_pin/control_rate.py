@@ -63,7 +63,7 @@ from numpy.typing import NDArray
 
 from .validation import count
 
-__all__ = ["DEFAULT_PERIOD_SAMPLES", "max_control_period", "period_limit", "zoh_matrix"]
+__all__ = ["DEFAULT_PERIOD_SAMPLES", "max_control_period", "period_limit", "worst_posture", "zoh_matrix"]
 
 #: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
 #: and its maximum broad (a stretched or folded arm); 1024 samples put a start in its
@@ -147,12 +147,19 @@ def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_
         at: a posture (tuned coordinates (n,)): the limit linearised there only, instead
             of over the box.
     """
+    if at is not None:
+        kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+        return period_limit(robot.mechanism.mass_matrix(robot.vector(at, "at")), kp, kd)
+    return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
+
+
+def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
+                  refine: bool = True) -> tuple[float, NDArray[np.float64]]:
+    """(:func:`max_control_period`, the posture of the box where it is reached (n,))."""
     from scipy.optimize import minimize
 
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     mech = robot.mechanism
-    if at is not None:
-        return period_limit(mech.mass_matrix(robot.vector(at, "at")), kp, kd)
     samples = count(samples, "samples", high=1_000_000)
     lower, upper = np.asarray(mech.lower, float), np.asarray(mech.upper, float)
     rng = np.random.default_rng(seed)
@@ -168,10 +175,12 @@ def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_
                               method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
             candidates.append(np.where(mech.periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x))
     flips = [2.0 / float(_damping_rates(mech.mass_matrix(x), kd)) for x in candidates]
-    best = min(flips)
-    if 2.0 * float(np.min(kd / kp)) >= best:
-        return best  # the flip regime at the worst posture found: exact there
+    worst = int(np.argmin(flips))
+    if 2.0 * float(np.min(kd / kp)) >= flips[worst]:
+        return flips[worst], candidates[worst]  # the flip regime at the worst posture found: exact there
     # Outside the flip regime somewhere: the exact limit per sample (slower, rare)
+    every = list(xs) + candidates
     limits = [_exact_limit(m, kp, kd, 2.0 / r) for m, r in zip(masses, rates)]
     limits += [_exact_limit(mech.mass_matrix(x), kp, kd, f) for x, f in zip(candidates, flips)]
-    return float(min(limits))
+    worst = int(np.argmin(limits))
+    return float(limits[worst]), every[worst]

@@ -50,10 +50,15 @@ from .validation import (
     time_grid,
 )
 
-__all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "SCHEMES", "simulate"]
+__all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "DEFAULT_STEPS_PER_PERIOD", "SCHEMES",
+           "simulate"]
 
 DEFAULT_DURATION = 10.0  # [s], the paper's runs (Section IV)
 DEFAULT_DT = 1e-3  # [s], 1 kHz, a usual joint-control rate
+#: Plant steps per control period that front ends choose when a control period is given
+#: without a dt: the plant integration error within one held period stays ~5 % of the
+#: held torque's effect (semi-implicit Euler's (k + 1) / 2k against the exact 1/2).
+DEFAULT_STEPS_PER_PERIOD = 20
 #: A joint velocity beyond this [rad/s or m/s] is an exploding state, not a motion: no
 #: arm joint exceeds ~50 rad/s, and a numerical instability grows exponentially, so it
 #: crosses any such threshold within a few steps of leaving the physical range.

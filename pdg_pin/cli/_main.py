@@ -12,12 +12,13 @@ from types import ModuleType
 
 from ..exceptions import PdgError, PdgWarning, SimulationDiverged
 from ..outputs import jsonable
-from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, tune
+from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, tune
 from ._options import Outcome, UsageError
 
 PROG = "pdg"
 #: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, compare, export, crosscheck, reproduce)
+COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, check, compare, export, crosscheck,
+                                    reproduce)
 
 
 class _Parser(argparse.ArgumentParser):

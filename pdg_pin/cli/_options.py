@@ -21,7 +21,7 @@ from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_boun
 from ..exceptions import PdgError, PdgWarning
 from ..robot import Robot, load_robot
 from ..rules import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH, Rule, rule_for
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
 from ..steppers import DEFAULT_SCHEME, SCHEMES
 
 Progress = Callable[[int], None] | None
@@ -88,14 +88,15 @@ def add_bounds(p: argparse.ArgumentParser) -> None:
                    "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
 
 
-def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
-    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required.
+def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_required: bool = True) -> None:
+    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required;
+    ``method_required=False`` (pdg check): --method may be left out (the gains come from a file).
 
     The options of Methods 3/4 default to None here, so that :func:`tuning_options` can
     tell a given one from a default (and warn when the method ignores it).
     """
     if not all_methods:
-        p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
+        p.add_argument("--method", type=int, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
     p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
     p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
     p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
@@ -110,17 +111,57 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None
                    help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})")
 
 
-def add_numerics(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
+    """--dt and --scheme; ``sampled``: the command has --control-period, and --dt defaults
+    to the period / DEFAULT_STEPS_PER_PERIOD when that is given (resolved by :func:`time_step`)."""
+    if sampled:
+        p.add_argument("--dt", type=float, default=None,
+                       help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
+                       f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)")
+    else:
+        p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
     p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
 
 
-def add_task(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--qd", type=float, nargs="+", required=True, metavar="V",
+def add_task(p: argparse.ArgumentParser, *, required: bool = True, sampled: bool = False) -> None:
+    p.add_argument("--qd", type=float, nargs="+", required=required, metavar="V",
                    help="set point, one value per joint [rad or m]")
     p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
     p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
-    add_numerics(p)
+    add_numerics(p, sampled=sampled)
+
+
+def ramp_value(text: str) -> float | str:
+    """--ramp: 'auto' or a duration > 0 [s]."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    value = number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be 'auto' or a duration > 0 in s, got {text}")
+    return value
+
+
+def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bool = True) -> None:
+    """What the drives can do: --effort-limit, --saturate, --ramp, --control-period."""
+    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
+                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>")
+    if saturate:
+        p.add_argument("--saturate", action="store_true",
+                       help="clamp the applied torque at the effort limits, like a real drive")
+    if ramp:
+        p.add_argument("--ramp", type=ramp_value, metavar="T|auto",
+                       help="move the set point along a minimum-jerk path over T s (auto: the shortest within "
+                       "the effort limits, to 1 %%)")
+    p.add_argument("--control-period", type=positive, metavar="T",
+                   help="compute the torque every T s and hold it (zero-order hold; a multiple of --dt)")
+
+
+def time_step(args: argparse.Namespace) -> float:
+    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD."""
+    if args.dt is not None:
+        return float(args.dt)
+    period = getattr(args, "control_period", None)
+    return DEFAULT_DT if period is None else period / DEFAULT_STEPS_PER_PERIOD
 
 
 def add_out(p: argparse.ArgumentParser) -> None:

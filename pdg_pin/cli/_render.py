@@ -44,3 +44,7 @@ def print_metrics(traj: Trajectory, m: Metrics) -> None:
         o, s = m.overshoot_percent[i], m.settling_time[i]
         print(f"  {name:{width}s}  {traj.x[-1, i]:10.5g}  {'-' if o is None else f'{o:.3g}':>11s}  "
               f"{'-' if s is None else f'{s:.4g}':>10s}  {m.peak_tau[i]:10.4g}")
+    if m.saturated_time.any():
+        at = "at" if traj.saturated else "at or beyond"
+        print(f"  time {at} the effort limit [s]: "
+              + ", ".join(f"{name} {v:.4g}" for name, v in zip(names, m.saturated_time) if v > 0))

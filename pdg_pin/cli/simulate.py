@@ -4,21 +4,26 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from typing import Any
 
 import numpy as np
 
-from ..exceptions import SimulationDiverged
+from ..actuators import effort_limits
+from ..control_rate import max_control_period
+from ..exceptions import PdgWarning, SimulationDiverged
 from ..metrics import effort_limit_exceeded, evaluate
 from ..outputs import staged_outputs
+from ..ramp import shortest_ramp
 from ..robot import Robot
-from ..simulation import simulate
+from ..simulation import control_hold, simulate
 from ..trajectory import Trajectory
-from ..tuning import tune
+from ..tuning import Gains, tune
 from ..validation import time_grid
 from . import _checks
 from ._options import (
     Outcome,
+    add_actuators,
     add_bounds,
     add_common,
     add_robot,
@@ -27,9 +32,12 @@ from ._options import (
     add_view,
     bounds_of,
     check_gravity,
+    fmt_vec,
     load,
+    progress_bar,
     rule_of,
     steps_bar,
+    time_step,
     warn_ignored_options,
 )
 from ._render import print_gains, print_metrics
@@ -41,7 +49,8 @@ HELP = "simulate the PD+G closed loop under tuned gains"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
     add_tuning(p)
-    add_task(p)
+    add_task(p, sampled=True)
+    add_actuators(p)
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a figure of the run (positions and torques): .png, .pdf or .svg")
     add_view(p, per_method=False)
@@ -51,31 +60,51 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> Outcome:
     # every input and output checked before the bounds are computed (seconds on big arms)
-    steps = time_grid(args.dt, args.duration)
+    dt = time_step(args)
+    steps = time_grid(dt, args.duration)
+    control_hold(args.control_period, dt)
     warn_ignored_options(args)
     _checks.plot_and_html(args)
     robot = load(args)
     check_gravity(args, robot)
     qd, q0 = _checks.targets(args, robot)
+    limits = effort_limits(robot, args.effort_limit)
     rule = rule_of(args, robot, args.method)
     bounds = bounds_of(args, robot)
     gains = tune(robot, rule, bounds=bounds)
     result: dict[str, Any] = {
         "robot": robot.name, "method": args.method, "kp": gains.kp.tolist(), "kd": gains.kd.tolist(),
         "qd": qd, "q0": [0.0] * len(qd) if q0 is None else q0,
-        "duration": steps * args.dt,  # as simulated: a whole number of steps (the time reached, if diverged)
-        "duration_requested": steps * args.dt,
-        "dt": args.dt, "scheme": args.scheme,
+        "duration": steps * dt,  # as simulated: a whole number of steps (the time reached, if diverged)
+        "duration_requested": steps * dt,
+        "dt": dt, "scheme": args.scheme,
+        "effort_limit": limits.tolist(), "saturate": args.saturate, "control_period": args.control_period,
+        "max_control_period": None, "ramp_duration": None, "ramp_search": None,
     }
+    if args.control_period is not None:
+        result["max_control_period"] = _warn_period(args.control_period, robot, gains)
+    ramp = args.ramp
+    if ramp == "auto":
+        with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
+            search = shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit,
+                                   duration=args.duration, dt=dt, scheme=args.scheme,
+                                   control_period=args.control_period, progress=update)
+        ramp = search.duration if search.duration > 0 else None
+        result["ramp_duration"] = search.duration
+        result["ramp_search"] = {"runs": search.runs, "lower": search.lower, "peak_tau": search.peak_tau.tolist(),
+                                 "gravity_peak": search.gravity_peak.tolist()}
+    elif ramp is not None:
+        result["ramp_duration"] = ramp
     with staged_outputs() as stage:  # --plot and --html: both written, or neither
         try:
             with steps_bar(args, steps, 1, f"simulating {robot.name}") as update:
-                traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                                scheme=args.scheme, progress=update)
+                traj = simulate(robot, gains, qd=qd, q0=q0, duration=args.duration, dt=dt,
+                                scheme=args.scheme, progress=update, effort_limit=args.effort_limit,
+                                saturate=args.saturate, ramp=ramp, control_period=args.control_period)
         except SimulationDiverged as exc:
             if not args.json:
                 raise
-            result.update(duration=exc.time, steps=round(exc.time / args.dt), q_final=None, diverged=True,
+            result.update(duration=exc.time, steps=round(exc.time / dt), q_final=None, diverged=True,
                           metrics=None, effort_limit_exceeded=None,
                           divergence={"time": exc.time, "suggested_dt": exc.suggested_dt, "message": str(exc)})
             return Outcome(result, failure=exc)
@@ -98,6 +127,7 @@ def run(args: argparse.Namespace) -> Outcome:
             result["html"] = str(args.html)
     if not args.json:
         print_gains(gains)
+        _print_drive(result, robot)
         print_metrics(traj, metrics)
         if robot.is_closed_chain:
             print(f"  closed chain: largest closure error {result['closure_error_max']:.3g} m; final "
@@ -109,6 +139,39 @@ def run(args: argparse.Namespace) -> Outcome:
     if args.view:
         _view_live(args, robot, traj, qd)
     return Outcome(result)
+
+
+#: The ramp search's progress bar length: its usual number of runs (it may make a few more).
+_RAMP_RUNS_SHOWN = 12
+
+
+def _warn_period(period: float, robot: Robot, gains: Gains) -> float:
+    """max_control_period of the gains, with a warning when ``period`` is beyond it."""
+    limit = max_control_period(robot, gains)
+    if period > limit:
+        warnings.warn(PdgWarning(
+            f"--control-period {period:g} s is beyond max_control_period = {limit:.4g} s of these gains (the "
+            "sampled loop linearised at the worst-case inertia of the joint box is unstable there): the loop "
+            "may not converge at some postures; use a shorter period or lower gains"
+        ))
+    return limit
+
+
+def _print_drive(result: dict[str, Any], robot: Robot) -> None:
+    """The lines about the drives: ramp, clamp, control period."""
+    search = result["ramp_search"]
+    if search is not None:
+        found = result["ramp_duration"]
+        what = f"{found:.4g} s" if found > 0 else "none needed (the step fits)"
+        print(f"Ramp (auto): {what}, the shortest minimum-jerk ramp within the effort limits "
+              f"({search['runs']} simulations)")
+    elif result["ramp_duration"] is not None:
+        print(f"Ramp: minimum-jerk, {result['ramp_duration']:g} s")
+    if result["saturate"]:
+        print("Torque clamped at the effort limits: " + fmt_vec(result["effort_limit"]))
+    if result["control_period"] is not None:
+        print(f"Control period {result['control_period']:g} s (zero-order hold, plant at dt = {result['dt']:g} s); "
+              f"max_control_period = {result['max_control_period']:.4g} s")
 
 
 def closure_summary(robot: Robot, trajectory: Trajectory) -> dict[str, Any]:

@@ -1,0 +1,118 @@
+"""``pdg check``: every check of a set of gains in one report (exit 0 when it passes)."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import warnings
+from typing import Any
+
+from ..bounds import DynamicsBounds, compute_bounds
+from ..check import CheckReport, check
+from ..control_rate import max_control_period
+from ..exceptions import PdgWarning
+from ..exporters import read_gains
+from ..ramp import shortest_ramp
+from ..robot import Robot
+from ..simulation import control_hold
+from ..tuning import Gains, tune
+from . import _checks
+from ._options import (
+    Outcome,
+    UsageError,
+    add_actuators,
+    add_bounds,
+    add_common,
+    add_robot,
+    add_task,
+    add_tuning,
+    check_gravity,
+    load,
+    progress_bar,
+    rule_of,
+    time_step,
+    warn_ignored_options,
+)
+from ._render import print_gains
+
+NAME = "check"
+HELP = "every stability and actuator check of a set of gains (exit 0: passed, 1: not)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_robot(p)
+    p.add_argument("--gains", metavar="FILE.json",
+                   help="the gains to check: what 'pdg tune --json' prints or 'pdg export --format json' writes "
+                   "(instead of --method)")
+    add_tuning(p, method_required=False)
+    add_task(p, required=False, sampled=True)
+    add_actuators(p, saturate=False)
+    add_bounds(p)
+    add_common(p)
+
+
+def run(args: argparse.Namespace) -> Outcome:
+    if (args.gains is None) == (args.method is None):
+        raise UsageError("give the gains to check: either --gains FILE.json or --method M (see 'pdg check --help')")
+    dt = time_step(args)
+    control_hold(args.control_period, dt)
+    if args.method is not None:
+        warn_ignored_options(args)
+    robot = load(args)
+    check_gravity(args, robot)
+    qd, q0 = _checks.targets(args, robot) if args.qd is not None else (None, None)
+    if args.qd is None and (args.q0 is not None or args.ramp is not None):
+        warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"))
+    gains = read_gains(args.gains, robot) if args.gains is not None else None
+    rule = rule_of(args, robot, args.method) if gains is None else None
+    bounds = certified_bounds(args, robot)
+    if gains is None:
+        gains = tune(robot, rule, bounds=bounds)  # type: ignore[arg-type]
+    period_limit = max_control_period(robot, gains, seed=args.seed) if args.control_period is not None else None
+    ramp, search = args.ramp if qd is not None else None, None
+    if ramp == "auto":
+        with progress_bar(args, total=12, desc=f"ramp search on {robot.name}", unit="run") as update:
+            search = shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit,  # type: ignore[arg-type]
+                                   duration=args.duration, dt=dt, scheme=args.scheme,
+                                   control_period=args.control_period, progress=update)
+        ramp = search.duration if search.duration > 0 else None
+    report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
+                   effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme,
+                   period_limit=period_limit)
+    result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
+                              "ramp_duration": search.duration if search is not None else ramp,
+                              "certified_bounds": getattr(bounds, "k_gi_upper", None) is not None}
+    if not args.json:
+        print_report(report, gains, args.gains, result["ramp_duration"])
+    return Outcome(result, exit_code=0 if report.passed else 1)
+
+
+def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
+    """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper when
+    this version of compute_bounds can certify (``certify=True``)."""
+    options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
+    if "certify" in inspect.signature(compute_bounds).parameters:
+        options["certify"] = True
+    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+        return compute_bounds(robot, progress=update, **options)
+
+
+def _gains_summary(gains: Gains, source: str | None) -> dict[str, Any]:
+    return {"source": source, "method": gains.method, "equation": gains.equation, "kp": gains.kp.tolist(),
+            "kd": gains.kd.tolist(), "joint_names": list(gains.joint_names)}
+
+
+def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: float | None) -> None:
+    origin = f"from {source}" if source is not None else "tuned"
+    print(f"{report.robot}: Method {gains.method} ({gains.equation}) gains, {origin}")
+    print_gains(gains)
+    print("Checks:")
+    for c in report.checks:
+        mark = {True: "ok", False: "NO", None: "--"}[c.holds]
+        numbers = "" if c.value is None or c.limit is None else f" (value {c.value:.6g}, limit {c.limit:.6g})"
+        print(f"  [{mark}] {c.name}{numbers}: {c.detail}")
+    if ramp:
+        print(f"  task ramp: {ramp:.4g} s")
+    shown = report.stability_shown_by or "none of the sufficient sets holds wholly"
+    print(f"stability shown by: {shown}")
+    print(f"passed: {'yes' if report.passed else 'no'}")
