@@ -4,8 +4,10 @@ The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) -> its
 :class:`Mechanism` -> :class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains`
 (:func:`tune` with a rule of Table 2: :class:`Method1` ... :class:`Method4`,
 :class:`Manual`) -> :class:`Trajectory` (:func:`simulate`) -> :class:`Metrics`
-(:func:`evaluate`); :func:`export_html` and :class:`LiveView` show a trajectory in 3-D
-(meshcat); :func:`export` writes the gains for MuJoCo, ros2_control, Drake, Isaac Lab or
+(:func:`evaluate`); for a real arm, :func:`effort_limits`, :func:`max_step`,
+:func:`shortest_ramp` (set-point ramps within them), :func:`max_control_period` and
+:func:`check` (every condition in one report, docs/real-arm.md); :func:`export_html`
+and :class:`LiveView` show a trajectory in 3-D (meshcat); :func:`export` writes the gains for MuJoCo, ros2_control, Drake, Isaac Lab or
 as JSON (:func:`read_gains` reads them back, :mod:`pdg_pin.exporters` has the formats);
 :func:`crosscheck` compares Pinocchio's G and M with MuJoCo's on the same URDF. The
 paper's own studies live in :mod:`pdg_pin.paper`.
@@ -19,11 +21,14 @@ import os as _os
 #: cores. Set before Pinocchio loads OpenMP; a value the user set wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+from .actuators import GravityLoad, effort_limits, gravity_load, max_step  # noqa: E402
 from .batch import simulate_batch  # noqa: E402
 from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
+from .checks import Check, CheckReport, check  # noqa: E402
 from .closed_chain import ClosedChain  # noqa: E402
 from .closed_chain_mechanism import ClosedChainMechanism  # noqa: E402
 from .comparison import Comparison, RuleRun, compare  # noqa: E402
+from .control_rate import max_control_period  # noqa: E402
 from .crosscheck import CrossCheck, crosscheck  # noqa: E402
 from .exceptions import (  # noqa: E402
     InputError,
@@ -37,8 +42,10 @@ from .exceptions import (  # noqa: E402
 from .loop_closure import LoopClosure  # noqa: E402
 from .mechanism import Mechanism, TreeMechanism  # noqa: E402
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate  # noqa: E402
+from .ramp import RampSearch, shortest_ramp  # noqa: E402
 from .robot import Robot, load_robot  # noqa: E402
 from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule  # noqa: E402
+from .setpoints import MinimumJerk  # noqa: E402
 from .simulation import simulate  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .tuning import Gains, tune  # noqa: E402
@@ -49,6 +56,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BandwidthFloor",
+    "Check",
+    "CheckReport",
     "ClosedChain",
     "ClosedChainMechanism",
     "Comparison",
@@ -57,6 +66,7 @@ __all__ = [
     "DynamicsBounds",
     "EffortExcess",
     "Gains",
+    "GravityLoad",
     "InputError",
     "LiveView",
     "LoopClosure",
@@ -67,9 +77,11 @@ __all__ = [
     "Method3",
     "Method4",
     "Metrics",
+    "MinimumJerk",
     "ModelError",
     "PdgError",
     "PdgWarning",
+    "RampSearch",
     "Robot",
     "Rule",
     "RuleRun",
@@ -80,16 +92,22 @@ __all__ = [
     "TuningError",
     "UrdfError",
     "animation_html",
+    "check",
     "compare",
     "compute_bounds",
     "crosscheck",
     "effort_limit_exceeded",
+    "effort_limits",
     "evaluate",
     "export",
     "export_html",
     "frame_camera",
+    "gravity_load",
     "load_robot",
+    "max_control_period",
+    "max_step",
     "read_gains",
+    "shortest_ramp",
     "simulate",
     "simulate_batch",
     "tune",

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import json
 import warnings
+from pathlib import Path
 from typing import Any
 
 from ..bounds import DynamicsBounds, compute_bounds
-from ..check import CheckReport, check
+from ..checks import CheckReport, check
 from ..control_rate import max_control_period
 from ..exceptions import PdgWarning
 from ..exporters import read_gains
@@ -43,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
     p.add_argument("--gains", metavar="FILE.json",
                    help="the gains to check: what 'pdg tune --json' prints or 'pdg export --format json' writes "
-                   "(instead of --method)")
+                   "(instead of --method; its control_period is used when --control-period is not given)")
     add_tuning(p, method_required=False)
     add_task(p, required=False, sampled=True)
     add_actuators(p, saturate=False)
@@ -64,6 +66,9 @@ def run(args: argparse.Namespace) -> Outcome:
     if args.qd is None and (args.q0 is not None or args.ramp is not None):
         warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"))
     gains = read_gains(args.gains, robot) if args.gains is not None else None
+    if gains is not None and args.control_period is None:
+        args.control_period = _recorded_period(args.gains)
+        control_hold(args.control_period, time_step(args))
     rule = rule_of(args, robot, args.method) if gains is None else None
     bounds = certified_bounds(args, robot)
     if gains is None:
@@ -85,6 +90,15 @@ def run(args: argparse.Namespace) -> Outcome:
     if not args.json:
         print_report(report, gains, args.gains, result["ramp_duration"])
     return Outcome(result, exit_code=0 if report.passed else 1)
+
+
+def _recorded_period(path: str) -> float | None:
+    """The ``control_period`` a ``pdg export --format json`` file records (None: none)."""
+    try:
+        value = json.loads(Path(path).read_text(encoding="utf-8")).get("control_period")
+    except (OSError, ValueError, AttributeError):
+        return None  # read_gains has read it: it is a JSON object
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0 else None
 
 
 def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:

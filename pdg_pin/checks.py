@@ -44,7 +44,6 @@ from .robot import Robot
 from .simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, simulate
 from .steppers import DEFAULT_SCHEME
 from .tuning import Gains
-from .validation import gain_vectors
 
 __all__ = ["STABILITY_SETS", "Check", "CheckReport", "check"]
 
@@ -152,7 +151,8 @@ def check(
     Args:
         robot: a :class:`pdg_pin.robot.Robot`.
         gains: its :class:`pdg_pin.tuning.Gains` (tuned, or read back with
-            :func:`pdg_pin.read_gains`).
+            :func:`pdg_pin.read_gains`); a zero or negative gain fails eq. 21 (and the
+            task checks are then not computed).
         bounds: the robot's :class:`pdg_pin.bounds.DynamicsBounds`; with certified upper
             bounds (``k_gi_upper``) when computed with ``certify=True``.
         qd, q0: the task (tuned coordinates (n,)); without qd there is no torque check.
@@ -167,7 +167,7 @@ def check(
     Raises:
         InputError: bounds or gains of other joints, and whatever simulate refuses.
     """
-    kp, kd = gain_vectors(robot, gains)
+    kp, kd = _gain_vectors(robot, gains)
     if tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
                          f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")
@@ -175,7 +175,7 @@ def check(
     upper = getattr(bounds, "k_gi_upper", None)
     checks = [
         Check(EQ21, float(min(kp.min(), kd.min())), 0.0, bool(kp.min() > 0 and kd.min() > 0),
-              f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g}"),
+              f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g} (value: the smaller)"),
         *_lyapunov_v2(kp, kd, bounds),
         _gravity_margin(EQ33_BEST, kp, np.asarray(bounds.k_gi, dtype=float), "k_gi", names),
         (_gravity_margin(EQ33_CERTIFIED, kp, np.asarray(upper, dtype=float), "k_gi_upper", names)
@@ -186,9 +186,13 @@ def check(
     ]
     limits = effort_limits(robot, effort_limit)
     step = dt if dt is not None else (control_period / DEFAULT_STEPS_PER_PERIOD if control_period else DEFAULT_DT)
-    checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
-                                 effort_limit))
-    checks.append(_period(robot, gains, control_period, period_limit))
+    if checks[0].holds:
+        checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
+                                     effort_limit))
+        checks.append(_period(robot, gains, control_period, period_limit))
+    else:  # a loop with a zero or negative gain is not a PD+G controller: nothing to simulate
+        why = "not computed: the gains are not all positive (eq. 21)"
+        checks += [Check(TORQUE, None, None, None, why), Check(PERIOD, None, None, None, why)]
     by_name = {c.name: c for c in checks}
     shown_by = None
     for label, members in STABILITY_SETS:
@@ -199,6 +203,16 @@ def check(
             break
     passed = shown_by is not None and all(by_name[name].holds is not False for name in TASK_CHECKS)
     return CheckReport(robot.name, tuple(names), tuple(checks), shown_by, passed)
+
+
+def _gain_vectors(robot: Robot, gains: Gains) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(kp, kd) of ``gains``, one finite number per tuned joint, for the robot's joints;
+    not required positive (eq. 21 is one of the checks)."""
+    names = tuple(getattr(gains, "joint_names", ()) or ())
+    if names and names != tuple(robot.joint_names):
+        raise InputError(f"the gains are for joints ({', '.join(names)}) but {robot.name} tunes "
+                         f"({', '.join(robot.joint_names)}); give gains of this robot", parameter="gains")
+    return robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")
 
 
 def _lyapunov_v2(kp: NDArray[np.float64], kd: NDArray[np.float64], bounds: DynamicsBounds) -> list[Check]:
