@@ -1,0 +1,165 @@
+"""The CLI of issue 11 (parts 2-4), in-process: pdg simulate --saturate / --ramp /
+--control-period / --effort-limit, pdg tune's max_step and max_control_period, pdg check
+(exit 0 passed, 1 not, 2 bad input)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from pdg_pin.checks import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
+from pdg_pin.cli import main
+
+UR5_QD = ["0.5", "-1.0", "1.2", "0", "0.5", "0"]
+PLANAR2_QD = [str(math.pi / 3), str(math.pi / 4)]
+FAST = ["--samples", "256", "--quiet"]  # the bounds' samples: these tests check the plumbing, not the bounds
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_simulate_saturate_json(capsys):
+    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2",
+                         "--saturate", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["saturate"] is True and data["effort_limit"] == [150, 150, 150, 28, 28, 28]
+    peak, limit = data["metrics"]["peak_tau"], data["effort_limit"]
+    assert all(p <= lim * (1 + 1e-12) for p, lim in zip(peak, limit))
+    assert data["metrics"]["saturated_time"][1] > 0  # the shoulder sat at its limit
+    assert data["effort_limit_exceeded"] == [] and "effort limit" not in err  # clamped: never beyond
+
+
+def test_simulate_effort_limit_overrides_and_is_checked(capsys):
+    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "1",
+                         "--effort-limit", "2.5", "0", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["effort_limit"] == [2.5, None]  # 0: unlimited
+    assert data["effort_limit_exceeded"] == ["joint1"] and data["metrics"]["saturated_time"][1] == 0
+    code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--effort-limit", "1",
+                       *FAST)
+    assert code == 2 and "--effort-limit has 1 value(s) but planar2 tunes 2 joint(s)" in err
+
+
+def test_simulate_ramp_auto_json(capsys):
+    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "4",
+                         "--ramp", "auto", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    assert 0 < data["ramp_duration"] < 4 and data["ramp_search"]["runs"] >= 5
+    assert all(p <= lim for p, lim in zip(data["metrics"]["peak_tau"], data["effort_limit"]))
+    assert data["metrics"]["final_error"] < 1e-2  # settled (the floored base joint takes ~2.2 s)
+
+
+def test_simulate_ramp_auto_says_when_gravity_alone_is_too_much(capsys):
+    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--ramp", "auto",
+                         "--effort-limit", "150", "40", "150", "28", "28", "28", *FAST)
+    assert code == 2 and out == ""
+    (line,) = [line for line in err.splitlines() if "error" in line]
+    assert "gravity load alone exceeds the effort limit of shoulder_lift_joint" in line
+    assert "no gain can hold that posture" in line
+
+
+def test_simulate_fixed_ramp_and_bad_ramp(capsys):
+    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "3",
+                         "--ramp", "1.5", "--json", *FAST)
+    assert code == 0 and json.loads(out)["ramp_duration"] == 1.5
+    code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--ramp", "soon", *FAST)
+    assert code == 2 and "--ramp" in err
+
+
+def test_simulate_control_period_warns_beyond_the_limit(capsys):
+    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
+                         "--control-period", "0.03", "--json", *FAST)
+    assert code == 0
+    data = json.loads(out)
+    assert data["max_control_period"] == pytest.approx(0.01705, rel=1e-3)
+    assert data["dt"] == pytest.approx(0.03 / 20)  # no --dt: the period / 20
+    assert "--control-period 0.03 s is beyond max_control_period" in err
+    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
+                         "--control-period", "0.01", "--json", *FAST)
+    assert code == 0 and "beyond" not in err and json.loads(out)["metrics"]["final_error"] < 1e-3
+
+
+def test_simulate_control_period_not_a_multiple_of_dt(capsys):
+    code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--dt", "0.001",
+                       "--control-period", "0.0025", *FAST)
+    assert code == 2
+    assert "--control-period 0.0025 s is not a whole multiple of --dt 0.001 s" in err
+
+
+def test_tune_json_has_max_step_and_max_control_period(capsys):
+    code, out, err = run(capsys, "tune", "ur5", "--method", "4", "--effort-limit", "0", "150", "150", "28", "28",
+                         "28", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["max_step"][0] is None  # unlimited
+    kp, load = data["kp"], data["gravity_load"]
+    for i in range(1, 6):
+        assert kp[i] * data["max_step"][i] + load[i] == pytest.approx(data["effort_limit"][i], rel=1e-9)
+    assert 1e-3 < data["max_control_period"] < 1e-2
+
+
+def _tune_file(capsys, tmp_path, *options):
+    code, out, err = run(capsys, "tune", "planar2", *options, "--json", *FAST)
+    assert code == 0, err
+    path = tmp_path / "gains.json"
+    path.write_text(out)
+    return path
+
+
+def test_check_passes_and_fails_with_exit_codes(capsys, tmp_path):
+    code, out, err = run(capsys, "check", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
+                         "--control-period", "0.01", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["passed"] is True and data["stability_shown_by"] == "eqs. 33-35 + 38 (best-found k_gi)"
+    checks = {c["name"]: c for c in data["checks"]}
+    assert set(checks[TORQUE]) == {"name", "value", "limit", "holds", "detail"}
+    assert checks[PERIOD]["holds"] is True and checks[EQ33_CERTIFIED]["holds"] is None
+    code, out, _ = run(capsys, "check", "planar2", "--method", "3", "--json", *FAST)  # on eqs. 33-35's boundary
+    assert code == 1
+    data = json.loads(out)
+    assert data["passed"] is False and data["stability_shown_by"] is None
+    assert {c["name"]: c["holds"] for c in data["checks"]}[EQ33_BEST] is False
+
+
+def test_check_reads_the_gains_of_tune_json_and_of_export_json(capsys, tmp_path):
+    path = _tune_file(capsys, tmp_path, "--method", "4")
+    code, out, err = run(capsys, "check", "planar2", "--gains", path, "--json", *FAST)
+    assert code == 0, err
+    assert json.loads(out)["gains"]["source"] == str(path)
+    exported = tmp_path / "export.json"
+    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", exported,
+                       "--control-period", "0.03", *FAST)
+    assert code == 0, err
+    code, out, err = run(capsys, "check", "planar2", "--gains", exported, "--json", *FAST)
+    data = json.loads(out)
+    checks = {c["name"]: c for c in data["checks"]}
+    assert checks[PERIOD]["value"] == 0.03 and checks[PERIOD]["holds"] is False  # the file's period, too long
+    assert code == 1
+
+
+def test_check_bad_input_is_exit_2(capsys, tmp_path):
+    path = _tune_file(capsys, tmp_path, "--method", "4")
+    code, _, err = run(capsys, "check", "planar2", "--gains", path, "--method", "4", *FAST)
+    assert code == 2 and "either --gains FILE.json or --method M" in err
+    code, _, err = run(capsys, "check", "planar2", *FAST)
+    assert code == 2
+    code, _, err = run(capsys, "check", "ur5", "--gains", path, *FAST)  # planar2's gains for ur5
+    assert code == 2 and "gains of planar2" in err
+    code, _, err = run(capsys, "check", "planar2", "--gains", tmp_path / "missing.json", *FAST)
+    assert code == 2 and "does not exist" in err
+
+
+def test_check_text_report(capsys):
+    code, out, err = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2", *FAST)
+    assert code == 1  # the step asks 3x the shoulder's limit
+    assert "[NO] torque margin" in out and "passed: no" in out
+    assert "[--] eqs. 33-35: kp_i > k_gi_upper (certified): not computed" in out
