@@ -189,7 +189,7 @@ def check(
     if checks[0].holds:
         checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
                                      effort_limit))
-        checks.append(_period(robot, gains, control_period, period_limit))
+        checks.append(_period(robot, gains, control_period, period_limit, qd))
     else:  # a loop with a zero or negative gain is not a PD+G controller: nothing to simulate
         why = "not computed: the gains are not all positive (eq. 21)"
         checks += [Check(TORQUE, None, None, None, why), Check(PERIOD, None, None, None, why)]
@@ -270,11 +270,12 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
                  f"{run.duration:g} s)")
 
 
-def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None) -> Check:
+def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any) -> Check:
     if control_period is None:
         return Check(PERIOD, None, None, None, "not computed: no control period given")
     if limit is None:
         limit = max_control_period(robot, gains)
+    at_qd = "" if qd is None else f"; linearised at qd: {max_control_period(robot, gains, at=qd):.4g} s"
     return Check(PERIOD, float(control_period), float(limit), bool(control_period <= limit),
                  f"the sampled loop linearised at the worst-case inertia of the joint box is stable up to "
-                 f"{limit:.4g} s")
+                 f"{limit:.4g} s{at_qd}")

@@ -55,12 +55,14 @@ equilibrium is unstable.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
+from .mechanism import TreeMechanism
 from .validation import count
 
 __all__ = ["DEFAULT_PERIOD_SAMPLES", "max_control_period", "period_limit", "worst_posture", "zoh_matrix"]
@@ -78,6 +80,9 @@ _SCAN_FACTOR = 1.02
 #: Relative accuracy of the bracketed root (rho(F(T)) = 1).
 _XTOL = 1e-10
 _LBFGSB_OPTIONS = {"maxiter": 100, "ftol": 1e-12, "gtol": 1e-10}
+#: Central-difference step of dM/dx on a closed chain [rad or m] (its M comes from finite
+#: differences already; this step keeps the two well apart).
+_FD_STEP = 1e-5
 
 
 def zoh_matrix(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64],
@@ -101,6 +106,41 @@ def _damping_rates(masses: NDArray[np.float64], kd: NDArray[np.float64]) -> NDAr
     root = np.sqrt(kd)
     inverse = np.linalg.inv(masses)
     return np.linalg.eigvalsh(root[:, None] * inverse * root[None, :])[..., -1]
+
+
+def _rate_and_gradient(mech: Any, kd: NDArray[np.float64]) -> Callable[[NDArray[np.float64]],
+                                                                        tuple[float, NDArray[np.float64]]]:
+    """x -> (lambda_max(M(x)^-1 Kd), its gradient (n,)). With Kd phi = lambda M phi and
+    phi^T M phi = 1, d lambda / dx_j = -lambda phi^T (dM/dx_j) phi; on a tree (dM/dx_j) phi
+    is column j of RNEA's derivative at zero velocity and acceleration phi without gravity
+    (one call); otherwise central differences of M."""
+    from scipy.linalg import eigh
+
+    if isinstance(mech, TreeMechanism):
+        model = mech.model.copy()
+        model.gravity = pin.Motion.Zero()
+        data = model.createData()
+        zero = np.zeros(model.nv)
+
+        def directional(x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
+            dq, _, _ = pin.computeRNEADerivatives(model, data, mech.configuration(x), zero, phi)
+            return np.asarray(dq)
+    else:
+        def directional(x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
+            columns = []
+            for j in range(x.size):
+                step = np.zeros(x.size)
+                step[j] = _FD_STEP
+                columns.append((mech.mass_matrix(x + step) - mech.mass_matrix(x - step)) @ phi / (2 * _FD_STEP))
+            return np.stack(columns, axis=1)
+
+    def value(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        mass = mech.mass_matrix(x)
+        eigenvalues, vectors = eigh(np.diag(kd), mass)  # M-orthonormal: phi^T M phi = 1
+        rate, phi = float(eigenvalues[-1]), vectors[:, -1]
+        return rate, -rate * (phi @ directional(x, phi))
+
+    return value
 
 
 def period_limit(mass: NDArray[np.float64], kp: Sequence[float] | NDArray[np.float64],
@@ -169,10 +209,11 @@ def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPL
     candidates = [xs[i] for i in np.argsort(-rates)[:_STARTS]]
     if refine:
         box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, mech.periodic)]
+        objective = _rate_and_gradient(mech, kd)
         for start in list(candidates):
-            scale = float(_damping_rates(mech.mass_matrix(start), kd))  # optimise a number of order 1
-            result = minimize(lambda x, scale=scale: -float(_damping_rates(mech.mass_matrix(x), kd)) / scale, start,
-                              method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
+            scale = objective(start)[0]  # optimise a number of order 1
+            result = minimize(lambda x, scale=scale: tuple(-part / scale for part in objective(x)), start,
+                              jac=True, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
             candidates.append(np.where(mech.periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x))
     flips = [2.0 / float(_damping_rates(mech.mass_matrix(x), kd)) for x in candidates]
     worst = int(np.argmin(flips))

@@ -102,11 +102,11 @@ def _recorded_period(path: str) -> float | None:
 
 
 def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
-    """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper when
-    this version of compute_bounds can certify (``certify=True``)."""
+    """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper of an
+    open chain when this version of compute_bounds can certify (``certify=True``)."""
     options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
-    if "certify" in inspect.signature(compute_bounds).parameters:
-        options["certify"] = True
+    if "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain:
+        options["certify"] = True  # (a closed chain's k_gi are not certified: they stay estimates)
     with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
         return compute_bounds(robot, progress=update, **options)
 
