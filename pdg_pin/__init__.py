@@ -49,7 +49,7 @@ from .setpoints import MinimumJerk  # noqa: E402
 from .simulation import simulate  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 from .tuning import Gains, tune  # noqa: E402
-from .visualization import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
+from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
 from .exporters import export, read_gains  # noqa: E402
 
 __version__ = "0.1.0"

@@ -29,8 +29,8 @@ PEAK_VELOCITY_FACTOR = 1.875
 
 def minimum_jerk_profile(u: NDArray[np.float64] | float) -> NDArray[np.float64]:
     """s(u) = 10 u^3 - 15 u^4 + 6 u^5 with u clipped to [0, 1] (0 before, 1 after)."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+    v = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    return np.asarray(v**3 * (10.0 + v * (-15.0 + 6.0 * v)), dtype=float)
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,6 +27,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -158,11 +159,10 @@ def simulate(
     q_traj = np.empty((steps + 1, robot.nq))
     v_traj = np.empty((steps + 1, robot.nv))
     q_traj[0], v_traj[0] = q_start, mech.velocity(q_start, xdot_0)
-    if hold is None:
-        suggestion: Callable[[], float | None] = lambda: suggested_dt(mech, controller, (x_0, x_d), scheme)
-        hint = None
-    else:
-        suggestion, hint = (lambda: None), _period_hint(mech, controller, (x_0, x_d), hold * dt)
+    def suggestion() -> float | None:  # a dt is the advice for a continuous controller only
+        return suggested_dt(mech, controller, (x_0, x_d), scheme) if hold is None else None
+
+    hint = None if hold is None else _period_hint(mech, controller, (x_0, x_d), hold * dt)
     checker = _DivergenceCheck(q_traj, v_traj, suggestion, dt, progress, hint)
     stepper = mech.stepper(controller, dt, scheme)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
@@ -190,10 +190,11 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
     source = gravity_source if gravity_source is not None else (controller.gravity_model or robot.model).copy()
     closure = _ClosureTrace(mech, q) if robot.is_closed_chain else None
     return Trajectory(
-        t=np.arange(q.shape[0]) * dt,
+        t=np.arange(q.shape[0], dtype=float) * dt,
         q=q,
         qdot=v,
-        tau=_TorqueTrace(controller, mech, source, q, x, xdot, float(dt), threads),
+        tau=cast("NDArray[np.float64]", _TorqueTrace(controller, mech, source, q, x, xdot, float(dt),
+                                                     threads)),  # on first read
         x=x,
         qd=controller.x_d,
         q0=x_0,
@@ -203,7 +204,7 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
         dt=float(dt),
         scheme=scheme,
         xdot=xdot,
-        closure_error=closure,
+        closure_error=cast("NDArray[np.float64] | None", closure),  # on first read
         effort_limit=np.asarray(effort_limit, dtype=float),
         saturated=controller.effort_limit is not None,
         ramp=controller.ramp.duration if controller.ramp is not None else None,
@@ -228,7 +229,8 @@ class _TorqueTrace:
 
     def __call__(self) -> NDArray[np.float64]:
         gravity = self.mechanism.gravity_trajectory(self.q, model=self.model, threads=self.threads)
-        return self.controller.applied_torque(np.arange(self.q.shape[0]) * self.dt, self.x, self.xdot, gravity)
+        times = np.arange(self.q.shape[0], dtype=float) * self.dt
+        return self.controller.applied_torque(times, self.x, self.xdot, gravity)
 
 
 @dataclass(frozen=True, eq=False)
@@ -404,7 +406,7 @@ def finite_rows(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.bo
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
         ok &= (np.abs(v) < EXPLODING_VELOCITY).all(axis=1) & (np.abs(q) < EXPLODING_COORDINATE).all(axis=1)
-    return ok
+    return np.asarray(ok, dtype=bool)
 
 
 class _DivergenceCheck:

@@ -415,7 +415,7 @@ class ReducedStepper:
                 elif ctl.effort_limit is not None:
                     def solve(free: NDArray[np.bool_], torque: NDArray[np.float64], m: NDArray[np.float64] = m_a,
                               b: NDArray[np.float64] = b_a) -> NDArray[np.float64]:
-                        return np.linalg.solve(m + dt * np.diag(kd * free), dt * (torque - b))
+                        return np.asarray(np.linalg.solve(m + dt * np.diag(kd * free), dt * (torque - b)), dtype=float)
 
                     v_a = v_a + clamped_step(solve, command, kd, ctl.effort_limit, state)
                 else:

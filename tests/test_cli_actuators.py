@@ -139,7 +139,7 @@ def test_check_reads_the_gains_of_tune_json_and_of_export_json(capsys, tmp_path)
     code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", exported,
                        "--control-period", "0.03", *FAST)
     assert code == 0, err
-    code, out, err = run(capsys, "check", "planar2", "--gains", exported, "--json", *FAST)
+    code, out, _ = run(capsys, "check", "planar2", "--gains", exported, "--json", *FAST)
     data = json.loads(out)
     checks = {c["name"]: c for c in data["checks"]}
     assert checks[PERIOD]["value"] == 0.03 and checks[PERIOD]["holds"] is False  # the file's period, too long
@@ -159,7 +159,7 @@ def test_check_bad_input_is_exit_2(capsys, tmp_path):
 
 
 def test_check_text_report(capsys):
-    code, out, err = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2", *FAST)
+    code, out, _ = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2", *FAST)
     assert code == 1  # the step asks 3x the shoulder's limit
     assert "[NO] torque margin" in out and "passed: no" in out
     assert "[--] eqs. 33-35: kp_i > k_gi_upper (certified): not computed" in out

@@ -176,7 +176,8 @@ def add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
                    help=f"playback speed of {shown} (1 = real time, default %(default)s)")
     if per_method:
         p.add_argument("--html", action="store_true",
-                       help="also write a self-contained 3-D animation per method, DIR/method<k>.html")
+                       help="also write DIR/report.html: the report with the methods' 3-D animations side by side "
+                            "on one clock (self-contained, offline)")
         return
     p.add_argument("--html", metavar="FILE.html", help="write a self-contained 3-D animation of the run")
     p.add_argument("--view", action="store_true",

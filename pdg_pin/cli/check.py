@@ -35,7 +35,6 @@ from ._options import (
     time_step,
     warn_ignored_options,
 )
-from ._render import print_gains
 
 NAME = "check"
 HELP = "every stability and actuator check of a set of gains (exit 0: passed, 1: not)"
@@ -64,7 +63,8 @@ def run(args: argparse.Namespace) -> Outcome:
     check_gravity(args, robot)
     qd, q0 = _checks.targets(args, robot) if args.qd is not None else (None, None)
     if args.qd is None and (args.q0 is not None or args.ramp is not None):
-        warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"))
+        warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"),
+                      stacklevel=2)
     gains = read_gains(args.gains, robot) if args.gains is not None else None
     if gains is not None and args.control_period is None:
         args.control_period = _recorded_period(args.gains)
@@ -117,9 +117,9 @@ def _gains_summary(gains: Gains, source: str | None) -> dict[str, Any]:
 
 
 def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: float | None) -> None:
+    """The verdict first (every check, the set that shows stability, passed), then the gains."""
     origin = f"from {source}" if source is not None else "tuned"
     print(f"{report.robot}: Method {gains.method} ({gains.equation}) gains, {origin}")
-    print_gains(gains)
     print("Checks:")
     for c in report.checks:
         mark = {True: "ok", False: "NO", None: "--"}[c.holds]
@@ -130,3 +130,7 @@ def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: fl
     shown = report.stability_shown_by or "none of the sufficient sets holds wholly"
     print(f"stability shown by: {shown}")
     print(f"passed: {'yes' if report.passed else 'no'}")
+    width = max(len(name) for name in gains.joint_names)
+    print(f"  {'joint':{width}s}  {'kp':>12s}  {'kd':>12s}")
+    for name, kp, kd in zip(gains.joint_names, gains.kp, gains.kd):
+        print(f"  {name:{width}s}  {kp:12.6g}  {kd:12.6g}")
