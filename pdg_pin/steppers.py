@@ -207,13 +207,23 @@ class TreeSemiImplicit:
             return self._run_clamped(q, v, q_out, v_out, keep_going)
         if self._vector and self._cancel:
             return self._run_fast(q, v, q_out, v_out, keep_going)
-        dt, law = self._dt, self._law
-        model, data, plant = self._model, self._data, self._plant
+        dt, law, model, data = self._dt, self._law, self._model, self._data
         kd_dt = c.kd / dt
+
+        def increment(k: int, q: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
+            return pin.aba(model, data, q, w, c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q))
+
+        return self._loop(q, v, q_out, v_out, keep_going, increment)
+
+    def _loop(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
+              v_out: NDArray[np.float64], keep_going: KeepGoing,
+              increment: Callable[[int, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]) -> int:
+        """The step loop in scaled variables w = dt v: w += increment(k, q_k, w_k), then
+        q_{k+1} = q_k (+) w_{k+1}; each new state written, the checks every CHECK_EVERY."""
+        dt, plant = self._dt, self._plant
         w = v * dt
         for k in range(q_out.shape[0]):
-            tau = c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q)
-            w = w + pin.aba(model, data, q, w, tau)
+            w = w + increment(k, q, w)
             q = pin.integrate(plant, q, w)
             q_out[k], v_out[k] = q, w / dt
             if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
@@ -223,8 +233,7 @@ class TreeSemiImplicit:
     def _run_clamped(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
                      v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
         """The implicit step with the torque clamped (:func:`clamped_step`, scaled w = dt v)."""
-        c, dt, law, plant = self._c, self._dt, self._law, self._plant
-        model, data = self._model, self._data
+        c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
         assert c.effort_limit is not None
         damped = np.array(model.armature, dtype=float)
         plain = damped - c.kd / dt  # (armature + dt Kd) / dt^2 without the dt Kd / dt^2
@@ -232,44 +241,37 @@ class TreeSemiImplicit:
         state = np.zeros(c.kd.size, dtype=np.int8)
         armature_free = np.ones(c.kd.size, dtype=bool)
 
-        def solve(free: NDArray[np.bool_], tau: NDArray[np.float64]) -> NDArray[np.float64]:
-            nonlocal armature_free
-            if not np.array_equal(free, armature_free):
-                model.armature = np.where(free, damped, plain)
-                armature_free = free.copy()
-            return pin.aba(model, data, q, w, tau)
+        def increment(k: int, q: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
+            def solve(free: NDArray[np.bool_], tau: NDArray[np.float64]) -> NDArray[np.float64]:
+                nonlocal armature_free
+                if not np.array_equal(free, armature_free):
+                    model.armature = np.where(free, damped, plain)
+                    armature_free = free.copy()
+                return pin.aba(model, data, q, w, tau)
 
-        w = v * dt
+            command = c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q)
+            return clamped_step(solve, command, kd_dt, limit, state)
+
         try:
-            for k in range(q_out.shape[0]):
-                command = c.kp * law.error(q, k * dt) - kd_dt * w + law.gravity(q)
-                w = w + clamped_step(solve, command, kd_dt, limit, state)
-                q = pin.integrate(plant, q, w)
-                q_out[k], v_out[k] = q, w / dt
-                if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
-                    return k + 1
+            return self._loop(q, v, q_out, v_out, keep_going, increment)
         finally:
             model.armature = damped
-        return int(q_out.shape[0])
 
     def _run_sampled(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
                      v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
         """Zero-order hold: the clamped law from the state every ``hold`` steps, held."""
-        c, dt, law, plant = self._c, self._dt, self._law, self._plant
-        model, data = self._model, self._data
+        c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
         hold = c.hold
         assert hold is not None
-        w = v * dt
         tau = np.zeros(c.kd.size)
-        for k in range(q_out.shape[0]):
+
+        def increment(k: int, q: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
+            nonlocal tau
             if k % hold == 0:
                 tau = c.clamp(law.command(q, w / dt, k * dt))
-            w = w + pin.aba(model, data, q, w, tau)
-            q = pin.integrate(plant, q, w)
-            q_out[k], v_out[k] = q, w / dt
-            if (k + 1) % CHECK_EVERY == 0 and not keep_going(k + 1):
-                return k + 1
-        return int(q_out.shape[0])
+            return pin.aba(model, data, q, w, tau)
+
+        return self._loop(q, v, q_out, v_out, keep_going, increment)
 
     def _run_fast(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
                   v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:

@@ -277,3 +277,17 @@ def steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str) -> Any
 
 def fmt_vec(values: Any) -> str:
     return "(" + ", ".join(f"{float(v):.5g}" for v in values) + ")"
+
+
+#: The ramp search's progress bar length: its usual number of runs (it may make a few more).
+_RAMP_RUNS_SHOWN = 12
+
+
+def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float) -> Any:
+    """--ramp auto: :func:`pdg_pin.ramp.shortest_ramp` for the command's task, drives and
+    numerics, with a progress bar of its runs."""
+    from ..ramp import shortest_ramp
+
+    with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
+        return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,
+                             dt=dt, scheme=args.scheme, control_period=args.control_period, progress=update)

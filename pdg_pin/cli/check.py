@@ -14,7 +14,6 @@ from ..checks import CheckReport, check
 from ..control_rate import max_control_period
 from ..exceptions import PdgWarning
 from ..exporters import read_gains
-from ..ramp import shortest_ramp
 from ..robot import Robot
 from ..simulation import control_hold
 from ..tuning import Gains, tune
@@ -28,6 +27,7 @@ from ._options import (
     add_robot,
     add_task,
     add_tuning,
+    auto_ramp,
     check_gravity,
     load,
     progress_bar,
@@ -76,10 +76,7 @@ def run(args: argparse.Namespace) -> Outcome:
     period_limit = max_control_period(robot, gains, seed=args.seed) if args.control_period is not None else None
     ramp, search = args.ramp if qd is not None else None, None
     if ramp == "auto":
-        with progress_bar(args, total=12, desc=f"ramp search on {robot.name}", unit="run") as update:
-            search = shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit,  # type: ignore[arg-type]
-                                   duration=args.duration, dt=dt, scheme=args.scheme,
-                                   control_period=args.control_period, progress=update)
+        search = auto_ramp(args, robot, gains, qd, q0, dt)
         ramp = search.duration if search.duration > 0 else None
     report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
                    effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme,

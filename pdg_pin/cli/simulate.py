@@ -14,7 +14,6 @@ from ..control_rate import max_control_period
 from ..exceptions import PdgWarning, SimulationDiverged
 from ..metrics import effort_limit_exceeded, evaluate
 from ..outputs import staged_outputs
-from ..ramp import shortest_ramp
 from ..robot import Robot
 from ..simulation import control_hold, simulate
 from ..trajectory import Trajectory
@@ -30,11 +29,11 @@ from ._options import (
     add_task,
     add_tuning,
     add_view,
+    auto_ramp,
     bounds_of,
     check_gravity,
     fmt_vec,
     load,
-    progress_bar,
     rule_of,
     steps_bar,
     time_step,
@@ -85,10 +84,7 @@ def run(args: argparse.Namespace) -> Outcome:
         result["max_control_period"] = _warn_period(args.control_period, robot, gains)
     ramp = args.ramp
     if ramp == "auto":
-        with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
-            search = shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit,
-                                   duration=args.duration, dt=dt, scheme=args.scheme,
-                                   control_period=args.control_period, progress=update)
+        search = auto_ramp(args, robot, gains, qd, q0, dt)
         ramp = search.duration if search.duration > 0 else None
         result["ramp_duration"] = search.duration
         result["ramp_search"] = {"runs": search.runs, "lower": search.lower, "peak_tau": search.peak_tau.tolist(),
@@ -140,10 +136,6 @@ def run(args: argparse.Namespace) -> Outcome:
     if args.view:
         _view_live(args, robot, traj, qd)
     return Outcome(result)
-
-
-#: The ramp search's progress bar length: its usual number of runs (it may make a few more).
-_RAMP_RUNS_SHOWN = 12
 
 
 def _warn_period(period: float, robot: Robot, gains: Gains) -> float:
