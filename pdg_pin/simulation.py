@@ -118,7 +118,8 @@ def simulate(
             The run records them (``Trajectory.effort_limit``; ``Metrics.saturated_time``
             is measured against them) and clamps at them with ``saturate``.
         saturate: clamp the applied torque at the effort limits, like a real drive
-            (joints without a limit are not clamped).
+            (joints without a limit are not clamped; with none, nothing is, and the run
+            is the unclamped one, ``Trajectory.saturated`` False).
         ramp: move the set point from q0 to qd along a minimum-jerk path over this many
             seconds, then hold it (:class:`pdg_pin.setpoints.MinimumJerk`); None: a step.
             The metrics stay defined against the final qd.
@@ -148,7 +149,7 @@ def simulate(
     hold = control_hold(control_period, dt)
     controller = Controller(kp, kd, x_d, mech.configuration(x_d), mech.continuous,
                             _gravity_model(gravity_model, robot.model),
-                            effort_limit=limits if saturate else None,
+                            effort_limit=limits if saturate and np.isfinite(limits).any() else None,
                             ramp=_ramp(ramp, x_0, x_d, mech.continuous), hold=hold)
     q_start = mech.configuration(x_0)
     if check_stability:

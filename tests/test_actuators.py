@@ -136,6 +136,15 @@ def test_clamped_closed_chain_stays_within_its_limits(fourbar_setup):
     assert np.all(m.saturated_time > 0.1)
 
 
+def test_a_ramp_on_a_closed_chain_lowers_its_peak_and_converges(fourbar_setup):
+    fourbar, gains, task = fourbar_setup
+    step = evaluate(simulate(fourbar, gains, duration=2.0, **task))
+    ramped = simulate(fourbar, gains, duration=2.0, ramp=1.0, **task)
+    m = evaluate(ramped)
+    assert np.all(m.peak_tau < 0.5 * step.peak_tau) and m.final_error < 1e-2  # 1 s after the ramp
+    np.testing.assert_allclose(ramped.x[0], task["q0"], atol=1e-9)
+
+
 def test_lazy_tau_is_the_applied_clamped_torque(planar2, g2):
     """The trace is clip(Kp e - Kd v + G) at each sample, recomputed here from the states."""
     run = simulate(planar2, g2, qd=PLANAR2_QD, duration=1.0, saturate=True, effort_limit=PLANAR2_LIMITS)

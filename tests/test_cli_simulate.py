@@ -12,7 +12,8 @@ from pdg_pin.paper import EXPERIMENTS
 
 #: A small sample count: the CLI contract does not depend on how tight the bounds are.
 FAST_BOUNDS = ["--samples", "256", "--no-refine"]
-METRIC_KEYS = {"l2_error", "tau_rms", "tau_mean", "overshoot_percent", "settling_time", "peak_tau", "final_error"}
+METRIC_KEYS = {"l2_error", "tau_rms", "tau_mean", "overshoot_percent", "settling_time", "peak_tau", "final_error",
+               "saturated_time"}
 SIMULATE_KEYS = {"robot", "method", "kp", "kd", "qd", "q0", "duration", "dt", "steps", "q_final", "diverged", "metrics"}
 
 

@@ -12,7 +12,7 @@ from typing import Any
 from ..bounds import DynamicsBounds, compute_bounds
 from ..checks import CheckReport, check
 from ..control_rate import max_control_period
-from ..exceptions import PdgWarning
+from ..exceptions import PdgError, PdgWarning
 from ..exporters import read_gains
 from ..robot import Robot
 from ..simulation import control_hold
@@ -102,9 +102,14 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
     """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper of an
     open chain when this version of compute_bounds can certify (``certify=True``)."""
     options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
-    if "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain:
-        options["certify"] = True  # (a closed chain's k_gi are not certified: they stay estimates)
+    certify = "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain
     with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+        if certify:  # (a closed chain's k_gi are not certified: they stay estimates)
+            try:
+                return compute_bounds(robot, progress=update, certify=True, **options)
+            except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)
+                warnings.warn(PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"),
+                              stacklevel=2)
         return compute_bounds(robot, progress=update, **options)
 
 
