@@ -106,7 +106,7 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
     with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
         if certify:  # (a closed chain's k_gi are not certified: they stay estimates)
             try:
-                return compute_bounds(robot, progress=update, certify=True, **options)
+                return compute_bounds(robot, progress=update, **{**options, "certify": True})
             except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)
                 warnings.warn(PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"),
                               stacklevel=2)
