@@ -12,6 +12,7 @@ from types import ModuleType
 
 from ..exceptions import PdgError, PdgWarning, SimulationDiverged
 from ..outputs import jsonable
+from ..validation import shown
 from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, tune
 from ._options import Outcome, UsageError
 
@@ -25,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{message} (see '{self.prog} --help')")
+        raise UsageError(f"{shown(message)} (see '{self.prog} --help')")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,10 +19,17 @@ from typing import Any
 
 from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
-from ..robot import Robot, load_robot
-from ..rules import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH, Rule, rule_for
+from ..robot import Robot, load_robot, moving_joint_names
+from ..rules import (
+    DEFAULT_ALPHA,
+    DEFAULT_FLOOR_DAMPING,
+    DEFAULT_MIN_BANDWIDTH,
+    Rule,
+    rule_for,
+)
 from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
 from ..steppers import DEFAULT_SCHEME, SCHEMES
+from ..validation import shown
 
 Progress = Callable[[int], None] | None
 
@@ -48,14 +55,14 @@ def number(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
 
 
 def non_negative(text: str) -> float:
     """--min-bandwidth: a finite number >= 0 (0 disables the floor)."""
     value = number(text)
     if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {text}")
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {shown(text)}")
     return value
 
 
@@ -63,7 +70,7 @@ def positive(text: str) -> float:
     """--floor-damping, --speed: a finite number > 0."""
     value = number(text)
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {shown(text)}")
     return value
 
 
@@ -77,6 +84,11 @@ def add_robot(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="shipped model (planar2), example-robot-data name (ur5) or path to a .urdf")
     p.add_argument("--lock", nargs="+", default=[], metavar="J[=VALUE]",
                    help="joints not to tune, locked at VALUE (rad or m, default 0)")
+    p.add_argument("--tune", nargs="+", metavar="JOINT",
+                   help="tune only these joints (in model order); lock the others at their --q0 value "
+                   "(give --q0 one value per joint of the URDF) or at their --lock value or 0")
+    p.add_argument("--allow-mesh-dir", action="append", default=[], metavar="DIR",
+                   help="a directory mesh files may also be in, besides the URDF's folder and package directories")
 
 
 def add_bounds(p: argparse.ArgumentParser) -> None:
@@ -188,7 +200,36 @@ def add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
 
 
 def load(args: argparse.Namespace) -> Robot:
-    return load_robot(args.robot, lock=args.lock)
+    """The robot of ``args``; with --tune and a whole-arm --q0, the other joints are
+    locked at their --q0 value and ``args.q0`` becomes the tuned joints' start."""
+    tune, q0, lock = args.tune, getattr(args, "q0", None), list(args.lock)
+    options: dict[str, Any] = {"tune": tune, "allow_mesh_dirs": args.allow_mesh_dir}
+    if tune is None or q0 is None or len(q0) == len(tune):
+        return load_robot(args.robot, lock=lock, **options)
+    names = moving_joint_names(args.robot, allow_mesh_dirs=args.allow_mesh_dir)
+    if len(q0) != len(names):
+        raise UsageError(
+            f"--q0 has {len(q0)} value(s); with --tune give one per tuned joint ({len(tune)}) or one per "
+            f"joint of the URDF ({len(names)}: {shown(', '.join(names))})"
+        )
+    start = dict(zip(names, q0))
+    given = set()
+    for entry in lock:
+        name, _, value = entry.partition("=")
+        given.add(name)
+        try:
+            differs = name in start and name not in tune and float(value or 0.0) != start[name]
+        except ValueError:
+            continue  # load_robot says what is wrong with it
+        if differs:
+            raise UsageError(
+                f"joint '{shown(name)}' is locked at {shown(value or 0)} by --lock but at {start[name]:g} by --q0; "
+                "give one value"
+            )
+    lock += [f"{n}={start[n]!r}" for n in names if n not in tune and n not in given]
+    robot = load_robot(args.robot, lock=lock, **options)
+    args.q0 = [start[n] for n in robot.joint_names]
+    return robot
 
 
 #: Options of Methods 3/4 only: (option, attribute, the methods it applies to).
