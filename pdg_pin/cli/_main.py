@@ -13,12 +13,12 @@ from types import ModuleType
 from ..exceptions import PdgError, PdgWarning, SimulationDiverged
 from ..outputs import jsonable
 from ..validation import shown
-from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
+from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
 from ._options import Outcome, UsageError
 
 PROG = "pdg"
 #: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, compare, sweep, export, crosscheck,
+COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, check, compare, sweep, export, crosscheck,
                                     reproduce)
 
 
