@@ -37,12 +37,18 @@ def _entries(directory: Path) -> list[str]:
 
 @pytest.fixture
 def no_bounds(monkeypatch):
-    """Fail the test if the (seconds-long) bounds are computed."""
+    """Fail the test if the (seconds-long) bounds are computed, wherever a command calls
+    them from (each module holds its own name for the function)."""
+    import pdg_pin.cli._options
+    import pdg_pin.cli.check
+    import pdg_pin.paper.studies
+    import pdg_pin.tuning
 
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
-    monkeypatch.setattr(pdg_pin.bounds, "compute_bounds", refuse)
+    for module in (pdg_pin.bounds, pdg_pin.cli._options, pdg_pin.cli.check, pdg_pin.paper.studies, pdg_pin.tuning):
+        monkeypatch.setattr(module, "compute_bounds", refuse)
 
 
 # ----------------------------------------------------------------------------- B3, M7: files

@@ -13,7 +13,7 @@ from . import errata
 from .claims import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, ClaimResult, check_claims
 from .experiments import EXPERIMENTS, Experiment, MethodSetup
 from .fourbar import PaperGravityDynamics, Table6, printed_gravity, table6, table6_gains
-from .reproduce import GRAVITIES, Reproduction, experiment, reproduce, study_bounds, write_reproduction
+from .studies import GRAVITIES, Reproduction, experiment, reproduce, study_bounds, write_reproduction
 
 __all__ = [
     "BIG_OVERSHOOT",
