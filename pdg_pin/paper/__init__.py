@@ -6,7 +6,7 @@ tables and claims by name.
 - :mod:`.fourbar`: the four-bar's eq. (47), its printed G(q) and Table 6;
 - :mod:`.errata`: the paper's typos and the numbers that reproduce its tables (the
   tests' oracles);
-- :mod:`.reproduce`: a study run and checked (:func:`reproduce`), and its report.
+- :mod:`.studies`: a study run and checked (:func:`reproduce`), and its report.
 """
 
 from . import errata
