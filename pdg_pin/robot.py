@@ -17,15 +17,12 @@ neutral configuration.
 
 from __future__ import annotations
 
-import difflib
 import functools
-import importlib.resources
 import math
 import os
 import warnings
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -36,18 +33,21 @@ from .closed_chain import ClosedChain
 from .closed_chain_mechanism import ClosedChainMechanism
 from .coupling import CoupledMechanism, LinearCoupling
 from .exceptions import InputError, ModelError, PdgWarning
-from .joints import JointSet, joint_type, model_joints
+from .joints import JointSet, model_joints
+from .locking import (
+    lock_followers,
+    lock_joints,
+    locks_of_tune,
+    mimic_note,
+    parse_locks,
+    tuned_followers,
+)
 from .loop_closure import LoopClosure, read_closed_chain
 from .mechanism import Mechanism, TreeMechanism
-from .meshes import is_file
+from .registry import resolve
 from .urdf_inertia import check_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
-from .validation import QUOTE_LIMIT, shown, shown_names
-
-#: Largest magnitude of a locked coordinate on a joint without finite limits (a
-#: continuous joint) [rad or m]: 1000 rad is 159 turns, 1000 m beyond any arm; a larger
-#: value is a typo or a unit error (and sin/cos of 1e308 keep no digit of the angle).
-MAX_LOCKED_MAGNITUDE = 1e3
+from .validation import shown, shown_names
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,103 +235,6 @@ class Robot(ReadOnlyArrays):
         return array
 
 
-def shipped_models_dir() -> Path:
-    """Directory of the shipped URDF models (inside the wheel, or the source checkout)."""
-    packaged = importlib.resources.files("pdg_pin") / "urdf"
-    if packaged.is_dir():
-        return Path(str(packaged))
-    return Path(__file__).resolve().parent.parent / "urdf"  # editable install / checkout
-
-
-def shipped_models() -> dict[str, Path]:
-    """Shipped model name -> URDF path."""
-    return {p.stem: p for p in sorted(shipped_models_dir().glob("*.urdf"))}
-
-
-def example_robot_data_arms() -> list[str]:
-    """Names of the fixed-base, URDF-described robots of example-robot-data."""
-    try:
-        import example_robot_data as erd
-    except ImportError:  # pragma: no cover - a dependency, but stay usable without it
-        return []
-    return sorted(
-        name for name, loader in erd.ROBOTS.items() if not loader.free_flyer and loader.urdf_filename
-    )
-
-
-def _example_robot_data_names() -> set[str]:
-    try:
-        import example_robot_data as erd
-    except ImportError:  # pragma: no cover
-        return set()
-    return set(erd.ROBOTS)
-
-
-def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
-    """URDF path and package directories of an example-robot-data robot, without loading it."""
-    import example_robot_data as erd
-    from example_robot_data.robots_loader import getModelPath
-
-    loader = erd.ROBOTS[name]
-    if loader.free_flyer or not loader.urdf_filename:
-        raise ModelError(
-            f"'{name}' is a floating-base robot in example-robot-data; pdg_pin tunes fixed-base "
-            "arms (see 'pdg robots')"
-        )
-    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-    root = getModelPath(relative)
-    # the package itself (share/example-robot-data), not all of share/: its package://
-    # URIs resolve there, and mesh files may be nowhere else
-    return Path(root) / relative, (str(Path(root).parent),)
-
-
-def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
-    """(name, URDF path, package dirs) of a robot spec; see :func:`load_robot`."""
-    if isinstance(spec, os.PathLike):
-        return _urdf_path(os.fspath(spec))
-    if not isinstance(spec, str):
-        raise InputError(
-            f"a robot is a registered name or a path to a .urdf file, got {shown(repr(spec))}", parameter="robot"
-        )
-    if spec.endswith(".urdf") or "/" in spec or os.sep in spec:
-        return _urdf_path(spec)
-    shipped = shipped_models()
-    arms = example_robot_data_arms()
-    registered = spec in shipped or spec in arms or spec in _example_robot_data_names()
-    if is_file(Path(spec)):  # a bare name never loads a file, but says so when one is there
-        raise ModelError(
-            f"'{shown(spec)}' is both a registered robot and a file in the working directory; write "
-            f"./{shown(spec)} to load the file, or run from another directory to load the robot"
-            if registered
-            else f"unknown robot '{shown(spec)}'; a bare name is a registered robot: to load the file "
-            f"'{shown(spec)}' of the working directory as a URDF, write ./{shown(spec)}",
-            parameter="robot",
-        )
-    if spec in shipped:
-        return spec, shipped[spec], ()
-    if registered:
-        path, dirs = _example_robot_data_urdf(spec)  # refuses floating-base robots
-        return spec, path, dirs
-    known = list(shipped) + arms
-    close = difflib.get_close_matches(spec, known, n=3, cutoff=0.5) if len(spec) <= QUOTE_LIMIT else []
-    hint = f"did you mean {', '.join(close)}? " if close else ""
-    raise ModelError(
-        f"unknown robot '{shown(spec)}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file",
-        parameter="robot",
-    )
-
-
-def _urdf_path(text: str) -> tuple[str, Path, tuple[str, ...]]:
-    path = Path(text).expanduser()
-    if path.is_dir():
-        raise ModelError(f"'{shown(text)}' is a directory; give the path of a .urdf file", parameter="robot")
-    if not is_file(path):
-        raise ModelError(
-            f"URDF file '{shown(text)}' does not exist (or is not a regular file); check the path", parameter="robot"
-        )
-    return "", path, (str(path.resolve().parent),)
-
-
 def load_robot(
     spec: str | os.PathLike[str],
     *,
@@ -348,7 +251,7 @@ def load_robot(
             or a :class:`os.PathLike`).
         lock: joints to remove from the tuning, as names (locked at 0) or
             ``"name=value"`` strings, or a dict name -> coordinate [rad or m]. A value
-            must lie within the joint's limits (within +-:data:`MAX_LOCKED_MAGNITUDE`
+            must lie within the joint's limits (within +-:data:`pdg_pin.locking.MAX_LOCKED_MAGNITUDE`
             for a joint without limits).
         tune: the joints to tune, in model order; every other moving joint is locked, at
             its value in ``lock`` or at 0 (a joint named in both is refused). None:
@@ -362,17 +265,17 @@ def load_robot(
         InputError: a lock value out of range, ``tune`` and ``lock`` inconsistent.
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
-    name, path, dirs = _resolve(spec)
+    name, path, dirs = resolve(spec)
     dirs = tuple(dirs) + tuple(os.fspath(d) for d in package_dirs)
     document = read_urdf(path, package_dirs=dirs, allow_mesh_dirs=allow_mesh_dirs)
     full = build_model(document)
-    locked = _parse_locks(lock)
+    locked = parse_locks(lock)
     robot_name = name or document.name
     if tune is not None:
-        locked = _locks_of_tune(full, tune, locked, robot_name, _followers(document.mimic.values(), tune))
+        locked = locks_of_tune(full, tune, locked, robot_name, tuned_followers(document.mimic.values(), tune))
     given = dict(locked)
-    locked = _lock_followers(document.mimic.values(), locked)
-    model = _lock_joints(full, locked, robot_name)
+    locked = lock_followers(document.mimic.values(), locked)
+    model = lock_joints(full, locked, robot_name)
     tree = model_joints(model)
     if model.nv == 0:
         raise ModelError(
@@ -391,7 +294,7 @@ def load_robot(
     mimic = tuple(m for m in document.mimic.values() if m.joint in model.names and m.master in model.names)
     followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
     if mimic or followers:
-        warnings.warn(PdgWarning(_mimic_note(mimic, followers, locked)), stacklevel=2)
+        warnings.warn(PdgWarning(mimic_note(mimic, followers, locked)), stacklevel=2)
     for j, kind in enumerate(tree.types, start=1):
         iq, iv = model.idx_qs[j], model.idx_vs[j]
         if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
@@ -435,72 +338,6 @@ def load_robot(
     )
 
 
-def _mimic_note(coupled: Sequence[Mimic], followers: Sequence[Mimic], locked: dict[str, float]) -> str:
-    """One line on the URDF's mimic couplings: the joints that follow a tuned master (not
-    tuned themselves), and those locked with their locked master."""
-    parts = [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset "
-             f"{m.offset:g}): it follows its master and is not tuned" for m in coupled]
-    parts += [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}', which is locked: locked with it at "
-              f"{locked[m.joint]:g}" for m in followers]
-    return shown_names(parts, quote=False) + " (lock a mimic joint to leave its coupling out)"
-
-
-def _followers(couplings: Iterable[Mimic], tune: Sequence[str] | str) -> set[str]:
-    """The mimic joints whose master is tuned: they follow it, so ``tune`` does not lock them."""
-    wanted = {tune} if isinstance(tune, str) else {str(t) for t in tune}
-    return {m.joint for m in couplings if m.master in wanted}
-
-
-def _lock_followers(couplings: Iterable[Mimic], locked: dict[str, float]) -> dict[str, float]:
-    """``locked`` plus every mimic joint whose master is locked, at the value the coupling
-    gives it (``multiplier * master + offset``)."""
-    extra = {m.joint: m.multiplier * locked[m.master] + m.offset for m in couplings
-             if m.master in locked and m.joint not in locked}
-    return {**locked, **extra}
-
-
-def _unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str) -> ModelError:
-    """``cannot lock 'elbow': ur5 has no such joint; did you mean ...``"""
-    close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
-    hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {shown(', '.join(names))}"
-    return ModelError(
-        f"cannot {action} '{shown(name)}': {shown(robot_name)} has no such joint; {hint}", joint=name
-    )
-
-
-def _locks_of_tune(
-    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str,
-    followers: Collection[str] = (),
-) -> dict[str, float]:
-    """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
-    master, ``followers``): every other moving joint, at its ``locked`` value or 0."""
-    names = list(full.names[1:])
-    wanted = [tune] if isinstance(tune, str) else [str(t) for t in tune]
-    if not wanted:
-        raise InputError("{parameter} names no joint; give at least one joint to tune", parameter="tune")
-    for joint in wanted:
-        if joint not in names:
-            raise _unknown_joint(joint, names, robot_name, "tune")
-    chosen = set(wanted)
-    order = [n for n in names if n in chosen]
-    if list(dict.fromkeys(wanted)) != order:
-        raise InputError(
-            f"{{parameter}} lists the joints in another order than the model's ({shown(', '.join(order))}); "
-            "list them in that order, the order of every per-joint value",
-            parameter="tune",
-            expected=order,
-            got=wanted,
-        )
-    both = [j for j in locked if j in chosen]
-    if both:
-        raise InputError(
-            f"joint(s) {shown_names(both)} are both tuned and locked; name each joint in one of tune and lock",
-            parameter="lock",
-            joint=both[0],
-        )
-    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen and n not in followers}, **locked}
-
-
 def moving_joint_names(
     spec: str | os.PathLike[str],
     *,
@@ -514,93 +351,9 @@ def moving_joint_names(
     Raises:
         ModelError, UrdfError: as :func:`load_robot`.
     """
-    _, path, dirs = _resolve(spec)
+    _, path, dirs = resolve(spec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         document = read_urdf(path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs),
                              allow_mesh_dirs=allow_mesh_dirs)
     return tuple(build_model(document).names[1:])
-
-
-def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
-    """Joint name -> locked coordinate, from names, ``NAME=VALUE`` strings or a dict."""
-    if isinstance(lock, str):  # one joint, not its characters
-        lock = [lock]
-    items: list[tuple[str, object]] = []
-    if isinstance(lock, dict):
-        items = [(str(jname), value) for jname, value in lock.items()]
-    else:
-        for entry in lock:
-            jname, _, text = str(entry).partition("=")
-            items.append((jname, text or 0.0))
-    result = {}
-    for jname, value in items:
-        try:
-            if isinstance(value, bool):
-                raise TypeError
-            number = float(value)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise InputError(
-                f"cannot read locked joint '{shown(jname)}' = {shown(repr(value))}; "
-                "give a number (rad or m): NAME or NAME=VALUE",
-                parameter="lock",
-                joint=jname,
-            ) from None
-        if not math.isfinite(number):
-            raise InputError(
-                f"locked joint '{shown(jname)}' has a non-finite value {number}", parameter="lock", joint=jname
-            )
-        result[jname] = number
-    return result
-
-
-def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> pin.Model:
-    if not locked:
-        return full
-    names = list(full.names[1:])
-    reference = pin.neutral(full)
-    ids = []
-    for jname, value in locked.items():
-        if jname not in names:
-            raise _unknown_joint(jname, names, robot_name, "lock")
-        joint_id = full.getJointId(jname)
-        if full.joints[joint_id].nv != 1:
-            raise ModelError(f"cannot lock '{shown(jname)}' at {value:g}: it is not a 1-DOF joint", joint=jname)
-        _check_lock_value(full, joint_id, jname, value)
-        delta = np.zeros(full.nv)
-        delta[full.idx_vs[joint_id]] = value
-        reference = pin.integrate(full, reference, delta)
-        ids.append(joint_id)
-    return pin.buildReducedModel(full, ids, reference)
-
-
-def _check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -> None:
-    """A locked coordinate within the joint's limits (a zero range counts as the full
-    turn, as for tuning), or within +-MAX_LOCKED_MAGNITUDE on a joint without limits."""
-    kind = joint_type(full, joint_id)
-    unit = "m" if kind == "prismatic" else "rad"
-    lower, upper = -math.inf, math.inf
-    if kind != "continuous":
-        iq = full.idx_qs[joint_id]
-        lower, upper = float(full.lowerPositionLimit[iq]), float(full.upperPositionLimit[iq])
-        if kind == "revolute" and lower == upper:
-            lower, upper = -math.pi, math.pi
-    if math.isfinite(lower) and math.isfinite(upper):
-        if not lower <= value <= upper:
-            raise InputError(
-                f"cannot lock '{shown(name)}' at {value:g} {unit}: outside its limits [{lower:.6g}, {upper:.6g}] {unit}; "
-                "give a value within them",
-                parameter="lock",
-                joint=name,
-                expected=(lower, upper),
-                got=value,
-            )
-    elif abs(value) > MAX_LOCKED_MAGNITUDE:
-        raise InputError(
-            f"cannot lock '{shown(name)}' at {value:g} {unit}: a {kind} joint without limits is locked within "
-            f"+-{MAX_LOCKED_MAGNITUDE:g} {unit}; is it a typo or a unit error?",
-            parameter="lock",
-            joint=name,
-            expected=(-MAX_LOCKED_MAGNITUDE, MAX_LOCKED_MAGNITUDE),
-            got=value,
-        )

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .bounds import DynamicsBounds
+from .conditions import Condition, eq29_factor, gravity_conditions, lyapunov_v2, positivity, required
 from .exceptions import InputError, PdgWarning, TuningError
 from .robot import Robot
 from .validation import finite_number, positive_values, positive_vector
@@ -56,33 +57,10 @@ DEFAULT_ALPHA = 1.2
 DEFAULT_MIN_BANDWIDTH = math.pi
 #: Default damping ratio of floored joints, at their worst-case inertia.
 DEFAULT_FLOOR_DAMPING = 1.0
-#: Relative slack when checking an inequality that a rule meets by construction
-#: (e.g. eq. 28 with equality for Method 2): rounding must not turn it false.
-_RTOL = 1e-12
-#: kp_i within this relative distance of k_gi counts as on the boundary of kp_i > k_gi.
-_BOUNDARY_RTOL = 1e-9
 
 Sharing = Literal["per_joint", "uniform"]
 SHARINGS = ("per_joint", "uniform")
 Vector = Sequence[float] | NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Condition:
-    """One stability condition of a rule, evaluated on the gains.
-
-    Attributes:
-        name: the inequality, with its equation number.
-        holds: whether the gains satisfy it.
-        detail: the numbers behind the verdict.
-    """
-
-    name: str
-    holds: bool
-    detail: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "holds": self.holds, "detail": self.detail}
 
 
 @dataclass(frozen=True)
@@ -126,70 +104,6 @@ class Rule(Protocol):
 
 def _gain(values: Vector, name: str) -> NDArray[np.float64]:
     return positive_values(values, name)
-
-
-# ----------------------------------------------------------------------------- conditions
-
-
-def positivity(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> Condition:
-    """Eq. (21): Kp > 0 and Kd > 0 (La Salle, eqs. 14-16)."""
-    return Condition(
-        "Kp > 0 and Kd > 0  [eq. 21; La Salle, eqs. 14-16]",
-        bool(np.all(kp > 0) and np.all(kd > 0)),
-        f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g}",
-    )
-
-
-def eq29_factor(b: DynamicsBounds) -> float:
-    """1/2 + k_c + 3 beta, the factor of eq. (29)."""
-    return 0.5 + _required(b.k_c, "k_c") + 3.0 * _required(b.beta, "beta")
-
-
-def lyapunov_v2(kp: NDArray[np.float64], kd: NDArray[np.float64], b: DynamicsBounds) -> list[Condition]:
-    """Conditions (27) and (28) of the strict Lyapunov function V2, gamma2 = sqrt(min kp)."""
-    need = math.sqrt(kp.min()) * eq29_factor(b)
-    c27 = Condition(
-        "min(kd) >= sqrt(min(kp)) (1/2 + k_c + 3 beta)  [eq. 27]",
-        bool(kd.min() >= need * (1 - _RTOL)),
-        f"min(kd) = {kd.min():.6g}, sqrt(min(kp)) (1/2 + k_c + 3 beta) = {need:.6g}",
-    )
-    c28 = Condition(
-        "min(kp) >= min(kd)^2 / 2  [eq. 28]",
-        bool(kp.min() >= kd.min() ** 2 / 2 * (1 - _RTOL)),
-        f"min(kp) = {kp.min():.6g}, min(kd)^2 / 2 = {kd.min() ** 2 / 2:.6g}",
-    )
-    return [c27, c28]
-
-
-def gravity_conditions(kp: NDArray[np.float64], kd: NDArray[np.float64], kg: NDArray[np.float64],
-                       bound: str) -> list[Condition]:
-    """Conditions of Section III-C: kp_i > ``bound`` (eqs. 33-35; ``bound`` names what kg
-    holds: ``k_gi``, ``k_g``, or their certified upper bounds) and Kd below Kp (eq. 38)."""
-    on_boundary = np.isclose(kp, kg, rtol=_BOUNDARY_RTOL, atol=0.0)
-    strict = (kp > kg) & ~on_boundary
-    if np.all(strict):
-        detail = f"smallest kp_i - {bound} = {np.min(kp - kg):.6g}"
-    elif np.all(strict | on_boundary):
-        detail = (
-            f"kp_i = {bound} on joint(s) {np.flatnonzero(on_boundary).tolist()}: on the boundary of "
-            "the strict condition (Method 4 with alpha > 1 meets it)"
-        )
-    else:
-        detail = f"kp_i < {bound} on joint(s) {np.flatnonzero(kp < kg).tolist()}"
-    c_kg = Condition(f"kp_i > {bound}  [eqs. 33-35]", bool(np.all(strict)), detail)
-    c_kd = Condition(
-        "min(kd) <= min(kp) and max(kd) <= max(kp)  [Section III-C, eq. 38]",
-        bool(kd.min() <= kp.min() and kd.max() <= kp.max()),
-        f"kd in [{kd.min():.6g}, {kd.max():.6g}], kp in [{kp.min():.6g}, {kp.max():.6g}]",
-    )
-    return [c_kg, c_kd]
-
-
-def _required(value: float | None, name: str) -> float:
-    if value is None:
-        raise TuningError(f"the bounds were computed without {name}, which this rule needs; "
-                          "compute them with it (or with every quantity)", parameter="bounds")
-    return float(value)
 
 
 # ----------------------------------------------------------------------------- the rules
@@ -371,7 +285,7 @@ class _GravityRule:
                 raise TuningError("certified gains need certified bounds; compute them with certify=True",
                                   parameter="certified")
             k_gi, k_g, name = upper, upper_g, "k_gi_upper"
-        kg = np.full(bounds.n, _required(k_g, "k_g")) if uniform else np.asarray(_required_array(k_gi), float).copy()
+        kg = np.full(bounds.n, required(k_g, "k_g")) if uniform else np.asarray(_required_array(k_gi), float).copy()
         bound = ("k_g_upper" if self.certified else "k_g") if uniform else name
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported by tune
             kp = self.factor * kg

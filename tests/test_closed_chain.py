@@ -21,7 +21,7 @@ from pdg_pin.controller import Controller
 from pdg_pin.loop_closure import parse_loop_closures
 from pdg_pin.paper import errata
 from pdg_pin.paper.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
-from pdg_pin.robot import shipped_models
+from pdg_pin.registry import shipped_models
 from pdg_pin.tuning import Gains
 
 #: The issue's tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].

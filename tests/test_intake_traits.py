@@ -15,7 +15,9 @@ import pytest
 
 from pdg_pin import InputError, ModelError, PdgWarning, UrdfError, load_robot
 from pdg_pin.cli import main
-from pdg_pin.robot import MAX_LOCKED_MAGNITUDE, moving_joint_names, shipped_models
+from pdg_pin.locking import MAX_LOCKED_MAGNITUDE
+from pdg_pin.registry import shipped_models
+from pdg_pin.robot import moving_joint_names
 from pdg_pin.urdf_intake import Mimic, parse_urdf, read_urdf
 from pdg_pin.urdf_xml import (
     MAX_UNDECLARED_PREFIXES,
@@ -272,7 +274,7 @@ def test_mimic_couplings_are_recorded_and_the_warning_names_each_master(tmp_path
 def test_mimic_of_a_locked_master_is_locked_with_it(tmp_path):
     path = _write(tmp_path, MIMIC)
     # every joint follows joint1: locking it locks them all (joint2 at -0.5 * 0.4 + 0.1)
-    with pytest.raises(ModelError, match="no actuated joint to tune after locking 'joint1', .*'joint2'"):
+    with pytest.raises(ModelError, match=r"no actuated joint to tune after locking 'joint1', .*'joint2'"):
         load_robot(path, lock={"joint1": 0.4, "joint3": 0.4})
     robot = load_robot(path, tune=["joint1"])  # the followers of a tuned master are not locked
     assert robot.joint_names == ("joint1",) and {m.joint for m in robot.mimic} == {"joint2", "joint3"}
