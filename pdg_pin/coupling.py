@@ -34,7 +34,7 @@ from .dynamics import gravity_trajectory, mass_matrix
 from .exceptions import ModelError
 from .joints import JointSet
 from .steppers import ReducedStepper, Stepper
-from .urdf_intake import Mimic
+from .urdf_structure import Mimic
 
 
 class LinearCoupling:

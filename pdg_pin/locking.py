@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from .exceptions import InputError, ModelError
 from .joints import joint_type
-from .urdf_intake import Mimic
+from .urdf_structure import Mimic
 from .validation import QUOTE_LIMIT, shown, shown_names
 
 #: Largest magnitude of a locked coordinate on a joint without finite limits (a
