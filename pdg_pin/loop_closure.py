@@ -32,6 +32,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import ModelError, UrdfError
+from .validation import shown, shown_names
 
 #: XML namespace of pdg_pin's URDF extension elements.
 PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
@@ -127,38 +128,33 @@ def transmission_joints(root: ET.Element) -> tuple[str, ...]:
     return tuple(names)
 
 
-def read_closed_chain(
-    root: ET.Element, model: pin.Model, robot_name: str
-) -> tuple[tuple[LoopClosure, ...], tuple[str, ...]]:
-    """Loop closures and actuated joints of a URDF whose tree gave ``model``.
-
-    Returns ``((), ())`` for an open chain (no ``<pdg:loop_closure>``).
+def closed_chain_of(
+    closures: tuple[LoopClosure, ...], transmissions: tuple[str, ...], model: pin.Model, robot_name: str
+) -> tuple[str, ...]:
+    """The actuated joints (in model order) of a closed chain whose tree gave ``model``,
+    its closures and transmission joints parsed by the intake (:class:`UrdfDocument`);
+    ``()`` for an open chain.
 
     Raises:
-        ModelError: a closed chain without transmissions, or whose transmissions name
-            joints that are not in the model.
+        ModelError: a closed chain without transmissions, whose transmissions name joints
+            that are not in the model, or whose closure links are not in it.
     """
-    closures = parse_loop_closures(root)
     if not closures:
-        return (), ()
+        return ()
     names = list(model.names[1:])
-    actuated = tuple(name for name in transmission_joints(root))
-    if not actuated:
+    if not transmissions:
         raise ModelError(
-            f"'{robot_name}' is a closed chain but declares no actuated joint; add a "
+            f"'{shown(robot_name)}' is a closed chain but declares no actuated joint; add a "
             "<transmission> with <joint name=...> for each actuated joint"
         )
-    missing = [name for name in actuated if name not in names]
+    missing = [name for name in transmissions if name not in names]
     if missing:
         raise ModelError(
-            f"'{robot_name}': transmission joint(s) {', '.join(missing)} are not movable joints "
-            f"of the model ({', '.join(names)}); fix the <transmission> or do not lock them"
+            f"'{shown(robot_name)}': transmission joint(s) {shown_names(missing)} are not movable joints "
+            f"of the model ({shown(', '.join(names))}); fix the <transmission> or do not lock them"
         )
     for closure in closures:
         for link in (closure.parent, closure.child):
             if not model.existFrame(link):
-                raise ModelError(f"loop closure '{closure.name}': link '{link}' is not in the model")
-    # actuated joints in model order
-    return closures, tuple(name for name in names if name in actuated)
-
-
+                raise ModelError(f"loop closure '{shown(closure.name)}': link '{shown(link)}' is not in the model")
+    return tuple(name for name in names if name in transmissions)

@@ -170,7 +170,7 @@ def effort_limit_exceeded(robot, trajectory: Trajectory, metrics: Metrics | None
         joints whose limit is missing, zero or not finite (no limit to respect) are skipped.
     """
     peak = np.abs(trajectory.tau).max(axis=0) if metrics is None else np.asarray(metrics.peak_tau, dtype=float)
-    recorded = getattr(trajectory, "effort_limit", None)  # a run made by simulate records its limits
+    recorded = trajectory.effort_limit  # a run made by simulate records its limits (None otherwise)
     limits = dict(zip(trajectory.joint_names if recorded is not None else robot.joint_names,
                       np.asarray(recorded if recorded is not None else robot.effort_limit, dtype=float)))
     found = []

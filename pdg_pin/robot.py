@@ -42,7 +42,7 @@ from .locking import (
     parse_locks,
     tuned_followers,
 )
-from .loop_closure import LoopClosure, read_closed_chain
+from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
 from .registry import resolve
 from .urdf_inertia import check_zero_mass_links
@@ -317,7 +317,8 @@ def load_robot(
                 joint=model.names[j],
             )
     tree = model_joints(model)  # with the full turns just set
-    closures, actuated = read_closed_chain(document.root, model, robot_name)
+    closures = document.closures
+    actuated = closed_chain_of(closures, document.transmissions, model, robot_name)
     if closures and mimic:
         raise ModelError(f"'{shown(robot_name)}' is a closed chain with mimic joints ({shown_names([m.joint for m in mimic])}); "
                          "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .exceptions import PdgWarning, UrdfError
+from .loop_closure import LoopClosure, parse_loop_closures, transmission_joints
 from .meshes import confine_meshes, mesh_roots
 from .urdf_inertia import (
     check_inertial,
@@ -110,6 +111,9 @@ class UrdfDocument:
         missing_meshes: mesh/texture file names that were not found (their elements dropped).
         refused_meshes: mesh/texture file names outside the allowed directories (their
             elements dropped; the files were never opened).
+        closures: the loop closures of a closed chain (``<pdg:loop_closure>``,
+            :mod:`pdg_pin.loop_closure`); empty for an open chain.
+        transmissions: the joints of the ``<transmission>`` elements, in file order.
     """
 
     text: str
@@ -121,6 +125,8 @@ class UrdfDocument:
     zero_mass_links: dict[str, tuple[str, ...]] = field(default_factory=dict)
     missing_meshes: tuple[str, ...] = ()
     refused_meshes: tuple[str, ...] = ()
+    closures: tuple[LoopClosure, ...] = ()
+    transmissions: tuple[str, ...] = ()
 
 
 def read_urdf(
@@ -219,6 +225,7 @@ def parse_urdf(
     links = check_links(root, where)
     tree = check_joints(root, where, links)
     check_tree(where, links, tree)
+    closures = parse_loop_closures(root)  # pdg_pin's extension: checked here, with the rest of the file
     joint_type = {str(j.get("name")): str(j.get("type")) for j in root.findall("joint")}  # checked above
     moving_joints = sum(t in MOVING_JOINT_TYPES for t in joint_type.values())
     if moving_joints > MAX_MOVING_JOINTS:
@@ -274,6 +281,8 @@ def parse_urdf(
         zero_mass_links=zero_mass,
         missing_meshes=tuple(shown(m) for m in meshes.missing),
         refused_meshes=tuple(shown(m) for m in meshes.refused),
+        closures=closures,
+        transmissions=transmission_joints(root),
     )
 
 
