@@ -9,17 +9,41 @@ turn [-pi, pi] for periodic revolute joints):
 - ``inertia_max_i = max_q M_ii(q)``, the joint's worst-case inertia (used by the
   bandwidth floor of :func:`pdg_pin.tuning.tune`, not by the paper).
 
-Each extremum is first estimated from uniformly random configurations (seeded), then
-the best few samples are refined by a local optimiser (SciPy L-BFGS-B). A sampled
-extremum can only under-estimate a supremum; the refinement closes most of the gap but
-remains a local search, so every bound here is a (tight) *lower estimate* of the true
-supremum. The configuration where each extremum was reached is reported.
+**Search.** Each extremum is first estimated from uniformly random configurations
+(seeded), then the best samples are refined by a local optimiser (SciPy L-BFGS-B): the
+few best for the eigenvalues and for every row of dG/dq (from each start, the entry
+largest there), the best one for each M_ii, and the largest sampled Christoffel symbols.
+A sampled extremum can only under-estimate a supremum; the refinement closes most of the
+gap but remains a local search: these bounds are (tight) *lower estimates*. The
+configuration where each was reached is reported.
+
+**Certificate.** ``certify=True`` adds ``k_gi_upper`` and ``k_g_upper``, proven upper
+bounds of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.certify`), for open
+chains of revolute, continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS``). A
+closed chain is refused (``ModelError``): its gravity Jacobian is the reduced one of an
+assembled loop, which the certificate does not cover; its k_gi stay estimates.
+
+**Speed.** An open chain is evaluated vectorised over configurations with analytic
+gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, the four-bar's
+printed gravity) one configuration at a time. The Christoffel symbols, O(n^3) per
+configuration, are sampled at ``min(samples, CHRISTOFFEL_WORK // n^3)`` configurations
+(all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
+on these small matrices). Measured on 2 cores (docs/bounds.md): ur5 ~0.2 s, a 24-joint
+chain ~2 s, a 48-joint chain ~10 s; MAX_JOINTS = 50 bounds a run by ~15 s.
+
+**Only what is needed.** ``quantities`` names the bounds to compute (the others are
+None): ``tune`` Methods 3/4 need ``{"k_g", "inertia_max"}`` (k_gi and the bandwidth
+floor's worst-case inertia), Method 2 none, Method 1's eq. 29 ``{"k_c", "beta"}``.
+
+**Progress.** ``progress(phase, done, total)`` is called as each phase advances:
+``"sampling"`` (configurations), ``"refining"`` (local refinements), ``"certifying"``
+(cells of the certificate, out of its budget).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +53,7 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .dynamics import Dynamics
 from .exceptions import InputError, ModelError
+from .objectives import PointObjectives, TreeObjectives
 from .validation import count
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
@@ -38,21 +63,31 @@ DEFAULT_SAMPLES = 4096
 DEFAULT_SEED = 0
 #: Largest sample count accepted: ~2 minutes on a 7-DOF arm; more only adds time.
 MAX_SAMPLES = 1_000_000
+#: Largest number of tuned joints: a default run on a 48-joint chain takes ~10 s (see the
+#: module docstring); lock the joints that are not tuned instead.
+MAX_JOINTS = 50
+#: Largest number of joints the certificate accepts: its tables grow as n^5 and its
+#: cells as (range / cell)^n.
+MAX_CERTIFIED_JOINTS = 12
+#: The quantities :func:`compute_bounds` can compute.
+QUANTITIES = ("lambda_min", "beta", "k_c", "k_g", "inertia_max")
+#: Christoffel symbols evaluated by sampling at most (configurations x n^3): 4096
+#: configurations up to n = 12, 512 at n = 24, 64 at n = 48. Their refinement (below)
+#: starts from the largest found.
+CHRISTOFFEL_WORK = 4096 * 12**3
+_MIN_CHRISTOFFEL_SAMPLES = 64
 #: Samples evaluated between two progress reports.
 _CHUNK = 256
-#: Memory budget of one chunk of evaluated samples [bytes]: a sample holds
-#: 2 + n + n^2 + n^3 numbers (the Christoffel symbols dominate), 1 MB at n = 50, so
-#: large arms get smaller chunks instead of gigabytes.
-_CHUNK_BYTES = 64_000_000
-#: Largest number of tuned joints: the cost per sample grows as n^3 (15 ms per sample
-#: at n = 48, example-robot-data's tiago); beyond this a default run takes many
-#: minutes. Lock the joints that are not tuned instead.
-MAX_JOINTS = 50
-#: Best samples kept per objective as refinement starts (eigenvalue bounds use all).
+#: Memory budget of one chunk of evaluated samples [numbers]: the Christoffel symbols
+#: take n^3 per sample, 1 MB at n = 50.
+_CHUNK_NUMBERS = 4_000_000
+#: Best samples kept as refinement starts for the eigenvalue bounds and per row of dG/dq:
+#: with 4 starts per row the best found is within 0.01 % of the certified supremum on the
+#: 7-DOF arms tried, for every seed (tests/test_certify.py).
 _STARTS = 3
-#: A Christoffel or gravity-Jacobian entry is refined when its sampled maximum is at
-#: least this fraction of the best entry it competes with: entries far below cannot
-#: overtake it within a local refinement.
+_GRAVITY_STARTS = 4
+#: A Christoffel entry is refined when its sampled maximum is at least this fraction of
+#: the largest: entries far below cannot overtake it within a local refinement.
 _REFINE_FRACTION = 0.5
 #: Entries below this absolute size [N m/rad, kg m^2] are structural zeros (UR5's base
 #: joint has k_gi ~ 1e-13): refining them is noise.
@@ -60,12 +95,17 @@ _NEGLIGIBLE = 1e-10
 #: At most this many Christoffel entries (the largest sampled) are refined: a 7-DOF arm
 #: has 343 and k_c only feeds Method 1's eq. 29.
 _MAX_CHRISTOFFEL_REFINED = 6
-_LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-13, "gtol": 1e-11}
+#: L-BFGS-B stops on a relative change of 1e-12 or a gradient of 1e-9 relative to the
+#: objective's size at the start (it is scaled by it): far below what the bounds resolve.
+_LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-12, "gtol": 1e-9}
+
+Progress = Callable[[str, int, int], None]
 
 
 @dataclass(frozen=True, eq=False)
 class DynamicsBounds(ReadOnlyArrays):
-    """The paper's bounds of one robot (see the module docstring for definitions).
+    """The paper's bounds of one robot (see the module docstring for definitions). A
+    quantity not asked for (``quantities``) is None, with its configuration.
 
     Attributes:
         robot: name of the robot.
@@ -73,7 +113,7 @@ class DynamicsBounds(ReadOnlyArrays):
         lambda_min: min over q of the smallest eigenvalue of M(q) [kg m^2].
         beta: max over q of the largest eigenvalue of M(q) [kg m^2].
         k_c: n^2 max |c_ijk| [kg m^2].
-        k_gi: n max_j |dG_i/dq_j| per joint i, shape (n,) [N m/rad].
+        k_gi: n max_j |dG_i/dq_j| per joint i, shape (n,) [N m/rad] (best found).
         k_g: max_i k_gi [N m/rad].
         inertia_max: max over q of M_ii(q) per joint, shape (n,) [kg m^2].
         q_lambda_min, q_beta, q_k_c: joint coordinates where those were reached, (n,).
@@ -81,100 +121,83 @@ class DynamicsBounds(ReadOnlyArrays):
         samples: random configurations evaluated.
         seed: seed of the random generator.
         refined: whether the samples were refined by a local optimiser.
+        quantities: the quantities computed.
+        k_gi_upper: certified upper bound of each k_gi, shape (n,) [N m/rad], or None.
+        k_g_upper: certified upper bound of k_g [N m/rad], or None.
+        certify_seconds: wall time of the certificate [s], or None.
+        certificate_complete: every k_gi_upper reached the certificate's tolerance (False:
+            its cell budget ran out first; the bounds still hold, with a larger gap).
     """
 
     robot: str
     joint_names: tuple[str, ...]
-    lambda_min: float
-    beta: float
-    k_c: float
-    k_gi: NDArray[np.float64]
-    k_g: float
-    inertia_max: NDArray[np.float64]
-    q_lambda_min: NDArray[np.float64]
-    q_beta: NDArray[np.float64]
-    q_k_c: NDArray[np.float64]
-    q_k_gi: NDArray[np.float64]
+    lambda_min: float | None
+    beta: float | None
+    k_c: float | None
+    k_gi: NDArray[np.float64] | None
+    k_g: float | None
+    inertia_max: NDArray[np.float64] | None
+    q_lambda_min: NDArray[np.float64] | None
+    q_beta: NDArray[np.float64] | None
+    q_k_c: NDArray[np.float64] | None
+    q_k_gi: NDArray[np.float64] | None
     samples: int
     seed: int
     refined: bool
+    quantities: tuple[str, ...] = QUANTITIES
+    k_gi_upper: NDArray[np.float64] | None = None
+    k_g_upper: float | None = None
+    certify_seconds: float | None = None
+    certificate_complete: bool | None = None
 
     @property
     def n(self) -> int:
         return len(self.joint_names)
 
+    @property
+    def k_gi_gap(self) -> NDArray[np.float64] | None:
+        """(k_gi_upper - k_gi) / k_gi_upper per joint (0 where both are 0), or None."""
+        if self.k_gi_upper is None or self.k_gi is None:
+            return None
+        upper = self.k_gi_upper
+        return np.where(upper > 0, (upper - self.k_gi) / np.where(upper > 0, upper, 1.0), 0.0)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the keys of ``pdg bounds --json``."""
+
+        def listed(a: NDArray[np.float64] | None) -> list | None:
+            return None if a is None else a.tolist()
+
+        certified = self.k_gi_upper is not None
+        gap = self.k_gi_gap
         return {
             "robot": self.robot,
             "n": self.n,
             "joint_names": list(self.joint_names),
+            "quantities": list(self.quantities),
             "lambda_min": self.lambda_min,
             "beta": self.beta,
             "k_c": self.k_c,
-            "k_gi": self.k_gi.tolist(),
+            "k_gi": listed(self.k_gi),
             "k_g": self.k_g,
-            "inertia_max": self.inertia_max.tolist(),
+            "inertia_max": listed(self.inertia_max),
+            "k_gi_upper": listed(self.k_gi_upper),
+            "k_g_upper": self.k_g_upper,
+            "k_gi_gap": listed(gap),
+            "certify_seconds": self.certify_seconds,
+            "certificate_complete": self.certificate_complete,
             "samples": self.samples,
             "seed": self.seed,
             "refined": self.refined,
             "where": {
-                "lambda_min": self.q_lambda_min.tolist(),
-                "beta": self.q_beta.tolist(),
-                "k_c": self.q_k_c.tolist(),
-                "k_gi": self.q_k_gi.tolist(),
+                "lambda_min": listed(self.q_lambda_min),
+                "beta": listed(self.q_beta),
+                "k_c": listed(self.q_k_c),
+                "k_gi": listed(self.q_k_gi),
             },
-            "note": "suprema estimated by sampling + local refinement: lower estimates",
+            "note": "suprema estimated by sampling + local refinement: lower estimates"
+            + ("; k_gi_upper and k_g_upper are proven upper bounds (branch and bound)" if certified else ""),
         }
-
-
-class _Objectives:
-    """All sampled quantities as columns of one 'larger is better' vector per sample.
-
-    Columns: 0: -lambda_min(M); 1: lambda_max(M); then M_ii (n); then |dG_ij| (n^2,
-    row-major); then |c_ijk| (n^3, index (i, j, k) row-major).
-    """
-
-    def __init__(self, dynamics: Dynamics, n: int) -> None:
-        self.dyn = dynamics
-        self.n = n
-        self.diag = slice(2, 2 + n)
-        self.grav = slice(2 + n, 2 + n + n * n)
-        self.chris = slice(2 + n + n * n, 2 + n + n * n + n**3)
-        self.width = 2 + n + n * n + n**3
-
-    def evaluate(self, xs: NDArray[np.float64]) -> NDArray[np.float64]:
-        n = self.n
-        masses = np.empty((len(xs), n, n))
-        out = np.empty((len(xs), self.width))
-        for s, x in enumerate(xs):
-            masses[s] = self.dyn.mass_matrix(x)
-            out[s, self.grav] = np.abs(self.dyn.gravity_jacobian(x)).reshape(-1)
-            # christoffel_column(x, i)[k, j] = c_ijk -> store as [i, j, k]
-            cols = [self.dyn.christoffel_column(x, i).T for i in range(n)]
-            out[s, self.chris] = np.abs(np.stack(cols)).reshape(-1)
-        eig = np.linalg.eigvalsh(masses)
-        out[:, 0] = -eig[:, 0]
-        out[:, 1] = eig[:, -1]
-        out[:, self.diag] = np.diagonal(masses, axis1=1, axis2=2)
-        return out
-
-    def scalar(self, column: int) -> Callable[[NDArray[np.float64]], float]:
-        """The function to *minimise* to push column ``column`` to its extremum."""
-        n, dyn = self.n, self.dyn
-        if column == 0:
-            return lambda x: float(np.linalg.eigvalsh(dyn.mass_matrix(x))[0])
-        if column == 1:
-            return lambda x: -float(np.linalg.eigvalsh(dyn.mass_matrix(x))[-1])
-        if column < self.grav.start:
-            i = column - self.diag.start
-            return lambda x: -float(dyn.mass_matrix(x)[i, i])
-        if column < self.chris.start:
-            i, j = divmod(column - self.grav.start, n)
-            return lambda x: -abs(float(dyn.gravity_jacobian(x)[i, j]))
-        i, rest = divmod(column - self.chris.start, n * n)
-        j, k = divmod(rest, n)
-        return lambda x: -abs(float(dyn.christoffel_column(x, i)[k, j]))
 
 
 def compute_bounds(
@@ -183,8 +206,10 @@ def compute_bounds(
     samples: int = DEFAULT_SAMPLES,
     seed: int = DEFAULT_SEED,
     refine: bool = True,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
     dynamics: Dynamics | None = None,
+    quantities: Iterable[str] | None = None,
+    certify: bool = False,
 ) -> DynamicsBounds:
     """Estimate the paper's bounds of ``robot`` over its joint range.
 
@@ -193,119 +218,345 @@ def compute_bounds(
         samples: number of random configurations (uniform over the box), 1..MAX_SAMPLES.
         seed: seed of NumPy's random generator (>= 0): same seed, same numbers.
         refine: refine the best samples with L-BFGS-B (recommended).
-        progress: called with the number of samples just evaluated, for progress bars.
-        dynamics: the quantities to bound; defaults to ``robot.dynamics()``.
+        progress: called as ``progress(phase, done, total)`` (module docstring).
+        dynamics: the quantities to bound; defaults to the robot's own (an open chain is
+            then evaluated vectorised, see the module docstring).
+        quantities: names from ``QUANTITIES`` to compute (default: all); ``"k_gi"`` is
+            accepted for ``"k_g"``.
+        certify: also prove upper bounds of k_gi and k_g (module docstring).
 
     Returns:
         The bounds, with the configuration where each was reached.
 
     Raises:
-        InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed.
-        ModelError: more than MAX_JOINTS joints, or dynamics that are not finite.
+        InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed, an
+            unknown quantity, or ``certify`` without k_g among the quantities.
+        ModelError: more than MAX_JOINTS joints, dynamics that are not finite, or
+            ``certify`` on a closed chain, on given dynamics or on more than
+            MAX_CERTIFIED_JOINTS joints.
     """
+    from threadpoolctl import threadpool_limits
+
     samples = count(samples, "samples", high=MAX_SAMPLES)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
-    dyn = dynamics if dynamics is not None else robot.dynamics()
-    n = len(dyn.joint_names)
+        raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)
+    wanted = _quantities(quantities)
+    name = getattr(robot, "name", "the robot")
+    own = dynamics is None and not getattr(robot, "is_closed_chain", False)
+    if certify:
+        _check_certifiable(robot, name, wanted, own)
+    tree = None
+    if own:
+        from .tree_batch import TreeBatch
+
+        tree = TreeBatch(robot.model)
+        objectives: TreeObjectives | PointObjectives = TreeObjectives(tree)
+        joint_names, lower, upper, periodic = robot.joint_names, robot.sample_lower, robot.sample_upper, robot.periodic
+    else:
+        dyn = dynamics if dynamics is not None else robot.dynamics()
+        objectives = PointObjectives(dyn)
+        joint_names, lower, upper, periodic = dyn.joint_names, dyn.lower, dyn.upper, dyn.periodic
+    n = len(joint_names)
     if n > MAX_JOINTS:
         raise ModelError(
-            f"{getattr(robot, 'name', 'the robot')} has {n} joints to tune, above the limit of {MAX_JOINTS} "
-            "(the bounds cost grows as n^3); leave out the joints you do not tune with --lock"
+            f"{name} has {n} joints to tune, above the limit of {MAX_JOINTS} (the bounds cost grows as "
+            "n^3); leave out the joints you do not tune with --lock",
+            expected=MAX_JOINTS,
+            got=n,
         )
-    lower, upper = np.asarray(dyn.lower, float), np.asarray(dyn.upper, float)
-    rng = np.random.default_rng(seed)
-    xs = lower + (upper - lower) * rng.random((samples, n))
+    box = np.asarray(lower, float), np.asarray(upper, float), np.asarray(periodic, bool)
+    with threadpool_limits(limits=1, user_api="blas"):
+        search = _Search(objectives, box, wanted, samples, seed, progress)
+        search.sample()
+        if refine:
+            search.refine()
+        search.check_finite(name)
+        certificate = None
+        if certify:
+            certificate = search.certify(tree)
+    return search.result(name, tuple(joint_names), refine, certificate)
 
-    objectives = _Objectives(dyn, n)
-    best_val = np.full((0, objectives.width), -np.inf)
-    best_idx = np.zeros((0, objectives.width), dtype=int)
-    chunk_size = max(1, min(_CHUNK, _CHUNK_BYTES // (8 * objectives.width)))
-    for start in range(0, samples, chunk_size):
-        chunk = objectives.evaluate(xs[start : start + chunk_size])
-        values = np.vstack([best_val, chunk])
-        indices = np.vstack(
-            [best_idx, np.repeat(np.arange(start, start + len(chunk))[:, None], objectives.width, 1)]
+
+def _quantities(quantities: Iterable[str] | None) -> frozenset[str]:
+    if quantities is None:
+        return frozenset(QUANTITIES)
+    if isinstance(quantities, str):
+        quantities = [quantities]
+    names = {"k_g" if q == "k_gi" else q for q in quantities}
+    unknown = sorted(str(q) for q in names if q not in QUANTITIES)
+    if unknown:
+        raise InputError(
+            "{parameter} has unknown names " + ", ".join(unknown) + "; choose from " + ", ".join(QUANTITIES),
+            parameter="quantities",
+            expected=list(QUANTITIES),
+            got=unknown,
         )
-        order = np.argsort(-values, axis=0, kind="stable")[:_STARTS]
-        best_val = np.take_along_axis(values, order, axis=0)
-        best_idx = np.take_along_axis(indices, order, axis=0)
-        if progress is not None:
-            progress(len(chunk))
+    return frozenset(names)
 
-    # Best value and where, per column: start from the samples, improve by refinement.
-    value = best_val[0].copy()
-    where = xs[best_idx[0]].copy()  # (width, n)
-    if refine:
-        for column, starts in _columns_to_refine(objectives, best_val):
-            fun = objectives.scalar(column)
-            for s in starts:
-                x, v = _refine(fun, xs[best_idx[s, column]], lower, upper, dyn.periodic)
-                if -v > value[column]:
-                    value[column], where[column] = -v, x
 
-    if not np.all(np.isfinite(value)):
+def _check_certifiable(robot, name: str, wanted: frozenset[str], own: bool) -> None:
+    if "k_g" not in wanted:
+        raise InputError("certify bounds k_g: add k_g to {parameter}", parameter="quantities")
+    if getattr(robot, "is_closed_chain", False):
         raise ModelError(
-            f"the dynamics of {getattr(robot, 'name', 'the robot')} are not finite over the joint range "
-            "(huge lengths, masses or inertias?); check the URDF's values and units (m, kg, kg m^2)"
+            f"{name} is a closed chain: its gravity Jacobian is the reduced one of an assembled loop, which "
+            "the certificate does not cover (open chains only); use its estimated k_gi (no certify)"
         )
-    grav = value[objectives.grav].reshape(n, n)
-    grav_where = where[objectives.grav].reshape(n, n, n)
-    j_star = np.argmax(grav, axis=1)
-    k_gi = n * grav[np.arange(n), j_star]
-    chris_col = objectives.chris.start + int(np.argmax(value[objectives.chris]))
-    return DynamicsBounds(
-        robot=getattr(robot, "name", "robot"),
-        joint_names=tuple(dyn.joint_names),
-        lambda_min=float(-value[0]),
-        beta=float(value[1]),
-        k_c=float(n**2 * value[chris_col]),
-        k_gi=k_gi,
-        k_g=float(k_gi.max()),
-        inertia_max=value[objectives.diag].copy(),
-        q_lambda_min=where[0],
-        q_beta=where[1],
-        q_k_c=where[chris_col],
-        q_k_gi=grav_where[np.arange(n), j_star],
-        samples=int(samples),
-        seed=int(seed),
-        refined=bool(refine),
-    )
+    if not own:
+        raise ModelError("the certificate bounds the robot's own dynamics; do not pass dynamics with certify")
+    if robot.n > MAX_CERTIFIED_JOINTS:
+        raise ModelError(
+            f"{name} has {robot.n} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
+            "exponentially with n); lock the joints you do not tune",
+            expected=MAX_CERTIFIED_JOINTS,
+            got=robot.n,
+        )
 
 
-def _columns_to_refine(objectives: _Objectives, best_val: NDArray[np.float64]):
-    """(column, start ranks) pairs worth a local refinement (see _REFINE_FRACTION)."""
-    n, k = objectives.n, len(best_val)
-    yield 0, range(k)
-    yield 1, range(k)
-    for column in range(objectives.diag.start, objectives.diag.stop):
-        yield column, range(1)
-    grav = best_val[0, objectives.grav].reshape(n, n)
-    for i in range(n):
-        row_max = grav[i].max()
-        for j in range(n):
-            if row_max > _NEGLIGIBLE and grav[i, j] >= _REFINE_FRACTION * row_max:
-                yield objectives.grav.start + i * n + j, range(1)
-    chris = best_val[0, objectives.chris]
-    if chris.max() > _NEGLIGIBLE:
-        candidates = np.flatnonzero(chris >= _REFINE_FRACTION * chris.max())
-        for c in candidates[np.argsort(-chris[candidates], kind="stable")][:_MAX_CHRISTOFFEL_REFINED]:
-            yield objectives.chris.start + int(c), range(1)
+class _Search:
+    """Sampling, then refinement, of the requested extrema (module docstring).
+
+    Scores are 'larger is better': -lambda_min, lambda_max, M_ii, max_j |dG_i/dq_j| per
+    row i, |c_ijk|; each with the configuration where it was reached.
+    """
+
+    def __init__(self, objectives, box, wanted: frozenset[str], samples: int, seed: int, progress: Progress | None) -> None:
+        self.obj = objectives
+        self.n = n = objectives.n
+        self.lower, self.upper, self.periodic = box
+        self.wanted = wanted
+        self.samples = samples
+        self.seed = seed
+        self.progress = progress
+        rng = np.random.default_rng(seed)
+        self.xs = self.lower + (self.upper - self.lower) * rng.random((samples, n))
+        self.christoffel_samples = min(samples, max(_MIN_CHRISTOFFEL_SAMPLES, CHRISTOFFEL_WORK // n**3))
+        # best scores (rows: ranks) and the sample (or refined point) where each was reached
+        self.top: dict[str, tuple[NDArray[np.float64], NDArray[np.intp]]] = {}
+        self.value: dict[str, NDArray[np.float64]] = {}
+        self.where: dict[str, NDArray[np.float64]] = {}
+
+    def _groups(self, start: int) -> set[str]:
+        groups = set()
+        if self.wanted & {"lambda_min", "beta"}:
+            groups.add("eig")
+        if "inertia_max" in self.wanted:
+            groups.add("diag")
+        if "k_g" in self.wanted:
+            groups.add("grav")
+        if "k_c" in self.wanted and start < self.christoffel_samples:
+            groups.add("chris")
+        return groups
+
+    def sample(self) -> None:
+        n, samples = self.n, self.samples
+        start = 0
+        while start < samples:
+            christoffel = "k_c" in self.wanted and start < self.christoffel_samples
+            width = n**3 if christoffel else n * n
+            stop = min(samples, start + max(1, min(_CHUNK, _CHUNK_NUMBERS // width)))
+            if christoffel:
+                stop = min(stop, self.christoffel_samples)
+            out = self.obj.evaluate(self.xs[start:stop], self._groups(start))
+            index = np.arange(start, stop)
+            if "eig" in out:
+                self._keep("eig", np.column_stack([-out["eig"][:, 0], out["eig"][:, 1]]), index, _STARTS)
+            if "diag" in out:
+                self._keep("diag", out["diag"], index, 1)
+            if "grav" in out:
+                self._keep("grav", out["grav"].max(axis=2), index, _GRAVITY_STARTS)
+            if "chris" in out:
+                self._keep("chris", out["chris"], index, 1)
+            if self.progress is not None:
+                self.progress("sampling", stop, samples)
+            start = stop
+        for group, (values, indices) in self.top.items():
+            self.value[group] = values[0].copy()
+            self.where[group] = self.xs[indices[0]].copy()
+
+    def _keep(self, group: str, scores: NDArray[np.float64], index: NDArray[np.intp], k: int) -> None:
+        """Merge a chunk's scores (m, columns) into the best k per column."""
+        indices = np.broadcast_to(index[:, None], scores.shape)
+        if group in self.top:
+            old_values, old_indices = self.top[group]
+            scores = np.vstack([old_values, scores])
+            indices = np.vstack([old_indices, indices])
+        if k == 1:
+            best = np.argmax(scores, axis=0)[None, :]
+        else:
+            best = np.argsort(-scores, axis=0, kind="stable")[:k]
+        self.top[group] = np.take_along_axis(scores, best, axis=0), np.take_along_axis(indices, best, axis=0)
+
+    def _tasks(self) -> list[tuple[str, int, str, tuple[int, ...], int]]:
+        """(group, column, kind, entry, start sample) for every local refinement."""
+        n, tasks = self.n, []
+        if "eig" in self.top:
+            values, indices = self.top["eig"]
+            for column, kind in ((0, "lambda_min"), (1, "beta")):
+                if kind in self.wanted:
+                    tasks += [("eig", column, kind, (), int(s)) for s in indices[:, column]]
+        if "diag" in self.top:
+            tasks += [("diag", i, "inertia_max", (i,), int(self.top["diag"][1][0, i])) for i in range(n)]
+        if "grav" in self.top:
+            values, indices = self.top["grav"]
+            for i in range(n):
+                if values[0, i] > _NEGLIGIBLE:
+                    tasks += [("grav", i, "k_g", (i,), int(s)) for s in indices[:, i]]
+        if "chris" in self.top:
+            chris = self.top["chris"][0][0]
+            if chris.max() > _NEGLIGIBLE:
+                candidates = np.flatnonzero(chris >= _REFINE_FRACTION * chris.max())
+                order = candidates[np.argsort(-chris[candidates], kind="stable")][:_MAX_CHRISTOFFEL_REFINED]
+                for c in order:
+                    i, rest = divmod(int(c), n * n)
+                    tasks.append(("chris", int(c), "k_c", (i, *divmod(rest, n)), int(self.top["chris"][1][0, c])))
+        return tasks
+
+    def refine(self) -> None:
+        tasks = self._tasks()
+        done = 0
+        if isinstance(self.obj, TreeObjectives):  # the rows of dG/dq together (Newton)
+            rows = [t for t in tasks if t[2] == "k_g"]
+            tasks = [t for t in tasks if t[2] != "k_g"]
+            if rows:
+                starts = self.xs[[t[4] for t in rows]]
+                points, scores = self.gravity_ascent(starts, np.array([t[3][0] for t in rows]))
+                for (group, column, *_), x, score in zip(rows, points, scores):
+                    self._improve(group, column, x, score)
+                done = len(rows)
+        total = done + len(tasks)
+        if self.progress is not None and done:
+            self.progress("refining", done, total)
+        for group, column, kind, entry, start in tasks:
+            x, score = self.refine_one(kind, entry, self.xs[start])
+            self._improve(group, column, x, score)
+            done += 1
+            if self.progress is not None:
+                self.progress("refining", done, total)
+
+    def _improve(self, group: str, column: int, x: NDArray[np.float64], score: float) -> None:
+        if score > self.value[group][column]:
+            self.value[group][column], self.where[group][column] = score, x
+
+    def gravity_ascent(self, starts: NDArray[np.float64], rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """From each start, maximise the entry of its row of |dG/dq| largest there (Newton,
+        :mod:`pdg_pin.ascent`); return the points and the rows' maxima max_j |dG_i/dq_j| there."""
+        from .ascent import newton_ascent
+
+        tree = self.obj.tree
+        jacobian = tree.gravity_jacobian(tree.frames(starts))[np.arange(len(rows)), rows]  # (B, n)
+        columns = np.argmax(np.abs(jacobian), axis=1)
+        sign = np.where(jacobian[np.arange(len(rows)), columns] >= 0, 1.0, -1.0)
+
+        def evaluate(x, which):
+            value, gradient, hessian = tree.gravity_entry_derivatives(tree.frames(x), rows[which], columns[which])
+            s = sign[which]
+            return s * value, s[:, None] * gradient, s[:, None, None] * hessian
+
+        points, _ = newton_ascent(evaluate, starts, self.lower, self.upper, self.periodic)
+        reached = tree.gravity_jacobian(tree.frames(points))[np.arange(len(rows)), rows]
+        return points, np.abs(reached).max(axis=1)
+
+    def refine_one(self, kind: str, entry: tuple[int, ...], x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        """Refine from x0; return the point and its score."""
+        if kind == "k_g":  # the row's entry largest at the start
+            (i,) = entry
+            row = self._gravity_row(x0, i)
+            j = int(np.argmax(np.abs(row)))
+            fun = self.obj.objective(kind, (i, j), 1.0 if row[j] >= 0 else -1.0)
+            x = _minimise(fun, x0, self.lower, self.upper, self.periodic, self.obj.jac)
+            return x, float(np.abs(self._gravity_row(x, i)).max())
+        if kind == "lambda_min":
+            sign = -1.0
+        elif kind == "k_c":
+            sign = 1.0 if _value(self.obj.objective(kind, entry, -1.0), x0) >= 0 else -1.0  # sign of c at x0
+        else:
+            sign = 1.0
+        fun = self.obj.objective(kind, entry, sign)
+        x = _minimise(fun, x0, self.lower, self.upper, self.periodic, self.obj.jac)
+        return x, -_value(fun, x)
+
+    def _gravity_row(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
+        if isinstance(self.obj, TreeObjectives):
+            return self.obj.tree.gravity_jacobian(self.obj.tree.frames(x))[0, i]
+        return np.asarray(self.obj.dyn.gravity_jacobian(x))[i]
+
+    def check_finite(self, name: str) -> None:
+        if not all(np.all(np.isfinite(v)) for v in self.value.values()):
+            raise ModelError(
+                f"the dynamics of {name} are not finite over the joint range (huge lengths, masses or "
+                "inertias?); check the URDF's values and units (m, kg, kg m^2)"
+            )
+
+    def certify(self, tree):
+        from .certify import certify_gravity
+
+        n = self.n
+        progress = None if self.progress is None else (lambda done, total: self.progress("certifying", done, total))
+        best = n * self.value["grav"]
+        certificate = certify_gravity(tree, self.lower, self.upper, best, self.where["grav"], progress=progress)
+        # The certificate's cell centres can beat the search: refine from them.
+        better = np.flatnonzero(certificate.k_gi_best > best)
+        if len(better):
+            points, scores = self.gravity_ascent(certificate.q_best[better], better)
+            for i, x, score in zip(better, points, scores):
+                self._improve("grav", int(i), x, max(score, certificate.k_gi_best[i] / n))
+        return certificate
+
+    def result(self, name: str, joint_names: tuple[str, ...], refined: bool, certificate) -> DynamicsBounds:
+        n, value, where = self.n, self.value, self.where
+        fields: dict[str, Any] = dict.fromkeys(
+            ["lambda_min", "beta", "k_c", "k_gi", "k_g", "inertia_max", "q_lambda_min", "q_beta", "q_k_c", "q_k_gi"]
+        )
+        if "lambda_min" in self.wanted:
+            fields.update(lambda_min=float(-value["eig"][0]), q_lambda_min=where["eig"][0])
+        if "beta" in self.wanted:
+            fields.update(beta=float(value["eig"][1]), q_beta=where["eig"][1])
+        if "inertia_max" in self.wanted:
+            fields["inertia_max"] = value["diag"].copy()
+        if "k_c" in self.wanted:
+            c = int(np.argmax(value["chris"]))
+            fields.update(k_c=float(n**2 * value["chris"][c]), q_k_c=where["chris"][c])
+        if "k_g" in self.wanted:
+            k_gi = n * value["grav"]
+            fields.update(k_gi=k_gi, k_g=float(k_gi.max()), q_k_gi=where["grav"].copy())
+        extra: dict[str, Any] = {}
+        if certificate is not None:
+            upper = np.maximum(certificate.k_gi_upper, fields["k_gi"])
+            extra = dict(
+                k_gi_upper=upper,
+                k_g_upper=float(upper.max()),
+                certify_seconds=float(certificate.seconds),
+                certificate_complete=bool(certificate.complete),
+            )
+        return DynamicsBounds(
+            robot=name,
+            joint_names=joint_names,
+            samples=int(self.samples),
+            seed=int(self.seed),
+            refined=bool(refined),
+            quantities=tuple(q for q in QUANTITIES if q in self.wanted),
+            **fields,
+            **extra,
+        )
 
 
-def _refine(
-    fun: Callable[[NDArray[np.float64]], float],
-    x0: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    periodic: NDArray[np.bool_],
-) -> tuple[NDArray[np.float64], float]:
-    """Local minimisation of ``fun`` from ``x0`` in the box (periodic axes unbounded)."""
+def _value(fun, x: NDArray[np.float64]) -> float:
+    out = fun(x)
+    return float(out[0] if isinstance(out, tuple) else out)
+
+
+def _minimise(fun, x0, lower, upper, periodic, jac: bool) -> NDArray[np.float64]:
+    """Local minimisation of ``fun`` from ``x0`` in the box (periodic axes unbounded,
+    wrapped back into [-pi, pi) after); the start if nothing better was found."""
     from scipy.optimize import minimize
 
     box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, periodic)]
-    result = minimize(fun, x0, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
+    scale = abs(_value(fun, x0)) or 1.0
+    if jac:
+        scaled = lambda x: tuple(part / scale for part in fun(x))  # noqa: E731
+    else:
+        scaled = lambda x: fun(x) / scale  # noqa: E731
+    result = minimize(scaled, x0, method="L-BFGS-B", jac=jac, bounds=box, options=_LBFGSB_OPTIONS)
     x = np.where(periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x)
-    value = fun(x)
-    start = fun(x0)
-    return (x, value) if value <= start else (x0.copy(), start)
+    return x if _value(fun, x) <= _value(fun, x0) else x0.copy()

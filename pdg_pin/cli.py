@@ -60,6 +60,11 @@ def _add_bounds(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
     p.add_argument(
+        "--certify",
+        action="store_true",
+        help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)",
+    )
+    p.add_argument(
         "--gravity",
         choices=("model", "paper"),
         default="model",
@@ -360,7 +365,7 @@ def _bounds(args: argparse.Namespace, robot):
         from .fourbar import PaperGravityDynamics
 
         dynamics = PaperGravityDynamics(robot.dynamics())
-    with _progress(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+    with _phase_progress(args, robot.name) as update:
         return compute_bounds(
             robot,
             samples=args.samples,
@@ -368,7 +373,38 @@ def _bounds(args: argparse.Namespace, robot):
             refine=not args.no_refine,
             progress=update,
             dynamics=dynamics,
+            certify=getattr(args, "certify", False),
         )
+
+
+#: Units of compute_bounds' progress phases in the bars.
+_PHASE_UNITS = {"sampling": "conf", "refining": "start", "certifying": "cell"}
+
+
+@contextmanager
+def _phase_progress(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, int, int], None] | None]:
+    """One tqdm bar per phase of compute_bounds (sampling, refining, certifying), unless
+    --json or --quiet; each shown only past one second."""
+    if args.json or args.quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bars: dict[str, Any] = {}
+
+    def update(phase: str, done: int, total: int) -> None:
+        if phase not in bars:
+            for bar in bars.values():
+                bar.close()
+            bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
+                               file=sys.stderr, delay=1.0, leave=False)
+        bars[phase].update(done - bars[phase].n)
+
+    try:
+        yield update
+    finally:
+        for bar in bars.values():
+            bar.close()
 
 
 def _cmd_bounds(args: argparse.Namespace) -> dict[str, Any]:
@@ -724,9 +760,17 @@ def _print_bounds(b) -> None:
     print(f"  lambda_min = {b.lambda_min:.6g} kg m^2   beta = {b.beta:.6g} kg m^2   "
           f"k_c = {b.k_c:.6g}   k_g = {b.k_g:.6g} N m/rad")
     width = max(len(name) for name in b.joint_names)
-    print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
-    for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
-        print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+    if b.k_gi_upper is None:
+        print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
+        for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
+            print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+        return
+    done = "" if b.certificate_complete else ", cell budget spent before the tolerance"
+    print(f"  certified: k_g <= {b.k_g_upper:.6g} N m/rad (branch and bound, {b.certify_seconds:.2f} s{done}); "
+          f"gap = (certified - best) / certified")
+    print(f"  {'joint':{width}s}  {'k_gi best':>12s}  {'certified':>12s}  {'gap':>9s}  {'max M_ii':>10s}")
+    for name, kgi, upper, gap, inertia in zip(b.joint_names, b.k_gi, b.k_gi_upper, b.k_gi_gap, b.inertia_max):
+        print(f"  {name:{width}s}  {kgi:12.6g}  {upper:12.6g}  {gap:9.3%}  {inertia:10.4g}")
 
 
 def _print_gains(g) -> None:

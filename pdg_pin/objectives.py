@@ -1,0 +1,153 @@
+"""The functions the bounds are extrema of, to sample and to refine: :class:`TreeObjectives`
+(an open chain, vectorised over configurations, exact gradients) and
+:class:`PointObjectives` (any :class:`pdg_pin.dynamics.Dynamics`, one configuration per
+call, finite-difference gradients).
+
+Both evaluate, for a batch of joint coordinates ``xs`` (N, n), the requested groups:
+
+- ``eig``: (N, 2), the smallest and largest eigenvalue of M(q);
+- ``diag``: (N, n), the diagonal of M(q);
+- ``grav``: (N, n, n), |dG_i/dq_j|;
+- ``chris``: (N, n^3), |c_ijk| at index (i, j, k) row-major (the most expensive: O(n^3)
+  per configuration).
+
+and give, for the local refinement, ``objective(kind, index, sign)``: a function of x to
+*minimise* (``-sign * value``), returning (value, gradient) when ``jac`` is True.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .dynamics import Dynamics
+from .tree_batch import TreeBatch
+
+Objective = Callable[[NDArray[np.float64]], "float | tuple[float, NDArray[np.float64]]"]
+
+
+class TreeObjectives:
+    """The groups of an open chain, from :class:`pdg_pin.tree_batch.TreeBatch`.
+
+    Args:
+        tree: the chain's batched dynamics terms.
+    """
+
+    jac = True
+
+    def __init__(self, tree: TreeBatch) -> None:
+        self.tree = tree
+        self.n = tree.n
+
+    def evaluate(self, xs: NDArray[np.float64], groups: set[str]) -> dict[str, NDArray[np.float64]]:
+        tree = self.tree
+        frames = tree.frames(xs)
+        out: dict[str, NDArray[np.float64]] = {}
+        if "chris" in groups:
+            M, c = tree.christoffel(frames)
+            out["chris"] = np.abs(c).reshape(len(xs), -1)
+        elif groups & {"eig", "diag"}:
+            M = tree.mass_matrix(frames)
+        if "eig" in groups:
+            eig = np.linalg.eigvalsh(M)
+            out["eig"] = eig[:, [0, -1]]
+        if "diag" in groups:
+            out["diag"] = np.diagonal(M, axis1=1, axis2=2).copy()
+        if "grav" in groups:
+            out["grav"] = np.abs(tree.gravity_jacobian(frames))
+        return out
+
+    def objective(self, kind: str, index: tuple[int, ...], sign: float) -> Objective:
+        """``-sign * value`` and its gradient, for L-BFGS-B (``jac=True``)."""
+        tree, n = self.tree, self.n
+        if kind in ("lambda_min", "beta"):
+            pick = 0 if kind == "lambda_min" else -1
+
+            def eigen(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+                frames = tree.frames(x)
+                values, vectors = np.linalg.eigh(tree.mass_matrix(frames)[0])
+                gradient = tree.quadratic_form_gradient(frames, vectors[:, pick])[0]  # v^T dM/dq v
+                return -sign * float(values[pick]), -sign * gradient
+
+            return eigen
+        if kind == "inertia_max":
+            (i,) = index
+            unit = np.eye(n)[i]
+
+            def inertia(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+                frames = tree.frames(x)
+                value = float(tree.mass_matrix(frames)[0, i, i])
+                return -sign * value, -sign * tree.quadratic_form_gradient(frames, unit)[0]
+
+            return inertia
+        if kind == "k_g":
+            i, j = index
+
+            def gravity(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+                frames = tree.frames(x)
+                value = float(tree.gravity_jacobian(frames)[0, i, j])
+                return -sign * value, -sign * tree.gravity_entry_gradient(frames, i, j)[0]
+
+            return gravity
+        if kind == "k_c":
+            i, j, k = index
+            # c_ijk = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2
+            ks, as_, bs = np.array([i, j, k]), np.array([k, k, i]), np.array([j, i, j])
+            weights = np.array([0.5, 0.5, -0.5])
+
+            def symbol(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), ks, as_, bs)
+                return -sign * float(values[0] @ weights), -sign * (weights @ gradients[0])
+
+            return symbol
+        raise ValueError(kind)
+
+
+class PointObjectives:
+    """The groups of any :class:`pdg_pin.dynamics.Dynamics` (a closed chain's reduced
+    dynamics, the four-bar's printed gravity), one configuration per call; the
+    refinement takes finite-difference gradients (``jac = False``)."""
+
+    jac = False
+
+    def __init__(self, dynamics: Dynamics) -> None:
+        self.dyn = dynamics
+        self.n = len(dynamics.joint_names)
+
+    def evaluate(self, xs: NDArray[np.float64], groups: set[str]) -> dict[str, NDArray[np.float64]]:
+        n, dyn = self.n, self.dyn
+        out: dict[str, NDArray[np.float64]] = {}
+        if groups & {"eig", "diag"}:
+            masses = np.array([dyn.mass_matrix(x) for x in xs]).reshape(len(xs), n, n)
+            if "eig" in groups:
+                out["eig"] = np.linalg.eigvalsh(masses)[:, [0, -1]]
+            if "diag" in groups:
+                out["diag"] = np.diagonal(masses, axis1=1, axis2=2).copy()
+        if "grav" in groups:
+            out["grav"] = np.abs(np.array([dyn.gravity_jacobian(x) for x in xs])).reshape(len(xs), n, n)
+        if "chris" in groups:
+            # christoffel_column(x, i)[k, j] = c_ijk -> stored as [i, j, k]
+            out["chris"] = np.array(
+                [np.abs(np.stack([dyn.christoffel_column(x, i).T for i in range(n)])).reshape(-1) for x in xs]
+            ).reshape(len(xs), n**3)
+        return out
+
+    def objective(self, kind: str, index: tuple[int, ...], sign: float) -> Objective:
+        dyn = self.dyn
+        if kind == "lambda_min":
+            return lambda x: -sign * float(np.linalg.eigvalsh(dyn.mass_matrix(x))[0])
+        if kind == "beta":
+            return lambda x: -sign * float(np.linalg.eigvalsh(dyn.mass_matrix(x))[-1])
+        if kind == "inertia_max":
+            (i,) = index
+            return lambda x: -sign * float(dyn.mass_matrix(x)[i, i])
+        if kind == "k_g":
+            i, j = index
+            return lambda x: -sign * float(dyn.gravity_jacobian(x)[i, j])
+        if kind == "k_c":
+            i, j, k = index
+            return lambda x: -sign * float(dyn.christoffel_column(x, i)[k, j])
+        raise ValueError(kind)
+

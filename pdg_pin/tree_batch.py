@@ -1,0 +1,436 @@
+"""An open chain's dynamics terms at many configurations at once: :class:`TreeBatch`.
+
+The bounds need, at thousands of configurations, the inertia matrix ``M(q)``, its
+derivative ``dM/dq`` (for the Christoffel symbols), the gravity Jacobian ``dG/dq`` and,
+for the local refinement and the certificate (:mod:`pdg_pin.certify`), the derivative of
+``dG/dq``. Pinocchio evaluates one configuration per call, and its Python bindings have no
+second-order gravity derivatives; this module evaluates every term for a batch of joint
+coordinates ``x`` (shape (N, n)) in NumPy, from the same model (its joint placements, axes
+and inertias), and the tests check every term against Pinocchio (CRBA,
+``computeCoriolisMatrix``, ``computeGeneralizedGravityDerivatives``) and against finite
+differences.
+
+World-frame quantities per joint a (revolute or prismatic, unit axis ``z_a`` through the
+joint origin ``o_a``; ``m_a``, ``h_a`` the mass and first moment of the subtree after a):
+
+- gravity: the potential is ``V = w . sum_k m_k c_k`` with ``w = -gravity``, so
+  ``G = dV/dq`` and ``dG/dq`` is the Hessian of V. Rotating joint a turns its subtree
+  about its axis, so every derivative of V is a nested cross product. With the *lever*
+  ``u_a = z_a x (h_a - m_a o_a)`` (revolute) or ``m_a z_a`` (prismatic) and
+  ``g_a = w x z_a`` (revolute; 0 for prismatic, which translates without turning):
+  ``G_a = w . u_a``, ``dG_a/dq_b = g_a . u_b`` for a an ancestor of (or equal to) b,
+  and ``d3V / dq_a dq_b dq_c = u_c . (g_a x z_b)`` for a <= b <= c on one path (0 when b
+  is prismatic or the three are not on one path).
+- inertia: the twist of a is ``S_a = (o_a x z_a, z_a)`` (revolute) or ``(z_a, 0)``;
+  ``M_ab = S_a . I_b S_b`` for a <= b (``I_b`` the subtree's spatial inertia), and, with
+  the motion cross product ``x``: ``dM_ab/dq_k`` is 0 for k <= a,
+  ``-(S_k x S_a) . I_b S_b`` for a < k <= b and
+  ``-(S_k x S_a) . I_k S_b - (S_k x S_b) . I_k S_a`` for k strictly after b (the
+  derivative of a subtree's inertia as it turns with its joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from .exceptions import ModelError
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _joint_axis(joint: pin.JointModel) -> tuple[bool, NDArray[np.float64]]:
+    """(is revolute, unit axis in the joint frame) of a 1-DOF joint."""
+    short = joint.shortname().removeprefix("JointModel")
+    revolute = short.startswith("R")
+    if short[-1] in _AXES and short not in ("RevoluteUnaligned", "PrismaticUnaligned"):
+        axis = np.zeros(3)
+        axis[_AXES[short[-1]]] = 1.0
+        return revolute, axis
+    axis = np.asarray(joint.extract().axis, dtype=float)
+    return revolute, axis / np.linalg.norm(axis)
+
+
+@dataclass(frozen=True, eq=False)
+class Frames:
+    """World-frame kinematics of a batch of N configurations of an n-joint tree.
+
+    Attributes:
+        z: joint axes, shape (N, n, 3) (unit).
+        o: joint origins [m], shape (N, n, 3).
+        h: first moment of each joint's subtree, sum of m_k c_k [kg m], shape (N, n, 3).
+        lever: ``u_a`` of the module docstring [kg m or kg], shape (N, n, 3).
+        rotation: joint frame orientations, shape (N, n, 3, 3).
+        com: centre of mass of each joint's own body [m], shape (N, n, 3).
+    """
+
+    z: NDArray[np.float64]
+    o: NDArray[np.float64]
+    h: NDArray[np.float64]
+    lever: NDArray[np.float64]
+    rotation: NDArray[np.float64]
+    com: NDArray[np.float64]
+
+
+class TreeBatch:
+    """The dynamics terms of a Pinocchio tree of 1-DOF joints, vectorised over configurations.
+
+    Args:
+        model: a Pinocchio model whose joints are all revolute (bounded or not) or prismatic,
+            in the coordinates ``x`` of :mod:`pdg_pin.robot` (angles [rad], positions [m]).
+
+    Raises:
+        ModelError: a joint with more than one degree of freedom.
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        n = model.njoints - 1
+        if model.nv != n:
+            raise ModelError(f"{model.name or 'the model'} has a joint with more than one degree of freedom")
+        self.n = n
+        self._model = model
+        self._data = model.createData()
+        self._neutral = pin.neutral(model)
+        self.parent = np.array([model.parents[j] - 1 for j in range(1, n + 1)], dtype=int)
+        kinds = [_joint_axis(model.joints[j]) for j in range(1, n + 1)]
+        self.revolute = np.array([k[0] for k in kinds], dtype=bool)
+        self.axis = np.array([k[1] for k in kinds]).reshape(n, 3)
+        self.placement_rotation = np.array([model.jointPlacements[j].rotation for j in range(1, n + 1)]).reshape(n, 3, 3)
+        self.placement_translation = np.array([model.jointPlacements[j].translation for j in range(1, n + 1)]).reshape(n, 3)
+        self.mass = np.array([model.inertias[j].mass for j in range(1, n + 1)], dtype=float)
+        self.body_com = np.array([model.inertias[j].lever for j in range(1, n + 1)]).reshape(n, 3)
+        self.body_inertia = np.array([model.inertias[j].inertia for j in range(1, n + 1)]).reshape(n, 3, 3)
+        self.w = -np.asarray(model.gravity.linear, dtype=float)
+        #: ancestor[a, b]: joint a is joint b or one of its ancestors.
+        self.ancestor = np.eye(n, dtype=bool)
+        for b in range(n):
+            a = self.parent[b]
+            while a >= 0:
+                self.ancestor[a, b] = True
+                a = self.parent[a]
+        self.comparable = self.ancestor | self.ancestor.T
+        self.subtree_mass = self.ancestor.astype(float) @ self.mass
+        # Rodrigues: R(axis, t) = I + sin t K + (1 - cos t) K^2, K the cross-product matrix.
+        k = np.zeros((n, 3, 3))
+        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -self.axis[:, 2], self.axis[:, 1], -self.axis[:, 0]
+        self._rodrigues = k - k.transpose(0, 2, 1)
+        self._rodrigues2 = self._rodrigues @ self._rodrigues
+        self._sorted: dict[int, tuple[NDArray[np.intp], NDArray[np.float64]]] = {}
+        self._subtree_sum = self.ancestor.astype(float)
+        self._tables: dict[tuple[int, int], tuple[NDArray[Any], ...]] = {}
+        self._off_diagonal = ~np.eye(n, dtype=bool)
+        strict = self.ancestor & self._off_diagonal
+        self._strict = strict
+        # dM_ab/dq_k = E[k, a, b] + E[k, b, a] with E = -(S_k x S_a) . I_b S_b where a < k <= b
+        # (``middle``) and -(S_k x S_a) . I_k S_b where a, b < k (``after``): masks with the sign.
+        self._middle = -(strict.T[:, :, None] & self.ancestor[:, None, :]).astype(float)  # [k, a, b]
+        self._after = -(strict.T[:, :, None] & strict.T[:, None, :]).astype(float)
+
+    # ------------------------------------------------------------------ kinematics
+
+    def frames(self, x: NDArray[np.float64]) -> Frames:
+        """World-frame kinematics at joint coordinates ``x``, shape (N, n)."""
+        x = np.asarray(x, dtype=float).reshape(-1, self.n)
+        if len(x) == 1:  # one configuration: Pinocchio's forward kinematics is faster
+            rotation, o = self._pinocchio_placements(x[0])
+        else:
+            rotation, o = self._placements(x)
+        z = np.einsum("sjab,jb->sja", rotation, self.axis)  # an axis is fixed by its own motion
+        com = o + np.einsum("sjab,jb->sja", rotation, self.body_com)
+        h = np.einsum("ab,sbk->sak", self._subtree_sum, com * self.mass[:, None])
+        arm = h - self.subtree_mass[:, None] * o
+        lever = np.where(self.revolute[:, None], _cross(z, arm), self.subtree_mass[:, None] * z)
+        return Frames(z=z, o=o, h=h, lever=lever, rotation=rotation, com=com)
+
+    def _placements(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint frame orientations (N, n, 3, 3) and origins (N, n, 3), joint by joint."""
+        count, n = len(x), self.n
+        rotation = np.empty((count, n, 3, 3))
+        o = np.empty((count, n, 3))
+        eye = np.eye(3)
+        for j in range(n):
+            p = self.parent[j]
+            if p < 0:
+                base = np.broadcast_to(self.placement_rotation[j], (count, 3, 3))
+                o[:, j] = self.placement_translation[j]
+            else:
+                base = rotation[:, p] @ self.placement_rotation[j]
+                o[:, j] = o[:, p] + rotation[:, p] @ self.placement_translation[j]
+            if self.revolute[j]:
+                s, c = np.sin(x[:, j]), np.cos(x[:, j])
+                turn = eye + s[:, None, None] * self._rodrigues[j] + (1.0 - c)[:, None, None] * self._rodrigues2[j]
+                rotation[:, j] = base @ turn
+            else:
+                rotation[:, j] = base
+                o[:, j] += (base @ self.axis[j]) * x[:, j, None]
+        return rotation, o
+
+    def _pinocchio_placements(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, pin.integrate(model, self._neutral, x))
+        placements = data.oMi.tolist()[1:]
+        rotation = np.array([m.rotation for m in placements]).reshape(1, self.n, 3, 3)
+        o = np.array([m.translation for m in placements]).reshape(1, self.n, 3)
+        return rotation, o
+
+    # ------------------------------------------------------------------ gravity
+
+    def gravity_arm(self, frames: Frames) -> NDArray[np.float64]:
+        """``g_a = w x z_a`` per joint (0 for prismatic joints), shape (N, n, 3)."""
+        return _cross(self.w, frames.z) * self.revolute[:, None]
+
+    def gravity(self, frames: Frames) -> NDArray[np.float64]:
+        """G(q) [N m or N], shape (N, n)."""
+        return frames.lever @ self.w
+
+    def gravity_jacobian(self, frames: Frames) -> NDArray[np.float64]:
+        """dG/dq [N m/rad], shape (N, n, n): entry [s, i, j] = dG_i/dq_j (symmetric)."""
+        upper = np.einsum("sak,sbk->sab", self.gravity_arm(frames), frames.lever) * self.ancestor
+        return upper + np.swapaxes(upper, 1, 2) * ~np.eye(self.n, dtype=bool)
+
+    def gravity_jacobian_derivative(self, frames: Frames) -> NDArray[np.float64]:
+        """d(dG/dq)/dq, shape (N, n, n, n): entry [s, i, j, l] = d2 G_i / dq_j dq_l
+        (symmetric in i, j, l)."""
+        return self.potential_derivative(frames, 3)
+
+    def potential_derivative(self, frames: Frames, order: int) -> NDArray[np.float64]:
+        """The derivative of the potential V of ``order`` >= 2 (2: dG/dq), shape
+        (N,) + (n,) * order, symmetric (see :meth:`potential_terms`)."""
+        if order not in self._sorted:
+            self._sorted[order] = sorted_index(self.ancestor, order)
+        index, mask = self._sorted[order]
+        return (self.potential_terms(frames, order)[:, index] * mask).reshape((-1,) + (self.n,) * order)
+
+    def potential_terms(self, frames: Frames, order: int) -> NDArray[np.float64]:
+        """``((g_a x z_b) x z_c ...) . u_last`` for every index tuple (a, b, ..., last) of
+        ``order`` joints, flattened first-major, shape (N, n**order). For a tuple sorted
+        root-first on one path it is the derivative of V by those joints (module
+        docstring); the other entries are meaningless (see :func:`sorted_index`)."""
+        zeta = frames.z * self.revolute[:, None]  # prismatic joints do not turn what follows
+        chain = self.gravity_arm(frames)[:, :, None, :]  # (N, n, 1, 3) -> (N, n^k, 1, 3)
+        for _ in range(order - 2):
+            chain = _cross(chain, zeta[:, None, :, :]).reshape(len(zeta), -1, 1, 3)
+        return np.einsum("sak,sck->sac", chain[:, :, 0, :], frames.lever).reshape(len(zeta), -1)
+
+    # ------------------------------------------------------------------ inertia
+
+    def _spatial(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """World twists S (N, n, 6), the momentum I_b S_b of each subtree moving with its
+        own joint (N, n, 6), and the subtrees' rotational inertias about the world origin
+        (N, n, 3, 3)."""
+        z, o = frames.z, frames.o
+        rev = self.revolute[:, None]
+        twist = np.concatenate([np.where(rev, _cross(o, z), z), np.where(rev, z, 0.0)], axis=-1)
+        rot = frames.rotation
+        body = rot @ self.body_inertia @ np.swapaxes(rot, -1, -2)
+        c = frames.com
+        body += self.mass[:, None, None] * ((c * c).sum(-1)[..., None, None] * np.eye(3) - c[..., :, None] * c[..., None, :])
+        inertia = (self._subtree_sum @ body.reshape(len(z), self.n, 9)).reshape(len(z), self.n, 3, 3)
+        momentum = self._apply(self.subtree_mass, frames.h, inertia, twist)
+        return twist, momentum, inertia
+
+    def _apply(self, mass, h, inertia, twist):
+        """Spatial momentum (p, L) of a rigid subtree (mass, h, inertia about the origin)
+        moving with ``twist`` = (v, w): p = m v + w x h, L = h x v + I w."""
+        v, omega = twist[..., :3], twist[..., 3:]
+        p = mass[..., None] * v + _cross(omega, h)
+        angular = _cross(h, v) + (inertia @ omega[..., None])[..., 0]
+        return np.concatenate([p, angular], axis=-1)
+
+    def _symmetric(self, upper: NDArray[np.float64]) -> NDArray[np.float64]:
+        upper = upper * self.ancestor
+        return upper + np.swapaxes(upper, -1, -2) * self._off_diagonal
+
+    def mass_matrix(self, frames: Frames) -> NDArray[np.float64]:
+        """M(q) [kg m^2, kg m, kg], shape (N, n, n), symmetric."""
+        twist, momentum, _ = self._spatial(frames)
+        return self._symmetric(twist @ np.swapaxes(momentum, 1, 2))
+
+    def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """M(q), shape (N, n, n), and dM/dq, shape (N, n, n, n): entry [s, k, a, b] = dM_ab/dq_k."""
+        n, count = self.n, len(frames.z)
+        twist, momentum, inertia = self._spatial(frames)
+        M = self._symmetric(twist @ np.swapaxes(momentum, 1, 2))
+        cross = _motion_cross(twist[:, :, None, :], twist[:, None, :, :])  # [k, a] = S_k x S_a
+        applied = self._apply(  # [k, b] = I_k S_b: the subtree of k moving with b's twist
+            self.subtree_mass[None, :, None], frames.h[:, :, None, :], inertia[:, :, None], twist[:, None, :, :]
+        )
+        middle = (cross.reshape(count, n * n, 6) @ np.swapaxes(momentum, 1, 2)).reshape(count, n, n, n)
+        inner = cross @ np.swapaxes(applied, 2, 3)  # [k, a, b] = (S_k x S_a) . I_k S_b
+        half = inner * self._after
+        half += middle * self._middle  # E of the module docstring (sign folded into the masks)
+        return M, half + np.swapaxes(half, 2, 3)
+
+    def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """M(q), shape (N, n, n), and the Christoffel symbols, shape (N, n, n, n):
+        ``c[s, i, j, k] = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2`` (paper Section II)."""
+        M, dM = self.mass_matrix_and_derivative(frames)
+        return M, christoffel(dM)
+
+    def mass_derivative_entries(
+        self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        """dM_ab/dq_k for the index arrays (k, a, b), shape (N, E): O(E) after the kinematics."""
+        twist, momentum, inertia = self._spatial(frames)
+        out = np.zeros((len(twist), len(k)))
+        for first, second in ((a, b), (b, a)):  # dM = E[k, a, b] + E[k, b, a]
+            cross = _motion_cross(twist[:, k], twist[:, first])
+            middle = self._middle[k, first, second]
+            after = self._after[k, first, second]
+            if middle.any():
+                out += middle * (cross * momentum[:, second]).sum(-1)
+            if after.any():
+                applied = self._apply(self.subtree_mass[k], frames.h[:, k], inertia[:, k], twist[:, second])
+                out += after * (cross * applied).sum(-1)
+        return out
+
+    def mass_derivative_entries_gradient(
+        self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """dM_ab/dq_k for the index arrays (k, a, b), shape (N, E), and its gradient in q,
+        shape (N, E, n), O(E n) after the kinematics. Joint l moves what follows it: a
+        twist after l turns, dS_a/dq_l = S_l x S_a; a subtree inertia after l turns whole,
+        d(I_b v)/dq_l = S_l x* (I_b v) - I_b (S_l x v); one strictly containing l changes
+        by that of l's own subtree."""
+        twist, momentum, inertia = self._spatial(frames)
+        mass, h = self.subtree_mass, frames.h
+        S = twist[:, None, :, :]  # S_l on the axis of l: (N, 1, n, 6)
+        each_inertia = mass[None, None, :], h[:, None, :, :], inertia[:, None]  # I_l, on that axis
+
+        def turns(joints: NDArray[np.intp]) -> NDArray[np.float64]:  # [e, l]: l at or before joints[e]
+            return self.ancestor[:, joints].T[None, :, :, None]
+
+        def inside(joints: NDArray[np.intp]) -> NDArray[np.float64]:  # [e, l]: l strictly after joints[e]
+            return self._strict[joints][None, :, :, None]
+
+        def twist_rate(v: NDArray[np.float64], joints: NDArray[np.intp]) -> NDArray[np.float64]:
+            return turns(joints) * _motion_cross(S, v[:, :, None, :])  # (N, E, n, 6)
+
+        def inertia_of(joints: NDArray[np.intp], v: NDArray[np.float64]) -> NDArray[np.float64]:
+            extra = (slice(None),) + (None,) * (v.ndim - 3)  # v: (N, E, [n,] 6)
+            return self._apply(mass[joints][extra], h[:, joints][(slice(None), *extra)], inertia[:, joints][(slice(None), *extra)], v)
+
+        def inertia_rate(joints: NDArray[np.intp], v: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
+            """d(I_joint v)/dq_l for a fixed v, f = I_joint v: (N, E, n, 6)."""
+            swept = _motion_cross(S, v[:, :, None, :])
+            whole = _force_cross(S, f[:, :, None, :]) - inertia_of(joints, swept)
+            part = _force_cross(S, self._apply(*each_inertia, v[:, :, None, :])) - self._apply(*each_inertia, swept)
+            return turns(joints) * whole + inside(joints) * part
+
+        value = np.zeros((len(twist), len(k)))
+        gradient = np.zeros((len(twist), len(k), self.n))
+        Sk = twist[:, k]
+        dSk = twist_rate(Sk, k)
+        for first, second in ((a, b), (b, a)):  # dM = E[k, a, b] + E[k, b, a]
+            middle, after = self._middle[k, first, second], self._after[k, first, second]
+            S1, S2 = twist[:, first], twist[:, second]
+            cross = _motion_cross(Sk, S1)  # X = S_k x S_first
+            dcross = _motion_cross(dSk, S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], twist_rate(S1, first))
+            dS2 = twist_rate(S2, second)
+            for mask, joint in ((middle, second), (after, k)):  # X . I_second S_second, X . I_k S_second
+                if not mask.any():
+                    continue
+                f = inertia_of(joint, S2)
+                df = inertia_rate(joint, S2, f) + inertia_of(joint, dS2)
+                value += mask * (cross * f).sum(-1)
+                gradient += mask[:, None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
+        return value, gradient
+
+    def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
+        """d(dG_i/dq_j)/dq, shape (N, n): the third derivatives of V by (i, j, l) for every l."""
+        n = len(frames.z)
+        return self.gravity_entry_derivatives(frames, np.full(n, i), np.full(n, j))[1]
+
+    def gravity_entry_derivatives(
+        self, frames: Frames, i: NDArray[np.intp], j: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """One entry dG_i/dq_j per configuration (index arrays of shape (N,)): its value
+        (N,), gradient (N, n) and Hessian (N, n, n) in q, from the third and fourth
+        derivatives of V (nested cross products), O(n^2) per configuration."""
+        g = self.gravity_arm(frames)
+        zeta = frames.z * self.revolute[:, None]
+        u = frames.lever
+        rows = np.arange(len(g))[:, None]
+        tables = [self._entry_tables(int(a), int(b)) for a, b in zip(i, j)]
+        third = [np.stack([t[k] for t in tables]) for k in range(4)]
+        fourth = [np.stack([t[k] for t in tables]) for k in range(4, 9)]
+        upper, lower = np.where(self.ancestor[i, j], i, j), np.where(self.ancestor[i, j], j, i)  # upper before lower
+        value = (g[rows[:, 0], upper] * u[rows[:, 0], lower]).sum(-1) * self.comparable[i, j]
+        a, b, c, mask = third
+        gradient = (_cross(g[rows, a], zeta[rows, b]) * u[rows, c]).sum(-1) * mask
+        a, b, c, d, mask = fourth
+        hessian = (_cross(_cross(g[rows, a], zeta[rows, b]), zeta[rows, c]) * u[rows, d]).sum(-1) * mask
+        return value, gradient, hessian.reshape(len(g), self.n, self.n)
+
+    def _entry_tables(self, i: int, j: int) -> tuple[NDArray[Any], ...]:
+        """For the entry (i, j): (i, j, l) sorted root-first for every l, then (i, j, l, m)
+        for every (l, m) flattened, each with 1.0 where the joints lie on one path."""
+        if (i, j) not in self._tables:
+            n = self.n
+            out: list[NDArray[Any]] = []
+            for extra in (np.arange(n)[:, None], np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)):
+                ordered = np.sort(np.column_stack([np.full(len(extra), i), np.full(len(extra), j), extra]), axis=1)
+                on_path = np.ones(len(ordered), dtype=bool)
+                for k in range(ordered.shape[1] - 1):
+                    on_path &= self.ancestor[ordered[:, k], ordered[:, k + 1]]
+                out += [ordered[:, k] for k in range(ordered.shape[1])] + [on_path.astype(float)]
+            self._tables[i, j] = tuple(out)
+        return self._tables[i, j]
+
+    def quadratic_form_gradient(self, frames: Frames, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """d(u^T M(q) u)/dq for fixed vectors u, shape (N, n) -> (N, n), O(n) after the
+        kinematics: with W_k = sum_{b before k} u_b S_b and P_k = sum_{b at or after k}
+        u_b I_b S_b, it is -2 (S_k x W_k) . (P_k + I_k W_k) (the masks of dM summed)."""
+        twist, momentum, inertia = self._spatial(frames)
+        u = np.asarray(u, dtype=float).reshape(len(twist), self.n)
+        strict = (self.ancestor & self._off_diagonal).astype(float)  # [b, k]: b strict ancestor of k
+        weighted = u[:, :, None] * twist  # u_b S_b
+        before = np.einsum("bk,sbd->skd", strict, weighted)  # W_k
+        after = np.einsum("kb,sbd->skd", self.ancestor.astype(float), u[:, :, None] * momentum)  # P_k
+        pushed = self._apply(self.subtree_mass, frames.h, inertia, before)  # I_k W_k
+        return -2.0 * (_motion_cross(twist, before) * (after + pushed)).sum(-1)
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cross product over the last axis (broadcasting), without np.cross's overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _force_cross(s: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Force cross product (v, w) x* (f, n) = (w x f, w x n + v x f), last axis 6."""
+    v, w, force, moment = s[..., :3], s[..., 3:], f[..., :3], f[..., 3:]
+    return np.concatenate([_cross(w, force), _cross(w, moment) + _cross(v, force)], axis=-1)
+
+
+def _motion_cross(s: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Motion cross product (v1, w1) x (v2, w2) = (w1 x v2 + v1 x w2, w1 x w2), last axis 6."""
+    v1, w1, v2, w2 = s[..., :3], s[..., 3:], m[..., :3], m[..., 3:]
+    return np.concatenate([_cross(w1, v2) + _cross(v1, w2), _cross(w1, w2)], axis=-1)
+
+
+def christoffel(dM: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Christoffel symbols of the first kind from dM/dq ([s, k, a, b] = dM_ab/dq_k,
+    symmetric in a, b): ``c[s, i, j, k] = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2``."""
+    return 0.5 * (dM + np.swapaxes(dM, 1, 2) - np.transpose(dM, (0, 2, 3, 1)))
+
+
+def sorted_index(ancestor: NDArray[np.bool_], order: int) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """For every index tuple (i, j, l) of ``order`` joints: the flat index of the same
+    joints sorted root-first, and 1.0 where they lie on one root-to-leaf path (0 else).
+    Joint indices are a topological order (a parent before its children)."""
+    n = len(ancestor)
+    grids = np.meshgrid(*([np.arange(n)] * order), indexing="ij")
+    stacked = np.stack([g.reshape(-1) for g in grids], axis=1)
+    ordered = np.sort(stacked, axis=1)
+    flat = np.zeros(len(ordered), dtype=np.intp)
+    for column in range(order):
+        flat = flat * n + ordered[:, column]
+    on_path = np.ones(len(ordered), dtype=bool)
+    for first in range(order - 1):
+        on_path &= ancestor[ordered[:, first], ordered[:, first + 1]]
+    return flat, on_path.astype(float)
