@@ -81,11 +81,24 @@ _CHUNK = 256
 #: Memory budget of one chunk of evaluated samples [numbers]: the Christoffel symbols
 #: take n^3 per sample, 1 MB at n = 50.
 _CHUNK_NUMBERS = 4_000_000
-#: Best samples kept as refinement starts for the eigenvalue bounds and per row of dG/dq:
-#: with 4 starts per row the best found is within 0.01 % of the certified supremum on the
-#: 7-DOF arms tried, for every seed (tests/test_certify.py).
+#: Best samples kept as refinement starts for the eigenvalue bounds.
 _STARTS = 3
-_GRAVITY_STARTS = 4
+#: Per row of dG/dq: the best _GRAVITY_POOL samples are kept, and up to _GRAVITY_STARTS of
+#: them refined, best first, each at least _DIVERSITY [rad or m] (max-norm, periodic
+#: coordinates wrapped) from those chosen before. The best samples of a 7-DOF arm crowd
+#: into a few basins: xarm7's highest (7e-5 above the next, a mirrored shoulder) was
+#: missed at seed 3 with 12 starts and is found at every seed 0-19 with 16, as are the
+#: suprema of panda, z1 and talos_arm (the batched Newton makes starts cheap). A start
+#: costs O(n^2) per Newton step for each of the n rows: beyond 8 joints the starts per row
+#: shrink as _GRAVITY_WORK / n (10 at n = 12, 5 at n = 24, 4 at n = 48).
+_GRAVITY_POOL = 64
+_GRAVITY_STARTS = 16
+_GRAVITY_WORK = 128
+_MIN_GRAVITY_STARTS = 4
+_DIVERSITY = 0.3
+#: From each start, the entries of the row within _REFINE_FRACTION of its largest there
+#: are refined (another entry may win in a nearby basin), at most this many.
+_ENTRIES_PER_START = 3
 #: A Christoffel entry is refined when its sampled maximum is at least this fraction of
 #: the largest: entries far below cannot overtake it within a local refinement.
 _REFINE_FRACTION = 0.5
@@ -331,6 +344,7 @@ class _Search:
         rng = np.random.default_rng(seed)
         self.xs = self.lower + (self.upper - self.lower) * rng.random((samples, n))
         self.christoffel_samples = min(samples, max(_MIN_CHRISTOFFEL_SAMPLES, CHRISTOFFEL_WORK // n**3))
+        self.gravity_starts = max(_MIN_GRAVITY_STARTS, min(_GRAVITY_STARTS, _GRAVITY_WORK // n))
         # best scores (rows: ranks) and the sample (or refined point) where each was reached
         self.top: dict[str, tuple[NDArray[np.float64], NDArray[np.intp]]] = {}
         self.value: dict[str, NDArray[np.float64]] = {}
@@ -364,7 +378,7 @@ class _Search:
             if "diag" in out:
                 self._keep("diag", out["diag"], index, 1)
             if "grav" in out:
-                self._keep("grav", out["grav"].max(axis=2), index, _GRAVITY_STARTS)
+                self._keep("grav", out["grav"].max(axis=2), index, _GRAVITY_POOL)
             if "chris" in out:
                 self._keep("chris", out["chris"], index, 1)
             if self.progress is not None:
@@ -401,7 +415,7 @@ class _Search:
             values, indices = self.top["grav"]
             for i in range(n):
                 if values[0, i] > _NEGLIGIBLE:
-                    tasks += [("grav", i, "k_g", (i,), int(s)) for s in indices[:, i]]
+                    tasks += [("grav", i, "k_g", (i,), s) for s in self._diverse(indices[:, i])]
         if "chris" in self.top:
             chris = self.top["chris"][0][0]
             if chris.max() > _NEGLIGIBLE:
@@ -411,6 +425,19 @@ class _Search:
                     i, rest = divmod(int(c), n * n)
                     tasks.append(("chris", int(c), "k_c", (i, *divmod(rest, n)), int(self.top["chris"][1][0, c])))
         return tasks
+
+    def _diverse(self, ranked: NDArray[np.intp]) -> list[int]:
+        """Up to ``gravity_starts`` of the samples ``ranked`` (best first), each at least
+        _DIVERSITY from those chosen before (periodic coordinates wrapped)."""
+        chosen: list[int] = []
+        for s in ranked:
+            gap = np.abs(self.xs[chosen] - self.xs[s])
+            gap = np.where(self.periodic, np.minimum(gap, 2 * math.pi - gap), gap)
+            if not chosen or gap.max(axis=1).min() >= _DIVERSITY:
+                chosen.append(int(s))
+            if len(chosen) == self.gravity_starts:
+                break
+        return chosen
 
     def refine(self) -> None:
         tasks = self._tasks()
@@ -439,23 +466,31 @@ class _Search:
             self.value[group][column], self.where[group][column] = score, x
 
     def gravity_ascent(self, starts: NDArray[np.float64], rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """From each start, maximise the entry of its row of |dG/dq| largest there (Newton,
-        :mod:`pdg_pin.ascent`); return the points and the rows' maxima max_j |dG_i/dq_j| there."""
+        """From each start, maximise the entries of its row of |dG/dq| that can win there
+        (Newton, :mod:`pdg_pin.ascent`); return per start the best point reached and the
+        row's maximum max_j |dG_i/dq_j| there."""
         from .ascent import newton_ascent
 
         tree = self.obj.tree
         jacobian = tree.gravity_jacobian(tree.frames(starts))[np.arange(len(rows)), rows]  # (B, n)
-        columns = np.argmax(np.abs(jacobian), axis=1)
-        sign = np.where(jacobian[np.arange(len(rows)), columns] >= 0, 1.0, -1.0)
+        task, columns = _winning_entries(np.abs(jacobian))
+        sign = np.where(jacobian[task, columns] >= 0, 1.0, -1.0)
+        entry_rows = rows[task]
+
+        index = tree.entry_index(entry_rows, columns)
 
         def evaluate(x, which):
-            value, gradient, hessian = tree.gravity_entry_derivatives(tree.frames(x), rows[which], columns[which])
+            value, gradient, hessian = tree.gravity_entry_derivatives(tree.frames(x), index.take(which))
             s = sign[which]
             return s * value, s[:, None] * gradient, s[:, None, None] * hessian
 
-        points, _ = newton_ascent(evaluate, starts, self.lower, self.upper, self.periodic)
-        reached = tree.gravity_jacobian(tree.frames(points))[np.arange(len(rows)), rows]
-        return points, np.abs(reached).max(axis=1)
+        points, _ = newton_ascent(evaluate, starts[task], self.lower, self.upper, self.periodic)
+        reached = np.abs(tree.gravity_jacobian(tree.frames(points))[np.arange(len(task)), entry_rows]).max(axis=1)
+        best_points, best = starts.copy(), np.full(len(rows), -np.inf)
+        for t, x, value in zip(task, points, reached):
+            if value > best[t]:
+                best_points[t], best[t] = x, value
+        return best_points, best
 
     def refine_one(self, kind: str, entry: tuple[int, ...], x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
         """Refine from x0; return the point and its score."""
@@ -539,6 +574,25 @@ class _Search:
             **fields,
             **extra,
         )
+
+
+def _winning_entries(magnitude: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(start, column) of the entries of each row (B, n) worth refining: those at least
+    _REFINE_FRACTION of the row's largest, at most _ENTRIES_PER_START of them, largest
+    first, skipping equal values (the planar chains' identical entries)."""
+    task, columns = [], []
+    for b, row in enumerate(magnitude):
+        order = np.argsort(-row, kind="stable")
+        seen: list[float] = []
+        for j in order:
+            if row[j] < _REFINE_FRACTION * row[order[0]] or len(seen) == _ENTRIES_PER_START:
+                break
+            if any(abs(row[j] - v) <= 1e-12 * v for v in seen):
+                continue
+            seen.append(float(row[j]))
+            task.append(b)
+            columns.append(int(j))
+    return np.array(task, dtype=np.intp), np.array(columns, dtype=np.intp)
 
 
 def _value(fun, x: NDArray[np.float64]) -> float:

@@ -409,7 +409,11 @@ def certify_gravity(
             progress(cells, max_cells)
         if k_g_cells is None and not queue.decides[: queue.size].any():
             k_g_cells = cells
-    row_upper = np.maximum(np.maximum(closed, queue.bound()), best_row)
+    row_upper = np.maximum(closed, queue.bound())
+    # The closed form is a proof too (and the tighter one on a row closed early at its
+    # tolerance, or left open by the budget): keep the smaller.
+    row_upper = np.minimum(row_upper, closed_form_k_gi(tree, lower, upper) / n + bounds.margin)
+    row_upper = np.maximum(row_upper, best_row)
     return GravityCertificate(
         k_gi_upper=n * row_upper,
         k_gi_best=n * best_row,

@@ -44,15 +44,24 @@ _AXES = {"X": 0, "Y": 1, "Z": 2}
 
 
 def _joint_axis(joint: pin.JointModel) -> tuple[bool, NDArray[np.float64]]:
-    """(is revolute, unit axis in the joint frame) of a 1-DOF joint."""
+    """(is revolute, unit axis in the joint frame) of a 1-DOF joint: the motion subspace
+    (linear; angular) of its joint data, which does not depend on q."""
     short = joint.shortname().removeprefix("JointModel")
     revolute = short.startswith("R")
-    if short[-1] in _AXES and short not in ("RevoluteUnaligned", "PrismaticUnaligned"):
+    if short[-1] in _AXES and not short.endswith("Unaligned"):
         axis = np.zeros(3)
         axis[_AXES[short[-1]]] = 1.0
         return revolute, axis
-    axis = np.asarray(joint.extract().axis, dtype=float)
+    data = joint.createData()
+    joint.calc(data, _neutral(joint))
+    subspace = np.asarray(data.S, dtype=float).reshape(6)
+    axis = subspace[3:] if revolute else subspace[:3]
     return revolute, axis / np.linalg.norm(axis)
+
+
+def _neutral(joint: pin.JointModel) -> NDArray[np.float64]:
+    """A valid configuration of a 1-DOF joint: 0 (bounded) or (cos 0, sin 0) (unbounded)."""
+    return np.array([1.0, 0.0]) if joint.nq == 2 else np.zeros(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +83,29 @@ class Frames:
     lever: NDArray[np.float64]
     rotation: NDArray[np.float64]
     com: NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class EntryIndex:
+    """Index tables of one entry dG_i/dq_j per configuration (:meth:`TreeBatch.entry_index`):
+    the shallower and deeper joint of each pair, whether they are on one path, and the
+    sorted (i, j, l) and (i, j, l, m) (l <= m) with their on-path masks."""
+
+    upper: NDArray[np.intp]
+    lower: NDArray[np.intp]
+    comparable: NDArray[np.float64]
+    third: tuple[NDArray[Any], ...]
+    fourth: tuple[NDArray[Any], ...]
+
+    def take(self, which: NDArray[np.intp]) -> EntryIndex:
+        """The tables of the entries ``which`` only."""
+        return EntryIndex(
+            upper=self.upper[which],
+            lower=self.lower[which],
+            comparable=self.comparable[which],
+            third=tuple(t[which] for t in self.third),
+            fourth=tuple(t[which] for t in self.fourth),
+        )
 
 
 class TreeBatch:
@@ -122,6 +154,7 @@ class TreeBatch:
         self._sorted: dict[int, tuple[NDArray[np.intp], NDArray[np.float64]]] = {}
         self._subtree_sum = self.ancestor.astype(float)
         self._tables: dict[tuple[int, int], tuple[NDArray[Any], ...]] = {}
+        self._upper_pairs = np.triu_indices(n)
         self._off_diagonal = ~np.eye(n, dtype=bool)
         strict = self.ancestor & self._off_diagonal
         self._strict = strict
@@ -275,18 +308,7 @@ class TreeBatch:
         self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
     ) -> NDArray[np.float64]:
         """dM_ab/dq_k for the index arrays (k, a, b), shape (N, E): O(E) after the kinematics."""
-        twist, momentum, inertia = self._spatial(frames)
-        out = np.zeros((len(twist), len(k)))
-        for first, second in ((a, b), (b, a)):  # dM = E[k, a, b] + E[k, b, a]
-            cross = _motion_cross(twist[:, k], twist[:, first])
-            middle = self._middle[k, first, second]
-            after = self._after[k, first, second]
-            if middle.any():
-                out += middle * (cross * momentum[:, second]).sum(-1)
-            if after.any():
-                applied = self._apply(self.subtree_mass[k], frames.h[:, k], inertia[:, k], twist[:, second])
-                out += after * (cross * applied).sum(-1)
-        return out
+        return self._mass_derivative_terms(frames, k, a, b, gradient=False)[0]
 
     def mass_derivative_entries_gradient(
         self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
@@ -296,83 +318,102 @@ class TreeBatch:
         twist after l turns, dS_a/dq_l = S_l x S_a; a subtree inertia after l turns whole,
         d(I_b v)/dq_l = S_l x* (I_b v) - I_b (S_l x v); one strictly containing l changes
         by that of l's own subtree."""
+        return self._mass_derivative_terms(frames, k, a, b, gradient=True)
+
+    def _mass_derivative_terms(self, frames, k, a, b, *, gradient: bool):
+        """dM_ab/dq_k = sum of terms coef (S_k x S_first) . I_J S_second over (first,
+        second) in ((a, b), (b, a)) and J in (second: ``middle`` mask, k: ``after`` mask),
+        all terms evaluated at once."""
         twist, momentum, inertia = self._spatial(frames)
+        k, a, b = (np.asarray(v, dtype=np.intp).reshape(-1) for v in (k, a, b))
+        entry = np.tile(np.arange(len(k)), 4)
+        kk = np.tile(k, 4)
+        first = np.concatenate([a, b, a, b])
+        second = np.concatenate([b, a, b, a])
+        joint = np.concatenate([b, a, k, k])  # whose subtree inertia
+        coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]])
+        keep = coef != 0
+        entry, kk, first, second, joint, coef = entry[keep], kk[keep], first[keep], second[keep], joint[keep], coef[keep]
         mass, h = self.subtree_mass, frames.h
+        Sk, S1, S2 = twist[:, kk], twist[:, first], twist[:, second]
+        cross = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
+        f = self._apply(mass[joint], h[:, joint], inertia[:, joint], S2)  # I_J S_second
+        terms = coef * (cross * f).sum(-1)
+        gather = np.zeros((len(entry), len(k)))
+        gather[np.arange(len(entry)), entry] = 1.0
+        values = terms @ gather
+        if not gradient:
+            return values, None
         S = twist[:, None, :, :]  # S_l on the axis of l: (N, 1, n, 6)
-        each_inertia = mass[None, None, :], h[:, None, :, :], inertia[:, None]  # I_l, on that axis
+        turns = self.ancestor.T.astype(float)  # [x, l]: l at or before x
+        inside = self._strict.astype(float)  # [x, l]: l strictly after x
 
-        def turns(joints: NDArray[np.intp]) -> NDArray[np.float64]:  # [e, l]: l at or before joints[e]
-            return self.ancestor[:, joints].T[None, :, :, None]
+        def rate(v, joints):  # d v / dq_l of a twist v after joints: (N, T, n, 6)
+            return turns[joints][None, :, :, None] * _motion_cross(S, v[:, :, None, :])
 
-        def inside(joints: NDArray[np.intp]) -> NDArray[np.float64]:  # [e, l]: l strictly after joints[e]
-            return self._strict[joints][None, :, :, None]
+        def applied(v):  # I_J v for v (N, T, n, 6)
+            return self._apply(mass[joint][:, None], h[:, joint][:, :, None, :], inertia[:, joint][:, :, None], v)
 
-        def twist_rate(v: NDArray[np.float64], joints: NDArray[np.intp]) -> NDArray[np.float64]:
-            return turns(joints) * _motion_cross(S, v[:, :, None, :])  # (N, E, n, 6)
-
-        def inertia_of(joints: NDArray[np.intp], v: NDArray[np.float64]) -> NDArray[np.float64]:
-            extra = (slice(None),) + (None,) * (v.ndim - 3)  # v: (N, E, [n,] 6)
-            return self._apply(mass[joints][extra], h[:, joints][(slice(None), *extra)], inertia[:, joints][(slice(None), *extra)], v)
-
-        def inertia_rate(joints: NDArray[np.intp], v: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
-            """d(I_joint v)/dq_l for a fixed v, f = I_joint v: (N, E, n, 6)."""
-            swept = _motion_cross(S, v[:, :, None, :])
-            whole = _force_cross(S, f[:, :, None, :]) - inertia_of(joints, swept)
-            part = _force_cross(S, self._apply(*each_inertia, v[:, :, None, :])) - self._apply(*each_inertia, swept)
-            return turns(joints) * whole + inside(joints) * part
-
-        value = np.zeros((len(twist), len(k)))
-        gradient = np.zeros((len(twist), len(k), self.n))
-        Sk = twist[:, k]
-        dSk = twist_rate(Sk, k)
-        for first, second in ((a, b), (b, a)):  # dM = E[k, a, b] + E[k, b, a]
-            middle, after = self._middle[k, first, second], self._after[k, first, second]
-            S1, S2 = twist[:, first], twist[:, second]
-            cross = _motion_cross(Sk, S1)  # X = S_k x S_first
-            dcross = _motion_cross(dSk, S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], twist_rate(S1, first))
-            dS2 = twist_rate(S2, second)
-            for mask, joint in ((middle, second), (after, k)):  # X . I_second S_second, X . I_k S_second
-                if not mask.any():
-                    continue
-                f = inertia_of(joint, S2)
-                df = inertia_rate(joint, S2, f) + inertia_of(joint, dS2)
-                value += mask * (cross * f).sum(-1)
-                gradient += mask[:, None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
-        return value, gradient
+        dcross = _motion_cross(rate(Sk, kk), S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], rate(S1, first))
+        swept = _motion_cross(S, S2[:, :, None, :])
+        whole = _force_cross(S, f[:, :, None, :]) - applied(swept)  # the subtree of J turning with l
+        own = self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], S2[:, :, None, :])  # I_l S_second
+        part = _force_cross(S, own) - self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], swept)
+        df = turns[joint][None, :, :, None] * whole + inside[joint][None, :, :, None] * part
+        df += applied(rate(S2, second))
+        term_gradients = coef[:, None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
+        return values, np.einsum("stl,te->sel", term_gradients, gather)
 
     def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
         """d(dG_i/dq_j)/dq, shape (N, n): the third derivatives of V by (i, j, l) for every l."""
-        n = len(frames.z)
-        return self.gravity_entry_derivatives(frames, np.full(n, i), np.full(n, j))[1]
+        count = len(frames.z)
+        index = self.entry_index(np.full(count, i), np.full(count, j))
+        return self.gravity_entry_derivatives(frames, index, hessian=False)[1]
+
+    def entry_index(self, i: NDArray[np.intp], j: NDArray[np.intp]) -> EntryIndex:
+        """The index tables of :meth:`gravity_entry_derivatives` for entries (i[s], j[s])."""
+        tables = [self._entry_tables(int(a), int(b)) for a, b in zip(i, j)]
+        i, j = np.asarray(i, dtype=np.intp), np.asarray(j, dtype=np.intp)
+        upper = np.where(self.ancestor[i, j], i, j)  # the shallower of the two
+        return EntryIndex(
+            upper=upper,
+            lower=np.where(self.ancestor[i, j], j, i),
+            comparable=self.comparable[i, j].astype(float),
+            third=tuple(np.stack([t[k] for t in tables]) for k in range(4)),
+            fourth=tuple(np.stack([t[k] for t in tables]) for k in range(4, 9)),
+        )
 
     def gravity_entry_derivatives(
-        self, frames: Frames, i: NDArray[np.intp], j: NDArray[np.intp]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """One entry dG_i/dq_j per configuration (index arrays of shape (N,)): its value
-        (N,), gradient (N, n) and Hessian (N, n, n) in q, from the third and fourth
-        derivatives of V (nested cross products), O(n^2) per configuration."""
+        self, frames: Frames, index: EntryIndex, *, hessian: bool = True
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
+        """One entry dG_i/dq_j per configuration (``index`` from :meth:`entry_index`): its
+        value (N,), gradient (N, n) and Hessian (N, n, n) in q, from the third and fourth
+        derivatives of V, O(n^2) per configuration. With (a, b, c, d) the joints sorted
+        root-first: d3V = (w x z_a x z_b) . u_c and d4V = (w x z_a x z_b) . (z_c x u_d)."""
         g = self.gravity_arm(frames)
         zeta = frames.z * self.revolute[:, None]
         u = frames.lever
         rows = np.arange(len(g))[:, None]
-        tables = [self._entry_tables(int(a), int(b)) for a, b in zip(i, j)]
-        third = [np.stack([t[k] for t in tables]) for k in range(4)]
-        fourth = [np.stack([t[k] for t in tables]) for k in range(4, 9)]
-        upper, lower = np.where(self.ancestor[i, j], i, j), np.where(self.ancestor[i, j], j, i)  # upper before lower
-        value = (g[rows[:, 0], upper] * u[rows[:, 0], lower]).sum(-1) * self.comparable[i, j]
-        a, b, c, mask = third
+        value = (g[rows[:, 0], index.upper] * u[rows[:, 0], index.lower]).sum(-1) * index.comparable
+        a, b, c, mask = index.third
         gradient = (_cross(g[rows, a], zeta[rows, b]) * u[rows, c]).sum(-1) * mask
-        a, b, c, d, mask = fourth
-        hessian = (_cross(_cross(g[rows, a], zeta[rows, b]), zeta[rows, c]) * u[rows, d]).sum(-1) * mask
-        return value, gradient, hessian.reshape(len(g), self.n, self.n)
+        if not hessian:
+            return value, gradient, None
+        a, b, c, d, mask = index.fourth
+        upper = (_cross(g[rows, a], zeta[rows, b]) * _cross(zeta[rows, c], u[rows, d])).sum(-1) * mask
+        n = self.n
+        full = np.zeros((len(g), n, n))
+        full[:, self._upper_pairs[0], self._upper_pairs[1]] = upper
+        full[:, self._upper_pairs[1], self._upper_pairs[0]] = upper
+        return value, gradient, full
 
     def _entry_tables(self, i: int, j: int) -> tuple[NDArray[Any], ...]:
         """For the entry (i, j): (i, j, l) sorted root-first for every l, then (i, j, l, m)
-        for every (l, m) flattened, each with 1.0 where the joints lie on one path."""
+        for every l <= m, each with 1.0 where the joints lie on one path."""
         if (i, j) not in self._tables:
             n = self.n
             out: list[NDArray[Any]] = []
-            for extra in (np.arange(n)[:, None], np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)):
+            for extra in (np.arange(n)[:, None], np.column_stack(self._upper_pairs)):
                 ordered = np.sort(np.column_stack([np.full(len(extra), i), np.full(len(extra), j), extra]), axis=1)
                 on_path = np.ones(len(ordered), dtype=bool)
                 for k in range(ordered.shape[1] - 1):
