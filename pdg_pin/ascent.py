@@ -87,3 +87,91 @@ def newton_ascent(
         active[which[done]] = False
     x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
     return x, f
+
+
+#: Quasi-Newton ascent: iterations at most, step halvings per iteration, and the Armijo
+#: constant of the line search.
+MAX_QUASI_NEWTON_ITERATIONS = 300
+_HALVINGS = 30
+_ARMIJO = 1e-4
+#: First step at most this long [rad or m] (the inverse Hessian starts as a scaled identity).
+_FIRST_STEP = 0.1
+#: Done when a step changes f by less than this relative to |f| (1e-12, as the L-BFGS-B
+#: refinement of the other dynamics), or the projected gradient is below _GRADIENT
+#: relative to |f| per radian.
+_RELATIVE_CHANGE = 1e-12
+_GRADIENT = 1e-10
+
+Gradient = Callable[[NDArray[np.float64], NDArray[np.intp]], tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
+def quasi_newton_ascent(
+    evaluate: Gradient,
+    x0: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    periodic: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Maximise from each start with BFGS (one inverse-Hessian estimate per start), where
+    only (f, gradient) are available: ``evaluate(x, which)`` returns shapes (m,), (m, n).
+    Steps are projected onto the box (coordinates at a bound whose gradient points out are
+    held) and shortened until they gain at least the Armijo fraction of their first-order
+    gain; every start's line search runs in the same vectorised calls.
+
+    Returns:
+        The points reached, shape (B, n), and f there, shape (B,).
+    """
+    x = np.array(x0, dtype=float)
+    count, n = x.shape
+    f, g = evaluate(x, np.arange(count))
+    bounded = ~np.asarray(periodic, bool)
+    eye = np.eye(n)
+    inverse = eye * (_FIRST_STEP / (np.abs(g).max(axis=1) + 1e-300))[:, None, None]
+    active = np.ones(count, dtype=bool)
+    for _ in range(MAX_QUASI_NEWTON_ITERATIONS):
+        which = np.flatnonzero(active)
+        if not len(which):
+            break
+        xa, fa, ga = x[which], f[which], g[which]
+        held = bounded & (((xa <= lower) & (ga < 0)) | ((xa >= upper) & (ga > 0)))
+        free = (~held).astype(float)
+        if np.abs(ga * free).max(axis=1).max() <= 0:
+            active[which] = False
+            break
+        direction = (inverse[which] @ (ga * free)[..., None])[..., 0] * free
+        uphill = (direction * ga).sum(axis=1) > 0
+        reset = which[~uphill]  # lost the ascent property: restart from the gradient
+        inverse[reset] = eye * (_FIRST_STEP / (np.abs(g[reset]).max(axis=1) + 1e-300))[:, None, None]
+        direction[~uphill] = (ga * free)[~uphill] * (_FIRST_STEP / (np.abs(ga[~uphill]).max(axis=1) + 1e-300))[:, None]
+        step = np.ones(len(which))
+        trial_x, trial_f, trial_g = xa.copy(), fa.copy(), ga.copy()
+        searching = np.ones(len(which), dtype=bool)
+        for _ in range(_HALVINGS):
+            s = np.flatnonzero(searching)
+            if not len(s):
+                break
+            moved = xa[s] + step[s, None] * direction[s]
+            moved = np.where(bounded, np.clip(moved, lower, upper), moved)
+            ft, gt = evaluate(moved, which[s])
+            ok = ft >= fa[s] + _ARMIJO * (ga[s] * (moved - xa[s])).sum(axis=1)
+            good = s[ok]
+            trial_x[good], trial_f[good], trial_g[good] = moved[ok], ft[ok], gt[ok]
+            searching[good] = False
+            step[s[~ok]] *= 0.5
+        accepted = ~searching
+        s_vec = trial_x - xa
+        y_vec = ga - trial_g  # gradient change of -f
+        curvature = (s_vec * y_vec).sum(axis=1)
+        update = accepted & (curvature > 1e-12 * np.linalg.norm(s_vec, axis=1) * np.linalg.norm(y_vec, axis=1) + 1e-300)
+        if update.any():
+            u = np.flatnonzero(update)
+            rho = 1.0 / curvature[u]
+            sy = eye - rho[:, None, None] * s_vec[u, :, None] * y_vec[u, None, :]
+            inverse[which[u]] = sy @ inverse[which[u]] @ np.swapaxes(sy, 1, 2) + rho[:, None, None] * s_vec[u, :, None] * s_vec[u, None, :]
+        gain = trial_f - fa
+        x[which], f[which], g[which] = trial_x, trial_f, trial_g
+        small_gradient = np.abs(trial_g * free).max(axis=1) <= _GRADIENT * (np.abs(trial_f) + 1e-300)
+        done = ~accepted | (gain <= _RELATIVE_CHANGE * np.abs(trial_f)) | small_gradient
+        active[which[done]] = False
+    x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
+    return x, f

@@ -441,25 +441,43 @@ class _Search:
 
     def refine(self) -> None:
         tasks = self._tasks()
-        done = 0
-        if isinstance(self.obj, TreeObjectives):  # the rows of dG/dq together (Newton)
-            rows = [t for t in tasks if t[2] == "k_g"]
-            tasks = [t for t in tasks if t[2] != "k_g"]
-            if rows:
-                starts = self.xs[[t[4] for t in rows]]
-                points, scores = self.gravity_ascent(starts, np.array([t[3][0] for t in rows]))
-                for (group, column, *_), x, score in zip(rows, points, scores):
-                    self._improve(group, column, x, score)
-                done = len(rows)
-        total = done + len(tasks)
-        if self.progress is not None and done:
-            self.progress("refining", done, total)
-        for group, column, kind, entry, start in tasks:
+        done, total = 0, len(tasks)
+        if isinstance(self.obj, TreeObjectives):  # vectorised: every kind's starts together
+            for kind in ("k_g", "lambda_min", "beta", "inertia_max", "k_c"):
+                group = [t for t in tasks if t[2] == kind]
+                if group:
+                    self._refine_together(kind, group)
+                    done += len(group)
+                    if self.progress is not None:
+                        self.progress("refining", done, total)
+            return
+        for group_name, column, kind, entry, start in tasks:
             x, score = self.refine_one(kind, entry, self.xs[start])
-            self._improve(group, column, x, score)
+            self._improve(group_name, column, x, score)
             done += 1
             if self.progress is not None:
                 self.progress("refining", done, total)
+
+    def _refine_together(self, kind: str, tasks) -> None:
+        """All starts of one kind at once: Newton for the rows of dG/dq (exact Hessians),
+        BFGS for the others (:mod:`pdg_pin.ascent`)."""
+        from .ascent import quasi_newton_ascent
+
+        starts = self.xs[[t[4] for t in tasks]]
+        if kind == "k_g":
+            points, scores = self.gravity_ascent(starts, np.array([t[3][0] for t in tasks]))
+        else:
+            entries = [t[3] for t in tasks]
+            if kind == "lambda_min":
+                signs = -np.ones(len(tasks))
+            elif kind == "k_c":
+                signs = np.array([1.0 if _value(self.obj.objective(kind, e, -1.0), x) >= 0 else -1.0 for e, x in zip(entries, starts)])
+            else:
+                signs = np.ones(len(tasks))
+            evaluate = self.obj.batch(kind, entries, signs)
+            points, scores = quasi_newton_ascent(evaluate, starts, self.lower, self.upper, self.periodic)
+        for (group, column, *_), x, score in zip(tasks, points, scores):
+            self._improve(group, column, x, score)
 
     def _improve(self, group: str, column: int, x: NDArray[np.float64], score: float) -> None:
         if score > self.value[group][column]:

@@ -62,11 +62,13 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .tree_batch import Frames, TreeBatch
 
-#: Default target: each certified k_gi at most 0.5 % above the best value found (the
-#: goal is 1 %; the margin leaves room for the rows that stop on the cell budget).
-DEFAULT_TOLERANCE = 5e-3
-#: Default budget of cell evaluations: ~1-3 s on a 7-DOF arm.
-DEFAULT_MAX_CELLS = 200_000
+#: Default target: each certified k_gi at most 0.9 % above the best value found (the goal
+#: is k_g_upper within 1 %; 0.1 % is left to the rounding margin and to taste).
+DEFAULT_TOLERANCE = 9e-3
+#: Default budget of cell evaluations (~20-60 us each): settles k_g_upper on ur5, ur10
+#: and z1 within ~1000 cells and on panda within ~38 000, then tightens the other rows,
+#: largest excess first, until spent (docs/bounds.md).
+DEFAULT_MAX_CELLS = 60_000
 #: Widening of every cell bound, relative to the closed-form scale (see the docstring).
 ROUNDING_MARGIN = 1e-9
 #: Widening of every half-width [rad or m]: covers the rounding of split points.

@@ -59,6 +59,54 @@ class TreeObjectives:
             out["grav"] = np.abs(tree.gravity_jacobian(frames))
         return out
 
+    def batch(self, kind: str, entries: list[tuple[int, ...]], signs: NDArray[np.float64]):
+        """For :func:`pdg_pin.ascent.quasi_newton_ascent`: ``evaluate(x, which)`` returns
+        ``sign * value`` and its gradient for the tasks ``which`` at the points x, each
+        task t being ``kind`` at ``entries[t]`` (a joint for inertia_max, (i, j, k) for
+        k_c, none for the eigenvalues)."""
+        tree, n = self.tree, self.n
+        signs = np.asarray(signs, dtype=float)
+        if kind in ("lambda_min", "beta"):
+            pick = 0 if kind == "lambda_min" else -1
+
+            def eigen(x, which):
+                frames = tree.frames(x)
+                values, vectors = np.linalg.eigh(tree.mass_matrix(frames))
+                s = signs[which]
+                return s * values[:, pick], s[:, None] * tree.quadratic_form_gradient(frames, vectors[:, :, pick])
+
+            return eigen
+        if kind == "inertia_max":
+            joints = np.array([e[0] for e in entries], dtype=np.intp)
+
+            def inertia(x, which):
+                frames = tree.frames(x)
+                i = joints[which]
+                value = tree.mass_matrix(frames)[np.arange(len(which)), i, i]
+                s = signs[which]
+                return s * value, s[:, None] * tree.quadratic_form_gradient(frames, np.eye(n)[i])
+
+            return inertia
+        if kind == "k_c":
+            # c_ijk = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2: three entries per task;
+            # every point evaluates all tasks' entries (few tasks), each keeps its own.
+            ijk = np.array(entries, dtype=np.intp).reshape(-1, 3)
+            i, j, k = ijk.T
+            ks, as_, bs = np.stack([i, j, k], 1), np.stack([k, k, i], 1), np.stack([j, i, j], 1)
+            weights = np.array([0.5, 0.5, -0.5])
+
+            def symbol(x, which):
+                flat = lambda v: v[which].reshape(-1)  # noqa: E731
+                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), flat(ks), flat(as_), flat(bs))
+                rows = np.arange(len(which))
+                values = values.reshape(len(which), len(which), 3)[rows, rows] @ weights
+                gradients = np.einsum("tel,e->tl", gradients.reshape(len(which), len(which), 3, n)[rows, rows], weights)
+                s = signs[which]
+                return s * values, s[:, None] * gradients
+
+            return symbol
+        raise ValueError(kind)
+
     def objective(self, kind: str, index: tuple[int, ...], sign: float) -> Objective:
         """``-sign * value`` and its gradient, for L-BFGS-B (``jac=True``)."""
         tree, n = self.tree, self.n

@@ -266,6 +266,20 @@ class TreeBatch:
         momentum = self._apply(self.subtree_mass, frames.h, inertia, twist)
         return twist, momentum, inertia
 
+    def _spatial_inertia(self, h: NDArray[np.float64], inertia: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The subtrees' spatial inertias about the world origin, (N, n, 6, 6), acting on
+        twists (v, w): [[m 1, -[h]x], [[h]x, I]] (so that p = m v + w x h, L = h x v + I w)."""
+        count, n = h.shape[:2]
+        out = np.zeros((count, n, 6, 6))
+        out[..., :3, :3] = self.subtree_mass[:, None, None] * np.eye(3)
+        skew = np.zeros((count, n, 3, 3))
+        skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -h[..., 2], h[..., 1], -h[..., 0]
+        skew -= np.swapaxes(skew, -1, -2)
+        out[..., :3, 3:] = -skew
+        out[..., 3:, :3] = skew
+        out[..., 3:, 3:] = inertia
+        return out
+
     def _apply(self, mass, h, inertia, twist):
         """Spatial momentum (p, L) of a rigid subtree (mass, h, inertia about the origin)
         moving with ``twist`` = (v, w): p = m v + w x h, L = h x v + I w."""
@@ -289,11 +303,9 @@ class TreeBatch:
         twist, momentum, inertia = self._spatial(frames)
         M = self._symmetric(twist @ np.swapaxes(momentum, 1, 2))
         cross = _motion_cross(twist[:, :, None, :], twist[:, None, :, :])  # [k, a] = S_k x S_a
-        applied = self._apply(  # [k, b] = I_k S_b: the subtree of k moving with b's twist
-            self.subtree_mass[None, :, None], frames.h[:, :, None, :], inertia[:, :, None], twist[:, None, :, :]
-        )
         middle = (cross.reshape(count, n * n, 6) @ np.swapaxes(momentum, 1, 2)).reshape(count, n, n, n)
-        inner = cross @ np.swapaxes(applied, 2, 3)  # [k, a, b] = (S_k x S_a) . I_k S_b
+        # [k, a, b] = (S_k x S_a) . I_k S_b, with I_k the 6 x 6 spatial inertia of k's subtree
+        inner = (cross @ self._spatial_inertia(frames.h, inertia)) @ np.swapaxes(twist, 1, 2)[:, None]
         half = inner * self._after
         half += middle * self._middle  # E of the module docstring (sign folded into the masks)
         return M, half + np.swapaxes(half, 2, 3)
