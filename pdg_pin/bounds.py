@@ -110,6 +110,8 @@ _NEGLIGIBLE = 1e-10
 _MAX_CHRISTOFFEL_REFINED = 6
 #: L-BFGS-B stops on a relative change of 1e-12 or a gradient of 1e-9 relative to the
 #: objective's size at the start (it is scaled by it): far below what the bounds resolve.
+#: Certified k_gi below this fraction of k_g_upper count as no load (k_gi_gap = 0).
+_GAP_FLOOR = 1e-6
 _LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-12, "gtol": 1e-9}
 
 Progress = Callable[[str, int, int], None]
@@ -169,11 +171,14 @@ class DynamicsBounds(ReadOnlyArrays):
 
     @property
     def k_gi_gap(self) -> NDArray[np.float64] | None:
-        """(k_gi_upper - k_gi) / k_gi_upper per joint (0 where both are 0), or None."""
+        """(k_gi_upper - k_gi) / k_gi_upper per joint, or None without a certificate; 0
+        where k_gi_upper is below 1e-6 k_g_upper (a joint that carries no gravity load,
+        such as a vertical base axis: both are ~0 and their ratio is noise)."""
         if self.k_gi_upper is None or self.k_gi is None:
             return None
         upper = self.k_gi_upper
-        return np.where(upper > 0, (upper - self.k_gi) / np.where(upper > 0, upper, 1.0), 0.0)
+        load = upper > _GAP_FLOOR * upper.max(initial=0.0)
+        return np.where(load, (upper - self.k_gi) / np.where(load, upper, 1.0), 0.0)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the keys of ``pdg bounds --json``."""

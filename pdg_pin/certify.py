@@ -65,10 +65,12 @@ from .tree_batch import Frames, TreeBatch
 #: Default target: each certified k_gi at most 0.9 % above the best value found (the goal
 #: is k_g_upper within 1 %; 0.1 % is left to the rounding margin and to taste).
 DEFAULT_TOLERANCE = 9e-3
-#: Default budget of cell evaluations (~20-60 us each): settles k_g_upper on ur5, ur10
-#: and z1 within ~1000 cells and on panda within ~38 000, then tightens the other rows,
-#: largest excess first, until spent (docs/bounds.md).
+#: Default budget of cell evaluations (~20-60 us each): k_g_upper settles on ur5, ur10
+#: and z1 within ~1000 cells and on panda within ~38 000 (docs/bounds.md).
 DEFAULT_MAX_CELLS = 60_000
+#: Cells spent on the other rows once k_g_upper is settled (largest excess first): the
+#: certificate's time stays within ~10x the search's; their gaps are reported.
+DEFAULT_EXTRA_CELLS = 10_000
 #: Widening of every cell bound, relative to the closed-form scale (see the docstring).
 ROUNDING_MARGIN = 1e-9
 #: Widening of every half-width [rad or m]: covers the rounding of split points.
@@ -361,6 +363,7 @@ def certify_gravity(
     *,
     tolerance: float = DEFAULT_TOLERANCE,
     max_cells: int = DEFAULT_MAX_CELLS,
+    extra_cells: int = DEFAULT_EXTRA_CELLS,
     progress: Callable[[int, int], None] | None = None,
 ) -> GravityCertificate:
     """Prove an upper bound of every k_gi over the box [lower, upper] (module docstring).
@@ -372,7 +375,9 @@ def certify_gravity(
         q_best: where they were found, shape (n, n).
         tolerance: a row is done where its bound is within this relative gap of its best.
         max_cells: budget of cell evaluations.
-        progress: called with (cells evaluated, max_cells) after each batch.
+        extra_cells: of which at most this many once k_g_upper is settled.
+        progress: called with (cells evaluated, budget) after each batch (the budget
+            shrinks to the cells so far + extra_cells when k_g_upper is settled).
     """
     start_time = time.perf_counter()
     n = tree.n
@@ -386,13 +391,19 @@ def certify_gravity(
     cells = 0
     k_g_cells = None
     while queue.size and cells < max_cells:
-        pairs = np.flatnonzero((incidence & queue.open_rows[: queue.size].any(axis=0)).any(axis=1))
+        threshold = np.maximum(best_row * (1 + tolerance), _NEGLIGIBLE * best_row.max(initial=0.0)) + bounds.margin
+        # While cells above the largest row's threshold remain (they decide k_g_upper), only
+        # the rows above it are evaluated; the others keep their parent's bound till later.
+        deciding = queue.deciding(threshold.max())
+        pairs = np.flatnonzero((incidence & deciding).any(axis=1))
         batch = int(np.clip(_BATCH_ENTRIES // (len(pairs) * n * n), _MIN_BATCH, _MAX_BATCH))
-        c, r, rows = queue.pop(min(batch, max_cells - cells))
+        c, r, rows, inherited = queue.pop(min(batch, max_cells - cells))
         cells += len(c)
         H, pair_bound, weights = bounds.evaluate(c, r, pairs)
         touch = incidence[pairs]  # (P, n)
+        evaluated = touch.any(axis=0)
         row_bound = np.where(touch, pair_bound[:, :, None], 0.0).max(axis=1)  # (N, n)
+        row_bound = np.where(evaluated, row_bound, inherited)
         value = np.where(touch, np.abs(H)[:, :, None], 0.0).max(axis=1)  # exact at the centres
         for i in np.flatnonzero(value.max(axis=0) > best_row):
             s = int(np.argmax(value[:, i]))
@@ -411,6 +422,7 @@ def certify_gravity(
             progress(cells, max_cells)
         if k_g_cells is None and not queue.decides[: queue.size].any():
             k_g_cells = cells
+            max_cells = min(max_cells, cells + extra_cells)
     row_upper = np.maximum(closed, queue.bound())
     # The closed form is a proof too (and the tighter one on a row closed early at its
     # tolerance, or left open by the budget): keep the smaller.
@@ -447,8 +459,18 @@ class _Queue:
         self.priority = np.full(1, np.inf)
         self.decides = np.ones(1, dtype=bool)
 
+    def deciding(self, threshold: float) -> NDArray[np.bool_]:
+        """The rows to evaluate next, shape (n,): those open above ``threshold`` in the
+        cells that decide k_g_upper if any are left, else every open row."""
+        size = self.size
+        decides = self.decides[:size]
+        if decides.any():
+            return (self.open_rows[:size][decides] & (self.inherited[:size][decides] > threshold)).any(axis=0)
+        return self.open_rows[:size].any(axis=0)
+
     def pop(self, count: int):
-        """The ``count`` cells of highest priority: (centres, half-widths, open rows)."""
+        """The ``count`` cells of highest priority: (centres, half-widths, open rows, the
+        row bounds they inherited)."""
         size = self.size
         decides = self.decides[:size]
         candidates = np.flatnonzero(decides) if decides.any() else np.arange(size)
@@ -456,7 +478,7 @@ class _Queue:
             chosen = candidates[np.argpartition(-self.priority[candidates], count - 1)[:count]]
         else:
             chosen = candidates
-        popped = self.centers[chosen], self.halves[chosen], self.open_rows[chosen]
+        popped = self.centers[chosen], self.halves[chosen], self.open_rows[chosen], self.inherited[chosen]
         end = size - len(chosen)
         taken = np.zeros(size, dtype=bool)
         taken[chosen] = True
