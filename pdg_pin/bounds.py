@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .dynamics import Dynamics
+from .mechanism import Dynamics
 from .exceptions import InputError, ModelError
 from .objectives import PointObjectives, TreeObjectives
 from .validation import count
@@ -271,7 +271,7 @@ def compute_bounds(
         objectives: TreeObjectives | PointObjectives = TreeObjectives(tree)
         joint_names, lower, upper, periodic = robot.joint_names, robot.sample_lower, robot.sample_upper, robot.periodic
     else:
-        dyn = dynamics if dynamics is not None else robot.dynamics()
+        dyn = dynamics if dynamics is not None else robot.mechanism
         objectives = PointObjectives(dyn)
         joint_names, lower, upper, periodic = dyn.joint_names, dyn.lower, dyn.upper, dyn.periodic
     n = len(joint_names)

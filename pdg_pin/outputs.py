@@ -286,7 +286,7 @@ def staged_outputs() -> Iterator[Staging]:
         check_output_file(plot, what="--plot")          # before the computation
         with staged_outputs() as stage:
             traj = simulate(...)
-            plot_run(traj, stage.file(plot), title="run")
+            save_figure(run_figure(traj, title="run"), stage.file(plot))
             export_html(stage.file(html), robot, traj.t, traj.q)
         # both files are in place, or neither
     """

@@ -4,6 +4,7 @@ fixes (dropped meshes, captured C diagnostics) leave the dynamics unchanged."""
 from __future__ import annotations
 
 import os
+import re
 import warnings
 
 import numpy as np
@@ -11,8 +12,9 @@ import pinocchio as pin
 import pytest
 
 from pdg_pin import ModelError, PdgWarning, UrdfError, load_robot
+from pdg_pin.meshes import resolve_mesh
 from pdg_pin.robot import example_robot_data_arms, shipped_models
-from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf, resolve_mesh
+from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf
 
 #: example-robot-data arms that need a word: name -> fragment of the expected warning
 #: (or, for ModelError, of the message). Every other arm must load silently.
@@ -25,9 +27,6 @@ ARMS_WITH_NOTES = {
     "double_pendulum_simple": "no range",
     "panda": "mimics",
     "panda_collision": "mimics",
-    "tiago": "welded to the base",
-    "tiago_dual": "welded to the base",
-    "tiago_no_hand": "welded to the base",
     "tiago_pro": "mimics",
 }
 REFUSED_ARMS = {"bravo7_gripper": "moves no mass"}
@@ -156,9 +155,8 @@ def test_inertia_tolerances(inertia, accepted):
 
 
 def test_urdfdom_diagnostics_become_one_error_and_do_not_leak(capfd):
-    text = shipped_models()["planar2"].read_text().replace(
-        '<sphere radius="0.025"/>', "<sphere/>", 1
-    )
+    text = re.sub(r'<sphere radius="[^"]*"/>', "<sphere/>", shipped_models()["planar2"].read_text(), count=1)
+    assert "<sphere/>" in text
     document = parse_urdf(text)  # our checks pass: a sphere's radius is urdfdom's business
     with pytest.raises(UrdfError, match="Pinocchio cannot build a model .*phere"):
         build_model(document)
