@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .dynamics import Dynamics
+from .mechanism import Dynamics
 from .tree_batch import TreeBatch
 
 Objective = Callable[[NDArray[np.float64]], "float | tuple[float, NDArray[np.float64]]"]
