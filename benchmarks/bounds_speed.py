@@ -33,8 +33,8 @@ from scipy.optimize import differential_evolution
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tools/ for the planar chains
 
-from pdg_pin import PdgWarning, compute_bounds, load_robot  # noqa: E402
-from tools.generate_models import PlanarArm, planar_arm_urdf  # noqa: E402
+from pdg_pin import PdgWarning, compute_bounds, load_robot
+from tools.generate_models import PlanarArm, planar_arm_urdf
 
 ARMS = [
     ("ur5", []),
@@ -106,7 +106,7 @@ def main() -> None:
     for name, lock in ARMS:
         robot = load_robot(name, lock=lock)
         compute_bounds(robot, samples=64)  # warm-up: imports, caches
-        times, results = timed(repeats, lambda: compute_bounds(robot))
+        times, results = timed(repeats, lambda robot=robot: compute_bounds(robot))
         b = results[-1]
         default_times[name] = times
         reference, de_time = global_k_g(robot, int(np.argmax(b.k_gi)))
@@ -119,7 +119,7 @@ def main() -> None:
           f"{'total runs [s]':>18s} {'x default':>9s}  k_gi gaps")
     for name, lock in ARMS:
         robot = load_robot(name, lock=lock)
-        times, results = timed(repeats, lambda: compute_bounds(robot, certify=True))
+        times, results = timed(repeats, lambda robot=robot: compute_bounds(robot, certify=True))
         b = results[-1]
         certify = [r.certify_seconds for r in results]
         ratio = np.mean(times) / np.mean(default_times[name])
@@ -133,7 +133,7 @@ def main() -> None:
         warnings.simplefilter("ignore", PdgWarning)
         for n in CHAINS:
             robot, k_g = planar_chain(directory, n)
-            times, results = timed(repeats, lambda: compute_bounds(robot))
+            times, results = timed(repeats, lambda robot=robot: compute_bounds(robot))
             b = results[-1]
             print(f"{n:3d} {runs(times):>24s} {b.k_g:12.7g} {k_g:13.7g} {(b.k_g - k_g) / k_g:9.1e} {b.k_c:10.4g}")
     print(load("end"))

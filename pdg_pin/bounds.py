@@ -51,8 +51,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .mechanism import Dynamics
 from .exceptions import InputError, ModelError
+from .mechanism import Dynamics
 from .objectives import PointObjectives, TreeObjectives
 from .validation import count
 
@@ -408,7 +408,8 @@ class _Search:
 
     def _tasks(self) -> list[tuple[str, int, str, tuple[int, ...], int]]:
         """(group, column, kind, entry, start sample) for every local refinement."""
-        n, tasks = self.n, []
+        n = self.n
+        tasks: list[tuple[str, int, str, tuple[int, ...], int]] = []
         if "eig" in self.top:
             values, indices = self.top["eig"]
             for column, kind in ((0, "lambda_min"), (1, "beta")):

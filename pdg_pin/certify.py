@@ -183,7 +183,7 @@ class _Tables:
         self.prefix: dict[int, NDArray[np.intp]] = {}
         position: dict[tuple[int, ...], int] = {(a,): a for a in range(n)}
         for k in (2, 3, 4, 5):
-            grown = [t + (d,) for t in map(tuple, self.tuples[k - 1].tolist()) for d in range(t[-1], n) if tree.ancestor[t[-1], d]]
+            grown = [(*t, d) for t in map(tuple, self.tuples[k - 1].tolist()) for d in range(t[-1], n) if tree.ancestor[t[-1], d]]
             self.tuples[k] = np.array(grown, dtype=np.intp).reshape(-1, k)
             self.prefix[k] = np.array([position[t[:-1]] for t in grown], dtype=np.intp)
             position.update({t: index for index, t in enumerate(grown)})
@@ -197,17 +197,18 @@ class _Tables:
             key = tuple(sorted([int(pair[0]), int(pair[1]), *extra]))
             return position.get(key, len(self.tuples[len(key)]))
 
-        self.third = np.array([[find([l], p) for l in range(n)] for p in self.pairs], dtype=np.intp).reshape(count, n)
-        self.diagonal = np.array([[find([l, l], p) for l in range(n)] for p in self.pairs], dtype=np.intp).reshape(count, n)
+        joints = range(n)
+        self.third = np.array([[find([a], p) for a in joints] for p in self.pairs], dtype=np.intp).reshape(count, n)
+        self.diagonal = np.array([[find([a, a], p) for a in joints] for p in self.pairs], dtype=np.intp).reshape(count, n)
         misses = len(self.tuples[4])
         self.coupled = np.array(
-            [[[find([l, m], p) if l != m else misses for m in range(n)] for l in range(n)] for p in self.pairs],
+            [[[find([a, b], p) if a != b else misses for b in joints] for a in joints] for p in self.pairs],
             dtype=np.intp,
         ).reshape(count, n, n)
-        # weight-3 terms: S = {l, m, p} (distinct) and S = {l}, E = {m}: their joints and
-        # the position of the fifth derivative (i, j, l, m, p) / (i, j, l, m, m)
-        trios = [(l, m, q) for l in range(n) for m in range(l + 1, n) for q in range(m + 1, n)]
-        duos = [(l, m) for l in range(n) for m in range(n) if l != m]
+        # weight-3 terms: S = {a, b, c} (distinct) and S = {a}, E = {b}: their joints and
+        # the position of the fifth derivative (i, j, a, b, c) / (i, j, a, b, b)
+        trios = [(a, b, c) for a in joints for b in range(a + 1, n) for c in range(b + 1, n)]
+        duos = [(a, b) for a in joints for b in joints if a != b]
         self.trios = np.array(trios, dtype=np.intp).reshape(-1, 3)
         self.duos = np.array(duos, dtype=np.intp).reshape(-1, 2)
         self.fifth = np.array(
@@ -464,9 +465,10 @@ class _Queue:
         cells that decide k_g_upper if any are left, else every open row."""
         size = self.size
         decides = self.decides[:size]
+        rows = self.open_rows[:size]
         if decides.any():
-            return (self.open_rows[:size][decides] & (self.inherited[:size][decides] > threshold)).any(axis=0)
-        return self.open_rows[:size].any(axis=0)
+            rows = rows[decides] & (self.inherited[:size][decides] > threshold)
+        return np.asarray(rows.any(axis=0), dtype=bool)
 
     def pop(self, count: int):
         """The ``count`` cells of highest priority: (centres, half-widths, open rows, the
@@ -510,7 +512,7 @@ class _Queue:
             capacity = max(2 * len(self.centers), size + extra)
             for name in self._FIELDS:
                 array = getattr(self, name)
-                grown = np.empty((capacity,) + array.shape[1:], dtype=array.dtype)
+                grown = np.empty((capacity, *array.shape[1:]), dtype=array.dtype)
                 grown[:size] = array[:size]
                 setattr(self, name, grown)
         for name in self._FIELDS:

@@ -51,8 +51,7 @@ class TreeObjectives:
         elif groups & {"eig", "diag"}:
             M = tree.mass_matrix(frames)
         if "eig" in groups:
-            eig = np.linalg.eigvalsh(M)
-            out["eig"] = eig[:, [0, -1]]
+            out["eig"] = np.asarray(np.linalg.eigvalsh(M)[:, [0, -1]], dtype=float)
         if "diag" in groups:
             out["diag"] = np.diagonal(M, axis1=1, axis2=2).copy()
         if "grav" in groups:

@@ -336,7 +336,7 @@ class TreeBatch:
         """dM_ab/dq_k = sum of terms coef (S_k x S_first) . I_J S_second over (first,
         second) in ((a, b), (b, a)) and J in (second: ``middle`` mask, k: ``after`` mask),
         all terms evaluated at once."""
-        twist, momentum, inertia = self._spatial(frames)
+        twist, _, inertia = self._spatial(frames)
         k, a, b = (np.asarray(v, dtype=np.intp).reshape(-1) for v in (k, a, b))
         entry = np.tile(np.arange(len(k)), 4)
         kk = np.tile(k, 4)

@@ -5,11 +5,11 @@ import json
 
 import numpy as np
 import pytest
+from random_chains import planar_chain
 
 from pdg_pin import InputError, ModelError, compute_bounds
 from pdg_pin.bounds import MAX_JOINTS, QUANTITIES
 from pdg_pin.cli import main
-from random_chains import planar_chain
 
 
 def test_quantities_compute_only_what_is_asked(planar6, b6):

@@ -13,12 +13,12 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
+from random_chains import G, random_chain
 from scipy.optimize import minimize
 
 from pdg_pin import InputError, ModelError, PdgWarning, compute_bounds, load_robot
 from pdg_pin.certify import _CellBounds, certify_gravity, closed_form_k_gi
 from pdg_pin.tree_batch import TreeBatch
-from random_chains import G, random_chain
 
 #: Random chains of the property tests: 2-4 joints, every joint kind; the cell bounds
 #: and an early-stopped certificate are also tested on 5-7 joints (random axes make

@@ -13,10 +13,10 @@ import warnings
 
 import numpy as np
 import pytest
+from random_chains import random_chain
 
 from pdg_pin import PdgWarning, load_robot
 from pdg_pin.tree_batch import TreeBatch
-from random_chains import random_chain
 
 EXACT = 1e-12
 DIFFERENCE = 1e-6
@@ -27,7 +27,7 @@ STEP = 1e-6
 ROBOTS = ["planar2", "ur5", "kinova", "tiago_no_hand", "baxter"]
 
 
-@pytest.fixture(scope="module", params=ROBOTS + ["random"])
+@pytest.fixture(scope="module", params=[*ROBOTS, "random"])
 def robot(request, tmp_path_factory):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
@@ -100,7 +100,7 @@ def test_mass_derivatives_and_their_gradients(robot):
     rng = np.random.default_rng(3)
     xs = _points(robot, 2, seed=3)
     frames = tree.frames(xs)
-    M, dM = tree.mass_matrix_and_derivative(frames)
+    _, dM = tree.mass_matrix_and_derivative(frames)
     k, a, b = rng.integers(0, n, (3, 25))
     np.testing.assert_allclose(tree.mass_derivative_entries(frames, k, a, b), dM[:, k, a, b], atol=1e-12)
     value, gradient = tree.mass_derivative_entries_gradient(frames, k, a, b)

@@ -9,6 +9,9 @@ from ..tuning import Gains
 
 
 def print_bounds(b: DynamicsBounds) -> None:
+    """The bounds as text (the CLI computes every quantity: none is None here)."""
+    if b.k_gi is None or b.inertia_max is None:
+        raise ValueError("print_bounds needs bounds with every quantity")
     print(f"{b.robot}: {b.n} joints, bounds over the joint range")
     print(f"  ({b.samples} random configurations, seed {b.seed}"
           f"{', refined' if b.refined else ''}; suprema are lower estimates)")

@@ -233,4 +233,7 @@ def table6(robot: Robot, *, ours: DynamicsBounds | None = None, samples: int = D
         Table6Row(m, TABLE6[m], _kp_kd(table6_gains(robot, m, ours)), _kp_kd(table6_gains(robot, m, paper)))
         for m in (1, 2, 3, 4)
     )
+    if ours.k_gi is None or ours.k_g is None or paper.k_gi is None or paper.k_g is None:
+        raise InputError("{parameter} were computed without k_g; compute them with k_g among the quantities",
+                         parameter="ours")
     return Table6(rows, ours.k_g, paper.k_g, tuple(ours.k_gi.tolist()), tuple(paper.k_gi.tolist()))
