@@ -87,21 +87,16 @@ class TreeObjectives:
 
             return inertia
         if kind == "k_c":
-            # c_ijk = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2: three entries per task;
-            # every point evaluates all tasks' entries (few tasks), each keeps its own.
+            # c_ijk = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2: three entries per task
             ijk = np.array(entries, dtype=np.intp).reshape(-1, 3)
             i, j, k = ijk.T
             ks, as_, bs = np.stack([i, j, k], 1), np.stack([k, k, i], 1), np.stack([j, i, j], 1)
             weights = np.array([0.5, 0.5, -0.5])
 
             def symbol(x, which):
-                flat = lambda v: v[which].reshape(-1)  # noqa: E731
-                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), flat(ks), flat(as_), flat(bs))
-                rows = np.arange(len(which))
-                values = values.reshape(len(which), len(which), 3)[rows, rows] @ weights
-                gradients = np.einsum("tel,e->tl", gradients.reshape(len(which), len(which), 3, n)[rows, rows], weights)
+                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), ks[which], as_[which], bs[which])
                 s = signs[which]
-                return s * values, s[:, None] * gradients
+                return s * (values @ weights), s[:, None] * np.einsum("tel,e->tl", gradients, weights)
 
             return symbol
         raise ValueError(kind)

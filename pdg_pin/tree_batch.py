@@ -319,7 +319,8 @@ class TreeBatch:
     def mass_derivative_entries(
         self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
     ) -> NDArray[np.float64]:
-        """dM_ab/dq_k for the index arrays (k, a, b), shape (N, E): O(E) after the kinematics."""
+        """dM_ab/dq_k for the index arrays (k, a, b) of shape (E,) or (N, E), shape (N, E):
+        O(E) after the kinematics."""
         return self._mass_derivative_terms(frames, k, a, b, gradient=False)[0]
 
     def mass_derivative_entries_gradient(
@@ -335,23 +336,28 @@ class TreeBatch:
     def _mass_derivative_terms(self, frames, k, a, b, *, gradient: bool):
         """dM_ab/dq_k = sum of terms coef (S_k x S_first) . I_J S_second over (first,
         second) in ((a, b), (b, a)) and J in (second: ``middle`` mask, k: ``after`` mask),
-        all terms evaluated at once."""
+        all terms evaluated at once. The entries are index arrays of shape (E,) (the same
+        at every configuration) or (N, E) (one set per configuration)."""
         twist, _, inertia = self._spatial(frames)
-        k, a, b = (np.asarray(v, dtype=np.intp).reshape(-1) for v in (k, a, b))
-        entry = np.tile(np.arange(len(k)), 4)
-        kk = np.tile(k, 4)
-        first = np.concatenate([a, b, a, b])
-        second = np.concatenate([b, a, b, a])
-        joint = np.concatenate([b, a, k, k])  # whose subtree inertia
-        coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]])
-        keep = coef != 0
-        entry, kk, first, second, joint, coef = entry[keep], kk[keep], first[keep], second[keep], joint[keep], coef[keep]
+        count = len(twist)
+        k, a, b = (np.broadcast_to(np.asarray(v, dtype=np.intp), (count, np.shape(v)[-1])) for v in (k, a, b))
+        width = k.shape[1]
+        entry = np.tile(np.arange(width), 4)
+        kk = np.concatenate([k, k, k, k], axis=1)
+        first = np.concatenate([a, b, a, b], axis=1)
+        second = np.concatenate([b, a, b, a], axis=1)
+        joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
+        coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
+        keep = (coef != 0).any(axis=0)
+        entry, kk, first, second, joint, coef = entry[keep], kk[:, keep], first[:, keep], second[:, keep], joint[:, keep], coef[:, keep]
+        rows = np.arange(count)[:, None]
         mass, h = self.subtree_mass, frames.h
-        Sk, S1, S2 = twist[:, kk], twist[:, first], twist[:, second]
+        Sk, S1, S2 = twist[rows, kk], twist[rows, first], twist[rows, second]
+        mJ, hJ, IJ = mass[joint], h[rows, joint], inertia[rows, joint]
         cross = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
-        f = self._apply(mass[joint], h[:, joint], inertia[:, joint], S2)  # I_J S_second
+        f = self._apply(mJ, hJ, IJ, S2)  # I_J S_second
         terms = coef * (cross * f).sum(-1)
-        gather = np.zeros((len(entry), len(k)))
+        gather = np.zeros((len(entry), width))
         gather[np.arange(len(entry)), entry] = 1.0
         values = terms @ gather
         if not gradient:
@@ -361,19 +367,19 @@ class TreeBatch:
         inside = self._strict.astype(float)  # [x, l]: l strictly after x
 
         def rate(v, joints):  # d v / dq_l of a twist v after joints: (N, T, n, 6)
-            return turns[joints][None, :, :, None] * _motion_cross(S, v[:, :, None, :])
+            return turns[joints][..., None] * _motion_cross(S, v[:, :, None, :])
 
         def applied(v):  # I_J v for v (N, T, n, 6)
-            return self._apply(mass[joint][:, None], h[:, joint][:, :, None, :], inertia[:, joint][:, :, None], v)
+            return self._apply(mJ[..., None], hJ[:, :, None, :], IJ[:, :, None], v)
 
         dcross = _motion_cross(rate(Sk, kk), S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], rate(S1, first))
         swept = _motion_cross(S, S2[:, :, None, :])
         whole = _force_cross(S, f[:, :, None, :]) - applied(swept)  # the subtree of J turning with l
         own = self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], S2[:, :, None, :])  # I_l S_second
         part = _force_cross(S, own) - self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], swept)
-        df = turns[joint][None, :, :, None] * whole + inside[joint][None, :, :, None] * part
+        df = turns[joint][..., None] * whole + inside[joint][..., None] * part
         df += applied(rate(S2, second))
-        term_gradients = coef[:, None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
+        term_gradients = coef[..., None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
         return values, np.einsum("stl,te->sel", term_gradients, gather)
 
     def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
