@@ -187,6 +187,14 @@ class _Tables:
             self.tuples[k] = np.array(grown, dtype=np.intp).reshape(-1, k)
             self.prefix[k] = np.array([position[t[:-1]] for t in grown], dtype=np.intp)
             position.update({t: index for index, t in enumerate(grown)})
+        # a 4-tuple (a, b, c, d) as the pair (a, b) and the pair (c, d); a 5-tuple as the
+        # triple (a, b, c) and the pair (d, e)
+        self.split = {
+            4: (np.array([position[t[:2]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1),
+                np.array([position[t[2:]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1)),
+            5: (np.array([position[t[:3]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1),
+                np.array([position[t[3:]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1)),
+        }
         self.pairs = self.tuples[2]
         count = len(self.pairs)
         self.incidence = np.zeros((count, n), dtype=bool)
@@ -226,17 +234,17 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
 _DEGREE = 4
 
 
+#: The products of a weight polynomial's slots: (k, m, slot of x^k x^m).
+_PRODUCTS = [(k, m, min(k + m, _DEGREE)) for k in range(_DEGREE + 1) for m in range(_DEGREE + 1)]
+
+
 def _times(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Product of weight polynomials stored as (_DEGREE + 1, ...): the coefficients of
     x^0 .. x^(_DEGREE - 1) and the sum of all higher ones (all non-negative: no
     cancellation)."""
     out = np.zeros(np.broadcast_shapes(a.shape, b.shape))
-    for k in range(_DEGREE + 1):
-        for m in range(_DEGREE + 1):
-            if k + m < _DEGREE:
-                out[k + m] += a[k] * b[m]
-            elif k == _DEGREE or m == _DEGREE or k + m >= _DEGREE:
-                out[_DEGREE] += a[k] * b[m]
+    for k, m, slot in _PRODUCTS:
+        out[slot] += a[k] * b[m]
     return out
 
 
@@ -294,16 +302,22 @@ class _CellBounds:
         v = np.ascontiguousarray(np.moveaxis(tree.gravity_arm(frames), -1, 0))
         sh = np.sqrt((v**2).sum(axis=0))
         dp = np.sqrt((frames.lever**2).sum(axis=-1))
-        lever = np.swapaxes(frames.lever, 1, 2)  # (N, 3, n)
+        u = np.ascontiguousarray(np.moveaxis(frames.lever, -1, 0))
+        t2, t3 = tb.tuples[2], tb.tuples[3]
+        v2 = _cross(v[:, :, t2[:, 0]], zeta[:, :, t2[:, 1]])  # (w x z_a) x z_b per sorted pair
+        v3 = _cross(v2[:, :, tb.prefix[3]], zeta[:, :, t3[:, 2]])
+        # (X x z_c) . u_d = X . (z_c x u_d): the pairs (c, d) closing every tuple, once
+        closing = _cross(zeta[:, :, t2[:, 0]], u[:, :, t2[:, 1]])
         out = []
-        for k in (2, 3, 4, 5):  # v holds the vectors of the (k - 1)-tuples
-            last = tb.tuples[k][:, -1]
-            dots = np.moveaxis(v, 0, -1) @ lever  # every prefix with every u: (N, K, n)
-            values = np.zeros((len(lever), len(last) + 1))
-            values[:, :-1] = dots.reshape(len(lever), -1)[:, tb.prefix[k] * tree.n + last]
+        for head, tail in (
+            (v[:, :, t2[:, 0]], u[:, :, t2[:, 1]]),
+            (v2[:, :, tb.prefix[3]], u[:, :, t3[:, 2]]),
+            (v2[:, :, tb.split[4][0]], closing[:, :, tb.split[4][1]]),
+            (v3[:, :, tb.split[5][0]], closing[:, :, tb.split[5][1]]),
+        ):
+            values = np.zeros((head.shape[1], head.shape[2] + 1))
+            values[:, :-1] = head[0] * tail[0] + head[1] * tail[1] + head[2] * tail[2]
             out.append(values)
-            if k < 5:  # (w x z_a) x z_b ... for the next order
-                v = _cross(v[:, :, tb.prefix[k]], zeta[:, :, last])
         return (*out, sh, dp)
 
     def _tail(self, sh, dp, rho, eps) -> NDArray[np.float64]:
