@@ -31,7 +31,7 @@ joint origin ``o_a``; ``m_a``, ``h_a`` the mass and first moment of the subtree 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -75,6 +75,7 @@ class Frames:
         lever: ``u_a`` of the module docstring [kg m or kg], shape (N, n, 3).
         rotation: joint frame orientations, shape (N, n, 3, 3).
         com: centre of mass of each joint's own body [m], shape (N, n, 3).
+        spatial: the twists and subtree inertias, computed on first use (:meth:`TreeBatch._spatial`).
     """
 
     z: NDArray[np.float64]
@@ -83,6 +84,7 @@ class Frames:
     lever: NDArray[np.float64]
     rotation: NDArray[np.float64]
     com: NDArray[np.float64]
+    spatial: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=list)
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,7 +256,12 @@ class TreeBatch:
     def _spatial(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """World twists S (N, n, 6), the momentum I_b S_b of each subtree moving with its
         own joint (N, n, 6), and the subtrees' rotational inertias about the world origin
-        (N, n, 3, 3)."""
+        (N, n, 3, 3); kept in ``frames`` for the next call."""
+        if not frames.spatial:
+            frames.spatial.append(self._spatial_terms(frames))
+        return frames.spatial[0]
+
+    def _spatial_terms(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         z, o = frames.z, frames.o
         rev = self.revolute[:, None]
         twist = np.concatenate([np.where(rev, _cross(o, z), z), np.where(rev, z, 0.0)], axis=-1)
@@ -453,11 +460,24 @@ class TreeBatch:
         pushed = self._apply(self.subtree_mass, frames.h, inertia, before)  # I_k W_k
         return -2.0 * (_motion_cross(twist, before) * (after + pushed)).sum(-1)
 
+#: Component permutations of a cross product: a x b = a[P] b[Q] - a[Q] b[P].
+_P, _Q = np.array([1, 2, 0]), np.array([2, 0, 1])
+#: Below this many numbers, the permuted form is faster (fewer NumPy calls); above, the
+#: component form (no fancy-indexed copies): measured at 3 x 7 x 3 and 700 x 84 x 3.
+_SMALL_CROSS = 4096
+
+
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Cross product over the last axis (broadcasting), without np.cross's overhead."""
+    if a.size + b.size < _SMALL_CROSS:
+        return a[..., _P] * b[..., _Q] - a[..., _Q] * b[..., _P]
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def _force_cross(s: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
