@@ -45,9 +45,12 @@ def newton_ascent(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     periodic: NDArray[np.bool_],
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Maximise from each start: ``evaluate(x, which)`` returns (f, gradient, Hessian),
     shapes (m,), (m, n), (m, n, n), at the points x (m, n) of the starts ``which``.
+
+    ``progress``, if given, is called after every iteration with the starts done so far.
 
     Returns:
         The points reached, shape (B, n), and f there, shape (B,).
@@ -85,6 +88,8 @@ def newton_ascent(
         mu[which] = np.where(accept, mu[which] * _MU_DOWN, mu[which] * _MU_UP)
         done |= mu[which] > _MU_GIVE_UP * scale[which]
         active[which[done]] = False
+        if progress is not None:
+            progress(count - int(active.sum()))
     x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
     return x, f
 
@@ -111,12 +116,15 @@ def quasi_newton_ascent(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     periodic: NDArray[np.bool_],
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Maximise from each start with BFGS (one inverse-Hessian estimate per start), where
     only (f, gradient) are available: ``evaluate(x, which)`` returns shapes (m,), (m, n).
     Steps are projected onto the box (coordinates at a bound whose gradient points out are
     held) and shortened until they gain at least the Armijo fraction of their first-order
     gain; every start's line search runs in the same vectorised calls.
+
+    ``progress`` as in :func:`newton_ascent`.
 
     Returns:
         The points reached, shape (B, n), and f there, shape (B,).
@@ -173,5 +181,7 @@ def quasi_newton_ascent(
         small_gradient = np.abs(trial_g * free).max(axis=1) <= _GRADIENT * (np.abs(trial_f) + 1e-300)
         done = ~accepted | (gain <= _RELATIVE_CHANGE * np.abs(trial_f)) | small_gradient
         active[which[done]] = False
+        if progress is not None:
+            progress(count - int(active.sum()))
     x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
     return x, f

@@ -184,7 +184,10 @@ class Search:
             for kind in ("k_g", "lambda_min", "beta", "inertia_max", "k_c"):
                 group = [t for t in tasks if t[2] == kind]
                 if group:
-                    self._refine_together(kind, group)
+                    report = None
+                    if self.progress is not None:
+                        report = lambda finished, before=done: self.progress("refining", before + finished, total)  # noqa: E731
+                    self._refine_together(kind, group, report)
                     done += len(group)
                     if self.progress is not None:
                         self.progress("refining", done, total)
@@ -196,14 +199,14 @@ class Search:
             if self.progress is not None:
                 self.progress("refining", done, total)
 
-    def _refine_together(self, kind: str, tasks) -> None:
+    def _refine_together(self, kind: str, tasks, progress: Callable[[int], None] | None = None) -> None:
         """All starts of one kind at once: Newton for the rows of dG/dq (exact Hessians),
         BFGS for the others (:mod:`pdg_pin.ascent`)."""
         from .ascent import quasi_newton_ascent
 
         starts = self.xs[[t[4] for t in tasks]]
         if kind == "k_g":
-            points, scores = self.gravity_ascent(starts, np.array([t[3][0] for t in tasks]))
+            points, scores = self.gravity_ascent(starts, np.array([t[3][0] for t in tasks]), progress)
         else:
             entries = [t[3] for t in tasks]
             if kind == "lambda_min":
@@ -213,7 +216,7 @@ class Search:
             else:
                 signs = np.ones(len(tasks))
             evaluate = self.obj.batch(kind, entries, signs)
-            points, scores = quasi_newton_ascent(evaluate, starts, self.lower, self.upper, self.periodic)
+            points, scores = quasi_newton_ascent(evaluate, starts, self.lower, self.upper, self.periodic, progress)
         for (group, column, *_), x, score in zip(tasks, points, scores):
             self._improve(group, column, x, score)
 
@@ -221,10 +224,13 @@ class Search:
         if score > self.value[group][column]:
             self.value[group][column], self.where[group][column] = score, x
 
-    def gravity_ascent(self, starts: NDArray[np.float64], rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def gravity_ascent(
+        self, starts: NDArray[np.float64], rows: NDArray[np.intp], progress: Callable[[int], None] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """From each start, maximise the entries of its row of |dG/dq| that can win there
         (Newton, :mod:`pdg_pin.ascent`); return per start the best point reached and the
-        row's maximum max_j |dG_i/dq_j| there."""
+        row's maximum max_j |dG_i/dq_j| there. ``progress`` gets the starts done (in
+        proportion to the entries done)."""
         from .ascent import newton_ascent
 
         tree = self.obj.tree
@@ -240,7 +246,8 @@ class Search:
             s = sign[which]
             return s * value, s[:, None] * gradient, s[:, None, None] * hessian
 
-        points, _ = newton_ascent(evaluate, starts[task], self.lower, self.upper, self.periodic)
+        share = None if progress is None else (lambda finished: progress(finished * len(rows) // max(1, len(task))))
+        points, _ = newton_ascent(evaluate, starts[task], self.lower, self.upper, self.periodic, share)
         reached = np.abs(tree.gravity_jacobian(tree.frames(points))[np.arange(len(task)), entry_rows]).max(axis=1)
         best_points, best = starts.copy(), np.full(len(rows), -np.inf)
         for t, x, value in zip(task, points, reached):
