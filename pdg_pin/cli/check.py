@@ -1,0 +1,138 @@
+"""``pdg check``: every check of a set of gains in one report (exit 0 when it passes)."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+from ..bounds import DynamicsBounds, compute_bounds
+from ..checks import CheckReport, check
+from ..control_rate import max_control_period
+from ..exceptions import PdgError, PdgWarning
+from ..exporters import read_gains
+from ..robot import Robot
+from ..simulation import control_hold
+from ..tuning import Gains, tune
+from . import _checks
+from ._options import (
+    Outcome,
+    UsageError,
+    add_actuators,
+    add_bounds,
+    add_common,
+    add_robot,
+    add_task,
+    add_tuning,
+    auto_ramp,
+    check_gravity,
+    load,
+    progress_bar,
+    rule_of,
+    time_step,
+    warn_ignored_options,
+)
+
+NAME = "check"
+HELP = "every stability and actuator check of a set of gains (exit 0: passed, 1: not)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_robot(p)
+    p.add_argument("--gains", metavar="FILE.json",
+                   help="the gains to check: what 'pdg tune --json' prints or 'pdg export --format json' writes "
+                   "(instead of --method; its control_period is used when --control-period is not given)")
+    add_tuning(p, method_required=False)
+    add_task(p, required=False, sampled=True)
+    add_actuators(p, saturate=False)
+    add_bounds(p)
+    add_common(p)
+
+
+def run(args: argparse.Namespace) -> Outcome:
+    if (args.gains is None) == (args.method is None):
+        raise UsageError("give the gains to check: either --gains FILE.json or --method M (see 'pdg check --help')")
+    dt = time_step(args)
+    control_hold(args.control_period, dt)
+    if args.method is not None:
+        warn_ignored_options(args)
+    robot = load(args)
+    check_gravity(args, robot)
+    qd, q0 = _checks.targets(args, robot) if args.qd is not None else (None, None)
+    if args.qd is None and (args.q0 is not None or args.ramp is not None):
+        warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"),
+                      stacklevel=2)
+    gains = read_gains(args.gains, robot) if args.gains is not None else None
+    if gains is not None and args.control_period is None:
+        args.control_period = _recorded_period(args.gains)
+        control_hold(args.control_period, time_step(args))
+    rule = rule_of(args, robot, args.method) if gains is None else None
+    bounds = certified_bounds(args, robot)
+    if gains is None:
+        gains = tune(robot, rule, bounds=bounds)  # type: ignore[arg-type]
+    period_limit = max_control_period(robot, gains, seed=args.seed) if args.control_period is not None else None
+    ramp, search = args.ramp if qd is not None else None, None
+    if ramp == "auto":
+        search = auto_ramp(args, robot, gains, qd, q0, dt)
+        ramp = search.duration if search.duration > 0 else None
+    report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
+                   effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme,
+                   period_limit=period_limit)
+    result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
+                              "ramp_duration": search.duration if search is not None else ramp,
+                              "certified_bounds": getattr(bounds, "k_gi_upper", None) is not None}
+    if not args.json:
+        print_report(report, gains, args.gains, result["ramp_duration"])
+    return Outcome(result, exit_code=0 if report.passed else 1)
+
+
+def _recorded_period(path: str) -> float | None:
+    """The ``control_period`` a ``pdg export --format json`` file records (None: none)."""
+    try:
+        value = json.loads(Path(path).read_text(encoding="utf-8")).get("control_period")
+    except (OSError, ValueError, AttributeError):
+        return None  # read_gains has read it: it is a JSON object
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0 else None
+
+
+def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
+    """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper of an
+    open chain when this version of compute_bounds can certify (``certify=True``)."""
+    options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
+    certify = "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain
+    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+        if certify:  # (a closed chain's k_gi are not certified: they stay estimates)
+            try:
+                return compute_bounds(robot, progress=update, **{**options, "certify": True})
+            except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)
+                warnings.warn(PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"),
+                              stacklevel=2)
+        return compute_bounds(robot, progress=update, **options)
+
+
+def _gains_summary(gains: Gains, source: str | None) -> dict[str, Any]:
+    return {"source": source, "method": gains.method, "equation": gains.equation, "kp": gains.kp.tolist(),
+            "kd": gains.kd.tolist(), "joint_names": list(gains.joint_names)}
+
+
+def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: float | None) -> None:
+    """The verdict first (every check, the set that shows stability, passed), then the gains."""
+    origin = f"from {source}" if source is not None else "tuned"
+    print(f"{report.robot}: Method {gains.method} ({gains.equation}) gains, {origin}")
+    print("Checks:")
+    for c in report.checks:
+        mark = {True: "ok", False: "NO", None: "--"}[c.holds]
+        numbers = "" if c.value is None or c.limit is None else f" (value {c.value:.6g}, limit {c.limit:.6g})"
+        print(f"  [{mark}] {c.name}{numbers}: {c.detail}")
+    if ramp:
+        print(f"  task ramp: {ramp:.4g} s")
+    shown = report.stability_shown_by or "none of the sufficient sets holds wholly"
+    print(f"stability shown by: {shown}")
+    print(f"passed: {'yes' if report.passed else 'no'}")
+    width = max(len(name) for name in gains.joint_names)
+    print(f"  {'joint':{width}s}  {'kp':>12s}  {'kd':>12s}")
+    for name, kp, kd in zip(gains.joint_names, gains.kp, gains.kd):
+        print(f"  {name:{width}s}  {kp:12.6g}  {kd:12.6g}")
