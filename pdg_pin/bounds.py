@@ -19,13 +19,14 @@ configuration where each was reached is reported.
 
 **Certificate.** ``certify=True`` adds ``k_gi_upper`` and ``k_g_upper``, proven upper
 bounds of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.certify`), for open
-chains of revolute, continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS``). A
-closed chain is refused (``ModelError``): its gravity Jacobian is the reduced one of an
-assembled loop, which the certificate does not cover; its k_gi stay estimates.
+chains of independent revolute, continuous and prismatic joints (up to
+``MAX_CERTIFIED_JOINTS``). A closed chain is refused (``ModelError``): its gravity
+Jacobian is the reduced one of an assembled loop, which the certificate does not cover;
+its k_gi stay estimates. So is a chain with mimic joints (lock them, e.g. the fingers).
 
 **Speed.** An open chain is evaluated vectorised over configurations with analytic
-gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, the four-bar's
-printed gravity) one configuration at a time. The Christoffel symbols, O(n^3) per
+gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, mimic couplings,
+the four-bar's printed gravity) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
 on these small matrices). Measured on 2 cores (docs/bounds.md): ur5 ~0.2 s, a 24-joint
@@ -219,7 +220,8 @@ def compute_bounds(
         raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)
     wanted = _quantities(quantities)
     name = getattr(robot, "name", "the robot")
-    own = dynamics is None and not getattr(robot, "is_closed_chain", False)
+    coupled = bool(getattr(robot, "mimic", ())) or getattr(robot, "nv", robot.n) != robot.n
+    own = dynamics is None and not getattr(robot, "is_closed_chain", False) and not coupled
     if certify:
         _check_certifiable(robot, name, wanted, own)
     tree = None
@@ -278,6 +280,11 @@ def _check_certifiable(robot, name: str, wanted: frozenset[str], own: bool) -> N
         raise ModelError(
             f"{name} is a closed chain: its gravity Jacobian is the reduced one of an assembled loop, which "
             "the certificate does not cover (open chains only); use its estimated k_gi (no certify)"
+        )
+    if getattr(robot, "mimic", ()):
+        raise ModelError(
+            f"{name} has mimic joints (a joint following another): the certificate covers independent joints "
+            "only; lock the mimic joints (e.g. a gripper's fingers) or use the estimated k_gi (no certify)"
         )
     if not own:
         raise ModelError("the certificate bounds the robot's own dynamics; do not pass dynamics with certify")

@@ -24,8 +24,8 @@ def _certified(bounds, factor):
     """The bounds with a stand-in certified k_gi_upper = factor * k_gi (the bounds helper's
     certificate is not on this branch: the check reads the attribute)."""
     fields = {f.name: getattr(bounds, f.name) for f in dataclasses.fields(bounds)}
-    return SimpleNamespace(**fields, k_gi_upper=np.asarray(bounds.k_gi) * factor,
-                           k_g_upper=float(bounds.k_g) * factor)
+    fields.update(k_gi_upper=np.asarray(bounds.k_gi) * factor, k_g_upper=float(bounds.k_g) * factor)
+    return SimpleNamespace(**fields)
 
 
 def _holds(report):

@@ -119,10 +119,11 @@ def test_check_passes_and_fails_with_exit_codes(capsys, tmp_path):
                          "--control-period", "0.01", "--json", *FAST)
     assert code == 0, err
     data = json.loads(out)
-    assert data["passed"] is True and data["stability_shown_by"] == "eqs. 33-35 + 38 (best-found k_gi)"
+    # pdg check certifies k_gi on an open chain: the certified set shows stability
+    assert data["passed"] is True and data["stability_shown_by"] == "eqs. 33-35 + 38 (certified k_gi)"
     checks = {c["name"]: c for c in data["checks"]}
     assert set(checks[TORQUE]) == {"name", "value", "limit", "holds", "detail"}
-    assert checks[PERIOD]["holds"] is True and checks[EQ33_CERTIFIED]["holds"] is None
+    assert checks[PERIOD]["holds"] is True and checks[EQ33_CERTIFIED]["holds"] is True
     code, out, _ = run(capsys, "check", "planar2", "--method", "3", "--json", *FAST)  # on eqs. 33-35's boundary
     assert code == 1
     data = json.loads(out)
@@ -162,4 +163,4 @@ def test_check_text_report(capsys):
     code, out, _ = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2", *FAST)
     assert code == 1  # the step asks 3x the shoulder's limit
     assert "[NO] torque margin" in out and "passed: no" in out
-    assert "[--] eqs. 33-35: kp_i > k_gi_upper (certified): not computed" in out
+    assert "[ok] eqs. 33-35: kp_i > k_gi_upper (certified)" in out  # certified on an open chain

@@ -30,7 +30,7 @@ from ._options import (
     auto_ramp,
     check_gravity,
     load,
-    progress_bar,
+    phase_bars,
     rule_of,
     time_step,
     warn_ignored_options,
@@ -103,7 +103,7 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
     open chain when this version of compute_bounds can certify (``certify=True``)."""
     options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
     certify = "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain
-    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+    with phase_bars(args, robot.name) as update:
         if certify:  # (a closed chain's k_gi are not certified: they stay estimates)
             try:
                 return compute_bounds(robot, progress=update, **{**options, "certify": True})
