@@ -550,8 +550,10 @@ def test_simulate_arguments(extra, fragments, capsys, sandbox):
 
 def test_simulate_target_outside_limits_warns_once(capsys, sandbox):
     qd = ["0", "5", "-1", "0", "0", "0", "-0.5"]  # z1's joint2 is limited to [0, 2.97]
+    # (the bandwidth floor stays on: z1's vertical base joint has k_g1 = 0 exactly, so
+    # Method 4 alone would give it kp = 0)
     code, out, err = _run(capsys, ["simulate", "z1", "--method", "4", "--qd", *qd, "--duration", "0.05",
-                                   "--min-bandwidth", "0", *FEW_SAMPLES, "--json"])
+                                   *FEW_SAMPLES, "--json"])
     assert code == 0, err
     assert json.loads(out)["diverged"] is False
     warnings_shown = [line for line in err.splitlines() if "outside the joint limits" in line]

@@ -33,7 +33,8 @@ def robot(request, tmp_path_factory):
         warnings.simplefilter("ignore", PdgWarning)
         if request.param == "random":  # unaligned axes, unbounded and prismatic joints
             return random_chain(tmp_path_factory.mktemp("random"), 3, 6)
-        return load_robot(request.param)
+        coupled = load_robot(request.param)  # baxter's fingers mimic each other: lock the followers
+        return load_robot(request.param, lock=[m.joint for m in coupled.mimic]) if coupled.mimic else coupled
 
 
 def _points(robot, count=4, seed=0):
