@@ -29,8 +29,9 @@ gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, mimic coup
 the four-bar's printed gravity) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
-on these small matrices). Measured on 2 cores (docs/bounds.md): ur5 ~0.2 s, a 24-joint
-chain ~2 s, a 48-joint chain ~10 s; MAX_JOINTS = 50 bounds a run by ~15 s.
+on these small matrices). Measured on 2 quiet cores (docs/bounds.md): ur5 0.15 s, panda
+0.27 s, a 24-joint chain 1.5-1.8 s, a 48-joint chain 7.1-7.4 s (3-4x that beside other
+jobs); at MAX_JOINTS = 50, ~8 s.
 
 **Only what is needed.** ``quantities`` names the bounds to compute (the others are
 None): ``tune`` Methods 3/4 need ``{"k_g", "inertia_max"}`` (k_gi and the bandwidth
@@ -64,8 +65,8 @@ DEFAULT_SAMPLES = 4096
 DEFAULT_SEED = 0
 #: Largest sample count accepted: ~2 minutes on a 7-DOF arm; more only adds time.
 MAX_SAMPLES = 1_000_000
-#: Largest number of tuned joints: a default run on a 48-joint chain takes ~10 s (see the
-#: module docstring); lock the joints that are not tuned instead.
+#: Largest number of tuned joints: a default run on a 48-joint chain takes 7-8 s on a quiet
+#: 2-core machine (see the module docstring); lock the joints that are not tuned instead.
 MAX_JOINTS = 50
 #: Largest number of joints the certificate accepts: its tables grow as n^5 and its
 #: cells as (range / cell)^n.

@@ -69,8 +69,9 @@ DEFAULT_TOLERANCE = 9e-3
 #: and z1 within ~1000 cells and on panda within ~38 000 (docs/bounds.md).
 DEFAULT_MAX_CELLS = 60_000
 #: Cells spent on the other rows once k_g_upper is settled (largest excess first): the
-#: certificate's time stays within ~10x the search's; their gaps are reported.
-DEFAULT_EXTRA_CELLS = 10_000
+#: certificate's time stays below 10x the search's on panda (9.7x with 10 000, measured,
+#: docs/bounds.md); their gaps are reported.
+DEFAULT_EXTRA_CELLS = 5_000
 #: Widening of every cell bound, relative to the closed-form scale (see the docstring).
 ROUNDING_MARGIN = 1e-9
 #: Widening of every half-width [rad or m]: covers the rounding of split points.
