@@ -11,8 +11,10 @@ Both evaluate, for a batch of joint coordinates ``xs`` (N, n), the requested gro
 - ``chris``: (N, n^3), |c_ijk| at index (i, j, k) row-major (the most expensive: O(n^3)
   per configuration).
 
-and give, for the local refinement, ``objective(kind, index, sign)``: a function of x to
-*minimise* (``-sign * value``), returning (value, gradient) when ``jac`` is True.
+and, for the local refinement: :class:`TreeObjectives` ``batch(kind, entries, signs)``,
+``sign * value`` and its exact gradient for many starts at once (:mod:`pdg_pin.ascent`);
+:class:`PointObjectives` ``objective(kind, index, sign)``, a function of x to *minimise*
+(``-sign * value``) for SciPy's L-BFGS-B with finite differences.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from numpy.typing import NDArray
 from .mechanism import Dynamics
 from .tree_batch import TreeBatch
 
-Objective = Callable[[NDArray[np.float64]], "float | tuple[float, NDArray[np.float64]]"]
+Objective = Callable[[NDArray[np.float64]], float]
 
 
 class TreeObjectives:
@@ -34,8 +36,6 @@ class TreeObjectives:
     Args:
         tree: the chain's batched dynamics terms.
     """
-
-    jac = True
 
     def __init__(self, tree: TreeBatch) -> None:
         self.tree = tree
@@ -101,58 +101,11 @@ class TreeObjectives:
             return symbol
         raise ValueError(kind)
 
-    def objective(self, kind: str, index: tuple[int, ...], sign: float) -> Objective:
-        """``-sign * value`` and its gradient, for L-BFGS-B (``jac=True``)."""
-        tree, n = self.tree, self.n
-        if kind in ("lambda_min", "beta"):
-            pick = 0 if kind == "lambda_min" else -1
-
-            def eigen(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-                frames = tree.frames(x)
-                values, vectors = np.linalg.eigh(tree.mass_matrix(frames)[0])
-                gradient = tree.quadratic_form_gradient(frames, vectors[:, pick])[0]  # v^T dM/dq v
-                return -sign * float(values[pick]), -sign * gradient
-
-            return eigen
-        if kind == "inertia_max":
-            (i,) = index
-            unit = np.eye(n)[i]
-
-            def inertia(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-                frames = tree.frames(x)
-                value = float(tree.mass_matrix(frames)[0, i, i])
-                return -sign * value, -sign * tree.quadratic_form_gradient(frames, unit)[0]
-
-            return inertia
-        if kind == "k_g":
-            i, j = index
-
-            def gravity(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-                frames = tree.frames(x)
-                value = float(tree.gravity_jacobian(frames)[0, i, j])
-                return -sign * value, -sign * tree.gravity_entry_gradient(frames, i, j)[0]
-
-            return gravity
-        if kind == "k_c":
-            i, j, k = index
-            # c_ijk = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2
-            ks, as_, bs = np.array([i, j, k]), np.array([k, k, i]), np.array([j, i, j])
-            weights = np.array([0.5, 0.5, -0.5])
-
-            def symbol(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), ks, as_, bs)
-                return -sign * float(values[0] @ weights), -sign * (weights @ gradients[0])
-
-            return symbol
-        raise ValueError(kind)
-
 
 class PointObjectives:
     """The groups of any :class:`pdg_pin.dynamics.Dynamics` (a closed chain's reduced
     dynamics, the four-bar's printed gravity), one configuration per call; the
-    refinement takes finite-difference gradients (``jac = False``)."""
-
-    jac = False
+    refinement takes finite-difference gradients."""
 
     def __init__(self, dynamics: Dynamics) -> None:
         self.dyn = dynamics

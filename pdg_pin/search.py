@@ -212,7 +212,8 @@ class Search:
             if kind == "lambda_min":
                 signs = -np.ones(len(tasks))
             elif kind == "k_c":
-                signs = np.array([1.0 if _value(self.obj.objective(kind, e, -1.0), x) >= 0 else -1.0 for e, x in zip(entries, starts)])
+                values, _ = self.obj.batch(kind, entries, np.ones(len(tasks)))(starts, np.arange(len(tasks)))
+                signs = np.where(values >= 0, 1.0, -1.0)  # the sign of c_ijk at each start
             else:
                 signs = np.ones(len(tasks))
             evaluate = self.obj.batch(kind, entries, signs)
@@ -256,28 +257,24 @@ class Search:
         return best_points, best
 
     def refine_one(self, kind: str, entry: tuple[int, ...], x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
-        """Refine from x0; return the point and its score."""
+        """Refine from x0 one start at a time (dynamics other than an open chain's):
+        return the point and its score."""
+        dyn = self.obj
         if kind == "k_g":  # the row's entry largest at the start
             (i,) = entry
-            row = self._gravity_row(x0, i)
+            row = np.asarray(dyn.dyn.gravity_jacobian(x0))[i]
             j = int(np.argmax(np.abs(row)))
-            fun = self.obj.objective(kind, (i, j), 1.0 if row[j] >= 0 else -1.0)
-            x = _minimise(fun, x0, self.lower, self.upper, self.periodic, self.obj.jac)
-            return x, float(np.abs(self._gravity_row(x, i)).max())
+            x = _minimise(dyn.objective(kind, (i, j), 1.0 if row[j] >= 0 else -1.0), x0, self.lower, self.upper, self.periodic)
+            return x, float(np.abs(np.asarray(dyn.dyn.gravity_jacobian(x))[i]).max())
         if kind == "lambda_min":
             sign = -1.0
         elif kind == "k_c":
-            sign = 1.0 if _value(self.obj.objective(kind, entry, -1.0), x0) >= 0 else -1.0  # sign of c at x0
+            sign = 1.0 if dyn.objective(kind, entry, -1.0)(x0) >= 0 else -1.0  # the sign of c at x0
         else:
             sign = 1.0
-        fun = self.obj.objective(kind, entry, sign)
-        x = _minimise(fun, x0, self.lower, self.upper, self.periodic, self.obj.jac)
-        return x, -_value(fun, x)
-
-    def _gravity_row(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
-        if isinstance(self.obj, TreeObjectives):
-            return self.obj.tree.gravity_jacobian(self.obj.tree.frames(x))[0, i]
-        return np.asarray(self.obj.dyn.gravity_jacobian(x))[i]
+        fun = dyn.objective(kind, entry, sign)
+        x = _minimise(fun, x0, self.lower, self.upper, self.periodic)
+        return x, -fun(x)
 
     def check_finite(self, name: str) -> None:
         if not all(np.all(np.isfinite(v)) for v in self.value.values()):
@@ -321,22 +318,14 @@ def _winning_entries(magnitude: NDArray[np.float64]) -> tuple[NDArray[np.intp], 
     return np.array(task, dtype=np.intp), np.array(columns, dtype=np.intp)
 
 
-def _value(fun, x: NDArray[np.float64]) -> float:
-    out = fun(x)
-    return float(out[0] if isinstance(out, tuple) else out)
-
-
-def _minimise(fun, x0, lower, upper, periodic, jac: bool) -> NDArray[np.float64]:
-    """Local minimisation of ``fun`` from ``x0`` in the box (periodic axes unbounded,
-    wrapped back into [-pi, pi) after); the start if nothing better was found."""
+def _minimise(fun, x0, lower, upper, periodic) -> NDArray[np.float64]:
+    """Local minimisation of ``fun`` from ``x0`` in the box with L-BFGS-B and finite
+    differences (periodic axes unbounded, wrapped back into [-pi, pi) after), scaled by
+    |fun(x0)|; the start if nothing better was found."""
     from scipy.optimize import minimize
 
     box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, periodic)]
-    scale = abs(_value(fun, x0)) or 1.0
-    if jac:
-        scaled = lambda x: tuple(part / scale for part in fun(x))  # noqa: E731
-    else:
-        scaled = lambda x: fun(x) / scale  # noqa: E731
-    result = minimize(scaled, x0, method="L-BFGS-B", jac=jac, bounds=box, options=_LBFGSB_OPTIONS)
+    scale = abs(fun(x0)) or 1.0
+    result = minimize(lambda x: fun(x) / scale, x0, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
     x = np.where(periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x)
-    return x if _value(fun, x) <= _value(fun, x0) else x0.copy()
+    return x if fun(x) <= fun(x0) else x0.copy()
