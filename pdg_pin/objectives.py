@@ -112,21 +112,28 @@ class PointObjectives:
         self.n = len(dynamics.joint_names)
 
     def evaluate(self, xs: NDArray[np.float64], groups: set[str]) -> dict[str, NDArray[np.float64]]:
+        """Every requested group, configuration by configuration (a closed chain keeps its
+        assembly at the last configuration: all of one configuration's terms reuse it)."""
         n, dyn = self.n, self.dyn
+        masses = np.empty((len(xs), n, n))
+        gravity = np.empty((len(xs), n, n))
+        symbols = np.empty((len(xs), n, n, n))
+        for s, x in enumerate(xs):
+            if groups & {"eig", "diag"}:
+                masses[s] = dyn.mass_matrix(x)
+            if "grav" in groups:
+                gravity[s] = dyn.gravity_jacobian(x)
+            if "chris" in groups:  # christoffel_column(x, i)[k, j] = c_ijk -> stored as [i, j, k]
+                symbols[s] = np.stack([dyn.christoffel_column(x, i).T for i in range(n)])
         out: dict[str, NDArray[np.float64]] = {}
-        if groups & {"eig", "diag"}:
-            masses = np.array([dyn.mass_matrix(x) for x in xs]).reshape(len(xs), n, n)
-            if "eig" in groups:
-                out["eig"] = np.linalg.eigvalsh(masses)[:, [0, -1]]
-            if "diag" in groups:
-                out["diag"] = np.diagonal(masses, axis1=1, axis2=2).copy()
+        if "eig" in groups:
+            out["eig"] = np.asarray(np.linalg.eigvalsh(masses)[:, [0, -1]], dtype=float)
+        if "diag" in groups:
+            out["diag"] = np.diagonal(masses, axis1=1, axis2=2).copy()
         if "grav" in groups:
-            out["grav"] = np.abs(np.array([dyn.gravity_jacobian(x) for x in xs])).reshape(len(xs), n, n)
+            out["grav"] = np.abs(gravity)
         if "chris" in groups:
-            # christoffel_column(x, i)[k, j] = c_ijk -> stored as [i, j, k]
-            out["chris"] = np.array(
-                [np.abs(np.stack([dyn.christoffel_column(x, i).T for i in range(n)])).reshape(-1) for x in xs]
-            ).reshape(len(xs), n**3)
+            out["chris"] = np.abs(symbols).reshape(len(xs), n**3)
         return out
 
     def objective(self, kind: str, index: tuple[int, ...], sign: float) -> Objective:

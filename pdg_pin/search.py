@@ -45,6 +45,9 @@ _GRAVITY_POOL = 64
 _GRAVITY_STARTS = 16
 _GRAVITY_WORK = 128
 _MIN_GRAVITY_STARTS = 4
+#: Starts per row for other dynamics (a closed chain's), refined one at a time with finite
+#: differences: each costs ~100 evaluations of an assembled loop.
+_POINT_GRAVITY_STARTS = 1
 _DIVERSITY = 0.3
 #: From each start, the entries of the row within _REFINE_FRACTION of its largest there
 #: are refined (another entry may win in a nearby basin), at most this many.
@@ -82,6 +85,8 @@ class Search:
         self.xs = self.lower + (self.upper - self.lower) * rng.random((samples, n))
         self.christoffel_samples = min(samples, max(_MIN_CHRISTOFFEL_SAMPLES, CHRISTOFFEL_WORK // n**3))
         self.gravity_starts = max(_MIN_GRAVITY_STARTS, min(_GRAVITY_STARTS, _GRAVITY_WORK // n))
+        if not isinstance(objectives, TreeObjectives):  # one L-BFGS-B run per start: as before
+            self.gravity_starts = _POINT_GRAVITY_STARTS
         # best scores (rows: ranks) and the sample (or refined point) where each was reached
         self.top: dict[str, tuple[NDArray[np.float64], NDArray[np.intp]]] = {}
         self.value: dict[str, NDArray[np.float64]] = {}
