@@ -172,7 +172,7 @@ def check(
         raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
                          f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")
     names = robot.joint_names
-    upper = getattr(bounds, "k_gi_upper", None)
+    upper = bounds.k_gi_upper
     checks = [
         Check(EQ21, float(min(kp.min(), kd.min())), 0.0, bool(kp.min() > 0 and kd.min() > 0),
               f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g} (value: the smaller)"),

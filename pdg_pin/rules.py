@@ -280,7 +280,7 @@ class _GravityRule:
         uniform = self.shares(robot)
         k_gi, k_g, name = bounds.k_gi, bounds.k_g, "k_gi"
         if self.certified:
-            upper, upper_g = getattr(bounds, "k_gi_upper", None), getattr(bounds, "k_g_upper", None)
+            upper, upper_g = bounds.k_gi_upper, bounds.k_g_upper
             if upper is None or upper_g is None:
                 raise TuningError("certified gains need certified bounds; compute them with certify=True",
                                   parameter="certified")

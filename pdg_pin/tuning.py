@@ -142,9 +142,8 @@ def tune(
     if isinstance(rule, Method4) and rule.alpha <= 1:
         warnings.warn(PdgWarning(f"alpha = {rule.alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
                       stacklevel=2)
-    if rule.needs and bounds is None:
-        certify = {"certify": True} if "certificate" in rule.needs else {}
-        bounds = compute_bounds(robot, **certify)  # type: ignore[arg-type]  # certify: the certificate's keyword
+    if rule.needs and bounds is None:  # only what the rule reads
+        bounds = compute_bounds(robot, quantities=rule.needs - {"certificate"}, certify="certificate" in rule.needs)
     if bounds is not None and tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(
             f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}) of {bounds.robot} but {robot.name} "

@@ -210,7 +210,7 @@ def test_effort_limit_exceeded_skips_joints_without_a_limit():
 
     robot = SimpleNamespace(joint_names=("a", "b", "c", "d", "e"), effort_limit=np.array([10.0, 0.0, np.inf, 5.0, 7.0]))
     tau = np.array([[11.0, 100.0, 100.0, 5.0, 1.0], [-3.0, 0.0, 0.0, -4.0, -7.5]])
-    traj = SimpleNamespace(tau=tau, joint_names=("a", "b", "c", "d", "e"))
+    traj = SimpleNamespace(tau=tau, joint_names=("a", "b", "c", "d", "e"), effort_limit=None)  # no recorded limits
     found = effort_limit_exceeded(robot, traj)
     # a: 11 > 10; b: limit 0 (none); c: limit inf (none); d: 5 = 5 is within; e: |-7.5| > 7
     assert [(e.joint, e.peak, e.limit) for e in found] == [("a", 11.0, 10.0), ("e", 7.5, 7.0)]

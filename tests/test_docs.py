@@ -11,7 +11,8 @@ Convention (stated in the README's "The docs are tested" section):
   writes: the first lines of its ``-o`` file, or of what it prints;
 - a block right after the line ``<!-- not run by the tests -->`` is skipped.
 
-Everything runs in a temporary working directory, so relative outputs land there.
+Everything runs in a temporary working directory, one per file (a command may read what
+an earlier command of the same file wrote), so relative outputs land there.
 """
 
 from __future__ import annotations
@@ -87,11 +88,26 @@ def test_python_blocks_run(path, tmp_path, monkeypatch):
             exec(compile(code, f"{path.name}:{line_no}", "exec"), namespace)
 
 
+@pytest.fixture(scope="module")
+def workdirs(tmp_path_factory):
+    """One working directory per documentation file, shared by its commands in order."""
+    made: dict[str, Path] = {}
+
+    def of(where: str) -> Path:
+        name = where.split(":")[0]
+        if name not in made:
+            made[name] = tmp_path_factory.mktemp(name.replace(".", "_"))
+        return made[name]
+
+    return of
+
+
 @pytest.mark.parametrize(("where", "command", "shown"), commands(), ids=lambda v: v if isinstance(v, str) else "")
-def test_pdg_command_runs(where, command, shown, tmp_path, monkeypatch, capsys):
+def test_pdg_command_runs(where, command, shown, workdirs, monkeypatch, capsys):
     from pdg_pin.cli import main
 
     words = shlex.split(command)
+    tmp_path = workdirs(where)
     monkeypatch.chdir(tmp_path)
     code = main(words[1:])
     out, err = capsys.readouterr()

@@ -95,6 +95,8 @@ def add_bounds(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
+    p.add_argument("--certify", action="store_true",
+                   help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
     p.add_argument("--gravity", choices=("model", "paper"), default="model",
                    help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
                    "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
@@ -121,6 +123,9 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_
                    help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)")
     p.add_argument("--floor-damping", type=positive, metavar="ZETA",
                    help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})")
+    p.add_argument("--certified", action="store_true",
+                   help="Methods 3/4: from the certified upper bounds k_gi_upper (implies --certify), so that "
+                   "kp_i > k_gi is proven, not estimated")
 
 
 def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
@@ -239,6 +244,7 @@ _METHOD_OPTIONS = (
     ("--per-joint", "per_joint", (3, 4)),
     ("--min-bandwidth", "min_bandwidth", (3, 4)),
     ("--floor-damping", "floor_damping", (3, 4)),
+    ("--certified", "certified", (3, 4)),
 )
 
 
@@ -274,6 +280,7 @@ def rule_of(args: argparse.Namespace, robot: Robot, method: int) -> Rule:
         per_joint=sharing(args),
         min_bandwidth=DEFAULT_MIN_BANDWIDTH if args.min_bandwidth is None else args.min_bandwidth,
         floor_damping=DEFAULT_FLOOR_DAMPING if args.floor_damping is None else args.floor_damping,
+        certified=getattr(args, "certified", False) and method in (3, 4),
         robot=robot,
     )
     rule.check(robot)
@@ -289,15 +296,49 @@ def check_gravity(args: argparse.Namespace, robot: Robot) -> None:
 
 
 def bounds_of(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
-    """The robot's bounds with the command's --samples, --seed, --no-refine, --gravity."""
+    """The robot's bounds with the command's --samples, --seed, --no-refine, --gravity,
+    --certify (or --certified, which needs the certificate)."""
     dynamics = None
     if getattr(args, "gravity", "model") == "paper":
         from ..paper import printed_gravity
 
         dynamics = printed_gravity(robot)
-    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+    with phase_bars(args, robot.name) as update:
         return compute_bounds(robot, samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                              progress=update, dynamics=dynamics)
+                              progress=update, dynamics=dynamics,
+                              certify=getattr(args, "certify", False) or getattr(args, "certified", False))
+
+
+#: Units of compute_bounds' progress phases in the bars.
+_PHASE_UNITS = {"sampling": "conf", "refining": "start", "certifying": "cell"}
+
+
+@contextmanager
+def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, int, int], None] | None]:
+    """One tqdm bar per phase of compute_bounds (sampling, refining, certifying) on
+    stderr, unless --json or --quiet; each shown only past one second."""
+    if args.json or args.quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bars: dict[str, Any] = {}
+
+    def update(phase: str, done: int, total: int) -> None:
+        if phase not in bars:
+            for bar in bars.values():
+                bar.close()
+            bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
+                               file=sys.stderr, delay=1.0, leave=False)
+        bar = bars[phase]
+        bar.total = total  # the certificate's budget shrinks once k_g is settled
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        for bar in bars.values():
+            bar.close()
 
 
 @contextmanager

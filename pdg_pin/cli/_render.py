@@ -9,15 +9,26 @@ from ..tuning import Gains
 
 
 def print_bounds(b: DynamicsBounds) -> None:
+    """The bounds as text (the CLI computes every quantity: none is None here)."""
+    if b.k_gi is None or b.inertia_max is None:
+        raise ValueError("print_bounds needs bounds with every quantity")
     print(f"{b.robot}: {b.n} joints, bounds over the joint range")
     print(f"  ({b.samples} random configurations, seed {b.seed}"
-          f"{', refined by L-BFGS-B' if b.refined else ''}; suprema are lower estimates)")
+          f"{', refined' if b.refined else ''}; suprema are lower estimates)")
     print(f"  lambda_min = {b.lambda_min:.6g} kg m^2   beta = {b.beta:.6g} kg m^2   "
           f"k_c = {b.k_c:.6g}   k_g = {b.k_g:.6g} N m/rad")
     width = max(len(name) for name in b.joint_names)
-    print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
-    for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
-        print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+    if b.k_gi_upper is None or b.k_gi_gap is None:
+        print(f"  {'joint':{width}s}  {'k_gi [N m/rad]':>15s}  {'max M_ii':>10s}")
+        for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
+            print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
+        return
+    spent = "" if b.certificate_complete else "; cell budget spent before every row's tolerance"
+    print(f"  certified: k_g <= {b.k_g_upper:.6g} N m/rad (branch and bound, {b.certify_seconds:.2f} s{spent})")
+    print(f"  {'joint':{width}s}  {'k_gi best':>12s}  {'certified':>12s}  {'gap':>8s}  {'max M_ii':>10s}")
+    for name, kgi, upper, gap, inertia in zip(b.joint_names, b.k_gi, b.k_gi_upper, b.k_gi_gap, b.inertia_max):
+        print(f"  {name:{width}s}  {kgi:12.6g}  {upper:12.6g}  {gap:8.3%}  {inertia:10.4g}")
+    print("  gap = (certified - best) / certified")
 
 
 def print_gains(g: Gains) -> None:

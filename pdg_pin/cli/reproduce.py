@@ -17,7 +17,7 @@ from ._options import (
     add_out,
     add_view,
     check_gravity,
-    progress_bar,
+    phase_bars,
     steps_bar,
 )
 from ._reports import run_failures, write_run_animations
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> Outcome:
     check_output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
     check_gravity(args, robot)
-    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+    with phase_bars(args, robot.name) as update:
         bounds = study_bounds(robot, gravity=args.gravity, samples=args.samples, seed=args.seed,
                               refine=not args.no_refine, progress=update)
     with steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:

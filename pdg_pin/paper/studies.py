@@ -64,7 +64,7 @@ def experiment(name: str) -> Experiment:
 
 
 def study_bounds(robot: Robot, *, gravity: str = "model", samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED,
-                 refine: bool = True, progress: Callable[[int], None] | None = None) -> DynamicsBounds:
+                 refine: bool = True, progress: Callable[[str, int, int], None] | None = None) -> DynamicsBounds:
     """The bounds a study tunes on: of the model, or (``gravity="paper"``, the four-bar
     only) with the paper's printed G."""
     dynamics = printed_gravity(robot) if gravity == "paper" else None
