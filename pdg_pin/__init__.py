@@ -28,6 +28,7 @@ from .crosscheck import CrossCheck, crosscheck  # noqa: E402
 from .exceptions import (  # noqa: E402
     InputError,
     ModelError,
+    OutputError,
     PdgError,
     PdgWarning,
     SimulationDiverged,
@@ -68,6 +69,7 @@ __all__ = [
     "Method4",
     "Metrics",
     "ModelError",
+    "OutputError",
     "PdgError",
     "PdgWarning",
     "Robot",

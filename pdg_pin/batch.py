@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .controller import Controller
 from .dynamics import default_threads
 from .exceptions import InputError, SimulationDiverged
+from .limits import DEFAULT_BATCH_MEMORY, check_batch_memory
 from .robot import Robot
 from .simulation import (
     DEFAULT_DT,
@@ -61,6 +62,7 @@ def simulate_batch(
     num_threads: int | None = None,
     progress: Callable[[int], None] | None = None,
     check_stability: bool = True,
+    max_memory: int = DEFAULT_BATCH_MEMORY,
 ) -> list[Trajectory]:
     """Many rollouts at once (sweeps over starts, set points or gains), same scheme as
     :func:`simulate` (``"semi-implicit"``), each step of all rollouts in one call of
@@ -75,6 +77,13 @@ def simulate_batch(
             cores, at most 8); the run measures this many against one and steps with
             the faster (see :class:`_ThreadChoice`), and the torque traces use it.
         progress: called with the number of steps done (of the whole batch).
+        max_memory: most bytes the batch's trajectories may take (default
+            :data:`pdg_pin.limits.DEFAULT_BATCH_MEMORY`, 4 GiB), estimated before
+            anything is allocated (:func:`pdg_pin.limits.batch_memory`).
+
+    Raises:
+        InputError: bad arguments, or trajectories that would need more than
+            ``max_memory``.
 
     Returns:
         B trajectories, identical (to rounding) to B calls of :func:`simulate`; each
@@ -90,6 +99,7 @@ def simulate_batch(
     gain_list = None if isinstance(gains, Gains) else _gain_sequence(gains)
     given = {"qd": _rows(qd, "qd")} | {k: _rows(v, k) for k, v in (("q0", q0), ("qdot0", qdot0)) if v is not None}
     batch = max([r.shape[0] for r in given.values()] + [len(gain_list) if gain_list else 1])
+    check_batch_memory(batch, steps, model.nq, model.nv, max_memory=max_memory)  # before any allocation
 
     def per_rollout(what: str, check: Callable[[Robot, Any, str], NDArray[np.float64]]) -> NDArray[np.float64]:
         if what not in given:

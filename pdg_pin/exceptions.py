@@ -105,5 +105,21 @@ class SimulationDiverged(PdgError):
         super().__init__(message, **fields)
 
 
+class OutputError(PdgError):
+    """An output could not be written for a reason that is not the input's: no space
+    left on the device, a quota, an I/O error. Nothing partial is left behind.
+
+    Attributes:
+        path: the output that could not be written (the file or report directory the
+            user named), or None.
+        reason: what the system said, e.g. ``"no space left on device"``.
+    """
+
+    def __init__(self, message: str, *, path: str | None = None, reason: str | None = None, **fields: Any) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(message, **fields)
+
+
 class PdgWarning(UserWarning):
     """Something works but deserves the user's attention (a floored joint, alpha <= 1)."""

@@ -1,7 +1,7 @@
 """Writing output files safely: atomically, never half-written, never silently over.
 
 Every file pdg_pin writes (``--plot``, ``--html``, ``--out`` reports, exported gains)
-goes through :func:`atomic_write` or :func:`output_dir`: the content is written to a
+goes through :func:`atomic_write` or a :class:`Staging`: the content is written to a
 temporary file in the target's directory and renamed over the target only when
 complete, so a failed or interrupted run leaves no partial file behind.
 
@@ -11,20 +11,40 @@ writes them through one :class:`Staging` (:func:`staged_outputs`): into temporar
 renamed onto their targets only when the whole command succeeded, so that it writes
 all its outputs or none (no figure left behind by a failed animation, no empty
 report directory left by a bad input).
+
+A report directory is *claimed* when its staging starts (:meth:`Staging.directory`): a
+lock file beside it, made exclusively, so that of two runs into the same ``--out``
+exactly one writes the report and the other fails at once, before computing.
+
+Every temporary path is named ``.<target>.pdg-<host>-<pid>.<random>.tmp[<suffix>]`` and
+a lock ``.<target>.pdg-lock`` holds ``<host> <pid>``: a run killed before it could clean
+up (SIGKILL, a power cut) leaves something the next run into the same place recognises as
+a dead process's and removes (:func:`sweep_leftovers`).
+
+Writes that fail for a reason outside the input (no space left on the device, a quota,
+an I/O error) raise :class:`pdg_pin.exceptions.OutputError` naming the output; the
+temporaries are removed.
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import os
+import re
 import shutil
+import signal
+import socket
 import tempfile
+import threading
+import time
+import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from .exceptions import InputError
+from .exceptions import InputError, OutputError
 
 
 def jsonable(value: Any) -> Any:
@@ -38,6 +58,147 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+# ----------------------------------------------------------------------------- names of temporaries
+
+#: This machine, as 8 hex digits in temporary names (a process id means something only
+#: on the host that made it: a shared file system may hold several hosts' temporaries).
+_HOST = f"{zlib.crc32(socket.gethostname().encode('utf-8', 'surrogateescape')):08x}"
+#: Longest part of a target's name repeated in its temporaries' names: with the rest
+#: of the name they stay below the usual 255-byte limit of a file name.
+_NAME_PART = 120
+#: A temporary of pdg_pin: ``.<name>.pdg-<host>-<pid>.<random>.tmp[<suffix>]``.
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.pdg-(?P<host>[0-9a-f]{8})-(?P<pid>\d+)\.[A-Za-z0-9_]+\.tmp(\..*)?$")
+#: An empty lock file is being written by its owner; one older than this [s] is a
+#: leftover of a run killed between creating and writing it.
+_EMPTY_LOCK_AGE = 60.0
+#: errno values of a write failing for a reason outside the input: the device is full,
+#: a quota is reached, the file grew too large, an I/O error, a read-only file system.
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS})
+
+
+def _part(name: str) -> str:
+    return name[:_NAME_PART]
+
+
+def _prefix(name: str) -> str:
+    return f".{_part(name)}.pdg-{_HOST}-{os.getpid()}."
+
+
+def _lock_path(target: Path) -> Path:
+    return target.parent / f".{_part(target.name)}.pdg-lock"
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this host (another user's counts)."""
+    if pid <= 0:
+        return True  # never signal a process group; not a name pdg_pin makes
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: it exists, and is not ours
+        return True
+    return True
+
+
+def sweep_leftovers(target: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporaries and lock of dead pdg_pin runs into ``target``.
+
+    Only paths named as this module names them, made on this host by a process that no
+    longer exists, are removed. Returns the removed paths.
+    """
+    target = Path(os.path.abspath(target))
+    where = _nearest_existing(target.parent)
+    removed = []
+    try:
+        entries = list(os.scandir(where))
+    except OSError:
+        return []
+    for entry in entries:
+        found = _TEMPORARY.match(entry.name)
+        if found is None or found["name"] != _part(target.name) or found["host"] != _HOST:
+            continue
+        if _alive(int(found["pid"])):
+            continue
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path)
+            else:
+                os.unlink(entry.path)
+        except OSError:
+            continue
+        removed.append(Path(entry.path))
+    lock = where / _lock_path(target).name
+    if where == target.parent and _stale_lock(lock):
+        try:
+            lock.unlink()
+            removed.append(lock)
+        except OSError:
+            pass
+    return removed
+
+
+def _lock_owner(lock: Path) -> tuple[str, int] | None:
+    """(host, pid) written in a lock file, or None when it cannot be read."""
+    try:
+        host, pid = lock.read_text(encoding="ascii").split()
+        return host, int(pid)
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+
+
+def _stale_lock(lock: Path) -> bool:
+    """A lock left by a dead process of this host (or empty for :data:`_EMPTY_LOCK_AGE`)."""
+    if not lock.is_file():
+        return False
+    owner = _lock_owner(lock)
+    if owner is None:
+        try:
+            return time.time() - lock.stat().st_mtime > _EMPTY_LOCK_AGE
+        except OSError:
+            return False
+    host, pid = owner
+    return host == _HOST and not _alive(pid)
+
+
+# ----------------------------------------------------------------------------- write errors
+
+
+def _reason(exc: OSError) -> str:
+    text = exc.strerror or os.strerror(exc.errno or 0)
+    return text[:1].lower() + text[1:]
+
+
+def write_error(exc: OSError, shown: str, path: str | os.PathLike[str] | None = None) -> OutputError:
+    """The :class:`OutputError` of an OSError (one of :data:`_WRITE_ERRNOS`) met writing
+    the output ``shown`` (as messages name it) at ``path``."""
+    reason = _reason(exc)
+    return OutputError(f"{reason} writing {shown}; nothing was written",
+                       path=None if path is None else os.fspath(path), reason=reason)
+
+
+def is_write_failure(exc: BaseException) -> bool:
+    """An OSError that says the output cannot be written for a reason outside the input."""
+    return isinstance(exc, OSError) and exc.errno in _WRITE_ERRNOS
+
+
+# ----------------------------------------------------------------------------- one file
+
+
+def _refuse_unusable_name(path: str | os.PathLike[str], what: str) -> Path:
+    """An empty name, or a symbolic link to nothing (found only at the final rename)."""
+    if os.fspath(path) == "":
+        raise InputError(f"{what} is empty; give a name (. for the current directory)", parameter=what)
+    path = Path(path)
+    if os.path.islink(path) and not path.exists():
+        raise InputError(
+            f"{what} '{path}' is a symbolic link to '{os.readlink(path)}', which does not exist; "
+            f"give an existing place or another {what}",
+            parameter=what,
+        )
+    return path
+
+
 @contextmanager
 def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
@@ -45,31 +206,44 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     The parent directories are created. On any exception the temporary file is removed
     and ``target`` is left as it was.
 
+    Raises:
+        InputError: ``target`` is a directory, or its place cannot be made.
+        OutputError: the device is full (or another write failure of the system).
+
     Example::
 
         with atomic_path("fig.png") as tmp:
             figure.savefig(tmp, format="png")
     """
-    target = Path(target)
+    target = _refuse_unusable_name(target, "output")
     if target.is_dir():
         raise InputError(f"output '{target}' is a directory; give a file name")
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create directory '{target.parent}': {exc.strerror}") from None
+    tmp: Path | None = None
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise InputError(f"cannot write in '{target.parent}': {exc.strerror}") from None
-    os.close(fd)
-    tmp = Path(name)
-    try:
+        with _signals_held():  # a signal between making the temporary and knowing it would leak it
+            try:
+                fd, name = tempfile.mkstemp(prefix=_prefix(target.name), suffix=".tmp", dir=target.parent)
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, f"'{target}'", target) from None
+                raise InputError(f"cannot write in '{target.parent}': {exc.strerror}") from None
+            os.close(fd)
+            tmp = Path(name)
         yield tmp
         # mkstemp makes the file private (0600); the output gets the usual permissions.
         os.chmod(tmp, _DEFAULT_FILE_MODE & ~_umask())
         os.replace(tmp, target)
+    except OSError as exc:
+        if is_write_failure(exc):
+            raise write_error(exc, f"'{target}'", target) from None
+        raise
     finally:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
 
 
 #: Mode of a new file before the umask, as ``open()`` creates it.
@@ -101,7 +275,7 @@ def output_dir(path: str | os.PathLike[str], *, force: bool = False) -> Path:
     Raises:
         InputError: ``path`` is a file, or a non-empty directory and ``force`` is False.
     """
-    path = Path(path)
+    path = _refuse_unusable_name(path, "output directory")
     if path.exists() and not path.is_dir():
         raise InputError(f"output directory '{path}' is a file; choose another --out")
     if path.is_dir() and any(path.iterdir()) and not force:
@@ -114,9 +288,10 @@ def output_dir(path: str | os.PathLike[str], *, force: bool = False) -> Path:
 
 
 def _nearest_existing(path: Path) -> Path:
-    """``path`` or its closest ancestor that exists (the directory a new ``path`` is made in)."""
+    """``path`` or its closest ancestor that exists (the directory a new ``path`` is made
+    in); a symbolic link to nothing counts as existing (and is then refused as no directory)."""
     path = Path(os.path.abspath(path))
-    while not path.exists() and path != path.parent:
+    while not os.path.lexists(path) and path != path.parent:
         path = path.parent
     return path
 
@@ -126,10 +301,13 @@ def _probe_writable(directory: Path, target: Path, what: str) -> None:
     (a temporary file made and removed), since ``os.access`` says yes to root even on /proc."""
     where = _nearest_existing(directory)
     if not where.is_dir():
-        raise InputError(f"cannot create directory '{directory}' for {what} '{target}': '{where}' is a file")
+        kind = "a symbolic link to nothing" if where.is_symlink() and not where.exists() else "a file"
+        raise InputError(f"cannot create directory '{directory}' for {what} '{target}': '{where}' is {kind}")
     try:
-        fd, name = tempfile.mkstemp(prefix=".pdg-probe.", dir=where)
+        fd, name = tempfile.mkstemp(prefix=_prefix("probe"), suffix=".tmp", dir=where)
     except OSError as exc:
+        if is_write_failure(exc):
+            raise write_error(exc, f"{what} '{target}'") from None
         raise InputError(f"cannot write {what} '{target}' in '{where}': {exc.strerror}") from None
     os.close(fd)
     os.unlink(name)
@@ -138,16 +316,18 @@ def _probe_writable(directory: Path, target: Path, what: str) -> None:
 def check_output_file(
     target: str | os.PathLike[str], *, what: str, suffixes: Sequence[str] | None = None
 ) -> Path:
-    """Check, before any computation, that the file ``target`` can be written; create nothing.
+    """Check, before any computation, that the file ``target`` can be written; create
+    nothing (but remove the leftovers of dead runs into it, :func:`sweep_leftovers`).
 
     Args:
         what: how the output is called in messages (``"--plot"``).
         suffixes: the accepted file name endings (``(".html", ".htm")``), case-insensitive.
 
     Raises:
-        InputError: a wrong suffix, a directory, or a place where no file can be made.
+        InputError: an empty name, a symbolic link to nothing, a wrong suffix, a
+            directory, or a place where no file can be made.
     """
-    target = Path(target)
+    target = _refuse_unusable_name(target, what)
     if target.is_dir():
         raise InputError(f"{what} '{target}' is a directory; give a file name")
     if suffixes is not None and target.suffix.lower() not in suffixes:
@@ -156,27 +336,60 @@ def check_output_file(
             f"{target.suffix or 'no suffix'}; rename it"
         )
     _probe_writable(target.parent, target, what)
+    sweep_leftovers(target)
     return target
 
 
 def check_output_dir(path: str | os.PathLike[str], *, force: bool = False, what: str = "--out") -> Path:
-    """The checks of :func:`output_dir` without creating anything (run them before computing).
+    """The checks of :func:`output_dir` without creating anything (run them before
+    computing); the leftovers of dead runs into ``path`` are removed first.
 
     Raises:
-        InputError: ``path`` is a file, a non-empty directory without ``force``, or
-            cannot be created / written.
+        InputError: an empty name, a symbolic link to nothing, a file, a non-empty
+            directory without ``force``, a place that cannot be created or written, or
+            a report directory another live run is writing.
     """
-    path = Path(path)
+    path = _refuse_unusable_name(path, what)
+    sweep_leftovers(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"output directory '{path}' is a file; choose another {what}")
     if path.is_dir() and any(path.iterdir()) and not force:
         raise InputError(f"output directory '{path}' is not empty; choose another {what} or pass --force")
     _probe_writable(path, path, what)
+    _refuse_locked(Path(os.path.realpath(path)), path, what)
     return path
+
+
+def _refuse_locked(real: Path, shown: Path, what: str) -> None:
+    owner = _lock_owner(_lock_path(real)) if _lock_path(real).exists() else None
+    if _lock_path(real).exists():
+        pid = f" (pid {owner[1]})" if owner is not None else ""
+        raise InputError(
+            f"another pdg run{pid} is writing into '{shown}'; wait for it to finish or choose another {what}",
+            parameter=what,
+        )
 
 
 #: Mode of a new directory before the umask, as ``mkdir`` creates it.
 _DEFAULT_DIR_MODE = 0o777
+#: The signals that end a run (see :mod:`pdg_pin.cli._signals`): held back while the
+#: outputs are renamed into place, so that they appear all together or not at all.
+_HELD_SIGNALS = frozenset(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Delay SIGINT, SIGTERM and SIGHUP until the block ends (main thread, POSIX only)."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 class Staging:
@@ -184,54 +397,136 @@ class Staging:
 
     :meth:`file` and :meth:`directory` hand out a temporary path for each target (in
     the closest existing ancestor of the target, so on the same file system, and with
-    nothing created at the target yet); :meth:`commit` renames them all onto their
-    targets, creating missing parent directories; :meth:`discard` removes them.
+    nothing created at the target yet; a directory is claimed, see the module's
+    docstring); :meth:`commit` renames them all onto their targets, creating missing
+    parent directories; :meth:`discard` removes them and releases the claims.
     Use it through :func:`staged_outputs`.
     """
 
     def __init__(self) -> None:
         self._files: list[tuple[Path, Path]] = []  # (temporary, target)
         self._dirs: list[tuple[Path, Path]] = []
+        self._locks: list[Path] = []
+        self._made: list[Path] = []  # directories made for a lock, released if still empty
 
     def file(self, target: str | os.PathLike[str]) -> Path:
         """A temporary path with ``target``'s suffix (writers choose the format by it)."""
         target = Path(target)
         where = _nearest_existing(target.parent)
-        try:
-            fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=where)
-        except OSError as exc:
-            raise InputError(f"cannot write '{target}' in '{where}': {exc.strerror}") from None
-        os.close(fd)
-        self._files.append((Path(name), target))
+        with _signals_held():  # made and registered at once
+            try:
+                fd, name = tempfile.mkstemp(prefix=_prefix(target.name), suffix=f".tmp{target.suffix}", dir=where)
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, f"'{target}'", target) from None
+                raise InputError(f"cannot write '{target}' in '{where}': {exc.strerror}") from None
+            os.close(fd)
+            self._files.append((Path(name), target))
         return Path(name)
 
-    def directory(self, target: str | os.PathLike[str]) -> Path:
-        """A temporary directory whose entries become ``target``'s (new, or existing and
-        checked by :func:`check_output_dir`)."""
-        target = Path(target)
-        where = _nearest_existing(target.parent)  # beside the target, never inside it
-        try:
-            name = tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=where)
-        except OSError as exc:
-            raise InputError(f"cannot write in '{where}': {exc.strerror}") from None
-        self._dirs.append((Path(name), target))
+    def directory(self, target: str | os.PathLike[str], *, force: bool = False, what: str = "--out") -> Path:
+        """Claim the report directory ``target`` and return a temporary directory whose
+        entries become ``target``'s (new, or existing: empty, or any with ``force``).
+
+        Raises:
+            InputError: ``target`` fails :func:`check_output_dir`, or another run claimed it.
+        """
+        shown = Path(target)
+        check_output_dir(shown, force=force, what=what)
+        real = Path(os.path.realpath(shown))
+        with _signals_held():  # made and registered at once: a signal between would leak them
+            self._claim(real, shown, what)
+            if real.is_dir() and any(real.iterdir()) and not force:
+                # a run that finished between the check and the claim: its report stays
+                raise InputError(f"output directory '{shown}' is not empty; choose another {what} or pass --force")
+            try:
+                name = tempfile.mkdtemp(prefix=_prefix(real.name), suffix=".tmp", dir=real.parent)
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, f"the report in '{shown}'") from None
+                raise InputError(f"cannot write in '{real.parent}': {exc.strerror}") from None
+            self._dirs.append((Path(name), real))
         return Path(name)
+
+    def _claim(self, real: Path, shown: Path, what: str) -> None:
+        """Make the lock beside ``real`` exclusively (its parents first), or refuse."""
+        missing = []
+        parent = real.parent
+        while not os.path.lexists(parent) and parent != parent.parent:
+            missing.append(parent)
+            parent = parent.parent
+        for directory in reversed(missing):
+            try:
+                directory.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise InputError(f"cannot create directory '{directory}': {exc.strerror}") from None
+            self._made.append(directory)
+        lock = _lock_path(real)
+        for _ in range(2):  # a second try after removing a dead run's lock
+            try:
+                fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                if _stale_lock(lock):
+                    lock.unlink(missing_ok=True)
+                    continue
+                _refuse_locked(real, shown, what)
+                continue  # released meanwhile: try again
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, f"the report in '{shown}'") from None
+                raise InputError(f"cannot write in '{real.parent}': {exc.strerror}") from None
+            with os.fdopen(fd, "w", encoding="ascii") as handle:
+                handle.write(f"{_HOST} {os.getpid()}\n")
+            self._locks.append(lock)
+            return
+        _refuse_locked(real, shown, what)
+        raise InputError(f"cannot claim '{shown}': another run keeps taking it; choose another {what}")
+
+    def target_of(self, path: str | os.PathLike[str] | None) -> str:
+        """How messages name the output a temporary ``path`` stands for (all of them
+        when ``path`` is None or not one of this staging's)."""
+        found = self._output_of(path)
+        if found is not None:
+            return f"'{found}'"
+        named = [f"'{target}'" for _, target in self._files + self._dirs]
+        return ", ".join(named) if named else "the outputs"
+
+    def _output_of(self, path: str | os.PathLike[str] | None) -> Path | None:
+        if path is None:
+            return None
+        path = Path(os.fspath(path))
+        for tmp, target in self._files:
+            if path == tmp:
+                return target
+        for tmp, target in self._dirs:
+            if path == tmp or tmp in path.parents:
+                return target / path.relative_to(tmp)
+        return None
 
     def commit(self) -> None:
-        """Rename every temporary onto its target (targets replaced, parents created).
+        """Rename every temporary onto its target (targets replaced, parents created),
+        with SIGINT, SIGTERM and SIGHUP held back until it is done; release the claims.
 
         Raises:
             InputError: a target that cannot be replaced (checked for all of them before
                 anything is renamed: a directory where a file goes, or the reverse), or a
                 rename the system refuses.
+            OutputError: the device is full (or another write failure of the system).
         """
         self._check_targets()
-        try:
-            self._rename_all()
-        except OSError as exc:
-            raise InputError(f"cannot put the output in place: {exc.strerror} ({exc.filename})") from None
-        self._files.clear()
-        self._dirs.clear()
+        with _signals_held():
+            try:
+                self._rename_all()
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, self.target_of(exc.filename)) from None
+                raise InputError(f"cannot put the output in place: {exc.strerror} ({exc.filename})") from None
+            self._files.clear()
+            self._dirs.clear()
+            self._made.clear()  # they hold the outputs now
+            self._release()
 
     def _check_targets(self) -> None:
         pairs = [(tmp, target) for tmp, target in self._files]
@@ -260,26 +555,44 @@ class Staging:
             os.chmod(tmp, _DEFAULT_FILE_MODE & ~_umask())
             os.replace(tmp, target)
 
+    def _release(self) -> None:
+        for lock in self._locks:
+            lock.unlink(missing_ok=True)
+        self._locks.clear()
+        for directory in reversed(self._made):
+            try:
+                directory.rmdir()  # only if still empty
+            except OSError:
+                pass
+        self._made.clear()
+
     def discard(self) -> None:
-        """Remove every temporary; the targets stay as they were."""
+        """Remove every temporary and release the claims; the targets stay as they were."""
         for tmp, _ in self._files:
             tmp.unlink(missing_ok=True)
         for tmp, _ in self._dirs:
             shutil.rmtree(tmp, ignore_errors=True)
         self._files.clear()
         self._dirs.clear()
+        self._release()
 
 
 def _make_parent(target: Path) -> None:
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        if is_write_failure(exc):
+            raise
         raise InputError(f"cannot create directory '{target.parent}': {exc.strerror}") from None
 
 
 @contextmanager
 def staged_outputs() -> Iterator[Staging]:
-    """A :class:`Staging` committed when the block ends normally, discarded on any exception.
+    """A :class:`Staging` committed when the block ends normally, discarded on any
+    exception (also KeyboardInterrupt and the CLI's termination signals).
+
+    A write failure of the system in the block (:class:`OSError` with ENOSPC, EDQUOT,
+    EIO, ...) becomes an :class:`OutputError` naming the output it was for.
 
     Example::
 
@@ -293,6 +606,18 @@ def staged_outputs() -> Iterator[Staging]:
     stage = Staging()
     try:
         yield stage
+    except OutputError as exc:  # from a writer inside the block: name the output, not its temporary
+        output = stage._output_of(exc.path)
+        stage.discard()
+        if output is None:
+            raise
+        raise OutputError(f"{exc.reason} writing '{output}'; nothing was written", path=os.fspath(output),
+                          reason=exc.reason) from None
+    except OSError as exc:
+        stage.discard()
+        if is_write_failure(exc):
+            raise write_error(exc, stage.target_of(exc.filename)) from None
+        raise
     except BaseException:
         stage.discard()
         raise

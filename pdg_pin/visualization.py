@@ -48,6 +48,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .exceptions import InputError, ModelError, PdgError, PdgWarning
+from .limits import animation_rate, check_mesh_bytes, check_playback, check_visuals
 from .outputs import atomic_write
 
 #: Frames per second of exported animations: smooth to the eye, and 10 s of a 6-DOF arm
@@ -152,6 +153,7 @@ def visual_model(robot) -> pin.GeometryModel:
             ),
             stacklevel=2,
         )
+    check_mesh_bytes(robot.name, (obj.meshPath for obj in geometry.geometryObjects))
     if robot.locked:
         ids, reference = _locked_reference(full, robot.locked)
         _, geometry = pin.buildReducedModel(full, geometry, ids, reference)
@@ -580,8 +582,10 @@ def animation_html(
         t: times [s], shape (N,), strictly increasing.
         q: Pinocchio configurations, shape (N, nq), or joint coordinates, shape (N, n).
         qd: target posture (joint coordinates, shape (n,)), drawn as a translucent ghost.
-        fps: frames per second of the animation.
-        speed: playback speed (1 = real time, 0.5 = half speed).
+        fps: most keyframes per second of the animation (lowered for a long or slow
+            playback: :func:`pdg_pin.limits.animation_rate`).
+        speed: playback speed (1 = real time, 0.5 = half speed); the playback may
+            last at most :data:`pdg_pin.limits.MAX_PLAYBACK`.
         style: grid, axes and background of the scene.
         title: the page title (default: the robot's name).
         loop: replay the animation forever (default: play once; the meshcat
@@ -593,6 +597,7 @@ def animation_html(
         The HTML text (meshcat's viewer inlined: no network access is needed to view it).
     """
     t_a, q_a = _configurations(robot, t, q)
+    fps = animation_rate(t_a, speed=speed, fps=fps, nodes=check_visuals(robot))  # bounded keyframes
     frames = _resample(robot.model, t_a, q_a, _frame_times(t_a, fps, speed))
     meshcat = _meshcat()
     recorder = _SceneRecorder()
@@ -777,6 +782,7 @@ class LiveView:
             frame: first aim the camera so that the whole motion is in view.
         """
         t_a, q_a = _configurations(self.robot, t, q)
+        check_playback(float(t_a[-1] - t_a[0]), speed)
         frames = _resample(self.robot.model, t_a, q_a, _frame_times(t_a, fps, speed))
         if frame:
             self._frame(frames)

@@ -194,6 +194,6 @@ def test_staged_directory_into_an_existing_one_keeps_other_files(tmp_path):
     (out / "mine.txt").write_text("keep")
     (out / "report.json").write_text("old")
     with staged_outputs() as stage:
-        (stage.directory(out) / "report.json").write_text("new")
+        (stage.directory(out, force=True) / "report.json").write_text("new")
     assert _entries(out) == ["mine.txt", "report.json"]
     assert (out / "report.json").read_text() == "new" and (out / "mine.txt").read_text() == "keep"

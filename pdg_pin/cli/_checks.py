@@ -49,6 +49,17 @@ def plot_and_html(args: argparse.Namespace) -> None:
         check_output_file(args.html, what="--html", suffixes=HTML_SUFFIXES)
 
 
+def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:
+    """--html / --view: the robot's visual geometry and the playback at --speed within
+    the limits of an animation (:mod:`pdg_pin.limits`), before anything is computed."""
+    from ..limits import check_playback, check_visuals
+
+    if getattr(args, "html", None) or getattr(args, "view", False):
+        check_playback(duration, args.speed)
+    if getattr(args, "html", None):
+        check_visuals(robot)
+
+
 def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "") -> None:
     """A warning naming the joints whose peak |tau| exceeds the URDF effort limit."""
     if not effort:

@@ -3,17 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
-import os
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
 from types import ModuleType
 
-from ..exceptions import PdgError, PdgWarning, SimulationDiverged
-from ..outputs import jsonable
+from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
+from ..outputs import is_write_failure, jsonable, write_error
 from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, tune
 from ._options import Outcome, UsageError
+from ._process import (
+    StdoutFailed,
+    Terminated,
+    guarded_streams,
+    reserve_standard_descriptors,
+    silence_stdout,
+    stdout_closed,
+    termination_signals,
+)
 
 PROG = "pdg"
 #: The commands, in the order ``pdg --help`` lists them.
@@ -39,8 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _exit_code(error: BaseException) -> int:
-    """1 for a run-time failure (a diverged simulation), 2 for bad input or usage."""
-    return 1 if isinstance(error, SimulationDiverged) else 2
+    """1 for a run-time failure (a diverged simulation, an output the system could not
+    write), 2 for bad input or usage."""
+    return 1 if isinstance(error, (SimulationDiverged, OutputError)) else 2
 
 
 def _flags(parser: argparse.ArgumentParser | None):
@@ -63,16 +74,12 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
     """Each PdgWarning once, one line each (compare runs four simulations of one task)."""
     shown = dict.fromkeys(" ".join(str(w.message).splitlines()) for w in caught if issubclass(w.category, PdgWarning))
     for message in shown:
-        print(f"{PROG}: warning: {message}", file=sys.stderr)
+        _error(f"warning: {message}")
 
 
-def _silence_stdout() -> None:
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):  # no real file descriptor (in-process capture)
-        pass
+def _error(message: str) -> None:
+    """One ``pdg: ...`` line on stderr (never on stdout, whatever stderr is)."""
+    print(f"{PROG}: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -82,10 +89,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     e.g. a diverged simulation) its warnings are printed before the error line, since
     they often explain it (the pre-run stability warning), in every mode (also when
     --json still prints the failed run's JSON object); a bad-input error (exit 2) stays
-    a single line. A closed stdout (``pdg ... --json | head -c 100``) ends the command
-    quietly with exit code 1.
+    a single line. A closed stdout (``pdg ... --json | head -c 100``, or ``>&-``) ends
+    the command quietly with exit code 1; a stdout on a full disk with a one-line error
+    and exit code 1. SIGINT, SIGTERM and SIGHUP end it with 128 + the signal, its
+    outputs' temporaries removed (:mod:`pdg_pin.cli._process`).
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
+    if stdout_closed():
+        return 1  # nobody to tell the result to: as a reader that went away
+    reserve_standard_descriptors()
+    with guarded_streams(), termination_signals():
+        return _run(list(sys.argv[1:] if argv is None else argv))
+
+
+def _run(argv: list[str]) -> int:
     debug = "--debug" in argv
     parser = build_parser()
     caught: list[warnings.WarningMessage] = []
@@ -106,32 +122,39 @@ def main(argv: Sequence[str] | None = None) -> int:
             outcome: Outcome = args._command.run(args)
         _print_warnings(caught)
         if outcome.failure is not None:
-            print(f"{PROG}: error: {_message(outcome.failure, command_parser)}", file=sys.stderr)
+            _error(f"error: {_message(outcome.failure, command_parser)}")
         if args.json:
             print(json.dumps(jsonable(outcome.data), allow_nan=False))
-        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        sys.stdout.flush()  # a closed pipe or a full disk shows here, not at the interpreter's exit
         return outcome.exit_code if outcome.failure is None else _exit_code(outcome.failure)
-    except BrokenPipeError:
-        # The reader went away (``| head``): nothing more to say to it. Python's recipe:
-        # point stdout at devnull so the interpreter's final flush does not fail again.
-        _silence_stdout()
+    except StdoutFailed as exc:
+        # The reader went away (``| head``): nothing more to say to it. A full disk: say so.
+        if exc.error.errno != errno.EPIPE:
+            _error(f"error: {_message(write_error(exc.error, 'stdout'), None)}")
+        silence_stdout()
         return 1
     except (PdgError, UsageError) as exc:
         if debug:
             raise
         if _exit_code(exc) != 2:
             _print_warnings(caught)
-        print(f"{PROG}: error: {_message(exc, command_parser)}", file=sys.stderr)
+        _error(f"error: {_message(exc, command_parser)}")
         return _exit_code(exc)
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        _error("interrupted")
+        return 128 + signal.SIGINT
+    except Terminated as exc:
+        _error(f"terminated ({signal.Signals(exc.signum).name})")
+        return 128 + exc.signum
     except Exception as exc:  # a bug of pdg_pin: still one line, unless --debug
         if debug:
             raise
-        print(
-            f"{PROG}: internal error: {type(exc).__name__}: {exc} "
-            "(run again with --debug for the traceback and report it)",
-            file=sys.stderr,
+        if is_write_failure(exc):  # written outside the outputs' staging: still the system's failure
+            assert isinstance(exc, OSError)
+            _error(f"error: {_message(write_error(exc, repr(exc.filename) if exc.filename else 'an output'), None)}")
+            return 1
+        _error(
+            f"internal error: {type(exc).__name__}: {exc} "
+            "(run again with --debug for the traceback and report it)"
         )
         return 1

@@ -49,13 +49,14 @@ def run(args: argparse.Namespace) -> Outcome:
     check_gravity(args, robot)
     qd, q0 = _checks.targets(args, robot)
     rules = [rule_of(args, robot, method) for method in (1, 2, 3, 4)]
-    bounds = bounds_of(args, robot)
-    with steps_bar(args, steps, len(rules), f"simulating {robot.name}") as update:
-        comparison = compare(robot, rules, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                             scheme=args.scheme, progress=update)
+    _checks.animation(args, robot, steps * args.dt)
     out = Path(args.out)
     with staged_outputs() as stage:  # the report appears whole, or not at all
-        staging = stage.directory(out)
+        staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
+        bounds = bounds_of(args, robot)
+        with steps_bar(args, steps, len(rules), f"simulating {robot.name}") as update:
+            comparison = compare(robot, rules, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                                 scheme=args.scheme, progress=update)
         report = write_report(staging, comparison, title=f"{robot.name}: the four tuning rules")
         html = write_run_animations(args, robot, comparison, staging, qd) if args.html else []
     if not args.json:

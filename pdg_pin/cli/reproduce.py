@@ -9,6 +9,7 @@ from ..outputs import check_output_dir, staged_outputs
 from ..paper import EXPERIMENTS, reproduce, study_bounds, write_reproduction
 from ..robot import load_robot
 from ..validation import time_grid
+from . import _checks
 from ._options import (
     Outcome,
     add_bounds,
@@ -41,15 +42,17 @@ def run(args: argparse.Namespace) -> Outcome:
     check_output_dir(args.out, force=args.force)
     robot = load_robot(exp.robot)
     check_gravity(args, robot)
-    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
-        bounds = study_bounds(robot, gravity=args.gravity, samples=args.samples, seed=args.seed,
-                              refine=not args.no_refine, progress=update)
-    with steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:
-        result = reproduce(exp.name, dt=args.dt, scheme=args.scheme, gravity=args.gravity, samples=args.samples,
-                           seed=args.seed, refine=not args.no_refine, bounds=bounds, progress=update)
+    _checks.animation(args, robot, exp.duration)
     out = Path(args.out)
     with staged_outputs() as stage:  # the report appears whole, or not at all
-        staging = stage.directory(out)
+        staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
+        with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+            bounds = study_bounds(robot, gravity=args.gravity, samples=args.samples, seed=args.seed,
+                                  refine=not args.no_refine, progress=update)
+        with steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:
+            result = reproduce(exp.name, dt=args.dt, scheme=args.scheme, gravity=args.gravity,
+                               samples=args.samples, seed=args.seed, refine=not args.no_refine, bounds=bounds,
+                               progress=update)
         report = write_reproduction(staging, result)
         html = write_run_animations(args, result.robot, result.comparison, staging, exp.qd) if args.html else []
     if not args.json:

@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> Outcome:
     check_gravity(args, robot)
     qd, q0 = _checks.targets(args, robot)
     rule = rule_of(args, robot, args.method)
+    _checks.animation(args, robot, steps * args.dt)
     bounds = bounds_of(args, robot)
     gains = tune(robot, rule, bounds=bounds)
     result: dict[str, Any] = {
