@@ -27,10 +27,11 @@ from .simulation import (
     DEFAULT_DURATION,
     EXPLODING_COORDINATE,
     EXPLODING_VELOCITY,
+    Advice,
     diverged,
     finite_rows,
     simulate,
-    suggested_dt,
+    stays_finite,
     trajectory_of,
     warn_if_unstable,
 )
@@ -164,8 +165,8 @@ def simulate_batch(
                 row, slot = divmod(bad, batch)
                 b = int(order[slot])
                 c = controllers[b]
-                exc = diverged((first + row) * dt, dt,
-                               lambda: suggested_dt(mech, c, (x_0[b], x_d[b]), DEFAULT_SCHEME))
+                when = (first + row) * dt
+                exc = diverged(when, dt, _advice(robot, c, x_0[b], v_0[b], duration=min(steps * dt, 2 * when)))
                 raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
             if progress is not None:
                 progress(chunk)
@@ -179,6 +180,14 @@ def simulate_batch(
         result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
                                     threads=threads, gravity_source=plant))
     return result
+
+
+def _advice(robot: Robot, controller: Controller, x_0: NDArray[np.float64], v_0: NDArray[np.float64], *,
+            duration: float) -> Advice:
+    """The advice of a rollout's divergence: a suggested dt checked by a run of ``duration``."""
+    return Advice(robot.mechanism, controller, (x_0, controller.x_d), DEFAULT_SCHEME,
+                  check=lambda candidate: stays_finite(robot, controller, x_0, v_0, scheme=DEFAULT_SCHEME,
+                                                       dt=candidate, duration=duration))
 
 
 def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], x_0: NDArray[np.float64],

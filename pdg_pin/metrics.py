@@ -23,6 +23,7 @@ rules do not look at them, so a tuned run can ask for more torque than the motor
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
+from .exceptions import PdgWarning
 from .trajectory import Trajectory
 
 #: Width of the settling band, relative to the step (the usual 2 % criterion).
@@ -79,16 +81,30 @@ def time_mean(t: NDArray[np.float64], values: NDArray[np.float64]) -> float:
     return float(np.trapezoid(values, t) / span)
 
 
+def _norms(values: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """(||v_k|| / s per row, s): the row norms scaled by s = max |v| (1 when it is 0 or
+    not finite), so that squares of values up to the float limit do not overflow."""
+    scale = float(np.max(np.abs(values))) if values.size else 0.0
+    if not (np.isfinite(scale) and scale > 0):
+        scale = 1.0
+    return np.linalg.norm(values / scale, axis=1), scale
+
+
 def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> Metrics:
     """Indexes of ``trajectory`` towards ``qd`` (joint coordinates (n,); default: the
     trajectory's own set point).
+
+    Norms and RMS values are computed without overflow for torques up to the float limit
+    (a model with inertias of 1e200 kg m^2 gives finite ones); an index that is still not
+    finite (the torques themselves overflowed) is reported in a :class:`PdgWarning`.
 
     Raises:
         InputError: ``qd`` is not one finite number per joint of the run.
     """
     t = trajectory.t
     error = trajectory.error(qd)
-    tau_norm = np.linalg.norm(trajectory.tau, axis=1)
+    tau = trajectory.tau
+    tau_norm, scale = _norms(tau)
     step = error[0]  # = qd - x(0), wrapped on continuous joints
     overshoot: list[float | None] = []
     settling: list[float | None] = []
@@ -106,15 +122,29 @@ def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> M
             settling.append(None)
         else:
             settling.append(float(t[outside[-1] + 1]))
-    return Metrics(
+    metrics = Metrics(
         l2_error=float(np.sqrt(time_mean(t, np.sum(error**2, axis=1)))),
-        tau_rms=float(np.sqrt(time_mean(t, tau_norm**2))),
-        tau_mean=time_mean(t, tau_norm),
+        tau_rms=scale * float(np.sqrt(time_mean(t, tau_norm**2))),
+        tau_mean=scale * time_mean(t, tau_norm),
         overshoot_percent=tuple(overshoot),
         settling_time=tuple(settling),
-        peak_tau=np.abs(trajectory.tau).max(axis=0),
+        peak_tau=np.abs(tau).max(axis=0),
         final_error=float(np.linalg.norm(error[-1])),
     )
+    _warn_if_not_finite(metrics)
+    return metrics
+
+
+def _warn_if_not_finite(metrics: Metrics) -> None:
+    values = {"l2_error": metrics.l2_error, "tau_rms": metrics.tau_rms, "tau_mean": metrics.tau_mean,
+              "peak_tau": float(np.max(metrics.peak_tau)), "final_error": metrics.final_error}
+    bad = [name for name, value in values.items() if not np.isfinite(value)]
+    if bad:
+        warnings.warn(PdgWarning(
+            f"{', '.join(bad)} of the run {'is' if len(bad) == 1 else 'are'} not finite (the torques or errors "
+            "overflow the float range): the model's masses, inertias or lengths, or the gains, are far from a "
+            "real arm's; check their values and units (kg, kg m^2, m)"
+        ), stacklevel=3)
 
 
 @dataclass(frozen=True)

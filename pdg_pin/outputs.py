@@ -477,9 +477,14 @@ class Staging:
                 if is_write_failure(exc):
                     raise write_error(exc, f"the report in '{shown}'") from None
                 raise InputError(f"cannot write in '{real.parent}': {exc.strerror}") from None
-            with os.fdopen(fd, "w", encoding="ascii") as handle:
-                handle.write(f"{_HOST} {os.getpid()}\n")
             self._locks.append(lock)
+            try:
+                with os.fdopen(fd, "w", encoding="ascii") as handle:
+                    handle.write(f"{_HOST} {os.getpid()}\n")
+            except OSError as exc:
+                if is_write_failure(exc):
+                    raise write_error(exc, f"the report in '{shown}'") from None
+                raise
             return
         _refuse_locked(real, shown, what)
         raise InputError(f"cannot claim '{shown}': another run keeps taking it; choose another {what}")

@@ -55,6 +55,9 @@ _DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
 #: The suggested dt keeps this fraction of the stability limit, for the variation of
 #: M(q) along the motion that the check at q0 and qd does not see.
 _DT_SAFETY = 0.5
+#: Most steps of the short run that checks a time step suggested after a divergence
+#: (:func:`stays_finite`): ~0.2 s on an open chain, a few seconds on the four-bar.
+MAX_CHECK_STEPS = 20_000
 
 
 def simulate(
@@ -107,20 +110,50 @@ def simulate(
     kp, kd = gain_vectors(robot, gains)
     controller = Controller(kp, kd, x_d, mech.configuration(x_d), mech.continuous,
                             _gravity_model(gravity_model, robot.model))
-    q_start = mech.configuration(x_0)
     if check_stability:
         warn_if_unstable(mech, controller, (x_0, x_d), dt, scheme)
+
+    def advice(time: float) -> Advice:
+        return Advice(mech, controller, (x_0, x_d), scheme,
+                      check=lambda candidate: stays_finite(robot, controller, x_0, xdot_0, scheme=scheme, dt=candidate,
+                                                           duration=min(steps * dt, 2 * time)))
+
+    q_traj, v_traj = _integrate(robot, controller, x_0, xdot_0, steps=steps, dt=dt, scheme=scheme,
+                                advice=advice, progress=progress)
+    return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0)
+
+
+def _integrate(robot: Robot, controller: Controller, x_0: NDArray[np.float64], xdot_0: NDArray[np.float64], *,
+               steps: int, dt: float, scheme: str, advice: Callable[[float], Advice],
+               progress: Callable[[int], None] | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The recorded tree states q (steps + 1, nq), v (steps + 1, nv) of a run (read-only)."""
+    mech = robot.mechanism
+    q_start = mech.configuration(x_0)
     q_traj = np.empty((steps + 1, robot.nq))
     v_traj = np.empty((steps + 1, robot.nv))
     q_traj[0], v_traj[0] = q_start, mech.velocity(q_start, xdot_0)
-    checker = _DivergenceCheck(q_traj, v_traj, lambda: suggested_dt(mech, controller, (x_0, x_d), scheme),
-                               dt, progress)
+    checker = _DivergenceCheck(q_traj, v_traj, advice, dt, progress)
     stepper = mech.stepper(controller, dt, scheme)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = stepper.run(q_traj[0].copy(), v_traj[0].copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
     q_traj.flags.writeable = v_traj.flags.writeable = False  # the results' own memory, never changed again
-    return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0)
+    return q_traj, v_traj
+
+
+def stays_finite(robot: Robot, controller: Controller, x_0: NDArray[np.float64], xdot_0: NDArray[np.float64], *,
+                 scheme: str, dt: float, duration: float) -> bool:
+    """Whether a run of ``controller`` from (x_0, xdot_0) at time step ``dt`` stays finite
+    and bounded for ``duration`` [s] (at most :data:`MAX_CHECK_STEPS` steps): the check of
+    a time step suggested after a divergence."""
+    steps = max(1, min(math.ceil(duration / dt), MAX_CHECK_STEPS))
+    try:
+        _integrate(robot, controller, x_0, xdot_0, steps=steps, dt=dt, scheme=scheme,
+                   advice=lambda time: Advice(robot.mechanism, controller, (x_0, controller.x_d), scheme),
+                   progress=None)
+    except SimulationDiverged:
+        return False
+    return True
 
 
 def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], v: NDArray[np.float64], *,
@@ -256,18 +289,45 @@ def warn_if_unstable(mech: Mechanism, c: Controller, configurations: Sequence[ND
         )
 
 
-def diverged(time: float, dt: float, suggestion: Callable[[], float | None]) -> SimulationDiverged:
-    """The error of a run that left the finite range at ``time`` [s]."""
-    suggested = suggestion()
-    if suggested is not None and suggested >= dt:
-        suggested = dt / 10  # the linearised check said dt was fine: the motion disagrees
-    hint = f"use dt <= {suggested:.3g} s or lower gains" if suggested else "use a smaller dt or lower gains"
-    return SimulationDiverged(
-        f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
-        f"|q| > {EXPLODING_COORDINATE:g}); {hint}",
-        time=time,
-        suggested_dt=suggested,
-    )
+@dataclass(frozen=True)
+class Advice:
+    """What a divergence's message can say about the time step: the linearised loop of
+    ``controller`` at ``configurations`` (tuned coordinates: the start and the target),
+    and ``check(dt)``, a short run at a candidate step (None: not checked)."""
+
+    mechanism: Mechanism
+    controller: Controller
+    configurations: Sequence[NDArray[np.float64]]
+    scheme: str
+    check: Callable[[float], bool] | None = None
+
+
+def diverged(time: float, dt: float, advice: Advice) -> SimulationDiverged:
+    """The error of a run that left the finite range at ``time`` [s].
+
+    The time step it suggests is the linearised loop's (:func:`suggested_dt`), or dt/10
+    when that says dt is already stable; it is then checked by a short run
+    (``advice.check``, over twice the time the run lasted). When that run diverges too,
+    the time step is not the cause: the message says so and names the step from q0 to
+    qd instead, with no suggested dt.
+    """
+    suggested = suggested_dt(advice.mechanism, advice.controller, advice.configurations, advice.scheme)
+    # the linearised loop stable at dt while the run diverged: the motion disagrees with it
+    candidate = dt / 10 if suggested is None or suggested >= dt else suggested
+    what = (f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
+            f"|q| > {EXPLODING_COORDINATE:g})")
+    if advice.check is not None and not advice.check(candidate):
+        start, target = advice.configurations[0], advice.configurations[-1]
+        step = np.abs(np.asarray(target) - np.asarray(start))
+        joint = advice.mechanism.joint_names[int(np.argmax(step))]
+        return SimulationDiverged(
+            f"{what}; a run at dt = {candidate:.3g} s diverges too, so the time step is not the cause: the step "
+            f"from q0 to qd (largest {float(step.max()):.4g} rad or m, on {joint}) or the gains are too large: "
+            "give a nearer qd or lower gains",
+            time=time, suggested_dt=None, joint=joint,
+        )
+    return SimulationDiverged(f"{what}; use dt <= {candidate:.3g} s or lower gains", time=time,
+                              suggested_dt=candidate)
 
 
 def finite_rows(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -282,9 +342,9 @@ class _DivergenceCheck:
     """Called by a stepper every CHECK_EVERY steps: checks the new rows, reports progress."""
 
     def __init__(self, q_traj: NDArray[np.float64], v_traj: NDArray[np.float64],
-                 suggestion: Callable[[], float | None], dt: float,
+                 advice: Callable[[float], Advice], dt: float,
                  progress: Callable[[int], None] | None) -> None:
-        self._q, self._v, self._suggestion, self._dt = q_traj, v_traj, suggestion, dt
+        self._q, self._v, self._advice, self._dt = q_traj, v_traj, advice, dt
         self._progress = progress
         self._checked = 0
 
@@ -295,7 +355,7 @@ class _DivergenceCheck:
         rows = finite_rows(self._q[1 + start : 1 + end], self._v[1 + start : 1 + end])
         if not rows.all():
             first = start + 1 + int(np.argmax(~rows))
-            raise diverged(first * self._dt, self._dt, self._suggestion)
+            raise diverged(first * self._dt, self._dt, self._advice(first * self._dt))
         self._checked = end
         if self._progress is not None:
             self._progress(end - start)

@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from .closed_chain import ClosedChain
 from .controller import Controller
-from .exceptions import SimulationDiverged
+from .exceptions import ModelError, SimulationDiverged
 
 SCHEMES = ("semi-implicit", "rk4")
 DEFAULT_SCHEME = "semi-implicit"
@@ -86,7 +86,15 @@ def stepping_model(model: pin.Model, dt: float, kd: NDArray[np.float64], *, grav
     scale = 1.0 / dt**2
     for i in range(scaled.njoints):
         inertia = scaled.inertias[i]
-        scaled.inertias[i] = pin.Inertia(inertia.mass * scale, inertia.lever, inertia.inertia * scale)
+        mass, rotational = inertia.mass * scale, inertia.inertia * scale
+        if not (np.isfinite(mass) and np.all(np.isfinite(rotational))):
+            raise ModelError(
+                f"the inertia of the body of joint '{model.names[i]}' (mass {inertia.mass:.3g} kg, largest "
+                f"{float(np.max(np.abs(inertia.inertia))):.3g} kg m^2) overflows the semi-implicit step at dt = "
+                f"{dt:g} s; no real arm has such values: check the URDF's values and units (kg, kg m^2)",
+                joint=model.names[i],
+            )
+        scaled.inertias[i] = pin.Inertia(mass, inertia.lever, rotational)
     scaled.armature = (np.asarray(model.armature) + dt * kd) * scale
     if gravity:
         scaled.gravity = pin.Motion(np.asarray(model.gravity.linear) * dt**2, np.zeros(3))

@@ -37,6 +37,11 @@ MAX_STEPS = 1_000_000
 #: 1000 km. Beyond it the error torque Kp (qd - q) overflows, and the run "diverges"
 #: with a misleading hint about dt.
 MAX_COORDINATE = 1e6
+#: Furthest a target or start may be outside the limits of a revolute joint whose range is
+#: less than a turn [rad]: a whole turn. Beyond it no motion of the joint gets there (its
+#: limits are the box the bounds cover), and a run only measures an absurd step. (A joint
+#: whose range is a whole turn is periodic: any angle is one of its configurations.)
+FAR_OUTSIDE = 2 * math.pi
 #: Slack on joint limits before a target is reported outside them [rad or m]: a
 #: target given as the limit itself, rounded, must not be flagged.
 _LIMIT_SLACK = 1e-9
@@ -138,7 +143,8 @@ def gain_vectors(robot: Any, gains: Any) -> tuple[NDArray[np.float64], NDArray[n
 
 def joint_target(robot: Any, values: Vector, what: str = "qd") -> NDArray[np.float64]:
     """Tuned joint coordinates x (n,) [rad or m] given by the user (a target ``qd`` or a
-    start ``q0``): length, finiteness and magnitude (:data:`MAX_COORDINATE`) checked, a
+    start ``q0``): length, finiteness and magnitude (:data:`MAX_COORDINATE`) checked,
+    refused further than :data:`FAR_OUTSIDE` outside a revolute joint's limits, a
     :class:`PdgWarning` per call listing the joints outside their limits (periodic joints
     never are)."""
     x = robot.vector(values, what)
@@ -150,8 +156,18 @@ def joint_target(robot: Any, values: Vector, what: str = "qd") -> NDArray[np.flo
             "give angles in rad and positions in m",
             parameter=what, joint=huge[0],
         )
-    listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]"
-                       for name, value, lo, hi in outside_limits(robot, x))
+    outside = outside_limits(robot, x)  # never a periodic joint: any angle is one of its configurations
+    kinds = dict(zip(names, robot.joint_types))
+    far = [(name, value, lo, hi) for name, value, lo, hi in outside
+           if kinds[name] == "revolute" and max(lo - value, value - hi) > FAR_OUTSIDE]
+    if far:
+        listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]" for name, value, lo, hi in far)
+        raise InputError(
+            f"{{parameter}} is more than a turn ({FAR_OUTSIDE:.4g} rad) outside the limits of revolute joint(s) "
+            f"{listed}; the joint cannot get there: give a value within its limits (in rad)",
+            parameter=what, joint=far[0][0], got=far[0][1], expected=(far[0][2], far[0][3]),
+        )
+    listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]" for name, value, lo, hi in outside)
     if listed:
         warnings.warn(
             PdgWarning(
