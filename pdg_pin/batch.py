@@ -38,7 +38,15 @@ from .simulation import (
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, is_vector_space, stepping_model
 from .trajectory import Trajectory
 from .tuning import Gains
-from .validation import count, gain_vectors, joint_target, time_grid
+from .validation import (
+    count,
+    gain_vectors,
+    joint_target,
+    progress_argument,
+    real_array,
+    robot_argument,
+    time_grid,
+)
 
 #: simulate_batch measures both of its thread counts (see :class:`_ThreadChoice`) with
 #: probes this many steps long (6-15 ms of a 64-rollout ur5 batch: longer than the
@@ -94,6 +102,8 @@ def simulate_batch(
     its armature); rollouts with different Kd are stepped in one parallel call per
     distinct Kd.
     """
+    robot_argument(robot)
+    progress_argument(progress)
     steps = time_grid(dt, duration)
     model = robot.model
     threads = default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
@@ -215,10 +225,7 @@ def _owned_readonly(array: NDArray) -> NDArray[np.float64]:
 
 def _rows(values: Any, what: str) -> NDArray[np.float64]:
     """A batch argument as a (B, n) matrix: a vector (n,) is one row shared by all rollouts."""
-    try:
-        array = np.array(values, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a vector (n,) or a matrix (B, n) of numbers with rows of equal length") from None
+    array = real_array(values, what)
     array = array.reshape(1, -1) if array.ndim <= 1 else array  # a scalar: one joint
     if array.ndim != 2 or array.shape[0] == 0:
         raise InputError(f"{what} has shape {array.shape}; give a vector (n,) or a matrix (B, n) with B >= 1")

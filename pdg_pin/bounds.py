@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .mechanism import Dynamics
 from .exceptions import InputError, ModelError
-from .validation import count
+from .validation import count, progress_argument, robot_argument
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
 #: supremum of k_g on UR5, UR10, Z1 and Panda to within 2e-6 of a differential-evolution
@@ -203,6 +203,8 @@ def compute_bounds(
         InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed.
         ModelError: more than MAX_JOINTS joints, or dynamics that are not finite.
     """
+    robot_argument(robot)
+    progress_argument(progress)
     samples = count(samples, "samples", high=MAX_SAMPLES)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")

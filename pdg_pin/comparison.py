@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import DynamicsBounds
-from .exceptions import SimulationDiverged
+from .exceptions import InputError, SimulationDiverged
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .robot import Robot
 from .rules import Rule
@@ -22,6 +22,7 @@ from .simulation import DEFAULT_DT, DEFAULT_DURATION, simulate
 from .steppers import DEFAULT_SCHEME
 from .trajectory import Trajectory
 from .tuning import Gains, tune
+from .validation import instance_argument, robot_argument
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,8 +124,15 @@ def compare(
 ) -> Comparison:
     """Tune each rule on ``robot`` with ``bounds`` and simulate it from ``q0`` (zeros when
     None) to ``qd``; ``references`` gives (kp, kd) to show beside each rule's gains."""
+    robot_argument(robot)
+    instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot))")
+    for rule in rules:
+        if not (hasattr(rule, "derive") and hasattr(rule, "method")):
+            raise InputError(f"{{parameter}} holds {rule!r}; give rule objects: Method1(kp), Method2(kd), Method3(), "
+                             "Method4(), Manual(kp, kd)", parameter="rules")
+    qd = robot.vector(qd, "qd").tolist()  # checked before any run (each run checks it again, and warns)
     runs = []
-    start = np.zeros(robot.n) if q0 is None else np.asarray(q0, dtype=float)
+    start = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
     for k, rule in enumerate(rules):
         reference = references[k] if references else None
         ref_kp, ref_kd = reference if reference else (None, None)

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
 from .exceptions import ModelError
-from .validation import count
+from .validation import count, positive_number, robot_argument, seed_value
 
 #: Relative difference above which the engines disagree. Two parsers of the same text
 #: agree to rounding: < 3e-15 on G and < 2e-14 on M over 16 third-party arms, ur5 and
@@ -171,10 +171,14 @@ def crosscheck(
     Raises:
         ModelError: MuJoCo missing or refusing the URDF, or a MuJoCo model without one
             of the robot's joints or with a joint that is neither tuned nor locked.
-        InputError: a sample count outside [1, MAX_SAMPLES].
+        InputError: a sample count outside [1, MAX_SAMPLES], a tolerance that is not a
+            positive number, a negative seed.
     """
+    robot_argument(robot)
     mujoco = _mujoco()
     samples = count(samples, "samples", high=MAX_SAMPLES)
+    tolerance = positive_number(tolerance, "tolerance")
+    seed = seed_value(seed)
     mj_model = mujoco_model_of(robot) if mujoco_model is None else mujoco_model
     mj_data = mujoco.MjData(mj_model)
     names = tuple(robot.tree.names)  # the spanning tree's joints (a closed chain's passive ones too)

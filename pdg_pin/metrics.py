@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .exceptions import PdgWarning
 from .trajectory import Trajectory
+from .validation import instance_argument
 
 #: Width of the settling band, relative to the step (the usual 2 % criterion).
 SETTLING_BAND = 0.02
@@ -101,6 +102,7 @@ def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> M
     Raises:
         InputError: ``qd`` is not one finite number per joint of the run.
     """
+    instance_argument(trajectory, Trajectory, "trajectory", "a Trajectory (from simulate(...))")
     t = trajectory.t
     error = trajectory.error(qd)
     tau = trajectory.tau

@@ -36,7 +36,7 @@ from .joints import JointSet, model_joints
 from .loop_closure import LoopClosure, read_closed_chain
 from .mechanism import Mechanism, TreeMechanism
 from .urdf_intake import UrdfDocument, build_model, read_urdf
-from .validation import shown
+from .validation import vector_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,10 +199,7 @@ class Robot(ReadOnlyArrays):
         Raises:
             InputError: naming the parameter, the length expected and got.
         """
-        try:
-            array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
-        except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+        array = vector_array(values, what)  # a copy: results never alias the caller's array
         joints = self.joints.names
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"

@@ -524,6 +524,9 @@ def rule_for(
         raise InputError(f"unknown {{parameter}} {method!r}; choose 1, 2, 3 or 4 (Table 2)", parameter="method",
                          got=method)
     method = int(method)
+    for flag, value in (("per_joint", per_joint), ("eq45", eq45), ("certified", certified)):
+        if value is not None and not isinstance(value, (bool, np.bool_)):  # "no" is truthy
+            raise InputError(f"{{parameter}} must be True or False, got {value!r}", parameter=flag, got=value)
     given = {1: "kp", 2: "kd"}.get(method)
     for name, value in (("kp", kp), ("kd", kd)):
         if value is not None and name != given:

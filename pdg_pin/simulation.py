@@ -34,7 +34,14 @@ from .robot import Robot
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES
 from .trajectory import Trajectory
 from .tuning import Gains
-from .validation import MAX_COORDINATE, gain_vectors, joint_target, time_grid
+from .validation import (
+    MAX_COORDINATE,
+    gain_vectors,
+    joint_target,
+    progress_argument,
+    robot_argument,
+    time_grid,
+)
 
 __all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "SCHEMES", "simulate"]
 
@@ -101,6 +108,8 @@ def simulate(
         SimulationDiverged: the state left the finite range (with the time and a
             suggested dt); no partial result is returned.
     """
+    robot_argument(robot)
+    progress_argument(progress)
     steps = time_grid(dt, duration)
     _check_scheme(scheme)
     mech = robot.mechanism

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays, readonly
 from .exceptions import InputError
-from .validation import shown
+from .validation import MAX_COORDINATE, real_array
 
 #: Trajectory's pickled state says so instead of storing an array twice.
 _SAME_AS = "same array as "
@@ -145,15 +145,15 @@ class Trajectory(ReadOnlyArrays):
 
 def set_point(qd: Any, joint_names: Sequence[str]) -> NDArray[np.float64]:
     """A set point given for an existing run: one finite number per joint of the run."""
-    try:
-        target = np.array(qd, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError("{parameter} must be numbers, got " + shown(qd), parameter="qd") from None
+    target = real_array(qd, "qd")
     if target.shape != (len(joint_names),):
         raise InputError(f"{{parameter}} has shape {target.shape} but the run has {len(joint_names)} joint(s) "
                          f"({', '.join(joint_names)}); give one value per joint", parameter="qd",
                          expected=len(joint_names), got=target.shape)
     if not np.all(np.isfinite(target)):
         raise InputError(f"{{parameter}} contains NaN or inf ({target.tolist()}); give finite numbers", parameter="qd")
+    if np.any(np.abs(target) > MAX_COORDINATE):
+        raise InputError(f"{{parameter}} is absurdly large (|x| > {MAX_COORDINATE:g} rad or m); give angles in rad "
+                         "and positions in m", parameter="qd")
     return target
 

@@ -31,6 +31,7 @@ from .rules import (
     positivity,
     rule_for,
 )
+from .validation import instance_argument, robot_argument, shown
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains",
            "tune"]
@@ -76,7 +77,10 @@ class Gains(ReadOnlyArrays):
                joint_names: Sequence[str]) -> Gains:
         """Gains chosen by hand, checked for positivity only (copies of kp and kd are kept)."""
         rule = Manual(kp, kd)  # type: ignore[arg-type]
-        names = tuple(joint_names)
+        names = () if isinstance(joint_names, (str, bytes)) else tuple(joint_names)
+        if not names or not all(isinstance(n, str) for n in names):  # "ab" is not the joints ("a", "b")
+            raise InputError(f"{{parameter}} must be a sequence of joint names (str), got {shown(joint_names)}",
+                             parameter="joint_names")
         if len(names) != rule.kp.size or rule.kd.size != rule.kp.size:
             raise InputError(f"{{parameter}}: kp has {rule.kp.size} values, kd {rule.kd.size}, joint_names "
                              f"{len(names)}; give one of each per joint", parameter="joint_names")
@@ -128,6 +132,9 @@ def tune(
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
             alpha <= 0, a negative bandwidth or damping, bounds of other joints.
     """
+    robot_argument(robot)
+    if bounds is not None:
+        instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot)) or None")
     if isinstance(rule, (int, np.integer)) or isinstance(rule, bool):
         rule = rule_for(rule, kp=kp, kd=kd, alpha=alpha, eq45=eq45, per_joint=per_joint,  # type: ignore[arg-type]
                         min_bandwidth=min_bandwidth, floor_damping=floor_damping, certified=certified, robot=robot)

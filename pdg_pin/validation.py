@@ -6,12 +6,15 @@ numeric core then assumes valid input. Per-joint vectors are checked by
 :meth:`pdg_pin.robot.Robot.vector` (length n, finite numbers); this module adds what
 several stages need on top of it:
 
-- :func:`finite_number`, :func:`positive_number`, :func:`count`: scalars;
+- :func:`finite_number`, :func:`positive_number`, :func:`count`, :func:`seed_value`: scalars;
+  :func:`real_array`: numbers as an array (no text, booleans or None passed as numbers);
 - :func:`positive_values`, :func:`positive_vector`: gains; :func:`gain_vectors`: a Gains
   object given to a simulation;
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;
 - :func:`time_grid`: ``dt`` and ``duration`` of a simulation;
+- :func:`robot_argument`, :func:`instance_argument`, :func:`progress_argument`: objects
+  passed to the library's functions;
 - :func:`shown`: a value quoted in a message, shortened.
 """
 
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -58,16 +62,76 @@ def shown(value: object, limit: int = QUOTE_LIMIT) -> str:
     return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
 
 
+#: Deepest nesting of lists accepted for a vector or a matrix of numbers (a matrix is 2).
+_MAX_NESTING = 8
+
+
+def _not_a_number(value: object) -> bool:
+    """Values that convert to a float but are not meant as one: text (``"3"``), booleans,
+    None; and complex numbers (``1+0j``), which do not convert."""
+    return value is None or isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating))
+
+
+def _refuse_non_numbers(values: object, what: str) -> None:
+    """Walk (nested) sequences and object arrays; refuse the first non-number."""
+    pending: list[tuple[object, int]] = [(values, 0)]
+    while pending:
+        value, depth = pending.pop()
+        if isinstance(value, np.ndarray):
+            if value.dtype.kind in "iuf":
+                continue
+            if value.dtype.kind != "O":
+                raise InputError(f"{{parameter}} must be numbers, got an array of {value.dtype}", parameter=what)
+            value = value.tolist()
+        if _not_a_number(value):
+            raise InputError(f"{{parameter}} must be numbers, got {shown(value)} ({type(value).__name__})",
+                             parameter=what, got=value)
+        if isinstance(value, (list, tuple)):
+            if depth >= _MAX_NESTING:
+                raise InputError(f"{{parameter}} is nested {depth + 1} lists deep; give a vector or a matrix",
+                                 parameter=what)
+            pending.extend((v, depth + 1) for v in value)
+
+
+def real_array(values: object, what: str) -> NDArray[np.float64]:
+    """``values`` (a number, a sequence or array of numbers, nested for a matrix) as a new
+    float array; refusing text, booleans, None and complex numbers (NumPy would turn
+    ``"3"`` and ``True`` into 3.0 and 1.0), ragged nesting, and integers beyond the float
+    range. Finiteness is the caller's check."""
+    _refuse_non_numbers(values, what)
+    try:
+        return np.array(values, dtype=float)
+    except OverflowError:
+        raise InputError(f"{{parameter}} has a value beyond the float range (|x| > 1.8e308), got {shown(values)}",
+                         parameter=what) from None
+    except (TypeError, ValueError):
+        raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+
+
+def vector_array(values: object, what: str) -> NDArray[np.float64]:
+    """:func:`real_array` of a vector: a number (a one-joint vector) or shape (k,); a
+    nested list or a matrix is refused (it is not a per-joint vector)."""
+    array = real_array(values, what)
+    if array.ndim > 1:
+        raise InputError(f"{{parameter}} must be a vector (one number per joint), got shape {array.shape}",
+                         parameter=what, got=array.shape)
+    return array.reshape(-1)
+
+
 def finite_number(value: object, what: str) -> float:
-    """``value`` as a float, refusing non-numbers, booleans, NaN and inf."""
-    if isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{{parameter}} must be a number, got {shown(value)}", parameter=what, got=value)
-    if not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        try:
-            value = float(value)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} must be a number, got {shown(value)}", parameter=what) from None
-    number = float(value)  # type: ignore[arg-type]
+    """``value`` as a float, refusing non-numbers (text, booleans, None, complex), NaN,
+    inf and integers beyond the float range; a NumPy scalar or 0-d array is a number."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if _not_a_number(value):
+        raise InputError(f"{{parameter}} must be a number, got {shown(value)} ({type(value).__name__})",
+                         parameter=what, got=value)
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except OverflowError:
+        raise InputError(f"{{parameter}} must be a finite number, got {shown(value)}", parameter=what) from None
+    except (TypeError, ValueError):
+        raise InputError(f"{{parameter}} must be a number, got {shown(value)}", parameter=what) from None
     if not math.isfinite(number):
         raise InputError(f"{{parameter}} must be a finite number, got {number}", parameter=what, got=number)
     return number
@@ -91,12 +155,41 @@ def count(value: object, what: str, *, low: int = 1, high: int) -> int:
     return int(value)
 
 
+def robot_argument(value: object, what: str = "robot") -> None:
+    """Refuse anything but a :class:`pdg_pin.robot.Robot` (a name or a path: load it first)."""
+    from .robot import Robot  # robot.py imports this module
+
+    if isinstance(value, Robot):
+        return
+    hint = f"; load it first: load_robot({shown(value)!r})" if isinstance(value, (str, os.PathLike)) else ""
+    raise InputError(f"{{parameter}} must be a Robot (from load_robot(...)), got {type(value).__name__}{hint}",
+                     parameter=what)
+
+
+def instance_argument(value: object, kind: type | tuple[type, ...], what: str, hint: str) -> None:
+    """Refuse a ``value`` that is not a ``kind``: ``hint`` says where one comes from."""
+    if not isinstance(value, kind):
+        raise InputError(f"{{parameter}} must be {hint}, got {type(value).__name__}", parameter=what)
+
+
+def progress_argument(value: object) -> None:
+    """``progress``: None or a function of the number of steps (or samples) done."""
+    if value is not None and not callable(value):
+        raise InputError(f"{{parameter}} must be None or a function of one int, got {type(value).__name__}",
+                         parameter="progress")
+
+
+def seed_value(value: object, what: str = "seed") -> int:
+    """A seed of NumPy's random generator: an integer >= 0 (NumPy refuses negative ones)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)) or value < 0:
+        raise InputError(f"{{parameter}} must be a non-negative integer, got {shown(value)}", parameter=what,
+                         got=value)
+    return int(value)
+
+
 def positive_values(values: Any, what: str) -> NDArray[np.float64]:
     """A vector (a copy, shape (k,)) of finite, strictly positive numbers (e.g. gains)."""
-    try:
-        array = np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+    array = vector_array(values, what)
     if array.size == 0:
         raise InputError("{parameter} is empty; give one value per joint", parameter=what)
     if not np.all(np.isfinite(array)):
@@ -203,10 +296,11 @@ def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> in
     if step >= total:
         raise InputError(f"{{parameter}} ({step:g} s) must be smaller than {{duration}} ({total:g} s)",
                          parameter="dt", also=("duration",))
-    steps = round(total / step)
+    ratio = total / step  # inf for dt = 5e-324: more steps than any limit
+    steps = round(ratio) if math.isfinite(ratio) else max_steps + 1
     if steps > max_steps:
         raise InputError(
-            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {steps:,} steps, above the limit of "
+            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {ratio:,.0f} steps, above the limit of "
             f"{max_steps:,}; raise {{parameter}} or shorten {{duration}}",
             parameter="dt", also=("duration",), got=steps, expected=max_steps,
         )

@@ -597,6 +597,7 @@ def animation_html(
         The HTML text (meshcat's viewer inlined: no network access is needed to view it).
     """
     t_a, q_a = _configurations(robot, t, q)
+    speed = check_playback(float(t_a[-1] - t_a[0]), speed)
     fps = animation_rate(t_a, speed=speed, fps=fps, nodes=check_visuals(robot))  # bounded keyframes
     frames = _resample(robot.model, t_a, q_a, _frame_times(t_a, fps, speed))
     meshcat = _meshcat()
@@ -782,7 +783,8 @@ class LiveView:
             frame: first aim the camera so that the whole motion is in view.
         """
         t_a, q_a = _configurations(self.robot, t, q)
-        check_playback(float(t_a[-1] - t_a[0]), speed)
+        speed = check_playback(float(t_a[-1] - t_a[0]), speed)
+        fps = animation_rate(t_a, speed=speed, fps=fps, nodes=None)
         frames = _resample(self.robot.model, t_a, q_a, _frame_times(t_a, fps, speed))
         if frame:
             self._frame(frames)

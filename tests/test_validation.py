@@ -12,7 +12,7 @@ from pdg_pin import InputError, PdgWarning, load_robot
 from pdg_pin.validation import MAX_STEPS, count, finite_number, joint_target, positive_number, positive_vector, time_grid
 
 
-@pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), ("0.5", "2", 4)])
+@pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), (np.float32(0.5), np.int64(2), 4)])
 def test_time_grid_counts_steps(dt, duration, steps):
     assert time_grid(dt, duration) == steps
 
@@ -28,7 +28,12 @@ def test_time_grid_counts_steps(dt, duration, steps):
         (10.0, 10.0, "must be smaller than --duration"),
         (20.0, 10.0, "must be smaller than --duration"),
         ("fast", 10.0, "--dt must be a number"),
+        ("0.5", 10.0, "--dt must be a number, got 0.5 (str)"),  # text is not a number, even when it parses
         (None, 10.0, "--dt must be a number"),
+        (True, 10.0, "--dt must be a number"),
+        (1e-3, 10**400, "--duration must be a finite number"),
+        (5e-324, 10.0, "steps, above the limit"),
+        (1e-3, 1e308, "steps, above the limit"),
         (1e-9, 10.0, "steps, above the limit"),
     ],
 )
@@ -54,8 +59,9 @@ def test_time_grid_limit_is_inclusive():
 
 
 def test_scalars():
-    assert finite_number("2.5", "x") == 2.5 and finite_number(np.float32(1.5), "x") == 1.5
-    for bad in (True, "abc", [1.0], float("inf")):
+    assert finite_number(np.float32(1.5), "x") == 1.5 and finite_number(np.array(2.5), "x") == 2.5
+    # text is refused even when it parses, as count() refuses "5": a number given as text is a slip
+    for bad in (True, np.bool_(False), "abc", "2.5", None, 1 + 0j, [1.0], float("inf"), 10**400):
         with pytest.raises(InputError, match="x must be"):
             finite_number(bad, "x")
     with pytest.raises(InputError, match="> 0"):

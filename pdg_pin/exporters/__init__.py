@@ -29,7 +29,7 @@ from ..exceptions import InputError
 from ..outputs import atomic_write
 from ..validation import gain_vectors, joint_target, positive_number
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
-from ._common import DEFAULT_CONTROL_PERIOD, ExportJob
+from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob
 from .gains_json import GAINS_FORMAT, read_gains
 
 #: format name -> (writer, accepted file suffixes).
@@ -140,6 +140,10 @@ def _job(robot: Any, gains: Any, fmt: str, *, qd: Any, q0: Any, control_period: 
     x_d = np.zeros(n) if qd is None else joint_target(robot, qd, "qd")
     x_0 = None if q0 is None else joint_target(robot, q0, "q0")
     period = DEFAULT_CONTROL_PERIOD if control_period is None else positive_number(control_period, "control_period")
+    if period < MIN_CONTROL_PERIOD:
+        raise InputError(f"{{parameter}} {period:g} s is below {MIN_CONTROL_PERIOD:g} s (a {1 / MIN_CONTROL_PERIOD:g} Hz "
+                         "loop, faster than any joint controller); give the controller's period in seconds",
+                         parameter="control_period", got=period, expected=MIN_CONTROL_PERIOD)
     if ros2_controller not in ros2_control.CONTROLLERS:
         raise InputError(
             f"unknown ros2_control controller {ros2_controller!r}; choose one of {', '.join(ros2_control.CONTROLLERS)}",

@@ -19,6 +19,9 @@ from ..exceptions import ModelError
 #: The control period [s] written when none is given: pdg_pin's own simulation step
 #: (``pdg_pin.simulation.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
 DEFAULT_CONTROL_PERIOD = 1e-3
+#: Shortest controller period accepted [s]: a 1 MHz loop, beyond any joint controller (and
+#: ros2_control's integer update_rate of 1/period stays a sane number).
+MIN_CONTROL_PERIOD = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
