@@ -197,3 +197,88 @@ def test_staged_directory_into_an_existing_one_keeps_other_files(tmp_path):
         (stage.directory(out, force=True) / "report.json").write_text("new")
     assert _entries(out) == ["mine.txt", "report.json"]
     assert (out / "report.json").read_text() == "new" and (out / "mine.txt").read_text() == "keep"
+
+
+# ----------------------------------------------------------------------------- claims and leftovers (issue 13)
+
+
+def _dead_pid() -> int:
+    """The id of a process that has exited (and been reaped)."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_a_claimed_out_refuses_a_second_run(tmp_path):
+    from pdg_pin.outputs import Staging
+
+    first, second = Staging(), Staging()
+    (first.directory(tmp_path / "out") / "report.json").write_text("{'mine': 1}")
+    with pytest.raises(InputError, match=rf"another pdg run \(pid {os.getpid()}\) is writing into"):
+        second.directory(tmp_path / "out")
+    with pytest.raises(InputError, match="another pdg run"):
+        check_output_dir(tmp_path / "out")  # the early check says so too, before any computation
+    first.commit()
+    assert (tmp_path / "out" / "report.json").read_text() == "{'mine': 1}"
+    with pytest.raises(InputError, match="not empty"):  # the same run, once the first is done
+        Staging().directory(tmp_path / "out")
+    second.discard()
+    assert _entries(tmp_path) == ["out"]  # no lock, no staging left
+
+
+def test_a_failed_claim_removes_the_parents_it_made(tmp_path):
+    with pytest.raises(Boom):
+        with staged_outputs() as stage:
+            stage.directory(tmp_path / "a" / "b" / "out")
+            assert (tmp_path / "a" / "b" / ".out.pdg-lock").is_file()
+            raise Boom
+    assert _entries(tmp_path) == []
+
+
+def test_leftovers_of_a_dead_run_are_swept(tmp_path):
+    from pdg_pin.outputs import _HOST, sweep_leftovers
+
+    dead, alive = _dead_pid(), os.getpid()
+    (tmp_path / f".out.pdg-{_HOST}-{dead}.abc123.tmp").mkdir()
+    (tmp_path / f".out.pdg-{_HOST}-{dead}.abc123.tmp" / "report.json").write_text("{}")
+    (tmp_path / f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png").write_bytes(b"png")
+    (tmp_path / ".out.pdg-lock").write_text(f"{_HOST} {dead}\n")
+    keep = [f".out.pdg-{_HOST}-{alive}.def456.tmp",  # a live run's (this process)
+            f".out.pdg-00000000-{dead}.ghi789.tmp",  # another host's: its pid means nothing here
+            ".out.tmp", "out.pdg-lock"]  # not names pdg_pin makes
+    for name in keep:
+        (tmp_path / name).write_text("keep")
+    assert check_output_dir(tmp_path / "out") == tmp_path / "out"
+    assert _entries(tmp_path) == sorted(keep + [f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png"])
+    check_output_file(tmp_path / "fig.png", what="--plot")
+    assert _entries(tmp_path) == sorted(keep)
+    assert sweep_leftovers(tmp_path / "out") == []
+
+
+def test_a_live_lock_is_kept_and_an_empty_old_one_swept(tmp_path):
+    from pdg_pin.outputs import _HOST
+
+    lock = tmp_path / ".out.pdg-lock"
+    lock.write_text(f"{_HOST} {os.getpid()}\n")
+    with pytest.raises(InputError, match="another pdg run"):
+        check_output_dir(tmp_path / "out")
+    lock.write_text("")
+    with pytest.raises(InputError, match="another pdg run"):  # being written by its owner
+        check_output_dir(tmp_path / "out")
+    os.utime(lock, (0, 0))  # empty since 1970: its owner died before writing it
+    check_output_dir(tmp_path / "out")
+    assert not lock.exists()
+
+
+@pytest.mark.parametrize("check", ["dir", "file"])
+def test_a_dangling_symlink_and_an_empty_name_are_refused_up_front(tmp_path, check):
+    (tmp_path / "link").symlink_to(tmp_path / "nowhere" / "x")
+    refuse = (lambda p: check_output_dir(p)) if check == "dir" else (lambda p: check_output_file(p, what="--plot"))
+    with pytest.raises(InputError, match="symbolic link to .*nowhere/x', which does not exist"):
+        refuse(tmp_path / "link")
+    with pytest.raises(InputError, match="is empty"):
+        refuse("")
+    assert _entries(tmp_path) == ["link"]
