@@ -16,10 +16,9 @@ A report directory is *claimed* when its staging starts (:meth:`Staging.director
 lock file beside it, made exclusively, so that of two runs into the same ``--out``
 exactly one writes the report and the other fails at once, before computing.
 
-Every temporary path is named ``.<target>.pdg-<host>-<pid>.<random>.tmp[<suffix>]`` and
-a lock ``.<target>.pdg-lock`` holds ``<host> <pid>``: a run killed before it could clean
-up (SIGKILL, a power cut) leaves something the next run into the same place recognises as
-a dead process's and removes (:func:`sweep_leftovers`).
+Temporaries and locks are named so that those of a run killed before it could clean up
+(SIGKILL, a power cut) are recognised and removed by the next run into the same place
+(:mod:`pdg_pin._temporaries`, :func:`sweep_leftovers`).
 
 Writes that fail for a reason outside the input (no space left on the device, a quota,
 an I/O error) raise :class:`pdg_pin.exceptions.OutputError` naming the output; the
@@ -31,20 +30,28 @@ from __future__ import annotations
 import errno
 import math
 import os
-import re
 import shutil
 import signal
-import socket
 import tempfile
 import threading
-import time
-import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from ._temporaries import (
+    HOST,
+    lock_owner,
+    lock_path,
+    nearest_existing,
+    prefix,
+    stale_lock,
+    sweep_leftovers,
+)
 from .exceptions import InputError, OutputError
+
+__all__ = ["Staging", "atomic_path", "atomic_write", "check_output_dir", "check_output_file", "jsonable",
+           "is_write_failure", "output_dir", "staged_outputs", "sweep_leftovers", "write_error"]
 
 
 def jsonable(value: Any) -> Any:
@@ -58,110 +65,11 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-# ----------------------------------------------------------------------------- names of temporaries
+# ----------------------------------------------------------------------------- write errors
 
-#: This machine, as 8 hex digits in temporary names (a process id means something only
-#: on the host that made it: a shared file system may hold several hosts' temporaries).
-_HOST = f"{zlib.crc32(socket.gethostname().encode('utf-8', 'surrogateescape')):08x}"
-#: Longest part of a target's name repeated in its temporaries' names: with the rest
-#: of the name they stay below the usual 255-byte limit of a file name.
-_NAME_PART = 120
-#: A temporary of pdg_pin: ``.<name>.pdg-<host>-<pid>.<random>.tmp[<suffix>]``.
-_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.pdg-(?P<host>[0-9a-f]{8})-(?P<pid>\d+)\.[A-Za-z0-9_]+\.tmp(\..*)?$")
-#: An empty lock file is being written by its owner; one older than this [s] is a
-#: leftover of a run killed between creating and writing it.
-_EMPTY_LOCK_AGE = 60.0
 #: errno values of a write failing for a reason outside the input: the device is full,
 #: a quota is reached, the file grew too large, an I/O error, a read-only file system.
 _WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS})
-
-
-def _part(name: str) -> str:
-    return name[:_NAME_PART]
-
-
-def _prefix(name: str) -> str:
-    return f".{_part(name)}.pdg-{_HOST}-{os.getpid()}."
-
-
-def _lock_path(target: Path) -> Path:
-    return target.parent / f".{_part(target.name)}.pdg-lock"
-
-
-def _alive(pid: int) -> bool:
-    """Whether process ``pid`` exists on this host (another user's counts)."""
-    if pid <= 0:
-        return True  # never signal a process group; not a name pdg_pin makes
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # EPERM: it exists, and is not ours
-        return True
-    return True
-
-
-def sweep_leftovers(target: str | os.PathLike[str]) -> list[Path]:
-    """Remove the temporaries and lock of dead pdg_pin runs into ``target``.
-
-    Only paths named as this module names them, made on this host by a process that no
-    longer exists, are removed. Returns the removed paths.
-    """
-    target = Path(os.path.abspath(target))
-    where = _nearest_existing(target.parent)
-    removed = []
-    try:
-        entries = list(os.scandir(where))
-    except OSError:
-        return []
-    for entry in entries:
-        found = _TEMPORARY.match(entry.name)
-        if found is None or found["name"] != _part(target.name) or found["host"] != _HOST:
-            continue
-        if _alive(int(found["pid"])):
-            continue
-        try:
-            if entry.is_dir(follow_symlinks=False):
-                shutil.rmtree(entry.path)
-            else:
-                os.unlink(entry.path)
-        except OSError:
-            continue
-        removed.append(Path(entry.path))
-    lock = where / _lock_path(target).name
-    if where == target.parent and _stale_lock(lock):
-        try:
-            lock.unlink()
-            removed.append(lock)
-        except OSError:
-            pass
-    return removed
-
-
-def _lock_owner(lock: Path) -> tuple[str, int] | None:
-    """(host, pid) written in a lock file, or None when it cannot be read."""
-    try:
-        host, pid = lock.read_text(encoding="ascii").split()
-        return host, int(pid)
-    except (OSError, ValueError, UnicodeDecodeError):
-        return None
-
-
-def _stale_lock(lock: Path) -> bool:
-    """A lock left by a dead process of this host (or empty for :data:`_EMPTY_LOCK_AGE`)."""
-    if not lock.is_file():
-        return False
-    owner = _lock_owner(lock)
-    if owner is None:
-        try:
-            return time.time() - lock.stat().st_mtime > _EMPTY_LOCK_AGE
-        except OSError:
-            return False
-    host, pid = owner
-    return host == _HOST and not _alive(pid)
-
-
-# ----------------------------------------------------------------------------- write errors
 
 
 def _reason(exc: OSError) -> str:
@@ -226,7 +134,7 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         with _signals_held():  # a signal between making the temporary and knowing it would leak it
             try:
-                fd, name = tempfile.mkstemp(prefix=_prefix(target.name), suffix=".tmp", dir=target.parent)
+                fd, name = tempfile.mkstemp(prefix=prefix(target.name), suffix=".tmp", dir=target.parent)
             except OSError as exc:
                 if is_write_failure(exc):
                     raise write_error(exc, f"'{target}'", target) from None
@@ -287,24 +195,15 @@ def output_dir(path: str | os.PathLike[str], *, force: bool = False) -> Path:
     return path
 
 
-def _nearest_existing(path: Path) -> Path:
-    """``path`` or its closest ancestor that exists (the directory a new ``path`` is made
-    in); a symbolic link to nothing counts as existing (and is then refused as no directory)."""
-    path = Path(os.path.abspath(path))
-    while not os.path.lexists(path) and path != path.parent:
-        path = path.parent
-    return path
-
-
 def _probe_writable(directory: Path, target: Path, what: str) -> None:
     """Refuse ``target`` if nothing can be created where it would be made: a real test
     (a temporary file made and removed), since ``os.access`` says yes to root even on /proc."""
-    where = _nearest_existing(directory)
+    where = nearest_existing(directory)
     if not where.is_dir():
         kind = "a symbolic link to nothing" if where.is_symlink() and not where.exists() else "a file"
         raise InputError(f"cannot create directory '{directory}' for {what} '{target}': '{where}' is {kind}")
     try:
-        fd, name = tempfile.mkstemp(prefix=_prefix("probe"), suffix=".tmp", dir=where)
+        fd, name = tempfile.mkstemp(prefix=prefix("probe"), suffix=".tmp", dir=where)
     except OSError as exc:
         if is_write_failure(exc):
             raise write_error(exc, f"{what} '{target}'") from None
@@ -361,8 +260,8 @@ def check_output_dir(path: str | os.PathLike[str], *, force: bool = False, what:
 
 
 def _refuse_locked(real: Path, shown: Path, what: str) -> None:
-    owner = _lock_owner(_lock_path(real)) if _lock_path(real).exists() else None
-    if _lock_path(real).exists():
+    owner = lock_owner(lock_path(real)) if lock_path(real).exists() else None
+    if lock_path(real).exists():
         pid = f" (pid {owner[1]})" if owner is not None else ""
         raise InputError(
             f"another pdg run{pid} is writing into '{shown}'; wait for it to finish or choose another {what}",
@@ -412,10 +311,10 @@ class Staging:
     def file(self, target: str | os.PathLike[str]) -> Path:
         """A temporary path with ``target``'s suffix (writers choose the format by it)."""
         target = Path(target)
-        where = _nearest_existing(target.parent)
+        where = nearest_existing(target.parent)
         with _signals_held():  # made and registered at once
             try:
-                fd, name = tempfile.mkstemp(prefix=_prefix(target.name), suffix=f".tmp{target.suffix}", dir=where)
+                fd, name = tempfile.mkstemp(prefix=prefix(target.name), suffix=f".tmp{target.suffix}", dir=where)
             except OSError as exc:
                 if is_write_failure(exc):
                     raise write_error(exc, f"'{target}'", target) from None
@@ -440,7 +339,7 @@ class Staging:
                 # a run that finished between the check and the claim: its report stays
                 raise InputError(f"output directory '{shown}' is not empty; choose another {what} or pass --force")
             try:
-                name = tempfile.mkdtemp(prefix=_prefix(real.name), suffix=".tmp", dir=real.parent)
+                name = tempfile.mkdtemp(prefix=prefix(real.name), suffix=".tmp", dir=real.parent)
             except OSError as exc:
                 if is_write_failure(exc):
                     raise write_error(exc, f"the report in '{shown}'") from None
@@ -463,12 +362,12 @@ class Staging:
             except OSError as exc:
                 raise InputError(f"cannot create directory '{directory}': {exc.strerror}") from None
             self._made.append(directory)
-        lock = _lock_path(real)
+        lock = lock_path(real)
         for _ in range(2):  # a second try after removing a dead run's lock
             try:
                 fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             except FileExistsError:
-                if _stale_lock(lock):
+                if stale_lock(lock):
                     lock.unlink(missing_ok=True)
                     continue
                 _refuse_locked(real, shown, what)
@@ -480,7 +379,7 @@ class Staging:
             self._locks.append(lock)
             try:
                 with os.fdopen(fd, "w", encoding="ascii") as handle:
-                    handle.write(f"{_HOST} {os.getpid()}\n")
+                    handle.write(f"{HOST} {os.getpid()}\n")
             except OSError as exc:
                 if is_write_failure(exc):
                     raise write_error(exc, f"the report in '{shown}'") from None

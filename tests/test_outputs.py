@@ -239,7 +239,8 @@ def test_a_failed_claim_removes_the_parents_it_made(tmp_path):
 
 
 def test_leftovers_of_a_dead_run_are_swept(tmp_path):
-    from pdg_pin.outputs import _HOST, sweep_leftovers
+    from pdg_pin._temporaries import HOST as _HOST
+    from pdg_pin.outputs import sweep_leftovers
 
     dead, alive = _dead_pid(), os.getpid()
     (tmp_path / f".out.pdg-{_HOST}-{dead}.abc123.tmp").mkdir()
@@ -259,7 +260,7 @@ def test_leftovers_of_a_dead_run_are_swept(tmp_path):
 
 
 def test_a_live_lock_is_kept_and_an_empty_old_one_swept(tmp_path):
-    from pdg_pin.outputs import _HOST
+    from pdg_pin._temporaries import HOST as _HOST
 
     lock = tmp_path / ".out.pdg-lock"
     lock.write_text(f"{_HOST} {os.getpid()}\n")

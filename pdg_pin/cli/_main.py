@@ -130,7 +130,7 @@ def _run(argv: list[str]) -> int:
     except StdoutFailed as exc:
         # The reader went away (``| head``): nothing more to say to it. A full disk: say so.
         if exc.error.errno != errno.EPIPE:
-            _error(f"error: {_message(write_error(exc.error, 'stdout'), None)}")
+            _error(f"error: {write_error(exc.error, 'stdout').reason} writing stdout")
         silence_stdout()
         return 1
     except (PdgError, UsageError) as exc:
