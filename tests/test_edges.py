@@ -57,14 +57,14 @@ def test_numbers_given_as_text_are_refused(setup, text):
 def test_booleans_none_and_complex_are_not_numbers(setup):
     robot, bounds, gains = setup
     for value in (True, np.bool_(True), None, 1 + 0j):
-        _refused(lambda: Gains.manual([value, 1.0], [1.0, 1.0], robot.joint_names), "kp must be numbers")
-        _refused(lambda: simulate(robot, gains, qd=[1.0, 1.0], duration=value), "duration must be a number")
+        _refused(lambda v=value: Gains.manual([v, 1.0], [1.0, 1.0], robot.joint_names), "kp must be numbers")
+        _refused(lambda v=value: simulate(robot, gains, qd=[1.0, 1.0], duration=v), "duration must be a number")
     for flag in ("per_joint", "eq45", "certified"):
-        _refused(lambda: tune(robot, 3, bounds=bounds, **{flag: "no"}), f"{flag} must be True or False")
+        _refused(lambda f=flag: tune(robot, 3, bounds=bounds, **{f: "no"}), f"{flag} must be True or False")
 
 
 def test_nested_lists_and_matrices_are_not_vectors(setup):
-    robot, bounds, gains = setup
+    robot, _, gains = setup
     _refused(lambda: simulate(robot, gains, qd=[[1.0, 1.0]], duration=0.1), "qd must be a vector", "(1, 2)")
     _refused(lambda: Gains.manual([[4.0, 1.0]], [[1.0, 1.0]], robot.joint_names), "kp must be a vector")
     _refused(lambda: simulate(robot, gains, qd=[1.0, [1.0]], duration=0.1), "qd must be numbers")  # ragged
@@ -135,7 +135,7 @@ def test_crosscheck_arguments(setup):
     pytest.importorskip("mujoco", reason="crosscheck needs MuJoCo")
     robot, _, _ = setup
     for tolerance in (float("nan"), -1.0, 0.0, None, [1e-6]):
-        _refused(lambda: crosscheck(robot, samples=4, tolerance=tolerance), "tolerance must be")
+        _refused(lambda t=tolerance: crosscheck(robot, samples=4, tolerance=t), "tolerance must be")
     _refused(lambda: crosscheck(robot, samples=4, seed=-1), "seed must be a non-negative integer")
 
 

@@ -16,7 +16,17 @@ import pytest
 
 import pdg_pin.bounds
 import pdg_pin.limits
-from pdg_pin import Gains, InputError, ModelError, PdgWarning, SimulationDiverged, evaluate, simulate, simulate_batch, tune
+from pdg_pin import (
+    Gains,
+    InputError,
+    ModelError,
+    PdgWarning,
+    SimulationDiverged,
+    evaluate,
+    simulate,
+    simulate_batch,
+    tune,
+)
 from pdg_pin.cli import main
 from pdg_pin.limits import (
     DEFAULT_BATCH_MEMORY,
@@ -173,7 +183,7 @@ def test_a_suggested_dt_works(planar2):
 
 def test_the_cli_says_the_target_is_the_problem(capsys):
     code = main(["simulate", "ur5", "--method", "4", "--qd", "1e5", "0", "0", "0", "0", "0", "--duration", "1", *FAST])
-    out, err = capsys.readouterr()
+    err = capsys.readouterr().err
     assert code == 1 and "time step is not the cause" in err.splitlines()[-1] and "shoulder_pan_joint" in err
 
 

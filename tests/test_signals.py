@@ -82,11 +82,11 @@ def _wait_for(test, proc: subprocess.Popen) -> bool:
 def test_a_signal_leaves_nothing_behind(tmp_path, signum, moment):
     proc = _start([*REPRODUCE, "--out", str(tmp_path / "out")])
     reached = _wait_for(_moment(moment, tmp_path), proc)
-    if not reached:  # finished before the moment could be seen: a complete report, nothing else
-        out, err = proc.communicate()
+    if not reached:  # finished before the moment could be seen
+        proc.communicate()
         pytest.skip(f"the run ended before the moment '{moment}' was seen (exit {proc.returncode})")
     proc.send_signal(signum)
-    out, err = proc.communicate(timeout=WAIT)
+    _, err = proc.communicate(timeout=WAIT)
     if proc.returncode == 0:  # the signal came during the final renames, which hold it back
         assert {"report.json", "method4.html"} <= set(_entries(tmp_path / "out"))
         assert _entries(tmp_path) == ["out"]
@@ -108,7 +108,7 @@ def test_a_killed_runs_leftovers_are_swept_by_the_next_run(tmp_path):
     left = _entries(tmp_path)
     assert ".out.pdg-lock" in left and any(".pdg-" in name and name.endswith(".tmp") for name in left)
     again = subprocess.run([sys.executable, "-m", "pdg_pin", *REPRODUCE, "--out", str(tmp_path / "out")],
-                           cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=WAIT)
+                           cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=WAIT, check=False)
     assert again.returncode == 0, again.stderr
     assert _entries(tmp_path) == ["out"]  # the dead run's staging and lock are gone
     assert "method4.html" in _entries(tmp_path / "out")

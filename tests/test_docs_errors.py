@@ -1,0 +1,68 @@
+"""docs/errors.md: its Python examples run, and its tables say what the code does (the
+limits' values are the constants', the exit codes are the CLI's)."""
+
+from __future__ import annotations
+
+import re
+import signal
+from pathlib import Path
+
+import pdg_pin.bounds
+import pdg_pin.limits
+import pdg_pin.simulation
+import pdg_pin.urdf_intake
+import pdg_pin.validation
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
+_FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.MULTILINE | re.DOTALL)
+
+
+def _rows(heading: str) -> dict[str, list[str]]:
+    """The table under ``heading``: first cell -> the other cells."""
+    text = DOC.read_text(encoding="utf-8").split(heading, 1)[1]
+    rows = {}
+    for line in text.splitlines():
+        if line.startswith("|") and not line.startswith("|---"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows[cells[0]] = cells[1:]
+        elif rows and not line.startswith("|"):
+            break
+    return rows
+
+
+def test_python_examples_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "__docs__"}
+    blocks = [m.group(2) for m in _FENCE.finditer(DOC.read_text(encoding="utf-8")) if m.group(1) == "python"]
+    assert len(blocks) >= 3
+    for code in blocks:
+        exec(compile(code, str(DOC), "exec"), namespace)  # noqa: S102 - the documentation's own examples
+
+
+def test_the_limits_are_the_constants():
+    rows = {name: cells[0] for name, cells in _rows("## Resource limits").items()}
+    gib = pdg_pin.limits.DEFAULT_BATCH_MEMORY / 2**30
+    mib = pdg_pin.limits.MAX_MESH_BYTES / 2**20
+    expected = {
+        "tuned joints": f"{pdg_pin.bounds.MAX_JOINTS}",
+        "steps of one simulation": f"{pdg_pin.validation.MAX_STEPS:,}".replace(",", " "),
+        "animation playback (`--speed`)": f"{pdg_pin.limits.MAX_PLAYBACK:g} s",
+        "visual elements an animation draws": f"{pdg_pin.limits.MAX_VISUALS}",
+        "mesh bytes an animation embeds": f"{mib:g} MiB",
+        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.MAX_CHECK_STEPS:,} steps".replace(",", " "),
+    }
+    for name, value in expected.items():
+        assert rows[name] == value, (name, rows[name], value)
+    assert rows["random samples of the bounds"] == f"1 .. {pdg_pin.bounds.MAX_SAMPLES:,}".replace(",", " ")
+    assert rows["`simulate_batch` memory (q and qdot of every step of every rollout, twice)"] == f"{gib:g} GiB"
+    keyframes = f"{pdg_pin.limits.MAX_KEYFRAMES:,}".replace(",", " ")
+    assert rows["animation keyframes"] == f"{pdg_pin.limits.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
+    intake = pdg_pin.urdf_intake
+    assert rows["URDF file size, links, moving joints, chain depth"] == (
+        f"{intake.MAX_URDF_BYTES // 10**6} MB, {intake.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, {intake.MAX_CHAIN_JOINTS}")
+    assert float(rows["target or start"].split()[0]) == pdg_pin.validation.MAX_COORDINATE
+
+
+def test_the_exit_codes_of_signals():
+    codes = _rows("## Error classes and exit codes")["SIGINT (Ctrl-C), SIGHUP, SIGTERM"][1]
+    assert codes.startswith(f"{128 + signal.SIGINT}, {128 + signal.SIGHUP}, {128 + signal.SIGTERM}")
