@@ -1,5 +1,5 @@
-"""docs/errors.md: its Python examples run, and its tables say what the code does (the
-limits' values are the constants', the exit codes are the CLI's)."""
+"""docs/errors.md's tables say what the code does: the limits' values are the constants',
+the exit codes of signals the CLI's (tests/test_docs.py runs its examples)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,6 @@ import pdg_pin.urdf_intake
 import pdg_pin.validation
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
-_FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.MULTILINE | re.DOTALL)
 
 
 def _rows(heading: str) -> dict[str, list[str]]:
@@ -28,15 +27,6 @@ def _rows(heading: str) -> dict[str, list[str]]:
         elif rows and not line.startswith("|"):
             break
     return rows
-
-
-def test_python_examples_run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    namespace: dict = {"__name__": "__docs__"}
-    blocks = [m.group(2) for m in _FENCE.finditer(DOC.read_text(encoding="utf-8")) if m.group(1) == "python"]
-    assert len(blocks) >= 3
-    for code in blocks:
-        exec(compile(code, str(DOC), "exec"), namespace)  # noqa: S102 - the documentation's own examples
 
 
 def test_the_limits_are_the_constants():

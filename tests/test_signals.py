@@ -5,7 +5,7 @@ concurrent runs into the same new ``--out``.
 Each case runs ``pdg`` in a subprocess (signals and races need a real process) and watches
 the output's parent directory to send the signal at a known moment: while computing (the
 claim's lock is there, no staging yet), while the report is written (the staging
-directory is there) and while the animations are written (an HTML file is in the staging).
+directory is there) and while the animations are written (report.html is in the staging).
 """
 
 from __future__ import annotations
@@ -54,10 +54,10 @@ def _moment(name: str, parent: Path):
         return (parent / ".out.pdg-lock").exists() and [] in contents()
 
     def report() -> bool:  # figures or report files, no animation yet
-        return any(names and not any("method" in n for n in names) for names in contents())
+        return any(names and not any("report.html" in n for n in names) for names in contents())
 
-    def animations() -> bool:
-        return any(any("method" in n for n in names) for names in contents())
+    def animations() -> bool:  # report.html (the animations) being written
+        return any(any("report.html" in n for n in names) for names in contents())
 
     return {"computing": computing, "report": report, "animations": animations}[name]
 
@@ -88,7 +88,7 @@ def test_a_signal_leaves_nothing_behind(tmp_path, signum, moment):
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=WAIT)
     if proc.returncode == 0:  # the signal came during the final renames, which hold it back
-        assert {"report.json", "method4.html"} <= set(_entries(tmp_path / "out"))
+        assert {"report.json", "report.html"} <= set(_entries(tmp_path / "out"))
         assert _entries(tmp_path) == ["out"]
         return
     assert proc.returncode == 128 + signum, err
@@ -111,7 +111,7 @@ def test_a_killed_runs_leftovers_are_swept_by_the_next_run(tmp_path):
                            cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=WAIT, check=False)
     assert again.returncode == 0, again.stderr
     assert _entries(tmp_path) == ["out"]  # the dead run's staging and lock are gone
-    assert "method4.html" in _entries(tmp_path / "out")
+    assert "report.html" in _entries(tmp_path / "out")
 
 
 def test_two_runs_into_one_new_out_one_wins(tmp_path):
