@@ -3,7 +3,6 @@ the exit codes of signals the CLI's (tests/test_docs.py runs its examples)."""
 
 from __future__ import annotations
 
-import re
 import signal
 from pathlib import Path
 
