@@ -15,7 +15,8 @@ several stages need on top of it:
 - :func:`time_grid`: ``dt`` and ``duration`` of a simulation;
 - :func:`robot_argument`, :func:`instance_argument`, :func:`progress_argument`: objects
   passed to the library's functions;
-- :func:`shown`: a value quoted in a message, shortened.
+- :func:`shown`, :func:`shown_names`: values and names quoted in a message, shortened
+  (every message that quotes the input goes through them).
 """
 
 from __future__ import annotations
@@ -60,6 +61,18 @@ def shown(value: object, limit: int = QUOTE_LIMIT) -> str:
     """``repr(value)`` (``str`` for a string), at most ``limit`` characters."""
     text = value if isinstance(value, str) else repr(value)
     return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
+
+
+#: Most names one message lists; the rest are counted.
+LISTED_NAMES = 10
+
+
+def shown_names(names: Sequence[object], *, quote: bool = True) -> str:
+    """``'a', 'b' and 3 more``: names from the input listed in one message, each
+    :func:`shown` in quotes (with ``quote=False`` the items are taken as formatted)."""
+    items = list(names)
+    listed = ", ".join(f"'{shown(n)}'" if quote else str(n) for n in items[:LISTED_NAMES])
+    return listed + (f" and {len(items) - LISTED_NAMES} more" if len(items) > LISTED_NAMES else "")
 
 
 #: Deepest nesting of lists accepted for a vector or a matrix of numbers (a matrix is 2).

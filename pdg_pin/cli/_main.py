@@ -13,6 +13,7 @@ from types import ModuleType
 
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
 from ..outputs import is_write_failure, jsonable, write_error
+from ..validation import shown
 from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, tune
 from ._options import Outcome, UsageError
 from ._process import (
@@ -34,7 +35,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{message} (see '{self.prog} --help')")
+        raise UsageError(f"{shown(message)} (see '{self.prog} --help')")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,7 +155,7 @@ def _run(argv: list[str]) -> int:
             _error(f"error: {_message(write_error(exc, repr(exc.filename) if exc.filename else 'an output'), None)}")
             return 1
         _error(
-            f"internal error: {type(exc).__name__}: {exc} "
+            f"internal error: {type(exc).__name__}: {shown(str(exc))} "
             "(run again with --debug for the traceback and report it)"
         )
         return 1

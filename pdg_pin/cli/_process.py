@@ -90,7 +90,7 @@ class _Stream:
     """A text stream that escapes what its encoding cannot write, and reports or drops
     failed writes (see the module's docstring)."""
 
-    def __init__(self, stream: TextIO, *, is_stdout: bool) -> None:
+    def __init__(self, stream: TextIO | _Null, *, is_stdout: bool) -> None:
         self._stream = stream
         self._is_stdout = is_stdout
 
@@ -116,7 +116,7 @@ class _Stream:
         return getattr(self._stream, name)
 
 
-def _encodable(text: str, stream: TextIO) -> str:
+def _encodable(text: str, stream: TextIO | _Null) -> str:
     """``text`` with every character ``stream``'s encoding cannot write backslash-escaped."""
     encoding = getattr(stream, "encoding", None) or "ascii"
     errors = getattr(stream, "errors", None) or "strict"
@@ -151,10 +151,10 @@ def guarded_streams() -> Iterator[None]:
     """stdout and stderr wrapped in :class:`_Stream` for the block (a missing stderr
     replaced by a sink: an error line must never fall back to stdout)."""
     saved = sys.stdout, sys.stderr
-    err = sys.stderr if sys.stderr is not None else _Null()
-    sys.stderr = _Stream(err, is_stdout=False)  # type: ignore[assignment]
+    err: TextIO | _Null = sys.stderr if sys.stderr is not None else _Null()
+    sys.stderr = _Stream(err, is_stdout=False)
     if sys.stdout is not None:
-        sys.stdout = _Stream(sys.stdout, is_stdout=True)  # type: ignore[assignment]
+        sys.stdout = _Stream(sys.stdout, is_stdout=True)
     try:
         yield
     finally:
