@@ -205,7 +205,7 @@ def _probe_writable(directory: Path, target: Path, what: str) -> None:
     try:
         fd, name = tempfile.mkstemp(prefix=prefix("probe"), suffix=".tmp", dir=where)
     except OSError as exc:
-        if is_write_failure(exc):
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):  # the device, not the place chosen (a read-only one is)
             raise write_error(exc, f"{what} '{target}'") from None
         raise InputError(f"cannot write {what} '{target}' in '{where}': {exc.strerror}") from None
     os.close(fd)

@@ -68,6 +68,30 @@ def full_disk(tmp_path):
         subprocess.run(["umount", str(where)], check=False)
 
 
+@pytest.fixture
+def read_only(tmp_path):
+    """A directory on a read-only file system (a tmpfs mounted ro)."""
+    if sys.platform != "linux" or shutil.which("mount") is None:
+        pytest.skip("a tmpfs needs Linux and mount(8)")
+    where = tmp_path / "ro"
+    where.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(where)],
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", str(where)], check=False)
+
+
+def test_a_read_only_place_is_bad_input_refused_up_front(capsys, read_only):
+    """The place chosen, unlike a full device, is the user's: exit 2, before computing."""
+    code = main([*SIM, "--plot", str(read_only / "run.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot write --plot" in err and "Read-only file system" in err
+
+
 def _assert_disk_full_error(code: int, err: str, named: str) -> None:
     assert code == 1, err
     line = err.strip().splitlines()[-1]
