@@ -50,8 +50,20 @@ from ._temporaries import (
 )
 from .exceptions import InputError, OutputError
 
-__all__ = ["Staging", "atomic_path", "atomic_write", "check_output_dir", "check_output_file", "jsonable",
-           "is_write_failure", "output_dir", "staged_outputs", "sweep_leftovers", "write_error"]
+__all__ = [
+    "Staging",
+    "atomic_path",
+    "atomic_write",
+    "check_output_dir",
+    "check_output_file",
+    "defer_signal",
+    "is_write_failure",
+    "jsonable",
+    "output_dir",
+    "staged_outputs",
+    "sweep_leftovers",
+    "write_error",
+]
 
 
 def jsonable(value: Any) -> Any:
@@ -278,17 +290,43 @@ _HELD_SIGNALS = frozenset(
 )
 
 
+#: Depth of the sections that put outputs in place (:func:`_signals_held`), and what a
+#: signal handler deferred to the end of the outermost one (:func:`defer_signal`).
+_held_depth = 0
+_deferred: list[Callable[[], None]] = []
+
+
+def defer_signal(action: Callable[[], None]) -> bool:
+    """For a signal handler (Python runs them in the main thread, between two bytecodes):
+    while outputs are being put in place, keep ``action`` (raising the handler's
+    exception) for the end of that section and return True; else return False."""
+    if _held_depth == 0:
+        return False
+    _deferred.append(action)
+    return True
+
+
 @contextmanager
 def _signals_held() -> Iterator[None]:
-    """Delay SIGINT, SIGTERM and SIGHUP until the block ends (main thread, POSIX only)."""
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    """A section that makes or renames outputs and records them: SIGINT, SIGTERM and
+    SIGHUP wait until it ends. Blocked at the OS level (main thread, POSIX), and, since a
+    signal blocked there may reach another thread of the process (BLAS, Pinocchio) whose
+    Python handler still runs in the main thread, a handler that uses
+    :func:`defer_signal` (the CLI's) raises only when the outermost section ends."""
+    global _held_depth
+    block = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS) if block else None
+    _held_depth += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        _held_depth -= 1
+        if previous is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        if _held_depth == 0 and _deferred:
+            action = _deferred[0]
+            _deferred.clear()
+            action()
 
 
 class Staging:

@@ -5,7 +5,8 @@ concurrent runs into the same new ``--out``.
 Each case runs ``pdg`` in a subprocess (signals and races need a real process) and watches
 the output's parent directory to send the signal at a known moment: while computing (the
 claim's lock is there, no staging yet), while the report is written (the staging
-directory is there) and while the animations are written (report.html is in the staging).
+directory is there), while the figures are drawn (files in the staging, report.md not yet)
+and while the animations are made (report.md, the report's last file, is there).
 """
 
 from __future__ import annotations
@@ -53,11 +54,11 @@ def _moment(name: str, parent: Path):
     def computing() -> bool:  # claimed, nothing written yet
         return (parent / ".out.pdg-lock").exists() and [] in contents()
 
-    def report() -> bool:  # figures or report files, no animation yet
-        return any(names and not any("report.html" in n for n in names) for names in contents())
+    def report() -> bool:  # the figures being drawn: some files, report.md not yet
+        return any(names and "report.md" not in names for names in contents())
 
-    def animations() -> bool:  # report.html (the animations) being written
-        return any(any("report.html" in n for n in names) for names in contents())
+    def animations() -> bool:  # the report written (report.md is its last file), report.html being made
+        return any("report.md" in names for names in contents())
 
     return {"computing": computing, "report": report, "animations": animations}[name]
 
@@ -87,15 +88,17 @@ def test_a_signal_leaves_nothing_behind(tmp_path, signum, moment):
         pytest.skip(f"the run ended before the moment '{moment}' was seen (exit {proc.returncode})")
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=WAIT)
-    if proc.returncode == 0:  # the signal came during the final renames, which hold it back
-        assert {"report.json", "report.html"} <= set(_entries(tmp_path / "out"))
-        assert _entries(tmp_path) == ["out"]
+    assert "Traceback" not in err and "internal error" not in err, err
+    if proc.returncode != 0:
+        assert proc.returncode == 128 + signum, err
+        last = err.strip().splitlines()[-1]
+        assert last in ("pdg: interrupted", f"pdg: terminated ({signal.Signals(signum).name})"), err
+    if _entries(tmp_path) == []:  # no report, no staging, no lock, no parent made for it
+        assert proc.returncode == 128 + signum
         return
-    assert proc.returncode == 128 + signum, err
-    assert "Traceback" not in err
-    last = err.strip().splitlines()[-1]
-    assert last in ("pdg: interrupted", f"pdg: terminated ({signal.Signals(signum).name})"), err
-    assert _entries(tmp_path) == []  # no report, no staging, no lock, no parent made for it
+    # the signal came during the final renames, which hold it back: the report is whole
+    assert _entries(tmp_path) == ["out"]
+    assert {"report.json", "report.md", "report.html", "positions.png"} <= set(_entries(tmp_path / "out"))
 
 
 def test_a_killed_runs_leftovers_are_swept_by_the_next_run(tmp_path):

@@ -32,7 +32,7 @@ from pdg_pin.views import (
 )
 from pdg_pin.views import camera as cam
 from pdg_pin.views.geometry import swept_points, tool_path
-from pdg_pin.views.motion import animation_frames, rest_configuration
+from pdg_pin.views.motion import animation_frames, playback_rate, rest_configuration
 
 #: Seconds a server may take to exit after its parent was killed: it gets SIGTERM at
 #: once; this only bounds the wait on a loaded machine.
@@ -262,7 +262,8 @@ def test_floor_lies_in_the_base_plane_under_the_robot_and_moves_with_it(ur5, pla
         assert np.all(points[:, :2].min(axis=0) < swept[:, :2].min(axis=0))
         assert np.all(points[:, :2].max(axis=0) > swept[:, :2].max(axis=0))
         (shift,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/meshcat"]
-        framing = frame_camera(robot, animation_frames(robot, t, q, fps=DEFAULT_FPS, speed=1.0))  # the page's frames
+        fps = playback_rate(t, fps=DEFAULT_FPS, speed=1.0, nodes=len(visual_model(robot).geometryObjects))
+        framing = frame_camera(robot, animation_frames(robot, t, q, fps=fps, speed=1.0))  # the page's frames
         np.testing.assert_allclose(np.array(shift["matrix"]).reshape(4, 4).T[:3, 3], -framing.target, atol=1e-9)
 
 

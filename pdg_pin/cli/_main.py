@@ -20,6 +20,7 @@ from ._process import (
     StdoutFailed,
     Terminated,
     guarded_streams,
+    received_signal,
     reserve_standard_descriptors,
     silence_stdout,
     stdout_closed,
@@ -128,34 +129,40 @@ def _run(argv: list[str]) -> int:
             print(json.dumps(jsonable(outcome.data), allow_nan=False))
         sys.stdout.flush()  # a closed pipe or a full disk shows here, not at the interpreter's exit
         return outcome.exit_code if outcome.failure is None else _exit_code(outcome.failure)
-    except StdoutFailed as exc:
+    except BaseException as exc:
+        return _failure(exc, debug=debug, caught=caught, parser=command_parser)
+
+
+def _failure(exc: BaseException, *, debug: bool, caught: list[warnings.WarningMessage],
+             parser: argparse.ArgumentParser | None) -> int:
+    """The exit code of a command that raised ``exc`` (after saying what happened)."""
+    signum = received_signal()
+    if signum is not None and not isinstance(exc, StdoutFailed):
+        # ended by a signal, whatever the exception became on its way here
+        _error("interrupted" if signum == signal.SIGINT else f"terminated ({signal.Signals(signum).name})")
+        return 128 + signum
+    if isinstance(exc, StdoutFailed):
         # The reader went away (``| head``): nothing more to say to it. A full disk: say so.
         if exc.error.errno != errno.EPIPE:
             _error(f"error: {write_error(exc.error, 'stdout').reason} writing stdout")
         silence_stdout()
         return 1
-    except (PdgError, UsageError) as exc:
-        if debug:
-            raise
+    if isinstance(exc, (KeyboardInterrupt, Terminated)):
+        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+        _error("interrupted" if signum == signal.SIGINT else f"terminated ({signal.Signals(signum).name})")
+        return 128 + signum
+    if not isinstance(exc, Exception) or debug:  # SystemExit (--help), or a traceback asked for
+        raise exc
+    if isinstance(exc, (PdgError, UsageError)):
         if _exit_code(exc) != 2:
             _print_warnings(caught)
-        _error(f"error: {_message(exc, command_parser)}")
+        _error(f"error: {_message(exc, parser)}")
         return _exit_code(exc)
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 128 + signal.SIGINT
-    except Terminated as exc:
-        _error(f"terminated ({signal.Signals(exc.signum).name})")
-        return 128 + exc.signum
-    except Exception as exc:  # a bug of pdg_pin: still one line, unless --debug
-        if debug:
-            raise
-        if is_write_failure(exc):  # written outside the outputs' staging: still the system's failure
-            assert isinstance(exc, OSError)
-            _error(f"error: {_message(write_error(exc, repr(exc.filename) if exc.filename else 'an output'), None)}")
-            return 1
-        _error(
-            f"internal error: {type(exc).__name__}: {shown(str(exc))} "
-            "(run again with --debug for the traceback and report it)"
-        )
+    if is_write_failure(exc):  # written outside the outputs' staging: still the system's failure
+        assert isinstance(exc, OSError)
+        _error(f"error: {_message(write_error(exc, repr(exc.filename) if exc.filename else 'an output'), None)}")
         return 1
+    # a bug of pdg_pin: still one line, unless --debug
+    _error(f"internal error: {type(exc).__name__}: {shown(str(exc))} "
+           "(run again with --debug for the traceback and report it)")
+    return 1

@@ -1,8 +1,8 @@
 """The process around a ``pdg`` command: termination signals and the standard streams.
 
-- SIGTERM and SIGHUP end a command like Ctrl-C (SIGINT) does: :class:`Terminated` is
-  raised where the command is, so that its outputs' temporaries are removed on the way
-  out (:func:`pdg_pin.outputs.staged_outputs`), and ``pdg`` exits with 128 + the signal.
+- SIGINT (Ctrl-C), SIGTERM and SIGHUP end a command alike: :class:`Terminated` is raised
+  where the command is, so that its outputs' temporaries are removed on the way out
+  (:func:`pdg_pin.outputs.staged_outputs`), and ``pdg`` exits with 128 + the signal.
   A second such signal while cleaning up ends the process at once (the next run into
   the same place removes what is left, :func:`pdg_pin.outputs.sweep_leftovers`).
 - stdout and stderr are wrapped (:class:`_Stream`): a character the stream's encoding
@@ -25,13 +25,30 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import Any, TextIO
 
+from ..outputs import defer_signal
+
 #: The signals that end a command cleanly, besides SIGINT (KeyboardInterrupt).
 TERMINATING = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+#: The signals received while :func:`termination_signals` is in force: an exception raised
+#: by a handler may reach ``main`` as another one (a module whose import it interrupted
+#: fails with ``ImportError: initialization failed``), so ``main`` asks here.
+_received: list[int] = []
+
+
+def _raise(signum: int) -> None:
+    raise Terminated(signum)
+
+
+def received_signal() -> int | None:
+    """The signal that ended the command (SIGINT, SIGTERM or SIGHUP), or None."""
+    return _received[0] if _received else None
 
 
 class Terminated(BaseException):
-    """A termination signal arrived (a BaseException, like KeyboardInterrupt, so that no
-    ``except Exception`` of the library swallows it)."""
+    """SIGINT, SIGTERM or SIGHUP arrived (a BaseException, like KeyboardInterrupt, so that
+    no ``except Exception`` of the library swallows it; not a KeyboardInterrupt, which
+    CPython remembers when it crosses an ``exec`` of a string, e.g. in an import, and then
+    turns into a death by SIGINT at exit whatever ``main`` returned)."""
 
     def __init__(self, signum: int) -> None:
         self.signum = signum
@@ -48,19 +65,29 @@ class StdoutFailed(Exception):
 
 @contextmanager
 def termination_signals() -> Iterator[None]:
-    """While the block runs, SIGTERM and SIGHUP raise :class:`Terminated` (main thread
-    only: signal handlers cannot be set elsewhere); the previous handlers come back after."""
+    """While the block runs, SIGINT, SIGTERM and SIGHUP raise :class:`Terminated`, the
+    first one recorded (:func:`received_signal`); while outputs are renamed into place
+    (:func:`pdg_pin.outputs.defer_signal`) the exception waits until they all are. Main
+    thread only (signal handlers cannot be set elsewhere); the previous handlers come back
+    after."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {signum: signal.getsignal(signum) for signum in TERMINATING}
+    handled = (signal.SIGINT, *TERMINATING)
+    previous = {signum: signal.getsignal(signum) for signum in handled}
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        for other in TERMINATING:  # a second signal ends the process at once
-            signal.signal(other, signal.SIG_DFL)
-        raise Terminated(signum)
+        if not _received:
+            _received.append(signum)
+        if signum != signal.SIGINT:
+            for other in TERMINATING:  # a second SIGTERM or SIGHUP ends the process at once
+                signal.signal(other, signal.SIG_DFL)
+        if defer_signal(lambda: _raise(signum)):
+            return  # outputs are being put in place: raised as soon as they all are
+        _raise(signum)
 
-    for signum in TERMINATING:
+    _received.clear()
+    for signum in handled:
         signal.signal(signum, handler)
     try:
         yield
