@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pdg_pin.bounds
 import pdg_pin.limits
-import pdg_pin.robot
+import pdg_pin.locking
 import pdg_pin.simulation
 import pdg_pin.urdf_intake
 import pdg_pin.urdf_xml
@@ -53,7 +53,7 @@ def test_the_limits_are_the_constants():
         f"{intake.MAX_URDF_BYTES // 10**6} MB, {intake.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, {intake.MAX_CHAIN_JOINTS}")
     assert float(rows["target or start"].split()[0]) == pdg_pin.validation.MAX_COORDINATE
     assert rows["XML nesting of a URDF"] == f"{pdg_pin.urdf_xml.MAX_XML_DEPTH} elements"
-    assert f"; {pdg_pin.robot.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]
+    assert f"; {pdg_pin.locking.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]
 
 
 def test_the_exit_codes_of_signals():

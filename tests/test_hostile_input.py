@@ -24,9 +24,10 @@ from hypothesis import strategies as st
 
 from pdg_pin import PdgWarning, UrdfError, load_robot
 from pdg_pin.cli import main
-from pdg_pin.robot import shipped_models
+from pdg_pin.registry import shipped_models
 from pdg_pin.bounds import MAX_JOINTS
-from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_LINKS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
+from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
+from pdg_pin.urdf_structure import MAX_LINKS
 
 CORPUS = Path(__file__).parent / "corpus"
 ROOT = Path(__file__).resolve().parent.parent
@@ -97,7 +98,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     # caught by Pinocchio's parser (urdfdom), its C-level diagnostic quoted
     "visual_box_without_size": (2, ("Box shape has no size", "Link [link1]")),
     # accepted, with a warning where something is off
-    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "independent")),
+    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "follows its master")),
     "ok_mimic_missing_target": (0, ("'no_such_joint', which does not exist",)),
     "ok_missing_mesh": (0, ("does_not_exist.stl", "not found")),
     "ok_inertia_triangle_violated": (0, ("link 'link2'", "triangle inequality")),

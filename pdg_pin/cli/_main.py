@@ -14,7 +14,7 @@ from types import ModuleType
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
 from ..outputs import is_write_failure, jsonable, write_error
 from ..validation import shown
-from . import bounds, compare, crosscheck, export, reproduce, robots, simulate, tune
+from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
 from ._options import Outcome, UsageError
 from ._process import (
     StdoutFailed,
@@ -29,7 +29,8 @@ from ._process import (
 
 PROG = "pdg"
 #: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, compare, export, crosscheck, reproduce)
+COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, check, compare, sweep, export, crosscheck,
+                                    reproduce)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,216 @@
+"""``pdg sweep``: many runs over a grid of model errors and gains, on local processes or Dask."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InputError, PdgWarning, SimulationDiverged
+from ..outputs import check_output_dir, staged_outputs
+from ..robot import Robot
+from ..simulation import DEFAULT_DURATION
+from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
+from ..sweeps.runner import MAX_WORKERS
+from ..validation import count, time_grid
+from . import _checks
+from ._options import (
+    Outcome,
+    UsageError,
+    add_bounds,
+    add_common,
+    add_numerics,
+    add_out,
+    add_robot,
+    add_tuning,
+    bounds_of,
+    check_gravity,
+    load,
+    progress_bar,
+    rule_of,
+    warn_ignored_options,
+)
+
+NAME = "sweep"
+HELP = "many runs over a grid of model errors and gains: sweep.csv, sweep.json, sweep.png"
+#: Seconds to wait for a Dask scheduler to answer before giving up (a wrong address
+#: otherwise hangs for distributed's default 30 s).
+DASK_CONNECT_TIMEOUT_S = 10
+#: A two-parameter grid is printed as a table up to this many columns (wider: see sweep.csv).
+TABLE_COLUMNS = 12
+#: A final error below this [rad] prints as "<1e-9": what is left of the transient at the
+#: end of a run on the exact model (~1e-13 rad after 10 s on planar6), whose digits are
+#: rounding and would differ between machines.
+AT_REST = 1e-9
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.description = ("The controller keeps the nominal model; each cell perturbs the plant or the gains. Parameters: "
+                     + "; ".join(f"{q.name} ({q.acts_on}: {q.meaning})" for q in PARAMETERS.values()))
+    add_robot(p)
+    add_tuning(p)
+    p.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:COUNT",
+                   help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or "
+                   "NAME=VALUE; repeat for a grid")
+    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+                   help="set point, one value per joint [rad or m] (default: the paper's for its robots)")
+    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+                   help="simulated time per cell [s] (default %(default)s)")
+    add_numerics(p)
+    p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="processes of the local pool (default: the CPU count)")
+    where.add_argument("--dask-scheduler", metavar="ADDRESS",
+                       help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
+    add_out(p)
+    add_bounds(p)
+    add_common(p)
+
+
+@contextmanager
+def _as_flags() -> Iterator[None]:
+    """The library names the grid ``params``; this command's flag is ``--param``."""
+    try:
+        yield
+    except InputError as exc:
+        if exc.parameter != "params":
+            raise
+        raise UsageError(exc.render(lambda _: "--param")) from None
+
+
+def _set_point(args: argparse.Namespace, robot: Robot) -> list[float]:
+    """--qd, or the paper's set point for the paper's robots (the robustness claim's task)."""
+    if args.qd is not None:
+        return list(args.qd)
+    from ..paper import EXPERIMENTS
+
+    for exp in EXPERIMENTS.values():
+        if exp.robot == args.robot and not robot.locked:
+            return list(exp.qd)
+    paper = sorted({exp.robot for exp in EXPERIMENTS.values()})
+    raise UsageError(f"--qd is required for {robot.name} (only the paper's robots, {', '.join(paper)}, have a default "
+                     "set point); give one value per joint")
+
+
+@contextmanager
+def _executor(args: argparse.Namespace) -> Iterator[Any]:
+    """The Dask executor of --dask-scheduler (closed afterwards), or None: the local pool."""
+    if not args.dask_scheduler:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("--dask-scheduler needs Dask: pip install 'pdg_pin[dask]'") from None
+    try:
+        client = Client(args.dask_scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UsageError(f"cannot reach the Dask scheduler at {args.dask_scheduler} ({exc}); check the address "
+                         "or start one with 'dask scheduler'") from None
+    with client:
+        yield client.get_executor(pure=False)  # a cell never repeats: no hashing of its arguments
+
+
+def run(args: argparse.Namespace) -> Outcome:
+    # every input and the output directory checked before the bounds are computed
+    with _as_flags():
+        params = parse_params(args.param)
+        cells = grid(params).size
+    if args.alpha is not None and "alpha" in params:
+        raise UsageError("--alpha and --param alpha=... are both given; give alpha once")
+    time_grid(args.dt, args.duration)
+    if args.workers is not None:
+        count(args.workers, "--workers", high=MAX_WORKERS)
+    warn_ignored_options(args)
+    check_output_dir(args.out, force=args.force)
+    robot = load(args)
+    check_gravity(args, robot)
+    args.qd = _set_point(args, robot)
+    qd, q0 = _checks.targets(args, robot)
+    rule = rule_of(args, robot, args.method)
+    with _as_flags():
+        check_sweep(robot, rule, params=params, payload_frame=args.payload_frame)
+    bounds = bounds_of(args, robot)
+    with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
+                                                   unit="cell") as update, _as_flags():
+        result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                       scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir, bounds=bounds,
+                       payload_frame=args.payload_frame,
+                       executor=executor, workers=args.workers, progress=update)
+    out = Path(args.out)
+    with staged_outputs() as stage:  # the files appear together, or not at all
+        files = write_sweep(result, stage.directory(out))
+    summary = result.summary()
+    if summary["diverged"]:
+        warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
+                      stacklevel=2)
+    if summary["effort_exceeded"]:
+        warnings.warn(PdgWarning(f"{summary['effort_exceeded']} of {result.size} cells exceed the URDF effort limits "
+                                 "(effort_excess > 0 in sweep.csv)"), stacklevel=2)
+    if not args.json:
+        print_sweep(result, files, out)
+    data: dict[str, Any] = {
+        "robot": result.robot, "method": result.method, "out": str(out), "files": files,
+        "parameters": {name: list(axis) for name, axis in zip(result.parameters, result.axes)},
+        "shape": list(result.shape), "summary": summary, "elapsed": result.elapsed, "workers": result.workers,
+    }
+    failure = None
+    if summary["diverged"] == result.size:
+        failure = SimulationDiverged(f"every cell diverged; the files were still written to {out}: lower --dt",
+                                     time=float(np.nanmin(result.divergence_time)))
+    return Outcome(data, failure=failure)
+
+
+def print_sweep(result: SweepResult, files: list[str], out: Path) -> None:
+    """The final error over the grid (rows: the first varied parameter) and the static
+    prediction beside it, or a line per value of one varied parameter; where the files are."""
+    print(f"{result.robot}, Method {result.method}: {result.size} cells "
+          f"({' x '.join(f'{n} {len(a)}' for n, a in zip(result.parameters, result.axes))}), "
+          f"{result.duration:g} s each at dt = {result.dt:g} s")
+    varied = [i for i, size in enumerate(result.shape) if size > 1]
+    if len(varied) == 1:
+        _print_line(result, varied[0])
+    elif len(varied) == 2 and result.shape[varied[1]] <= TABLE_COLUMNS:
+        _print_grid(result, *varied)
+    summary = result.summary()
+    print(f"  diverged: {summary['diverged']} of {result.size}; over the effort limits: {summary['effort_exceeded']}; "
+          f"largest |simulated - predicted| error: {summary['prediction_gap_max']:.3g} rad")
+    print(f"  ran on {result.workers} in {result.elapsed:.3g} s")
+    print(f"wrote {', '.join(files)} to {out}")
+
+
+def _print_line(result: SweepResult, p: int) -> None:
+    print(f"  {result.parameters[p]:>14s}  {'||q~(t_f)||':>11s}  {'||e*||':>11s}  {'overshoot %':>11s}  "
+          f"{'peak |tau|':>10s}")
+    for i, value in enumerate(result.axes[p]):
+        index = np.ravel_multi_index(tuple(i if k == p else 0 for k in range(len(result.shape))), result.shape)
+        cell = result.cell(int(index))
+        error = cell["final_error"]
+        shown = "diverged" if cell["diverged"] else "<1e-9" if 0 < error < AT_REST else f"{error:.4g}"
+        print(f"  {value:14.4g}  {shown:>11s}  {cell['predicted_error']:11.4g}  "
+              f"{cell['overshoot_percent']:11.3g}  {cell['peak_tau']:10.4g}")
+
+
+def _print_grid(result: SweepResult, rows: int, cols: int) -> None:
+    simulated = np.where(result.diverged, np.nan, result.final_error_norm)
+    tables = (("final error ||q~(t_f)|| [rad]", simulated), ("static prediction ||e*|| [rad]",
+                                                               result.predicted_error_norm))
+    for title, values in tables:
+        table = values.reshape([s for s in result.shape if s > 1])
+        print(f"  {title}, rows {result.parameters[rows]}, columns {result.parameters[cols]}:")
+        print("  " + f"{'':>8s}" + "".join(f"{c:>9.4g}" for c in result.axes[cols]))
+        for value, row in zip(result.axes[rows], table):
+            print("  " + f"{value:>8.4g}" + "".join(_entry(v) for v in row))
+
+
+def _entry(value: float) -> str:
+    """One cell of a printed grid, 9 characters."""
+    if np.isnan(value):
+        return "      div"
+    return f"{'<1e-9':>9s}" if 0 < value < AT_REST else f"{value:9.3g}"

@@ -1,0 +1,289 @@
+"""Running the cells of a sweep through a ``concurrent.futures.Executor``: :func:`sweep`.
+
+The request is checked and the nominal bounds computed once, here; each cell then runs
+anywhere (:func:`pdg_pin.sweeps.cells.run_cell`). Executors:
+
+- default: a ``ProcessPoolExecutor`` of ``workers`` processes (the CPU count), started
+  with ``forkserver``. Not ``fork``: a child forked after its parent ran one of
+  Pinocchio's parallel algorithms (OpenMP, GNU libgomp) hangs in its first one (measured:
+  ``rneaInParallel`` in a forked pool worker never returned), and every cell reads its
+  torque through one. Like every non-fork pool, it needs a script to start the sweep
+  under ``if __name__ == "__main__":``, since each worker imports the main module;
+- Dask: ``distributed.Client(address).get_executor(pure=False)`` (a cell's call is never
+  repeated, so Dask's ``pure=True`` default would only spend time hashing it); run the
+  workers with ``processes=True, threads_per_worker=1``, the cells are GIL-bound Python
+  loops;
+- anything else with ``submit`` returning ``concurrent.futures.Future`` (Ray through a
+  small adapter, a cluster's executor).
+
+The results come back in cell order whatever order the cells finish in.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import multiprocessing
+import os
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bounds import compute_bounds
+from ..exceptions import InputError, PdgError, PdgWarning
+from ..robot import Robot, load_robot
+from ..rules import Method4, Rule, rule_for
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION
+from ..steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning import tune
+from ..validation import count, joint_target, time_grid
+from .cells import CellResult, Task, run_cell, urdf_digest
+from .parameters import PARAMETERS, Grid, grid
+from .plant import attachment_frame
+from .result import SweepResult
+
+#: Most processes of the default pool (each holds a robot and runs one cell at a time): far
+#: above any machine's cores, so a typo (``workers=100000``) fails instead of forking thousands.
+MAX_WORKERS = 1024
+#: The int form's tuning options (:func:`pdg_pin.rules.rule_for`).
+TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping", "certified")
+
+
+def sweep(
+    robot: str | os.PathLike[str],
+    rule: Rule | int,
+    *,
+    params: Mapping[str, Sequence[float]],
+    qd: Sequence[float],
+    q0: Sequence[float] | None = None,
+    duration: float = DEFAULT_DURATION,
+    dt: float = DEFAULT_DT,
+    scheme: str = DEFAULT_SCHEME,
+    tuning: Mapping[str, Any] | None = None,
+    lock: Sequence[str] | dict[str, float] = (),
+    package_dirs: Sequence[str] = (),
+    allow_mesh_dirs: Sequence[str] = (),
+    bounds=None,
+    payload_frame: str | None = None,
+    executor: concurrent.futures.Executor | None = None,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """Simulate ``robot`` tuned by ``rule`` once per cell of the grid ``params``: the
+    controller uses the nominal model, the plant a perturbed one.
+
+    Args:
+        robot: the robot's spec (a name or a URDF path, as :func:`pdg_pin.load_robot`):
+            each worker loads it itself.
+        rule: a rule object (``Method4(alpha=1.2)``, ...) or Table 2's method number 1-4
+            with the ``tuning`` options, as :func:`pdg_pin.tune`.
+        params: {parameter name: values} (:data:`pdg_pin.sweeps.PARAMETERS`: ``alpha``,
+            ``kp_scale``, ``mass_scale``, ``payload``, ``gravity_scale``); the cells are
+            the full grid in C order.
+        qd: set point, joint coordinates [rad or m], shape (n,).
+        q0: start, shape (n,) (zeros by default).
+        duration, dt, scheme: of each cell's run, as :func:`pdg_pin.simulate`.
+        tuning: the int form's options (``kp``, ``kd``, ``alpha``, ``eq45``, ``per_joint``,
+            ``min_bandwidth``, ``floor_damping``, ``certified``: see
+            :func:`pdg_pin.rules.rule_for`); refused with a rule object. A swept ``alpha``
+            replaces the rule's.
+        lock, package_dirs, allow_mesh_dirs: as :func:`pdg_pin.load_robot` (the workers
+            get the locked joints with their values, the directories made absolute).
+        bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
+            defaults when None).
+        payload_frame: the frame a ``payload`` is attached to (default: the last link).
+        executor: where the cells run (not shut down here); default: a process pool of
+            ``workers`` processes, made and shut down by this call.
+        workers: the default pool's size (default: the CPU count); only without ``executor``.
+        progress: called with the number of cells finished since the previous call.
+
+    Returns:
+        the :class:`SweepResult`, cells in grid order.
+
+    Raises:
+        InputError: a bad parameter, value, target, time grid or tuning request (before
+            any cell runs); ``alpha`` swept for a rule other than Method 4; a plant
+            parameter on a closed chain; both ``executor`` and ``workers``.
+        TuningError: the rule lacks a gain it needs.
+    """
+    time_grid(dt, duration)
+    if scheme not in SCHEMES:
+        raise InputError(f"{{parameter}}: unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}",
+                         parameter="scheme", expected=SCHEMES, got=scheme)
+    if executor is not None and workers is not None:
+        raise InputError("{parameter}: give an executor or a number of workers, not both", parameter="workers")
+    pool_size = (os.cpu_count() or 1) if workers is None else count(workers, "workers", high=MAX_WORKERS)
+    spec = _spec(robot)
+    dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
+    mesh_dirs = tuple(str(Path(d).expanduser().resolve()) for d in allow_mesh_dirs)
+    nominal = load_robot(spec, lock=lock, package_dirs=dirs, allow_mesh_dirs=mesh_dirs)
+    request = check_sweep(nominal, rule, params=params, tuning=tuning, payload_frame=payload_frame)
+    cells_grid = request.grid
+    x_d = joint_target(nominal, qd, "qd")
+    x_0 = np.zeros(len(nominal.actuated_joints)) if q0 is None else joint_target(nominal, q0, "q0")
+    if bounds is None:
+        bounds = compute_bounds(nominal)
+    for cell_rule in _distinct_rules(request.rule, cells_grid):  # the rule's warnings, once each
+        tune(nominal, cell_rule, bounds=bounds)
+    task = Task(
+        robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
+        allow_mesh_dirs=mesh_dirs,
+        rule=request.rule, bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
+        q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme,
+        payload_frame=request.payload_frame,
+    )
+    cells = cells_grid.cells()
+    began = time.perf_counter()
+    if executor is None:
+        context = multiprocessing.get_context("forkserver")
+        try:
+            with concurrent.futures.ProcessPoolExecutor(max_workers=min(pool_size, cells_grid.size),
+                                                        mp_context=context) as pool:
+                results = run_all(pool, task, cells, progress)
+        except BrokenProcessPool:
+            raise PdgError("a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
+                           "under `if __name__ == \"__main__\":` (each worker imports the main module), and a "
+                           "worker may have run out of memory") from None
+        where = f"process pool, {pool_size} worker{'s' if pool_size != 1 else ''}"
+    else:
+        results = run_all(executor, task, cells, progress)
+        where = type(executor).__name__
+    elapsed = time.perf_counter() - began
+    return _collect(results, task, nominal, cells_grid, cells, elapsed, where)
+
+
+@dataclass(frozen=True)
+class SweepRequest:
+    """A sweep's request, checked (:func:`check_sweep`).
+
+    Attributes:
+        grid: the cells' :class:`~pdg_pin.sweeps.parameters.Grid`.
+        rule: the rule every cell is tuned by (a swept ``alpha`` replaces its own).
+        payload_frame: the frame a payload is attached to.
+    """
+
+    grid: Grid
+    rule: Rule
+    payload_frame: str
+
+
+def check_sweep(
+    robot: Robot,
+    rule: Rule | int,
+    *,
+    params: Mapping[str, Sequence[float]],
+    tuning: Mapping[str, Any] | None = None,
+    payload_frame: str | None = None,
+) -> SweepRequest:
+    """Check what :func:`sweep` checks of the parameters and the rule, on a loaded robot,
+    without computing bounds (a command line checks its whole request first).
+
+    Raises:
+        InputError, TuningError: as :func:`sweep`.
+    """
+    cells_grid = grid(params)
+    chosen = _rule(robot, rule, tuning)
+    if "alpha" in cells_grid.names and not isinstance(chosen, Method4):
+        raise InputError(f"{{parameter}}: alpha is Method 4's factor; it does not change the gains of "
+                         f"{_rule_name(chosen)} (sweep kp_scale instead)", parameter="params", got="alpha")
+    plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
+    if robot.is_closed_chain and plant_params:
+        raise InputError(f"{{parameter}}: {robot.name} is a closed chain; the perturbed plant and its static "
+                         f"prediction are for open chains: sweep only alpha and kp_scale on it (not "
+                         f"{', '.join(plant_params)})", parameter="params", got=tuple(plant_params))
+    frame = attachment_frame(robot.model, payload_frame)
+    return SweepRequest(cells_grid, chosen, frame)
+
+
+def _rule(robot: Robot, rule: Rule | int, tuning: Mapping[str, Any] | None) -> Rule:
+    """The rule object of ``rule`` (an int with the ``tuning`` options), checked against ``robot``."""
+    if isinstance(rule, bool) or (not hasattr(rule, "derive") and not isinstance(rule, (int, np.integer))):
+        raise InputError(f"{{parameter}} must be a rule (Method1 ... Method4, Manual) or a method number 1-4, "
+                         f"got {rule!r}", parameter="rule", got=repr(rule))
+    if isinstance(rule, (int, np.integer)):
+        options = dict(tuning or {})
+        unknown = sorted(set(options) - set(TUNING_OPTIONS))
+        if unknown:
+            raise InputError(f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from "
+                             f"{', '.join(TUNING_OPTIONS)}", parameter="tuning", got=tuple(unknown))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PdgWarning)  # tune warns when the sweep starts
+            return rule_for(int(rule), robot=robot, **options)
+    if tuning:
+        raise InputError("{parameter}: options go into the rule object itself (Method4(alpha=...)); give "
+                         "tuning= only with a method number", parameter="tuning")
+    rule.check(robot)
+    return rule
+
+
+def _rule_name(rule: Rule) -> str:
+    return f"Method {rule.method}" if rule.method is not None else "manual gains"
+
+
+def _distinct_rules(rule: Rule, cells_grid: Grid) -> list[Rule]:
+    """The rule of each distinct swept alpha (the rule itself when alpha is not swept)."""
+    alphas = dict(zip(cells_grid.names, cells_grid.axes)).get("alpha")
+    if alphas is None:
+        return [rule]
+    return [dataclasses.replace(rule, alpha=a) for a in sorted(set(alphas))]  # type: ignore[type-var]
+
+
+def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
+            progress: Callable[[int], None] | None = None) -> list[CellResult]:
+    """Every cell of ``cells`` (C, P) run on ``executor``, in cell order; ``progress(1)``
+    as each finishes. The first cell that raises (a bug, not a divergence) cancels the rest."""
+    futures = [executor.submit(run_cell, task, tuple(row.tolist())) for row in cells]
+    position = {future: i for i, future in enumerate(futures)}
+    results: list[CellResult | None] = [None] * len(futures)
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            results[position[future]] = future.result()
+            if progress is not None:
+                progress(1)
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+    return results  # type: ignore[return-value]
+
+
+def _spec(robot: str | os.PathLike[str]) -> str:
+    """The robot's spec as a worker elsewhere can read it: a URDF path made absolute."""
+    if not isinstance(robot, (str, os.PathLike)):
+        raise InputError(f"{{parameter}} must be a robot's name or URDF path (each worker loads it), got a "
+                         f"{type(robot).__name__}; pass the name or path it was loaded from, and lock=",
+                         parameter="robot", got=type(robot).__name__)
+    text = os.fspath(robot)
+    path = Path(text).expanduser()
+    looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
+    return str(path.resolve()) if looks_like_path or path.is_file() else text
+
+
+def _collect(results: list[CellResult], task: Task, nominal: Robot, cells_grid: Grid, cells: np.ndarray,
+             elapsed: float, where: str) -> SweepResult:
+    def stacked(field: str) -> np.ndarray:
+        return np.array([getattr(r, field) for r in results], dtype=float)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return SweepResult(
+            robot=nominal.name, rule=task.rule, joint_names=tuple(nominal.actuated_joints),
+            parameters=cells_grid.names, axes=cells_grid.axes, values=cells, qd=np.array(task.qd),
+            q0=np.array(task.q0), duration=task.duration, dt=task.dt, scheme=task.scheme,
+            payload_frame=task.payload_frame, effort_limit=_effort_limits(nominal),
+            diverged=np.array([r.diverged for r in results], dtype=bool), divergence_time=stacked("divergence_time"),
+            final_error=stacked("final_error"), predicted_error=stacked("predicted_error"),
+            l2_error=stacked("l2_error"), overshoot=stacked("overshoot"), peak_tau=stacked("peak_tau"),
+            kp=stacked("kp"), kd=stacked("kd"), elapsed=elapsed, workers=where,
+        )
+
+
+def _effort_limits(robot: Robot) -> np.ndarray:
+    """The effort limits of the tuned joints, in their order."""
+    return np.asarray(robot.effort_limit, dtype=float)
