@@ -11,6 +11,7 @@ import pdg_pin.limits
 import pdg_pin.locking
 import pdg_pin.simulation
 import pdg_pin.urdf_intake
+import pdg_pin.urdf_structure
 import pdg_pin.urdf_xml
 import pdg_pin.validation
 
@@ -50,7 +51,8 @@ def test_the_limits_are_the_constants():
     assert rows["animation keyframes"] == f"{pdg_pin.limits.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
     intake = pdg_pin.urdf_intake
     assert rows["URDF file size, links, moving joints, chain depth"] == (
-        f"{intake.MAX_URDF_BYTES // 10**6} MB, {intake.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, {intake.MAX_CHAIN_JOINTS}")
+        f"{intake.MAX_URDF_BYTES // 10**6} MB, {pdg_pin.urdf_structure.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, "
+        f"{intake.MAX_CHAIN_JOINTS}")
     assert float(rows["target or start"].split()[0]) == pdg_pin.validation.MAX_COORDINATE
     assert rows["XML nesting of a URDF"] == f"{pdg_pin.urdf_xml.MAX_XML_DEPTH} elements"
     assert f"; {pdg_pin.locking.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]

@@ -180,8 +180,9 @@ def test_a_name_the_locale_cannot_encode_is_escaped(umlaut_urdf, locale):
     env.pop("LANG", None) if "LC_ALL" in locale else None
     done = _pdg(f"tune {umlaut_urdf} --method 4 --samples 64 --no-refine", env=env)
     assert done.returncode == 0, done.stderr
-    assert "j\\xf6int1" in done.stdout and "Conditions:" in done.stdout  # the whole table, escaped
-    assert done.stdout.strip().splitlines()[-1].startswith("  [ok] rule gives")
+    utf8 = _pdg(f"tune {umlaut_urdf} --method 4 --samples 64 --no-refine", env={**ENV, "PYTHONIOENCODING": "utf-8"})
+    assert "jöint1" in utf8.stdout
+    assert done.stdout == utf8.stdout.replace("ö", "\\xf6")  # the whole output, only the name escaped
     as_json = _pdg(f"tune {umlaut_urdf} --method 4 --samples 64 --no-refine --json", env=env)
     assert json.loads(as_json.stdout)["joint_names"][0] == "jöint1"  # JSON escapes it itself
     error = _pdg(f"tune {umlaut_urdf} --method 4 --lock jöint9", env=env)

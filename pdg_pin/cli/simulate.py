@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> Outcome:
     qd, q0 = _checks.targets(args, robot)
     limits = effort_limits(robot, args.effort_limit)
     rule = rule_of(args, robot, args.method)
-    _checks.animation(args, robot, steps * args.dt)
+    _checks.animation(args, robot, steps * dt)
     bounds = bounds_of(args, robot)
     gains = tune(robot, rule, bounds=bounds)
     result: dict[str, Any] = {
