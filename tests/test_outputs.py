@@ -253,7 +253,7 @@ def test_leftovers_of_a_dead_run_are_swept(tmp_path):
     for name in keep:
         (tmp_path / name).write_text("keep")
     assert check_output_dir(tmp_path / "out") == tmp_path / "out"
-    assert _entries(tmp_path) == sorted(keep + [f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png"])
+    assert _entries(tmp_path) == sorted([*keep, f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png"])
     check_output_file(tmp_path / "fig.png", what="--plot")
     assert _entries(tmp_path) == sorted(keep)
     assert sweep_leftovers(tmp_path / "out") == []
@@ -278,7 +278,7 @@ def test_a_live_lock_is_kept_and_an_empty_old_one_swept(tmp_path):
 def test_a_dangling_symlink_and_an_empty_name_are_refused_up_front(tmp_path, check):
     (tmp_path / "link").symlink_to(tmp_path / "nowhere" / "x")
     refuse = (lambda p: check_output_dir(p)) if check == "dir" else (lambda p: check_output_file(p, what="--plot"))
-    with pytest.raises(InputError, match="symbolic link to .*nowhere/x', which does not exist"):
+    with pytest.raises(InputError, match=r"symbolic link to .*nowhere/x', which does not exist"):
         refuse(tmp_path / "link")
     with pytest.raises(InputError, match="is empty"):
         refuse("")

@@ -8,6 +8,7 @@ ENOSPC covers the same paths everywhere else.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -43,18 +44,26 @@ def _entries(directory: Path) -> list[str]:
     return sorted(p.name for p in directory.iterdir())
 
 
-@pytest.fixture
-def full_disk(tmp_path):
-    """A directory on a file system with no space left (a filled-up tmpfs)."""
+@contextlib.contextmanager
+def _tmpfs(where: Path, options: str):
+    """A tmpfs mounted at ``where`` for the block (the test skips where it cannot be)."""
     if sys.platform != "linux" or shutil.which("mount") is None:
         pytest.skip("a tmpfs needs Linux and mount(8)")
-    where = tmp_path / "full"
     where.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE}", "tmpfs", str(where)],
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)],
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
     try:
+        yield where
+    finally:
+        subprocess.run(["umount", str(where)], check=False)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A directory on a file system with no space left (a filled-up tmpfs)."""
+    with _tmpfs(tmp_path / "full", f"size={TMPFS_SIZE}") as where:
         fd = os.open(where / "filler", os.O_WRONLY | os.O_CREAT)
         try:
             while os.write(fd, b"\0" * 4096):
@@ -64,25 +73,13 @@ def full_disk(tmp_path):
         finally:
             os.close(fd)
         yield where
-    finally:
-        subprocess.run(["umount", str(where)], check=False)
 
 
 @pytest.fixture
 def read_only(tmp_path):
     """A directory on a read-only file system (a tmpfs mounted ro)."""
-    if sys.platform != "linux" or shutil.which("mount") is None:
-        pytest.skip("a tmpfs needs Linux and mount(8)")
-    where = tmp_path / "ro"
-    where.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(where)],
-                          capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
-    try:
+    with _tmpfs(tmp_path / "ro", f"ro,size={TMPFS_SIZE}") as where:
         yield where
-    finally:
-        subprocess.run(["umount", str(where)], check=False)
 
 
 def test_a_read_only_place_is_bad_input_refused_up_front(capsys, read_only):
