@@ -34,6 +34,7 @@ from .crosscheck import CrossCheck, crosscheck  # noqa: E402
 from .exceptions import (  # noqa: E402
     InputError,
     ModelError,
+    OutputError,
     PdgError,
     PdgWarning,
     SimulationDiverged,
@@ -81,6 +82,7 @@ __all__ = [
     "Metrics",
     "MinimumJerk",
     "ModelError",
+    "OutputError",
     "PdgError",
     "PdgWarning",
     "RampSearch",

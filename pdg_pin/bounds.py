@@ -56,7 +56,7 @@ from .exceptions import InputError, ModelError
 from .mechanism import Dynamics
 from .objectives import PointObjectives, TreeObjectives
 from .search import Progress, Search
-from .validation import count
+from .validation import count, progress_argument, robot_argument
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
 #: supremum of k_g on UR5, UR10, Z1 and Panda to within 2e-6 of a differential-evolution
@@ -216,6 +216,8 @@ def compute_bounds(
     """
     from threadpoolctl import threadpool_limits
 
+    robot_argument(robot)
+    progress_argument(progress)
     samples = count(samples, "samples", high=MAX_SAMPLES)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)

@@ -47,7 +47,7 @@ from .mechanism import Mechanism, TreeMechanism
 from .registry import resolve
 from .urdf_inertia import check_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
-from .validation import shown, shown_names
+from .validation import shown, shown_names, vector_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,10 +217,7 @@ class Robot(ReadOnlyArrays):
         Raises:
             InputError: naming the parameter, the length expected and got.
         """
-        try:
-            array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
-        except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+        array = vector_array(values, what)  # a copy: results never alias the caller's array
         joints = self.joints.names
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"

@@ -438,6 +438,10 @@ def rule_for(
         raise InputError(f"unknown {{parameter}} {method!r}; choose 1, 2, 3 or 4 (Table 2)", parameter="method",
                          got=method)
     method = int(method)
+    for flag, given_flag in (("per_joint", per_joint), ("eq45", eq45), ("certified", certified)):
+        if given_flag is not None and not isinstance(given_flag, (bool, np.bool_)):  # "no" is truthy
+            raise InputError(f"{{parameter}} must be True or False, got {given_flag!r}", parameter=flag,
+                             got=given_flag)
     given = {1: "kp", 2: "kd"}.get(method)
     for name, value in (("kp", kp), ("kd", kd)):
         if value is not None and name != given:

@@ -31,6 +31,7 @@ from .rules import (
     positivity,
     rule_for,
 )
+from .validation import instance_argument, robot_argument, shown
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains",
            "tune"]
@@ -76,7 +77,11 @@ class Gains(ReadOnlyArrays):
                joint_names: Sequence[str]) -> Gains:
         """Gains chosen by hand, checked for positivity only (copies of kp and kd are kept)."""
         rule = Manual(kp, kd)
-        kp_a, kd_a, names = np.array(rule.kp, dtype=float), np.array(rule.kd, dtype=float), tuple(joint_names)
+        kp_a, kd_a = np.array(rule.kp, dtype=float), np.array(rule.kd, dtype=float)
+        names = () if isinstance(joint_names, (str, bytes)) else tuple(joint_names)
+        if not names or not all(isinstance(n, str) for n in names):  # "ab" is not the joints ("a", "b")
+            raise InputError(f"{{parameter}} must be a sequence of joint names (str), got {shown(joint_names)}",
+                             parameter="joint_names")
         if len(names) != kp_a.size or kd_a.size != kp_a.size:
             raise InputError(f"{{parameter}}: kp has {kp_a.size} values, kd {kd_a.size}, joint_names "
                              f"{len(names)}; give one of each per joint", parameter="joint_names")
@@ -128,6 +133,9 @@ def tune(
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
             alpha <= 0, a negative bandwidth or damping, bounds of other joints.
     """
+    robot_argument(robot)
+    if bounds is not None:
+        instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot)) or None")
     if isinstance(rule, (int, np.integer)) or isinstance(rule, bool):
         rule = rule_for(cast(int, rule), kp=kp, kd=kd, alpha=alpha, eq45=eq45, per_joint=per_joint,
                         min_bandwidth=min_bandwidth, floor_damping=floor_damping, certified=certified, robot=robot)

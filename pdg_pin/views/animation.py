@@ -23,7 +23,7 @@ from ..outputs import atomic_write
 from ._meshcat import meshcat
 from .camera import Framing, frame_points, view_direction
 from .geometry import swept_points, tool_path, visual_model
-from .motion import animation_frames
+from .motion import animation_frames, playback_rate
 from .recorder import SceneRecorder, scene_page
 from .scene import (
     DEFAULT_STYLE,
@@ -83,8 +83,10 @@ def animation_html(
         t: times [s], shape (N,), strictly increasing.
         q: Pinocchio configurations, shape (N, nq), or joint coordinates, shape (N, n).
         qd: target posture (joint coordinates, shape (n,)), drawn as a translucent ghost.
-        fps: frames per second of the animation.
-        speed: playback speed (1 = real time, 0.5 = half speed).
+        fps: most frames per second of the animation (lowered for a long or slow
+            playback: :func:`~pdg_pin.views.motion.playback_rate`).
+        speed: playback speed (1 = real time, 0.5 = half speed); the playback may last
+            at most :data:`pdg_pin.limits.MAX_PLAYBACK`.
         style: floor grid, axes, background and tool path of the scene.
         title: the page title (default: the robot's name).
         loop: replay the animation forever (default: play once; the meshcat
@@ -100,8 +102,9 @@ def animation_html(
     Raises:
         InputError: a trajectory of the wrong shape, or a bad ``fps``/``speed``.
     """
+    geometry = visual_model(robot)  # within the limits of what an animation draws
+    fps = playback_rate(t, fps=fps, speed=speed, nodes=len(geometry.geometryObjects))
     frames = animation_frames(robot, t, q, fps=fps, speed=speed)
-    geometry = visual_model(robot)
     extent = scene_extent(robot, [frames])
     framing = Framing.of(camera) if camera is not None else frame_points(extent, view_direction(robot.model))
     recorder = SceneRecorder()

@@ -16,6 +16,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError, ModelError
+from ..limits import animation_rate, check_playback
+from ..validation import positive_number, real_array
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -53,20 +55,32 @@ def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], N
     )
 
 
-def frame_times(t: NDArray[np.float64], fps: float, speed: float) -> NDArray[np.float64]:
-    """Trajectory times [s] shown at each frame of a playback at ``speed`` x real time
-    and ``fps`` frames per second of wall time.
+def playback_rate(t: Any, *, fps: float, speed: float, nodes: int | None) -> float:
+    """Frames per second of a playback of times ``t`` (N,) [s] at ``speed``: ``fps``,
+    lowered so that an animation of ``nodes`` moving visual elements (None: a live view)
+    stays within the keyframe limits, and never more frames than ``t`` has samples
+    (:func:`pdg_pin.limits.animation_rate`).
 
     Raises:
-        InputError: ``fps`` or ``speed`` not a positive number.
+        InputError: ``fps`` or ``speed`` not a positive number, or a playback longer than
+            :data:`pdg_pin.limits.MAX_PLAYBACK`.
     """
-    if not (math.isfinite(fps) and fps > 0):
-        raise InputError(f"fps must be a positive number, got {fps}", parameter="fps", got=fps)
-    if not (math.isfinite(speed) and speed > 0):
-        raise InputError(f"speed must be a positive number, got {speed}", parameter="speed", got=speed)
-    duration = t[-1] - t[0]
-    frames = math.floor(duration / speed * fps) + 1
-    return np.minimum(t[0] + np.arange(frames) * speed / fps, t[-1])
+    return animation_rate(real_array(t, "t").reshape(-1), speed=speed, fps=fps, nodes=nodes)
+
+
+def frame_times(t: NDArray[np.float64], fps: float, speed: float) -> NDArray[np.float64]:
+    """Trajectory times [s] shown at each frame of a playback at ``speed`` x real time
+    and ``fps`` frames per second of wall time (choose ``fps`` with :func:`playback_rate`).
+
+    Raises:
+        InputError: ``fps`` or ``speed`` not a positive number, or a playback longer than
+            :data:`pdg_pin.limits.MAX_PLAYBACK`.
+    """
+    rate = positive_number(fps, "fps")
+    duration = float(t[-1] - t[0])
+    speed = check_playback(duration, speed)
+    frames = math.floor(duration / speed * rate) + 1
+    return np.minimum(t[0] + np.arange(frames) * speed / rate, t[-1])
 
 
 def resample(model: pin.Model, t: NDArray[np.float64], q: NDArray[np.float64],

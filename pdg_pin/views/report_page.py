@@ -27,7 +27,7 @@ from ._meshcat import meshcat, viewer_script
 from .animation import DEFAULT_FPS, add_animation, scene_extent
 from .camera import frame_points, view_direction
 from .geometry import tool_path, visual_model
-from .motion import animation_frames
+from .motion import animation_frames, playback_rate
 from .recorder import SceneRecorder, asset, html_escape, js_commands, js_framing
 from .scene import DEFAULT_STYLE, SceneStyle, draw_path, draw_scene, floor_height
 
@@ -117,7 +117,8 @@ def report_html(
             first ``#`` heading is the page's heading.
         images: file name -> bytes of the images the Markdown shows (inlined).
         title: the page's title and heading when the Markdown has none.
-        fps: frames per second of the animations.
+        fps: most frames per second of the animations (lowered for a long or slow
+            playback: :func:`~pdg_pin.views.motion.playback_rate`).
         speed: playback speed (1 = real time); the clock shows the runs' own time.
         style: floor grid, axes, background and tool paths of the scenes.
 
@@ -126,11 +127,13 @@ def report_html(
     """
     if not runs:
         raise InputError("no run to show; give at least one trajectory", parameter="runs")
-    frames = {label: animation_frames(robot, run.t, run.q, fps=fps, speed=speed)
-              for label, run in runs.items() if not isinstance(run, str)}
-    if not frames:
+    moving = {label: run for label, run in runs.items() if not isinstance(run, str)}
+    if not moving:
         raise InputError("no run to animate: every run is a note; give at least one trajectory", parameter="runs")
-    geometry = visual_model(robot)
+    geometry = visual_model(robot)  # within the limits of what an animation draws
+    nodes = len(geometry.geometryObjects) * len(moving)  # every panel's keyframes are in the one page
+    fps = min(playback_rate(run.t, fps=fps, speed=speed, nodes=nodes) for run in moving.values())
+    frames = {label: animation_frames(robot, run.t, run.q, fps=fps, speed=speed) for label, run in moving.items()}
     extent = scene_extent(robot, list(frames.values()))
     framing = frame_points(extent, view_direction(robot.model))
     base = SceneRecorder()
