@@ -276,7 +276,8 @@ def test_mimic_of_a_locked_master_is_locked_with_it(tmp_path):
     # every joint follows joint1: locking it locks them all (joint2 at -0.5 * 0.4 + 0.1)
     with pytest.raises(ModelError, match=r"no actuated joint to tune after locking 'joint1', .*'joint2'"):
         load_robot(path, lock={"joint1": 0.4, "joint3": 0.4})
-    robot = load_robot(path, tune=["joint1"])  # the followers of a tuned master are not locked
+    with pytest.warns(PdgWarning, match="follows its master"):
+        robot = load_robot(path, tune=["joint1"])  # the followers of a tuned master are not locked
     assert robot.joint_names == ("joint1",) and {m.joint for m in robot.mimic} == {"joint2", "joint3"}
 
 
