@@ -16,11 +16,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from _reference import reference_trajectory  # noqa: E402
+from _reference import reference_trajectory
 
-from pdg_pin import compute_bounds, evaluate, load_robot, simulate, tune  # noqa: E402
-from pdg_pin.paper import EXPERIMENTS  # noqa: E402
-from pdg_pin.steppers import SCHEMES  # noqa: E402
+from pdg_pin import compute_bounds, evaluate, load_robot, simulate, tune
+from pdg_pin.paper import EXPERIMENTS
+from pdg_pin.steppers import SCHEMES
 
 REF_RTOL, REF_ATOL = 1e-10, 1e-12
 

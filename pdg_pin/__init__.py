@@ -22,16 +22,16 @@ import os as _os
 #: cores. Set before Pinocchio loads OpenMP; a value the user set wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .actuators import GravityLoad, effort_limits, gravity_load, max_step  # noqa: E402
-from .batch import simulate_batch  # noqa: E402
-from .bounds import DynamicsBounds, compute_bounds  # noqa: E402
-from .checks import Check, CheckReport, check  # noqa: E402
-from .closed_chain import ClosedChain  # noqa: E402
-from .closed_chain_mechanism import ClosedChainMechanism  # noqa: E402
-from .comparison import Comparison, RuleRun, compare  # noqa: E402
-from .control_rate import max_control_period  # noqa: E402
-from .crosscheck import CrossCheck, crosscheck  # noqa: E402
-from .exceptions import (  # noqa: E402
+from .actuators import GravityLoad, effort_limits, gravity_load, max_step
+from .batch import simulate_batch
+from .bounds import DynamicsBounds, compute_bounds
+from .checks import Check, CheckReport, check
+from .closed_chain import ClosedChain
+from .closed_chain_mechanism import ClosedChainMechanism
+from .comparison import Comparison, RuleRun, compare
+from .control_rate import max_control_period
+from .crosscheck import CrossCheck, crosscheck
+from .exceptions import (
     InputError,
     ModelError,
     OutputError,
@@ -41,19 +41,19 @@ from .exceptions import (  # noqa: E402
     TuningError,
     UrdfError,
 )
-from .loop_closure import LoopClosure  # noqa: E402
-from .mechanism import Mechanism, TreeMechanism  # noqa: E402
-from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate  # noqa: E402
-from .ramp import RampSearch, shortest_ramp  # noqa: E402
-from .robot import Robot, load_robot  # noqa: E402
-from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule  # noqa: E402
-from .setpoints import MinimumJerk  # noqa: E402
-from .simulation import simulate  # noqa: E402
-from .sweeps import SweepResult, sweep  # noqa: E402
-from .trajectory import Trajectory  # noqa: E402
-from .tuning import Gains, tune  # noqa: E402
-from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera  # noqa: E402
-from .exporters import export, read_gains  # noqa: E402
+from .exporters import export, read_gains
+from .loop_closure import LoopClosure
+from .mechanism import Mechanism, TreeMechanism
+from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
+from .ramp import RampSearch, shortest_ramp
+from .robot import Robot, load_robot
+from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule
+from .setpoints import MinimumJerk
+from .simulation import simulate
+from .sweeps import SweepResult, sweep
+from .trajectory import Trajectory
+from .tuning import Gains, tune
+from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
 __version__ = "0.1.0"
 

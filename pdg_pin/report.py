@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from .comparison import Comparison, RuleRun
 from .outputs import atomic_write, jsonable
 
-
 # ----------------------------------------------------------------------------- writing
 
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from planar_analytic import PLANAR6, PlanarArm
 
 from pdg_pin import DynamicsBounds, InputError, compute_bounds
-from planar_analytic import PLANAR6, PlanarArm
 
 
 def test_planar2_bounds_match_errata(b2):

@@ -19,7 +19,7 @@ def run(capsys, *argv):
 
 
 def test_robots_json(capsys):
-    code, out, err = run(capsys, "robots", "--json")
+    code, out, _err = run(capsys, "robots", "--json")
     assert code == 0
     data = json.loads(out)
     assert {"planar2", "planar6"} <= set(data["shipped"])
@@ -27,7 +27,7 @@ def test_robots_json(capsys):
 
 
 def test_bounds_json_contract(capsys):
-    code, out, err = run(capsys, "bounds", "planar2", "--samples", "500", "--seed", "3", "--json")
+    code, out, _err = run(capsys, "bounds", "planar2", "--samples", "500", "--seed", "3", "--json")
     assert code == 0
     data = json.loads(out)  # exactly one JSON object, nothing else on stdout
     assert BOUNDS_KEYS <= set(data)

@@ -12,7 +12,6 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import pdg_pin.bounds
 from pdg_pin import load_robot
 from pdg_pin.cli import main
 
@@ -58,7 +57,7 @@ def no_bounds(monkeypatch):
 def test_simulate_writes_no_plot_when_the_html_is_refused(capsys, tmp_path, no_bounds, html):
     (tmp_path / "u").mkdir()
     html = str(tmp_path / "u") if html == "DIR" else html
-    code, out, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p1.png"), "--html", html])
+    code, _out, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p1.png"), "--html", html])
     assert code == 2
     assert _entries(tmp_path) == ["u"] and _entries(tmp_path / "u") == []  # no p1.png, no temporary
     assert err.count("\n") == 1 and err.startswith("pdg: error: ") and "--html" in err
@@ -135,7 +134,7 @@ def test_existing_out_with_force_keeps_the_users_files(capsys, tmp_path):
 
 def test_compare_every_run_diverged_is_an_error(capsys, tmp_path):
     out = tmp_path / "div1"
-    code, stdout, err = run(capsys, [*COMPARE, *DIVERGING, "--out", str(out)])
+    code, _stdout, err = run(capsys, [*COMPARE, *DIVERGING, "--out", str(out)])
     lines = err.strip().splitlines()
     assert code == 1
     for k in (1, 2, 3, 4):

@@ -151,7 +151,7 @@ def test_mobility_must_match_the_actuated_joints(tmp_path):
     path = tmp_path / "fourbar_one_motor.urdf"
     path.write_text(text[:start] + text[text.index("</transmission>", start) + len("</transmission>"):])
     with pytest.raises(ModelError, match="2 degree"):
-        load_robot(path).closed_chain
+        _ = load_robot(path).closed_chain  # the mobility is checked when the chain is built
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -159,7 +159,7 @@ def test_mobility_must_match_the_actuated_joints(tmp_path):
 
 def test_kinematics_agree_with_eq47(fourbar, chain):
     names = fourbar.tree.names
-    for x_a in _grid(chain) + [np.array(Q0), np.array(QD)]:
+    for x_a in [*_grid(chain), np.array(Q0), np.array(QD)]:
         q = chain.assemble(x_a)
         x = fourbar.tree_coordinates(q)
         a, b = coupler(*x_a)
@@ -201,7 +201,7 @@ def test_outside_the_assembly_range_is_a_clear_error(tmp_path):
     chain = load_robot(_generic(tmp_path)).closed_chain
     # the path from the reference crosses the collinear singularity at a = 0, and the
     # rocker would be at -1.0 rad, below its limit 0.1: either way a one-line error
-    with pytest.raises(ModelError, match="cannot be assembled|outside their limits"):
+    with pytest.raises(ModelError, match=r"cannot be assembled|outside their limits"):
         chain.assemble([-1.0])
 
 

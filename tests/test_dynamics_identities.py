@@ -4,7 +4,6 @@ and identities between Pinocchio's own independent algorithms."""
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from planar_analytic import PLANAR2, PLANAR6, PlanarArm, planar2_eq42
 
 #: Both sides are exact formulas in double precision; entries are O(1e-2..1e2).

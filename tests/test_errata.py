@@ -3,10 +3,10 @@ corrected forms are the ones the library implements (the others fail the paper's
 
 import numpy as np
 import pytest
+from planar_analytic import PLANAR2, PlanarArm
 
 from pdg_pin.paper import errata
 from pdg_pin.paper.fourbar import coupler
-from planar_analytic import PLANAR2, PlanarArm
 
 
 def test_every_erratum_says_where_what_instead_and_why():

@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pdg_pin import PdgWarning, UrdfError, load_robot
+from pdg_pin.bounds import MAX_JOINTS
 from pdg_pin.cli import main
 from pdg_pin.registry import shipped_models
-from pdg_pin.bounds import MAX_JOINTS
 from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
 from pdg_pin.urdf_structure import MAX_LINKS
 
@@ -573,7 +573,7 @@ def test_diverged_run_exits_1_and_leaves_no_figure(capsys, sandbox):
 def test_plot_into_a_file_path_is_refused(capsys, sandbox, tmp_path):
     blocker = tmp_path / "not_a_dir"
     blocker.write_text("keep")
-    code, out, err = _run(capsys, [*SIM, "--duration", "0.1", "--plot", str(blocker / "run.png"), "--json"])
+    code, _out, err = _run(capsys, [*SIM, "--duration", "0.1", "--plot", str(blocker / "run.png"), "--json"])
     assert code == 2 and "cannot create directory" in err and "Traceback" not in err
     assert blocker.read_text() == "keep"
 

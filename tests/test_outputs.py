@@ -106,7 +106,7 @@ def test_output_dir_non_empty_needs_force(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "old.png").write_bytes(b"old")
-    with pytest.raises(InputError, match="not empty.*--force"):
+    with pytest.raises(InputError, match=r"not empty.*--force"):
         output_dir(out)
     assert (out / "old.png").read_bytes() == b"old"  # refused: nothing touched
     assert output_dir(out, force=True) == out

@@ -74,5 +74,5 @@ def test_lock_given_as_one_name_or_a_dict():
     assert "joint6" not in one.joint_names and one.n == 5
     both = load_robot("planar6", lock={"joint5": 0.1, "joint6": "0.2"})
     assert both.n == 4 and both.locked == {"joint5": 0.1, "joint6": 0.2}
-    with pytest.raises(InputError, match="joint6.*give a number"):
+    with pytest.raises(InputError, match=r"joint6.*give a number"):
         load_robot("planar6", lock={"joint6": "a"})

@@ -10,13 +10,12 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from _reference import reference_trajectory
-from pdg_pin import SimulationDiverged, compute_bounds, load_robot, tune
+
+from pdg_pin import SimulationDiverged, compute_bounds, load_robot, simulate, simulate_batch, tune
 from pdg_pin.exceptions import InputError, PdgWarning
-from pdg_pin.paper import EXPERIMENTS
 from pdg_pin.metrics import evaluate
-from pdg_pin import simulate, simulate_batch
+from pdg_pin.paper import EXPERIMENTS
 from pdg_pin.steppers import stepping_model
 from pdg_pin.tuning import Gains
 
@@ -296,7 +295,7 @@ def test_bad_batch_and_gain_inputs_are_input_errors():
 
 def test_a_legal_far_target_is_not_taken_for_divergence():
     """Targets up to validation.MAX_COORDINATE are accepted; reaching one is no explosion."""
-    exp, robot, _ = _paper_gains("planar2", 4)
+    _exp, robot, _ = _paper_gains("planar2", 4)
     gains = Gains.manual([50.0, 50.0], [20.0, 20.0], robot.joint_names)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # outside planar2's joint limits

@@ -8,7 +8,6 @@ import pytest
 from pdg_pin import Gains, InputError, Manual, PdgWarning, TuningError, compute_bounds, tune
 from pdg_pin.paper import errata
 
-
 # Table 3, to the 4 digits printed.
 TABLE3 = {
     1: (dict(kp=[3.5, 1.0]), [3.5, 1.0], [1.2862, 0.6875]),

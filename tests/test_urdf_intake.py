@@ -63,7 +63,7 @@ def test_mimic_warning_goes_once_the_mimic_joint_is_locked():
 
 
 def test_intake_leaves_shipped_models_untouched():
-    for name, path in shipped_models().items():
+    for _name, path in shipped_models().items():
         with warnings.catch_warnings():
             warnings.simplefilter("error", PdgWarning)
             document = read_urdf(path)
@@ -143,7 +143,7 @@ def test_inertia_tolerances(inertia, accepted):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PdgWarning)
         if accepted == "semi-definite":
-            with pytest.raises(UrdfError, match="link 'link1'.*semi-definite"):
+            with pytest.raises(UrdfError, match=r"link 'link1'.*semi-definite"):
                 parse_urdf(text)
             return
         parse_urdf(text)
@@ -158,7 +158,7 @@ def test_urdfdom_diagnostics_become_one_error_and_do_not_leak(capfd):
     text = re.sub(r'<sphere radius="[^"]*"/>', "<sphere/>", shipped_models()["planar2"].read_text(), count=1)
     assert "<sphere/>" in text
     document = parse_urdf(text)  # our checks pass: a sphere's radius is urdfdom's business
-    with pytest.raises(UrdfError, match="Pinocchio cannot build a model .*phere"):
+    with pytest.raises(UrdfError, match=r"Pinocchio cannot build a model .*phere"):
         build_model(document)
     out, err = capfd.readouterr()
     assert err == "" and out == ""  # nothing reached the real stderr

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from pdg_pin import InputError, PdgWarning, load_robot
-from pdg_pin.validation import MAX_STEPS, count, finite_number, joint_target, positive_number, positive_vector, time_grid
+from pdg_pin.validation import (
+    MAX_STEPS,
+    count,
+    finite_number,
+    joint_target,
+    positive_number,
+    positive_vector,
+    time_grid,
+)
 
 
 @pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), (np.float32(0.5), np.int64(2), 4)])

@@ -34,7 +34,7 @@ def targets(args: argparse.Namespace, robot: Robot) -> tuple[list[float], list[f
             warnings.warn(PdgWarning(
                 f"the default start q0 = 0 (no --q0 given) is outside the joint limits of {listed}; "
                 "the bounds do not cover it: give a start inside the limits with --q0"
-            ))
+            ), stacklevel=2)
     return qd, q0
 
 
@@ -69,4 +69,4 @@ def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "")
     warnings.warn(PdgWarning(
         f"{label + ': ' if label else ''}peak |tau| exceeds the URDF effort limit on {listed}; "
         "the actuators cannot follow this run: lower the gains or the step"
-    ))
+    ), stacklevel=2)

@@ -259,7 +259,7 @@ def warn_ignored_options(args: argparse.Namespace) -> None:
     if ignored:
         warnings.warn(PdgWarning(
             f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
-        ))
+        ), stacklevel=2)
 
 
 def sharing(args: argparse.Namespace) -> bool | None:

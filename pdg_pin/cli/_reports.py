@@ -36,7 +36,7 @@ def run_failures(comparison: Comparison, robot: Robot, out: Path) -> SimulationD
     diverged, the command's error (exit 1; the report, written anyway, says how)."""
     for run in comparison.runs:
         if run.divergence is not None:
-            warnings.warn(PdgWarning(f"{run.label} diverged: {run.divergence}"))
+            warnings.warn(PdgWarning(f"{run.label} diverged: {run.divergence}"), stacklevel=2)
         warn_effort(run.effort, robot, run.label)
     if not comparison.all_diverged:
         return None
