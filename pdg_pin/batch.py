@@ -31,23 +31,33 @@ from numpy.typing import NDArray
 from .controller import Controller
 from .dynamics import default_threads
 from .exceptions import InputError, SimulationDiverged
+from .limits import DEFAULT_BATCH_MEMORY, check_batch_memory
 from .robot import Robot
 from .simulation import (
     DEFAULT_DT,
     DEFAULT_DURATION,
     EXPLODING_COORDINATE,
     EXPLODING_VELOCITY,
+    Advice,
     diverged,
     finite_rows,
     simulate,
-    suggested_dt,
+    stays_finite,
     trajectory_of,
     warn_if_unstable,
 )
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, is_vector_space, stepping_model
 from .trajectory import Trajectory
 from .tuning import Gains
-from .validation import count, gain_vectors, joint_target, time_grid
+from .validation import (
+    count,
+    gain_vectors,
+    joint_target,
+    progress_argument,
+    real_array,
+    robot_argument,
+    time_grid,
+)
 
 #: A worker process is forked only for a share of at least this many rollout steps:
 #: starting and joining one took 10-30 ms here (measured), ~1.7 us a rollout step.
@@ -82,6 +92,7 @@ def simulate_batch(
     num_threads: int | None = None,
     progress: Callable[[int], None] | None = None,
     check_stability: bool = True,
+    max_memory: int = DEFAULT_BATCH_MEMORY,
 ) -> list[Trajectory]:
     """Many rollouts at once (sweeps over starts, set points or gains), same scheme as
     :func:`simulate` (``"semi-implicit"``), whole rollouts stepped by each of
@@ -98,6 +109,9 @@ def simulate_batch(
             this many threads.
         progress: called with the number of steps done (that every rollout has done)
             since the previous call.
+        max_memory: most bytes the batch's trajectories may take (default
+            :data:`pdg_pin.limits.DEFAULT_BATCH_MEMORY`, 4 GiB), estimated before
+            anything is allocated (:func:`pdg_pin.limits.batch_memory`).
 
     Returns:
         B trajectories, identical (to rounding) to B calls of :func:`simulate` and
@@ -105,17 +119,22 @@ def simulate_batch(
         first read (:class:`Trajectory`).
 
     Raises:
+        InputError: bad arguments, or trajectories that would need more than
+            ``max_memory``.
         SimulationDiverged: naming the first rollout (caller's index) that diverged.
 
     Rollouts sharing the same Kd share one stepping model (the implicit damping sits in
     its armature); rollouts with different Kd are stepped in one ABA call per distinct Kd.
     """
+    robot_argument(robot)
+    progress_argument(progress)
     steps = time_grid(dt, duration)
     model = robot.model
     threads = default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
     gain_list = None if isinstance(gains, Gains) else _gain_sequence(gains)
     given = {"qd": _rows(qd, "qd")} | {k: _rows(v, k) for k, v in (("q0", q0), ("qdot0", qdot0)) if v is not None}
     batch = max([r.shape[0] for r in given.values()] + [len(gain_list) if gain_list else 1])
+    check_batch_memory(batch, steps, model.nq, model.nv, max_memory=max_memory)  # before any allocation
 
     def per_rollout(what: str, check: Callable[[Robot, Any, str], NDArray[np.float64]]) -> NDArray[np.float64]:
         if what not in given:
@@ -168,7 +187,8 @@ def simulate_batch(
     if step <= steps:
         b = int(order[slot])
         c = controllers[b]
-        exc = diverged(step * dt, dt, lambda: suggested_dt(mech, c, (x_0[b], x_d[b]), DEFAULT_SCHEME))
+        when = step * dt
+        exc = diverged(when, dt, _advice(robot, c, x_0[b], v_0[b], duration=min(steps * dt, 2 * when)))
         raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt)
     plant = model.copy()  # the torque traces are computed later, from the model as it is now
     slot_of = np.argsort(order)
@@ -178,6 +198,14 @@ def simulate_batch(
         result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
                                     threads=threads, gravity_source=plant))
     return result
+
+
+def _advice(robot: Robot, controller: Controller, x_0: NDArray[np.float64], v_0: NDArray[np.float64], *,
+            duration: float) -> Advice:
+    """The advice of a rollout's divergence: a suggested dt checked by a run of ``duration``."""
+    return Advice(robot.mechanism, controller, (x_0, controller.x_d), DEFAULT_SCHEME,
+                  check=lambda candidate: stays_finite(robot, controller, x_0, v_0, scheme=DEFAULT_SCHEME,
+                                                       dt=candidate, duration=duration))
 
 
 def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], x_0: NDArray[np.float64],
@@ -197,10 +225,7 @@ def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], 
 
 def _rows(values: Any, what: str) -> NDArray[np.float64]:
     """A batch argument as a (B, n) matrix: a vector (n,) is one row shared by all rollouts."""
-    try:
-        array = np.array(values, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a vector (n,) or a matrix (B, n) of numbers with rows of equal length") from None
+    array = real_array(values, what)
     array = array.reshape(1, -1) if array.ndim <= 1 else array  # a scalar: one joint
     if array.ndim != 2 or array.shape[0] == 0:
         raise InputError(f"{what} has shape {array.shape}; give a vector (n,) or a matrix (B, n) with B >= 1")

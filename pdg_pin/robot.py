@@ -1,7 +1,10 @@
 """Loading a robot arm from URDF into Pinocchio: :class:`Robot` and :func:`load_robot`.
 
 A robot is named by a shipped model (``planar2``, ``planar6``), an example-robot-data
-name (``ur5``, ``panda``, ...) or a path to a ``.urdf`` file. Every model goes through
+name (``ur5``, ``panda``, ...) or a path to a ``.urdf`` file. A bare name is always a
+registered robot; a path contains a ``/`` or ends in ``.urdf`` (or is a
+:class:`os.PathLike`); a bare name that is also a file in the working directory is
+refused as ambiguous (write ``./ur5`` for the file). Every model goes through
 :mod:`pdg_pin.urdf_intake` first.
 
 Joint coordinates: pdg_pin speaks of configurations as *joint coordinates* ``x`` (one
@@ -14,15 +17,12 @@ neutral configuration.
 
 from __future__ import annotations
 
-import difflib
 import functools
-import importlib.resources
 import math
 import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -31,12 +31,23 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .closed_chain import ClosedChain
 from .closed_chain_mechanism import ClosedChainMechanism
+from .coupling import CoupledMechanism, LinearCoupling
 from .exceptions import InputError, ModelError, PdgWarning
 from .joints import JointSet, model_joints
-from .loop_closure import LoopClosure, read_closed_chain
+from .locking import (
+    lock_followers,
+    lock_joints,
+    locks_of_tune,
+    mimic_note,
+    parse_locks,
+    tuned_followers,
+)
+from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
-from .urdf_intake import UrdfDocument, build_model, read_urdf
-from .validation import shown
+from .registry import resolve
+from .urdf_inertia import check_zero_mass_links
+from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
+from .validation import shown, shown_names, vector_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +71,10 @@ class Robot(ReadOnlyArrays):
         neutral: Pinocchio's neutral configuration of ``model``, shape (nq,).
         closures: loop closures of a closed chain (``<pdg:loop_closure>``, see
             :mod:`pdg_pin.loop_closure`); empty for an open chain.
+        mimic: the URDF's ``<mimic>`` couplings whose mimic joint and master are both in
+            ``model`` (:class:`pdg_pin.urdf_intake.Mimic`): each mimic joint follows its master
+            (:mod:`pdg_pin.coupling`) and is not tuned; a mimic joint whose master is locked
+            is locked with it, at the value the coupling gives.
     """
 
     name: str
@@ -72,6 +87,7 @@ class Robot(ReadOnlyArrays):
     joints: JointSet
     neutral: NDArray[np.float64] = field(repr=False)
     closures: tuple[LoopClosure, ...] = ()
+    mimic: tuple[Mimic, ...] = ()
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -161,6 +177,8 @@ class Robot(ReadOnlyArrays):
         """
         if self.closures:
             return ClosedChainMechanism(self.closed_chain)
+        if self.mimic:
+            return CoupledMechanism(LinearCoupling(self.model, self.tree, self.mimic, self.name))
         return TreeMechanism(self.model, self.tree)
 
     @functools.cached_property
@@ -199,10 +217,7 @@ class Robot(ReadOnlyArrays):
         Raises:
             InputError: naming the parameter, the length expected and got.
         """
-        try:
-            array = np.array(values, dtype=float).reshape(-1)  # a copy: results never alias the caller's array
-        except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
+        array = vector_array(values, what)  # a copy: results never alias the caller's array
         joints = self.joints.names
         if array.size != len(joints):
             kind = "actuated joints" if self.closures else "joints"
@@ -212,134 +227,71 @@ class Robot(ReadOnlyArrays):
                 parameter=what, expected=len(joints), got=int(array.size),
             )
         if not np.all(np.isfinite(array)):
-            raise InputError(f"{{parameter}} contains NaN or inf ({array.tolist()}); give finite numbers",
+            raise InputError(f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers",
                              parameter=what)
         return array
-
-
-def shipped_models_dir() -> Path:
-    """Directory of the shipped URDF models (inside the wheel, or the source checkout)."""
-    packaged = importlib.resources.files("pdg_pin") / "urdf"
-    if packaged.is_dir():
-        return Path(str(packaged))
-    return Path(__file__).resolve().parent.parent / "urdf"  # editable install / checkout
-
-
-def shipped_models() -> dict[str, Path]:
-    """Shipped model name -> URDF path."""
-    return {p.stem: p for p in sorted(shipped_models_dir().glob("*.urdf"))}
-
-
-def example_robot_data_arms() -> list[str]:
-    """Names of the fixed-base, URDF-described robots of example-robot-data."""
-    try:
-        import example_robot_data as erd
-    except ImportError:  # pragma: no cover - a dependency, but stay usable without it
-        return []
-    return sorted(
-        name for name, loader in erd.ROBOTS.items() if not loader.free_flyer and loader.urdf_filename
-    )
-
-
-def _example_robot_data_names() -> set[str]:
-    try:
-        import example_robot_data as erd
-    except ImportError:  # pragma: no cover
-        return set()
-    return set(erd.ROBOTS)
-
-
-def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
-    """URDF path and package directories of an example-robot-data robot, without loading it."""
-    import example_robot_data as erd
-    from example_robot_data.robots_loader import getModelPath
-
-    loader = erd.ROBOTS[name]
-    if loader.free_flyer or not loader.urdf_filename:
-        raise ModelError(
-            f"'{name}' is a floating-base robot in example-robot-data; pdg_pin tunes fixed-base "
-            "arms (see 'pdg robots')"
-        )
-    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-    root = getModelPath(relative)
-    return Path(root) / relative, (str(Path(root).parent.parent),)
-
-
-def _resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
-    """(name, URDF path, package dirs) of a robot spec; see :func:`load_robot`."""
-    text = os.fspath(spec)
-    shipped = shipped_models()
-    if text in shipped:
-        return text, shipped[text], ()
-    looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
-    if looks_like_path or Path(text).is_file():
-        path = Path(text).expanduser()
-        if path.is_dir():
-            raise ModelError(f"'{text}' is a directory; give the path of a .urdf file")
-        if not path.is_file():
-            raise ModelError(f"URDF file '{text}' does not exist (or is not a regular file); check the path")
-        return "", path, (str(path.resolve().parent),)
-    arms = example_robot_data_arms()
-    if text in arms or text in _example_robot_data_names():
-        path, dirs = _example_robot_data_urdf(text)  # refuses floating-base robots
-        return text, path, dirs
-    known = list(shipped) + arms
-    close = difflib.get_close_matches(text, known, n=3, cutoff=0.5)
-    hint = f"did you mean {', '.join(close)}? " if close else ""
-    raise ModelError(
-        f"unknown robot '{text}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file"
-    )
 
 
 def load_robot(
     spec: str | os.PathLike[str],
     *,
     lock: Sequence[str] | dict[str, float] = (),
-    package_dirs: Sequence[str] = (),
+    tune: Sequence[str] | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> Robot:
     """Load a fixed-base robot.
 
     Args:
         spec: a shipped model name (``planar2``), an example-robot-data name (``ur5``)
-            or a path to a ``.urdf`` file.
+            or a path to a ``.urdf`` file (a ``str`` with a ``/`` or ending in ``.urdf``,
+            or a :class:`os.PathLike`).
         lock: joints to remove from the tuning, as names (locked at 0) or
-            ``"name=value"`` strings, or a dict name -> coordinate [rad or m].
+            ``"name=value"`` strings, or a dict name -> coordinate [rad or m]. A value
+            must lie within the joint's limits (within +-:data:`pdg_pin.locking.MAX_LOCKED_MAGNITUDE`
+            for a joint without limits).
+        tune: the joints to tune, in model order; every other moving joint is locked, at
+            its value in ``lock`` or at 0 (a joint named in both is refused). None:
+            every joint not in ``lock``.
         package_dirs: extra directories to resolve ``package://`` mesh URIs.
+        allow_mesh_dirs: more directories mesh files may be in, besides the URDF's folder
+            and the package directories (see :mod:`pdg_pin.meshes`).
 
     Raises:
-        ModelError: unknown name, unknown locked joint, or a joint pdg_pin cannot tune.
+        ModelError: unknown name, unknown joint, or a joint pdg_pin cannot tune.
+        InputError: a lock value out of range, ``tune`` and ``lock`` inconsistent.
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
-    name, path, dirs = _resolve(spec)
-    dirs = tuple(dirs) + tuple(str(d) for d in package_dirs)
-    document = read_urdf(path, package_dirs=dirs)
+    name, path, dirs = resolve(spec)
+    dirs = tuple(dirs) + tuple(os.fspath(d) for d in package_dirs)
+    document = read_urdf(path, package_dirs=dirs, allow_mesh_dirs=allow_mesh_dirs)
     full = build_model(document)
-    locked = _parse_locks(lock)
+    locked = parse_locks(lock)
     robot_name = name or document.name
-    model = _lock_joints(full, locked, robot_name)
+    if tune is not None:
+        locked = locks_of_tune(full, tune, locked, robot_name, tuned_followers(document.mimic.values(), tune))
+    given = dict(locked)
+    locked = lock_followers(document.mimic.values(), locked)
+    model = lock_joints(full, locked, robot_name)
     tree = model_joints(model)
     if model.nv == 0:
         raise ModelError(
-            f"'{robot_name}' has no actuated joint to tune"
-            + (" after locking " + ", ".join(locked) if locked else ": all its joints are fixed")
+            f"'{shown(robot_name)}' has no actuated joint to tune"
+            + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
             raise ModelError(
-                f"joint '{joint}' moves no mass (every link after it is massless), so its inertia is "
-                f"zero and no gain is meaningful; {{parameter}} {joint} or give those links an <inertial>",
+                f"joint '{shown(joint)}' moves no mass (every link after it is massless), so its inertia is "
+                f"zero and no gain is meaningful; {{parameter}} {shown(joint)} or give those links an <inertial>",
                 parameter="lock", joint=joint,
             )
-    for mimic, target in document.mimic.items():
-        if mimic in model.names:
-            warnings.warn(
-                PdgWarning(
-                    f"joint '{mimic}' mimics '{target}' in the URDF; pdg_pin ignores the coupling and "
-                    f"tunes it as an independent actuated joint (leave it out by locking it)"
-                ),
-                stacklevel=2,
-            )
+    mimic = tuple(m for m in document.mimic.values() if m.joint in model.names and m.master in model.names)
+    followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
+    if mimic or followers:
+        warnings.warn(PdgWarning(mimic_note(mimic, followers, locked)), stacklevel=2)
     for j, kind in enumerate(tree.types, start=1):
         iq, iv = model.idx_qs[j], model.idx_vs[j]
         if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
@@ -362,7 +314,13 @@ def load_robot(
                 joint=model.names[j],
             )
     tree = model_joints(model)  # with the full turns just set
-    closures, actuated = read_closed_chain(document.root, model, robot_name)
+    closures = document.closures
+    actuated = closed_chain_of(closures, document.transmissions, model, robot_name)
+    if closures and mimic:
+        raise ModelError(f"'{shown(robot_name)}' is a closed chain with mimic joints ({shown_names([m.joint for m in mimic])}); "
+                         "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)
+    if mimic:
+        actuated = tuple(n for n in tree.names if n not in {m.joint for m in mimic})
     return Robot(
         name=robot_name,
         model=model,
@@ -371,58 +329,29 @@ def load_robot(
         package_dirs=dirs,
         locked=locked,
         tree=tree,
-        joints=tree.subset(actuated) if closures else tree,
+        joints=tree.subset(actuated) if closures or mimic else tree,
         neutral=pin.neutral(model),
         closures=closures,
+        mimic=mimic,
     )
 
 
-def _parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
-    if isinstance(lock, str):  # one joint, not its characters
-        lock = [lock]
-    if isinstance(lock, dict):
-        items = []
-        for jname, value in lock.items():
-            try:
-                items.append((jname, float(value)))
-            except (TypeError, ValueError):
-                raise InputError(
-                    f"locked joint '{jname}' has value {value!r}; give a number (rad or m)"
-                ) from None
-    else:
-        items = []
-        for entry in lock:
-            jname, _, value = str(entry).partition("=")
-            try:
-                items.append((jname, float(value) if value else 0.0))
-            except ValueError:
-                raise InputError(
-                    f"cannot read locked joint '{entry}'; write NAME or NAME=VALUE (rad or m)"
-                ) from None
-    result = {}
-    for jname, value in items:
-        if not math.isfinite(value):
-            raise InputError(f"locked joint '{jname}' has a non-finite value {value}")
-        result[str(jname)] = float(value)
-    return result
+def moving_joint_names(
+    spec: str | os.PathLike[str],
+    *,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    allow_mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+) -> tuple[str, ...]:
+    """The moving joints of a robot's URDF in model order, before any lock: the order of
+    a whole-arm vector such as the CLI's ``--q0`` with ``--tune``. Runs the intake
+    without its warnings (:func:`load_robot` gives them).
 
-
-def _lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> pin.Model:
-    if not locked:
-        return full
-    names = list(full.names[1:])
-    reference = pin.neutral(full)
-    ids = []
-    for jname, value in locked.items():
-        if jname not in names:
-            close = difflib.get_close_matches(jname, names, n=3, cutoff=0.4)
-            hint = f"did you mean {', '.join(close)}?" if close else f"joints: {', '.join(names)}"
-            raise ModelError(f"cannot lock '{jname}': {robot_name} has no such joint; {hint}")
-        joint_id = full.getJointId(jname)
-        if full.joints[joint_id].nv != 1:
-            raise ModelError(f"cannot lock '{jname}' at {value}: it is not a 1-DOF joint")
-        delta = np.zeros(full.nv)
-        delta[full.idx_vs[joint_id]] = value
-        reference = pin.integrate(full, reference, delta)
-        ids.append(joint_id)
-    return pin.buildReducedModel(full, ids, reference)
+    Raises:
+        ModelError, UrdfError: as :func:`load_robot`.
+    """
+    _, path, dirs = resolve(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        document = read_urdf(path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs),
+                             allow_mesh_dirs=allow_mesh_dirs)
+    return tuple(build_model(document).names[1:])

@@ -12,7 +12,6 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import pdg_pin.bounds
 from pdg_pin import load_robot
 from pdg_pin.cli import main
 
@@ -37,12 +36,18 @@ def _entries(directory: Path) -> list[str]:
 
 @pytest.fixture
 def no_bounds(monkeypatch):
-    """Fail the test if the (seconds-long) bounds are computed."""
+    """Fail the test if the (seconds-long) bounds are computed, wherever a command calls
+    them from (each module holds its own name for the function)."""
+    import pdg_pin.cli._options
+    import pdg_pin.cli.check
+    import pdg_pin.paper.studies
+    import pdg_pin.tuning
 
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
-    monkeypatch.setattr(pdg_pin.bounds, "compute_bounds", refuse)
+    for module in (pdg_pin.bounds, pdg_pin.cli._options, pdg_pin.cli.check, pdg_pin.paper.studies, pdg_pin.tuning):
+        monkeypatch.setattr(module, "compute_bounds", refuse)
 
 
 # ----------------------------------------------------------------------------- B3, M7: files
@@ -52,7 +57,7 @@ def no_bounds(monkeypatch):
 def test_simulate_writes_no_plot_when_the_html_is_refused(capsys, tmp_path, no_bounds, html):
     (tmp_path / "u").mkdir()
     html = str(tmp_path / "u") if html == "DIR" else html
-    code, out, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p1.png"), "--html", html])
+    code, _out, err = run(capsys, [*SIM, "--plot", str(tmp_path / "p1.png"), "--html", html])
     assert code == 2
     assert _entries(tmp_path) == ["u"] and _entries(tmp_path / "u") == []  # no p1.png, no temporary
     assert err.count("\n") == 1 and err.startswith("pdg: error: ") and "--html" in err
@@ -129,7 +134,7 @@ def test_existing_out_with_force_keeps_the_users_files(capsys, tmp_path):
 
 def test_compare_every_run_diverged_is_an_error(capsys, tmp_path):
     out = tmp_path / "div1"
-    code, stdout, err = run(capsys, [*COMPARE, *DIVERGING, "--out", str(out)])
+    code, _stdout, err = run(capsys, [*COMPARE, *DIVERGING, "--out", str(out)])
     lines = err.strip().splitlines()
     assert code == 1
     for k in (1, 2, 3, 4):
@@ -204,7 +209,7 @@ def test_effort_limit_exceeded_skips_joints_without_a_limit():
 
     robot = SimpleNamespace(joint_names=("a", "b", "c", "d", "e"), effort_limit=np.array([10.0, 0.0, np.inf, 5.0, 7.0]))
     tau = np.array([[11.0, 100.0, 100.0, 5.0, 1.0], [-3.0, 0.0, 0.0, -4.0, -7.5]])
-    traj = SimpleNamespace(tau=tau, joint_names=("a", "b", "c", "d", "e"))
+    traj = SimpleNamespace(tau=tau, joint_names=("a", "b", "c", "d", "e"), effort_limit=None)  # no recorded limits
     found = effort_limit_exceeded(robot, traj)
     # a: 11 > 10; b: limit 0 (none); c: limit inf (none); d: 5 = 5 is within; e: |-7.5| > 7
     assert [(e.joint, e.peak, e.limit) for e in found] == [("a", 11.0, 10.0), ("e", 7.5, 7.0)]

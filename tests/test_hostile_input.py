@@ -23,10 +23,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pdg_pin import PdgWarning, UrdfError, load_robot
-from pdg_pin.cli import main
-from pdg_pin.robot import shipped_models
 from pdg_pin.bounds import MAX_JOINTS
-from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_LINKS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
+from pdg_pin.cli import main
+from pdg_pin.registry import shipped_models
+from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
+from pdg_pin.urdf_structure import MAX_LINKS
 
 CORPUS = Path(__file__).parent / "corpus"
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,7 +45,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "billion_laughs": (2, ("DTD or entities",)),
     "doctype_internal_entity": (2, ("DTD or entities",)),
     # not a URDF at all
-    "truncated": (2, ("not well-formed XML", "line 15", "truncated")),
+    "truncated": (2, ("ends early", "line 15", "truncated")),
     "mismatched_tag": (2, ("not well-formed XML", "mismatched tag")),
     "empty_file": (2, ("is empty",)),
     "not_xml": (2, ("not well-formed XML",)),
@@ -67,7 +68,8 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "joint_without_type": (2, ("joint 'joint2'", "no type")),
     "newline_in_names": (2, ("link 'link2 pdg: error: forged second line '", "negative")),  # still one line
     # inertial
-    "zero_mass": (2, ("link 'link2'", 'mass value="0"', "inertia")),
+    # a massless link that a tuned joint turns: its inertia would enter M(q)
+    "zero_mass": (2, ("link 'link2' (turned by 'joint2')", 'mass value="0"', "non-zero <inertia>", "enter M(q)")),
     "negative_mass": (2, ("link 'link1'", "negative")),
     "mass_not_a_number": (2, ("link 'link1'", "heavy", "not a number")),
     "mass_with_units": (2, ("link 'link1'", "0.5kg", "not a number")),
@@ -96,7 +98,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     # caught by Pinocchio's parser (urdfdom), its C-level diagnostic quoted
     "visual_box_without_size": (2, ("Box shape has no size", "Link [link1]")),
     # accepted, with a warning where something is off
-    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "independent")),
+    "mimic_joint": (0, ("joint 'joint2' mimics 'joint1'", "follows its master")),
     "ok_mimic_missing_target": (0, ("'no_such_joint', which does not exist",)),
     "ok_missing_mesh": (0, ("does_not_exist.stl", "not found")),
     "ok_inertia_triangle_violated": (0, ("link 'link2'", "triangle inequality")),
@@ -106,6 +108,15 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_bom_crlf": (0, ()),
     "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
+    # what the ecosystem ships (issue 12): accepted, silently unless something is off
+    "ok_zero_mass_static_base": (0, ("links 'base', 'stand' have", 'mass value="0"', "taken as massless")),
+    "ok_undeclared_prefix": (0, ()),
+    "ok_implicit_world": (0, ()),
+    "ok_welded_impossible_inertia": (0, ()),  # no noise about links that cannot matter
+    # ... while every safety check stays
+    "undeclared_prefix_with_doctype": (2, ("DTD or entities",)),
+    "undeclared_prefix_mismatched_tag": (2, ("not well-formed XML", "mismatched tag")),
+    "undeclared_prefix_truncated": (2, ("ends early", "truncated")),
 }
 
 #: Content of files an entity could point to; none of it may ever be printed.
@@ -540,8 +551,10 @@ def test_simulate_arguments(extra, fragments, capsys, sandbox):
 
 def test_simulate_target_outside_limits_warns_once(capsys, sandbox):
     qd = ["0", "5", "-1", "0", "0", "0", "-0.5"]  # z1's joint2 is limited to [0, 2.97]
+    # (the bandwidth floor stays on: z1's vertical base joint has k_g1 = 0 exactly, so
+    # Method 4 alone would give it kp = 0)
     code, out, err = _run(capsys, ["simulate", "z1", "--method", "4", "--qd", *qd, "--duration", "0.05",
-                                   "--min-bandwidth", "0", *FEW_SAMPLES, "--json"])
+                                   *FEW_SAMPLES, "--json"])
     assert code == 0, err
     assert json.loads(out)["diverged"] is False
     warnings_shown = [line for line in err.splitlines() if "outside the joint limits" in line]
@@ -560,7 +573,7 @@ def test_diverged_run_exits_1_and_leaves_no_figure(capsys, sandbox):
 def test_plot_into_a_file_path_is_refused(capsys, sandbox, tmp_path):
     blocker = tmp_path / "not_a_dir"
     blocker.write_text("keep")
-    code, out, err = _run(capsys, [*SIM, "--duration", "0.1", "--plot", str(blocker / "run.png"), "--json"])
+    code, _out, err = _run(capsys, [*SIM, "--duration", "0.1", "--plot", str(blocker / "run.png"), "--json"])
     assert code == 2 and "cannot create directory" in err and "Traceback" not in err
     assert blocker.read_text() == "keep"
 

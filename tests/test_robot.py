@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pdg_pin import InputError, ModelError, PdgWarning, load_robot
-from pdg_pin.robot import shipped_models
+from pdg_pin.registry import shipped_models
 
 
 def test_shipped_models_load(planar2, planar6):
@@ -45,7 +45,7 @@ def test_continuous_joints_use_integrate_and_difference():
 def test_lock_joints_with_values():
     with pytest.warns(PdgWarning, match="mimics"):
         full = load_robot("panda")
-    assert full.n == 9 and full.joint_types[-1] == "prismatic"
+    assert full.n == 8 and full.joint_types[-1] == "prismatic"  # finger 2 follows finger 1
     locked = load_robot("panda", lock=["panda_finger_joint1=0.02", "panda_finger_joint2"])
     assert locked.n == 7 and locked.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.0}
     with pytest.raises(ModelError, match="did you mean"):
@@ -74,5 +74,5 @@ def test_lock_given_as_one_name_or_a_dict():
     assert "joint6" not in one.joint_names and one.n == 5
     both = load_robot("planar6", lock={"joint5": 0.1, "joint6": "0.2"})
     assert both.n == 4 and both.locked == {"joint5": 0.1, "joint6": 0.2}
-    with pytest.raises(InputError, match="joint6.*give a number"):
+    with pytest.raises(InputError, match=r"joint6.*give a number"):
         load_robot("planar6", lock={"joint6": "a"})

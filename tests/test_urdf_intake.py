@@ -12,8 +12,9 @@ import pinocchio as pin
 import pytest
 
 from pdg_pin import ModelError, PdgWarning, UrdfError, load_robot
-from pdg_pin.robot import example_robot_data_arms, shipped_models
-from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf, resolve_mesh
+from pdg_pin.meshes import resolve_mesh
+from pdg_pin.registry import example_robot_data_arms, shipped_models
+from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf
 
 #: example-robot-data arms that need a word: name -> fragment of the expected warning
 #: (or, for ModelError, of the message). Every other arm must load silently.
@@ -26,9 +27,6 @@ ARMS_WITH_NOTES = {
     "double_pendulum_simple": "no range",
     "panda": "mimics",
     "panda_collision": "mimics",
-    "tiago": "welded to the base",
-    "tiago_dual": "welded to the base",
-    "tiago_no_hand": "welded to the base",
     "tiago_pro": "mimics",
 }
 REFUSED_ARMS = {"bravo7_gripper": "moves no mass"}
@@ -65,7 +63,7 @@ def test_mimic_warning_goes_once_the_mimic_joint_is_locked():
 
 
 def test_intake_leaves_shipped_models_untouched():
-    for name, path in shipped_models().items():
+    for _name, path in shipped_models().items():
         with warnings.catch_warnings():
             warnings.simplefilter("error", PdgWarning)
             document = read_urdf(path)
@@ -145,7 +143,7 @@ def test_inertia_tolerances(inertia, accepted):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PdgWarning)
         if accepted == "semi-definite":
-            with pytest.raises(UrdfError, match="link 'link1'.*semi-definite"):
+            with pytest.raises(UrdfError, match=r"link 'link1'.*semi-definite"):
                 parse_urdf(text)
             return
         parse_urdf(text)
@@ -160,7 +158,7 @@ def test_urdfdom_diagnostics_become_one_error_and_do_not_leak(capfd):
     text = re.sub(r'<sphere radius="[^"]*"/>', "<sphere/>", shipped_models()["planar2"].read_text(), count=1)
     assert "<sphere/>" in text
     document = parse_urdf(text)  # our checks pass: a sphere's radius is urdfdom's business
-    with pytest.raises(UrdfError, match="Pinocchio cannot build a model .*phere"):
+    with pytest.raises(UrdfError, match=r"Pinocchio cannot build a model .*phere"):
         build_model(document)
     out, err = capfd.readouterr()
     assert err == "" and out == ""  # nothing reached the real stderr

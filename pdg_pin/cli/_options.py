@@ -19,10 +19,17 @@ from typing import Any
 
 from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
-from ..robot import Robot, load_robot
-from ..rules import DEFAULT_ALPHA, DEFAULT_FLOOR_DAMPING, DEFAULT_MIN_BANDWIDTH, Rule, rule_for
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION
+from ..robot import Robot, load_robot, moving_joint_names
+from ..rules import (
+    DEFAULT_ALPHA,
+    DEFAULT_FLOOR_DAMPING,
+    DEFAULT_MIN_BANDWIDTH,
+    Rule,
+    rule_for,
+)
+from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
 from ..steppers import DEFAULT_SCHEME, SCHEMES
+from ..validation import shown
 
 Progress = Callable[[int], None] | None
 
@@ -48,14 +55,14 @@ def number(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
 
 
 def non_negative(text: str) -> float:
     """--min-bandwidth: a finite number >= 0 (0 disables the floor)."""
     value = number(text)
     if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {text}")
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (0 disables the floor), got {shown(text)}")
     return value
 
 
@@ -63,7 +70,7 @@ def positive(text: str) -> float:
     """--floor-damping, --speed: a finite number > 0."""
     value = number(text)
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {shown(text)}")
     return value
 
 
@@ -77,25 +84,33 @@ def add_robot(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="shipped model (planar2), example-robot-data name (ur5) or path to a .urdf")
     p.add_argument("--lock", nargs="+", default=[], metavar="J[=VALUE]",
                    help="joints not to tune, locked at VALUE (rad or m, default 0)")
+    p.add_argument("--tune", nargs="+", metavar="JOINT",
+                   help="tune only these joints (in model order); lock the others at their --q0 value "
+                   "(give --q0 one value per joint of the URDF) or at their --lock value or 0")
+    p.add_argument("--allow-mesh-dir", action="append", default=[], metavar="DIR",
+                   help="a directory mesh files may also be in, besides the URDF's folder and package directories")
 
 
 def add_bounds(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
+    p.add_argument("--certify", action="store_true",
+                   help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
     p.add_argument("--gravity", choices=("model", "paper"), default="model",
                    help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
                    "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
 
 
-def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None:
-    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required.
+def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_required: bool = True) -> None:
+    """Tuning options; ``all_methods`` (pdg compare): no --method, Methods 1/2's gains required;
+    ``method_required=False`` (pdg check): --method may be left out (the gains come from a file).
 
     The options of Methods 3/4 default to None here, so that :func:`tuning_options` can
     tell a given one from a default (and warn when the method ignores it).
     """
     if not all_methods:
-        p.add_argument("--method", type=int, required=True, choices=(1, 2, 3, 4), help="rule of Table 2")
+        p.add_argument("--method", type=int, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
     p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
     p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
     p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
@@ -108,19 +123,62 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False) -> None
                    help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)")
     p.add_argument("--floor-damping", type=positive, metavar="ZETA",
                    help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})")
+    p.add_argument("--certified", action="store_true",
+                   help="Methods 3/4: from the certified upper bounds k_gi_upper (implies --certify), so that "
+                   "kp_i > k_gi is proven, not estimated")
 
 
-def add_numerics(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
+    """--dt and --scheme; ``sampled``: the command has --control-period, and --dt defaults
+    to the period / DEFAULT_STEPS_PER_PERIOD when that is given (resolved by :func:`time_step`)."""
+    if sampled:
+        p.add_argument("--dt", type=float, default=None,
+                       help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
+                       f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)")
+    else:
+        p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
     p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
 
 
-def add_task(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--qd", type=float, nargs="+", required=True, metavar="V",
+def add_task(p: argparse.ArgumentParser, *, required: bool = True, sampled: bool = False) -> None:
+    p.add_argument("--qd", type=float, nargs="+", required=required, metavar="V",
                    help="set point, one value per joint [rad or m]")
     p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
     p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
-    add_numerics(p)
+    add_numerics(p, sampled=sampled)
+
+
+def ramp_value(text: str) -> float | str:
+    """--ramp: 'auto' or a duration > 0 [s]."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    value = number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be 'auto' or a duration > 0 in s, got {text}")
+    return value
+
+
+def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bool = True) -> None:
+    """What the drives can do: --effort-limit, --saturate, --ramp, --control-period."""
+    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
+                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>")
+    if saturate:
+        p.add_argument("--saturate", action="store_true",
+                       help="clamp the applied torque at the effort limits, like a real drive")
+    if ramp:
+        p.add_argument("--ramp", type=ramp_value, metavar="T|auto",
+                       help="move the set point along a minimum-jerk path over T s (auto: the shortest within "
+                       "the effort limits, to 1 %%)")
+    p.add_argument("--control-period", type=positive, metavar="T",
+                   help="compute the torque every T s and hold it (zero-order hold; a multiple of --dt)")
+
+
+def time_step(args: argparse.Namespace) -> float:
+    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD."""
+    if args.dt is not None:
+        return float(args.dt)
+    period = getattr(args, "control_period", None)
+    return DEFAULT_DT if period is None else period / DEFAULT_STEPS_PER_PERIOD
 
 
 def add_out(p: argparse.ArgumentParser) -> None:
@@ -147,7 +205,36 @@ def add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
 
 
 def load(args: argparse.Namespace) -> Robot:
-    return load_robot(args.robot, lock=args.lock)
+    """The robot of ``args``; with --tune and a whole-arm --q0, the other joints are
+    locked at their --q0 value and ``args.q0`` becomes the tuned joints' start."""
+    tune, q0, lock = args.tune, getattr(args, "q0", None), list(args.lock)
+    options: dict[str, Any] = {"tune": tune, "allow_mesh_dirs": args.allow_mesh_dir}
+    if tune is None or q0 is None or len(q0) == len(tune):
+        return load_robot(args.robot, lock=lock, **options)
+    names = moving_joint_names(args.robot, allow_mesh_dirs=args.allow_mesh_dir)
+    if len(q0) != len(names):
+        raise UsageError(
+            f"--q0 has {len(q0)} value(s); with --tune give one per tuned joint ({len(tune)}) or one per "
+            f"joint of the URDF ({len(names)}: {shown(', '.join(names))})"
+        )
+    start = dict(zip(names, q0))
+    given = set()
+    for entry in lock:
+        name, _, value = entry.partition("=")
+        given.add(name)
+        try:
+            differs = name in start and name not in tune and float(value or 0.0) != start[name]
+        except ValueError:
+            continue  # load_robot says what is wrong with it
+        if differs:
+            raise UsageError(
+                f"joint '{shown(name)}' is locked at {shown(value or 0)} by --lock but at {start[name]:g} by --q0; "
+                "give one value"
+            )
+    lock += [f"{n}={start[n]!r}" for n in names if n not in tune and n not in given]
+    robot = load_robot(args.robot, lock=lock, **options)
+    args.q0 = [start[n] for n in robot.joint_names]
+    return robot
 
 
 #: Options of Methods 3/4 only: (option, attribute, the methods it applies to).
@@ -157,6 +244,7 @@ _METHOD_OPTIONS = (
     ("--per-joint", "per_joint", (3, 4)),
     ("--min-bandwidth", "min_bandwidth", (3, 4)),
     ("--floor-damping", "floor_damping", (3, 4)),
+    ("--certified", "certified", (3, 4)),
 )
 
 
@@ -171,7 +259,7 @@ def warn_ignored_options(args: argparse.Namespace) -> None:
     if ignored:
         warnings.warn(PdgWarning(
             f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
-        ))
+        ), stacklevel=2)
 
 
 def sharing(args: argparse.Namespace) -> bool | None:
@@ -192,6 +280,7 @@ def rule_of(args: argparse.Namespace, robot: Robot, method: int) -> Rule:
         per_joint=sharing(args),
         min_bandwidth=DEFAULT_MIN_BANDWIDTH if args.min_bandwidth is None else args.min_bandwidth,
         floor_damping=DEFAULT_FLOOR_DAMPING if args.floor_damping is None else args.floor_damping,
+        certified=getattr(args, "certified", False) and method in (3, 4),
         robot=robot,
     )
     rule.check(robot)
@@ -207,15 +296,49 @@ def check_gravity(args: argparse.Namespace, robot: Robot) -> None:
 
 
 def bounds_of(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
-    """The robot's bounds with the command's --samples, --seed, --no-refine, --gravity."""
+    """The robot's bounds with the command's --samples, --seed, --no-refine, --gravity,
+    --certify (or --certified, which needs the certificate)."""
     dynamics = None
     if getattr(args, "gravity", "model") == "paper":
         from ..paper import printed_gravity
 
         dynamics = printed_gravity(robot)
-    with progress_bar(args, total=args.samples, desc=f"sampling {robot.name}") as update:
+    with phase_bars(args, robot.name) as update:
         return compute_bounds(robot, samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                              progress=update, dynamics=dynamics)
+                              progress=update, dynamics=dynamics,
+                              certify=getattr(args, "certify", False) or getattr(args, "certified", False))
+
+
+#: Units of compute_bounds' progress phases in the bars.
+_PHASE_UNITS = {"sampling": "conf", "refining": "start", "certifying": "cell"}
+
+
+@contextmanager
+def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, int, int], None] | None]:
+    """One tqdm bar per phase of compute_bounds (sampling, refining, certifying) on
+    stderr, unless --json or --quiet; each shown only past one second."""
+    if args.json or args.quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bars: dict[str, Any] = {}
+
+    def update(phase: str, done: int, total: int) -> None:
+        if phase not in bars:
+            for bar in bars.values():
+                bar.close()
+            bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
+                               file=sys.stderr, delay=1.0, leave=False)
+        bar = bars[phase]
+        bar.total = total  # the certificate's budget shrinks once k_g is settled
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        for bar in bars.values():
+            bar.close()
 
 
 @contextmanager
@@ -236,3 +359,17 @@ def steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str) -> Any
 
 def fmt_vec(values: Any) -> str:
     return "(" + ", ".join(f"{float(v):.5g}" for v in values) + ")"
+
+
+#: The ramp search's progress bar length: its usual number of runs (it may make a few more).
+_RAMP_RUNS_SHOWN = 12
+
+
+def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float) -> Any:
+    """--ramp auto: :func:`pdg_pin.ramp.shortest_ramp` for the command's task, drives and
+    numerics, with a progress bar of its runs."""
+    from ..ramp import shortest_ramp
+
+    with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
+        return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,
+                             dt=dt, scheme=args.scheme, control_period=args.control_period, progress=update)

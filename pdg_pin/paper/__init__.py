@@ -6,14 +6,14 @@ tables and claims by name.
 - :mod:`.fourbar`: the four-bar's eq. (47), its printed G(q) and Table 6;
 - :mod:`.errata`: the paper's typos and the numbers that reproduce its tables (the
   tests' oracles);
-- :mod:`.reproduce`: a study run and checked (:func:`reproduce`), and its report.
+- :mod:`.studies`: a study run and checked (:func:`reproduce`), and its report.
 """
 
 from . import errata
 from .claims import BIG_OVERSHOOT, VISIBLE_OVERSHOOT, Claim, ClaimResult, check_claims
 from .experiments import EXPERIMENTS, Experiment, MethodSetup
 from .fourbar import PaperGravityDynamics, Table6, printed_gravity, table6, table6_gains
-from .reproduce import GRAVITIES, Reproduction, experiment, reproduce, study_bounds, write_reproduction
+from .studies import GRAVITIES, Reproduction, experiment, reproduce, study_bounds, write_reproduction
 
 __all__ = [
     "BIG_OVERSHOOT",

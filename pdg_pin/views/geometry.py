@@ -21,6 +21,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import ModelError
+from ..limits import check_mesh_bytes, check_visuals
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -55,6 +56,7 @@ _CACHE: weakref.WeakKeyDictionary[Robot, _Visuals] = weakref.WeakKeyDictionary()
 def _visuals(robot: Robot) -> _Visuals:
     found = _CACHE.get(robot)
     if found is None:
+        check_visuals(robot)  # before Pinocchio loads every mesh
         dirs = [d for d in robot.package_dirs if d]
         try:
             geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf.text, pin.GeometryType.VISUAL,
@@ -62,6 +64,7 @@ def _visuals(robot: Robot) -> _Visuals:
         except (RuntimeError, ValueError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise ModelError(f"cannot build the visual geometry of {robot.name}: {first}") from None
+        check_mesh_bytes(robot.name, (obj.meshPath for obj in geometry.geometryObjects))
         outlines = tuple(_outline(obj) for obj in geometry.geometryObjects)
         found = _CACHE[robot] = _Visuals(geometry, outlines)
     return found

@@ -26,7 +26,7 @@ from ._meshcat import meshcat
 from .animation import DEFAULT_FPS, scene_extent
 from .camera import frame_points, set_camera, view_direction
 from .geometry import tool_path, visual_model
-from .motion import animation_frames, configurations, rest_configuration
+from .motion import animation_frames, configurations, playback_rate, rest_configuration
 from .scene import (
     DEFAULT_STYLE,
     SceneStyle,
@@ -185,6 +185,7 @@ class LiveView:
             frame: first aim the camera so that the whole motion is in view (and draw
                 the tool's path).
         """
+        fps = playback_rate(t, fps=fps, speed=speed, nodes=None)
         frames = animation_frames(self.robot, t, q, fps=fps, speed=speed)
         if frame:
             self._frame(frames)
