@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
+from pathlib import Path
 
-from pdg_pin import PdgWarning, compute_bounds, load_robot, tune
+#: The checkout these scripts belong to comes first on the path: run as
+#: ``python benchmarks/x.py``, Python puts ``benchmarks/`` there, and ``import pdg_pin``
+#: would find whichever copy is installed (an editable install of another checkout
+#: timed that one's code instead, unnoticed).
+CHECKOUT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(CHECKOUT))
+
+from pdg_pin import PdgWarning, compute_bounds, load_robot, tune  # noqa: E402
 
 
 def ur5_method4():

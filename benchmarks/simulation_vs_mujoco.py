@@ -32,10 +32,12 @@ import os
 import re
 import resource
 import time
+from pathlib import Path
 
 import numpy as np
 from _common import best_of, ur5_method4
 
+import pdg_pin
 from pdg_pin import simulate, simulate_batch
 
 DT = 1e-3  # [s], 1 kHz
@@ -132,6 +134,7 @@ def main() -> None:
     qd = rng.uniform(-1.0, 1.0, robot.n)
     q0 = np.zeros(robot.n)
     print(f"ur5, Method 4 gains kp = {np.round(gains.kp, 3).tolist()}, kd = {np.round(gains.kd, 3).tolist()}")
+    print(f"pdg_pin from {Path(pdg_pin.__file__).parent}")
     print(f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time;"
           f" {os.cpu_count()} cores, {load()}")
 
