@@ -59,9 +59,10 @@ from .validation import (
     time_grid,
 )
 
-#: A worker process is forked only for a share of at least this many rollout steps:
-#: starting and joining one took 10-30 ms here (measured), ~1.7 us a rollout step.
-MIN_SHARE = 50_000
+#: A worker process is forked only for a share of at least this many rollout steps
+#: (~17 ms of ur5 stepping): on a quiet 2-core machine 2 processes broke even with one at
+#: 6 400-19 200 rollout steps in all and were 1.2-1.8x faster from 16 000 to 192 000.
+MIN_SHARE = 10_000
 #: Most rollouts of the workers' shares that get a memory map each (their arrays are then
 #: the results, not copied at the end); Linux allows 65530 maps per process by default.
 _MAX_MAPS = 8192
