@@ -32,7 +32,7 @@ from .controller import Controller
 from .dynamics import default_threads
 from .exceptions import InputError, SimulationDiverged
 from .limits import DEFAULT_BATCH_MEMORY, check_batch_memory
-from .robot import Robot
+from .robot import Robot, robot_argument
 from .simulation import (
     DEFAULT_DT,
     DEFAULT_DURATION,
@@ -55,7 +55,6 @@ from .validation import (
     joint_target,
     progress_argument,
     real_array,
-    robot_argument,
     time_grid,
 )
 

@@ -55,8 +55,9 @@ from ._frozen import ReadOnlyArrays
 from .exceptions import InputError, ModelError
 from .mechanism import Dynamics
 from .objectives import PointObjectives, TreeObjectives
+from .robot import robot_argument
 from .search import Progress, Search
-from .validation import count, progress_argument, robot_argument
+from .validation import count, progress_argument
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
 #: supremum of k_g on UR5, UR10, Z1 and Panda to within 2e-6 of a differential-evolution

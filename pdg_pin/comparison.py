@@ -16,13 +16,13 @@ import numpy as np
 from .bounds import DynamicsBounds
 from .exceptions import InputError, SimulationDiverged
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
-from .robot import Robot
+from .robot import Robot, robot_argument
 from .rules import Rule
 from .simulation import DEFAULT_DT, DEFAULT_DURATION, simulate
 from .steppers import DEFAULT_SCHEME
 from .trajectory import Trajectory
 from .tuning import Gains, tune
-from .validation import instance_argument, robot_argument
+from .validation import instance_argument
 
 
 @dataclass(frozen=True, eq=False)

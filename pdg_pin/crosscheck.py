@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
 from .exceptions import ModelError
-from .validation import count, positive_number, robot_argument, seed_value
+from .robot import Robot, robot_argument
+from .validation import count, positive_number, seed_value
 
 #: Relative difference above which the engines disagree. Two parsers of the same text
 #: agree to rounding: < 3e-15 on G and < 2e-14 on M over 16 third-party arms, ur5 and
@@ -116,7 +117,7 @@ def _mujoco() -> Any:
     return mujoco
 
 
-def mujoco_model_of(robot: Any) -> Any:
+def mujoco_model_of(robot: Robot) -> Any:
     """MuJoCo's own import of the robot's URDF (visuals and collisions removed).
 
     No mass or inertia floor is added (MuJoCo's ``boundmass`` would also give the massless
@@ -146,7 +147,7 @@ def mujoco_model_of(robot: Any) -> Any:
 
 
 def crosscheck(
-    robot: Any,
+    robot: Robot,
     *,
     samples: int = DEFAULT_SAMPLES,
     seed: int = DEFAULT_SEED,
@@ -228,7 +229,7 @@ def crosscheck(
     )
 
 
-def _joint_map(mujoco: Any, mj_model: Any, robot: Any) -> tuple[list[int], list[int], list[tuple[int, float]]]:
+def _joint_map(mujoco: Any, mj_model: Any, robot: Robot) -> tuple[list[int], list[int], list[tuple[int, float]]]:
     """(qpos addresses, dof addresses) of the robot's joints in the MuJoCo model, and
     (qpos address, value) of its locked joints there."""
     joint_type = mujoco.mjtJoint

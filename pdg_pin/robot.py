@@ -355,3 +355,12 @@ def moving_joint_names(
         document = read_urdf(path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs),
                              allow_mesh_dirs=allow_mesh_dirs)
     return tuple(build_model(document).names[1:])
+
+
+def robot_argument(value: object, what: str = "robot") -> None:
+    """Refuse anything but a :class:`pdg_pin.robot.Robot` (a name or a path: load it first)."""
+    if isinstance(value, Robot):
+        return
+    hint = f"; load it first: load_robot({shown(value)!r})" if isinstance(value, (str, os.PathLike)) else ""
+    raise InputError(f"{{parameter}} must be a Robot (from load_robot(...)), got {type(value).__name__}{hint}",
+                     parameter=what)

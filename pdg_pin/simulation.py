@@ -38,7 +38,7 @@ from .control_rate import period_limit
 from .controller import Controller
 from .exceptions import InputError, PdgWarning, SimulationDiverged
 from .mechanism import Mechanism
-from .robot import Robot
+from .robot import Robot, robot_argument
 from .setpoints import MinimumJerk
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES
 from .trajectory import Trajectory
@@ -49,7 +49,6 @@ from .validation import (
     joint_target,
     positive_number,
     progress_argument,
-    robot_argument,
     time_grid,
 )
 

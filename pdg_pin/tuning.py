@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from ._frozen import ReadOnlyArrays
 from .bounds import DynamicsBounds, compute_bounds
 from .exceptions import InputError, PdgWarning
-from .robot import Robot
+from .robot import Robot, robot_argument
 from .rules import (
     DEFAULT_ALPHA,
     DEFAULT_FLOOR_DAMPING,
@@ -31,7 +31,7 @@ from .rules import (
     positivity,
     rule_for,
 )
-from .validation import instance_argument, robot_argument, shown
+from .validation import instance_argument, shown
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains",
            "tune"]

@@ -13,7 +13,7 @@ several stages need on top of it:
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;
 - :func:`time_grid`: ``dt`` and ``duration`` of a simulation;
-- :func:`robot_argument`, :func:`instance_argument`, :func:`progress_argument`: objects
+- :func:`instance_argument`, :func:`progress_argument`: objects (a Robot: :func:`pdg_pin.robot.robot_argument`)
   passed to the library's functions;
 - :func:`shown`, :func:`shown_names`: values and names quoted in a message, shortened
   (every message that quotes the input goes through them).
@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import os
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -166,17 +165,6 @@ def count(value: object, what: str, *, low: int = 1, high: int) -> int:
         raise InputError(f"{{parameter}} must be between {low:,} and {high:,}, got {int(value):,}",
                          parameter=what, expected=(low, high), got=int(value))
     return int(value)
-
-
-def robot_argument(value: object, what: str = "robot") -> None:
-    """Refuse anything but a :class:`pdg_pin.robot.Robot` (a name or a path: load it first)."""
-    from .robot import Robot  # robot.py imports this module
-
-    if isinstance(value, Robot):
-        return
-    hint = f"; load it first: load_robot({shown(value)!r})" if isinstance(value, (str, os.PathLike)) else ""
-    raise InputError(f"{{parameter}} must be a Robot (from load_robot(...)), got {type(value).__name__}{hint}",
-                     parameter=what)
 
 
 def instance_argument(value: object, kind: type | tuple[type, ...], what: str, hint: str) -> None:

@@ -25,8 +25,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..bounds import DynamicsBounds
 from ..exceptions import InputError
 from ..outputs import atomic_write
+from ..robot import Robot
+from ..tuning import Gains
 from ..validation import gain_vectors, joint_target, positive_number
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
 from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob
@@ -53,15 +56,15 @@ __all__ = [
 
 
 def export_text(
-    robot: Any,
-    gains: Any,
+    robot: Robot,
+    gains: Gains,
     fmt: str,
     *,
     qd: Sequence[float] | NDArray[np.float64] | None = None,
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     control_period: float | None = None,
     ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
-    bounds: Any = None,
+    bounds: DynamicsBounds | None = None,
     options: Mapping[str, Any] | None = None,
 ) -> str:
     """The text :func:`export` writes (arguments as there)."""
@@ -70,8 +73,8 @@ def export_text(
 
 
 def export(
-    robot: Any,
-    gains: Any,
+    robot: Robot,
+    gains: Gains,
     fmt: str,
     path: str | os.PathLike[str],
     *,
@@ -79,7 +82,7 @@ def export(
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     control_period: float | None = None,
     ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
-    bounds: Any = None,
+    bounds: DynamicsBounds | None = None,
     options: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write ``gains`` of ``robot`` in format ``fmt`` to ``path`` (atomically: the file
@@ -131,8 +134,8 @@ def _writer(fmt: str) -> Callable[[ExportJob], str]:
     return FORMATS[fmt][0]
 
 
-def _job(robot: Any, gains: Any, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
-         ros2_controller: str, bounds: Any, options: Mapping[str, Any] | None) -> ExportJob:
+def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
+         ros2_controller: str, bounds: DynamicsBounds | None, options: Mapping[str, Any] | None) -> ExportJob:
     """The request checked: gains for the robot's joints, target and start, period, controller."""
     _writer(fmt)
     kp, kd = gain_vectors(robot, gains)

@@ -14,7 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
+from ..bounds import DynamicsBounds
 from ..exceptions import ModelError
+from ..robot import Robot
+from ..tuning import Gains
 
 #: The control period [s] written when none is given: pdg_pin's own simulation step
 #: (``pdg_pin.simulation.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
@@ -42,8 +45,8 @@ class ExportJob(ReadOnlyArrays):
         options: the tuning options, as given (for the provenance).
     """
 
-    robot: Any
-    gains: Any
+    robot: Robot
+    gains: Gains
     kp: NDArray[np.float64]
     kd: NDArray[np.float64]
     qd: NDArray[np.float64]
@@ -51,7 +54,7 @@ class ExportJob(ReadOnlyArrays):
     control_period: float
     control_period_given: bool
     ros2_controller: str
-    bounds: Any = None
+    bounds: DynamicsBounds | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -72,7 +75,7 @@ class ExportJob(ReadOnlyArrays):
 _HUGE = 1e300
 
 
-def refuse_closed_chain(robot: Any, fmt: str) -> None:
+def refuse_closed_chain(robot: Robot, fmt: str) -> None:
     """The formats that rebuild the mechanism from its tree cannot carry loop closures.
 
     Raises:
@@ -95,7 +98,7 @@ def numbers(values: Any) -> str:
     return " ".join(number(v) for v in np.ravel(values))
 
 
-def urdf_sha256(robot: Any) -> str:
+def urdf_sha256(robot: Robot) -> str:
     """SHA-256 (hex) of the URDF the robot was loaded from: the file's bytes, or the
     text's UTF-8 encoding when the robot came from text."""
     path = getattr(robot.urdf, "path", None)
@@ -146,3 +149,21 @@ def update_rate(job: ExportJob) -> int:
 def finite_or_none(value: float) -> float | None:
     """``value``, or None where it is not finite (JSON has no inf)."""
     return float(value) if math.isfinite(value) else None
+
+
+def joint_ends(robot: Robot) -> dict[str, tuple[str, str]]:
+    """Joint name -> (parent link, child link) of the robot's URDF (every joint has both:
+    the intake checked it)."""
+    ends = {}
+    for joint in robot.urdf.root.findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        assert parent is not None and child is not None  # the intake refuses a joint without them
+        ends[str(joint.get("name"))] = (str(parent.get("link")), str(child.get("link")))
+    return ends
+
+
+def root_link(robot: Robot) -> str:
+    """The URDF's root link (the one no joint has as child)."""
+    children = {child for _, child in joint_ends(robot).values()}
+    links = [str(link.get("name")) for link in robot.urdf.root.findall("link")]
+    return next((link for link in links if link not in children), "")

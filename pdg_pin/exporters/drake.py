@@ -22,7 +22,8 @@ import numpy as np
 
 from ..exceptions import ModelError
 from ..meshes import resolve_mesh
-from ._common import ExportJob, header, refuse_closed_chain
+from ..robot import Robot
+from ._common import ExportJob, header, refuse_closed_chain, root_link
 
 #: The script's default simulated time [s] (pdg_pin's default run is 10 s).
 DEFAULT_DURATION = 10.0
@@ -182,7 +183,7 @@ def _write(job: ExportJob) -> str:
         robot=robot.name.replace('"', "'"),
         header="\n".join(header(job)).replace("\\", "/").replace('"""', "'''"),
         urdf=repr(str(Path(path).resolve())),
-        root_link=repr(_root_link(robot)),
+        root_link=repr(root_link(robot)),
         has_mimic=repr(bool(robot.urdf.mimic)),
         packages=repr(_packages(robot)),
         joints=repr(tuple(job.joints)),
@@ -203,13 +204,7 @@ def _floats(values: Any) -> str:
     return "(" + ", ".join(items) + ("," if len(items) == 1 else "") + ")"
 
 
-def _root_link(robot: Any) -> str:
-    """The URDF's root link (the one no joint has as child)."""
-    children = {joint.find("child").get("link") for joint in robot.urdf.root.findall("joint")}
-    return next(link.get("name") for link in robot.urdf.root.findall("link") if link.get("name") not in children)
-
-
-def _packages(robot: Any) -> dict[str, str]:
+def _packages(robot: Robot) -> dict[str, str]:
     """package:// name -> directory, for every package the URDF's meshes name."""
     base = robot.urdf.path.parent if robot.urdf.path is not None else Path.cwd()
     found: dict[str, str] = {}

@@ -41,6 +41,9 @@ import numpy as np
 
 from ..exceptions import InputError, PdgWarning
 from ..outputs import jsonable
+from ..robot import Robot
+from ..rules import Condition, rule_from_record
+from ..tuning import Gains
 from ..validation import positive_vector
 from ._common import ExportJob, finite_or_none, urdf_sha256
 
@@ -84,7 +87,7 @@ def write(job: ExportJob) -> str:
     return json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n"
 
 
-def read_gains(path: str | os.PathLike[str], robot: Any) -> Any:
+def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     """Read gains for ``robot`` from a ``pdg_pin.gains/1`` file, or from what
     ``pdg tune --json`` prints.
 
@@ -103,8 +106,6 @@ def read_gains(path: str | os.PathLike[str], robot: Any) -> Any:
         PdgWarning: the file was tuned on a URDF with another SHA-256, or with other
             locked joint values.
     """
-    from ..rules import Condition, rule_from_record
-    from ..tuning import Gains
 
     source = Path(path)
     data = _load(source)
@@ -186,7 +187,7 @@ def _numbers(data: dict[str, Any], key: str, source: Path) -> list[float]:
     return [float(v) for v in values]
 
 
-def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Any) -> None:
+def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> None:
     """A warning when the file was tuned on another URDF or other locked values."""
     written = provenance.get("urdf_sha256")
     if isinstance(written, str) and written != urdf_sha256(robot):

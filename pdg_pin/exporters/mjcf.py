@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import PdgWarning
 from ..meshes import resolve_mesh
+from ..robot import Robot
 from ._common import ExportJob, header, number, numbers, refuse_closed_chain
 
 #: Mesh files MuJoCo reads (its own decoders); others (COLLADA ``.dae``) are dropped.
@@ -135,7 +136,7 @@ def write(job: ExportJob) -> str:
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _tree_position(robot: Any, x: NDArray[np.float64]) -> NDArray[np.float64]:
+def _tree_position(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """MuJoCo's qpos (one coordinate per hinge/slide, model order) of tuned coordinates x:
     the tree's coordinates, mimic joints where their masters put them."""
     return np.asarray(robot.tree_coordinates(robot.configuration(x)), dtype=float)
@@ -201,7 +202,7 @@ def _origin(element: ET.Element) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
 
 
-def _add_geoms(robot: Any, bodies: dict[int, ET.Element], asset: ET.Element) -> list[str]:
+def _add_geoms(robot: Robot, bodies: dict[int, ET.Element], asset: ET.Element) -> list[str]:
     """The URDF's visuals and collisions as geoms of the bodies their links are welded
     to; returns the mesh files left out (formats MuJoCo cannot read)."""
     model: pin.Model = robot.model

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import PdgWarning
-from ._common import ExportJob, header, one_line, update_rate
+from ._common import ExportJob, header, joint_ends, one_line, root_link, update_rate
 
 DEFAULT_CONTROLLER = "joint_trajectory_controller"
 PD_G_CONTROLLER = "gravity_compensation_pd_controller"
@@ -126,13 +126,10 @@ def _chain_ends(job: ExportJob) -> tuple[str, str]:
     """The URDF root link and the tip link of the chain through the tuned joints: the
     link of the deepest tuned joint. Warned when the tuned joints are not one chain (a
     KDL chain from root to tip cannot hold two branches, e.g. two fingers)."""
-    document = job.robot.urdf.root
-    parent_of = {j.find("child").get("link"): (j.get("name"), j.find("parent").get("link"))
-                 for j in document.findall("joint")}
-    child_of = {j.get("name"): j.find("child").get("link") for j in document.findall("joint")}
-    children = {link for link in parent_of}
-    roots = [link.get("name") for link in document.findall("link") if link.get("name") not in children]
-    root = roots[0] if roots else ""
+    ends = joint_ends(job.robot)
+    parent_of = {child: (joint, parent) for joint, (parent, child) in ends.items()}
+    child_of = {joint: child for joint, (_, child) in ends.items()}
+    root = root_link(job.robot)
 
     def path(link: str) -> list[str]:
         joints = []

@@ -1,0 +1,58 @@
+"""The layout of docs/architecture.md holds: the imports inside pdg_pin go one way (no
+circle, function-local and TYPE_CHECKING imports included), and the core never imports the
+paper's layer or the CLI."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "pdg_pin"
+
+
+def _edges() -> dict[str, set[str]]:
+    """Module -> the pdg_pin modules it imports (anywhere in its text)."""
+    modules = {
+        ".".join(("pdg_pin", *f.relative_to(PACKAGE).with_suffix("").parts)).removesuffix(".__init__"): f
+        for f in PACKAGE.rglob("*.py")
+    }
+    edges: dict[str, set[str]] = {m: set() for m in modules}
+    for name, path in modules.items():
+        base = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            parts = base.split(".")
+            target = (".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                      if node.level else (node.module or ""))
+            for candidate in [target, *(f"{target}.{a.name}" for a in node.names)]:
+                inside = path.name == "__init__.py" and candidate.startswith(name + ".")
+                if candidate in modules and candidate != name and not inside:
+                    edges[name].add(candidate)
+    return edges
+
+
+def test_no_import_circle():
+    edges, state, circles = _edges(), {}, []
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = "open"
+        for nxt in sorted(edges[node]):
+            if state.get(nxt) == "open":
+                circles.append([*path[path.index(nxt):], nxt])
+            elif nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = "done"
+
+    for module in sorted(edges):
+        if module not in state:
+            visit(module, [module])
+    assert circles == [], " / ".join(" -> ".join(c) for c in circles)
+
+
+def test_the_core_knows_neither_the_paper_nor_the_cli():
+    for module, imported in _edges().items():
+        if module.startswith(("pdg_pin.paper", "pdg_pin.cli")) or module in ("pdg_pin", "pdg_pin.__main__"):
+            continue
+        above = sorted(m for m in imported if m.startswith(("pdg_pin.paper", "pdg_pin.cli")))
+        assert above == [], f"{module} imports {above}"
