@@ -9,7 +9,8 @@ as ``mujoco.rollout`` gives whole rollouts to each thread: no process waits for 
 at each step (a barrier per step made 2 threads slower than 1 when another job held a
 core), and Pinocchio's bindings hold the GIL, so threads could not step in parallel.
 A closed chain's step is a Newton projection per rollout (no parallel algorithm for it),
-so its batch runs :func:`pdg_pin.simulation.simulate` once per rollout.
+and a mimic coupling's is the reduced step on its independent joints, so the batch of
+any mechanism but a plain tree runs :func:`pdg_pin.simulation.simulate` once per rollout.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from .controller import Controller
 from .dynamics import default_threads
 from .exceptions import InputError, SimulationDiverged
 from .limits import DEFAULT_BATCH_MEMORY, check_batch_memory
+from .mechanism import TreeMechanism
 from .robot import Robot, robot_argument
 from .simulation import (
     DEFAULT_DT,
@@ -152,7 +154,9 @@ def simulate_batch(
         raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}",
                          parameter="gains", expected=batch, got=len(gain_list))
     rollout_gains: list[Gains] = gain_list if gain_list is not None else [cast(Gains, gains)] * batch
-    if robot.is_closed_chain:  # no parallel step for a projection: one run after the other
+    if not isinstance(robot.mechanism, TreeMechanism):
+        # A loop closure's projection or a mimic coupling's reduced step has no parallel
+        # ABA form: one run after the other, each by simulate's own stepper.
         return _one_by_one(robot, rollout_gains, x_d, x_0, v_0, duration=duration, dt=dt,
                            progress=progress, check_stability=check_stability)
     vectors = [gain_vectors(robot, g) for g in (gain_list or [gains])]
@@ -211,7 +215,7 @@ def _advice(robot: Robot, controller: Controller, x_0: NDArray[np.float64], v_0:
 def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], x_0: NDArray[np.float64],
                 v_0: NDArray[np.float64], *, duration: float, dt: float, progress: Callable[[int], None] | None,
                 check_stability: bool) -> list[Trajectory]:
-    """The batch as one :func:`simulate` per rollout (closed chains)."""
+    """The batch as one :func:`simulate` per rollout (closed chains, mimic couplings)."""
     runs = []
     for b, g in enumerate(gains):
         try:

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pdg_pin import PdgWarning, compute_bounds, evaluate, load_robot, simulate, tune
+from pdg_pin import PdgWarning, compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
 
 #: Two links on one axis plus a finger that mimics joint 1 with a scale and an offset,
 #: and a prismatic slide that mimics joint 2 (metres per radian).
@@ -107,6 +107,20 @@ def test_a_run_keeps_the_coupling_and_converges(coupled, scheme):
     np.testing.assert_allclose(tree[:, names.index("slide")], 0.05 * tree[:, names.index("j2")], atol=1e-12)
     assert evaluate(run).final_error < 1e-3
     assert run.tau.shape == (run.t.size, 2)
+
+
+def test_a_batch_equals_one_simulate_per_rollout(coupled):
+    robot, _ = coupled
+    gains = tune(robot, 4, bounds=compute_bounds(robot, samples=256), min_bandwidth=0.0)
+    targets = np.array([[0.5, -0.4], [-0.3, 0.2]])
+    batch = simulate_batch(robot, gains, qd=targets, duration=0.5)
+    names = list(robot.tree.names)
+    for run, qd in zip(batch, targets):
+        alone = simulate(robot, gains, qd=qd, duration=0.5)
+        np.testing.assert_array_equal(run.q, alone.q)
+        tree = np.array([robot.tree_coordinates(q) for q in run.q[::50]])
+        np.testing.assert_allclose(tree[:, names.index("finger")], -0.5 * tree[:, names.index("j1")] + 0.2,
+                                   atol=1e-12)
 
 
 def test_semi_implicit_agrees_with_rk4(coupled):
