@@ -22,6 +22,7 @@ import os as _os
 #: cores. Set before Pinocchio loads OpenMP; a value the user set wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+from ._version import __version__ as __version__
 from .actuators import GravityLoad, effort_limits, gravity_load, max_step
 from .batch import simulate_batch
 from .bounds import DynamicsBounds, compute_bounds
@@ -54,8 +55,6 @@ from .sweeps import SweepResult, sweep
 from .trajectory import Trajectory
 from .tuning import Gains, tune
 from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera
-
-__version__ = "0.1.0"
 
 __all__ = [
     "BandwidthFloor",

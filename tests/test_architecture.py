@@ -11,7 +11,9 @@ PACKAGE = Path(__file__).resolve().parent.parent / "pdg_pin"
 
 
 def _edges() -> dict[str, set[str]]:
-    """Module -> the pdg_pin modules it imports (anywhere in its text)."""
+    """Module -> the pdg_pin modules it imports (anywhere in its text). ``from X import a``
+    depends on the module X.a if there is one, else on X itself (a name X defines: from a
+    package, its ``__init__``); ``import X.Y`` on X.Y."""
     modules = {
         ".".join(("pdg_pin", *f.relative_to(PACKAGE).with_suffix("").parts)).removesuffix(".__init__"): f
         for f in PACKAGE.rglob("*.py")
@@ -20,15 +22,16 @@ def _edges() -> dict[str, set[str]]:
     for name, path in modules.items():
         base = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if not isinstance(node, ast.ImportFrom):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                parts = base.split(".")
+                source = (".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                          if node.level else (node.module or ""))
+                targets = [f"{source}.{a.name}" if f"{source}.{a.name}" in modules else source for a in node.names]
+            else:
                 continue
-            parts = base.split(".")
-            target = (".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
-                      if node.level else (node.module or ""))
-            for candidate in [target, *(f"{target}.{a.name}" for a in node.names)]:
-                inside = path.name == "__init__.py" and candidate.startswith(name + ".")
-                if candidate in modules and candidate != name and not inside:
-                    edges[name].add(candidate)
+            edges[name].update(t for t in targets if t in modules and t != name)
     return edges
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
+from .._version import __version__
 from ..bounds import DynamicsBounds
 from ..exceptions import ModelError
 from ..robot import Robot
@@ -127,7 +128,6 @@ def describe_gains(job: ExportJob) -> str:
 
 def header(job: ExportJob) -> list[str]:
     """The provenance lines every text format starts with (without comment markers)."""
-    from .. import __version__
 
     robot = job.robot
     locked = ", ".join(f"{name} = {value:g}" for name, value in robot.locked.items()) or "none"

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from .._version import __version__
 from ..exceptions import InputError, PdgWarning
 from ..outputs import jsonable
 from ..robot import Robot
@@ -57,7 +58,6 @@ _MAX_BYTES = 10_000_000
 
 def write(job: ExportJob) -> str:
     """The JSON text of ``job`` (see the module docstring)."""
-    from .. import __version__
 
     robot, gains = job.robot, job.gains
     document = {
