@@ -47,6 +47,7 @@ from .loop_closure import LoopClosure
 from .mechanism import Mechanism, TreeMechanism
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .ramp import RampSearch, shortest_ramp
+from .registry import robot_names
 from .robot import Robot, load_robot
 from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule
 from .setpoints import MinimumJerk
@@ -111,6 +112,7 @@ __all__ = [
     "max_control_period",
     "max_step",
     "read_gains",
+    "robot_names",
     "shortest_ramp",
     "simulate",
     "simulate_batch",

@@ -243,9 +243,10 @@ def compute_bounds(
     if n > MAX_JOINTS:
         raise ModelError(
             f"{name} has {n} joints to tune, above the limit of {MAX_JOINTS} (the bounds cost grows as "
-            "n^3); leave out the joints you do not tune with --lock",
+            "n^3); lock the joints you do not tune ({lock}) or name the ones you do ({tune})",
             expected=MAX_JOINTS,
             got=n,
+            also=("lock", "tune"),
         )
     box = np.asarray(lower, float), np.asarray(upper, float), np.asarray(periodic, bool)
     with threadpool_limits(limits=1, user_api="blas"):

@@ -19,6 +19,14 @@ from typing import Any
 #: The placeholder of a message that stands for the parameter's name.
 PARAMETER = "{parameter}"
 
+#: Placeholders of messages that point to a way of doing something, and how the library
+#: words it (a front end words it its own way: the ``pdg`` command names its commands).
+LIBRARY_TERMS = {
+    "robot_list": "pdg_pin.robot_names()",
+    "tune_record": "Gains.to_dict()",
+    "json_export": "export(robot, gains, 'json', path)",
+}
+
 
 class PdgError(Exception):
     """Base class of every error raised by pdg_pin on purpose.
@@ -52,9 +60,10 @@ class PdgError(Exception):
 
     def render(self, name: Callable[[str], str] | None = None) -> str:
         """The message with ``{parameter}`` replaced by ``name(parameter)`` and each
-        ``{other}`` of ``also`` by ``name(other)`` (default: the names themselves)."""
+        ``{other}`` of ``also`` by ``name(other)`` (default: the names themselves, and
+        the library's words for :data:`LIBRARY_TERMS`)."""
         text = self.template
-        label = name if name is not None else (lambda p: p)
+        label = name if name is not None else _library_words
         if self.parameter is not None:
             text = text.replace(PARAMETER, label(self.parameter))
         for other in self.also:
@@ -66,6 +75,10 @@ class PdgError(Exception):
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes (sweeps)
         return (_rebuild, (type(self), self.template, self.__dict__.copy()))
+
+
+def _library_words(name: str) -> str:
+    return LIBRARY_TERMS.get(name, name)
 
 
 def _rebuild(cls: type[PdgError], template: str, state: dict[str, Any]) -> PdgError:

@@ -59,7 +59,6 @@ __all__ = [
     "defer_signal",
     "is_write_failure",
     "jsonable",
-    "output_dir",
     "staged_outputs",
     "sweep_leftovers",
     "write_error",
@@ -89,12 +88,14 @@ def _reason(exc: OSError) -> str:
     return text[:1].lower() + text[1:]
 
 
-def write_error(exc: OSError, shown: str, path: str | os.PathLike[str] | None = None) -> OutputError:
+def write_error(exc: OSError, shown: str, path: str | os.PathLike[str] | None = None,
+                parameter: str | None = None) -> OutputError:
     """The :class:`OutputError` of an OSError (one of :data:`_WRITE_ERRNOS`) met writing
-    the output ``shown`` (as messages name it) at ``path``."""
+    the output ``shown`` (as messages name it, ``{parameter}`` standing for ``parameter``)
+    at ``path``."""
     reason = _reason(exc)
     return OutputError(f"{reason} writing {shown}; nothing was written",
-                       path=None if path is None else os.fspath(path), reason=reason)
+                       path=None if path is None else os.fspath(path), reason=reason, parameter=parameter)
 
 
 def is_write_failure(exc: BaseException) -> bool:
@@ -108,12 +109,12 @@ def is_write_failure(exc: BaseException) -> bool:
 def _refuse_unusable_name(path: str | os.PathLike[str], what: str) -> Path:
     """An empty name, or a symbolic link to nothing (found only at the final rename)."""
     if os.fspath(path) == "":
-        raise InputError(f"{what} is empty; give a name (. for the current directory)", parameter=what)
+        raise InputError("{parameter} is empty; give a name (. for the current directory)", parameter=what)
     path = Path(path)
     if os.path.islink(path) and not path.exists():
         raise InputError(
-            f"{what} '{path}' is a symbolic link to '{os.readlink(path)}', which does not exist; "
-            f"give an existing place or another {what}",
+            f"{{parameter}} '{path}' is a symbolic link to '{os.readlink(path)}', which does not exist; "
+            "give an existing place or another {parameter}",
             parameter=what,
         )
     return path
@@ -189,22 +190,9 @@ def atomic_write(target: str | os.PathLike[str], content: str | bytes | Callable
     return Path(target)
 
 
-def output_dir(path: str | os.PathLike[str], *, force: bool = False) -> Path:
-    """Check (and create) an output directory for a report.
-
-    Raises:
-        InputError: ``path`` is a file, or a non-empty directory and ``force`` is False.
-    """
-    path = _refuse_unusable_name(path, "output directory")
-    if path.exists() and not path.is_dir():
-        raise InputError(f"output directory '{path}' is a file; choose another --out")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise InputError(f"output directory '{path}' is not empty; choose another --out or pass --force")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output directory '{path}': {exc.strerror}") from None
-    return path
+def _not_empty(path: Path, what: str) -> InputError:
+    return InputError(f"output directory '{path}' is not empty; choose another {{parameter}} or pass {{force}}",
+                      parameter=what, also=("force",))
 
 
 def _probe_writable(directory: Path, target: Path, what: str) -> None:
@@ -213,13 +201,14 @@ def _probe_writable(directory: Path, target: Path, what: str) -> None:
     where = nearest_existing(directory)
     if not where.is_dir():
         kind = "a symbolic link to nothing" if where.is_symlink() and not where.exists() else "a file"
-        raise InputError(f"cannot create directory '{directory}' for {what} '{target}': '{where}' is {kind}")
+        raise InputError(f"cannot create directory '{directory}' for {{parameter}} '{target}': '{where}' is {kind}",
+                         parameter=what)
     try:
         fd, name = tempfile.mkstemp(prefix=prefix("probe"), suffix=".tmp", dir=where)
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):  # the device, not the place chosen (a read-only one is)
-            raise write_error(exc, f"{what} '{target}'") from None
-        raise InputError(f"cannot write {what} '{target}' in '{where}': {exc.strerror}") from None
+            raise write_error(exc, f"{{parameter}} '{target}'", parameter=what) from None
+        raise InputError(f"cannot write {{parameter}} '{target}' in '{where}': {exc.strerror}", parameter=what) from None
     os.close(fd)
     os.unlink(name)
 
@@ -231,7 +220,7 @@ def check_output_file(
     nothing (but remove the leftovers of dead runs into it, :func:`sweep_leftovers`).
 
     Args:
-        what: how the output is called in messages (``"--plot"``).
+        what: the parameter that names the output (``"plot"``), as messages call it.
         suffixes: the accepted file name endings (``(".html", ".htm")``), case-insensitive.
 
     Raises:
@@ -240,20 +229,22 @@ def check_output_file(
     """
     target = _refuse_unusable_name(target, what)
     if target.is_dir():
-        raise InputError(f"{what} '{target}' is a directory; give a file name")
+        raise InputError(f"{{parameter}} '{target}' is a directory; give a file name", parameter=what)
     if suffixes is not None and target.suffix.lower() not in suffixes:
         raise InputError(
-            f"{what} '{target}' must end in {', '.join(suffixes)}, got "
-            f"{target.suffix or 'no suffix'}; rename it"
+            f"{{parameter}} '{target}' must end in {', '.join(suffixes)}, got "
+            f"{target.suffix or 'no suffix'}; rename it",
+            parameter=what,
         )
     _probe_writable(target.parent, target, what)
     sweep_leftovers(target)
     return target
 
 
-def check_output_dir(path: str | os.PathLike[str], *, force: bool = False, what: str = "--out") -> Path:
-    """The checks of :func:`output_dir` without creating anything (run them before
-    computing); the leftovers of dead runs into ``path`` are removed first.
+def check_output_dir(path: str | os.PathLike[str], *, force: bool = False, what: str = "out") -> Path:
+    """Check, before computing, that ``path`` can become a report directory (new, or
+    existing and empty, or any with ``force``); create nothing. The leftovers of dead
+    runs into ``path`` are removed first. ``what``: the parameter naming the directory.
 
     Raises:
         InputError: an empty name, a symbolic link to nothing, a file, a non-empty
@@ -263,9 +254,9 @@ def check_output_dir(path: str | os.PathLike[str], *, force: bool = False, what:
     path = _refuse_unusable_name(path, what)
     sweep_leftovers(path)
     if path.exists() and not path.is_dir():
-        raise InputError(f"output directory '{path}' is a file; choose another {what}")
+        raise InputError(f"output directory '{path}' is a file; choose another {{parameter}}", parameter=what)
     if path.is_dir() and any(path.iterdir()) and not force:
-        raise InputError(f"output directory '{path}' is not empty; choose another {what} or pass --force")
+        raise _not_empty(path, what)
     _probe_writable(path, path, what)
     _refuse_locked(Path(os.path.realpath(path)), path, what)
     return path
@@ -276,7 +267,7 @@ def _refuse_locked(real: Path, shown: Path, what: str) -> None:
     if lock_path(real).exists():
         pid = f" (pid {owner[1]})" if owner is not None else ""
         raise InputError(
-            f"another pdg run{pid} is writing into '{shown}'; wait for it to finish or choose another {what}",
+            f"another pdg run{pid} is writing into '{shown}'; wait for it to finish or choose another {{parameter}}",
             parameter=what,
         )
 
@@ -361,7 +352,7 @@ class Staging:
             self._files.append((Path(name), target))
         return Path(name)
 
-    def directory(self, target: str | os.PathLike[str], *, force: bool = False, what: str = "--out") -> Path:
+    def directory(self, target: str | os.PathLike[str], *, force: bool = False, what: str = "out") -> Path:
         """Claim the report directory ``target`` and return a temporary directory whose
         entries become ``target``'s (new, or existing: empty, or any with ``force``).
 
@@ -375,7 +366,7 @@ class Staging:
             self._claim(real, shown, what)
             if real.is_dir() and any(real.iterdir()) and not force:
                 # a run that finished between the check and the claim: its report stays
-                raise InputError(f"output directory '{shown}' is not empty; choose another {what} or pass --force")
+                raise _not_empty(shown, what)
             try:
                 name = tempfile.mkdtemp(prefix=prefix(real.name), suffix=".tmp", dir=real.parent)
             except OSError as exc:
@@ -424,7 +415,8 @@ class Staging:
                 raise
             return
         _refuse_locked(real, shown, what)
-        raise InputError(f"cannot claim '{shown}': another run keeps taking it; choose another {what}")
+        raise InputError(f"cannot claim '{shown}': another run keeps taking it; choose another {{parameter}}",
+                         parameter=what)
 
     def target_of(self, path: str | os.PathLike[str] | None) -> str:
         """How messages name the output a temporary ``path`` stands for (all of them
@@ -474,7 +466,7 @@ class Staging:
         pairs = [(tmp, target) for tmp, target in self._files]
         for tmp, target in self._dirs:
             if target.exists() and not target.is_dir():
-                raise InputError(f"output directory '{target}' is a file; choose another --out")
+                raise InputError(f"output directory '{target}' is a file; choose another place for it")
             if target.is_dir():
                 pairs += [(entry, target / entry.name) for entry in tmp.iterdir()]
         for source, destination in pairs:
@@ -538,7 +530,7 @@ def staged_outputs() -> Iterator[Staging]:
 
     Example::
 
-        check_output_file(plot, what="--plot")          # before the computation
+        check_output_file(plot, what="plot")            # before the computation
         with staged_outputs() as stage:
             traj = simulate(...)
             save_figure(run_figure(traj, title="run"), stage.file(plot))

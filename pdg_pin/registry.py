@@ -42,6 +42,12 @@ def example_robot_data_arms() -> list[str]:
     )
 
 
+def robot_names() -> list[str]:
+    """The names :func:`pdg_pin.load_robot` knows: the shipped models, then the
+    fixed-base arms of example-robot-data (any URDF loads by its path too)."""
+    return list(shipped_models()) + example_robot_data_arms()
+
+
 def _example_robot_data_names() -> set[str]:
     try:
         import example_robot_data as erd
@@ -59,7 +65,8 @@ def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
     if loader.free_flyer or not loader.urdf_filename:
         raise ModelError(
             f"'{name}' is a floating-base robot in example-robot-data; pdg_pin tunes fixed-base "
-            "arms (see 'pdg robots')"
+            "arms ({robot_list} lists them)",
+            parameter="robot", also=("robot_list",),
         )
     relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
     root = getModelPath(relative)
@@ -100,8 +107,8 @@ def resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     close = difflib.get_close_matches(spec, known, n=3, cutoff=0.5) if len(spec) <= QUOTE_LIMIT else []
     hint = f"did you mean {', '.join(close)}? " if close else ""
     raise ModelError(
-        f"unknown robot '{shown(spec)}'; {hint}run 'pdg robots' for the list, or give a path to a .urdf file",
-        parameter="robot",
+        f"unknown robot '{shown(spec)}'; {hint}{{robot_list}} lists the names, or give a path to a .urdf file",
+        parameter="robot", also=("robot_list",),
     )
 
 

@@ -5,6 +5,7 @@ paper's layer or the CLI."""
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "pdg_pin"
@@ -59,3 +60,28 @@ def test_the_core_knows_neither_the_paper_nor_the_cli():
             continue
         above = sorted(m for m in imported if m.startswith(("pdg_pin.paper", "pdg_pin.cli")))
         assert above == [], f"{module} imports {above}"
+
+
+_CLI_WORDS = re.compile(
+    r"(^|[\s('\"])--[a-z]|['`]pdg |\bpdg (robots|tune|export|bounds|simulate|check|compare|sweep|reproduce|crosscheck)\b"
+)
+
+
+def test_library_messages_speak_of_parameters_not_flags():
+    """Outside the CLI no string but a docstring names a flag or a ``pdg`` command: a
+    message names a parameter as ``{parameter}`` (or a LIBRARY_TERMS placeholder) and the
+    CLI words it."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if "cli" in path.relative_to(PACKAGE).parts:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docstrings = {
+            id(node.body[0].value) for node in ast.walk(tree)
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.body and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)
+        }
+        found += [f"{path.relative_to(PACKAGE)}:{node.lineno}: {node.value[:80]!r}" for node in ast.walk(tree)
+                  if isinstance(node, ast.Constant) and isinstance(node.value, str)
+                  and id(node) not in docstrings and _CLI_WORDS.search(node.value)]
+    assert found == [], "\n".join(found)

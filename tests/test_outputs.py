@@ -9,7 +9,7 @@ import stat
 import pytest
 
 from pdg_pin import InputError
-from pdg_pin.outputs import atomic_path, atomic_write, check_output_dir, check_output_file, output_dir, staged_outputs
+from pdg_pin.outputs import atomic_path, atomic_write, check_output_dir, check_output_file, staged_outputs
 
 
 class Boom(RuntimeError):
@@ -92,38 +92,26 @@ def test_parent_that_is_a_file_is_refused(tmp_path):
     assert (tmp_path / "file").read_text() == "x"
 
 
-def test_output_dir_created_with_parents(tmp_path):
-    path = output_dir(tmp_path / "a" / "b")
-    assert path.is_dir() and _entries(path) == []
-
-
-def test_output_dir_empty_existing_is_fine(tmp_path):
-    (tmp_path / "out").mkdir()
-    assert output_dir(tmp_path / "out") == tmp_path / "out"
-
-
-def test_output_dir_non_empty_needs_force(tmp_path):
+def test_output_dir_messages_name_the_parameters(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "old.png").write_bytes(b"old")
-    with pytest.raises(InputError, match=r"not empty.*--force"):
-        output_dir(out)
-    assert (out / "old.png").read_bytes() == b"old"  # refused: nothing touched
-    assert output_dir(out, force=True) == out
-    assert (out / "old.png").exists()  # --force allows overwriting, it does not wipe
-
-
-def test_output_dir_that_is_a_file_is_refused(tmp_path):
-    (tmp_path / "out").write_text("x")
+    with pytest.raises(InputError, match=r"not empty; choose another out or pass force$") as caught:
+        check_output_dir(out)
+    assert (caught.value.parameter, caught.value.also) == ("out", ("force",))
+    assert caught.value.render(lambda p: "--" + p).endswith("choose another --out or pass --force")
+    assert check_output_dir(out, force=True) == out
+    assert (out / "old.png").read_bytes() == b"old"  # force allows overwriting, it does not wipe
+    (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match="is a file"):
-        output_dir(tmp_path / "out", force=True)
+        check_output_dir(tmp_path / "file", force=True)
 
 
 # ----------------------------------------------------------------------------- checks before computing
 
 
 def test_check_output_file_creates_nothing(tmp_path):
-    assert check_output_file(tmp_path / "a" / "b" / "fig.png", what="--plot") == tmp_path / "a" / "b" / "fig.png"
+    assert check_output_file(tmp_path / "a" / "b" / "fig.png", what="plot") == tmp_path / "a" / "b" / "fig.png"
     assert _entries(tmp_path) == []  # neither the parents nor a probe file
 
 
@@ -135,14 +123,14 @@ def test_check_output_file_refusals(tmp_path, name, message):
     (tmp_path / "dir.html").mkdir()
     (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match=message):
-        check_output_file(tmp_path / name, what="--html", suffixes=(".html", ".htm"))
+        check_output_file(tmp_path / name, what="html", suffixes=(".html", ".htm"))
     assert _entries(tmp_path) == ["dir.html", "file"]
 
 
 def test_check_output_file_unwritable_place():
     # /proc refuses new files even to root (os.access would say yes to root)
-    with pytest.raises(InputError, match="cannot write --html"):
-        check_output_file("/proc/x.html", what="--html")
+    with pytest.raises(InputError, match="cannot write html"):
+        check_output_file("/proc/x.html", what="html")
 
 
 def test_check_output_dir_creates_nothing(tmp_path):
@@ -254,7 +242,7 @@ def test_leftovers_of_a_dead_run_are_swept(tmp_path):
         (tmp_path / name).write_text("keep")
     assert check_output_dir(tmp_path / "out") == tmp_path / "out"
     assert _entries(tmp_path) == sorted([*keep, f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png"])
-    check_output_file(tmp_path / "fig.png", what="--plot")
+    check_output_file(tmp_path / "fig.png", what="plot")
     assert _entries(tmp_path) == sorted(keep)
     assert sweep_leftovers(tmp_path / "out") == []
 
@@ -277,7 +265,7 @@ def test_a_live_lock_is_kept_and_an_empty_old_one_swept(tmp_path):
 @pytest.mark.parametrize("check", ["dir", "file"])
 def test_a_dangling_symlink_and_an_empty_name_are_refused_up_front(tmp_path, check):
     (tmp_path / "link").symlink_to(tmp_path / "nowhere" / "x")
-    refuse = (lambda p: check_output_dir(p)) if check == "dir" else (lambda p: check_output_file(p, what="--plot"))
+    refuse = (lambda p: check_output_dir(p)) if check == "dir" else (lambda p: check_output_file(p, what="plot"))
     with pytest.raises(InputError, match=r"symbolic link to .*nowhere/x', which does not exist"):
         refuse(tmp_path / "link")
     with pytest.raises(InputError, match="is empty"):

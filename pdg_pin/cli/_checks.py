@@ -44,9 +44,9 @@ def plot_and_html(args: argparse.Namespace) -> None:
     from ..outputs import check_output_file
 
     if args.plot:
-        check_output_file(args.plot, what="--plot", suffixes=tuple(PLOT_SUFFIXES))
+        check_output_file(args.plot, what="plot", suffixes=tuple(PLOT_SUFFIXES))
     if args.html:
-        check_output_file(args.html, what="--html", suffixes=HTML_SUFFIXES)
+        check_output_file(args.html, what="html", suffixes=HTML_SUFFIXES)
 
 
 def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:

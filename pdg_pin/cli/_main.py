@@ -57,11 +57,22 @@ def _exit_code(error: BaseException) -> int:
     return 1 if isinstance(error, (SimulationDiverged, OutputError)) else 2
 
 
+#: How the command words the :data:`pdg_pin.exceptions.LIBRARY_TERMS` of a message.
+COMMAND_TERMS = {
+    "robot_list": "'pdg robots'",
+    "tune_record": "'pdg tune --json'",
+    "json_export": "'pdg export --format json'",
+}
+
+
 def _flags(parser: argparse.ArgumentParser | None):
-    """The function naming a library parameter as this command's flag (``kp`` -> ``--kp``)."""
+    """The function naming a library parameter as this command's flag (``kp`` -> ``--kp``)
+    and a library term as the command's (:data:`COMMAND_TERMS`)."""
     options = set(parser._option_string_actions) if parser is not None else set()
 
     def name(parameter: str) -> str:
+        if parameter in COMMAND_TERMS:
+            return COMMAND_TERMS[parameter]
         flag = "--" + parameter.replace("_", "-")
         return flag if flag in options else parameter
 

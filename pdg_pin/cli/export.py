@@ -51,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> Outcome:
     warn_ignored_options(args)
-    check_output_file(args.output, what="-o", suffixes=FORMATS[args.format][1])
+    check_output_file(args.output, what="output", suffixes=FORMATS[args.format][1])
     if args.ros2_controller is not None and args.format != "ros2_control":
         warnings.warn(PdgWarning(f"--ros2-controller applies to --format ros2_control only; ignored for {args.format}"), stacklevel=2)
     robot = load(args)

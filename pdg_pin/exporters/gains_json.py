@@ -113,9 +113,9 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     if declared is None:  # what `pdg tune --json` prints
         if not isinstance(data.get("bounds"), dict) or "kp" not in data:
             raise InputError(
-                f"'{source}' is neither a {GAINS_FORMAT} file nor the output of 'pdg tune --json' "
-                "(no \"format\" key, no \"kp\" and \"bounds\"); export the gains as json",
-                parameter="gains", expected=GAINS_FORMAT, got=None,
+                f"'{source}' is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
+                "it has no \"format\" key, no \"kp\" and \"bounds\"; write the gains with {json_export}",
+                parameter="gains", expected=GAINS_FORMAT, got=None, also=("tune_record", "json_export"),
             )
         names = data["bounds"].get("joint_names")
     else:
@@ -135,8 +135,9 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         shown = ", ".join(map(str, names)) if isinstance(names, list) else "none listed"
         raise InputError(
             f"'{source}' holds gains of {data.get('robot', 'another robot')} for joints ({shown}), but "
-            f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same --lock)",
+            f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same {{lock}})",
             parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
+            also=("lock",),
         )
     kp = positive_vector(robot, _numbers(data, "kp", source), "kp")
     kd = positive_vector(robot, _numbers(data, "kd", source), "kd")
@@ -171,8 +172,8 @@ def _load(source: Path) -> dict[str, Any]:
     try:
         data = json.loads(source.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"gains file '{source}' is not JSON ({exc}); give a file written by 'pdg export --format json'",
-                         parameter="gains", got=str(source)) from None
+        raise InputError(f"gains file '{source}' is not JSON ({exc}); give a file written by {{json_export}}",
+                         parameter="gains", got=str(source), also=("json_export",)) from None
     if not isinstance(data, dict):
         raise InputError(f"gains file '{source}' holds a JSON {type(data).__name__}, not an object",
                          parameter="gains", got=type(data).__name__)
