@@ -131,6 +131,7 @@ def simulate_batch(
     robot_argument(robot)
     progress_argument(progress)
     steps = time_grid(dt, duration)
+    dt = float(dt)  # checked: a real number (a NumPy float32 would reach Pinocchio as itself)
     model = robot.model
     threads = default_threads() if num_threads is None else count(num_threads, "num_threads", high=_MAX_POOL)
     gain_list = None if isinstance(gains, Gains) else _gain_sequence(gains)

@@ -71,6 +71,8 @@ def check_batch_memory(rollouts: int, steps: int, nq: int, nv: int, *, max_memor
         InputError: beyond the budget (``parameter="max_memory"``), or a budget that is
             not a positive whole number of bytes.
     """
+    if isinstance(max_memory, float) and max_memory.is_integer():
+        max_memory = int(max_memory)  # 8e9 bytes, as one writes it
     budget = count(max_memory, "max_memory", high=2**62)
     need = batch_memory(rollouts, steps, nq, nv)
     if need > budget:

@@ -98,6 +98,13 @@ def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float
     items: list[tuple[str, object]] = []
     if isinstance(lock, dict):
         items = [(str(jname), value) for jname, value in lock.items()]
+        texts = [(jname, value) for jname, value in items if isinstance(value, str)]
+        if texts:  # a mapping holds numbers; text is the NAME=VALUE form's
+            raise InputError(
+                f"locked joint '{shown(texts[0][0])}' is given as text {shown(repr(texts[0][1]))}; "
+                "give the value as a number (rad or m)",
+                parameter="lock", joint=texts[0][0],
+            )
     else:
         for entry in lock:
             jname, _, text = str(entry).partition("=")

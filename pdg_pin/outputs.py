@@ -49,6 +49,7 @@ from ._temporaries import (
     sweep_leftovers,
 )
 from .exceptions import InputError, OutputError
+from .validation import usable_path
 
 __all__ = [
     "Staging",
@@ -107,10 +108,11 @@ def is_write_failure(exc: BaseException) -> bool:
 
 
 def _refuse_unusable_name(path: str | os.PathLike[str], what: str) -> Path:
-    """An empty name, or a symbolic link to nothing (found only at the final rename)."""
+    """An empty name, a name the system refuses (too long, a symbolic-link loop), or a
+    symbolic link to nothing (found only at the final rename)."""
     if os.fspath(path) == "":
-        raise InputError("{parameter} is empty; give a name (. for the current directory)", parameter=what)
-    path = Path(path)
+        raise InputError("{parameter} is empty; give a name", parameter=what)
+    path = usable_path(path, what)
     if os.path.islink(path) and not path.exists():
         raise InputError(
             f"{{parameter}} '{path}' is a symbolic link to '{os.readlink(path)}', which does not exist; "

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .exceptions import InputError, ModelError
 from .meshes import is_file
-from .validation import QUOTE_LIMIT, shown
+from .validation import QUOTE_LIMIT, shown, usable_path
 
 
 def shipped_models_dir() -> Path:
@@ -113,7 +113,7 @@ def resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
 
 
 def _urdf_path(text: str) -> tuple[str, Path, tuple[str, ...]]:
-    path = Path(text).expanduser()
+    path = usable_path(Path(text).expanduser(), "robot")
     if path.is_dir():
         raise ModelError(f"'{shown(text)}' is a directory; give the path of a .urdf file", parameter="robot")
     if not is_file(path):

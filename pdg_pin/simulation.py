@@ -145,6 +145,7 @@ def simulate(
     robot_argument(robot)
     progress_argument(progress)
     steps = time_grid(dt, duration)
+    dt = float(dt)  # checked: a real number (a NumPy float32 would reach Pinocchio as itself)
     _check_scheme(scheme)
     mech = robot.mechanism
     x_d = joint_target(robot, qd, "qd")

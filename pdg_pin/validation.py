@@ -21,10 +21,13 @@ several stages need on top of it:
 
 from __future__ import annotations
 
+import errno
 import math
 import numbers
+import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -60,6 +63,34 @@ def shown(value: object, limit: int = QUOTE_LIMIT) -> str:
     """``repr(value)`` (``str`` for a string), at most ``limit`` characters."""
     text = value if isinstance(value, str) else repr(value)
     return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
+
+
+def usable_path(path: str | os.PathLike[str], parameter: str) -> Path:
+    """``path`` as a :class:`~pathlib.Path`, refused where the system cannot even look it
+    up: a name longer than the file system allows (ENAMETOOLONG, 255 bytes a name on most),
+    a loop of symbolic links (ELOOP), an embedded NUL. A path that does not exist is usable
+    (an output is made there; an input is then refused by its own check).
+
+    Raises:
+        InputError: one of the above, naming ``parameter``.
+    """
+    text = os.fspath(path)
+    try:
+        os.stat(text)
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    except ValueError:  # an embedded NUL
+        raise InputError(f"{{parameter}} '{shown(str(text))}' contains a NUL character; give a real path",
+                         parameter=parameter) from None
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise InputError(f"{{parameter}} '{shown(str(text))}' is a name too long for the file system; "
+                             "give a shorter path", parameter=parameter) from None
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{{parameter}} '{shown(str(text))}' goes through a loop of symbolic links; "
+                             "give another path", parameter=parameter) from None
+        # another error (permission): the caller's own check says what it means for it
+    return Path(text)
 
 
 #: Most names one message lists; the rest are counted.
@@ -301,7 +332,7 @@ def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> in
     steps = round(ratio) if math.isfinite(ratio) else max_steps + 1
     if steps > max_steps:
         raise InputError(
-            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {ratio:,.0f} steps, above the limit of "
+            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {ratio:.3g} steps, above the limit of "
             f"{max_steps:,}; raise {{parameter}} or shorten {{duration}}",
             parameter="dt", also=("duration",), got=steps, expected=max_steps,
         )

@@ -162,3 +162,73 @@ def test_cli_flags_at_the_edges_are_one_line_errors(capsys, tmp_path, monkeypatc
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert err.startswith("pdg: error: ") and fragment in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+_LONG = "a" * 300  # one name above the 255 bytes a file system allows
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["simulate", "planar2", "--method", "4", "--qd", "1", "1", "--plot", _LONG + ".png"], "--plot"),
+        (["simulate", "planar2", "--method", "4", "--qd", "1", "1", "--html", _LONG + ".html"], "--html"),
+        (["reproduce", "planar2", "--out", _LONG], "--out"),
+        (["export", "planar2", "--method", "4", "--format", "json", "-o", _LONG + ".json"], "--output"),
+        (["check", "planar2", "--gains", _LONG + ".json", "--qd", "1", "1"], "--gains"),
+        (["bounds", "./" + _LONG + ".urdf"], "robot"),
+    ],
+)
+def test_names_too_long_for_the_file_system_are_one_line_errors(capsys, tmp_path, monkeypatch, argv, flag):
+    monkeypatch.chdir(tmp_path)
+    code = main([*argv, "--quiet"])
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert code == 2 and err.count("\n") == 1 and "too long for the file system" in err and flag in err, err
+    assert len(err) < 600 and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("flag", ["--plot", "--html"])
+def test_an_empty_output_name_is_refused_not_ignored(capsys, tmp_path, monkeypatch, flag):
+    monkeypatch.chdir(tmp_path)
+    code = main(["simulate", "planar2", "--method", "4", "--qd", "1", "1", flag, "", "--quiet", *FAST])
+    assert code == 2 and f"{flag} is empty" in capsys.readouterr().err
+
+
+def test_hostile_gains_files_are_one_line_errors(capsys, tmp_path, planar2):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    named = tmp_path / "named.json"
+    named.write_text(json.dumps({"format": "pdg_pin.gains/1", "robot": "r" * 10**6, "joint_names": ["j" * 10**6],
+                                 "kp": [1, 1], "kd": [1, 1]}))
+    for path, fragment in ((deep, "nests its JSON too deeply"), (named, "holds gains of")):
+        code = main(["check", "planar2", "--gains", str(path), "--qd", "1", "1", "--quiet", *FAST])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and fragment in err and len(err) < 1000, err[:300]
+
+
+def test_numpy_float_time_steps_of_any_width(setup):
+    robot, _, gains = setup
+    for dt in (np.float32(0.01), np.float16(0.01)):
+        assert simulate(robot, gains, qd=[1, 1], duration=0.1, dt=dt).q.shape[0] == 11
+        assert simulate_batch(robot, gains, qd=[[1, 1]], duration=0.1, dt=dt)[0].q.shape[0] == 11
+
+
+def test_a_huge_step_count_is_a_short_message(setup):
+    robot, _, gains = setup
+    error = _refused(lambda: simulate(robot, gains, qd=[1, 1], duration=1.0, dt=1e-300), "steps, above the limit")
+    assert len(str(error)) < 200
+
+
+def test_lock_values_of_a_mapping_are_numbers(planar2):
+    from pdg_pin import load_robot
+
+    with pytest.raises(InputError, match="given as text"):
+        load_robot("planar6", lock={"joint1": "0.3"})
+    assert load_robot("planar6", lock={"joint1": 0.3}).n == 5
+
+
+def test_a_memory_budget_may_be_written_as_a_float(setup):
+    robot, _, gains = setup
+    assert len(simulate_batch(robot, gains, qd=[[1, 1]], duration=0.1, max_memory=8e9)) == 1
+    with pytest.raises(InputError, match="max_memory must be an integer"):
+        simulate_batch(robot, gains, qd=[[1, 1]], duration=0.1, max_memory=8.5e9 + 0.5)

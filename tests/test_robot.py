@@ -72,7 +72,9 @@ def test_lock_given_as_one_name_or_a_dict():
     """lock="joint" is one joint (not its characters); a dict value must be a number."""
     one = load_robot("planar6", lock="joint6")
     assert "joint6" not in one.joint_names and one.n == 5
-    both = load_robot("planar6", lock={"joint5": 0.1, "joint6": "0.2"})
+    both = load_robot("planar6", lock={"joint5": 0.1, "joint6": 0.2})
     assert both.n == 4 and both.locked == {"joint5": 0.1, "joint6": 0.2}
-    with pytest.raises(InputError, match=r"joint6.*give a number"):
-        load_robot("planar6", lock={"joint6": "a"})
+    for text in ("0.2", "a"):  # text is the NAME=VALUE form's, as everywhere a number goes
+        with pytest.raises(InputError, match=r"joint6.*given as text.*as a number"):
+            load_robot("planar6", lock={"joint6": text})
+    assert load_robot("planar6", lock=["joint6=0.2"]).locked == {"joint6": 0.2}

@@ -43,9 +43,9 @@ def plot_and_html(args: argparse.Namespace) -> None:
     from ..figures import PLOT_SUFFIXES
     from ..outputs import check_output_file
 
-    if args.plot:
+    if args.plot is not None:  # "" is refused there, not taken as no plot
         check_output_file(args.plot, what="plot", suffixes=tuple(PLOT_SUFFIXES))
-    if args.html:
+    if args.html is not None:
         check_output_file(args.html, what="html", suffixes=HTML_SUFFIXES)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import os
 import signal
 import sys
 import warnings
@@ -112,7 +113,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1  # nobody to tell the result to: as a reader that went away
     reserve_standard_descriptors()
     with guarded_streams(), termination_signals():
-        return _run(list(sys.argv[1:] if argv is None else argv))
+        return _run(list(_utf8_arguments(sys.argv[1:]) if argv is None else argv))
+
+
+def _utf8_arguments(argv: Sequence[str]) -> list[str]:
+    """The command line as UTF-8 also where Python decoded it as ASCII (the C locale with
+    the locale coercion off): a non-ASCII joint name typed there arrives as surrogate
+    escapes of its UTF-8 bytes, which name no joint of a URDF read as UTF-8."""
+    if sys.getfilesystemencoding().lower() in ("utf-8", "utf8"):
+        return list(argv)
+    return [os.fsencode(a).decode("utf-8", "surrogateescape") for a in argv]
 
 
 def _run(argv: list[str]) -> int:

@@ -45,7 +45,7 @@ from ..outputs import jsonable
 from ..robot import Robot
 from ..rules import Condition, rule_from_record
 from ..tuning import Gains
-from ..validation import positive_vector
+from ..validation import positive_vector, shown, shown_names, usable_path
 from ._common import ExportJob, finite_or_none, urdf_sha256
 
 #: The schema written, and the one version read.
@@ -113,7 +113,7 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     if declared is None:  # what `pdg tune --json` prints
         if not isinstance(data.get("bounds"), dict) or "kp" not in data:
             raise InputError(
-                f"'{source}' is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
+                f"'{shown(str(source))}' is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
                 "it has no \"format\" key, no \"kp\" and \"bounds\"; write the gains with {json_export}",
                 parameter="gains", expected=GAINS_FORMAT, got=None, also=("tune_record", "json_export"),
             )
@@ -121,20 +121,20 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     else:
         match = _FORMAT.match(str(declared))
         if match is None:
-            raise InputError(f"'{source}' has format {declared!r}, not a pdg_pin gains file ({GAINS_FORMAT})",
+            raise InputError(f"'{shown(str(source))}' has format {shown(repr(declared))}, not a pdg_pin gains file ({GAINS_FORMAT})",
                              parameter="gains", expected=GAINS_FORMAT, got=declared)
         if int(match.group(1)) > _VERSION:
             raise InputError(
-                f"'{source}' is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
+                f"'{shown(str(source))}' is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
                 "upgrade pdg_pin",
                 parameter="gains", expected=GAINS_FORMAT, got=declared,
             )
         names = data.get("joint_names")
     joints = tuple(robot.actuated_joints)
     if not isinstance(names, list) or tuple(names) != joints:
-        shown = ", ".join(map(str, names)) if isinstance(names, list) else "none listed"
+        listed = shown_names([shown(str(n)) for n in names], quote=False) if isinstance(names, list) else "none listed"
         raise InputError(
-            f"'{source}' holds gains of {data.get('robot', 'another robot')} for joints ({shown}), but "
+            f"'{shown(str(source))}' holds gains of {shown(str(data.get('robot', 'another robot')))} for joints ({listed}), but "
             f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same {{lock}})",
             parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
             also=("lock",),
@@ -163,19 +163,23 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
 
 
 def _load(source: Path) -> dict[str, Any]:
+    source = usable_path(source, "gains")
     if not source.is_file():
-        raise InputError(f"gains file '{source}' does not exist (or is not a file); check the path",
+        raise InputError(f"gains file '{shown(str(source))}' does not exist (or is not a file); check the path",
                          parameter="gains", got=str(source))
     if source.stat().st_size > _MAX_BYTES:
-        raise InputError(f"gains file '{source}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
+        raise InputError(f"gains file '{shown(str(source))}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
                          parameter="gains", got=str(source))
     try:
         data = json.loads(source.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise InputError(f"gains file '{shown(str(source))}' nests its JSON too deeply to be a gains file; give a file "
+                         "written by {json_export}", parameter="gains", got=str(source), also=("json_export",)) from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"gains file '{source}' is not JSON ({exc}); give a file written by {{json_export}}",
+        raise InputError(f"gains file '{shown(str(source))}' is not JSON ({exc}); give a file written by {{json_export}}",
                          parameter="gains", got=str(source), also=("json_export",)) from None
     if not isinstance(data, dict):
-        raise InputError(f"gains file '{source}' holds a JSON {type(data).__name__}, not an object",
+        raise InputError(f"gains file '{shown(str(source))}' holds a JSON {type(data).__name__}, not an object",
                          parameter="gains", got=type(data).__name__)
     return data
 
@@ -183,7 +187,7 @@ def _load(source: Path) -> dict[str, Any]:
 def _numbers(data: dict[str, Any], key: str, source: Path) -> list[float]:
     values = data.get(key)
     if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        raise InputError(f"'{source}': \"{key}\" must be a list of numbers, got {values!r}",
+        raise InputError(f"'{shown(str(source))}': \"{key}\" must be a list of numbers, got {values!r}",
                          parameter=key, got=values)
     return [float(v) for v in values]
 
@@ -193,7 +197,7 @@ def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> 
     written = provenance.get("urdf_sha256")
     if isinstance(written, str) and written != urdf_sha256(robot):
         warnings.warn(PdgWarning(
-            f"'{source}' was tuned on a URDF with SHA-256 {written[:12]}..., but {robot.name}'s is "
+            f"'{shown(str(source))}' was tuned on a URDF with SHA-256 {written[:12]}..., but {robot.name}'s is "
             f"{urdf_sha256(robot)[:12]}...: the model changed since, so re-tune or check that the gains still fit"
         ), stacklevel=3)
     locked = provenance.get("locked")
@@ -202,6 +206,6 @@ def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> 
         for name, value in locked.items() if isinstance(value, (int, float))
     ):
         warnings.warn(PdgWarning(
-            f"'{source}' was tuned with locked joints {locked}, but {robot.name} has {dict(robot.locked)}: "
+            f"'{shown(str(source))}' was tuned with locked joints {locked}, but {robot.name} has {dict(robot.locked)}: "
             "the gains may not fit"
         ), stacklevel=3)
