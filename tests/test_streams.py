@@ -184,3 +184,11 @@ def test_a_name_the_locale_cannot_encode_is_escaped(umlaut_urdf, locale):
     assert json.loads(as_json.stdout)["joint_names"][0] == "jöint1"  # JSON escapes it itself
     error = _pdg(f"tune {umlaut_urdf} --method 4 --lock jöint9", env=env)
     assert error.returncode == 2 and error.stderr.count("\n") == 1 and error.stderr.startswith("pdg: error: ")
+
+
+def test_a_non_ascii_name_typed_under_the_c_locale_is_found(umlaut_urdf):
+    env = {**ENV, "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+    env.pop("LANG", None)
+    done = _pdg(f"bounds {umlaut_urdf} --lock jöint1=0.3 --samples 64 --no-refine --json", env=env)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["joint_names"] == ["joint2"]
