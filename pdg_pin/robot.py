@@ -45,7 +45,7 @@ from .locking import (
 from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
 from .registry import resolve
-from .urdf_inertia import check_zero_mass_links
+from .urdf_inertia import check_turned_inertias, check_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
 from .validation import shown, shown_names, vector_array
 
@@ -280,6 +280,7 @@ def load_robot(
             + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    check_turned_inertias(document.inertias, set(model.names))
     check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:

@@ -45,7 +45,8 @@ from .exceptions import PdgWarning, UrdfError
 from .loop_closure import LoopClosure, parse_loop_closures, transmission_joints
 from .meshes import confine_meshes, mesh_roots
 from .urdf_inertia import (
-    check_inertial,
+    LinkInertia,
+    link_inertias,
     massless_joints,
     zero_mass_links,
 )
@@ -108,6 +109,9 @@ class UrdfDocument:
             the revolute/continuous joints between the base and them. They are taken as
             massless (their inertia is zeroed in ``text`` and ``root``);
             :func:`pdg_pin.urdf_inertia.check_zero_mass_links` refuses those that a tuned joint turns.
+        inertias: link with a positive mass -> its :class:`pdg_pin.urdf_inertia.LinkInertia`
+            (principal moments, the joints that turn it);
+            :func:`pdg_pin.urdf_inertia.check_turned_inertias` checks those a tuned joint turns.
         missing_meshes: mesh/texture file names that were not found (their elements dropped).
         refused_meshes: mesh/texture file names outside the allowed directories (their
             elements dropped; the files were never opened).
@@ -123,6 +127,7 @@ class UrdfDocument:
     mimic: dict[str, Mimic] = field(default_factory=dict)
     massless_joints: tuple[str, ...] = ()
     zero_mass_links: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    inertias: dict[str, LinkInertia] = field(default_factory=dict)
     missing_meshes: tuple[str, ...] = ()
     refused_meshes: tuple[str, ...] = ()
     closures: tuple[LoopClosure, ...] = ()
@@ -186,27 +191,26 @@ def parse_urdf(
     tunes fixed-base arms); a joint referring to a missing link, to its own child, a
     link with two parents, several roots, a cycle; a numeric attribute that is not a
     number, not finite or has the wrong number of components; an ``<inertial>``
-    without ``<mass value>`` or ``<inertia>``; a negative mass; an inertia that is not
-    positive semi-definite on a link that moves (it would make M(q) indefinite); a
+    without ``<mass value>`` or ``<inertia>``; a negative mass; a
     zero-length axis; a revolute/prismatic joint without ``<limit effort velocity>``,
     with ``lower > upper``, a negative effort or velocity, a prismatic joint with no
     range; an unexpanded xacro file.
 
-    Warned: an inertia breaking the triangle inequality on a link that moves (M(q) stays
-    positive definite; published models such as example-robot-data's allegro hands have
-    it), a mimic of a missing joint (ignored), a mesh or texture file that does not exist
+    Warned: a mimic of a missing joint (ignored), a mesh or texture file that does not exist
     or lies outside the allowed directories (dropped, see :mod:`pdg_pin.meshes`).
 
     Accepted: a link without ``<inertial>`` or with zero mass and zero inertia (a
     massless frame, as UR's ``tool0``); a positive mass with zero inertia (a point
-    mass, as the paper's arms); any inertia on a link welded to the base (it does not
-    enter M(q)); unknown elements anywhere (``<gazebo>``, extensions), also in a
+    mass, as the paper's arms); unknown elements anywhere (``<gazebo>``, extensions), also in a
     namespace prefix the file does not declare (``drake:...``); a joint whose parent is
     ``world`` in a file without a ``world`` link (an engine's implicit world: it becomes
     the fixed base). Recorded for :func:`pdg_pin.robot.load_robot`: mimic joints
     (:class:`Mimic`), moving joints that move no mass (refused unless locked), links
     with ``<mass value="0">`` and a non-zero inertia (taken as massless; see
-    :func:`pdg_pin.urdf_inertia.check_zero_mass_links`).
+    :func:`pdg_pin.urdf_inertia.check_zero_mass_links`), the principal moments of every
+    link with a mass: an inertia that is not positive semi-definite (refused) or breaks
+    the triangle inequality (warned) matters only on a link a tuned joint turns, so
+    :func:`pdg_pin.urdf_inertia.check_turned_inertias` checks it once the locks are known.
     """
     where = f"URDF '{shown(str(path))}'" if path else "URDF text"
     if len(text) > MAX_URDF_BYTES:
@@ -241,9 +245,9 @@ def parse_urdf(
             f"'{shown(max(depth, key=depth.__getitem__))}'), above the limit of {MAX_CHAIN_JOINTS}; "
             "an arm has tens: is it really one robot?"
         )
-    for link_name, element in links.items():
-        check_inertial(element, f"link '{shown(link_name)}'", moving=depth[link_name] > 0)
-    zero_mass = zero_mass_links(links, tree, [j for j, t in joint_type.items() if t in ROTATING_JOINT_TYPES])
+    rotating = [j for j, t in joint_type.items() if t in ROTATING_JOINT_TYPES]
+    inertias = link_inertias(links, tree, rotating)
+    zero_mass = zero_mass_links(links, tree, rotating)
     changed |= bool(zero_mass)
     warn_long_offsets(root, where)
     mimic = check_mimic(root, joint_type)
@@ -279,6 +283,7 @@ def parse_urdf(
         mimic=mimic,
         massless_joints=massless,
         zero_mass_links=zero_mass,
+        inertias=inertias,
         missing_meshes=tuple(shown(m) for m in meshes.missing),
         refused_meshes=tuple(shown(m) for m in meshes.refused),
         closures=closures,

@@ -18,6 +18,7 @@ from pdg_pin.cli import main
 from pdg_pin.locking import MAX_LOCKED_MAGNITUDE
 from pdg_pin.registry import shipped_models
 from pdg_pin.robot import moving_joint_names
+from pdg_pin.urdf_inertia import INERTIA_NOISE_FLOOR
 from pdg_pin.urdf_intake import Mimic, parse_urdf, read_urdf
 from pdg_pin.urdf_xml import (
     MAX_UNDECLARED_PREFIXES,
@@ -106,7 +107,8 @@ def test_zero_mass_links_a_tuned_joint_turns_are_refused_in_one_message(tmp_path
     message = str(info.value)
     # both moving links in one message, each with the nearest joint that turns it; not the base
     assert "links 'link1' (turned by 'joint1'), 'link3' (turned by 'joint3') have" in message
-    assert "'base'" not in message and "enter M(q)" in message
+    assert "'base'" not in message and "their inertias would enter M(q)" in message
+    assert "this one" not in message and "lock the joints that turn them" in message
     # locking joint3 welds link3 to link2, which joint2 still turns: still refused
     with pytest.raises(ModelError, match="links 'link1' \\(turned by 'joint1'\\), 'link3' \\(turned by 'joint2'\\)"):
         load_robot(path, lock=["joint3"])
@@ -154,6 +156,106 @@ def test_zero_mass_link_a_prismatic_joint_moves_is_accepted_and_a_revolute_one_r
     with pytest.warns(PdgWarning, match="links 'carriage', 'link1' have"):
         robot = load_robot(path, lock=["joint1"])
     assert robot.joint_names == ("slide", "joint2")
+
+
+# ----------------------------------------------------------------------------- inertias that enter M(q)
+
+#: l1 with an inertia that is not positive semi-definite, l2 with one that breaks the triangle
+#: inequality, each turned by the joint above it; then a point mass.
+BAD_INERTIA = _robot(
+    _link("base", None),
+    _joint("j1", "base", "l1"), _link("l1", 1.0, "-0.01 0 0 1 0 1"),
+    _joint("j2", "l1", "l2"), _link("l2", 1.0, "1 0 0 1 0 3"),
+    _joint("j3", "l2", "l3"), _link("l3"),
+)
+
+
+@pytest.mark.parametrize(
+    "how, refused, warned",
+    [
+        ({}, "'l1'.*turned by 'j1'", None),
+        ({"lock": ["j2"]}, "'l1'.*turned by 'j1'", None),  # l1 still turns with j1
+        ({"tune": ["j1"]}, "'l1'.*turned by 'j1'", None),
+        ({"lock": ["j1"]}, None, "link 'l2' .*triangle"),  # l1 welded; l2 still turned by j2
+        ({"tune": ["j2", "j3"]}, None, "link 'l2' .*triangle"),
+        ({"lock": ["j1", "j2"]}, None, None),  # both welded to the base
+        ({"tune": ["j3"]}, None, None),  # a joint below them turns neither
+    ],
+)
+def test_inertia_checks_follow_the_tuned_joints(how, refused, warned, tmp_path):
+    path = _write(tmp_path, BAD_INERTIA)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PdgWarning)
+        if refused:
+            with pytest.raises(UrdfError, match=f"{refused}.*not positive semi-definite") as info:
+                load_robot(path, **how)
+            assert info.value.joint == "j1" and "'l2'" not in str(info.value)
+            return
+        robot = load_robot(path, **how)
+    messages = _pdg_warnings(caught)
+    if warned is None:
+        assert messages == []
+    else:
+        assert len(messages) == 1 and re.search(warned, messages[0]) and "'l1'" not in messages[0]
+    # what was not checked cannot matter: M(q) and G(q) as with rigid-body inertias there
+    fixed = BAD_INERTIA.replace("-0.01 0 0 1 0 1", "1 0 0 1 0 1")
+    if warned is None:
+        fixed = fixed.replace('ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="3"', 'ixx="2" ixy="0" ixz="0" iyy="2" iyz="0" izz="2"')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # l2's triangle inequality, said above
+        reference = load_robot(_write(tmp_path, fixed, "fixed.urdf"), **how)
+    _assert_same_dynamics(robot.model, reference.model)
+
+
+def test_inertia_a_prismatic_joint_only_translates_is_not_checked(tmp_path):
+    text = SLIDER.replace(_link("carriage", 0, "0.3 0 0 0.3 0 0.3"), _link("carriage", 1.0, "-0.01 0 0 1 0 1"))
+    path = _write(tmp_path, text)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PdgWarning)
+        robot = load_robot(path, lock=["joint1"])  # link1's zero-mass inertia aside: the slider alone
+    assert robot.joint_names == ("slide", "joint2")
+    messages = _pdg_warnings(caught)
+    assert len(messages) == 1 and "link 'link1' has <mass value=\"0\">" in messages[0]  # nothing on the carriage
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        reference = load_robot(_write(tmp_path, text.replace("-0.01 0 0 1 0 1", "0 0 0 0 0 0"), "ref.urdf"),
+                               lock=["joint1"])
+    _assert_same_dynamics(robot.model, reference.model)  # the carriage never rotates
+
+
+def _noisy(ixz: float) -> str:
+    """A link with a real inertia (trace 0.03 kg m^2), then one whose tensor is zero but for
+    ixz: principal moments -ixz, 0, ixz (iCub's 'head' has ixz = 2.4e-35)."""
+    return _robot(
+        _link("base", None),
+        _joint("j1", "base", "l1"), _link("l1", 1.0, "0.01 0 0 0.01 0 0.01"),
+        _joint("j2", "l1", "l2"), _link("l2", 0.5, f"0 0 {ixz!r} 0 0 0"),
+    )
+
+
+#: The floor of that file [kg m^2]: its largest trace is 0.03.
+NOISE_FLOOR = INERTIA_NOISE_FLOOR * 0.03
+
+
+@pytest.mark.parametrize(
+    "ixz, refused",
+    [
+        (2.4e-35, False),  # iCub's rounding noise
+        (0.5 * NOISE_FLOOR, False),
+        (2 * NOISE_FLOOR, True),  # the floor is the boundary
+        (1e-3, True),  # a real error on a link whose trace is 0
+    ],
+)
+def test_rounding_noise_on_a_zero_inertia_passes_and_a_real_negative_moment_is_refused(ixz, refused, tmp_path):
+    path = _write(tmp_path, _noisy(ixz))
+    if refused:
+        with pytest.raises(UrdfError, match=r"link 'l2' \(principal moments -.*turned by 'j2'\).*not positive semi"):
+            load_robot(path)
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PdgWarning)
+        robot = load_robot(path)
+    assert robot.n == 2
 
 
 # ----------------------------------------------------------------------------- undeclared prefixes

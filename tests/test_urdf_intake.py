@@ -133,20 +133,24 @@ def test_mesh_uris_resolve(tmp_path, monkeypatch):
         ("-0.01 0 0 1 0 1", "semi-definite"),
     ],
 )
-def test_inertia_tolerances(inertia, accepted):
+def test_inertia_tolerances(inertia, accepted, tmp_path):
     ixx, ixy, ixz, iyy, iyz, izz = inertia.split()
     text = shipped_models()["planar2"].read_text().replace(
         '<inertia ixx="1e-09" ixy="0" ixz="0" iyy="1e-09" iyz="0" izz="1e-09"/>',
         f'<inertia ixx="{ixx}" ixy="{ixy}" ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/>',
         1,
     )
+    path = tmp_path / "planar2.urdf"
+    path.write_text(text)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PdgWarning)
+        parse_urdf(text)  # the numbers only: what enters M(q) is checked once the locks are known
+        assert caught == []
         if accepted == "semi-definite":
             with pytest.raises(UrdfError, match=r"link 'link1'.*semi-definite"):
-                parse_urdf(text)
+                load_robot(path)
             return
-        parse_urdf(text)
+        load_robot(path)
     messages = [str(w.message) for w in caught]
     if accepted is True:
         assert messages == []
