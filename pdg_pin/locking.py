@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -60,10 +60,16 @@ def unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str)
 
 def locks_of_tune(
     full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str,
-    followers: Collection[str] = (),
+    couplings: Iterable[Mimic] = (),
 ) -> dict[str, float]:
     """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
-    master, ``followers``): every other moving joint, at its ``locked`` value or 0."""
+    master, :func:`tuned_followers`): every other moving joint, at its ``locked`` value or 0.
+
+    Raises:
+        ModelError: a joint ``tune`` names that the model does not have.
+        InputError: no joint, joints out of model order, a joint both tuned and locked, a
+            mimic joint without its master (it is not tuned on its own: it follows it).
+    """
     names = list(full.names[1:])
     wanted = [tune] if isinstance(tune, str) else [str(t) for t in tune]
     if not wanted:
@@ -72,6 +78,20 @@ def locks_of_tune(
         if joint not in names:
             raise unknown_joint(joint, names, robot_name, "tune")
     chosen = set(wanted)
+    couplings = list(couplings)
+    orphans = [m for m in couplings if m.joint in chosen and m.master not in chosen]
+    if orphans:
+        mimic = orphans[0]
+        raise InputError(
+            f"{{parameter}} names joint '{shown(mimic.joint)}', which mimics '{shown(mimic.master)}' and follows it: "
+            f"it is not tuned on its own; tune its master '{shown(mimic.master)}' instead (both fingers of a "
+            "gripper follow one gain), or leave it out to lock it with its master",
+            parameter="tune",
+            joint=mimic.joint,
+            expected=mimic.master,
+            got=mimic.joint,
+        )
+    followers = tuned_followers(couplings, wanted)
     order = [n for n in names if n in chosen]
     if list(dict.fromkeys(wanted)) != order:
         raise InputError(

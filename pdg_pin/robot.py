@@ -40,7 +40,6 @@ from .locking import (
     locks_of_tune,
     mimic_note,
     parse_locks,
-    tuned_followers,
 )
 from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
@@ -269,7 +268,7 @@ def load_robot(
     locked = parse_locks(lock)
     robot_name = name or document.name
     if tune is not None:
-        locked = locks_of_tune(full, tune, locked, robot_name, tuned_followers(document.mimic.values(), tune))
+        locked = locks_of_tune(full, tune, locked, robot_name, document.mimic.values())
     given = dict(locked)
     locked = lock_followers(document.mimic.values(), locked)
     model = lock_joints(full, locked, robot_name)

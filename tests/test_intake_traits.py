@@ -383,6 +383,28 @@ def test_mimic_of_a_locked_master_is_locked_with_it(tmp_path):
     assert robot.joint_names == ("joint1",) and {m.joint for m in robot.mimic} == {"joint2", "joint3"}
 
 
+#: An arm joint, then a gripper whose finger f2 mimics f1.
+GRIPPER = _robot(
+    _link("base", None),
+    _joint("j1", "base", "palm"), _link("palm"),
+    _joint("f1", "palm", "finger1", kind="prismatic", axis="0 0 1"), _link("finger1"),
+    _joint("f2", "palm", "finger2", kind="prismatic", axis="0 0 1", extra='<mimic joint="f1" multiplier="-1"/>'),
+    _link("finger2"),
+)
+
+
+def test_tune_refuses_a_mimic_joint_without_its_master(tmp_path, capsys):
+    path = _write(tmp_path, GRIPPER)
+    with pytest.raises(InputError, match=r"tune names joint 'f2', which mimics 'f1'.*tune its master 'f1'") as info:
+        load_robot(path, tune=["j1", "f2"])
+    assert (info.value.parameter, info.value.joint) == ("tune", "f2")
+    code, out, err = _cli(capsys, ["bounds", str(path), "--tune", "j1", "f2", "--samples", "16", "--no-refine"])
+    assert code == 2 and out == "" and "--tune names joint 'f2'" in err and "tune its master 'f1'" in err
+    with pytest.warns(PdgWarning, match="'f2' mimics 'f1'.*follows its master"):
+        robot = load_robot(path, tune=["j1", "f1"])  # the master: f2 follows it
+    assert robot.joint_names == ("j1", "f1") and [m.joint for m in robot.mimic] == ["f2"]
+
+
 def test_pinocchio_mimic_support_is_as_documented():
     """docs/urdf.md's findings on Pinocchio 4.1 with ``mimic=True``, against the full model
     with the coupling q = offset + S x applied by hand (S constant)."""
