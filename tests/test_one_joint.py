@@ -1,5 +1,6 @@
 """A one-joint robot through every command (issue 12): a pendulum, whose bounds are known in
-closed form and whose closed loop a reference integrator (SciPy's DOP853) solves.
+closed form and whose closed loop a reference integrator (SciPy's DOP853) solves; ``check``,
+``sweep``, ``export`` and ``crosscheck`` against the same closed forms and against MuJoCo.
 
 The 3-D views (``--html``, ``--view``) are the views' part and are tested there."""
 
@@ -11,8 +12,9 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
-from pdg_pin import load_robot
+from pdg_pin import load_robot, read_gains
 from pdg_pin.cli import main
 
 MASS, LENGTH, INERTIA = 1.0, 0.3, 0.01  # kg, m (to the centre of mass), kg m^2 about it
@@ -118,3 +120,65 @@ def test_one_joint_left_by_tune_runs_like_the_pendulum(capsys):
     robot = load_robot("planar2", tune=["joint2"], lock={"joint1": 0.3})
     assert robot.n == 1 and math.isclose(robot.locked["joint1"], 0.3)
     assert np.isfinite(tuned["q_final"][0])
+
+
+def test_check_holds_on_the_closed_form(pendulum, capsys):
+    report = _run(capsys, "check", pendulum, "--method", "4", *TASK, *BOUNDS)
+    assert report["joint_names"] == ["shoulder"] and report["passed"] is True
+    checks = {c["name"]: c for c in report["checks"]}
+    kp, kd = report["gains"]["kp"], report["gains"]["kd"]
+    assert kp[0] == pytest.approx(1.2 * K_G, rel=1e-4)  # Method 4, printed to 4 decimals
+    # eq. 27 with k_c = 0 and beta = M: its limit is sqrt(kp) (1/2 + 3 M)
+    eq27 = checks["eq. 27: min(kd) >= sqrt(min(kp)) (1/2 + k_c + 3 beta)"]
+    assert eq27["limit"] == pytest.approx(math.sqrt(kp[0]) * (0.5 + 3 * M_PENDULUM), rel=1e-9)
+    assert checks["eq. 28: min(kp) >= min(kd)^2 / 2"]["limit"] == pytest.approx(kd[0] ** 2 / 2, rel=1e-12)
+    margin = checks["eqs. 33-35: kp_i > k_gi (best-found)"]["value"]
+    assert margin == pytest.approx(kp[0] - K_G, abs=1e-9)
+
+
+def test_sweep_predicts_the_static_error_of_the_closed_form(pendulum, capsys, tmp_path):
+    """A 2 x 2 grid (alpha, gravity_scale) of 0.5 s runs; the predicted static error against
+    kp (qd - q) = (s - 1) m g l cos(q) solved here (the controller compensates the nominal G)."""
+    out = tmp_path / "sweep"
+    result = _run(capsys, "sweep", pendulum, "--method", "4", "--param", "alpha=1.2:2:2",
+                  "--param", "gravity_scale=0.9:1.1:2", "--qd", "0.5", "--duration", "0.5", "--workers", "1",
+                  "--quiet", *BOUNDS, "--out", out)
+    assert result["shape"] == [2, 2] and result["summary"]["cells"] == 4 and result["summary"]["diverged"] == 0
+    assert {"sweep.csv", "sweep.json", "sweep.png"} <= {p.name for p in out.iterdir()}
+    cells = json.loads((out / "sweep.json").read_text())["cells"]
+    assert len(cells) == 4
+    for cell in cells:
+        alpha, scale = cell["params"]["alpha"], cell["params"]["gravity_scale"]
+        kp = cell["kp"][0]
+        assert kp == pytest.approx(alpha * K_G, rel=1e-4)
+        q = brentq(lambda x, kp=kp, scale=scale: kp * (0.5 - x) - (scale - 1) * K_G * math.cos(x), -1.0, 2.0,
+                   xtol=1e-14)
+        assert cell["predicted_error_per_joint"][0] == pytest.approx(0.5 - q, abs=1e-9)
+
+
+def test_export_json_and_mjcf(pendulum, capsys, tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    robot = load_robot(pendulum)
+    gains = tmp_path / "gains.json"
+    result = _run(capsys, "export", pendulum, "--format", "json", "-o", gains, "--method", "4", *BOUNDS)
+    assert result["joint_names"] == ["shoulder"]
+    read = read_gains(gains, robot)
+    assert read.kp.shape == (1,) and read.kp[0] == pytest.approx(1.2 * K_G, rel=1e-4)
+    scene = tmp_path / "pendulum.xml"
+    _run(capsys, "export", pendulum, "--format", "mjcf", "-o", scene, "--method", "4", *BOUNDS)
+    model = mujoco.MjModel.from_xml_path(str(scene))
+    data = mujoco.MjData(model)
+    assert model.nv == 1 and model.nu == 1
+    mujoco.mj_forward(model, data)
+    column = np.zeros(1)
+    mujoco.mj_mulM(model, data, column, np.ones(1))  # M e_1
+    assert column[0] == pytest.approx(M_PENDULUM, rel=1e-12)  # MuJoCo's M of the exported body
+    assert model.actuator_gainprm[0, 0] == pytest.approx(read.kp[0], rel=1e-12)  # the same kp in both files
+
+
+def test_crosscheck_agrees_with_mujoco(pendulum, capsys):
+    pytest.importorskip("mujoco")
+    result = _run(capsys, "crosscheck", pendulum, "--samples", "20")
+    assert result["joint_names"] == ["shoulder"] and result["passed"] is True and result["failing"] == []
+    assert len(result["gravity_error"]) == len(result["inertia_error"]) == 1
+    assert result["largest"] < 1e-12  # two engines on one body: rounding only
