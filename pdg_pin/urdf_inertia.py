@@ -47,7 +47,9 @@ INERTIA_RTOL = 1e-4
 #: of the largest, over tens of links): a moment below it cannot be told from that rounding,
 #: and cannot change the sign of an eigenvalue of M(q) that is not already lost in it. Real
 #: errors are far above: a sign or unit slip is of the order of the link's own inertia, and
-#: the smallest links of published models (fingertips) are ~1e-7 to 1e-5 of the largest.
+#: the smallest real link inertia (largest principal moment) of each of example-robot-data's
+#: 72 models with turning joints is 8.3e-8 (baxter's ``display``) to ~1e-3 (the median) of
+#: that file's largest trace, measured.
 #: Scaling with the file (not a fixed kg m^2) keeps the rule free of the robot's size.
 INERTIA_NOISE_FLOOR = 1e-12
 
