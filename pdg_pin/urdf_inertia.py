@@ -168,7 +168,7 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
         one = len(indefinite) == 1
         raise UrdfError(
             f"link{'' if one else 's'} {shown_names([text for text, _ in indefinite], quote=False)}: "
-            f"<inertia> {'is' if one else 'are'} not positive semi-definite; M(q) would not be positive "
+            f"{'<inertia> is' if one else 'their <inertia> are'} not positive semi-definite; M(q) would not be positive "
             f"definite: check the signs and the units, or lock the joints that turn {'it' if one else 'them'}",
             joint=indefinite[0][1],
         )
@@ -176,8 +176,8 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
         one = len(triangle) == 1
         warnings.warn(
             PdgWarning(
-                f"link{'' if one else 's'} {shown_names(triangle, quote=False)}: <inertia> "
-                f"break{'s' if one else ''} the triangle inequality; no rigid body has "
+                f"link{'' if one else 's'} {shown_names(triangle, quote=False)}: "
+                f"{'<inertia> breaks' if one else 'their <inertia> break'} the triangle inequality; no rigid body has "
                 f"{'it' if one else 'them'}; tuning with {'it' if one else 'them'} as given: check the values "
                 "(about the centre of mass, in the <inertial> frame)"
             ),
