@@ -40,12 +40,11 @@ from .locking import (
     locks_of_tune,
     mimic_note,
     parse_locks,
-    tuned_followers,
 )
 from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
 from .registry import resolve
-from .urdf_inertia import check_zero_mass_links
+from .urdf_inertia import check_turned_inertias, check_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
 from .validation import shown, shown_names, vector_array
 
@@ -269,7 +268,7 @@ def load_robot(
     locked = parse_locks(lock)
     robot_name = name or document.name
     if tune is not None:
-        locked = locks_of_tune(full, tune, locked, robot_name, tuned_followers(document.mimic.values(), tune))
+        locked = locks_of_tune(full, tune, locked, robot_name, document.mimic.values())
     given = dict(locked)
     locked = lock_followers(document.mimic.values(), locked)
     model = lock_joints(full, locked, robot_name)
@@ -280,6 +279,7 @@ def load_robot(
             + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    check_turned_inertias(document.inertias, set(model.names))
     check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
