@@ -127,3 +127,19 @@ def test_tuned_subset_reaches_the_workers(capsys, tmp_path):
     run_here = simulate(perturbed_robot(robot, payload=0.5), gains, qd=[0.5, 0.5], duration=0.5,
                         gravity_model=robot.model)
     assert data["cells"][1]["final_error_per_joint"] == pytest.approx(run_here.error()[-1].tolist(), abs=1e-12)
+
+
+def test_effort_limit_option(capsys, tmp_path):
+    out_dir = tmp_path / "s"
+    code, _, err = run(capsys, [*SWEEP, "--param", "kp_scale=1", "--effort-limit", "0.5", "0", "--out", str(out_dir)])
+    assert code == 0, err
+    data = json.loads((out_dir / "sweep.json").read_text())
+    assert data["effort_limit"] == [0.5, None]
+    assert data["cells"][0]["effort_excess"] == pytest.approx(data["cells"][0]["peak_tau_per_joint"][0] / 0.5 - 1)
+    assert "1 of 1 cells exceed the effort limits" in err
+
+
+def test_effort_limit_checked_before_the_bounds(capsys, tmp_path, no_bounds):
+    code, _, err = run(capsys, [*SWEEP, "--param", "kp_scale=1", "--effort-limit", "5", "--out", str(tmp_path / "s")])
+    assert code == 2 and err.startswith("pdg: error: --effort-limit has 1 value(s)") and err.count("\n") == 1
+    assert not (tmp_path / "s").exists()

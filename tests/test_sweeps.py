@@ -259,6 +259,25 @@ def test_request_errors_before_any_cell(planar2, b2):
         sweep("planar2", 4, params={"alpha": [1.5]}, qd=QD2, bounds=b2, tuning={"beta": 1})
 
 
+def test_effort_excess_against_given_limits(b2):
+    """effort_limit= replaces the URDF's limits (planar2's 1000 N m, never reached here)
+    in effort_excess, 0 meaning none; the runs themselves do not change (nothing clamps)."""
+    params = {"kp_scale": [1.0, 2.0]}
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        urdf = sweep("planar2", 4, params=params, qd=QD2, duration=SHORT, bounds=b2, executor=pool)
+        limit = float(urdf.peak_tau[:, 0].min()) / 2  # below every cell's joint-1 peak
+        given = sweep("planar2", 4, params=params, qd=QD2, duration=SHORT, bounds=b2, executor=pool,
+                      effort_limit=[limit, 0.0])
+    assert urdf.effort_limit.tolist() == [1000.0, 1000.0] and urdf.summary()["effort_exceeded"] == 0
+    np.testing.assert_array_equal(given.peak_tau, urdf.peak_tau)
+    assert given.effort_limit[0] == limit and np.isinf(given.effort_limit[1])
+    np.testing.assert_allclose(given.effort_excess, given.peak_tau[:, 0] / limit - 1, rtol=1e-15)
+    assert given.summary()["effort_exceeded"] == 2
+    assert given.to_dict()["effort_limit"] == [limit, math.inf]  # inf: null in sweep.json
+    with pytest.raises(InputError, match="effort_limit has 1 value"):
+        sweep("planar2", 4, params=params, qd=QD2, bounds=b2, effort_limit=[5.0])
+
+
 # ----------------------------------------------------------------------------- results and files
 
 

@@ -158,10 +158,17 @@ def ramp_value(text: str) -> float | str:
     return value
 
 
+def add_effort_limit(p: argparse.ArgumentParser, purpose: str = "") -> None:
+    """--effort-limit V ...: one limit per tuned joint, as
+    :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
+    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
+                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
+                   + (f"; {purpose}" if purpose else ""))
+
+
 def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bool = True) -> None:
     """What the drives can do: --effort-limit, --saturate, --ramp, --control-period."""
-    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
-                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>")
+    add_effort_limit(p)
     if saturate:
         p.add_argument("--saturate", action="store_true",
                        help="clamp the applied torque at the effort limits, like a real drive")

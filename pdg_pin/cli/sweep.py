@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..actuators import effort_limits
 from ..exceptions import InputError, PdgWarning, SimulationDiverged
 from ..outputs import check_output_dir, staged_outputs
 from ..robot import Robot
@@ -24,6 +25,7 @@ from ._options import (
     UsageError,
     add_bounds,
     add_common,
+    add_effort_limit,
     add_numerics,
     add_out,
     add_robot,
@@ -64,6 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="simulated time per cell [s] (default %(default)s)")
     add_numerics(p)
     p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
+    add_effort_limit(p, "what effort_excess is measured against (the torque is not clamped)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N", help="processes of the local pool (default: the CPU count)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS",
@@ -133,6 +136,7 @@ def run(args: argparse.Namespace) -> Outcome:
     check_gravity(args, robot)
     args.qd = _set_point(args, robot)
     qd, q0 = _checks.targets(args, robot)
+    effort_limits(robot, args.effort_limit)  # checked before the bounds
     rule = rule_of(args, robot, args.method)
     with _as_flags():
         check_sweep(robot, rule, params=params, payload_frame=args.payload_frame)
@@ -141,7 +145,7 @@ def run(args: argparse.Namespace) -> Outcome:
                                                    unit="cell") as update, _as_flags():
         result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
                        scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir, bounds=bounds,
-                       payload_frame=args.payload_frame,
+                       payload_frame=args.payload_frame, effort_limit=args.effort_limit,
                        executor=executor, workers=args.workers, progress=update)
     out = Path(args.out)
     with staged_outputs() as stage:  # the files appear together, or not at all
@@ -151,7 +155,7 @@ def run(args: argparse.Namespace) -> Outcome:
         warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
                       stacklevel=2)
     if summary["effort_exceeded"]:
-        warnings.warn(PdgWarning(f"{summary['effort_exceeded']} of {result.size} cells exceed the URDF effort limits "
+        warnings.warn(PdgWarning(f"{summary['effort_exceeded']} of {result.size} cells exceed the effort limits "
                                  "(effort_excess > 0 in sweep.csv)"), stacklevel=2)
     if not args.json:
         print_sweep(result, files, out)

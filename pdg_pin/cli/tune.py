@@ -15,6 +15,7 @@ from ._options import (
     Outcome,
     add_bounds,
     add_common,
+    add_effort_limit,
     add_robot,
     add_tuning,
     bounds_of,
@@ -32,9 +33,7 @@ HELP = "PD gains by one of the paper's rules"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
     add_tuning(p)
-    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
-                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>; "
-                   "for max_step")
+    add_effort_limit(p, "for max_step")
     add_bounds(p)
     add_common(p)
 

@@ -33,7 +33,8 @@ class SweepResult(ReadOnlyArrays):
         duration, dt: simulated time and time step [s].
         scheme: the integration scheme.
         payload_frame: the frame a payload is attached to.
-        effort_limit: the URDF's effort limits [N m or N], shape (n,) (0 or inf: none).
+        effort_limit: the effort limits ``effort_excess`` is measured against [N m or N],
+            shape (n,) (0 or inf: none): the URDF's, or the ones given to the sweep.
         diverged: the cell's simulation left the finite range, shape (C,).
         divergence_time: when [s], shape (C,) (NaN where it did not diverge).
         final_error: qd - x(t_f) [rad or m], shape (C, n).

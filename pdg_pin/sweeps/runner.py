@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..actuators import effort_limits
 from ..bounds import compute_bounds
 from ..exceptions import InputError, PdgError, PdgWarning
 from ..robot import Robot, load_robot
@@ -71,6 +72,7 @@ def sweep(
     allow_mesh_dirs: Sequence[str] = (),
     bounds=None,
     payload_frame: str | None = None,
+    effort_limit: Sequence[float] | None = None,
     executor: concurrent.futures.Executor | None = None,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -98,6 +100,10 @@ def sweep(
         bounds: the nominal robot's :class:`pdg_pin.DynamicsBounds` (computed with the
             defaults when None).
         payload_frame: the frame a ``payload`` is attached to (default: the last link).
+        effort_limit: the actuator limit per tuned joint [N m or N], shape (n,), that the
+            cells' ``effort_excess`` is measured against, as
+            :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's
+            ``<limit effort>``; 0: none). It only measures: the cells' torque is not clamped.
         executor: where the cells run (not shut down here); default: a process pool of
             ``workers`` processes, made and shut down by this call.
         workers: the default pool's size (default: the CPU count); only without ``executor``.
@@ -109,7 +115,8 @@ def sweep(
     Raises:
         InputError: a bad parameter, value, target, time grid or tuning request (before
             any cell runs); ``alpha`` swept for a rule other than Method 4; a plant
-            parameter on a closed chain; both ``executor`` and ``workers``.
+            parameter on a closed chain; both ``executor`` and ``workers``; effort
+            limits not one number >= 0 per joint.
         TuningError: the rule lacks a gain it needs.
     """
     time_grid(dt, duration)
@@ -124,6 +131,7 @@ def sweep(
     mesh_dirs = tuple(str(Path(d).expanduser().resolve()) for d in allow_mesh_dirs)
     nominal = load_robot(spec, lock=lock, package_dirs=dirs, allow_mesh_dirs=mesh_dirs)
     request = check_sweep(nominal, rule, params=params, tuning=tuning, payload_frame=payload_frame)
+    limits = effort_limits(nominal, effort_limit)
     cells_grid = request.grid
     x_d = joint_target(nominal, qd, "qd")
     x_0 = np.zeros(len(nominal.actuated_joints)) if q0 is None else joint_target(nominal, q0, "q0")
@@ -155,7 +163,7 @@ def sweep(
         results = run_all(executor, task, cells, progress)
         where = type(executor).__name__
     elapsed = time.perf_counter() - began
-    return _collect(results, task, nominal, cells_grid, cells, elapsed, where)
+    return _collect(results, task, limits, nominal, cells_grid, cells, elapsed, where)
 
 
 @dataclass(frozen=True)
@@ -265,8 +273,8 @@ def _spec(robot: str | os.PathLike[str]) -> str:
     return str(path.resolve()) if looks_like_path or path.is_file() else text
 
 
-def _collect(results: list[CellResult], task: Task, nominal: Robot, cells_grid: Grid, cells: np.ndarray,
-             elapsed: float, where: str) -> SweepResult:
+def _collect(results: list[CellResult], task: Task, limits: np.ndarray, nominal: Robot, cells_grid: Grid,
+             cells: np.ndarray, elapsed: float, where: str) -> SweepResult:
     def stacked(field: str) -> np.ndarray:
         return np.array([getattr(r, field) for r in results], dtype=float)
 
@@ -276,14 +284,9 @@ def _collect(results: list[CellResult], task: Task, nominal: Robot, cells_grid: 
             robot=nominal.name, rule=task.rule, joint_names=tuple(nominal.actuated_joints),
             parameters=cells_grid.names, axes=cells_grid.axes, values=cells, qd=np.array(task.qd),
             q0=np.array(task.q0), duration=task.duration, dt=task.dt, scheme=task.scheme,
-            payload_frame=task.payload_frame, effort_limit=_effort_limits(nominal),
+            payload_frame=task.payload_frame, effort_limit=limits,
             diverged=np.array([r.diverged for r in results], dtype=bool), divergence_time=stacked("divergence_time"),
             final_error=stacked("final_error"), predicted_error=stacked("predicted_error"),
             l2_error=stacked("l2_error"), overshoot=stacked("overshoot"), peak_tau=stacked("peak_tau"),
             kp=stacked("kp"), kd=stacked("kd"), elapsed=elapsed, workers=where,
         )
-
-
-def _effort_limits(robot: Robot) -> np.ndarray:
-    """The effort limits of the tuned joints, in their order."""
-    return np.asarray(robot.effort_limit, dtype=float)
