@@ -284,6 +284,28 @@ def outside_limits(robot: Any, x: NDArray[np.float64]) -> list[tuple[str, float,
     return [(names[i], float(x[i]), float(lower[i]), float(upper[i])) for i in np.flatnonzero(outside)]
 
 
+def default_coordinates(robot: Any, what: str, *, meaning: str, given: str, advice: str) -> NDArray[np.float64]:
+    """The default joint coordinates of ``what`` when none is given: zeros, shape (n,)
+    [rad or m], with a :class:`PdgWarning` naming the joints whose limits exclude 0
+    (panda's joint 4: [-3.07, -0.07]), since nobody chose that value.
+
+    Args:
+        robot: a :class:`pdg_pin.robot.Robot`.
+        what: the parameter's name (``qd``, ``q0``).
+        meaning: what the value is (``start``, ``target``).
+        given: how the caller would have given it (``none given``, the CLI's flag).
+        advice: the consequence and the fix, the end of the warning.
+    """
+    x = np.zeros(robot.n)
+    outside = outside_limits(robot, x)
+    if outside:
+        listed = ", ".join(f"{name}: [{lo:.4g}, {hi:.4g}]" for name, _, lo, hi in outside)
+        warnings.warn(PdgWarning(
+            f"the default {meaning} {what} = 0 ({given}) is outside the joint limits of {listed}; {advice}"
+        ), stacklevel=3)
+    return x
+
+
 def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> int:
     """Check a simulation's time step ``dt`` and ``duration`` [s]; return the number of
     steps, ``round(duration / dt)`` (the duration is rounded to a whole number of steps).

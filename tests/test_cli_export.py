@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+import pdg_pin.cli._options
 from pdg_pin import load_robot
 from pdg_pin.cli import main
 from pdg_pin.exporters import read_gains
@@ -61,3 +62,30 @@ def test_crosscheck_exit_codes(capsys):
     # rounding (~1e-15) is above an absurd tolerance: the disagreement path, exit 1
     code, out, _ = run(capsys, "crosscheck", "planar6", "--tolerance", "1e-30", "--json")
     assert code == 1 and json.loads(out)["passed"] is False
+
+
+def test_export_effort_limit_and_default_target(capsys, tmp_path, monkeypatch):
+    target = tmp_path / "arm.json"
+    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", str(target),
+                       "--qd", "0.5", "1.0", "--effort-limit", "5", "0", "--quiet")
+    assert code == 0, err
+    data = json.loads(target.read_text())
+    assert data["effort_limit"] == [5.0, None] and data["provenance"]["effort_limit"] == "given"
+    assert data["provenance"]["options"]["effort_limit"] == [5.0, 0.0]
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the bounds were computed before the inputs were checked")
+
+    monkeypatch.setattr(pdg_pin.cli._options, "compute_bounds", refuse)
+    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "mjcf", "-o", str(tmp_path / "a.xml"),
+                       "--effort-limit", "5", "--quiet")
+    assert code == 2 and err.startswith("pdg: error: --effort-limit has 1 value(s)") and err.count("\n") == 1
+    assert not (tmp_path / "a.xml").exists()
+
+
+def test_export_warns_about_a_default_target_outside_the_limits(capsys, tmp_path):
+    code, _, err = run(capsys, "export", "panda", "--method", "4", "--format", "json", "-o", str(tmp_path / "p.json"),
+                       "--samples", "256", "--no-refine", "--quiet")
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if "outside the joint limits" in line]
+    assert len(lines) == 1 and "default target qd = 0" in lines[0] and "panda_joint4" in lines[0]

@@ -17,6 +17,7 @@ import pdg_pin
 from pdg_pin import (
     Gains,
     InputError,
+    Manual,
     ModelError,
     PdgWarning,
     evaluate,
@@ -351,3 +352,146 @@ def test_export_checks_format_suffix_and_closed_chains(planar2, g2, tmp_path):
     assert not list(tmp_path.iterdir())  # nothing written, not even a temporary
     pdg_pin.export(fourbar, gains, "ros2_control", tmp_path / "fourbar.yaml")
     assert read_gains(pdg_pin.export(fourbar, gains, "json", tmp_path / "fourbar.json"), fourbar).kp.tolist() == gains.kp.tolist()
+
+
+# ----------------------------------------------------------------------------- effort limits and targets
+
+#: Limits given in place of ur5's URDF ones (150, 150, 150, 28, 28, 28 N m): each one
+#: differs from the URDF's, and 0 (no limit) on the elbow.
+UR5_LIMITS = [100.0, 90.0, 0.0, 20.0, 15.0, 10.0]
+
+
+def _limits_of(fmt: str, text: str, joints, monkeypatch) -> list[float]:
+    """The effort limit per joint as each format's reader sees it (inf: none)."""
+    if fmt == "mjcf":
+        found = {j.get("name"): j.get("actuatorfrcrange") for j in ET.fromstring(text).iter("joint")}
+        return [float(found[name].split()[1]) if found[name] else np.inf for name in joints]
+    if fmt == "json":
+        return [np.inf if v is None else v for v in json.loads(text)["effort_limit"]]
+    if fmt == "drake":
+        namespace: dict = {}
+        exec(compile(text[text.index("URDF = "):text.index("\ndef _weld")], "drake_export", "exec"), namespace)
+        return list(namespace["EFFORT_LIMIT"])
+    module = types.ModuleType("isaaclab.actuators")
+    module.ImplicitActuatorCfg = lambda **kwargs: kwargs  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "isaaclab", types.ModuleType("isaaclab"))
+    monkeypatch.setitem(sys.modules, "isaaclab.actuators", module)
+    namespace = {}
+    exec(compile(text, "isaaclab_export", "exec"), namespace)
+    return [np.inf if cfg["effort_limit"] is None else cfg["effort_limit"] for cfg in namespace["ACTUATORS"].values()]
+
+
+@pytest.mark.parametrize("fmt", ["mjcf", "drake", "isaaclab", "json"])
+def test_given_effort_limits_replace_the_urdf_ones(ur5, fmt, monkeypatch):
+    gains = _gains(ur5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # .dae meshes left out of the MJCF
+        default = export_text(ur5, gains, fmt, qd=UR5_START)
+        given = export_text(ur5, gains, fmt, qd=UR5_START, effort_limit=UR5_LIMITS)
+    assert _limits_of(fmt, default, ur5.joint_names, monkeypatch) == ur5.effort_limit.tolist()
+    assert _limits_of(fmt, given, ur5.joint_names, monkeypatch) == [100.0, 90.0, np.inf, 20.0, 15.0, 10.0]
+    if fmt == "json":
+        assert json.loads(given)["provenance"]["effort_limit"] == "given"
+        assert json.loads(default)["provenance"]["effort_limit"] == "urdf"
+    else:  # the comment beside the limits says where they come from
+        assert "given at export" in given and "given at export" not in default
+    with pytest.raises(InputError, match="effort_limit has 2 value"):
+        export_text(ur5, gains, fmt, effort_limit=[1.0, 2.0])
+    with pytest.raises(InputError, match="effort_limit must be >= 0"):
+        export_text(ur5, gains, fmt, effort_limit=[1.0, 2.0, -3.0, 1.0, 1.0, 1.0])
+
+
+def test_ros2_control_says_it_carries_no_effort_limits(planar2, g2):
+    with pytest.warns(PdgWarning, match="carry no effort limits"):
+        export_text(planar2, g2, "ros2_control", qd=[0.5, 1.0], effort_limit=[5.0, 5.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PdgWarning)
+        export_text(planar2, g2, "ros2_control", qd=[0.5, 1.0])
+
+
+def test_mjcf_clamps_at_the_given_limits(planar2, g2):
+    """With limits at half the peak of the run under the URDF's (1000 N m, never reached),
+    MuJoCo's actuator force (PD + G, clamped together) stays within them."""
+    mujoco = pytest.importorskip("mujoco")
+
+    def peak(effort_limit):
+        model = mujoco.MjModel.from_xml_string(_mjcf(planar2, g2, qd=[0.5, 1.0], q0=[0.0, 0.0],
+                                                     effort_limit=effort_limit))
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, 1)  # 'start'
+        largest = np.zeros(planar2.n)
+        for _ in range(500):
+            mujoco.mj_step(model, data)
+            largest = np.maximum(largest, np.abs(data.qfrc_actuator))
+        return largest
+
+    free = peak(None)
+    limits = free / 2
+    clamped = peak(limits.tolist())
+    assert np.all(clamped <= limits * (1 + 1e-12)) and np.all(clamped >= limits * (1 - 1e-12))  # reached, not passed
+
+
+def test_drake_actuators_get_the_given_limits(ur5, tmp_path):
+    """ur5's URDF has <transmission>s, so Drake parses actuators with the URDF's limits:
+    the script sets the given ones on them."""
+    pytest.importorskip("pydrake", reason="Drake is the optional [drake] extra (pip install drake)")
+    script = tmp_path / "ur5_drake.py"
+    script.write_text(export_text(ur5, _gains(ur5), "drake", qd=UR5_START, effort_limit=UR5_LIMITS))
+    probe = (
+        "import importlib.util, json, sys\n"
+        "from pydrake.systems.framework import DiagramBuilder\n"
+        f"spec = importlib.util.spec_from_file_location('exported', {str(script)!r})\n"
+        "module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)\n"
+        "plant, _ = module.build(DiagramBuilder())\n"
+        "print(json.dumps({plant.get_joint_actuator(i).joint().name(): str(plant.get_joint_actuator(i).effort_limit())"
+        " for i in plant.GetJointActuatorIndices()}))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    limits = {name: float(value) for name, value in json.loads(done.stdout.splitlines()[-1]).items()}
+    assert limits == dict(zip(ur5.joint_names, [100.0, 90.0, np.inf, 20.0, 15.0, 10.0]))
+
+
+def _by_hand(robot):
+    """Gains without bounds (the export does not look at how they were tuned)."""
+    kp, kd = np.full(robot.n, 100.0), np.full(robot.n, 20.0)
+    return Gains(kp=kp, kd=kd, rule=Manual(kp=kp, kd=kd), conditions=(), joint_names=robot.joint_names)
+
+
+def test_a_default_target_outside_the_limits_warns():
+    """panda's joint 4 has range [-3.07, -0.07]: the default target qd = 0 is outside it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # the mimic fingers
+        panda = load_robot("panda")
+    gains = _by_hand(panda)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PdgWarning)
+        export_text(panda, gains, "json")
+        inside = np.clip(np.zeros(panda.n), panda.lower, panda.upper)
+        export_text(panda, gains, "json", qd=inside)
+    messages = [str(w.message) for w in caught if issubclass(w.category, PdgWarning)]
+    assert len(messages) == 1, messages
+    assert "default target qd = 0" in messages[0] and "panda_joint4: [-3.072, -0.0698]" in messages[0]
+    with pytest.warns(PdgWarning, match=r"q0 is outside the joint limits \(panda_joint4 = 0"):
+        export_text(panda, gains, "json", qd=inside, q0=np.zeros(panda.n))
+
+
+def test_drake_refuses_a_mimic_coupling_and_runs_with_the_follower_locked(tmp_path):
+    """panda's finger joint 2 mimics finger joint 1: the refusal names the lock that works,
+    and that lock gives a script Drake runs (8 joints: finger 1 tuned on its own)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        coupled = load_robot("panda")
+        locked = load_robot("panda", lock=["panda_finger_joint2"])
+        gains = _gains(locked)
+    with pytest.raises(ModelError, match=r"lock the follower\(s\) \(lock panda_finger_joint2: ") as refused:
+        export_text(coupled, _by_hand(coupled), "drake", qd=np.clip(np.zeros(coupled.n), coupled.lower, coupled.upper))
+    assert "(--lock panda_finger_joint2: " in refused.value.render(lambda name: "--" + name)
+    assert locked.n == 8 and "panda_finger_joint1" in locked.joint_names
+    qd = np.clip(np.zeros(locked.n), locked.lower, locked.upper)
+    text = export_text(locked, gains, "drake", qd=qd, q0=qd)
+    assert "HAS_MIMIC = True" in text
+    pytest.importorskip("pydrake", reason="Drake is the optional [drake] extra (pip install drake)")
+    done = _run_drake(text, tmp_path, 0.05)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert [line.split()[0] for line in done.stdout.splitlines()[1:]] == list(locked.joint_names)

@@ -5,12 +5,10 @@ from __future__ import annotations
 import argparse
 import warnings
 
-import numpy as np
-
 from ..exceptions import PdgWarning
 from ..metrics import EffortExcess
 from ..robot import Robot
-from ..validation import joint_target, outside_limits
+from ..validation import default_coordinates, joint_target
 
 #: File name endings accepted for --html.
 HTML_SUFFIXES = (".html", ".htm")
@@ -28,13 +26,8 @@ def targets(args: argparse.Namespace, robot: Robot) -> tuple[list[float], list[f
         qd = joint_target(robot, args.qd, "qd").tolist()
         q0 = None if args.q0 is None else joint_target(robot, args.q0, "q0").tolist()
     if q0 is None:
-        outside = outside_limits(robot, np.zeros(robot.n))
-        if outside:
-            listed = ", ".join(f"{name}: [{lo:.4g}, {hi:.4g}]" for name, _, lo, hi in outside)
-            warnings.warn(PdgWarning(
-                f"the default start q0 = 0 (no --q0 given) is outside the joint limits of {listed}; "
-                "the bounds do not cover it: give a start inside the limits with --q0"
-            ), stacklevel=2)
+        default_coordinates(robot, "q0", meaning="start", given="no --q0 given",
+                            advice="the bounds do not cover it: give a start inside the limits with --q0")
     return qd, q0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
+from ..actuators import effort_limits
 from ..exceptions import PdgWarning
 from ..exporters import FORMATS, export
 from ..exporters.ros2_control import CONTROLLERS, DEFAULT_CONTROLLER
@@ -15,6 +16,7 @@ from ._options import (
     Outcome,
     add_bounds,
     add_common,
+    add_effort_limit,
     add_robot,
     add_tuning,
     bounds_of,
@@ -42,6 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="start, one value per joint (MJCF keyframe 'start', Drake's initial state)")
     p.add_argument("--control-period", type=positive, metavar="S",
                    help="controller period [s]: MJCF time step, ros2_control update_rate, Drake step (default 0.001)")
+    add_effort_limit(p, "MJCF actuatorfrcrange, Drake's actuators, Isaac Lab's effort_limit, json's effort_limit")
     p.add_argument("--ros2-controller", choices=CONTROLLERS, default=None,
                    help=f"ros2_control: the controller to configure (default {DEFAULT_CONTROLLER}; "
                         "gravity_compensation_pd_controller is a proposed PD+G controller)")
@@ -56,6 +59,7 @@ def run(args: argparse.Namespace) -> Outcome:
         warnings.warn(PdgWarning(f"--ros2-controller applies to --format ros2_control only; ignored for {args.format}"), stacklevel=2)
     robot = load(args)
     check_gravity(args, robot)
+    effort_limits(robot, args.effort_limit)  # checked before the bounds
     rule = rule_of(args, robot, args.method)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # export checks them again, and warns once
@@ -64,9 +68,10 @@ def run(args: argparse.Namespace) -> Outcome:
     bounds = bounds_of(args, robot)
     gains = tune(robot, rule, bounds=bounds)
     provenance = {"method": args.method, **rule.options(), "samples": args.samples, "seed": args.seed,
-                  "refine": not args.no_refine, "gravity": args.gravity}
+                  "refine": not args.no_refine, "gravity": args.gravity, "effort_limit": args.effort_limit}
     path = export(robot, gains, args.format, args.output, qd=qd, q0=q0, control_period=args.control_period,
-                  ros2_controller=args.ros2_controller or DEFAULT_CONTROLLER, bounds=bounds, options=provenance)
+                  ros2_controller=args.ros2_controller or DEFAULT_CONTROLLER, effort_limit=args.effort_limit,
+                  bounds=bounds, options=provenance)
     if not args.json:
         print(f"wrote {path} ({args.format}: {robot.name}, Method {gains.method}, {len(gains.kp)} joints)")
     return Outcome({"robot": robot.name, "format": args.format, "file": str(path), "method": gains.method,

@@ -30,9 +30,9 @@ from ..exceptions import InputError
 from ..outputs import atomic_write
 from ..robot import Robot
 from ..tuning import Gains
-from ..validation import gain_vectors, joint_target, positive_number
+from ..validation import default_coordinates, gain_vectors, joint_target, positive_number
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
-from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob
+from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob, actuator_limits
 from .gains_json import GAINS_FORMAT, read_gains
 
 #: format name -> (writer, accepted file suffixes).
@@ -43,6 +43,10 @@ FORMATS: dict[str, tuple[Callable[[ExportJob], str], tuple[str, ...]]] = {
     "isaaclab": (isaaclab.write, (".py",)),
     "json": (gains_json.write, (".json",)),
 }
+
+#: The end of the warning about a default target outside the joint limits.
+_DEFAULT_TARGET_ADVICE = ("the file's target cannot be reached (MuJoCo and Drake hold the joint at its stop) and the "
+                          "gains' guarantees do not cover it: give a target inside the limits")
 
 __all__ = [
     "DEFAULT_CONTROL_PERIOD",
@@ -64,12 +68,14 @@ def export_text(
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     control_period: float | None = None,
     ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
+    effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
     bounds: DynamicsBounds | None = None,
     options: Mapping[str, Any] | None = None,
 ) -> str:
     """The text :func:`export` writes (arguments as there)."""
     return _writer(fmt)(_job(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
-                             ros2_controller=ros2_controller, bounds=bounds, options=options))
+                             ros2_controller=ros2_controller, effort_limit=effort_limit, bounds=bounds,
+                             options=options))
 
 
 def export(
@@ -82,6 +88,7 @@ def export(
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     control_period: float | None = None,
     ros2_controller: str = ros2_control.DEFAULT_CONTROLLER,
+    effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
     bounds: DynamicsBounds | None = None,
     options: Mapping[str, Any] | None = None,
 ) -> Path:
@@ -102,6 +109,10 @@ def export(
             (1 ms) when None.
         ros2_controller: ``joint_trajectory_controller`` (default) or
             ``gravity_compensation_pd_controller`` (ros2_control only).
+        effort_limit: the actuator limit per tuned joint [N m or N], shape (n,), as
+            :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's
+            ``<limit effort>``; 0: none): MJCF's ``actuatorfrcrange``, Drake's actuator
+            limits, Isaac Lab's ``effort_limit``, the json ``effort_limit``.
         bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from (json).
         options: the tuning options used, for the provenance (json).
 
@@ -110,7 +121,8 @@ def export(
 
     Raises:
         InputError: an unknown format or controller, a suffix that does not suit the
-            format, gains of other joints, a target of the wrong length, a period <= 0.
+            format, gains of other joints, a target of the wrong length, a period <= 0,
+            effort limits not one number >= 0 per joint.
         ModelError: a closed chain in a format that rebuilds the mechanism (mjcf,
             drake, isaaclab).
     """
@@ -123,7 +135,7 @@ def export(
             parameter="path", expected=suffixes, got=target.suffix,
         )
     text = export_text(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
-                       ros2_controller=ros2_controller, bounds=bounds, options=options)
+                       ros2_controller=ros2_controller, effort_limit=effort_limit, bounds=bounds, options=options)
     return atomic_write(target, text)
 
 
@@ -135,12 +147,16 @@ def _writer(fmt: str) -> Callable[[ExportJob], str]:
 
 
 def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
-         ros2_controller: str, bounds: DynamicsBounds | None, options: Mapping[str, Any] | None) -> ExportJob:
-    """The request checked: gains for the robot's joints, target and start, period, controller."""
+         ros2_controller: str, effort_limit: Any, bounds: DynamicsBounds | None,
+         options: Mapping[str, Any] | None) -> ExportJob:
+    """The request checked: gains for the robot's joints, target and start, period, controller,
+    effort limits."""
     _writer(fmt)
     kp, kd = gain_vectors(robot, gains)
-    n = len(robot.actuated_joints)
-    x_d = np.zeros(n) if qd is None else joint_target(robot, qd, "qd")
+    if qd is None:
+        x_d = default_coordinates(robot, "qd", meaning="target", given="none given", advice=_DEFAULT_TARGET_ADVICE)
+    else:
+        x_d = joint_target(robot, qd, "qd")
     x_0 = None if q0 is None else joint_target(robot, q0, "q0")
     period = DEFAULT_CONTROL_PERIOD if control_period is None else positive_number(control_period, "control_period")
     if period < MIN_CONTROL_PERIOD:
@@ -152,6 +168,8 @@ def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_peri
             f"unknown ros2_control controller {ros2_controller!r}; choose one of {', '.join(ros2_control.CONTROLLERS)}",
             parameter="ros2_controller", expected=tuple(ros2_control.CONTROLLERS), got=ros2_controller,
         )
+    limits = actuator_limits(robot, effort_limit)
     return ExportJob(robot=robot, gains=gains, kp=kp, kd=kd, qd=x_d, q0=x_0, control_period=period,
                      control_period_given=control_period is not None, ros2_controller=ros2_controller,
+                     effort_limit=limits, effort_limit_given=effort_limit is not None,
                      bounds=bounds, options=dict(options or {}))

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
 from .._version import __version__
+from ..actuators import effort_limits
 from ..bounds import DynamicsBounds
 from ..exceptions import ModelError
 from ..robot import Robot
@@ -42,6 +43,10 @@ class ExportJob(ReadOnlyArrays):
             none was given; ``control_period_given`` tells which).
         control_period_given: whether the caller gave the period.
         ros2_controller: the ros2_control controller to configure.
+        effort_limit: the effort limit of each actuated joint [N m or N], shape (n,): the
+            URDF's ``<limit effort>`` or the one given (``effort_limit_given`` tells
+            which); inf where there is none.
+        effort_limit_given: whether the caller gave the limits.
         bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from, or None.
         options: the tuning options, as given (for the provenance).
     """
@@ -55,6 +60,8 @@ class ExportJob(ReadOnlyArrays):
     control_period: float
     control_period_given: bool
     ros2_controller: str
+    effort_limit: NDArray[np.float64]
+    effort_limit_given: bool = False
     bounds: DynamicsBounds | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
 
@@ -64,16 +71,25 @@ class ExportJob(ReadOnlyArrays):
         return tuple(self.robot.actuated_joints)
 
     @property
-    def effort_limit(self) -> NDArray[np.float64]:
-        """The URDF effort limit of each actuated joint [N m or N], shape (n,); inf where
-        the URDF gives none (a continuous joint without ``<limit>``)."""
-        index = [self.robot.joint_names.index(name) for name in self.joints]
-        limits = np.asarray(self.robot.effort_limit, dtype=float)[index]
-        return np.where((limits > 0) & (limits < _HUGE), limits, np.inf)
+    def effort_source(self) -> str:
+        """Where the effort limits come from, for the files' comments."""
+        return "given at export, in place of the URDF's" if self.effort_limit_given else "the URDF's <limit effort>"
 
 
 #: Pinocchio stores "no limit" as the largest double; anything above this [N m] is none.
 _HUGE = 1e300
+
+
+def actuator_limits(robot: Robot, effort_limit: Any = None) -> NDArray[np.float64]:
+    """The effort limit of each actuated joint [N m or N], shape (n,), inf where there is
+    none: :func:`pdg_pin.actuators.effort_limits` (None: the URDF's; 0: none), with
+    Pinocchio's "no limit" (the largest double) read as none.
+
+    Raises:
+        InputError: ``effort_limit`` is not one number >= 0 per tuned joint.
+    """
+    limits = effort_limits(robot, effort_limit)  # per tuned joint: the actuated ones, in their order
+    return np.where(limits < _HUGE, limits, np.inf)
 
 
 def refuse_closed_chain(robot: Robot, fmt: str) -> None:

@@ -4,9 +4,9 @@ kd (v_d - v)]).
 
 The script holds the gains by joint name and puts them in the plant's own joint order
 at run time, after checking that the plant's joints are the tuned ones; locked joints
-are removed and welded at their values (``RemoveJoint`` + ``WeldFrames``), and every
-tuned joint without a URDF ``<transmission>`` gets an actuator with the URDF effort
-limit. The plant is discrete with the control period as its step. Run it
+are removed and welded at their values (``RemoveJoint`` + ``WeldFrames``); every tuned
+joint without a URDF ``<transmission>`` gets an actuator, and every actuator of a tuned
+joint the effort limit of the export (the URDF's, or the one given). The plant is discrete with the control period as its step. Run it
 (``python FILE [DURATION]``) to simulate the step from the start to the target and print
 the final state; import it and call ``build(builder)`` to put the robot and its
 controller in a diagram of your own.
@@ -52,8 +52,10 @@ from pydrake.systems.primitives import ConstantVectorSource
 URDF = {urdf}
 #: The URDF's root link, welded to Drake's world (pdg_pin's robots have a fixed base).
 ROOT_LINK = {root_link}
-#: Whether the URDF has <mimic> joints: pdg_pin tunes them as independent joints, so
-#: the URDF is parsed without its <mimic> elements (Drake would couple them).
+#: Whether the URDF has <mimic> elements. A mimic joint pdg_pin couples to its master is
+#: refused by this export; any left here is locked (welded below), or its master is and
+#: it was locked with it, so the URDF is parsed without its <mimic> elements: Drake would
+#: otherwise couple joints that are welded.
 HAS_MIMIC = {has_mimic}
 #: package:// name -> directory, as pdg_pin resolved them.
 PACKAGES = {packages}
@@ -61,7 +63,7 @@ PACKAGES = {packages}
 JOINTS = {joints}
 KP = {kp}  # [N m/rad or N/m]
 KD = {kd}  # [N m s/rad or N s/m]
-EFFORT_LIMIT = {effort}  # [N m or N], the URDF's; inf where it gives none
+EFFORT_LIMIT = {effort}  # [N m or N], {effort_source}; inf: none
 TARGET = {target}  # q_d [rad or m]
 START = {start}  # q(0) [rad or m]
 #: Joints pdg_pin locked (welded here at these values [rad or m]).
@@ -121,7 +123,9 @@ def build(builder):
         raise RuntimeError(f"the plant's joints {{moving}} are not the tuned joints {{sorted(JOINTS)}}: "
                            "is URDF the file the gains were tuned on?")
     for name, limit in zip(JOINTS, EFFORT_LIMIT):
-        if name not in actuated:
+        if name in actuated:  # parsed from a <transmission>, with the URDF's limit
+            plant.get_joint_actuator(actuated[name]).set_effort_limit(limit)
+        else:
             plant.AddJointActuator(name, plant.GetJointByName(name), limit)
     plant.Finalize()
     controller = builder.AddSystem(JointStiffnessController(plant, _plant_order(plant, KP), _plant_order(plant, KD)))
@@ -164,9 +168,11 @@ def write(job: ExportJob) -> str:
     """
     if job.robot.mimic:
         followers = ", ".join(f"'{m.joint}' follows '{m.master}'" for m in job.robot.mimic)
+        names = " ".join(m.joint for m in job.robot.mimic)
         raise ModelError(f"the drake export needs every moving joint actuated (JointStiffnessController), but "
-                         f"{followers} (mimic); lock the mimic joint(s) and their masters, or export as mjcf or json",
-                         joint=job.robot.mimic[0].joint)
+                         f"{followers} (mimic); lock the follower(s) ({{lock}} {names}: each master is then tuned "
+                         "on its own) or their masters (the followers are locked with them), or export as mjcf or "
+                         "json", joint=job.robot.mimic[0].joint, also=("lock",))
     return _write(job)
 
 
@@ -190,6 +196,7 @@ def _write(job: ExportJob) -> str:
         kp=_floats(job.kp),
         kd=_floats(job.kd),
         effort=_floats(job.effort_limit),
+        effort_source=job.effort_source.replace("<limit effort>", "limit effort"),
         target=_floats(job.qd),
         start=_floats(np.zeros(len(job.joints)) if job.q0 is None else job.q0),
         locked=repr(dict(robot.locked)),

@@ -16,12 +16,15 @@ key                   value
 ``alpha``             Method 4's factor, else null
 ``floored``           joints whose gains come from the bandwidth floor
 ``conditions``        the rule's stability conditions: ``{name, holds, detail}``
-``effort_limit``      the URDF effort limit per joint [N m or N] (null: none)
+``effort_limit``      the effort limit per joint [N m or N] (null: none): the URDF's,
+                      or the one given (``provenance.effort_limit`` says which)
 ``control_period``    the controller's period [s], or null when none was given
 ``bounds``            the dynamics bounds (the keys of ``pdg bounds --json``), or null
-``provenance``        ``{pdg_pin, urdf, urdf_sha256, method, options, locked}``: the
-                      version that wrote it, the URDF's path and SHA-256, the rule,
-                      the tuning options and the locked joints {name: value}
+``provenance``        ``{pdg_pin, urdf, urdf_sha256, method, options, locked,
+                      effort_limit}``: the version that wrote it, the URDF's path and
+                      SHA-256, the rule, the tuning options, the locked joints
+                      {name: value} and where the effort limits come from (``"urdf"``
+                      or ``"given"``)
 ====================  ==========================================================
 
 A reader refuses a file of another format or of a later version, and gains for other
@@ -82,6 +85,7 @@ def write(job: ExportJob) -> str:
             "method": gains.method,
             "options": dict(job.options),
             "locked": dict(robot.locked),
+            "effort_limit": "given" if job.effort_limit_given else "urdf",
         },
     }
     return json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n"

@@ -7,6 +7,12 @@ snippet says so, and that gravity must be disabled on the links (the spawn's
 G(q) added to each command) for the gains to mean what they were tuned for. Written
 for Isaac Lab 2.x (``isaaclab.actuators``); ``joint_names_expr`` are regular
 expressions, so the names are escaped.
+
+The limit's key is ``effort_limit``, as the issue asks. Isaac Lab 2.x's configuration
+also has ``effort_limit_sim``, which its documentation (``ActuatorBaseCfg``, 2.0-2.3)
+calls equivalent for implicit actuators and suggests using; the snippet says so in a
+comment and keeps ``effort_limit``. (Isaac Lab 3.0 renamed the limits again,
+``actuator_effort_limit``; its handling of the older names was not checked here.)
 """
 
 from __future__ import annotations
@@ -32,7 +38,9 @@ Use: ArticulationCfg(..., actuators=ACTUATORS, init_state=ArticulationCfg.Initia
 from isaaclab.actuators import ImplicitActuatorCfg
 
 #: One actuator group per joint: stiffness = kp [N m/rad or N/m], damping = kd
-#: [N m s/rad or N s/m], effort_limit = the URDF's [N m or N] (None: the USD's).
+#: [N m s/rad or N s/m], effort_limit [N m or N] = {effort_source} (None: the USD's).
+#: Isaac Lab 2.x also names this limit effort_limit_sim: for an implicit actuator the two
+#: are the same limit (its docs suggest effort_limit_sim); give one, or equal values.
 ACTUATORS = {{
 {actuators}
 }}
@@ -63,5 +71,6 @@ def write(job: ExportJob) -> str:
         robot=job.robot.name.replace('"', "'"),
         header="\n".join(header(job)).replace("\\", "/").replace('"""', "'''"),
         actuators="\n".join(actuators),
+        effort_source=job.effort_source,
         targets="\n".join(targets),
     )

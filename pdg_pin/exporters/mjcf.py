@@ -12,8 +12,8 @@ geoms of the body their link is welded to; they never collide (``contype="0"``
 PD + G: each tuned joint gets ``<position kp kv>`` (an explicit ``kv``, never
 ``dampratio``, which other MJCF importers ignore), every moving body ``gravcomp="1"``
 and every joint ``actuatorgravcomp="true"``, so that MuJoCo adds G(q) through the
-actuators and clamps the sum PD + G with the joint's ``actuatorfrcrange`` (the URDF
-effort limit). The actuators get no ``forcerange``: it would clamp the PD term alone,
+actuators and clamps the sum PD + G with the joint's ``actuatorfrcrange`` (the effort
+limit: the URDF's, or the one given to the export). The actuators get no ``forcerange``: it would clamp the PD term alone,
 before G is added, so that a motor could never reach its limit against gravity.
 
 The integrator is ``implicitfast`` (the ``kv`` damping taken implicitly; explicit Euler
@@ -70,7 +70,8 @@ def write(job: ExportJob) -> str:
         root.append(ET.Comment(_comment(line)))
     root.append(ET.Comment(_comment(
         "Each <position> actuator applies kp (ctrl - q) - kv qdot; gravcomp and actuatorgravcomp add "
-        "G(q) through the actuators, clamped with them by the joint's actuatorfrcrange (URDF effort limit)."
+        f"G(q) through the actuators, clamped with them by the joint's actuatorfrcrange (the effort limit, "
+        f"{job.effort_source})."
     )))
     compiler = ET.SubElement(root, "compiler", angle="radian", autolimits="true", inertiafromgeom="false")
     if _needs_floors(model):

@@ -48,7 +48,16 @@ _YAML_WORDS = {"y", "n", "yes", "no", "on", "off", "true", "false", "null", "non
 
 
 def write(job: ExportJob) -> str:
-    """The YAML text of ``job`` (see the module docstring)."""
+    """The YAML text of ``job`` (see the module docstring).
+
+    The YAML carries no effort limits (ros2_control's hardware interface takes them from
+    the URDF's ``<ros2_control>`` and ``<limit>``): given ones are left out with a warning.
+    """
+    if job.effort_limit_given:
+        warnings.warn(PdgWarning(
+            "the ros2_control parameters carry no effort limits (the hardware interface reads them from the "
+            "URDF); the effort_limit given is not in the file: set it in the URDF's <limit effort>"
+        ), stacklevel=3)
     lines = [f"# {line}" for line in header(job)]
     name = job.ros2_controller
     rate = update_rate(job)
