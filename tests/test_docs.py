@@ -8,7 +8,8 @@ Convention (stated in the README's "The docs are tested" section):
   ``pdg`` ones run, the others (``pip install``, ``pytest``) are the set-up and are left out;
   ``#`` starts a comment;
 - a ```text block right after a ```bash block of one ``pdg`` command is what that command
-  writes: the first lines of its ``-o`` file, or of what it prints;
+  writes: the first lines of its ``-o`` file, or of what it prints; a line ``...`` in it
+  stands for lines left out, and the lines after it follow, as shown, somewhere later;
 - a block right after the line ``<!-- not run by the tests -->`` is skipped.
 
 Everything runs in a temporary working directory, one per file (a command may read what
@@ -115,4 +116,37 @@ def test_pdg_command_runs(where, command, shown, workdirs, monkeypatch, capsys):
     if shown is not None:
         target = next((words[i + 1] for i, w in enumerate(words[:-1]) if w in ("-o", "--output")), None)
         written = (tmp_path / target).read_text() if target else out
-        assert written.splitlines()[: len(shown)] == shown, f"{where}: the lines shown are not what it writes"
+        assert shows(written.splitlines(), shown), f"{where}: the lines shown are not what it writes"
+
+
+#: A line of a ```text block standing for lines of the output left out.
+ELLIPSIS = "..."
+
+
+def shows(written: list[str], shown: list[str]) -> bool:
+    """Whether ``shown`` is what was ``written``: its first lines, and after each line
+    :data:`ELLIPSIS` the next lines shown, contiguous, later in what was written."""
+    parts: list[list[str]] = [[]]
+    for line in shown:
+        if line == ELLIPSIS:
+            parts.append([])
+        else:
+            parts[-1].append(line)
+    if written[: len(parts[0])] != parts[0]:
+        return False
+    at = len(parts[0])
+    for part in parts[1:]:
+        found = next((i for i in range(at, len(written) - len(part) + 1) if written[i:i + len(part)] == part), None)
+        if found is None:
+            return False
+        at = found + len(part)
+    return True
+
+
+def test_shown_lines_with_an_ellipsis():
+    written = ["a", "b", "c", "d", "e"]
+    assert shows(written, ["a", "b"]) and shows(written, ["a", "...", "c", "d"]) and shows(written, ["...", "e"])
+    assert not shows(written, ["b"])  # the first lines, not any lines
+    assert not shows(written, ["a", "...", "c", "e"])  # each part contiguous
+    assert not shows(written, ["a", "...", "d", "...", "c"])  # in order
+    assert not shows(written, ["a", "...", "f"])

@@ -196,7 +196,7 @@ def _write(job: ExportJob) -> str:
         kp=_floats(job.kp),
         kd=_floats(job.kd),
         effort=_floats(job.effort_limit),
-        effort_source=job.effort_source.replace("<limit effort>", "limit effort"),
+        effort_source=job.effort_source,
         target=_floats(job.qd),
         start=_floats(np.zeros(len(job.joints)) if job.q0 is None else job.q0),
         locked=repr(dict(robot.locked)),
