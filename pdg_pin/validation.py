@@ -337,6 +337,11 @@ def default_coordinates(robot: Any, what: str, *, meaning: str, given: str, advi
     return x
 
 
+def _count(value: float) -> str:
+    """A large count as digits (10,000,000,000), in exponent form beyond 1e15."""
+    return f"{value:,.0f}" if value < 1e15 else f"{value:.3g}"
+
+
 def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> int:
     """Check a simulation's time step ``dt`` and ``duration`` [s]; return the number of
     steps, ``round(duration / dt)`` (the duration is rounded to a whole number of steps).
@@ -354,7 +359,7 @@ def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> in
     steps = round(ratio) if math.isfinite(ratio) else max_steps + 1
     if steps > max_steps:
         raise InputError(
-            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {ratio:.3g} steps, above the limit of "
+            f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {_count(ratio)} steps, above the limit of "
             f"{max_steps:,}; raise {{parameter}} or shorten {{duration}}",
             parameter="dt", also=("duration",), got=steps, expected=max_steps,
         )
