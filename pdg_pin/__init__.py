@@ -23,7 +23,7 @@ import os as _os
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from ._version import __version__ as __version__
-from .actuators import GravityLoad, effort_limits, gravity_load, max_step
+from .actuators import DriveLimits, GravityLoad, drive_limits, effort_limits, gravity_load, max_step
 from .batch import simulate_batch
 from .bounds import DynamicsBounds, compute_bounds
 from .checks import Check, CheckReport, check
@@ -66,6 +66,7 @@ __all__ = [
     "Comparison",
     "Condition",
     "CrossCheck",
+    "DriveLimits",
     "DynamicsBounds",
     "EffortExcess",
     "Gains",
@@ -101,6 +102,7 @@ __all__ = [
     "compare",
     "compute_bounds",
     "crosscheck",
+    "drive_limits",
     "effort_limit_exceeded",
     "effort_limits",
     "evaluate",

@@ -8,6 +8,9 @@ can take within them.
   of joint i must give just to hold the arm still somewhere in the box.
 - :func:`max_step`: the largest step from rest each joint can be asked for without the
   initial torque exceeding its limit, whatever the start in the box.
+- :func:`drive_limits` -> :class:`DriveLimits`: the three with the gains'
+  ``max_control_period``, what the drives and the controller's rate allow (the drive keys
+  of ``pdg tune --json``).
 """
 
 from __future__ import annotations
@@ -15,16 +18,20 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
+from .control_rate import max_control_period
 from .exceptions import InputError
 from .validation import count
 
-__all__ = ["GravityLoad", "effort_limits", "gravity_load", "max_step"]
+if TYPE_CHECKING:
+    from .tuning import Gains
+
+__all__ = ["DriveLimits", "GravityLoad", "drive_limits", "effort_limits", "gravity_load", "max_step"]
 
 #: Random configurations of :func:`gravity_load`: |G_i| is smooth and has few maxima on
 #: an arm (a link horizontal), so 2048 samples put a start in every basin of the arms
@@ -147,3 +154,63 @@ def max_step(robot: Any, gains: Any, *, effort_limit: Sequence[float] | NDArray[
     with np.errstate(invalid="ignore"):
         step = np.maximum(limits - g, 0.0) / kp
     return np.where(np.isfinite(limits), step, np.inf)
+
+
+@dataclass(frozen=True, eq=False)
+class DriveLimits(ReadOnlyArrays):
+    """What the drives and the controller's rate allow a set of gains: :func:`drive_limits`.
+
+    Attributes:
+        joint_names: the n tuned joints.
+        effort_limit: the limit per joint [N m or N], shape (n,), inf where unlimited.
+        gravity_load: max |G_i| over the joint box (:func:`gravity_load`).
+        max_step: the largest step from rest per joint [rad or m], shape (n,), inf where
+            unlimited (:func:`max_step`).
+        max_control_period: the gains' :attr:`pdg_pin.tuning.Gains.max_control_period` [s].
+    """
+
+    joint_names: tuple[str, ...]
+    effort_limit: NDArray[np.float64]
+    gravity_load: GravityLoad
+    max_step: NDArray[np.float64]
+    max_control_period: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``effort_limit``, ``gravity_load``, ``max_step`` (null where
+        unlimited) and ``max_control_period``, as ``pdg tune --json`` has them."""
+        return {
+            "effort_limit": [_finite_or_none(v) for v in self.effort_limit],
+            "gravity_load": self.gravity_load.load.tolist(),
+            "max_step": [_finite_or_none(v) for v in self.max_step],
+            "max_control_period": self.max_control_period,
+        }
+
+
+def drive_limits(robot: Any, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
+                 seed: int = 0) -> DriveLimits:
+    """The effort limits, the gravity load, :func:`max_step` and the control-period limit
+    of ``gains`` on ``robot``.
+
+    Args:
+        robot: a :class:`pdg_pin.robot.Robot`.
+        gains: its :class:`pdg_pin.tuning.Gains`.
+        effort_limit: as :func:`effort_limits` (None: the URDF's).
+        seed: seed of :func:`gravity_load`, and of
+            :func:`pdg_pin.control_rate.max_control_period` for gains that carry no
+            ``period_search`` (:meth:`pdg_pin.tuning.Gains.manual`).
+
+    Raises:
+        InputError: as :func:`effort_limits`; gains of another size.
+    """
+    limits = effort_limits(robot, effort_limit)
+    load = gravity_load(robot, seed=seed)
+    steps = max_step(robot, gains, effort_limit=limits, load=load)
+    period = gains.max_control_period
+    if period is None:
+        period = max_control_period(robot, gains, seed=seed)
+    return DriveLimits(joint_names=tuple(robot.joint_names), effort_limit=limits, gravity_load=load, max_step=steps,
+                       max_control_period=float(period))
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None

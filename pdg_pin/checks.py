@@ -162,7 +162,8 @@ def check(
         duration, dt, scheme: the task's simulation (dt default: 1e-3 s, or the control
             period / DEFAULT_STEPS_PER_PERIOD with a control period).
         period_limit: :func:`pdg_pin.control_rate.max_control_period` of the gains if
-            already computed (computed when a control period is given and this is None).
+            already computed (else the gains' ``max_control_period``, computed when a
+            control period is given).
 
     Raises:
         InputError: bounds or gains of other joints, and whatever simulate refuses.
@@ -274,6 +275,8 @@ def _period(robot: Robot, gains: Gains, control_period: float | None, limit: flo
     if control_period is None:
         return Check(PERIOD, None, None, None, "not computed: no control period given")
     if limit is None:
+        limit = gains.max_control_period
+    if limit is None:  # gains made without a robot (Gains.manual)
         limit = max_control_period(robot, gains)
     at_qd = "" if qd is None else f"; linearised at qd: {max_control_period(robot, gains, at=qd):.4g} s"
     return Check(PERIOD, float(control_period), float(limit), bool(control_period <= limit),

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -65,7 +66,8 @@ from numpy.typing import NDArray
 from .mechanism import TreeMechanism
 from .validation import count
 
-__all__ = ["DEFAULT_PERIOD_SAMPLES", "max_control_period", "period_limit", "worst_posture", "zoh_matrix"]
+__all__ = ["DEFAULT_PERIOD_SAMPLES", "PeriodSearch", "max_control_period", "period_limit", "worst_posture",
+           "zoh_matrix"]
 
 #: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
 #: and its maximum broad (a stretched or folded arm); 1024 samples put a start in its
@@ -191,6 +193,29 @@ def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_
         kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
         return period_limit(robot.mechanism.mass_matrix(robot.vector(at, "at")), kp, kd)
     return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
+
+
+@dataclass(frozen=True)
+class PeriodSearch:
+    """How :func:`max_control_period` of a robot's gains is found: what
+    :attr:`pdg_pin.tuning.Gains.max_control_period` computes on its first read (0.1-0.7 s
+    on ur5, panda, planar6 and fourbar, against 0.3 ms for the tuning itself: too dear to
+    compute for every set of gains tuned).
+
+    Attributes:
+        robot: the :class:`pdg_pin.robot.Robot` the gains are for (its mechanism's inertia
+            over the joint box).
+        samples: random postures of the box.
+        seed: seed of the random generator (the bounds' seed when tuned from bounds).
+    """
+
+    robot: Any
+    samples: int = DEFAULT_PERIOD_SAMPLES
+    seed: int = 0
+
+    def limit(self, gains: Any) -> float:
+        """:func:`max_control_period` [s] of ``gains`` (anything with ``kp``, ``kd`` (n,))."""
+        return max_control_period(self.robot, gains, samples=self.samples, seed=self.seed)
 
 
 def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,

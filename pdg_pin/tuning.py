@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
-from .bounds import DynamicsBounds, compute_bounds
+from .bounds import DEFAULT_SEED, DynamicsBounds, compute_bounds
+from .control_rate import PeriodSearch
 from .exceptions import InputError, PdgWarning
 from .robot import Robot, robot_argument
 from .rules import (
@@ -48,6 +49,9 @@ class Gains(ReadOnlyArrays):
         conditions: the rule's stability conditions, evaluated.
         joint_names: the joints the gains are for.
         floored: joints whose gains come from the bandwidth floor.
+        period_search: how :attr:`max_control_period` is found (the robot, samples and
+            seed; filled by :func:`tune` and :func:`pdg_pin.read_gains`), None for gains
+            made without a robot (:meth:`manual`).
     """
 
     kp: NDArray[np.float64]
@@ -56,6 +60,25 @@ class Gains(ReadOnlyArrays):
     conditions: tuple[Condition, ...]
     joint_names: tuple[str, ...]
     floored: tuple[str, ...] = ()
+    period_search: PeriodSearch | None = field(default=None, repr=False)
+
+    @property
+    def max_control_period(self) -> float | None:
+        """The longest control period [s] at which these gains' sampled loop, linearised
+        at the worst-case inertia over the joint box, is stable
+        (:func:`pdg_pin.max_control_period`), None without a :attr:`period_search`.
+
+        Computed on the first read and kept (0.1-0.7 s on a 6- or 7-joint arm, against
+        0.3 ms for :func:`tune`), from these gains' own kp and kd: ``dataclasses.replace``
+        with other gains computes it afresh. Pickled with the robot and, once read, the value.
+        """
+        if self.period_search is None:
+            return None
+        value = self.__dict__.get("_max_control_period")
+        if value is None:
+            value = self.period_search.limit(self)
+            object.__setattr__(self, "_max_control_period", value)  # a cache: the fields stay frozen
+        return float(value)
 
     @property
     def method(self) -> int | None:
@@ -128,6 +151,10 @@ def tune(
         kp, kd, alpha, eq45, per_joint, min_bandwidth, floor_damping, certified: the int
             form's options (see :func:`pdg_pin.rules.rule_for`); refused with a rule object.
 
+    Returns:
+        the :class:`Gains`; their :attr:`Gains.max_control_period` is computed on first
+        read, with the seed of ``bounds`` (0 without bounds).
+
     Raises:
         TuningError: a gain the rule needs is missing, or one it derives is given.
         InputError: a vector of the wrong length or non-finite, a non-positive gain,
@@ -167,5 +194,6 @@ def tune(
                 "(the given gains, alpha or the bandwidth floor); give realistic values",
                 parameter="rule", joint=bad[0],
             )
+    search = PeriodSearch(robot, seed=bounds.seed if bounds is not None else DEFAULT_SEED)
     return Gains(kp=derived.kp, kd=derived.kd, rule=rule, conditions=derived.conditions,
-                 joint_names=tuple(robot.joint_names), floored=derived.floored)
+                 joint_names=tuple(robot.joint_names), floored=derived.floored, period_search=search)

@@ -9,6 +9,7 @@ import math
 
 import pytest
 
+from pdg_pin import compute_bounds, drive_limits, load_robot, read_gains, tune
 from pdg_pin.checks import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
 from pdg_pin.cli import main
 
@@ -104,6 +105,22 @@ def test_tune_json_has_max_step_and_max_control_period(capsys):
     for i in range(1, 6):
         assert kp[i] * data["max_step"][i] + load[i] == pytest.approx(data["effort_limit"][i], rel=1e-9)
     assert 1e-3 < data["max_control_period"] < 1e-2
+
+
+def test_tune_json_drive_keys_are_the_librarys_drive_limits(capsys, tmp_path):
+    """The CLI renders pdg_pin.drive_limits; read_gains of its record gives the same period."""
+    code, out, err = run(capsys, "tune", "planar2", "--method", "4", "--seed", "2", "--json", *FAST)
+    assert code == 0, err
+    data = json.loads(out)
+    robot = load_robot("planar2")
+    gains = tune(robot, 4, bounds=compute_bounds(robot, samples=256, seed=2))
+    drives = drive_limits(robot, gains, seed=2).to_dict()
+    assert set(drives) == {"effort_limit", "gravity_load", "max_step", "max_control_period"}
+    assert {key: data[key] for key in drives} == drives
+    assert data["max_control_period"] == gains.max_control_period
+    path = tmp_path / "tuned.json"
+    path.write_text(out)
+    assert read_gains(path, robot).max_control_period == data["max_control_period"]  # the record's seed
 
 
 def _tune_file(capsys, tmp_path, *options):

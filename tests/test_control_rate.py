@@ -5,14 +5,27 @@ dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import pickle
 import warnings
 
 import numpy as np
 import pytest
 from _reference import sampled_reference
 
-from pdg_pin import InputError, PdgWarning, SimulationDiverged, evaluate, load_robot, simulate, tune
+from pdg_pin import (
+    Gains,
+    InputError,
+    Manual,
+    PdgWarning,
+    SimulationDiverged,
+    compute_bounds,
+    evaluate,
+    load_robot,
+    simulate,
+    tune,
+)
 from pdg_pin.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
@@ -193,3 +206,37 @@ def test_max_control_period_at_a_posture(planar2, planar2_m4):
     assert at_qd == pytest.approx(period_limit(planar2.mechanism.mass_matrix(np.array(PLANAR2_QD)),
                                                planar2_m4.kp, planar2_m4.kd))
     assert at_qd > max_control_period(planar2, planar2_m4)  # the box's worst is another posture
+
+
+# ----------------------------------------------------------------------------- Gains.max_control_period
+
+
+def test_gains_carry_their_max_control_period_computed_on_first_read(planar2, b2):
+    """tune fills Gains.period_search (the robot, the bounds' seed); the value is computed
+    on the first read only, from the gains' own kp and kd, and kept."""
+    gains = tune(planar2, 4, bounds=b2)
+    assert "_max_control_period" not in vars(gains)  # lazy: tune did not pay for it
+    assert gains.max_control_period == max_control_period(planar2, gains, seed=b2.seed)
+    assert "_max_control_period" in vars(gains)
+    seeded = compute_bounds(planar2, samples=256, seed=3)
+    assert tune(planar2, 4, bounds=seeded).period_search.seed == 3
+    halved = dataclasses.replace(gains, kd=gains.kd / 2)  # 2 / lambda_max(M^-1 Kd): twice as long
+    assert halved.max_control_period == pytest.approx(2 * gains.max_control_period, rel=1e-6)
+
+
+def test_manual_gains_have_it_through_tune_and_not_without_a_robot(planar2):
+    kp, kd = [4.0, 1.0], [1.0, 0.25]
+    tuned = tune(planar2, Manual(kp, kd))
+    assert tuned.max_control_period == pytest.approx(max_control_period(planar2, tuned))
+    assert Gains.manual(kp, kd, planar2.joint_names).max_control_period is None  # no robot to take M from
+
+
+def test_the_period_survives_pickling_and_cannot_be_assigned(planar2, b2):
+    gains = tune(planar2, 4, bounds=b2)
+    value = gains.max_control_period
+    copy = pickle.loads(pickle.dumps(gains))
+    assert copy.max_control_period == value and copy.period_search.seed == b2.seed
+    unread = pickle.loads(pickle.dumps(tune(planar2, 4, bounds=b2)))
+    assert unread.max_control_period == value  # the robot travels with it: computed after unpickling
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        gains.max_control_period = 1.0

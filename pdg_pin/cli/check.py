@@ -11,7 +11,6 @@ from typing import Any
 
 from ..bounds import DynamicsBounds, compute_bounds
 from ..checks import CheckReport, check
-from ..control_rate import max_control_period
 from ..exceptions import PdgError, PdgWarning
 from ..exporters import read_gains
 from ..robot import Robot
@@ -73,14 +72,12 @@ def run(args: argparse.Namespace) -> Outcome:
     bounds = certified_bounds(args, robot)
     if gains is None:
         gains = tune(robot, rule, bounds=bounds)  # type: ignore[arg-type]
-    period_limit = max_control_period(robot, gains, seed=args.seed) if args.control_period is not None else None
     ramp, search = args.ramp if qd is not None else None, None
     if ramp == "auto":
         search = auto_ramp(args, robot, gains, qd, q0, dt)
         ramp = search.duration if search.duration > 0 else None
     report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
-                   effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme,
-                   period_limit=period_limit)
+                   effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme)
     result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
                               "ramp_duration": search.duration if search is not None else ramp,
                               "certified_bounds": getattr(bounds, "k_gi_upper", None) is not None}

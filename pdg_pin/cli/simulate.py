@@ -141,7 +141,9 @@ def run(args: argparse.Namespace) -> Outcome:
 
 def _warn_period(period: float, robot: Robot, gains: Gains) -> float:
     """max_control_period of the gains, with a warning when ``period`` is beyond it."""
-    limit = max_control_period(robot, gains)
+    limit = gains.max_control_period
+    if limit is None:  # (tuned gains always carry it)
+        limit = max_control_period(robot, gains)
     if period > limit:
         warnings.warn(PdgWarning(
             f"--control-period {period:g} s is beyond max_control_period = {limit:.4g} s of these gains (the "

@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import math
 
-import numpy as np
-
-from ..actuators import effort_limits, gravity_load, max_step
-from ..control_rate import max_control_period
+from ..actuators import DriveLimits, drive_limits, effort_limits
 from ..robot import Robot
-from ..tuning import Gains, tune
+from ..tuning import tune
 from ._options import (
     Outcome,
     add_bounds,
@@ -43,39 +40,26 @@ def run(args: argparse.Namespace) -> Outcome:
     warn_ignored_options(args)
     robot = load(args)
     check_gravity(args, robot)
-    limits = effort_limits(robot, args.effort_limit)  # checked before the bounds
+    effort_limits(robot, args.effort_limit)  # checked before the bounds
     rule = rule_of(args, robot, args.method)  # the whole request checked before the bounds
     bounds = bounds_of(args, robot)
     gains = tune(robot, rule, bounds=bounds)
-    drives = drive_limits(robot, gains, limits, seed=args.seed)
+    drives = drive_limits(robot, gains, effort_limit=args.effort_limit, seed=args.seed)
     if not args.json:
         print_bounds(bounds)
         print_gains(gains)
         print_drive_limits(robot, drives)
-    return Outcome({"robot": robot.name, **gains.to_dict(), **drives, "bounds": bounds.to_dict()})
+    return Outcome({"robot": robot.name, **gains.to_dict(), **drives.to_dict(), "bounds": bounds.to_dict()})
 
 
-def drive_limits(robot: Robot, gains: Gains, limits: np.ndarray, *, seed: int) -> dict[str, Any]:
-    """``effort_limit``, ``gravity_load``, ``max_step`` (None where unlimited) and
-    ``max_control_period`` of the gains (the keys of ``pdg tune --json``)."""
-    load = gravity_load(robot, seed=seed)
-    steps = max_step(robot, gains, effort_limit=limits, load=load)
-    return {
-        "effort_limit": [float(v) if np.isfinite(v) else None for v in limits],
-        "gravity_load": load.load.tolist(),
-        "max_step": [float(v) if np.isfinite(v) else None for v in steps],
-        "max_control_period": max_control_period(robot, gains, seed=seed),
-    }
-
-
-def print_drive_limits(robot: Robot, drives: dict[str, Any]) -> None:
+def print_drive_limits(robot: Robot, drives: DriveLimits) -> None:
     print("Drives (max_step: the largest step from rest within the effort limit, kp_i |step| + max |G_i| <= limit):")
     width = max(len(name) for name in robot.joint_names)
     print(f"  {'joint':{width}s}  {'limit':>10s}  {'max |G_i|':>10s}  {'max_step':>10s}")
-    for name, kind, limit, g, step in zip(robot.joint_names, robot.joint_types, drives["effort_limit"],
-                                          drives["gravity_load"], drives["max_step"]):
+    for name, kind, limit, g, step in zip(drives.joint_names, robot.joint_types, drives.effort_limit,
+                                          drives.gravity_load.load, drives.max_step):
         unit = "m" if kind == "prismatic" else "rad"
-        shown_limit = "none" if limit is None else f"{limit:.4g}"
-        shown_step = "unlimited" if step is None else f"{step:.4g} {unit}"
+        shown_limit = "none" if limit == math.inf else f"{limit:.4g}"
+        shown_step = "unlimited" if step == math.inf else f"{step:.4g} {unit}"
         print(f"  {name:{width}s}  {shown_limit:>10s}  {g:10.4g}  {shown_step:>10s}")
-    print(f"  max_control_period = {drives['max_control_period']:.4g} s (sampled loop at the worst-case inertia)")
+    print(f"  max_control_period = {drives.max_control_period:.4g} s (sampled loop at the worst-case inertia)")

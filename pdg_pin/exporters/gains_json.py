@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
+from ..bounds import DEFAULT_SEED
+from ..control_rate import PeriodSearch
 from ..exceptions import InputError, PdgWarning
 from ..outputs import jsonable
 from ..robot import Robot
@@ -96,7 +98,9 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         robot: the :class:`pdg_pin.robot.Robot` the gains are for.
 
     Returns:
-        the :class:`pdg_pin.tuning.Gains` (its conditions as written in the file).
+        the :class:`pdg_pin.tuning.Gains` (its conditions as written in the file; its
+        ``max_control_period`` computed for ``robot`` on first read, with the seed of the
+        file's bounds).
 
     Raises:
         InputError: the file is missing or not JSON, of another format or a later
@@ -159,7 +163,15 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         conditions=conditions,
         joint_names=joints,
         floored=tuple(str(j) for j in data.get("floored") or []),
+        period_search=PeriodSearch(robot, seed=_bounds_seed(data)),
     )
+
+
+def _bounds_seed(data: dict[str, Any]) -> int:
+    """The seed of the bounds the file records (that of its max_control_period), else the default."""
+    bounds = data.get("bounds")
+    seed = bounds.get("seed") if isinstance(bounds, dict) else None
+    return seed if isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0 else DEFAULT_SEED
 
 
 def _load(source: Path) -> dict[str, Any]:
