@@ -20,9 +20,14 @@ names the first that does, in the order of :data:`STABILITY_SETS`:
 The task checks say whether the gains fit the drives on a given task: the torque margin
 (the simulated peak ``|tau_i|`` over the effort limit, at most 1; with the task's ramp and
 control period) and the control period against :func:`pdg_pin.control_rate.max_control_period`.
-A check that cannot be computed (no certified bounds, no task, no period) has ``holds``
-None ("not computed") and does not count either way. :attr:`CheckReport.passed` is True
-when stability is shown and no computed task check fails.
+A check that cannot be computed has ``holds`` None ("not computed"); when what is missing
+is an input, :attr:`Check.needs` names the parameter that would compute it (``qd`` for the
+torque margin, ``control_period`` for the period). :attr:`CheckReport.passed` is True when
+stability is shown *and every task check holds*: a task check not computed fails the report
+(a deployment gate must not pass on what it did not check). A joint without an effort limit
+is unlimited: its margin holds (its ratio is 0), and a robot with no limit at all passes
+the torque check on a run that does not diverge. The certified check of eqs. 33-35 not
+computed (no certificate) only takes its set out of the sufficient ones.
 """
 
 from __future__ import annotations
@@ -80,6 +85,8 @@ class Check:
         limit: the right-hand side, None when not computed.
         holds: True, False, or None when it could not be computed.
         detail: the numbers behind it, or why it was not computed.
+        needs: the parameter of :func:`check` that would compute it (``"qd"``,
+            ``"control_period"``), when it was not computed for want of it; else None.
     """
 
     name: str
@@ -87,10 +94,11 @@ class Check:
     limit: float | None
     holds: bool | None
     detail: str
+    needs: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "value": self.value, "limit": self.limit, "holds": self.holds,
-                "detail": self.detail}
+                "detail": self.detail, "needs": self.needs}
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,7 @@ class CheckReport:
         checks: every check, in the order of the module's constants.
         stability_shown_by: the first sufficient set that holds wholly (module
             docstring), None when none does.
-        passed: stability shown and no computed task check failing.
+        passed: stability shown and every task check holding (computed).
     """
 
     robot: str
@@ -155,8 +163,10 @@ def check(
             task checks are then not computed).
         bounds: the robot's :class:`pdg_pin.bounds.DynamicsBounds`; with certified upper
             bounds (``k_gi_upper``) when computed with ``certify=True``.
-        qd, q0: the task (tuned coordinates (n,)); without qd there is no torque check.
-        control_period: the controller's period [s]; without it no period check.
+        qd, q0: the task (tuned coordinates (n,)); without qd the torque check is not
+            computed, and the report does not pass.
+        control_period: the controller's period [s]; without it the period check is not
+            computed, and the report does not pass.
         effort_limit: as :func:`pdg_pin.actuators.effort_limits` (None: the URDF's).
         ramp: the task's set-point ramp [s] (None: a step).
         duration, dt, scheme: the task's simulation (dt default: 1e-3 s, or the control
@@ -202,8 +212,13 @@ def check(
         if all(by_name[m].holds is True for m in members):
             shown_by = label
             break
-    passed = shown_by is not None and all(by_name[name].holds is not False for name in TASK_CHECKS)
+    passed = shown_by is not None and all(by_name[name].holds is True for name in TASK_CHECKS)
     return CheckReport(robot.name, tuple(names), tuple(checks), shown_by, passed)
+
+
+def _missing(name: str, what: str, parameter: str) -> Check:
+    """A task check not computed for want of ``parameter``: it fails the report."""
+    return Check(name, None, None, None, f"not computed: {what}; give {parameter}", needs=parameter)
 
 
 def _gain_vectors(robot: Robot, gains: Gains) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -253,9 +268,7 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
                    control_period: float | None, duration: float, dt: float, scheme: str,
                    effort_limit: Any) -> Check:
     if qd is None:
-        return Check(TORQUE, None, None, None, "not computed: no task (give qd)")
-    if not np.isfinite(limits).any():
-        return Check(TORQUE, None, None, None, f"not computed: no joint of {robot.name} has an effort limit")
+        return _missing(TORQUE, "no task", "qd")
     try:
         run = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, ramp=ramp,
                        control_period=control_period, effort_limit=effort_limit)
@@ -263,9 +276,12 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
         return Check(TORQUE, None, 1.0, False, f"the task's run diverged at t = {exc.time:.4g} s")
     peak = evaluate(run).peak_tau
     ratio = peak / limits  # 0 where unlimited
-    worst = int(np.argmax(ratio))
     how = ("step from q0 to qd" if ramp is None else f"{ramp:g} s ramp to qd") + (
         f", control period {control_period:g} s" if control_period is not None else "")
+    if not np.isfinite(limits).any():
+        return Check(TORQUE, 0.0, 1.0, True, f"no joint of {robot.name} has an effort limit: every joint is "
+                     f"unlimited (largest peak {peak.max():.4g}; {how}, {run.duration:g} s)")
+    worst = int(np.argmax(ratio))
     return Check(TORQUE, float(ratio[worst]), 1.0, bool(ratio[worst] <= 1.0),
                  f"{robot.joint_names[worst]} peaks at {peak[worst]:.4g} against {limits[worst]:.4g} ({how}, "
                  f"{run.duration:g} s)")
@@ -273,7 +289,7 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
 
 def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any) -> Check:
     if control_period is None:
-        return Check(PERIOD, None, None, None, "not computed: no control period given")
+        return _missing(PERIOD, "no control period", "control_period")
     if limit is None:
         limit = gains.max_control_period
     if limit is None:  # gains made without a robot (Gains.manual)

@@ -21,8 +21,10 @@ UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)
 
 
 def _certified(bounds, factor):
-    """The bounds with a stand-in certified k_gi_upper = factor * k_gi (the bounds helper's
-    certificate is not on this branch: the check reads the attribute)."""
+    """The bounds with a stand-in certified k_gi_upper = factor * k_gi: it puts the certified
+    bound exactly where a test needs it relative to kp (the real certificate,
+    compute_bounds(robot, certify=True), is tested in tests/test_certify.py and used in
+    test_a_real_certificate_shows_stability below); the check reads only the attributes."""
     fields = {f.name: getattr(bounds, f.name) for f in dataclasses.fields(bounds)}
     fields.update(k_gi_upper=np.asarray(bounds.k_gi) * factor, k_g_upper=float(bounds.k_g) * factor)
     return SimpleNamespace(**fields)
@@ -52,7 +54,36 @@ def test_the_values_and_limits_are_the_inequalities_sides(planar2, b2):
     assert c27.limit == pytest.approx(math.sqrt(2.0) * (0.5 + b2.k_c + 3 * b2.beta))
     assert c28.value == pytest.approx(2.0) and c28.limit == pytest.approx(2.0)  # kp = kd^2 / 2: equality holds
     assert report.stability_shown_by == "eqs. 27-28"  # the paper: Method 2's gains satisfy (27) and (28)
-    assert report[TORQUE].holds is None and report[PERIOD].holds is None and report.passed  # no task given
+
+
+def test_a_task_check_not_computed_fails_the_report_and_names_what_computes_it(planar2, b2):
+    """Stability is shown, but without qd and control_period the drives were not checked:
+    the report does not pass (a deployment gate must not pass on what it did not check)."""
+    gains = tune(planar2, 2, kd=[3.0, 2.0], bounds=b2)
+    report = check(planar2, gains, bounds=b2)
+    assert report.stability_shown_by == "eqs. 27-28" and not report.passed
+    assert report[TORQUE].holds is None and report[TORQUE].needs == "qd"
+    assert report[PERIOD].holds is None and report[PERIOD].needs == "control_period"
+    assert report[TORQUE].detail.endswith("give qd") and report[PERIOD].detail.endswith("give control_period")
+    no_period = check(planar2, gains, bounds=b2, qd=PLANAR2_QD, duration=2.0)
+    assert no_period[TORQUE].holds and no_period[TORQUE].needs is None and not no_period.passed
+    both = check(planar2, gains, bounds=b2, qd=PLANAR2_QD, duration=2.0, control_period=0.002)  # limit 2.35 ms
+    assert both[PERIOD].holds and both.passed
+
+
+def test_a_joint_without_an_effort_limit_is_unlimited_and_holds(planar2, b2):
+    """0 is "no limit": that joint's ratio is 0 (it holds), the others are still checked,
+    and a robot with no limit at all passes the torque check rather than skipping it."""
+    gains = tune(planar2, 4, bounds=b2)
+    task = {"bounds": b2, "qd": PLANAR2_QD, "duration": 2.0, "control_period": 0.01}
+    second = planar2.joint_names[1]
+    one = check(planar2, gains, effort_limit=[0.0, 1000.0], **task)
+    assert one[TORQUE].holds is True and second in one[TORQUE].detail and 0 < one[TORQUE].value < 1
+    tiny = check(planar2, gains, effort_limit=[0.0, 1e-6], **task)
+    assert tiny[TORQUE].holds is False and second in tiny[TORQUE].detail and not tiny.passed
+    none = check(planar2, gains, effort_limit=[0.0, 0.0], **task)
+    assert none[TORQUE].holds is True and none[TORQUE].value == 0.0 and none[TORQUE].needs is None
+    assert "unlimited" in none[TORQUE].detail and none.passed
 
 
 def test_eq21_fails_on_a_zero_gain_and_the_task_is_not_run(planar2, b2):
@@ -98,7 +129,8 @@ def test_the_certificate_supersedes_the_best_found_estimate(planar2, b2):
     report = check(planar2, gains, bounds=certified)
     assert report[EQ33_BEST].holds and report[EQ33_CERTIFIED].holds is False
     assert report.stability_shown_by is None and not report.passed
-    proven = check(planar2, tune(planar2, 4, alpha=1.2, bounds=b2), bounds=certified)
+    proven = check(planar2, tune(planar2, 4, alpha=1.2, bounds=b2), bounds=certified, qd=PLANAR2_QD,
+                   duration=2.0, control_period=0.01)
     assert proven.stability_shown_by == "eqs. 33-35 + 38 (certified k_gi)" and proven.passed
 
 
@@ -114,7 +146,9 @@ def test_the_torque_margin_fails_for_a_step_beyond_the_limits_and_holds_with_the
     assert "shoulder_lift_joint" in step[TORQUE].detail
     assert step.stability_shown_by is not None and not step.passed  # stable, but not for these drives
     ramped = check(ur5, gains, bounds=bounds, qd=UR5_QD, duration=2.0, ramp=0.5)
-    assert ramped[TORQUE].holds and ramped.passed
+    assert ramped[TORQUE].holds and not ramped.passed and ramped[PERIOD].needs == "control_period"
+    sampled = check(ur5, gains, bounds=bounds, qd=UR5_QD, duration=2.0, ramp=0.5, control_period=0.004)
+    assert sampled[TORQUE].holds and sampled[PERIOD].holds and sampled.passed
 
 
 def test_the_control_period_fails_beyond_the_limit(planar2, b2):
@@ -129,6 +163,22 @@ def test_the_report_as_json(planar2, b2):
     report = check(planar2, tune(planar2, 4, bounds=b2), bounds=b2, qd=PLANAR2_QD)
     data = report.to_dict()
     assert [c["name"] for c in data["checks"]] == [EQ21, EQ27, EQ28, EQ33_BEST, EQ33_CERTIFIED, EQ38, TORQUE, PERIOD]
-    assert set(data["checks"][0]) == {"name", "value", "limit", "holds", "detail"}
-    assert data["stability_shown_by"] == report.stability_shown_by and data["passed"] is True
+    assert set(data["checks"][0]) == {"name", "value", "limit", "holds", "detail", "needs"}
+    assert data["checks"][-1]["needs"] == "control_period"  # no period given ...
+    assert data["stability_shown_by"] == report.stability_shown_by and data["passed"] is False  # ... no pass
     assert list(data["stability_sets"]) == [name for name, _ in STABILITY_SETS]
+
+
+def test_a_real_certificate_shows_stability(planar2):
+    """compute_bounds(certify=True): Method 4 from the certified bounds passes through the
+    certified set; Method 3 on them sits on its boundary and shows nothing."""
+    from pdg_pin import Method3, Method4, compute_bounds
+
+    bounds = compute_bounds(planar2, samples=256, certify=True)
+    task = {"bounds": bounds, "qd": PLANAR2_QD, "duration": 2.0, "control_period": 0.01}
+    report = check(planar2, tune(planar2, Method4(certified=True), bounds=bounds), **task)
+    assert report[EQ33_CERTIFIED].holds and report.stability_shown_by == "eqs. 33-35 + 38 (certified k_gi)"
+    assert report.passed
+    boundary = check(planar2, tune(planar2, Method3(certified=True), bounds=bounds), **task)
+    assert boundary[EQ33_CERTIFIED].holds is False and boundary[EQ33_CERTIFIED].value == 0.0
+    assert boundary.stability_shown_by is None and not boundary.passed

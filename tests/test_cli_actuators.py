@@ -139,7 +139,7 @@ def test_check_passes_and_fails_with_exit_codes(capsys, tmp_path):
     # pdg check certifies k_gi on an open chain: the certified set shows stability
     assert data["passed"] is True and data["stability_shown_by"] == "eqs. 33-35 + 38 (certified k_gi)"
     checks = {c["name"]: c for c in data["checks"]}
-    assert set(checks[TORQUE]) == {"name", "value", "limit", "holds", "detail"}
+    assert set(checks[TORQUE]) == {"name", "value", "limit", "holds", "detail", "needs"}
     assert checks[PERIOD]["holds"] is True and checks[EQ33_CERTIFIED]["holds"] is True
     code, out, _ = run(capsys, "check", "planar2", "--method", "3", "--json", *FAST)  # on eqs. 33-35's boundary
     assert code == 1
@@ -151,8 +151,16 @@ def test_check_passes_and_fails_with_exit_codes(capsys, tmp_path):
 def test_check_reads_the_gains_of_tune_json_and_of_export_json(capsys, tmp_path):
     path = _tune_file(capsys, tmp_path, "--method", "4")
     code, out, err = run(capsys, "check", "planar2", "--gains", path, "--json", *FAST)
+    data = json.loads(out)
+    assert data["gains"]["source"] == str(path)
+    # no task and no period (a tune record has none): stable, but the drives are unchecked
+    assert code == 1 and data["passed"] is False and data["stability_shown_by"] is not None
+    needs = {c["name"]: c["needs"] for c in data["checks"]}
+    assert needs[TORQUE] == "--qd" and needs[PERIOD] == "--control-period"
+    assert {c["name"]: c["detail"] for c in data["checks"]}[TORQUE].endswith("give --qd")
+    code, out, err = run(capsys, "check", "planar2", "--gains", path, "--qd", *PLANAR2_QD, "--duration", "2",
+                         "--control-period", "0.01", "--json", *FAST)
     assert code == 0, err
-    assert json.loads(out)["gains"]["source"] == str(path)
     exported = tmp_path / "export.json"
     code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", exported,
                        "--control-period", "0.03", *FAST)
@@ -181,3 +189,4 @@ def test_check_text_report(capsys):
     assert code == 1  # the step asks 3x the shoulder's limit
     assert "[NO] torque margin" in out and "passed: no" in out
     assert "[ok] eqs. 33-35: kp_i > k_gi_upper (certified)" in out  # certified on an open chain
+    assert "[--] control period <= max_control_period: not computed: no control period; give --control-period" in out

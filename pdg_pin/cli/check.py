@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..bounds import DynamicsBounds, compute_bounds
-from ..checks import CheckReport, check
+from ..checks import Check, CheckReport, check
 from ..exceptions import PdgError, PdgWarning
 from ..exporters import read_gains
 from ..robot import Robot
@@ -81,6 +81,7 @@ def run(args: argparse.Namespace) -> Outcome:
     result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
                               "ramp_duration": search.duration if search is not None else ramp,
                               "certified_bounds": getattr(bounds, "k_gi_upper", None) is not None}
+    result["checks"] = [{**c.to_dict(), "detail": worded(c), "needs": _flag(c.needs)} for c in report.checks]
     if not args.json:
         print_report(report, gains, args.gains, result["ramp_duration"])
     return Outcome(result, exit_code=0 if report.passed else 1)
@@ -110,6 +111,18 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
         return compute_bounds(robot, progress=update, **options)
 
 
+def _flag(parameter: str | None) -> str | None:
+    """The option of this command that gives a parameter of :func:`pdg_pin.check`."""
+    return None if parameter is None else "--" + parameter.replace("_", "-")
+
+
+def worded(c: Check) -> str:
+    """A check's detail as the command words it: the parameter it needs as its option."""
+    if c.needs is None or not c.detail.endswith(c.needs):
+        return c.detail
+    return c.detail.removesuffix(c.needs) + str(_flag(c.needs))
+
+
 def _gains_summary(gains: Gains, source: str | None) -> dict[str, Any]:
     return {"source": source, "method": gains.method, "equation": gains.equation, "kp": gains.kp.tolist(),
             "kd": gains.kd.tolist(), "joint_names": list(gains.joint_names)}
@@ -123,7 +136,7 @@ def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: fl
     for c in report.checks:
         mark = {True: "ok", False: "NO", None: "--"}[c.holds]
         numbers = "" if c.value is None or c.limit is None else f" (value {c.value:.6g}, limit {c.limit:.6g})"
-        print(f"  [{mark}] {c.name}{numbers}: {c.detail}")
+        print(f"  [{mark}] {c.name}{numbers}: {worded(c)}")
     if ramp:
         print(f"  task ramp: {ramp:.4g} s")
     shown = report.stability_shown_by or "none of the sufficient sets holds wholly"
