@@ -282,8 +282,10 @@ class _GravityRule:
         if self.certified:
             upper, upper_g = bounds.k_gi_upper, bounds.k_g_upper
             if upper is None or upper_g is None:
-                raise TuningError("certified gains need certified bounds; compute them with certify=True",
-                                  parameter="certified")
+                raise TuningError(
+                    "{parameter} gains need certified bounds, and these have no k_gi_upper or k_g_upper: compute "
+                    "them with compute_bounds(robot, certify=True), or leave bounds=None and tune computes them",
+                    parameter="certified")
             k_gi, k_g, name = upper, upper_g, "k_gi_upper"
         kg = np.full(bounds.n, required(k_g, "k_g")) if uniform else np.asarray(_required_array(k_gi), float).copy()
         bound = ("k_g_upper" if self.certified else "k_g") if uniform else name
