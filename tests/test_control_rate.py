@@ -174,7 +174,7 @@ def test_planar2_method4_converges_at_0_9x_and_not_at_2x(planar2, planar2_m4):
 def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     """A task ending at the box's worst posture (a start 0.1 rad away on every joint): the
     linearised limit there is the box's. (The issue's task ends where the limit is 2.85x
-    longer: it still converges at 2x; docs/real-arm.md.)"""
+    longer: the next test holds it to its own limit at qd.)"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         gains = tune(ur5, 4)
@@ -182,6 +182,26 @@ def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     task = {"qd": worst, "q0": worst - 0.1, "duration": 10.0}
     assert _final_error(ur5, gains, 0.9 * limit, **task) < CONVERGED
     assert _final_error(ur5, gains, 2.0 * limit, **task) > CONVERGED
+
+
+#: The issue's ur5 task (docs/real-arm.md), from rest at 0.
+UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)
+
+
+def test_ur5_method4_on_the_issues_task_converges_at_0_9x_and_not_at_2x_of_its_own_limit(ur5):
+    """The issue's task ends where the loop linearised at qd is stable up to 15.87 ms
+    (measured: it stops converging at 16.0-16.1 ms): 0.9x of max_control_period(at=qd)
+    converges (2.5e-4 rad left after 5 s, measured), 2x diverges. The box-wide limit
+    (5.58 ms) is 2.85x shorter: at 2x of it this task still converges."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        gains = tune(ur5, 4)
+    at_qd = max_control_period(ur5, gains, at=UR5_QD)
+    assert 1.4e-2 < at_qd < 1.8e-2
+    task = {"qd": UR5_QD, "q0": None, "duration": 5.0}
+    assert _final_error(ur5, gains, 0.9 * at_qd, **task) < CONVERGED
+    assert _final_error(ur5, gains, 2.0 * at_qd, **task) > CONVERGED
+    assert _final_error(ur5, gains, 2.0 * gains.max_control_period, **task) < CONVERGED  # the box's: conservative here
 
 
 def test_planar6_method1_eq29_tracks_the_continuous_loop_at_0_9x_and_diverges_at_2x(planar6, b6):
