@@ -5,14 +5,27 @@ dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import pickle
 import warnings
 
 import numpy as np
 import pytest
 from _reference import sampled_reference
 
-from pdg_pin import InputError, PdgWarning, SimulationDiverged, evaluate, load_robot, simulate, tune
+from pdg_pin import (
+    Gains,
+    InputError,
+    Manual,
+    PdgWarning,
+    SimulationDiverged,
+    compute_bounds,
+    evaluate,
+    load_robot,
+    simulate,
+    tune,
+)
 from pdg_pin.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
@@ -161,7 +174,7 @@ def test_planar2_method4_converges_at_0_9x_and_not_at_2x(planar2, planar2_m4):
 def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     """A task ending at the box's worst posture (a start 0.1 rad away on every joint): the
     linearised limit there is the box's. (The issue's task ends where the limit is 2.85x
-    longer: it still converges at 2x; docs/real-arm.md.)"""
+    longer: the next test holds it to its own limit at qd.)"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         gains = tune(ur5, 4)
@@ -169,6 +182,26 @@ def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     task = {"qd": worst, "q0": worst - 0.1, "duration": 10.0}
     assert _final_error(ur5, gains, 0.9 * limit, **task) < CONVERGED
     assert _final_error(ur5, gains, 2.0 * limit, **task) > CONVERGED
+
+
+#: The issue's ur5 task (docs/real-arm.md), from rest at 0.
+UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)
+
+
+def test_ur5_method4_on_the_issues_task_converges_at_0_9x_and_not_at_2x_of_its_own_limit(ur5):
+    """The issue's task ends where the loop linearised at qd is stable up to 15.87 ms
+    (measured: it stops converging at 16.0-16.1 ms): 0.9x of max_control_period(at=qd)
+    converges (2.5e-4 rad left after 5 s, measured), 2x diverges. The box-wide limit
+    (5.58 ms) is 2.85x shorter: at 2x of it this task still converges."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        gains = tune(ur5, 4)
+    at_qd = max_control_period(ur5, gains, at=UR5_QD)
+    assert 1.4e-2 < at_qd < 1.8e-2
+    task = {"qd": UR5_QD, "q0": None, "duration": 5.0}
+    assert _final_error(ur5, gains, 0.9 * at_qd, **task) < CONVERGED
+    assert _final_error(ur5, gains, 2.0 * at_qd, **task) > CONVERGED
+    assert _final_error(ur5, gains, 2.0 * gains.max_control_period, **task) < CONVERGED  # the box's: conservative here
 
 
 def test_planar6_method1_eq29_tracks_the_continuous_loop_at_0_9x_and_diverges_at_2x(planar6, b6):
@@ -193,3 +226,37 @@ def test_max_control_period_at_a_posture(planar2, planar2_m4):
     assert at_qd == pytest.approx(period_limit(planar2.mechanism.mass_matrix(np.array(PLANAR2_QD)),
                                                planar2_m4.kp, planar2_m4.kd))
     assert at_qd > max_control_period(planar2, planar2_m4)  # the box's worst is another posture
+
+
+# ----------------------------------------------------------------------------- Gains.max_control_period
+
+
+def test_gains_carry_their_max_control_period_computed_on_first_read(planar2, b2):
+    """tune fills Gains.period_search (the robot, the bounds' seed); the value is computed
+    on the first read only, from the gains' own kp and kd, and kept."""
+    gains = tune(planar2, 4, bounds=b2)
+    assert "_max_control_period" not in vars(gains)  # lazy: tune did not pay for it
+    assert gains.max_control_period == max_control_period(planar2, gains, seed=b2.seed)
+    assert "_max_control_period" in vars(gains)
+    seeded = compute_bounds(planar2, samples=256, seed=3)
+    assert tune(planar2, 4, bounds=seeded).period_search.seed == 3
+    halved = dataclasses.replace(gains, kd=gains.kd / 2)  # 2 / lambda_max(M^-1 Kd): twice as long
+    assert halved.max_control_period == pytest.approx(2 * gains.max_control_period, rel=1e-6)
+
+
+def test_manual_gains_have_it_through_tune_and_not_without_a_robot(planar2):
+    kp, kd = [4.0, 1.0], [1.0, 0.25]
+    tuned = tune(planar2, Manual(kp, kd))
+    assert tuned.max_control_period == pytest.approx(max_control_period(planar2, tuned))
+    assert Gains.manual(kp, kd, planar2.joint_names).max_control_period is None  # no robot to take M from
+
+
+def test_the_period_survives_pickling_and_cannot_be_assigned(planar2, b2):
+    gains = tune(planar2, 4, bounds=b2)
+    value = gains.max_control_period
+    copy = pickle.loads(pickle.dumps(gains))
+    assert copy.max_control_period == value and copy.period_search.seed == b2.seed
+    unread = pickle.loads(pickle.dumps(tune(planar2, 4, bounds=b2)))
+    assert unread.max_control_period == value  # the robot travels with it: computed after unpickling
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        gains.max_control_period = 1.0
