@@ -31,7 +31,7 @@ from pdg_pin.views import (
     visual_model,
 )
 from pdg_pin.views import camera as cam
-from pdg_pin.views.geometry import swept_points, tool_path
+from pdg_pin.views.geometry import TOOL_FRAMES, swept_points, tool_path
 from pdg_pin.views.motion import animation_frames, playback_rate, rest_configuration
 
 #: Seconds a server may take to exit after its parent was killed: it gets SIGTERM at
@@ -151,6 +151,28 @@ def test_tool_path_of_ur5_is_its_tool0_frame(ur5):
         pin.framesForwardKinematics(ur5.model, data, qk)
         expected.append(data.oMf[frame].translation.copy())
     np.testing.assert_allclose(tool_path(ur5.model, q), expected, atol=1e-12)
+
+
+def test_tool_path_of_panda_is_its_hand_tcp_frame():
+    """panda has no frame of :data:`TOOL_FRAMES`; its ``panda_hand_tcp`` (a name ending in
+    ``_tcp``) is traced, between the fingers, not a finger's origin (the last joint)."""
+    from pdg_pin import PdgWarning
+
+    with pytest.warns(PdgWarning, match="follows its master"):  # finger 2 mimics finger 1
+        panda = load_robot("panda")
+    assert not any(panda.model.existFrame(name) for name in TOOL_FRAMES)
+    q = np.array([panda.configuration(xi) for xi in _sweep(panda, samples=11)[1]])
+    data = panda.model.createData()
+    tcp, finger = panda.model.getFrameId("panda_hand_tcp"), panda.model.getFrameId("panda_rightfinger")
+    expected, fingers = [], []
+    for qk in q:
+        pin.framesForwardKinematics(panda.model, data, qk)
+        expected.append(data.oMf[tcp].translation.copy())
+        fingers.append(data.oMf[finger].translation.copy())
+    path = tool_path(panda.model, q)
+    np.testing.assert_allclose(path, expected, atol=1e-12)
+    # the TCP lies 4.5 cm from the finger frame (2 cm: a margin that no rounding reaches)
+    assert np.min(np.linalg.norm(path - np.array(fingers), axis=1)) > 0.02
 
 
 # ----------------------------------------------------------------------------- camera

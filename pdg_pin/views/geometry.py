@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 #: Frame names taken as the tool point when the model has one (ROS-Industrial's ``tool0``
 #: and the usual others), in order of preference.
 TOOL_FRAMES = ("tool0", "tcp", "tool", "ee_link", "end_effector", "flange")
+#: Name endings of a tool frame with the robot's prefix (franka's ``panda_hand_tcp``, a
+#: dual arm's ``left_tool0``), in order of preference; tried after :data:`TOOL_FRAMES`.
+TOOL_FRAME_SUFFIXES = ("_tcp", "_tool0", "_ee")
 #: A leaf link whose centre of mass is closer than this to its joint [m] has no tip to
 #: trace there (a wrist, a slider block): its joint's origin is traced instead.
 _TIP_MIN_OFFSET = 1e-3
@@ -161,18 +164,30 @@ def swept_points(robot: Robot, q_frames: NDArray[np.float64]) -> NDArray[np.floa
 def tool_point(model: pin.Model) -> tuple[int, NDArray[np.float64]]:
     """(joint id, point in that joint's frame [m]) traced as the robot's end effector.
 
-    A frame named in :data:`TOOL_FRAMES`; else the centre of mass of the deepest link
-    (a planar arm's tip mass); else, when that sits on its joint, the joint's origin.
+    A frame named in :data:`TOOL_FRAMES`; else the first frame (in the model's order)
+    whose name ends in one of :data:`TOOL_FRAME_SUFFIXES`; else the centre of mass of the
+    deepest link (a planar arm's tip mass); else, when that sits on its joint, the
+    joint's origin.
     """
+    names = [frame.name for frame in model.frames]
     for name in TOOL_FRAMES:
-        if model.existFrame(name):
-            frame = model.frames[model.getFrameId(name)]
-            return int(frame.parentJoint), np.array(frame.placement.translation)
+        if name in names:
+            return _frame_point(model, names.index(name))
+    for suffix in TOOL_FRAME_SUFFIXES:
+        for index, name in enumerate(names):
+            if name.endswith(suffix):
+                return _frame_point(model, index)
     deepest = max(range(1, model.njoints), key=lambda j: (len(model.supports[j]), j), default=0)
     lever = np.array(model.inertias[deepest].lever)
     if deepest and np.linalg.norm(lever) > _TIP_MIN_OFFSET:
         return deepest, lever
     return deepest, np.zeros(3)
+
+
+def _frame_point(model: pin.Model, index: int) -> tuple[int, NDArray[np.float64]]:
+    """(parent joint id, origin in that joint's frame [m]) of frame ``index``."""
+    frame = model.frames[index]
+    return int(frame.parentJoint), np.array(frame.placement.translation)
 
 
 def tool_path(model: pin.Model, q_frames: NDArray[np.float64]) -> NDArray[np.float64]:
