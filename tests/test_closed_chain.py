@@ -479,9 +479,18 @@ def test_cli_simulate_fourbar_json(capsys):
 
 
 def test_cli_reproduce_fourbar_writes_table6(tmp_path, capsys):
-    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--no-refine", "--json"]) == 0
+    """table6.md beside the report, and Table 6 inside report.md and report.html too (the
+    page is self-contained: it names no other file for its content)."""
+    from pdg_pin.views._markdown import markdown_html
+
+    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--no-refine", "--html",
+                 "--speed", "4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"positions.png", "l2.png", "tau.png", "table6.md", "report.md"} <= set(out["files"])
+    heading, _, body = (tmp_path / "r" / "table6.md").read_text(encoding="utf-8").partition("\n")
+    assert heading.startswith("# Table 6") and "| 4 | 5.85 | 1.4618 |" in body
+    assert f"## {heading[2:]}\n{body}" in (tmp_path / "r" / "report.md").read_text(encoding="utf-8")
+    assert markdown_html(body.strip()) in (tmp_path / "r" / "report.html").read_text(encoding="utf-8")
     rows = {row["method"]: row for row in out["table6"]["rows"]}
     assert rows[4]["paper"] == [5.85, 1.4618]
     assert rows[3]["ours"][0] == pytest.approx(out["table6"]["k_g"]["ours"])

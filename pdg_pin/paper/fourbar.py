@@ -192,10 +192,13 @@ class Table6:
         }
 
     def markdown(self) -> str:
-        """The table side by side, with the k_g line and the notes."""
+        """``table6.md``: :data:`TABLE6_HEADING` as its title, then :meth:`body`."""
+        return f"# {TABLE6_HEADING}\n\n{self.body()}"
+
+    def body(self) -> str:
+        """The table side by side, with the k_g line and the notes (Markdown, no heading:
+        also a section of report.md)."""
         lines = [
-            "# Table 6 side by side (one gain for both joints)",
-            "",
             f"k_g: paper {PAPER_KG}; our model {self.k_g_ours:.5g} (k_gi {self.k_gi_ours[0]:.4g}, "
             f"{self.k_gi_ours[1]:.4g}); the paper's printed G {self.k_g_paper_gravity:.5g} (k_gi "
             f"{self.k_gi_paper_gravity[0]:.4g}, {self.k_gi_paper_gravity[1]:.4g}), eq. (7) with n = 2, over the "
@@ -221,6 +224,8 @@ class Table6:
 
 
 TABLE6_FILE = "table6.md"
+#: The heading of Table 6 side by side, in table6.md and report.md.
+TABLE6_HEADING = "Table 6 side by side (one gain for both joints)"
 
 
 def table6(robot: Robot, *, ours: DynamicsBounds | None = None, samples: int = DEFAULT_SAMPLES,

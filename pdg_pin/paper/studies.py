@@ -21,7 +21,7 @@ from ..validation import time_grid
 from .claims import ClaimResult, check_claims
 from .experiments import EXPERIMENTS, Experiment
 from .fourbar import ROBOT as FOURBAR
-from .fourbar import TABLE6_FILE, Table6, printed_gravity, table6
+from .fourbar import TABLE6_FILE, TABLE6_HEADING, Table6, printed_gravity, table6
 
 #: The notes of Section IV's studies (an experiment may give its own).
 _SECTION_IV_NOTES = (
@@ -106,13 +106,15 @@ def reproduce(
     if robot.name == FOURBAR:
         # "ours" is the model's gravity; with the printed G the runs' bounds are the printed G's
         six = table6(robot, ours=bounds if gravity == "model" else None, samples=samples, seed=seed)
-        notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): {TABLE6_FILE}.")
+        notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): the section "
+                     f"'{TABLE6_HEADING}' above, also in {TABLE6_FILE}.")
     return Reproduction(exp, robot, comparison, claims, six, tuple(notes))
 
 
 def write_reproduction(out: str | os.PathLike[str], reproduction: Reproduction) -> dict[str, Any]:
     """The report of a study into the existing directory ``out`` (:func:`pdg_pin.report.write_report`,
-    plus the claims and, for the four-bar, ``table6.md``); returns report.json's content and the
+    plus the claims and, for the four-bar, Table 6 side by side: a section of report.md and
+    ``table6.md``); returns report.json's content and the
     files written."""
     r, out = reproduction, Path(out)
     conditions = conditions_of(r.comparison)
@@ -123,7 +125,8 @@ def write_reproduction(out: str | os.PathLike[str], reproduction: Reproduction) 
     rows = [[c.claim.says, c.claim.where, c.measured, "yes" if c.holds else "**no**"] for c in r.claims]
     sections = [("Paper says / we measure", table(["paper says", "where", "we measure", "holds"], rows))] if rows else []
     extra: dict[str, Any] = {}
-    if r.table6 is not None:
+    if r.table6 is not None:  # in report.md too, so that report.html (report.md's page) holds it
+        sections.append((TABLE6_HEADING, r.table6.body()))
         path = atomic_write(out / TABLE6_FILE, r.table6.markdown())
         extra = {"file": path.name, **r.table6.to_dict()}
     report = write_report(out, r.comparison, title=r.experiment.title, conditions=conditions, sections=sections,
