@@ -132,19 +132,35 @@ def ur5_renders(chromium, ur5, tmp_path_factory):
     }, VIEW)
 
 
-def test_the_swept_volume_fills_the_view(chromium, planar2, planar6, ur5_renders, tmp_path):
-    """At the issue's 800 x 457 view, the robot at the end of its motion and its tool's
-    path (together: the swept volume's extent) span >= 60 % of the width or the height,
-    and touch no edge (nothing cut off)."""
-    robots = {"planar2": planar2, "planar6": planar6}
-    style = SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=True)
-    pages = {name: animation_html(robot, *_task(robot, name), style=style) for name, robot in robots.items()}
-    images = {**_render(chromium, tmp_path, pages, VIEW), "ur5": ur5_renders["bare"]}
-    for name, image in images.items():
-        rows, cols = np.nonzero(_drawn(image))
-        width, height = (cols.max() - cols.min() + 1) / VIEW[0], (rows.max() - rows.min() + 1) / VIEW[1]
-        assert max(width, height) >= MIN_FILL, f"{name} spans {width:.0%} x {height:.0%} of the view"
-        assert cols.min() > 0 and cols.max() < VIEW[0] - 1 and rows.max() < VIEW[1] - 1, f"{name} is cut off"
+#: Fractions of the run at which the robot is rendered still, to outline its swept
+#: volume: start, end and evenly between (a link sweeps no farther between two of them on
+#: these monotone tasks).
+STILL_FRACTIONS = (0.0, 1 / 3, 2 / 3, 1.0)
+
+
+@pytest.mark.parametrize("name", ["planar2", "planar6", "ur5"])
+def test_the_swept_volume_fills_the_view(chromium, name, request, tmp_path):
+    """At the issue's 800 x 457 view, the robot itself (no path, no floor) over its
+    motion spans >= 60 % of the width or the height, and touches no edge (nothing cut
+    off). The robot is rendered still at several times of the run from the animation
+    page's own camera (read back from the page); the animation's last picture matches
+    the still of the last posture, so these stills are what the page shows."""
+    robot = request.getfixturevalue(name)
+    t, q = _task(robot, name)
+    page = animation_html(robot, t, q, style=PLAIN)
+    camera = views_pages.framing(page)
+    target = np.array(TASKS[name])
+    stills = {f"still{k}": animation_html(robot, [0.0], [robot.configuration(s * target)], style=PLAIN, camera=camera)
+              for k, s in enumerate(STILL_FRACTIONS)}
+    images = _render(chromium, tmp_path, {"page": page, **stills}, VIEW)
+    last = images[f"still{len(STILL_FRACTIONS) - 1}"]
+    assert np.count_nonzero(_differing(images["page"], last)) <= SAME_SCENE_PIXELS, "stills not seen as the page"
+    drawn = np.any([_drawn(images[key]) for key in stills], axis=0)
+    rows, cols = np.nonzero(drawn)
+    width, height = (cols.max() - cols.min() + 1) / VIEW[0], (rows.max() - rows.min() + 1) / VIEW[1]
+    assert max(width, height) >= MIN_FILL, f"{name} spans {width:.0%} x {height:.0%} of the view"
+    assert cols.min() > 0 and cols.max() < VIEW[0] - 1 and rows.max() < VIEW[1] - 1, f"{name} is cut off"
+    assert rows.min() > GUI_ROWS, f"{name} is cut off at the top"
 
 
 def test_the_floor_is_under_the_base_of_ur5(ur5, ur5_renders):

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import base64
+import json
 import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from pdg_pin.views import Framing
 
 
 @dataclass(frozen=True)
@@ -51,3 +54,17 @@ def floor_points(page_commands: list[dict[str, Any]]) -> np.ndarray:
     (floor,) = [c for c in page_commands if c["type"] == "set_object" and c["path"] == "/meshcat/floor"]
     assert floor["object"]["object"]["type"] == "LineSegments"
     return positions(floor)
+
+
+def framing(html: str) -> Framing:
+    """The camera of a one-run page (:func:`pdg_pin.views.animation_html`): the scene's
+    shift (``/meshcat``'s transform, minus the target) and the points its script refits
+    the camera distance to. Passed as ``camera=`` to another page, it shows that page's
+    scene from exactly the same viewpoint."""
+    found = re.search(r"^pdgKeepFramed\(viewer, (\{.*\})\);$", html, re.MULTILINE)
+    assert found is not None, "the page keeps no framing"
+    data = json.loads(found.group(1))
+    (shift,) = [c for c in commands(html) if c["type"] == "set_transform" and c["path"] == "/meshcat"]
+    target = -np.array(shift["matrix"], dtype=float).reshape(4, 4).T[:3, 3]  # meshcat sends it column-major
+    points = np.array(data["points"], dtype=float) + target
+    return Framing(target=target, position=target + np.array(data["direction"], dtype=float), points=points)
