@@ -1,22 +1,27 @@
 """The views rendered in headless Chromium (offline, from disk, see ``browser.py``) and
-measured from the pixels: the motion plays, the robot fills the view, the floor lies
-under the base, and report.html's panels render and advance together.
+measured from the pixels: the motion plays, the robot fills the view, the four-bar is
+drawn closed, the floor lies under the base, and report.html's panels render and advance
+together on one clock.
 
-Renders are few (about ten, two or three at a time) and small: these tests take tens of
-seconds on two busy cores.
+Renders are small and run two at a time (about thirty, five per robot for the framing):
+these tests take a minute or two on two busy cores.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import browser
 import numpy as np
+import pinocchio as pin
 import pytest
 import views_pages
 
+from pdg_pin.paper import fourbar as fourbar_paper
 from pdg_pin.views import (
+    Framing,
     SceneStyle,
     animation_html,
     empty_scene_html,
@@ -108,17 +113,35 @@ def test_exported_html_draws_and_moves_the_robot_in_a_browser(chromium, planar2,
         "animation did not reach its end"
 
 
-#: A motion per robot: from zero to the paper's (or issue 15's) target, in one second.
+#: A motion per robot, (start, target) in tuned coordinates, played in one second: from
+#: zero to the paper's (or issue 15's) target; the four-bar's from the paper's start.
 TASKS = {
-    "planar2": [math.pi / 3, math.pi / 4],
-    "planar6": [math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3],
-    "ur5": [0.5, -1.0, 1.2, 0.0, 0.5, 0.0],
+    "planar2": ([0.0, 0.0], [math.pi / 3, math.pi / 4]),
+    "planar6": ([0.0] * 6, [math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3]),
+    "ur5": ([0.0] * 6, [0.5, -1.0, 1.2, 0.0, 0.5, 0.0]),
+    "fourbar": (list(fourbar_paper.Q0), list(fourbar_paper.QD)),
 }
+
+
+def _posture(robot, name: str, s: float) -> np.ndarray:
+    """The configuration (nq,) a fraction ``s`` of the way through the task (a closed
+    chain assembled there)."""
+    start, target = (np.array(v) for v in TASKS[name])
+    return robot.configuration(start + s * (target - start))
 
 
 def _task(robot, name: str) -> tuple[np.ndarray, np.ndarray]:
     t = np.linspace(0.0, 1.0, 51)
-    return t, np.array([robot.configuration(s * np.array(TASKS[name])) for s in t])
+    return t, np.array([_posture(robot, name, s) for s in t])
+
+
+def _screen(framing, points: np.ndarray, view: tuple[int, int] = VIEW) -> np.ndarray:
+    """(column, row) [px] of world points (K, 3) in a full-window page of ``view`` seen
+    through ``framing``: the page refits the camera distance to its aspect."""
+    aspect = view[0] / view[1]
+    distance = cam.fit_distance(framing.points - framing.target, framing.direction, aspect=aspect)
+    xy = cam.project(points, framing.target, framing.target + framing.direction * distance, aspect=aspect)
+    return np.column_stack([(xy[:, 0] + 1) / 2 * view[0], (1 - xy[:, 1]) / 2 * view[1]])
 
 
 @pytest.fixture(scope="module")
@@ -138,29 +161,82 @@ def ur5_renders(chromium, ur5, tmp_path_factory):
 STILL_FRACTIONS = (0.0, 1 / 3, 2 / 3, 1.0)
 
 
-@pytest.mark.parametrize("name", ["planar2", "planar6", "ur5"])
-def test_the_swept_volume_fills_the_view(chromium, name, request, tmp_path):
+@dataclass(frozen=True)
+class Stills:
+    """A task's animation page (robot only, on white) rendered after its end, and the
+    robot rendered still at :data:`STILL_FRACTIONS` from the page's own camera."""
+
+    framing: Framing
+    page: np.ndarray
+    stills: list[np.ndarray]
+
+
+@pytest.fixture(scope="module")
+def stills(chromium, tmp_path_factory):
+    """name -> :class:`Stills` of that robot's task (rendered once per module)."""
+    made: dict[str, Stills] = {}
+
+    def of(robot, name: str) -> Stills:
+        if name not in made:
+            page = animation_html(robot, *_task(robot, name), style=PLAIN)
+            camera = views_pages.framing(page)
+            pages = {f"still{k}": animation_html(robot, [0.0], [_posture(robot, name, s)], style=PLAIN, camera=camera)
+                     for k, s in enumerate(STILL_FRACTIONS)}
+            images = _render(chromium, tmp_path_factory.mktemp(name), {"page": page, **pages}, VIEW)
+            made[name] = Stills(camera, images["page"], [images[key] for key in pages])
+        return made[name]
+
+    return of
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_the_swept_volume_fills_the_view(name, request, stills):
     """At the issue's 800 x 457 view, the robot itself (no path, no floor) over its
     motion spans >= 60 % of the width or the height, and touches no edge (nothing cut
     off). The robot is rendered still at several times of the run from the animation
     page's own camera (read back from the page); the animation's last picture matches
-    the still of the last posture, so these stills are what the page shows."""
-    robot = request.getfixturevalue(name)
-    t, q = _task(robot, name)
-    page = animation_html(robot, t, q, style=PLAIN)
-    camera = views_pages.framing(page)
-    target = np.array(TASKS[name])
-    stills = {f"still{k}": animation_html(robot, [0.0], [robot.configuration(s * target)], style=PLAIN, camera=camera)
-              for k, s in enumerate(STILL_FRACTIONS)}
-    images = _render(chromium, tmp_path, {"page": page, **stills}, VIEW)
-    last = images[f"still{len(STILL_FRACTIONS) - 1}"]
-    assert np.count_nonzero(_differing(images["page"], last)) <= SAME_SCENE_PIXELS, "stills not seen as the page"
-    drawn = np.any([_drawn(images[key]) for key in stills], axis=0)
-    rows, cols = np.nonzero(drawn)
+    the still of the last posture (so these stills are what the page shows) and differs
+    from the first (it moved)."""
+    shown = stills(request.getfixturevalue(name), name)
+    assert np.count_nonzero(_differing(shown.page, shown.stills[-1])) <= SAME_SCENE_PIXELS, "stills not as the page"
+    assert np.count_nonzero(_differing(shown.page, shown.stills[0])) >= MIN_ROBOT_PIXELS, f"{name} did not move"
+    rows, cols = np.nonzero(np.any([_drawn(image) for image in shown.stills], axis=0))
     width, height = (cols.max() - cols.min() + 1) / VIEW[0], (rows.max() - rows.min() + 1) / VIEW[1]
     assert max(width, height) >= MIN_FILL, f"{name} spans {width:.0%} x {height:.0%} of the view"
     assert cols.min() > 0 and cols.max() < VIEW[0] - 1 and rows.max() < VIEW[1] - 1, f"{name} is cut off"
     assert rows.min() > GUI_ROWS, f"{name} is cut off at the top"
+
+
+#: Pixels around a point's computed screen position searched for the drawing: the
+#: projection is exact to well under a pixel, anti-aliasing blurs an edge by one.
+NEAR_PX = 2
+
+
+@pytest.fixture(scope="module")
+def fourbar():
+    from pdg_pin import load_robot
+
+    return load_robot("fourbar")
+
+
+def test_the_fourbar_is_drawn_closed(fourbar, stills):
+    """In every still of the four-bar's motion, both branches of the loop end at the cut
+    joint (crank 2's tip, where the slider block is pinned: ``<pdg:loop_closure>``) on
+    the screen, and the robot is drawn there: the loop is shown closed, not as the open
+    tree of its URDF."""
+    shown = stills(fourbar, "fourbar")
+    (closure,) = fourbar.closures
+    model = fourbar.model
+    data = model.createData()
+    crank, block = model.getFrameId(closure.parent), model.getFrameId(closure.child)
+    for s, image in zip(STILL_FRACTIONS, shown.stills):
+        pin.framesForwardKinematics(model, data, _posture(fourbar, "fourbar", s))
+        ends = np.array([(data.oMf[crank] * closure.placement).translation, data.oMf[block].translation])
+        (c1, r1), (c2, r2) = _screen(shown.framing, ends)
+        assert math.hypot(c1 - c2, r1 - r2) < 1.0, f"the loop is open at s = {s:.2f}"
+        column, row = round(c1), round(r1)
+        near = _drawn(image)[row - NEAR_PX: row + NEAR_PX + 1, column - NEAR_PX: column + NEAR_PX + 1]
+        assert near.all(), f"nothing drawn at the cut joint ({column}, {row}) at s = {s:.2f}"
 
 
 def test_the_floor_is_under_the_base_of_ur5(ur5, ur5_renders):
@@ -171,11 +247,8 @@ def test_the_floor_is_under_the_base_of_ur5(ur5, ur5_renders):
     floor = _differing(ur5_renders["floor"], ur5_renders["bare"])
     # where the base is on the screen: the page refits the camera distance to its aspect
     framing = frame_camera(ur5, animation_frames(ur5, t, q, fps=30, speed=1.0))
-    aspect = VIEW[0] / VIEW[1]
-    distance = cam.fit_distance(framing.points - framing.target, framing.direction, aspect=aspect)
-    x, y = cam.project(np.zeros((1, 3)), framing.target, framing.target + framing.direction * distance,
-                       aspect=aspect)[0]
-    column, row = round((x + 1) / 2 * VIEW[0]), round((1 - y) / 2 * VIEW[1])
+    (x, y), = _screen(framing, np.zeros((1, 3)))
+    column, row = round(x), round(y)
     assert 0 < column < VIEW[0] and 0 < row < VIEW[1]
     below = int(np.count_nonzero(floor[row + 1:]))
     assert below >= MIN_FLOOR_PIXELS_BELOW, f"only {below} floor pixels below the base (row {row})"
