@@ -53,6 +53,7 @@ def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WIN
             "--use-angle=swiftshader",
             "--enable-unsafe-swiftshader",
             "--no-first-run",
+            "--hide-scrollbars",  # a long page's scrollbar would leave its width a fraction of a pixel per column
             "--proxy-server=http://127.0.0.1:9",  # nothing listens: no network
             f"--user-data-dir={profile}",
             f"--window-size={window[0]},{window[1]}",
@@ -85,9 +86,12 @@ PARALLEL = 2
 
 
 def render_all(browser: str, pages: Sequence[tuple[Path, Path]], *, window: tuple[int, int] = WINDOW,
-               fragments: Sequence[str] = ()) -> list[np.ndarray]:
+               fragments: Sequence[str] = (), windows: Sequence[tuple[int, int]] = ()) -> list[np.ndarray]:
     """Render several pages concurrently (one browser process each), each with its
-    fragment of ``fragments`` (none by default)."""
+    fragment of ``fragments`` (none by default) and its window of ``windows`` (default:
+    ``window`` for all)."""
     frags = list(fragments) or [""] * len(pages)
+    sizes = list(windows) or [window] * len(pages)
     with ThreadPoolExecutor(max_workers=min(len(pages), PARALLEL)) as pool:
-        return list(pool.map(lambda job: render(browser, *job[0], window=window, fragment=job[1]), zip(pages, frags)))
+        return list(pool.map(lambda job: render(browser, *job[0], window=job[2], fragment=job[1]),
+                             zip(pages, frags, sizes)))

@@ -9,6 +9,7 @@ these tests take a minute or two on two busy cores.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,14 +69,17 @@ def chromium():
     return path
 
 
-def _render(chromium, tmp_path: Path, pages: dict[str, str], window: tuple[int, int]) -> dict[str, np.ndarray]:
-    """Render each named page (HTML text) at ``window``."""
+def _render(chromium, tmp_path: Path, pages: dict[str, str], window: tuple[int, int] | dict[str, tuple[int, int]],
+            ) -> dict[str, np.ndarray]:
+    """Render each named page (HTML text) at ``window`` (or at its own, by name)."""
     jobs = []
     for name, html in pages.items():
         page = tmp_path / f"{name}.html"
         page.write_text(html, encoding="utf-8")
         jobs.append((page, tmp_path / f"{name}.png"))
-    return dict(zip(pages, browser.render_all(chromium, jobs, window=window)))
+    windows = [window[name] for name in pages] if isinstance(window, dict) else []
+    return dict(zip(pages, browser.render_all(chromium, jobs, window=VIEW, windows=windows) if windows
+                    else browser.render_all(chromium, jobs, window=window)))
 
 
 def _differing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -293,3 +297,68 @@ def test_report_panels_render_and_advance_together(chromium, planar2, tmp_path):
     for i in range(4):
         for j in range(i + 1, 4):
             assert np.count_nonzero(_differing(ends[i], ends[j])) > SAME_SCENE_PIXELS, (i + 1, j + 1)
+
+
+#: The moment report.html is opened at [s], and moments before and after it whose
+#: pictures must differ from it in every panel (the arms move throughout the first
+#: second of this task).
+MID_RUN, EARLIER, LATER = 0.5, 0.3, 0.7
+#: Top rows of a panel left out of the comparison: its label is drawn over them.
+LABEL_ROWS = 28
+
+
+def _placed(robot, q: np.ndarray) -> list[bytes]:
+    """meshcat set_transform commands (msgpack) of every visual of ``robot`` at ``q``."""
+    import umsgpack
+    from meshcat.commands import SetTransform
+
+    from pdg_pin.views._meshcat import meshcat
+    from pdg_pin.views.geometry import visual_model
+    from pdg_pin.views.recorder import SceneRecorder
+    from pdg_pin.views.scene import load_robot_nodes, node_transforms
+
+    visualizer = load_robot_nodes(meshcat().Visualizer(window=SceneRecorder()), robot, visual_model(robot),
+                                  root="pinocchio")
+    return [umsgpack.packb(SetTransform(transform, "/meshcat/" + name).lower())
+            for name, transform in node_transforms(visualizer, q)]
+
+
+def test_cli_report_shows_one_moment_in_every_panel(chromium, planar2, tmp_path, capsys):
+    """report.html written by ``pdg compare --html`` and opened at ``#t=0.5``: every panel
+    shows its run at 0.5 s. Each panel is compared with a still of the same scene (the
+    page's own shared scene and that run's path, framed as the page frames it) with the
+    robot placed at the posture of that rule's run at 0.5 s, simulated again here
+    (``simulate`` of the gains report.json lists, checked against its final posture):
+    it matches, and the stills at 0.3 s and 0.7 s do not."""
+    from pdg_pin import simulate, tune
+    from pdg_pin.cli import main
+    from pdg_pin.rules import Manual
+
+    out = tmp_path / "cmp"
+    qd = [1.0472, 0.7854]
+    assert main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", "--qd", *map(str, qd), "--duration", "1",
+                 "--samples", "256", "--out", str(out), "--html", "--json", "--quiet"]) == 0
+    runs = json.loads(capsys.readouterr().out)["runs"]
+    html = (out / "report.html").read_text(encoding="utf-8")
+    (shown,) = browser.render_all(chromium, [(out / "report.html", tmp_path / "report.png")], window=REPORT_WINDOW,
+                                  fragments=[f"t={MID_RUN}"])
+    panels = _panels(shown)
+    assert len(panels) == len(runs) == 4, panels
+    pages, sizes = {}, {}
+    for k, run in enumerate(runs):
+        trajectory = simulate(planar2, tune(planar2, Manual(kp=run["kp"], kd=run["kd"])), qd=qd, duration=1.0)
+        np.testing.assert_allclose(trajectory.x[-1], run["q_final"], atol=1e-12)  # the same run as the CLI's
+        for name, moment in (("mid", MID_RUN), ("earlier", EARLIER), ("later", LATER)):
+            i = int(np.argmin(np.abs(trajectory.t - moment)))
+            pages[f"{name}{k}"] = views_pages.report_still(html, k, _placed(planar2, trajectory.q[i]))
+            top, bottom, left, right = panels[k]
+            sizes[f"{name}{k}"] = (right - left, bottom - top)  # the panel's own: the grid's columns differ by 1 px
+    stills = _render(chromium, tmp_path, pages, sizes)
+    for k, (a, b, c, d) in enumerate(panels):
+        panel = shown[a:b, c:d][LABEL_ROWS:]
+        differ = {name: int(np.count_nonzero(_differing(panel, stills[f"{name}{k}"][LABEL_ROWS:])))
+                  for name in ("mid", "earlier", "later")}
+        label = runs[k]["label"]
+        # measured: 0 px at 0.5 s (a keyframe of the 30 fps animation), 3500-4300 px at 0.3 and 0.7 s
+        assert differ["mid"] <= SAME_SCENE_PIXELS, f"{label} at t = {MID_RUN} s differs from its run there: {differ}"
+        assert min(differ["earlier"], differ["later"]) >= MIN_ROBOT_PIXELS, f"{label}: {differ}"

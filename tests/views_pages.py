@@ -68,3 +68,26 @@ def framing(html: str) -> Framing:
     target = -np.array(shift["matrix"], dtype=float).reshape(4, 4).T[:3, 3]  # meshcat sends it column-major
     points = np.array(data["points"], dtype=float) + target
     return Framing(target=target, position=target + np.array(data["direction"], dtype=float), points=points)
+
+
+def report_still(report: str, index: int, transforms: list[bytes]) -> str:
+    """A full-window page of report.html's panel ``index`` without its clock: the
+    shared scene, that run's tool path, and the robot placed by ``transforms`` (meshcat
+    ``set_transform`` commands, msgpack) instead of by the run's animation; framed as
+    the report frames its panels. Rendered at a panel's size, it shows what the panel
+    shows at the moment whose posture ``transforms`` hold."""
+    import umsgpack
+
+    from pdg_pin.views.recorder import SceneRecorder, js_commands, scene_page
+
+    base, runs = report_commands(report)
+    own = runs[index]
+    assert own is not None, f"panel {index} is a note"
+    kept = [c for c in [*base, *own] if c["type"] != "set_animation"]
+    framing_js = re.search(r"^const pdgFraming = (.*);$", report, re.MULTILINE)
+    assert framing_js is not None
+    page = scene_page(SceneRecorder(), title=f"panel {index}", framing=None)
+    empty, unframed = "pdgApply(viewer, " + js_commands([]) + ");", "pdgKeepFramed(viewer, null);"
+    assert page.count(empty) == 1 and page.count(unframed) == 1
+    page = page.replace(empty, "pdgApply(viewer, " + js_commands([umsgpack.packb(c) for c in kept] + transforms) + ");")
+    return page.replace(unframed, f"pdgKeepFramed(viewer, {framing_js.group(1)});")
