@@ -156,8 +156,6 @@ def test_tool_path_of_ur5_is_its_tool0_frame(ur5):
 def test_tool_path_of_panda_is_its_hand_tcp_frame():
     """panda has no frame of :data:`TOOL_FRAMES`; its ``panda_hand_tcp`` (a name ending in
     ``_tcp``) is traced, between the fingers, not a finger's origin (the last joint)."""
-    from pdg_pin import PdgWarning
-
     with pytest.warns(PdgWarning, match="follows its master"):  # finger 2 mimics finger 1
         panda = load_robot("panda")
     assert not any(panda.model.existFrame(name) for name in TOOL_FRAMES)
@@ -287,6 +285,34 @@ def test_floor_lies_in_the_base_plane_under_the_robot_and_moves_with_it(ur5, pla
         fps = playback_rate(t, fps=DEFAULT_FPS, speed=1.0, nodes=len(visual_model(robot).geometryObjects))
         framing = frame_camera(robot, animation_frames(robot, t, q, fps=fps, speed=1.0))  # the page's frames
         np.testing.assert_allclose(np.array(shift["matrix"]).reshape(4, 4).T[:3, 3], -framing.target, atol=1e-9)
+
+
+def test_tool_path_follows_the_run_not_the_frames(planar2):
+    """At 8x speed a 2 s run plays in a few frames; the path is drawn through the run's
+    own samples (in a single-run page and in report.html), so it stays smooth; a run of
+    more than PATH_POINTS samples is drawn through PATH_POINTS of them, ends included,
+    each on the run's path."""
+    from pdg_pin.views.motion import PATH_POINTS
+
+    t, x = _sweep(planar2, samples=201)
+    q = np.array([planar2.configuration(xi) for xi in x])
+    assert len(animation_frames(planar2, t, x, fps=DEFAULT_FPS, speed=8.0)) < 10
+    (line,) = [c for c in views_pages.commands(animation_html(planar2, t, x, speed=8.0)) if c["path"] == "/meshcat/path"]
+    np.testing.assert_allclose(views_pages.positions(line), tool_path(planar2.model, q), atol=1e-6)  # float32
+    _, (own, _) = views_pages.report_commands(report_html(planar2, {"a": views_pages.Run(t, x), "b": "a note"},
+                                                          speed=8.0))
+    (line,) = [c for c in own if c["path"] == "/meshcat/path"]
+    np.testing.assert_allclose(views_pages.positions(line), tool_path(planar2.model, q), atol=1e-6)
+    t, x = _sweep(planar2, samples=2 * PATH_POINTS + 1)
+    fine = tool_path(planar2.model, np.array([planar2.configuration(xi) for xi in x]))
+    (line,) = [c for c in views_pages.commands(animation_html(planar2, t, x)) if c["path"] == "/meshcat/path"]
+    drawn = views_pages.positions(line)
+    assert len(drawn) == PATH_POINTS
+    np.testing.assert_allclose(drawn[[0, -1]], fine[[0, -1]], atol=1e-6)
+    # every drawn point lies between two samples of the run: within half a sample step
+    # (1 % for the arc's curvature, 1e-6 m for float32) of the nearest
+    half_step = np.max(np.linalg.norm(np.diff(fine, axis=0), axis=1)) / 2
+    assert np.max(np.min(np.linalg.norm(drawn[:, None] - fine[None], axis=2), axis=1)) < 1.01 * half_step + 1e-6
 
 
 def test_tool_path_is_drawn_as_a_line(planar2):

@@ -23,7 +23,7 @@ from ..outputs import atomic_write
 from ._meshcat import meshcat
 from .camera import Framing, frame_points, view_direction
 from .geometry import swept_points, tool_path, visual_model
-from .motion import animation_frames, playback_rate
+from .motion import animation_frames, path_configurations, playback_rate
 from .recorder import SceneRecorder, scene_page
 from .scene import (
     DEFAULT_STYLE,
@@ -112,7 +112,7 @@ def animation_html(
     floor = floor_height(np.vstack([extent, framing.points]))
     visualizer = draw_scene(viewer, robot, geometry, framing=framing, style=style, floor=floor, qd=qd, rest=frames[0])
     if style.path:
-        draw_path(viewer, tool_path(robot.model, frames))
+        draw_path(viewer, tool_path(robot.model, path_configurations(robot, t, q)))
     add_animation(viewer, visualizer, frames, fps=fps, repetitions=_FOREVER if loop else 1)
     return scene_page(recorder, title=title or f"pdg_pin: {robot.name}", framing=framing)
 

@@ -26,7 +26,7 @@ from ._meshcat import meshcat
 from .animation import DEFAULT_FPS, scene_extent
 from .camera import frame_points, set_camera, view_direction
 from .geometry import tool_path, visual_model
-from .motion import animation_frames, configurations, playback_rate, rest_configuration
+from .motion import animation_frames, configurations, path_configurations, playback_rate, rest_configuration
 from .scene import (
     DEFAULT_STYLE,
     SceneStyle,
@@ -158,16 +158,16 @@ class LiveView:
             self.close()
             raise
 
-    def _frame(self, q_frames: NDArray[np.float64]) -> None:
+    def _frame(self, q_frames: NDArray[np.float64], q_path: NDArray[np.float64]) -> None:
         """Aim the camera at the volume the robot sweeps over ``q_frames`` (F, nq), the
-        floor under it, and draw the tool's path over them."""
+        floor under it, and draw the tool's path through ``q_path`` (K, nq)."""
         extent = scene_extent(self.robot, [q_frames])
         framing = frame_points(extent, view_direction(self.robot.model))
         set_camera(self.viewer, framing)
         if self._style.grid:
             draw_floor(self.viewer, framing, floor_height(extent))
         if self._style.path:
-            draw_path(self.viewer, tool_path(self.robot.model, q_frames))
+            draw_path(self.viewer, tool_path(self.robot.model, q_path))
 
     def display(self, q: Any) -> None:
         """Show one configuration (nq,) or joint coordinates (n,)."""
@@ -188,7 +188,7 @@ class LiveView:
         fps = playback_rate(t, fps=fps, speed=speed, nodes=None)
         frames = animation_frames(self.robot, t, q, fps=fps, speed=speed)
         if frame:
-            self._frame(frames)
+            self._frame(frames, path_configurations(self.robot, t, q))
         start = time.perf_counter()
         for k, qk in enumerate(frames):
             delay = start + k / fps - time.perf_counter()

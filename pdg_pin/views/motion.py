@@ -104,6 +104,23 @@ def animation_frames(robot: Robot, t: Any, q: Any, *, fps: float, speed: float) 
     return resample(robot.model, t_a, q_a, frame_times(t_a, fps, speed))
 
 
+#: Most configurations a drawn tool path is made of: a 10 s run at the default 1 ms
+#: step has 10 001 samples; 2 000 (one per 5 ms there) stay smooth at any zoom while a
+#: path costs ~32 KB of the page. The animation's frames are not used: at a high
+#: playback speed they are a few dozen, and the path drawn through them was jagged.
+PATH_POINTS = 2000
+
+
+def path_configurations(robot: Robot, t: Any, q: Any) -> NDArray[np.float64]:
+    """The configurations a tool path is drawn through: the checked trajectory's own
+    samples, or :data:`PATH_POINTS` of them interpolated at even times when it has more:
+    shape (min(N, PATH_POINTS), nq)."""
+    t_a, q_a = configurations(robot, t, q)
+    if t_a.size <= PATH_POINTS:
+        return q_a
+    return resample(robot.model, t_a, q_a, np.linspace(t_a[0], t_a[-1], PATH_POINTS))
+
+
 def rest_configuration(robot: Robot) -> NDArray[np.float64]:
     """What a view shows before anything is played: the neutral configuration, or for a
     closed chain the mechanism assembled at zero actuated coordinates (its neutral

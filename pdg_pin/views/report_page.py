@@ -27,7 +27,7 @@ from ._meshcat import meshcat, viewer_script
 from .animation import DEFAULT_FPS, add_animation, scene_extent
 from .camera import frame_points, view_direction
 from .geometry import tool_path, visual_model
-from .motion import animation_frames, playback_rate
+from .motion import animation_frames, path_configurations, playback_rate
 from .recorder import SceneRecorder, asset, html_escape, js_commands, js_framing
 from .scene import DEFAULT_STYLE, SceneStyle, draw_path, draw_scene, floor_height
 
@@ -151,7 +151,7 @@ def report_html(
         recorder = SceneRecorder()
         viewer = mc.Visualizer(window=recorder)
         if style.path:
-            draw_path(viewer, tool_path(robot.model, frames[label]))
+            draw_path(viewer, tool_path(robot.model, path_configurations(robot, run.t, run.q)))
         add_animation(viewer, visualizer, frames[label], fps=fps, play=False)
         per_run.append(recorder.commands())
         panels.append(_panel(index, label, None))
