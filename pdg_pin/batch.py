@@ -50,10 +50,9 @@ from .simulation import (
 )
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, is_vector_space, stepping_model
 from .trajectory import Trajectory
-from .tuning import Gains
+from .tuning import Gains, gain_vectors
 from .validation import (
     count,
-    gain_vectors,
     joint_target,
     progress_argument,
     real_array,

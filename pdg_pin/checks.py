@@ -48,7 +48,7 @@ from .metrics import evaluate
 from .robot import Robot
 from .simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, simulate
 from .steppers import DEFAULT_SCHEME
-from .tuning import Gains
+from .tuning import Gains, gain_vectors
 
 __all__ = ["STABILITY_SETS", "Check", "CheckReport", "check"]
 
@@ -178,7 +178,7 @@ def check(
     Raises:
         InputError: bounds or gains of other joints, and whatever simulate refuses.
     """
-    kp, kd = _gain_vectors(robot, gains)
+    kp, kd = gain_vectors(robot, gains, positive=False)
     if tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
                          f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")
@@ -219,16 +219,6 @@ def check(
 def _missing(name: str, what: str, parameter: str) -> Check:
     """A task check not computed for want of ``parameter``: it fails the report."""
     return Check(name, None, None, None, f"not computed: {what}; give {parameter}", needs=parameter)
-
-
-def _gain_vectors(robot: Robot, gains: Gains) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(kp, kd) of ``gains``, one finite number per tuned joint, for the robot's joints;
-    not required positive (eq. 21 is one of the checks)."""
-    names = tuple(getattr(gains, "joint_names", ()) or ())
-    if names and names != tuple(robot.joint_names):
-        raise InputError(f"the gains are for joints ({', '.join(names)}) but {robot.name} tunes "
-                         f"({', '.join(robot.joint_names)}); give gains of this robot", parameter="gains")
-    return robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")
 
 
 def _lyapunov_v2(kp: NDArray[np.float64], kd: NDArray[np.float64], bounds: DynamicsBounds) -> list[Check]:

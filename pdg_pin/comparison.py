@@ -127,7 +127,7 @@ def compare(
     robot_argument(robot)
     instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot))")
     for rule in rules:
-        if not (hasattr(rule, "derive") and hasattr(rule, "method")):
+        if not isinstance(rule, Rule):
             raise InputError(f"{{parameter}} holds {rule!r}; give rule objects: Method1(kp), Method2(kd), Method3(), "
                              "Method4(), Manual(kp, kd)", parameter="rules")
     qd = robot.vector(qd, "qd").tolist()  # checked before any run (each run checks it again, and warns)

@@ -40,7 +40,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, Protocol, cast
+from typing import Any, ClassVar, Literal, Protocol, cast, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -73,8 +73,10 @@ class Derived:
     floored: tuple[str, ...] = ()
 
 
+@runtime_checkable
 class Rule(Protocol):
-    """A tuning rule: Table 2's Methods 1-4 or gains given by hand."""
+    """A tuning rule: Table 2's Methods 1-4 or gains given by hand (``isinstance(x, Rule)``
+    checks that ``x`` has the members below)."""
 
     #: the paper's method number, None for gains given by hand.
     method: ClassVar[int | None]

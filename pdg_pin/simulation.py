@@ -42,10 +42,9 @@ from .robot import Robot, robot_argument
 from .setpoints import MinimumJerk
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES
 from .trajectory import Trajectory
-from .tuning import Gains
+from .tuning import Gains, gain_vectors
 from .validation import (
     MAX_COORDINATE,
-    gain_vectors,
     joint_target,
     positive_number,
     progress_argument,

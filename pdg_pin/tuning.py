@@ -32,7 +32,7 @@ from .rules import (
     positivity,
     rule_for,
 )
-from .validation import instance_argument, shown
+from .validation import instance_argument, positive_vector, shown, shown_names
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains",
            "tune"]
@@ -170,7 +170,7 @@ def tune(
             or min_bandwidth != DEFAULT_MIN_BANDWIDTH or floor_damping != DEFAULT_FLOOR_DAMPING:
         raise InputError("a rule object carries its own options; give them to the rule, e.g. Method4(alpha=2.0)",
                          parameter="rule")
-    elif not hasattr(rule, "derive"):
+    elif not isinstance(rule, Rule):
         raise InputError(f"unknown {{parameter}} {rule!r}; give Method1(kp), Method2(kd), Method3(), Method4() or "
                          "Manual(kp, kd), or a method number 1-4", parameter="rule")
     rule.check(robot)
@@ -197,3 +197,25 @@ def tune(
     search = PeriodSearch(robot, seed=bounds.seed if bounds is not None else DEFAULT_SEED)
     return Gains(kp=derived.kp, kd=derived.kd, rule=rule, conditions=derived.conditions,
                  joint_names=tuple(robot.joint_names), floored=derived.floored, period_search=search)
+
+
+def gain_vectors(robot: Robot, gains: Gains, *, positive: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(kp, kd) of ``gains`` given for ``robot``, shapes (n,): one finite number per tuned
+    joint, for the robot's joints (when the gains name theirs), strictly positive (eq. 21)
+    unless ``positive`` is False (:func:`pdg_pin.checks.check` reports eq. 21 itself).
+
+    Raises:
+        InputError: not a Gains, gains of other joints, a wrong length, a non-finite or
+            (``positive``) non-positive gain.
+    """
+    instance_argument(gains, Gains, "gains", "a Gains (from tune(...) or Gains.manual(kp, kd, joint_names))")
+    if gains.joint_names and tuple(gains.joint_names) != tuple(robot.joint_names):
+        raise InputError(
+            f"the gains are for joints ({shown_names(gains.joint_names, quote=False)}) but {robot.name} tunes "
+            f"({shown_names(robot.joint_names, quote=False)}); tune for this robot or give "
+            "Gains.manual(kp, kd, robot.joint_names)",
+            parameter="gains", expected=tuple(robot.joint_names), got=tuple(gains.joint_names),
+        )
+    if positive:
+        return positive_vector(robot, gains.kp, "kp"), positive_vector(robot, gains.kd, "kd")
+    return robot.vector(gains.kp, "kp"), robot.vector(gains.kd, "kd")

@@ -8,7 +8,7 @@ several stages need on top of it:
 
 - :func:`finite_number`, :func:`positive_number`, :func:`count`, :func:`seed_value`: scalars;
   :func:`real_array`: numbers as an array (no text, booleans or None passed as numbers);
-- :func:`positive_values`, :func:`positive_vector`: gains; :func:`gain_vectors`: a Gains
+- :func:`positive_values`, :func:`positive_vector`: gains (a Gains: :func:`pdg_pin.tuning.gain_vectors`)
   object given to a simulation;
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;
@@ -244,26 +244,6 @@ def positive_vector(robot: Any, values: Vector, what: str) -> NDArray[np.float64
             parameter=what, joint=bad[0],
         )
     return array
-
-
-def gain_vectors(robot: Any, gains: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(kp, kd) of a :class:`pdg_pin.tuning.Gains` given for ``robot``: strictly positive
-    (eq. 21), one per tuned joint, and for the robot's joints."""
-    kp, kd = getattr(gains, "kp", None), getattr(gains, "kd", None)
-    if kp is None or kd is None:
-        raise InputError(
-            "{parameter} must be a Gains (from tune(...) or Gains.manual(kp, kd, joint_names)), got "
-            + type(gains).__name__,
-            parameter="gains",
-        )
-    names = tuple(getattr(gains, "joint_names", ()) or ())
-    if names and names != tuple(robot.joint_names):
-        raise InputError(
-            f"the gains are for joints ({', '.join(names)}) but {robot.name} tunes ({', '.join(robot.joint_names)}); "
-            "tune for this robot or give Gains.manual(kp, kd, robot.joint_names)",
-            parameter="gains",
-        )
-    return positive_vector(robot, kp, "kp"), positive_vector(robot, kd, "kd")
 
 
 def joint_target(robot: Any, values: Vector, what: str = "qd") -> NDArray[np.float64]:

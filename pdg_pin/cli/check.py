@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import warnings
 from pathlib import Path
@@ -80,7 +79,7 @@ def run(args: argparse.Namespace) -> Outcome:
                    effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme)
     result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
                               "ramp_duration": search.duration if search is not None else ramp,
-                              "certified_bounds": getattr(bounds, "k_gi_upper", None) is not None}
+                              "certified_bounds": bounds.k_gi_upper is not None}
     result["checks"] = [{**c.to_dict(), "detail": worded(c), "needs": _flag(c.needs)} for c in report.checks]
     if not args.json:
         print_report(report, gains, args.gains, result["ramp_duration"])
@@ -98,11 +97,10 @@ def _recorded_period(path: str) -> float | None:
 
 def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
     """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper of an
-    open chain when this version of compute_bounds can certify (``certify=True``)."""
+    open chain (``certify=True``; a robot the certificate refuses gets a warning)."""
     options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
-    certify = "certify" in inspect.signature(compute_bounds).parameters and not robot.is_closed_chain
     with phase_bars(args, robot.name) as update:
-        if certify:  # (a closed chain's k_gi are not certified: they stay estimates)
+        if not robot.is_closed_chain:  # (a closed chain's k_gi are not certified: they stay estimates)
             try:
                 return compute_bounds(robot, progress=update, **{**options, "certify": True})
             except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)

@@ -29,8 +29,8 @@ from ..bounds import DynamicsBounds
 from ..exceptions import InputError
 from ..outputs import atomic_write
 from ..robot import Robot
-from ..tuning import Gains
-from ..validation import default_coordinates, gain_vectors, joint_target, positive_number
+from ..tuning import Gains, gain_vectors
+from ..validation import default_coordinates, joint_target, positive_number
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
 from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob, actuator_limits
 from .gains_json import GAINS_FORMAT, read_gains

@@ -98,7 +98,7 @@ def refuse_closed_chain(robot: Robot, fmt: str) -> None:
     Raises:
         ModelError: ``robot`` is a closed chain.
     """
-    if getattr(robot, "is_closed_chain", False):
+    if robot.is_closed_chain:
         raise ModelError(
             f"{robot.name} is a closed chain; the {fmt} export writes open chains only (the loop closures "
             "would be lost): export its gains as json or ros2_control"
@@ -118,7 +118,7 @@ def numbers(values: Any) -> str:
 def urdf_sha256(robot: Robot) -> str:
     """SHA-256 (hex) of the URDF the robot was loaded from: the file's bytes, or the
     text's UTF-8 encoding when the robot came from text."""
-    path = getattr(robot.urdf, "path", None)
+    path = robot.urdf.path
     data = path.read_bytes() if path is not None and path.is_file() else robot.urdf.text.encode("utf-8")
     return hashlib.sha256(data).hexdigest()
 

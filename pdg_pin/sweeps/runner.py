@@ -211,7 +211,7 @@ def check_sweep(
 
 def _rule(robot: Robot, rule: Rule | int, tuning: Mapping[str, Any] | None) -> Rule:
     """The rule object of ``rule`` (an int with the ``tuning`` options), checked against ``robot``."""
-    if isinstance(rule, bool) or (not hasattr(rule, "derive") and not isinstance(rule, (int, np.integer))):
+    if isinstance(rule, bool) or not isinstance(rule, (Rule, int, np.integer)):
         raise InputError(f"{{parameter}} must be a rule (Method1 ... Method4, Manual) or a method number 1-4, "
                          f"got {rule!r}", parameter="rule", got=repr(rule))
     if isinstance(rule, (int, np.integer)):
