@@ -123,7 +123,7 @@ def test_one_joint_left_by_tune_runs_like_the_pendulum(capsys):
 
 
 def test_check_holds_on_the_closed_form(pendulum, capsys):
-    report = _run(capsys, "check", pendulum, "--method", "4", *TASK, *BOUNDS)
+    report = _run(capsys, "check", pendulum, "--method", "4", *TASK, *BOUNDS, "--control-period", "0.002")
     assert report["joint_names"] == ["shoulder"] and report["passed"] is True
     checks = {c["name"]: c for c in report["checks"]}
     kp, kd = report["gains"]["kp"], report["gains"]["kd"]
