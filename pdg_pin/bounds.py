@@ -25,8 +25,10 @@ Jacobian is the reduced one of an assembled loop, which the certificate does not
 its k_gi stay estimates. So is a chain with mimic joints (lock them, e.g. the fingers).
 
 **Speed.** An open chain is evaluated vectorised over configurations with analytic
-gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, mimic couplings,
-the four-bar's printed gravity) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
+gradients (:mod:`pdg_pin.tree_batch`), and so is one with mimic joints (its constant
+coupling S contracts the tree's terms exactly, :mod:`pdg_pin.coupled_batch`); other
+dynamics (closed chains, the four-bar's printed gravity, dynamics passed in) one
+configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
 on these small matrices). Measured on 2 quiet cores (docs/bounds.md): ur5 0.15 s, panda
@@ -224,15 +226,22 @@ def compute_bounds(
         raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)
     wanted = _quantities(quantities)
     name = getattr(robot, "name", "the robot")
-    coupled = bool(getattr(robot, "mimic", ())) or getattr(robot, "nv", robot.n) != robot.n
-    own = dynamics is None and not getattr(robot, "is_closed_chain", False) and not coupled
+    closed = getattr(robot, "is_closed_chain", False) or (
+        not getattr(robot, "mimic", ()) and getattr(robot, "nv", robot.n) != robot.n
+    )
+    own = dynamics is None and not closed
     if certify:
         _check_certifiable(robot, name, wanted, own)
-    tree = None
+    tree: Any = None
     if own:
         from .tree_batch import TreeBatch
 
         tree = TreeBatch(robot.model)
+        if getattr(robot, "mimic", ()):  # q = S x + b, constant S: the same terms contracted
+            from .coupled_batch import CoupledBatch
+
+            coupling = robot.mechanism.coupling
+            tree = CoupledBatch(tree, coupling.s, coupling.b)
         objectives: TreeObjectives | PointObjectives = TreeObjectives(tree)
         joint_names, lower, upper, periodic = robot.joint_names, robot.sample_lower, robot.sample_upper, robot.periodic
     else:

@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from .coupled_batch import CoupledBatch
 from .mechanism import Dynamics
 from .tree_batch import TreeBatch
 
@@ -31,13 +32,14 @@ Objective = Callable[[NDArray[np.float64]], float]
 
 
 class TreeObjectives:
-    """The groups of an open chain, from :class:`pdg_pin.tree_batch.TreeBatch`.
+    """The groups of an open chain, from :class:`pdg_pin.tree_batch.TreeBatch`, or of one
+    under a constant coupling (mimic joints), from :class:`pdg_pin.coupled_batch.CoupledBatch`.
 
     Args:
         tree: the chain's batched dynamics terms.
     """
 
-    def __init__(self, tree: TreeBatch) -> None:
+    def __init__(self, tree: TreeBatch | CoupledBatch) -> None:
         self.tree = tree
         self.n = tree.n
 

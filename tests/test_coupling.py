@@ -166,3 +166,140 @@ def test_exports_keep_or_refuse_the_coupling(coupled):
     np.testing.assert_allclose(data.qpos, robot.tree_coordinates(run.q[-1]), atol=1e-4)
     with pytest.raises(ModelError, match="follows 'j1'"):
         export_text(robot, gains, "drake")
+
+
+# ----------------------------------------------------------------------------- bounds
+
+def _batch(robot):
+    from pdg_pin.coupled_batch import CoupledBatch
+    from pdg_pin.tree_batch import TreeBatch
+
+    coupling = robot.mechanism.coupling
+    return CoupledBatch(TreeBatch(robot.model), coupling.s, coupling.b)
+
+
+def test_the_batched_coupled_terms_equal_the_mechanism(coupled):
+    """CoupledBatch (vectorised, S contracted in NumPy) against CoupledMechanism (Pinocchio's
+    CRBA, gravity derivatives and Coriolis matrix, one configuration at a time)."""
+    robot, _ = coupled
+    mech, batch = robot.mechanism, _batch(robot)
+    xs = np.array(_configurations(robot))
+    frames = batch.frames(xs)
+    M, c = batch.christoffel(frames)
+    dG = batch.gravity_jacobian(frames)
+    for s, x in enumerate(xs):
+        np.testing.assert_allclose(M[s], mech.mass_matrix(x), atol=SAME)
+        np.testing.assert_allclose(dG[s], mech.gravity_jacobian(x), atol=1e-11)
+        for i in range(robot.n):  # christoffel_column(x, i)[k, j] = c_ijk
+            np.testing.assert_allclose(c[s, i].T, mech.christoffel_column(x, i), atol=1e-11)
+    np.testing.assert_allclose(batch.gravity(frames), [mech.gravity(x) for x in xs], atol=SAME)
+
+
+def test_the_batched_coupled_gradients_equal_finite_differences(coupled):
+    """The exact gradients the refinement uses (quadratic forms of M_a, entries of dM_a and
+    of dG_a with their Hessians) against central differences of the batched values."""
+    robot, _ = coupled
+    batch, n = _batch(robot), robot.n
+    xs = np.array(_configurations(robot, 3, seed=2))
+    h = 1e-6  # central differences: truncation ~h^2, round-off ~1e-10 relative
+
+    def central(f):
+        return np.stack([(f(xs + e) - f(xs - e)) / (2 * h) for e in np.eye(n) * h], axis=-1)
+
+    u = np.random.default_rng(3).normal(size=(len(xs), n))
+    fd = central(lambda x: np.einsum("si,sij,sj->s", u, batch.mass_matrix(batch.frames(x)), u))
+    np.testing.assert_allclose(batch.quadratic_form_gradient(batch.frames(xs), u), fd, atol=1e-7)
+    k, a, b = np.array([0, 1, 1, 0]), np.array([1, 0, 1, 0]), np.array([1, 1, 0, 1])
+    values, gradients = batch.mass_derivative_entries_gradient(batch.frames(xs), k, a, b)
+    _, dM = batch.mass_matrix_and_derivative(batch.frames(xs))
+    np.testing.assert_allclose(values, dM[:, k, a, b], atol=1e-12)
+    np.testing.assert_allclose(gradients, central(lambda x: batch.mass_matrix_and_derivative(batch.frames(x))[1][:, k, a, b]),
+                               atol=1e-7)
+    for i, j in ((0, 0), (0, 1), (1, 1)):
+        index = batch.entry_index(np.full(len(xs), i), np.full(len(xs), j))
+        value, gradient, hessian = batch.gravity_entry_derivatives(batch.frames(xs), index)
+        np.testing.assert_allclose(value, batch.gravity_jacobian(batch.frames(xs))[:, i, j], atol=1e-12)
+        np.testing.assert_allclose(gradient, central(lambda x, i=i, j=j: batch.gravity_jacobian(batch.frames(x))[:, i, j]),
+                                   atol=1e-7)
+        np.testing.assert_allclose(hessian, central(lambda x, index=index: batch.gravity_entry_derivatives(
+            batch.frames(x), index, hessian=False)[1]), atol=1e-6)
+
+
+def _same_bounds(fast, slow, rtol):
+    for key in ("lambda_min", "beta", "k_c", "k_g"):
+        assert getattr(fast, key) == pytest.approx(getattr(slow, key), rel=rtol), key
+    np.testing.assert_allclose(fast.k_gi, slow.k_gi, rtol=rtol, atol=1e-9 * slow.k_g)
+    np.testing.assert_allclose(fast.inertia_max, slow.inertia_max, rtol=rtol)
+
+
+def test_coupled_bounds_take_the_vectorised_path_and_equal_the_slow_one(coupled, monkeypatch):
+    """compute_bounds on a mimic coupling runs on CoupledBatch (never one configuration at a
+    time) and gives the numbers of the mechanism's path (PointObjectives, L-BFGS-B with
+    finite differences) from the same samples: both refine to the same maxima (1e-9)."""
+    robot, _ = coupled
+    slow = compute_bounds(robot, dynamics=robot.mechanism)
+    from pdg_pin import objectives
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the coupled robot took the one-configuration path")
+
+    monkeypatch.setattr(objectives.PointObjectives, "evaluate", refuse)
+    fast = compute_bounds(robot)
+    _same_bounds(fast, slow, 1e-9)
+
+
+def test_coupled_bounds_equal_a_dense_search_on_pinocchios_mimic_model(coupled):
+    """Independent reference: Pinocchio's own mimic model (CRBA and gravity, exact in 4.1),
+    on a dense grid of the 2-D box, polished by SciPy; the gravity Jacobian by central
+    differences of its gravity."""
+    from scipy.optimize import minimize
+
+    robot, mimic = coupled
+    data = mimic.createData()
+    b = compute_bounds(robot)
+    h = 1e-6
+
+    def mass(x):
+        m = pin.crba(mimic, data, np.asarray(x, float))
+        return np.triu(m) + np.triu(m, 1).T
+
+    def jacobian(x):
+        x = np.asarray(x, float)
+        return np.stack([(pin.computeGeneralizedGravity(mimic, data, x + e) - pin.computeGeneralizedGravity(mimic, data, x - e))
+                         / (2 * h) for e in np.eye(2) * h], axis=1)
+
+    grid = np.stack(np.meshgrid(*(np.linspace(lo, hi, 61) for lo, hi in zip(robot.sample_lower, robot.sample_upper))), -1)
+    grid = grid.reshape(-1, 2)
+    box = list(zip(robot.sample_lower, robot.sample_upper))
+
+    def sup(f, values=None):  # the grid's maximum, polished from its 4 best points (several
+        # basins) by Nelder-Mead: derivative-free, so the finite differences' noise does not stop it
+        values = np.array([f(x) for x in grid]) if values is None else values
+        starts = grid[np.argsort(-values)[:4]]
+        options = {"xatol": 1e-10, "fatol": 1e-15, "maxiter": 2000}
+        return max(values.max(), *(-minimize(lambda x: -f(x), x0, method="Nelder-Mead", bounds=box, options=options).fun
+                                   for x0 in starts))
+
+    def found(bound, reference):
+        assert bound == pytest.approx(reference, rel=1e-8)
+
+    on_grid = np.array([jacobian(x) for x in grid])
+    found(-b.lambda_min, sup(lambda x: -np.linalg.eigvalsh(mass(x))[0]))
+    found(b.beta, sup(lambda x: np.linalg.eigvalsh(mass(x))[-1]))
+    for i in range(2):
+        found(b.inertia_max[i], sup(lambda x, i=i: mass(x)[i, i]))
+        # each entry with each sign; the central differences are good to ~1e-9 relative
+        found(b.k_gi[i], 2 * max(sup(lambda x, i=i, j=j, sign=sign: sign * jacobian(x)[i, j], sign * on_grid[:, i, j])
+                                 for j in range(2) for sign in (1, -1)))
+        assert b.k_gi[i] == pytest.approx(2 * np.abs(jacobian(b.q_k_gi[i])[i]).max(), rel=1e-9)
+
+
+def test_panda_bounds_on_the_vectorised_path_equal_the_slow_one():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        panda = load_robot("panda")
+    fast = compute_bounds(panda, samples=1024)
+    slow = compute_bounds(panda, samples=1024, dynamics=panda.mechanism)
+    # the same samples refined by Newton/BFGS (exact gradients, 16 starts per row) and by
+    # L-BFGS-B (finite differences, 1 start): every maximum found by both, to 1e-9
+    _same_bounds(fast, slow, 1e-9)
