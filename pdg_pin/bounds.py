@@ -19,10 +19,11 @@ configuration where each was reached is reported.
 
 **Certificate.** ``certify=True`` adds ``k_gi_upper`` and ``k_g_upper``, proven upper
 bounds of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.certify`), for open
-chains of independent revolute, continuous and prismatic joints (up to
-``MAX_CERTIFIED_JOINTS``). A closed chain is refused (``ModelError``): its gravity
+chains of revolute, continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS`` tree
+joints), mimic joints included (their constant coupling makes each reduced entry a fixed
+combination of the tree's). A closed chain is refused (``ModelError``): its gravity
 Jacobian is the reduced one of an assembled loop, which the certificate does not cover;
-its k_gi stay estimates. So is a chain with mimic joints (lock them, e.g. the fingers).
+its k_gi stay estimates.
 
 **Speed.** An open chain is evaluated vectorised over configurations with analytic
 gradients (:mod:`pdg_pin.tree_batch`), and so is one with mimic joints (its constant
@@ -295,19 +296,15 @@ def _check_certifiable(robot, name: str, wanted: frozenset[str], own: bool) -> N
             f"{name} is a closed chain: its gravity Jacobian is the reduced one of an assembled loop, which "
             "the certificate does not cover (open chains only); use its estimated k_gi (no certify)"
         )
-    if getattr(robot, "mimic", ()):
-        raise ModelError(
-            f"{name} has mimic joints (a joint following another): the certificate covers independent joints "
-            "only; lock the mimic joints (e.g. a gripper's fingers) or use the estimated k_gi (no certify)"
-        )
     if not own:
         raise ModelError("the certificate bounds the robot's own dynamics; do not pass dynamics with certify")
-    if robot.n > MAX_CERTIFIED_JOINTS:
+    joints = getattr(robot, "nv", robot.n)  # its tables are the tree's, mimic joints included
+    if joints > MAX_CERTIFIED_JOINTS:
         raise ModelError(
-            f"{name} has {robot.n} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
+            f"{name} has {joints} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
             "exponentially with n); lock the joints you do not tune",
             expected=MAX_CERTIFIED_JOINTS,
-            got=robot.n,
+            got=joints,
         )
 
 

@@ -46,6 +46,27 @@ half-width by 1e-12 (so that the two halves of a split, rounded, still cover the
 parent). Cos and sin are accurate to 1 ulp, which the same margins cover. The model's
 numbers (masses, placements, axes) are taken as exact.
 
+**Mimic couplings** (:class:`pdg_pin.coupled_batch.CoupledBatch`: tuned coordinates x
+(n,), tree coordinates ``q = S x + b`` with S constant). The reduced Jacobian is
+``(H_a)_ij(x) = sum_w a_w H_w(S x + b)``, a fixed combination of the tree's entries
+w = (p, q) with ``a_w = S_pi S_qj + S_qi S_pj`` (``S_pi S_pj`` when p = q)
+(:meth:`CoupledBatch.pair_combination`). A cell of x (centre c, half-widths r) is mapped
+into the tree cell with centre ``S c + b`` and half-widths ``|S| r``: every q = S x + b of
+the x cell lies in it (``|(S t)_p| <= sum_k |S_pk| r_k``), so a bound over the tree cell,
+where the tree coordinates vary independently, holds on the x cell (it may be looser:
+it forgets that the follower moves with its master). On the tree cell the expansion above
+is exact for every H_w, and it is linear in the function: the combination's expansion has
+the combined coefficients ``sum_w a_w D_w[S, 2E](c)``. So H, T and F are combined first
+(exactly, at the centre) and the one-coordinate bounds applied to the combined
+coefficients, as for a tree entry; the weight >= 3 terms, bounded per tree entry, add up
+with ``|a_w|`` (triangle inequality). The value at the cell centre is the exact
+``H_a(c)``. Rounding: the combination adds at most ``sum_w |a_w|`` times the tree's
+rounding, so the margin is multiplied by the largest such sum; mapping c and r to the
+tree cell rounds by a few ulp of |q| (< 1e-15 rad for |q| < 10), covered by the 1e-12
+half-width margin. The closed form becomes ``|S|^T B |S|`` (B the tree's entrywise closed
+form, over the box that holds ``S x + b``). A master whose followers do not repeat with it
+(prismatic, or a non-integer multiplier) is bounded over its one-turn box, as the search.
+
 Not certified here: the inertia bounds (lambda_min, beta, inertia_max) and k_c; closed
 chains, whose reduced gravity Jacobian comes from an assembled loop.
 """
@@ -60,6 +81,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
+from .cell_queue import CellQueue
+from .coupled_batch import CoupledBatch
 from .tree_batch import Frames, TreeBatch
 
 #: Default target: each certified k_gi at most 0.9 % above the best value found (the goal
@@ -156,14 +179,19 @@ def closed_form_levers(tree: TreeBatch, lower: NDArray[np.float64], upper: NDArr
     return levers
 
 
-def closed_form_k_gi(tree: TreeBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The closed-form bound ``|dG_i/dq_j| <= g sum_k m_k r_k`` (the masses beyond the
-    deeper of joints i and j times their distance from its axis; 0 when the shallower is
-    prismatic or the two are on different branches), as k_gi = n max_j, shape (n,) [N m/rad]."""
+def closed_form_entries(tree: TreeBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The closed-form bound ``|dG_i/dq_j| <= g sum_k m_k r_k`` per entry (the masses beyond
+    the deeper of joints i and j times their distance from its axis; 0 when the shallower
+    is prismatic or the two are on different branches), shape (n, n) [N m/rad]."""
     levers = closed_form_levers(tree, lower, upper)
     g = float(np.linalg.norm(tree.w))
     deeper = np.where(tree.ancestor, levers[None, :], 0.0) * tree.revolute[:, None]  # [i, j], i <= j
-    return tree.n * g * np.maximum(deeper, deeper.T).max(axis=1)
+    return g * np.maximum(deeper, deeper.T)
+
+
+def closed_form_k_gi(tree: TreeBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The closed-form bound (:func:`closed_form_entries`) as k_gi = n max_j, shape (n,) [N m/rad]."""
+    return tree.n * closed_form_entries(tree, lower, upper).max(axis=1)
 
 
 class _Tables:
@@ -250,21 +278,54 @@ def _times(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
 
 
 class _CellBounds:
-    """Rigorous bounds of |H_ij| on cells (centres c, half-widths r, shape (N, n))."""
+    """Rigorous bounds of |H_ij| on cells (centres c, half-widths r, shape (N, n)), in the
+    tree's coordinates or, for a :class:`pdg_pin.coupled_batch.CoupledBatch`, in the
+    coupled ones (module docstring, "Mimic couplings")."""
 
-    def __init__(self, tree: TreeBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
-        n = tree.n
-        self.tree = tree
-        self.margin = ROUNDING_MARGIN * float(np.linalg.norm(tree.w)) * float(closed_form_levers(tree, lower, upper).max(initial=0.0))
-        self.tables = _Tables(tree)
-        self.strict = tree.ancestor & ~np.eye(n, dtype=bool)  # [a, d]: a strict ancestor of d
+    def __init__(self, tree: TreeBatch | CoupledBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
+        self.coupling = tree if isinstance(tree, CoupledBatch) else None
+        base = tree.tree if isinstance(tree, CoupledBatch) else tree
+        n = base.n
+        self.tree = base
+        self.tables = _Tables(base)
+        self.combination: NDArray[np.float64] | None
+        if self.coupling is not None:
+            lower, upper = self.coupling.tree_box(lower, upper)
+            self.pairs, self.combination = self.coupling.pair_combination(self.tables.pairs)
+            self.spread = np.abs(self.coupling.s).T  # (n, nv): |S|^T, tuned half-widths -> tree ones
+            self.depends = (self.coupling.s != 0).astype(float)  # (nv, n): tree coordinate -> tuned
+            weight = float(np.abs(self.combination).sum(axis=1).max(initial=1.0))
+            self.incidence = np.zeros((len(self.pairs), self.coupling.n), dtype=bool)  # pair p in row i
+            self.incidence[np.arange(len(self.pairs)), self.pairs[:, 0]] = True
+            self.incidence[np.arange(len(self.pairs)), self.pairs[:, 1]] = True
+        else:
+            self.pairs, self.combination, weight = self.tables.pairs, None, 1.0
+            self.incidence = self.tables.incidence
+        self._closed_form = closed_form_entries(base, lower, upper)
+        self.margin = weight * ROUNDING_MARGIN * float(np.linalg.norm(base.w)) * float(closed_form_levers(base, lower, upper).max(initial=0.0))
+        self.strict = base.ancestor & ~np.eye(n, dtype=bool)  # [a, d]: a strict ancestor of d
         self.parents_first = [np.flatnonzero(self.strict[:, d]) for d in range(n)]  # strict ancestors
 
+    def closed_form_rows(self) -> NDArray[np.float64]:
+        """The closed-form bound of max_j |H_ij| per (tuned) row, shape (n,): for a coupling,
+        that of |S^T H S| <= |S|^T |H| |S| entrywise."""
+        entries = self._closed_form
+        if self.coupling is not None:
+            spread = np.abs(self.coupling.s)
+            entries = spread.T @ entries @ spread
+        return entries.max(axis=1)
+
     def evaluate(self, c: NDArray[np.float64], r: NDArray[np.float64], pairs: NDArray[np.intp]):
-        """For the pairs ``pairs`` (positions in ``tables.pairs``), shape (P,): H at the
+        """For the pairs ``pairs`` (positions in ``self.pairs``), shape (P,): H at the
         centres (N, P), the bounds of |H| on the cells (N, P) (module docstring), and the
         weight of each coordinate in them (N, P, n), for choosing where to split."""
         tree, tb = self.tree, self.tables
+        combine = None
+        if self.coupling is not None and self.combination is not None:  # to the tree cell holding the image
+            combine = self.combination[pairs]
+            support = np.flatnonzero((combine != 0).any(axis=0))
+            combine, pairs = combine[:, support], support
+            c, r = self.coupling.tree_coordinates(c), r @ self.spread
         r = r + _WIDTH_MARGIN
         frames = tree.frames(c)
         second, third, fourth, fifth, sh, dp = self._derivatives(frames)
@@ -276,7 +337,12 @@ class _CellBounds:
         rho = np.where(rev, np.sin(np.minimum(r, np.pi / 2)), r)  # sup |s_l| on the cell
         eps = np.where(rev, 1.0 - np.cos(turn), 0.0)  # sup e_l
         # off-diagonal terms onto the diagonal: coupling_l = sum_m |F_lm| rho_m / rho_l / 2
-        coupling = 0.5 * (np.abs(fourth[:, tb.coupled[pairs]]) @ rho[:, None, :, None])[..., 0] / rho[:, None, :]
+        mixed = fourth[:, tb.coupled[pairs]]  # (N, P, n, n)
+        if combine is not None:  # the coupled entries' coefficients: combinations of the tree's
+            H = H @ combine.T
+            T, diagonal = (np.einsum("ap,spl->sal", combine, a) for a in (T, diagonal))
+            mixed = np.einsum("ap,splm->salm", combine, mixed)
+        coupling = 0.5 * (np.abs(mixed) @ rho[:, None, :, None])[..., 0] / rho[:, None, :]
         rl, tl = r[:, None, :], turn[:, None, :]
         plus = _coordinate_max(T, diagonal + 2 * coupling, coupling, rl, tl, rev)
         minus = _coordinate_max(-T, 2 * coupling - diagonal, coupling, rl, tl, rev)
@@ -287,11 +353,15 @@ class _CellBounds:
         )
         higher = np.einsum("spk,sk->sp", np.abs(fifth[:, tb.fifth[pairs]]), factors)
         higher += self._tail(sh, dp, rho, eps)[:, pairs]
+        if combine is not None:
+            higher = higher @ np.abs(combine).T  # |sum a_w X_w| <= sum |a_w| |X_w|
         bound = np.maximum(H + plus.sum(-1), -H + minus.sum(-1)) + higher + self.margin
         # weight of coordinate l: what its terms add to the bound (the higher ones shared
         # in proportion to rho_l)
         weights = np.abs(T) * rho[:, None, :] + (np.abs(diagonal) + 2 * coupling) * eps[:, None, :]
         weights += higher[..., None] * (rho / rho.sum(axis=-1, keepdims=True))[:, None, :]
+        if combine is not None:  # a tuned coordinate weighs what the tree coordinates it moves weigh
+            weights = weights @ self.depends
         return H, bound, weights
 
     def _derivatives(self, frames: Frames):
@@ -371,7 +441,7 @@ def _coordinate_max(t, f, coupling, r, turn, revolute) -> NDArray[np.float64]:
 
 
 def certify_gravity(
-    tree: TreeBatch,
+    tree: TreeBatch | CoupledBatch,
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     best: NDArray[np.float64],
@@ -401,9 +471,9 @@ def certify_gravity(
     best_row = np.asarray(best, float) / n  # max_j |H_ij| found
     where = np.array(q_best, dtype=float).reshape(n, n)
     bounds = _CellBounds(tree, lower, upper)
-    incidence = bounds.tables.incidence
+    incidence = bounds.incidence
     closed = np.zeros(n)  # largest bound of a cell where the row was closed
-    queue = _Queue(lower, upper)
+    queue = CellQueue(lower, upper)
     cells = 0
     k_g_cells = None
     while queue.size and cells < max_cells:
@@ -412,7 +482,7 @@ def certify_gravity(
         # the rows above it are evaluated; the others keep their parent's bound till later.
         deciding = queue.deciding(threshold.max())
         pairs = np.flatnonzero((incidence & deciding).any(axis=1))
-        batch = int(np.clip(_BATCH_ENTRIES // (len(pairs) * n * n), _MIN_BATCH, _MAX_BATCH))
+        batch = int(np.clip(_BATCH_ENTRIES // (len(pairs) * bounds.tree.n**2), _MIN_BATCH, _MAX_BATCH))
         c, r, rows, inherited = queue.pop(min(batch, max_cells - cells))
         cells += len(c)
         H, pair_bound, weights = bounds.evaluate(c, r, pairs)
@@ -442,7 +512,7 @@ def certify_gravity(
     row_upper = np.maximum(closed, queue.bound())
     # The closed form is a proof too (and the tighter one on a row closed early at its
     # tolerance, or left open by the budget): keep the smaller.
-    row_upper = np.minimum(row_upper, closed_form_k_gi(tree, lower, upper) / n + bounds.margin)
+    row_upper = np.minimum(row_upper, bounds.closed_form_rows() + bounds.margin)
     row_upper = np.maximum(row_upper, best_row)
     return GravityCertificate(
         k_gi_upper=n * row_upper,
@@ -454,87 +524,3 @@ def certify_gravity(
         tolerance=float(tolerance),
         seconds=time.perf_counter() - start_time,
     )
-
-
-class _Queue:
-    """Cells still to evaluate: centres, half-widths, open rows, the row bounds of their
-    parent (valid for them too: the bound if the budget runs out first) and a priority:
-    first the cells whose bound exceeds the threshold of the largest row (they decide
-    k_g_upper), then the others, each largest excess over its threshold [N m/rad] first.
-    Stored in arrays that grow by doubling; a pop fills its holes from the end."""
-
-    _FIELDS = ("centers", "halves", "open_rows", "inherited", "priority", "decides")
-
-    def __init__(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
-        n = len(lower)
-        self.size = 1
-        self.centers = ((lower + upper) / 2)[None, :]
-        self.halves = ((upper - lower) / 2)[None, :]
-        self.open_rows = np.ones((1, n), dtype=bool)
-        self.inherited = np.full((1, n), np.inf)
-        self.priority = np.full(1, np.inf)
-        self.decides = np.ones(1, dtype=bool)
-
-    def deciding(self, threshold: float) -> NDArray[np.bool_]:
-        """The rows to evaluate next, shape (n,): those open above ``threshold`` in the
-        cells that decide k_g_upper if any are left, else every open row."""
-        size = self.size
-        decides = self.decides[:size]
-        rows = self.open_rows[:size]
-        if decides.any():
-            rows = rows[decides] & (self.inherited[:size][decides] > threshold)
-        return np.asarray(rows.any(axis=0), dtype=bool)
-
-    def pop(self, count: int):
-        """The ``count`` cells of highest priority: (centres, half-widths, open rows, the
-        row bounds they inherited)."""
-        size = self.size
-        decides = self.decides[:size]
-        candidates = np.flatnonzero(decides) if decides.any() else np.arange(size)
-        if count < len(candidates):
-            chosen = candidates[np.argpartition(-self.priority[candidates], count - 1)[:count]]
-        else:
-            chosen = candidates
-        popped = self.centers[chosen], self.halves[chosen], self.open_rows[chosen], self.inherited[chosen]
-        end = size - len(chosen)
-        taken = np.zeros(size, dtype=bool)
-        taken[chosen] = True
-        holes = np.flatnonzero(taken[:end])
-        movers = end + np.flatnonzero(~taken[end:])
-        for name in self._FIELDS:
-            array = getattr(self, name)
-            array[holes] = array[movers]
-        self.size = end
-        return popped
-
-    def split(self, c, r, axis, rows, row_bound, priority, decides) -> None:
-        """Push the two halves of each cell along ``axis``."""
-        index = np.arange(len(r)), axis
-        child = r.copy()
-        child[index] /= 2
-        shift = np.zeros_like(r)
-        shift[index] = child[index]
-        new = {
-            "centers": np.concatenate([c - shift, c + shift]),
-            "halves": np.concatenate([child, child]),
-            "open_rows": np.concatenate([rows, rows]),
-            "inherited": np.concatenate([row_bound, row_bound]),
-            "priority": np.concatenate([priority, priority]),
-            "decides": np.concatenate([decides, decides]),
-        }
-        size, extra = self.size, 2 * len(r)
-        if size + extra > len(self.centers):
-            capacity = max(2 * len(self.centers), size + extra)
-            for name in self._FIELDS:
-                array = getattr(self, name)
-                grown = np.empty((capacity, *array.shape[1:]), dtype=array.dtype)
-                grown[:size] = array[:size]
-                setattr(self, name, grown)
-        for name in self._FIELDS:
-            getattr(self, name)[size : size + extra] = new[name]
-        self.size = size + extra
-
-    def bound(self) -> NDArray[np.float64]:
-        """Per row, the largest inherited bound of a cell where it is open (0 if none)."""
-        size = self.size
-        return np.where(self.open_rows[:size], self.inherited[:size], 0.0).max(axis=0, initial=0.0)

@@ -75,6 +75,26 @@ class CoupledBatch:
         """q = S x + b, shape (N, n) -> (N, nv)."""
         return np.asarray(x, dtype=float).reshape(-1, self.n) @ self.s.T + self.b
 
+    def tree_box(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The smallest box of tree coordinates (nv,) that holds S x + b for every x in
+        [lower, upper] (n,)."""
+        positive, negative = np.maximum(self.s, 0.0), np.minimum(self.s, 0.0)
+        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        return positive @ lower + negative @ upper + self.b, positive @ upper + negative @ lower + self.b
+
+    def pair_combination(self, tree_pairs: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+        """The entries (i, j), i <= j, of dG_a = S^T (dG/dq) S as combinations of the tree's
+        entries ``tree_pairs`` (P, 2) (each (p, q) standing for (q, p) too; the others 0):
+        the pairs (A, 2) that have a term, and the coefficients (A, P), with
+        ``(dG_a)_ij = sum_w coefficient[., w] (dG/dq)_{tree_pairs[w]}``."""
+        s = self.s
+        p, q = np.asarray(tree_pairs, dtype=np.intp).T
+        i, j = np.triu_indices(self.n)
+        # S_pi S_qj + S_qi S_pj for p != q, S_pi S_pj for p == q
+        coefficient = (s[p][:, i] * s[q][:, j] + np.where((p != q)[:, None], s[q][:, i] * s[p][:, j], 0.0)).T
+        keep = (coefficient != 0).any(axis=1)
+        return np.column_stack([i, j])[keep], coefficient[keep]
+
     # ------------------------------------------------------------------ terms
 
     def _project(self, a: NDArray[np.float64]) -> NDArray[np.float64]:

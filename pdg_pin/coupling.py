@@ -112,6 +112,23 @@ class LinearCoupling:
         return ", ".join(f"{n} = {v:.6g}" for n, v in zip(self.actuated_joints, x_a))
 
 
+def coupled_periodic(coupling: LinearCoupling, periodic: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Per independent joint, shape (n,): periodic (``periodic``, its own range a full
+    turn) and every follower repeats with it: a revolute or continuous follower with an
+    integer multiplier. A master with a prismatic follower, or a multiplier such as 0.5,
+    is bounded over its one-turn box [-pi, pi] instead: x + 2 pi is not the same posture."""
+    out = np.array(periodic, dtype=bool)
+    types = dict(zip(coupling.tree.names, coupling.tree.types))
+    for row, joint in enumerate(coupling.tree.names):
+        column = np.flatnonzero(coupling.s[row])
+        if joint in coupling.actuated_joints or not len(column):
+            continue
+        multiplier = float(coupling.s[row, column[0]])
+        if types[joint] == "prismatic" or not multiplier.is_integer():
+            out[column[0]] = False
+    return out
+
+
 class CoupledMechanism:
     """An open tree with mimic couplings, on its independent joints (module docstring)."""
 
@@ -122,7 +139,7 @@ class CoupledMechanism:
         tuned = c.tree.subset(c.actuated_joints)
         self.joint_names: tuple[str, ...] = tuned.names
         self.lower, self.upper = tuned.sample_lower, tuned.sample_upper
-        self.periodic, self.continuous = tuned.periodic, tuned.continuous
+        self.periodic, self.continuous = coupled_periodic(c, tuned.periodic), tuned.continuous
         self._s = c.s
 
     @property

@@ -152,8 +152,9 @@ class Robot(ReadOnlyArrays):
 
     @property
     def periodic(self) -> NDArray[np.bool_]:
-        """Per tuned joint: True where the dynamics repeat over the joint's whole range."""
-        return self.joints.periodic
+        """Per tuned joint: True where the dynamics repeat over the joint's whole range (a
+        mimic master: only if its followers repeat with it, :func:`pdg_pin.coupling.coupled_periodic`)."""
+        return self.mechanism.periodic if self.mimic else self.joints.periodic
 
     @property
     def sample_lower(self) -> NDArray[np.float64]:

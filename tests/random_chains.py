@@ -2,6 +2,7 @@
 
 - :func:`random_chain`: random masses, centre-of-mass offsets, inertias, joint axes and
   placements; revolute (random ranges or a full turn), continuous and prismatic joints.
+- :func:`random_coupled_chain`: the same with mimic joints following earlier ones.
 - :func:`planar_chain`: the shipped planar arms' convention (``tools/generate_models.py``)
   at any length: every joint about +x, point masses at the link tips, so
   ``k_gi = n g sum_{j >= i} (sum_{k >= j} m_k) l_j`` in closed form (paper eq. 46).
@@ -71,6 +72,30 @@ def random_chain_urdf(seed: int, n: int, *, prismatic: bool = True) -> str:
         parent = f"l{i}"
     lines += ["</robot>", ""]
     return "\n".join(lines)
+
+
+def random_coupled_chain_urdf(seed: int, n: int) -> str:
+    """:func:`random_chain_urdf` with mimic couplings: each joint after the first follows
+    an earlier independent joint with probability 0.4 (at least one does), with a random
+    multiplier (0.3-1.5 in size, either sign) and offset."""
+    rng = np.random.default_rng(seed + 5000)
+    blocks = random_chain_urdf(seed, n).split("  </joint>")
+    masters: list[int] = [0]
+    followers = [k for k in range(1, n) if rng.random() < 0.4] or [int(rng.integers(1, n))]
+    for k in range(1, n):
+        if k not in followers:
+            masters.append(k)
+            continue
+        master = int(rng.choice([m for m in masters if m < k]))
+        multiplier = rng.uniform(0.3, 1.5) * rng.choice([-1.0, 1.0])
+        blocks[k] += f'    <mimic joint="j{master}" multiplier="{_f(multiplier)}" offset="{_f(rng.uniform(-0.3, 0.3))}"/>\n'
+    return "  </joint>".join(blocks)
+
+
+def random_coupled_chain(directory: Path, seed: int, n: int):
+    path = Path(directory) / f"coupled{seed}.urdf"
+    path.write_text(random_coupled_chain_urdf(seed, n))
+    return load_robot(str(path))
 
 
 def random_chain(directory: Path, seed: int, n: int, *, prismatic: bool = True):

@@ -13,11 +13,12 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
-from random_chains import G, random_chain
+from random_chains import G, random_chain, random_coupled_chain
 from scipy.optimize import minimize
 
 from pdg_pin import InputError, ModelError, PdgWarning, compute_bounds, load_robot
 from pdg_pin.certify import _CellBounds, certify_gravity, closed_form_k_gi
+from pdg_pin.coupled_batch import CoupledBatch
 from pdg_pin.tree_batch import TreeBatch
 
 #: Random chains of the property tests: 2-4 joints, every joint kind; the cell bounds
@@ -40,11 +41,10 @@ def _chain(tmp_path_factory, seed, n):
 
 
 def _jacobians(robot, xs):
-    """|dG/dq| at each configuration, from Pinocchio, shape (N, n, n)."""
-    data = robot.model.createData()
-    return np.abs(
-        np.array([pin.computeGeneralizedGravityDerivatives(robot.model, data, robot.configuration(x)) for x in xs])
-    )
+    """|dG/dq| at each configuration, from Pinocchio (computeGeneralizedGravityDerivatives;
+    for mimic joints S^T (.) S, :class:`pdg_pin.coupling.CoupledMechanism`), shape (N, n, n)."""
+    mechanism = robot.mechanism
+    return np.abs(np.array([mechanism.gravity_jacobian(x) for x in xs]))
 
 
 @pytest.mark.parametrize("seed,n", CHAINS[:10] + LARGER)
@@ -73,12 +73,12 @@ def _dense_k_gi(robot, seed):
     xs = lo + (hi - lo) * rng.random((3000, n))
     rows = _jacobians(robot, xs).max(axis=2)  # (N, n)
     best = rows.max(axis=0)
-    data = robot.model.createData()
+    mechanism = robot.mechanism
     box = [(None, None) if p else (a, b) for a, b, p in zip(lo, hi, robot.periodic)]
     for i in range(n):
         for s in np.argsort(-rows[:, i])[:3]:
             def fun(x, i=i):
-                return -np.abs(pin.computeGeneralizedGravityDerivatives(robot.model, data, robot.configuration(x))[i]).max()
+                return -np.abs(mechanism.gravity_jacobian(x)[i]).max()
             best[i] = max(best[i], -minimize(fun, xs[s], method="L-BFGS-B", bounds=box).fun)
     return n * best, xs
 
@@ -139,6 +139,56 @@ def test_an_incomplete_certificate_still_holds(tmp_path_factory, seed, n):
     assert np.all(certificate.k_gi_upper >= dense - 1e-9 * (1 + dense.max()))
 
 
+# ----------------------------------------------------------------------------- mimic couplings
+
+#: Random chains of 2-5 tree joints with mimic joints (1-3 tuned coordinates).
+COUPLED = [(seed, 2 + seed % 4) for seed in range(12)]
+
+
+def _coupled(tmp_path_factory, seed, n):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        return random_coupled_chain(tmp_path_factory.mktemp(f"coupled{seed}"), seed, n)
+
+
+def _coupled_batch(robot):
+    coupling = robot.mechanism.coupling
+    return CoupledBatch(TreeBatch(robot.model), coupling.s, coupling.b)
+
+
+@pytest.mark.parametrize("seed,n", COUPLED[:8])
+def test_every_coupled_cell_bound_holds(tmp_path_factory, seed, n):
+    """Cells in the tuned coordinates of a coupled chain: the reduced |dG_a| (Pinocchio's
+    tree derivatives through S) at dense points of each never exceeds its bound."""
+    robot = _coupled(tmp_path_factory, seed, n)
+    bounds = _CellBounds(_coupled_batch(robot), robot.sample_lower, robot.sample_upper)
+    pairs, m = bounds.pairs, robot.n
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.sample_lower, robot.sample_upper
+    for size in (1.0, 0.3, 0.05, 1e-3):
+        half = (hi - lo) / 2 * (size if size == 1.0 else rng.uniform(0.2, 1.0, m) * size)
+        centre = lo + half + (hi - lo - 2 * half) * rng.random(m)
+        H, bound, _ = bounds.evaluate(centre[None], half[None], np.arange(len(pairs)))
+        np.testing.assert_allclose(H[0], robot.mechanism.gravity_jacobian(centre)[pairs[:, 0], pairs[:, 1]], atol=1e-10)
+        points = centre + half * rng.uniform(-1.0, 1.0, (400, m))
+        points[:8] = centre + half * np.sign(rng.uniform(-1.0, 1.0, (8, m)))  # corners
+        reached = _jacobians(robot, points)[:, pairs[:, 0], pairs[:, 1]].max(axis=0)
+        assert np.all(reached <= bound[0]), (size, (reached / bound[0]).max())
+
+
+@pytest.mark.parametrize("seed,n", COUPLED)
+def test_coupled_certified_bound_is_above_a_dense_search(tmp_path_factory, seed, n):
+    """compute_bounds(certify=True) on a chain with mimic joints: never below a dense
+    search of the reduced dG_a (Pinocchio), never above the closed form through |S|."""
+    robot = _coupled(tmp_path_factory, seed, n)
+    b = compute_bounds(robot, quantities={"k_g"}, certify=True)
+    dense, _ = _dense_k_gi(robot, seed)
+    assert np.all(b.k_gi_upper >= dense - 1e-9 * (1 + dense.max())), b.k_gi_upper - dense
+    assert np.all(b.k_gi_upper >= b.k_gi) and np.all(b.k_gi >= dense * (1 - 1e-6) - 1e-9 * dense.max())
+    closed = robot.n * _CellBounds(_coupled_batch(robot), robot.sample_lower, robot.sample_upper).closed_form_rows()
+    assert np.all(b.k_gi_upper <= closed + 1e-6 * closed.max())  # the rounding margin
+
+
 def test_compute_bounds_certify_fields_and_json(planar2, b2):
     b = compute_bounds(planar2, certify=True)
     np.testing.assert_allclose(b.k_gi, b2.k_gi, rtol=1e-12)
@@ -166,14 +216,17 @@ def test_certify_refuses_what_it_cannot_prove(planar2, tmp_path):
         compute_bounds(big, certify=True)
 
 
-#: The issue's arms: k_g_upper at most 1 % above the best found.
-ARMS = [("ur5", []), ("ur10", []), ("z1", []), ("panda", ["panda_finger_joint1", "panda_finger_joint2"])]
+#: The issue's arms: k_g_upper at most 1 % above the best found (panda also as loaded,
+#: with its mimic fingers).
+ARMS = [("ur5", []), ("ur10", []), ("z1", []), ("panda", ["panda_finger_joint1", "panda_finger_joint2"]), ("panda", [])]
 
 
 @pytest.mark.slow
 def test_real_arms_certificate_and_best_found():
     for name, lock in ARMS:
-        robot = load_robot(name, lock=lock)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PdgWarning)  # panda's mimic fingers
+            robot = load_robot(name, lock=lock)
         b = compute_bounds(robot, certify=True)
         assert b.k_g_upper <= 1.01 * b.k_g, name
         assert np.all(b.k_gi_upper >= b.k_gi), name

@@ -298,8 +298,29 @@ def test_panda_bounds_on_the_vectorised_path_equal_the_slow_one():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         panda = load_robot("panda")
-    fast = compute_bounds(panda, samples=1024)
-    slow = compute_bounds(panda, samples=1024, dynamics=panda.mechanism)
-    # the same samples refined by Newton/BFGS (exact gradients, 16 starts per row) and by
-    # L-BFGS-B (finite differences, 1 start): every maximum found by both, to 1e-9
+    fast = compute_bounds(panda)
+    slow = compute_bounds(panda, dynamics=panda.mechanism)
+    # the same 4096 samples refined by Newton/BFGS (exact gradients, 16 starts per row) and
+    # by L-BFGS-B (finite differences, 1 start): every maximum found by both, to 1e-9 (with
+    # 1024 samples the slow path's one start per row misses k_g by 0.4 %; the fast finds it)
     _same_bounds(fast, slow, 1e-9)
+
+
+@pytest.mark.parametrize("multiplier,periodic", [("-0.5", False), ("-1.0", True), ("2.0", True)])
+def test_a_continuous_master_is_periodic_only_if_its_followers_repeat_with_it(tmp_path, multiplier, periodic):
+    """x + 2 pi is the same posture only when every follower turns a whole number of turns:
+    otherwise the bounds take the master over its one-turn box, not as periodic (the
+    search would wrap a point it found outside the box back into it)."""
+    links = "".join(_LINK.format(name, mass) for name, mass in (("l1", 1.0), ("l2", 0.7), ("l3", 0.3), ("l4", 0.2)))
+    text = URDF.format(links=links).replace('<joint name="j1" type="revolute">', '<joint name="j1" type="continuous">')
+    text = text.replace('multiplier="-0.5"', f'multiplier="{multiplier}"')
+    path = tmp_path / "continuous.urdf"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        robot = load_robot(path)
+    assert robot.periodic.tolist() == [periodic, False]
+    b = compute_bounds(robot, samples=256, quantities={"k_g"})
+    assert np.all(np.abs(b.q_k_gi[:, 0]) <= np.pi)
+    slow = compute_bounds(robot, samples=256, quantities={"k_g"}, dynamics=robot.mechanism)
+    assert np.all(b.k_gi >= slow.k_gi * (1 - 1e-9))
