@@ -6,7 +6,8 @@ pdg_pin's import time.
 
 1. Arms: wall time of compute_bounds with default settings (4096 samples + refinement),
    the bounds, and k_g against an independent global search (SciPy differential evolution
-   on the row of dG/dq that gives k_g).
+   on the row of dG/dq that gives k_g). ``panda`` has its fingers locked, ``panda+f`` is
+   panda as loaded (finger 2 mimics finger 1, n = 8).
 2. Certificate: compute_bounds(certify=True) on the issue's arms: k_g best / certified /
    gap, its time and the ratio to the default run's.
 3. Scaling: planar chains of n = 6, 12, 24, 48 joints (random lengths and masses, the
@@ -36,11 +37,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tools/ for th
 from pdg_pin import PdgWarning, compute_bounds, load_robot
 from tools.generate_models import PlanarArm, planar_arm_urdf
 
+#: (label, robot, joints locked): panda both with its fingers locked and as a user loads it
+#: (finger 2 mimics finger 1: n = 8, the coupled vectorised path).
 ARMS = [
-    ("ur5", []),
-    ("ur10", []),
-    ("panda", ["panda_finger_joint1", "panda_finger_joint2"]),
-    ("z1", []),
+    ("ur5", "ur5", []),
+    ("ur10", "ur10", []),
+    ("panda", "panda", ["panda_finger_joint1", "panda_finger_joint2"]),
+    ("panda+f", "panda", []),
+    ("z1", "z1", []),
 ]
 CHAINS = (6, 12, 24, 48)
 G = 9.81
@@ -103,8 +107,10 @@ def main() -> None:
     print(f"{'arm':8s} {'n':>2s} {'runs [s]':>16s} {'lambda_min':>11s} {'beta':>8s} {'k_c':>9s} "
           f"{'k_g':>9s} {'k_g (DE)':>9s} {'gap':>9s} {'DE [s]':>7s}  k_gi")
     default_times = {}
-    for name, lock in ARMS:
-        robot = load_robot(name, lock=lock)
+    for name, spec, lock in ARMS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PdgWarning)  # panda's mimic fingers
+            robot = load_robot(spec, lock=lock)
         compute_bounds(robot, samples=64)  # warm-up: imports, caches
         times, results = timed(repeats, lambda robot=robot: compute_bounds(robot))
         b = results[-1]
@@ -117,8 +123,10 @@ def main() -> None:
     print("\n2. Certificate (compute_bounds(certify=True)): k_g best / certified / gap")
     print(f"{'arm':8s} {'k_g best':>10s} {'certified':>10s} {'gap':>7s} {'certify runs [s]':>18s} "
           f"{'total runs [s]':>18s} {'x default':>9s}  k_gi gaps")
-    for name, lock in ARMS:
-        robot = load_robot(name, lock=lock)
+    for name, spec, lock in ARMS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PdgWarning)
+            robot = load_robot(spec, lock=lock)
         times, results = timed(repeats, lambda robot=robot: compute_bounds(robot, certify=True))
         b = results[-1]
         certify = [r.certify_seconds for r in results]

@@ -58,8 +58,9 @@ it forgets that the follower moves with its master). On the tree cell the expans
 is exact for every H_w, and it is linear in the function: the combination's expansion has
 the combined coefficients ``sum_w a_w D_w[S, 2E](c)``. So H, T and F are combined first
 (exactly, at the centre) and the one-coordinate bounds applied to the combined
-coefficients, as for a tree entry; the weight >= 3 terms, bounded per tree entry, add up
-with ``|a_w|`` (triangle inequality). The value at the cell centre is the exact
+coefficients, as for a tree entry; so are the weight-3 coefficients (fifth derivatives),
+and the heavier terms, bounded per tree entry by norms, add up with ``|a_w|`` (triangle
+inequality). The value at the cell centre is the exact
 ``H_a(c)``. Rounding: the combination adds at most ``sum_w |a_w|`` times the tree's
 rounding, so the margin is multiplied by the largest such sum; mapping c and r to the
 tree cell rounds by a few ulp of |q| (< 1e-15 rad for |q| < 10), covered by the 1e-12
@@ -351,10 +352,12 @@ class _CellBounds:
         factors = np.concatenate(
             [rho[:, trio[:, 0]] * rho[:, trio[:, 1]] * rho[:, trio[:, 2]], rho[:, duo[:, 0]] * eps[:, duo[:, 1]]], axis=1
         )
-        higher = np.einsum("spk,sk->sp", np.abs(fifth[:, tb.fifth[pairs]]), factors)
-        higher += self._tail(sh, dp, rho, eps)[:, pairs]
-        if combine is not None:
-            higher = higher @ np.abs(combine).T  # |sum a_w X_w| <= sum |a_w| |X_w|
+        exact = fifth[:, tb.fifth[pairs]]  # (N, P, K)
+        tail = self._tail(sh, dp, rho, eps)[:, pairs]
+        if combine is not None:  # the weight-3 coefficients combined exactly, the tail by |a_w|
+            exact = np.einsum("ap,spk->sak", combine, exact)
+            tail = tail @ np.abs(combine).T  # |sum a_w X_w| <= sum |a_w| |X_w|
+        higher = np.einsum("spk,sk->sp", np.abs(exact), factors) + tail
         bound = np.maximum(H + plus.sum(-1), -H + minus.sum(-1)) + higher + self.margin
         # weight of coordinate l: what its terms add to the bound (the higher ones shared
         # in proportion to rho_l)

@@ -98,8 +98,9 @@ class CoupledBatch:
     # ------------------------------------------------------------------ terms
 
     def _project(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
-        """S^T A S for A of shape (N, nv, nv)."""
-        return np.einsum("pi,spq,qj->sij", self.s, a, self.s, optimize=True)
+        """S^T A S for A of shape (..., nv, nv) (matrix products: einsum's path search
+        costs more than the products on these small arrays)."""
+        return self.s.T @ a @ self.s
 
     def gravity(self, frames: Frames) -> NDArray[np.float64]:
         """G_a = S^T G [N m or N], shape (N, n)."""
@@ -116,8 +117,9 @@ class CoupledBatch:
     def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M_a, shape (N, n, n), and dM_a/dx, shape (N, n, n, n): [s, k, a, b] = d(M_a)_ab/dx_k."""
         M, dM = self.tree.mass_matrix_and_derivative(frames)
-        s = self.s
-        return self._project(M), np.einsum("lk,slpq,pa,qb->skab", s, dM, s, s, optimize=True)
+        count, nv = len(dM), self.tree.n
+        along = (self.s.T @ dM.reshape(count, nv, nv * nv)).reshape(count, self.n, nv, nv)  # sum_l S_lk dM/dq_l
+        return self._project(M), self._project(along)
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M_a, shape (N, n, n), and its Christoffel symbols, shape (N, n, n, n) (as
@@ -199,8 +201,7 @@ class CoupledBatch:
             gradient[rows] += w[:, None] * g
             if full is not None and h is not None:
                 full[rows] += w[:, None, None] * h
-        s = self.s
-        return value, gradient @ s, None if full is None else np.einsum("pi,spq,qj->sij", s, full, s, optimize=True)
+        return value, gradient @ self.s, None if full is None else self._project(full)
 
 
 def _take(frames: Frames, rows: NDArray[np.intp]) -> Frames:
