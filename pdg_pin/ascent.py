@@ -122,7 +122,11 @@ def quasi_newton_ascent(
     only (f, gradient) are available: ``evaluate(x, which)`` returns shapes (m,), (m, n).
     Steps are projected onto the box (coordinates at a bound whose gradient points out are
     held) and shortened until they gain at least the Armijo fraction of their first-order
-    gain; every start's line search runs in the same vectorised calls.
+    gain; every start's line search runs in the same vectorised calls. With coordinates
+    held, the step uses the inverse of the Hessian estimate restricted to the free ones
+    (the Schur complement ``H_ff - H_fh H_hh^-1 H_hf`` of the inverse estimate H), not the
+    restriction of the inverse: the latter crawled along panda's finger travel for ~300
+    evaluations where this takes ~40, to the same maxima.
 
     ``progress`` as in :func:`newton_ascent`.
 
@@ -146,7 +150,16 @@ def quasi_newton_ascent(
         if np.abs(ga * free).max(axis=1).max() <= 0:
             active[which] = False
             break
-        direction = (inverse[which] @ (ga * free)[..., None])[..., 0] * free
+        restricted = inverse[which]
+        if held.any():  # the inverse of the Hessian restricted to the free coordinates (Schur complement)
+            rows = np.flatnonzero(held.any(axis=1))
+            h = held[rows].astype(float)
+            block = restricted[rows]
+            pivot = block * (h[:, :, None] * h[:, None, :]) + np.eye(n) * (1.0 - h)[:, :, None]
+            coupling = block * ((1.0 - h)[:, :, None] * h[:, None, :])
+            restricted = restricted.copy()
+            restricted[rows] = block - coupling @ np.linalg.solve(pivot, np.swapaxes(coupling, 1, 2))
+        direction = (restricted @ (ga * free)[..., None])[..., 0] * free
         uphill = (direction * ga).sum(axis=1) > 0
         reset = which[~uphill]  # lost the ascent property: restart from the gradient
         inverse[reset] = eye * (_FIRST_STEP / (np.abs(g[reset]).max(axis=1) + 1e-300))[:, None, None]
