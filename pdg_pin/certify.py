@@ -340,9 +340,9 @@ class _CellBounds:
         # off-diagonal terms onto the diagonal: coupling_l = sum_m |F_lm| rho_m / rho_l / 2
         mixed = fourth[:, tb.coupled[pairs]]  # (N, P, n, n)
         if combine is not None:  # the coupled entries' coefficients: combinations of the tree's
-            H = H @ combine.T
-            T, diagonal = (np.einsum("ap,spl->sal", combine, a) for a in (T, diagonal))
-            mixed = np.einsum("ap,splm->salm", combine, mixed)
+            count, width = len(H), self.tree.n
+            H, T, diagonal = H @ combine.T, combine @ T, combine @ diagonal
+            mixed = (combine @ mixed.reshape(count, -1, width * width)).reshape(count, -1, width, width)
         coupling = 0.5 * (np.abs(mixed) @ rho[:, None, :, None])[..., 0] / rho[:, None, :]
         rl, tl = r[:, None, :], turn[:, None, :]
         plus = _coordinate_max(T, diagonal + 2 * coupling, coupling, rl, tl, rev)
@@ -355,7 +355,7 @@ class _CellBounds:
         exact = fifth[:, tb.fifth[pairs]]  # (N, P, K)
         tail = self._tail(sh, dp, rho, eps)[:, pairs]
         if combine is not None:  # the weight-3 coefficients combined exactly, the tail by |a_w|
-            exact = np.einsum("ap,spk->sak", combine, exact)
+            exact = combine @ exact
             tail = tail @ np.abs(combine).T  # |sum a_w X_w| <= sum |a_w| |X_w|
         higher = np.einsum("spk,sk->sp", np.abs(exact), factors) + tail
         bound = np.maximum(H + plus.sum(-1), -H + minus.sum(-1)) + higher + self.margin
