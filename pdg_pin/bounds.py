@@ -19,18 +19,21 @@ configuration where each was reached is reported.
 
 **Certificate.** ``certify=True`` adds ``k_gi_upper`` and ``k_g_upper``, proven upper
 bounds of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.certify`), for open
-chains of independent revolute, continuous and prismatic joints (up to
-``MAX_CERTIFIED_JOINTS``). A closed chain is refused (``ModelError``): its gravity
+chains of revolute, continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS`` tree
+joints), mimic joints included (their constant coupling makes each reduced entry a fixed
+combination of the tree's). A closed chain is refused (``ModelError``): its gravity
 Jacobian is the reduced one of an assembled loop, which the certificate does not cover;
-its k_gi stay estimates. So is a chain with mimic joints (lock them, e.g. the fingers).
+its k_gi stay estimates.
 
 **Speed.** An open chain is evaluated vectorised over configurations with analytic
-gradients (:mod:`pdg_pin.tree_batch`); other dynamics (closed chains, mimic couplings,
-the four-bar's printed gravity) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
+gradients (:mod:`pdg_pin.tree_batch`), and so is one with mimic joints (its constant
+coupling S contracts the tree's terms exactly, :mod:`pdg_pin.coupled_batch`); other
+dynamics (closed chains, the four-bar's printed gravity, dynamics passed in) one
+configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
 on these small matrices). Measured on 2 quiet cores (docs/bounds.md): ur5 0.15 s, panda
-0.27 s, a 24-joint chain 1.5-1.8 s, a 48-joint chain 7.1-7.4 s (3-4x that beside other
+0.27 s (0.35-0.37 s as loaded, its fingers coupled), a 24-joint chain 1.5-1.8 s, a 48-joint chain 7.1-7.4 s (3-4x that beside other
 jobs); at MAX_JOINTS = 50, ~8 s.
 
 **Only what is needed.** ``quantities`` names the bounds to compute (the others are
@@ -224,15 +227,22 @@ def compute_bounds(
         raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)
     wanted = _quantities(quantities)
     name = getattr(robot, "name", "the robot")
-    coupled = bool(getattr(robot, "mimic", ())) or getattr(robot, "nv", robot.n) != robot.n
-    own = dynamics is None and not getattr(robot, "is_closed_chain", False) and not coupled
+    closed = getattr(robot, "is_closed_chain", False) or (
+        not getattr(robot, "mimic", ()) and getattr(robot, "nv", robot.n) != robot.n
+    )
+    own = dynamics is None and not closed
     if certify:
         _check_certifiable(robot, name, wanted, own)
-    tree = None
+    tree: Any = None
     if own:
         from .tree_batch import TreeBatch
 
         tree = TreeBatch(robot.model)
+        if getattr(robot, "mimic", ()):  # q = S x + b, constant S: the same terms contracted
+            from .coupled_batch import CoupledBatch
+
+            coupling = robot.mechanism.coupling
+            tree = CoupledBatch(tree, coupling.s, coupling.b)
         objectives: TreeObjectives | PointObjectives = TreeObjectives(tree)
         joint_names, lower, upper, periodic = robot.joint_names, robot.sample_lower, robot.sample_upper, robot.periodic
     else:
@@ -286,19 +296,15 @@ def _check_certifiable(robot, name: str, wanted: frozenset[str], own: bool) -> N
             f"{name} is a closed chain: its gravity Jacobian is the reduced one of an assembled loop, which "
             "the certificate does not cover (open chains only); use its estimated k_gi (no certify)"
         )
-    if getattr(robot, "mimic", ()):
-        raise ModelError(
-            f"{name} has mimic joints (a joint following another): the certificate covers independent joints "
-            "only; lock the mimic joints (e.g. a gripper's fingers) or use the estimated k_gi (no certify)"
-        )
     if not own:
         raise ModelError("the certificate bounds the robot's own dynamics; do not pass dynamics with certify")
-    if robot.n > MAX_CERTIFIED_JOINTS:
+    joints = getattr(robot, "nv", robot.n)  # its tables are the tree's, mimic joints included
+    if joints > MAX_CERTIFIED_JOINTS:
         raise ModelError(
-            f"{name} has {robot.n} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
+            f"{name} has {joints} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
             "exponentially with n); lock the joints you do not tune",
             expected=MAX_CERTIFIED_JOINTS,
-            got=robot.n,
+            got=joints,
         )
 
 
