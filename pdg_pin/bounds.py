@@ -55,10 +55,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
+from .coupling import CoupledMechanism
 from .exceptions import InputError, ModelError
 from .mechanism import Dynamics
 from .objectives import PointObjectives, TreeObjectives
-from .robot import robot_argument
+from .robot import Robot, robot_argument
 from .search import Progress, Search
 from .validation import count, progress_argument
 
@@ -184,7 +185,7 @@ class DynamicsBounds(ReadOnlyArrays):
 
 
 def compute_bounds(
-    robot,
+    robot: Robot,
     *,
     samples: int = DEFAULT_SAMPLES,
     seed: int = DEFAULT_SEED,
@@ -226,10 +227,9 @@ def compute_bounds(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError("{parameter} must be a non-negative integer, got " + repr(seed), parameter="seed", got=seed)
     wanted = _quantities(quantities)
-    name = getattr(robot, "name", "the robot")
-    closed = getattr(robot, "is_closed_chain", False) or (
-        not getattr(robot, "mimic", ()) and getattr(robot, "nv", robot.n) != robot.n
-    )
+    name = robot.name
+    # a closed chain, or another reduction of the tree than a mimic coupling: point by point
+    closed = robot.is_closed_chain or (not robot.mimic and robot.nv != robot.n)
     own = dynamics is None and not closed
     if certify:
         _check_certifiable(robot, name, wanted, own)
@@ -238,10 +238,11 @@ def compute_bounds(
         from .tree_batch import TreeBatch
 
         tree = TreeBatch(robot.model)
-        if getattr(robot, "mimic", ()):  # q = S x + b, constant S: the same terms contracted
+        mechanism = robot.mechanism
+        if isinstance(mechanism, CoupledMechanism):  # q = S x + b, constant S: the same terms contracted
             from .coupled_batch import CoupledBatch
 
-            coupling = robot.mechanism.coupling
+            coupling = mechanism.coupling
             tree = CoupledBatch(tree, coupling.s, coupling.b)
         objectives: TreeObjectives | PointObjectives = TreeObjectives(tree)
         joint_names, lower, upper, periodic = robot.joint_names, robot.sample_lower, robot.sample_upper, robot.periodic
@@ -288,10 +289,10 @@ def _quantities(quantities: Iterable[str] | None) -> frozenset[str]:
     return frozenset(names)
 
 
-def _check_certifiable(robot, name: str, wanted: frozenset[str], own: bool) -> None:
+def _check_certifiable(robot: Robot, name: str, wanted: frozenset[str], own: bool) -> None:
     if "k_g" not in wanted:
         raise InputError("certify bounds k_g: add k_g to {parameter}", parameter="quantities")
-    if getattr(robot, "is_closed_chain", False):
+    if robot.is_closed_chain:
         raise ModelError(
             f"{name} is a closed chain: its gravity Jacobian is the reduced one of an assembled loop, which "
             "the certificate does not cover (open chains only); use its estimated k_gi (no certify)"

@@ -35,7 +35,7 @@ class RuleRun:
         trajectory: the run, or None if it diverged.
         metrics: the run's indexes, or None if it diverged.
         divergence: the divergence, or None.
-        effort: the joints whose peak |tau| exceeds the URDF effort limit; empty when none
+        effort: the joints whose peak |tau| exceeds the effort limit; empty when none
             or diverged.
         reference_kp, reference_kd: gains to show beside ours (a paper's table), or None.
     """

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from ._frozen import ReadOnlyArrays
 from .exceptions import PdgWarning
+from .robot import Robot
 from .trajectory import Trajectory
 from .validation import instance_argument
 
@@ -186,7 +187,7 @@ class EffortExcess:
         return {"joint": self.joint, "peak": self.peak, "limit": self.limit}
 
 
-def effort_limit_exceeded(robot, trajectory: Trajectory, metrics: Metrics | None = None) -> tuple[EffortExcess, ...]:
+def effort_limit_exceeded(robot: Robot, trajectory: Trajectory, metrics: Metrics | None = None) -> tuple[EffortExcess, ...]:
     """The joints of ``trajectory`` whose peak |tau| exceeds ``robot``'s effort limit.
 
     Args:

@@ -292,7 +292,8 @@ class Search:
         from .certify import certify_gravity
 
         n = self.n
-        progress = None if self.progress is None else (lambda done, total: self.progress("certifying", done, total))
+        report = self.progress
+        progress = None if report is None else (lambda done, total: report("certifying", done, total))
         best = n * self.value["grav"]
         certificate = certify_gravity(tree, self.lower, self.upper, best, self.where["grav"], progress=progress)
         # The certificate's cell centres can beat the search: refine from them.

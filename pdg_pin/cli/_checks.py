@@ -54,12 +54,12 @@ def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:
 
 
 def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "") -> None:
-    """A warning naming the joints whose peak |tau| exceeds the URDF effort limit."""
+    """A warning naming the joints whose peak |tau| exceeds the effort limit (the URDF's, or --effort-limit)."""
     if not effort:
         return
     units = dict(zip(robot.joint_names, ("N" if kind == "prismatic" else "N m" for kind in robot.joint_types)))
     listed = ", ".join(f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort)
     warnings.warn(PdgWarning(
-        f"{label + ': ' if label else ''}peak |tau| exceeds the URDF effort limit on {listed}; "
+        f"{label + ': ' if label else ''}peak |tau| exceeds the effort limit on {listed}; "
         "the actuators cannot follow this run: lower the gains or the step"
     ), stacklevel=2)

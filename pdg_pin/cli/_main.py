@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import ModuleType
 
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
@@ -66,7 +66,7 @@ COMMAND_TERMS = {
 }
 
 
-def _flags(parser: argparse.ArgumentParser | None):
+def _flags(parser: argparse.ArgumentParser | None) -> Callable[[str], str]:
     """The function naming a library parameter as this command's flag (``kp`` -> ``--kp``)
     and a library term as the command's (:data:`COMMAND_TERMS`)."""
     options = set(parser._option_string_actions) if parser is not None else set()

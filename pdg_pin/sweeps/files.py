@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..figures import save_figure
 from ..outputs import atomic_write, jsonable
@@ -83,7 +84,7 @@ def _label(name: str) -> str:
     return name if unit == "-" else f"{name} [{unit}]"
 
 
-def sweep_figure(result: SweepResult):
+def sweep_figure(result: SweepResult) -> Figure:
     """The final error ||qd - x(t_f)|| over the swept parameters, as a
     ``matplotlib.figure.Figure``; diverged cells are marked x.
 

@@ -23,6 +23,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError
+from ..robot import Robot
 
 #: Newton's method for the equilibrium stops when a step moves every coordinate by less
 #: than this [rad or m]: ~1e5 times the rounding of a coordinate near pi, and far below
@@ -80,7 +81,7 @@ def perturbed_model(
     return plant
 
 
-def perturbed_robot(robot, **changes: Any):
+def perturbed_robot(robot: Robot, **changes: Any) -> Robot:
     """``robot`` (a :class:`pdg_pin.Robot`) with its model replaced by
     :func:`perturbed_model` ``(robot.model, **changes)``: the plant to simulate, with the
     nominal robot's names, limits and joints (pass ``gravity_model=robot.model`` to

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..actuators import effort_limits
-from ..bounds import compute_bounds
+from ..bounds import DynamicsBounds, compute_bounds
 from ..exceptions import InputError, PdgError, PdgWarning
 from ..robot import Robot, load_robot
 from ..rules import Method4, Rule, rule_for
@@ -70,7 +70,7 @@ def sweep(
     lock: Sequence[str] | dict[str, float] = (),
     package_dirs: Sequence[str] = (),
     allow_mesh_dirs: Sequence[str] = (),
-    bounds=None,
+    bounds: DynamicsBounds | None = None,
     payload_frame: str | None = None,
     effort_limit: Sequence[float] | None = None,
     executor: concurrent.futures.Executor | None = None,
