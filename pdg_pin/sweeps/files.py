@@ -14,15 +14,17 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..figures import save_figure
 from ..outputs import atomic_write, jsonable
 from .parameters import PARAMETERS
 from .result import SweepResult
+
+if TYPE_CHECKING:  # matplotlib is imported when a figure is drawn, not with pdg_pin
+    from matplotlib.figure import Figure
 
 #: The files of a sweep, in the order they are written.
 CSV_NAME, JSON_NAME, FIGURE_NAME = "sweep.csv", "sweep.json", "sweep.png"
