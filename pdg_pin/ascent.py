@@ -125,8 +125,8 @@ def quasi_newton_ascent(
     gain; every start's line search runs in the same vectorised calls. With coordinates
     held, the step uses the inverse of the Hessian estimate restricted to the free ones
     (the Schur complement ``H_ff - H_fh H_hh^-1 H_hf`` of the inverse estimate H), not the
-    restriction of the inverse: the latter crawled along panda's finger travel for ~300
-    evaluations where this takes ~40, to the same maxima.
+    restriction of the inverse: the latter crawled along panda's finger travel (its k_c
+    refinement took ~490 evaluations, this ~185, to the same maxima).
 
     ``progress`` as in :func:`newton_ascent`.
 

@@ -299,7 +299,17 @@ def _check_certifiable(robot: Robot, name: str, wanted: frozenset[str], own: boo
         )
     if not own:
         raise ModelError("the certificate bounds the robot's own dynamics; do not pass dynamics with certify")
-    joints = getattr(robot, "nv", robot.n)  # its tables are the tree's, mimic joints included
+    continuous = np.array([t == "continuous" for t in robot.joint_types], dtype=bool)
+    turning = continuous & ~robot.periodic
+    if turning.any():  # its one-turn box [-pi, pi] misses postures that its followers reach
+        joint = robot.joint_names[int(np.flatnonzero(turning)[0])]
+        raise ModelError(
+            f"{name}: the continuous joint '{joint}' has a mimic follower that does not repeat with it (a "
+            "prismatic one, or a multiplier that is not an integer), so no box of it holds every posture; "
+            "the certificate does not cover it: lock it or give it limits, or use its estimated k_gi",
+            joint=joint,
+        )
+    joints = robot.nv  # its tables are the tree's, mimic joints included
     if joints > MAX_CERTIFIED_JOINTS:
         raise ModelError(
             f"{name} has {joints} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "

@@ -28,12 +28,17 @@ class CellQueue:
 
     def deciding(self, threshold: float) -> NDArray[np.bool_]:
         """The rows to evaluate next, shape (n,): those open above ``threshold`` in the
-        cells that decide k_g_upper if any are left, else every open row."""
+        cells that decide k_g_upper if any are left, else every open row. Cells marked as
+        deciding whose bounds all fell below ``threshold`` (the best value rose since they
+        were split) decide nothing any more: their marks are cleared."""
         size = self.size
         decides = self.decides[:size]
         rows = self.open_rows[:size]
         if decides.any():
-            rows = rows[decides] & (self.inherited[:size][decides] > threshold)
+            chosen = rows[decides] & (self.inherited[:size][decides] > threshold)
+            if chosen.any():
+                return np.asarray(chosen.any(axis=0), dtype=bool)
+            self.decides[:size] = False
         return np.asarray(rows.any(axis=0), dtype=bool)
 
     def pop(self, count: int):

@@ -319,6 +319,8 @@ def default_coordinates(robot: Any, what: str, *, meaning: str, given: str, advi
 
 def _count(value: float) -> str:
     """A large count as digits (10,000,000,000), in exponent form beyond 1e15."""
+    if not math.isfinite(value):
+        return "more than 1e308"
     return f"{value:,.0f}" if value < 1e15 else f"{value:.3g}"
 
 

@@ -89,6 +89,10 @@ def random_coupled_chain_urdf(seed: int, n: int) -> str:
         master = int(rng.choice([m for m in masters if m < k]))
         multiplier = rng.uniform(0.3, 1.5) * rng.choice([-1.0, 1.0])
         blocks[k] += f'    <mimic joint="j{master}" multiplier="{_f(multiplier)}" offset="{_f(rng.uniform(-0.3, 0.3))}"/>\n'
+        # a continuous master of a non-integer follower has no box that holds every posture
+        # (the certificate refuses it): give it a one-turn range
+        blocks[master] = blocks[master].replace('type="continuous"', 'type="revolute"').replace(
+            '<limit effort="100" velocity="2"/>', f'<limit lower="{_f(-np.pi)}" upper="{_f(np.pi)}" effort="100" velocity="2"/>')
     return "  </joint>".join(blocks)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pdg_pin import PdgWarning, compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
+from pdg_pin import ModelError, PdgWarning, compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
 
 #: Two links on one axis plus a finger that mimics joint 1 with a scale and an offset,
 #: and a prismatic slide that mimics joint 2 (metres per radian).
@@ -149,7 +149,6 @@ def test_exports_keep_or_refuse_the_coupling(coupled):
     tolerance) and reproduces the run; Drake's JointStiffnessController cannot leave a
     joint unactuated, so the drake export refuses with the fix."""
     mujoco = pytest.importorskip("mujoco", reason="the MJCF round trip needs MuJoCo (the test extra installs it)")
-    from pdg_pin import ModelError
     from pdg_pin.exporters import export_text
 
     robot, _ = coupled
@@ -324,3 +323,8 @@ def test_a_continuous_master_is_periodic_only_if_its_followers_repeat_with_it(tm
     assert np.all(np.abs(b.q_k_gi[:, 0]) <= np.pi)
     slow = compute_bounds(robot, samples=256, quantities={"k_g"}, dynamics=robot.mechanism)
     assert np.all(b.k_gi >= slow.k_gi * (1 - 1e-9))
+    if not periodic:  # no box of the master holds every posture: nothing to certify over
+        with pytest.raises(ModelError, match="continuous joint 'j1' has a mimic follower"):
+            compute_bounds(robot, samples=256, certify=True)
+    else:
+        assert compute_bounds(robot, samples=256, certify=True).k_g_upper >= b.k_g * (1 - 1e-12)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import codecs
 import errno
 import json
 import os
@@ -120,7 +121,7 @@ def _utf8_arguments(argv: Sequence[str]) -> list[str]:
     """The command line as UTF-8 also where Python decoded it as ASCII (the C locale with
     the locale coercion off): a non-ASCII joint name typed there arrives as surrogate
     escapes of its UTF-8 bytes, which name no joint of a URDF read as UTF-8."""
-    if sys.getfilesystemencoding().lower() in ("utf-8", "utf8"):
+    if codecs.lookup(sys.getfilesystemencoding()).name != "ascii":  # UTF-8, Latin-1, ...: decoded right
         return list(argv)
     return [os.fsencode(a).decode("utf-8", "surrogateescape") for a in argv]
 

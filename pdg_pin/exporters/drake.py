@@ -23,6 +23,7 @@ import numpy as np
 from ..exceptions import ModelError
 from ..meshes import resolve_mesh
 from ..robot import Robot
+from ..validation import shown, shown_names
 from ._common import ExportJob, header, refuse_closed_chain, root_link
 
 #: The script's default simulated time [s] (pdg_pin's default run is 10 s).
@@ -167,8 +168,9 @@ def write(job: ExportJob) -> str:
             moving joint of the plant, and a mimic joint follows its master unactuated.
     """
     if job.robot.mimic:
-        followers = ", ".join(f"'{m.joint}' follows '{m.master}'" for m in job.robot.mimic)
-        names = " ".join(m.joint for m in job.robot.mimic)
+        followers = shown_names([f"'{shown(m.joint)}' follows '{shown(m.master)}'" for m in job.robot.mimic],
+                                quote=False)
+        names = " ".join(shown(m.joint) for m in job.robot.mimic)
         raise ModelError(f"the drake export needs every moving joint actuated (JointStiffnessController), but "
                          f"{followers} (mimic); lock the follower(s) ({{lock}} {names}: each master is then tuned "
                          "on its own) or their masters (the followers are locked with them), or export as mjcf or "

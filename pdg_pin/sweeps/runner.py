@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..actuators import effort_limits
 from ..bounds import DynamicsBounds, compute_bounds
@@ -72,7 +73,7 @@ def sweep(
     allow_mesh_dirs: Sequence[str] = (),
     bounds: DynamicsBounds | None = None,
     payload_frame: str | None = None,
-    effort_limit: Sequence[float] | None = None,
+    effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
     executor: concurrent.futures.Executor | None = None,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
