@@ -5,10 +5,12 @@
     python benchmarks/closed_chain_speed.py --baseline fc2f6d5   # side by side with a commit
 
 Each run is a fresh interpreter (imports and Pinocchio caches cold, as for a user) in the
-given source tree: the set-up (``load_robot`` and the mechanism: reference assembly,
-structural zeros), ``compute_bounds`` without and with the L-BFGS-B refinement (default
-4096 samples), in wall and CPU seconds, and the bounds it found; then the wall and CPU time
-of the command ``python -m pdg_pin bounds fourbar``. The runs of the trees alternate, so that a
+given source tree: the set-up (``import pdg_pin``, ``load_robot`` and the mechanism:
+reference assembly, structural zeros), with on their own the imports of pdg_pin and of
+``scipy.optimize`` (which the reference assembly and the L-BFGS-B refinement need:
+together a floor under the command's time); ``compute_bounds`` without and with the
+refinement (default 4096 samples), in wall and CPU seconds, and the bounds it found;
+then the wall and CPU time of the command ``python -m pdg_pin bounds fourbar``. The runs of the trees alternate, so that a
 change of the machine's load hits both; every run is printed, with ``uptime`` before and
 after. ``--blas-threads 1`` sets OPENBLAS_NUM_THREADS (SciPy's L-BFGS-B spends most of
 the refinement in multi-threaded BLAS calls on tiny vectors when the cores are busy).
@@ -33,9 +35,13 @@ _CHILD = """
 import json, time
 wall, cpu = time.perf_counter(), time.process_time()
 from pdg_pin import compute_bounds, load_robot
+out = {"import": [time.perf_counter() - wall, time.process_time() - cpu]}
+w, c = time.perf_counter(), time.process_time()
+import scipy.optimize
+out["scipy"] = [time.perf_counter() - w, time.process_time() - c]
 robot = load_robot("fourbar")
 robot.mechanism
-out = {"setup": [time.perf_counter() - wall, time.process_time() - cpu]}
+out["setup"] = [time.perf_counter() - wall, time.process_time() - cpu]
 for name, refine in (("sampling", False), ("bounds", True)):
     robot = load_robot("fourbar")
     robot.mechanism
@@ -88,14 +94,15 @@ def main() -> None:
         if args.baseline:
             trees = {args.baseline: _checkout(args.baseline, Path(tmp)), **trees}
         print(f"before: {_uptime()}")
-        print(f"{'tree':14s} {'run':>3s}  {'set-up [s]':>11s}  {'sampling [s]':>13s}  {'bounds [s]':>11s}  "
-              f"{'CLI [s]':>11s}   (wall / CPU)")
+        print(f"{'tree':14s} {'run':>3s}  {'pdg_pin [s]':>11s}  {'scipy.opt [s]':>13s}  {'set-up [s]':>11s}  "
+              f"{'sampling [s]':>13s}  {'bounds [s]':>11s}  {'CLI [s]':>11s}   (wall / CPU; set-up includes both imports)")
         values = {}
         for run in range(1, args.runs + 1):
             for label, tree in trees.items():
                 r = _run(tree, env)
                 values[label] = r["values"]
-                print(f"{label:14s} {run:3d}  {r['setup'][0]:5.2f}/{r['setup'][1]:5.2f}  "
+                print(f"{label:14s} {run:3d}  {r['import'][0]:5.2f}/{r['import'][1]:5.2f}  "
+                      f"{r['scipy'][0]:6.2f}/{r['scipy'][1]:6.2f}  {r['setup'][0]:5.2f}/{r['setup'][1]:5.2f}  "
                       f"{r['sampling'][0]:6.2f}/{r['sampling'][1]:6.2f}  {r['bounds'][0]:5.2f}/{r['bounds'][1]:5.2f}  "
                       f"{r['cli'][0]:5.2f}/{r['cli'][1]:5.2f}", flush=True)
         print(f"after:  {_uptime()}")
