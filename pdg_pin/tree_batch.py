@@ -470,6 +470,8 @@ _SMALL_CROSS = 4096
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Cross product over the last axis (broadcasting), without np.cross's overhead."""
     if a.size + b.size < _SMALL_CROSS:
+        if a.shape == b.shape:  # ``take`` costs half of fancy indexing here (~3 of 6 us), not when broadcasting
+            return a.take(_P, -1) * b.take(_Q, -1) - a.take(_Q, -1) * b.take(_P, -1)
         return a[..., _P] * b[..., _Q] - a[..., _Q] * b[..., _P]
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
