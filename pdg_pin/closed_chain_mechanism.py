@@ -63,6 +63,11 @@ def central_difference(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]]
     return (fun(x + e) - fun(x - e)) / (2 * step)
 
 
+def _distance(x: list[float], y: NDArray[np.float64]) -> float:
+    """max_i |x_i - y_i| of coordinates x (as floats) and y (n,)."""
+    return max(abs(a - b) for a, b in zip(x, y.tolist()))
+
+
 @dataclass(eq=False)
 class _State:
     """An assembled configuration and what has been computed there (filled on demand)."""
@@ -106,7 +111,7 @@ class ClosedChainMechanism:
         self._offsets = list(itertools.product((-1, 0, 1), repeat=self.n)) if self.n <= _NEIGHBOUR_DIMS else []
         q, jac = chain.reference_q, chain.jacobian(chain.reference_q)
         self._last = _State(chain.reference_x.copy(), q, chain.basis(q, jac), jac)
-        self._add_anchor(self._cell(self._last.x), self._last)
+        self._add_anchor(self._cell(self._last.x.tolist()), self._last)
 
     @property
     def n(self) -> int:
@@ -140,26 +145,28 @@ class ClosedChainMechanism:
         return v[..., self.chain.ia]
 
     @staticmethod
-    def _cell(x: NDArray[np.float64]) -> tuple[int, ...]:
-        return tuple(math.floor(v / ANCHOR_SPACING) for v in x.tolist())
+    def _cell(x: list[float]) -> tuple[int, ...]:
+        return tuple(math.floor(v / ANCHOR_SPACING) for v in x)
 
-    def _nearest(self, x: NDArray[np.float64]) -> tuple[_State, float]:
-        """A known assembly near x and its distance (max-norm): the last one if within a
-        cell, else the anchor of x's cell, else the nearest of the neighbouring cells'
-        anchors and the last one; the nearest of all anchors when none is within
-        CONTINUATION_STEP."""
-        dist = float(np.abs(x - self._last.x).max())
+    def _nearest(self, x: NDArray[np.float64]) -> tuple[_State, float, tuple[int, ...]]:
+        """A known assembly near x, its distance (max-norm) and x's cell: the last one if
+        within a cell, else the anchor of x's cell, else the nearest of the neighbouring
+        cells' anchors and the last one; the nearest of all anchors when none is within
+        CONTINUATION_STEP. (Distances of these few coordinates in Python floats: numpy
+        costs ~10x more on 2-vectors, and the values are the same.)"""
+        xl = x.tolist()
+        cell = self._cell(xl)
+        dist = _distance(xl, self._last.x)
         if dist <= ANCHOR_SPACING:
-            return self._last, dist
-        cell = self._cell(x)
+            return self._last, dist, cell
         anchor = self._anchors.get(cell)
         if anchor is not None:
-            return anchor, float(np.abs(x - anchor.x).max())
+            return anchor, _distance(xl, anchor.x), cell
         best = self._last
         for offset in self._offsets:
             anchor = self._anchors.get(tuple(c + o for c, o in zip(cell, offset)))
             if anchor is not None:
-                d = float(np.abs(x - anchor.x).max())
+                d = _distance(xl, anchor.x)
                 if d < dist:
                     best, dist = anchor, d
         if dist > CONTINUATION_STEP:
@@ -167,7 +174,7 @@ class ClosedChainMechanism:
             k = int(np.argmin(far))
             if far[k] < dist:
                 best, dist = self._anchor_list[k], float(far[k])
-        return best, dist
+        return best, dist, cell
 
     def _add_anchor(self, cell: tuple[int, ...], state: _State) -> None:
         k = len(self._anchor_list)
@@ -184,14 +191,13 @@ class ClosedChainMechanism:
         state = self._cache.get(key)
         if state is not None:
             return state
-        start, dist = self._nearest(x_a)
+        start, dist, cell = self._nearest(x_a)
         guess = start.q
         if dist <= CONTINUATION_STEP:
             guess = pin.integrate(self.chain.model, start.q, start.s @ (x_a - start.x))
         q, jac = self.chain.assemble_with_jacobian(x_a, guess=guess)
         state = _State(x_a.copy(), q, self.chain.basis(q, jac), jac)
         self._last = state
-        cell = self._cell(x_a)
         if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
             self._add_anchor(cell, state)
         if len(self._cache) >= _STATE_CACHE:
@@ -264,9 +270,10 @@ class ClosedChainMechanism:
         return 0.5 * (d[i] + d[:, :, i].T - d[:, i, :])
 
     def christoffel(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """All Christoffel symbols of M_a, shape (n, n, n): entry [i, j, k] = c_ijk."""
-        d = self.mass_derivatives(x)
-        return np.stack([self._christoffel_column(d, i).T for i in range(self.n)])
+        """All Christoffel symbols of M_a, shape (n, n, n): entry [i, j, k] = c_ijk, the
+        same sums as :meth:`christoffel_column` in one expression."""
+        d = self._mass_derivatives(self._state(x))  # d[i, k, j] = dM_kj/dx_i
+        return 0.5 * (d.transpose(0, 2, 1) + d.transpose(2, 0, 1) - d.transpose(1, 2, 0))
 
     # -- the slow reference: central finite differences, an assembly per point
 

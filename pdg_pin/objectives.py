@@ -120,13 +120,17 @@ class PointObjectives:
         masses = np.empty((len(xs), n, n))
         gravity = np.empty((len(xs), n, n))
         symbols = np.empty((len(xs), n, n, n))
+        # christoffel(x)[i, j, k] = c_ijk where the dynamics have it (all at once), else
+        # christoffel_column(x, i)[k, j] = c_ijk stacked
+        christoffel = getattr(dyn, "christoffel", None) or (
+            lambda x: np.stack([dyn.christoffel_column(x, i).T for i in range(n)]))
         for s, x in enumerate(xs):
             if groups & {"eig", "diag"}:
                 masses[s] = dyn.mass_matrix(x)
             if "grav" in groups:
                 gravity[s] = dyn.gravity_jacobian(x)
-            if "chris" in groups:  # christoffel_column(x, i)[k, j] = c_ijk -> stored as [i, j, k]
-                symbols[s] = np.stack([dyn.christoffel_column(x, i).T for i in range(n)])
+            if "chris" in groups:
+                symbols[s] = christoffel(x)
         out: dict[str, NDArray[np.float64]] = {}
         if "eig" in groups:
             out["eig"] = np.asarray(np.linalg.eigvalsh(masses)[:, [0, -1]], dtype=float)
