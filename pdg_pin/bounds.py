@@ -27,9 +27,11 @@ its k_gi stay estimates.
 
 **Speed.** An open chain is evaluated vectorised over configurations with analytic
 gradients (:mod:`pdg_pin.tree_batch`), and so is one with mimic joints (its constant
-coupling S contracts the tree's terms exactly, :mod:`pdg_pin.coupled_batch`); other
-dynamics (closed chains, the four-bar's printed gravity, dynamics passed in) one
-configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
+coupling S contracts the tree's terms exactly, :mod:`pdg_pin.coupled_batch`); a closed
+chain's sampling is vectorised too (assembly and reduced terms,
+:mod:`pdg_pin.closed_chain_batch`), its refinement one configuration at a time with
+finite-difference gradients; other dynamics (the four-bar's printed gravity, dynamics
+passed in) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
 on these small matrices). Measured on 2 quiet cores (docs/bounds.md): ur5 0.15 s, panda

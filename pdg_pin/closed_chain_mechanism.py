@@ -20,6 +20,10 @@ assembled state already known: the last one, or an *anchor* (the first state ass
 cell of a grid of spacing :data:`ANCHOR_SPACING` over the actuated coordinates), predicted to
 first order (``q (+) S dx``). The box is the actuated joints' limits (the declared working
 range), where the mechanism must assemble. The stepper is :class:`pdg_pin.steppers.ReducedStepper`.
+
+:meth:`ClosedChainMechanism.batch_terms` gives M_a, dG_a/dx_a and the Christoffel symbols
+at many x_a at once (the bounds' sampling, :mod:`pdg_pin.closed_chain_batch`), and the
+batch's assemblies become anchors as one-at-a-time assemblies do.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -108,6 +113,7 @@ class ClosedChainMechanism:
         self._anchors: dict[tuple[int, ...], _State] = {}
         self._anchor_list: list[_State] = []  # the same, in order, with their x as rows of:
         self._anchor_x = np.empty((64, self.n))
+        self._batch: Any = False  # the ClosedChainBatch, None if unsupported; built on first use
         self._offsets = list(itertools.product((-1, 0, 1), repeat=self.n)) if self.n <= _NEIGHBOUR_DIMS else []
         q, jac = chain.reference_q, chain.jacobian(chain.reference_q)
         self._last = _State(chain.reference_x.copy(), q, chain.basis(q, jac), jac)
@@ -204,6 +210,59 @@ class ClosedChainMechanism:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = state
         return state
+
+    # -- many x at once (the bounds' sampling)
+
+    def batch_terms(self, xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """M_a (N, n_a, n_a), dG_a/dx_a (N, n_a, n_a) and the Christoffel symbols
+        c[:, i, j, k] = c_ijk (N, n_a, n_a, n_a) at actuated coordinates xs (N, n_a): the
+        values of :meth:`mass_matrix`, :meth:`gravity_jacobian` and :meth:`christoffel`,
+        vectorised (:mod:`pdg_pin.closed_chain_batch`) where the chain allows it; a
+        configuration the batch cannot settle (not converged, singular, outside the
+        passive limits) is done one at a time. The first assembly in each anchor cell
+        becomes that cell's anchor, as one at a time.
+
+        Raises:
+            ModelError: the mechanism does not assemble at some x_a within the passive limits.
+        """
+        xs = np.asarray(xs, dtype=float).reshape(-1, self.n)
+        if self._batch is False:
+            from .closed_chain_batch import ClosedChainBatch
+
+            self._batch = ClosedChainBatch.build(self.chain)
+        batch = self._batch
+        mass = np.empty((len(xs), self.n, self.n))
+        gravity = np.empty((len(xs), self.n, self.n))
+        symbols = np.empty((len(xs), self.n, self.n, self.n))
+        settled = np.zeros(len(xs), dtype=bool)
+        if batch is not None and len(xs):
+            try:
+                x, ok = batch.assemble(xs)
+                terms = batch.terms(x)
+            except np.linalg.LinAlgError:  # a non-finite configuration: one at a time
+                terms = None
+            if terms is not None:
+                settled = ok & terms.regular
+                for values in (terms.mass, terms.gravity_jacobian, terms.christoffel):
+                    settled &= np.isfinite(values).reshape(len(xs), -1).all(axis=1)
+                mass[settled] = terms.mass[settled]
+                gravity[settled] = terms.gravity_jacobian[settled]
+                symbols[settled] = terms.christoffel[settled]
+        for k in range(len(xs)):
+            if not settled[k]:
+                mass[k], gravity[k], symbols[k] = self.mass_matrix(xs[k]), self.gravity_jacobian(xs[k]), self.christoffel(xs[k])
+                continue
+            state = None
+            cell = self._cell(xs[k].tolist())
+            if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
+                state = self._batch_state(xs[k], x[k], terms, k)
+                self._add_anchor(cell, state)
+            if k == len(xs) - 1:
+                self._last = state or self._batch_state(xs[k], x[k], terms, k)
+        return mass, gravity, symbols
+
+    def _batch_state(self, x_a: NDArray[np.float64], x: NDArray[np.float64], terms, k: int) -> _State:
+        return _State(x_a.copy(), self.chain.tree_configuration(x), terms.basis[k].copy(), terms.jacobian[k].copy())
 
     # -- dynamics at x
 

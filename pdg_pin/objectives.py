@@ -106,7 +106,9 @@ class TreeObjectives:
 
 class PointObjectives:
     """The groups of any :class:`pdg_pin.dynamics.Dynamics` (a closed chain's reduced
-    dynamics, the four-bar's printed gravity), one configuration per call; the
+    dynamics, the four-bar's printed gravity), one configuration per call, or a whole
+    chunk at once where the dynamics have ``batch_terms`` (a closed chain,
+    :meth:`pdg_pin.closed_chain_mechanism.ClosedChainMechanism.batch_terms`); the
     refinement takes finite-difference gradients."""
 
     def __init__(self, dynamics: Dynamics) -> None:
@@ -115,7 +117,8 @@ class PointObjectives:
 
     def evaluate(self, xs: NDArray[np.float64], groups: set[str]) -> dict[str, NDArray[np.float64]]:
         """Every requested group, configuration by configuration (a closed chain keeps its
-        assembly at the last configuration: all of one configuration's terms reuse it)."""
+        assembly at the last configuration: all of one configuration's terms reuse it), or
+        the chunk at once through ``batch_terms``."""
         n, dyn = self.n, self.dyn
         masses = np.empty((len(xs), n, n))
         gravity = np.empty((len(xs), n, n))
@@ -124,13 +127,16 @@ class PointObjectives:
         # christoffel_column(x, i)[k, j] = c_ijk stacked
         christoffel = getattr(dyn, "christoffel", None) or (
             lambda x: np.stack([dyn.christoffel_column(x, i).T for i in range(n)]))
-        for s, x in enumerate(xs):
+        batch = getattr(dyn, "batch_terms", None)  # all of a batch at once (a closed chain)
+        for s, x in enumerate(xs if batch is None else ()):
             if groups & {"eig", "diag"}:
                 masses[s] = dyn.mass_matrix(x)
             if "grav" in groups:
                 gravity[s] = dyn.gravity_jacobian(x)
             if "chris" in groups:
                 symbols[s] = christoffel(x)
+        if batch is not None and groups:
+            masses, gravity, symbols = batch(xs)
         out: dict[str, NDArray[np.float64]] = {}
         if "eig" in groups:
             out["eig"] = np.asarray(np.linalg.eigvalsh(masses)[:, [0, -1]], dtype=float)

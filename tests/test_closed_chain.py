@@ -353,6 +353,58 @@ def test_assembly_from_anchors_is_the_continuation_from_the_reference(chain):
     assert len(mech._anchors) > 10
 
 
+#: Batched against one-at-a-time terms: both assemble to the Newton tolerance (residual
+#: < 1e-13 m; J_p's smallest singular value ~0.1 on these loops: q within ~1e-12 rad of
+#: each other), so the terms agree to ~1e-12 relative; 1e-9 leaves room, and a wrong
+#: formula (a missing term of dS or of dM/dq) is off by far more.
+BATCH_RTOL = 1e-9
+
+
+@pytest.mark.parametrize("robot", ["fourbar", "parallelogram", "parallelogram-revolute"])
+def test_batched_terms_equal_one_at_a_time(robot, fourbar, tmp_path):
+    """M_a, dG_a/dx_a and the Christoffel symbols of a batch (vectorised assembly and
+    terms, :mod:`pdg_pin.closed_chain_batch`) equal the mechanism's one at a time."""
+    if robot == "fourbar":
+        chain = fourbar.closed_chain
+    else:
+        chain = load_robot(_generic(tmp_path, kind="revolute" if robot.endswith("revolute") else "spherical")).closed_chain
+    batched, single = ClosedChainMechanism(chain), ClosedChainMechanism(chain)
+    rng = np.random.default_rng(5)
+    xs = chain.lower + (chain.upper - chain.lower) * rng.random((64, chain.na))
+    mass, gravity, symbols = batched.batch_terms(xs)
+    assert batched._batch is not None  # the vectorised path ran
+    for k, x_a in enumerate(xs):
+        inertia = np.abs(mass[k]).max()  # the scale of M_a and of its derivatives (c_ijk)
+        for got, want, scale in ((mass[k], single.mass_matrix(x_a), inertia),
+                                 (gravity[k], single.gravity_jacobian(x_a), np.abs(gravity[k]).max()),
+                                 (symbols[k], single.christoffel(x_a), inertia)):
+            np.testing.assert_allclose(got, want, rtol=BATCH_RTOL, atol=BATCH_RTOL * scale)
+    # the batch's assemblies became anchors: later single queries start from them
+    assert len(batched._anchors) > 10
+    np.testing.assert_allclose(batched.configuration(xs[3]), chain.assemble(xs[3]), atol=1e-10)
+
+
+def test_batch_falls_back_to_one_at_a_time(tmp_path):
+    """A configuration the batch cannot settle (outside the passive limits) is done one at
+    a time: the same one-line error as :meth:`ClosedChain.assemble`."""
+    chain = load_robot(_generic(tmp_path)).closed_chain
+    with pytest.raises(ModelError, match=r"cannot be assembled|outside their limits"):
+        ClosedChainMechanism(chain).batch_terms(np.array([[0.7], [-1.0]]))
+
+
+def test_bounds_with_and_without_the_batch(fourbar):
+    """compute_bounds on the vectorised sampling equals the one-at-a-time sampling (the
+    refinement runs one at a time in both)."""
+    fast = compute_bounds(fourbar, samples=SAMPLES)
+    robot = load_robot("fourbar")
+    robot.mechanism._batch = None  # no batch: one configuration at a time
+    slow = compute_bounds(robot, samples=SAMPLES)
+    for key in ("lambda_min", "beta", "k_c", "k_g"):
+        assert getattr(fast, key) == pytest.approx(getattr(slow, key), rel=BATCH_RTOL)
+    np.testing.assert_allclose(fast.k_gi, slow.k_gi, rtol=BATCH_RTOL)
+    np.testing.assert_allclose(fast.inertia_max, slow.inertia_max, rtol=BATCH_RTOL)
+
+
 def _free_motion(fourbar, chain, x0, *, duration, dt):
     """The mechanism's own stepper with no control at all: zero gains and a gravity-free
     controller model (G_c = 0), so tau = 0."""
