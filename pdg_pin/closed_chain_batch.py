@@ -66,7 +66,7 @@ class ClosedChainBatch:
         self._frames = frames  # per closure: parent joint, offset, child joint, offset, point rows
         self.nv, self.na = chain.nv, chain.na
         self.ia, self.ip = chain.ia, chain.ip
-        self._x_ref = chain.tree_coordinates(chain.reference_q)
+        self.reference_x = chain.tree_coordinates(chain.reference_q)  # tree coordinates (nv,)
         self._lower, self._upper = chain._inside
 
     @classmethod
@@ -104,7 +104,7 @@ class ClosedChainBatch:
         count = len(p)
         if joint < 0:
             return np.zeros((count, self.nv, 3))
-        arm = np.cross(z, p[:, None, :] - o)
+        arm = _cross(z, p[:, None, :] - o)
         rate = np.where(tree.revolute[:, None], arm, z)
         return rate * tree.ancestor[:, joint][None, :, None]
 
@@ -141,29 +141,35 @@ class ClosedChainBatch:
         if joint < 0:
             return np.zeros((count, 3, self.nv, self.nv))
         # upper[a, b] = z_a x dp/dq_b for a revolute a at or above b (b on the point's path)
-        upper = np.cross(z[:, :, None, :], rate[:, None, :, :])
+        upper = _cross(z[:, :, None, :], rate[:, None, :, :])
         upper *= (tree.revolute[:, None] & tree.ancestor)[None, :, :, None]
         full = upper + np.swapaxes(upper, 1, 2) * tree._off_diagonal[None, :, :, None]
         return np.moveaxis(full, 3, 1)
 
     # -- assembly
 
-    def assemble(self, x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def assemble(self, x_a: NDArray[np.float64], start: NDArray[np.float64] | None = None
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Tree coordinates (N, nv) of the assemblies at actuated coordinates x_a (N, n_a),
         and which of them converged within the passive limits (N,). Each configuration
-        takes as many continuation steps as its distance from the reference needs, each
-        predicted to first order (``x_p += S_p dx_a``) before Newton."""
+        starts from its row of ``start`` (assembled tree coordinates (N, nv); default the
+        reference assembly) and takes as many continuation steps as its distance from there
+        needs, each predicted to first order (``x_p += S_p dx_a``) before Newton."""
         count = len(x_a)
-        x = np.broadcast_to(self._x_ref, (count, self.nv)).copy()
-        start = self._x_ref[self.ia]
-        span = np.abs(x_a - start).max(axis=1, initial=0.0)
+        if start is None:
+            x = np.broadcast_to(self.reference_x, (count, self.nv)).copy()
+            jac = self.closure(x[:1])[1]
+            jac = np.broadcast_to(jac, (count, *jac.shape[1:])).copy()
+        else:
+            x = np.array(start, dtype=float)
+            jac = self.closure(x)[1]
+        origin = x[:, self.ia].copy()
+        span = np.abs(x_a - origin).max(axis=1, initial=0.0)
         steps = np.maximum(1, np.ceil(span / CONTINUATION_STEP)).astype(int)
         ok = np.ones(count, dtype=bool)
-        jac = self.closure(x[:1])[1]
-        jac = np.broadcast_to(jac, (count, *jac.shape[1:])).copy()
         for k in range(1, int(steps.max(initial=1)) + 1):
             going = np.flatnonzero(steps >= k)
-            target = start + (x_a[going] - start) * (k / steps[going])[:, None]
+            target = origin[going] + (x_a[going] - origin[going]) * (k / steps[going])[:, None]
             jp = jac[going][:, :, self.ip]
             delta = target - x[going][:, self.ia]
             predicted = x[going]
@@ -229,6 +235,13 @@ class ClosedChainBatch:
         symbols = 0.5 * (np.swapaxes(dma, 2, 3) + np.moveaxis(dma, 3, 1) - np.moveaxis(dma, 1, 3))
         return BatchTerms(mass=mass, gravity_jacobian=gravity, christoffel=symbols, basis=s, jacobian=jac,
                           regular=regular)
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """a x b over the last axis (length 3), broadcast (numpy.cross costs ~2x more here)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _regular(jp: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -236,8 +236,13 @@ class ClosedChainMechanism:
         symbols = np.empty((len(xs), self.n, self.n, self.n))
         settled = np.zeros(len(xs), dtype=bool)
         if batch is not None and len(xs):
+            # start from the anchor of each sample's cell where there is one (a short,
+            # one-step continuation), else from the reference assembly
+            cells = [self._cell(x_a) for x_a in xs.tolist()]
+            anchors = [self._anchors.get(cell) for cell in cells]
+            start = np.array([batch.reference_x if a is None else self.chain.tree_coordinates(a.q) for a in anchors])
             try:
-                x, ok = batch.assemble(xs)
+                x, ok = batch.assemble(xs, start)
                 terms = batch.terms(x)
             except np.linalg.LinAlgError:  # a non-finite configuration: one at a time
                 terms = None
@@ -253,7 +258,7 @@ class ClosedChainMechanism:
                 mass[k], gravity[k], symbols[k] = self.mass_matrix(xs[k]), self.gravity_jacobian(xs[k]), self.christoffel(xs[k])
                 continue
             state = None
-            cell = self._cell(xs[k].tolist())
+            cell = cells[k]
             if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
                 state = self._batch_state(xs[k], x[k], terms, k)
                 self._add_anchor(cell, state)
