@@ -68,6 +68,7 @@ class ClosedChainBatch:
         self.ia, self.ip = chain.ia, chain.ip
         self.reference_x = chain.tree_coordinates(chain.reference_q)  # tree coordinates (nv,)
         self._lower, self._upper = chain._inside
+        self._off_diagonal = ~np.eye(self.nv, dtype=bool)
 
     @classmethod
     def build(cls, chain: ClosedChain) -> ClosedChainBatch | None:
@@ -116,7 +117,7 @@ class ClosedChainBatch:
         if second:
             frames = tree.frames(x)
             z, o, rotation = frames.z, frames.o, frames.rotation
-        else:  # the placements only (the bodies' terms of frames() are not needed)
+        else:  # the placements only (frames() adds the bodies' terms, ~half its cost, unused here)
             frames = None
             rotation, o = tree._placements(x)
             z = rotation @ tree.axis[:, :, None]
@@ -143,7 +144,7 @@ class ClosedChainBatch:
         # upper[a, b] = z_a x dp/dq_b for a revolute a at or above b (b on the point's path)
         upper = _cross(z[:, :, None, :], rate[:, None, :, :])
         upper *= (tree.revolute[:, None] & tree.ancestor)[None, :, :, None]
-        full = upper + np.swapaxes(upper, 1, 2) * tree._off_diagonal[None, :, :, None]
+        full = upper + np.swapaxes(upper, 1, 2) * self._off_diagonal[None, :, :, None]
         return np.moveaxis(full, 3, 1)
 
     # -- assembly
