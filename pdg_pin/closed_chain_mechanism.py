@@ -20,6 +20,10 @@ assembled state already known: the last one, or an *anchor* (the first state ass
 cell of a grid of spacing :data:`ANCHOR_SPACING` over the actuated coordinates), predicted to
 first order (``q (+) S dx``). The box is the actuated joints' limits (the declared working
 range), where the mechanism must assemble. The stepper is :class:`pdg_pin.steppers.ReducedStepper`.
+
+:meth:`ClosedChainMechanism.batch_terms` gives M_a, dG_a/dx_a and the Christoffel symbols
+at many x_a at once (the bounds' sampling, :mod:`pdg_pin.closed_chain_batch`), and the
+batch's assemblies become anchors as one-at-a-time assemblies do.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -61,6 +66,11 @@ def central_difference(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]]
     e = np.zeros(x.size)
     e[i] = step
     return (fun(x + e) - fun(x - e)) / (2 * step)
+
+
+def _distance(x: list[float], y: NDArray[np.float64]) -> float:
+    """max_i |x_i - y_i| of coordinates x (as floats) and y (n,)."""
+    return max(abs(a - b) for a, b in zip(x, y.tolist()))
 
 
 @dataclass(eq=False)
@@ -103,10 +113,11 @@ class ClosedChainMechanism:
         self._anchors: dict[tuple[int, ...], _State] = {}
         self._anchor_list: list[_State] = []  # the same, in order, with their x as rows of:
         self._anchor_x = np.empty((64, self.n))
+        self._batch: Any = False  # the ClosedChainBatch, None if unsupported; built on first use
         self._offsets = list(itertools.product((-1, 0, 1), repeat=self.n)) if self.n <= _NEIGHBOUR_DIMS else []
         q, jac = chain.reference_q, chain.jacobian(chain.reference_q)
         self._last = _State(chain.reference_x.copy(), q, chain.basis(q, jac), jac)
-        self._add_anchor(self._cell(self._last.x), self._last)
+        self._add_anchor(self._cell(self._last.x.tolist()), self._last)
 
     @property
     def n(self) -> int:
@@ -140,26 +151,28 @@ class ClosedChainMechanism:
         return v[..., self.chain.ia]
 
     @staticmethod
-    def _cell(x: NDArray[np.float64]) -> tuple[int, ...]:
-        return tuple(math.floor(v / ANCHOR_SPACING) for v in x.tolist())
+    def _cell(x: list[float]) -> tuple[int, ...]:
+        return tuple(math.floor(v / ANCHOR_SPACING) for v in x)
 
-    def _nearest(self, x: NDArray[np.float64]) -> tuple[_State, float]:
-        """A known assembly near x and its distance (max-norm): the last one if within a
-        cell, else the anchor of x's cell, else the nearest of the neighbouring cells'
-        anchors and the last one; the nearest of all anchors when none is within
-        CONTINUATION_STEP."""
-        dist = float(np.abs(x - self._last.x).max())
+    def _nearest(self, x: NDArray[np.float64]) -> tuple[_State, float, tuple[int, ...]]:
+        """A known assembly near x, its distance (max-norm) and x's cell: the last one if
+        within a cell, else the anchor of x's cell, else the nearest of the neighbouring
+        cells' anchors and the last one; the nearest of all anchors when none is within
+        CONTINUATION_STEP. (Distances of these few coordinates in Python floats: numpy
+        costs ~10x more on 2-vectors, and the values are the same.)"""
+        xl = x.tolist()
+        cell = self._cell(xl)
+        dist = _distance(xl, self._last.x)
         if dist <= ANCHOR_SPACING:
-            return self._last, dist
-        cell = self._cell(x)
+            return self._last, dist, cell
         anchor = self._anchors.get(cell)
         if anchor is not None:
-            return anchor, float(np.abs(x - anchor.x).max())
+            return anchor, _distance(xl, anchor.x), cell
         best = self._last
         for offset in self._offsets:
             anchor = self._anchors.get(tuple(c + o for c, o in zip(cell, offset)))
             if anchor is not None:
-                d = float(np.abs(x - anchor.x).max())
+                d = _distance(xl, anchor.x)
                 if d < dist:
                     best, dist = anchor, d
         if dist > CONTINUATION_STEP:
@@ -167,7 +180,7 @@ class ClosedChainMechanism:
             k = int(np.argmin(far))
             if far[k] < dist:
                 best, dist = self._anchor_list[k], float(far[k])
-        return best, dist
+        return best, dist, cell
 
     def _add_anchor(self, cell: tuple[int, ...], state: _State) -> None:
         k = len(self._anchor_list)
@@ -184,20 +197,77 @@ class ClosedChainMechanism:
         state = self._cache.get(key)
         if state is not None:
             return state
-        start, dist = self._nearest(x_a)
+        start, dist, cell = self._nearest(x_a)
         guess = start.q
         if dist <= CONTINUATION_STEP:
             guess = pin.integrate(self.chain.model, start.q, start.s @ (x_a - start.x))
         q, jac = self.chain.assemble_with_jacobian(x_a, guess=guess)
         state = _State(x_a.copy(), q, self.chain.basis(q, jac), jac)
         self._last = state
-        cell = self._cell(x_a)
         if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
             self._add_anchor(cell, state)
         if len(self._cache) >= _STATE_CACHE:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = state
         return state
+
+    # -- many x at once (the bounds' sampling)
+
+    def batch_terms(self, xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """M_a (N, n_a, n_a), dG_a/dx_a (N, n_a, n_a) and the Christoffel symbols
+        c[:, i, j, k] = c_ijk (N, n_a, n_a, n_a) at actuated coordinates xs (N, n_a): the
+        values of :meth:`mass_matrix`, :meth:`gravity_jacobian` and :meth:`christoffel`,
+        vectorised (:mod:`pdg_pin.closed_chain_batch`) where the chain allows it; a
+        configuration the batch cannot settle (not converged, singular, outside the
+        passive limits) is done one at a time. The first assembly in each anchor cell
+        becomes that cell's anchor, as one at a time.
+
+        Raises:
+            ModelError: the mechanism does not assemble at some x_a within the passive limits.
+        """
+        xs = np.asarray(xs, dtype=float).reshape(-1, self.n)
+        if self._batch is False:
+            from .closed_chain_batch import ClosedChainBatch
+
+            self._batch = ClosedChainBatch.build(self.chain)
+        batch = self._batch
+        mass = np.empty((len(xs), self.n, self.n))
+        gravity = np.empty((len(xs), self.n, self.n))
+        symbols = np.empty((len(xs), self.n, self.n, self.n))
+        settled = np.zeros(len(xs), dtype=bool)
+        if batch is not None and len(xs):
+            # start from the anchor of each sample's cell where there is one (a short,
+            # one-step continuation), else from the reference assembly
+            cells = [self._cell(x_a) for x_a in xs.tolist()]
+            anchors = [self._anchors.get(cell) for cell in cells]
+            start = np.array([batch.reference_x if a is None else self.chain.tree_coordinates(a.q) for a in anchors])
+            try:
+                x, ok = batch.assemble(xs, start)
+                terms = batch.terms(x)
+            except np.linalg.LinAlgError:  # a non-finite configuration: one at a time
+                terms = None
+            if terms is not None:
+                settled = ok & terms.regular
+                for values in (terms.mass, terms.gravity_jacobian, terms.christoffel):
+                    settled &= np.isfinite(values).reshape(len(xs), -1).all(axis=1)
+                mass[settled] = terms.mass[settled]
+                gravity[settled] = terms.gravity_jacobian[settled]
+                symbols[settled] = terms.christoffel[settled]
+        for k in range(len(xs)):
+            if not settled[k]:
+                mass[k], gravity[k], symbols[k] = self.mass_matrix(xs[k]), self.gravity_jacobian(xs[k]), self.christoffel(xs[k])
+                continue
+            state = None
+            cell = cells[k]
+            if cell not in self._anchors and len(self._anchor_list) < _MAX_ANCHORS:
+                state = self._batch_state(xs[k], x[k], terms, k)
+                self._add_anchor(cell, state)
+            if k == len(xs) - 1:
+                self._last = state or self._batch_state(xs[k], x[k], terms, k)
+        return mass, gravity, symbols
+
+    def _batch_state(self, x_a: NDArray[np.float64], x: NDArray[np.float64], terms, k: int) -> _State:
+        return _State(x_a.copy(), self.chain.tree_configuration(x), terms.basis[k].copy(), terms.jacobian[k].copy())
 
     # -- dynamics at x
 
@@ -264,9 +334,10 @@ class ClosedChainMechanism:
         return 0.5 * (d[i] + d[:, :, i].T - d[:, i, :])
 
     def christoffel(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """All Christoffel symbols of M_a, shape (n, n, n): entry [i, j, k] = c_ijk."""
-        d = self.mass_derivatives(x)
-        return np.stack([self._christoffel_column(d, i).T for i in range(self.n)])
+        """All Christoffel symbols of M_a, shape (n, n, n): entry [i, j, k] = c_ijk, the
+        same sums as :meth:`christoffel_column` in one expression."""
+        d = self._mass_derivatives(self._state(x))  # d[i, k, j] = dM_kj/dx_i
+        return 0.5 * (d.transpose(0, 2, 1) + d.transpose(2, 0, 1) - d.transpose(1, 2, 0))
 
     # -- the slow reference: central finite differences, an assembly per point
 
