@@ -115,11 +115,15 @@ class CoupledBatch:
         return self._project(self.tree.mass_matrix(frames))
 
     def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """M_a, shape (N, n, n), and dM_a/dx, shape (N, n, n, n): [s, k, a, b] = d(M_a)_ab/dx_k."""
-        M, dM = self.tree.mass_matrix_and_derivative(frames)
-        count, nv = len(dM), self.tree.n
-        along = (self.s.T @ dM.reshape(count, nv, nv * nv)).reshape(count, self.n, nv, nv)  # sum_l S_lk dM/dq_l
-        return self._project(M), self._project(along)
+        """M_a, shape (N, n, n), and dM_a/dx, shape (N, n, n, n): [s, k, a, b] = d(M_a)_ab/dx_k.
+
+        From the tree's factors (:meth:`TreeBatch.mass_derivative_factors`), their a and b
+        columns projected by S before their product, then ``sum_l S_lk E[l]``."""
+        left, right = self.tree.mass_derivative_factors(frames)
+        half = np.swapaxes(left @ self.s, 2, 3) @ (right @ self.s)  # (N, nv, n, n)
+        count = len(half)
+        half = (self.s.T @ half.reshape(count, self.tree.n, -1)).reshape(count, self.n, self.n, self.n)
+        return self._project(self.tree.mass_matrix(frames)), half + np.swapaxes(half, 2, 3)
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M_a, shape (N, n, n), and its Christoffel symbols, shape (N, n, n, n) (as

@@ -164,6 +164,9 @@ class TreeBatch:
         # (``middle``) and -(S_k x S_a) . I_k S_b where a, b < k (``after``): masks with the sign.
         self._middle = -(strict.T[:, :, None] & self.ancestor[:, None, :]).astype(float)  # [k, a, b]
         self._after = -(strict.T[:, :, None] & strict.T[:, None, :]).astype(float)
+        # the same as column masks of mass_derivative_factors, [k, 1, b]: b < k, and k <= b
+        self._before_mask = strict.T[:, None, :].astype(float)
+        self._within_mask = self.ancestor[:, None, :].astype(float)
 
     # ------------------------------------------------------------------ kinematics
 
@@ -306,16 +309,33 @@ class TreeBatch:
 
     def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M(q), shape (N, n, n), and dM/dq, shape (N, n, n, n): entry [s, k, a, b] = dM_ab/dq_k."""
-        n, count = self.n, len(frames.z)
-        twist, momentum, inertia = self._spatial(frames)
+        twist, momentum, _ = self._spatial(frames)
         M = self._symmetric(twist @ np.swapaxes(momentum, 1, 2))
-        cross = _motion_cross(twist[:, :, None, :], twist[:, None, :, :])  # [k, a] = S_k x S_a
-        middle = (cross.reshape(count, n * n, 6) @ np.swapaxes(momentum, 1, 2)).reshape(count, n, n, n)
-        # [k, a, b] = (S_k x S_a) . I_k S_b, with I_k the 6 x 6 spatial inertia of k's subtree
-        inner = (cross @ self._spatial_inertia(frames.h, inertia)) @ np.swapaxes(twist, 1, 2)[:, None]
-        half = inner * self._after
-        half += middle * self._middle  # E of the module docstring (sign folded into the masks)
+        left, right = self.mass_derivative_factors(frames)
+        half = np.swapaxes(left, 2, 3) @ right  # E of the module docstring
         return M, half + np.swapaxes(half, 2, 3)
+
+    def mass_derivative_factors(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """dM/dq as ``E[k, a, b] + E[k, b, a]`` with ``E[k, a, b] = sum_d L[k, d, a] R[k, d, b]``
+        (the module docstring's masks folded in): L, R of shape (N, n, 6, n), L[k, :, a] =
+        S_a where a < k (else 0) and R[k, :, b] = -(S_k x)^T F with F = I_k S_b where b < k,
+        I_b S_b where k <= b (else 0); (S_k x S_a) . F = S_a . (S_k x)^T F. Linear in the
+        a and b columns: a coupling projects them before the products
+        (:class:`pdg_pin.coupled_batch.CoupledBatch`)."""
+        twist, momentum, inertia = self._spatial(frames)
+        count, n = len(twist), self.n
+        # P_k = -(S_k x)^T = [[w x, 0], [v x, w x]] for the twist S_k = (v, w)
+        turn = np.zeros((count, n, 6, 6))
+        wx, vx = _skew(twist[..., 3:]), _skew(twist[..., :3])
+        turn[..., :3, :3] = wx
+        turn[..., 3:, 3:] = wx
+        turn[..., 3:, :3] = vx
+        columns = np.swapaxes(twist, 1, 2)[:, None]  # (N, 1, 6, n)
+        after = (turn @ self._spatial_inertia(frames.h, inertia)) @ columns  # P_k I_k S_b
+        within = turn @ np.swapaxes(momentum, 1, 2)[:, None]  # P_k I_b S_b
+        right = after * self._before_mask + within * self._within_mask
+        left = columns * self._before_mask
+        return left, right
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M(q), shape (N, n, n), and the Christoffel symbols, shape (N, n, n, n):
@@ -479,6 +499,14 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     out[..., 0] = a1 * b2 - a2 * b1
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The cross-product matrices [v]x of vectors (..., 3), shape (..., 3, 3)."""
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
     return out
 
 
