@@ -389,24 +389,25 @@ class TreeBatch:
         values = terms @ gather
         if not gradient:
             return values, None
-        S = twist[:, None, :, :]  # S_l on the axis of l: (N, 1, n, 6)
+        # d/dq_l of each term as S_l . (a vector per term) where l moves a twist or J's
+        # subtree whole ((A x B) . f = -B . (A x* f)), and -X^T Q_l S_second where l is
+        # strictly inside J's subtree, Q_l = (S_l x)^T I_l + I_l (S_l x)
+        p = self._apply(mJ, hJ, IJ, cross)  # I_J X
+        bent = _force_cross(S2, p)
+        vectors = np.stack([_force_cross(Sk, _force_cross(S1, f)), -_force_cross(S1, _force_cross(Sk, f)),
+                            -_force_cross(cross, f) - bent, bent])  # (4, N, T, 6)
         turns = self.ancestor.T.astype(float)  # [x, l]: l at or before x
-        inside = self._strict.astype(float)  # [x, l]: l strictly after x
-
-        def rate(v, joints):  # d v / dq_l of a twist v after joints: (N, T, n, 6)
-            return turns[joints][..., None] * _motion_cross(S, v[:, :, None, :])
-
-        def applied(v):  # I_J v for v (N, T, n, 6)
-            return self._apply(mJ[..., None], hJ[:, :, None, :], IJ[:, :, None], v)
-
-        dcross = _motion_cross(rate(Sk, kk), S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], rate(S1, first))
-        swept = _motion_cross(S, S2[:, :, None, :])
-        whole = _force_cross(S, f[:, :, None, :]) - applied(swept)  # the subtree of J turning with l
-        own = self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], S2[:, :, None, :])  # I_l S_second
-        part = _force_cross(S, own) - self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], swept)
-        df = turns[joint][..., None] * whole + inside[joint][..., None] * part
-        df += applied(rate(S2, second))
-        term_gradients = coef[..., None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
+        masks = np.stack([turns[kk], turns[first], turns[joint], turns[second]])  # (4, N, T, n)
+        term_gradients = ((vectors @ np.swapaxes(twist, 1, 2)) * masks).sum(0)  # (N, T, n)
+        inside = self._strict[joint]  # [t, l]: l strictly after J
+        if inside.any():
+            spatial = self._spatial_inertia(h, inertia)  # (N, n, 6, 6)
+            turn = _motion_matrix(twist)
+            q = np.swapaxes(turn, 2, 3) @ spatial
+            q += np.swapaxes(q, 2, 3)  # Q_l, symmetric: I_l symmetric
+            pushed = (q.reshape(count, -1, 6) @ np.swapaxes(S2, 1, 2)).reshape(count, self.n, 6, -1)  # Q_l S2_t
+            term_gradients -= np.einsum("sldt,std->stl", pushed, cross) * inside
+        term_gradients *= coef[..., None]
         return values, np.einsum("stl,te->sel", term_gradients, gather)
 
     def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
@@ -507,6 +508,17 @@ def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
     out = np.zeros((*v.shape[:-1], 3, 3))
     out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
     out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def _motion_matrix(twist: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The matrices of ``S x`` (motion cross product) of twists S = (v, w) (..., 6):
+    [[w x, v x], [0, w x]], shape (..., 6, 6)."""
+    out = np.zeros((*twist.shape[:-1], 6, 6))
+    wx = _skew(twist[..., 3:])
+    out[..., :3, :3] = wx
+    out[..., 3:, 3:] = wx
+    out[..., :3, 3:] = _skew(twist[..., :3])
     return out
 
 
