@@ -49,7 +49,7 @@ class TreeObjectives:
         out: dict[str, NDArray[np.float64]] = {}
         if "chris" in groups:
             M, c = tree.christoffel(frames)
-            out["chris"] = np.abs(c).reshape(len(xs), -1)
+            out["chris"] = np.abs(c, out=c).reshape(len(xs), -1)
         elif groups & {"eig", "diag"}:
             M = tree.mass_matrix(frames)
         if "eig" in groups:

@@ -333,9 +333,10 @@ class TreeBatch:
         columns = np.swapaxes(twist, 1, 2)[:, None]  # (N, 1, 6, n)
         after = (turn @ self._spatial_inertia(frames.h, inertia)) @ columns  # P_k I_k S_b
         within = turn @ np.swapaxes(momentum, 1, 2)[:, None]  # P_k I_b S_b
-        right = after * self._before_mask + within * self._within_mask
-        left = columns * self._before_mask
-        return left, right
+        after *= self._before_mask
+        within *= self._within_mask
+        after += within  # the masks do not overlap
+        return columns * self._before_mask, after
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M(q), shape (N, n, n), and the Christoffel symbols, shape (N, n, n, n):
@@ -537,7 +538,10 @@ def _motion_cross(s: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.
 def christoffel(dM: NDArray[np.float64]) -> NDArray[np.float64]:
     """Christoffel symbols of the first kind from dM/dq ([s, k, a, b] = dM_ab/dq_k,
     symmetric in a, b): ``c[s, i, j, k] = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2``."""
-    return 0.5 * (dM + np.swapaxes(dM, 1, 2) - np.transpose(dM, (0, 2, 3, 1)))
+    c = dM + np.swapaxes(dM, 1, 2)  # in place after: the same sums, fewer large temporaries
+    c -= np.transpose(dM, (0, 2, 3, 1))
+    c *= 0.5
+    return c
 
 
 def sorted_index(ancestor: NDArray[np.bool_], order: int) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
