@@ -132,15 +132,22 @@ class Search:
 
     def _keep(self, group: str, scores: NDArray[np.float64], index: NDArray[np.intp], k: int) -> None:
         """Merge a chunk's scores (m, columns) into the best k per column."""
+        if k == 1:  # the chunk's best per column, taken where strictly better (ties: the earlier sample, as argmax)
+            best = np.argmax(scores, axis=0)
+            values = np.take_along_axis(scores, best[None, :], axis=0)
+            where = index[best][None, :]
+            if group in self.top:
+                old_values, old_indices = self.top[group]
+                better = values > old_values
+                values, where = np.where(better, values, old_values), np.where(better, where, old_indices)
+            self.top[group] = values, where
+            return
         indices = np.broadcast_to(index[:, None], scores.shape)
         if group in self.top:
             old_values, old_indices = self.top[group]
             scores = np.vstack([old_values, scores])
             indices = np.vstack([old_indices, indices])
-        if k == 1:
-            best = np.argmax(scores, axis=0)[None, :]
-        else:
-            best = np.argsort(-scores, axis=0, kind="stable")[:k]
+        best = np.argsort(-scores, axis=0, kind="stable")[:k]
         self.top[group] = np.take_along_axis(scores, best, axis=0), np.take_along_axis(indices, best, axis=0)
 
     def _tasks(self) -> list[tuple[str, int, str, tuple[int, ...], int]]:
