@@ -189,7 +189,9 @@ class TreeBatch:
         count, n = len(x), self.n
         rotation = np.empty((count, n, 3, 3))
         o = np.empty((count, n, 3))
-        eye = np.eye(3)
+        # every joint's turn at once (elementwise: the same numbers as joint by joint)
+        sin, cos = np.sin(x)[:, :, None, None], np.cos(x)[:, :, None, None]
+        turns = np.eye(3) + sin * self._rodrigues + (1.0 - cos) * self._rodrigues2
         for j in range(n):
             p = self.parent[j]
             if p < 0:
@@ -199,9 +201,7 @@ class TreeBatch:
                 base = rotation[:, p] @ self.placement_rotation[j]
                 o[:, j] = o[:, p] + rotation[:, p] @ self.placement_translation[j]
             if self.revolute[j]:
-                s, c = np.sin(x[:, j]), np.cos(x[:, j])
-                turn = eye + s[:, None, None] * self._rodrigues[j] + (1.0 - c)[:, None, None] * self._rodrigues2[j]
-                rotation[:, j] = base @ turn
+                rotation[:, j] = base @ turns[:, j]
             else:
                 rotation[:, j] = base
                 o[:, j] += (base @ self.axis[j]) * x[:, j, None]
