@@ -179,7 +179,7 @@ class TreeBatch:
             rotation, o = self._placements(x)
         z = np.einsum("sjab,jb->sja", rotation, self.axis)  # an axis is fixed by its own motion
         com = o + np.einsum("sjab,jb->sja", rotation, self.body_com)
-        h = np.einsum("ab,sbk->sak", self._subtree_sum, com * self.mass[:, None])
+        h = self._subtree_sum @ (com * self.mass[:, None])
         arm = h - self.subtree_mass[:, None] * o
         lever = np.where(self.revolute[:, None], _cross(z, arm), self.subtree_mass[:, None] * z)
         return Frames(z=z, o=o, h=h, lever=lever, rotation=rotation, com=com)
