@@ -22,11 +22,16 @@ exact gradients; the tests check it against :class:`pdg_pin.coupling.CoupledMech
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .tree_batch import EntryIndex, Frames, TreeBatch, christoffel
+
+#: Expansions kept between calls (:meth:`CoupledBatch._expand`; a refinement asks for the
+#: same entries at every step) at most.
+_KEPT_EXPANSIONS = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +68,7 @@ class CoupledBatch:
         for k, r in enumerate(rows):
             self._rows[k, : len(r)] = r
             self._weights[k, : len(r)] = self.s[r, k]
+        self._expanded: dict[tuple[Any, ...], tuple[list[NDArray[np.intp]], NDArray[np.float64]]] = {}
 
     # ------------------------------------------------------------------ kinematics
 
@@ -141,6 +147,14 @@ class CoupledBatch:
         index its tree rows, shape (..., E, W), and the weights, the product of the S
         entries, shape (..., E, W); W is the most terms any of the entries has (at most
         the product of the columns' widths), an entry with fewer padded with weight 0."""
+        key = tuple((np.shape(index), index.tobytes()) for index in indices)
+        if key not in self._expanded:
+            if len(self._expanded) >= _KEPT_EXPANSIONS:
+                self._expanded.clear()
+            self._expanded[key] = self._expand_new(*indices)
+        return self._expanded[key]
+
+    def _expand_new(self, *indices: NDArray[np.intp]) -> tuple[list[NDArray[np.intp]], NDArray[np.float64]]:
         width = self._rows.shape[1]
         count = len(indices)
         rows, weight = [], np.ones(())

@@ -156,6 +156,7 @@ class TreeBatch:
         self._sorted: dict[int, tuple[NDArray[np.intp], NDArray[np.float64]]] = {}
         self._subtree_sum = self.ancestor.astype(float)
         self._tables: dict[tuple[int, int], tuple[NDArray[Any], ...]] = {}
+        self._terms: dict[tuple[Any, ...], tuple[NDArray[Any], ...]] = {}
         self._upper_pairs = np.triu_indices(n)
         self._off_diagonal = ~np.eye(n, dtype=bool)
         strict = self.ancestor & self._off_diagonal
@@ -368,16 +369,7 @@ class TreeBatch:
         at every configuration) or (N, E) (one set per configuration)."""
         twist, _, inertia = self._spatial(frames)
         count = len(twist)
-        k, a, b = (np.broadcast_to(np.asarray(v, dtype=np.intp), (count, np.shape(v)[-1])) for v in (k, a, b))
-        width = k.shape[1]
-        entry = np.tile(np.arange(width), 4)
-        kk = np.concatenate([k, k, k, k], axis=1)
-        first = np.concatenate([a, b, a, b], axis=1)
-        second = np.concatenate([b, a, b, a], axis=1)
-        joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
-        coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
-        keep = (coef != 0).any(axis=0)
-        entry, kk, first, second, joint, coef = entry[keep], kk[:, keep], first[:, keep], second[:, keep], joint[:, keep], coef[:, keep]
+        kk, first, second, joint, coef, gather = self._term_index(count, k, a, b)
         rows = np.arange(count)[:, None]
         mass, h = self.subtree_mass, frames.h
         Sk, S1, S2 = twist[rows, kk], twist[rows, first], twist[rows, second]
@@ -385,8 +377,6 @@ class TreeBatch:
         cross = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
         f = self._apply(mJ, hJ, IJ, S2)  # I_J S_second
         terms = coef * (cross * f).sum(-1)
-        gather = np.zeros((len(entry), width))
-        gather[np.arange(len(entry)), entry] = 1.0
         values = terms @ gather
         if not gradient:
             return values, None
@@ -410,6 +400,29 @@ class TreeBatch:
             term_gradients -= np.einsum("sldt,std->stl", pushed, cross) * inside
         term_gradients *= coef[..., None]
         return values, np.einsum("stl,te->sel", term_gradients, gather)
+
+    def _term_index(self, count: int, k, a, b) -> tuple[NDArray[Any], ...]:
+        """The terms of :meth:`_mass_derivative_terms` for ``count`` configurations: per
+        term (N, T) its k, first, second, J and coefficient, and the 0/1 matrix (T, E)
+        that sums them into the entries; kept for the next call with the same entries (a
+        refinement asks for the same few, start by start, at every step)."""
+        k, a, b = (np.broadcast_to(np.asarray(v, dtype=np.intp), (count, np.shape(v)[-1])) for v in (k, a, b))
+        key = (k.shape, k.tobytes(), a.tobytes(), b.tobytes())
+        if key not in self._terms:
+            width = k.shape[1]
+            entry = np.tile(np.arange(width), 4)
+            kk = np.concatenate([k, k, k, k], axis=1)
+            first = np.concatenate([a, b, a, b], axis=1)
+            second = np.concatenate([b, a, b, a], axis=1)
+            joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
+            coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
+            keep = (coef != 0).any(axis=0)
+            gather = np.zeros((int(keep.sum()), width))
+            gather[np.arange(len(gather)), entry[keep]] = 1.0
+            if len(self._terms) >= _KEPT_INDICES:
+                self._terms.clear()
+            self._terms[key] = (kk[:, keep], first[:, keep], second[:, keep], joint[:, keep], coef[:, keep], gather)
+        return self._terms[key]
 
     def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
         """d(dG_i/dq_j)/dq, shape (N, n): the third derivatives of V by (i, j, l) for every l."""
@@ -482,6 +495,8 @@ class TreeBatch:
         pushed = self._apply(self.subtree_mass, frames.h, inertia, before)  # I_k W_k
         return -2.0 * (_motion_cross(twist, before) * (after + pushed)).sum(-1)
 
+#: Index tables of dM entries kept between calls (:meth:`TreeBatch._term_index`) at most.
+_KEPT_INDICES = 256
 #: Component permutations of a cross product: a x b = a[P] b[Q] - a[Q] b[P].
 _P, _Q = np.array([1, 2, 0]), np.array([2, 0, 1])
 #: Below this many numbers, the permuted form is faster (fewer NumPy calls); above, the
