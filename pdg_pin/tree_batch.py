@@ -450,19 +450,25 @@ class TreeBatch:
         value (N,), gradient (N, n) and Hessian (N, n, n) in q, from the third and fourth
         derivatives of V, O(n^2) per configuration. With (a, b, c, d) the joints sorted
         root-first: d3V = (w x z_a x z_b) . u_c and d4V = (w x z_a x z_b) . (z_c x u_d)."""
-        g = self.gravity_arm(frames)
-        zeta = frames.z * self.revolute[:, None]
-        u = frames.lever
-        rows = np.arange(len(g))[:, None]
-        value = (g[rows[:, 0], index.upper] * u[rows[:, 0], index.lower]).sum(-1) * index.comparable
+        count, n = len(frames.z), self.n
+        # the joints' vectors of each configuration by flat index (``take``: a third of
+        # the cost of two-array fancy indexing here, the same numbers)
+        g = self.gravity_arm(frames).reshape(-1, 3)
+        zeta = (frames.z * self.revolute[:, None]).reshape(-1, 3)
+        u = frames.lever.reshape(-1, 3)
+        offset = np.arange(count) * n
+
+        def at(v, joints):
+            return np.take(v, joints + (offset if joints.ndim == 1 else offset[:, None]), axis=0)
+
+        value = (at(g, index.upper) * at(u, index.lower)).sum(-1) * index.comparable
         a, b, c, mask = index.third
-        gradient = (_cross(g[rows, a], zeta[rows, b]) * u[rows, c]).sum(-1) * mask
+        gradient = (_cross(at(g, a), at(zeta, b)) * at(u, c)).sum(-1) * mask
         if not hessian:
             return value, gradient, None
         a, b, c, d, mask = index.fourth
-        upper = (_cross(g[rows, a], zeta[rows, b]) * _cross(zeta[rows, c], u[rows, d])).sum(-1) * mask
-        n = self.n
-        full = np.zeros((len(g), n, n))
+        upper = (_cross(at(g, a), at(zeta, b)) * _cross(at(zeta, c), at(u, d))).sum(-1) * mask
+        full = np.zeros((count, n, n))
         full[:, self._upper_pairs[0], self._upper_pairs[1]] = upper
         full[:, self._upper_pairs[1], self._upper_pairs[0]] = upper
         return value, gradient, full
