@@ -22,11 +22,16 @@ exact gradients; the tests check it against :class:`pdg_pin.coupling.CoupledMech
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .tree_batch import EntryIndex, Frames, TreeBatch, christoffel
+
+#: Expansions kept between calls (:meth:`CoupledBatch._expand`; a refinement asks for the
+#: same entries at every step) at most.
+_KEPT_EXPANSIONS = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +68,7 @@ class CoupledBatch:
         for k, r in enumerate(rows):
             self._rows[k, : len(r)] = r
             self._weights[k, : len(r)] = self.s[r, k]
+        self._expanded: dict[tuple[Any, ...], tuple[list[NDArray[np.intp]], NDArray[np.float64]]] = {}
 
     # ------------------------------------------------------------------ kinematics
 
@@ -115,11 +121,15 @@ class CoupledBatch:
         return self._project(self.tree.mass_matrix(frames))
 
     def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """M_a, shape (N, n, n), and dM_a/dx, shape (N, n, n, n): [s, k, a, b] = d(M_a)_ab/dx_k."""
-        M, dM = self.tree.mass_matrix_and_derivative(frames)
-        count, nv = len(dM), self.tree.n
-        along = (self.s.T @ dM.reshape(count, nv, nv * nv)).reshape(count, self.n, nv, nv)  # sum_l S_lk dM/dq_l
-        return self._project(M), self._project(along)
+        """M_a, shape (N, n, n), and dM_a/dx, shape (N, n, n, n): [s, k, a, b] = d(M_a)_ab/dx_k.
+
+        From the tree's factors (:meth:`TreeBatch.mass_derivative_factors`), their a and b
+        columns projected by S before their product, then ``sum_l S_lk E[l]``."""
+        left, right = self.tree.mass_derivative_factors(frames)
+        half = np.swapaxes(left @ self.s, 2, 3) @ (right @ self.s)  # (N, nv, n, n)
+        count = len(half)
+        half = (self.s.T @ half.reshape(count, self.tree.n, -1)).reshape(count, self.n, self.n, self.n)
+        return self._project(self.tree.mass_matrix(frames)), half + np.swapaxes(half, 2, 3)
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M_a, shape (N, n, n), and its Christoffel symbols, shape (N, n, n, n) (as
@@ -137,6 +147,14 @@ class CoupledBatch:
         index its tree rows, shape (..., E, W), and the weights, the product of the S
         entries, shape (..., E, W); W is the most terms any of the entries has (at most
         the product of the columns' widths), an entry with fewer padded with weight 0."""
+        key = tuple((np.shape(index), index.tobytes()) for index in indices)
+        if key not in self._expanded:
+            if len(self._expanded) >= _KEPT_EXPANSIONS:
+                self._expanded.clear()
+            self._expanded[key] = self._expand_new(*indices)
+        return self._expanded[key]
+
+    def _expand_new(self, *indices: NDArray[np.intp]) -> tuple[list[NDArray[np.intp]], NDArray[np.float64]]:
         width = self._rows.shape[1]
         count = len(indices)
         rows, weight = [], np.ones(())

@@ -156,6 +156,7 @@ class TreeBatch:
         self._sorted: dict[int, tuple[NDArray[np.intp], NDArray[np.float64]]] = {}
         self._subtree_sum = self.ancestor.astype(float)
         self._tables: dict[tuple[int, int], tuple[NDArray[Any], ...]] = {}
+        self._terms: dict[tuple[Any, ...], tuple[NDArray[Any], ...]] = {}
         self._upper_pairs = np.triu_indices(n)
         self._off_diagonal = ~np.eye(n, dtype=bool)
         strict = self.ancestor & self._off_diagonal
@@ -164,6 +165,9 @@ class TreeBatch:
         # (``middle``) and -(S_k x S_a) . I_k S_b where a, b < k (``after``): masks with the sign.
         self._middle = -(strict.T[:, :, None] & self.ancestor[:, None, :]).astype(float)  # [k, a, b]
         self._after = -(strict.T[:, :, None] & strict.T[:, None, :]).astype(float)
+        # the same as column masks of mass_derivative_factors, [k, 1, b]: b < k, and k <= b
+        self._before_mask = strict.T[:, None, :].astype(float)
+        self._within_mask = self.ancestor[:, None, :].astype(float)
 
     # ------------------------------------------------------------------ kinematics
 
@@ -176,7 +180,7 @@ class TreeBatch:
             rotation, o = self._placements(x)
         z = np.einsum("sjab,jb->sja", rotation, self.axis)  # an axis is fixed by its own motion
         com = o + np.einsum("sjab,jb->sja", rotation, self.body_com)
-        h = np.einsum("ab,sbk->sak", self._subtree_sum, com * self.mass[:, None])
+        h = self._subtree_sum @ (com * self.mass[:, None])
         arm = h - self.subtree_mass[:, None] * o
         lever = np.where(self.revolute[:, None], _cross(z, arm), self.subtree_mass[:, None] * z)
         return Frames(z=z, o=o, h=h, lever=lever, rotation=rotation, com=com)
@@ -186,7 +190,9 @@ class TreeBatch:
         count, n = len(x), self.n
         rotation = np.empty((count, n, 3, 3))
         o = np.empty((count, n, 3))
-        eye = np.eye(3)
+        # every joint's turn at once (elementwise: the same numbers as joint by joint)
+        sin, cos = np.sin(x)[:, :, None, None], np.cos(x)[:, :, None, None]
+        turns = np.eye(3) + sin * self._rodrigues + (1.0 - cos) * self._rodrigues2
         for j in range(n):
             p = self.parent[j]
             if p < 0:
@@ -196,9 +202,7 @@ class TreeBatch:
                 base = rotation[:, p] @ self.placement_rotation[j]
                 o[:, j] = o[:, p] + rotation[:, p] @ self.placement_translation[j]
             if self.revolute[j]:
-                s, c = np.sin(x[:, j]), np.cos(x[:, j])
-                turn = eye + s[:, None, None] * self._rodrigues[j] + (1.0 - c)[:, None, None] * self._rodrigues2[j]
-                rotation[:, j] = base @ turn
+                rotation[:, j] = base @ turns[:, j]
             else:
                 rotation[:, j] = base
                 o[:, j] += (base @ self.axis[j]) * x[:, j, None]
@@ -306,16 +310,34 @@ class TreeBatch:
 
     def mass_matrix_and_derivative(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M(q), shape (N, n, n), and dM/dq, shape (N, n, n, n): entry [s, k, a, b] = dM_ab/dq_k."""
-        n, count = self.n, len(frames.z)
-        twist, momentum, inertia = self._spatial(frames)
+        twist, momentum, _ = self._spatial(frames)
         M = self._symmetric(twist @ np.swapaxes(momentum, 1, 2))
-        cross = _motion_cross(twist[:, :, None, :], twist[:, None, :, :])  # [k, a] = S_k x S_a
-        middle = (cross.reshape(count, n * n, 6) @ np.swapaxes(momentum, 1, 2)).reshape(count, n, n, n)
-        # [k, a, b] = (S_k x S_a) . I_k S_b, with I_k the 6 x 6 spatial inertia of k's subtree
-        inner = (cross @ self._spatial_inertia(frames.h, inertia)) @ np.swapaxes(twist, 1, 2)[:, None]
-        half = inner * self._after
-        half += middle * self._middle  # E of the module docstring (sign folded into the masks)
+        left, right = self.mass_derivative_factors(frames)
+        half = np.swapaxes(left, 2, 3) @ right  # E of the module docstring
         return M, half + np.swapaxes(half, 2, 3)
+
+    def mass_derivative_factors(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """dM/dq as ``E[k, a, b] + E[k, b, a]`` with ``E[k, a, b] = sum_d L[k, d, a] R[k, d, b]``
+        (the module docstring's masks folded in): L, R of shape (N, n, 6, n), L[k, :, a] =
+        S_a where a < k (else 0) and R[k, :, b] = -(S_k x)^T F with F = I_k S_b where b < k,
+        I_b S_b where k <= b (else 0); (S_k x S_a) . F = S_a . (S_k x)^T F. Linear in the
+        a and b columns: a coupling projects them before the products
+        (:class:`pdg_pin.coupled_batch.CoupledBatch`)."""
+        twist, momentum, inertia = self._spatial(frames)
+        count, n = len(twist), self.n
+        # P_k = -(S_k x)^T = [[w x, 0], [v x, w x]] for the twist S_k = (v, w)
+        turn = np.zeros((count, n, 6, 6))
+        wx, vx = _skew(twist[..., 3:]), _skew(twist[..., :3])
+        turn[..., :3, :3] = wx
+        turn[..., 3:, 3:] = wx
+        turn[..., 3:, :3] = vx
+        columns = np.swapaxes(twist, 1, 2)[:, None]  # (N, 1, 6, n)
+        after = (turn @ self._spatial_inertia(frames.h, inertia)) @ columns  # P_k I_k S_b
+        within = turn @ np.swapaxes(momentum, 1, 2)[:, None]  # P_k I_b S_b
+        after *= self._before_mask
+        within *= self._within_mask
+        after += within  # the masks do not overlap
+        return columns * self._before_mask, after
 
     def christoffel(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """M(q), shape (N, n, n), and the Christoffel symbols, shape (N, n, n, n):
@@ -347,16 +369,7 @@ class TreeBatch:
         at every configuration) or (N, E) (one set per configuration)."""
         twist, _, inertia = self._spatial(frames)
         count = len(twist)
-        k, a, b = (np.broadcast_to(np.asarray(v, dtype=np.intp), (count, np.shape(v)[-1])) for v in (k, a, b))
-        width = k.shape[1]
-        entry = np.tile(np.arange(width), 4)
-        kk = np.concatenate([k, k, k, k], axis=1)
-        first = np.concatenate([a, b, a, b], axis=1)
-        second = np.concatenate([b, a, b, a], axis=1)
-        joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
-        coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
-        keep = (coef != 0).any(axis=0)
-        entry, kk, first, second, joint, coef = entry[keep], kk[:, keep], first[:, keep], second[:, keep], joint[:, keep], coef[:, keep]
+        kk, first, second, joint, coef, gather = self._term_index(count, k, a, b)
         rows = np.arange(count)[:, None]
         mass, h = self.subtree_mass, frames.h
         Sk, S1, S2 = twist[rows, kk], twist[rows, first], twist[rows, second]
@@ -364,30 +377,52 @@ class TreeBatch:
         cross = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
         f = self._apply(mJ, hJ, IJ, S2)  # I_J S_second
         terms = coef * (cross * f).sum(-1)
-        gather = np.zeros((len(entry), width))
-        gather[np.arange(len(entry)), entry] = 1.0
         values = terms @ gather
         if not gradient:
             return values, None
-        S = twist[:, None, :, :]  # S_l on the axis of l: (N, 1, n, 6)
+        # d/dq_l of each term as S_l . (a vector per term) where l moves a twist or J's
+        # subtree whole ((A x B) . f = -B . (A x* f)), and -X^T Q_l S_second where l is
+        # strictly inside J's subtree, Q_l = (S_l x)^T I_l + I_l (S_l x)
+        p = self._apply(mJ, hJ, IJ, cross)  # I_J X
+        bent = _force_cross(S2, p)
+        vectors = np.stack([_force_cross(Sk, _force_cross(S1, f)), -_force_cross(S1, _force_cross(Sk, f)),
+                            -_force_cross(cross, f) - bent, bent])  # (4, N, T, 6)
         turns = self.ancestor.T.astype(float)  # [x, l]: l at or before x
-        inside = self._strict.astype(float)  # [x, l]: l strictly after x
-
-        def rate(v, joints):  # d v / dq_l of a twist v after joints: (N, T, n, 6)
-            return turns[joints][..., None] * _motion_cross(S, v[:, :, None, :])
-
-        def applied(v):  # I_J v for v (N, T, n, 6)
-            return self._apply(mJ[..., None], hJ[:, :, None, :], IJ[:, :, None], v)
-
-        dcross = _motion_cross(rate(Sk, kk), S1[:, :, None, :]) + _motion_cross(Sk[:, :, None, :], rate(S1, first))
-        swept = _motion_cross(S, S2[:, :, None, :])
-        whole = _force_cross(S, f[:, :, None, :]) - applied(swept)  # the subtree of J turning with l
-        own = self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], S2[:, :, None, :])  # I_l S_second
-        part = _force_cross(S, own) - self._apply(mass[None, None, :], h[:, None, :, :], inertia[:, None], swept)
-        df = turns[joint][..., None] * whole + inside[joint][..., None] * part
-        df += applied(rate(S2, second))
-        term_gradients = coef[..., None] * ((dcross * f[:, :, None, :]).sum(-1) + (cross[:, :, None, :] * df).sum(-1))
+        masks = np.stack([turns[kk], turns[first], turns[joint], turns[second]])  # (4, N, T, n)
+        term_gradients = ((vectors @ np.swapaxes(twist, 1, 2)) * masks).sum(0)  # (N, T, n)
+        inside = self._strict[joint]  # [t, l]: l strictly after J
+        if inside.any():
+            spatial = self._spatial_inertia(h, inertia)  # (N, n, 6, 6)
+            turn = _motion_matrix(twist)
+            q = np.swapaxes(turn, 2, 3) @ spatial
+            q += np.swapaxes(q, 2, 3)  # Q_l, symmetric: I_l symmetric
+            pushed = (q.reshape(count, -1, 6) @ np.swapaxes(S2, 1, 2)).reshape(count, self.n, 6, -1)  # Q_l S2_t
+            term_gradients -= np.einsum("sldt,std->stl", pushed, cross) * inside
+        term_gradients *= coef[..., None]
         return values, np.einsum("stl,te->sel", term_gradients, gather)
+
+    def _term_index(self, count: int, k, a, b) -> tuple[NDArray[Any], ...]:
+        """The terms of :meth:`_mass_derivative_terms` for ``count`` configurations: per
+        term (N, T) its k, first, second, J and coefficient, and the 0/1 matrix (T, E)
+        that sums them into the entries; kept for the next call with the same entries (a
+        refinement asks for the same few, start by start, at every step)."""
+        k, a, b = (np.broadcast_to(np.asarray(v, dtype=np.intp), (count, np.shape(v)[-1])) for v in (k, a, b))
+        key = (k.shape, k.tobytes(), a.tobytes(), b.tobytes())
+        if key not in self._terms:
+            width = k.shape[1]
+            entry = np.tile(np.arange(width), 4)
+            kk = np.concatenate([k, k, k, k], axis=1)
+            first = np.concatenate([a, b, a, b], axis=1)
+            second = np.concatenate([b, a, b, a], axis=1)
+            joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
+            coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
+            keep = (coef != 0).any(axis=0)
+            gather = np.zeros((int(keep.sum()), width))
+            gather[np.arange(len(gather)), entry[keep]] = 1.0
+            if len(self._terms) >= _KEPT_INDICES:
+                self._terms.clear()
+            self._terms[key] = (kk[:, keep], first[:, keep], second[:, keep], joint[:, keep], coef[:, keep], gather)
+        return self._terms[key]
 
     def gravity_entry_gradient(self, frames: Frames, i: int, j: int) -> NDArray[np.float64]:
         """d(dG_i/dq_j)/dq, shape (N, n): the third derivatives of V by (i, j, l) for every l."""
@@ -415,19 +450,25 @@ class TreeBatch:
         value (N,), gradient (N, n) and Hessian (N, n, n) in q, from the third and fourth
         derivatives of V, O(n^2) per configuration. With (a, b, c, d) the joints sorted
         root-first: d3V = (w x z_a x z_b) . u_c and d4V = (w x z_a x z_b) . (z_c x u_d)."""
-        g = self.gravity_arm(frames)
-        zeta = frames.z * self.revolute[:, None]
-        u = frames.lever
-        rows = np.arange(len(g))[:, None]
-        value = (g[rows[:, 0], index.upper] * u[rows[:, 0], index.lower]).sum(-1) * index.comparable
+        count, n = len(frames.z), self.n
+        # the joints' vectors of each configuration by flat index (``take``: a third of
+        # the cost of two-array fancy indexing here, the same numbers)
+        g = self.gravity_arm(frames).reshape(-1, 3)
+        zeta = (frames.z * self.revolute[:, None]).reshape(-1, 3)
+        u = frames.lever.reshape(-1, 3)
+        offset = np.arange(count) * n
+
+        def at(v, joints):
+            return np.take(v, joints + (offset if joints.ndim == 1 else offset[:, None]), axis=0)
+
+        value = (at(g, index.upper) * at(u, index.lower)).sum(-1) * index.comparable
         a, b, c, mask = index.third
-        gradient = (_cross(g[rows, a], zeta[rows, b]) * u[rows, c]).sum(-1) * mask
+        gradient = (_cross(at(g, a), at(zeta, b)) * at(u, c)).sum(-1) * mask
         if not hessian:
             return value, gradient, None
         a, b, c, d, mask = index.fourth
-        upper = (_cross(g[rows, a], zeta[rows, b]) * _cross(zeta[rows, c], u[rows, d])).sum(-1) * mask
-        n = self.n
-        full = np.zeros((len(g), n, n))
+        upper = (_cross(at(g, a), at(zeta, b)) * _cross(at(zeta, c), at(u, d))).sum(-1) * mask
+        full = np.zeros((count, n, n))
         full[:, self._upper_pairs[0], self._upper_pairs[1]] = upper
         full[:, self._upper_pairs[1], self._upper_pairs[0]] = upper
         return value, gradient, full
@@ -460,6 +501,8 @@ class TreeBatch:
         pushed = self._apply(self.subtree_mass, frames.h, inertia, before)  # I_k W_k
         return -2.0 * (_motion_cross(twist, before) * (after + pushed)).sum(-1)
 
+#: Index tables of dM entries kept between calls (:meth:`TreeBatch._term_index`) at most.
+_KEPT_INDICES = 256
 #: Component permutations of a cross product: a x b = a[P] b[Q] - a[Q] b[P].
 _P, _Q = np.array([1, 2, 0]), np.array([2, 0, 1])
 #: Below this many numbers, the permuted form is faster (fewer NumPy calls); above, the
@@ -482,6 +525,25 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return out
 
 
+def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The cross-product matrices [v]x of vectors (..., 3), shape (..., 3, 3)."""
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def _motion_matrix(twist: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The matrices of ``S x`` (motion cross product) of twists S = (v, w) (..., 6):
+    [[w x, v x], [0, w x]], shape (..., 6, 6)."""
+    out = np.zeros((*twist.shape[:-1], 6, 6))
+    wx = _skew(twist[..., 3:])
+    out[..., :3, :3] = wx
+    out[..., 3:, 3:] = wx
+    out[..., :3, 3:] = _skew(twist[..., :3])
+    return out
+
+
 def _force_cross(s: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
     """Force cross product (v, w) x* (f, n) = (w x f, w x n + v x f), last axis 6."""
     v, w, force, moment = s[..., :3], s[..., 3:], f[..., :3], f[..., 3:]
@@ -497,7 +559,10 @@ def _motion_cross(s: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.
 def christoffel(dM: NDArray[np.float64]) -> NDArray[np.float64]:
     """Christoffel symbols of the first kind from dM/dq ([s, k, a, b] = dM_ab/dq_k,
     symmetric in a, b): ``c[s, i, j, k] = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2``."""
-    return 0.5 * (dM + np.swapaxes(dM, 1, 2) - np.transpose(dM, (0, 2, 3, 1)))
+    c = dM + np.swapaxes(dM, 1, 2)  # in place after: the same sums, fewer large temporaries
+    c -= np.transpose(dM, (0, 2, 3, 1))
+    c *= 0.5
+    return c
 
 
 def sorted_index(ancestor: NDArray[np.bool_], order: int) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
