@@ -161,7 +161,8 @@ class ClosedChain:
         self._ia, self._ip = _index(self.ia), _index(self.ip)  # slices where they can be
         self._lower_p = tree.lower[self.ip]
         self._upper_p = tree.upper[self.ip]
-        self._inside = (self._lower_p - LIMIT_SLACK, self._upper_p + LIMIT_SLACK)
+        #: The passive coordinates' limits widened by LIMIT_SLACK: (lower, upper), shapes (np,).
+        self.passive_box = (self._lower_p - LIMIT_SLACK, self._upper_p + LIMIT_SLACK)
         self._identity_a = np.zeros((self.nv, self.na))  # S's actuated rows, S_a = I
         self._identity_a[self.ia, np.arange(self.na)] = 1.0
         self._zero_v = np.zeros(self.nv)
@@ -210,12 +211,13 @@ class ClosedChain:
         rows and axis rows as slices of 0..2 (every subset of three rows is one), in
         residual order."""
         self._rows = np.flatnonzero(active)
-        self._layout: list[tuple[int, int, NDArray[np.float64], _Rows | None, _Rows | None]] = []
+        #: Per closure: (parent frame, child frame, axis, kept point rows, kept axis rows).
+        self.layout: list[tuple[int, int, NDArray[np.float64], _Rows | None, _Rows | None]] = []
         row = 0
         for c, (fp, fc) in zip(self.closures, self._frames):
             point = np.flatnonzero(active[row : row + 3])
             axis = np.flatnonzero(active[row + 3 : row + c.rows])  # empty unless revolute
-            self._layout.append((fp, fc, np.asarray(c.axis, dtype=float),
+            self.layout.append((fp, fc, np.asarray(c.axis, dtype=float),
                                  _index(point) if point.size else None, _index(axis) if axis.size else None))
             row += c.rows
 
@@ -225,7 +227,7 @@ class ClosedChain:
         if kinematics:
             pin.framesForwardKinematics(self.model, self.data, q)
         parts = []
-        for fp, fc, axis, point, rows in self._layout:
+        for fp, fc, axis, point, rows in self.layout:
             op, oc = self.data.oMf[fp], self.data.oMf[fc]
             if point is not None:
                 parts.append((oc.translation - op.translation)[point])
@@ -268,7 +270,7 @@ class ClosedChain:
         pin.updateFramePlacements(self.model, self.data)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         blocks = []
-        for fp, fc, axis, point, rows in self._layout:
+        for fp, fc, axis, point, rows in self.layout:
             jp = pin.getFrameJacobian(self.model, self.data, fp, world)
             jc = pin.getFrameJacobian(self.model, self.data, fc, world)
             if point is not None:
@@ -289,7 +291,7 @@ class ClosedChain:
         pin.updateFramePlacements(self.model, self.data)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         parts = []
-        for fp, fc, axis, point, rows in self._layout:
+        for fp, fc, axis, point, rows in self.layout:
             ap = pin.getFrameClassicalAcceleration(self.model, self.data, fp, world)
             ac = pin.getFrameClassicalAcceleration(self.model, self.data, fc, world)
             if point is not None:
@@ -432,7 +434,7 @@ class ClosedChain:
 
     def _within_limits(self, q: NDArray[np.float64]) -> bool:
         x = self.tree_coordinates(q)[self._ip]
-        return bool(((x >= self._inside[0]) & (x <= self._inside[1])).all())
+        return bool(((x >= self.passive_box[0]) & (x <= self.passive_box[1])).all())
 
     def _find_reference(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """An assembled configuration at the centre of the actuated box (bounded least

@@ -67,7 +67,7 @@ class ClosedChainBatch:
         self.nv, self.na = chain.nv, chain.na
         self.ia, self.ip = chain.ia, chain.ip
         self.reference_x = chain.tree_coordinates(chain.reference_q)  # tree coordinates (nv,)
-        self._lower, self._upper = chain._inside
+        self._lower, self._upper = chain.passive_box
         self._off_diagonal = ~np.eye(self.nv, dtype=bool)
 
     @classmethod
@@ -80,7 +80,7 @@ class ClosedChainBatch:
             return None
         frames = []
         model = chain.model
-        for fp, fc, _, point, rows in chain._layout:
+        for fp, fc, _, point, rows in chain.layout:
             if rows is not None:
                 return None
             if point is None:
@@ -119,7 +119,7 @@ class ClosedChainBatch:
             z, o, rotation = frames.z, frames.o, frames.rotation
         else:  # the placements only (frames() adds the bodies' terms, ~half its cost, unused here)
             frames = None
-            rotation, o = tree._placements(x)
+            rotation, o = tree.placements(x)
             z = rotation @ tree.axis[:, :, None]
             z = z[..., 0]
         residuals, jacobians, hessians = [], [], []

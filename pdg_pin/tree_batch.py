@@ -177,7 +177,7 @@ class TreeBatch:
         if len(x) == 1:  # one configuration: Pinocchio's forward kinematics is faster
             rotation, o = self._pinocchio_placements(x[0])
         else:
-            rotation, o = self._placements(x)
+            rotation, o = self.placements(x)
         z = np.einsum("sjab,jb->sja", rotation, self.axis)  # an axis is fixed by its own motion
         com = o + np.einsum("sjab,jb->sja", rotation, self.body_com)
         h = self._subtree_sum @ (com * self.mass[:, None])
@@ -185,7 +185,7 @@ class TreeBatch:
         lever = np.where(self.revolute[:, None], _cross(z, arm), self.subtree_mass[:, None] * z)
         return Frames(z=z, o=o, h=h, lever=lever, rotation=rotation, com=com)
 
-    def _placements(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def placements(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Joint frame orientations (N, n, 3, 3) and origins (N, n, 3), joint by joint."""
         count, n = len(x), self.n
         rotation = np.empty((count, n, 3, 3))
