@@ -138,7 +138,7 @@ class Search:
             where = index[best][None, :]
             if group in self.top:
                 old_values, old_indices = self.top[group]
-                better = values > old_values
+                better = (values > old_values) | np.isnan(values)  # a NaN stays, as argmax keeps it: refused later
                 values, where = np.where(better, values, old_values), np.where(better, where, old_indices)
             self.top[group] = values, where
             return
