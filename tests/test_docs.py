@@ -10,6 +10,9 @@ Convention (stated in the README's "The docs are tested" section):
 - a ```text block right after a ```bash block of one ``pdg`` command is what that command
   writes: the first lines of its ``-o`` file, or of what it prints; a line ``...`` in it
   stands for lines left out, and the lines after it follow, as shown, somewhere later;
+  in a shown line, ``<version>`` stands for a dependency's version and ``<number>`` for a
+  number (what a new release of an engine may change: its version, round-off), the rest is
+  compared exactly;
 - a block right after the line ``<!-- not run by the tests -->`` is skipped.
 
 Everything runs in a temporary working directory, one per file (a command may read what
@@ -123,6 +126,24 @@ def test_pdg_command_runs(where, command, shown, workdirs, monkeypatch, capsys):
 ELLIPSIS = "..."
 
 
+#: Placeholders of a shown line and what they match.
+PLACEHOLDERS = {"<version>": r"\d+(?:\.\d+)+", "<number>": r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"}
+_PLACEHOLDER = re.compile("|".join(re.escape(p) for p in PLACEHOLDERS))
+
+
+def _line_pattern(shown: str) -> re.Pattern[str]:
+    """``shown`` as a pattern: its text literally, each placeholder as what it stands for."""
+    pieces, at = [], 0
+    for match in _PLACEHOLDER.finditer(shown):
+        pieces += [re.escape(shown[at:match.start()]), PLACEHOLDERS[match.group()]]
+        at = match.end()
+    return re.compile("".join([*pieces, re.escape(shown[at:])]))
+
+
+def _same(written: list[str], shown: list[str]) -> bool:
+    return len(written) == len(shown) and all(_line_pattern(s).fullmatch(w) for w, s in zip(written, shown))
+
+
 def shows(written: list[str], shown: list[str]) -> bool:
     """Whether ``shown`` is what was ``written``: its first lines, and after each line
     :data:`ELLIPSIS` the next lines shown, contiguous, later in what was written."""
@@ -132,11 +153,12 @@ def shows(written: list[str], shown: list[str]) -> bool:
             parts.append([])
         else:
             parts[-1].append(line)
-    if written[: len(parts[0])] != parts[0]:
+    if not _same(written[: len(parts[0])], parts[0]):
         return False
     at = len(parts[0])
     for part in parts[1:]:
-        found = next((i for i in range(at, len(written) - len(part) + 1) if written[i:i + len(part)] == part), None)
+        found = next((i for i in range(at, len(written) - len(part) + 1) if _same(written[i:i + len(part)], part)),
+                     None)
         if found is None:
             return False
         at = found + len(part)
@@ -150,3 +172,12 @@ def test_shown_lines_with_an_ellipsis():
     assert not shows(written, ["a", "...", "c", "e"])  # each part contiguous
     assert not shows(written, ["a", "...", "d", "...", "c"])  # in order
     assert not shows(written, ["a", "...", "f"])
+
+
+def test_shown_lines_with_placeholders():
+    written = ["engine 4.2.0 against 1.10", "largest 8.96e-16, tolerance 1e-06: agree"]
+    assert shows(written, ["engine <version> against <version>", "largest <number>, tolerance 1e-06: agree"])
+    assert not shows(written, ["engine <version> against 1.9"])  # the rest exactly
+    assert not shows(written, ["engine 4.2.0 against 1.10", "largest <number>, tolerance 1e-07: agree"])
+    assert not shows(["engine 4.2.0.x"], ["engine <version>"])  # a whole line, not a prefix
+    assert not shows(["a(b"], ["a<number>b"])  # a placeholder is not a wildcard
