@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from pdg_pin import PdgWarning, SimulationDiverged, evaluate, load_robot, simulate, tune
-from pdg_pin.control_rate import max_control_period, worst_posture
+from pdg_pin.drives.control_rate import max_control_period, worst_posture
 
 STEPS_PER_PERIOD = 20
 CONVERGED = 1e-2

@@ -20,7 +20,7 @@ from _reference import reference_trajectory
 
 from pdg_pin import compute_bounds, evaluate, load_robot, simulate, tune
 from pdg_pin.paper import EXPERIMENTS
-from pdg_pin.steppers import SCHEMES
+from pdg_pin.simulation.steppers import SCHEMES
 
 REF_RTOL, REF_ATOL = 1e-10, 1e-12
 

@@ -23,15 +23,14 @@ import os as _os
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from ._version import __version__ as __version__
-from .actuators import DriveLimits, GravityLoad, drive_limits, effort_limits, gravity_load, max_step
-from .batch import simulate_batch
-from .bounds import DynamicsBounds, compute_bounds
-from .checks import Check, CheckReport, check
-from .closed_chain import ClosedChain
-from .closed_chain_mechanism import ClosedChainMechanism
-from .comparison import Comparison, RuleRun, compare
-from .control_rate import max_control_period
-from .crosscheck import CrossCheck, crosscheck
+from .analysis.comparison import Comparison, RuleRun, compare
+from .analysis.crosscheck import CrossCheck, crosscheck
+from .analysis.gate import Check, CheckReport, check
+from .analysis.metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
+from .analysis.ramp import RampSearch, shortest_ramp
+from .bounds.compute import DynamicsBounds, compute_bounds
+from .drives.actuators import DriveLimits, GravityLoad, drive_limits, effort_limits, gravity_load, max_step
+from .drives.control_rate import max_control_period
 from .exceptions import (
     InputError,
     ModelError,
@@ -43,18 +42,19 @@ from .exceptions import (
     UrdfError,
 )
 from .exporters import export, read_gains
-from .loop_closure import LoopClosure
-from .mechanism import Mechanism, TreeMechanism
-from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
-from .ramp import RampSearch, shortest_ramp
-from .registry import robot_names
-from .robot import Robot, load_robot
-from .rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule
-from .setpoints import MinimumJerk
-from .simulation import simulate
+from .intake.loop_closure import LoopClosure
+from .intake.registry import robot_names
+from .model.closed_chain import ClosedChain
+from .model.closed_chain_mechanism import ClosedChainMechanism
+from .model.mechanism import Mechanism, TreeMechanism
+from .model.robot import Robot, load_robot
+from .simulation.rollouts import simulate_batch
+from .simulation.setpoints import MinimumJerk
+from .simulation.simulate import simulate
+from .simulation.trajectory import Trajectory
 from .sweeps import SweepResult, sweep
-from .trajectory import Trajectory
-from .tuning import Gains, tune
+from .tuning.rules import BandwidthFloor, Condition, Manual, Method1, Method2, Method3, Method4, Rule
+from .tuning.tune import Gains, tune
 from .views import LiveView, SceneStyle, animation_html, export_html, frame_camera
 
 __all__ = [

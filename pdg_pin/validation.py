@@ -3,17 +3,17 @@
 Bad input fails here, at the boundary, with an :class:`InputError` that names the
 parameter (the message's ``{parameter}``, filled in by whoever shows it) and the fix; the
 numeric core then assumes valid input. Per-joint vectors are checked by
-:meth:`pdg_pin.robot.Robot.vector` (length n, finite numbers); this module adds what
+:meth:`pdg_pin.model.robot.Robot.vector` (length n, finite numbers); this module adds what
 several stages need on top of it:
 
 - :func:`finite_number`, :func:`positive_number`, :func:`count`, :func:`seed_value`: scalars;
   :func:`real_array`: numbers as an array (no text, booleans or None passed as numbers);
-- :func:`positive_values`, :func:`positive_vector`: gains (a Gains: :func:`pdg_pin.tuning.gain_vectors`)
+- :func:`positive_values`, :func:`positive_vector`: gains (a Gains: :func:`pdg_pin.tuning.tune.gain_vectors`)
   object given to a simulation;
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;
 - :func:`time_grid`: ``dt`` and ``duration`` of a simulation;
-- :func:`instance_argument`, :func:`progress_argument`: objects (a Robot: :func:`pdg_pin.robot.robot_argument`)
+- :func:`instance_argument`, :func:`progress_argument`: objects (a Robot: :func:`pdg_pin.model.robot.robot_argument`)
   passed to the library's functions;
 - :func:`shown`, :func:`shown_names`: values and names quoted in a message, shortened
   (every message that quotes the input goes through them).
@@ -301,7 +301,7 @@ def default_coordinates(robot: Any, what: str, *, meaning: str, given: str, advi
     (panda's joint 4: [-3.07, -0.07]), since nobody chose that value.
 
     Args:
-        robot: a :class:`pdg_pin.robot.Robot`.
+        robot: a :class:`pdg_pin.model.robot.Robot`.
         what: the parameter's name (``qd``, ``q0``).
         meaning: what the value is (``start``, ``target``).
         given: how the caller would have given it (``none given``, the CLI's flag).

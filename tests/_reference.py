@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from pdg_pin.trajectory import Trajectory
+from pdg_pin.simulation.trajectory import Trajectory
 
 
 def reference_trajectory(robot, gains, *, qd, q0, duration, dt, rtol, atol, effort_limit=None,

@@ -27,8 +27,8 @@ from pdg_pin import (
     simulate,
     tune,
 )
-from pdg_pin.metrics import effort_limit_exceeded
-from pdg_pin.setpoints import PEAK_VELOCITY_FACTOR
+from pdg_pin.analysis.metrics import effort_limit_exceeded
+from pdg_pin.simulation.setpoints import PEAK_VELOCITY_FACTOR
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
 UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)  # the task

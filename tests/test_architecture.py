@@ -1,6 +1,5 @@
 """The layout of docs/architecture.md holds: the imports inside pdg_pin go one way (no
-circle, function-local and TYPE_CHECKING imports included), and the core never imports the
-paper's layer or the CLI."""
+circle, function-local and TYPE_CHECKING imports included), down the ordered list of layers."""
 
 from __future__ import annotations
 
@@ -54,12 +53,77 @@ def test_no_import_circle():
     assert circles == [], " / ".join(" -> ".join(c) for c in circles)
 
 
-def test_the_core_knows_neither_the_paper_nor_the_cli():
-    for module, imported in _edges().items():
-        if module.startswith(("pdg_pin.paper", "pdg_pin.cli")) or module in ("pdg_pin", "pdg_pin.__main__"):
-            continue
-        above = sorted(m for m in imported if m.startswith(("pdg_pin.paper", "pdg_pin.cli")))
-        assert above == [], f"{module} imports {above}"
+#: The layers, from the bottom up (docs/architecture.md): a module may import its own layer
+#: and the layers before it, never one after it. A module belongs to the layer of the
+#: longest prefix it starts with; every module of the package must belong to one.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("core", ("pdg_pin._version", "pdg_pin._frozen", "pdg_pin.exceptions", "pdg_pin.validation",
+              "pdg_pin.resources")),
+    ("outputs", ("pdg_pin.outputs",)),
+    ("intake", ("pdg_pin.intake",)),
+    ("kernels", ("pdg_pin.kernels",)),
+    ("model", ("pdg_pin.model",)),
+    ("bounds", ("pdg_pin.bounds",)),
+    ("tuning", ("pdg_pin.tuning",)),
+    ("drives", ("pdg_pin.drives",)),
+    ("simulation", ("pdg_pin.simulation",)),
+    ("analysis", ("pdg_pin.analysis",)),
+    ("products", ("pdg_pin.views", "pdg_pin.exporters", "pdg_pin.sweeps")),
+    ("paper", ("pdg_pin.paper",)),
+    ("cli", ("pdg_pin.cli", "pdg_pin.__main__")),
+    ("api", ("pdg_pin",)),
+)
+
+#: Imports that still go up, each with the reason it is left (empty when the order holds).
+KNOWN_UPWARD: dict[tuple[str, str], str] = {
+    ("pdg_pin.tuning.tune", "pdg_pin.drives.control_rate"):
+        "Gains holds a lazy PeriodSearch(robot) for max_control_period; it goes when Gains holds no Robot",
+}
+
+
+def layer_of(module: str) -> int | None:
+    """Index in :data:`LAYERS` of the layer ``module`` belongs to (longest prefix)."""
+    best: tuple[int, int] | None = None
+    for index, (_, prefixes) in enumerate(LAYERS):
+        for prefix in prefixes:
+            if (module == prefix or module.startswith(prefix + ".")) and (best is None or len(prefix) > best[1]):
+                best = (index, len(prefix))
+    return None if best is None else best[0]
+
+
+def upward_imports(edges: dict[str, set[str]]) -> list[str]:
+    return sorted(
+        f"{module} ({LAYERS[layer_of(module)][0]}) imports {target} ({LAYERS[layer_of(target)][0]})"
+        for module, imported in edges.items() for target in imported
+        if layer_of(target) > layer_of(module) and (module, target) not in KNOWN_UPWARD
+    )
+
+
+def test_every_module_belongs_to_a_layer():
+    assert [m for m in _edges() if layer_of(m) is None] == []
+
+
+def test_no_import_goes_up_the_layers():
+    assert upward_imports(_edges()) == []
+
+
+def test_the_layer_check_sees_an_upward_import():
+    """The check itself can fail: the model importing the simulation (what 0.2 did, for
+    Mechanism.stepper) and an intake module importing the Robot are caught; a downward
+    import is not."""
+    edges = {"pdg_pin.model.mechanism": {"pdg_pin.simulation.steppers"},
+             "pdg_pin.intake.locking": {"pdg_pin.model.robot", "pdg_pin.exceptions"},
+             "pdg_pin.cli.tune": {"pdg_pin.tuning.tune"}}
+    assert upward_imports(edges) == [
+        "pdg_pin.intake.locking (intake) imports pdg_pin.model.robot (model)",
+        "pdg_pin.model.mechanism (model) imports pdg_pin.simulation.steppers (simulation)",
+    ]
+
+
+def test_the_known_upward_imports_still_exist():
+    """An exemption outlives its import only by mistake: each must still be an edge."""
+    edges = _edges()
+    assert [pair for pair in KNOWN_UPWARD if pair[1] not in edges.get(pair[0], set())] == []
 
 
 _CLI_WORDS = re.compile(

@@ -8,7 +8,7 @@ import pytest
 from random_chains import planar_chain
 
 from pdg_pin import InputError, ModelError, compute_bounds
-from pdg_pin.bounds import MAX_JOINTS, QUANTITIES
+from pdg_pin.bounds.compute import MAX_JOINTS, QUANTITIES
 from pdg_pin.cli import main
 
 

@@ -1,7 +1,7 @@
-"""The certified upper bound of k_gi (pdg_pin.certify) against independent references.
+"""The certified upper bound of k_gi (pdg_pin.bounds.certify) against independent references.
 
 - Every cell bound holds: |dG_ij/dq| from Pinocchio (computeGeneralizedGravityDerivatives,
-  independent of pdg_pin.tree_batch) at dense points of random cells never exceeds it.
+  independent of pdg_pin.kernels.tree) at dense points of random cells never exceeds it.
 - On random serial chains the certified k_gi is never below a dense search (Pinocchio,
   sampled then refined) and is below the closed-form bound g sum_k m_k r_k.
 - On the real arms (slow): k_g_upper within 1 % of the best found, which is within
@@ -17,9 +17,9 @@ from random_chains import G, random_chain, random_coupled_chain
 from scipy.optimize import minimize
 
 from pdg_pin import InputError, ModelError, PdgWarning, compute_bounds, load_robot
-from pdg_pin.certify import _CellBounds, certify_gravity, closed_form_k_gi
-from pdg_pin.coupled_batch import CoupledBatch
-from pdg_pin.tree_batch import TreeBatch
+from pdg_pin.bounds.certify import _CellBounds, certify_gravity, closed_form_k_gi
+from pdg_pin.kernels.coupled import CoupledBatch
+from pdg_pin.kernels.tree import TreeBatch
 
 #: Random chains of the property tests: 2-4 joints, every joint kind; the cell bounds
 #: and an early-stopped certificate are also tested on 5-7 joints (random axes make
@@ -42,7 +42,7 @@ def _chain(tmp_path_factory, seed, n):
 
 def _jacobians(robot, xs):
     """|dG/dq| at each configuration, from Pinocchio (computeGeneralizedGravityDerivatives;
-    for mimic joints S^T (.) S, :class:`pdg_pin.coupling.CoupledMechanism`), shape (N, n, n)."""
+    for mimic joints S^T (.) S, :class:`pdg_pin.model.coupling.CoupledMechanism`), shape (N, n, n)."""
     mechanism = robot.mechanism
     return np.abs(np.array([mechanism.gravity_jacobian(x) for x in xs]))
 
@@ -243,7 +243,7 @@ def test_cells_that_no_longer_decide_k_g_are_not_waited_for():
     """A deciding cell whose bounds fell below the threshold (the best value rose after it
     was split) decides nothing: every open row is evaluated next, not none of them (which
     left the batch empty)."""
-    from pdg_pin.cell_queue import CellQueue
+    from pdg_pin.bounds.cell_queue import CellQueue
 
     queue = CellQueue(np.zeros(2), np.ones(2))
     queue.inherited[:] = 1.0

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from pdg_pin import Gains, Manual, PdgWarning, check, tune
-from pdg_pin.checks import EQ21, EQ27, EQ28, EQ33_BEST, EQ33_CERTIFIED, EQ38, PERIOD, STABILITY_SETS, TORQUE
-from pdg_pin.control_rate import max_control_period
-from pdg_pin.rules import positivity
+from pdg_pin.analysis.gate import EQ21, EQ27, EQ28, EQ33_BEST, EQ33_CERTIFIED, EQ38, PERIOD, STABILITY_SETS, TORQUE
+from pdg_pin.drives.control_rate import max_control_period
+from pdg_pin.tuning.rules import positivity
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
 UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)

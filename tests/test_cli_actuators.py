@@ -10,7 +10,7 @@ import math
 import pytest
 
 from pdg_pin import compute_bounds, drive_limits, load_robot, read_gains, tune
-from pdg_pin.checks import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
+from pdg_pin.analysis.gate import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
 from pdg_pin.cli import main
 
 UR5_QD = ["0.5", "-1.0", "1.2", "0", "0.5", "0"]

@@ -41,12 +41,12 @@ def no_bounds(monkeypatch):
     import pdg_pin.cli._options
     import pdg_pin.cli.check
     import pdg_pin.paper.studies
-    import pdg_pin.tuning
+    import pdg_pin.tuning.tune
 
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
-    for module in (pdg_pin.bounds, pdg_pin.cli._options, pdg_pin.cli.check, pdg_pin.paper.studies, pdg_pin.tuning):
+    for module in (pdg_pin.bounds.compute, pdg_pin.cli._options, pdg_pin.cli.check, pdg_pin.paper.studies, pdg_pin.tuning.tune):
         monkeypatch.setattr(module, "compute_bounds", refuse)
 
 

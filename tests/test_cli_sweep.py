@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-import pdg_pin.bounds
+import pdg_pin.bounds.compute
 import pdg_pin.cli._options
 from pdg_pin.cli import main
 
@@ -123,7 +123,7 @@ def test_tuned_subset_reaches_the_workers(capsys, tmp_path):
     from pdg_pin.sweeps import perturbed_robot
 
     robot = load_robot("planar6", lock=["joint3=0.3", "joint4", "joint5", "joint6"])
-    gains = tune(robot, 4, bounds=pdg_pin.bounds.compute_bounds(robot, samples=256, refine=False))
+    gains = tune(robot, 4, bounds=pdg_pin.bounds.compute.compute_bounds(robot, samples=256, refine=False))
     run_here = simulate(perturbed_robot(robot, payload=0.5), gains, qd=[0.5, 0.5], duration=0.5,
                         gravity_model=robot.model)
     assert data["cells"][1]["final_error_per_joint"] == pytest.approx(run_here.error()[-1].tolist(), abs=1e-12)

@@ -13,16 +13,17 @@ import pinocchio as pin
 import pytest
 
 from pdg_pin import ModelError, UrdfError, compute_bounds, load_robot, simulate, tune
-from pdg_pin.bounds import DynamicsBounds
+from pdg_pin.bounds.compute import DynamicsBounds
 from pdg_pin.cli import main
-from pdg_pin.closed_chain import ClosedChain
-from pdg_pin.closed_chain_mechanism import ClosedChainMechanism
-from pdg_pin.controller import Controller
-from pdg_pin.loop_closure import parse_loop_closures
+from pdg_pin.intake.loop_closure import parse_loop_closures
+from pdg_pin.intake.registry import shipped_models
+from pdg_pin.model.closed_chain import ClosedChain
+from pdg_pin.model.closed_chain_mechanism import ClosedChainMechanism
 from pdg_pin.paper import errata
 from pdg_pin.paper.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
-from pdg_pin.registry import shipped_models
-from pdg_pin.tuning import Gains
+from pdg_pin.simulation.controller import Controller
+from pdg_pin.simulation.steppers import stepper_for
+from pdg_pin.tuning.tune import Gains
 
 #: The issue's tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].
 CLOSURE_TOL = 1e-9
@@ -138,7 +139,7 @@ def test_closed_chain_without_transmission_is_refused(tmp_path):
 def test_malformed_closure_is_refused(tmp_path):
     with pytest.raises(UrdfError, match="type"):
         load_robot(_generic(tmp_path, kind="weld"))
-    from pdg_pin.urdf_intake import parse_urdf
+    from pdg_pin.intake.urdf import parse_urdf
 
     text = _generic(tmp_path).read_text().replace('<pdg:child link="l2_tip"/>', '<pdg:child link="nope"/>')
     with pytest.raises(UrdfError, match="nope"):
@@ -363,7 +364,7 @@ BATCH_RTOL = 1e-9
 @pytest.mark.parametrize("robot", ["fourbar", "parallelogram", "parallelogram-revolute"])
 def test_batched_terms_equal_one_at_a_time(robot, fourbar, tmp_path):
     """M_a, dG_a/dx_a and the Christoffel symbols of a batch (vectorised assembly and
-    terms, :mod:`pdg_pin.closed_chain_batch`) equal the mechanism's one at a time."""
+    terms, :mod:`pdg_pin.model.closed_chain_batch`) equal the mechanism's one at a time."""
     if robot == "fourbar":
         chain = fourbar.closed_chain
     else:
@@ -416,7 +417,7 @@ def _free_motion(fourbar, chain, x0, *, duration, dt):
     q = np.empty((steps + 1, chain.model.nq))
     v = np.zeros((steps + 1, chain.nv))
     q[0] = chain.assemble(x0)
-    assert fourbar.mechanism.stepper(controller, dt, "rk4").run(q[0], v[0], q[1:], v[1:], lambda k: True) == steps
+    assert stepper_for(fourbar.mechanism, controller, dt, "rk4").run(q[0], v[0], q[1:], v[1:], lambda k: True) == steps
     return q, v
 
 

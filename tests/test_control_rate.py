@@ -26,7 +26,7 @@ from pdg_pin import (
     simulate,
     tune,
 )
-from pdg_pin.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
+from pdg_pin.drives.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
 PLANAR6_QD = (math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3)

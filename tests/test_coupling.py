@@ -1,4 +1,4 @@
-"""Mimic joints follow their masters (pdg_pin/coupling.py): the reduced dynamics against
+"""Mimic joints follow their masters (pdg_pin/model/coupling.py): the reduced dynamics against
 Pinocchio's own mimic model (an independent algorithm where Pinocchio 4.1 is exact: CRBA,
 RNEA, gravity), derivatives against finite differences, and closed-loop runs in which the
 mimic joint never leaves its coupling."""
@@ -170,8 +170,8 @@ def test_exports_keep_or_refuse_the_coupling(coupled):
 # ----------------------------------------------------------------------------- bounds
 
 def _batch(robot):
-    from pdg_pin.coupled_batch import CoupledBatch
-    from pdg_pin.tree_batch import TreeBatch
+    from pdg_pin.kernels.coupled import CoupledBatch
+    from pdg_pin.kernels.tree import TreeBatch
 
     coupling = robot.mechanism.coupling
     return CoupledBatch(TreeBatch(robot.model), coupling.s, coupling.b)
@@ -237,7 +237,7 @@ def test_coupled_bounds_take_the_vectorised_path_and_equal_the_slow_one(coupled,
     finite differences) from the same samples: both refine to the same maxima (1e-9)."""
     robot, _ = coupled
     slow = compute_bounds(robot, dynamics=robot.mechanism)
-    from pdg_pin import objectives
+    from pdg_pin.bounds import objectives
 
     def refuse(*args, **kwargs):
         raise AssertionError("the coupled robot took the one-configuration path")

@@ -14,7 +14,7 @@ from pdg_pin import (
     crosscheck,
     load_robot,
 )
-from pdg_pin.crosscheck import DEFAULT_TOLERANCE, mujoco_model_of
+from pdg_pin.analysis.crosscheck import DEFAULT_TOLERANCE, mujoco_model_of
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is the optional [mujoco] extra")
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-import pdg_pin.bounds
-import pdg_pin.limits
-import pdg_pin.locking
-import pdg_pin.simulation
-import pdg_pin.urdf_intake
-import pdg_pin.urdf_structure
-import pdg_pin.urdf_xml
+import pdg_pin.bounds.compute
+import pdg_pin.intake.locking
+import pdg_pin.intake.structure
+import pdg_pin.intake.urdf
+import pdg_pin.intake.xml
+import pdg_pin.resources
+import pdg_pin.simulation.simulate
 import pdg_pin.validation
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
@@ -33,29 +33,29 @@ def _rows(heading: str) -> dict[str, list[str]]:
 
 def test_the_limits_are_the_constants():
     rows = {name: cells[0] for name, cells in _rows("## Resource limits").items()}
-    gib = pdg_pin.limits.DEFAULT_BATCH_MEMORY / 2**30
-    mib = pdg_pin.limits.MAX_MESH_BYTES / 2**20
+    gib = pdg_pin.resources.DEFAULT_BATCH_MEMORY / 2**30
+    mib = pdg_pin.resources.MAX_MESH_BYTES / 2**20
     expected = {
-        "tuned joints": f"{pdg_pin.bounds.MAX_JOINTS}",
+        "tuned joints": f"{pdg_pin.bounds.compute.MAX_JOINTS}",
         "steps of one simulation": f"{pdg_pin.validation.MAX_STEPS:,}".replace(",", " "),
-        "animation playback (`--speed`)": f"{pdg_pin.limits.MAX_PLAYBACK:g} s",
-        "visual elements an animation draws": f"{pdg_pin.limits.MAX_VISUALS}",
+        "animation playback (`--speed`)": f"{pdg_pin.resources.MAX_PLAYBACK:g} s",
+        "visual elements an animation draws": f"{pdg_pin.resources.MAX_VISUALS}",
         "mesh bytes an animation embeds": f"{mib:g} MiB",
-        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.MAX_CHECK_STEPS:,} steps".replace(",", " "),
+        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.simulate.MAX_CHECK_STEPS:,} steps".replace(",", " "),
     }
     for name, value in expected.items():
         assert rows[name] == value, (name, rows[name], value)
-    assert rows["random samples of the bounds"] == f"1 .. {pdg_pin.bounds.MAX_SAMPLES:,}".replace(",", " ")
+    assert rows["random samples of the bounds"] == f"1 .. {pdg_pin.bounds.compute.MAX_SAMPLES:,}".replace(",", " ")
     assert rows["`simulate_batch` memory (q and qdot of every step of every rollout, twice)"] == f"{gib:g} GiB"
-    keyframes = f"{pdg_pin.limits.MAX_KEYFRAMES:,}".replace(",", " ")
-    assert rows["animation keyframes"] == f"{pdg_pin.limits.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
-    intake = pdg_pin.urdf_intake
+    keyframes = f"{pdg_pin.resources.MAX_KEYFRAMES:,}".replace(",", " ")
+    assert rows["animation keyframes"] == f"{pdg_pin.resources.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
+    intake = pdg_pin.intake.urdf
     assert rows["URDF file size, links, moving joints, chain depth"] == (
-        f"{intake.MAX_URDF_BYTES // 10**6} MB, {pdg_pin.urdf_structure.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, "
+        f"{intake.MAX_URDF_BYTES // 10**6} MB, {pdg_pin.intake.structure.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, "
         f"{intake.MAX_CHAIN_JOINTS}")
     assert float(rows["target or start"].split()[0]) == pdg_pin.validation.MAX_COORDINATE
-    assert rows["XML nesting of a URDF"] == f"{pdg_pin.urdf_xml.MAX_XML_DEPTH} elements"
-    assert f"; {pdg_pin.locking.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]
+    assert rows["XML nesting of a URDF"] == f"{pdg_pin.intake.xml.MAX_XML_DEPTH} elements"
+    assert f"; {pdg_pin.intake.locking.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]
 
 
 def test_the_exit_codes_of_signals():

@@ -82,7 +82,7 @@ def _mujoco_rollout(xml: str, duration: float):
 
 
 def _l2_and_final(t, q, qd):
-    """eq. (44) and the final error, as pdg_pin.metrics defines them."""
+    """eq. (44) and the final error, as pdg_pin.analysis.metrics defines them."""
     error = np.asarray(qd) - q
     return float(np.sqrt(np.trapezoid(np.sum(error**2, axis=1), t) / (t[-1] - t[0]))), float(np.linalg.norm(error[-1]))
 

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from pdg_pin import simulate, tune
-from pdg_pin.exceptions import InputError
-from pdg_pin.figures import (
+from pdg_pin.analysis.figures import (
     bars_figure,
     positions_figure,
     run_figure,
     save_figure,
     torques_figure,
 )
+from pdg_pin.exceptions import InputError
 
 #: A short run: the figures depend on the data's shape, not on its length.
 DURATION = 0.3
@@ -38,7 +38,7 @@ import sys, matplotlib
 before = matplotlib.rcParams._get_backend_or_none()
 from matplotlib.figure import Figure
 from pdg_pin import load_robot, simulate, tune
-from pdg_pin.figures import bars_figure, positions_figure, run_figure, save_figure, torques_figure
+from pdg_pin.analysis.figures import bars_figure, positions_figure, run_figure, save_figure, torques_figure
 robot = load_robot("planar2")
 run = simulate(robot, tune(robot, 2, kd=[3.0, 2.0]), qd=[1.0, 0.5], duration=0.1)
 figures = [positions_figure({{"a": run}}, title="p"), torques_figure({{"a": run}}, title="t"),

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pdg_pin import compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
-from pdg_pin.trajectory import Trajectory
-from pdg_pin.tuning import Gains
+from pdg_pin.simulation.trajectory import Trajectory
+from pdg_pin.tuning.tune import Gains
 
 
 @pytest.fixture(scope="module")

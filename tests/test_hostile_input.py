@@ -23,11 +23,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pdg_pin import PdgWarning, UrdfError, load_robot
-from pdg_pin.bounds import MAX_JOINTS
+from pdg_pin.bounds.compute import MAX_JOINTS
 from pdg_pin.cli import main
-from pdg_pin.registry import shipped_models
-from pdg_pin.urdf_intake import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
-from pdg_pin.urdf_structure import MAX_LINKS
+from pdg_pin.intake.registry import shipped_models
+from pdg_pin.intake.structure import MAX_LINKS
+from pdg_pin.intake.urdf import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
 
 CORPUS = Path(__file__).parent / "corpus"
 ROOT = Path(__file__).resolve().parent.parent

@@ -15,16 +15,16 @@ import pytest
 
 from pdg_pin import InputError, ModelError, PdgWarning, UrdfError, load_robot
 from pdg_pin.cli import main
-from pdg_pin.locking import MAX_LOCKED_MAGNITUDE
-from pdg_pin.registry import shipped_models
-from pdg_pin.robot import moving_joint_names
-from pdg_pin.urdf_inertia import INERTIA_NOISE_FLOOR
-from pdg_pin.urdf_intake import Mimic, parse_urdf, read_urdf
-from pdg_pin.urdf_xml import (
+from pdg_pin.intake.inertia import INERTIA_NOISE_FLOOR
+from pdg_pin.intake.locking import MAX_LOCKED_MAGNITUDE
+from pdg_pin.intake.registry import shipped_models
+from pdg_pin.intake.urdf import Mimic, parse_urdf, read_urdf
+from pdg_pin.intake.xml import (
     MAX_UNDECLARED_PREFIXES,
     MAX_XML_DEPTH,
     UNDECLARED_NAMESPACE,
 )
+from pdg_pin.model.robot import moving_joint_names
 from pdg_pin.validation import QUOTE_LIMIT, shown
 
 CORPUS = Path(__file__).parent / "corpus"

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import pdg_pin.bounds
-import pdg_pin.limits
+import pdg_pin.bounds.compute
+import pdg_pin.resources
 from pdg_pin import (
     Gains,
     InputError,
@@ -28,7 +28,7 @@ from pdg_pin import (
     tune,
 )
 from pdg_pin.cli import main
-from pdg_pin.limits import (
+from pdg_pin.resources import (
     DEFAULT_BATCH_MEMORY,
     MAX_FRAMES,
     MAX_KEYFRAMES,
@@ -50,7 +50,7 @@ def no_bounds(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the limit was checked")
 
-    monkeypatch.setattr(pdg_pin.bounds, "compute_bounds", refuse)
+    monkeypatch.setattr(pdg_pin.bounds.compute, "compute_bounds", refuse)
 
 
 def _one_line(capsys, code, expected=2):
@@ -138,7 +138,7 @@ def test_mesh_bytes_beyond_the_limit_are_refused(tmp_path, monkeypatch, ur5):
     for mesh in meshes:
         mesh.write_bytes(b"\0" * 1000)
     assert check_mesh_bytes("arm", [str(meshes[0]), str(meshes[0]), str(meshes[1]), "", "box"]) == 2000
-    monkeypatch.setattr(pdg_pin.limits, "MAX_MESH_BYTES", 2500)
+    monkeypatch.setattr(pdg_pin.resources, "MAX_MESH_BYTES", 2500)
     with pytest.raises(ModelError, match=r"arm's mesh files total 2.93 kiB, above the 2.44 kiB"):
         check_mesh_bytes("arm", map(str, meshes))
     from pdg_pin import animation_html
@@ -160,7 +160,7 @@ def test_a_target_far_outside_a_joints_limits_is_refused(capsys, no_bounds):
 def test_a_divergence_the_target_causes_names_it_and_suggests_no_dt(planar2):
     """planar2's joints span a whole turn (periodic: any angle is a configuration): the
     target 1e6 rad is accepted, and no time step can follow it."""
-    gains = tune(planar2, 4, bounds=pdg_pin.bounds.compute_bounds(planar2, samples=64, refine=False))
+    gains = tune(planar2, 4, bounds=pdg_pin.bounds.compute.compute_bounds(planar2, samples=64, refine=False))
     with pytest.raises(SimulationDiverged) as caught:
         simulate(planar2, gains, qd=[1e6, 1e6], duration=1.0)
     error = caught.value

@@ -14,9 +14,9 @@ import pytest
 
 from pdg_pin import PdgWarning, load_robot
 from pdg_pin.cli import main
-from pdg_pin.meshes import known_library_roots, mesh_roots
-from pdg_pin.registry import shipped_models
-from pdg_pin.urdf_intake import read_urdf
+from pdg_pin.intake.meshes import known_library_roots, mesh_roots
+from pdg_pin.intake.registry import shipped_models
+from pdg_pin.intake.urdf import read_urdf
 
 TOKEN = "SECRET-7f3a9c-MESH"
 #: A one-triangle ASCII STL that every mesh loader reads: had it been embedded, the

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from pdg_pin.analysis.metrics import SETTLING_BAND, evaluate
 from pdg_pin.exceptions import InputError
-from pdg_pin.metrics import SETTLING_BAND, evaluate
-from pdg_pin.trajectory import Trajectory
+from pdg_pin.simulation.trajectory import Trajectory
 
 #: Sample step of the hand-made trajectories [s]: the trapezoid rule's error is
 #: O(dt^2 / tau^2) ~ 1e-8 relative for the time constants used here.

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from pdg_pin.registry import shipped_models
+from pdg_pin.intake.registry import shipped_models
 
 ROOT = Path(__file__).resolve().parent.parent
 

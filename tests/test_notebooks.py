@@ -89,6 +89,6 @@ def test_notebook_runs(path, kernel_env):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebooks_show_the_figures_of_pdg_pin(path):
-    """No notebook draws its own copy of a figure: they show pdg_pin.figures' Figures."""
+    """No notebook draws its own copy of a figure: they show pdg_pin.analysis.figures' Figures."""
     code = "\n".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code")
     assert "pyplot" not in code and "plt." not in code

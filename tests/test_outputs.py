@@ -1,4 +1,4 @@
-"""Output files (pdg_pin/outputs.py): atomic, parents created, never a partial file,
+"""Output files (pdg_pin/outputs/writing.py): atomic, parents created, never a partial file,
 never a silently overwritten report directory."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import stat
 import pytest
 
 from pdg_pin import InputError
-from pdg_pin.outputs import atomic_path, atomic_write, check_output_dir, check_output_file, staged_outputs
+from pdg_pin.outputs.writing import atomic_path, atomic_write, check_output_dir, check_output_file, staged_outputs
 
 
 class Boom(RuntimeError):
@@ -201,7 +201,7 @@ def _dead_pid() -> int:
 
 
 def test_a_claimed_out_refuses_a_second_run(tmp_path):
-    from pdg_pin.outputs import Staging
+    from pdg_pin.outputs.writing import Staging
 
     first, second = Staging(), Staging()
     (first.directory(tmp_path / "out") / "report.json").write_text("{'mine': 1}")
@@ -227,8 +227,8 @@ def test_a_failed_claim_removes_the_parents_it_made(tmp_path):
 
 
 def test_leftovers_of_a_dead_run_are_swept(tmp_path):
-    from pdg_pin._temporaries import HOST as _HOST
-    from pdg_pin.outputs import sweep_leftovers
+    from pdg_pin.outputs._temporaries import HOST as _HOST
+    from pdg_pin.outputs.writing import sweep_leftovers
 
     dead, alive = _dead_pid(), os.getpid()
     (tmp_path / f".out.pdg-{_HOST}-{dead}.abc123.tmp").mkdir()
@@ -248,7 +248,7 @@ def test_leftovers_of_a_dead_run_are_swept(tmp_path):
 
 
 def test_a_live_lock_is_kept_and_an_empty_old_one_swept(tmp_path):
-    from pdg_pin._temporaries import HOST as _HOST
+    from pdg_pin.outputs._temporaries import HOST as _HOST
 
     lock = tmp_path / ".out.pdg-lock"
     lock.write_text(f"{_HOST} {os.getpid()}\n")

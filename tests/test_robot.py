@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pdg_pin import InputError, ModelError, PdgWarning, load_robot
-from pdg_pin.registry import shipped_models
+from pdg_pin.intake.registry import shipped_models
 
 
 def test_shipped_models_load(planar2, planar6):

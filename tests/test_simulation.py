@@ -13,11 +13,11 @@ import pytest
 from _reference import reference_trajectory
 
 from pdg_pin import SimulationDiverged, compute_bounds, load_robot, simulate, simulate_batch, tune
+from pdg_pin.analysis.metrics import evaluate
 from pdg_pin.exceptions import InputError, PdgWarning
-from pdg_pin.metrics import evaluate
 from pdg_pin.paper import EXPERIMENTS
-from pdg_pin.steppers import stepping_model
-from pdg_pin.tuning import Gains
+from pdg_pin.simulation.steppers import stepping_model
+from pdg_pin.tuning.tune import Gains
 
 #: The issue's accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
 ACCURACY = 5e-3
@@ -308,10 +308,10 @@ def test_a_legal_far_target_is_not_taken_for_divergence():
 @pytest.fixture
 def workers_for_any_size(monkeypatch):
     """simulate_batch forks its worker processes however short the batch."""
-    import pdg_pin.batch
+    import pdg_pin.simulation.rollouts
 
-    monkeypatch.setattr(pdg_pin.batch, "MIN_SHARE", 1)
-    return pdg_pin.batch
+    monkeypatch.setattr(pdg_pin.simulation.rollouts, "MIN_SHARE", 1)
+    return pdg_pin.simulation.rollouts
 
 
 def _ur5_gains():

@@ -21,7 +21,7 @@ import pytest
 
 from pdg_pin import OutputError
 from pdg_pin.cli import main
-from pdg_pin.outputs import atomic_write, staged_outputs
+from pdg_pin.outputs.writing import atomic_write, staged_outputs
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}

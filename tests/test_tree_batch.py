@@ -1,8 +1,8 @@
-"""The vectorised dynamics terms of pdg_pin.tree_batch against Pinocchio and finite differences.
+"""The vectorised dynamics terms of pdg_pin.kernels.tree against Pinocchio and finite differences.
 
 Pinocchio is the independent reference for M (CRBA), G (RNEA), dG/dq
 (computeGeneralizedGravityDerivatives) and the Christoffel symbols (computeCoriolisMatrix
-at unit velocities, pdg_pin.dynamics); the higher derivatives, which Pinocchio 4.1's
+at unit velocities, pdg_pin.kernels.dynamics); the higher derivatives, which Pinocchio 4.1's
 bindings do not give, are checked against central differences of the lower ones.
 Tolerances: 1e-12 relative where both sides are exact formulas (rounding of sums of ~n
 products), 1e-6 against central differences (step 1e-6: truncation ~1e-12, rounding
@@ -16,7 +16,7 @@ import pytest
 from random_chains import random_chain
 
 from pdg_pin import PdgWarning, load_robot
-from pdg_pin.tree_batch import TreeBatch
+from pdg_pin.kernels.tree import TreeBatch
 
 EXACT = 1e-12
 DIFFERENCE = 1e-6

@@ -12,9 +12,9 @@ import pinocchio as pin
 import pytest
 
 from pdg_pin import ModelError, PdgWarning, UrdfError, load_robot
-from pdg_pin.meshes import resolve_mesh
-from pdg_pin.registry import example_robot_data_arms, shipped_models
-from pdg_pin.urdf_intake import build_model, parse_urdf, read_urdf
+from pdg_pin.intake.meshes import resolve_mesh
+from pdg_pin.intake.registry import example_robot_data_arms, shipped_models
+from pdg_pin.intake.urdf import build_model, parse_urdf, read_urdf
 
 #: example-robot-data arms that need a word: name -> fragment of the expected warning
 #: (or, for ModelError, of the message). Every other arm must load silently.

@@ -332,7 +332,7 @@ def test_cli_report_shows_one_moment_in_every_panel(chromium, planar2, tmp_path,
     it matches, and the stills at 0.3 s and 0.7 s do not."""
     from pdg_pin import simulate, tune
     from pdg_pin.cli import main
-    from pdg_pin.rules import Manual
+    from pdg_pin.tuning.rules import Manual
 
     out = tmp_path / "cmp"
     qd = [1.0472, 0.7854]

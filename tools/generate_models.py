@@ -132,7 +132,7 @@ def planar_arm_urdf(arm: PlanarArm) -> str:
 
 
 #: XML namespace of pdg_pin's URDF extension elements (``<pdg:loop_closure>``); must
-#: equal ``pdg_pin.closed_chain.PDG_NAMESPACE``. Tools that do not know it ignore it.
+#: equal ``pdg_pin.model.closed_chain.PDG_NAMESPACE``. Tools that do not know it ignore it.
 PDG_NAMESPACE = "urn:pdg_pin:urdf-extensions:1"
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import warnings
 
+from ..analysis.metrics import EffortExcess
 from ..exceptions import PdgWarning
-from ..metrics import EffortExcess
-from ..robot import Robot
+from ..model.robot import Robot
 from ..validation import default_coordinates, joint_target
 
 #: File name endings accepted for --html.
@@ -33,8 +33,8 @@ def targets(args: argparse.Namespace, robot: Robot) -> tuple[list[float], list[f
 
 def plot_and_html(args: argparse.Namespace) -> None:
     """--plot and --html (pdg simulate): suffix, not a directory, a writable place."""
-    from ..figures import PLOT_SUFFIXES
-    from ..outputs import check_output_file
+    from ..analysis.figures import PLOT_SUFFIXES
+    from ..outputs.writing import check_output_file
 
     if args.plot is not None:  # "" is refused there, not taken as no plot
         check_output_file(args.plot, what="plot", suffixes=tuple(PLOT_SUFFIXES))
@@ -44,8 +44,8 @@ def plot_and_html(args: argparse.Namespace) -> None:
 
 def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:
     """--html / --view: the robot's visual geometry and the playback at --speed within
-    the limits of an animation (:mod:`pdg_pin.limits`), before anything is computed."""
-    from ..limits import check_playback, check_visuals
+    the limits of an animation (:mod:`pdg_pin.resources`), before anything is computed."""
+    from ..resources import check_playback, check_visuals
 
     if getattr(args, "html", None) or getattr(args, "view", False):
         check_playback(duration, args.speed)

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
-from ..outputs import is_write_failure, jsonable, write_error
+from ..outputs.writing import is_write_failure, jsonable, write_error
 from ..validation import shown
 from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
 from ._options import Outcome, UsageError

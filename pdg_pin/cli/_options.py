@@ -17,18 +17,18 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
+from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
-from ..robot import Robot, load_robot, moving_joint_names
-from ..rules import (
+from ..model.robot import Robot, load_robot, moving_joint_names
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
+from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning.rules import (
     DEFAULT_ALPHA,
     DEFAULT_FLOOR_DAMPING,
     DEFAULT_MIN_BANDWIDTH,
     Rule,
     rule_for,
 )
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
-from ..steppers import DEFAULT_SCHEME, SCHEMES
 from ..validation import shown
 
 Progress = Callable[[int], None] | None
@@ -160,7 +160,7 @@ def ramp_value(text: str) -> float | str:
 
 def add_effort_limit(p: argparse.ArgumentParser, purpose: str = "") -> None:
     """--effort-limit V ...: one limit per tuned joint, as
-    :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
+    :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
     p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
                    help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
                    + (f"; {purpose}" if purpose else ""))
@@ -373,9 +373,9 @@ _RAMP_RUNS_SHOWN = 12
 
 
 def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float) -> Any:
-    """--ramp auto: :func:`pdg_pin.ramp.shortest_ramp` for the command's task, drives and
+    """--ramp auto: :func:`pdg_pin.analysis.ramp.shortest_ramp` for the command's task, drives and
     numerics, with a progress bar of its runs."""
-    from ..ramp import shortest_ramp
+    from ..analysis.ramp import shortest_ramp
 
     with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
         return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,

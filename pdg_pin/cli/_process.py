@@ -2,9 +2,9 @@
 
 - SIGINT (Ctrl-C), SIGTERM and SIGHUP end a command alike: :class:`Terminated` is raised
   where the command is, so that its outputs' temporaries are removed on the way out
-  (:func:`pdg_pin.outputs.staged_outputs`), and ``pdg`` exits with 128 + the signal.
+  (:func:`pdg_pin.outputs.writing.staged_outputs`), and ``pdg`` exits with 128 + the signal.
   A second such signal while cleaning up ends the process at once (the next run into
-  the same place removes what is left, :func:`pdg_pin.outputs.sweep_leftovers`).
+  the same place removes what is left, :func:`pdg_pin.outputs.writing.sweep_leftovers`).
 - stdout and stderr are wrapped (:class:`_Stream`): a character the stream's encoding
   cannot write (a non-ASCII joint name under ``LC_ALL=C``) is written escaped
   (``\\xf6``) instead of ending the command half-way through a table; a failed write
@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import Any, TextIO
 
-from ..outputs import defer_signal
+from ..outputs.writing import defer_signal
 
 #: The signals that end a command cleanly, besides SIGINT (KeyboardInterrupt).
 TERMINATING = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -67,7 +67,7 @@ class StdoutFailed(Exception):
 def termination_signals() -> Iterator[None]:
     """While the block runs, SIGINT, SIGTERM and SIGHUP raise :class:`Terminated`, the
     first one recorded (:func:`received_signal`); while outputs are renamed into place
-    (:func:`pdg_pin.outputs.defer_signal`) the exception waits until they all are. Main
+    (:func:`pdg_pin.outputs.writing.defer_signal`) the exception waits until they all are. Main
     thread only (signal handlers cannot be set elsewhere); the previous handlers come back
     after."""
     if threading.current_thread() is not threading.main_thread():

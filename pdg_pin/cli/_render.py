@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from ..bounds import DynamicsBounds
-from ..metrics import Metrics
-from ..trajectory import Trajectory
-from ..tuning import Gains
+from ..analysis.metrics import Metrics
+from ..bounds.compute import DynamicsBounds
+from ..simulation.trajectory import Trajectory
+from ..tuning.tune import Gains
 
 
 def print_bounds(b: DynamicsBounds) -> None:

@@ -8,9 +8,9 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..comparison import Comparison
+from ..analysis.comparison import Comparison
 from ..exceptions import PdgWarning, SimulationDiverged
-from ..robot import Robot
+from ..model.robot import Robot
 from ._checks import warn_effort
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import Robot
+from ..model.robot import Robot
 from ._options import Outcome, add_bounds, add_common, add_robot, bounds_of, check_gravity, load
 from ._render import print_bounds
 

@@ -8,13 +8,13 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from ..bounds import DynamicsBounds, compute_bounds
-from ..checks import Check, CheckReport, check
+from ..analysis.gate import Check, CheckReport, check
+from ..bounds.compute import DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
 from ..exporters import read_gains
-from ..robot import Robot
-from ..simulation import control_hold
-from ..tuning import Gains, tune
+from ..model.robot import Robot
+from ..simulation.simulate import control_hold
+from ..tuning.tune import Gains, tune
 from . import _checks
 from ._options import (
     Outcome,

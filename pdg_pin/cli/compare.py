@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..comparison import compare
-from ..outputs import check_output_dir, staged_outputs
-from ..report import write_report
+from ..analysis.comparison import compare
+from ..analysis.report import write_report
+from ..outputs.writing import check_output_dir, staged_outputs
 from ..validation import time_grid
 from . import _checks
 from ._options import (

@@ -6,7 +6,7 @@ import argparse
 
 import pinocchio as pin
 
-from ..crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, DEFAULT_TOLERANCE, crosscheck
+from ..analysis.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, DEFAULT_TOLERANCE, crosscheck
 from ._options import Outcome, add_common, add_robot, load, positive
 
 NAME = "crosscheck"

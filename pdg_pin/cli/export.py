@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import warnings
 
-from ..actuators import effort_limits
+from ..drives.actuators import effort_limits
 from ..exceptions import PdgWarning
 from ..exporters import FORMATS, export
 from ..exporters.ros2_control import CONTROLLERS, DEFAULT_CONTROLLER
-from ..outputs import check_output_file
-from ..tuning import tune
+from ..outputs.writing import check_output_file
+from ..tuning.tune import tune
 from ..validation import joint_target
 from ._options import (
     Outcome,

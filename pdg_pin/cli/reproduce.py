@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..outputs import check_output_dir, staged_outputs
+from ..model.robot import load_robot
+from ..outputs.writing import check_output_dir, staged_outputs
 from ..paper import EXPERIMENTS, reproduce, study_bounds, write_reproduction
-from ..robot import load_robot
 from ..validation import time_grid
 from . import _checks
 from ._options import (

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..registry import example_robot_data_arms, shipped_models
+from ..intake.registry import example_robot_data_arms, shipped_models
 from ._options import Outcome, add_common
 
 NAME = "robots"

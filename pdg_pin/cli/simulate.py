@@ -9,15 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from ..actuators import effort_limits
-from ..control_rate import max_control_period
+from ..analysis.metrics import effort_limit_exceeded, evaluate
+from ..drives.actuators import effort_limits
+from ..drives.control_rate import max_control_period
 from ..exceptions import PdgWarning, SimulationDiverged
-from ..metrics import effort_limit_exceeded, evaluate
-from ..outputs import staged_outputs
-from ..robot import Robot
-from ..simulation import control_hold, simulate
-from ..trajectory import Trajectory
-from ..tuning import Gains, tune
+from ..model.robot import Robot
+from ..outputs.writing import staged_outputs
+from ..simulation.simulate import control_hold, simulate
+from ..simulation.trajectory import Trajectory
+from ..tuning.tune import Gains, tune
 from ..validation import time_grid
 from . import _checks
 from ._options import (
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> Outcome:
         if robot.is_closed_chain:
             result.update(closure_summary(robot, traj))
         if args.plot:
-            from ..figures import run_figure, save_figure
+            from ..analysis.figures import run_figure, save_figure
 
             save_figure(run_figure(traj, title=f"{robot.name}, Method {args.method} ({gains.equation})"),
                         stage.file(args.plot))

@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from ..actuators import effort_limits
+from ..drives.actuators import effort_limits
 from ..exceptions import InputError, PdgWarning, SimulationDiverged
-from ..outputs import check_output_dir, staged_outputs
-from ..robot import Robot
-from ..simulation import DEFAULT_DURATION
+from ..model.robot import Robot
+from ..outputs.writing import check_output_dir, staged_outputs
+from ..simulation.simulate import DEFAULT_DURATION
 from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
 from ..sweeps.runner import MAX_WORKERS
 from ..validation import count, time_grid

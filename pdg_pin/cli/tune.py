@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..actuators import DriveLimits, drive_limits, effort_limits
-from ..robot import Robot
-from ..tuning import tune
+from ..drives.actuators import DriveLimits, drive_limits, effort_limits
+from ..model.robot import Robot
+from ..tuning.tune import tune
 from ._options import (
     Outcome,
     add_bounds,

@@ -12,7 +12,7 @@ format                    what is written                                 suffix
 
 :func:`export` (also ``pdg_pin.export``) writes a file atomically; :func:`export_text`
 returns the text. :func:`read_gains` reads a ``json`` export (or what ``pdg tune --json``
-prints) back into :class:`pdg_pin.tuning.Gains`. One module per format.
+prints) back into :class:`pdg_pin.tuning.tune.Gains`. One module per format.
 """
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bounds import DynamicsBounds
+from ..bounds.compute import DynamicsBounds
 from ..exceptions import InputError
-from ..outputs import atomic_write
-from ..robot import Robot
-from ..tuning import Gains, gain_vectors
+from ..model.robot import Robot
+from ..outputs.writing import atomic_write
+from ..tuning.tune import Gains, gain_vectors
 from ..validation import default_coordinates, joint_target, positive_number
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
 from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob, actuator_limits
@@ -96,8 +96,8 @@ def export(
     appears whole or not at all).
 
     Args:
-        robot: the :class:`pdg_pin.robot.Robot` the gains were tuned for.
-        gains: its :class:`pdg_pin.tuning.Gains`.
+        robot: the :class:`pdg_pin.model.robot.Robot` the gains were tuned for.
+        gains: its :class:`pdg_pin.tuning.tune.Gains`.
         fmt: ``mjcf``, ``ros2_control``, ``drake``, ``isaaclab`` or ``json``.
         path: the file; its suffix must suit the format (see the module docstring).
         qd: the target, joint coordinates of the actuated joints [rad or m], shape (n,);
@@ -110,10 +110,10 @@ def export(
         ros2_controller: ``joint_trajectory_controller`` (default) or
             ``gravity_compensation_pd_controller`` (ros2_control only).
         effort_limit: the actuator limit per tuned joint [N m or N], shape (n,), as
-            :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's
+            :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's
             ``<limit effort>``; 0: none): MJCF's ``actuatorfrcrange``, Drake's actuator
             limits, Isaac Lab's ``effort_limit``, the json ``effort_limit``.
-        bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from (json).
+        bounds: the :class:`pdg_pin.bounds.compute.DynamicsBounds` the gains came from (json).
         options: the tuning options used, for the provenance (json).
 
     Returns:

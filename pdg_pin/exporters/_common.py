@@ -15,14 +15,14 @@ from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
 from .._version import __version__
-from ..actuators import effort_limits
-from ..bounds import DynamicsBounds
+from ..bounds.compute import DynamicsBounds
+from ..drives.actuators import effort_limits
 from ..exceptions import ModelError
-from ..robot import Robot
-from ..tuning import Gains
+from ..model.robot import Robot
+from ..tuning.tune import Gains
 
 #: The control period [s] written when none is given: pdg_pin's own simulation step
-#: (``pdg_pin.simulation.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
+#: (``pdg_pin.simulation.simulate.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
 DEFAULT_CONTROL_PERIOD = 1e-3
 #: Shortest controller period accepted [s]: a 1 MHz loop, beyond any joint controller (and
 #: ros2_control's integer update_rate of 1/period stays a sane number).
@@ -34,8 +34,8 @@ class ExportJob(ReadOnlyArrays):
     """One export request, checked: what every format writer reads.
 
     Attributes:
-        robot: the :class:`pdg_pin.robot.Robot` the gains were tuned for.
-        gains: the :class:`pdg_pin.tuning.Gains`.
+        robot: the :class:`pdg_pin.model.robot.Robot` the gains were tuned for.
+        gains: the :class:`pdg_pin.tuning.tune.Gains`.
         kp, kd: the gains per actuated joint, shape (n,) [N m/rad, N m s/rad or N/m, N s/m].
         qd: the target, joint coordinates of the actuated joints, shape (n,) [rad or m].
         q0: a start, shape (n,), or None.
@@ -47,7 +47,7 @@ class ExportJob(ReadOnlyArrays):
             URDF's ``<limit effort>`` or the one given (``effort_limit_given`` tells
             which); inf where there is none.
         effort_limit_given: whether the caller gave the limits.
-        bounds: the :class:`pdg_pin.bounds.DynamicsBounds` the gains came from, or None.
+        bounds: the :class:`pdg_pin.bounds.compute.DynamicsBounds` the gains came from, or None.
         options: the tuning options, as given (for the provenance).
     """
 
@@ -82,7 +82,7 @@ _HUGE = 1e300
 
 def actuator_limits(robot: Robot, effort_limit: Any = None) -> NDArray[np.float64]:
     """The effort limit of each actuated joint [N m or N], shape (n,), inf where there is
-    none: :func:`pdg_pin.actuators.effort_limits` (None: the URDF's; 0: none), with
+    none: :func:`pdg_pin.drives.actuators.effort_limits` (None: the URDF's; 0: none), with
     Pinocchio's "no limit" (the largest double) read as none.
 
     Raises:

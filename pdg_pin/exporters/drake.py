@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ModelError
-from ..meshes import resolve_mesh
-from ..robot import Robot
+from ..intake.meshes import resolve_mesh
+from ..model.robot import Robot
 from ..validation import shown, shown_names
 from ._common import ExportJob, header, refuse_closed_chain, root_link
 

@@ -43,13 +43,13 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..bounds import DEFAULT_SEED
-from ..control_rate import PeriodSearch
+from ..bounds.compute import DEFAULT_SEED
+from ..drives.control_rate import PeriodSearch
 from ..exceptions import InputError, PdgWarning
-from ..outputs import jsonable
-from ..robot import Robot
-from ..rules import Condition, rule_from_record
-from ..tuning import Gains
+from ..model.robot import Robot
+from ..outputs.writing import jsonable
+from ..tuning.rules import Condition, rule_from_record
+from ..tuning.tune import Gains
 from ..validation import positive_vector, shown, shown_names, usable_path
 from ._common import ExportJob, finite_or_none, urdf_sha256
 
@@ -99,10 +99,10 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
 
     Args:
         path: the JSON file.
-        robot: the :class:`pdg_pin.robot.Robot` the gains are for.
+        robot: the :class:`pdg_pin.model.robot.Robot` the gains are for.
 
     Returns:
-        the :class:`pdg_pin.tuning.Gains` (its conditions as written in the file; its
+        the :class:`pdg_pin.tuning.tune.Gains` (its conditions as written in the file; its
         ``max_control_period`` computed for ``robot`` on first read, with the seed of the
         file's bounds).
 

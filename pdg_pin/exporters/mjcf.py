@@ -38,8 +38,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import PdgWarning
-from ..meshes import resolve_mesh
-from ..robot import Robot
+from ..intake.meshes import resolve_mesh
+from ..model.robot import Robot
 from ._common import ExportJob, header, number, numbers, refuse_closed_chain
 
 #: Mesh files MuJoCo reads (its own decoders); others (COLLADA ``.dae``) are dropped.

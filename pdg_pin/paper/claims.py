@@ -2,7 +2,7 @@
 
 A :class:`Claim` is a statement of the paper ("method 3 and method 4 show a fast
 convergence"), with where it is made and a ``kind`` that says how to test it on the
-measured :class:`pdg_pin.metrics.Metrics`; :func:`check_claims` returns one
+measured :class:`pdg_pin.analysis.metrics.Metrics`; :func:`check_claims` returns one
 :class:`ClaimResult` (what we measure, whether it holds) per claim.
 """
 
@@ -12,8 +12,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..comparison import RuleRun
-from ..metrics import Metrics
+from ..analysis.comparison import RuleRun
+from ..analysis.metrics import Metrics
 
 #: Overshoot [%] below which a response counts as "without overshoot": a peak inside
 #: the 2 % settling band is invisible on the paper's figures.

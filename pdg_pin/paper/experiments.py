@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..rules import Method1, Method2, Method3, Method4, Rule
+from ..tuning.rules import Method1, Method2, Method3, Method4, Rule
 from .claims import Claim
 
 
@@ -42,7 +42,7 @@ class Experiment:
 
     Attributes:
         name: key of :data:`EXPERIMENTS` (``pdg reproduce NAME``).
-        robot: robot spec for :func:`pdg_pin.robot.load_robot`.
+        robot: robot spec for :func:`pdg_pin.model.robot.load_robot`.
         title: a heading for the report.
         qd: set point [rad], shape (n,).
         q0: start [rad], shape (n,) (the paper does not state it for Section IV; zero).

@@ -1,7 +1,7 @@
 """The paper's four-bar mechanism with slider (Section V): eq. 47, its printed G(q), Table 6.
 
 The shipped model ``fourbar`` (``urdf/fourbar.urdf``, a closed chain; see
-:mod:`pdg_pin.closed_chain`) is the physics. This module holds what the *paper* prints
+:mod:`pdg_pin.model.closed_chain`) is the physics. This module holds what the *paper* prints
 about the mechanism, for comparison:
 
 - eq. (47): the coupler angle A and slider distance B from the crank angles, in the
@@ -9,7 +9,7 @@ about the mechanism, for comparison:
   stated start q0 = (0, pi/2) and jumps for X < 0; docs/paper.md);
 - the printed gravity vector G(q) = (g1, g2), a fitted model rather than physics
   (``dg1/dq2 != dg2/dq1``: it is not the gradient of a potential; docs/paper.md), as the
-  dynamics of :func:`pdg_pin.bounds.compute_bounds` (``pdg bounds fourbar --gravity
+  dynamics of :func:`pdg_pin.bounds.compute.compute_bounds` (``pdg bounds fourbar --gravity
   paper``): its M and C are ours (the paper gives none), only G is the paper's;
 - Table 6's gains and the experiment's set-up (qd, q0, the Method 1/2 inputs).
 """
@@ -23,13 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
-from ..closed_chain_mechanism import central_difference
+from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import InputError
-from ..mechanism import Dynamics
-from ..robot import Robot
-from ..rules import Method1, Method2, Method3, Method4, Rule
-from ..tuning import Gains, tune
+from ..model.closed_chain_mechanism import central_difference
+from ..model.mechanism import Dynamics
+from ..model.robot import Robot
+from ..tuning.rules import Method1, Method2, Method3, Method4, Rule
+from ..tuning.tune import Gains, tune
 from .experiments import EXPERIMENTS
 
 #: Kinematic parameters printed in Section V [m].

@@ -10,13 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from ..bounds import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
-from ..comparison import Comparison, compare
-from ..outputs import atomic_write
-from ..report import conditions_of, table, write_report
-from ..robot import Robot, load_robot
-from ..simulation import DEFAULT_DT
-from ..steppers import DEFAULT_SCHEME
+from ..analysis.comparison import Comparison, compare
+from ..analysis.report import conditions_of, table, write_report
+from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
+from ..model.robot import Robot, load_robot
+from ..outputs.writing import atomic_write
+from ..simulation.simulate import DEFAULT_DT
+from ..simulation.steppers import DEFAULT_SCHEME
 from ..validation import time_grid
 from .claims import ClaimResult, check_claims
 from .experiments import EXPERIMENTS, Experiment
@@ -112,7 +112,7 @@ def reproduce(
 
 
 def write_reproduction(out: str | os.PathLike[str], reproduction: Reproduction) -> dict[str, Any]:
-    """The report of a study into the existing directory ``out`` (:func:`pdg_pin.report.write_report`,
+    """The report of a study into the existing directory ``out`` (:func:`pdg_pin.analysis.report.write_report`,
     plus the claims and, for the four-bar, Table 6 side by side: a section of report.md and
     ``table6.md``); returns report.json's content and the
     files written."""

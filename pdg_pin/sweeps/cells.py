@@ -21,13 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bounds import DynamicsBounds
+from ..analysis.metrics import evaluate
+from ..bounds.compute import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
-from ..metrics import evaluate
-from ..robot import Robot, load_robot
-from ..rules import Rule
-from ..simulation import simulate
-from ..tuning import tune
+from ..model.robot import Robot, load_robot
+from ..simulation.simulate import simulate
+from ..tuning.rules import Rule
+from ..tuning.tune import tune
 from .plant import perturbed_robot, static_error
 
 #: Robots a worker process keeps loaded (a sweep uses one; a notebook may run a few).

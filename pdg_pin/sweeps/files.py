@@ -3,7 +3,7 @@
 The figure is a ``matplotlib.figure.Figure`` made with the object-oriented API (no pyplot,
 no backend switch), :func:`sweep_figure`: a heatmap of the final error over two swept
 parameters, a line plot over one, each beside the static prediction when the plant
-differs from the model. Every file is written atomically (:mod:`pdg_pin.outputs`).
+differs from the model. Every file is written atomically (:mod:`pdg_pin.outputs.writing`).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..figures import save_figure
-from ..outputs import atomic_write, jsonable
+from ..analysis.figures import save_figure
+from ..outputs.writing import atomic_write, jsonable
 from .parameters import PARAMETERS
 from .result import SweepResult
 

@@ -23,7 +23,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError
-from ..robot import Robot
+from ..model.robot import Robot
 
 #: Newton's method for the equilibrium stops when a step moves every coordinate by less
 #: than this [rad or m]: ~1e5 times the rounding of a coordinate near pi, and far below

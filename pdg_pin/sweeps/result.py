@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
-from ..rules import Rule
+from ..tuning.rules import Rule
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,7 +150,7 @@ class SweepResult(ReadOnlyArrays):
         }
 
     def to_dict(self) -> dict[str, Any]:
-        """Everything, as JSON-ready values (NaN stays NaN: :func:`pdg_pin.outputs.jsonable`
+        """Everything, as JSON-ready values (NaN stays NaN: :func:`pdg_pin.outputs.writing.jsonable`
         turns it into null)."""
         return {
             "robot": self.robot,

@@ -36,14 +36,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..actuators import effort_limits
-from ..bounds import DynamicsBounds, compute_bounds
+from ..bounds.compute import DynamicsBounds, compute_bounds
+from ..drives.actuators import effort_limits
 from ..exceptions import InputError, PdgError, PdgWarning
-from ..robot import Robot, load_robot
-from ..rules import Method4, Rule, rule_for
-from ..simulation import DEFAULT_DT, DEFAULT_DURATION
-from ..steppers import DEFAULT_SCHEME, SCHEMES
-from ..tuning import tune
+from ..model.robot import Robot, load_robot
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION
+from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning.rules import Method4, Rule, rule_for
+from ..tuning.tune import tune
 from ..validation import count, joint_target, time_grid
 from .cells import CellResult, Task, run_cell, urdf_digest
 from .parameters import PARAMETERS, Grid, grid
@@ -53,7 +53,7 @@ from .result import SweepResult
 #: Most processes of the default pool (each holds a robot and runs one cell at a time): far
 #: above any machine's cores, so a typo (``workers=100000``) fails instead of forking thousands.
 MAX_WORKERS = 1024
-#: The int form's tuning options (:func:`pdg_pin.rules.rule_for`).
+#: The int form's tuning options (:func:`pdg_pin.tuning.rules.rule_for`).
 TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping", "certified")
 
 
@@ -94,7 +94,7 @@ def sweep(
         duration, dt, scheme: of each cell's run, as :func:`pdg_pin.simulate`.
         tuning: the int form's options (``kp``, ``kd``, ``alpha``, ``eq45``, ``per_joint``,
             ``min_bandwidth``, ``floor_damping``, ``certified``: see
-            :func:`pdg_pin.rules.rule_for`); refused with a rule object. A swept ``alpha``
+            :func:`pdg_pin.tuning.rules.rule_for`); refused with a rule object. A swept ``alpha``
             replaces the rule's.
         lock, package_dirs, allow_mesh_dirs: as :func:`pdg_pin.load_robot` (the workers
             get the locked joints with their values, the directories made absolute).
@@ -103,7 +103,7 @@ def sweep(
         payload_frame: the frame a ``payload`` is attached to (default: the last link).
         effort_limit: the actuator limit per tuned joint [N m or N], shape (n,), that the
             cells' ``effort_excess`` is measured against, as
-            :func:`pdg_pin.actuators.effort_limits` takes it (None: the URDF's
+            :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's
             ``<limit effort>``; 0: none). It only measures: the cells' torque is not clamped.
         executor: where the cells run (not shut down here); default: a process pool of
             ``workers`` processes, made and shut down by this call.

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..outputs import atomic_write
+from ..outputs.writing import atomic_write
 from ._meshcat import meshcat
 from .camera import Framing, frame_points, view_direction
 from .geometry import swept_points, tool_path, visual_model
@@ -36,7 +36,7 @@ from .scene import (
 )
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Frames per second of exported animations: smooth to the eye, and 10 s of a 6-DOF arm
 #: stay well below 1 MB of keyframes.
@@ -79,14 +79,14 @@ def animation_html(
     """A self-contained HTML page animating ``robot`` along a joint trajectory.
 
     Args:
-        robot: a :class:`pdg_pin.robot.Robot`.
+        robot: a :class:`pdg_pin.model.robot.Robot`.
         t: times [s], shape (N,), strictly increasing.
         q: Pinocchio configurations, shape (N, nq), or joint coordinates, shape (N, n).
         qd: target posture (joint coordinates, shape (n,)), drawn as a translucent ghost.
         fps: most frames per second of the animation (lowered for a long or slow
             playback: :func:`~pdg_pin.views.motion.playback_rate`).
         speed: playback speed (1 = real time, 0.5 = half speed); the playback may last
-            at most :data:`pdg_pin.limits.MAX_PLAYBACK`.
+            at most :data:`pdg_pin.resources.MAX_PLAYBACK`.
         style: floor grid, axes, background and tool path of the scene.
         title: the page title (default: the robot's name).
         loop: replay the animation forever (default: play once; the meshcat

@@ -25,7 +25,7 @@ from .geometry import swept_points
 from .motion import configurations
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Vertical field of view of the camera [deg], set on meshcat's (whose default is 75): a
 #: longer lens stands farther back, so that an arm filling the view is not distorted

@@ -1,4 +1,4 @@
-"""The robot's visual geometry, built once per :class:`~pdg_pin.robot.Robot`, and what the
+"""The robot's visual geometry, built once per :class:`~pdg_pin.model.robot.Robot`, and what the
 views measure on it: the volume the geometry sweeps and the tool point's path.
 
 The geometry comes from what the intake resolved: ``robot.urdf.text`` names only mesh
@@ -21,10 +21,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import ModelError
-from ..limits import check_mesh_bytes, check_visuals
+from ..resources import check_mesh_bytes, check_visuals
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Frame names taken as the tool point when the model has one (ROS-Industrial's ``tool0``
 #: and the usual others), in order of preference.

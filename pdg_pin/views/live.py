@@ -37,7 +37,7 @@ from .scene import (
 )
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Seconds to wait for a meshcat server to report its URLs before giving up.
 _SERVER_START_TIMEOUT = 30.0

@@ -3,7 +3,7 @@ configurations shown at rest and as the target.
 
 Times ``t`` are (N,) [s], strictly increasing; configurations are Pinocchio's ``q``
 (N, nq), the coordinates of every tree joint (N, nv), or the tuned coordinates (N, n) (a
-closed chain assembled at each: see :meth:`pdg_pin.robot.Robot.configuration`).
+closed chain assembled at each: see :meth:`pdg_pin.model.robot.Robot.configuration`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError, ModelError
-from ..limits import animation_rate, check_playback
+from ..resources import animation_rate, check_playback
 from ..validation import positive_number, real_array
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 
 def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -59,11 +59,11 @@ def playback_rate(t: Any, *, fps: float, speed: float, nodes: int | None) -> flo
     """Frames per second of a playback of times ``t`` (N,) [s] at ``speed``: ``fps``,
     lowered so that an animation of ``nodes`` moving visual elements (None: a live view)
     stays within the keyframe limits, and never more frames than ``t`` has samples
-    (:func:`pdg_pin.limits.animation_rate`).
+    (:func:`pdg_pin.resources.animation_rate`).
 
     Raises:
         InputError: ``fps`` or ``speed`` not a positive number, or a playback longer than
-            :data:`pdg_pin.limits.MAX_PLAYBACK`.
+            :data:`pdg_pin.resources.MAX_PLAYBACK`.
     """
     return animation_rate(real_array(t, "t").reshape(-1), speed=speed, fps=fps, nodes=nodes)
 
@@ -74,7 +74,7 @@ def frame_times(t: NDArray[np.float64], fps: float, speed: float) -> NDArray[np.
 
     Raises:
         InputError: ``fps`` or ``speed`` not a positive number, or a playback longer than
-            :data:`pdg_pin.limits.MAX_PLAYBACK`.
+            :data:`pdg_pin.resources.MAX_PLAYBACK`.
     """
     rate = positive_number(fps, "fps")
     duration = float(t[-1] - t[0])

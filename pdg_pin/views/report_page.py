@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..exceptions import InputError
-from ..outputs import atomic_write
+from ..outputs.writing import atomic_write
 from ._markdown import markdown_html
 from ._meshcat import meshcat, viewer_script
 from .animation import DEFAULT_FPS, add_animation, scene_extent
@@ -32,8 +32,8 @@ from .recorder import SceneRecorder, asset, html_escape, js_commands, js_framing
 from .scene import DEFAULT_STYLE, SceneStyle, draw_path, draw_scene, floor_height
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..simulation import Trajectory
+    from ..model.robot import Robot
+    from ..simulation.simulate import Trajectory
 
 _PAGE = """<!DOCTYPE html>
 <html>

@@ -35,7 +35,7 @@ from .geometry import has_meshes
 from .motion import target_configuration
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ..model.robot import Robot
 
 #: Colour (RGBA) of the target-posture ghost: translucent green, distinct from any arm.
 GHOST_RGBA = (0.1, 0.8, 0.3, 0.3)

@@ -1,0 +1,252 @@
+"""The control-rate limit of PD+G gains: :func:`max_control_period`.
+
+A real controller computes the torque every ``T`` seconds and holds it until the next
+sample (zero-order hold). Linearised about a rest point ``x*`` with the controller's G equal
+to the plant's (it cancels at the sampling instants), the error ``e = x - x*`` obeys, on
+each period ``[t_k, t_k + T)``,
+
+    M(x*) e'' = -Kp e_k - Kd e'_k         (the torque of the last sample, held).
+
+Between two samples the plant is a double integrator under a constant input, so the loop
+is exactly the linear recurrence
+
+    [e_{k+1}; e'_{k+1}] = F(T) [e_k; e'_k],
+    F(T) = [[I - T^2/2 A,  T I - T^2/2 B],
+            [-T A,         I - T B      ]],     A = M^-1 Kp,  B = M^-1 Kd,
+
+stable iff the spectral radius ``rho(F(T)) < 1``. Its eigenvalues z are the roots of
+``det(2 (z - 1)^2 M + 2 T (z - 1) Kd + T^2 (z + 1) Kp) = 0`` (eliminate e' and the input),
+and the map ``w = (z - 1) / (z + 1)``, which sends the unit disc onto the left half-plane,
+turns it into the pencil
+
+    w^2 (4 M - 2 T Kd) + w (2 T Kd - T^2 Kp) + T^2 Kp,
+
+whose three coefficients are symmetric. When all three are positive definite, every root
+has ``Re w < 0`` (for ``P(w) u = 0``, ``u* P(w) u`` is a real quadratic in w with positive
+coefficients): the sampled loop is stable. So it is stable for
+
+    T < T_flip = 2 / lambda_max(M^-1 Kd)     (4 M - 2 T Kd > 0)   and
+    T < T_d    = 2 min_i kd_i / kp_i          (2 Kd - T Kp > 0),
+
+and at ``T_flip`` an eigenvalue of F reaches z = -1 (the leading coefficient turns
+singular): the loop oscillates from one sample to the next and diverges beyond. Where
+``T_flip <= T_d`` -- every gain of the paper's rules on the arms tried, since T_d is
+0.5 s for Methods 3/4 (kd = kp/4) -- :func:`period_limit` is therefore exactly
+``T_flip``; otherwise the loop is stable up to T_d and the first T in ``[T_d, T_flip]`` with
+``rho(F(T)) = 1`` is found by a scan and a bracketed root. One joint gives the closed form
+``min(2 m / d, 2 d / k)`` (Jury's test on F), which the tests check.
+
+:func:`max_control_period` takes the worst case of :func:`period_limit` over the joint
+box (the box of :func:`pdg_pin.compute_bounds`): ``min_x period_limit(M(x))``, i.e. in the
+flip regime ``2 / max_x lambda_max(M(x)^-1 Kd)``, estimated from uniform samples and refined
+by L-BFGS-B from the worst few (so, like every sampled extremum here, an estimate of the
+minimum from above). At every posture of the box the loop
+linearised there is then stable at any shorter period. This is a frozen-inertia argument,
+not a proof for the nonlinear loop: it neglects what changes within one period (the
+gravity torque, held at ``G(x_k)`` while the plant's moves with x: a stiffness ``dG/dx``
+on the displacement within the period; the Coriolis torque, quadratic in the velocity),
+and M(x) changing along the motion. It is tight where the task ends at the worst posture
+(the tests: 0.9x converges, 2x does not, on planar2 Method 4, ur5 Method 4 and planar6
+Method 1) and conservative for a task that ends elsewhere; ``at=x_d`` gives the limit of
+the loop linearised at the task's final posture, the period beyond which that task's
+equilibrium is unstable.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..model.mechanism import TreeMechanism
+from ..validation import count
+
+__all__ = ["DEFAULT_PERIOD_SAMPLES", "PeriodSearch", "max_control_period", "period_limit", "worst_posture",
+           "zoh_matrix"]
+
+#: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
+#: and its maximum broad (a stretched or folded arm); 1024 samples put a start in its
+#: basin on planar2, planar6 and ur5, and the refinement reaches it (tests/test_control_rate.py
+#: checks the result against a dense search).
+DEFAULT_PERIOD_SAMPLES = 1024
+#: Worst samples refined by L-BFGS-B.
+_STARTS = 3
+#: Factor between two periods of the scan for the first unstable period in [T_d, T_flip]:
+#: an unstable window narrower than 2 % between two stable periods would be missed.
+_SCAN_FACTOR = 1.02
+#: Relative accuracy of the bracketed root (rho(F(T)) = 1).
+_XTOL = 1e-10
+_LBFGSB_OPTIONS = {"maxiter": 100, "ftol": 1e-12, "gtol": 1e-10}
+#: Central-difference step of dM/dx on a closed chain [rad or m] (its M comes from finite
+#: differences already; this step keeps the two well apart).
+_FD_STEP = 1e-5
+
+
+def zoh_matrix(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64],
+               period: float) -> NDArray[np.float64]:
+    """F(T), shape (2n, 2n): the sampled loop's state [e; e'] from one sample to the next
+    (module docstring), for an inertia matrix ``mass`` (n, n) and diagonal gains (n,)."""
+    n = kp.size
+    inverse = np.linalg.inv(mass)
+    a, b = inverse * kp, inverse * kd  # M^-1 diag(k): column j scaled by k_j
+    eye, t = np.eye(n), float(period)
+    return np.block([[eye - t * t / 2 * a, t * eye - t * t / 2 * b], [-t * a, eye - t * b]])
+
+
+def _radius(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64], period: float) -> float:
+    return float(np.abs(np.linalg.eigvals(zoh_matrix(mass, kp, kd, period))).max())
+
+
+def _damping_rates(masses: NDArray[np.float64], kd: NDArray[np.float64]) -> NDArray[np.float64]:
+    """lambda_max(M^-1 Kd) [1/s] of inertia matrices (..., n, n): the largest eigenvalue of
+    the symmetric Kd^1/2 M^-1 Kd^1/2."""
+    root = np.sqrt(kd)
+    inverse = np.linalg.inv(masses)
+    return np.linalg.eigvalsh(root[:, None] * inverse * root[None, :])[..., -1]
+
+
+def _rate_and_gradient(mech: Any, kd: NDArray[np.float64]) -> Callable[[NDArray[np.float64]],
+                                                                        tuple[float, NDArray[np.float64]]]:
+    """x -> (lambda_max(M(x)^-1 Kd), its gradient (n,)). With Kd phi = lambda M phi and
+    phi^T M phi = 1, d lambda / dx_j = -lambda phi^T (dM/dx_j) phi; on a tree (dM/dx_j) phi
+    is column j of RNEA's derivative at zero velocity and acceleration phi without gravity
+    (one call); otherwise central differences of M."""
+    from scipy.linalg import eigh
+
+    if isinstance(mech, TreeMechanism):
+        model = mech.model.copy()
+        model.gravity = pin.Motion.Zero()
+        data = model.createData()
+        zero = np.zeros(model.nv)
+
+        def directional(x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
+            dq, _, _ = pin.computeRNEADerivatives(model, data, mech.configuration(x), zero, phi)
+            return np.asarray(dq)
+    else:
+        def directional(x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
+            columns = []
+            for j in range(x.size):
+                step = np.zeros(x.size)
+                step[j] = _FD_STEP
+                columns.append((mech.mass_matrix(x + step) - mech.mass_matrix(x - step)) @ phi / (2 * _FD_STEP))
+            return np.stack(columns, axis=1)
+
+    def value(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        mass = mech.mass_matrix(x)
+        eigenvalues, vectors = eigh(np.diag(kd), mass)  # M-orthonormal: phi^T M phi = 1
+        rate, phi = float(eigenvalues[-1]), vectors[:, -1]
+        return rate, -rate * (phi @ directional(x, phi))
+
+    return value
+
+
+def period_limit(mass: NDArray[np.float64], kp: Sequence[float] | NDArray[np.float64],
+                 kd: Sequence[float] | NDArray[np.float64]) -> float:
+    """The longest control period [s] at which the sampled loop with inertia ``mass``
+    (n, n) [kg m^2] and gains ``kp``, ``kd`` (n,) is stable: ``T_flip`` where it is at most
+    ``T_d``, else the first T with ``rho(F(T)) = 1`` (module docstring)."""
+    kp, kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
+    flip = 2.0 / float(_damping_rates(np.asarray(mass, dtype=float), kd))
+    return _exact_limit(mass, kp, kd, flip)
+
+
+def _exact_limit(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64], flip: float) -> float:
+    from scipy.optimize import brentq
+
+    low = 2.0 * float(np.min(kd / kp))  # T_d: stable below (module docstring)
+    if low >= flip:
+        return flip
+    if _radius(mass, kp, kd, low) >= 1.0:
+        return low
+    high = low
+    while high < flip:
+        high = min(flip, low * _SCAN_FACTOR)
+        if _radius(mass, kp, kd, high) >= 1.0:
+            break
+        low = high
+    else:
+        return flip
+    return float(brentq(lambda t: _radius(mass, kp, kd, t) - 1.0, low, high, xtol=_XTOL * low, rtol=_XTOL))
+
+
+def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
+                       refine: bool = True, at: Sequence[float] | NDArray[np.float64] | None = None) -> float:
+    """The longest control period [s] at which the gains' sampled loop, linearised at the
+    worst-case inertia over the joint box, is stable (module docstring).
+
+    Args:
+        robot: a :class:`pdg_pin.model.robot.Robot` (open or closed chain: M is the mechanism's
+            inertia of the tuned coordinates).
+        gains: its :class:`pdg_pin.tuning.tune.Gains` (or anything with ``kp``, ``kd`` (n,)).
+        samples: random postures of the box (1..1e6).
+        seed: seed of the random generator.
+        refine: refine the worst samples by L-BFGS-B.
+        at: a posture (tuned coordinates (n,)): the limit linearised there only, instead
+            of over the box.
+    """
+    if at is not None:
+        kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+        return period_limit(robot.mechanism.mass_matrix(robot.vector(at, "at")), kp, kd)
+    return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
+
+
+@dataclass(frozen=True)
+class PeriodSearch:
+    """How :func:`max_control_period` of a robot's gains is found: what
+    :attr:`pdg_pin.tuning.tune.Gains.max_control_period` computes on its first read (0.1-0.7 s
+    on ur5, panda, planar6 and fourbar, against 0.3 ms for the tuning itself: too dear to
+    compute for every set of gains tuned).
+
+    Attributes:
+        robot: the :class:`pdg_pin.model.robot.Robot` the gains are for (its mechanism's inertia
+            over the joint box).
+        samples: random postures of the box.
+        seed: seed of the random generator (the bounds' seed when tuned from bounds).
+    """
+
+    robot: Any
+    samples: int = DEFAULT_PERIOD_SAMPLES
+    seed: int = 0
+
+    def limit(self, gains: Any) -> float:
+        """:func:`max_control_period` [s] of ``gains`` (anything with ``kp``, ``kd`` (n,))."""
+        return max_control_period(self.robot, gains, samples=self.samples, seed=self.seed)
+
+
+def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
+                  refine: bool = True) -> tuple[float, NDArray[np.float64]]:
+    """(:func:`max_control_period`, the posture of the box where it is reached (n,))."""
+    from scipy.optimize import minimize
+
+    kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+    mech = robot.mechanism
+    samples = count(samples, "samples", high=1_000_000)
+    lower, upper = np.asarray(mech.lower, float), np.asarray(mech.upper, float)
+    rng = np.random.default_rng(seed)
+    xs = lower + (upper - lower) * rng.random((samples, robot.n))
+    masses = np.array([mech.mass_matrix(x) for x in xs])
+    rates = _damping_rates(masses, kd)  # the flip limit of each sample is 2 / rate
+    candidates = [xs[i] for i in np.argsort(-rates)[:_STARTS]]
+    if refine:
+        box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, mech.periodic)]
+        objective = _rate_and_gradient(mech, kd)
+        for start in list(candidates):
+            scale = objective(start)[0]  # optimise a number of order 1
+            result = minimize(lambda x, scale=scale: tuple(-part / scale for part in objective(x)), start,
+                              jac=True, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
+            candidates.append(np.where(mech.periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x))
+    flips = [2.0 / float(_damping_rates(mech.mass_matrix(x), kd)) for x in candidates]
+    worst = int(np.argmin(flips))
+    if 2.0 * float(np.min(kd / kp)) >= flips[worst]:
+        return flips[worst], candidates[worst]  # the flip regime at the worst posture found: exact there
+    # Outside the flip regime somewhere: the exact limit per sample (slower, rare)
+    every = list(xs) + candidates
+    limits = [_exact_limit(m, kp, kd, 2.0 / r) for m, r in zip(masses, rates)]
+    limits += [_exact_limit(mech.mass_matrix(x), kp, kd, f) for x, f in zip(candidates, flips)]
+    worst = int(np.argmin(limits))
+    return float(limits[worst]), every[worst]

@@ -1,0 +1,202 @@
+"""Joints left out of the tuning: locks (``lock``), the joints to tune (``tune``), and the
+mimic joints that follow a locked or tuned master.
+
+A locked joint is removed from the model at its coordinate (Pinocchio's
+``buildReducedModel``); the value must lie within the joint's limits.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InputError, ModelError
+from ..validation import QUOTE_LIMIT, shown, shown_names
+from .joints import joint_type
+from .structure import Mimic
+
+#: Largest magnitude of a locked coordinate on a joint without finite limits (a
+#: continuous joint) [rad or m]: 1000 rad is 159 turns, 1000 m beyond any arm; a larger
+#: value is a typo or a unit error (and sin/cos of 1e308 keep no digit of the angle).
+MAX_LOCKED_MAGNITUDE = 1e3
+
+
+def mimic_note(coupled: Sequence[Mimic], followers: Sequence[Mimic], locked: dict[str, float]) -> str:
+    """One line on the URDF's mimic couplings: the joints that follow a tuned master (not
+    tuned themselves), and those locked with their locked master."""
+    parts = [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset "
+             f"{m.offset:g}): it follows its master and is not tuned" for m in coupled]
+    parts += [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}', which is locked: locked with it at "
+              f"{locked[m.joint]:g}" for m in followers]
+    return shown_names(parts, quote=False) + " (lock a mimic joint to leave its coupling out)"
+
+
+def tuned_followers(couplings: Iterable[Mimic], tune: Sequence[str] | str) -> set[str]:
+    """The mimic joints whose master is tuned: they follow it, so ``tune`` does not lock them."""
+    wanted = {tune} if isinstance(tune, str) else {str(t) for t in tune}
+    return {m.joint for m in couplings if m.master in wanted}
+
+
+def lock_followers(couplings: Iterable[Mimic], locked: dict[str, float]) -> dict[str, float]:
+    """``locked`` plus every mimic joint whose master is locked, at the value the coupling
+    gives it (``multiplier * master + offset``)."""
+    extra = {m.joint: m.multiplier * locked[m.master] + m.offset for m in couplings
+             if m.master in locked and m.joint not in locked}
+    return {**locked, **extra}
+
+
+def unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str) -> ModelError:
+    """``cannot lock 'elbow': ur5 has no such joint; did you mean ...``"""
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
+    hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {shown(', '.join(names))}"
+    return ModelError(
+        f"cannot {action} '{shown(name)}': {shown(robot_name)} has no such joint; {hint}", joint=name
+    )
+
+
+def locks_of_tune(
+    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str,
+    couplings: Iterable[Mimic] = (),
+) -> dict[str, float]:
+    """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
+    master, :func:`tuned_followers`): every other moving joint, at its ``locked`` value or 0.
+
+    Raises:
+        ModelError: a joint ``tune`` names that the model does not have.
+        InputError: no joint, joints out of model order, a joint both tuned and locked, a
+            mimic joint without its master (it is not tuned on its own: it follows it).
+    """
+    names = list(full.names[1:])
+    wanted = [tune] if isinstance(tune, str) else [str(t) for t in tune]
+    if not wanted:
+        raise InputError("{parameter} names no joint; give at least one joint to tune", parameter="tune")
+    for joint in wanted:
+        if joint not in names:
+            raise unknown_joint(joint, names, robot_name, "tune")
+    chosen = set(wanted)
+    couplings = list(couplings)
+    orphans = [m for m in couplings if m.joint in chosen and m.master not in chosen]
+    if orphans:
+        mimic = orphans[0]
+        raise InputError(
+            f"{{parameter}} names joint '{shown(mimic.joint)}', which mimics '{shown(mimic.master)}' and follows it: "
+            f"it is not tuned on its own; tune its master '{shown(mimic.master)}' instead (both fingers of a "
+            "gripper follow one gain), or leave it out to lock it with its master",
+            parameter="tune",
+            joint=mimic.joint,
+            expected=mimic.master,
+            got=mimic.joint,
+        )
+    followers = tuned_followers(couplings, wanted)
+    order = [n for n in names if n in chosen]
+    if list(dict.fromkeys(wanted)) != order:
+        raise InputError(
+            f"{{parameter}} lists the joints in another order than the model's ({shown(', '.join(order))}); "
+            "list them in that order, the order of every per-joint value",
+            parameter="tune",
+            expected=order,
+            got=wanted,
+        )
+    both = [j for j in locked if j in chosen]
+    if both:
+        raise InputError(
+            f"joint(s) {shown_names(both)} are both tuned and locked; name each joint in one of tune and lock",
+            parameter="lock",
+            joint=both[0],
+        )
+    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen and n not in followers}, **locked}
+
+
+def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
+    """Joint name -> locked coordinate, from names, ``NAME=VALUE`` strings or a dict."""
+    if isinstance(lock, str):  # one joint, not its characters
+        lock = [lock]
+    items: list[tuple[str, object]] = []
+    if isinstance(lock, dict):
+        items = [(str(jname), value) for jname, value in lock.items()]
+        texts = [(jname, value) for jname, value in items if isinstance(value, str)]
+        if texts:  # a mapping holds numbers; text is the NAME=VALUE form's
+            raise InputError(
+                f"locked joint '{shown(texts[0][0])}' is given as text {shown(repr(texts[0][1]))}; "
+                "give the value as a number (rad or m)",
+                parameter="lock", joint=texts[0][0],
+            )
+    else:
+        for entry in lock:
+            jname, _, text = str(entry).partition("=")
+            items.append((jname, text or 0.0))
+    result = {}
+    for jname, value in items:
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            number = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise InputError(
+                f"cannot read locked joint '{shown(jname)}' = {shown(repr(value))}; "
+                "give a number (rad or m): NAME or NAME=VALUE",
+                parameter="lock",
+                joint=jname,
+            ) from None
+        if not math.isfinite(number):
+            raise InputError(
+                f"locked joint '{shown(jname)}' has a non-finite value {number}", parameter="lock", joint=jname
+            )
+        result[jname] = number
+    return result
+
+
+def lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> pin.Model:
+    if not locked:
+        return full
+    names = list(full.names[1:])
+    reference = pin.neutral(full)
+    ids = []
+    for jname, value in locked.items():
+        if jname not in names:
+            raise unknown_joint(jname, names, robot_name, "lock")
+        joint_id = full.getJointId(jname)
+        if full.joints[joint_id].nv != 1:
+            raise ModelError(f"cannot lock '{shown(jname)}' at {value:g}: it is not a 1-DOF joint", joint=jname)
+        check_lock_value(full, joint_id, jname, value)
+        delta = np.zeros(full.nv)
+        delta[full.idx_vs[joint_id]] = value
+        reference = pin.integrate(full, reference, delta)
+        ids.append(joint_id)
+    return pin.buildReducedModel(full, ids, reference)
+
+
+def check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -> None:
+    """A locked coordinate within the joint's limits (a zero range counts as the full
+    turn, as for tuning), or within +-MAX_LOCKED_MAGNITUDE on a joint without limits."""
+    kind = joint_type(full, joint_id)
+    unit = "m" if kind == "prismatic" else "rad"
+    lower, upper = -math.inf, math.inf
+    if kind != "continuous":
+        iq = full.idx_qs[joint_id]
+        lower, upper = float(full.lowerPositionLimit[iq]), float(full.upperPositionLimit[iq])
+        if kind == "revolute" and lower == upper:
+            lower, upper = -math.pi, math.pi
+    if math.isfinite(lower) and math.isfinite(upper):
+        if not lower <= value <= upper:
+            raise InputError(
+                f"cannot lock '{shown(name)}' at {value:g} {unit}: outside its limits [{lower:.6g}, {upper:.6g}] {unit}; "
+                "give a value within them",
+                parameter="lock",
+                joint=name,
+                expected=(lower, upper),
+                got=value,
+            )
+    elif abs(value) > MAX_LOCKED_MAGNITUDE:
+        raise InputError(
+            f"cannot lock '{shown(name)}' at {value:g} {unit}: a {kind} joint without limits is locked within "
+            f"+-{MAX_LOCKED_MAGNITUDE:g} {unit}; is it a typo or a unit error?",
+            parameter="lock",
+            joint=name,
+            expected=(-MAX_LOCKED_MAGNITUDE, MAX_LOCKED_MAGNITUDE),
+            got=value,
+        )
