@@ -4,7 +4,7 @@
 
 For planar2 and planar6 under Methods 1-4 (Tables 3 and 5, q0 = 0, 10 s), prints the
 relative error of L2[q~], ||tau|| RMS and ||tau|| mean of each scheme against scipy's
-DOP853 at rtol 1e-10 (the reference of tests/test_simulation.py), and the wall time.
+DOP853 at rtol 1e-10 (the reference of tests/simulation/test_simulation.py), and the wall time.
 """
 
 from __future__ import annotations

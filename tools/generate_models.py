@@ -3,7 +3,7 @@
 
 The paper's simulation robots are planar serial arms with point masses at the link
 tips (Tables 1 and 4). This script is the only place where their parameters live; the
-committed files must equal its output, which ``tests/test_models.py`` checks with
+committed files must equal its output, which ``tests/intake/test_models.py`` checks with
 ``--check``.
 
     python tools/generate_models.py          # rewrite urdf/*.urdf

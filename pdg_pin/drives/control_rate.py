@@ -71,7 +71,7 @@ __all__ = ["DEFAULT_PERIOD_SAMPLES", "PeriodSearch", "max_control_period", "peri
 
 #: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
 #: and its maximum broad (a stretched or folded arm); 1024 samples put a start in its
-#: basin on planar2, planar6 and ur5, and the refinement reaches it (tests/test_control_rate.py
+#: basin on planar2, planar6 and ur5, and the refinement reaches it (tests/drives/test_control_rate.py
 #: checks the result against a dense search).
 DEFAULT_PERIOD_SAMPLES = 1024
 #: Worst samples refined by L-BFGS-B.

@@ -34,7 +34,7 @@ ERRATA: tuple[Erratum, ...] = (
             "with m1 the matrix is not positive definite at q2 = pi; with m2 lambda_min = 0.0024494 as printed"),
     Erratum("eq. 43 (2-DOF Coriolis matrix)", "C21 qdot2", "[[-h qd2, -h (qd1 + qd2)], [h qd1, 0]], h = m2 l1 l2 sin q2",
             "the corrected matrix equals Pinocchio's computeCoriolisMatrix on the 2-DOF model "
-            "(tests/test_dynamics_identities.py)"),
+            "(tests/kernels/test_dynamics_identities.py)"),
     Erratum("Table 2, Method 1", "kd_i = sqrt(kp_i (1/2 + k_c + 3 beta))", "eq. 29: kd_i = sqrt(kp_i) (1/2 + k_c + 3 beta)",
             "the literal form gives Kd = (1.5512, 0.8292) on the 2-DOF arm; eq. 29 gives Table 3's (1.2862, 0.6875)"),
     Erratum("Table 5, Method 3/4", "k_gi rounded, partly with g = 9.8", "eq. 46 with g = 9.81",

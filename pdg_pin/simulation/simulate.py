@@ -17,7 +17,7 @@ What a real drive adds (docs/real-arm.md): ``saturate`` clamps the torque at the
 limits, ``ramp`` moves the set point along a minimum-jerk path, ``control_period`` samples
 the law and holds it (zero-order hold) while the plant steps at dt; every mechanism and
 scheme runs them (:mod:`pdg_pin.simulation.steppers`).
-Measured against a DOP853 reference (tests/test_simulation.py, docs/simulation.md): the
+Measured against a DOP853 reference (tests/simulation/test_simulation.py, docs/simulation.md): the
 metrics of the paper's 8 runs are within 0.1 % at dt = 1e-3.
 """
 

@@ -4,7 +4,7 @@ pdg_pin relies on meshcat 0.3.2 (pinned in pyproject.toml): its server's scene t
 (:mod:`meshcat.servers.tree`), which :mod:`pdg_pin.views.recorder` replays as the server
 would, and its viewer's JavaScript API (``MeshCat.Viewer``, ``handle_command_bytearray``,
 ``viewer.animator``, ``viewer.camera``, ``viewer.controls``), which the pages drive.
-``tests/test_views_meshcat.py`` fails when either changes.
+``tests/views/test_views_meshcat.py`` fails when either changes.
 """
 
 from __future__ import annotations

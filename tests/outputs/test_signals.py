@@ -1,4 +1,4 @@
-"""Nothing lost, nothing left behind (issue 13): SIGINT, SIGTERM and SIGHUP at several
+"""Nothing lost, nothing left behind: SIGINT, SIGTERM and SIGHUP at several
 moments of a ``pdg reproduce --html``, SIGKILL's leftovers swept by the next run, and two
 concurrent runs into the same new ``--out``.
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 #: A short ``pdg reproduce planar2 --html`` (~3 s here): few bound samples, coarse steps.
 REPRODUCE = ["reproduce", "planar2", "--html", "--samples", "64", "--no-refine", "--dt", "0.004", "--quiet"]

@@ -1,5 +1,5 @@
 """docs/errors.md's tables say what the code does: the limits' values are the constants',
-the exit codes of signals the CLI's (tests/test_docs.py runs its examples)."""
+the exit codes of signals the CLI's (tests/docs/test_docs.py runs its examples)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import pdg_pin.resources
 import pdg_pin.simulation.simulate
 import pdg_pin.validation
 
-DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "errors.md"
 
 
 def _rows(heading: str) -> dict[str, list[str]]:

@@ -1,4 +1,4 @@
-"""The CLI of issue 11 (parts 2-4), in-process: pdg simulate --saturate / --ramp /
+"""The CLI's drive options, in-process: pdg simulate --saturate / --ramp /
 --control-period / --effort-limit, pdg tune's max_step and max_control_period, pdg check
 (exit 0 passed, 1 not, 2 bad input)."""
 

@@ -1,4 +1,4 @@
-"""A one-joint robot through every command (issue 12): a pendulum, whose bounds are known in
+"""A one-joint robot through every command: a pendulum, whose bounds are known in
 closed form and whose closed loop a reference integrator (SciPy's DOP853) solves; ``check``,
 ``sweep``, ``export`` and ``crosscheck`` against the same closed forms and against MuJoCo.
 

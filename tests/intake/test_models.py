@@ -8,7 +8,7 @@ import pinocchio as pin
 
 from pdg_pin.intake.registry import shipped_models
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_committed_urdfs_equal_generator_output():

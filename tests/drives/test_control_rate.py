@@ -1,4 +1,4 @@
-"""The control-rate limit (issue 11, part 3): the sampled controller (zero-order hold)
+"""The control-rate limit: the sampled controller (zero-order hold)
 against a DOP853 twin integrated period by period, period_limit against Jury's closed
 form and a brute-force spectral-radius scan, max_control_period against MEASURED.md and a
 dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""

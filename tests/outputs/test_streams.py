@@ -1,4 +1,4 @@
-"""Streams and devices that fail (issue 13): a full disk under every output, a closed
+"""Streams and devices that fail: a full disk under every output, a closed
 stdout or stderr, a locale that cannot encode a joint's name.
 
 The full disk is a real one where the platform allows it (a 64 kB tmpfs, filled up,
@@ -23,7 +23,7 @@ from pdg_pin import OutputError
 from pdg_pin.cli import main
 from pdg_pin.outputs.writing import atomic_write, staged_outputs
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 FAST = ["--samples", "64", "--no-refine", "--quiet"]
 TUNE = ["tune", "planar2", "--method", "4", *FAST]

@@ -1,6 +1,6 @@
-"""What the URDF intake accepts from the ecosystem (issue 12), each trait from a small URDF
+"""What the URDF intake accepts from the ecosystem, each trait from a small URDF
 of our own, checked against Pinocchio on a hand-edited reference file; mimic couplings;
-``tune``; lock ranges; names vs paths; bounded quoting (issue 13)."""
+``tune``; lock ranges; names vs paths; bounded quoting."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from pdg_pin.intake.xml import (
 from pdg_pin.model.robot import moving_joint_names
 from pdg_pin.validation import QUOTE_LIMIT, shown
 
-CORPUS = Path(__file__).parent / "corpus"
+CORPUS = Path(__file__).parents[1] / "corpus"
 #: Seeded configurations at which two models are compared.
 RNG = np.random.default_rng(12)
 #: Two Pinocchio models of the same text agree to rounding.

@@ -1,4 +1,4 @@
-"""Gains from the certified bounds (issue 11, part 1): ``tune(..., certified=True)``,
+"""Gains from the certified bounds: ``tune(..., certified=True)``,
 ``Method3/Method4(certified=True)`` and ``pdg tune --certified`` take kp from k_gi_upper
 (k_g_upper with one gain for every joint), so that kp_i > k_gi is proven, and each
 condition names the bound it was checked against."""

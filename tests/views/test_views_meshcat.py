@@ -24,7 +24,7 @@ from pdg_pin.views.geometry import tool_path, visual_model
 from pdg_pin.views.live import _start_server, _stop_process
 from pdg_pin.views.recorder import SceneRecorder
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_installed_meshcat_is_the_pinned_one():

@@ -193,7 +193,7 @@ def test_closed_stdout_ends_quietly():
     """The reader of stdout is gone before the JSON is written (as ``| head -c 100``)."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "pdg_pin", "tune", "planar2", "--method", "4", "--json", *FAST_BOUNDS],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=Path(__file__).resolve().parent.parent,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=Path(__file__).resolve().parents[2],
     )
     proc.stdout.close()  # the only reading end: every write of the child now fails (EPIPE)
     _, err = proc.communicate(timeout=120)

@@ -52,7 +52,7 @@ MIN_FILL = 0.6
 GUI_ROWS = 20
 #: Least number of floor pixels below the base's screen position in the ur5 view: the
 #: floor in front of the base covers tens of thousands; the grid drawn as a band above
-#: the robot (the bug of issue 15) left none.
+#: the robot left none.
 MIN_FLOOR_PIXELS_BELOW = 2000
 #: Window of the report.html renders [px]: four panels in one row.
 REPORT_WINDOW = (1280, 720)
@@ -118,7 +118,7 @@ def test_exported_html_draws_and_moves_the_robot_in_a_browser(chromium, planar2,
 
 
 #: A motion per robot, (start, target) in tuned coordinates, played in one second: from
-#: zero to the paper's (or issue 15's) target; the four-bar's from the paper's start.
+#: zero to the paper's target; the four-bar's from the paper's start.
 TASKS = {
     "planar2": ([0.0, 0.0], [math.pi / 3, math.pi / 4]),
     "planar6": ([0.0] * 6, [math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3]),

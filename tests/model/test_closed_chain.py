@@ -1,5 +1,5 @@
 """The four-bar with slider as a closed chain: URDF extension, kinematics, reduced
-dynamics, bounds, constrained PD+G simulation (issue 4)."""
+dynamics, bounds, constrained PD+G simulation."""
 
 from __future__ import annotations
 

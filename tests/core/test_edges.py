@@ -1,4 +1,4 @@
-"""Values at the edges of their types (issue 13), one test per class of input: each is
+"""Values at the edges of their types, one test per class of input: each is
 refused at the boundary with an InputError naming the parameter (never a TypeError,
 OverflowError or AttributeError from deep inside), or works as the number it is."""
 

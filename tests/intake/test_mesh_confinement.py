@@ -1,4 +1,4 @@
-"""Mesh confinement (issue 13): a URDF may only name mesh and texture files inside its own
+"""Mesh confinement: a URDF may only name mesh and texture files inside its own
 folder tree, the package directories and the directories allowed; a secret file outside
 is never opened and never embedded in an HTML export."""
 

@@ -3,7 +3,7 @@
 The global search is independent of compute_bounds' sampling + L-BFGS-B: SciPy's
 differential evolution (a population-based global optimiser) over the whole joint box,
 run per row i of dG/dq on max_j |dG_ij(q)|, then polished. compute_bounds with default
-settings must be within 0.1 % of it (issue 2); it should never be above it by more
+settings must be within 0.1 % of it; it should never be above it by more
 than rounding, since both are lower estimates of the same supremum.
 """
 
@@ -13,7 +13,7 @@ from scipy.optimize import differential_evolution
 
 from pdg_pin import compute_bounds, load_robot
 
-#: Issue 2's acceptance: default settings within 0.1 % of an exhaustive search.
+#: The acceptance: default settings within 0.1 % of an exhaustive search.
 TOLERANCE = 1e-3
 
 

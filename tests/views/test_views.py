@@ -415,7 +415,7 @@ def test_live_view_server_dies_with_a_killed_parent():
         "print(view._proc.pid, flush=True)\n"
         "time.sleep(600)\n"
     )
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=root)
     try:
         server = int(child.stdout.readline())

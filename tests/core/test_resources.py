@@ -1,4 +1,4 @@
-"""Resource limits (issue 13), each refused or bounded up front with a message naming
+"""Resource limits, each refused or bounded up front with a message naming
 the limit: simulate_batch's memory, an animation's playback and keyframes, the visual
 geometry it draws; a suggested dt that works (or the target named as the cause); metrics
 of models near the float limits."""
@@ -39,7 +39,7 @@ from pdg_pin.resources import (
     check_mesh_bytes,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FAST = ["--samples", "64", "--no-refine", "--quiet"]
 
 

@@ -1,4 +1,4 @@
-"""pdg_pin.check (issue 11, part 4): every check of a set of gains, each of them failing
+"""pdg_pin.check: every check of a set of gains, each of them failing
 once, the sufficient set named, and the certificate superseding the best-found estimate."""
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)
 def _certified(bounds, factor):
     """The bounds with a stand-in certified k_gi_upper = factor * k_gi: it puts the certified
     bound exactly where a test needs it relative to kp (the real certificate,
-    compute_bounds(robot, certify=True), is tested in tests/test_certify.py and used in
+    compute_bounds(robot, certify=True), is tested in tests/bounds/test_certify.py and used in
     test_a_real_certificate_shows_stability below); the check reads only the attributes."""
     fields = {f.name: getattr(bounds, f.name) for f in dataclasses.fields(bounds)}
     fields.update(k_gi_upper=np.asarray(bounds.k_gi) * factor, k_g_upper=float(bounds.k_g) * factor)

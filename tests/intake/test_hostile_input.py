@@ -1,4 +1,4 @@
-"""Hostile and broken input (issue 6): the corpus in tests/corpus, generated giants,
+"""Hostile and broken input: the corpus in tests/corpus, generated giants,
 property-based mutation of the shipped URDFs, and the CLI's error contract.
 
 Every case asserts: no traceback, the exit code, a one-line message naming the
@@ -29,8 +29,8 @@ from pdg_pin.intake.registry import shipped_models
 from pdg_pin.intake.structure import MAX_LINKS
 from pdg_pin.intake.urdf import MAX_CHAIN_JOINTS, MAX_MOVING_JOINTS, MAX_URDF_BYTES, parse_urdf
 
-CORPUS = Path(__file__).parent / "corpus"
-ROOT = Path(__file__).resolve().parent.parent
+CORPUS = Path(__file__).parents[1] / "corpus"
+ROOT = Path(__file__).resolve().parents[2]
 #: Fewest samples that still exercise the whole bounds pipeline: the corpus is about
 #: what the intake lets through, not about the bounds' accuracy.
 FEW_SAMPLES = ["--samples", "8", "--no-refine"]
@@ -108,7 +108,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_bom_crlf": (0, ()),
     "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
-    # what the ecosystem ships (issue 12): accepted, silently unless something is off
+    # what the ecosystem ships: accepted, silently unless something is off
     "ok_zero_mass_static_base": (0, ("links 'base', 'stand' have", 'mass value="0"', "taken as massless")),
     "ok_undeclared_prefix": (0, ()),
     "ok_implicit_world": (0, ()),

@@ -1,4 +1,4 @@
-"""Gains that fit the actuators (issue 11, part 2): effort limits, the clamp, set-point
+"""Gains that fit the actuators: effort limits, the clamp, set-point
 ramps, max_step and the shortest ramp within the limits; each against an independent
 reference (DOP853 on the clamped or ramped law, a dense grid, the law at t = 0)."""
 

@@ -187,7 +187,7 @@ def test_staged_directory_into_an_existing_one_keeps_other_files(tmp_path):
     assert (out / "report.json").read_text() == "new" and (out / "mine.txt").read_text() == "keep"
 
 
-# ----------------------------------------------------------------------------- claims and leftovers (issue 13)
+# ----------------------------------------------------------------------------- claims and leftovers
 
 
 def _dead_pid() -> int:
