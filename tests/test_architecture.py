@@ -75,10 +75,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 #: Imports that still go up, each with the reason it is left (empty when the order holds).
-KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    ("pdg_pin.tuning.tune", "pdg_pin.drives.control_rate"):
-        "Gains holds a lazy PeriodSearch(robot) for max_control_period; it goes when Gains holds no Robot",
-}
+KNOWN_UPWARD: dict[tuple[str, str], str] = {}
 
 
 def layer_of(module: str) -> int | None:

@@ -172,8 +172,8 @@ def check(
         duration, dt, scheme: the task's simulation (dt default: 1e-3 s, or the control
             period / DEFAULT_STEPS_PER_PERIOD with a control period).
         period_limit: :func:`pdg_pin.drives.control_rate.max_control_period` of the gains if
-            already computed (else the gains' ``max_control_period``, computed when a
-            control period is given).
+            already computed (else the gains' recorded ``max_control_period``, or computed
+            with the seed of ``bounds`` when a control period is given).
 
     Raises:
         InputError: bounds or gains of other joints, and whatever simulate refuses.
@@ -200,7 +200,7 @@ def check(
     if checks[0].holds:
         checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
                                      effort_limit))
-        checks.append(_period(robot, gains, control_period, period_limit, qd))
+        checks.append(_period(robot, gains, control_period, period_limit, qd, bounds.seed))
     else:  # a loop with a zero or negative gain is not a PD+G controller: nothing to simulate
         why = "not computed: the gains are not all positive (eq. 21)"
         checks += [Check(TORQUE, None, None, None, why), Check(PERIOD, None, None, None, why)]
@@ -277,13 +277,14 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
                  f"{run.duration:g} s)")
 
 
-def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any) -> Check:
+def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any,
+            seed: int) -> Check:
     if control_period is None:
         return _missing(PERIOD, "no control period", "control_period")
     if limit is None:
-        limit = gains.max_control_period
-    if limit is None:  # gains made without a robot (Gains.manual)
-        limit = max_control_period(robot, gains)
+        limit = gains.max_control_period  # recorded by read_gains
+    if limit is None:
+        limit = max_control_period(robot, gains, seed=seed)
     at_qd = "" if qd is None else f"; linearised at qd: {max_control_period(robot, gains, at=qd):.4g} s"
     return Check(PERIOD, float(control_period), float(limit), bool(control_period <= limit),
                  f"the sampled loop linearised at the worst-case inertia of the joint box is stable up to "

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> Outcome:
         "max_control_period": None, "ramp_duration": None, "ramp_search": None,
     }
     if args.control_period is not None:
-        result["max_control_period"] = _warn_period(args.control_period, robot, gains)
+        result["max_control_period"] = _warn_period(args.control_period, robot, gains, args.seed)
     ramp = args.ramp
     if ramp == "auto":
         search = auto_ramp(args, robot, gains, qd, q0, dt)
@@ -139,11 +139,11 @@ def run(args: argparse.Namespace) -> Outcome:
     return Outcome(result)
 
 
-def _warn_period(period: float, robot: Robot, gains: Gains) -> float:
+def _warn_period(period: float, robot: Robot, gains: Gains, seed: int) -> float:
     """max_control_period of the gains, with a warning when ``period`` is beyond it."""
     limit = gains.max_control_period
-    if limit is None:  # (tuned gains always carry it)
-        limit = max_control_period(robot, gains)
+    if limit is None:  # tuned here: computed with the seed of the bounds
+        limit = max_control_period(robot, gains, seed=seed)
     if period > limit:
         warnings.warn(PdgWarning(
             f"--control-period {period:g} s is beyond max_control_period = {limit:.4g} s of these gains (the "

@@ -166,7 +166,7 @@ class DriveLimits(ReadOnlyArrays):
         gravity_load: max |G_i| over the joint box (:func:`gravity_load`).
         max_step: the largest step from rest per joint [rad or m], shape (n,), inf where
             unlimited (:func:`max_step`).
-        max_control_period: the gains' :attr:`pdg_pin.tuning.tune.Gains.max_control_period` [s].
+        max_control_period: :func:`pdg_pin.drives.control_rate.max_control_period` of the gains [s].
     """
 
     joint_names: tuple[str, ...]
@@ -196,8 +196,8 @@ def drive_limits(robot: Any, gains: Gains, *, effort_limit: Sequence[float] | ND
         gains: its :class:`pdg_pin.tuning.tune.Gains`.
         effort_limit: as :func:`effort_limits` (None: the URDF's).
         seed: seed of :func:`gravity_load`, and of
-            :func:`pdg_pin.drives.control_rate.max_control_period` for gains that carry no
-            ``period_search`` (:meth:`pdg_pin.tuning.tune.Gains.manual`).
+            :func:`pdg_pin.drives.control_rate.max_control_period` for gains that have no
+            recorded limit (tuned, or :meth:`pdg_pin.tuning.tune.Gains.manual`).
 
     Raises:
         InputError: as :func:`effort_limits`; gains of another size.

@@ -55,8 +55,8 @@ equilibrium is unstable.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -66,7 +66,7 @@ from numpy.typing import NDArray
 from ..model.mechanism import TreeMechanism
 from ..validation import count
 
-__all__ = ["DEFAULT_PERIOD_SAMPLES", "PeriodSearch", "max_control_period", "period_limit", "worst_posture",
+__all__ = ["DEFAULT_PERIOD_SAMPLES", "batch_mass_matrices", "max_control_period", "period_limit", "worst_posture",
            "zoh_matrix"]
 
 #: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
@@ -96,6 +96,42 @@ def zoh_matrix(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[n
     a, b = inverse * kp, inverse * kd  # M^-1 diag(k): column j scaled by k_j
     eye, t = np.eye(n), float(period)
     return np.block([[eye - t * t / 2 * a, t * eye - t * t / 2 * b], [-t * a, eye - t * b]])
+
+
+#: Postures per batch of :func:`batch_mass_matrices` (its temporaries grow as N n^2 x 36).
+_BATCH = 512
+
+
+def batch_mass_matrices(mechanism: Any, xs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """M(x) at postures ``xs`` (N, n) -> (N, n, n): an open chain's in batches
+    (:class:`pdg_pin.kernels.tree.TreeBatch`, equal to Pinocchio's CRBA to rounding,
+    the armature added), any other mechanism's one posture at a time."""
+    xs = np.asarray(xs, dtype=float).reshape(-1, mechanism.n)
+    if isinstance(mechanism, TreeMechanism):
+        tree = _tree_batch(mechanism)
+        if tree is not None:
+            armature = np.diag(np.asarray(mechanism.model.armature, dtype=float))
+            return np.concatenate([tree.mass_matrix(tree.frames(xs[i : i + _BATCH])) + armature
+                                   for i in range(0, len(xs), _BATCH)]) if len(xs) else np.zeros((0, *armature.shape))
+    return np.array([mechanism.mass_matrix(x) for x in xs])
+
+
+def _tree_batch(mechanism: TreeMechanism) -> Any:
+    """The mechanism's :class:`pdg_pin.kernels.tree.TreeBatch` (kept on it), None where it
+    has none (a joint it does not model)."""
+    from ..exceptions import ModelError
+    from ..kernels.tree import TreeBatch
+
+    if mechanism not in _TREES:
+        try:
+            _TREES[mechanism] = TreeBatch(mechanism.model)
+        except ModelError:
+            _TREES[mechanism] = None
+    return _TREES[mechanism]
+
+
+#: Each tree mechanism's TreeBatch, made once (and gone with the mechanism).
+_TREES: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
 
 def _radius(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64], period: float) -> float:
@@ -195,32 +231,17 @@ def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_
     return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
 
 
-@dataclass(frozen=True)
-class PeriodSearch:
-    """How :func:`max_control_period` of a robot's gains is found: what
-    :attr:`pdg_pin.tuning.tune.Gains.max_control_period` computes on its first read (0.1-0.7 s
-    on ur5, panda, planar6 and fourbar, against 0.3 ms for the tuning itself: too dear to
-    compute for every set of gains tuned).
-
-    Attributes:
-        robot: the :class:`pdg_pin.model.robot.Robot` the gains are for (its mechanism's inertia
-            over the joint box).
-        samples: random postures of the box.
-        seed: seed of the random generator (the bounds' seed when tuned from bounds).
-    """
-
-    robot: Any
-    samples: int = DEFAULT_PERIOD_SAMPLES
-    seed: int = 0
-
-    def limit(self, gains: Any) -> float:
-        """:func:`max_control_period` [s] of ``gains`` (anything with ``kp``, ``kd`` (n,))."""
-        return max_control_period(self.robot, gains, samples=self.samples, seed=self.seed)
-
-
 def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
                   refine: bool = True) -> tuple[float, NDArray[np.float64]]:
     """(:func:`max_control_period`, the posture of the box where it is reached (n,))."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices: BLAS threads only cost time
+        return _worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)
+
+
+def _worst_posture(robot: Any, gains: Any, *, samples: int, seed: int,
+                   refine: bool) -> tuple[float, NDArray[np.float64]]:
     from scipy.optimize import minimize
 
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
@@ -229,7 +250,7 @@ def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPL
     lower, upper = np.asarray(mech.lower, float), np.asarray(mech.upper, float)
     rng = np.random.default_rng(seed)
     xs = lower + (upper - lower) * rng.random((samples, robot.n))
-    masses = np.array([mech.mass_matrix(x) for x in xs])
+    masses = batch_mass_matrices(mech, xs)
     rates = _damping_rates(masses, kd)  # the flip limit of each sample is 2 / rate
     candidates = [xs[i] for i in np.argsort(-rates)[:_STARTS]]
     if refine:

@@ -44,7 +44,7 @@ import numpy as np
 
 from .._version import __version__
 from ..bounds.compute import DEFAULT_SEED
-from ..drives.control_rate import PeriodSearch
+from ..drives.control_rate import max_control_period
 from ..exceptions import InputError, PdgWarning
 from ..model.robot import Robot
 from ..outputs.writing import jsonable
@@ -103,8 +103,7 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
 
     Returns:
         the :class:`pdg_pin.tuning.tune.Gains` (its conditions as written in the file; its
-        ``max_control_period`` computed for ``robot`` on first read, with the seed of the
-        file's bounds).
+        ``max_control_period`` computed for ``robot``, with the seed of the file's bounds).
 
     Raises:
         InputError: the file is missing or not JSON, of another format or a later
@@ -160,15 +159,15 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     rule = rule_from_record(int(method) if isinstance(method, (int, float)) else None,
                             data.get("options") if isinstance(data.get("options"), dict) else None,
                             kp=kp, kd=kd, alpha=float(alpha) if isinstance(alpha, (int, float)) else None)
-    return Gains(
+    gains = Gains(
         kp=kp,
         kd=kd,
         rule=rule,
         conditions=conditions,
         joint_names=joints,
         floored=tuple(str(j) for j in data.get("floored") or []),
-        period_search=PeriodSearch(robot, seed=_bounds_seed(data)),
     )
+    return gains.with_control_period(max_control_period(robot, gains, seed=_bounds_seed(data)))
 
 
 def _bounds_seed(data: dict[str, Any]) -> int:

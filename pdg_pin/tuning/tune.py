@@ -7,6 +7,7 @@ int form ``tune(robot, 4, alpha=1.2)`` stays as a convenience that builds the ob
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,8 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
-from ..bounds.compute import DEFAULT_SEED, DynamicsBounds, compute_bounds
-from ..drives.control_rate import PeriodSearch
+from ..bounds.compute import DynamicsBounds, compute_bounds
 from ..exceptions import InputError, PdgWarning
 from ..model.robot import Robot, robot_argument
 from ..validation import instance_argument, positive_vector, shown, shown_names
@@ -49,9 +49,12 @@ class Gains(ReadOnlyArrays):
         conditions: the rule's stability conditions, evaluated.
         joint_names: the joints the gains are for.
         floored: joints whose gains come from the bandwidth floor.
-        period_search: how :attr:`max_control_period` is found (the robot, samples and
-            seed; filled by :func:`tune` and :func:`pdg_pin.read_gains`), None for gains
-            made without a robot (:meth:`manual`).
+        max_control_period: the longest control period [s] at which these gains' sampled
+            loop, linearised at the worst-case inertia over the joint box, is stable, when
+            it was computed where the robot was at hand (:func:`pdg_pin.read_gains` fills
+            it); None from :func:`tune` (the tuning sits below the drives) and
+            :meth:`manual`. :func:`pdg_pin.max_control_period` computes it for any gains.
+            A value given for other kp or kd (``dataclasses.replace``) reads as None.
     """
 
     kp: NDArray[np.float64]
@@ -60,25 +63,19 @@ class Gains(ReadOnlyArrays):
     conditions: tuple[Condition, ...]
     joint_names: tuple[str, ...]
     floored: tuple[str, ...] = ()
-    period_search: PeriodSearch | None = field(default=None, repr=False)
+    period_limit: tuple[float, bytes] | None = field(default=None, repr=False)
 
     @property
     def max_control_period(self) -> float | None:
-        """The longest control period [s] at which these gains' sampled loop, linearised
-        at the worst-case inertia over the joint box, is stable
-        (:func:`pdg_pin.max_control_period`), None without a :attr:`period_search`.
-
-        Computed on the first read and kept (0.1-0.7 s on a 6- or 7-joint arm, against
-        0.3 ms for :func:`tune`), from these gains' own kp and kd: ``dataclasses.replace``
-        with other gains computes it afresh. Pickled with the robot and, once read, the value.
-        """
-        if self.period_search is None:
+        """The recorded control-period limit [s] of these kp and kd, or None (see the
+        class docstring: :func:`pdg_pin.max_control_period` computes it)."""
+        if self.period_limit is None or self.period_limit[1] != _gains_digest(self.kp, self.kd):
             return None
-        value = self.__dict__.get("_max_control_period")
-        if value is None:
-            value = self.period_search.limit(self)
-            object.__setattr__(self, "_max_control_period", value)  # a cache: the fields stay frozen
-        return float(value)
+        return float(self.period_limit[0])
+
+    def with_control_period(self, value: float) -> Gains:
+        """These gains with ``value`` [s] recorded as their :attr:`max_control_period`."""
+        return dataclasses.replace(self, period_limit=(float(value), _gains_digest(self.kp, self.kd)))
 
     @property
     def method(self) -> int | None:
@@ -152,8 +149,8 @@ def tune(
             form's options (see :func:`pdg_pin.tuning.rules.rule_for`); refused with a rule object.
 
     Returns:
-        the :class:`Gains`; their :attr:`Gains.max_control_period` is computed on first
-        read, with the seed of ``bounds`` (0 without bounds).
+        the :class:`Gains` (their control-period limit:
+        :func:`pdg_pin.max_control_period` ``(robot, gains)``).
 
     Raises:
         TuningError: a gain the rule needs is missing, or one it derives is given.
@@ -194,9 +191,13 @@ def tune(
                 "(the given gains, alpha or the bandwidth floor); give realistic values",
                 parameter="rule", joint=bad[0],
             )
-    search = PeriodSearch(robot, seed=bounds.seed if bounds is not None else DEFAULT_SEED)
     return Gains(kp=derived.kp, kd=derived.kd, rule=rule, conditions=derived.conditions,
-                 joint_names=tuple(robot.joint_names), floored=derived.floored, period_search=search)
+                 joint_names=tuple(robot.joint_names), floored=derived.floored)
+
+
+def _gains_digest(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> bytes:
+    """kp and kd as bytes: what a recorded control-period limit belongs to."""
+    return np.asarray(kp, dtype=float).tobytes() + np.asarray(kd, dtype=float).tobytes()
 
 
 def gain_vectors(robot: Robot, gains: Gains, *, positive: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

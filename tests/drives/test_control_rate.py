@@ -26,7 +26,14 @@ from pdg_pin import (
     simulate,
     tune,
 )
-from pdg_pin.drives.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
+from pdg_pin.drives.control_rate import (
+    batch_mass_matrices,
+    max_control_period,
+    period_limit,
+    worst_posture,
+    zoh_matrix,
+)
+from pdg_pin.model.robot import Robot
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
 PLANAR6_QD = (math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3)
@@ -201,7 +208,7 @@ def test_ur5_method4_on_the_issues_task_converges_at_0_9x_and_not_at_2x_of_its_o
     task = {"qd": UR5_QD, "q0": None, "duration": 5.0}
     assert _final_error(ur5, gains, 0.9 * at_qd, **task) < CONVERGED
     assert _final_error(ur5, gains, 2.0 * at_qd, **task) > CONVERGED
-    assert _final_error(ur5, gains, 2.0 * gains.max_control_period, **task) < CONVERGED  # the box's: conservative here
+    assert _final_error(ur5, gains, 2.0 * max_control_period(ur5, gains), **task) < CONVERGED  # the box's: conservative
 
 
 def test_planar6_method1_eq29_tracks_the_continuous_loop_at_0_9x_and_diverges_at_2x(planar6, b6):
@@ -231,32 +238,73 @@ def test_max_control_period_at_a_posture(planar2, planar2_m4):
 # ----------------------------------------------------------------------------- Gains.max_control_period
 
 
-def test_gains_carry_their_max_control_period_computed_on_first_read(planar2, b2):
-    """tune fills Gains.period_search (the robot, the bounds' seed); the value is computed
-    on the first read only, from the gains' own kp and kd, and kept."""
+def test_gains_hold_no_robot_and_a_recorded_limit_belongs_to_its_own_gains(planar2, b2):
+    """Gains are plain data (no Robot inside: they pickle without one); a limit recorded for
+    one kp, kd (read_gains does it) reads as None once the gains change."""
     gains = tune(planar2, 4, bounds=b2)
-    assert "_max_control_period" not in vars(gains)  # lazy: tune did not pay for it
-    assert gains.max_control_period == max_control_period(planar2, gains, seed=b2.seed)
-    assert "_max_control_period" in vars(gains)
-    seeded = compute_bounds(planar2, samples=256, seed=3)
-    assert tune(planar2, 4, bounds=seeded).period_search.seed == 3
-    halved = dataclasses.replace(gains, kd=gains.kd / 2)  # 2 / lambda_max(M^-1 Kd): twice as long
-    assert halved.max_control_period == pytest.approx(2 * gains.max_control_period, rel=1e-6)
-
-
-def test_manual_gains_have_it_through_tune_and_not_without_a_robot(planar2):
-    kp, kd = [4.0, 1.0], [1.0, 0.25]
-    tuned = tune(planar2, Manual(kp, kd))
-    assert tuned.max_control_period == pytest.approx(max_control_period(planar2, tuned))
-    assert Gains.manual(kp, kd, planar2.joint_names).max_control_period is None  # no robot to take M from
-
-
-def test_the_period_survives_pickling_and_cannot_be_assigned(planar2, b2):
-    gains = tune(planar2, 4, bounds=b2)
-    value = gains.max_control_period
-    copy = pickle.loads(pickle.dumps(gains))
-    assert copy.max_control_period == value and copy.period_search.seed == b2.seed
-    unread = pickle.loads(pickle.dumps(tune(planar2, 4, bounds=b2)))
-    assert unread.max_control_period == value  # the robot travels with it: computed after unpickling
+    assert not any(isinstance(value, Robot) for value in vars(gains).values())
+    assert gains.max_control_period is None  # tune does not compute it: the function does
+    limit = max_control_period(planar2, gains, seed=b2.seed)
+    recorded = gains.with_control_period(limit)
+    assert recorded.max_control_period == limit
+    assert pickle.loads(pickle.dumps(recorded)).max_control_period == limit
+    assert b"Robot" not in pickle.dumps(recorded)
+    halved = dataclasses.replace(recorded, kd=recorded.kd / 2)
+    assert halved.max_control_period is None  # recorded for the other kd
+    assert max_control_period(planar2, halved) == pytest.approx(2 * limit, rel=1e-6)  # 2 / lambda_max(M^-1 Kd)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        gains.max_control_period = 1.0
+        recorded.max_control_period = 1.0  # type: ignore[misc]
+
+
+def test_read_gains_records_the_limit_with_the_files_seed(planar2, tmp_path):
+    from pdg_pin import export, read_gains
+
+    bounds = compute_bounds(planar2, samples=256, seed=3)
+    gains = tune(planar2, 4, bounds=bounds)
+    path = tmp_path / "g.json"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        export(planar2, gains, "json", path, bounds=bounds)
+    assert read_gains(path, planar2).max_control_period == max_control_period(planar2, gains, seed=3)
+
+
+def test_manual_gains_get_it_from_the_function(planar2):
+    kp, kd = [4.0, 1.0], [1.0, 0.25]
+    assert Gains.manual(kp, kd, planar2.joint_names).max_control_period is None  # no robot to take M from
+    tuned = tune(planar2, Manual(kp, kd))
+    assert max_control_period(planar2, tuned) == pytest.approx(2 / max(
+        np.linalg.eigvalsh(np.diag(np.sqrt(kd)) @ np.linalg.inv(planar2.mechanism.mass_matrix(x))
+                           @ np.diag(np.sqrt(kd)))[-1] for x in [worst_posture(planar2, tuned)[1]]), rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- the batched search
+
+
+@pytest.mark.parametrize("name", ["ur5", "planar6", "panda"])
+def test_batched_mass_matrices_are_pinocchios(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # panda's coupled fingers
+        robot = load_robot(name)
+    mech = robot.mechanism
+    xs = np.random.default_rng(2).uniform(mech.lower, mech.upper, (40, robot.n))
+    reference = np.array([mech.mass_matrix(x) for x in xs])
+    assert np.abs(batch_mass_matrices(mech, xs) - reference).max() <= 1e-12 * np.abs(reference).max()
+
+
+@pytest.mark.parametrize("name", ["ur5", "planar6", "panda"])
+def test_the_batched_search_gives_the_one_posture_at_a_time_searchs_limit(name, monkeypatch):
+    """The search as it was (one CRBA per sample) against the batched one: the same
+    samples and starts, so the same limit to rounding (1e-9 relative)."""
+    from pdg_pin.drives import control_rate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)  # panda's coupled fingers
+        robot = load_robot(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        gains = tune(robot, 4)
+    fast = max_control_period(robot, gains)
+    monkeypatch.setattr(control_rate, "batch_mass_matrices",
+                        lambda mech, xs: np.array([mech.mass_matrix(x) for x in xs]))
+    slow = max_control_period(robot, gains)
+    assert fast == pytest.approx(slow, rel=1e-9)
