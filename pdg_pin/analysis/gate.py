@@ -19,7 +19,8 @@ names the first that does, in the order of :data:`STABILITY_SETS`:
 
 The task checks say whether the gains fit the drives on a given task: the torque margin
 (the simulated peak ``|tau_i|`` over the effort limit, at most 1; with the task's ramp and
-control period) and the control period against :func:`pdg_pin.drives.control_rate.max_control_period`.
+control period; the run simulated as far as it can change the largest ratio, the rest
+bounded by the loop's energy: :mod:`pdg_pin.analysis.peaks`) and the control period against :func:`pdg_pin.drives.control_rate.max_control_period`.
 A check that cannot be computed has ``holds`` None ("not computed"); when what is missing
 is an input, :attr:`Check.needs` names the parameter that would compute it (``qd`` for the
 torque margin, ``control_period`` for the period). :attr:`CheckReport.passed` is True when
@@ -35,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,10 +46,12 @@ from ..drives.actuators import effort_limits
 from ..drives.control_rate import max_control_period
 from ..exceptions import InputError, SimulationDiverged
 from ..model.robot import Robot
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, simulate
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..tuning.tune import Gains, gain_vectors
-from .metrics import evaluate
+from ..validation import joint_target
+from .peaks import peak_run, task_key
+from .ramp import RampSearch
 
 __all__ = ["STABILITY_SETS", "Check", "CheckReport", "check"]
 
@@ -148,7 +151,7 @@ def check(
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     control_period: float | None = None,
     effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
-    ramp: float | None = None,
+    ramp: float | RampSearch | None = None,
     duration: float = DEFAULT_DURATION,
     dt: float | None = None,
     scheme: str = DEFAULT_SCHEME,
@@ -168,7 +171,9 @@ def check(
         control_period: the controller's period [s]; without it the period check is not
             computed, and the report does not pass.
         effort_limit: as :func:`pdg_pin.drives.actuators.effort_limits` (None: the URDF's).
-        ramp: the task's set-point ramp [s] (None: a step).
+        ramp: the task's set-point ramp [s] (None: a step), or the
+            :class:`pdg_pin.analysis.ramp.RampSearch` that found it: its run is the torque
+            margin's when it was made for the same gains, task and numerics.
         duration, dt, scheme: the task's simulation (dt default: 1e-3 s, or the control
             period / DEFAULT_STEPS_PER_PERIOD with a control period).
         period_limit: :func:`pdg_pin.drives.control_rate.max_control_period` of the gains if
@@ -199,7 +204,7 @@ def check(
     step = dt if dt is not None else (control_period / DEFAULT_STEPS_PER_PERIOD if control_period else DEFAULT_DT)
     if checks[0].holds:
         checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
-                                     effort_limit))
+                                     bounds))
         checks.append(_period(robot, gains, control_period, period_limit, qd, bounds.seed))
     else:  # a loop with a zero or negative gain is not a PD+G controller: nothing to simulate
         why = "not computed: the gains are not all positive (eq. 21)"
@@ -254,27 +259,37 @@ def _damping_below_stiffness(kp: NDArray[np.float64], kd: NDArray[np.float64]) -
                  "(value: the larger of min(kd) - min(kp) and max(kd) - max(kp))")
 
 
-def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: Any, q0: Any, ramp: float | None,
-                   control_period: float | None, duration: float, dt: float, scheme: str,
-                   effort_limit: Any) -> Check:
+def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: Any, q0: Any,
+                   ramp: float | RampSearch | None, control_period: float | None, duration: float, dt: float,
+                   scheme: str, bounds: DynamicsBounds) -> Check:
     if qd is None:
         return _missing(TORQUE, "no task", "qd")
+    search = ramp if isinstance(ramp, RampSearch) else None
+    length: float | None = (search.duration or None) if search is not None else cast("float | None", ramp)
+    x_d = joint_target(robot, qd, "qd")
+    x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
+    key = task_key(gains, x_d, x_0, length, duration, dt, scheme, control_period, limits)
     try:
-        run = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=dt, scheme=scheme, ramp=ramp,
-                       control_period=control_period, effort_limit=effort_limit)
+        if search is not None and search.run is not None and search.run.task == key:
+            run = search.run  # the search's own run of this ramp: the same run
+        else:
+            run = peak_run(robot, gains, qd=x_d, q0=x_0, ramp=length, duration=duration, dt=dt, scheme=scheme,
+                           control_period=control_period, effort_limit=limits, bounds=bounds)
     except SimulationDiverged as exc:
         return Check(TORQUE, None, 1.0, False, f"the task's run diverged at t = {exc.time:.4g} s")
-    peak = evaluate(run).peak_tau
+    peak = run.peak_tau
     ratio = peak / limits  # 0 where unlimited
-    how = ("step from q0 to qd" if ramp is None else f"{ramp:g} s ramp to qd") + (
+    how = ("step from q0 to qd" if length is None else f"{length:g} s ramp to qd") + (
         f", control period {control_period:g} s" if control_period is not None else "")
+    span = (f"{run.duration:g} s" if not run.cut else
+            f"{run.duration:g} s: simulated to {run.simulated:.3g} s, the rest bounded by the energy V1")
     if not np.isfinite(limits).any():
         return Check(TORQUE, 0.0, 1.0, True, f"no joint of {robot.name} has an effort limit: every joint is "
-                     f"unlimited (largest peak {peak.max():.4g}; {how}, {run.duration:g} s)")
+                     f"unlimited (largest peak {peak.max():.4g}; {how}, {span})")
     worst = int(np.argmax(ratio))
     return Check(TORQUE, float(ratio[worst]), 1.0, bool(ratio[worst] <= 1.0),
                  f"{robot.joint_names[worst]} peaks at {peak[worst]:.4g} against {limits[worst]:.4g} ({how}, "
-                 f"{run.duration:g} s)")
+                 f"{span})")
 
 
 def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any,

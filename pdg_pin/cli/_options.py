@@ -368,15 +368,28 @@ def fmt_vec(values: Any) -> str:
     return "(" + ", ".join(f"{float(v):.5g}" for v in values) + ")"
 
 
-#: The ramp search's progress bar length: its usual number of runs (it may make a few more).
-_RAMP_RUNS_SHOWN = 12
+#: The ramp search's progress bar length: its usual number of runs (the bar grows when it
+#: makes more).
+_RAMP_RUNS_SHOWN = 6
 
 
-def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float) -> Any:
+def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float,
+              bounds: DynamicsBounds | None = None) -> Any:
     """--ramp auto: :func:`pdg_pin.analysis.ramp.shortest_ramp` for the command's task, drives and
-    numerics, with a progress bar of its runs."""
+    numerics (with the robot's bounds: runs that fit end once their tail is bounded), with a
+    progress bar of its runs that never passes its total."""
     from ..analysis.ramp import shortest_ramp
 
     with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
+        bar = getattr(update, "__self__", None)
+
+        def advance(runs: int) -> None:
+            if bar is not None and bar.n + runs > bar.total:
+                bar.total = bar.n + runs  # more runs than usual: the bar's end moves, it is not overrun
+                bar.refresh()
+            if update is not None:
+                update(runs)
+
         return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,
-                             dt=dt, scheme=args.scheme, control_period=args.control_period, progress=update)
+                             dt=dt, scheme=args.scheme, control_period=args.control_period, progress=advance,
+                             bounds=bounds)

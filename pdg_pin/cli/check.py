@@ -73,10 +73,11 @@ def run(args: argparse.Namespace) -> Outcome:
         gains = tune(robot, rule, bounds=bounds)  # type: ignore[arg-type]
     ramp, search = args.ramp if qd is not None else None, None
     if ramp == "auto":
-        search = auto_ramp(args, robot, gains, qd, q0, dt)
+        search = auto_ramp(args, robot, gains, qd, q0, dt, bounds)
         ramp = search.duration if search.duration > 0 else None
     report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
-                   effort_limit=args.effort_limit, ramp=ramp, duration=args.duration, dt=dt, scheme=args.scheme)
+                   effort_limit=args.effort_limit, ramp=search if search is not None else ramp,
+                   duration=args.duration, dt=dt, scheme=args.scheme)
     result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
                               "ramp_duration": search.duration if search is not None else ramp,
                               "certified_bounds": bounds.k_gi_upper is not None}

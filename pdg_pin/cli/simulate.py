@@ -85,10 +85,11 @@ def run(args: argparse.Namespace) -> Outcome:
         result["max_control_period"] = _warn_period(args.control_period, robot, gains, args.seed)
     ramp = args.ramp
     if ramp == "auto":
-        search = auto_ramp(args, robot, gains, qd, q0, dt)
+        search = auto_ramp(args, robot, gains, qd, q0, dt, bounds)
         ramp = search.duration if search.duration > 0 else None
         result["ramp_duration"] = search.duration
         result["ramp_search"] = {"runs": search.runs, "lower": search.lower, "peak_tau": search.peak_tau.tolist(),
+                                 "simulated": search.run.simulated if search.run is not None else None,
                                  "gravity_peak": search.gravity_peak.tolist()}
     elif ramp is not None:
         result["ramp_duration"] = ramp

@@ -13,6 +13,7 @@ straight segment from x_0 to x_goal, run through with the profile s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,9 @@ __all__ = ["MinimumJerk", "minimum_jerk_profile"]
 #: Peak of ds/du of the quintic profile (at u = 1/2): the peak velocity is this times
 #: |x_goal - x_0| / T.
 PEAK_VELOCITY_FACTOR = 1.875
+#: Peak of |d^2s/du^2| (at u = 1/2 -+ sqrt(3)/6): the peak acceleration is this times
+#: |x_goal - x_0| / T^2.
+PEAK_ACCELERATION_FACTOR = 10.0 / math.sqrt(3.0)
 
 
 def minimum_jerk_profile(u: NDArray[np.float64] | float) -> NDArray[np.float64]:

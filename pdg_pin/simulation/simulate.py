@@ -97,6 +97,7 @@ def simulate(
     saturate: bool = False,
     ramp: float | None = None,
     control_period: float | None = None,
+    monitor: Callable[[Samples], bool] | None = None,
 ) -> Trajectory:
     """Simulate the PD+G closed loop of ``robot`` under ``gains`` towards ``qd``.
 
@@ -129,9 +130,12 @@ def simulate(
         control_period: compute the torque every this many seconds and hold it (a
             sampled controller with a zero-order hold); a whole multiple of dt (to a
             relative 1e-9). None: a continuous-time controller.
+        monitor: called after each chunk of :data:`CHECK_EVERY` steps with the
+            :class:`Samples` the chunk adds (their applied torque); True ends the run
+            there, and the trajectory is then shorter than ``duration``.
 
     Returns:
-        the :class:`Trajectory` of N = steps + 1 samples.
+        the :class:`Trajectory` of N = steps + 1 samples (fewer when ``monitor`` ended it).
 
     Raises:
         InputError: a vector of the wrong length or non-finite, dt or duration not
@@ -172,24 +176,29 @@ def simulate(
                                                            duration=min(steps * dt, 2 * time)))
 
     q_traj, v_traj = _integrate(robot, controller, x_0, xdot_0, steps=steps, dt=dt, scheme=scheme,
-                                advice=advice, progress=progress)
+                                advice=advice, progress=progress, monitor=monitor)
     return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0, effort_limit=limits)
 
 
 def _integrate(robot: Robot, controller: Controller, x_0: NDArray[np.float64], xdot_0: NDArray[np.float64], *,
                steps: int, dt: float, scheme: str, advice: Callable[[float], Advice],
-               progress: Callable[[int], None] | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The recorded tree states q (steps + 1, nq), v (steps + 1, nv) of a run (read-only)."""
+               progress: Callable[[int], None] | None,
+               monitor: Callable[[Samples], bool] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The recorded tree states q (steps + 1, nq), v (steps + 1, nv) of a run (read-only;
+    fewer rows when ``monitor`` ended it)."""
     mech = robot.mechanism
     q_start = mech.configuration(x_0)
     q_traj = np.empty((steps + 1, robot.nq))
     v_traj = np.empty((steps + 1, robot.nv))
     q_traj[0], v_traj[0] = q_start, mech.velocity(q_start, xdot_0)
-    checker = _DivergenceCheck(q_traj, v_traj, advice, dt, progress)
+    watch = None if monitor is None else _Watch(robot, controller, q_traj, v_traj, dt, monitor)
+    checker = _DivergenceCheck(q_traj, v_traj, advice, dt, progress, watch)
     stepper = stepper_for(mech, controller, dt, scheme)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected, not warned
         done = stepper.run(q_traj[0].copy(), v_traj[0].copy(), q_traj[1:], v_traj[1:], checker)
     checker(done)  # the last, partial chunk
+    if done < steps:  # the monitor ended the run
+        q_traj, v_traj = q_traj[: done + 1], v_traj[: done + 1]
     q_traj.flags.writeable = v_traj.flags.writeable = False  # the results' own memory, never changed again
     return q_traj, v_traj
 
@@ -481,10 +490,12 @@ class _DivergenceCheck:
 
     def __init__(self, q_traj: NDArray[np.float64], v_traj: NDArray[np.float64],
                  advice: Callable[[float], Advice], dt: float,
-                 progress: Callable[[int], None] | None) -> None:
+                 progress: Callable[[int], None] | None, watch: _Watch | None = None) -> None:
         self._q, self._v, self._advice, self._dt = q_traj, v_traj, advice, dt
         self._progress = progress
+        self._watch = watch
         self._checked = 0
+        self._stopped = False
 
     def __call__(self, done: int) -> bool:
         start, end = self._checked, done
@@ -497,4 +508,56 @@ class _DivergenceCheck:
         self._checked = end
         if self._progress is not None:
             self._progress(end - start)
-        return True
+        if self._watch is not None and not self._stopped:
+            self._stopped = self._watch(end)
+        return not self._stopped
+
+
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """What a chunk of a run adds, as :func:`simulate`'s ``monitor`` sees it: the samples
+    whose applied torque the chunk sets (every sample of a continuous controller; the
+    control instants of a sampled one, each torque held until the next instant).
+
+    Attributes:
+        t: their times [s], shape (k,).
+        x: tuned coordinates [rad or m], shape (k, n).
+        xdot: tuned velocities, shape (k, n).
+        tau: the applied torque there [N m or N], shape (k, n).
+        end: the time of the chunk's last sample [s] (the run so far).
+        x_end, xdot_end: the state there, shape (n,).
+    """
+
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    xdot: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    end: float
+    x_end: NDArray[np.float64]
+    xdot_end: NDArray[np.float64]
+
+
+class _Watch:
+    """The applied torque of each chunk of a run, given to the run's monitor."""
+
+    def __init__(self, robot: Robot, controller: Controller, q_traj: NDArray[np.float64],
+                 v_traj: NDArray[np.float64], dt: float, monitor: Callable[[Samples], bool]) -> None:
+        self._mech, self._c, self._q, self._v, self._dt = robot.mechanism, controller, q_traj, v_traj, dt
+        self._model = controller.gravity_model or robot.model
+        self._monitor = monitor
+        self._next = 0  # the first sample whose torque the monitor has not seen
+
+    def __call__(self, done: int) -> bool:
+        """Give the monitor samples ``_next .. done`` (row ``done`` is the last written)."""
+        hold = self._c.hold or 1
+        first = -(-self._next // hold) * hold  # the first control instant not seen
+        rows = np.arange(first, done + 1, hold)
+        self._next = done + 1
+        mech, q, v = self._mech, self._q, self._v
+        x, xdot = mech.coordinate_trajectory(q[rows]), mech.tuned_velocity(v[rows])
+        gravity = mech.gravity_trajectory(q[rows], model=self._model, threads=1) if rows.size else x
+        times = rows.astype(float) * self._dt
+        tau = self._c.torque(x, xdot, gravity, times) if rows.size else x
+        end_x = mech.coordinate_trajectory(q[done : done + 1])[0]
+        end_v = mech.tuned_velocity(v[done : done + 1])[0]
+        return bool(self._monitor(Samples(times, x, xdot, tau, done * self._dt, end_x, end_v)))

@@ -301,6 +301,8 @@ class TreeSemiImplicit:
         c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
         hold = c.hold
         assert hold is not None
+        if self._vector:
+            return self._run_sampled_vector(q, v, q_out, v_out, keep_going)
         tau = np.zeros(c.kd.size)
 
         def increment(k: int, q: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -310,6 +312,36 @@ class TreeSemiImplicit:
             return pin.aba(model, data, q, w, tau)
 
         return self._loop(q, v, q_out, v_out, keep_going, increment)
+
+    def _run_sampled_vector(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
+                            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+        """The zero-order hold on a vector-space configuration (q (+) w = q + w exactly):
+        the same steps as the general loop, written in place into the output rows (no
+        copy per step)."""
+        c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
+        hold = c.hold
+        assert hold is not None
+        total = q_out.shape[0]
+        ws = np.empty((total + 1, v.size))  # w = dt v, the scaled velocities
+        ws[0] = v * dt
+        q_k, w_k = q, ws[0]
+        tau = np.zeros(c.kd.size)
+        add, aba = np.add, pin.aba
+        done = 0
+        while done < total:
+            chunk = min(CHECK_EVERY, total - done)
+            for k in range(done, done + chunk):
+                if k % hold == 0:
+                    tau = c.clamp(law.command(q_k, w_k / dt, k * dt))
+                q_next, w_next = q_out[k], ws[k + 1]
+                add(w_k, aba(model, data, q_k, w_k, tau), out=w_next)
+                add(q_k, w_next, out=q_next)
+                q_k, w_k = q_next, w_next
+            np.divide(ws[done + 1 : done + chunk + 1], dt, out=v_out[done : done + chunk])
+            done += chunk
+            if done % CHECK_EVERY == 0 and not keep_going(done):
+                return done
+        return int(total)
 
     def _run_fast(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
                   v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:

@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from pdg_pin import compute_bounds, drive_limits, load_robot, read_gains, tune
+from pdg_pin import compute_bounds, drive_limits, load_robot, max_control_period, read_gains, tune
 from pdg_pin.analysis.gate import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
 from pdg_pin.cli import main
 
@@ -117,7 +117,7 @@ def test_tune_json_drive_keys_are_the_librarys_drive_limits(capsys, tmp_path):
     drives = drive_limits(robot, gains, seed=2).to_dict()
     assert set(drives) == {"effort_limit", "gravity_load", "max_step", "max_control_period"}
     assert {key: data[key] for key in drives} == drives
-    assert data["max_control_period"] == gains.max_control_period
+    assert data["max_control_period"] == max_control_period(robot, gains, seed=2)
     path = tmp_path / "tuned.json"
     path.write_text(out)
     assert read_gains(path, robot).max_control_period == data["max_control_period"]  # the record's seed
