@@ -135,4 +135,46 @@ class OutputError(PdgError):
 
 
 class PdgWarning(UserWarning):
-    """Something works but deserves the user's attention (a floored joint, alpha <= 1)."""
+    """Something works but deserves the user's attention (a floored joint, alpha <= 1).
+
+    Args:
+        message: one line; ``{name}`` stands for each parameter of ``parameters``.
+        parameters: the parameters the message names (the ways out it suggests):
+            ``str(warning)`` words them as the library takes them (``min_bandwidth=``,
+            :data:`LIBRARY_PARAMETER_WORDS`), a front end as its own with :meth:`render`
+            (the ``pdg`` command: its flags, ``--min-bandwidth``).
+    """
+
+    def __init__(self, message: str, *, parameters: tuple[str, ...] = ()) -> None:
+        self.template = message
+        self.parameters = tuple(parameters)
+        super().__init__(self.render())
+
+    def render(self, name: Callable[[str], str] | None = None) -> str:
+        """The message with each ``{parameter}`` replaced by ``name(parameter)`` (default:
+        the library's words)."""
+        text = self.template
+        label = name if name is not None else library_parameter
+        for parameter in self.parameters:
+            text = text.replace("{" + parameter + "}", label(parameter))
+        return text
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes (sweeps)
+        return (_rebuild_warning, (type(self), self.template, self.parameters))
+
+
+#: How the library words a parameter a warning names, where ``name=`` alone would not say
+#: how to use it.
+LIBRARY_PARAMETER_WORDS = {
+    "ramp": "ramp= (a duration; pdg_pin.shortest_ramp finds the shortest within the limits)",
+    "saturate": "saturate=True",
+}
+
+
+def library_parameter(name: str) -> str:
+    """A parameter as a library warning names it: ``name=`` (or :data:`LIBRARY_PARAMETER_WORDS`)."""
+    return LIBRARY_PARAMETER_WORDS.get(name, f"{name}=")
+
+
+def _rebuild_warning(cls: type[PdgWarning], template: str, parameters: tuple[str, ...]) -> PdgWarning:
+    return cls(template, parameters=parameters)

@@ -53,13 +53,20 @@ def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:
         check_visuals(robot)
 
 
-def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "") -> None:
-    """A warning naming the joints whose peak |tau| exceeds the effort limit (the URDF's, or --effort-limit)."""
+def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "", *,
+                ways_out: tuple[str, ...] = ("ramp", "saturate")) -> None:
+    """A warning naming the joints whose peak |tau| exceeds the effort limit (the URDF's, or
+    --effort-limit), and the ways out: the parameters ``ways_out`` (a ramp of the set point,
+    the clamp of a real drive; words of the command that has them) and lower gains or step."""
     if not effort:
         return
     units = dict(zip(robot.joint_names, ("N" if kind == "prismatic" else "N m" for kind in robot.joint_types)))
     listed = ", ".join(f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort)
+    phrases = {"ramp": "ramp the set point ({ramp})", "saturate": "clamp the torque at the limits as a drive does "
+               "({saturate})"}
+    ways = [phrases[w] for w in ways_out] + ["lower the gains or the step"]
     warnings.warn(PdgWarning(
         f"{label + ': ' if label else ''}peak |tau| exceeds the effort limit on {listed}; "
-        "the actuators cannot follow this run: lower the gains or the step"
+        f"the actuators cannot follow this run: {', '.join(ways[:-1]) + ', or ' if len(ways) > 1 else ''}{ways[-1]}",
+        parameters=ways_out,
     ), stacklevel=2)

@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from types import ModuleType
 
-from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
+from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged, library_parameter
 from ..outputs.writing import is_write_failure, jsonable, write_error
 from ..validation import shown
 from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
@@ -86,9 +86,33 @@ def _message(error: BaseException, parser: argparse.ArgumentParser | None) -> st
     return " ".join(text.splitlines())  # one line, whatever names from a URDF it quotes
 
 
-def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
-    """Each PdgWarning once, one line each (compare runs four simulations of one task)."""
-    shown = dict.fromkeys(" ".join(str(w.message).splitlines()) for w in caught if issubclass(w.category, PdgWarning))
+#: How a command words a parameter a warning names, where its flag alone would not say how
+#: to use it.
+WARNING_FLAGS = {"--ramp": "--ramp auto"}
+
+
+def _warning_words(parser: argparse.ArgumentParser | None) -> Callable[[str], str]:
+    """The function naming a parameter a warning names as this command's flag (with
+    :data:`WARNING_FLAGS`), or in the library's words where the command has no such flag."""
+    options = set(parser._option_string_actions) if parser is not None else set()
+
+    def name(parameter: str) -> str:
+        flag = "--" + parameter.replace("_", "-")
+        return WARNING_FLAGS.get(flag, flag) if flag in options else library_parameter(parameter)
+
+    return name
+
+
+def _warning_text(warning: warnings.WarningMessage, parser: argparse.ArgumentParser | None) -> str:
+    message = warning.message
+    text = message.render(_warning_words(parser)) if isinstance(message, PdgWarning) else str(message)
+    return " ".join(text.splitlines())
+
+
+def _print_warnings(caught: list[warnings.WarningMessage], parser: argparse.ArgumentParser | None = None) -> None:
+    """Each PdgWarning once, one line each (compare runs four simulations of one task), its
+    parameters worded as the command's flags."""
+    shown = dict.fromkeys(_warning_text(w, parser) for w in caught if issubclass(w.category, PdgWarning))
     for message in shown:
         _error(f"warning: {message}")
 
@@ -145,7 +169,7 @@ def _run(argv: list[str]) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PdgWarning)
             outcome: Outcome = args._command.run(args)
-        _print_warnings(caught)
+        _print_warnings(caught, command_parser)
         if outcome.failure is not None:
             _error(f"error: {_message(outcome.failure, command_parser)}")
         if args.json:
@@ -178,7 +202,7 @@ def _failure(exc: BaseException, *, debug: bool, caught: list[warnings.WarningMe
         raise exc
     if isinstance(exc, (PdgError, UsageError)):
         if _exit_code(exc) != 2:
-            _print_warnings(caught)
+            _print_warnings(caught, parser)
         _error(f"error: {_message(exc, parser)}")
         return _exit_code(exc)
     if is_write_failure(exc):  # written outside the outputs' staging: still the system's failure

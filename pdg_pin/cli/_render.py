@@ -42,6 +42,8 @@ def print_gains(g: Gains) -> None:
     print("Conditions:")
     for c in g.conditions:
         print(f"  [{'ok' if c.holds else 'NO'}] {c.name}: {c.detail}")
+    for note in g.notes:
+        print(f"  [floor] {note}")
 
 
 def print_metrics(traj: Trajectory, m: Metrics) -> None:

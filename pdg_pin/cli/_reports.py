@@ -37,7 +37,7 @@ def run_failures(comparison: Comparison, robot: Robot, out: Path) -> SimulationD
     for run in comparison.runs:
         if run.divergence is not None:
             warnings.warn(PdgWarning(f"{run.label} diverged: {run.divergence}"), stacklevel=2)
-        warn_effort(run.effort, robot, run.label)
+        warn_effort(run.effort, robot, run.label, ways_out=())  # compare and reproduce have no --ramp, --saturate
     if not comparison.all_diverged:
         return None
     divergences = [run.divergence for run in comparison.runs if run.divergence is not None]

@@ -15,6 +15,8 @@ key                   value
 ``equation``          the paper's equation of the rule (``"eq. (41)"``)
 ``alpha``             Method 4's factor, else null
 ``floored``           joints whose gains come from the bandwidth floor
+``notes``             what the rule did besides its formula (the bandwidth floor's
+                      joints and values): notes, not conditions
 ``conditions``        the rule's stability conditions: ``{name, holds, detail}``
 ``effort_limit``      the effort limit per joint [N m or N] (null: none): the URDF's,
                       or the one given (``provenance.effort_limit`` says which)
@@ -76,6 +78,7 @@ def write(job: ExportJob) -> str:
         "alpha": gains.alpha,
         "options": gains.rule.options(),
         "floored": list(gains.floored),
+        "notes": list(gains.notes),
         "conditions": [c.to_dict() for c in gains.conditions],
         "effort_limit": [finite_or_none(v) for v in job.effort_limit],
         "control_period": job.control_period if job.control_period_given else None,
@@ -150,10 +153,13 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     kd = positive_vector(robot, _numbers(data, "kd", source), "kd")
     if declared is not None:
         _warn_provenance(source, data.get("provenance") or {}, robot)
-    conditions = tuple(
-        Condition(str(c.get("name", "")), bool(c.get("holds")), str(c.get("detail", "")))
-        for c in data.get("conditions") or [] if isinstance(c, dict)
-    )
+    records = [c for c in data.get("conditions") or [] if isinstance(c, dict)]
+    conditions = tuple(Condition(str(c.get("name", "")), bool(c.get("holds")), str(c.get("detail", "")))
+                       for c in records if not str(c.get("name", "")).startswith(_FLOOR_RECORD))
+    notes = tuple(str(n) for n in data.get("notes") or [] if isinstance(n, str))
+    if not notes:  # a file of an earlier version recorded the floor as a condition
+        notes = tuple(str(c.get("detail", "")) for c in records
+                      if str(c.get("name", "")).startswith(_FLOOR_RECORD) and not c.get("holds"))
     alpha = data.get("alpha")
     method = data.get("method")
     rule = rule_from_record(int(method) if isinstance(method, (int, float)) else None,
@@ -166,8 +172,14 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         conditions=conditions,
         joint_names=joints,
         floored=tuple(str(j) for j in data.get("floored") or []),
+        notes=notes,
     )
     return gains.with_control_period(max_control_period(robot, gains, seed=_bounds_seed(data)))
+
+
+#: How files of earlier versions named the bandwidth floor among the conditions (it is a
+#: note since: ``Gains.notes``).
+_FLOOR_RECORD = "rule gives kp_i >= omega^2 max M_ii"
 
 
 def _bounds_seed(data: dict[str, Any]) -> int:

@@ -23,7 +23,9 @@ would give it kp ~ 0: no position control at all. Methods 3/4 therefore never gi
 less than a minimum closed-loop bandwidth ``omega`` [rad/s] with its worst-case inertia
 I_i = max_q M_ii(q): where ``kp_i < omega^2 I_i`` the joint gets ``kp_i = omega^2 I_i`` and
 ``kd_i = 2 zeta omega I_i`` (damping ratio ``zeta`` at the worst-case inertia, critically
-damped by default), with a warning and a line in ``Gains.conditions``. Since
+damped by default), with a warning, the joints in ``Gains.floored`` and a line in
+``Gains.notes``: a floor applied is what the rule did, not a condition that failed, so it is
+not among ``Gains.conditions``. Since
 omega^2 I_i > k_gi there, ``kp_i >= k_gi`` still holds. The default ``omega = pi`` rad/s
 (0.5 Hz) is below every joint of the paper's arms (the slowest, planar6's joint 1, has
 sqrt(k_g1 / I_1) = 5.5 rad/s), so Tables 3 and 5 are unchanged. ``BandwidthFloor(0)``
@@ -71,6 +73,7 @@ class Derived:
     kd: NDArray[np.float64]
     conditions: tuple[Condition, ...]
     floored: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
 
 
 @runtime_checkable
@@ -217,8 +220,9 @@ class BandwidthFloor:
         object.__setattr__(self, "zeta", zeta)
 
     def apply(self, kp: NDArray[np.float64], kd: NDArray[np.float64], inertia_max: NDArray[np.float64],
-              names: Sequence[str]) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...], Condition]:
-        """Raise the joints below the floor: (kp, kd, floored joints, the floor's line)."""
+              names: Sequence[str]) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...], str | None]:
+        """Raise the joints below the floor: (kp, kd, floored joints, the note saying
+        which, None when none is)."""
         omega, zeta = np.float64(self.omega), np.float64(self.zeta)  # overflow gives inf, reported by tune
         kp_floor = omega**2 * inertia_max
         low = kp < kp_floor
@@ -232,19 +236,18 @@ class BandwidthFloor:
                 PdgWarning(
                     f"joint(s) {', '.join(floored)}: the rule gives kp below the bandwidth floor "
                     f"({omega:.3g} rad/s at the worst-case inertia; the rule's kp there <= {rule_kp[low].max():.2g}); "
-                    f"using kp = omega^2 I, kd = 2 zeta omega I (zeta = {zeta:g}); set the floor (min_bandwidth) "
-                    "to change it"
+                    f"using kp = omega^2 I, kd = 2 zeta omega I (zeta = {zeta:g}); set the floor with "
+                    "{min_bandwidth} to change it",
+                    parameters=("min_bandwidth",),
                 ),
                 stacklevel=4,
             )
-            detail = (
-                f"floored: {', '.join(floored)} (kp = omega^2 max M_ii, kd = 2 zeta omega max M_ii, "
-                f"omega = {omega:.4g} rad/s, zeta = {zeta:g})"
+            note = (
+                f"bandwidth floor applied on {', '.join(floored)}: kp = omega^2 max M_ii, kd = 2 zeta omega max M_ii "
+                f"(omega = {omega:.4g} rad/s, zeta = {zeta:g}; the rule gave kp < omega^2 max M_ii there)"
             )
-        else:
-            detail = f"no joint below the floor omega = {omega:.4g} rad/s" if omega > 0 else "floor disabled"
-        note = Condition("rule gives kp_i >= omega^2 max M_ii on every joint (bandwidth floor)", not floored, detail)
-        return kp, kd, floored, note
+            return kp, kd, floored, note
+        return kp, kd, floored, None
 
 
 def _sharing(value: Any) -> Sharing | None:
@@ -295,8 +298,8 @@ class _GravityRule:
             kp = self.factor * kg
             kd = kp / 4.0
             kp, kd, floored, note = self.floor.apply(kp, kd, _required_array(bounds.inertia_max), robot.joint_names)
-        conditions = (positivity(kp, kd), *gravity_conditions(kp, kd, kg, bound), note)
-        return Derived(kp, kd, conditions, floored)
+        conditions = (positivity(kp, kd), *gravity_conditions(kp, kd, kg, bound))
+        return Derived(kp, kd, conditions, floored, () if note is None else (note,))
 
     def _shared_options(self) -> dict[str, Any]:
         return {"sharing": self.sharing, "min_bandwidth": self.floor.omega, "floor_damping": self.floor.zeta,

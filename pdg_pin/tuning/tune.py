@@ -49,6 +49,8 @@ class Gains(ReadOnlyArrays):
         conditions: the rule's stability conditions, evaluated.
         joint_names: the joints the gains are for.
         floored: joints whose gains come from the bandwidth floor.
+        notes: what the rule did besides its formula (the bandwidth floor: which joints
+            it raised, and how), not conditions: nothing in them failed.
         max_control_period: the longest control period [s] at which these gains' sampled
             loop, linearised at the worst-case inertia over the joint box, is stable, when
             it was computed where the robot was at hand (:func:`pdg_pin.read_gains` fills
@@ -63,6 +65,7 @@ class Gains(ReadOnlyArrays):
     conditions: tuple[Condition, ...]
     joint_names: tuple[str, ...]
     floored: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
     period_limit: tuple[float, bytes] | None = field(default=None, repr=False)
 
     @property
@@ -116,6 +119,7 @@ class Gains(ReadOnlyArrays):
             "kd": self.kd.tolist(),
             "alpha": self.alpha,
             "floored": list(self.floored),
+            "notes": list(self.notes),
             "joint_names": list(self.joint_names),
             "options": self.rule.options(),
             "conditions": [c.to_dict() for c in self.conditions],
@@ -192,7 +196,7 @@ def tune(
                 parameter="rule", joint=bad[0],
             )
     return Gains(kp=derived.kp, kd=derived.kd, rule=rule, conditions=derived.conditions,
-                 joint_names=tuple(robot.joint_names), floored=derived.floored)
+                 joint_names=tuple(robot.joint_names), floored=derived.floored, notes=derived.notes)
 
 
 def _gains_digest(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> bytes:

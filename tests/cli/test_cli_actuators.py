@@ -190,3 +190,40 @@ def test_check_text_report(capsys):
     assert "[NO] torque margin" in out and "passed: no" in out
     assert "[ok] eqs. 33-35: kp_i > k_gi_upper (certified)" in out  # certified on an open chain
     assert "[--] control period <= max_control_period: not computed: no control period; give --control-period" in out
+
+
+def test_the_effort_warning_names_the_commands_own_ways_out(capsys):
+    """pdg simulate says --ramp auto and --saturate; pdg compare, which has neither flag, names none."""
+    code, _, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "0.5", *FAST)
+    assert code == 0, err
+    (line,) = [w for w in err.splitlines() if "exceeds the effort limit" in w]
+    assert "--ramp auto" in line and "--saturate" in line and "ramp=" not in line
+
+
+def test_the_effort_warning_of_a_command_without_those_flags(capsys, tmp_path):
+    _, _, err = run(capsys, "compare", "ur5", "--kp", "400", "400", "400", "3", "3", "1", "--kd", "20", "20", "20",
+                       "1", "1", "1", "--qd", *UR5_QD, "--duration", "0.2", "--out", tmp_path / "r", *FAST)
+    lines = [w for w in err.splitlines() if "exceeds the effort limit" in w]
+    assert lines, err
+    assert all("--ramp" not in w and "ramp=" not in w and "--saturate" not in w for w in lines)
+
+
+def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch):
+    """The bar's total grows with the runs the search makes: no '13run' of 12."""
+    import tqdm
+
+    seen = []
+    real = tqdm.tqdm
+
+    class Recording(real):  # type: ignore[misc, valid-type]
+        def update(self, n=1):
+            result = super().update(n)
+            seen.append((self.n, self.total, self.desc))
+            return result
+
+    monkeypatch.setattr(tqdm, "tqdm", Recording)
+    code, _, err = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--ramp", "auto", "--duration", "2",
+                       "--control-period", "0.004", "--samples", "256")
+    assert code in (0, 1), err
+    ramp = [(n, total) for n, total, desc in seen if desc.startswith("ramp search")]
+    assert ramp and all(n <= total for n, total in ramp)

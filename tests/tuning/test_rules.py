@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from pdg_pin import Gains, InputError, Manual, PdgWarning, TuningError, compute_bounds, tune
+from pdg_pin import Gains, InputError, Manual, PdgWarning, TuningError, compute_bounds, load_robot, tune
 from pdg_pin.paper import errata
 
 # Table 3, to the 4 digits printed.
@@ -97,14 +97,54 @@ def test_bandwidth_floor_on_ur5(ur5):
     np.testing.assert_allclose(gains.kd[low], 2 * omega * bounds.inertia_max[low])
     np.testing.assert_allclose(gains.kp[~low], 1.2 * bounds.k_gi[~low])
     assert np.all(gains.kp >= bounds.k_gi)
-    assert not _condition(gains, "bandwidth floor").holds
-    assert "shoulder_pan_joint" in _condition(gains, "bandwidth floor").detail
+    (note,) = gains.notes
+    assert all(name in note for name in gains.floored)
     # The floor is overridable and can be switched off.
     with warnings.catch_warnings():
         warnings.simplefilter("error", PdgWarning)
         off = tune(ur5, 4, bounds=bounds, min_bandwidth=0.0)
     np.testing.assert_allclose(off.kp, 1.2 * bounds.k_gi)
     assert off.floored == ()
+
+
+@pytest.mark.parametrize("name", ["ur5", "planar6"])
+def test_a_floor_applied_is_a_note_and_no_condition_fails_for_it(name):
+    """Method 4's conditions all hold where the floor raised joints: the floor is not
+    among the conditions, it is a note naming the joints it raised."""
+    robot = load_robot(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        gains = tune(robot, 4, bounds=compute_bounds(robot, samples=512))
+    assert all(c.holds for c in gains.conditions)
+    assert not any("floor" in c.name for c in gains.conditions)
+    if gains.floored:
+        (note,) = gains.notes
+        assert note.startswith("bandwidth floor applied on ") and all(j in note for j in gains.floored)
+    else:
+        assert gains.notes == ()
+    assert gains.to_dict()["notes"] == list(gains.notes)
+
+
+def test_a_failed_condition_stays_a_failure_beside_the_floor(ur5):
+    """Method 3 (kp_i = k_gi) is on the boundary of kp_i > k_gi: that condition fails, floor or not."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        gains = tune(ur5, 3, bounds=compute_bounds(ur5, samples=512))
+    assert gains.floored and gains.notes
+    assert [c.holds for c in gains.conditions if "eqs. 33-35" in c.name] == [False]
+
+
+def test_the_floor_warning_names_the_parameter_and_the_cli_its_flag(ur5, capsys):
+    from pdg_pin.cli import main
+
+    with pytest.warns(PdgWarning) as caught:
+        tune(ur5, 4, bounds=compute_bounds(ur5, samples=512))
+    (message,) = [str(w.message) for w in caught if "bandwidth floor" in str(w.message)]
+    assert "min_bandwidth=" in message and "--min-bandwidth" not in message
+    assert main(["tune", "ur5", "--method", "4", "--samples", "512", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert "with --min-bandwidth to change it" in err and "min_bandwidth=" not in err
+    assert "[NO]" not in out and "[floor] bandwidth floor applied on shoulder_pan_joint" in out
 
 
 @pytest.mark.parametrize(
