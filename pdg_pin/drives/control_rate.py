@@ -192,11 +192,11 @@ def period_limit(mass: NDArray[np.float64], kp: Sequence[float] | NDArray[np.flo
 
 
 def _exact_limit(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64], flip: float) -> float:
-    from scipy.optimize import brentq
-
     low = 2.0 * float(np.min(kd / kp))  # T_d: stable below (module docstring)
     if low >= flip:
         return flip
+    from scipy.optimize import brentq  # only here: the flip regime (the usual one) needs no root
+
     if _radius(mass, kp, kd, low) >= 1.0:
         return low
     high = low
