@@ -4,8 +4,9 @@ checkout's code beside an earlier revision's (default ``main``), in one run.
 The earlier revision is exported with ``git archive`` into a temporary directory and run
 from there (its ``pdg_pin`` first on ``PYTHONPATH``); the two are run interleaved, each
 command in a fresh process (imports included, as a user runs it), ``--quiet``. Each run is
-listed with the load average of the minute before it; the summary gives the median and the
-spread (min-max) of the wall times, and the verdict lines of both (the torque margin and the
+listed with the load average of the minute before it and its CPU time (user + system, less
+sensitive than the wall time to the other tenants of a shared machine); the summary gives
+the median and the spread (min-max) of the wall times, the median CPU time, and the verdict lines of both (the torque margin and the
 ramp), which must agree. The arms: panda (as example-robot-data ships it, its fingers locked:
 7 joints) and, with ``--pybullet-data DIR`` (pybullet's ``pybullet_data`` folder), kuka_iiwa.
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -44,18 +46,22 @@ def export_revision(revision: str, into: Path) -> Path:
     return into
 
 
-def run(source: Path, arguments: list[str]) -> tuple[float, float, str]:
-    """(wall time [s], the load average before, the report's torque and ramp lines)."""
+def run(source: Path, arguments: list[str]) -> tuple[float, float, float, str]:
+    """(wall time [s], CPU time of the process [s], the load average before, the report's
+    torque and ramp lines)."""
     env = {**os.environ, "PYTHONPATH": str(source)}
     load = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "pdg_pin", "check", *arguments, "--quiet"], env=env,
                           capture_output=True, text=True, cwd=source)
     seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if done.returncode not in (0, 1):
         raise RuntimeError(f"pdg check failed ({done.returncode}): {done.stderr[-500:]}")
     lines = [line.strip() for line in done.stdout.splitlines() if "torque margin" in line or "task ramp" in line]
-    return seconds, load, " | ".join(lines)
+    return seconds, cpu, load, " | ".join(lines)
 
 
 def _verdict(line: str) -> str:
@@ -82,28 +88,29 @@ def main() -> None:
         print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores")
         rows = []
         for arm, arguments in arms:
-            times: dict[str, list[tuple[float, float]]] = {label: [] for label, _ in sources}
+            times: dict[str, list[tuple[float, float, float]]] = {label: [] for label, _ in sources}
             verdicts: dict[str, str] = {}
             for repeat in range(args.repeats):
                 for label, source in sources:
-                    seconds, load, line = run(source, arguments)
-                    times[label].append((seconds, load))
+                    seconds, cpu, load, line = run(source, arguments)
+                    times[label].append((seconds, cpu, load))
                     verdicts[label] = _verdict(line)
-                    print(f"  {arm} run {repeat + 1} {label}: {seconds:.2f} s (load {load:.2f}); {verdicts[label]}",
-                          flush=True)
+                    print(f"  {arm} run {repeat + 1} {label}: {seconds:.2f} s wall, {cpu:.2f} s CPU (load {load:.2f}); "
+                          f"{verdicts[label]}", flush=True)
             for label, _ in sources:
-                walls = [s for s, _ in times[label]]
-                loads = [f"{load:.1f}" for _, load in times[label]]
-                rows.append((arm, label, statistics.median(walls), min(walls), max(walls), ", ".join(loads),
-                             verdicts[label]))
+                walls = [s for s, _, _ in times[label]]
+                cpus = [c for _, c, _ in times[label]]
+                loads = [f"{load:.1f}" for _, _, load in times[label]]
+                rows.append((arm, label, statistics.median(walls), min(walls), max(walls), statistics.median(cpus),
+                             ", ".join(loads), verdicts[label]))
         command = "pdg check " + " ".join(PANDA) + " --quiet"
         print(f"\ncommand (panda): {command}")
         if args.pybullet_data:
             print("command (kuka_iiwa): pdg check PYBULLET_DATA/kuka_iiwa/model.urdf " + " ".join(IIWA[1:]) + " --quiet")
-        print("\n| arm | code | median [s] | spread [s] | load (1 min) per run | verdict |")
-        print("|---|---|---|---|---|---|")
-        for arm, label, median, low, high, loads, verdict in rows:
-            print(f"| {arm} | {label} | {median:.2f} | {low:.2f}-{high:.2f} | {loads} | {verdict} |")
+        print("\n| arm | code | median wall [s] | spread [s] | median CPU [s] | load (1 min) per run | verdict |")
+        print("|---|---|---|---|---|---|---|")
+        for arm, label, median, low, high, cpu, loads, verdict in rows:
+            print(f"| {arm} | {label} | {median:.2f} | {low:.2f}-{high:.2f} | {cpu:.2f} | {loads} | {verdict} |")
 
 
 def _commit(revision: str) -> str:

@@ -16,11 +16,12 @@ stays within every joint's effort limit:
 4. the next T from the runs so far: ``log(ratio)`` taken as linear in ``log(T)`` (ratio:
    the largest peak over limit), through the bracket [lo, hi] (lo does not fit, hi fits),
    or with the inertial torque's slope -2 while one end is open, with the Illinois
-   correction when one end is kept twice; each T aimed a third of the tolerance past the
-   predicted root, to the side the last run was not on, or, when the root is predicted
-   within the tolerance of the end just found, the T one tolerance from that end (the run
-   then closes the bracket either way it falls), until ``hi - lo <= tolerance * hi``; the
-   answer is hi. Should the
+   correction when one end is kept twice; each T aimed a third of the tolerance below the
+   predicted root (twice the tolerance while nothing fits: an extrapolation; a run that
+   does not fit is cheap, it ends early), or, when the root is
+   predicted within the tolerance of the end just found, the T one tolerance from that end
+   (the run then closes the bracket either way it falls), until ``hi - lo <= tolerance *
+   hi``; the answer is hi. Usually one run fits: the answer's. Should the
    interpolation not close it within :data:`_MOST_RUNS` runs (a peak far from monotone
    in T), bisection does.
 
@@ -238,7 +239,9 @@ def _next_guess(tried: list[tuple[float, float, float, bool]], low: float, high:
     """The next ramp to try, from the runs so far ``tried``: (T, ratio, the worst joint's
     gravity ratio, fits) (module docstring)."""
     last_fits = tried[-1][3]
-    aim = 1.0 - tol / 3 if last_fits else 1.0 + tol / 3
+    # below the root (a run that does not fit ends early); further below while nothing fits
+    # (an extrapolation: a few per cent off on the arms tried)
+    aim = 1.0 - (2 * tol if math.isinf(high) else tol / 3)
     points = [(t, r, g, f) for t, r, g, f in tried if t > 0]
     if not math.isinf(high) and low > 0:  # a bracket: its two ends
         ends = [p for p in points if p[0] in (low, high)]
@@ -268,7 +271,7 @@ def _next_guess(tried: list[tuple[float, float, float, bool]], low: float, high:
     elif last_fits and not math.isinf(high) and root * (1 - tol / 3) >= high * (1 - tol):
         guess = high * (1 - tol) * (1 + tol / 100)  # the shortest that closes it if it does not fit
     if math.isinf(high):
-        guess = min(max(guess, 1.1 * low), 8 * max(low, 1e-12), length)
+        guess = min(max(guess, low * (1 + tol / 2)), 8 * max(low, 1e-12), length)
     elif low == 0.0:
         guess = max(min(guess, high * (1 - tol / 2)), high / 8)
     else:
