@@ -209,21 +209,30 @@ def test_the_effort_warning_of_a_command_without_those_flags(capsys, tmp_path):
 
 
 def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch):
-    """The bar's total grows with the runs the search makes: no '13run' of 12."""
+    """A search that makes more runs than the bar's usual total moves the bar's end: never
+    '13run' of 12."""
     import tqdm
 
-    seen = []
-    real = tqdm.tqdm
+    from pdg_pin.analysis import ramp
 
-    class Recording(real):  # type: ignore[misc, valid-type]
+    seen = []
+    real_bar, real_search = tqdm.tqdm, ramp.shortest_ramp
+
+    class Recording(real_bar):  # type: ignore[misc, valid-type]
         def update(self, n=1):
             result = super().update(n)
             seen.append((self.n, self.total, self.desc))
             return result
 
+    def long_search(*args, progress=None, **kwargs):  # the real search, and 20 more runs on the bar
+        for _ in range(20):
+            progress(1)
+        return real_search(*args, progress=progress, **kwargs)
+
     monkeypatch.setattr(tqdm, "tqdm", Recording)
-    code, _, err = run(capsys, "check", "ur5", "--method", "4", "--qd", *UR5_QD, "--ramp", "auto", "--duration", "2",
-                       "--control-period", "0.004", "--samples", "256")
+    monkeypatch.setattr(ramp, "shortest_ramp", long_search)
+    code, _, err = run(capsys, "check", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--ramp", "auto",
+                       "--effort-limit", "2", "2", "--duration", "2", "--samples", "256")
     assert code in (0, 1), err
-    ramp = [(n, total) for n, total, desc in seen if desc.startswith("ramp search")]
-    assert ramp and all(n <= total for n, total in ramp)
+    bar = [(n, total) for n, total, desc in seen if desc.startswith("ramp search")]
+    assert len(bar) > 20 and all(n <= total for n, total in bar)

@@ -26,13 +26,7 @@ from pdg_pin import (
     simulate,
     tune,
 )
-from pdg_pin.drives.control_rate import (
-    batch_mass_matrices,
-    max_control_period,
-    period_limit,
-    worst_posture,
-    zoh_matrix,
-)
+from pdg_pin.drives.control_rate import max_control_period, period_limit, worst_posture, zoh_matrix
 from pdg_pin.model.robot import Robot
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
@@ -282,6 +276,8 @@ def test_manual_gains_get_it_from_the_function(planar2):
 
 @pytest.mark.parametrize("name", ["ur5", "planar6", "panda"])
 def test_batched_mass_matrices_are_pinocchios(name):
+    from pdg_pin.drives.control_rate import batch_mass_matrices
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # panda's coupled fingers
         robot = load_robot(name)
