@@ -52,7 +52,7 @@ from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES, stepper_for
 from .trajectory import Trajectory
 
 __all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "DEFAULT_STEPS_PER_PERIOD", "SCHEMES",
-           "simulate"]
+           "Samples", "simulate"]
 
 DEFAULT_DURATION = 10.0  # [s], the paper's runs (Section IV)
 DEFAULT_DT = 1e-3  # [s], 1 kHz, a usual joint-control rate

@@ -415,3 +415,43 @@ def test_batch_rollouts_own_their_memory_and_take_scalars_on_one_joint(tmp_path)
         assert not np.shares_memory(run.q, runs[0].q) or run is runs[0]
         with pytest.raises(ValueError):
             run.q.setflags(write=True)  # read-only all the way down
+
+
+def test_a_monitor_ends_the_run_and_sees_the_applied_torque():
+    """The run a monitor ends is the full run's first samples, bitwise; the monitor is
+    shown the torque the trajectory records at each control instant."""
+    import pdg_pin
+    from pdg_pin.simulation.simulate import CHECK_EVERY
+
+    robot = pdg_pin.load_robot("planar2")
+    gains = pdg_pin.tune(robot, 4)
+    task = {"qd": (1.0, 0.5), "duration": 1.0, "dt": 5e-4, "control_period": 5e-3, "ramp": 0.2}
+    full = pdg_pin.simulate(robot, gains, **task)
+    seen = []
+
+    def monitor(samples):
+        seen.append(samples)
+        return len(seen) == 3
+
+    cut = pdg_pin.simulate(robot, gains, monitor=monitor, **task)
+    assert cut.steps == 3 * CHECK_EVERY
+    assert np.array_equal(cut.q, full.q[: cut.steps + 1]) and np.array_equal(cut.qdot, full.qdot[: cut.steps + 1])
+    times = np.concatenate([s.t for s in seen])
+    rows = np.round(times / task["dt"]).astype(int)
+    assert np.array_equal(rows, np.arange(0, cut.steps + 1, 10))  # every control instant, once
+    np.testing.assert_allclose(np.concatenate([s.tau for s in seen]), full.tau[rows], rtol=1e-12, atol=1e-12)
+
+
+def test_the_in_place_zero_order_hold_is_the_general_loop_bitwise(monkeypatch):
+    import pdg_pin
+    from pdg_pin.simulation import steppers
+
+    robot = pdg_pin.load_robot("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pdg_pin.PdgWarning)
+        gains = pdg_pin.tune(robot, 4)
+    task = {"qd": (0.5, -1.0, 1.2, 0.0, 0.5, 0.0), "duration": 0.3, "dt": 2e-4, "control_period": 4e-3, "ramp": 0.1}
+    fast = pdg_pin.simulate(robot, gains, **task)
+    monkeypatch.setattr(steppers, "is_vector_space", lambda model: False)
+    general = pdg_pin.simulate(robot, gains, **task)
+    assert np.array_equal(fast.q, general.q) and np.array_equal(fast.qdot, general.qdot)
