@@ -22,7 +22,7 @@ PARAMETER = "{parameter}"
 #: Placeholders of messages that point to a way of doing something, and how the library
 #: words it (a front end words it its own way: the ``pdg`` command names its commands).
 LIBRARY_TERMS = {
-    "robot_list": "pdg_pin.robot_names()",
+    "robot_list": "pdg_pin.intake.robot_names()",
     "tune_record": "Gains.to_dict()",
     "json_export": "export(robot, gains, 'json', path)",
 }

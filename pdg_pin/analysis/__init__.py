@@ -6,3 +6,21 @@ prints), :mod:`.comparison` (every rule on one robot), :mod:`.report` (report.md
 :mod:`.figures` (matplotlib ``Figure`` objects) and :mod:`.crosscheck` (Pinocchio against
 MuJoCo on the same URDF).
 """
+
+from .comparison import Comparison, RuleRun
+from .crosscheck import CrossCheck
+from .gate import Check, CheckReport
+from .metrics import EffortExcess, effort_limit_exceeded
+from .ramp import RampSearch, shortest_ramp
+
+__all__ = [
+    "Check",
+    "CheckReport",
+    "Comparison",
+    "CrossCheck",
+    "EffortExcess",
+    "RampSearch",
+    "RuleRun",
+    "effort_limit_exceeded",
+    "shortest_ramp",
+]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import codecs
 import errno
+import importlib
 import json
 import os
 import signal
@@ -13,10 +14,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from types import ModuleType
 
+from .._version import __version__
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
 from ..outputs.writing import is_write_failure, jsonable, write_error
 from ..validation import shown
-from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
+from ._commands import PROG, top_parser
 from ._options import Outcome, UsageError
 from ._process import (
     StdoutFailed,
@@ -29,11 +31,6 @@ from ._process import (
     termination_signals,
 )
 
-PROG = "pdg"
-#: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, check, compare, sweep, export, crosscheck,
-                                    reproduce)
-
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
@@ -43,14 +40,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=PROG, description="Tune PD + gravity compensation controllers from URDF.")
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for command in COMMANDS:
-        p = sub.add_parser(command.NAME, help=command.HELP)
-        command.add_arguments(p)
-        p.set_defaults(_command=command, _parser=p)
-    return parser
+    """The full parser: every command's arguments (each command's module imported)."""
+    def configure(name: str, parser: argparse.ArgumentParser) -> None:
+        command: ModuleType = importlib.import_module(f".{name}", __package__)
+        command.add_arguments(parser)
+        parser.set_defaults(_command=command, _parser=parser)
+
+    return top_parser(_Parser, configure)
 
 
 def _exit_code(error: BaseException) -> int:
@@ -134,9 +130,7 @@ def _run(argv: list[str]) -> int:
     try:
         args = parser.parse_args(argv)
         if args.version:
-            from importlib.metadata import version
-
-            print(version("pdg_pin"))
+            print(__version__)
             return 0
         if args.command is None:
             parser.print_help()

@@ -11,9 +11,6 @@ from ..model.robot import Robot
 from ._options import Outcome, add_bounds, add_common, add_robot, bounds_of, check_gravity, load
 from ._render import print_bounds
 
-NAME = "bounds"
-HELP = "the paper's dynamics bounds of a robot"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

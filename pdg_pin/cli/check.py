@@ -34,9 +34,6 @@ from ._options import (
     warn_ignored_options,
 )
 
-NAME = "check"
-HELP = "every stability and actuator check of a set of gains (exit 0: passed, 1: not)"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

@@ -27,9 +27,6 @@ from ._options import (
 )
 from ._reports import run_failures, write_run_animations
 
-NAME = "compare"
-HELP = "the four rules on one task: report.json, figures, report.md"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

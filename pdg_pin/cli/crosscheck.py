@@ -9,9 +9,6 @@ import pinocchio as pin
 from ..analysis.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, DEFAULT_TOLERANCE, crosscheck
 from ._options import Outcome, add_common, add_robot, load, positive
 
-NAME = "crosscheck"
-HELP = "G(q) and M(q) of Pinocchio against MuJoCo on the same URDF (exit 1 if they differ)"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

@@ -27,9 +27,6 @@ from ._options import (
     warn_ignored_options,
 )
 
-NAME = "export"
-HELP = "tune, then write the gains for MuJoCo, ros2_control, Drake, Isaac Lab or JSON"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

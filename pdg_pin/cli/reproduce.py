@@ -23,9 +23,6 @@ from ._options import (
 )
 from ._reports import run_failures, write_run_animations
 
-NAME = "reproduce"
-HELP = "the paper's simulation studies (Sections IV and V), with its claims checked"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("experiment", choices=sorted(EXPERIMENTS), help="which study")

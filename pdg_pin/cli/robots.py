@@ -7,9 +7,6 @@ import argparse
 from ..intake.registry import example_robot_data_arms, shipped_models
 from ._options import Outcome, add_common
 
-NAME = "robots"
-HELP = "list the shipped and example-robot-data arms"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)

@@ -41,9 +41,6 @@ from ._options import (
 )
 from ._render import print_gains, print_metrics
 
-NAME = "simulate"
-HELP = "simulate the PD+G closed loop under tuned gains"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
@@ -120,7 +117,7 @@ def run(args: argparse.Namespace) -> Outcome:
         if args.html:
             from ..views import export_html
 
-            export_html(stage.file(args.html), robot, traj.t, traj.q, qd=qd, speed=args.speed,
+            export_html(robot, traj.t, traj.q, stage.file(args.html), qd=qd, speed=args.speed,
                         title=f"{robot.name}, Method {args.method}")
             result["html"] = str(args.html)
     if not args.json:

@@ -38,8 +38,6 @@ from ._options import (
     warn_ignored_options,
 )
 
-NAME = "sweep"
-HELP = "many runs over a grid of model errors and gains: sweep.csv, sweep.json, sweep.png"
 #: Seconds to wait for a Dask scheduler to answer before giving up (a wrong address
 #: otherwise hangs for distributed's default 30 s).
 DASK_CONNECT_TIMEOUT_S = 10

@@ -23,9 +23,6 @@ from ._options import (
 )
 from ._render import print_bounds, print_gains
 
-NAME = "tune"
-HELP = "PD gains by one of the paper's rules"
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)

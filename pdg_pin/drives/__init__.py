@@ -4,3 +4,16 @@
 (``drive_limits`` -> ``DriveLimits``); :mod:`.control_rate`: the longest control period at
 which the sampled loop stays stable (``max_control_period``).
 """
+
+from .actuators import DriveLimits, GravityLoad, drive_limits, effort_limits, gravity_load, max_step
+from .control_rate import max_control_period
+
+__all__ = [
+    "DriveLimits",
+    "GravityLoad",
+    "drive_limits",
+    "effort_limits",
+    "gravity_load",
+    "max_control_period",
+    "max_step",
+]

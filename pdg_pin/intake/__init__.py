@@ -8,3 +8,11 @@ confinement) and :mod:`.loop_closure` (pdg_pin's ``<pdg:loop_closure>`` extensio
 ``tune`` selection, :mod:`.joints` the names, kinds and limits of a set of joints.
 Nothing here knows a ``Robot``.
 """
+
+from .loop_closure import LoopClosure
+from .registry import robot_names
+
+__all__ = [
+    "LoopClosure",
+    "robot_names",
+]

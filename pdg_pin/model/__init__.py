@@ -6,3 +6,14 @@ masters; :mod:`.closed_chain` a loop closure's kinematics, :mod:`.closed_chain_m
 its reduced dynamics on the actuated joints and :mod:`.closed_chain_batch` those for many
 configurations at once. The model knows nothing of bounds, gains or simulation.
 """
+
+from .closed_chain import ClosedChain
+from .closed_chain_mechanism import ClosedChainMechanism
+from .mechanism import Mechanism, TreeMechanism
+
+__all__ = [
+    "ClosedChain",
+    "ClosedChainMechanism",
+    "Mechanism",
+    "TreeMechanism",
+]

@@ -536,7 +536,7 @@ def staged_outputs() -> Iterator[Staging]:
         with staged_outputs() as stage:
             traj = simulate(...)
             save_figure(run_figure(traj, title="run"), stage.file(plot))
-            export_html(stage.file(html), robot, traj.t, traj.q)
+            export_html(robot, traj.t, traj.q, stage.file(html))
         # both files are in place, or neither
     """
     stage = Staging()

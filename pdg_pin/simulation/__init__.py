@@ -5,3 +5,9 @@
 the mechanism's kind), :mod:`.simulate` the driver, :mod:`.trajectory` its result and
 :mod:`.rollouts` many runs at once (``simulate_batch``).
 """
+
+from .setpoints import MinimumJerk
+
+__all__ = [
+    "MinimumJerk",
+]

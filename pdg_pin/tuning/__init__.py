@@ -4,3 +4,11 @@
 (``Method1`` ... ``Method4``, ``Manual``), :mod:`.tune` the ``tune`` function and its result
 ``Gains``.
 """
+
+from .conditions import Condition
+from .rules import BandwidthFloor
+
+__all__ = [
+    "BandwidthFloor",
+    "Condition",
+]

@@ -108,11 +108,29 @@ def _gain(values: Vector, name: str) -> NDArray[np.float64]:
     return positive_values(values, name)
 
 
+class _ValueEquality:
+    """Equality by value for the rules that hold gain vectors: two rules are equal when they
+    are of one kind with equal settings (``Method1([1, 2]) == Method1([1, 2])``, as
+    ``Method3() == Method3()``), and equal rules hash alike."""
+
+    def options(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        assert isinstance(other, _ValueEquality)
+        return self.options() == other.options()
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, repr(self.options())))
+
+
 # ----------------------------------------------------------------------------- the rules
 
 
 @dataclass(frozen=True, eq=False)
-class Method1:
+class Method1(_ValueEquality):
     """Method 1: kp given, kd_i = sqrt(kp_i) (1/2 + k_c + 3 beta) (eq. 29), or
     kd_i = sqrt(kp_i) with ``variant="eq45"`` (when M and C are unknown, Section IV-B).
 
@@ -153,7 +171,7 @@ class Method1:
 
 
 @dataclass(frozen=True, eq=False)
-class Method2:
+class Method2(_ValueEquality):
     """Method 2: kd given, kp_i = kd_i^2 / 2 (eq. 30).
 
     Attributes:
@@ -378,7 +396,7 @@ class Method4(_GravityRule):
 
 
 @dataclass(frozen=True, eq=False)
-class Manual:
+class Manual(_ValueEquality):
     """Gains given by hand (checked for positivity only).
 
     Attributes:

@@ -66,7 +66,7 @@ class Gains(ReadOnlyArrays):
     def max_control_period(self) -> float | None:
         """The longest control period [s] at which these gains' sampled loop, linearised
         at the worst-case inertia over the joint box, is stable
-        (:func:`pdg_pin.max_control_period`), None without a :attr:`period_search`.
+        (:func:`pdg_pin.drives.max_control_period`), None without a :attr:`period_search`.
 
         Computed on the first read and kept (0.1-0.7 s on a 6- or 7-joint arm, against
         0.3 ms for :func:`tune`), from these gains' own kp and kd: ``dataclasses.replace``

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..exceptions import InputError
 from ..outputs.writing import atomic_write
 from ._meshcat import meshcat
 from .camera import Framing, frame_points, view_direction
@@ -128,11 +129,18 @@ def empty_scene_html(*, style: SceneStyle = DEFAULT_STYLE, title: str = "pdg_pin
     return scene_page(recorder, title=title, framing=None)
 
 
-def export_html(path: str | os.PathLike[str], robot: Robot, t: Any, q: Any, **options: Any) -> Path:
-    """Write :func:`animation_html` of the trajectory to ``path`` (atomically).
+def export_html(robot: Robot, t: Any, q: Any, path: str | os.PathLike[str], **options: Any) -> Path:
+    """Write :func:`animation_html` of the trajectory to ``path`` (atomically): the robot
+    first and the output last, as :func:`pdg_pin.export` takes them.
 
     ``options`` are those of :func:`animation_html` (``qd``, ``fps``, ``speed``, ``style``,
     ``title``, ``loop``, ``camera``). Returns the path written.
+
+    Raises:
+        InputError: ``robot`` is a path (the order of 0.2, ``export_html(path, robot, t, q)``).
     """
+    if isinstance(robot, (str, os.PathLike)):
+        raise InputError("export_html takes the robot first and the path last since 0.3: "
+                         "export_html(robot, t, q, path)", parameter="robot")
     html = animation_html(robot, t, q, **options)
     return atomic_write(path, html)

@@ -6,14 +6,8 @@ import warnings
 
 import pytest
 
-from pdg_pin import (
-    CrossCheck,
-    InputError,
-    ModelError,
-    PdgWarning,
-    crosscheck,
-    load_robot,
-)
+from pdg_pin import InputError, ModelError, PdgWarning, crosscheck, load_robot
+from pdg_pin.analysis import CrossCheck
 from pdg_pin.analysis.crosscheck import DEFAULT_TOLERANCE, mujoco_model_of
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is the optional [mujoco] extra")

@@ -9,9 +9,10 @@ import math
 
 import pytest
 
-from pdg_pin import compute_bounds, drive_limits, load_robot, read_gains, tune
+from pdg_pin import compute_bounds, load_robot, read_gains, tune
 from pdg_pin.analysis.gate import EQ33_BEST, EQ33_CERTIFIED, PERIOD, TORQUE
 from pdg_pin.cli import main
+from pdg_pin.drives import drive_limits
 
 UR5_QD = ["0.5", "-1.0", "1.2", "0", "0.5", "0"]
 PLANAR2_QD = [str(math.pi / 3), str(math.pi / 4)]
@@ -108,7 +109,7 @@ def test_tune_json_has_max_step_and_max_control_period(capsys):
 
 
 def test_tune_json_drive_keys_are_the_librarys_drive_limits(capsys, tmp_path):
-    """The CLI renders pdg_pin.drive_limits; read_gains of its record gives the same period."""
+    """The CLI renders pdg_pin.drives.drive_limits; read_gains of its record gives the same period."""
     code, out, err = run(capsys, "tune", "planar2", "--method", "4", "--seed", "2", "--json", *FAST)
     assert code == 0, err
     data = json.loads(out)

@@ -205,7 +205,7 @@ def test_closed_stdout_ends_quietly():
 
 
 def test_effort_limit_exceeded_skips_joints_without_a_limit():
-    from pdg_pin import effort_limit_exceeded
+    from pdg_pin.analysis import effort_limit_exceeded
 
     robot = SimpleNamespace(joint_names=("a", "b", "c", "d", "e"), effort_limit=np.array([10.0, 0.0, np.inf, 5.0, 7.0]))
     tau = np.array([[11.0, 100.0, 100.0, 5.0, 1.0], [-3.0, 0.0, 0.0, -4.0, -7.5]])

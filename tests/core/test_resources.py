@@ -111,7 +111,7 @@ def test_keyframe_rate_comes_from_the_run():
 
 
 def test_a_slow_playback_stays_small(planar2):
-    from pdg_pin import animation_html
+    from pdg_pin.views import animation_html
 
     t = np.linspace(0.0, 10.0, 1001)
     q = np.linspace(0.0, 1.0, 1001)[:, None] * np.ones(2)
@@ -141,7 +141,7 @@ def test_mesh_bytes_beyond_the_limit_are_refused(tmp_path, monkeypatch, ur5):
     monkeypatch.setattr(pdg_pin.resources, "MAX_MESH_BYTES", 2500)
     with pytest.raises(ModelError, match=r"arm's mesh files total 2.93 kiB, above the 2.44 kiB"):
         check_mesh_bytes("arm", map(str, meshes))
-    from pdg_pin import animation_html
+    from pdg_pin.views import animation_html
 
     with pytest.raises(ModelError, match="ur5's mesh files total"):  # ur5's meshes are ~9 MB
         animation_html(ur5, [0.0, 1.0], np.zeros((2, 6)))

@@ -3,9 +3,9 @@
 Each notebook is executed by nbclient on an ipykernel of *this* interpreter (a
 kernelspec written to a temporary JUPYTER_PATH, so that no user-installed kernel of
 another Python is picked up), in a temporary working directory, with this checkout's
-``pdg_pin`` first on the kernel's path. ``PDG_NOTEBOOK_TEST=1`` tells the notebooks to
-stay non-interactive (an HTML export instead of a live meshcat view) and
-``PDG_NOTEBOOK_OUT`` where to write their files.
+``pdg_pin`` first on the kernel's path, as a user's headless run (nbclient, CI) would: no
+variable switches the notebooks' live view off (it is off unless asked for), and
+``PDG_NOTEBOOK_OUT`` names the folder notebook 04 writes into.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def kernel_env(tmp_path, monkeypatch):
     (spec_dir / "kernel.json").write_text(json.dumps(spec))
     monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    monkeypatch.setenv("PDG_NOTEBOOK_TEST", "1")
+    monkeypatch.delenv("PDG_LIVE_VIEW", raising=False)
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.setenv("PDG_NOTEBOOK_OUT", str(work))
@@ -85,6 +85,11 @@ def test_notebook_runs(path, kernel_env):
         if output.output_type == "error"
     ]
     assert not errors
+    printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "live view:" not in printed  # a headless run opens no meshcat server
+    if path.stem == "04_tune_your_arm":  # its outputs go to the folder it names, and only there
+        assert f"outputs go to {kernel_env}" in printed
+        assert {p.suffix for p in kernel_env.iterdir()} == {".html", ".json"}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

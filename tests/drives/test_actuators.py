@@ -13,21 +13,11 @@ import pinocchio as pin
 import pytest
 from _reference import reference_trajectory
 
-from pdg_pin import (
-    Gains,
-    InputError,
-    MinimumJerk,
-    PdgWarning,
-    effort_limits,
-    evaluate,
-    gravity_load,
-    load_robot,
-    max_step,
-    shortest_ramp,
-    simulate,
-    tune,
-)
+from pdg_pin import Gains, InputError, PdgWarning, evaluate, load_robot, simulate, tune
+from pdg_pin.analysis import shortest_ramp
 from pdg_pin.analysis.metrics import effort_limit_exceeded
+from pdg_pin.drives import effort_limits, gravity_load, max_step
+from pdg_pin.simulation import MinimumJerk
 from pdg_pin.simulation.setpoints import PEAK_VELOCITY_FACTOR
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)

@@ -227,7 +227,7 @@ def test_one_joint_robot_exports_and_is_seen_along_its_axis(tmp_path):
     direction = cam.view_direction(robot.model)
     assert direction[0] == pytest.approx(math.cos(cam.PLANAR_ELEVATION))  # along the +x axis, tilted up
     t = np.linspace(0.0, 1.0, 11)
-    out = export_html(tmp_path / "pendulum.html", robot, t, np.outer(t, [1.0]), qd=[1.0])
+    out = export_html(robot, t, np.outer(t, [1.0]), tmp_path / "pendulum.html", qd=[1.0])
     commands = views_pages.commands(out.read_text(encoding="utf-8"))
     assert any(c["type"] == "set_animation" for c in commands)
 
@@ -339,7 +339,7 @@ def test_bad_trajectories_are_refused(planar2):
 
 def test_export_html_writes_the_file(planar2, tmp_path):
     t, x = _sweep(planar2)
-    out = export_html(tmp_path / "sub" / "run.html", planar2, t, x)
+    out = export_html(planar2, t, x, tmp_path / "sub" / "run.html")
     assert out.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
     assert list((tmp_path / "sub").iterdir()) == [out]  # no temporary file left
 
@@ -410,7 +410,8 @@ def test_live_view_server_dies_with_a_killed_parent():
 
     code = (
         "import sys, time\n"
-        "from pdg_pin import load_robot, LiveView\n"
+        "from pdg_pin import load_robot\n"
+        "from pdg_pin.views import LiveView\n"
         "view = LiveView(load_robot('planar2'))\n"
         "print(view._proc.pid, flush=True)\n"
         "time.sleep(600)\n"
