@@ -57,7 +57,7 @@ def test_no_import_circle():
 #: and the layers before it, never one after it. A module belongs to the layer of the
 #: longest prefix it starts with; every module of the package must belong to one.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("core", ("pdg_pin._version", "pdg_pin._frozen", "pdg_pin.exceptions", "pdg_pin.validation",
+    ("core", ("pdg_pin._version", "pdg_pin._frozen", "pdg_pin.exceptions", "pdg_pin.validation", "pdg_pin.spatial",
               "pdg_pin.resources")),
     ("outputs", ("pdg_pin.outputs",)),
     ("intake", ("pdg_pin.intake",)),

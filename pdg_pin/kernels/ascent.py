@@ -15,11 +15,12 @@ damping keeps them short.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from ..spatial import wrap_angle
 
 #: Iterations at most: Newton converges in ~5-15 from a sampled start.
 MAX_ITERATIONS = 60
@@ -90,7 +91,7 @@ def newton_ascent(
         active[which[done]] = False
         if progress is not None:
             progress(count - int(active.sum()))
-    x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
+    x = np.where(bounded, x, wrap_angle(x))
     return x, f
 
 
@@ -196,5 +197,5 @@ def quasi_newton_ascent(
         active[which[done]] = False
         if progress is not None:
             progress(count - int(active.sum()))
-    x = np.where(bounded, x, (x + math.pi) % (2 * math.pi) - math.pi)
+    x = np.where(bounded, x, wrap_angle(x))
     return x, f

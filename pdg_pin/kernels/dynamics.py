@@ -2,8 +2,8 @@
 
 - :func:`mass_matrix`: M(q) from CRBA, symmetrised (CRBA fills the upper triangle only);
 - :func:`gravity_trajectory`: G(q_k) for every configuration of a run, in one
-  ``rneaInParallel`` call (RNEA at zero velocity and acceleration: ~2.5x faster than a
-  call per sample, MEASURED.md);
+  ``rneaInParallel`` call (RNEA at zero velocity and acceleration; one call for the
+  run rather than one per sample);
 - :func:`default_threads`: the threads of Pinocchio's parallel algorithms;
 - :func:`is_vector_space`: whether a model's configurations are its coordinates.
 """

@@ -39,6 +39,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import ModelError
+from ..spatial import cross, skew
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 
@@ -182,7 +183,7 @@ class TreeBatch:
         com = o + np.einsum("sjab,jb->sja", rotation, self.body_com)
         h = self._subtree_sum @ (com * self.mass[:, None])
         arm = h - self.subtree_mass[:, None] * o
-        lever = np.where(self.revolute[:, None], _cross(z, arm), self.subtree_mass[:, None] * z)
+        lever = np.where(self.revolute[:, None], cross(z, arm), self.subtree_mass[:, None] * z)
         return Frames(z=z, o=o, h=h, lever=lever, rotation=rotation, com=com)
 
     def placements(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -220,7 +221,7 @@ class TreeBatch:
 
     def gravity_arm(self, frames: Frames) -> NDArray[np.float64]:
         """``g_a = w x z_a`` per joint (0 for prismatic joints), shape (N, n, 3)."""
-        return _cross(self.w, frames.z) * self.revolute[:, None]
+        return cross(self.w, frames.z) * self.revolute[:, None]
 
     def gravity(self, frames: Frames) -> NDArray[np.float64]:
         """G(q) [N m or N], shape (N, n)."""
@@ -252,7 +253,7 @@ class TreeBatch:
         zeta = frames.z * self.revolute[:, None]  # prismatic joints do not turn what follows
         chain = self.gravity_arm(frames)[:, :, None, :]  # (N, n, 1, 3) -> (N, n^k, 1, 3)
         for _ in range(order - 2):
-            chain = _cross(chain, zeta[:, None, :, :]).reshape(len(zeta), -1, 1, 3)
+            chain = cross(chain, zeta[:, None, :, :]).reshape(len(zeta), -1, 1, 3)
         return np.einsum("sak,sck->sac", chain[:, :, 0, :], frames.lever).reshape(len(zeta), -1)
 
     # ------------------------------------------------------------------ inertia
@@ -268,7 +269,7 @@ class TreeBatch:
     def _spatial_terms(self, frames: Frames) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         z, o = frames.z, frames.o
         rev = self.revolute[:, None]
-        twist = np.concatenate([np.where(rev, _cross(o, z), z), np.where(rev, z, 0.0)], axis=-1)
+        twist = np.concatenate([np.where(rev, cross(o, z), z), np.where(rev, z, 0.0)], axis=-1)
         rot = frames.rotation
         body = rot @ self.body_inertia @ np.swapaxes(rot, -1, -2)
         c = frames.com
@@ -295,8 +296,8 @@ class TreeBatch:
         """Spatial momentum (p, L) of a rigid subtree (mass, h, inertia about the origin)
         moving with ``twist`` = (v, w): p = m v + w x h, L = h x v + I w."""
         v, omega = twist[..., :3], twist[..., 3:]
-        p = mass[..., None] * v + _cross(omega, h)
-        angular = _cross(h, v) + (inertia @ omega[..., None])[..., 0]
+        p = mass[..., None] * v + cross(omega, h)
+        angular = cross(h, v) + (inertia @ omega[..., None])[..., 0]
         return np.concatenate([p, angular], axis=-1)
 
     def _symmetric(self, upper: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -327,7 +328,7 @@ class TreeBatch:
         count, n = len(twist), self.n
         # P_k = -(S_k x)^T = [[w x, 0], [v x, w x]] for the twist S_k = (v, w)
         turn = np.zeros((count, n, 6, 6))
-        wx, vx = _skew(twist[..., 3:]), _skew(twist[..., :3])
+        wx, vx = skew(twist[..., 3:]), skew(twist[..., :3])
         turn[..., :3, :3] = wx
         turn[..., 3:, 3:] = wx
         turn[..., 3:, :3] = vx
@@ -374,19 +375,19 @@ class TreeBatch:
         mass, h = self.subtree_mass, frames.h
         Sk, S1, S2 = twist[rows, kk], twist[rows, first], twist[rows, second]
         mJ, hJ, IJ = mass[joint], h[rows, joint], inertia[rows, joint]
-        cross = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
+        sk_s1 = _motion_cross(Sk, S1)  # X = S_k x S_first, (N, T, 6)
         f = self._apply(mJ, hJ, IJ, S2)  # I_J S_second
-        terms = coef * (cross * f).sum(-1)
+        terms = coef * (sk_s1 * f).sum(-1)
         values = terms @ gather
         if not gradient:
             return values, None
         # d/dq_l of each term as S_l . (a vector per term) where l moves a twist or J's
         # subtree whole ((A x B) . f = -B . (A x* f)), and -X^T Q_l S_second where l is
         # strictly inside J's subtree, Q_l = (S_l x)^T I_l + I_l (S_l x)
-        p = self._apply(mJ, hJ, IJ, cross)  # I_J X
+        p = self._apply(mJ, hJ, IJ, sk_s1)  # I_J X
         bent = _force_cross(S2, p)
         vectors = np.stack([_force_cross(Sk, _force_cross(S1, f)), -_force_cross(S1, _force_cross(Sk, f)),
-                            -_force_cross(cross, f) - bent, bent])  # (4, N, T, 6)
+                            -_force_cross(sk_s1, f) - bent, bent])  # (4, N, T, 6)
         turns = self.ancestor.T.astype(float)  # [x, l]: l at or before x
         masks = np.stack([turns[kk], turns[first], turns[joint], turns[second]])  # (4, N, T, n)
         term_gradients = ((vectors @ np.swapaxes(twist, 1, 2)) * masks).sum(0)  # (N, T, n)
@@ -397,7 +398,7 @@ class TreeBatch:
             q = np.swapaxes(turn, 2, 3) @ spatial
             q += np.swapaxes(q, 2, 3)  # Q_l, symmetric: I_l symmetric
             pushed = (q.reshape(count, -1, 6) @ np.swapaxes(S2, 1, 2)).reshape(count, self.n, 6, -1)  # Q_l S2_t
-            term_gradients -= np.einsum("sldt,std->stl", pushed, cross) * inside
+            term_gradients -= np.einsum("sldt,std->stl", pushed, sk_s1) * inside
         term_gradients *= coef[..., None]
         return values, np.einsum("stl,te->sel", term_gradients, gather)
 
@@ -463,11 +464,11 @@ class TreeBatch:
 
         value = (at(g, index.upper) * at(u, index.lower)).sum(-1) * index.comparable
         a, b, c, mask = index.third
-        gradient = (_cross(at(g, a), at(zeta, b)) * at(u, c)).sum(-1) * mask
+        gradient = (cross(at(g, a), at(zeta, b)) * at(u, c)).sum(-1) * mask
         if not hessian:
             return value, gradient, None
         a, b, c, d, mask = index.fourth
-        upper = (_cross(at(g, a), at(zeta, b)) * _cross(at(zeta, c), at(u, d))).sum(-1) * mask
+        upper = (cross(at(g, a), at(zeta, b)) * cross(at(zeta, c), at(u, d))).sum(-1) * mask
         full = np.zeros((count, n, n))
         full[:, self._upper_pairs[0], self._upper_pairs[1]] = upper
         full[:, self._upper_pairs[1], self._upper_pairs[0]] = upper
@@ -503,57 +504,29 @@ class TreeBatch:
 
 #: Index tables of dM entries kept between calls (:meth:`TreeBatch._term_index`) at most.
 _KEPT_INDICES = 256
-#: Component permutations of a cross product: a x b = a[P] b[Q] - a[Q] b[P].
-_P, _Q = np.array([1, 2, 0]), np.array([2, 0, 1])
-#: Below this many numbers, the permuted form is faster (fewer NumPy calls); above, the
-#: component form (no fancy-indexed copies): measured at 3 x 7 x 3 and 700 x 84 x 3.
-_SMALL_CROSS = 4096
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross product over the last axis (broadcasting), without np.cross's overhead."""
-    if a.size + b.size < _SMALL_CROSS:
-        if a.shape == b.shape:  # ``take`` costs half of fancy indexing here (~3 of 6 us), not when broadcasting
-            return a.take(_P, -1) * b.take(_Q, -1) - a.take(_Q, -1) * b.take(_P, -1)
-        return a[..., _P] * b[..., _Q] - a[..., _Q] * b[..., _P]
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
-def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The cross-product matrices [v]x of vectors (..., 3), shape (..., 3, 3)."""
-    out = np.zeros((*v.shape[:-1], 3, 3))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return out
 
 
 def _motion_matrix(twist: NDArray[np.float64]) -> NDArray[np.float64]:
     """The matrices of ``S x`` (motion cross product) of twists S = (v, w) (..., 6):
     [[w x, v x], [0, w x]], shape (..., 6, 6)."""
     out = np.zeros((*twist.shape[:-1], 6, 6))
-    wx = _skew(twist[..., 3:])
+    wx = skew(twist[..., 3:])
     out[..., :3, :3] = wx
     out[..., 3:, 3:] = wx
-    out[..., :3, 3:] = _skew(twist[..., :3])
+    out[..., :3, 3:] = skew(twist[..., :3])
     return out
 
 
 def _force_cross(s: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
     """Force cross product (v, w) x* (f, n) = (w x f, w x n + v x f), last axis 6."""
     v, w, force, moment = s[..., :3], s[..., 3:], f[..., :3], f[..., 3:]
-    return np.concatenate([_cross(w, force), _cross(w, moment) + _cross(v, force)], axis=-1)
+    return np.concatenate([cross(w, force), cross(w, moment) + cross(v, force)], axis=-1)
 
 
 def _motion_cross(s: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
     """Motion cross product (v1, w1) x (v2, w2) = (w1 x v2 + v1 x w2, w1 x w2), last axis 6."""
     v1, w1, v2, w2 = s[..., :3], s[..., 3:], m[..., :3], m[..., 3:]
-    return np.concatenate([_cross(w1, v2) + _cross(v1, w2), _cross(w1, w2)], axis=-1)
+    return np.concatenate([cross(w1, v2) + cross(v1, w2), cross(w1, w2)], axis=-1)
 
 
 def christoffel(dM: NDArray[np.float64]) -> NDArray[np.float64]:

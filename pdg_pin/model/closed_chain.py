@@ -41,6 +41,7 @@ from ..exceptions import ModelError
 from ..intake.joints import JointSet
 from ..intake.loop_closure import LoopClosure
 from ..kernels.dynamics import mass_matrix
+from ..spatial import cross, skew
 
 #: Assembly stops when the closure residual is below this [m]: Newton converges
 #: quadratically, so a few iterations reach round-off (~1e-16 m on the four-bar).
@@ -99,15 +100,6 @@ def _index(indices: NDArray[np.intp]) -> _Rows:
     if np.array_equal(indices, np.arange(indices[0], indices[-1] + 1, step)):
         return slice(int(indices[0]), int(indices[-1]) + 1, step)
     return indices
-
-
-def _skew(u: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """a x b of 3-vectors (numpy.cross costs ~30x more on 3-vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class ClosedChain:
@@ -232,7 +224,7 @@ class ClosedChain:
             if point is not None:
                 parts.append((oc.translation - op.translation)[point])
             if rows is not None:
-                parts.append(_cross(op.rotation @ axis, oc.rotation @ axis)[rows])
+                parts.append(cross(op.rotation @ axis, oc.rotation @ axis)[rows])
         if len(parts) == 1:
             return parts[0]
         return np.concatenate(parts) if parts else np.zeros(0)
@@ -249,7 +241,7 @@ class ClosedChain:
             op, oc = self.data.oMf[fp], self.data.oMf[fc]
             out[row : row + 3] = oc.translation - op.translation
             if c.kind == "revolute":
-                out[row + 3 : row + 6] = _cross(op.rotation @ c.axis, oc.rotation @ c.axis)
+                out[row + 3 : row + 6] = cross(op.rotation @ c.axis, oc.rotation @ c.axis)
             row += c.rows
         return out
 
@@ -276,8 +268,8 @@ class ClosedChain:
             if point is not None:
                 blocks.append(jc[point] - jp[point])
             if rows is not None:
-                su = _skew(self.data.oMf[fp].rotation @ axis)
-                sw = _skew(self.data.oMf[fc].rotation @ axis)
+                su = skew(self.data.oMf[fp].rotation @ axis)
+                sw = skew(self.data.oMf[fc].rotation @ axis)
                 blocks.append((sw @ su @ jp[3:] - su @ sw @ jc[3:])[rows])
         if len(blocks) == 1:
             return blocks[0]
@@ -301,10 +293,10 @@ class ClosedChain:
                 wc = pin.getFrameVelocity(self.model, self.data, fc, world).angular
                 u = self.data.oMf[fp].rotation @ axis
                 w = self.data.oMf[fc].rotation @ axis
-                du, dw = _cross(wp, u), _cross(wc, w)
-                ddu = _cross(ap.angular, u) + _cross(wp, du)
-                ddw = _cross(ac.angular, w) + _cross(wc, dw)
-                parts.append((_cross(ddu, w) + 2 * _cross(du, dw) + _cross(u, ddw))[rows])
+                du, dw = cross(wp, u), cross(wc, w)
+                ddu = cross(ap.angular, u) + cross(wp, du)
+                ddw = cross(ac.angular, w) + cross(wc, dw)
+                parts.append((cross(ddu, w) + 2 * cross(du, dw) + cross(u, ddw))[rows])
         if len(parts) == 1:
             return parts[0]
         return np.concatenate(parts) if parts else np.zeros(0)

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import ModelError
 from ..kernels.tree import TreeBatch
+from ..spatial import cross
 from .closed_chain import ASSEMBLY_FAIL, ASSEMBLY_TOL, CONTINUATION_STEP, MAX_NEWTON, SINGULAR_RTOL, ClosedChain
 
 
@@ -105,7 +106,7 @@ class ClosedChainBatch:
         count = len(p)
         if joint < 0:
             return np.zeros((count, self.nv, 3))
-        arm = _cross(z, p[:, None, :] - o)
+        arm = cross(z, p[:, None, :] - o)
         rate = np.where(tree.revolute[:, None], arm, z)
         return rate * tree.ancestor[:, joint][None, :, None]
 
@@ -142,7 +143,7 @@ class ClosedChainBatch:
         if joint < 0:
             return np.zeros((count, 3, self.nv, self.nv))
         # upper[a, b] = z_a x dp/dq_b for a revolute a at or above b (b on the point's path)
-        upper = _cross(z[:, :, None, :], rate[:, None, :, :])
+        upper = cross(z[:, :, None, :], rate[:, None, :, :])
         upper *= (tree.revolute[:, None] & tree.ancestor)[None, :, :, None]
         full = upper + np.swapaxes(upper, 1, 2) * self._off_diagonal[None, :, :, None]
         return np.moveaxis(full, 3, 1)
@@ -236,13 +237,6 @@ class ClosedChainBatch:
         symbols = 0.5 * (np.swapaxes(dma, 2, 3) + np.moveaxis(dma, 3, 1) - np.moveaxis(dma, 1, 3))
         return BatchTerms(mass=mass, gravity_jacobian=gravity, christoffel=symbols, basis=s, jacobian=jac,
                           regular=regular)
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """a x b over the last axis (length 3), broadcast (numpy.cross costs ~2x more here)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _regular(jp: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -148,7 +148,7 @@ class TreeMechanism:
 
     def christoffel_column(self, x: NDArray[np.float64], i: int) -> NDArray[np.float64]:
         """C(x, e_i), shape (n, n): entry [k, j] = c_ijk(x) (``computeCoriolisMatrix`` is
-        the Christoffel-form C, MEASURED.md)."""
+        the Christoffel-form C)."""
         e_i = self._zero.copy()
         e_i[i] = 1.0
         return pin.computeCoriolisMatrix(self.model, self._data, self.configuration(x), e_i).copy()

@@ -22,13 +22,13 @@ Three options make it a law a real drive can run (docs/real-arm.md):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..spatial import wrap_angle
 from .setpoints import MinimumJerk
 
 
@@ -79,7 +79,7 @@ class Controller:
         e = self.target(t) - x
         if not self.continuous.any():
             return e
-        wrapped = (e + math.pi) % (2 * math.pi) - math.pi
+        wrapped = wrap_angle(e)
         return np.where(self.continuous, wrapped, e)
 
     def clamp(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:

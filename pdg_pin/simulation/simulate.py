@@ -38,6 +38,7 @@ from ..drives.control_rate import period_limit
 from ..exceptions import InputError, PdgWarning, SimulationDiverged
 from ..model.mechanism import Mechanism
 from ..model.robot import Robot, robot_argument
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains, gain_vectors
 from ..validation import (
     MAX_COORDINATE,
@@ -329,7 +330,7 @@ def _ramp(duration: float | None, x_0: NDArray[np.float64], x_d: NDArray[np.floa
     length = positive_number(duration, "ramp")
     step = x_d - x_0
     if continuous.any():
-        step = np.where(continuous, (step + math.pi) % (2 * math.pi) - math.pi, step)
+        step = np.where(continuous, wrap_angle(step), step)
     return MinimumJerk(x_0.copy(), x_0 + step, length)
 
 

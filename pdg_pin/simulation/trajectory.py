@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -12,6 +11,7 @@ from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays, readonly
 from ..exceptions import InputError
+from ..spatial import wrap_angle
 from ..validation import MAX_COORDINATE, real_array
 
 #: Trajectory's pickled state says so instead of storing an array twice.
@@ -152,7 +152,7 @@ class Trajectory(ReadOnlyArrays):
         """
         target = self.qd if qd is None else set_point(qd, self.joint_names)
         e = target - self.x
-        wrapped = (e + math.pi) % (2 * math.pi) - math.pi
+        wrapped = wrap_angle(e)
         return np.where(self.continuous, wrapped, e)
 
 

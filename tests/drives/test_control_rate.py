@@ -1,7 +1,7 @@
 """The control-rate limit: the sampled controller (zero-order hold)
 against a DOP853 twin integrated period by period, period_limit against Jury's closed
-form and a brute-force spectral-radius scan, max_control_period against MEASURED.md and a
-dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""
+form and a brute-force spectral-radius scan, max_control_period against a
+reference limit and a dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,8 @@ from pdg_pin.drives.control_rate import max_control_period, period_limit, worst_
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
 PLANAR6_QD = (math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3)
 PLANAR6_KP = (450.0, 300.0, 200.0, 100.0, 50.0, 25.0)  # Table 5's Method 1
-#: MEASURED.md, "Sampled control": planar2 Method 4's exact ZOH limit at the worst posture.
+#: planar2 Method 4's exact ZOH limit at the worst posture (a dense scan of the sampled loop's
+#: spectral radius over the period).
 PLANAR2_M4_LIMIT = 17.05e-3
 #: "Converges" in the issue's sense: the final error below this [rad] ...
 CONVERGED = 1e-2
@@ -165,7 +166,7 @@ def _final_error(robot, gains, period, *, qd, q0, duration):
 
 
 def test_planar2_method4_converges_at_0_9x_and_not_at_2x(planar2, planar2_m4):
-    """Table 3's task from rest at 0 (MEASURED.md: converges at 15 and 20 ms, 0.2-0.66 rad away at 26 and 34)."""
+    """Table 3's task from rest at 0 (it converges at 15 and 20 ms and ends 0.2-0.66 rad away at 26 and 34)."""
     limit = max_control_period(planar2, planar2_m4)
     assert _final_error(planar2, planar2_m4, 0.9 * limit, qd=PLANAR2_QD, q0=(0, 0), duration=10.0) < CONVERGED
     assert _final_error(planar2, planar2_m4, 2.0 * limit, qd=PLANAR2_QD, q0=(0, 0), duration=10.0) > CONVERGED

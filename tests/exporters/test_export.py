@@ -34,7 +34,7 @@ from pdg_pin.exporters import GAINS_FORMAT, export_text, read_gains
 #: (measured); 1e-9 leaves room for another BLAS and fails on any modelling change.
 SAME_SCHEME_RTOL = 1e-9
 #: Against pdg_pin's RK4 (accurate to < 0.001 %), the first-order scheme's own error:
-#: 0.04-0.08 % of L2 on these runs (MEASURED.md: 0.054 % on planar6 over 10 s).
+#: 0.04-0.08 % of L2 on these runs (benchmarks/simulation_accuracy.py measures it).
 OTHER_SCHEME_RTOL = 5e-3
 #: Drake's discrete plant takes the controller's torque at the start of each step
 #: (explicit in PD and G), pdg_pin's damping is implicit: both first order in dt, they
