@@ -498,19 +498,21 @@ def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: 
                      alpha: float | None = None) -> Rule:
     """The rule a record of gains names (``Gains.to_dict()``: its ``method`` and
     ``options``; an older record without options gives the method's defaults and its
-    ``alpha``): the inverse of :meth:`Rule.options` for reading gains back."""
+    ``alpha``): the inverse of :meth:`Rule.options` for reading gains back, built by
+    :func:`rule_for` like every other rule of a method number."""
     opts = dict(options or {})
     if method is None or method == 0:
         return Manual(kp, kd)
-    if method == 1:
-        return Method1(opts.get("kp", kp), opts.get("variant", "eq29"))
-    if method == 2:
-        return Method2(opts.get("kd", kd))
-    if method not in (3, 4):
+    if method not in METHODS:
         raise InputError(f"unknown {{parameter}} {method!r} in the record; 1-4 or none", parameter="method")
-    floor = BandwidthFloor(opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
-                           opts.get("floor_damping", DEFAULT_FLOOR_DAMPING))
-    sharing, certified = _sharing(opts.get("sharing")), bool(opts.get("certified", False))
-    if method == 3:
-        return Method3(sharing, floor, certified)
-    return Method4(opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), sharing, floor, certified)
+    variant = opts.get("variant", "eq29")
+    if variant not in ("eq29", "eq45"):
+        raise InputError(f"{{parameter}} must be 'eq29' or 'eq45', got {variant!r}", parameter="variant")
+    sharing = _sharing(opts.get("sharing"))
+    return rule_for(int(method), kp=opts.get("kp", kp) if method == 1 else None,
+                    kd=opts.get("kd", kd) if method == 2 else None,
+                    alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), eq45=variant == "eq45",
+                    per_joint=None if sharing is None else sharing == "per_joint",
+                    min_bandwidth=opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
+                    floor_damping=opts.get("floor_damping", DEFAULT_FLOOR_DAMPING),
+                    certified=bool(opts.get("certified", False)))
