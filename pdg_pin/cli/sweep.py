@@ -140,16 +140,17 @@ def run(args: argparse.Namespace) -> Outcome:
     rule = rule_of(args, robot, args.method)
     with _as_flags():
         check_sweep(robot, rule, params=params, payload_frame=args.payload_frame)
-    bounds = bounds_of(args, robot)
-    with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
-                                                   unit="cell") as update, _as_flags():
-        result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                       scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir, bounds=bounds,
-                       payload_frame=args.payload_frame, effort_limit=args.effort_limit,
-                       executor=executor, workers=args.workers, progress=update)
     out = Path(args.out)
     with staged_outputs() as stage:  # the files appear together, or not at all
-        files = write_sweep(result, stage.directory(out))
+        staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
+        bounds = bounds_of(args, robot)
+        with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
+                                                       unit="cell") as update, _as_flags():
+            result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                           scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir,
+                           bounds=bounds, payload_frame=args.payload_frame, effort_limit=args.effort_limit,
+                           executor=executor, workers=args.workers, progress=update)
+        files = write_sweep(result, staging)
     summary = result.summary()
     if summary["diverged"]:
         warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
