@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,15 +23,33 @@ from .comparison import Comparison, RuleRun
 
 # ----------------------------------------------------------------------------- writing
 
+#: The characters that make Markdown structure (headings, emphasis, links and images,
+#: raw HTML, entities, code, tables): escaped with a backslash in text from the input.
+_MARKDOWN_SPECIAL = re.compile(r"([\\`*_\[\]<>#!|&~])")
+#: Line breaks and other control characters: shown as ``\\xNN`` escapes, so that a name
+#: never starts a new Markdown line (a heading, an image on its own line).
+_CONTROL = re.compile(r"[\x00-\x1f\x7f\x85\u2028\u2029]")
+
+
+def plain(text: object) -> str:
+    """``text`` (a robot's or joint's name, a message) as Markdown that shows exactly it:
+    control characters written as ``\\xNN``, Markdown's special characters backslash-escaped."""
+    shown = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", str(text))
+    return _MARKDOWN_SPECIAL.sub(r"\\\1", shown)
+
 
 def table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """A markdown table (``|`` inside a cell escaped)."""
+    """A markdown table (``|`` inside a cell escaped; the cells are Markdown: pass text
+    from the input through :func:`plain`)."""
     return _table(header, rows)
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    def cell(value: str) -> str:
+        return re.sub(r"(?<!\\)\|", r"\\|", str(value))  # ||tau|| inside a cell (a plain() one is escaped)
+
     def cells(values: Sequence[str]) -> str:
-        return "| " + " | ".join(str(v).replace("|", "\\|") for v in values) + " |"  # ||tau|| inside a cell
+        return "| " + " | ".join(cell(v) for v in values) + " |"
 
     return "\n".join([cells(header), "|" + "---|" * len(header), *(cells(row) for row in rows)])
 
@@ -78,12 +97,14 @@ def write_report(
     Args:
         out: an existing directory (see :func:`pdg_pin.outputs.writing.staged_outputs`).
         comparison: the runs.
-        title: the report's heading.
-        conditions: the "Conditions" table (default: :func:`conditions_of`).
-        sections: (heading, markdown body) pairs added after the metrics.
+        title: the report's heading (text: shown as it is, Markdown escaped).
+        conditions: the "Conditions" table (default: :func:`conditions_of`); keys and
+            values are text (escaped).
+        sections: (heading, markdown body) pairs added after the metrics (the body is
+            Markdown: its author escapes the input's text in it with :func:`plain`).
         data: more keys of report.json (e.g. ``claims``).
         paper_figures: figure kind (``positions``, ``l2``, ``tau``) -> the paper's figure.
-        notes: lines of the "Notes" section.
+        notes: lines of the "Notes" section (Markdown, as the sections' bodies).
 
     Returns the content of report.json plus the list of files written.
     """
@@ -121,8 +142,8 @@ def write_report(
 def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any],
               sections: Sequence[tuple[str, str]], paper: Mapping[str, str], files: Sequence[str],
               notes: Sequence[str]) -> str:
-    parts = [f"# {title}", ""]
-    parts += ["## Conditions", "", _table(["", "value"], [[k, str(v)] for k, v in conditions.items()]), ""]
+    parts = [f"# {plain(title)}", ""]
+    parts += ["## Conditions", "", _table(["", "value"], [[plain(k), plain(v)] for k, v in conditions.items()]), ""]
     has_paper = any(r.reference_kp for r in runs)
     header = ["method", "rule", "Kp", "Kd"] + (["paper Kp", "paper Kd"] if has_paper else [])
     rows = []
@@ -149,9 +170,9 @@ def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any]
               "no step (overshoot, settling undefined) or never settles.", ""]
     for r in runs:
         if r.divergence is not None:
-            parts += [f"- {r.label}: {r.divergence}"]
+            parts += [f"- {plain(r.label)}: {plain(r.divergence)}"]
     for heading, body in sections:
-        parts += [f"## {heading}", "", body, ""]
+        parts += [f"## {plain(heading)}", "", body, ""]
     if notes:
         parts += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     captions = {"positions.png": "Joint positions", "l2.png": "L2[q~] per method",

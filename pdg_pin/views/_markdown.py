@@ -2,7 +2,10 @@
 
 A small renderer of exactly what ``report.md`` uses: ``#`` headings, pipe tables (``\\|``
 inside a cell), ``-`` lists, paragraphs, images on a line of their own, ``**bold**``,
-``*italic*`` and ```code```. Everything else is shown as text, escaped.
+``*italic*``, ```code``` and backslash escapes (``\\#``, ``\\[``: the character itself).
+Everything else is shown as text, escaped. An image is drawn only from a file given to
+:func:`markdown_html` (inlined) or a relative path: a page never loads anything from a
+remote host (an image at ``http://...`` is shown as its text).
 """
 
 from __future__ import annotations
@@ -16,18 +19,38 @@ _CELL_SPLIT = re.compile(r"(?<!\\)\|")
 _SEPARATOR = re.compile(r"^\|(\s*:?-+:?\s*\|)+$")
 #: Image types by file suffix, for data URIs.
 _MIME = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
+#: A backslash escape of CommonMark: a backslash before an ASCII punctuation character.
+_BACKSLASH_ESCAPE = re.compile(r"\\([!-/:-@\[-`{-~])")
+#: A source with a scheme (``http:``, ``file:``, ``javascript:``) or a host (``//host``).
+_NOT_RELATIVE = re.compile(r"^(?:[A-Za-z][A-Za-z0-9+.-]*:|[\\/]{2})")
+#: Stands in the text for an escaped character until the formatting is done.
+_HELD = "\ue000"
 
 
 def escape(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
+def text_of(markdown: str) -> str:
+    """The text a line of Markdown shows with its backslash escapes undone (no formatting)."""
+    return _BACKSLASH_ESCAPE.sub(r"\1", markdown)
+
+
 def inline(text: str) -> str:
-    """One line of Markdown text as HTML: escaped, with code, bold and italic."""
-    html = escape(text)
+    """One line of Markdown text as HTML: escaped, with code, bold, italic and backslash
+    escapes (an escaped character is never formatting)."""
+    held: list[str] = []
+
+    def hold(found: re.Match[str]) -> str:
+        held.append(found.group(1))
+        return _HELD
+
+    html = escape(_BACKSLASH_ESCAPE.sub(hold, text.replace(_HELD, "\ufffd")))
     html = re.sub(r"`([^`]+)`", r"<code>\1</code>", html)
     html = re.sub(r"\*\*(\S(?:.*?\S)?)\*\*", r"<strong>\1</strong>", html)
-    return re.sub(r"(?<![\w*])\*(\S(?:.*?\S)?)\*(?![\w*])", r"<em>\1</em>", html)
+    html = re.sub(r"(?<![\w*])\*(\S(?:.*?\S)?)\*(?![\w*])", r"<em>\1</em>", html)
+    characters = iter(held)
+    return re.sub(_HELD, lambda _: escape(next(characters)), html)
 
 
 def _cells(row: str) -> list[str]:
@@ -46,12 +69,15 @@ def _table(rows: list[str]) -> str:
 
 
 def _image(alt: str, src: str, images: Mapping[str, bytes]) -> str:
-    """An <img>: the file's bytes inlined as a data URI when given, else a link to it."""
+    """An <img>: the file's bytes inlined as a data URI when given, else a link to a
+    relative path; anything else (a remote or ``file:`` address) as text."""
     data = images.get(src)
+    if data is None and _NOT_RELATIVE.match(src):
+        return f"<p>{inline(f'![{alt}]({src})')}</p>"
     suffix = src[src.rfind("."):].lower() if "." in src else ""
     if data is not None and suffix in _MIME:
         src = f"data:{_MIME[suffix]};base64,{base64.b64encode(data).decode('ascii')}"
-    return f'<p><img alt="{escape(alt)}" src="{escape(src)}"></p>'
+    return f'<p><img alt="{escape(text_of(alt))}" src="{escape(src)}"></p>'
 
 
 def markdown_html(text: str, *, images: Mapping[str, bytes] | None = None) -> str:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..outputs.writing import atomic_write
-from ._markdown import markdown_html
+from ._markdown import markdown_html, text_of
 from ._meshcat import meshcat, viewer_script
 from .animation import DEFAULT_FPS, add_animation, scene_extent
 from .camera import frame_points, view_direction
@@ -174,7 +174,7 @@ def _split_heading(markdown: str, default: str) -> tuple[str, str]:
     """(the Markdown's first-line ``#`` heading or ``default``, the rest)."""
     first, _, rest = markdown.lstrip().partition("\n")
     if first.startswith("# "):
-        return first[2:].strip(), rest
+        return text_of(first[2:].strip()), rest
     return default, markdown
 
 
