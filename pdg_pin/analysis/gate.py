@@ -48,6 +48,7 @@ from ..model.robot import Robot
 from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, simulate
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..tuning.tune import Gains, gain_vectors
+from ..validation import positive_number
 from .metrics import evaluate
 
 __all__ = ["STABILITY_SETS", "Check", "CheckReport", "check"]
@@ -176,9 +177,14 @@ def check(
             control period is given).
 
     Raises:
-        InputError: bounds or gains of other joints, and whatever simulate refuses.
+        InputError: bounds or gains of other joints, a control period, dt or period limit
+            that is not a number > 0, and whatever simulate refuses.
     """
     kp, kd = gain_vectors(robot, gains, positive=False)
+    # checked here, under the caller's names (a bad period is not the simulation's dt)
+    control_period = None if control_period is None else positive_number(control_period, "control_period")
+    dt = None if dt is None else positive_number(dt, "dt")
+    period_limit = None if period_limit is None else positive_number(period_limit, "period_limit")
     if tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
                          f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")

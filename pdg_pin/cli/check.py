@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import json
 import warnings
-from pathlib import Path
 from typing import Any
 
 from ..analysis.gate import Check, CheckReport, check
 from ..bounds.compute import DynamicsBounds, compute_bounds
-from ..exceptions import PdgError, PdgWarning
-from ..exporters import read_gains
+from ..exceptions import InputError, PdgError, PdgWarning
+from ..exporters import read_gains, recorded_control_period
 from ..model.robot import Robot
-from ..simulation.simulate import control_hold
+from ..simulation.simulate import DEFAULT_STEPS_PER_PERIOD, control_hold
 from ..tuning.tune import Gains, tune
+from ..validation import shown
 from . import _checks
 from ._options import (
     Outcome,
@@ -65,8 +64,9 @@ def run(args: argparse.Namespace) -> Outcome:
                       stacklevel=2)
     gains = read_gains(args.gains, robot) if args.gains is not None else None
     if gains is not None and args.control_period is None:
-        args.control_period = _recorded_period(args.gains)
-        control_hold(args.control_period, time_step(args))
+        args.control_period = recorded_control_period(args.gains)
+        dt = time_step(args)  # without --dt: the file's period / DEFAULT_STEPS_PER_PERIOD, as with --control-period
+        _recorded_hold(args, dt)
     rule = rule_of(args, robot, args.method) if gains is None else None
     bounds = certified_bounds(args, robot)
     if gains is None:
@@ -86,13 +86,14 @@ def run(args: argparse.Namespace) -> Outcome:
     return Outcome(result, exit_code=0 if report.passed else 1)
 
 
-def _recorded_period(path: str) -> float | None:
-    """The ``control_period`` a ``pdg export --format json`` file records (None: none)."""
+def _recorded_hold(args: argparse.Namespace, dt: float) -> None:
+    """The period a gains file records, against --dt: refused naming where it came from."""
     try:
-        value = json.loads(Path(path).read_text(encoding="utf-8")).get("control_period")
-    except (OSError, ValueError, AttributeError):
-        return None  # read_gains has read it: it is a JSON object
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0 else None
+        control_hold(args.control_period, dt)
+    except InputError as exc:
+        raise UsageError(f"the control_period {args.control_period:g} s recorded in '{shown(args.gains)}' is not a "
+                         f"whole multiple of --dt {dt:g} s; give --control-period, or a --dt that divides it "
+                         f"(e.g. {args.control_period / DEFAULT_STEPS_PER_PERIOD:g} s)") from exc
 
 
 def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:

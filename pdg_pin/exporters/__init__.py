@@ -27,13 +27,13 @@ from numpy.typing import NDArray
 
 from ..bounds.compute import DynamicsBounds
 from ..exceptions import InputError
-from ..model.robot import Robot
+from ..model.robot import Robot, robot_argument
 from ..outputs.writing import atomic_write
 from ..tuning.tune import Gains, gain_vectors
-from ..validation import default_coordinates, joint_target, positive_number
+from ..validation import default_coordinates, joint_target, positive_number, shown
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
 from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob, actuator_limits
-from .gains_json import GAINS_FORMAT, read_gains
+from .gains_json import GAINS_FORMAT, read_gains, recorded_control_period
 
 #: format name -> (writer, accepted file suffixes).
 FORMATS: dict[str, tuple[Callable[[ExportJob], str], tuple[str, ...]]] = {
@@ -56,6 +56,7 @@ __all__ = [
     "export",
     "export_text",
     "read_gains",
+    "recorded_control_period",
 ]
 
 
@@ -120,13 +121,19 @@ def export(
         the path written.
 
     Raises:
-        InputError: an unknown format or controller, a suffix that does not suit the
+        InputError: a robot that is not a Robot, a path that is not a file name, an
+            unknown format or controller, a suffix that does not suit the
             format, gains of other joints, a target of the wrong length, a period <= 0,
             effort limits not one number >= 0 per joint.
         ModelError: a closed chain in a format that rebuilds the mechanism (mjcf,
             drake, isaaclab).
     """
-    writer, suffixes = FORMATS.get(fmt, (None, ()))
+    robot_argument(robot)
+    _writer(fmt)
+    if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
+                         parameter="path", got=type(path).__name__)
+    writer, suffixes = FORMATS[fmt]
     target = Path(path)
     if writer is not None and target.suffix.lower() not in suffixes:
         raise InputError(
@@ -140,9 +147,12 @@ def export(
 
 
 def _writer(fmt: str) -> Callable[[ExportJob], str]:
+    if not isinstance(fmt, str):
+        raise InputError(f"{{parameter}} must be a format name ({', '.join(FORMATS)}), got {type(fmt).__name__}",
+                         parameter="fmt", expected=tuple(FORMATS), got=type(fmt).__name__)
     if fmt not in FORMATS:
-        raise InputError(f"unknown export format {fmt!r}; choose one of {', '.join(FORMATS)}",
-                         parameter="fmt", expected=tuple(FORMATS), got=fmt)
+        raise InputError(f"unknown export format '{shown(fmt)}'; choose one of {', '.join(FORMATS)}",
+                         parameter="fmt", expected=tuple(FORMATS), got=shown(fmt))
     return FORMATS[fmt][0]
 
 
@@ -151,6 +161,7 @@ def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_peri
          options: Mapping[str, Any] | None) -> ExportJob:
     """The request checked: gains for the robot's joints, target and start, period, controller,
     effort limits."""
+    robot_argument(robot)
     _writer(fmt)
     kp, kd = gain_vectors(robot, gains)
     if qd is None:
@@ -163,9 +174,9 @@ def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_peri
         raise InputError(f"{{parameter}} {period:g} s is below {MIN_CONTROL_PERIOD:g} s (a {1 / MIN_CONTROL_PERIOD:g} Hz "
                          "loop, faster than any joint controller); give the controller's period in seconds",
                          parameter="control_period", got=period, expected=MIN_CONTROL_PERIOD)
-    if ros2_controller not in ros2_control.CONTROLLERS:
+    if not isinstance(ros2_controller, str) or ros2_controller not in ros2_control.CONTROLLERS:
         raise InputError(
-            f"unknown ros2_control controller {ros2_controller!r}; choose one of {', '.join(ros2_control.CONTROLLERS)}",
+            f"unknown ros2_control controller '{shown(ros2_controller)}'; choose one of {', '.join(ros2_control.CONTROLLERS)}",
             parameter="ros2_controller", expected=tuple(ros2_control.CONTROLLERS), got=ros2_controller,
         )
     limits = actuator_limits(robot, effort_limit)

@@ -123,14 +123,23 @@ def urdf_sha256(robot: Robot) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-#: Characters that would end or break a one-line comment in some format.
-_UNSAFE = re.compile(r"[\x00-\x1f\x7f]")
+#: Characters that would end or break a one-line comment in some format: the C0 and C1
+#: controls (YAML 1.1 reads NEL, U+0085, as a line break) and the Unicode line and
+#: paragraph separators.
+_UNSAFE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 def one_line(text: object) -> str:
     """``text`` with control characters (line breaks) replaced by spaces, for comments
     holding names from a URDF."""
     return _UNSAFE.sub(" ", str(text))
+
+
+def docstring_text(text: object) -> str:
+    """``text`` (names from a URDF) on one line, written to read back as itself inside a
+    generated Python script's triple-quoted docstring: backslashes and double quotes
+    escaped (a name like ``r\\x\"\"\"q`` neither ends the docstring nor makes a bad escape)."""
+    return one_line(text).replace("\\", "\\\\").replace('"', '\\"')
 
 
 def describe_gains(job: ExportJob) -> str:

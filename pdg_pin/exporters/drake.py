@@ -24,7 +24,7 @@ from ..exceptions import ModelError
 from ..intake.meshes import resolve_mesh
 from ..model.robot import Robot
 from ..validation import shown, shown_names
-from ._common import ExportJob, header, refuse_closed_chain, root_link
+from ._common import ExportJob, docstring_text, header, refuse_closed_chain, root_link
 
 #: The script's default simulated time [s] (pdg_pin's default run is 10 s).
 DEFAULT_DURATION = 10.0
@@ -188,8 +188,8 @@ def _write(job: ExportJob) -> str:
 
         raise ModelError(f"{robot.name} was loaded from URDF text; the drake export needs the URDF file")
     return _TEMPLATE.format(
-        robot=robot.name.replace('"', "'"),
-        header="\n".join(header(job)).replace("\\", "/").replace('"""', "'''"),
+        robot=docstring_text(robot.name),
+        header="\n".join(docstring_text(line) for line in header(job)),
         urdf=repr(str(Path(path).resolve())),
         root_link=repr(root_link(robot)),
         has_mimic=repr(bool(robot.urdf.mimic)),

@@ -55,7 +55,7 @@ from ._common import ExportJob, finite_or_none, urdf_sha256
 
 #: The schema written, and the one version read.
 GAINS_FORMAT = "pdg_pin.gains/1"
-_FORMAT = re.compile(r"pdg_pin\.gains/(\d+)\Z")
+_FORMAT = re.compile(r"pdg_pin\.gains/(\d{1,9})\Z")
 _VERSION = 1
 #: Largest gains file read [bytes]: a 50-joint robot's file with its bounds is < 100 kB.
 _MAX_BYTES = 10_000_000
@@ -115,25 +115,30 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
             locked joint values.
     """
 
+    if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
+                         parameter="gains", got=type(path).__name__)
     source = Path(path)
     data = _load(source)
+    where = f"'{shown(str(source))}'"
     declared = data.get("format")
     if declared is None:  # what `pdg tune --json` prints
         if not isinstance(data.get("bounds"), dict) or "kp" not in data:
             raise InputError(
-                f"'{shown(str(source))}' is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
+                f"{where} is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
                 "it has no \"format\" key, no \"kp\" and \"bounds\"; write the gains with {json_export}",
                 parameter="gains", expected=GAINS_FORMAT, got=None, also=("tune_record", "json_export"),
             )
         names = data["bounds"].get("joint_names")
     else:
-        match = _FORMAT.match(str(declared))
+        match = _FORMAT.match(declared) if isinstance(declared, str) else None
         if match is None:
-            raise InputError(f"'{shown(str(source))}' has format {shown(repr(declared))}, not a pdg_pin gains file ({GAINS_FORMAT})",
-                             parameter="gains", expected=GAINS_FORMAT, got=declared)
+            raise InputError(f"{where} has format {shown(declared if isinstance(declared, str) else repr(declared))}, "
+                             f"not a pdg_pin gains file ({GAINS_FORMAT})",
+                             parameter="gains", expected=GAINS_FORMAT, got=shown(declared))
         if int(match.group(1)) > _VERSION:
             raise InputError(
-                f"'{shown(str(source))}' is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
+                f"{where} is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
                 "upgrade pdg_pin",
                 parameter="gains", expected=GAINS_FORMAT, got=declared,
             )
@@ -142,33 +147,143 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     if not isinstance(names, list) or tuple(names) != joints:
         listed = shown_names([shown(str(n)) for n in names], quote=False) if isinstance(names, list) else "none listed"
         raise InputError(
-            f"'{shown(str(source))}' holds gains of {shown(str(data.get('robot', 'another robot')))} for joints ({listed}), but "
+            f"{where} holds gains of {shown(str(data.get('robot', 'another robot')))} for joints ({listed}), but "
             f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same {{lock}})",
             parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
             also=("lock",),
         )
-    kp = positive_vector(robot, _numbers(data, "kp", source), "kp")
-    kd = positive_vector(robot, _numbers(data, "kd", source), "kd")
+    record = _fields(data, where, joints)
+    kp = positive_vector(robot, _numbers(data, "kp", where), "kp")
+    kd = positive_vector(robot, _numbers(data, "kd", where), "kd")
     if declared is not None:
-        _warn_provenance(source, data.get("provenance") or {}, robot)
-    conditions = tuple(
-        Condition(str(c.get("name", "")), bool(c.get("holds")), str(c.get("detail", "")))
-        for c in data.get("conditions") or [] if isinstance(c, dict)
-    )
-    alpha = data.get("alpha")
-    method = data.get("method")
-    rule = rule_from_record(int(method) if isinstance(method, (int, float)) else None,
-                            data.get("options") if isinstance(data.get("options"), dict) else None,
-                            kp=kp, kd=kd, alpha=float(alpha) if isinstance(alpha, (int, float)) else None)
+        _warn_provenance(source, record["provenance"], robot)
+    conditions = tuple(Condition(name, holds, detail) for name, holds, detail in record["conditions"])
+    try:
+        rule = rule_from_record(record["method"], record["options"], kp=kp, kd=kd, alpha=record["alpha"])
+    except (InputError, TypeError, ValueError, OverflowError) as exc:
+        raise _bad(where, "options", f"do not make a rule of method {record['method']} ({shown(str(exc))})") from None
     return Gains(
         kp=kp,
         kd=kd,
         rule=rule,
         conditions=conditions,
         joint_names=joints,
-        floored=tuple(str(j) for j in data.get("floored") or []),
+        floored=record["floored"],
         period_search=PeriodSearch(robot, seed=_bounds_seed(data)),
     )
+
+
+def recorded_control_period(path: str | os.PathLike[str]) -> float | None:
+    """The ``control_period`` [s] a ``pdg_pin.gains/1`` file records (None: none, or a
+    tuning record). Read it after :func:`read_gains` has checked the file.
+
+    Raises:
+        InputError: as :func:`read_gains`, of the file itself.
+    """
+    data = _load(Path(path))
+    value = data.get("control_period")
+    if value is None:
+        return None
+    return _positive(value, f"'{shown(str(path))}'", "control_period")
+
+
+def _bad(where: str, key: str, problem: str) -> InputError:
+    """One line naming the file, the field and what is wrong with it."""
+    return InputError(f"{where}: \"{key}\" {problem}; give a file written by {{json_export}}",
+                      parameter="gains", got=key, also=("json_export",))
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(value: object, where: str, key: str) -> float:
+    """A JSON number that is a finite double."""
+    if not _is_number(value):
+        raise _bad(where, key, f"must be a number, got {shown(value)}")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except OverflowError:
+        number = float("inf")
+    if not np.isfinite(number):
+        raise _bad(where, key, f"must be a finite number, got {shown(value)}")
+    return number
+
+
+def _positive(value: object, where: str, key: str) -> float:
+    number = _finite(value, where, key)
+    if number <= 0:
+        raise _bad(where, key, f"must be > 0, got {number:g}")
+    return number
+
+
+def _optional_text(data: dict[str, Any], key: str, where: str) -> None:
+    value = data.get(key)
+    if value is not None and not isinstance(value, str):
+        raise _bad(where, key, f"must be text or null, got {shown(value)}")
+
+
+def _fields(data: dict[str, Any], where: str, joints: tuple[str, ...]) -> dict[str, Any]:
+    """Every field of a gains file or tuning record but the gains themselves, checked:
+    the values :func:`read_gains` uses."""
+    for key in ("robot", "equation"):
+        _optional_text(data, key, where)
+    method = data.get("method")
+    if method is not None:
+        if not (_is_number(method) and method in (0, 1, 2, 3, 4)):
+            raise _bad(where, "method", f"must be a method number 1-4 or null (gains given by hand), got {shown(method)}")
+        method = int(method)
+    alpha = data.get("alpha")
+    alpha = None if alpha is None else _positive(alpha, where, "alpha")
+    options = data.get("options")
+    if options is not None and not isinstance(options, dict):
+        raise _bad(where, "options", f"must be an object or null, got {shown(options)}")
+    floored = data.get("floored")
+    if floored is None:
+        floored = []
+    if not isinstance(floored, list) or not all(isinstance(j, str) and j in joints for j in floored):
+        raise _bad(where, "floored", f"must be a list of the tuned joints' names, got {shown(floored)}")
+    conditions = data.get("conditions")
+    if conditions is None:
+        conditions = []
+    if not isinstance(conditions, list) or not all(
+        isinstance(c, dict) and isinstance(c.get("name", ""), str) and isinstance(c.get("holds", False), bool)
+        and isinstance(c.get("detail", ""), str) for c in conditions
+    ):
+        raise _bad(where, "conditions", "must be a list of {\"name\": text, \"holds\": true or false, \"detail\": "
+                   f"text}}, got {shown(conditions)}")
+    limits = data.get("effort_limit")
+    if limits is not None:
+        if not isinstance(limits, list) or len(limits) != len(joints):
+            raise _bad(where, "effort_limit", f"must be a list of {len(joints)} numbers or nulls, got {shown(limits)}")
+        for value in limits:
+            if value is not None and _finite(value, where, "effort_limit") < 0:
+                raise _bad(where, "effort_limit", f"must be >= 0 (null: no limit), got {shown(value)}")
+    for key in ("control_period", "max_control_period"):
+        if data.get(key) is not None:
+            _positive(data[key], where, key)
+    bounds = data.get("bounds")
+    if bounds is not None and not isinstance(bounds, dict):
+        raise _bad(where, "bounds", f"must be an object or null, got {shown(bounds)}")
+    provenance = data.get("provenance")
+    if provenance is None:
+        provenance = {}
+    if not isinstance(provenance, dict):
+        raise _bad(where, "provenance", f"must be an object or null, got {shown(provenance)}")
+    for key in ("pdg_pin", "urdf", "urdf_sha256", "effort_limit"):
+        if provenance.get(key) is not None and not isinstance(provenance[key], str):
+            raise _bad(where, f"provenance.{key}", f"must be text or null, got {shown(provenance[key])}")
+    locked = provenance.get("locked")
+    if locked is not None:
+        if not isinstance(locked, dict):
+            raise _bad(where, "provenance.locked", f"must be an object {{joint: value}} or null, got {shown(locked)}")
+        for value in locked.values():
+            _finite(value, where, "provenance.locked")
+    return {
+        "method": method, "alpha": alpha, "options": options, "floored": tuple(floored),
+        "conditions": [(c.get("name", ""), c.get("holds", False), c.get("detail", "")) for c in conditions],
+        "provenance": provenance,
+    }
 
 
 def _bounds_seed(data: dict[str, Any]) -> int:
@@ -183,16 +298,25 @@ def _load(source: Path) -> dict[str, Any]:
     if not source.is_file():
         raise InputError(f"gains file '{shown(str(source))}' does not exist (or is not a file); check the path",
                          parameter="gains", got=str(source))
-    if source.stat().st_size > _MAX_BYTES:
+    try:
+        size = source.stat().st_size
+        text = source.read_bytes()[: _MAX_BYTES + 1] if size <= _MAX_BYTES else b""
+    except OSError as exc:
+        raise InputError(f"cannot read gains file '{shown(str(source))}': {exc.strerror}; check its permissions",
+                         parameter="gains", got=str(source)) from None
+    if size > _MAX_BYTES:
         raise InputError(f"gains file '{shown(str(source))}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
                          parameter="gains", got=str(source))
     try:
-        data = json.loads(source.read_text(encoding="utf-8"))
+        data = json.loads(text.decode("utf-8"), parse_constant=_no_constant)
+    except _NotJson as exc:
+        raise InputError(f"gains file '{shown(str(source))}' holds {exc}, which JSON does not have; give a file "
+                         "written by {json_export}", parameter="gains", got=str(source), also=("json_export",)) from None
     except RecursionError:
         raise InputError(f"gains file '{shown(str(source))}' nests its JSON too deeply to be a gains file; give a file "
                          "written by {json_export}", parameter="gains", got=str(source), also=("json_export",)) from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"gains file '{shown(str(source))}' is not JSON ({exc}); give a file written by {{json_export}}",
+    except ValueError as exc:  # not UTF-8, not JSON, an integer of more digits than Python converts
+        raise InputError(f"gains file '{shown(str(source))}' is not JSON ({shown(str(exc))}); give a file written by {{json_export}}",
                          parameter="gains", got=str(source), also=("json_export",)) from None
     if not isinstance(data, dict):
         raise InputError(f"gains file '{shown(str(source))}' holds a JSON {type(data).__name__}, not an object",
@@ -200,12 +324,20 @@ def _load(source: Path) -> dict[str, Any]:
     return data
 
 
-def _numbers(data: dict[str, Any], key: str, source: Path) -> list[float]:
+class _NotJson(ValueError):
+    """NaN, Infinity or -Infinity in a file: Python's reader takes them, JSON has none."""
+
+
+def _no_constant(name: str) -> Any:
+    raise _NotJson(name)
+
+
+def _numbers(data: dict[str, Any], key: str, where: str) -> list[float]:
     values = data.get(key)
-    if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        raise InputError(f"'{shown(str(source))}': \"{key}\" must be a list of numbers, got {values!r}",
-                         parameter=key, got=values)
-    return [float(v) for v in values]
+    if not isinstance(values, list) or not all(_is_number(v) for v in values):
+        raise InputError(f"{where}: \"{key}\" must be a list of numbers, got {shown(values)}",
+                         parameter=key, got=shown(values))
+    return [_finite(v, where, key) for v in values]
 
 
 def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> None:

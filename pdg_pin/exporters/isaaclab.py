@@ -21,7 +21,7 @@ import re
 
 import numpy as np
 
-from ._common import ExportJob, header, refuse_closed_chain
+from ._common import ExportJob, docstring_text, header, refuse_closed_chain
 
 _TEMPLATE = '''\
 """Isaac Lab actuators of {robot}: PD gains tuned by pdg_pin.
@@ -68,8 +68,8 @@ def write(job: ExportJob) -> str:
         )
     targets = [f"    {name!r}: {float(value)!r}," for name, value in zip(job.joints, job.qd)]
     return _TEMPLATE.format(
-        robot=job.robot.name.replace('"', "'"),
-        header="\n".join(header(job)).replace("\\", "/").replace('"""', "'''"),
+        robot=docstring_text(job.robot.name),
+        header="\n".join(docstring_text(line) for line in header(job)),
         actuators="\n".join(actuators),
         effort_source=job.effort_source,
         targets="\n".join(targets),

@@ -21,7 +21,6 @@ control period. Numbers are written at full precision, always with a decimal poi
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import warnings
@@ -174,7 +173,22 @@ def _float(value: Any) -> str:
 
 
 def _string(text: str) -> str:
-    """A YAML scalar reading back as ``text``: plain when safe, else double-quoted."""
+    """A YAML scalar reading back as ``text``: plain when safe, else double-quoted with
+    every character outside printable ASCII escaped (``\\u00e9``, ``\\U0001f600``: YAML's
+    escapes name a code point, where JSON's would split one above the BMP into two
+    surrogates that YAML readers refuse or read as two characters)."""
     if _PLAIN.match(text) and text.lower() not in _YAML_WORDS:
         return text
-    return json.dumps(text)
+    return '"' + "".join(_yaml_character(c) for c in text) + '"'
+
+
+def _yaml_character(character: str) -> str:
+    """One character inside a YAML double-quoted scalar."""
+    if character in ('"', "\\"):
+        return "\\" + character
+    code = ord(character)
+    if 0x20 <= code < 0x7F:
+        return character
+    if code <= 0xFF:
+        return f"\\x{code:02x}"
+    return f"\\u{code:04x}" if code <= 0xFFFF else f"\\U{code:08x}"
