@@ -180,6 +180,19 @@ def finite_number(value: object, what: str) -> float:
     return number
 
 
+def number_text(text: str) -> float:
+    """A number written as text (a command line's, a sweep's range) as a float: what
+    ``float`` reads, but no ``_`` between digits (``1_0`` is 10.0 to Python; a URDF's
+    numbers refuse it, and so does every number given as text).
+
+    Raises:
+        ValueError: not a number (the caller words the message).
+    """
+    if "_" in text:
+        raise ValueError(f"'_' in a number: {text}")
+    return float(text)
+
+
 def positive_number(value: object, what: str) -> float:
     """A finite number > 0."""
     number = finite_number(value, what)

@@ -29,7 +29,7 @@ from ..tuning.rules import (
     Rule,
     rule_for,
 )
-from ..validation import shown
+from ..validation import number_text, shown
 
 Progress = Callable[[int], None] | None
 
@@ -52,10 +52,21 @@ class Outcome:
 
 
 def number(text: str) -> float:
+    """A number option: what ``float`` reads, but no ``_`` between digits (as URDF numbers)."""
     try:
-        return float(text)
+        return number_text(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
+
+
+def integer(text: str) -> int:
+    """A whole-number option (``--samples``, ``--workers``): digits, no ``_`` between them."""
+    try:
+        if "_" in text:
+            raise ValueError(text)
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a whole number") from None
 
 
 def non_negative(text: str) -> float:
@@ -92,8 +103,8 @@ def add_robot(p: argparse.ArgumentParser) -> None:
 
 
 def add_bounds(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--samples", type=integer, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=integer, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
     p.add_argument("--certify", action="store_true",
                    help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
@@ -110,10 +121,10 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_
     tell a given one from a default (and warn when the method ignores it).
     """
     if not all_methods:
-        p.add_argument("--method", type=int, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
-    p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
-    p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
-    p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
+        p.add_argument("--method", type=integer, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
+    p.add_argument("--kp", type=number, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
+    p.add_argument("--kd", type=number, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
+    p.add_argument("--alpha", type=number, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
     share = p.add_mutually_exclusive_group()
     share.add_argument("--uniform", action="store_true",
@@ -132,19 +143,19 @@ def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
     """--dt and --scheme; ``sampled``: the command has --control-period, and --dt defaults
     to the period / DEFAULT_STEPS_PER_PERIOD when that is given (resolved by :func:`time_step`)."""
     if sampled:
-        p.add_argument("--dt", type=float, default=None,
+        p.add_argument("--dt", type=number, default=None,
                        help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
                        f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)")
     else:
-        p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+        p.add_argument("--dt", type=number, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
     p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
 
 
 def add_task(p: argparse.ArgumentParser, *, required: bool = True, sampled: bool = False) -> None:
-    p.add_argument("--qd", type=float, nargs="+", required=required, metavar="V",
+    p.add_argument("--qd", type=number, nargs="+", required=required, metavar="V",
                    help="set point, one value per joint [rad or m]")
-    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
+    p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=number, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
     add_numerics(p, sampled=sampled)
 
 
@@ -161,7 +172,7 @@ def ramp_value(text: str) -> float | str:
 def add_effort_limit(p: argparse.ArgumentParser, purpose: str = "") -> None:
     """--effort-limit V ...: one limit per tuned joint, as
     :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
-    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
+    p.add_argument("--effort-limit", type=number, nargs="+", metavar="V",
                    help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
                    + (f"; {purpose}" if purpose else ""))
 
@@ -230,7 +241,7 @@ def load(args: argparse.Namespace) -> Robot:
         name, _, value = entry.partition("=")
         given.add(name)
         try:
-            differs = name in start and name not in tune and float(value or 0.0) != start[name]
+            differs = name in start and name not in tune and (number_text(value) if value else 0.0) != start[name]
         except ValueError:
             continue  # load_robot says what is wrong with it
         if differs:

@@ -7,7 +7,7 @@ import argparse
 import pinocchio as pin
 
 from ..analysis.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, DEFAULT_TOLERANCE, crosscheck
-from ._options import Outcome, add_common, add_robot, load, positive
+from ._options import Outcome, add_common, add_robot, integer, load, positive
 
 NAME = "crosscheck"
 HELP = "G(q) and M(q) of Pinocchio against MuJoCo on the same URDF (exit 1 if they differ)"
@@ -15,8 +15,8 @@ HELP = "G(q) and M(q) of Pinocchio against MuJoCo on the same URDF (exit 1 if th
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
-    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--samples", type=integer, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=integer, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--tolerance", type=positive, default=DEFAULT_TOLERANCE,
                    help="largest relative difference accepted (default %(default)g)")
     add_common(p)

@@ -22,6 +22,7 @@ from ._options import (
     bounds_of,
     check_gravity,
     load,
+    number,
     positive,
     rule_of,
     warn_ignored_options,
@@ -37,10 +38,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="mjcf (.xml), ros2_control (.yaml), drake (.py), isaaclab (.py) or json (.json)")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="the file to write (replaced atomically)")
     add_tuning(p)
-    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+    p.add_argument("--qd", type=number, nargs="+", metavar="V",
                    help="target, one value per joint [rad or m] (default zeros): MJCF keyframes, Drake, Isaac Lab, "
                         "G(q_d) in the ros2_control comment")
-    p.add_argument("--q0", type=float, nargs="+", metavar="V",
+    p.add_argument("--q0", type=number, nargs="+", metavar="V",
                    help="start, one value per joint (MJCF keyframe 'start', Drake's initial state)")
     p.add_argument("--control-period", type=positive, metavar="S",
                    help="controller period [s]: MJCF time step, ros2_control update_rate, Drake step (default 0.001)")

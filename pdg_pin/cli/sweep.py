@@ -32,7 +32,9 @@ from ._options import (
     add_tuning,
     bounds_of,
     check_gravity,
+    integer,
     load,
+    number,
     progress_bar,
     rule_of,
     warn_ignored_options,
@@ -59,16 +61,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:COUNT",
                    help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or "
                    "NAME=VALUE; repeat for a grid")
-    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+    p.add_argument("--qd", type=number, nargs="+", metavar="V",
                    help="set point, one value per joint [rad or m] (default: the paper's for its robots)")
-    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+    p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=number, default=DEFAULT_DURATION,
                    help="simulated time per cell [s] (default %(default)s)")
     add_numerics(p)
     p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
     add_effort_limit(p, "what effort_excess is measured against (the torque is not clamped)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="processes of the local pool (default: the CPU count)")
+    where.add_argument("--workers", type=integer, metavar="N", help="processes of the local pool (default: the CPU count)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS",
                        help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
     add_out(p)

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InputError, ModelError
-from ..validation import QUOTE_LIMIT, shown, shown_names
+from ..validation import QUOTE_LIMIT, number_text, shown, shown_names
 from .joints import joint_type
 from .structure import Mimic
 
@@ -134,7 +134,7 @@ def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float
         try:
             if isinstance(value, bool):
                 raise TypeError
-            number = float(value)  # type: ignore[arg-type]
+            number = number_text(value) if isinstance(value, str) else float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             raise InputError(
                 f"cannot read locked joint '{shown(jname)}' = {shown(repr(value))}; "

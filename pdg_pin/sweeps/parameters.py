@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import InputError
+from ..validation import number_text, shown
 
 #: Most cells of one sweep: a million 1-second runs are days of CPU time on a cluster,
 #: and the results (~100 numbers per cell) still fit in memory. A typo in a COUNT
@@ -98,7 +99,7 @@ def parameter(name: str) -> Parameter:
         return PARAMETERS[name]
     close = difflib.get_close_matches(name, PARAMETERS, n=1, cutoff=0.5)
     hint = f"did you mean {close[0]}? " if close else ""
-    raise InputError(f"{{parameter}}: unknown parameter '{name}'; {hint}choose from {', '.join(PARAMETERS)}",
+    raise InputError(f"{{parameter}}: unknown parameter '{shown(name)}'; {hint}choose from {', '.join(PARAMETERS)}",
                      parameter="params", expected=tuple(PARAMETERS), got=name)
 
 
@@ -114,32 +115,32 @@ def parse_param(text: str) -> tuple[str, tuple[float, ...]]:
     name = name.strip()
     form = "write NAME=START:STOP:COUNT (e.g. mass_scale=0.8:1.2:9) or NAME=VALUE"
     if not sep or not name or not spec.strip():
-        raise InputError(f"{{parameter}} '{text}' is not a parameter range; {form}", parameter="params", got=text)
+        raise InputError(f"{{parameter}} '{shown(text)}' is not a parameter range; {form}", parameter="params", got=text)
     param = parameter(name)
     parts = spec.split(":")
     if len(parts) not in (1, 3):
-        raise InputError(f"{{parameter}} '{text}' has {len(parts)} ':'-separated fields; {form}",
+        raise InputError(f"{{parameter}} '{shown(text)}' has {len(parts)} ':'-separated fields; {form}",
                          parameter="params", got=text)
     try:
-        numbers = [float(p) for p in parts[:2]]
+        numbers = [number_text(p) for p in parts[:2]]
     except ValueError:
-        raise InputError(f"{{parameter}} '{text}': START and STOP must be numbers; {form}",
+        raise InputError(f"{{parameter}} '{shown(text)}': START and STOP must be numbers; {form}",
                          parameter="params", got=text) from None
     if len(parts) == 1:
         return name, (param.check(numbers[0]),)
     try:
-        cells = int(parts[2])
+        cells = int(parts[2]) if "_" not in parts[2] else 0
     except ValueError:
         cells = 0
     if cells < 1 or parts[2].strip() != str(cells):
-        raise InputError(f"{{parameter}} '{text}': COUNT must be a whole number >= 1, got '{parts[2]}'",
+        raise InputError(f"{{parameter}} '{shown(text)}': COUNT must be a whole number >= 1, got '{shown(parts[2])}'",
                          parameter="params", got=text)
     start, stop = numbers
     if cells == 1 and start != stop:
-        raise InputError(f"{{parameter}} '{text}': one value cannot span {start:g} to {stop:g}; "
+        raise InputError(f"{{parameter}} '{shown(text)}': one value cannot span {start:g} to {stop:g}; "
                          f"write {name}={start:g} or a COUNT >= 2", parameter="params", got=text)
     if cells > MAX_CELLS:
-        raise InputError(f"{{parameter}} '{text}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
+        raise InputError(f"{{parameter}} '{shown(text)}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
                          parameter="params", expected=MAX_CELLS, got=cells)
     for bound in (start, stop):
         param.check(bound)
