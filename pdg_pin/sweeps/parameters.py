@@ -10,7 +10,7 @@ name            acts on     unit    meaning (nominal value)
 ==============  ==========  ======  ============================================
 alpha           controller  -       Method 4's factor, kp = alpha k_gi (the tuning's alpha)
 kp_scale        controller  -       every kp multiplied by it after tuning, kd kept (1)
-mass_scale      plant       -       every link's mass and rotational inertia times it (1)
+mass_scale      plant       -       every link's mass and rotational inertia times it, 1e-6 to 1e6 (1)
 payload         plant       kg      a point mass at the payload frame, the last link's (0)
 gravity_scale   plant       -       the plant's gravity times it (1)
 ==============  ==========  ======  ============================================
@@ -37,6 +37,13 @@ from ..validation import number_text, shown
 MAX_CELLS = 1_000_000
 
 
+#: The factors ``mass_scale`` may take: a mass known to within six orders of magnitude.
+#: Far smaller, the plant's inertias underflow towards the denormals and its mass matrix
+#: stops being positive definite in floating point (a factor of 1e-30 already does on
+#: planar2), which no simulation of the robot can mean.
+MASS_SCALE_RANGE = (1e-6, 1e6)
+
+
 @dataclass(frozen=True)
 class Parameter:
     """One thing a sweep can vary.
@@ -48,6 +55,7 @@ class Parameter:
         lowest: the smallest value accepted.
         strict: True when ``lowest`` itself is refused (a factor of 0).
         meaning: one line for help texts and the docs.
+        highest: the largest value accepted (inf: none).
     """
 
     name: str
@@ -56,6 +64,7 @@ class Parameter:
     lowest: float
     strict: bool
     meaning: str
+    highest: float = math.inf
 
     def check(self, value: float) -> float:
         """``value`` as a float inside the parameter's domain.
@@ -66,11 +75,13 @@ class Parameter:
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} {self.name} takes numbers, got {value!r}", parameter="params",
-                             got=value) from None
+            raise InputError(f"{{parameter}} {self.name} takes numbers, got {shown(value)}", parameter="params",
+                             got=shown(value)) from None
         low_ok = number > self.lowest if self.strict else number >= self.lowest
-        if not (math.isfinite(number) and low_ok):
+        if not (math.isfinite(number) and low_ok and number <= self.highest):
             bound = f"> {self.lowest:g}" if self.strict else f">= {self.lowest:g}"
+            if math.isfinite(self.highest):
+                bound += f" and <= {self.highest:g}"
             raise InputError(f"{{parameter}} {self.name} must be finite and {bound} ({self.meaning}), got {number:g}",
                              parameter="params", expected=bound, got=number)
         return number
@@ -82,7 +93,8 @@ PARAMETERS: dict[str, Parameter] = {
     for p in (
         Parameter("alpha", "controller", "-", 0.0, True, "Method 4's kp = alpha k_gi"),
         Parameter("kp_scale", "controller", "-", 0.0, True, "factor on every tuned kp, kd unchanged"),
-        Parameter("mass_scale", "plant", "-", 0.0, True, "factor on every link's mass and inertia"),
+        Parameter("mass_scale", "plant", "-", MASS_SCALE_RANGE[0], False, "factor on every link's mass and inertia",
+                  MASS_SCALE_RANGE[1]),
         Parameter("payload", "plant", "kg", 0.0, False, "point mass at the payload frame"),
         Parameter("gravity_scale", "plant", "-", 0.0, False, "factor on the plant's gravity"),
     )

@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 
 from ..exceptions import InputError
 from ..model.robot import Robot
+from ..validation import finite_number
+from .parameters import MASS_SCALE_RANGE
 
 #: Newton's method for the equilibrium stops when a step moves every coordinate by less
 #: than this [rad or m]: ~1e5 times the rounding of a coordinate near pi, and far below
@@ -68,7 +70,18 @@ def perturbed_model(
         payload: a point mass [kg] added at the origin of ``frame`` (after the scaling).
         frame: the payload's frame (default: the last link, :func:`attachment_frame`).
         gravity_scale: the gravity vector multiplied by it.
+
+    Raises:
+        InputError: ``mass_scale`` outside :data:`pdg_pin.sweeps.parameters.MASS_SCALE_RANGE`,
+            ``payload`` or ``gravity_scale`` not a finite number >= 0.
     """
+    low, high = MASS_SCALE_RANGE
+    if not low <= finite_number(mass_scale, "mass_scale") <= high:
+        raise InputError(f"{{parameter}} must be between {low:g} and {high:g} (a factor on every link's mass), got "
+                         f"{mass_scale:g}", parameter="mass_scale", expected=MASS_SCALE_RANGE, got=mass_scale)
+    for value, what in ((payload, "payload"), (gravity_scale, "gravity_scale")):
+        if finite_number(value, what) < 0:
+            raise InputError(f"{{parameter}} must be >= 0, got {value:g}", parameter=what, got=value)
     plant = model.copy()
     for i in range(1, plant.njoints):
         inertia = plant.inertias[i]
