@@ -17,8 +17,8 @@ from ..model.robot import Robot
 from ..outputs.writing import check_output_dir, staged_outputs
 from ..simulation.simulate import DEFAULT_DURATION
 from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
-from ..sweeps.runner import MAX_WORKERS
-from ..validation import count, time_grid
+from ..sweeps.runner import check_workers
+from ..validation import time_grid
 from . import _checks
 from ._options import (
     Outcome,
@@ -70,7 +70,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
     add_effort_limit(p, "what effort_excess is measured against (the torque is not clamped)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=integer, metavar="N", help="processes of the local pool (default: the CPU count)")
+    where.add_argument("--workers", type=integer, metavar="N", help="processes of the local pool (default: the usable cores; at most 2 per core and "
+                       "200 MiB of available memory each)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS",
                        help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
     add_out(p)
@@ -131,7 +132,7 @@ def run(args: argparse.Namespace) -> Outcome:
         raise UsageError("--alpha and --param alpha=... are both given; give alpha once")
     time_grid(args.dt, args.duration)
     if args.workers is not None:
-        count(args.workers, "--workers", high=MAX_WORKERS)
+        check_workers(args.workers, "--workers")
     warn_ignored_options(args)
     check_output_dir(args.out, force=args.force)
     robot = load(args)

@@ -3,8 +3,9 @@
 The request is checked and the nominal bounds computed once, here; each cell then runs
 anywhere (:func:`pdg_pin.sweeps.cells.run_cell`). Executors:
 
-- default: a ``ProcessPoolExecutor`` of ``workers`` processes (the CPU count), started
-  with ``forkserver``. Not ``fork``: a child forked after its parent ran one of
+- default: a ``ProcessPoolExecutor`` of ``workers`` processes (the usable cores, at most
+  :func:`worker_limit`), started with ``forkserver``, each ending itself when the sweep's
+  process is gone (:func:`watch_parent`). Not ``fork``: a child forked after its parent ran one of
   Pinocchio's parallel algorithms (OpenMP, GNU libgomp) hangs in its first one (measured:
   ``rneaInParallel`` in a forked pool worker never returned), and every cell reads its
   torque through one. Like every non-fork pool, it needs a script to start the sweep
@@ -25,6 +26,7 @@ import concurrent.futures
 import dataclasses
 import multiprocessing
 import os
+import threading
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -53,6 +55,14 @@ from .result import SweepResult
 #: Most processes of the default pool (each holds a robot and runs one cell at a time): far
 #: above any machine's cores, so a typo (``workers=100000``) fails instead of forking thousands.
 MAX_WORKERS = 1024
+#: Most workers per core of the default pool: a cell is CPU-bound Python, so more
+#: processes than cores only share them (and each one costs its memory).
+WORKERS_PER_CORE = 2
+#: Memory set aside per worker of the default pool [bytes]: a Python process with NumPy,
+#: Pinocchio and one robot loaded, with room for its cell's trajectory.
+WORKER_MEMORY = 200 * 2**20
+#: How often a worker looks whether the process that started the sweep still lives [s].
+PARENT_POLL = 0.5
 #: The int form's tuning options (:func:`pdg_pin.tuning.rules.rule_for`).
 TUNING_OPTIONS = ("kp", "kd", "alpha", "eq45", "per_joint", "min_bandwidth", "floor_damping", "certified")
 
@@ -107,7 +117,9 @@ def sweep(
             ``<limit effort>``; 0: none). It only measures: the cells' torque is not clamped.
         executor: where the cells run (not shut down here); default: a process pool of
             ``workers`` processes, made and shut down by this call.
-        workers: the default pool's size (default: the CPU count); only without ``executor``.
+        workers: the default pool's size (default: the cores this process may use, fewer when
+            the memory available is short); only without ``executor``; at most
+            :func:`worker_limit` (:data:`WORKERS_PER_CORE` per core, :data:`WORKER_MEMORY` each).
         progress: called with the number of cells finished since the previous call.
 
     Returns:
@@ -117,7 +129,7 @@ def sweep(
         InputError: a bad parameter, value, target, time grid or tuning request (before
             any cell runs); ``alpha`` swept for a rule other than Method 4; a plant
             parameter on a closed chain; both ``executor`` and ``workers``; effort
-            limits not one number >= 0 per joint.
+            limits not one number >= 0 per joint; more workers than :func:`worker_limit`.
         TuningError: the rule lacks a gain it needs.
     """
     time_grid(dt, duration)
@@ -126,7 +138,7 @@ def sweep(
                          parameter="scheme", expected=SCHEMES, got=scheme)
     if executor is not None and workers is not None:
         raise InputError("{parameter}: give an executor or a number of workers, not both", parameter="workers")
-    pool_size = (os.cpu_count() or 1) if workers is None else count(workers, "workers", high=MAX_WORKERS)
+    pool_size = min(usable_cores(), worker_limit()[0]) if workers is None else check_workers(workers)
     spec = _spec(robot)
     dirs = tuple(str(Path(d).expanduser().resolve()) for d in package_dirs)
     mesh_dirs = tuple(str(Path(d).expanduser().resolve()) for d in allow_mesh_dirs)
@@ -153,8 +165,13 @@ def sweep(
         context = multiprocessing.get_context("forkserver")
         try:
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(pool_size, cells_grid.size),
-                                                        mp_context=context) as pool:
-                results = run_all(pool, task, cells, progress)
+                                                        mp_context=context, initializer=watch_parent,
+                                                        initargs=(os.getpid(), PARENT_POLL)) as pool:
+                try:
+                    results = run_all(pool, task, cells, progress, cancel=False)
+                except BaseException:
+                    _stop_workers(pool)  # a signal, Ctrl-C, a cell's bug: no waiting for the running cells
+                    raise
         except BrokenProcessPool:
             raise PdgError("a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
                            "under `if __name__ == \"__main__\":` (each worker imports the main module), and a "
@@ -244,9 +261,11 @@ def _distinct_rules(rule: Rule, cells_grid: Grid) -> list[Rule]:
 
 
 def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
-            progress: Callable[[int], None] | None = None) -> list[CellResult]:
+            progress: Callable[[int], None] | None = None, *, cancel: bool = True) -> list[CellResult]:
     """Every cell of ``cells`` (C, P) run on ``executor``, in cell order; ``progress(1)``
-    as each finishes. The first cell that raises (a bug, not a divergence) cancels the rest."""
+    as each finishes. The first cell that raises (a bug, not a divergence) cancels the rest
+    (``cancel=False``: the caller stops the executor itself; a ``ProcessPoolExecutor``
+    whose workers die while its futures are being cancelled fails in its own thread)."""
     futures = [executor.submit(run_cell, task, tuple(row.tolist())) for row in cells]
     position = {future: i for i, future in enumerate(futures)}
     results: list[CellResult | None] = [None] * len(futures)
@@ -256,10 +275,105 @@ def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray
             if progress is not None:
                 progress(1)
     except BaseException:
-        for future in futures:
-            future.cancel()
+        if cancel:
+            for future in futures:
+                future.cancel()
         raise
     return results  # type: ignore[return-value]
+
+
+def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """End the pool's worker processes now: the pool then fails its pending cells itself
+    (BrokenProcessPool, not raised here) and shuts down without waiting for a cell."""
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        try:
+            process.terminate()
+        except (OSError, AttributeError, ValueError):
+            continue
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the CPU count)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def worker_limit() -> tuple[int, str]:
+    """The most workers the default pool may have on this machine, and why: at most
+    :data:`WORKERS_PER_CORE` per core this process may run on, and :data:`WORKER_MEMORY`
+    each of the memory available (when the system says how much is)."""
+    cores = usable_cores()
+    by_cores = max(1, WORKERS_PER_CORE * cores)
+    available = _available_memory()
+    if available is None:
+        return by_cores, f"{cores} core{'s' if cores != 1 else ''}, {WORKERS_PER_CORE} workers per core"
+    by_memory = max(1, available // WORKER_MEMORY)
+    why = (f"{cores} core{'s' if cores != 1 else ''} ({WORKERS_PER_CORE} workers per core) and "
+           f"{available / 2**30:.3g} GiB of memory available ({WORKER_MEMORY // 2**20} MiB per worker)")
+    return int(min(by_cores, by_memory)), why
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to new processes (Linux: MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_workers(workers: object, what: str = "workers") -> int:
+    """``workers`` as the default pool's size: an integer from 1 to :func:`worker_limit`.
+
+    Raises:
+        InputError: not an integer, < 1, or more than the machine's cores and memory allow.
+    """
+    number = count(workers, what, high=MAX_WORKERS)
+    limit, why = worker_limit()
+    if number > limit:
+        raise InputError(f"{{parameter}} {number} is more than this machine runs usefully: {why} make room for at "
+                         f"most {limit}; give {{parameter}} {limit} or fewer (or run on a cluster)",
+                         parameter=what, expected=limit, got=number)
+    return number
+
+
+def watch_parent(parent: int, period: float = PARENT_POLL) -> None:
+    """A pool worker's initializer: a thread that ends the worker when process ``parent``
+    (the one that started the sweep) is gone, so that no worker outlives a killed sweep."""
+    watcher = threading.Thread(target=_watch, args=(parent, float(period)), name="pdg-parent-watch", daemon=True)
+    watcher.start()
+
+
+def _watch(parent: int, period: float) -> None:
+    while True:
+        time.sleep(period)
+        if not _running(parent):
+            os._exit(1)
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead parent not yet reaped)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # it exists (EPERM)
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as stat:
+            state = stat.read().rpartition(")")[2].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 def _spec(robot: str | os.PathLike[str]) -> str:
