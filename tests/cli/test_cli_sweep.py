@@ -67,7 +67,7 @@ def test_diverged_cells_warn(capsys, tmp_path):
         (["--param", "mass=0.8:1.2:3"], "--param: unknown parameter 'mass'; did you mean mass_scale?"),
         (["--param", "mass_scale=0.8:1.2"], "--param 'mass_scale=0.8:1.2' has 2 ':'-separated fields"),
         (["--param", "mass_scale=0.8:1.2:x"], "COUNT must be a whole number >= 1"),
-        (["--param", "mass_scale=-1:1.2:3"], "--param mass_scale must be finite and > 0"),
+        (["--param", "mass_scale=-1:1.2:3"], "--param mass_scale must be finite and >= 1e-06"),
         (["--param", "alpha=1:2:2", "--param", "alpha=3"], "alpha is given twice"),
         (["--param", "alpha=1:2:2", "--alpha", "1.5"], "--alpha and --param alpha=... are both given"),
         (["--param", "mass_scale=1", "--workers", "0"], "workers must be between 1"),

@@ -63,7 +63,7 @@ def test_parse_param_forms():
         ("mass_scale=0.8:1.2:2.5", "COUNT must be a whole number"),
         ("mass_scale=0.8:1.2:0", "COUNT must be a whole number"),
         ("mass_scale=0.8:1.2:1", "one value cannot span"),
-        ("mass_scale=0:1.2:3", "must be finite and > 0"),
+        ("mass_scale=0:1.2:3", "must be finite and >= 1e-06 and <= 1e"),
         ("payload=-1:1:3", "must be finite and >= 0"),
         ("alpha=nan", "must be finite"),
         ("kp_scale=1:2:10000000", "above the limit"),
