@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import threading
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,7 +19,7 @@ from ..outputs.writing import check_output_dir, staged_outputs
 from ..simulation.simulate import DEFAULT_DURATION
 from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
 from ..sweeps.runner import check_workers
-from ..validation import time_grid
+from ..validation import shown, time_grid
 from . import _checks
 from ._options import (
     Outcome,
@@ -35,6 +36,7 @@ from ._options import (
     integer,
     load,
     number,
+    positive,
     progress_bar,
     rule_of,
     warn_ignored_options,
@@ -42,9 +44,14 @@ from ._options import (
 
 NAME = "sweep"
 HELP = "many runs over a grid of model errors and gains: sweep.csv, sweep.json, sweep.png"
-#: Seconds to wait for a Dask scheduler to answer before giving up (a wrong address
-#: otherwise hangs for distributed's default 30 s).
-DASK_CONNECT_TIMEOUT_S = 10
+#: Default of --dask-timeout [s]: how long to wait for a Dask scheduler to answer, and then
+#: for its first worker, before giving up (a wrong address otherwise hangs for
+#: distributed's default 30 s, a port that accepts but never answers and a scheduler
+#: without workers for ever).
+DASK_CONNECT_TIMEOUT_S = 10.0
+#: Seconds beyond --dask-timeout given to distributed's own timeout before the connection
+#: counts as unanswered.
+CONNECT_GRACE_S = 2.0
 #: A two-parameter grid is printed as a table up to this many columns (wider: see sweep.csv).
 TABLE_COLUMNS = 12
 #: A final error below this [rad] prints as "<1e-9": what is left of the transient at the
@@ -74,6 +81,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        "200 MiB of available memory each)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS",
                        help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
+    p.add_argument("--dask-timeout", type=positive, default=DASK_CONNECT_TIMEOUT_S, metavar="S",
+                   help="with --dask-scheduler: seconds to wait for the scheduler to answer, then for a worker "
+                   "(default %(default)g)")
     add_out(p)
     add_bounds(p)
     add_common(p)
@@ -114,13 +124,42 @@ def _executor(args: argparse.Namespace) -> Iterator[Any]:
         from distributed import Client
     except ImportError:
         raise UsageError("--dask-scheduler needs Dask: pip install 'pdg_pin[dask]'") from None
-    try:
-        client = Client(args.dask_scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UsageError(f"cannot reach the Dask scheduler at {args.dask_scheduler} ({exc}); check the address "
-                         "or start one with 'dask scheduler'") from None
+    address, timeout = args.dask_scheduler, float(args.dask_timeout)
+    client = _connect(Client, address, timeout)
     with client:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            raise UsageError(f"the Dask scheduler at {shown(address)} has no workers after {timeout:g} s; start "
+                             f"some ('dask worker {shown(address)}') or raise --dask-timeout") from None
         yield client.get_executor(pure=False)  # a cell never repeats: no hashing of its arguments
+
+
+def _connect(client_class: Any, address: str, timeout: float) -> Any:
+    """A Dask client of the scheduler at ``address``, within ``timeout`` seconds. Made in a
+    thread of its own: a port that accepts the connection but never answers keeps
+    distributed's handshake waiting whatever its own timeout."""
+    made: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            made["client"] = client_class(address, timeout=timeout)
+        except BaseException as exc:  # handed to the caller's thread
+            made["error"] = exc
+
+    worker = threading.Thread(target=attempt, name="pdg-dask-connect", daemon=True)
+    worker.start()
+    worker.join(timeout + CONNECT_GRACE_S)
+    if worker.is_alive():
+        raise UsageError(f"the Dask scheduler at {shown(address)} accepted the connection but did not answer in "
+                         f"{timeout:g} s; is a Dask scheduler listening there (tcp://host:8786)?")
+    error = made.get("error")
+    if error is not None:
+        if isinstance(error, (OSError, TimeoutError, ValueError)):
+            raise UsageError(f"cannot reach the Dask scheduler at {shown(address)} ({shown(str(error))}); check "
+                             "the address or start one with 'dask scheduler'") from None
+        raise error
+    return made["client"]
 
 
 def run(args: argparse.Namespace) -> Outcome:
