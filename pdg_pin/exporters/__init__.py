@@ -141,9 +141,10 @@ def export(
             f"{target.suffix or 'no suffix'}; rename it",
             parameter="path", expected=suffixes, got=target.suffix,
         )
-    text = export_text(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
-                       ros2_controller=ros2_controller, effort_limit=effort_limit, bounds=bounds, options=options)
-    return atomic_write(target, text)
+    job = _job(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period, ros2_controller=ros2_controller,
+               effort_limit=effort_limit, bounds=bounds, options=options,
+               directory=Path(os.path.abspath(target)).parent)
+    return atomic_write(target, writer(job))
 
 
 def _writer(fmt: str) -> Callable[[ExportJob], str]:
@@ -158,7 +159,7 @@ def _writer(fmt: str) -> Callable[[ExportJob], str]:
 
 def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
          ros2_controller: str, effort_limit: Any, bounds: DynamicsBounds | None,
-         options: Mapping[str, Any] | None) -> ExportJob:
+         options: Mapping[str, Any] | None, directory: Path | None = None) -> ExportJob:
     """The request checked: gains for the robot's joints, target and start, period, controller,
     effort limits."""
     robot_argument(robot)
@@ -183,4 +184,4 @@ def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_peri
     return ExportJob(robot=robot, gains=gains, kp=kp, kd=kd, qd=x_d, q0=x_0, control_period=period,
                      control_period_given=control_period is not None, ros2_controller=ros2_controller,
                      effort_limit=limits, effort_limit_given=effort_limit is not None,
-                     bounds=bounds, options=dict(options or {}))
+                     bounds=bounds, options=dict(options or {}), directory=directory)

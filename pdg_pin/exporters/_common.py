@@ -8,6 +8,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,8 @@ class ExportJob(ReadOnlyArrays):
         effort_limit_given: whether the caller gave the limits.
         bounds: the :class:`pdg_pin.bounds.compute.DynamicsBounds` the gains came from, or None.
         options: the tuning options, as given (for the provenance).
+        directory: the folder the file is written in (absolute), or None (text only):
+            where the files it names (MJCF meshes) are found from.
     """
 
     robot: Robot
@@ -64,6 +67,7 @@ class ExportJob(ReadOnlyArrays):
     effort_limit_given: bool = False
     bounds: DynamicsBounds | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    directory: Path | None = None
 
     @property
     def joints(self) -> tuple[str, ...]:

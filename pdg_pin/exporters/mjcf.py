@@ -21,6 +21,14 @@ with ``kv`` limit-cycles at 1 ms), the time step the control period. The target 
 ``ctrl`` of the keyframe ``target`` (at rest at the target) and of ``start`` (at the
 start, when one is given): ``mj_resetDataKeyframe`` loads either.
 
+MuJoCo refuses an inertia whose principal moments break the triangle inequality
+(A + B >= C): such a body gets its two smaller moments raised until it holds, with a
+:class:`PdgWarning` naming the body and the change (the file's dynamics then differ from
+pdg_pin's model by that much). Mesh files are named relative to the written file's folder
+(:func:`pdg_pin.export` writes it; :func:`pdg_pin.export_text` knows no folder and names
+them absolute), so that the file and the meshes move together. A time step (the control
+period) above the gains' ``max_control_period`` is written with a :class:`PdgWarning`.
+
 Left out: the URDF ``<dynamics>`` damping and friction (pdg_pin's simulation does not
 model them) and meshes MuJoCo cannot read (``.dae``), dropped with a
 :class:`PdgWarning`: the dynamics do not use them.
@@ -28,6 +36,7 @@ model them) and meshes MuJoCo cannot read (``.dae``), dropped with a
 
 from __future__ import annotations
 
+import os
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -37,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..drives.control_rate import max_control_period
 from ..exceptions import PdgWarning
 from ..intake.meshes import resolve_mesh
 from ..model.robot import Robot
@@ -53,6 +63,9 @@ MUJOCO_MESH_SUFFIXES = (".stl", ".obj", ".msh")
 MUJOCO_MINVAL = 1e-15
 MASS_FLOOR = 1e-9
 INERTIA_FLOOR = 1e-12
+#: Relative margin by which a balanced inertia satisfies A + B >= C (MuJoCo checks it in
+#: floating point: equality after rounding could still fail).
+TRIANGLE_MARGIN = 1e-9
 #: Geom groups: MuJoCo's viewer shows groups 0-2 by default, so visuals go in 2 and
 #: collision shapes in 3 (hidden until switched on).
 _VISUAL_GROUP, _COLLISION_GROUP = "2", "3"
@@ -83,9 +96,11 @@ def write(job: ExportJob) -> str:
         )))
     ET.SubElement(root, "option", timestep=number(job.control_period), integrator="implicitfast",
                   gravity=numbers(model.gravity.linear))
+    _warn_period(job)
     asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
     bodies = {0: world}
+    balanced: list[str] = []
     axes = _joint_axes(model)
     effort = dict(zip(job.joints, job.effort_limit))
     for j in range(1, model.njoints):
@@ -93,7 +108,9 @@ def write(job: ExportJob) -> str:
         body = ET.SubElement(bodies[model.parents[j]], "body",
                              {"name": _body_name(model, j), **_pose(model.jointPlacements[j]), "gravcomp": "1"})
         inertia = model.inertias[j]
-        inertia_matrix = inertia.inertia
+        inertia_matrix, change = balanced_inertia(np.asarray(inertia.inertia, dtype=float))
+        if change:
+            balanced.append(f"'{_body_name(model, j)}' ({change})")
         ET.SubElement(body, "inertial", pos=numbers(inertia.lever), mass=number(inertia.mass),
                       fullinertia=numbers([inertia_matrix[0, 0], inertia_matrix[1, 1], inertia_matrix[2, 2],
                                            inertia_matrix[0, 1], inertia_matrix[0, 2], inertia_matrix[1, 2]]))
@@ -113,6 +130,8 @@ def write(job: ExportJob) -> str:
     dropped = _add_geoms(robot, bodies, asset)
     if not len(asset):
         root.remove(asset)
+    else:
+        _mesh_folder(compiler, asset, job.directory)
     if robot.mimic:  # a mimic joint follows its master: q = offset + multiplier q_master
         equality = ET.SubElement(root, "equality")
         for m in robot.mimic:
@@ -125,6 +144,14 @@ def write(job: ExportJob) -> str:
     ET.SubElement(keys, "key", name="target", qpos=numbers(_tree_position(robot, job.qd)), ctrl=numbers(job.qd))
     if job.q0 is not None:
         ET.SubElement(keys, "key", name="start", qpos=numbers(_tree_position(robot, job.q0)), ctrl=numbers(job.qd))
+    if balanced:
+        warnings.warn(PdgWarning(
+            f"MJCF of {robot.name}: the inertia of {', '.join(balanced[:_LISTED])}"
+            f"{f' and {len(balanced) - _LISTED} more' if len(balanced) > _LISTED else ''} breaks the triangle "
+            "inequality of principal moments (A + B >= C), which MuJoCo refuses: the two smaller moments were "
+            "raised until it holds, so the file's dynamics differ from pdg_pin's by that much; fix the URDF's "
+            "<inertia> to remove the difference"
+        ), stacklevel=3)
     if dropped:
         listed = ", ".join(f"'{Path(m).name}'" for m in dropped[:_LISTED])
         more = f" and {len(dropped) - _LISTED} more" if len(dropped) > _LISTED else ""
@@ -141,6 +168,36 @@ def _tree_position(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """MuJoCo's qpos (one coordinate per hinge/slide, model order) of tuned coordinates x:
     the tree's coordinates, mimic joints where their masters put them."""
     return np.asarray(robot.tree_coordinates(robot.configuration(x)), dtype=float)
+
+
+def _warn_period(job: ExportJob) -> None:
+    """A warning when the time step (the control period) exceeds the gains' max_control_period:
+    MuJoCo's loop, stepped at it, may be unstable although the gains are not."""
+    limit = job.gains.max_control_period
+    if limit is None:  # gains made without a robot (Gains.manual)
+        limit = max_control_period(job.robot, job.gains)
+    if job.control_period > limit:
+        warnings.warn(PdgWarning(
+            f"MJCF of {job.robot.name}: its time step, the control period {job.control_period:g} s, is above "
+            f"these gains' max_control_period {limit:.4g} s, so the loop MuJoCo simulates may be unstable; "
+            f"export with a control period <= {limit:.4g} s"
+        ), stacklevel=4)
+
+
+def balanced_inertia(inertia: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:
+    """``inertia`` (3, 3) [kg m^2] as MuJoCo accepts it, and what was changed ("" when
+    nothing): when the largest principal moment C exceeds the sum of the two others A + B,
+    both are raised by half the excess (and :data:`TRIANGLE_MARGIN`), the axes kept."""
+    moments, axes = np.linalg.eigh(inertia)
+    a, b, c = moments
+    need = c * (1 + TRIANGLE_MARGIN)
+    if a + b >= need or c <= MUJOCO_MINVAL:
+        return inertia, ""
+    raise_by = (need - (a + b)) / 2
+    fixed = np.array([a + raise_by, b + raise_by, c])
+    matrix = axes @ np.diag(fixed) @ axes.T
+    return (matrix + matrix.T) / 2, (f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 written as "
+                                     f"{fixed[0]:.4g}, {fixed[1]:.4g}, {c:.4g}")
 
 
 def _needs_floors(model: pin.Model) -> bool:
@@ -205,7 +262,7 @@ def _origin(element: ET.Element) -> pin.SE3:
 
 def _add_geoms(robot: Robot, bodies: dict[int, ET.Element], asset: ET.Element) -> list[str]:
     """The URDF's visuals and collisions as geoms of the bodies their links are welded
-    to; returns the mesh files left out (formats MuJoCo cannot read)."""
+    to (meshes by absolute path); returns the mesh files left out (formats MuJoCo cannot read)."""
     model: pin.Model = robot.model
     document = robot.urdf
     base = document.path.parent if document.path is not None else Path.cwd()
@@ -266,6 +323,23 @@ def _shape(geometry: ET.Element | None, base: Path, package_dirs: Any, asset: ET
             attributes["scale"] = numbers(np.array(scale.split(), float))
         ET.SubElement(asset, "mesh", attributes)
     return {"type": "mesh", "mesh": meshes[key]}
+
+
+def _mesh_folder(compiler: ET.Element, asset: ET.Element, directory: Path | None) -> None:
+    """Name the meshes from one folder: ``meshdir`` the folder holding them all (relative
+    to ``directory``, the written file's, from which MuJoCo reads it; absolute without
+    one or where no relative path exists, another drive), each ``file`` relative to it."""
+    files = [Path(mesh.get("file", "")) for mesh in asset.iter("mesh")]
+    common = Path(os.path.commonpath([str(f.parent) for f in files]))
+    folder = str(common)
+    if directory is not None:
+        try:
+            folder = Path(os.path.relpath(common, directory)).as_posix()
+        except ValueError:
+            pass
+    compiler.set("meshdir", folder)
+    for mesh, path in zip(asset.iter("mesh"), files):
+        mesh.set("file", path.relative_to(common).as_posix())
 
 
 def _rgba(visual: ET.Element, colours: dict[str | None, ET.Element | None]) -> str | None:
