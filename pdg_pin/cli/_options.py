@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -333,21 +334,18 @@ _PHASE_UNITS = {"sampling": "conf", "refining": "start", "certifying": "cell"}
 
 @contextmanager
 def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, int, int], None] | None]:
-    """One tqdm bar per phase of compute_bounds (sampling, refining, certifying) on
-    stderr, unless --json or --quiet; each shown only past one second."""
+    """One bar per phase of compute_bounds (sampling, refining, certifying) on stderr,
+    unless --json or --quiet; each shown only past one second (:func:`_bar`)."""
     if args.json or args.quiet:
         yield None
         return
-    from tqdm import tqdm
-
     bars: dict[str, Any] = {}
 
     def update(phase: str, done: int, total: int) -> None:
         if phase not in bars:
             for bar in bars.values():
                 bar.close()
-            bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
-                               file=sys.stderr, delay=1.0, leave=False)
+            bars[phase] = _bar(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"))
         bar = bars[phase]
         bar.total = total  # the certificate's budget shrinks once k_g is settled
         bar.update(done - bar.n)
@@ -361,14 +359,61 @@ def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, i
 
 @contextmanager
 def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf") -> Iterator[Progress]:
-    """A tqdm bar on stderr, unless --json or --quiet; shown only past one second."""
+    """A bar on stderr, unless --json or --quiet; shown only past one second (:func:`_bar`)."""
     if args.json or args.quiet:
         yield None
         return
-    from tqdm import tqdm
-
-    with tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=1.0, leave=False) as bar:
+    bar = _bar(total=total, desc=desc, unit=unit)
+    try:
         yield bar.update
+    finally:
+        bar.close()
+
+
+#: Seconds before progress is shown at all (a quick command shows none).
+PROGRESS_DELAY = 1.0
+#: Seconds between two plain progress lines (stderr not a terminal: a log, a pipe).
+PLAIN_INTERVAL = 10.0
+
+
+def _bar(*, total: int, desc: str, unit: str) -> Any:
+    """A tqdm bar when stderr is a terminal; else :class:`PlainProgress` lines, since a
+    bar's carriage-return updates would fill a log with one line per redraw."""
+    isatty = getattr(sys.stderr, "isatty", None)
+    if callable(isatty) and isatty():
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=PROGRESS_DELAY, leave=False)
+    return PlainProgress(total=total, desc=desc, unit=unit)
+
+
+class PlainProgress:
+    """Progress as plain lines on stderr (``sweeping planar2: 40/99 cell (40 %)``): the
+    first after :data:`PROGRESS_DELAY`, then at most one per :data:`PLAIN_INTERVAL`, and a
+    last one when the work completes after any was shown. ``n`` and ``total`` as tqdm's."""
+
+    def __init__(self, *, total: int, desc: str, unit: str) -> None:
+        self.total, self.n, self.desc, self.unit = total, 0, desc, unit
+        self._began = time.monotonic()
+        self._last: float | None = None
+        self._finished = False
+
+    def update(self, count: int = 1) -> None:
+        self.n += count
+        now = time.monotonic()
+        due = now - self._began >= PROGRESS_DELAY and (self._last is None or now - self._last >= PLAIN_INTERVAL)
+        finished = self._last is not None and self.total and self.n >= self.total and not self._finished
+        if due or finished:
+            self._finished = bool(self.total) and self.n >= self.total
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        self._last = now
+        share = f" ({100 * self.n / self.total:.0f} %)" if self.total else ""
+        print(f"{self.desc}: {self.n}/{self.total} {self.unit}{share}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Nothing left to draw: the lines are already in the log."""
 
 
 def steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str) -> Any:
