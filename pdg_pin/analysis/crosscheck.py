@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from .._frozen import ReadOnlyArrays
 from ..exceptions import ModelError
 from ..model.robot import Robot, robot_argument
-from ..validation import count, positive_number, seed_value
+from ..validation import count, positive_number, seed_value, shown
 
 #: Relative difference above which the engines disagree. Two parsers of the same text
 #: agree to rounding: < 3e-15 on G and < 2e-14 on M over 16 third-party arms, ur5 and
@@ -143,7 +143,7 @@ def mujoco_model_of(robot: Robot) -> Any:
         if "mjMINVAL" in message:
             hint = ("; MuJoCo refuses a moving link without mass or rotational inertia (a point mass): "
                     "give it a small <inertia> (1e-9 kg m^2 changes nothing measurable)")
-        raise ModelError(f"MuJoCo cannot load the URDF of {robot.name}: {message}{hint}") from None
+        raise ModelError(f"MuJoCo cannot load the URDF of {shown(robot.name)}: {shown(message)}{hint}") from None
 
 
 def crosscheck(

@@ -93,9 +93,25 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
         _error(f"warning: {message}")
 
 
+#: Longest line of an error or warning [characters]: each quotation of the input is at
+#: most QUOTE_LIMIT (:func:`pdg_pin.validation.shown`), so only a message that quotes
+#: something unshortened (another engine's message holding a huge name) gets here; its
+#: middle is left out, keeping what it is about (the start) and the fix (the end).
+LINE_LIMIT = 2000
+
+
+def one_line(message: str, limit: int = LINE_LIMIT) -> str:
+    """``message`` on one line of at most about ``limit`` characters."""
+    text = " ".join(message.splitlines())
+    if len(text) <= limit:
+        return text
+    half = limit // 2
+    return f"{text[:half]} ... ({len(text) - 2 * half:,} characters left out) ... {text[-half:]}"
+
+
 def _error(message: str) -> None:
     """One ``pdg: ...`` line on stderr (never on stdout, whatever stderr is)."""
-    print(f"{PROG}: {message}", file=sys.stderr)
+    print(f"{PROG}: {one_line(message)}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -350,5 +350,5 @@ def build_model(document: UrdfDocument) -> pin.Model:
             model, failure = None, (str(exc).strip().splitlines() or [type(exc).__name__])[0]
     diagnostic = _first_error(captured[0] if captured else "")
     if model is None or diagnostic is not None:
-        raise UrdfError(f"Pinocchio cannot build a model from {where}: {diagnostic or failure}")
+        raise UrdfError(f"Pinocchio cannot build a model from {where}: {shown(diagnostic or failure or '')}")
     return model

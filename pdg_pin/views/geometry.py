@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import ModelError
 from ..resources import check_mesh_bytes, check_visuals
+from ..validation import shown
 
 if TYPE_CHECKING:
     from ..model.robot import Robot
@@ -66,7 +67,7 @@ def _visuals(robot: Robot) -> _Visuals:
                                                    package_dirs=dirs)
         except (RuntimeError, ValueError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise ModelError(f"cannot build the visual geometry of {robot.name}: {first}") from None
+            raise ModelError(f"cannot build the visual geometry of {shown(robot.name)}: {shown(first)}") from None
         check_mesh_bytes(robot.name, (obj.meshPath for obj in geometry.geometryObjects))
         outlines = tuple(_outline(obj) for obj in geometry.geometryObjects)
         found = _CACHE[robot] = _Visuals(geometry, outlines)
