@@ -25,6 +25,7 @@ import errno
 import math
 import numbers
 import os
+import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -68,7 +69,8 @@ def shown(value: object, limit: int = QUOTE_LIMIT) -> str:
 def usable_path(path: str | os.PathLike[str], parameter: str) -> Path:
     """``path`` as a :class:`~pathlib.Path`, refused where the system cannot even look it
     up: a name longer than the file system allows (ENAMETOOLONG, 255 bytes a name on most),
-    a loop of symbolic links (ELOOP), an embedded NUL. A path that does not exist is usable
+    a loop of symbolic links (ELOOP), an embedded NUL, a character the file system's
+    encoding cannot write (a non-ASCII name under an ASCII locale). A path that does not exist is usable
     (an output is made there; an input is then refused by its own check).
 
     Raises:
@@ -79,6 +81,11 @@ def usable_path(path: str | os.PathLike[str], parameter: str) -> Path:
         os.stat(text)
     except (FileNotFoundError, NotADirectoryError):
         pass
+    except UnicodeEncodeError:  # a ValueError too: a character the file names' encoding lacks
+        encoding = sys.getfilesystemencoding()
+        raise InputError(f"{{parameter}} '{shown(str(text))}' has characters that file names cannot hold in this "
+                         f"system's encoding ({encoding}); use ASCII characters in the name, or a UTF-8 locale "
+                         "(e.g. LC_ALL=C.UTF-8)", parameter=parameter) from None
     except ValueError:  # an embedded NUL
         raise InputError(f"{{parameter}} '{shown(str(text))}' contains a NUL character; give a real path",
                          parameter=parameter) from None
