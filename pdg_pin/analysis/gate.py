@@ -45,7 +45,7 @@ from ..drives.actuators import effort_limits
 from ..drives.control_rate import max_control_period
 from ..exceptions import InputError, SimulationDiverged
 from ..model.robot import Robot
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, simulate
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step, simulate
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..tuning.tune import Gains, gain_vectors
 from ..validation import positive_number
@@ -185,6 +185,8 @@ def check(
     control_period = None if control_period is None else positive_number(control_period, "control_period")
     dt = None if dt is None else positive_number(dt, "dt")
     period_limit = None if period_limit is None else positive_number(period_limit, "period_limit")
+    if dt is None and control_period is not None and qd is not None:
+        period_step(control_period, duration)  # the step it sets, refused under the period's name
     if tuple(bounds.joint_names) != tuple(robot.joint_names):
         raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
                          f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")

@@ -21,7 +21,7 @@ from typing import Any
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
 from ..model.robot import Robot, load_robot, moving_joint_names
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
 from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
 from ..tuning.rules import (
     DEFAULT_ALPHA,
@@ -193,11 +193,15 @@ def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bo
 
 
 def time_step(args: argparse.Namespace) -> float:
-    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD."""
+    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD
+    (checked against --duration and refused naming --control-period, the flag given)."""
     if args.dt is not None:
         return float(args.dt)
     period = getattr(args, "control_period", None)
-    return DEFAULT_DT if period is None else period / DEFAULT_STEPS_PER_PERIOD
+    if period is None:
+        return DEFAULT_DT
+    duration = getattr(args, "duration", None)
+    return period_step(period, duration) if duration is not None else period / DEFAULT_STEPS_PER_PERIOD
 
 
 def add_out(p: argparse.ArgumentParser) -> None:

@@ -296,6 +296,32 @@ def _check_scheme(scheme: str) -> None:
 PERIOD_RTOL = 1e-9
 
 
+def period_step(control_period: object, duration: object) -> float:
+    """The plant step when only a control period is given: the period /
+    :data:`DEFAULT_STEPS_PER_PERIOD` [s], checked against ``duration`` as :func:`time_grid`
+    checks a dt, but refused under the name the caller gave (``control_period``).
+
+    Raises:
+        InputError: the period is not a number > 0, or its step is not smaller than the
+            duration, or makes more steps than :data:`pdg_pin.validation.MAX_STEPS`.
+    """
+    period = positive_number(control_period, "control_period")
+    total = positive_number(duration, "duration")
+    step = period / DEFAULT_STEPS_PER_PERIOD
+    try:
+        time_grid(step, total)
+    except InputError as exc:
+        problem = ("not smaller than {duration} " + f"{total:g} s" if step >= total
+                   else f"{total / step:.3g} steps over {{duration}} {total:g} s, above the limit")
+        raise InputError(
+            f"{{parameter}} {period:g} s makes the plant step {step:g} s (the period / {DEFAULT_STEPS_PER_PERIOD}, "
+            f"no {{dt}} being given), {problem}; give a {'shorter' if step >= total else 'longer'} {{parameter}}, "
+            f"another {{duration}}, or {{dt}}",
+            parameter="control_period", also=("duration", "dt"), got=period,
+        ) from exc
+    return step
+
+
 def control_hold(control_period: float | None, dt: float) -> int | None:
     """Plant steps per control period (``round(T / dt)``), None without a period.
 
