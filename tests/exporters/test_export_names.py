@@ -65,22 +65,21 @@ def test_ros2_control_yaml_reads_back_every_name(named):
     text = export_text(robot, gains, "ros2_control", qd=[0.1, 0.1, 0.1])
     assert "\\ud83d" not in text  # no surrogate escapes
     for loader in (yaml.SafeLoader, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
-        document = yaml.load(text, Loader=loader)
-        found = set()
-
-        def walk(node):
-            if isinstance(node, dict):
-                for k, v in node.items():
-                    walk(k)
-                    walk(v)
-            elif isinstance(node, list):
-                for v in node:
-                    walk(v)
-            elif isinstance(node, str):
-                found.add(node)
-
-        walk(document)
+        found = set(_strings(yaml.load(text, Loader=loader)))
         assert set(JOINTS) <= found, (loader, found)
+
+
+def _strings(node):
+    """Every string of a YAML document (keys and values)."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _strings(key)
+            yield from _strings(value)
+    elif isinstance(node, list):
+        for value in node:
+            yield from _strings(value)
+    elif isinstance(node, str):
+        yield node
 
 
 def test_export_refuses_bad_arguments_as_input_errors(named, tmp_path):

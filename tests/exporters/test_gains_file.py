@@ -91,7 +91,7 @@ def test_a_huge_integer_is_not_a_traceback(planar2, written, tmp_path):
 def test_an_unreadable_file(planar2, written, tmp_path):
     path = _file(tmp_path, written)
     path.chmod(0)
-    with pytest.raises(InputError, match="cannot read gains file .*check its permissions"):
+    with pytest.raises(InputError, match=r"cannot read gains file .*check its permissions"):
         read_gains(path, planar2)
 
 
