@@ -95,6 +95,20 @@ def test_an_unreadable_file(planar2, written, tmp_path):
         read_gains(path, planar2)
 
 
+def test_a_file_the_system_refuses_to_read(planar2, written, tmp_path, monkeypatch):
+    """As root reads any file, the refusal is the system's: read_bytes raises PermissionError."""
+    import pathlib
+
+    path = _file(tmp_path, written)
+
+    def refuse(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+    with pytest.raises(InputError, match=r"cannot read gains file .*: Permission denied; check its permissions"):
+        read_gains(path, planar2)
+
+
 def test_the_path_must_be_a_file_name(planar2):
     with pytest.raises(InputError, match="gains must be a file name"):
         read_gains(123, planar2)  # type: ignore[arg-type]
