@@ -77,7 +77,7 @@ def test_lock_reduces_the_joints(capsys):
         (["tune", "planar2", "--method", "2", "--kd", "1"], "1 value(s)"),
         (["tune", "planar2", "--method", "1", "--kp", "nan", "1"], "NaN"),
         (["tune", "planar2", "--method", "7"], "invalid choice"),
-        (["tune", "planar2", "--method", "1", "--kp", "one", "1"], "invalid float"),
+        (["tune", "planar2", "--method", "1", "--kp", "one", "1"], "'one' is not a number"),
         (["bounds", "ur55"], "did you mean ur5"),
         (["bounds", "planar2", "--samples", "0"], "samples"),
         (["bounds", "planar2", "--lock", "elbow"], "no such joint"),

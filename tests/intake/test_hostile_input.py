@@ -301,7 +301,7 @@ def test_deeply_nested_xml_is_refused_with_a_message(tmp_path, capsys, sandbox):
     [
         (["bounds", "planar2", "--samples", str(10**9)], ("samples", "1,000,000")),
         (["bounds", "planar2", "--samples", "0"], ("samples",)),
-        (["bounds", "planar2", "--samples", "1e9"], ("--samples", "invalid int")),
+        (["bounds", "planar2", "--samples", "1e9"], ("--samples", "'1e9' is not a whole number")),
         (["bounds", "planar2", "--seed", "-1"], ("seed", "non-negative")),
     ],
 )
@@ -325,7 +325,7 @@ def test_absurd_sample_counts_fail_fast(argv, fragments, capsys):
         (["tune", "planar2", "--method", "1", "--kp", "1", "2", "3"], ("--kp has 3 value(s)",)),
         (["tune", "planar2", "--method", "1", "--kp", "1", "nan"], ("--kp", "NaN")),
         (["tune", "planar2", "--method", "1", "--kp", "inf", "1"], ("--kp", "inf")),
-        (["tune", "planar2", "--method", "1", "--kp", "1", "abc"], ("--kp", "invalid float value: 'abc'")),
+        (["tune", "planar2", "--method", "1", "--kp", "1", "abc"], ("--kp", "'abc' is not a number")),
         (["tune", "planar2", "--method", "1", "--kp", "1", "-2"], ("--kp must be positive", "joint2")),
         (["tune", "planar2", "--method", "2", "--kd", "0", "1"], ("--kd must be positive", "joint1")),
         (["tune", "planar2", "--method", "1"], ("needs kp", "--kp")),
