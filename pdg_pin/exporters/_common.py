@@ -21,6 +21,7 @@ from ..drives.actuators import effort_limits
 from ..exceptions import ModelError
 from ..model.robot import Robot
 from ..tuning.tune import Gains
+from ..validation import shown
 
 #: The control period [s] written when none is given: pdg_pin's own simulation step
 #: (``pdg_pin.simulation.simulate.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
@@ -104,7 +105,7 @@ def refuse_closed_chain(robot: Robot, fmt: str) -> None:
     """
     if robot.is_closed_chain:
         raise ModelError(
-            f"{robot.name} is a closed chain; the {fmt} export writes open chains only (the loop closures "
+            f"{shown(robot.name)} is a closed chain; the {fmt} export writes open chains only (the loop closures "
             "would be lost): export its gains as json or ros2_control"
         )
 

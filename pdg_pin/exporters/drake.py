@@ -186,7 +186,7 @@ def _write(job: ExportJob) -> str:
     if path is None:
         from ..exceptions import ModelError
 
-        raise ModelError(f"{robot.name} was loaded from URDF text; the drake export needs the URDF file")
+        raise ModelError(f"{shown(robot.name)} was loaded from URDF text; the drake export needs the URDF file")
     return _TEMPLATE.format(
         robot=docstring_text(robot.name),
         header="\n".join(docstring_text(line) for line in header(job)),

@@ -148,7 +148,7 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         listed = shown_names([shown(str(n)) for n in names], quote=False) if isinstance(names, list) else "none listed"
         raise InputError(
             f"{where} holds gains of {shown(str(data.get('robot', 'another robot')))} for joints ({listed}), but "
-            f"{robot.name} tunes ({', '.join(joints)}); give the gains file of this robot (and the same {{lock}})",
+            f"{shown(robot.name)} tunes ({shown_names(joints)}); give the gains file of this robot (and the same {{lock}})",
             parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
             also=("lock",),
         )
@@ -345,7 +345,7 @@ def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> 
     written = provenance.get("urdf_sha256")
     if isinstance(written, str) and written != urdf_sha256(robot):
         warnings.warn(PdgWarning(
-            f"'{shown(str(source))}' was tuned on a URDF with SHA-256 {written[:12]}..., but {robot.name}'s is "
+            f"'{shown(str(source))}' was tuned on a URDF with SHA-256 {written[:12]}..., but {shown(robot.name)}'s is "
             f"{urdf_sha256(robot)[:12]}...: the model changed since, so re-tune or check that the gains still fit"
         ), stacklevel=3)
     locked = provenance.get("locked")
@@ -354,6 +354,6 @@ def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> 
         for name, value in locked.items() if isinstance(value, (int, float))
     ):
         warnings.warn(PdgWarning(
-            f"'{shown(str(source))}' was tuned with locked joints {locked}, but {robot.name} has {dict(robot.locked)}: "
+            f"'{shown(str(source))}' was tuned with locked joints {shown(locked)}, but {shown(robot.name)} has {shown(dict(robot.locked))}: "
             "the gains may not fit"
         ), stacklevel=3)

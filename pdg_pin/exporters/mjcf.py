@@ -50,6 +50,7 @@ from ..drives.control_rate import max_control_period
 from ..exceptions import PdgWarning
 from ..intake.meshes import resolve_mesh
 from ..model.robot import Robot
+from ..validation import shown
 from ._common import ExportJob, header, number, numbers, refuse_closed_chain
 
 #: Mesh files MuJoCo reads (its own decoders); others (COLLADA ``.dae``) are dropped.
@@ -146,7 +147,7 @@ def write(job: ExportJob) -> str:
         ET.SubElement(keys, "key", name="start", qpos=numbers(_tree_position(robot, job.q0)), ctrl=numbers(job.qd))
     if balanced:
         warnings.warn(PdgWarning(
-            f"MJCF of {robot.name}: the inertia of {', '.join(balanced[:_LISTED])}"
+            f"MJCF of {shown(robot.name)}: the inertia of {', '.join(balanced[:_LISTED])}"
             f"{f' and {len(balanced) - _LISTED} more' if len(balanced) > _LISTED else ''} breaks the triangle "
             "inequality of principal moments (A + B >= C), which MuJoCo refuses: the two smaller moments were "
             "raised until it holds, so the file's dynamics differ from pdg_pin's by that much; fix the URDF's "
@@ -156,7 +157,7 @@ def write(job: ExportJob) -> str:
         listed = ", ".join(f"'{Path(m).name}'" for m in dropped[:_LISTED])
         more = f" and {len(dropped) - _LISTED} more" if len(dropped) > _LISTED else ""
         warnings.warn(PdgWarning(
-            f"MJCF of {robot.name}: left out mesh(es) {listed}{more}, which MuJoCo cannot read (it reads "
+            f"MJCF of {shown(robot.name)}: left out mesh(es) {listed}{more}, which MuJoCo cannot read (it reads "
             f"{', '.join(MUJOCO_MESH_SUFFIXES)}); the dynamics do not use them: convert them to .stl or .obj "
             "to see them"
         ), stacklevel=3)
@@ -178,7 +179,7 @@ def _warn_period(job: ExportJob) -> None:
         limit = max_control_period(job.robot, job.gains)
     if job.control_period > limit:
         warnings.warn(PdgWarning(
-            f"MJCF of {job.robot.name}: its time step, the control period {job.control_period:g} s, is above "
+            f"MJCF of {shown(job.robot.name)}: its time step, the control period {job.control_period:g} s, is above "
             f"these gains' max_control_period {limit:.4g} s, so the loop MuJoCo simulates may be unstable; "
             f"export with a control period <= {limit:.4g} s"
         ), stacklevel=4)

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import PdgWarning
+from ..validation import shown
 from ._common import ExportJob, header, joint_ends, one_line, root_link, update_rate
 
 DEFAULT_CONTROLLER = "joint_trajectory_controller"
@@ -151,7 +152,7 @@ def _chain_ends(job: ExportJob) -> tuple[str, str]:
     missing = [j for j in tuned if j not in path(tip)]
     if missing:
         warnings.warn(PdgWarning(
-            f"the tuned joints of {job.robot.name} are not one chain: {', '.join(missing)} are not on the chain "
+            f"the tuned joints of {shown(job.robot.name)} are not one chain: {', '.join(missing)} are not on the chain "
             f"from '{root}' to '{tip}' that the dynamics solver uses; lock them, or configure one controller per chain"
         ), stacklevel=4)
     return root, tip
