@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -20,7 +21,7 @@ from typing import Any
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
 from ..model.robot import Robot, load_robot, moving_joint_names
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD
+from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
 from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
 from ..tuning.rules import (
     DEFAULT_ALPHA,
@@ -29,7 +30,7 @@ from ..tuning.rules import (
     Rule,
     rule_for,
 )
-from ..validation import shown
+from ..validation import number_text, shown
 
 Progress = Callable[[int], None] | None
 
@@ -52,10 +53,21 @@ class Outcome:
 
 
 def number(text: str) -> float:
+    """A number option: what ``float`` reads, but no ``_`` between digits (as URDF numbers)."""
     try:
-        return float(text)
+        return number_text(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
+
+
+def integer(text: str) -> int:
+    """A whole-number option (``--samples``, ``--workers``): digits, no ``_`` between them."""
+    try:
+        if "_" in text:
+            raise ValueError(text)
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a whole number") from None
 
 
 def non_negative(text: str) -> float:
@@ -92,8 +104,8 @@ def add_robot(p: argparse.ArgumentParser) -> None:
 
 
 def add_bounds(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    p.add_argument("--samples", type=integer, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument("--seed", type=integer, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
     p.add_argument("--certify", action="store_true",
                    help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
@@ -110,10 +122,10 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_
     tell a given one from a default (and warn when the method ignores it).
     """
     if not all_methods:
-        p.add_argument("--method", type=int, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
-    p.add_argument("--kp", type=float, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
-    p.add_argument("--kd", type=float, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
-    p.add_argument("--alpha", type=float, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
+        p.add_argument("--method", type=integer, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
+    p.add_argument("--kp", type=number, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
+    p.add_argument("--kd", type=number, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
+    p.add_argument("--alpha", type=number, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
     share = p.add_mutually_exclusive_group()
     share.add_argument("--uniform", action="store_true",
@@ -132,19 +144,19 @@ def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
     """--dt and --scheme; ``sampled``: the command has --control-period, and --dt defaults
     to the period / DEFAULT_STEPS_PER_PERIOD when that is given (resolved by :func:`time_step`)."""
     if sampled:
-        p.add_argument("--dt", type=float, default=None,
+        p.add_argument("--dt", type=number, default=None,
                        help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
                        f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)")
     else:
-        p.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
+        p.add_argument("--dt", type=number, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
     p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
 
 
 def add_task(p: argparse.ArgumentParser, *, required: bool = True, sampled: bool = False) -> None:
-    p.add_argument("--qd", type=float, nargs="+", required=required, metavar="V",
+    p.add_argument("--qd", type=number, nargs="+", required=required, metavar="V",
                    help="set point, one value per joint [rad or m]")
-    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
+    p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=number, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
     add_numerics(p, sampled=sampled)
 
 
@@ -161,7 +173,7 @@ def ramp_value(text: str) -> float | str:
 def add_effort_limit(p: argparse.ArgumentParser, purpose: str = "") -> None:
     """--effort-limit V ...: one limit per tuned joint, as
     :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
-    p.add_argument("--effort-limit", type=float, nargs="+", metavar="V",
+    p.add_argument("--effort-limit", type=number, nargs="+", metavar="V",
                    help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
                    + (f"; {purpose}" if purpose else ""))
 
@@ -181,11 +193,15 @@ def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bo
 
 
 def time_step(args: argparse.Namespace) -> float:
-    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD."""
+    """--dt, or with --control-period and no --dt the period / DEFAULT_STEPS_PER_PERIOD
+    (checked against --duration and refused naming --control-period, the flag given)."""
     if args.dt is not None:
         return float(args.dt)
     period = getattr(args, "control_period", None)
-    return DEFAULT_DT if period is None else period / DEFAULT_STEPS_PER_PERIOD
+    if period is None:
+        return DEFAULT_DT
+    duration = getattr(args, "duration", None)
+    return period_step(period, duration) if duration is not None else period / DEFAULT_STEPS_PER_PERIOD
 
 
 def add_out(p: argparse.ArgumentParser) -> None:
@@ -230,7 +246,7 @@ def load(args: argparse.Namespace) -> Robot:
         name, _, value = entry.partition("=")
         given.add(name)
         try:
-            differs = name in start and name not in tune and float(value or 0.0) != start[name]
+            differs = name in start and name not in tune and (number_text(value) if value else 0.0) != start[name]
         except ValueError:
             continue  # load_robot says what is wrong with it
         if differs:
@@ -322,21 +338,18 @@ _PHASE_UNITS = {"sampling": "conf", "refining": "start", "certifying": "cell"}
 
 @contextmanager
 def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, int, int], None] | None]:
-    """One tqdm bar per phase of compute_bounds (sampling, refining, certifying) on
-    stderr, unless --json or --quiet; each shown only past one second."""
+    """One bar per phase of compute_bounds (sampling, refining, certifying) on stderr,
+    unless --json or --quiet; each shown only past one second (:func:`_bar`)."""
     if args.json or args.quiet:
         yield None
         return
-    from tqdm import tqdm
-
     bars: dict[str, Any] = {}
 
     def update(phase: str, done: int, total: int) -> None:
         if phase not in bars:
             for bar in bars.values():
                 bar.close()
-            bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
-                               file=sys.stderr, delay=1.0, leave=False)
+            bars[phase] = _bar(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"))
         bar = bars[phase]
         bar.total = total  # the certificate's budget shrinks once k_g is settled
         bar.update(done - bar.n)
@@ -350,14 +363,61 @@ def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, i
 
 @contextmanager
 def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf") -> Iterator[Progress]:
-    """A tqdm bar on stderr, unless --json or --quiet; shown only past one second."""
+    """A bar on stderr, unless --json or --quiet; shown only past one second (:func:`_bar`)."""
     if args.json or args.quiet:
         yield None
         return
-    from tqdm import tqdm
-
-    with tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=1.0, leave=False) as bar:
+    bar = _bar(total=total, desc=desc, unit=unit)
+    try:
         yield bar.update
+    finally:
+        bar.close()
+
+
+#: Seconds before progress is shown at all (a quick command shows none).
+PROGRESS_DELAY = 1.0
+#: Seconds between two plain progress lines (stderr not a terminal: a log, a pipe).
+PLAIN_INTERVAL = 10.0
+
+
+def _bar(*, total: int, desc: str, unit: str) -> Any:
+    """A tqdm bar when stderr is a terminal; else :class:`PlainProgress` lines, since a
+    bar's carriage-return updates would fill a log with one line per redraw."""
+    isatty = getattr(sys.stderr, "isatty", None)
+    if callable(isatty) and isatty():
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, delay=PROGRESS_DELAY, leave=False)
+    return PlainProgress(total=total, desc=desc, unit=unit)
+
+
+class PlainProgress:
+    """Progress as plain lines on stderr (``sweeping planar2: 40/99 cell (40 %)``): the
+    first after :data:`PROGRESS_DELAY`, then at most one per :data:`PLAIN_INTERVAL`, and a
+    last one when the work completes after any was shown. ``n`` and ``total`` as tqdm's."""
+
+    def __init__(self, *, total: int, desc: str, unit: str) -> None:
+        self.total, self.n, self.desc, self.unit = total, 0, desc, unit
+        self._began = time.monotonic()
+        self._last: float | None = None
+        self._finished = False
+
+    def update(self, count: int = 1) -> None:
+        self.n += count
+        now = time.monotonic()
+        due = now - self._began >= PROGRESS_DELAY and (self._last is None or now - self._last >= PLAIN_INTERVAL)
+        finished = self._last is not None and self.total and self.n >= self.total and not self._finished
+        if due or finished:
+            self._finished = bool(self.total) and self.n >= self.total
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        self._last = now
+        share = f" ({100 * self.n / self.total:.0f} %)" if self.total else ""
+        print(f"{self.desc}: {self.n}/{self.total} {self.unit}{share}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Nothing left to draw: the lines are already in the log."""
 
 
 def steps_bar(args: argparse.Namespace, steps: int, runs: int, desc: str) -> Any:

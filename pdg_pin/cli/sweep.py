@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import threading
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,8 +18,8 @@ from ..model.robot import Robot
 from ..outputs.writing import check_output_dir, staged_outputs
 from ..simulation.simulate import DEFAULT_DURATION
 from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
-from ..sweeps.runner import MAX_WORKERS
-from ..validation import count, time_grid
+from ..sweeps.runner import check_workers
+from ..validation import shown, time_grid
 from . import _checks
 from ._options import (
     Outcome,
@@ -32,15 +33,23 @@ from ._options import (
     add_tuning,
     bounds_of,
     check_gravity,
+    integer,
     load,
+    number,
+    positive,
     progress_bar,
     rule_of,
     warn_ignored_options,
 )
 
-#: Seconds to wait for a Dask scheduler to answer before giving up (a wrong address
-#: otherwise hangs for distributed's default 30 s).
-DASK_CONNECT_TIMEOUT_S = 10
+#: Default of --dask-timeout [s]: how long to wait for a Dask scheduler to answer, and then
+#: for its first worker, before giving up (a wrong address otherwise hangs for
+#: distributed's default 30 s, a port that accepts but never answers and a scheduler
+#: without workers for ever).
+DASK_CONNECT_TIMEOUT_S = 10.0
+#: Seconds beyond --dask-timeout given to distributed's own timeout before the connection
+#: counts as unanswered.
+CONNECT_GRACE_S = 2.0
 #: A two-parameter grid is printed as a table up to this many columns (wider: see sweep.csv).
 TABLE_COLUMNS = 12
 #: A final error below this [rad] prints as "<1e-9": what is left of the transient at the
@@ -57,18 +66,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:COUNT",
                    help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or "
                    "NAME=VALUE; repeat for a grid")
-    p.add_argument("--qd", type=float, nargs="+", metavar="V",
+    p.add_argument("--qd", type=number, nargs="+", metavar="V",
                    help="set point, one value per joint [rad or m] (default: the paper's for its robots)")
-    p.add_argument("--q0", type=float, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+    p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
+    p.add_argument("--duration", type=number, default=DEFAULT_DURATION,
                    help="simulated time per cell [s] (default %(default)s)")
     add_numerics(p)
     p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
     add_effort_limit(p, "what effort_excess is measured against (the torque is not clamped)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="processes of the local pool (default: the CPU count)")
+    where.add_argument("--workers", type=integer, metavar="N", help="processes of the local pool (default: the usable cores; at most 2 per core and "
+                       "200 MiB of available memory each)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS",
                        help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
+    p.add_argument("--dask-timeout", type=positive, default=DASK_CONNECT_TIMEOUT_S, metavar="S",
+                   help="with --dask-scheduler: seconds to wait for the scheduler to answer, then for a worker "
+                   "(default %(default)g)")
     add_out(p)
     add_bounds(p)
     add_common(p)
@@ -109,13 +122,42 @@ def _executor(args: argparse.Namespace) -> Iterator[Any]:
         from distributed import Client
     except ImportError:
         raise UsageError("--dask-scheduler needs Dask: pip install 'pdg_pin[dask]'") from None
-    try:
-        client = Client(args.dask_scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UsageError(f"cannot reach the Dask scheduler at {args.dask_scheduler} ({exc}); check the address "
-                         "or start one with 'dask scheduler'") from None
+    address, timeout = args.dask_scheduler, float(args.dask_timeout)
+    client = _connect(Client, address, timeout)
     with client:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            raise UsageError(f"the Dask scheduler at {shown(address)} has no workers after {timeout:g} s; start "
+                             f"some ('dask worker {shown(address)}') or raise --dask-timeout") from None
         yield client.get_executor(pure=False)  # a cell never repeats: no hashing of its arguments
+
+
+def _connect(client_class: Any, address: str, timeout: float) -> Any:
+    """A Dask client of the scheduler at ``address``, within ``timeout`` seconds. Made in a
+    thread of its own: a port that accepts the connection but never answers keeps
+    distributed's handshake waiting whatever its own timeout."""
+    made: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            made["client"] = client_class(address, timeout=timeout)
+        except BaseException as exc:  # handed to the caller's thread
+            made["error"] = exc
+
+    worker = threading.Thread(target=attempt, name="pdg-dask-connect", daemon=True)
+    worker.start()
+    worker.join(timeout + CONNECT_GRACE_S)
+    if worker.is_alive():
+        raise UsageError(f"the Dask scheduler at {shown(address)} accepted the connection but did not answer in "
+                         f"{timeout:g} s; is a Dask scheduler listening there (tcp://host:8786)?")
+    error = made.get("error")
+    if error is not None:
+        if isinstance(error, (OSError, TimeoutError, ValueError)):
+            raise UsageError(f"cannot reach the Dask scheduler at {shown(address)} ({shown(str(error))}); check "
+                             "the address or start one with 'dask scheduler'") from None
+        raise error
+    return made["client"]
 
 
 def run(args: argparse.Namespace) -> Outcome:
@@ -127,7 +169,7 @@ def run(args: argparse.Namespace) -> Outcome:
         raise UsageError("--alpha and --param alpha=... are both given; give alpha once")
     time_grid(args.dt, args.duration)
     if args.workers is not None:
-        count(args.workers, "--workers", high=MAX_WORKERS)
+        check_workers(args.workers, "--workers")
     warn_ignored_options(args)
     check_output_dir(args.out, force=args.force)
     robot = load(args)
@@ -138,16 +180,17 @@ def run(args: argparse.Namespace) -> Outcome:
     rule = rule_of(args, robot, args.method)
     with _as_flags():
         check_sweep(robot, rule, params=params, payload_frame=args.payload_frame)
-    bounds = bounds_of(args, robot)
-    with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
-                                                   unit="cell") as update, _as_flags():
-        result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                       scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir, bounds=bounds,
-                       payload_frame=args.payload_frame, effort_limit=args.effort_limit,
-                       executor=executor, workers=args.workers, progress=update)
     out = Path(args.out)
     with staged_outputs() as stage:  # the files appear together, or not at all
-        files = write_sweep(result, stage.directory(out))
+        staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
+        bounds = bounds_of(args, robot)
+        with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
+                                                       unit="cell") as update, _as_flags():
+            result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
+                           scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir,
+                           bounds=bounds, payload_frame=args.payload_frame, effort_limit=args.effort_limit,
+                           executor=executor, workers=args.workers, progress=update)
+        files = write_sweep(result, staging)
     summary = result.summary()
     if summary["diverged"]:
         warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
