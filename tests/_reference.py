@@ -81,3 +81,14 @@ def sampled_reference(robot, gains, *, qd, q0, period, periods, rtol, atol):
         qs.append(q.copy())
         vs.append(v.copy())
     return np.array(qs), np.array(vs)
+
+
+#: A pendulum on a continuous joint (its coordinate is (cos, sin): nq = 2, nv = 1), 1 kg at 0.5 m.
+CONTINUOUS_PENDULUM = """<robot name="pendulum">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit effort="50" velocity="10"/></joint>
+</robot>
+"""

@@ -149,3 +149,17 @@ def test_library_messages_speak_of_parameters_not_flags():
                   if isinstance(node, ast.Constant) and isinstance(node.value, str)
                   and id(node) not in docstrings and _CLI_WORDS.search(node.value)]
     assert found == [], "\n".join(found)
+
+
+def test_no_test_module_imports_another():
+    """Shared test data lives in the helpers of tests/ (``_reference``, ``random_chains``, ...):
+    a test module imported by another only resolves when pytest happened to collect its
+    folder first, so such a test fails when run on its own."""
+    tests = Path(__file__).resolve().parent
+    offenders = []
+    for path in tests.rglob("test_*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            offenders += [f"{path.relative_to(tests)} imports {n}" for n in names if n.split(".")[0].startswith("test_")]
+    assert offenders == []

@@ -208,10 +208,10 @@ def test_ramped_metrics_are_against_the_final_set_point(planar2, g2):
 def test_a_ramp_takes_the_short_way_round_on_continuous_joints(tmp_path):
     """From -pi + 0.1 to pi - 0.1 on a continuous joint the ramp goes through pi (0.2 rad),
     in the general path (continuous joints) and in RK4."""
-    from test_simulation import _PENDULUM
+    from _reference import CONTINUOUS_PENDULUM
 
     path = tmp_path / "pendulum.urdf"
-    path.write_text(_PENDULUM)
+    path.write_text(CONTINUOUS_PENDULUM)
     robot = load_robot(path)
     gains = Gains.manual([20.0], [5.0], robot.joint_names)
     for scheme in ("semi-implicit", "rk4"):

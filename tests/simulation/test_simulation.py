@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
-from _reference import reference_trajectory
+from _reference import CONTINUOUS_PENDULUM, reference_trajectory
 
 from pdg_pin import SimulationDiverged, compute_bounds, load_robot, simulate, simulate_batch, tune
 from pdg_pin.analysis.metrics import evaluate
@@ -185,20 +185,12 @@ def test_bad_inputs_are_input_errors():
         simulate(robot, gains, qd=exp.qd, gravity_model=_robot("planar6")[0])
 
 
-_PENDULUM = """<robot name="pendulum">
-  <link name="base"/>
-  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
-    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
-    <limit effort="50" velocity="10"/></joint>
-</robot>
-"""
 
 
 def test_continuous_joint_takes_the_short_way_round(tmp_path):
     """From -pi + 0.1 to pi - 0.1 the error is -0.2 rad through pi, not 2 pi - 0.2."""
     path = tmp_path / "pendulum.urdf"
-    path.write_text(_PENDULUM)
+    path.write_text(CONTINUOUS_PENDULUM)
     robot = load_robot(path)
     assert robot.nq == 2 and robot.n == 1
     gains = Gains.manual([20.0], [5.0], robot.joint_names)
@@ -219,7 +211,7 @@ def test_batch_names_the_diverged_rollout():
 def test_batch_with_continuous_joints_equals_single_runs(tmp_path):
     """The batch's pin.difference / pin.integrate path (nq != nv) against simulate."""
     path = tmp_path / "pendulum.urdf"
-    path.write_text(_PENDULUM)
+    path.write_text(CONTINUOUS_PENDULUM)
     robot = load_robot(path)
     gains = [Gains.manual([20.0], [5.0], robot.joint_names), Gains.manual([30.0], [4.0], robot.joint_names)]
     starts = [[-math.pi + 0.1], [1.0]]
@@ -403,7 +395,7 @@ def test_a_failed_worker_process_is_an_error(workers_for_any_size, monkeypatch):
 def test_batch_rollouts_own_their_memory_and_take_scalars_on_one_joint(tmp_path):
     """Keeping one rollout of a batch does not keep the batch; a 1-DOF robot takes qd = 0.5."""
     path = tmp_path / "pendulum.urdf"
-    path.write_text(_PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
+    path.write_text(CONTINUOUS_PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
         '<limit effort="50" velocity="10"/>', '<limit lower="-3" upper="3" effort="50" velocity="10"/>'))
     robot = load_robot(path)
     gains = Gains.manual([20.0], [5.0], robot.joint_names)
