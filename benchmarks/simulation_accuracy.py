@@ -36,7 +36,7 @@ def main() -> None:
         robot = load_robot(exp.robot)
         bounds = compute_bounds(robot)
         for setup in exp.methods:
-            gains = tune(robot, setup.method, bounds=bounds, **setup.tune_options())
+            gains = tune(robot, setup.rule, bounds=bounds)
             ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration,
                                                 dt=args.dt, rtol=REF_RTOL, atol=REF_ATOL))
             for scheme in SCHEMES:
