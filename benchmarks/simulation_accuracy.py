@@ -32,7 +32,7 @@ def main() -> None:
     print(f"dt = {args.dt:g} s; relative error against DOP853 (rtol {REF_RTOL:g}) in %")
     print(f"{'run':12s} {'scheme':14s} {'L2[q~]':>9s} {'tau RMS':>9s} {'tau mean':>9s} {'time [ms]':>10s}")
     worst = {s: 0.0 for s in SCHEMES}
-    for exp in EXPERIMENTS.values():
+    for exp in (EXPERIMENTS["planar2"], EXPERIMENTS["planar6"]):  # the DOP853 twin integrates open chains only
         robot = load_robot(exp.robot)
         bounds = compute_bounds(robot)
         for setup in exp.methods:
