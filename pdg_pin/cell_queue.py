@@ -8,50 +8,57 @@ from numpy.typing import NDArray
 
 
 class CellQueue:
-    """Cells still to evaluate: centres, half-widths, open rows, the row bounds of their
-    parent (valid for them too: the bound if the budget runs out first) and a priority:
-    first the cells whose bound exceeds the threshold of the largest row (they decide
-    k_g_upper), then the others, each largest excess over its threshold [N m/rad] first.
-    Stored in arrays that grow by doubling; a pop fills its holes from the end."""
+    """Cells still to evaluate, each of one *task* (a bounded function: a row of dG/dq, a
+    lever's norm): centres, half-widths, the task, and the bound of its parent (valid for
+    the cell too: its bound if the budget runs out first). Popped largest bound relative
+    to its task's threshold first, so that the cells go to the task whose gap is largest
+    relative to its own value. Stored in arrays that grow by doubling; a pop fills its
+    holes from the end.
 
-    _FIELDS = ("centers", "halves", "open_rows", "inherited", "priority", "decides")
+    Args:
+        n: coordinates per cell.
+        tasks: number of tasks.
+    """
 
-    def __init__(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
-        n = len(lower)
-        self.size = 1
-        self.centers = ((lower + upper) / 2)[None, :]
-        self.halves = ((upper - lower) / 2)[None, :]
-        self.open_rows = np.ones((1, n), dtype=bool)
-        self.inherited = np.full((1, n), np.inf)
-        self.priority = np.full(1, np.inf)
-        self.decides = np.ones(1, dtype=bool)
+    _FIELDS = ("centers", "halves", "task", "inherited")
 
-    def deciding(self, threshold: float) -> NDArray[np.bool_]:
-        """The rows to evaluate next, shape (n,): those open above ``threshold`` in the
-        cells that decide k_g_upper if any are left, else every open row. Cells marked as
-        deciding whose bounds all fell below ``threshold`` (the best value rose since they
-        were split) decide nothing any more: their marks are cleared."""
+    def __init__(self, n: int, tasks: int) -> None:
+        self.tasks = tasks
+        self.size = 0
+        self.centers = np.empty((16, n))
+        self.halves = np.empty((16, n))
+        self.task = np.empty(16, dtype=np.intp)
+        self.inherited = np.empty(16)
+
+    def push(self, centers, halves, task, inherited) -> None:
+        """Add cells: centres and half-widths (m, n), their tasks (m,) and bounds (m,)."""
+        extra = len(task)
         size = self.size
-        decides = self.decides[:size]
-        rows = self.open_rows[:size]
-        if decides.any():
-            chosen = rows[decides] & (self.inherited[:size][decides] > threshold)
-            if chosen.any():
-                return np.asarray(chosen.any(axis=0), dtype=bool)
-            self.decides[:size] = False
-        return np.asarray(rows.any(axis=0), dtype=bool)
+        if size + extra > len(self.task):
+            capacity = max(2 * len(self.task), size + extra)
+            for name in self._FIELDS:
+                array = getattr(self, name)
+                grown = np.empty((capacity, *array.shape[1:]), dtype=array.dtype)
+                grown[:size] = array[:size]
+                setattr(self, name, grown)
+        self.centers[size : size + extra] = centers
+        self.halves[size : size + extra] = halves
+        self.task[size : size + extra] = task
+        self.inherited[size : size + extra] = inherited
+        self.size = size + extra
 
-    def pop(self, count: int):
-        """The ``count`` cells of highest priority: (centres, half-widths, open rows, the
-        row bounds they inherited)."""
+    def split(self, c, r, axis, task, bound) -> None:
+        """Push the two halves of each cell (c, r of shape (m, n)) along ``axis`` (m,)."""
+        index = np.arange(len(r)), axis
+        child = r.copy()
+        child[index] /= 2
+        shift = np.zeros_like(r)
+        shift[index] = child[index]
+        self.push(np.concatenate([c - shift, c + shift]), np.concatenate([child, child]),
+                  np.concatenate([task, task]), np.concatenate([bound, bound]))
+
+    def _remove(self, chosen: NDArray[np.intp]) -> None:
         size = self.size
-        decides = self.decides[:size]
-        candidates = np.flatnonzero(decides) if decides.any() else np.arange(size)
-        if count < len(candidates):
-            chosen = candidates[np.argpartition(-self.priority[candidates], count - 1)[:count]]
-        else:
-            chosen = candidates
-        popped = self.centers[chosen], self.halves[chosen], self.open_rows[chosen], self.inherited[chosen]
         end = size - len(chosen)
         taken = np.zeros(size, dtype=bool)
         taken[chosen] = True
@@ -61,36 +68,41 @@ class CellQueue:
             array = getattr(self, name)
             array[holes] = array[movers]
         self.size = end
+
+    def pop(self, count: int, threshold: NDArray[np.float64], active: NDArray[np.bool_]):
+        """The ``count`` cells of the ``active`` tasks (tasks,) with the largest ratio of
+        their bound to their task's ``threshold`` (tasks,): (centres, half-widths, tasks,
+        inherited bounds)."""
+        size = self.size
+        task = self.task[:size]
+        candidates = np.flatnonzero(active[task])
+        if count < len(candidates):
+            ratio = self.inherited[candidates] / np.maximum(threshold[task[candidates]], 1e-300)
+            candidates = candidates[np.argpartition(-ratio, count - 1)[:count]]
+        popped = (self.centers[candidates].copy(), self.halves[candidates].copy(),
+                  self.task[candidates].copy(), self.inherited[candidates].copy())
+        self._remove(candidates)
         return popped
 
-    def split(self, c, r, axis, rows, row_bound, priority, decides) -> None:
-        """Push the two halves of each cell along ``axis``."""
-        index = np.arange(len(r)), axis
-        child = r.copy()
-        child[index] /= 2
-        shift = np.zeros_like(r)
-        shift[index] = child[index]
-        new = {
-            "centers": np.concatenate([c - shift, c + shift]),
-            "halves": np.concatenate([child, child]),
-            "open_rows": np.concatenate([rows, rows]),
-            "inherited": np.concatenate([row_bound, row_bound]),
-            "priority": np.concatenate([priority, priority]),
-            "decides": np.concatenate([decides, decides]),
-        }
-        size, extra = self.size, 2 * len(r)
-        if size + extra > len(self.centers):
-            capacity = max(2 * len(self.centers), size + extra)
-            for name in self._FIELDS:
-                array = getattr(self, name)
-                grown = np.empty((capacity, *array.shape[1:]), dtype=array.dtype)
-                grown[:size] = array[:size]
-                setattr(self, name, grown)
-        for name in self._FIELDS:
-            getattr(self, name)[size : size + extra] = new[name]
-        self.size = size + extra
+    def drop(self, which: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """Remove every cell whose task is in ``which`` (tasks,) and return, per task, the
+        largest bound removed (0 if none): what those cells still prove."""
+        size = self.size
+        task = self.task[:size]
+        chosen = np.flatnonzero(which[task])
+        largest = np.zeros(self.tasks)
+        np.maximum.at(largest, task[chosen], self.inherited[chosen])
+        self._remove(chosen)
+        return largest
 
     def bound(self) -> NDArray[np.float64]:
-        """Per row, the largest inherited bound of a cell where it is open (0 if none)."""
-        size = self.size
-        return np.where(self.open_rows[:size], self.inherited[:size], 0.0).max(axis=0, initial=0.0)
+        """Per task, the largest inherited bound of its cells (0 if none), shape (tasks,)."""
+        largest = np.zeros(self.tasks)
+        np.maximum.at(largest, self.task[: self.size], self.inherited[: self.size])
+        return largest
+
+    def pending(self) -> NDArray[np.bool_]:
+        """Per task, whether it has cells left, shape (tasks,)."""
+        left = np.zeros(self.tasks, dtype=bool)
+        left[self.task[: self.size]] = True
+        return left
