@@ -1,5 +1,6 @@
 """The cells a branch and bound has still to evaluate: :class:`CellQueue` (used by
-:func:`pdg_pin.bounds.certify.certify_gravity`)."""
+:func:`pdg_pin.bounds.certify.certify_gravity` for the rows of dG/dq and by
+:class:`pdg_pin.bounds.levers.NormSearch` for the norms)."""
 
 from __future__ import annotations
 
@@ -69,13 +70,13 @@ class CellQueue:
             array[holes] = array[movers]
         self.size = end
 
-    def pop(self, count: int, threshold: NDArray[np.float64], active: NDArray[np.bool_]):
-        """The ``count`` cells of the ``active`` tasks (tasks,) with the largest ratio of
-        their bound to their task's ``threshold`` (tasks,): (centres, half-widths, tasks,
-        inherited bounds)."""
+    def pop(self, count: int, threshold: NDArray[np.float64], active: NDArray[np.bool_] | None = None):
+        """The ``count`` cells (of the ``active`` tasks (tasks,), default all) with the
+        largest ratio of their bound to their task's ``threshold`` (tasks,): (centres,
+        half-widths, tasks, inherited bounds)."""
         size = self.size
         task = self.task[:size]
-        candidates = np.flatnonzero(active[task])
+        candidates = np.arange(size) if active is None else np.flatnonzero(active[task])
         if count < len(candidates):
             ratio = self.inherited[candidates] / np.maximum(threshold[task[candidates]], 1e-300)
             candidates = candidates[np.argpartition(-ratio, count - 1)[:count]]
@@ -100,6 +101,10 @@ class CellQueue:
         largest = np.zeros(self.tasks)
         np.maximum.at(largest, self.task[: self.size], self.inherited[: self.size])
         return largest
+
+    def counts(self) -> NDArray[np.intp]:
+        """Per task, its cells left, shape (tasks,)."""
+        return np.bincount(self.task[: self.size], minlength=self.tasks)
 
     def pending(self) -> NDArray[np.bool_]:
         """Per task, whether it has cells left, shape (tasks,)."""

@@ -85,17 +85,19 @@ from .._frozen import ReadOnlyArrays
 from ..kernels.coupled import CoupledBatch
 from ..kernels.tree import Frames, TreeBatch
 from .cell_queue import CellQueue
+from .levers import NormSearch, NormTasks
 
-#: Default target: each certified k_gi at most 0.9 % above the best value found (the goal
-#: is k_g_upper within 1 %; 0.1 % is left to the rounding margin and to taste).
+#: Default target: each row's gap (upper - best) / upper at most 0.9 % (the goal is 1 %;
+#: 0.1 % is left to the rounding margin and to taste).
 DEFAULT_TOLERANCE = 9e-3
-#: Default budget of cell evaluations (~20-60 us each): k_g_upper settles on ur5, ur10
-#: and z1 within ~1000 cells and on panda within ~38 000 (docs/bounds.md).
-DEFAULT_MAX_CELLS = 60_000
-#: Cells spent on the other rows once k_g_upper is settled (largest excess first): the
-#: certificate's time stays below 10x the search's on panda (9.7x with 10 000, measured,
-#: docs/bounds.md); their gaps are reported.
-DEFAULT_EXTRA_CELLS = 5_000
+#: Rows whose best k_gi is below this fraction of k_g are certified to an absolute slack,
+#: ``tolerance * DEFAULT_FLOOR * k_g`` (that of a row at the floor): a relative gap of a
+#: row that carries no load (a vertical base axis, a gripper's opposed fingers) would ask
+#: for a proof of zero.
+DEFAULT_FLOOR = 1e-3
+#: Default budget of cell evaluations, shared by the rows (benchmarks/certificate.py
+#: prints the cells each arm needs).
+DEFAULT_MAX_CELLS = 200_000
 #: Widening of every cell bound, relative to the closed-form scale (see the docstring).
 ROUNDING_MARGIN = 1e-9
 #: Widening of every half-width [rad or m]: covers the rounding of split points.
@@ -107,6 +109,47 @@ _NEGLIGIBLE = 1e-9
 #: (~100 MB of temporaries), within [_MIN_BATCH, _MAX_BATCH] cells.
 _BATCH_ENTRIES = 500_000
 _MIN_BATCH, _MAX_BATCH = 16, 1024
+#: Cells of the norms' branch and bound evaluated between two batches of the rows', and
+#: the norms' cells before they are held to half of the rows'.
+_NORM_BATCH = 256
+_NORM_FREE = 4096
+
+
+@dataclass(frozen=True)
+class CertifyOptions:
+    """How far :func:`certify_gravity` goes: ``compute_bounds(robot, certify=CertifyOptions(...))``.
+
+    Attributes:
+        tolerance: a row is done when its gap (upper - best) / upper is at most this, in
+            (0, 0.5).
+        floor: a row whose best k_gi is below ``floor * k_g`` is done when upper - best
+            is at most ``tolerance * floor * k_g`` [N m/rad] (an absolute slack: a relative
+            one would ask a proof of zero of a row that carries no load), in [0, 1).
+        max_cells: budget of cell evaluations, shared by the rows and the norms; a row
+            still open when it is spent keeps a proven bound with a larger gap
+            (``DynamicsBounds.k_gi_open`` says by how much).
+    """
+
+    tolerance: float = DEFAULT_TOLERANCE
+    floor: float = DEFAULT_FLOOR
+    max_cells: int = DEFAULT_MAX_CELLS
+
+    def __post_init__(self) -> None:
+        from ..exceptions import InputError
+
+        for name, low, high in (("tolerance", 0.0, 0.5), ("floor", 0.0, 1.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                    or not (low <= float(value) < high) or (name == "tolerance" and float(value) == 0.0):
+                interval = f"({low:g}, {high:g})" if name == "tolerance" else f"[{low:g}, {high:g})"
+                raise InputError(f"{{parameter}} must be a number in {interval}, got {value!r}",
+                                 parameter=f"certify.{name}", got=value)
+            object.__setattr__(self, name, float(value))
+        cells = self.max_cells
+        if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or cells < 1:
+            raise InputError(f"{{parameter}} must be a positive integer, got {cells!r}", parameter="certify.max_cells",
+                             got=cells)
+        object.__setattr__(self, "max_cells", int(cells))
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,11 +161,12 @@ class GravityCertificate(ReadOnlyArrays):
         k_gi_best: the best value found (a lower estimate), shape (n,) [N m/rad].
         q_best: where each k_gi_best was reached, shape (n, n) (row i).
         cells: cells evaluated.
-        k_g_cells: cells evaluated when k_g_upper was settled (no cell left above the
-            largest row's threshold), or None if the budget ran out first.
-        complete: every row reached the tolerance (False: the budget ran out first; the
-            bound still holds, with a larger gap).
+        row_complete: per row, whether it reached its tolerance, shape (n,) (False: the
+            budget ran out first; its bound still holds, with a larger gap).
+        complete: every row reached its tolerance.
         tolerance: the relative gap asked for.
+        floor: the fraction of k_g below which a row's slack is absolute,
+            ``tolerance * floor * k_g``.
         seconds: wall time of the certificate [s].
     """
 
@@ -130,9 +174,10 @@ class GravityCertificate(ReadOnlyArrays):
     k_gi_best: NDArray[np.float64]
     q_best: NDArray[np.float64]
     cells: int
-    k_g_cells: int | None
+    row_complete: NDArray[np.bool_]
     complete: bool
     tolerance: float
+    floor: float
     seconds: float
 
     @property
@@ -150,9 +195,10 @@ class GravityCertificate(ReadOnlyArrays):
             "k_gi_upper": self.k_gi_upper.tolist(),
             "k_g_upper": self.k_g_upper,
             "cells": self.cells,
-            "k_g_cells": self.k_g_cells,
+            "row_complete": self.row_complete.tolist(),
             "complete": self.complete,
             "tolerance": self.tolerance,
+            "floor": self.floor,
             "seconds": self.seconds,
         }
 
@@ -285,6 +331,7 @@ class _CellBounds:
 
     def __init__(self, tree: TreeBatch | CoupledBatch, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
         self.coupling = tree if isinstance(tree, CoupledBatch) else None
+        self.lower, self.upper = lower, upper  # the (tuned) box
         base = tree.tree if isinstance(tree, CoupledBatch) else tree
         n = base.n
         self.tree = base
@@ -292,6 +339,8 @@ class _CellBounds:
         self.combination: NDArray[np.float64] | None
         if self.coupling is not None:
             lower, upper = self.coupling.tree_box(lower, upper)
+        self.tree_lower, self.tree_upper = lower, upper
+        if self.coupling is not None:
             self.pairs, self.combination = self.coupling.pair_combination(self.tables.pairs)
             self.spread = np.abs(self.coupling.s).T  # (n, nv): |S|^T, tuned half-widths -> tree ones
             self.depends = (self.coupling.s != 0).astype(float)  # (nv, n): tree coordinate -> tuned
@@ -302,6 +351,8 @@ class _CellBounds:
         else:
             self.pairs, self.combination, weight = self.tables.pairs, None, 1.0
             self.incidence = self.tables.incidence
+        self.norm_entries = np.full(len(self.pairs), np.inf)  # set by norm_rows
+        self._need_cache: dict[bytes, tuple[NDArray[np.intp], ...]] = {}
         self._closed_form = closed_form_entries(base, lower, upper)
         self.margin = weight * ROUNDING_MARGIN * float(np.linalg.norm(base.w)) * float(closed_form_levers(base, lower, upper).max(initial=0.0))
         self.strict = base.ancestor & ~np.eye(n, dtype=bool)  # [a, d]: a strict ancestor of d
@@ -329,7 +380,7 @@ class _CellBounds:
             c, r = self.coupling.tree_coordinates(c), r @ self.spread
         r = r + _WIDTH_MARGIN
         frames = tree.frames(c)
-        second, third, fourth, fifth, sh, dp = self._derivatives(frames)
+        second, third, fourth, fifth, sh, dp = self._derivatives(frames, pairs)
         H = second[:, pairs]
         T = third[:, tb.third[pairs]]  # (N, P, n)
         diagonal = fourth[:, tb.diagonal[pairs]]  # (N, P, n)
@@ -367,10 +418,31 @@ class _CellBounds:
             weights = weights @ self.depends
         return H, bound, weights
 
-    def _derivatives(self, frames: Frames):
-        """The derivatives of V of orders 2 to 5 at every sorted tuple on a path, each of
-        shape (N, K + 1) (a zero appended), and |w x z_a|, |u_a| per joint (N, n)."""
+    def _needed(self, pairs: NDArray[np.intp]) -> tuple[NDArray[np.intp], ...]:
+        """The tuples of orders 2 to 5 that the bounds of ``pairs`` (tree pairs) read, and
+        the triples whose v3 they need (cached per set of pairs: a row's)."""
+        key = pairs.tobytes()
+        if key not in self._need_cache:
+            tb = self.tables
+
+            def used(index: NDArray[np.intp], k: int) -> NDArray[np.intp]:
+                index = np.unique(index)
+                return index[index < len(tb.tuples[k])]  # one past the end: a zero
+
+            second = used(pairs, 2)
+            third = used(tb.third[pairs], 3)
+            fourth = used(np.concatenate([tb.diagonal[pairs].ravel(), tb.coupled[pairs].ravel()]), 4)
+            fifth = used(tb.fifth[pairs], 5)
+            triples = np.unique(tb.split[5][0][fifth])
+            self._need_cache[key] = (second, third, fourth, fifth, triples)
+        return self._need_cache[key]
+
+    def _derivatives(self, frames: Frames, pairs: NDArray[np.intp]):
+        """The derivatives of V of orders 2 to 5 at the sorted tuples on a path that the
+        bounds of ``pairs`` read (the others 0), each of shape (N, K + 1) (a zero
+        appended), and |w x z_a|, |u_a| per joint (N, n)."""
         tree, tb = self.tree, self.tables
+        need2, need3, need4, need5, triples = self._needed(pairs)
         # component-first (3, N, k) arrays: cross products on contiguous slices
         zeta = np.ascontiguousarray(np.moveaxis(frames.z * tree.revolute[:, None], -1, 0))
         v = np.ascontiguousarray(np.moveaxis(tree.gravity_arm(frames), -1, 0))
@@ -378,19 +450,22 @@ class _CellBounds:
         dp = np.sqrt((frames.lever**2).sum(axis=-1))
         u = np.ascontiguousarray(np.moveaxis(frames.lever, -1, 0))
         t2, t3 = tb.tuples[2], tb.tuples[3]
+        count = v.shape[1]
         v2 = _cross(v[:, :, t2[:, 0]], zeta[:, :, t2[:, 1]])  # (w x z_a) x z_b per sorted pair
-        v3 = _cross(v2[:, :, tb.prefix[3]], zeta[:, :, t3[:, 2]])
+        v3 = np.zeros((3, count, len(t3)))
+        v3[:, :, triples] = _cross(v2[:, :, tb.prefix[3][triples]], zeta[:, :, t3[triples, 2]])
         # (X x z_c) . u_d = X . (z_c x u_d): the pairs (c, d) closing every tuple, once
         closing = _cross(zeta[:, :, t2[:, 0]], u[:, :, t2[:, 1]])
         out = []
-        for head, tail in (
-            (v[:, :, t2[:, 0]], u[:, :, t2[:, 1]]),
-            (v2[:, :, tb.prefix[3]], u[:, :, t3[:, 2]]),
-            (v2[:, :, tb.split[4][0]], closing[:, :, tb.split[4][1]]),
-            (v3[:, :, tb.split[5][0]], closing[:, :, tb.split[5][1]]),
+        for k, need, head, tail in (
+            (2, need2, lambda i: v[:, :, t2[i, 0]], lambda i: u[:, :, t2[i, 1]]),
+            (3, need3, lambda i: v2[:, :, tb.prefix[3][i]], lambda i: u[:, :, t3[i, 2]]),
+            (4, need4, lambda i: v2[:, :, tb.split[4][0][i]], lambda i: closing[:, :, tb.split[4][1][i]]),
+            (5, need5, lambda i: v3[:, :, tb.split[5][0][i]], lambda i: closing[:, :, tb.split[5][1][i]]),
         ):
-            values = np.zeros((head.shape[1], head.shape[2] + 1))
-            values[:, :-1] = head[0] * tail[0] + head[1] * tail[1] + head[2] * tail[2]
+            values = np.zeros((count, len(tb.tuples[k]) + 1))
+            a, b = head(need), tail(need)
+            values[:, need] = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
             out.append(values)
         return (*out, sh, dp)
 
@@ -443,6 +518,88 @@ def _coordinate_max(t, f, coupling, r, turn, revolute) -> NDArray[np.float64]:
     return np.where(revolute, turning, np.abs(t) * r + coupling * r * r)
 
 
+class _NormRows:
+    """The bound of every reduced entry by the certified norms of the gravity arms and
+    lever combinations (:mod:`pdg_pin.bounds.levers`), refined a batch at a time: entry
+    (i, j) is ``sum_p g_p . W_p`` (its tree entries grouped by their shallower joint p),
+    so ``|H_ij| <= sum_p sup|g_p| sup|W_p|``.
+
+    Only the norms that can close an open row are refined: those of the rows
+    (``open_rows()``, (n,)) whose product of the norms' best values found is below the
+    row's threshold (``thresholds()``, (n,)); the norms are asked for a third of the rows'
+    ``tolerance``, and an absolute slack of a third of the smallest row slack."""
+
+    def __init__(self, bounds: _CellBounds, tolerance: float, thresholds: Callable[[], NDArray[np.float64]],
+                 open_rows: Callable[[], NDArray[np.bool_]], slack: float) -> None:
+        tree = bounds.tree
+        n = tree.n
+        pairs = bounds.tables.pairs
+        combination = np.eye(len(pairs)) if bounds.combination is None else bounds.combination
+        self.count, self.margin, self.incidence = len(bounds.pairs), bounds.margin, bounds.incidence
+        # W_p of every reduced entry, normalised (largest coefficient 1) so that
+        # proportional combinations share a norm
+        combos: dict[tuple[float, ...], int] = {}
+        terms: list[tuple[int, int, int, float]] = []  # (reduced pair, p, lever, scale)
+        for k, row in enumerate(combination):
+            for p in np.unique(pairs[row != 0, 0]):
+                if not tree.revolute[p]:
+                    continue  # g_p = 0: a prismatic joint turns nothing
+                c = np.zeros(n)
+                on = (pairs[:, 0] == p) & (row != 0)
+                np.add.at(c, pairs[on, 1], row[on])
+                scale = float(np.abs(c).max())
+                if scale > 0.0:
+                    lever = combos.setdefault(tuple(np.round(c / scale, 12).tolist()), len(combos))
+                    terms.append((k, int(p), lever, scale))
+        self.search: NormSearch | None = None
+        if not terms:
+            return
+        self.k_of, self.p_of, lever_of, self.scale_of = (np.array(column) for column in zip(*terms))
+        self.task_of = lever_of + n  # the levers follow the n gravity arms
+        self.g = float(np.linalg.norm(tree.w))
+        self.tolerance = tolerance
+
+        def wanted(best: NDArray[np.float64]) -> NDArray[np.bool_]:
+            potential = self._rows(best)
+            rows = open_rows() & (potential * (1 + tolerance / 3) <= thresholds())
+            useful = self.incidence[:, rows].any(axis=1)[self.k_of]  # terms of entries of such rows
+            chosen = np.zeros(len(best), dtype=bool)
+            chosen[self.p_of[useful]] = chosen[self.task_of[useful]] = True
+            return chosen
+
+        tasks = NormTasks(tree, np.array(list(combos), dtype=float).reshape(-1, n),
+                          closed_form_levers(tree, bounds.tree_lower, bounds.tree_upper))
+        per_norm = np.full(tasks.count, slack / (3 * max(self.g, 1e-300) * max(1.0, float(self.scale_of.max()))))
+        self.search = NormSearch(tasks, bounds.lower, bounds.upper, coupling=bounds.coupling, tolerance=tolerance / 3,
+                                 slack=per_norm, wanted=wanted, margin=ROUNDING_MARGIN * tasks.scale,
+                                 width_margin=_WIDTH_MARGIN)
+
+    def _entries(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        arm, lever = np.minimum(values[self.p_of], self.g), values[self.task_of]
+        product = np.where((arm == 0) | (lever == 0), 0.0, arm * lever * self.scale_of)  # 0 x inf = 0
+        return np.bincount(self.k_of, weights=product, minlength=self.count) + self.margin
+
+    def _rows(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.where(self.incidence, self._entries(values)[:, None], 0.0).max(axis=0)
+
+    @property
+    def active(self) -> bool:
+        return self.search is not None and self.search.active
+
+    def step(self, count: int) -> int:
+        return 0 if self.search is None else self.search.step(count)
+
+    def entries(self) -> NDArray[np.float64]:
+        """The certified bound of every reduced entry's |H| [N m/rad], shape (P,)."""
+        if self.search is None:
+            return np.full(self.count, self.margin)
+        return self._entries(self.search.bound())
+
+    def rows(self) -> NDArray[np.float64]:
+        """The certified bound of every row's max_j |H_ij|, shape (n,)."""
+        return np.where(self.incidence, self.entries()[:, None], 0.0).max(axis=0)
+
+
 def certify_gravity(
     tree: TreeBatch | CoupledBatch,
     lower: NDArray[np.float64],
@@ -451,8 +608,8 @@ def certify_gravity(
     q_best: NDArray[np.float64],
     *,
     tolerance: float = DEFAULT_TOLERANCE,
+    floor: float = DEFAULT_FLOOR,
     max_cells: int = DEFAULT_MAX_CELLS,
-    extra_cells: int = DEFAULT_EXTRA_CELLS,
     progress: Callable[[int, int], None] | None = None,
 ) -> GravityCertificate:
     """Prove an upper bound of every k_gi over the box [lower, upper] (module docstring).
@@ -462,11 +619,13 @@ def certify_gravity(
         lower, upper: the joint box, shape (n,) [rad or m] (finite).
         best: k_gi already found (lower estimates), shape (n,); improved on the way.
         q_best: where they were found, shape (n, n).
-        tolerance: a row is done where its bound is within this relative gap of its best.
-        max_cells: budget of cell evaluations.
-        extra_cells: of which at most this many once k_g_upper is settled.
-        progress: called with (cells evaluated, budget) after each batch (the budget
-            shrinks to the cells so far + extra_cells when k_g_upper is settled).
+        tolerance: a row is done when its gap (upper - best) / upper is at most this, or,
+            for a row whose best is below ``floor`` k_g, when upper - best is at most
+            ``tolerance * floor * k_g`` (the slack of a row at the floor).
+        floor: the fraction of k_g below which a row's tolerance is absolute.
+        max_cells: budget of cell evaluations, shared by the rows.
+        progress: called with (cells evaluated, budget) after each batch, and with
+            (cells, cells) at the end.
     """
     start_time = time.perf_counter()
     n = tree.n
@@ -474,56 +633,92 @@ def certify_gravity(
     best_row = np.asarray(best, float) / n  # max_j |H_ij| found
     where = np.array(q_best, dtype=float).reshape(n, n)
     bounds = _CellBounds(tree, lower, upper)
-    incidence = bounds.incidence
-    closed = np.zeros(n)  # largest bound of a cell where the row was closed
-    queue = CellQueue(lower, upper)
-    cells = 0
-    k_g_cells = None
-    while queue.size and cells < max_cells:
-        threshold = np.maximum(best_row * (1 + tolerance), _NEGLIGIBLE * best_row.max(initial=0.0)) + bounds.margin
-        # While cells above the largest row's threshold remain (they decide k_g_upper), only
-        # the rows above it are evaluated; the others keep their parent's bound till later.
-        deciding = queue.deciding(threshold.max())
-        pairs = np.flatnonzero((incidence & deciding).any(axis=1))
-        batch = int(np.clip(_BATCH_ENTRIES // (len(pairs) * bounds.tree.n**2), _MIN_BATCH, _MAX_BATCH))
-        c, r, rows, inherited = queue.pop(min(batch, max_cells - cells))
-        cells += len(c)
-        H, pair_bound, weights = bounds.evaluate(c, r, pairs)
-        touch = incidence[pairs]  # (P, n)
-        evaluated = touch.any(axis=0)
-        row_bound = np.where(touch, pair_bound[:, :, None], 0.0).max(axis=1)  # (N, n)
-        row_bound = np.where(evaluated, row_bound, inherited)
-        value = np.where(touch, np.abs(H)[:, :, None], 0.0).max(axis=1)  # exact at the centres
-        for i in np.flatnonzero(value.max(axis=0) > best_row):
-            s = int(np.argmax(value[:, i]))
-            best_row[i], where[i] = value[s, i], c[s]
-        threshold = np.maximum(best_row * (1 + tolerance), _NEGLIGIBLE * best_row.max(initial=0.0)) + bounds.margin
-        still = rows & (row_bound > threshold)
-        closed = np.maximum(closed, np.where(rows & ~still, row_bound, 0.0).max(axis=0, initial=0.0))
-        keep = still.any(axis=1)
-        if keep.any():
-            open_pairs = (touch[None, :, :] & still[keep][:, None, :]).any(axis=2)  # (N, P)
-            influence = (weights[keep] * open_pairs[:, :, None]).max(axis=1)
-            excess = np.where(still[keep], row_bound[keep] - threshold, -np.inf).max(axis=1)
-            decides = (still[keep] & (row_bound[keep] > threshold.max())).any(axis=1)
-            queue.split(c[keep], r[keep], np.argmax(influence, axis=1), still[keep], row_bound[keep], excess, decides)
+
+    def thresholds() -> NDArray[np.float64]:
+        return allowed_upper(best_row, tolerance, floor)
+
+    # A row's cheap proofs: the closed form, and the product of the certified norms
+    # (:class:`_NormRows`, refined between the rows' batches while it can close a row);
+    # the branch and bound only has to beat the smaller.
+    closed_form = bounds.closed_form_rows() + bounds.margin
+    row_pairs = [np.flatnonzero(bounds.incidence[:, i]) for i in range(n)]
+    has_pairs = np.array([len(p) > 0 for p in row_pairs])
+    closed = np.where(has_pairs, closed_form, 0.0)  # per row, the largest bound of a cell closed
+    row_open = has_pairs & (closed_form > thresholds())
+    norms = _NormRows(bounds, tolerance, thresholds, lambda: row_open, tolerance * floor * best_row.max(initial=0.0))
+    queue = CellQueue(n, n)
+    for i in np.flatnonzero(row_open):
+        closed[i] = 0.0
+        queue.push(((lower + upper) / 2)[None], ((upper - lower) / 2)[None], np.array([i]), closed_form[i : i + 1])
+    entries = norms.entries()
+    cells = norm_cells = 0
+    while row_open.any() and cells < max_cells:
+        threshold = thresholds()
+        batch = _NORM_BATCH if norms.active else _batch_size(bounds)  # small while the norms may close rows
+        c, r, task, inherited = queue.pop(min(batch, max_cells - cells), threshold)
+        done = inherited <= threshold[task]  # the best value rose since they were split
+        np.maximum.at(closed, task[done], inherited[done])
+        c, r, task, inherited = c[~done], r[~done], task[~done], inherited[~done]
+        cells += len(task)
+        row_bound = np.empty(len(task))
+        axis = np.empty(len(task), dtype=np.intp)
+        for i in np.unique(task):  # (none when every popped cell was done)
+            group = np.flatnonzero(task == i)
+            H, pair_bound, weights = bounds.evaluate(c[group], r[group], row_pairs[i])
+            value = np.abs(H).max(axis=1)  # exact at the centres
+            s = int(np.argmax(value))
+            if value[s] > best_row[i]:
+                best_row[i], where[i] = value[s], c[group][s]
+            pair_bound = np.minimum(pair_bound, entries[row_pairs[i]])
+            row_bound[group] = np.minimum(pair_bound.max(axis=1), inherited[group])  # the parent's bound holds too
+            # split along the coordinate that weighs most in the pairs still above the threshold
+            above = pair_bound > thresholds()[i]
+            axis[group] = np.argmax(np.where(above[:, :, None], weights, 0.0).max(axis=1), axis=1)
+        still = row_bound > thresholds()[task]
+        np.maximum.at(closed, task[~still], row_bound[~still])
+        queue.split(c[still], r[still], axis[still], task[still], row_bound[still])
+        row_open &= queue.pending()
+        # the norms get a share of the cells (they may close rows the branch and bound
+        # would take long over, or never): _NORM_FREE, then half of the rows' own
+        if norms.active and cells < max_cells and norm_cells <= _NORM_FREE + (cells - norm_cells) / 2:
+            spent = norms.step(min(_NORM_BATCH, max_cells - cells))
+            cells, norm_cells = cells + spent, norm_cells + spent
+            entries = norms.entries()
+            by_norms = np.where(bounds.incidence, entries[:, None], 0.0).max(axis=0)
+            done_rows = row_open & (by_norms <= thresholds())
+            if done_rows.any():  # their cells' bounds kept: with the norms' bound, a proof of the row
+                closed = np.maximum(closed, queue.drop(done_rows))
+                row_open &= ~done_rows
         if progress is not None:
             progress(cells, max_cells)
-        if k_g_cells is None and not queue.decides[: queue.size].any():
-            k_g_cells = cells
-            max_cells = min(max_cells, cells + extra_cells)
-    row_upper = np.maximum(closed, queue.bound())
-    # The closed form is a proof too (and the tighter one on a row closed early at its
-    # tolerance, or left open by the budget): keep the smaller.
-    row_upper = np.minimum(row_upper, bounds.closed_form_rows() + bounds.margin)
-    row_upper = np.maximum(row_upper, best_row)
+    if progress is not None:  # done: the budget was what it took
+        progress(cells, cells)
+    cheap = np.minimum(closed_form, norms.rows())
+    row_upper = np.maximum(np.minimum(np.maximum(closed, queue.bound()), cheap), best_row)
+    row_done = row_upper <= thresholds() * (1 + 1e-12)
     return GravityCertificate(
         k_gi_upper=n * row_upper,
         k_gi_best=n * best_row,
         q_best=where,
         cells=int(cells),
-        k_g_cells=k_g_cells,
-        complete=queue.size == 0,
+        row_complete=row_done,
+        complete=bool(row_done.all()),
         tolerance=float(tolerance),
+        floor=float(floor),
         seconds=time.perf_counter() - start_time,
     )
+
+
+def allowed_upper(best: NDArray[np.float64], tolerance: float, floor: float) -> NDArray[np.float64]:
+    """The largest upper bound of each row that its tolerance accepts, shape (n,) (units of
+    ``best``): ``best / (1 - tolerance)`` (a gap of ``tolerance``), or ``best + tolerance *
+    floor * max(best)`` where that is larger (the rows below the floor)."""
+    best = np.asarray(best, dtype=float)
+    slack = np.maximum(best * tolerance / (1.0 - tolerance), tolerance * floor * best.max(initial=0.0))
+    return best + slack
+
+
+def _batch_size(bounds: _CellBounds) -> int:
+    """Cells per batch: about _BATCH_ENTRIES (cell, pair, l, m) entries for a row's pairs."""
+    n = bounds.tree.n
+    return int(np.clip(_BATCH_ENTRIES // (n * n * n), _MIN_BATCH, _MAX_BATCH))

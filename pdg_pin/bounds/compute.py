@@ -17,11 +17,14 @@ A sampled extremum can only under-estimate a supremum; the refinement closes mos
 gap but remains a local search: these bounds are (tight) *lower estimates*. The
 configuration where each was reached is reported.
 
-**Certificate.** ``certify=True`` adds ``k_gi_upper`` and ``k_g_upper``, proven upper
-bounds of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.bounds.certify`), for open
-chains of revolute, continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS`` tree
-joints), mimic joints included (their constant coupling makes each reduced entry a fixed
-combination of the tree's). A closed chain is refused (``ModelError``): its gravity
+**Certificate.** ``certify=True`` (or a :class:`pdg_pin.bounds.certify.CertifyOptions`:
+tolerance, floor, cell budget) adds ``k_gi_upper`` and ``k_g_upper``, proven upper bounds
+of k_gi and k_g over the box (branch and bound, :mod:`pdg_pin.bounds.certify`), each row to
+its own tolerance: a gap (upper - best) / upper of at most 0.9 % by default, or, for a row
+below 1e-3 k_g, upper - best at most 0.9e-5 k_g. It covers open chains of revolute,
+continuous and prismatic joints (up to ``MAX_CERTIFIED_JOINTS`` tuned coordinates, and
+``MAX_CERTIFIED_TREE_JOINTS`` joints of the tree), mimic joints included (their constant
+coupling makes each reduced entry a fixed combination of the tree's). A closed chain is refused (``ModelError``): its gravity
 Jacobian is the reduced one of an assembled loop, which the certificate does not cover;
 its k_gi stay estimates.
 
@@ -63,6 +66,7 @@ from ..model.mechanism import Dynamics
 from ..model.robot import Robot, robot_argument
 from ..validation import count, progress_argument
 from .objectives import PointObjectives, TreeObjectives
+from .certify import CertifyOptions, allowed_upper
 from .search import Progress, Search
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the
@@ -75,9 +79,13 @@ MAX_SAMPLES = 1_000_000
 #: Largest number of tuned joints: a default run on a 48-joint chain takes 7-8 s on a quiet
 #: 2-core machine (see the module docstring); lock the joints that are not tuned instead.
 MAX_JOINTS = 50
-#: Largest number of joints the certificate accepts: its tables grow as n^5 and its
-#: cells as (range / cell)^n.
+#: Largest number of tuned coordinates the certificate accepts: its cells, in the tuned
+#: coordinates, grow as (range / cell)^n (mimic followers move with their master and add
+#: no dimension).
 MAX_CERTIFIED_JOINTS = 12
+#: Largest number of tree joints (followers included) it accepts: its tables of
+#: derivatives grow as the tree's n^5.
+MAX_CERTIFIED_TREE_JOINTS = 24
 #: The quantities :func:`compute_bounds` can compute.
 QUANTITIES = ("lambda_min", "beta", "k_c", "k_g", "inertia_max")
 #: Certified k_gi below this fraction of k_g_upper count as no load (k_gi_gap = 0).
@@ -108,8 +116,12 @@ class DynamicsBounds(ReadOnlyArrays):
         k_gi_upper: certified upper bound of each k_gi, shape (n,) [N m/rad], or None.
         k_g_upper: certified upper bound of k_g [N m/rad], or None.
         certify_seconds: wall time of the certificate [s], or None.
-        certificate_complete: every k_gi_upper reached the certificate's tolerance (False:
-            its cell budget ran out first; the bounds still hold, with a larger gap).
+        certificate_complete: every k_gi_upper reached its tolerance (False: the cell
+            budget ran out first; the bounds still hold, with a larger gap), or None.
+        k_gi_open: per joint, how far k_gi_upper is above the largest value its tolerance
+            allows (0 where it reached it), shape (n,) [N m/rad], or None.
+        certify_options: the certificate's tolerance, floor and budget, or None.
+        certify_cells: cells the certificate evaluated, or None.
     """
 
     robot: str
@@ -132,6 +144,9 @@ class DynamicsBounds(ReadOnlyArrays):
     k_g_upper: float | None = None
     certify_seconds: float | None = None
     certificate_complete: bool | None = None
+    k_gi_open: NDArray[np.float64] | None = None
+    certify_options: CertifyOptions | None = None
+    certify_cells: int | None = None
 
     @property
     def n(self) -> int:
@@ -172,6 +187,11 @@ class DynamicsBounds(ReadOnlyArrays):
             "k_gi_gap": listed(gap),
             "certify_seconds": self.certify_seconds,
             "certificate_complete": self.certificate_complete,
+            "k_gi_open": listed(self.k_gi_open),
+            "certify_options": None if self.certify_options is None else {
+                "tolerance": self.certify_options.tolerance, "floor": self.certify_options.floor,
+                "max_cells": self.certify_options.max_cells},
+            "certify_cells": self.certify_cells,
             "samples": self.samples,
             "seed": self.seed,
             "refined": self.refined,
@@ -195,7 +215,7 @@ def compute_bounds(
     progress: Progress | None = None,
     dynamics: Dynamics | None = None,
     quantities: Iterable[str] | None = None,
-    certify: bool = False,
+    certify: bool | CertifyOptions = False,
 ) -> DynamicsBounds:
     """Estimate the paper's bounds of ``robot`` over its joint range.
 
@@ -209,17 +229,19 @@ def compute_bounds(
             then evaluated vectorised, see the module docstring).
         quantities: names from ``QUANTITIES`` to compute (default: all); ``"k_gi"`` is
             accepted for ``"k_g"``.
-        certify: also prove upper bounds of k_gi and k_g (module docstring).
+        certify: also prove upper bounds of k_gi and k_g (module docstring): True for
+            the default :class:`pdg_pin.bounds.certify.CertifyOptions`, or the options.
 
     Returns:
         The bounds, with the configuration where each was reached.
 
     Raises:
         InputError: samples outside 1..MAX_SAMPLES or not an integer, a negative seed, an
-            unknown quantity, or ``certify`` without k_g among the quantities.
+            unknown quantity, ``certify`` without k_g among the quantities, or neither a
+            bool nor CertifyOptions.
         ModelError: more than MAX_JOINTS joints, dynamics that are not finite, or
-            ``certify`` on a closed chain, on given dynamics or on more than
-            MAX_CERTIFIED_JOINTS joints.
+            ``certify`` on a closed chain, on given dynamics, on more than
+            MAX_CERTIFIED_JOINTS tuned coordinates or MAX_CERTIFIED_TREE_JOINTS tree joints.
     """
     from threadpoolctl import threadpool_limits
 
@@ -233,7 +255,8 @@ def compute_bounds(
     # a closed chain, or another reduction of the tree than a mimic coupling: point by point
     closed = robot.is_closed_chain or (not robot.mimic and robot.nv != robot.n)
     own = dynamics is None and not closed
-    if certify:
+    options = _certify_options(certify)
+    if options is not None:
         _check_certifiable(robot, name, wanted, own)
     tree: Any = None
     if own:
@@ -269,9 +292,18 @@ def compute_bounds(
             search.refine()
         search.check_finite(name)
         certificate = None
-        if certify:
-            certificate = search.certify(tree)
-    return _result(search, name, tuple(joint_names), refine, certificate)
+        if options is not None:
+            certificate = search.certify(tree, options)
+    return _result(search, name, tuple(joint_names), refine, certificate, options)
+
+
+def _certify_options(certify: object) -> CertifyOptions | None:
+    if isinstance(certify, CertifyOptions):
+        return certify
+    if isinstance(certify, (bool, np.bool_)):
+        return CertifyOptions() if certify else None
+    raise InputError("{parameter} must be True, False or a CertifyOptions, got " + repr(certify),
+                     parameter="certify", got=repr(certify))
 
 
 def _quantities(quantities: Iterable[str] | None) -> frozenset[str]:
@@ -311,17 +343,28 @@ def _check_certifiable(robot: Robot, name: str, wanted: frozenset[str], own: boo
             "the certificate does not cover it: lock it or give it limits, or use its estimated k_gi",
             joint=joint,
         )
-    joints = robot.nv  # its tables are the tree's, mimic joints included
-    if joints > MAX_CERTIFIED_JOINTS:
+    tuned = robot.n  # its cells are in the tuned coordinates: mimic followers add none
+    if tuned > MAX_CERTIFIED_JOINTS:
         raise ModelError(
-            f"{name} has {joints} joints; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its cost grows "
-            "exponentially with n); lock the joints you do not tune",
+            f"{name} has {tuned} tuned coordinates; the certificate handles up to {MAX_CERTIFIED_JOINTS} (its "
+            "cost grows exponentially with them); lock the joints you do not tune ({lock}) or name the ones you "
+            "do ({tune})",
             expected=MAX_CERTIFIED_JOINTS,
-            got=joints,
+            got=tuned,
+            also=("lock", "tune"),
+        )
+    if robot.nv > MAX_CERTIFIED_TREE_JOINTS:
+        raise ModelError(
+            f"{name} has {robot.nv} joints in its tree (mimic followers included); the certificate's tables "
+            f"handle up to {MAX_CERTIFIED_TREE_JOINTS}; lock the joints you do not tune ({{lock}})",
+            expected=MAX_CERTIFIED_TREE_JOINTS,
+            got=robot.nv,
+            also=("lock",),
         )
 
 
-def _result(search: Search, name: str, joint_names: tuple[str, ...], refined: bool, certificate) -> DynamicsBounds:
+def _result(search: Search, name: str, joint_names: tuple[str, ...], refined: bool, certificate,
+            options: CertifyOptions | None) -> DynamicsBounds:
     n, value, where = search.n, search.value, search.where
     fields: dict[str, Any] = dict.fromkeys(
         ["lambda_min", "beta", "k_c", "k_gi", "k_g", "inertia_max", "q_lambda_min", "q_beta", "q_k_c", "q_k_gi"]
@@ -341,11 +384,15 @@ def _result(search: Search, name: str, joint_names: tuple[str, ...], refined: bo
     extra: dict[str, Any] = {}
     if certificate is not None:
         upper = np.maximum(certificate.k_gi_upper, fields["k_gi"])
+        allowed = allowed_upper(fields["k_gi"], certificate.tolerance, certificate.floor)
         extra = dict(
             k_gi_upper=upper,
             k_g_upper=float(upper.max()),
             certify_seconds=float(certificate.seconds),
-            certificate_complete=bool(certificate.complete),
+            certificate_complete=bool(np.all(upper <= allowed)),
+            k_gi_open=np.maximum(upper - allowed, 0.0),
+            certify_options=options,
+            certify_cells=int(certificate.cells),
         )
     return DynamicsBounds(
         robot=name,

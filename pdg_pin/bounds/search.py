@@ -295,14 +295,15 @@ class Search:
                 "inertias?); check the URDF's values and units (m, kg, kg m^2)"
             )
 
-    def certify(self, tree):
+    def certify(self, tree, options):
         from .certify import certify_gravity
 
         n = self.n
         report = self.progress
         progress = None if report is None else (lambda done, total: report("certifying", done, total))
         best = n * self.value["grav"]
-        certificate = certify_gravity(tree, self.lower, self.upper, best, self.where["grav"], progress=progress)
+        certificate = certify_gravity(tree, self.lower, self.upper, best, self.where["grav"], progress=progress,
+                                      tolerance=options.tolerance, floor=options.floor, max_cells=options.max_cells)
         # The certificate's cell centres can beat the search: refine from them.
         better = np.flatnonzero(certificate.k_gi_best > best)
         if len(better):

@@ -75,7 +75,7 @@ def _flags(parser: argparse.ArgumentParser | None) -> Callable[[str], str]:
     def name(parameter: str) -> str:
         if parameter in COMMAND_TERMS:
             return COMMAND_TERMS[parameter]
-        flag = "--" + parameter.replace("_", "-")
+        flag = "--" + parameter.replace("_", "-").replace(".", "-")  # certify.tolerance -> --certify-tolerance
         return flag if flag in options else parameter
 
     return name

@@ -338,7 +338,7 @@ def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, i
             bars[phase] = tqdm(total=total, desc=f"{phase} {name}", unit=_PHASE_UNITS.get(phase, "it"),
                                file=sys.stderr, delay=1.0, leave=False)
         bar = bars[phase]
-        bar.total = total  # the certificate's budget shrinks once k_g is settled
+        bar.total = total  # the certificate's budget shrinks to what it took at the end
         bar.update(done - bar.n)
 
     try:

@@ -237,15 +237,3 @@ def test_real_arms_certificate_and_best_found():
         found = [compute_bounds(robot, seed=seed, quantities={"k_g"}).k_g for seed in range(6)]
         best = max(max(found), compute_bounds(robot, samples=60_000, seed=99, quantities={"k_g"}).k_g)
         assert min(found) >= (1 - 1e-4) * best, (name, found)
-
-
-def test_cells_that_no_longer_decide_k_g_are_not_waited_for():
-    """A deciding cell whose bounds fell below the threshold (the best value rose after it
-    was split) decides nothing: every open row is evaluated next, not none of them (which
-    left the batch empty)."""
-    from pdg_pin.bounds.cell_queue import CellQueue
-
-    queue = CellQueue(np.zeros(2), np.ones(2))
-    queue.inherited[:] = 1.0
-    assert queue.deciding(0.5).tolist() == [True, True] and queue.decides[0]
-    assert queue.deciding(2.0).tolist() == [True, True] and not queue.decides[0]

@@ -57,10 +57,13 @@ that scale; half-widths are widened by the caller.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
-from .tree_batch import TreeBatch
+from ..kernels.coupled import CoupledBatch
+from ..kernels.tree import TreeBatch
 
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -263,3 +266,115 @@ class NormTasks:
         weights = np.where(positive[:, None], joined, plus + perp_t * rho) + (tail + rest)[:, None] * share
         bound = np.where(self._is_g[tasks], np.minimum(bound, self.g), bound)  # |g| <= |w|
         return a0, bound, weights * mask
+
+
+class NormSearch:
+    """Certified suprema of every task's norm over the box [lower, upper] (n,), by branch
+    and bound over the coordinates each depends on, a batch at a time (:meth:`step`), so
+    that the caller can interleave it with other work and stop it when it no longer helps.
+
+    The box is of tree coordinates, or with ``coupling`` of its tuned ones x: a cell of x
+    is bounded over the tree cell that holds its image ``q = S x + b`` (centre ``S c + b``,
+    half-widths ``|S| r``), which shrinks with it, so that a norm that a coupling keeps
+    small (two fingers that move together) is proven small. A task is done when its bound
+    is within ``tolerance`` (relative) or ``slack`` (absolute, per task) of the largest
+    value found. Each batch is of the tasks that have had the fewest cells so far (weighted
+    by 2^d, d its coordinates), as many as fill it, among
+    those that ``wanted(best values)`` (count,) chooses (asked again after every batch),
+    its cells largest ratio of bound to threshold first: a norm of two coordinates
+    settles in a few hundred cells, one of most of the arm may never, and it must not
+    hold the others back. A
+    task no longer wanted keeps the largest bound of its open cells (a proof, with a
+    larger gap). ``margin`` (per task) widens every bound (rounding), ``width_margin``
+    every half-width.
+    """
+
+    def __init__(
+        self,
+        tasks: NormTasks,
+        lower: NDArray[np.float64],
+        upper: NDArray[np.float64],
+        *,
+        tolerance: float,
+        slack: NDArray[np.float64],
+        wanted: Callable[[NDArray[np.float64]], NDArray[np.bool_]],
+        margin: NDArray[np.float64],
+        width_margin: float,
+        coupling: CoupledBatch | None = None,
+        seed: int = 0,
+    ) -> None:
+        from .cell_queue import CellQueue
+
+        self.tasks, self.tolerance, self.slack, self.wanted = tasks, tolerance, slack, wanted
+        self.margin, self.width_margin = margin, width_margin
+        count = tasks.count
+        lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+        n = len(lower)
+        if coupling is None:
+            self._to_tree, self._spread, self._depends = (lambda x: x), np.eye(n), np.eye(n)
+        else:
+            self._to_tree, self._spread = coupling.tree_coordinates, np.abs(coupling.s).T  # (n, nv)
+            self._depends = (coupling.s != 0).astype(float)  # (nv, n): a tree coordinate's weight to the x it moves
+        rng = np.random.default_rng(seed)
+        # the best values: the box centre and a few uniform samples per task
+        samples = lower + (upper - lower) * rng.random((_SEED_SAMPLES, n))
+        samples[0] = (lower + upper) / 2
+        self.best = np.zeros(count)
+        step = max(1, _SEED_WORK // _SEED_SAMPLES)
+        for start in range(0, count, step):
+            ids = np.arange(start, min(count, start + step))
+            points = np.repeat(samples, len(ids), axis=0)
+            values = tasks.values(self._to_tree(points), np.tile(ids, _SEED_SAMPLES)).reshape(_SEED_SAMPLES, len(ids))
+            self.best[ids] = values.max(axis=0)
+        self.closed = np.zeros(count)
+        self.spent = np.zeros(count, dtype=np.intp)  # cells evaluated per task
+        # a norm of d coordinates may need ~2^d times the cells of one of none: its share
+        self._cost = 2.0 ** tasks.coordinates.sum(axis=1)
+        self.queue = CellQueue(n, count)
+        centre, half = (lower + upper) / 2, (upper - lower) / 2
+        self.queue.push(np.repeat(centre[None], count, axis=0), np.repeat(half[None], count, axis=0), np.arange(count),
+                        np.full(count, np.inf))
+        self.closed = np.maximum(self.closed, self.queue.drop(~wanted(self.best)))
+
+    def _thresholds(self) -> NDArray[np.float64]:
+        return np.maximum(self.best * (1.0 + self.tolerance), self.best + self.slack)
+
+    @property
+    def active(self) -> bool:
+        """Cells are left of some wanted task."""
+        return self.queue.size > 0
+
+    def step(self, count: int) -> int:
+        """Evaluate up to ``count`` cells; return how many were."""
+        queue, tasks = self.queue, self.tasks
+        if not queue.size or count < 1:
+            return 0
+        # the tasks that have had the fewest (weighted) cells, as many as fill the batch
+        held = queue.counts()
+        order = np.flatnonzero(held)[np.argsort((self.spent * self._cost)[held > 0], kind="stable")]
+        chosen = np.zeros(len(held), dtype=bool)
+        chosen[order[: int(np.searchsorted(np.cumsum(held[order]), count)) + 1]] = True
+        c, r, task, inherited = queue.pop(count, self._thresholds(), chosen)
+        self.spent += np.bincount(task, minlength=len(held))
+        value, bound, weights = tasks.evaluate(tasks.tree.frames(self._to_tree(c)), r @ self._spread + self.width_margin, task)
+        weights = weights @ self._depends
+        bound = np.minimum(bound + self.margin[task], inherited)
+        np.maximum.at(self.best, task, value)
+        still = bound > self._thresholds()[task]
+        np.maximum.at(self.closed, task[~still], bound[~still])
+        queue.split(c[still], r[still], np.argmax(weights[still], axis=1), task[still], bound[still])
+        self.closed = np.maximum(self.closed, queue.drop(~self.wanted(self.best)))
+        return len(task)
+
+    def bound(self) -> NDArray[np.float64]:
+        """The certified supremum of every task's norm as it stands, shape (count,)
+        (infinite for a task none of whose cells was evaluated)."""
+        return np.maximum(np.maximum(self.closed, self.queue.bound()), self.best)
+
+
+#: Uniform samples that seed the best value of every norm, and the (sample, task) pairs
+#: evaluated at once.
+_SEED_SAMPLES = 64
+_SEED_WORK = 8192
+#: Cells of the norms' branch and bound evaluated per batch.
+_NORM_BATCH = 512
