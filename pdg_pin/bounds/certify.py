@@ -112,6 +112,8 @@ _MIN_BATCH, _MAX_BATCH = 16, 1024
 #: Cells of the norms' branch and bound evaluated between two batches of the rows', and
 #: the norms' cells before they are held to half of the rows'.
 _NORM_BATCH = 256
+#: Norms of at most this many coordinates are refined (the others keep their first bound).
+_NORM_COORDINATES = 5
 _NORM_FREE = 4096
 
 
@@ -549,34 +551,56 @@ class _NormRows:
                 np.add.at(c, pairs[on, 1], row[on])
                 scale = float(np.abs(c).max())
                 if scale > 0.0:
-                    lever = combos.setdefault(tuple(np.round(c / scale, 12).tolist()), len(combos))
-                    terms.append((k, int(p), lever, scale))
+                    key = tuple(np.round(c / scale, 12).tolist())
+                    lever = combos.setdefault((-1, key), len(combos))
+                    turned = combos.setdefault((int(p), key), len(combos))  # |z_p x W_p|
+                    terms.append((k, int(p), lever, turned, scale))
         self.search: NormSearch | None = None
         if not terms:
             return
-        self.k_of, self.p_of, lever_of, self.scale_of = (np.array(column) for column in zip(*terms))
-        self.task_of = lever_of + n  # the levers follow the n gravity arms
+        self.k_of, self.p_of, lever_of, turned_of, self.scale_of = (np.array(column) for column in zip(*terms))
+        self.task_of, self.turned_of = lever_of + n, turned_of + n  # the levers follow the n gravity arms
         self.g = float(np.linalg.norm(tree.w))
         self.tolerance = tolerance
 
+        self._open_rows, self._thresholds = open_rows, thresholds
+
         def wanted(best: NDArray[np.float64]) -> NDArray[np.bool_]:
-            potential = self._rows(best)
-            rows = open_rows() & (potential * (1 + tolerance / 3) <= thresholds())
+            rows = self._hopeful(best)
             useful = self.incidence[:, rows].any(axis=1)[self.k_of]  # terms of entries of such rows
             chosen = np.zeros(len(best), dtype=bool)
-            chosen[self.p_of[useful]] = chosen[self.task_of[useful]] = True
-            return chosen
+            chosen[self.p_of[useful]] = chosen[self.task_of[useful]] = chosen[self.turned_of[useful]] = True
+            return chosen & self._few
 
-        tasks = NormTasks(tree, np.array(list(combos), dtype=float).reshape(-1, n),
-                          closed_form_levers(tree, bounds.tree_lower, bounds.tree_upper))
+        keys = list(combos)
+        tasks = NormTasks(tree, np.array([key for _, key in keys], dtype=float).reshape(-1, n),
+                          closed_form_levers(tree, bounds.tree_lower, bounds.tree_upper),
+                          axes=np.array([axis for axis, _ in keys], dtype=np.intp))
+        # a norm of most of the arm's coordinates has ridges of its own: its row is
+        # proven sooner by the row's branch and bound
+        self._few = tasks.coordinates.sum(axis=1) <= _NORM_COORDINATES
         per_norm = np.full(tasks.count, slack / (3 * max(self.g, 1e-300) * max(1.0, float(self.scale_of.max()))))
         self.search = NormSearch(tasks, bounds.lower, bounds.upper, coupling=bounds.coupling, tolerance=tolerance / 3,
                                  slack=per_norm, wanted=wanted, margin=ROUNDING_MARGIN * tasks.scale,
                                  width_margin=_WIDTH_MARGIN)
 
+    def _hopeful(self, best: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The open rows that the norms refined, at their best values found, would close, (n,)."""
+        now = best if self.search is None else self.search.bound()
+        potential = self._rows(np.where(self._few, best, now))
+        return self._open_rows() & (potential * (1 + self.tolerance / 3) <= self._thresholds())
+
+    def hopeful(self) -> NDArray[np.bool_]:
+        """The open rows the norms still work on, shape (n,)."""
+        if self.search is None or not self.search.active:
+            return np.zeros(self.incidence.shape[1], dtype=bool)
+        return self._hopeful(self.search.best)
+
     def _entries(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        # |g_p . W_p| <= |g_p| |W_p|, and = |w . (z_p x W_p)| <= |w| |z_p x W_p|
         arm, lever = np.minimum(values[self.p_of], self.g), values[self.task_of]
-        product = np.where((arm == 0) | (lever == 0), 0.0, arm * lever * self.scale_of)  # 0 x inf = 0
+        product = np.where((arm == 0) | (lever == 0), 0.0, arm * lever)
+        product = np.minimum(product, self.g * values[self.turned_of]) * self.scale_of
         return np.bincount(self.k_of, weights=product, minlength=self.count) + self.margin
 
     def _rows(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -655,7 +679,10 @@ def certify_gravity(
     while row_open.any() and cells < max_cells:
         threshold = thresholds()
         batch = _NORM_BATCH if norms.active else _batch_size(bounds)  # small while the norms may close rows
-        c, r, task, inherited = queue.pop(min(batch, max_cells - cells), threshold)
+        # the rows the norms may close wait while others are left
+        waiting = norms.hopeful()
+        active = ~waiting if (queue.counts()[~waiting] > 0).any() else None
+        c, r, task, inherited = queue.pop(min(batch, max_cells - cells), threshold, active)
         done = inherited <= threshold[task]  # the best value rose since they were split
         np.maximum.at(closed, task[done], inherited[done])
         c, r, task, inherited = c[~done], r[~done], task[~done], inherited[~done]

@@ -65,8 +65,8 @@ from ..model.coupling import CoupledMechanism
 from ..model.mechanism import Dynamics
 from ..model.robot import Robot, robot_argument
 from ..validation import count, progress_argument
-from .objectives import PointObjectives, TreeObjectives
 from .certify import CertifyOptions, allowed_upper
+from .objectives import PointObjectives, TreeObjectives
 from .search import Progress, Search
 
 #: Random configurations sampled by default. 4096 samples refined by L-BFGS-B reach the

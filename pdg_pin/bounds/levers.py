@@ -94,8 +94,8 @@ def heavy_weights(rho: NDArray[np.float64], eps: NDArray[np.float64]) -> NDArray
     non-negative: no cancellation)."""
     p0 = np.ones(rho.shape[:-1])
     p1, p2, p3 = np.zeros_like(p0), np.zeros_like(p0), np.zeros_like(p0)
-    for l in range(rho.shape[-1]):
-        a, b = rho[..., l], eps[..., l]
+    for j in range(rho.shape[-1]):
+        a, b = rho[..., j], eps[..., j]
         p3 = p3 * (1.0 + a + b) + a * p2 + b * (p1 + p2)
         p2 = p2 + a * p1 + b * p0
         p1 = p1 + a * p0
@@ -117,11 +117,13 @@ class NormTasks:
         scale: (count,) the closed-form bound of each norm (|w|, sum_b |c_b| lever_b) [N/kg or kg m].
     """
 
-    def __init__(self, tree: TreeBatch, combos: NDArray[np.float64], levers: NDArray[np.float64]) -> None:
+    def __init__(self, tree: TreeBatch, combos: NDArray[np.float64], levers: NDArray[np.float64],
+                 axes: NDArray[np.intp] | None = None) -> None:
         n = tree.n
         self.tree = tree
         combos = np.asarray(combos, dtype=float).reshape(-1, n)
         self.combos = combos
+        self.axes = np.full(len(combos), -1, dtype=np.intp) if axes is None else np.asarray(axes, dtype=np.intp)
         self.count = n + len(combos)
         anc = tree.ancestor  # [a, d]: a is d or an ancestor of d
         strict = anc & ~np.eye(n, dtype=bool)
@@ -168,15 +170,20 @@ class NormTasks:
             terms = np.flatnonzero(c)
             common = np.logical_and.reduce(anc[:, terms], axis=1) if len(terms) else np.zeros(n, bool)
             moved = (strict[terms].any(axis=0) | (anc[:, terms].any(axis=1) & rev)) & ~common
+            a = int(self.axes[k])
+            if a >= 0:  # |z_a x W|: a and its ancestors turn both together, the joints after a do not
+                if not anc[a, terms].all():
+                    raise ValueError(f"axis {a} is not an ancestor of (or equal to) every joint of lever {k}")
+                moved = (strict[terms].any(axis=0) | (anc[:, terms].any(axis=1) & rev)) & ~anc[:, a]
             d = np.flatnonzero(moved)
             self.coordinates[task, d] = True
             for slot, b in enumerate(terms):
                 self._coef[task, slot] = c[b]
                 self._v[task, slot] = b
-                for l in d:
-                    self._t[task, l, slot] = on_path([b, l])
+                for j in d:
+                    self._t[task, j, slot] = on_path([b, j])
                     for m in d:
-                        self._f[task, l, m, slot] = on_path([b, l, m])
+                        self._f[task, j, m, slot] = on_path([b, j, m])
                 # the deepest joint of a heavy term: one of L below b, or b itself when L can
                 # lie above it
                 self._reach[task, slot] = strict[b] & moved
@@ -217,6 +224,13 @@ class NormTasks:
             v = np.einsum("mb,mbk->mk", coef, levels[0][rows[:, None], self._v[t]])
             tt = np.einsum("mb,mlbk->mlk", coef, levels[1][rows[:, None, None], self._t[t]])
             ff = np.einsum("mb,mlpbk->mlpk", coef, levels[2][rows[:, None, None, None], self._f[t]])
+            if not family:
+                turned = np.flatnonzero(self.axes[t - self.tree.n] >= 0)  # z_a x W: z_a is fixed on the cell's joints
+                if len(turned):
+                    z = frames.z[which[turned], self.axes[t[turned] - self.tree.n]]  # (M', 3)
+                    v[turned] = _cross(z, v[turned])
+                    tt[turned] = _cross(z[:, None], tt[turned])
+                    ff[turned] = _cross(z[:, None, None], ff[turned])
             out_v[which, 0], out_t[which], out_f[which] = v, tt, ff
             if family:
                 heavy[which] = self.g
@@ -350,11 +364,22 @@ class NormSearch:
         if not queue.size or count < 1:
             return 0
         # the tasks that have had the fewest (weighted) cells, as many as fill the batch
+        # (every cell of the first ones, the rest of the batch from the next, largest
+        # ratio first: a task of many cells must not crowd out one of few)
         held = queue.counts()
         order = np.flatnonzero(held)[np.argsort((self.spent * self._cost)[held > 0], kind="stable")]
-        chosen = np.zeros(len(held), dtype=bool)
-        chosen[order[: int(np.searchsorted(np.cumsum(held[order]), count)) + 1]] = True
-        c, r, task, inherited = queue.pop(count, self._thresholds(), chosen)
+        whole = int(np.searchsorted(np.cumsum(held[order]), count, side="right"))
+        parts = []
+        if whole:
+            chosen = np.zeros(len(held), dtype=bool)
+            chosen[order[:whole]] = True
+            parts.append(queue.pop(int(held[order[:whole]].sum()), self._thresholds(), chosen))
+        left = count - (len(parts[0][2]) if parts else 0)
+        if whole < len(order) and left > 0:
+            chosen = np.zeros(len(held), dtype=bool)
+            chosen[order[whole]] = True
+            parts.append(queue.pop(left, self._thresholds(), chosen))
+        c, r, task, inherited = (np.concatenate(column) for column in zip(*parts))
         self.spent += np.bincount(task, minlength=len(held))
         value, bound, weights = tasks.evaluate(tasks.tree.frames(self._to_tree(c)), r @ self._spread + self.width_margin, task)
         weights = weights @ self._depends
@@ -367,9 +392,11 @@ class NormSearch:
         return len(task)
 
     def bound(self) -> NDArray[np.float64]:
-        """The certified supremum of every task's norm as it stands, shape (count,)
-        (infinite for a task none of whose cells was evaluated)."""
-        return np.maximum(np.maximum(self.closed, self.queue.bound()), self.best)
+        """The certified supremum of every task's norm as it stands, shape (count,): at
+        most the closed form (``NormTasks.scale``, widened by the margin), which also
+        bounds a task none of whose cells was evaluated."""
+        searched = np.maximum(np.maximum(self.closed, self.queue.bound()), self.best)
+        return np.minimum(searched, np.maximum(self.tasks.scale + self.margin, self.best))
 
 
 #: Uniform samples that seed the best value of every norm, and the (sample, task) pairs
