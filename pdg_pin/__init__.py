@@ -28,6 +28,7 @@ from .analysis.crosscheck import CrossCheck, crosscheck
 from .analysis.gate import Check, CheckReport, check
 from .analysis.metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 from .analysis.ramp import RampSearch, shortest_ramp
+from .bounds.certify import CertifyOptions
 from .bounds.compute import DynamicsBounds, compute_bounds
 from .drives.actuators import DriveLimits, GravityLoad, drive_limits, effort_limits, gravity_load, max_step
 from .drives.control_rate import max_control_period
@@ -100,6 +101,7 @@ __all__ = [
     "animation_html",
     "check",
     "compare",
+    "CertifyOptions",
     "compute_bounds",
     "crosscheck",
     "drive_limits",

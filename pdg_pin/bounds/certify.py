@@ -97,7 +97,7 @@ DEFAULT_TOLERANCE = 9e-3
 DEFAULT_FLOOR = 1e-3
 #: Default budget of cell evaluations, shared by the rows (benchmarks/certificate.py
 #: prints the cells each arm needs).
-DEFAULT_MAX_CELLS = 200_000
+DEFAULT_MAX_CELLS = 400_000
 #: Widening of every cell bound, relative to the closed-form scale (see the docstring).
 ROUNDING_MARGIN = 1e-9
 #: Widening of every half-width [rad or m]: covers the rounding of split points.

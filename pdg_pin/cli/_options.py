@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..bounds.certify import DEFAULT_FLOOR, DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE, CertifyOptions
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
 from ..model.robot import Robot, load_robot, moving_joint_names
@@ -97,6 +98,14 @@ def add_bounds(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
     p.add_argument("--certify", action="store_true",
                    help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
+    p.add_argument("--certify-tolerance", type=float, default=DEFAULT_TOLERANCE, metavar="GAP",
+                   help="certificate: each row's gap (upper - best) / upper at most GAP (default %(default)g)")
+    p.add_argument("--certify-floor", type=float, default=DEFAULT_FLOOR, metavar="FRACTION",
+                   help="certificate: rows below FRACTION k_g are held to upper - best <= GAP FRACTION k_g "
+                   "instead (default %(default)g)")
+    p.add_argument("--certify-max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="CELLS",
+                   help="certificate: budget of cell evaluations (default %(default)s); a row still open when "
+                   "it is spent keeps a proven, looser bound")
     p.add_argument("--gravity", choices=("model", "paper"), default="model",
                    help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
                    "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
@@ -311,9 +320,16 @@ def bounds_of(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
 
         dynamics = printed_gravity(robot)
     with phase_bars(args, robot.name) as update:
+        certify = getattr(args, "certify", False) or getattr(args, "certified", False)
         return compute_bounds(robot, samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                              progress=update, dynamics=dynamics,
-                              certify=getattr(args, "certify", False) or getattr(args, "certified", False))
+                              progress=update, dynamics=dynamics, certify=certify_options(args) if certify else False)
+
+
+def certify_options(args: argparse.Namespace) -> CertifyOptions:
+    """The certificate's --certify-tolerance, --certify-floor and --certify-max-cells."""
+    return CertifyOptions(tolerance=getattr(args, "certify_tolerance", DEFAULT_TOLERANCE),
+                          floor=getattr(args, "certify_floor", DEFAULT_FLOOR),
+                          max_cells=getattr(args, "certify_max_cells", DEFAULT_MAX_CELLS))
 
 
 #: Units of compute_bounds' progress phases in the bars.

@@ -23,8 +23,17 @@ def print_bounds(b: DynamicsBounds) -> None:
         for name, kgi, inertia in zip(b.joint_names, b.k_gi, b.inertia_max):
             print(f"  {name:{width}s}  {kgi:15.6g}  {inertia:10.4g}")
         return
-    spent = "" if b.certificate_complete else "; cell budget spent before every row's tolerance"
-    print(f"  certified: k_g <= {b.k_g_upper:.6g} N m/rad (branch and bound, {b.certify_seconds:.2f} s{spent})")
+    print(f"  certified: k_g <= {b.k_g_upper:.6g} N m/rad (branch and bound, {b.certify_seconds:.2f} s, "
+          f"{b.certify_cells} cells)")
+    options = b.certify_options
+    if options is not None:
+        slack = options.tolerance * options.floor * (b.k_g or 0.0)
+        print(f"  tolerance: gap <= {options.tolerance:.3g} per row; rows below {options.floor:g} k_g: "
+              f"certified - best <= {slack:.3g} N m/rad")
+    if not b.certificate_complete and b.k_gi_open is not None:
+        open_rows = ", ".join(f"{name} by {amount:.3g} N m/rad" for name, amount in zip(b.joint_names, b.k_gi_open)
+                              if amount > 0)
+        print(f"  cell budget spent before every row's tolerance: open {open_rows} (raise --certify-max-cells)")
     print(f"  {'joint':{width}s}  {'k_gi best':>12s}  {'certified':>12s}  {'gap':>8s}  {'max M_ii':>10s}")
     for name, kgi, upper, gap, inertia in zip(b.joint_names, b.k_gi, b.k_gi_upper, b.k_gi_gap, b.inertia_max):
         print(f"  {name:{width}s}  {kgi:12.6g}  {upper:12.6g}  {gap:8.3%}  {inertia:10.4g}")

@@ -17,6 +17,7 @@ from ..simulation.simulate import control_hold
 from ..tuning.tune import Gains, tune
 from . import _checks
 from ._options import (
+    certify_options,
     Outcome,
     UsageError,
     add_actuators,
@@ -99,10 +100,11 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
     """The bounds with --samples, --seed, --no-refine, and the certified k_gi_upper of an
     open chain (``certify=True``; a robot the certificate refuses gets a warning)."""
     options: dict[str, Any] = {"samples": args.samples, "seed": args.seed, "refine": not args.no_refine}
+    certify = certify_options(args)  # (a bad flag is an error, not a certificate refused)
     with phase_bars(args, robot.name) as update:
         if not robot.is_closed_chain:  # (a closed chain's k_gi are not certified: they stay estimates)
             try:
-                return compute_bounds(robot, progress=update, **{**options, "certify": True})
+                return compute_bounds(robot, progress=update, **{**options, "certify": certify})
             except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)
                 warnings.warn(PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"),
                               stacklevel=2)
