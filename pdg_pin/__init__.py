@@ -60,6 +60,7 @@ from .views import LiveView, SceneStyle, animation_html, export_html, frame_came
 
 __all__ = [
     "BandwidthFloor",
+    "CertifyOptions",
     "Check",
     "CheckReport",
     "ClosedChain",
@@ -101,7 +102,6 @@ __all__ = [
     "animation_html",
     "check",
     "compare",
-    "CertifyOptions",
     "compute_bounds",
     "crosscheck",
     "drive_limits",

@@ -540,8 +540,8 @@ class _NormRows:
         self.count, self.margin, self.incidence = len(bounds.pairs), bounds.margin, bounds.incidence
         # W_p of every reduced entry, normalised (largest coefficient 1) so that
         # proportional combinations share a norm
-        combos: dict[tuple[float, ...], int] = {}
-        terms: list[tuple[int, int, int, float]] = []  # (reduced pair, p, lever, scale)
+        combos: dict[tuple[int, tuple[float, ...]], int] = {}  # (axis or -1, normalised W) -> norm
+        terms: list[tuple[int, int, int, int, float]] = []  # (reduced pair, p, |W|, |z_p x W|, scale)
         for k, row in enumerate(combination):
             for p in np.unique(pairs[row != 0, 0]):
                 if not tree.revolute[p]:
@@ -566,8 +566,8 @@ class _NormRows:
         self._open_rows, self._thresholds = open_rows, thresholds
 
         def wanted(best: NDArray[np.float64]) -> NDArray[np.bool_]:
-            rows = self._hopeful(best)
-            useful = self.incidence[:, rows].any(axis=1)[self.k_of]  # terms of entries of such rows
+            rows = np.asarray(self._hopeful(best), dtype=bool)
+            useful = np.asarray(self.incidence[:, rows].any(axis=1), dtype=bool)[self.k_of]  # terms of entries of such rows
             chosen = np.zeros(len(best), dtype=bool)
             chosen[self.p_of[useful]] = chosen[self.task_of[useful]] = chosen[self.turned_of[useful]] = True
             return chosen & self._few
@@ -601,7 +601,7 @@ class _NormRows:
         arm, lever = np.minimum(values[self.p_of], self.g), values[self.task_of]
         product = np.where((arm == 0) | (lever == 0), 0.0, arm * lever)
         product = np.minimum(product, self.g * values[self.turned_of]) * self.scale_of
-        return np.bincount(self.k_of, weights=product, minlength=self.count) + self.margin
+        return np.asarray(np.bincount(self.k_of, weights=product, minlength=self.count) + self.margin, dtype=float)
 
     def _rows(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.where(self.incidence, self._entries(values)[:, None], 0.0).max(axis=0)
@@ -742,7 +742,7 @@ def allowed_upper(best: NDArray[np.float64], tolerance: float, floor: float) -> 
     floor * max(best)`` where that is larger (the rows below the floor)."""
     best = np.asarray(best, dtype=float)
     slack = np.maximum(best * tolerance / (1.0 - tolerance), tolerance * floor * best.max(initial=0.0))
-    return best + slack
+    return np.asarray(best + slack, dtype=float)
 
 
 def _batch_size(bounds: _CellBounds) -> int:

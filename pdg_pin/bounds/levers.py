@@ -157,7 +157,7 @@ class NormTasks:
         for p in range(n):  # |g_p| = |w x z_p| over p's revolute strict ancestors
             if not rev[p]:
                 continue  # g_p = 0: no coordinates, no terms
-            d = np.flatnonzero(strict[:, p] & rev)
+            d = [int(a) for a in np.flatnonzero(strict[:, p] & rev)]
             self.coordinates[p, d] = True
             self._v[p, 0], self._coef[p, 0] = p, 1.0
             for a in d:
@@ -170,14 +170,14 @@ class NormTasks:
             terms = np.flatnonzero(c)
             common = np.logical_and.reduce(anc[:, terms], axis=1) if len(terms) else np.zeros(n, bool)
             moved = (strict[terms].any(axis=0) | (anc[:, terms].any(axis=1) & rev)) & ~common
-            a = int(self.axes[k])
-            if a >= 0:  # |z_a x W|: a and its ancestors turn both together, the joints after a do not
-                if not anc[a, terms].all():
-                    raise ValueError(f"axis {a} is not an ancestor of (or equal to) every joint of lever {k}")
-                moved = (strict[terms].any(axis=0) | (anc[:, terms].any(axis=1) & rev)) & ~anc[:, a]
-            d = np.flatnonzero(moved)
+            axis = int(self.axes[k])
+            if axis >= 0:  # |z_a x W|: a and its ancestors turn both together, the joints after a do not
+                if not anc[axis, terms].all():
+                    raise ValueError(f"axis {axis} is not an ancestor of (or equal to) every joint of lever {k}")
+                moved = (strict[terms].any(axis=0) | (anc[:, terms].any(axis=1) & rev)) & ~anc[:, axis]
+            d = [int(j) for j in np.flatnonzero(moved)]
             self.coordinates[task, d] = True
-            for slot, b in enumerate(terms):
+            for slot, b in enumerate(int(t) for t in terms):
                 self._coef[task, slot] = c[b]
                 self._v[task, slot] = b
                 for j in d:

@@ -17,7 +17,6 @@ from ..simulation.simulate import control_hold
 from ..tuning.tune import Gains, tune
 from . import _checks
 from ._options import (
-    certify_options,
     Outcome,
     UsageError,
     add_actuators,
@@ -27,6 +26,7 @@ from ._options import (
     add_task,
     add_tuning,
     auto_ramp,
+    certify_options,
     check_gravity,
     load,
     phase_bars,

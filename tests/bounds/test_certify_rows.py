@@ -51,7 +51,7 @@ def _certified(arm: str):
 
 @pytest.mark.parametrize("arm", sorted(ARMS))
 def test_every_row_within_its_tolerance(arm):
-    robot, b = _certified(arm)
+    _, b = _certified(arm)
     assert b.certificate_complete, (arm, b.k_gi_open)
     assert np.all(b.k_gi_upper >= b.k_gi)
     loaded = b.k_gi >= LOADED * b.k_g
