@@ -27,16 +27,23 @@ terms of weight >= 3 are bounded by that times prod rho_l (rho = sup |s|) prod e
 (eps = sup e), summed in closed form along the chain (weight polynomials, no
 enumeration).
 
-**Branch and bound.** Cells start as the whole box. A row i stays *open* in a cell while
-the cell's bound of max_j |H_ij| exceeds (1 + ``tolerance``) times the best value found
-so far (which the exact values at the cell centres keep improving); a cell with no open
-row is dropped, the others are halved along the coordinate that contributes most to
-their bound (a coordinate on which nothing depends, such as a vertical base axis, is
-never split). Cells are taken largest excess first (in N m/rad), so the budget goes to
-the rows that decide k_g. The certified sup of row i is the largest bound of any cell
-where row i was closed, or is still open when the cell budget runs out (an unevaluated
-cell has its parent's bound): every point of the box lies in one of those cells, so the
-bound is a proof, complete or not; only its gap depends on the budget.
+**Branch and bound, each row on its own.** Every row i is a task with its own cells,
+starting as the whole box with the closed-form bound. A cell of row i is closed when its
+bound (the largest over the row's entries, and at most its parent's) is at most the row's
+threshold: ``best_i / (1 - tolerance)``, or ``best_i + tolerance * floor * k_g`` for a row
+below ``floor`` k_g (:func:`allowed_upper`); the best values improve on the way from the
+exact values at the cell centres. The others are halved along the coordinate that weighs
+most in that row's entries above its threshold (a coordinate on which nothing depends,
+such as a vertical base axis, is never split). Cells are taken largest ratio of bound to
+their row's threshold first, so the budget goes to the row whose gap is largest relative
+to its own value. Beside the rows, the norms of :mod:`pdg_pin.bounds.levers` are refined
+(``|H_ab| <= min(sup|g_a| sup|u_b|, |w| sup|z_a x u_b|)``, each over the few
+coordinates it depends on: :class:`_NormRows`), a share of the cells, while they can close
+a row; a row they close drops its cells, and the rows they may close wait while other rows
+have cells. The certified sup of row i is the smallest of its closed form, its norm bound
+and the largest bound of any of its cells closed or still open when the budget runs out
+(an unevaluated cell has its parent's bound): every point of the box lies in one of those
+cells, so the bound is a proof, complete or not; only its gap depends on the budget.
 
 **Rounding.** The bounds are computed in double precision from sums of at most a few
 hundred products of terms bounded by the closed-form scale g max_a sup|u_a|

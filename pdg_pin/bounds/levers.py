@@ -1,8 +1,9 @@
 """Certified bounds of the norms of the gravity arms and levers of a tree: :class:`NormTasks`
-(the first phase of :func:`pdg_pin.certify.certify_gravity`).
+(their bounds on a cell) and :class:`NormSearch` (their branch and bound), refined beside
+the rows of :func:`pdg_pin.bounds.certify.certify_gravity`.
 
 **Why.** Every entry of the gravity Jacobian of an open chain is ``H_ab = g_a . u_b`` for a
-an ancestor of (or equal to) b (:mod:`pdg_pin.tree_batch`: ``g_a = w x z_a``, ``u_b`` the
+an ancestor of (or equal to) b (:mod:`pdg_pin.kernels.tree`: ``g_a = w x z_a``, ``u_b`` the
 lever of b's subtree), so ``|H_ab| <= |g_a| |u_b|``. The two norms are invariant under
 rigid motions: ``|g_a|`` depends only on a's strict ancestors (the direction of its axis
 relative to gravity), ``|u_b|`` only on b's strict descendants (the shape of the subtree).
@@ -11,9 +12,12 @@ points the lever against gravity, and on an arm whose ancestors can turn any lev
 gravity it is the supremum itself: a light wrist row, whose largest entry is g |u_wrist|
 reached on a whole family of arm postures (a ridge that a branch and bound over every
 coordinate has to cover cell by cell), is proven by a branch and bound over the two or
-three wrist coordinates that shape ``u_wrist``.
+three wrist coordinates that shape ``u_wrist``. Since ``g_a . u_b = w . (z_a x u_b)``, also
+``|H_ab| <= |w| |z_a x u_b|``, whose norm does not depend on a or its ancestors (they turn
+both vectors together): an entry whose shallower joint is a wrist joint is bounded over
+the joints after it (an *axis* task, ``NormTasks(..., axes=...)``).
 
-**Lever combinations.** Under a mimic coupling (:class:`pdg_pin.coupled_batch.CoupledBatch`)
+**Lever combinations.** Under a mimic coupling (:class:`pdg_pin.kernels.coupled.CoupledBatch`)
 a reduced entry is ``sum_w a_w H_w = sum_a g_a . W_a`` with ``W_a = sum_b c_b u_b`` (the
 coefficients of the tree entries (a, b) grouped by their shallower joint a); the bound
 ``sum_a |g_a| |W_a|`` keeps the cancellations inside each W_a (a gripper's two fingers,
@@ -27,7 +31,7 @@ for a prismatic one, which turns nothing), ``d u_b / dq_L = X(sorted(b + L))``
 (``zeta_l x u_b`` for l above b: it turns the lever; ``zeta_b x u_l`` for l below: it
 moves the subtree's mass). Likewise ``d z_p / dq_L = Z(sorted(L + p))`` with
 ``Z(m) = z_m``, for L among p's ancestors. As for the gravity Jacobian
-(:mod:`pdg_pin.certify`), on a cell with centre c and half-widths r every such vector is
+(:mod:`pdg_pin.bounds.certify`), on a cell with centre c and half-widths r every such vector is
 exactly ``V(c + t) = sum over disjoint S, E of D[S, 2E](c) prod_S s_l prod_E e_l``, with
 ``s = sin t, e = 1 - cos t`` (``s = t, e = 0`` for a prismatic coordinate); the
 coefficients of weight <= 2 are evaluated at c, every heavier one is at most
@@ -50,7 +54,7 @@ projection off e0) and Yr the perpendicular weight-2 terms and the tail:
 
 The smaller is kept. A coordinate's weight (where to split) is what its terms add.
 
-**Rounding.** As in :mod:`pdg_pin.certify`: sums of at most a few hundred products of
+**Rounding.** As in :mod:`pdg_pin.bounds.certify`: sums of at most a few hundred products of
 terms bounded by the scale (the closed-form lever, |w|), widened by ``ROUNDING_MARGIN`` of
 that scale; half-widths are widened by the caller.
 """

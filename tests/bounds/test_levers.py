@@ -65,7 +65,7 @@ def test_every_norm_bound_holds(tmp_path, seed, n):
     for c in combos:  # an axis common to every joint of the lever, or none
         terms = np.flatnonzero(c)
         common = list(np.flatnonzero(np.logical_and.reduce(tree.ancestor[:, terms], axis=1))) if len(terms) else []
-        axes.append(int(rng.choice(common + [-1])) if common else -1)
+        axes.append(int(rng.choice([*common, -1])) if common else -1)
     combos, axes = np.vstack([combos, combos]), np.array(axes + [-1] * len(combos))  # each with and without
     tasks = NormTasks(tree, combos, closed_form_levers(tree, lo, hi), axes=axes)
     ids = np.arange(tasks.count)
