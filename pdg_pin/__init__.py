@@ -1,7 +1,7 @@
 """pdg_pin: tune PD + gravity compensation (PD+G) controllers from a robot's dynamics.
 
 The data flows one way: URDF -> :class:`Robot` (:func:`load_robot`) ->
-:class:`DynamicsBounds` (:func:`compute_bounds`) -> :class:`Gains` (:func:`tune` with a
+:class:`DynamicsBounds` (:func:`compute_bounds`, its certificate's :class:`CertifyOptions`) -> :class:`Gains` (:func:`tune` with a
 rule of Table 2: :class:`Method1` ... :class:`Method4`, :class:`Manual`) ->
 :class:`Trajectory` (:func:`simulate`, :func:`simulate_batch`) -> :class:`Metrics`
 (:func:`evaluate`). For a real arm, :func:`check` is the deployment gate (every condition
@@ -48,6 +48,7 @@ _PUBLIC: dict[str, str] = {
     "Robot": "model.robot",
     "compute_bounds": "bounds.compute",
     "DynamicsBounds": "bounds.compute",
+    "CertifyOptions": "bounds.certify",
     "tune": "tuning.tune",
     "Gains": "tuning.tune",
     "Rule": "tuning.rules",
@@ -90,6 +91,7 @@ _LAYERS = frozenset(("outputs", "intake", "kernels", "model", "bounds", "tuning"
 
 #: The names a user types; the rest lives in its layer's package.
 __all__ = [
+    "CertifyOptions",
     "DynamicsBounds",
     "Gains",
     "InputError",
@@ -149,6 +151,7 @@ if TYPE_CHECKING:  # what static checkers and editors see: the same names, impor
     from .analysis.crosscheck import crosscheck
     from .analysis.gate import check
     from .analysis.metrics import Metrics, evaluate
+    from .bounds.certify import CertifyOptions
     from .bounds.compute import DynamicsBounds, compute_bounds
     from .exporters import export, read_gains
     from .model.robot import Robot, load_robot

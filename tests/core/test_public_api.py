@@ -15,7 +15,7 @@ from pdg_pin import Manual, Method1, Method2, Method3, Method4
 #: What the top level offers: the chain URDF -> Robot -> bounds -> Gains -> Trajectory ->
 #: Metrics, the gate and its neighbours, and the errors.
 EXPECTED = {
-    "load_robot", "Robot", "compute_bounds", "DynamicsBounds", "tune", "Gains", "Rule", "Method1", "Method2",
+    "load_robot", "Robot", "compute_bounds", "DynamicsBounds", "CertifyOptions", "tune", "Gains", "Rule", "Method1", "Method2",
     "Method3", "Method4", "Manual", "simulate", "simulate_batch", "Trajectory", "evaluate", "Metrics", "check",
     "compare", "crosscheck", "export", "read_gains", "sweep", "InputError", "ModelError", "OutputError", "PdgError",
     "PdgWarning", "SimulationDiverged", "TuningError", "UrdfError",
