@@ -197,7 +197,7 @@ def _unpacked(cache: Path, spec: str) -> Path:
     return target
 
 
-def _xacro_module(cache: Path):  # noqa: ANN202 - the xacro package, imported from the cache
+def _xacro_module(cache: Path):
     root = _unpacked(cache, XACRO)
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
@@ -207,7 +207,7 @@ def _xacro_module(cache: Path):  # noqa: ANN202 - the xacro package, imported fr
     return xacro
 
 
-def _package_finder(top: Path):  # noqa: ANN202
+def _package_finder(top: Path):
     """``$(find PKG)`` without ROS: the folder named PKG (or PKG without ``_support``, as
     rtb-data renamed the KUKA support packages) or holding a package.xml naming it."""
 
