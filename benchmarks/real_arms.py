@@ -87,12 +87,12 @@ setTimeout(function () {
         var count = (g.index ? g.index.count : (g.attributes.position ? g.attributes.position.count : 0)) / 3;
         meshes += 1; triangles += count;
         if (Array.isArray(o.material)) {
-          if (g.groups && g.groups.length) {
-            g.groups.forEach(function (grp) {
-              var m = o.material[grp.materialIndex];
-              if (m && m.isMaterial) drawable += Math.min(grp.count, (g.index ? g.index.count : grp.count) - grp.start) / 3;
-            });
-          }
+          var total = 3 * count;
+          (g.groups || []).forEach(function (grp) {
+            var m = o.material[grp.materialIndex];
+            var size = Math.max(0, Math.min(grp.start + grp.count, total) - grp.start);
+            if (m && m.isMaterial) drawable += size / 3;
+          });
         } else if (o.material && o.material.isMaterial) {
           drawable += count;
         }
@@ -285,7 +285,10 @@ def run_arm(entry: dict, work: Path) -> dict:
         import mujoco
 
         path = export(robot, gains, "mjcf", work / f"{entry['name']}.xml", qd=qd, q0=q0)
-        model = mujoco.MjModel.from_xml_path(str(path))
+        try:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as error:  # MuJoCo's own verdict on the file, not a crash of pdg_pin
+            raise _Missed(f"MuJoCo refuses the exported file: {_message(error)}") from None
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "start"))
         data.ctrl[:] = model.key_ctrl[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "target")]

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import InputError, ModelError
+from .exceptions import InputError, ModelError, PdgWarning
 from .joints import joint_type
 from .urdf_structure import Mimic
 from .validation import QUOTE_LIMIT, shown, shown_names
@@ -63,7 +64,9 @@ def locks_of_tune(
     couplings: Iterable[Mimic] = (),
 ) -> dict[str, float]:
     """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
-    master, :func:`tuned_followers`): every other moving joint, at its ``locked`` value or 0.
+    master, :func:`tuned_followers`): every other moving joint, at its ``locked`` value or
+    at :func:`default_lock` (0, or the limit nearest 0 when 0 is outside the joint's range:
+    one warning names those).
 
     Raises:
         ModelError: a joint ``tune`` names that the model does not have.
@@ -108,7 +111,46 @@ def locks_of_tune(
             parameter="lock",
             joint=both[0],
         )
-    return {**{n: locked.get(n, 0.0) for n in names if n not in chosen and n not in followers}, **locked}
+    held = {n: locked[n] if n in locked else default_lock(full, n) for n in names if n not in chosen and n not in followers}
+    moved = {n: v for n, v in held.items() if n not in locked and v != 0.0}
+    if moved:
+        parts = [f"'{shown(n)}' at {v:.6g} ({_range_text(full, n)})" for n, v in moved.items()]
+        warnings.warn(
+            PdgWarning(
+                f"tune locks the joints it does not name at 0, which is outside the limits of {shown_names(parts, quote=False)}: "
+                f"locked at the limit nearest 0 instead; name another value in lock (NAME=VALUE) to hold "
+                f"{'it' if len(moved) == 1 else 'them'} elsewhere"
+            ),
+            stacklevel=3,
+        )
+    return {**held, **locked}
+
+
+def _limits(full: pin.Model, name: str) -> tuple[float, float]:
+    """A joint's position range as tuning takes it: infinite for a continuous joint, a full
+    turn for a revolute joint with ``lower = upper`` (a placeholder for no limits)."""
+    joint_id = full.getJointId(name)
+    kind = joint_type(full, joint_id)
+    if kind == "continuous" or full.joints[joint_id].nq != 1:
+        return -math.inf, math.inf
+    iq = full.idx_qs[joint_id]
+    lower, upper = float(full.lowerPositionLimit[iq]), float(full.upperPositionLimit[iq])
+    if kind == "revolute" and lower == upper:
+        return -math.pi, math.pi
+    return lower, upper
+
+
+def _range_text(full: pin.Model, name: str) -> str:
+    lower, upper = _limits(full, name)
+    unit = "m" if joint_type(full, full.getJointId(name)) == "prismatic" else "rad"
+    return f"[{lower:.6g}, {upper:.6g}] {unit}"
+
+
+def default_lock(full: pin.Model, name: str) -> float:
+    """Where ``tune`` holds a joint it does not name: 0, or the end of its range nearest 0
+    when 0 is outside it (panda's ``panda_joint4``: [-3.07, -0.07] rad)."""
+    lower, upper = _limits(full, name)
+    return min(max(0.0, lower), upper)
 
 
 def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float]:
@@ -151,6 +193,13 @@ def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float
 
 
 def lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> pin.Model:
+    """``full`` with the ``locked`` joints removed at their coordinates (Pinocchio's
+    ``buildReducedModel``).
+
+    Raises:
+        ModelError: an unknown joint, or one that is not 1-DOF.
+        InputError: a value outside the joint's limits (:func:`check_lock_value`).
+    """
     if not locked:
         return full
     names = list(full.names[1:])
@@ -167,7 +216,41 @@ def lock_joints(full: pin.Model, locked: dict[str, float], robot_name: str) -> p
         delta[full.idx_vs[joint_id]] = value
         reference = pin.integrate(full, reference, delta)
         ids.append(joint_id)
-    return pin.buildReducedModel(full, ids, reference)
+    return _reduced(full, ids, reference)
+
+
+#: Appended to a joint's name (and its frame's) while Pinocchio reduces the model: a name no
+#: URDF can hold (XML has no NUL), so it is unique.
+_REDUCING = "\x00pdg-joint"
+
+
+def _reduced(full: pin.Model, ids: list[int], reference: np.ndarray) -> pin.Model:
+    """``buildReducedModel``, also for a URDF where a joint and a link share a name (legal:
+    they are different elements). Pinocchio 4.1's reduction looks frames up by name alone and
+    fails ("Several frames match the filter") there, so those joints and their frames are
+    renamed while it runs, and named back after."""
+    bodies = {frame.name for frame in full.frames if frame.type == pin.FrameType.BODY}
+    shared = {name for name in full.names[1:] if name in bodies} | {
+        frame.name for frame in full.frames if frame.type != pin.FrameType.BODY and frame.name in bodies}
+    if not shared:
+        return pin.buildReducedModel(full, ids, reference)
+    renamed = full.copy()
+    for j in range(1, renamed.njoints):
+        if renamed.names[j] in shared:
+            renamed.names[j] = renamed.names[j] + _REDUCING
+    _rename_frames(renamed, lambda f: f.type != pin.FrameType.BODY and f.name in shared, lambda n: n + _REDUCING)
+    model = pin.buildReducedModel(renamed, ids, reference)
+    for j in range(1, model.njoints):
+        model.names[j] = model.names[j].removesuffix(_REDUCING)
+    _rename_frames(model, lambda f: f.name.endswith(_REDUCING), lambda n: n.removesuffix(_REDUCING))
+    return model
+
+
+def _rename_frames(model: pin.Model, which: Callable[[pin.Frame], bool], rename: Callable[[str], str]) -> None:
+    for k, frame in enumerate(model.frames):
+        if which(frame):
+            frame.name = rename(frame.name)
+            model.frames[k] = frame
 
 
 def check_lock_value(full: pin.Model, joint_id: int, name: str, value: float) -> None:

@@ -8,12 +8,16 @@ any file of the machine (``/etc/...``, ``../../...``, ``file:///...``,
 
 **Where a file name is looked for** (:func:`resolve_mesh`): ``package://pkg/rest`` as
 ``<dir>/pkg/rest`` (or ``<dir>/rest`` when ``<dir>`` is itself named ``pkg``) for each
-package directory (those given, the URDF's folder, ``ROS_PACKAGE_PATH``); ``file://`` and
+package directory (those given, the URDF's folder, ``ROS_PACKAGE_PATH``), then as
+``<root>/rest`` when the URDF's description package root is ``pkg`` (by its folder's name
+or its ``package.xml``); ``file://`` and
 absolute paths as they are; relative paths from the URDF's folder; other schemes
 (``model://``, ``http://``) nowhere.
 
 **Where it may be** (:func:`mesh_roots`): after symlinks are resolved, inside one of the
-URDF's folder tree, the package directories given, the ``ROS_PACKAGE_PATH`` entries, the
+URDF's folder tree, its description package's root (:func:`package_root`: the folder with
+the ``package.xml``, or the one holding the ``urdf/`` folder, so that ``../meshes/...``
+beside ``urdf/`` is found), the package directories given, the ``ROS_PACKAGE_PATH`` entries, the
 package roots of known model libraries (example-robot-data's) or the directories allowed
 explicitly (``load_robot(..., allow_mesh_dirs=[...])``, ``pdg --allow-mesh-dir DIR``).
 
@@ -37,6 +41,10 @@ from pathlib import Path
 
 #: Tag fragment of COLLADA elements that name an image file (``<init_from>``).
 _DAE_IMAGE_TAG = "init_from"
+#: The colour given to a material whose only content, a texture, was dropped: a neutral
+#: grey. Without a colour or a texture urdfdom refuses the material ("Material [...] color
+#: has no rgba"), and with it the whole robot, although the texture only paints the view.
+NEUTRAL_RGBA = "0.7 0.7 0.7 1"
 #: Largest COLLADA file whose image references are checked [bytes]; a larger one is
 #: dropped (its images cannot be vetted). example-robot-data's largest is 29 MB.
 MAX_DAE_BYTES = 100_000_000
@@ -51,11 +59,14 @@ class MeshCheck:
         refused: file names that resolve outside the allowed roots, or a COLLADA mesh
             whose images do (their elements dropped, nothing opened but the COLLADA file).
         changed: True when an element was dropped or a file name rewritten.
+        recoloured: materials that held only a texture that was dropped: they were given
+            :data:`NEUTRAL_RGBA` (urdfdom refuses a material with neither colour nor texture).
     """
 
     missing: tuple[str, ...] = ()
     refused: tuple[str, ...] = ()
     changed: bool = False
+    recoloured: tuple[str, ...] = ()
 
 
 def resolve_mesh(
@@ -75,6 +86,9 @@ def resolve_mesh(
             for candidate in (directory / package / rest, directory / rest if directory.name == package else None):
                 if candidate is not None and is_file(candidate):
                     return candidate
+        root = package_root(base_dir)
+        if root is not None and package in (root.name, _manifest_name(root)) and is_file(root / rest):
+            return root / rest
         return None
     if filename.startswith("file://"):
         filename = filename[len("file://") :]
@@ -91,6 +105,45 @@ def is_file(path: Path) -> bool:
         return path.is_file()
     except (OSError, ValueError):
         return False
+
+
+#: Folders that hold a description package's URDF files, beside its ``meshes/``
+#: (ROS's ``urdf/`` and ``robots/``).
+DESCRIPTION_FOLDERS = ("urdf", "robots")
+#: How far above a URDF's own folder its description package's root is looked for: the
+#: URDF sits in ``urdf/`` or one folder below it (``urdf/pro/fingerpro.urdf``), and a
+#: ``package.xml`` is at most that far up in the packages seen.
+PACKAGE_ROOT_LEVELS = 3
+
+
+def package_root(urdf_dir: Path) -> Path | None:
+    """The root of the description package a URDF's folder belongs to, or None: the nearest
+    folder at most :data:`PACKAGE_ROOT_LEVELS` above it that holds a ``package.xml`` (ROS's
+    marker of a package), else the folder holding the nearest ``urdf/`` or ``robots/`` folder
+    among the URDF's folder and its parent (:data:`DESCRIPTION_FOLDERS`). The URDF's own
+    folder does not count (its tree is a mesh root anyway)."""
+    folder = Path(urdf_dir).resolve()
+    above = list(folder.parents)[:PACKAGE_ROOT_LEVELS]
+    for candidate in above:
+        if is_file(candidate / "package.xml"):
+            return candidate
+    for candidate in [folder, *above[:1]]:
+        if candidate.name in DESCRIPTION_FOLDERS:
+            return candidate.parent
+    return None
+
+
+def _manifest_name(root: Path) -> str | None:
+    """The ``<name>`` of a ``package.xml`` in ``root`` (read as text: it is never parsed as XML)."""
+    manifest = root / "package.xml"
+    if not is_file(manifest):
+        return None
+    try:
+        text = manifest.read_text(encoding="utf-8", errors="replace")[:100_000]
+    except OSError:
+        return None
+    start, end = text.find("<name>"), text.find("</name>")
+    return text[start + len("<name>"):end].strip() if 0 <= start < end else None
 
 
 def ros_package_path() -> list[Path]:
@@ -120,9 +173,12 @@ def mesh_roots(
     allow_dirs: Iterable[str | os.PathLike[str]] = (),
 ) -> tuple[Path, ...]:
     """The directories mesh and texture files may be in, symlinks resolved: the URDF's
-    folder (None for text without a file), the package directories given,
+    folder (None for text without a file) and its description package's root
+    (:func:`package_root`: ``meshes/`` beside ``urdf/``), the package directories given,
     ``ROS_PACKAGE_PATH``, the known model libraries and the directories allowed."""
     roots = [] if urdf_dir is None else [Path(urdf_dir)]
+    root = None if urdf_dir is None else package_root(Path(urdf_dir))
+    roots += [] if root is None else [root]
     roots += [Path(d) for d in package_dirs] + ros_package_path() + [Path(d) for d in allow_dirs]
     resolved = dict.fromkeys(r.expanduser().resolve() for r in roots)
     return tuple(resolved) + tuple(r for r in known_library_roots() if r not in resolved)
@@ -188,11 +244,17 @@ def confine_meshes(
                     refused.append(filename)
                     real = None
                 settle(link, element, mesh, filename, real)
+    recoloured: list[str] = []
     for material in robot.iter("material"):
-        for texture in material.findall("texture"):
+        textures = material.findall("texture")
+        for texture in textures:
             filename = texture.get("filename", "")
             settle(material, texture, texture, filename, place(filename))
-    return MeshCheck(missing=tuple(missing), refused=tuple(refused), changed=changed)
+        if textures and material.find("texture") is None and material.find("color") is None:
+            ET.SubElement(material, "color", {"rgba": NEUTRAL_RGBA})
+            recoloured.append(material.get("name") or "(unnamed)")
+    return MeshCheck(missing=tuple(missing), refused=tuple(refused), changed=changed,
+                     recoloured=tuple(dict.fromkeys(recoloured)))
 
 
 def _dae_images_inside(path: Path, roots: Sequence[Path]) -> bool:

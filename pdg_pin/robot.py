@@ -44,7 +44,7 @@ from .locking import (
 from .loop_closure import LoopClosure, closed_chain_of
 from .mechanism import Mechanism, TreeMechanism
 from .registry import resolve
-from .urdf_inertia import check_turned_inertias, check_zero_mass_links
+from .urdf_inertia import check_turned_inertias, warn_zero_mass_links
 from .urdf_intake import Mimic, UrdfDocument, build_model, read_urdf
 from .validation import shown, shown_names, vector_array
 
@@ -280,8 +280,13 @@ def load_robot(
             + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    if not document.inertias:
+        raise ModelError(
+            f"no link of '{shown(robot_name)}' has a mass (no <inertial>, or mass 0): the gains come from the arm's "
+            "dynamics, and this file describes only its kinematics; give the links their <inertial> "
+            "(mass, centre of mass, inertia), e.g. from the maker's data sheet or the CAD model"
+        )
     check_turned_inertias(document.inertias, set(model.names))
-    check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
             raise ModelError(
@@ -293,6 +298,7 @@ def load_robot(
     followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
     if mimic or followers:
         warnings.warn(PdgWarning(mimic_note(mimic, followers, locked)), stacklevel=2)
+    warn_zero_mass_links(document.zero_mass_links, document.zero_mass_inertias, set(model.names))
     for j, kind in enumerate(tree.types, start=1):
         iq, iv = model.idx_qs[j], model.idx_vs[j]
         if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
@@ -322,7 +328,7 @@ def load_robot(
                          "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)
     if mimic:
         actuated = tuple(n for n in tree.names if n not in {m.joint for m in mimic})
-    return Robot(
+    robot = Robot(
         name=robot_name,
         model=model,
         data=model.createData(),
@@ -334,6 +340,60 @@ def load_robot(
         neutral=pin.neutral(model),
         closures=closures,
         mimic=mimic,
+    )
+    if not closures:
+        check_regular_mass_matrix(robot)
+    return robot
+
+
+#: Configurations, besides the neutral one, at which :func:`check_regular_mass_matrix`
+#: looks for a null direction of M(q); seeded, so a file loads the same way every time.
+_REGULARITY_SAMPLES = 4
+_REGULARITY_SEED = 0
+#: M(q) counts as singular where its smallest eigenvalue is below this fraction of its
+#: largest: 1e4 times double precision's rounding of M(q) (CRBA sums tens of link inertias,
+#: each to ~1e-16 of the largest), the same floor as the intake's inertia checks
+#: (:data:`pdg_pin.urdf_inertia.INERTIA_NOISE_FLOOR`). Real arms are far above it: the
+#: smallest link inertia of example-robot-data's models is 8.3e-8 of their largest.
+SINGULAR_RTOL = 1e-12
+
+
+def check_regular_mass_matrix(robot: Robot) -> None:
+    """Refuse a robot whose M(q) has a null direction at every configuration tried (the
+    neutral one and a few seeded ones in the joint box): a joint whose motion moves no
+    inertia, as a link whose mass sits on its joint's axis with no inertia about it. No gain
+    is meaningful there (its k_gi, kp and the mass-matrix bounds are all zero), and the
+    simulation divides by M(q).
+
+    Raises:
+        ModelError: naming the joints of the null direction and the lock that works.
+    """
+    mechanism = robot.mechanism
+    rng = np.random.default_rng(_REGULARITY_SEED)
+    low, high = robot.sample_lower, robot.sample_upper
+    points = [robot.coordinates(robot.neutral)] + [rng.uniform(low, high) for _ in range(_REGULARITY_SAMPLES)]
+    null = None
+    for x in points:
+        matrix = mechanism.mass_matrix(x)
+        if not np.all(np.isfinite(matrix)):
+            return  # the bounds refuse it, naming the units (a file in millimetres?)
+        values, vectors = np.linalg.eigh(matrix)
+        if not values[0] <= SINGULAR_RTOL * max(values[-1], 0.0):
+            return
+        null = vectors[:, 0] if null is None else null
+    assert null is not None
+    weight = np.abs(null) / np.max(np.abs(null))
+    joints = [name for name, w in zip(robot.joint_names, weight) if w > 0.1]
+    first = joints[int(np.argmax([weight[robot.joint_names.index(j)] for j in joints]))]
+    one = len(joints) == 1
+    moves = (f"joint '{shown(joints[0])}' moves no inertia" if one
+             else f"joints {shown_names(joints)} together move no inertia")
+    raise ModelError(
+        f"M(q) of '{shown(robot.name)}' is singular at every configuration tried: {moves} (the mass after "
+        f"{'it' if one else 'them'} sits on {'its' if one else 'their'} axis, with no inertia about it), so no gain is "
+        f"meaningful; {{parameter}} {shown(first)} or give the links after {'it' if one else 'them'} an inertia about "
+        f"{'its' if one else 'their'} axis",
+        parameter="lock", joint=first,
     )
 
 

@@ -8,16 +8,17 @@ locks are known (:func:`pdg_pin.robot.load_robot`), not at parse time. A link we
 base, behind locked joints only or only translated by prismatic joints is checked only for
 its numbers and the sign of its mass (no warning about what cannot matter).
 
-Two cases of that rule: :func:`check_turned_inertias` (an inertia that is not positive
-semi-definite, refused; one that breaks the triangle inequality, warned) and
-:func:`check_zero_mass_links` (``<mass value="0">`` with a non-zero ``<inertia>``, the
-convention of simulators' static bases and flange frames: taken as massless, refused where
-a tuned joint turns the link, since there the inertia as written would enter M(q):
-Pinocchio keeps it).
+:func:`check_turned_inertias` applies that rule: an inertia that is not positive
+semi-definite is refused; one that breaks the triangle inequality, or whose radius of
+gyration is implausible (a unit slip), is warned about. :func:`warn_zero_mass_links` says
+what was made of ``<mass value="0">`` with a non-zero ``<inertia>`` (simulators' static bases,
+flange frames, pybullet's placeholder ``ixx = iyy = izz = 0.1``): a body without mass has no
+rotational inertia, so such a link is a massless frame, its inertia dropped, wherever it is.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Collection, Mapping
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import ModelError, PdgWarning, UrdfError
+from .exceptions import PdgWarning, UrdfError
 from .validation import shown, shown_names
 
 #: The six components of ``<inertia>`` [kg m^2].
@@ -53,6 +54,15 @@ INERTIA_RTOL = 1e-4
 #: Scaling with the file (not a fixed kg m^2) keeps the rule free of the robot's size.
 INERTIA_NOISE_FLOOR = 1e-12
 
+#: Largest plausible radius of gyration sqrt(I_max / m) of a link about its centre of mass [m]:
+#: a body's radius of gyration is below its largest distance from the centre of mass, and an
+#: arm link is well under a metre long; 2 m is the radius of gyration of a 7 m rod. A larger
+#: one is a unit slip (a 7.4 kg link declaring 128 kg m^2: 4.2 m, g cm^2 or a mass in tonnes)
+#: or a placeholder (1 kg m^2 on a 10 g finger). Of the 2169 links with a mass in
+#: example-robot-data's models and the 46 arms of ``benchmarks/real_arms_corpus.py``, every one
+#: above 1 m has a placeholder inertia (1 or 0.1 kg m^2 on a link of 0.01-0.4 kg).
+MAX_RADIUS_OF_GYRATION = 2.0
+
 
 @dataclass(frozen=True)
 class LinkInertia:
@@ -61,10 +71,12 @@ class LinkInertia:
     Attributes:
         moments: principal moments about the centre of mass [kg m^2], ascending (3 values).
         turned_by: the revolute/continuous joints between the base and the link, base first.
+        mass: the link's mass [kg].
     """
 
     moments: tuple[float, float, float]
     turned_by: tuple[str, ...]
+    mass: float = 1.0
 
 
 def check_inertial(link: ET.Element, what: str) -> NDArray[np.float64] | None:
@@ -124,7 +136,8 @@ def link_inertias(
         matrix = check_inertial(element, f"link '{shown(name)}'")
         if matrix is not None:
             low, mid, high = (float(m) for m in np.linalg.eigvalsh(matrix))  # ascending
-            found[name] = LinkInertia(moments=(low, mid, high), turned_by=_turned_by(name, tree, turning))
+            mass = float(element.find("inertial/mass").get("value", "0"))  # type: ignore[union-attr]
+            found[name] = LinkInertia(moments=(low, mid, high), turned_by=_turned_by(name, tree, turning), mass=mass)
     return found
 
 
@@ -143,7 +156,9 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
     Warns:
         PdgWarning: once, naming every link whose inertia breaks the triangle inequality (M(q)
             stays positive definite, so the bounds are computable, but no rigid body has it:
-            usually a CAD export error; example-robot-data's allegro hands have it).
+            usually a CAD export error; example-robot-data's allegro hands have it); once,
+            naming every link whose radius of gyration is above
+            :data:`MAX_RADIUS_OF_GYRATION` (a unit slip or a placeholder).
     """
     tuned = set(tuned)
     entering = {}
@@ -153,6 +168,7 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
             entering[link] = (inertia.moments, turned[-1])
     if not entering:
         return
+    _warn_radius_of_gyration({link: inertias[link] for link in entering})
     floor = INERTIA_NOISE_FLOOR * max(max(sum(m), 0.0) for m, _ in entering.values())
     indefinite, triangle = [], []
     for link, (moments, joint) in entering.items():
@@ -185,25 +201,50 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
         )
 
 
+def _warn_radius_of_gyration(inertias: Mapping[str, LinkInertia]) -> None:
+    """One warning naming every link whose radius of gyration is implausible (see
+    :data:`MAX_RADIUS_OF_GYRATION`)."""
+    wide = []
+    for link, inertia in inertias.items():
+        radius = math.sqrt(max(inertia.moments[2], 0.0) / inertia.mass)
+        if radius > MAX_RADIUS_OF_GYRATION:
+            wide.append(f"'{shown(link)}' ({inertia.mass:.4g} kg, largest moment {inertia.moments[2]:.4g} kg m^2: "
+                        f"radius of gyration {radius:.3g} m)")
+    if wide:
+        one = len(wide) == 1
+        warnings.warn(
+            PdgWarning(
+                f"link{'' if one else 's'} {shown_names(wide, quote=False)}: {'its' if one else 'their'} inertia is "
+                f"that of a body more than {MAX_RADIUS_OF_GYRATION:g} m across its centre of mass, larger than an arm "
+                "link; URDF inertias are in kg m^2 and masses in kg: is it a unit slip or a placeholder? "
+                "tuning with it as given"
+            ),
+            stacklevel=4,
+        )
+
+
 def zero_mass_links(
     links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], turning: Collection[str]
-) -> dict[str, tuple[str, ...]]:
-    """Links with ``<mass value="0">`` and a non-zero inertia -> the joints of ``turning``
-    (the revolute/continuous ones) between the base and them, from the base down; their
-    inertia is set to zero in place (``tree``: child link -> (joint, parent link))."""
+) -> tuple[dict[str, tuple[str, ...]], dict[str, dict[str, float]]]:
+    """Links with ``<mass value="0">`` and a non-zero inertia: link -> the joints of
+    ``turning`` (the revolute/continuous ones) between the base and it, from the base down;
+    and link -> the non-zero ``<inertia>`` components dropped [kg m^2]. Their inertia is set
+    to zero in place (``tree``: child link -> (joint, parent link))."""
     turning = set(turning)
-    found = {}
+    found, dropped = {}, {}
     for name, link in links.items():
         mass = link.find("inertial/mass")
         inertia = link.find("inertial/inertia")
         if mass is None or inertia is None or float(mass.get("value", "0")) != 0:
             continue
-        if all(float(inertia.get(k, "0")) == 0 for k in _INERTIA_KEYS):
+        values = {k: float(inertia.get(k, "0")) for k in _INERTIA_KEYS}
+        if not any(values.values()):
             continue
         for k in _INERTIA_KEYS:
             inertia.set(k, "0")
         found[name] = _turned_by(name, tree, turning)
-    return found
+        dropped[name] = {k: v for k, v in values.items() if v}
+    return found, dropped
 
 
 def massless_joints(
@@ -224,46 +265,37 @@ def massless_joints(
     return tuple(joint for child, (joint, _) in tree.items() if joint in moving and child not in carries)
 
 
-def check_zero_mass_links(zero_mass: Mapping[str, tuple[str, ...]], tuned: Collection[str]) -> None:
-    """Refuse or warn once about the links with ``<mass value="0">`` and a non-zero inertia.
+def warn_zero_mass_links(
+    zero_mass: Mapping[str, tuple[str, ...]], dropped: Mapping[str, Mapping[str, float]], tuned: Collection[str]
+) -> None:
+    """Warn once about the links with ``<mass value="0">`` and a non-zero inertia.
 
-    Such a link is taken as massless (a body without mass has no rotational inertia;
-    simulators' static bases and flange frames use the convention). That choice matters
-    only where the inertia would enter M(q): where some ``tuned`` joint (one left in the
-    model, not locked) that *turns* the link (a revolute or continuous joint between the
-    base and it) exists. Those links are refused, all in one message; the others (welded
-    to the base, behind locked or prismatic joints only) are named in one warning.
+    A body without mass has no rotational inertia: such a link is a massless frame
+    (simulators' static bases, flange frames and placeholders such as pybullet's
+    ``panda_link8``, ``ixx = iyy = izz = 0.1``), its inertia dropped. One warning names every
+    such link and what was dropped, and the tuned joint that turns it where the inertia as
+    written would have entered M(q) (Pinocchio alone keeps it there).
 
     Args:
         zero_mass: ``UrdfDocument.zero_mass_links`` (link -> the joints that turn it).
+        dropped: ``UrdfDocument.zero_mass_inertias`` (link -> the components dropped).
         tuned: the joints left in the model.
-
-    Raises:
-        ModelError: naming every link a tuned joint turns, and the joints.
     """
     if not zero_mass:
         return
-    turned = {link: [j for j in joints if j in tuned] for link, joints in zero_mass.items()}
-    moving = {link: joints for link, joints in turned.items() if joints}
-    if moving:
-        listed = shown_names(
-            [f"'{shown(link)}' (turned by '{shown(joints[-1])}')" for link, joints in moving.items()], quote=False
-        )
-        one = len(moving) == 1
-        it, them = ("this one", "it") if one else ("their inertias", "them")
-        raise ModelError(
-            f"link{'' if one else 's'} {listed} {'has' if one else 'have'} <mass value=\"0\"> and a non-zero "
-            f"<inertia>; a body without mass has no rotational inertia, and {it} would enter M(q): give "
-            f"{'the link its mass' if one else 'each link its mass'}, or zero inertia (or no <inertial>) for a "
-            f"massless frame, or lock the joints that turn {them}",
-            joint=next(iter(moving.values()))[-1],
-        )
-    one = len(zero_mass) == 1
+    tuned = set(tuned)
+    parts = []
+    for link, joints in zero_mass.items():
+        values = ", ".join(f"{k}={v:g}" for k, v in dropped.get(link, {}).items())
+        turned = [j for j in joints if j in tuned]
+        where = f", turned by '{shown(turned[-1])}'" if turned else ""
+        parts.append(f"'{shown(link)}' ({values} kg m^2 dropped{where})")
+    one = len(parts) == 1
     warnings.warn(
         PdgWarning(
-            f"link{'' if one else 's'} {shown_names(list(zero_mass))} {'has' if one else 'have'} "
-            f"<mass value=\"0\"> and a non-zero <inertia>; taken as massless (no tuned joint turns "
-            f"{'it' if one else 'them'}, so M(q) does not depend on {'it' if one else 'them'})"
+            f"link{'' if one else 's'} {shown_names(parts, quote=False)} {'has' if one else 'have'} "
+            f"<mass value=\"0\"> and a non-zero <inertia>; a body without mass has no rotational inertia: "
+            f"taken as massless (the inertia dropped); give {'the link its' if one else 'a link its'} mass if it has one"
         ),
         stacklevel=3,
     )

@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 
 from .exceptions import PdgWarning, UrdfError
 from .loop_closure import LoopClosure, parse_loop_closures, transmission_joints
-from .meshes import confine_meshes, mesh_roots
+from .meshes import NEUTRAL_RGBA, confine_meshes, mesh_roots
 from .urdf_inertia import (
     LinkInertia,
     link_inertias,
@@ -107,8 +107,10 @@ class UrdfDocument:
             refuses them unless they are locked.
         zero_mass_links: links with ``<mass value="0">`` and a non-zero ``<inertia>`` ->
             the revolute/continuous joints between the base and them. They are taken as
-            massless (their inertia is zeroed in ``text`` and ``root``);
-            :func:`pdg_pin.urdf_inertia.check_zero_mass_links` refuses those that a tuned joint turns.
+            massless frames (their inertia is zeroed in ``text`` and ``root``);
+            :func:`pdg_pin.urdf_inertia.warn_zero_mass_links` says so.
+        zero_mass_inertias: the same links -> the non-zero ``<inertia>`` components dropped
+            [kg m^2].
         inertias: link with a positive mass -> its :class:`pdg_pin.urdf_inertia.LinkInertia`
             (principal moments, the joints that turn it);
             :func:`pdg_pin.urdf_inertia.check_turned_inertias` checks those a tuned joint turns.
@@ -127,6 +129,7 @@ class UrdfDocument:
     mimic: dict[str, Mimic] = field(default_factory=dict)
     massless_joints: tuple[str, ...] = ()
     zero_mass_links: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    zero_mass_inertias: dict[str, dict[str, float]] = field(default_factory=dict)
     inertias: dict[str, LinkInertia] = field(default_factory=dict)
     missing_meshes: tuple[str, ...] = ()
     refused_meshes: tuple[str, ...] = ()
@@ -206,8 +209,8 @@ def parse_urdf(
     ``world`` in a file without a ``world`` link (an engine's implicit world: it becomes
     the fixed base). Recorded for :func:`pdg_pin.robot.load_robot`: mimic joints
     (:class:`Mimic`), moving joints that move no mass (refused unless locked), links
-    with ``<mass value="0">`` and a non-zero inertia (taken as massless; see
-    :func:`pdg_pin.urdf_inertia.check_zero_mass_links`), the principal moments of every
+    with ``<mass value="0">`` and a non-zero inertia (taken as massless frames; see
+    :func:`pdg_pin.urdf_inertia.warn_zero_mass_links`), the principal moments of every
     link with a mass: an inertia that is not positive semi-definite (refused) or breaks
     the triangle inequality (warned) matters only on a link a tuned joint turns, so
     :func:`pdg_pin.urdf_inertia.check_turned_inertias` checks it once the locks are known.
@@ -247,7 +250,7 @@ def parse_urdf(
         )
     rotating = [j for j, t in joint_type.items() if t in ROTATING_JOINT_TYPES]
     inertias = link_inertias(links, tree, rotating)
-    zero_mass = zero_mass_links(links, tree, rotating)
+    zero_mass, dropped = zero_mass_links(links, tree, rotating)
     changed |= bool(zero_mass)
     warn_long_offsets(root, where)
     mimic = check_mimic(root, joint_type)
@@ -273,6 +276,14 @@ def parse_urdf(
             ),
             stacklevel=3,
         )
+    if meshes.recoloured:
+        warnings.warn(
+            PdgWarning(
+                f"{where}: material(s) {shown_names(meshes.recoloured)} held only a texture, which was dropped; "
+                f"drawn in neutral grey (rgba {NEUTRAL_RGBA}) instead (the dynamics do not use it)"
+            ),
+            stacklevel=3,
+        )
     if changed or meshes.changed:
         text = ET.tostring(root, encoding="unicode")
     return UrdfDocument(
@@ -283,6 +294,7 @@ def parse_urdf(
         mimic=mimic,
         massless_joints=massless,
         zero_mass_links=zero_mass,
+        zero_mass_inertias=dropped,
         inertias=inertias,
         missing_meshes=tuple(shown(m) for m in meshes.missing),
         refused_meshes=tuple(shown(m) for m in meshes.refused),

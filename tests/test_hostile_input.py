@@ -68,8 +68,9 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "joint_without_type": (2, ("joint 'joint2'", "no type")),
     "newline_in_names": (2, ("link 'link2 pdg: error: forged second line '", "negative")),  # still one line
     # inertial
-    # a massless link that a tuned joint turns: its inertia would enter M(q)
-    "zero_mass": (2, ("link 'link2' (turned by 'joint2')", 'mass value="0"', "non-zero <inertia>", "enter M(q)")),
+    # a massless link (mass 0, a placeholder inertia) is a massless frame (issue 21): the
+    # joint before it then moves no mass
+    "zero_mass": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
     "negative_mass": (2, ("link 'link1'", "negative")),
     "mass_not_a_number": (2, ("link 'link1'", "heavy", "not a number")),
     "mass_with_units": (2, ("link 'link1'", "0.5kg", "not a number")),
@@ -81,6 +82,8 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "inertia_not_positive_definite": (2, ("link 'link1'", "not positive semi-definite")),
     "inertia_offdiagonal_indefinite": (2, ("link 'link1'", "not positive semi-definite")),
     "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
+    "no_inertial_anywhere": (2, ("no link of 'corpus' has a mass", "kinematics", "<inertial>")),
+    "singular_mass_on_axis": (2, ("M(q) of 'corpus' is singular", "joint 'joint2' moves no inertia", "--lock joint2")),
     # numbers, axes, limits
     "inf_origin": (2, ("joint 'joint2'", "<origin xyz", "not finite")),
     "nan_axis": (2, ("joint 'joint1'", "<axis xyz", "not finite")),
@@ -109,10 +112,18 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
     # what the ecosystem ships (issue 12): accepted, silently unless something is off
-    "ok_zero_mass_static_base": (0, ("links 'base', 'stand' have", 'mass value="0"', "taken as massless")),
+    "ok_zero_mass_static_base": (0, ("links 'base' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped), 'stand' (", 'mass value="0"',
+                                     "taken as massless")),
     "ok_undeclared_prefix": (0, ()),
     "ok_implicit_world": (0, ()),
     "ok_welded_impossible_inertia": (0, ()),  # no noise about links that cannot matter
+    # what third-party packages ship (issue 21)
+    "ok_material_texture_only": (0, ("material(s) 'painted', 'decal'", "neutral grey")),
+    "ok_zero_mass_placeholder_inertia": (0, ("link 'flange' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
+                                             "'joint2')", "taken as massless")),
+    "ok_radius_of_gyration_unit_slip": (0, ("link 'link2' (7.4 kg", "radius of gyration 4.16 m", "unit slip")),
+    "ok_link_and_fixed_joint_same_name": (0, ()),
+    "ok_tune_zero_outside_limits": (0, ()),
     # ... while every safety check stays
     "undeclared_prefix_with_doctype": (2, ("DTD or entities",)),
     "undeclared_prefix_mismatched_tag": (2, ("not well-formed XML", "mismatched tag")),

@@ -14,7 +14,7 @@ import pytest
 
 from pdg_pin import PdgWarning, load_robot
 from pdg_pin.cli import main
-from pdg_pin.meshes import known_library_roots, mesh_roots
+from pdg_pin.meshes import known_library_roots, mesh_roots, package_root
 from pdg_pin.registry import shipped_models
 from pdg_pin.urdf_intake import read_urdf
 
@@ -79,7 +79,9 @@ def test_files_outside_the_allowed_roots_are_dropped_naming_them(layout):
         warnings.simplefilter("always", PdgWarning)
         document = read_urdf(path, package_dirs=[package.parent])
     messages = [str(w.message) for w in caught if issubclass(w.category, PdgWarning)]
-    assert len(messages) == 1 and "lie outside the URDF's folder" in messages[0], messages
+    assert len(messages) == 2 and "lie outside the URDF's folder" in messages[0], messages
+    # the material held only the refused texture: kept loadable, in a neutral colour (issue 21)
+    assert "material(s) 'tex' held only a texture" in messages[1] and "neutral grey" in messages[1]
     for name in outside[:3]:
         assert f"'{name}'" in messages[0]
     assert set(document.refused_meshes) == set(outside) | {str(secret)}  # the texture too
@@ -94,15 +96,47 @@ def test_files_outside_the_allowed_roots_are_dropped_naming_them(layout):
         assert any(Path(name).is_relative_to(root) for root in roots)
 
 
-def test_without_package_dirs_only_the_urdf_tree_is_allowed(layout):
-    package, _secret = layout
-    path = _urdf(package, ["package://arm_description/meshes/link.stl", "../meshes/link.stl", "meshes/inside.stl"])
+def test_without_package_dirs_the_description_package_is_allowed(layout):
+    """Issue 21: ``urdf/`` beside ``meshes/`` (a description package's layout) draws without
+    package directories; everything outside the package is still refused."""
+    package, secret = layout
+    names = ["package://arm_description/meshes/link.stl", "../meshes/link.stl", "meshes/inside.stl"]
+    path = _urdf(package, names + _outside_names(secret, package))
     with pytest.warns(PdgWarning) as caught:
         document = read_urdf(path)
     text = " ".join(str(w.message) for w in caught)
-    assert "'../meshes/link.stl'" in text and "lie outside" in text  # the package's meshes are outside urdf/
-    assert "'package://arm_description/meshes/link.stl'" in text and "not found" in text
-    assert _filenames(document.text) == [str(package / "urdf" / "meshes" / "inside.stl")]
+    assert "not found" not in text and "'../meshes/link.stl'" not in text
+    assert "'../../../home/.secret/key.stl'" in text and "lie outside" in text
+    link = str((package / "meshes" / "link.stl").resolve())
+    assert _filenames(document.text) == [link, link, str(package / "urdf" / "meshes" / "inside.stl")]
+    assert ".secret" not in document.text
+
+
+def test_the_package_root_is_the_folder_of_package_xml_or_of_urdf(tmp_path, monkeypatch):
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    plain = tmp_path / "downloads"  # neither urdf/ nor package.xml: its parent stays out
+    (plain / "arm").mkdir(parents=True)
+    (plain / "meshes").mkdir()
+    (plain / "meshes" / "link.stl").write_text(SECRET_STL)
+    assert package_root(plain / "arm") is None
+    marked = tmp_path / "share" / "my_arm"  # package.xml naming another package than the folder
+    (marked / "model" / "v2").mkdir(parents=True)
+    (marked / "meshes").mkdir()
+    (marked / "meshes" / "link.stl").write_text(SECRET_STL.replace(TOKEN, "marked"))
+    (marked / "package.xml").write_text("<package><name>my_arm_description</name></package>")
+    assert package_root(marked / "model" / "v2") == marked.resolve()
+    for folder, names, kept in [
+        (plain / "arm", ["../meshes/link.stl"], []),
+        (marked / "model" / "v2", ["../../meshes/link.stl", "package://my_arm_description/meshes/link.stl"],
+         [str((marked / "meshes" / "link.stl").resolve())] * 2),
+    ]:
+        path = folder / "arm.urdf"
+        text = shipped_models()["planar2"].read_text()
+        visuals = "".join(f'<visual><geometry><mesh filename="{f}"/></geometry></visual>' for f in names)
+        path.write_text(text.replace("</inertial>", "</inertial>" + visuals, 1))
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("always", PdgWarning)
+            assert _filenames(read_urdf(path).text) == kept
 
 
 def test_allow_mesh_dirs_widens_the_roots(layout):
