@@ -73,6 +73,21 @@ DEFAULT_TIMEOUT = 900
 PAGE_BUDGET_MS = 4000
 BROWSERS = ("chromium", "chromium-browser", "google-chrome")
 
+#: Put before every other script of the page: records the errors that stop its scripts and
+#: the console's warnings of failed steps (three.js's "... failed"), so that a scene that
+#: comes out short says why.
+_CATCHER = """<script>
+window.pdgErrors = [];
+window.addEventListener("error", function (e) { window.pdgErrors.push("uncaught: " + e.message); });
+(function () {
+  var log = console.log, warn = console.warn, error = console.error;
+  function keep(args) { var t = Array.prototype.join.call(args, " "); if (/failed|error/i.test(t)) window.pdgErrors.push(t.slice(0, 300)); }
+  console.log = function () { keep(arguments); return log.apply(console, arguments); };
+  console.warn = function () { keep(arguments); return warn.apply(console, arguments); };
+  console.error = function () { keep(arguments); return error.apply(console, arguments); };
+})();
+</script>"""
+
 _PROBE = """
 <script>
 setTimeout(function () {
@@ -106,7 +121,7 @@ setTimeout(function () {
   walk(viewer.scene_tree, "");
   var pre = document.createElement("pre");
   pre.id = "pdg-probe";
-  pre.textContent = JSON.stringify(out);
+  pre.textContent = JSON.stringify({nodes: out, errors: window.pdgErrors || []});
   document.body.appendChild(pre);
 }, 1500);
 </script>
@@ -155,9 +170,15 @@ def _browser() -> str | None:
     return next((shutil.which(b) for b in BROWSERS if shutil.which(b)), None)
 
 
-def _probe_page(html: Path, browser: str) -> list[dict]:
+def _probe_page(html: Path, browser: str) -> dict:
+    """What the page's scene holds once it ran in headless Chromium: ``nodes`` (one per scene
+    object under ``pinocchio/``: meshes, triangles, drawable triangles) and ``errors`` (what
+    stopped a script, or a failed step the console reported)."""
     probed = html.with_name("probed.html")
-    probed.write_text(html.read_text(encoding="utf-8").replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    text = html.read_text(encoding="utf-8")
+    head = re.search(r"<head[^>]*>", text)
+    at = head.end() if head else 0
+    probed.write_text(text[:at] + _CATCHER + text[at:].replace("</body>", _PROBE + "</body>"), encoding="utf-8")
     with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
         args = [browser, "--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                 "--no-first-run", "--proxy-server=http://127.0.0.1:9", f"--user-data-dir={profile}",
@@ -311,19 +332,21 @@ def run_arm(entry: dict, work: Path) -> dict:
             raise RuntimeError("no chromium on this machine (apt-get install chromium)")
         run = simulate(robot, gains, q0=q0, qd=qd, duration=1.0)
         page = export_html(work / f"{entry['name']}.html", robot, run.t, run.q, qd=qd)
-        nodes = _probe_page(Path(page), browser)
+        probe = _probe_page(Path(page), browser)
+        nodes, errors = probe["nodes"], list(dict.fromkeys(probe["errors"]))
         visuals = _mesh_visuals(urdf)
         drawn = [n for n in nodes if "/visuals/" in f"/{n['path']}/" and n["meshes"] > 0]
         triangles = sum(n["triangles"] for n in drawn)
         drawable = sum(n["drawable"] for n in drawn)
         result = {"visuals": len(visuals), "in_scene": len(drawn), "triangles": int(triangles),
-                  "drawable": int(drawable), "page_bytes": Path(page).stat().st_size}
+                  "drawable": int(drawable), "page_bytes": Path(page).stat().st_size, "page_errors": errors[:5]}
         if len(drawn) < len(visuals) or drawable < triangles:
             lost = len(visuals) - len(drawn)
             raise _Missed(f"{len(drawn)} of {len(visuals)} visuals in the scene"
                           + (f" ({lost} dropped)" if lost > 0 else "")
                           + (f"; {int(triangles - drawable)} of {int(triangles)} triangles have no drawable material"
-                             if drawable < triangles else ""), result)
+                             if drawable < triangles else "")
+                          + (f"; the page reported: {' | '.join(errors[:3])}" if errors else ""), result)
         return result
 
     extra = timed("html", html)

@@ -57,10 +57,8 @@ INERTIA_NOISE_FLOOR = 1e-12
 #: Largest plausible radius of gyration sqrt(I_max / m) of a link about its centre of mass [m]:
 #: a body's radius of gyration is below its largest distance from the centre of mass, and an
 #: arm link is well under a metre long; 2 m is the radius of gyration of a 7 m rod. A larger
-#: one is a unit slip (a 7.4 kg link declaring 128 kg m^2: 4.2 m, g cm^2 or a mass in tonnes)
-#: or a placeholder (1 kg m^2 on a 10 g finger). Of the 2169 links with a mass in
-#: example-robot-data's models and the 46 arms of ``benchmarks/real_arms_corpus.py``, every one
-#: above 1 m has a placeholder inertia (1 or 0.1 kg m^2 on a link of 0.01-0.4 kg).
+#: one is a unit slip (a 7.4 kg link declaring 128 kg m^2: 4.2 m; g cm^2, or a mass in tonnes)
+#: or a placeholder (1 kg m^2 on a 10 g finger). docs/urdf.md lists what real files give.
 MAX_RADIUS_OF_GYRATION = 2.0
 
 
@@ -76,7 +74,7 @@ class LinkInertia:
 
     moments: tuple[float, float, float]
     turned_by: tuple[str, ...]
-    mass: float = 1.0
+    mass: float
 
 
 def check_inertial(link: ET.Element, what: str) -> NDArray[np.float64] | None:
@@ -214,9 +212,9 @@ def _warn_radius_of_gyration(inertias: Mapping[str, LinkInertia]) -> None:
         one = len(wide) == 1
         warnings.warn(
             PdgWarning(
-                f"link{'' if one else 's'} {shown_names(wide, quote=False)}: {'its' if one else 'their'} inertia is "
-                f"that of a body more than {MAX_RADIUS_OF_GYRATION:g} m across its centre of mass, larger than an arm "
-                "link; URDF inertias are in kg m^2 and masses in kg: is it a unit slip or a placeholder? "
+                f"link{'' if one else 's'} {shown_names(wide, quote=False)}: a radius of gyration above "
+                f"{MAX_RADIUS_OF_GYRATION:g} m puts the mass that far from the centre of mass on average, more than an "
+                "arm link spans; URDF inertias are in kg m^2 and masses in kg: a unit slip or a placeholder? "
                 "tuning with it as given"
             ),
             stacklevel=4,

@@ -114,12 +114,13 @@ def locks_of_tune(
     held = {n: locked[n] if n in locked else default_lock(full, n) for n in names if n not in chosen and n not in followers}
     moved = {n: v for n, v in held.items() if n not in locked and v != 0.0}
     if moved:
-        parts = [f"'{shown(n)}' at {v:.6g} ({_range_text(full, n)})" for n, v in moved.items()]
+        one = len(moved) == 1
+        parts = [f"'{shown(n)}' at {v:.6g} {_unit(full, n)} (its range: {_range_text(full, n)})" for n, v in moved.items()]
         warnings.warn(
             PdgWarning(
-                f"tune locks the joints it does not name at 0, which is outside the limits of {shown_names(parts, quote=False)}: "
-                f"locked at the limit nearest 0 instead; name another value in lock (NAME=VALUE) to hold "
-                f"{'it' if len(moved) == 1 else 'them'} elsewhere"
+                f"tune holds the joints it does not name at 0, which is outside the limits of "
+                f"{'one' if one else 'some'} of them: locked {shown_names(parts, quote=False)}, the limit nearest 0; "
+                f"to hold {'it' if one else 'them'} elsewhere, give a value in lock (NAME=VALUE)"
             ),
             stacklevel=3,
         )
@@ -140,10 +141,13 @@ def _limits(full: pin.Model, name: str) -> tuple[float, float]:
     return lower, upper
 
 
+def _unit(full: pin.Model, name: str) -> str:
+    return "m" if joint_type(full, full.getJointId(name)) == "prismatic" else "rad"
+
+
 def _range_text(full: pin.Model, name: str) -> str:
     lower, upper = _limits(full, name)
-    unit = "m" if joint_type(full, full.getJointId(name)) == "prismatic" else "rad"
-    return f"[{lower:.6g}, {upper:.6g}] {unit}"
+    return f"[{lower:.6g}, {upper:.6g}] {_unit(full, name)}"
 
 
 def default_lock(full: pin.Model, name: str) -> float:

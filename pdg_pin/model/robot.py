@@ -280,11 +280,15 @@ def load_robot(
             + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
-    if not document.inertias:
+    if not document.inertias or set(full.names[1:]) <= set(document.massless_joints):
+        # one refusal at once, instead of "lock this joint" after "lock that joint" until
+        # nothing is left to tune
+        what = ("no link of '{0}' has a mass (no <inertial>, or mass 0)" if not document.inertias else
+                "no link that a joint of '{0}' moves has a mass (only links fixed to the base have an <inertial>)")
         raise ModelError(
-            f"no link of '{shown(robot_name)}' has a mass (no <inertial>, or mass 0): the gains come from the arm's "
-            "dynamics, and this file describes only its kinematics; give the links their <inertial> "
-            "(mass, centre of mass, inertia), e.g. from the maker's data sheet or the CAD model"
+            what.format(shown(robot_name)) + ": the gains come from the arm's dynamics, and this file describes only "
+            "its kinematics; give the links their <inertial> (mass, centre of mass, inertia), e.g. from the maker's "
+            "data sheet or the CAD model"
         )
     check_turned_inertias(document.inertias, set(model.names))
     for joint in document.massless_joints:

@@ -100,17 +100,34 @@ ZERO_MASS_TOOL = ZERO_MASS_ARM.replace("</robot>", "") + "".join([
 ]) + "</robot>"
 
 
-def test_zero_mass_links_a_tuned_joint_turns_are_refused_in_one_message(tmp_path):
+#: What the warning says each link of ZERO_MASS_TOOL lost.
+DROPPED = "ixx=0.3, iyy=0.3, izz=0.3 kg m^2 dropped"
+
+
+def _without_zero_mass_inertials(text: str, links: list[str]) -> str:
+    """``text`` with the <inertial> of each of ``links`` (mass 0, inertia 0.3) removed."""
+    for name in links:
+        text = text.replace(_link(name, 0, "0.3 0 0 0.3 0 0.3"), _link(name, None))
+    return text
+
+
+def test_zero_mass_links_a_tuned_joint_turns_are_massless_frames_in_one_warning(tmp_path):
+    """A body without mass has no rotational inertia: even where a tuned joint turns it
+    (pybullet's panda_link8), the inertia is dropped, once, saying what and where."""
     path = _write(tmp_path, ZERO_MASS_TOOL)
-    with pytest.raises(ModelError) as info:
-        load_robot(path)
-    message = str(info.value)
-    # both moving links in one message, each with the nearest joint that turns it; not the base
-    assert "links 'link1' (turned by 'joint1'), 'link3' (turned by 'joint3') have" in message
-    assert "'base'" not in message and "their inertias would enter M(q)" in message
-    assert "this one" not in message and "lock the joints that turn them" in message
-    # locking joint3 welds link3 to link2, which joint2 still turns: still refused
-    with pytest.raises(ModelError, match="links 'link1' \\(turned by 'joint1'\\), 'link3' \\(turned by 'joint2'\\)"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PdgWarning)
+        robot = load_robot(path)
+    messages = _pdg_warnings(caught)
+    assert len(messages) == 1, messages
+    # every such link in one message, with what was dropped and the nearest tuned joint turning it
+    assert (f"links 'base' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1'), 'link3' ({DROPPED}, turned by "
+            "'joint3') have <mass value=\"0\">") in messages[0]
+    assert "taken as massless" in messages[0]
+    reference = pin.buildModelFromXML(_without_zero_mass_inertials(ZERO_MASS_TOOL, ["base", "link1", "link3"]))
+    _assert_same_dynamics(robot.model, reference)
+    # locking joint3 welds link3 to link2, which joint2 turns: named with it
+    with pytest.warns(PdgWarning, match=re.escape(f"'link3' ({DROPPED}, turned by 'joint2')")):
         load_robot(path, lock=["joint3"])
 
 
@@ -121,7 +138,8 @@ def test_zero_mass_link_no_tuned_joint_turns_is_massless_with_one_warning(how, t
         robot = load_robot(_write(tmp_path, ZERO_MASS_ARM), **how)
     messages = _pdg_warnings(caught)
     assert len(messages) == 1
-    assert "links 'base', 'link1' have <mass value=\"0\">" in messages[0] and "massless" in messages[0]
+    assert f"links 'base' ({DROPPED}), 'link1' ({DROPPED}) have <mass value=\"0\">" in messages[0]
+    assert "massless" in messages[0]
     assert robot.urdf.zero_mass_links == {"base": (), "link1": ("joint1",)}
     assert robot.joint_names == ("joint2",)
     # reference: the same file with the two <inertial> removed (massless frames), locked alike
@@ -147,13 +165,15 @@ SLIDER = _robot(
 )
 
 
-def test_zero_mass_link_a_prismatic_joint_moves_is_accepted_and_a_revolute_one_refused(tmp_path):
+def test_zero_mass_links_behind_a_slider_and_a_revolute_joint_are_massless_frames(tmp_path):
     path = _write(tmp_path, SLIDER)
     assert parse_urdf(SLIDER).zero_mass_links == {"carriage": (), "link1": ("joint1",)}
-    # the slider only translates the carriage: a massless body's translation moves no mass
-    with pytest.raises(ModelError, match="link 'link1' \\(turned by 'joint1'\\) has"):
-        load_robot(path)
-    with pytest.warns(PdgWarning, match="links 'carriage', 'link1' have"):
+    # the slider only translates the carriage; joint1 turns link1: both massless frames
+    with pytest.warns(PdgWarning, match=re.escape(f"links 'carriage' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1')")):
+        robot = load_robot(path)
+    assert robot.joint_names == ("slide", "joint1", "joint2")
+    _assert_same_dynamics(robot.model, pin.buildModelFromXML(_without_zero_mass_inertials(SLIDER, ["carriage", "link1"])))
+    with pytest.warns(PdgWarning, match=re.escape(f"'link1' ({DROPPED}) have")):  # welded by the lock: no joint named
         robot = load_robot(path, lock=["joint1"])
     assert robot.joint_names == ("slide", "joint2")
 
@@ -215,7 +235,7 @@ def test_inertia_a_prismatic_joint_only_translates_is_not_checked(tmp_path):
         robot = load_robot(path, lock=["joint1"])  # link1's zero-mass inertia aside: the slider alone
     assert robot.joint_names == ("slide", "joint2")
     messages = _pdg_warnings(caught)
-    assert len(messages) == 1 and "link 'link1' has <mass value=\"0\">" in messages[0]  # nothing on the carriage
+    assert len(messages) == 1 and f"link 'link1' ({DROPPED}) has <mass value=\"0\">" in messages[0]  # nothing on the carriage
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         reference = load_robot(_write(tmp_path, text.replace("-0.01 0 0 1 0 1", "0 0 0 0 0 0"), "ref.urdf"),
