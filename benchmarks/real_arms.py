@@ -368,6 +368,7 @@ def worker(name: str, cache: Path) -> None:
     index = json.loads((cache / "INDEX.json").read_text(encoding="utf-8"))
     entry = next(e for e in index["corpus"] if e["name"] == name)
     with tempfile.TemporaryDirectory(prefix="pdg-real-arm-") as work:
+        os.chdir(work)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
         row = run_arm(entry, Path(work))
     print("PDG-ROW " + json.dumps(row))
 

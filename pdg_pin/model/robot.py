@@ -251,14 +251,17 @@ def load_robot(
             must lie within the joint's limits (within +-:data:`pdg_pin.intake.locking.MAX_LOCKED_MAGNITUDE`
             for a joint without limits).
         tune: the joints to tune, in model order; every other moving joint is locked, at
-            its value in ``lock`` or at 0 (a joint named in both is refused). None:
-            every joint not in ``lock``.
+            its value in ``lock`` or at 0 (at the limit nearest 0, with a warning, when 0
+            is outside its limits); a joint named in both is refused. None: every joint
+            not in ``lock``.
         package_dirs: extra directories to resolve ``package://`` mesh URIs.
         allow_mesh_dirs: more directories mesh files may be in, besides the URDF's folder
             and the package directories (see :mod:`pdg_pin.intake.meshes`).
 
     Raises:
-        ModelError: unknown name, unknown joint, or a joint pdg_pin cannot tune.
+        ModelError: unknown name, unknown joint, a joint pdg_pin cannot tune, no link with
+            a mass, a joint that moves no mass or no inertia (M(q) singular; the error's
+            ``parameter`` is ``lock`` and ``joint`` the joint to lock).
         InputError: a lock value out of range, ``tune`` and ``lock`` inconsistent.
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
