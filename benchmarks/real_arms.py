@@ -262,6 +262,7 @@ def run_arm(entry: dict, work: Path) -> dict:
                 steps["load"] = {**_outcome(error), "locks_followed": locks}
                 break
     warned(records)
+    row["load_warnings"] = list(dict.fromkeys(caught))
     load = steps.setdefault("load", {})
     load["seconds"] = round(time.perf_counter() - start, 3)
     if robot is not None:
@@ -470,6 +471,10 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path) -> str:
             if step == "load" and s and s.get("first_refusal"):
                 lines.append(f"- **{row['name']}**, load as shipped refused, then loaded with "
                              f"`--lock {' '.join(s['locks_followed'])}`: {s['first_refusal']}")
+    lines += ["", "## What the intake changed or doubted (warnings of the load)", ""]
+    for row in rows:
+        for message in row.get("load_warnings", []):
+            lines.append(f"- **{row['name']}**: {message}")
     lines += ["", "## Corpus", "", "| arm | package | file |", "|---|---|---|"]
     lines += [f"| {row['name']} | {row['package']} | `{row['source']}` |" for row in rows]
     lines += ["", "Left out (not fixed-base arms of 2-9 joints, or not reachable from here):", ""]
