@@ -207,7 +207,7 @@ def _warn_radius_of_gyration(inertias: Mapping[str, LinkInertia]) -> None:
         radius = math.sqrt(max(inertia.moments[2], 0.0) / inertia.mass)
         if radius > MAX_RADIUS_OF_GYRATION:
             wide.append(f"'{shown(link)}' ({inertia.mass:.4g} kg, largest moment {inertia.moments[2]:.4g} kg m^2: "
-                        f"radius of gyration {radius:.3g} m)")
+                        f"radius of gyration {radius:.4g} m)")
     if wide:
         one = len(wide) == 1
         warnings.warn(

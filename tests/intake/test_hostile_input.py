@@ -121,7 +121,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_material_texture_only": (0, ("material(s) 'painted', 'decal'", "neutral grey")),
     "ok_zero_mass_placeholder_inertia": (0, ("link 'flange' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
                                              "'joint2')", "taken as massless")),
-    "ok_radius_of_gyration_unit_slip": (0, ("link 'link2' (7.4 kg", "radius of gyration 4.16 m", "unit slip")),
+    "ok_radius_of_gyration_unit_slip": (0, ("link 'link2' (7.4 kg", "radius of gyration 4.159 m", "unit slip")),
     "ok_link_and_fixed_joint_same_name": (0, ()),  # locked and tuned in test_third_party_traits
     "ok_pybullet_panda_inertials": (0, ("'panda_link8' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
                                         "'panda_joint7')", "taken as massless")),

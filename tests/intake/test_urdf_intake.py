@@ -126,11 +126,12 @@ def test_mesh_uris_resolve(tmp_path, monkeypatch):
     [
         ("1e-09 0 0 1e-09 0 1e-09", True),  # the shipped point masses
         ("0 0 0 0 0 0", True),  # an ideal point mass
-        ("1 0 0 1 0 2", True),  # a flat disc: exactly on the triangle inequality
-        ("1 0 0 1 0 2.00001", True),  # ... and CAD rounding (1e-5 of the trace) above it
-        ("1 0 0 1 0 2.01", "triangle"),  # 0.5 % above: warned
-        ("-1e-6 0 0 1 0 1", True),  # rounding below zero (1e-6 of the trace)
-        ("-0.01 0 0 1 0 1", "semi-definite"),
+        # (on planar2's 0.5 kg link1: 1e-2 kg m^2 keeps the radius of gyration plausible)
+        ("1e-2 0 0 1e-2 0 2e-2", True),  # a flat disc: exactly on the triangle inequality
+        ("1e-2 0 0 1e-2 0 2.00001e-2", True),  # ... and CAD rounding (1e-5 of the trace) above it
+        ("1e-2 0 0 1e-2 0 2.01e-2", "triangle"),  # 0.5 % above: warned
+        ("-1e-8 0 0 1e-2 0 1e-2", True),  # rounding below zero (1e-6 of the trace)
+        ("-1e-4 0 0 1e-2 0 1e-2", "semi-definite"),
     ],
 )
 def test_inertia_tolerances(inertia, accepted, tmp_path):
