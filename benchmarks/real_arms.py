@@ -24,8 +24,8 @@ fresh process each (a crash or a hang is that arm's verdict, not the run's end):
    (meshes, triangles, and triangles whose material three.js can draw). Passed when every
    ``<visual>`` of the file is in the scene with all its triangles drawable.
 
-Only ``pdg_pin``'s top-level API is used. The results go to ``--json`` (default: beside
-``--out``) and ``--out``, a Markdown page with one row per arm, the totals and every
+Only ``pdg_pin``'s top-level API is used. The results go to ``--json`` (default:
+``real-arms.json`` in the cache) and ``--out``, a Markdown page with one row per arm, the totals and every
 refusal with its reason; ``--before FILE`` (an earlier ``--json``) adds the totals of
 that run beside this one's.
 """
@@ -432,7 +432,12 @@ def _cell(step: dict | None) -> str:
     return f"{short.get(step['verdict'], step['verdict'])} {step.get('seconds', 0):.1f}"
 
 
-def markdown(rows: list[dict], before: list[dict] | None, cache: Path) -> str:
+def _commit() -> str:
+    done = subprocess.run(["git", "-C", str(CHECKOUT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return done.stdout.strip() or "unknown"
+
+
+def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict | None = None) -> str:
     lines = [
         "# The chain on third-party arms",
         "",
@@ -443,8 +448,18 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path) -> str:
         f"target ({MJCF_SECONDS:g} s, within {MJCF_TOLERANCE:g}), and the HTML view read back from headless",
         "Chromium (every `<visual>` in the scene, every triangle with a material three.js draws).",
         "Each cell is the verdict and its wall time [s]; `ok (locks)`: loaded after locking the joints",
-        "the refusal named, as its message says.",
+        "the refusal named, as its message says. Times are wall times on a shared machine: the load",
+        "below says how shared.",
         "",
+    ]
+    if run:
+        lines += [f"Run of {run['date']} on commit {run['commit']}: `{run['command']}`; load average (1 min) "
+                  f"{run['load_start']:.1f} at the start, {run['load_end']:.1f} at the end; {run['wall_seconds']:.0f} s "
+                  "in all.", ""]
+    if before is not None:
+        lines += ["The *before* column is the same script run on the code before the intake fixes of this",
+                  "page's change (its `--json`, given as `--before`).", ""]
+    lines += [
         "## Totals",
         "",
     ]
@@ -495,11 +510,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         worker(args.worker, args.cache)
         return 0
+    start, load_start = time.perf_counter(), os.getloadavg()[0]
     rows = run_all(args.cache, set(args.only) if args.only else None, args.timeout)
-    out_json = args.json or args.out.with_suffix(".json")
-    out_json.write_text(json.dumps({"rows": rows, "totals": totals(rows)}, indent=1) + "\n", encoding="utf-8")
+    run = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "commit": _commit(),
+           "command": " ".join(["python", "benchmarks/real_arms.py", *(argv if argv is not None else sys.argv[1:])]),
+           "load_start": load_start, "load_end": os.getloadavg()[0], "wall_seconds": time.perf_counter() - start}
+    out_json = args.json or args.cache / "real-arms.json"  # raw results: beside the corpus, not in git
+    out_json.write_text(json.dumps({"rows": rows, "totals": totals(rows), "run": run}, indent=1) + "\n",
+                        encoding="utf-8")
     before = json.loads(args.before.read_text(encoding="utf-8"))["rows"] if args.before else None
-    args.out.write_text(markdown(rows, before, args.cache), encoding="utf-8")
+    args.out.write_text(markdown(rows, before, args.cache, run), encoding="utf-8")
     for key, value in totals(rows).items():
         print(f"{key}: {value}")
     return 0
