@@ -379,29 +379,48 @@ def check_regular_mass_matrix(robot: Robot) -> None:
     rng = np.random.default_rng(_REGULARITY_SEED)
     low, high = robot.sample_lower, robot.sample_upper
     points = [robot.coordinates(robot.neutral)] + [rng.uniform(low, high) for _ in range(_REGULARITY_SAMPLES)]
-    null = None
+    matrices = []
     for x in points:
         matrix = mechanism.mass_matrix(x)
         if not np.all(np.isfinite(matrix)):
             return  # the bounds refuse it, naming the units (a file in millimetres?)
-        values, vectors = np.linalg.eigh(matrix)
-        if not values[0] <= SINGULAR_RTOL * max(values[-1], 0.0):
-            return
-        null = vectors[:, 0] if null is None else null
+        matrices.append(matrix)
+    # Lock, one after another, the joint that weighs most in M's null direction, until what
+    # is left is regular somewhere: those are the locks that work (one, unless several
+    # joints move no inertia). M of the locked model is M's submatrix of the joints left.
+    left, locks, null = list(range(robot.n)), [], None
+    while left:
+        nulls = [_null_direction(m[np.ix_(left, left)]) for m in matrices]
+        if any(v is None for v in nulls):
+            break
+        null = nulls[0] if null is None else null
+        weights = np.abs(nulls[0])
+        locks.append(left.pop(int(np.argmax(weights))))
+    if not locks:
+        return
     assert null is not None
     weight = np.abs(null) / np.max(np.abs(null))
     joints = [name for name, w in zip(robot.joint_names, weight) if w > 0.1]
-    first = joints[int(np.argmax([weight[robot.joint_names.index(j)] for j in joints]))]
     one = len(joints) == 1
     moves = (f"joint '{shown(joints[0])}' moves no inertia" if one
              else f"joints {shown_names(joints)} together move no inertia")
+    named = [robot.joint_names[i] for i in sorted(locks)]
     raise ModelError(
         f"M(q) of '{shown(robot.name)}' is singular at every configuration tried: {moves} (the mass after "
         f"{'it' if one else 'them'} sits on {'its' if one else 'their'} axis, with no inertia about it), so no gain is "
-        f"meaningful; {{parameter}} {shown(first)} or give the links after {'it' if one else 'them'} an inertia about "
-        f"{'its' if one else 'their'} axis",
-        parameter="lock", joint=first,
+        f"meaningful; {{parameter}} {' '.join(shown(j) for j in named)} or give the links after "
+        f"{'it' if one else 'them'} an inertia about {'its' if one else 'their'} axis",
+        parameter="lock", joint=named[0],
     )
+
+
+def _null_direction(matrix: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The eigenvector of the smallest eigenvalue of a symmetric ``matrix`` when that value
+    is at most :data:`SINGULAR_RTOL` of the largest (a null direction), else None."""
+    values, vectors = np.linalg.eigh(matrix)
+    if not values[0] <= SINGULAR_RTOL * max(values[-1], 0.0):
+        return None
+    return vectors[:, 0]
 
 
 def moving_joint_names(

@@ -14,11 +14,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pdg_pin import PdgWarning, load_robot
+from pdg_pin import ModelError, PdgWarning, load_robot
 from pdg_pin.cli import main
 
 CORPUS = Path(__file__).parents[1] / "corpus"
 SAME_NAME = CORPUS / "ok_link_and_fixed_joint_same_name.urdf"
+SINGULAR = CORPUS / "singular_mass_on_axis.urdf"
 ZERO_OUTSIDE = CORPUS / "ok_tune_zero_outside_limits.urdf"
 PANDA = CORPUS / "ok_pybullet_panda_inertials.urdf"
 #: Few samples: the comparisons are between two files, not about the bounds' accuracy.
@@ -87,6 +88,36 @@ def test_cli_lock_and_tune_with_a_joint_named_like_a_link(extra, capsys):
     assert data["n"] == 1 and err == ""
 
 
+# ----------------------------------------------------------------------------- M(q) singular
+
+#: SINGULAR with a third joint on the same axis as joint2 and another point mass on it: two
+#: joints that move no inertia, so one lock is not enough.
+TWO_ON_AXIS = SINGULAR.read_text().replace("</robot>", """
+  <joint name="joint3" type="revolute">
+    <parent link="link2"/><child link="link3"/><origin xyz="0 0.1 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3.14" upper="3.14" effort="100.0" velocity="20.0"/>
+  </joint>
+  <link name="link3"><inertial><origin xyz="0 0.05 0"/><mass value="0.2"/>
+    <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+</robot>""")
+
+
+@pytest.mark.parametrize("text, locks", [(None, ["joint2"]), (TWO_ON_AXIS, ["joint2", "joint3"])])
+def test_a_singular_mass_matrix_is_refused_naming_the_locks_that_work(text, locks, tmp_path):
+    path = SINGULAR
+    if text is not None:
+        path = tmp_path / "arm.urdf"
+        path.write_text(text)
+    with pytest.raises(ModelError) as info:
+        load_robot(path)
+    error = info.value
+    assert error.parameter == "lock" and error.joint == locks[0]
+    assert "is singular at every configuration tried" in str(error) and f"lock {' '.join(locks)} or" in str(error)
+    robot = load_robot(path, lock=locks)  # the fix the message gives works
+    assert robot.joint_names == ("joint1",)
+    assert np.linalg.eigvalsh(robot.mechanism.mass_matrix(robot.coordinates(robot.neutral)))[0] > 0
+
+
 # ----------------------------------------------------------------------------- tune's default lock
 
 def test_tune_holds_a_joint_whose_range_excludes_zero_at_the_nearest_limit():
@@ -104,8 +135,9 @@ def test_tune_holds_a_joint_whose_range_excludes_zero_at_the_nearest_limit():
         robot = load_robot(ZERO_OUTSIDE, tune=["shoulder"], lock={"r_elbow": 1.0})
     assert robot.locked == {"r_elbow": 1.0} and _pdg_warnings(caught) == []
     # the elbow is held at the limit: the same model as locking it there by hand
-    _assert_same_dynamics(load_robot(ZERO_OUTSIDE, tune=["shoulder"]).model,
-                          load_robot(ZERO_OUTSIDE, lock={"r_elbow": 0.262}).model)
+    with pytest.warns(PdgWarning, match="the limit nearest 0"):
+        held = load_robot(ZERO_OUTSIDE, tune=["shoulder"])
+    _assert_same_dynamics(held.model, load_robot(ZERO_OUTSIDE, lock={"r_elbow": 0.262}).model)
 
 
 def test_cli_tune_with_a_joint_whose_range_excludes_zero(capsys):
