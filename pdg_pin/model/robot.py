@@ -391,11 +391,11 @@ def check_regular_mass_matrix(robot: Robot) -> None:
     left, locks, null = list(range(robot.n)), [], None
     while left:
         nulls = [_null_direction(m[np.ix_(left, left)]) for m in matrices]
-        if any(v is None for v in nulls):
+        here = nulls[0]
+        if here is None or any(v is None for v in nulls):
             break
-        null = nulls[0] if null is None else null
-        weights = np.abs(nulls[0])
-        locks.append(left.pop(int(np.argmax(weights))))
+        null = here if null is None else null  # the whole arm's, for the message
+        locks.append(left.pop(int(np.argmax(np.abs(here)))))
     if not locks:
         return
     assert null is not None
