@@ -211,7 +211,14 @@ def check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
     limit = joint.find("limit")
     if jtype not in _LIMITED_TYPES:
         return
-    if limit is None or limit.get("effort") is None or limit.get("velocity") is None:
+    missing = [] if limit is None else [key for key in ("effort", "velocity") if limit.get(key) is None]
+    if missing:  # as ManiSkill's Koch arm ships (urdfdom, hence Pinocchio, refuses it too)
+        raise UrdfError(
+            f"{what} has a <limit> without {' or '.join(missing)}, which URDF requires of a {jtype} joint; add "
+            + " and ".join(f'{key}="..."' for key in missing)
+            + " (the drive's largest torque or force, and speed; pdg_pin reads the effort as the drive's limit)"
+        )
+    if limit is None:
         raise UrdfError(
             f'{what} is {jtype} and needs <limit lower="..." upper="..." effort="..." velocity="...">; '
             + ('use type="continuous" for a joint without position limits' if jtype == "revolute" else "add it")

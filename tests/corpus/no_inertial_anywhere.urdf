@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: kinematics only (rtb-data's KUKA and ABB xacros): no link has an <inertial>. -->
+<!-- Kinematics only (rtb-data's KUKA and ABB xacros): no link has an <inertial>. -->
 <robot name="corpus">
   <link name="base"/>
   <joint name="joint1" type="revolute">

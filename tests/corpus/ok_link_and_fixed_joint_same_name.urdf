@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: a fixed joint with the name of a link (legal URDF: joints and links are named
+<!-- A fixed joint with the name of a link (legal URDF: joints and links are named
      apart). Pinocchio 4.1's buildReducedModel looked frames up by name alone and failed
      ("Several frames match the filter") as soon as a joint was locked. -->
 <robot name="corpus">

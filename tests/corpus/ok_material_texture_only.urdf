@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: a <material> that holds only a <texture> whose file is not there (Trossen's
+<!-- A <material> that holds only a <texture> whose file is not there (Trossen's
      interbotix_black, as rtb-data ships it). urdfdom refuses a material with neither colour nor
      texture, so dropping the texture alone refused the whole robot. -->
 <robot name="corpus">

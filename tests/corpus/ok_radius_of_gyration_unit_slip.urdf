@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: a 7.4 kg link declaring 128 kg m^2 (a unit slip): a radius of gyration of 4.2 m. -->
+<!-- A 7.4 kg link declaring 128 kg m^2 (a unit slip): a radius of gyration of 4.2 m. -->
 <robot name="corpus">
   <link name="base"/>
   <joint name="joint1" type="revolute">

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: a joint whose range excludes 0 (an elbow in [0.262, 1.85] rad): tuning only the
+<!-- A joint whose range excludes 0 (an elbow in [0.262, 1.85] rad): tuning only the
      other joint used to lock it at 0, outside its limits. -->
 <robot name="corpus">
   <link name="base"/>

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: a zero-mass link with a placeholder inertia fixed to a moving link, as pybullet's
+<!-- A zero-mass link with a placeholder inertia fixed to a moving link, as pybullet's
      franka_panda/panda.urdf has panda_link8 and panda_grasptarget (mass 0, ixx = iyy = izz = 0.1).
      A body without mass has no rotational inertia: a massless frame, its inertia dropped. -->
 <robot name="corpus">

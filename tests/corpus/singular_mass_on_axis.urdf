@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Issue 21: the last link's mass sits on its joint's axis with no inertia about it (a point
+<!-- The last link's mass sits on its joint's axis with no inertia about it (a point
      mass on the axis), so that joint moves no inertia and M(q) is singular everywhere. -->
 <robot name="corpus">
   <link name="base"/>

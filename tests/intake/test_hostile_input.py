@@ -68,7 +68,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "joint_without_type": (2, ("joint 'joint2'", "no type")),
     "newline_in_names": (2, ("link 'link2 pdg: error: forged second line '", "negative")),  # still one line
     # inertial
-    # a massless link (mass 0, a placeholder inertia) is a massless frame (issue 21): the
+    # a massless link (mass 0, a placeholder inertia) is a massless frame: the
     # joint before it then moves no mass
     "zero_mass": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
     "negative_mass": (2, ("link 'link1'", "negative")),
@@ -82,6 +82,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "inertia_not_positive_definite": (2, ("link 'link1'", "not positive semi-definite")),
     "inertia_offdiagonal_indefinite": (2, ("link 'link1'", "not positive semi-definite")),
     "massless_moving_link": (2, ("joint 'joint2'", "moves no mass", "--lock joint2")),
+    "limit_without_effort": (2, ("joint 'r_elbow'", "<limit> without effort or velocity", 'effort="..."')),
     "no_inertial_anywhere": (2, ("no link of 'corpus' has a mass", "kinematics", "<inertial>")),
     "singular_mass_on_axis": (2, ("M(q) of 'corpus' is singular", "joint 'joint2' moves no inertia", "--lock joint2")),
     # numbers, axes, limits
@@ -117,7 +118,7 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_undeclared_prefix": (0, ()),
     "ok_implicit_world": (0, ()),
     "ok_welded_impossible_inertia": (0, ()),  # no noise about links that cannot matter
-    # what third-party packages ship (issue 21)
+    # what third-party packages ship
     "ok_material_texture_only": (0, ("material(s) 'painted', 'decal'", "neutral grey")),
     "ok_zero_mass_placeholder_inertia": (0, ("link 'flange' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
                                              "'joint2')", "taken as massless")),

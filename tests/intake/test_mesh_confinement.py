@@ -80,7 +80,7 @@ def test_files_outside_the_allowed_roots_are_dropped_naming_them(layout):
         document = read_urdf(path, package_dirs=[package.parent])
     messages = [str(w.message) for w in caught if issubclass(w.category, PdgWarning)]
     assert len(messages) == 2 and "lie outside the URDF's folder" in messages[0], messages
-    # the material held only the refused texture: kept loadable, in a neutral colour (issue 21)
+    # the material held only the refused texture: kept loadable, in a neutral colour
     assert "material(s) 'tex' held only a texture" in messages[1] and "neutral grey" in messages[1]
     for name in outside[:3]:
         assert f"'{name}'" in messages[0]
@@ -97,7 +97,7 @@ def test_files_outside_the_allowed_roots_are_dropped_naming_them(layout):
 
 
 def test_without_package_dirs_the_description_package_is_allowed(layout):
-    """Issue 21: ``urdf/`` beside ``meshes/`` (a description package's layout) draws without
+    """``urdf/`` beside ``meshes/`` (a description package's layout) draws without
     package directories; everything outside the package is still refused."""
     package, secret = layout
     names = ["package://arm_description/meshes/link.stl", "../meshes/link.stl", "meshes/inside.stl"]
