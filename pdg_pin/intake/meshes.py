@@ -10,7 +10,8 @@ any file of the machine (``/etc/...``, ``../../...``, ``file:///...``,
 ``<dir>/pkg/rest`` (or ``<dir>/rest`` when ``<dir>`` is itself named ``pkg``) for each
 package directory (those given, the URDF's folder, ``ROS_PACKAGE_PATH``), then as
 ``<root>/rest`` when the URDF's description package root is ``pkg`` (by its folder's name
-or its ``package.xml``); ``file://`` and
+or its ``package.xml``), then as ``<folder>/rest`` for the nearest folder named ``pkg``
+above the URDF's (rtb-data's ``kortex_description/arms/gen3/6dof/urdf/``); ``file://`` and
 absolute paths as they are; relative paths from the URDF's folder; other schemes
 (``model://``, ``http://``) nowhere.
 
@@ -77,7 +78,9 @@ def resolve_mesh(
 
     ``package://pkg/rest`` is looked for as ``<dir>/pkg/rest`` (and ``<dir>/rest`` when
     ``<dir>`` is the package itself) in ``package_dirs``, ``base_dir``, then
-    ``ROS_PACKAGE_PATH``; ``file://`` and absolute paths are taken as they are; relative
+    ``ROS_PACKAGE_PATH``, then in the description package's root (:func:`package_root`) and
+    the nearest folder named ``pkg`` above ``base_dir``; ``file://`` and absolute paths are
+    taken as they are; relative
     paths are relative to ``base_dir`` (the URDF's directory).
     """
     if filename.startswith("package://"):
@@ -89,6 +92,9 @@ def resolve_mesh(
         root = package_root(base_dir)
         if root is not None and package in (root.name, _manifest_name(root)) and is_file(root / rest):
             return root / rest
+        for folder in Path(base_dir).resolve().parents:  # the package is a folder above the URDF's
+            if folder.name == package and is_file(folder / rest):
+                return folder / rest  # confine_meshes still refuses it outside the allowed roots
         return None
     if filename.startswith("file://"):
         filename = filename[len("file://") :]

@@ -139,6 +139,30 @@ def test_the_package_root_is_the_folder_of_package_xml_or_of_urdf(tmp_path, monk
             assert _filenames(read_urdf(path).text) == kept
 
 
+def test_a_package_named_by_a_folder_above_the_urdf_resolves_inside_and_stays_confined(tmp_path, monkeypatch):
+    """``package://kortex_description/arms/gen3/6dof/meshes/...`` from
+    ``kortex_description/arms/gen3/6dof/urdf/`` (rtb-data's Kinova Gen3): the package is a folder
+    above the URDF's, and the file lies in its description package (``6dof/``). A folder above
+    named like the package does not widen the roots: the secret beside it stays refused."""
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    arm = tmp_path / "home" / "kortex_description" / "arms" / "gen3" / "6dof"
+    (arm / "urdf").mkdir(parents=True)
+    (arm / "meshes").mkdir()
+    (arm / "meshes" / "link.stl").write_text(SECRET_STL.replace(TOKEN, "gen3"))
+    secret = tmp_path / "home" / ".secret" / "key.stl"
+    secret.parent.mkdir(parents=True)
+    secret.write_text(SECRET_STL)
+    inside = "package://kortex_description/arms/gen3/6dof/meshes/link.stl"
+    outside = "package://home/.secret/key.stl"  # 'home' is a folder above the URDF's too
+    path = _urdf(arm, [inside, outside])
+    with pytest.warns(PdgWarning) as caught:
+        document = read_urdf(path)
+    text = " ".join(str(w.message) for w in caught)
+    assert f"'{outside}'" in text and "lie outside" in text and f"'{inside}'" not in text
+    assert _filenames(document.text) == [str((arm / "meshes" / "link.stl").resolve())]
+    assert TOKEN not in document.text
+
+
 def test_allow_mesh_dirs_widens_the_roots(layout):
     package, secret = layout
     path = _urdf(package, [str(secret), "../meshes/link.stl"])
