@@ -94,7 +94,7 @@ setTimeout(function () {
   var out = [];
   function walk(node, path) {
     var object = node.children && node.children["<object>"] ? node.children["<object>"].object : null;
-    if (object && path.indexOf("pinocchio/") >= 0) {
+    if (object) {
       var meshes = 0, triangles = 0, drawable = 0;
       object.traverse(function (o) {
         if (!o.isMesh || !o.geometry) return;
@@ -172,7 +172,7 @@ def _browser() -> str | None:
 
 def _probe_page(html: Path, browser: str) -> dict:
     """What the page's scene holds once it ran in headless Chromium: ``nodes`` (one per scene
-    object under ``pinocchio/``: meshes, triangles, drawable triangles) and ``errors`` (what
+    object of the scene: its path, meshes, triangles, drawable triangles) and ``errors`` (what
     stopped a script, or a failed step the console reported)."""
     probed = html.with_name("probed.html")
     text = html.read_text(encoding="utf-8")
@@ -336,7 +336,16 @@ def run_arm(entry: dict, work: Path) -> dict:
         probe = _probe_page(Path(page), browser)
         nodes, errors = probe["nodes"], list(dict.fromkeys(probe["errors"]))
         visuals = _mesh_visuals(urdf)
-        drawn = [n for n in nodes if "/visuals/" in f"/{n['path']}/" and n["meshes"] > 0]
+        # Pinocchio names a link's k-th visual "<link>_<k>" and puts it under pinocchio/visuals/,
+        # but a link name with a "/" (a xacro prefix left empty: "/base_link") lands elsewhere in
+        # the scene: match the names, wherever they are (collisions apart)
+        seen: dict[str, int] = {}
+        leaves = set()
+        for link in visuals:
+            leaves.add(f"{link}_{seen.get(link, 0)}".rsplit("/", 1)[-1])
+            seen[link] = seen.get(link, 0) + 1
+        drawn = [n for n in nodes if n["path"].rsplit("/", 1)[-1] in leaves and "/collisions/" not in f"/{n['path']}/"
+                 and n["meshes"] > 0]
         triangles = sum(n["triangles"] for n in drawn)
         drawable = sum(n["drawable"] for n in drawn)
         result = {"visuals": len(visuals), "in_scene": len(drawn), "triangles": int(triangles),
