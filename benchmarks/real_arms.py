@@ -466,8 +466,10 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
                   f"{run['load_start']:.1f} at the start, {run['load_end']:.1f} at the end; {run['wall_seconds']:.0f} s "
                   "in all" + (f"; {run['redone']}" if run.get("redone") else "") + ".", ""]
     if before is not None:
+        then = (run or {}).get("before", {})
         lines += ["The *before* column is the same script run on the code before the intake fixes of this",
-                  "page's change (its `--json`, given as `--before`).", ""]
+                  "page's change" + (f" (commit {then['commit']}, {then['date']})" if then.get("commit") else "")
+                  + ", its `--json` given as `--before`.", ""]
     lines += [
         "## Totals",
         "",
@@ -503,7 +505,8 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
     lines += [f"| {row['name']} | {row['package']} | `{row['source']}` |" for row in rows]
     lines += ["", "Left out (not fixed-base arms of 2-9 joints, or not reachable from here):", ""]
     lines += [f"- {what}: {why}" for what, why in corpus.EXCLUDED]
-    return "\n".join(lines) + "\n"
+    # file names in messages as the corpus has them, not as this machine's cache does
+    return "\n".join(lines).replace(str(cache.resolve()), "<cache>").replace(str(cache), "<cache>") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -516,26 +519,36 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT)
     parser.add_argument("--redo", nargs="+", metavar="NAME",
                         help="run these arms again and replace their rows in --json (the rest is kept)")
+    parser.add_argument("--render", action="store_true", help="only write --out again from --json (and --before)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         worker(args.worker, args.cache)
         return 0
     out_json = args.json or args.cache / "real-arms.json"  # raw results: beside the corpus, not in git
-    command = " ".join(["python", "benchmarks/real_arms.py", *(argv if argv is not None else sys.argv[1:])])
+    # shown without this machine's paths: a path argument by its file name
+    command = " ".join(["python", "benchmarks/real_arms.py",
+                        *(Path(a).name if os.path.isabs(a) else a for a in (argv if argv is not None else sys.argv[1:]))])
     start, load_start = time.perf_counter(), os.getloadavg()[0]
-    if args.redo:
+    if args.render:
+        earlier = json.loads(out_json.read_text(encoding="utf-8"))
+        rows, run = earlier["rows"], earlier["run"]
+    elif args.redo:
         earlier = json.loads(out_json.read_text(encoding="utf-8"))
         again = {row["name"]: row for row in run_all(args.cache, set(args.redo), args.timeout)}
         rows = [again.get(row["name"], row) for row in earlier["rows"]]
-        run = {**earlier["run"], "redone": f"{', '.join(sorted(again))} again with `{command}` on commit {_commit()}"}
+        redone = f"{', '.join(sorted(again))} again with `{command}` on commit {_commit()}"
+        run = {**earlier["run"], "redone": "; ".join(filter(None, [earlier["run"].get("redone"), redone]))}
     else:
         rows = run_all(args.cache, set(args.only) if args.only else None, args.timeout)
         run = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "commit": _commit(), "command": command,
                "load_start": load_start, "load_end": os.getloadavg()[0], "wall_seconds": time.perf_counter() - start}
     out_json.write_text(json.dumps({"rows": rows, "totals": totals(rows), "run": run}, indent=1) + "\n",
                         encoding="utf-8")
-    before = json.loads(args.before.read_text(encoding="utf-8"))["rows"] if args.before else None
+    before_run = json.loads(args.before.read_text(encoding="utf-8")) if args.before else None
+    before = before_run["rows"] if before_run else None
+    if before_run and before_run.get("run"):
+        run = {**run, "before": before_run["run"]}
     args.out.write_text(markdown(rows, before, args.cache, run), encoding="utf-8")
     for key, value in totals(rows).items():
         print(f"{key}: {value}")
