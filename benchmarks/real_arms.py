@@ -493,7 +493,12 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
         for step in STEPS:
             s = row["steps"].get(step)
             if s and not s["verdict"].startswith("passed"):
-                lines.append(f"- **{row['name']}**, {step} ({s['verdict']}): {s.get('reason', '')}")
+                why = s.get("reason", "")
+                unique = list(dict.fromkeys(row.get("missing_meshes", [])))
+                if step == "html" and unique:
+                    why += (f"; {len(unique)} mesh file(s) are not where the file names them (the download does not "
+                            f"hold them there), e.g. '{unique[0]}'")
+                lines.append(f"- **{row['name']}**, {step} ({s['verdict']}): {why}")
             if step == "load" and s and s.get("first_refusal"):
                 lines.append(f"- **{row['name']}**, load as shipped refused, then loaded with "
                              f"`--lock {' '.join(s['locks_followed'])}`: {s['first_refusal']}")
