@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
 from ..exceptions import InputError, ModelError, PdgWarning
-from ..intake.inertia import check_turned_inertias, check_zero_mass_links
+from ..intake.inertia import check_turned_inertias, warn_zero_mass_links
 from ..intake.joints import JointSet, model_joints
 from ..intake.locking import (
     lock_followers,
@@ -251,14 +251,17 @@ def load_robot(
             must lie within the joint's limits (within +-:data:`pdg_pin.intake.locking.MAX_LOCKED_MAGNITUDE`
             for a joint without limits).
         tune: the joints to tune, in model order; every other moving joint is locked, at
-            its value in ``lock`` or at 0 (a joint named in both is refused). None:
-            every joint not in ``lock``.
+            its value in ``lock`` or at 0 (at the limit nearest 0, with a warning, when 0
+            is outside its limits); a joint named in both is refused. None: every joint
+            not in ``lock``.
         package_dirs: extra directories to resolve ``package://`` mesh URIs.
         allow_mesh_dirs: more directories mesh files may be in, besides the URDF's folder
             and the package directories (see :mod:`pdg_pin.intake.meshes`).
 
     Raises:
-        ModelError: unknown name, unknown joint, or a joint pdg_pin cannot tune.
+        ModelError: unknown name, unknown joint, a joint pdg_pin cannot tune, no link with
+            a mass, a joint that moves no mass or no inertia (M(q) singular; the error's
+            ``parameter`` is ``lock`` and ``joint`` the joint to lock).
         InputError: a lock value out of range, ``tune`` and ``lock`` inconsistent.
         UrdfError: the URDF is unreadable, hostile or invalid.
     """
@@ -280,8 +283,17 @@ def load_robot(
             + (" after locking " + shown_names(list(locked)) if locked else ": all its joints are fixed")
             + "; pdg_pin tunes revolute, continuous and prismatic joints"
         )
+    if not document.inertias or set(full.names[1:]) <= set(document.massless_joints):
+        # one refusal at once, instead of "lock this joint" after "lock that joint" until
+        # nothing is left to tune
+        what = ("no link of '{0}' has a mass (no <inertial>, or mass 0)" if not document.inertias else
+                "no link that a joint of '{0}' moves has a mass (only links fixed to the base have an <inertial>)")
+        raise ModelError(
+            what.format(shown(robot_name)) + ": the gains come from the arm's dynamics, and this file describes only "
+            "its kinematics; give the links their <inertial> (mass, centre of mass, inertia), e.g. from the maker's "
+            "data sheet or the CAD model"
+        )
     check_turned_inertias(document.inertias, set(model.names))
-    check_zero_mass_links(document.zero_mass_links, set(model.names))
     for joint in document.massless_joints:
         if joint in model.names:
             raise ModelError(
@@ -293,6 +305,7 @@ def load_robot(
     followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
     if mimic or followers:
         warnings.warn(PdgWarning(mimic_note(mimic, followers, locked)), stacklevel=2)
+    warn_zero_mass_links(document.zero_mass_links, document.zero_mass_inertias, set(model.names))
     for j, kind in enumerate(tree.types, start=1):
         iq, iv = model.idx_qs[j], model.idx_vs[j]
         if kind == "revolute" and tree.lower[iv] == tree.upper[iv]:
@@ -322,7 +335,7 @@ def load_robot(
                          "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)
     if mimic:
         actuated = tuple(n for n in tree.names if n not in {m.joint for m in mimic})
-    return Robot(
+    robot = Robot(
         name=robot_name,
         model=model,
         data=model.createData(),
@@ -335,6 +348,79 @@ def load_robot(
         closures=closures,
         mimic=mimic,
     )
+    if not closures:
+        check_regular_mass_matrix(robot)
+    return robot
+
+
+#: Configurations, besides the neutral one, at which :func:`check_regular_mass_matrix`
+#: looks for a null direction of M(q); seeded, so a file loads the same way every time.
+_REGULARITY_SAMPLES = 4
+_REGULARITY_SEED = 0
+#: M(q) counts as singular where its smallest eigenvalue is below this fraction of its
+#: largest: 1e4 times double precision's rounding of M(q) (CRBA sums tens of link inertias,
+#: each to ~1e-16 of the largest), the same floor as the intake's inertia checks
+#: (:data:`pdg_pin.intake.inertia.INERTIA_NOISE_FLOOR`). Real arms are far above it: the
+#: smallest link inertia of example-robot-data's models is 8.3e-8 of their largest.
+SINGULAR_RTOL = 1e-12
+
+
+def check_regular_mass_matrix(robot: Robot) -> None:
+    """Refuse a robot whose M(q) has a null direction at every configuration tried (the
+    neutral one and a few seeded ones in the joint box): a joint whose motion moves no
+    inertia, as a link whose mass sits on its joint's axis with no inertia about it. No gain
+    is meaningful there (its k_gi, kp and the mass-matrix bounds are all zero), and the
+    simulation divides by M(q).
+
+    Raises:
+        ModelError: naming the joints of the null direction and the lock that works.
+    """
+    mechanism = robot.mechanism
+    rng = np.random.default_rng(_REGULARITY_SEED)
+    low, high = robot.sample_lower, robot.sample_upper
+    points = [robot.coordinates(robot.neutral)] + [rng.uniform(low, high) for _ in range(_REGULARITY_SAMPLES)]
+    matrices = []
+    for x in points:
+        matrix = mechanism.mass_matrix(x)
+        if not np.all(np.isfinite(matrix)):
+            return  # the bounds refuse it, naming the units (a file in millimetres?)
+        matrices.append(matrix)
+    # Lock, one after another, the joint that weighs most in M's null direction, until what
+    # is left is regular somewhere: those are the locks that work (one, unless several
+    # joints move no inertia). M of the locked model is M's submatrix of the joints left.
+    left, locks, null = list(range(robot.n)), [], None
+    while left:
+        nulls = [_null_direction(m[np.ix_(left, left)]) for m in matrices]
+        here = nulls[0]
+        if here is None or any(v is None for v in nulls):
+            break
+        null = here if null is None else null  # the whole arm's, for the message
+        locks.append(left.pop(int(np.argmax(np.abs(here)))))
+    if not locks:
+        return
+    assert null is not None
+    weight = np.abs(null) / np.max(np.abs(null))
+    joints = [name for name, w in zip(robot.joint_names, weight) if w > 0.1]
+    one = len(joints) == 1
+    moves = (f"joint '{shown(joints[0])}' moves no inertia" if one
+             else f"joints {shown_names(joints)} together move no inertia")
+    named = [robot.joint_names[i] for i in sorted(locks)]
+    raise ModelError(
+        f"M(q) of '{shown(robot.name)}' is singular at every configuration tried: {moves} (the mass after "
+        f"{'it' if one else 'them'} sits on {'its' if one else 'their'} axis, with no inertia about it), so no gain is "
+        f"meaningful; {{parameter}} {' '.join(shown(j) for j in named)} or give the links after "
+        f"{'it' if one else 'them'} an inertia about {'its' if one else 'their'} axis",
+        parameter="lock", joint=named[0],
+    )
+
+
+def _null_direction(matrix: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The eigenvector of the smallest eigenvalue of a symmetric ``matrix`` when that value
+    is at most :data:`SINGULAR_RTOL` of the largest (a null direction), else None."""
+    values, vectors = np.linalg.eigh(matrix)
+    if not values[0] <= SINGULAR_RTOL * max(values[-1], 0.0):
+        return None
+    return vectors[:, 0]
 
 
 def moving_joint_names(
