@@ -27,8 +27,8 @@ from .validation import count, positive_number
 #: Bytes of one stored number (float64).
 _FLOAT = 8
 #: Default memory budget of :func:`pdg_pin.simulation.rollouts.simulate_batch`'s trajectories [bytes]:
-#: 4 GiB, a sixth of this project's 24 GB test machine and half of a usual 8 GB laptop.
-#: 1000 rollouts of 10 s at 1 ms of a 6-joint arm take 1.8 GiB.
+#: 4 GiB, half of a usual 8 GB laptop; 1000 rollouts of 10 s at 1 ms of a 6-joint arm
+#: (q, v and tau per step) fit in it.
 DEFAULT_BATCH_MEMORY = 4 * 2**30
 #: Longest playback of an animation [s]: one hour. ``--speed 1e-5`` would play a 10 s
 #: run for 11 days; nobody watches that, and a page of it would not load.
@@ -37,9 +37,9 @@ MAX_PLAYBACK = 3600.0
 #: longer playback gets a lower keyframe rate; three.js interpolates between keyframes,
 #: so the motion stays smooth.
 MAX_FRAMES = 3000
-#: Most (keyframe, visual element) pairs of one animation: each costs ~150 us to record
-#: and ~130 bytes of page (measured on ur5 and a 1000-sphere arm), so an animation stays
-#: below ~15 s of work and ~13 MB of keyframes however many elements the robot has.
+#: Most (keyframe, visual element) pairs of one animation: each is recorded once and
+#: written into the page, so this caps an animation's work and size however many
+#: elements the robot has.
 MAX_KEYFRAMES = 100_000
 #: Most ``<visual>`` elements an animation draws: each is a scene object moved in every
 #: keyframe (a 3000-element URDF took 74 s for a 2 s animation).

@@ -38,8 +38,7 @@ from .exceptions import InputError, PdgWarning
 
 #: Largest number of integration steps of one simulation: 1000 s at dt = 1 ms, or 10 s
 #: at 10 us. A trajectory stores q, v and tau per step, 170 MB for a 7-DOF arm at this
-#: size; a step costs ~10 us on an open chain (benchmarks/simulation_vs_mujoco.py) and
-#: ~0.2-1 ms on the four-bar: 10 s to 15 minutes.
+#: size, and minutes of stepping on the four-bar.
 MAX_STEPS = 1_000_000
 #: Largest joint coordinate accepted in a target or start [rad or m]: 160 000 turns or
 #: 1000 km. Beyond it the error torque Kp (qd - q) overflows, and the run "diverges"

@@ -37,9 +37,7 @@ finite-difference gradients; other dynamics (the four-bar's printed gravity, dyn
 passed in) one configuration at a time through the mechanism. The Christoffel symbols, O(n^3) per
 configuration, are sampled at ``min(samples, search.CHRISTOFFEL_WORK // n^3)`` configurations
 (all of them up to n = 12). BLAS runs single-threaded inside (its threads only cost time
-on these small matrices). Measured on 2 quiet cores (docs/bounds.md): ur5 0.15 s, panda
-0.27 s (0.35-0.37 s as loaded, its fingers coupled), a 24-joint chain 1.5-1.8 s, a 48-joint chain 7.1-7.4 s (3-4x that beside other
-jobs); at MAX_JOINTS = 50, ~8 s.
+on these small matrices). The times are in docs/benchmarks.md (``bounds_speed.py``).
 
 **Only what is needed.** ``quantities`` names the bounds to compute (the others are
 None): ``tune`` Methods 3/4 need ``{"k_g", "inertia_max"}`` (k_gi and the bandwidth

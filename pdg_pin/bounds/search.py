@@ -36,9 +36,9 @@ _STARTS = 3
 #: Per row of dG/dq: the best _GRAVITY_POOL samples are kept, and up to _GRAVITY_STARTS of
 #: them refined, best first, each at least _DIVERSITY [rad or m] (max-norm, periodic
 #: coordinates wrapped) from those chosen before. The best samples of a 7-DOF arm crowd
-#: into a few basins: xarm7's highest (7e-5 above the next, a mirrored shoulder) was
-#: missed at seed 3 with 12 starts and is found at every seed 0-19 with 16, as are the
-#: suprema of panda, z1 and talos_arm (the batched Newton makes starts cheap). A start
+#: into a few basins, some of them mirror images of nearly equal height: 16 starts reach
+#: the highest from every seed that tests/bounds/test_certify.py tries (the batched Newton
+#: makes starts cheap). A start
 #: costs O(n^2) per Newton step for each of the n rows: beyond 8 joints the starts per row
 #: shrink as _GRAVITY_WORK / n (10 at n = 12, 5 at n = 24, 4 at n = 48).
 _GRAVITY_POOL = 64

@@ -80,8 +80,8 @@ MAX_URDF_BYTES = 20_000_000
 #: have under 10, hands and humanoid arms under 30.
 MAX_CHAIN_JOINTS = 100
 #: Most moving joints accepted in all. Pinocchio's ``createData`` memory grows as the
-#: cube of their number (measured: 0.6 GB at 200 joints, 4.3 GB at 400; a MemoryError
-#: at 2000); example-robot-data's largest fixed-base model, tiago_dual, has 101.
+#: cube of their number (gigabytes at a few hundred joints); example-robot-data's
+#: largest fixed-base model, tiago_dual, has 101.
 MAX_MOVING_JOINTS = 150
 
 #: Elements of this namespace are xacro macros: the file needs ``xacro`` first.

@@ -75,9 +75,9 @@ _gesv = None
 
 
 def _solve_square(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """``a^-1 b`` by LAPACK's ``gesv`` (numpy's ``solve`` costs ~5x more on 2 x 2), None
-    when ``a`` is singular. SciPy's LAPACK is imported on first use (scipy.linalg takes
-    ~0.3 s to import)."""
+    """``a^-1 b`` by LAPACK's ``gesv`` (numpy's ``solve`` validates and broadcasts, which
+    dominates on 2 x 2), None when ``a`` is singular. SciPy's LAPACK is imported on first
+    use (scipy.linalg is slow to import)."""
     global _gesv
     if _gesv is None:
         from scipy.linalg.lapack import dgesv
@@ -305,7 +305,7 @@ class ClosedChain:
         """Least-squares ``J_p^+ rhs`` (rhs (m,) or (m, k)) by the normal equations
         ``J_p^T J_p x = J_p^T rhs``: redundant rows (a planar loop's zero out-of-plane
         rows) drop out, and the solution is unique while J_p has full column rank. A square
-        J_p is solved directly (LAPACK ``gesv``: numpy's ``solve`` costs ~5x more on 2 x 2).
+        J_p is solved directly (LAPACK ``gesv``, as :func:`_solve_square`).
 
         Raises:
             ModelError: J_p loses column rank (a closure singularity).

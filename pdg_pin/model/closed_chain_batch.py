@@ -1,7 +1,7 @@
 """A closed chain's reduced terms at many actuated configurations at once: :class:`ClosedChainBatch`.
 
 The bounds sample thousands of actuated configurations ``x_a``; one at a time, each costs an
-assembly (Newton on the closure) and some forty Pinocchio calls (~120 us on the four-bar).
+assembly (Newton on the closure) and some forty Pinocchio calls.
 This module does the same for a batch (shape (N, n_a)) in NumPy, on the tree's batched
 kinematics and dynamics (:class:`pdg_pin.kernels.tree.TreeBatch`), in the tree joint
 coordinates ``x`` (N, nv) (every joint has one coordinate: a flat chart):

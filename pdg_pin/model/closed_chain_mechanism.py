@@ -156,8 +156,8 @@ class ClosedChainMechanism:
         """A known assembly near x, its distance (max-norm) and x's cell: the last one if
         within a cell, else the anchor of x's cell, else the nearest of the neighbouring
         cells' anchors and the last one; the nearest of all anchors when none is within
-        CONTINUATION_STEP. (Distances of these few coordinates in Python floats: numpy
-        costs ~10x more on 2-vectors, and the values are the same.)"""
+        CONTINUATION_STEP. (Distances of these few coordinates in Python floats: numpy's
+        per-call overhead dominates on 2-vectors, and the values are the same.)"""
         xl = x.tolist()
         cell = self._cell(xl)
         dist = _distance(xl, self._last.x)

@@ -169,7 +169,7 @@ class Robot(ReadOnlyArrays):
     def mechanism(self) -> Mechanism:
         """The dynamics of the tuned coordinates (:mod:`pdg_pin.model.mechanism`), built once per
         Robot (a closed chain's set-up, the reference assembly and the structural-zero
-        detection, takes ~0.5 s on the four-bar) and shared by the bounds, the simulation
+        detection, is costly) and shared by the bounds, the simulation
         and the views.
 
         Raises:

@@ -59,9 +59,9 @@ from .simulate import (
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, stepping_model
 from .trajectory import Trajectory
 
-#: A worker process is forked only for a share of at least this many rollout steps
-#: (~17 ms of ur5 stepping): on a quiet 2-core machine 2 processes broke even with one at
-#: 6 400-19 200 rollout steps in all and were 1.2-1.8x faster from 16 000 to 192 000.
+#: A worker process is forked only for a share of at least this many rollout steps:
+#: below it, forking costs what the second core gains (docs/benchmarks.md,
+#: ``simulation_vs_mujoco.py (b)``).
 MIN_SHARE = 10_000
 #: Most rollouts of the workers' shares that get a memory map each (their arrays are then
 #: the results, not copied at the end); Linux allows 65530 maps per process by default.
@@ -74,7 +74,7 @@ _DONE, _BAD_STEP, _BAD_SLOT = 0, 1, 2
 #: Worker processes are forked (cheap, and the batch's buffers are shared memory mapped
 #: before the fork) where the platform forks safely: Linux. A forked child must not start
 #: an OpenMP team when the parent has one (libgomp's thread pool is not fork-safe: a
-#: 2-thread abaInParallel in such a child hangs, measured); a 1-thread call never touches
+#: 2-thread abaInParallel in such a child hangs); a 1-thread call never touches
 #: the pool (libgomp's gomp_team_start returns before it), and the workers make only those.
 _FORK = multiprocessing.get_context("fork") if sys.platform == "linux" else None
 #: Most processes (and torque-trace threads) a caller may ask of simulate_batch.

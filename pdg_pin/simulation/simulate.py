@@ -77,7 +77,7 @@ _DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
 #: M(q) along the motion that the check at q0 and qd does not see.
 _DT_SAFETY = 0.5
 #: Most steps of the short run that checks a time step suggested after a divergence
-#: (:func:`stays_finite`): ~0.2 s on an open chain, a few seconds on the four-bar.
+#: (:func:`stays_finite`): a short check, not a second simulation.
 MAX_CHECK_STEPS = 20_000
 
 

@@ -6,8 +6,8 @@ anywhere (:func:`pdg_pin.sweeps.cells.run_cell`). Executors:
 - default: a ``ProcessPoolExecutor`` of ``workers`` processes (the usable cores, at most
   :func:`worker_limit`), started with ``forkserver``, each ending itself when the sweep's
   process is gone (:func:`watch_parent`). Not ``fork``: a child forked after its parent ran one of
-  Pinocchio's parallel algorithms (OpenMP, GNU libgomp) hangs in its first one (measured:
-  ``rneaInParallel`` in a forked pool worker never returned), and every cell reads its
+  Pinocchio's parallel algorithms (OpenMP, GNU libgomp) hangs in its first one
+  (``rneaInParallel`` in a forked pool worker never returns), and every cell reads its
   torque through one. Like every non-fork pool, it needs a script to start the sweep
   under ``if __name__ == "__main__":``, since each worker imports the main module;
 - Dask: ``distributed.Client(address).get_executor(pure=False)`` (a cell's call is never
