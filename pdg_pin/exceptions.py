@@ -22,7 +22,7 @@ PARAMETER = "{parameter}"
 #: Placeholders of messages that point to a way of doing something, and how the library
 #: words it (a front end words it its own way: the ``pdg`` command names its commands).
 LIBRARY_TERMS = {
-    "robot_list": "pdg_pin.robot_names()",
+    "robot_list": "pdg_pin.intake.robot_names()",
     "tune_record": "Gains.to_dict()",
     "json_export": "export(robot, gains, 'json', path)",
 }
@@ -166,7 +166,7 @@ class PdgWarning(UserWarning):
 #: How the library words a parameter a warning names, where ``name=`` alone would not say
 #: how to use it.
 LIBRARY_PARAMETER_WORDS = {
-    "ramp": "ramp= (a duration; pdg_pin.shortest_ramp finds the shortest within the limits)",
+    "ramp": "ramp= (a duration; pdg_pin.analysis.shortest_ramp finds the shortest within the limits)",
     "saturate": "saturate=True",
 }
 

@@ -38,6 +38,7 @@ from ..drives.control_rate import period_limit
 from ..exceptions import InputError, PdgWarning, SimulationDiverged
 from ..model.mechanism import Mechanism
 from ..model.robot import Robot, robot_argument
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains, gain_vectors
 from ..validation import (
     MAX_COORDINATE,
@@ -76,7 +77,7 @@ _DAMPING_LIMIT = {"semi-implicit": math.inf, "rk4": 2.785}
 #: M(q) along the motion that the check at q0 and qd does not see.
 _DT_SAFETY = 0.5
 #: Most steps of the short run that checks a time step suggested after a divergence
-#: (:func:`stays_finite`): ~0.2 s on an open chain, a few seconds on the four-bar.
+#: (:func:`stays_finite`): a short check, not a second simulation.
 MAX_CHECK_STEPS = 20_000
 
 
@@ -305,6 +306,32 @@ def _check_scheme(scheme: str) -> None:
 PERIOD_RTOL = 1e-9
 
 
+def period_step(control_period: object, duration: object) -> float:
+    """The plant step when only a control period is given: the period /
+    :data:`DEFAULT_STEPS_PER_PERIOD` [s], checked against ``duration`` as :func:`time_grid`
+    checks a dt, but refused under the name the caller gave (``control_period``).
+
+    Raises:
+        InputError: the period is not a number > 0, or its step is not smaller than the
+            duration, or makes more steps than :data:`pdg_pin.validation.MAX_STEPS`.
+    """
+    period = positive_number(control_period, "control_period")
+    total = positive_number(duration, "duration")
+    step = period / DEFAULT_STEPS_PER_PERIOD
+    try:
+        time_grid(step, total)
+    except InputError as exc:
+        problem = ("not smaller than {duration} " + f"{total:g} s" if step >= total
+                   else f"{total / step:.3g} steps over {{duration}} {total:g} s, above the limit")
+        raise InputError(
+            f"{{parameter}} {period:g} s makes the plant step {step:g} s (the period / {DEFAULT_STEPS_PER_PERIOD}, "
+            f"no {{dt}} being given), {problem}; give a {'shorter' if step >= total else 'longer'} {{parameter}}, "
+            f"another {{duration}}, or {{dt}}",
+            parameter="control_period", also=("duration", "dt"), got=period,
+        ) from exc
+    return step
+
+
 def control_hold(control_period: float | None, dt: float) -> int | None:
     """Plant steps per control period (``round(T / dt)``), None without a period.
 
@@ -338,7 +365,7 @@ def _ramp(duration: float | None, x_0: NDArray[np.float64], x_d: NDArray[np.floa
     length = positive_number(duration, "ramp")
     step = x_d - x_0
     if continuous.any():
-        step = np.where(continuous, (step + math.pi) % (2 * math.pi) - math.pi, step)
+        step = np.where(continuous, wrap_angle(step), step)
     return MinimumJerk(x_0.copy(), x_0 + step, length)
 
 

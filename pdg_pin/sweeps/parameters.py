@@ -10,7 +10,7 @@ name            acts on     unit    meaning (nominal value)
 ==============  ==========  ======  ============================================
 alpha           controller  -       Method 4's factor, kp = alpha k_gi (the tuning's alpha)
 kp_scale        controller  -       every kp multiplied by it after tuning, kd kept (1)
-mass_scale      plant       -       every link's mass and rotational inertia times it (1)
+mass_scale      plant       -       every link's mass and rotational inertia times it, 1e-6 to 1e6 (1)
 payload         plant       kg      a point mass at the payload frame, the last link's (0)
 gravity_scale   plant       -       the plant's gravity times it (1)
 ==============  ==========  ======  ============================================
@@ -29,11 +29,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import InputError
+from ..validation import number_text, shown
 
 #: Most cells of one sweep: a million 1-second runs are days of CPU time on a cluster,
 #: and the results (~100 numbers per cell) still fit in memory. A typo in a COUNT
 #: (``:1000000``) fails here instead of building a grid that never finishes.
 MAX_CELLS = 1_000_000
+
+
+#: The factors ``mass_scale`` may take: a mass known to within six orders of magnitude.
+#: Far smaller, the plant's inertias underflow towards the denormals and its mass matrix
+#: stops being positive definite in floating point (a factor of 1e-30 already does on
+#: planar2), which no simulation of the robot can mean.
+MASS_SCALE_RANGE = (1e-6, 1e6)
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,7 @@ class Parameter:
         lowest: the smallest value accepted.
         strict: True when ``lowest`` itself is refused (a factor of 0).
         meaning: one line for help texts and the docs.
+        highest: the largest value accepted (inf: none).
     """
 
     name: str
@@ -55,6 +64,7 @@ class Parameter:
     lowest: float
     strict: bool
     meaning: str
+    highest: float = math.inf
 
     def check(self, value: float) -> float:
         """``value`` as a float inside the parameter's domain.
@@ -65,11 +75,13 @@ class Parameter:
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} {self.name} takes numbers, got {value!r}", parameter="params",
-                             got=value) from None
+            raise InputError(f"{{parameter}} {self.name} takes numbers, got {shown(value)}", parameter="params",
+                             got=shown(value)) from None
         low_ok = number > self.lowest if self.strict else number >= self.lowest
-        if not (math.isfinite(number) and low_ok):
+        if not (math.isfinite(number) and low_ok and number <= self.highest):
             bound = f"> {self.lowest:g}" if self.strict else f">= {self.lowest:g}"
+            if math.isfinite(self.highest):
+                bound += f" and <= {self.highest:g}"
             raise InputError(f"{{parameter}} {self.name} must be finite and {bound} ({self.meaning}), got {number:g}",
                              parameter="params", expected=bound, got=number)
         return number
@@ -81,7 +93,8 @@ PARAMETERS: dict[str, Parameter] = {
     for p in (
         Parameter("alpha", "controller", "-", 0.0, True, "Method 4's kp = alpha k_gi"),
         Parameter("kp_scale", "controller", "-", 0.0, True, "factor on every tuned kp, kd unchanged"),
-        Parameter("mass_scale", "plant", "-", 0.0, True, "factor on every link's mass and inertia"),
+        Parameter("mass_scale", "plant", "-", MASS_SCALE_RANGE[0], False, "factor on every link's mass and inertia",
+                  MASS_SCALE_RANGE[1]),
         Parameter("payload", "plant", "kg", 0.0, False, "point mass at the payload frame"),
         Parameter("gravity_scale", "plant", "-", 0.0, False, "factor on the plant's gravity"),
     )
@@ -98,7 +111,7 @@ def parameter(name: str) -> Parameter:
         return PARAMETERS[name]
     close = difflib.get_close_matches(name, PARAMETERS, n=1, cutoff=0.5)
     hint = f"did you mean {close[0]}? " if close else ""
-    raise InputError(f"{{parameter}}: unknown parameter '{name}'; {hint}choose from {', '.join(PARAMETERS)}",
+    raise InputError(f"{{parameter}}: unknown parameter '{shown(name)}'; {hint}choose from {', '.join(PARAMETERS)}",
                      parameter="params", expected=tuple(PARAMETERS), got=name)
 
 
@@ -114,32 +127,32 @@ def parse_param(text: str) -> tuple[str, tuple[float, ...]]:
     name = name.strip()
     form = "write NAME=START:STOP:COUNT (e.g. mass_scale=0.8:1.2:9) or NAME=VALUE"
     if not sep or not name or not spec.strip():
-        raise InputError(f"{{parameter}} '{text}' is not a parameter range; {form}", parameter="params", got=text)
+        raise InputError(f"{{parameter}} '{shown(text)}' is not a parameter range; {form}", parameter="params", got=text)
     param = parameter(name)
     parts = spec.split(":")
     if len(parts) not in (1, 3):
-        raise InputError(f"{{parameter}} '{text}' has {len(parts)} ':'-separated fields; {form}",
+        raise InputError(f"{{parameter}} '{shown(text)}' has {len(parts)} ':'-separated fields; {form}",
                          parameter="params", got=text)
     try:
-        numbers = [float(p) for p in parts[:2]]
+        numbers = [number_text(p) for p in parts[:2]]
     except ValueError:
-        raise InputError(f"{{parameter}} '{text}': START and STOP must be numbers; {form}",
+        raise InputError(f"{{parameter}} '{shown(text)}': START and STOP must be numbers; {form}",
                          parameter="params", got=text) from None
     if len(parts) == 1:
         return name, (param.check(numbers[0]),)
     try:
-        cells = int(parts[2])
+        cells = int(parts[2]) if "_" not in parts[2] else 0
     except ValueError:
         cells = 0
     if cells < 1 or parts[2].strip() != str(cells):
-        raise InputError(f"{{parameter}} '{text}': COUNT must be a whole number >= 1, got '{parts[2]}'",
+        raise InputError(f"{{parameter}} '{shown(text)}': COUNT must be a whole number >= 1, got '{shown(parts[2])}'",
                          parameter="params", got=text)
     start, stop = numbers
     if cells == 1 and start != stop:
-        raise InputError(f"{{parameter}} '{text}': one value cannot span {start:g} to {stop:g}; "
+        raise InputError(f"{{parameter}} '{shown(text)}': one value cannot span {start:g} to {stop:g}; "
                          f"write {name}={start:g} or a COUNT >= 2", parameter="params", got=text)
     if cells > MAX_CELLS:
-        raise InputError(f"{{parameter}} '{text}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
+        raise InputError(f"{{parameter}} '{shown(text)}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
                          parameter="params", expected=MAX_CELLS, got=cells)
     for bound in (start, stop):
         param.check(bound)

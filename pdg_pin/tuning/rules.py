@@ -111,11 +111,29 @@ def _gain(values: Vector, name: str) -> NDArray[np.float64]:
     return positive_values(values, name)
 
 
+class _ValueEquality:
+    """Equality by value for the rules that hold gain vectors: two rules are equal when they
+    are of one kind with equal settings (``Method1([1, 2]) == Method1([1, 2])``, as
+    ``Method3() == Method3()``), and equal rules hash alike."""
+
+    def options(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        assert isinstance(other, _ValueEquality)
+        return self.options() == other.options()
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, repr(self.options())))
+
+
 # ----------------------------------------------------------------------------- the rules
 
 
 @dataclass(frozen=True, eq=False)
-class Method1:
+class Method1(_ValueEquality):
     """Method 1: kp given, kd_i = sqrt(kp_i) (1/2 + k_c + 3 beta) (eq. 29), or
     kd_i = sqrt(kp_i) with ``variant="eq45"`` (when M and C are unknown, Section IV-B).
 
@@ -156,7 +174,7 @@ class Method1:
 
 
 @dataclass(frozen=True, eq=False)
-class Method2:
+class Method2(_ValueEquality):
     """Method 2: kd given, kp_i = kd_i^2 / 2 (eq. 30).
 
     Attributes:
@@ -381,7 +399,7 @@ class Method4(_GravityRule):
 
 
 @dataclass(frozen=True, eq=False)
-class Manual:
+class Manual(_ValueEquality):
     """Gains given by hand (checked for positivity only).
 
     Attributes:
@@ -483,19 +501,21 @@ def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: 
                      alpha: float | None = None) -> Rule:
     """The rule a record of gains names (``Gains.to_dict()``: its ``method`` and
     ``options``; an older record without options gives the method's defaults and its
-    ``alpha``): the inverse of :meth:`Rule.options` for reading gains back."""
+    ``alpha``): the inverse of :meth:`Rule.options` for reading gains back, built by
+    :func:`rule_for` like every other rule of a method number."""
     opts = dict(options or {})
     if method is None or method == 0:
         return Manual(kp, kd)
-    if method == 1:
-        return Method1(opts.get("kp", kp), opts.get("variant", "eq29"))
-    if method == 2:
-        return Method2(opts.get("kd", kd))
-    if method not in (3, 4):
+    if method not in METHODS:
         raise InputError(f"unknown {{parameter}} {method!r} in the record; 1-4 or none", parameter="method")
-    floor = BandwidthFloor(opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
-                           opts.get("floor_damping", DEFAULT_FLOOR_DAMPING))
-    sharing, certified = _sharing(opts.get("sharing")), bool(opts.get("certified", False))
-    if method == 3:
-        return Method3(sharing, floor, certified)
-    return Method4(opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), sharing, floor, certified)
+    variant = opts.get("variant", "eq29")
+    if variant not in ("eq29", "eq45"):
+        raise InputError(f"{{parameter}} must be 'eq29' or 'eq45', got {variant!r}", parameter="variant")
+    sharing = _sharing(opts.get("sharing"))
+    return rule_for(int(method), kp=opts.get("kp", kp) if method == 1 else None,
+                    kd=opts.get("kd", kd) if method == 2 else None,
+                    alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), eq45=variant == "eq45",
+                    per_joint=None if sharing is None else sharing == "per_joint",
+                    min_bandwidth=opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
+                    floor_damping=opts.get("floor_damping", DEFAULT_FLOOR_DAMPING),
+                    certified=bool(opts.get("certified", False)))

@@ -55,7 +55,7 @@ class Gains(ReadOnlyArrays):
             loop, linearised at the worst-case inertia over the joint box, is stable, when
             it was computed where the robot was at hand (:func:`pdg_pin.read_gains` fills
             it); None from :func:`tune` (the tuning sits below the drives) and
-            :meth:`manual`. :func:`pdg_pin.max_control_period` computes it for any gains.
+            :meth:`manual`. :func:`pdg_pin.drives.max_control_period` computes it for any gains.
             A value given for other kp or kd (``dataclasses.replace``) reads as None.
     """
 
@@ -71,7 +71,7 @@ class Gains(ReadOnlyArrays):
     @property
     def max_control_period(self) -> float | None:
         """The recorded control-period limit [s] of these kp and kd, or None (see the
-        class docstring: :func:`pdg_pin.max_control_period` computes it)."""
+        class docstring: :func:`pdg_pin.drives.max_control_period` computes it)."""
         if self.period_limit is None or self.period_limit[1] != _gains_digest(self.kp, self.kd):
             return None
         return float(self.period_limit[0])
@@ -154,7 +154,7 @@ def tune(
 
     Returns:
         the :class:`Gains` (their control-period limit:
-        :func:`pdg_pin.max_control_period` ``(robot, gains)``).
+        :func:`pdg_pin.drives.max_control_period` ``(robot, gains)``).
 
     Raises:
         TuningError: a gain the rule needs is missing, or one it derives is given.
