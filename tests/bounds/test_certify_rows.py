@@ -20,6 +20,7 @@ from random_chains import random_coupled_chain_urdf
 from pdg_pin import InputError, PdgWarning, check, compute_bounds, load_robot, tune
 from pdg_pin.bounds.certify import DEFAULT_FLOOR, DEFAULT_TOLERANCE, CertifyOptions
 from pdg_pin.bounds.compute import MAX_CERTIFIED_JOINTS
+from pdg_pin.drives import max_control_period
 
 ARMS_DIR = Path(__file__).parents[1] / "corpus" / "arms"
 #: The arms, as a user loads them (panda with its mimic fingers); the pybullet ones from
@@ -73,7 +74,7 @@ def test_method4_default_gains_pass_the_gate(arm):
     assert stability and all(c.holds for c in stability), arm
     q0 = np.clip(np.zeros(robot.n), robot.sample_lower, robot.sample_upper)
     qd = np.clip(q0 + 0.05, robot.sample_lower, robot.sample_upper)
-    period = min(1e-3, gains.max_control_period / 2)  # a controller fast enough for these gains
+    period = min(1e-3, max_control_period(robot, gains, seed=b.seed) / 2)  # a controller fast enough for these gains
     report = check(robot, gains, bounds=b, qd=qd, q0=q0, control_period=period, dt=period / 4, duration=0.1)
     assert report.stability_shown_by == "eqs. 33-35 + 38 (certified k_gi)", (arm, report.checks)
     assert report.passed, (arm, [(c.name, c.holds, c.detail) for c in report.checks if not c.holds])

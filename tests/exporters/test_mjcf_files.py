@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from pdg_pin import PdgWarning, export, load_robot, tune
+from pdg_pin.drives import max_control_period
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -87,7 +88,7 @@ def test_meshes_are_named_relative_to_the_file(tmp_path):
 
 def test_a_time_step_above_max_control_period_warns(tmp_path):
     robot, gains = _tuned(CORPUS.parent.parent / "urdf" / "planar2.urdf")
-    limit = gains.max_control_period
+    limit = max_control_period(robot, gains)
     with pytest.warns(PdgWarning, match="above these gains' max_control_period"):
         export(robot, gains, "mjcf", tmp_path / "slow.xml", qd=[0.5, 0.5], control_period=limit * 1.5)
     with warnings.catch_warnings():
