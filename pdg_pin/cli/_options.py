@@ -378,14 +378,25 @@ def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, i
 
 
 @contextmanager
-def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf") -> Iterator[Progress]:
-    """A bar on stderr, unless --json or --quiet; shown only past one second (:func:`_bar`)."""
+def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf",
+                 grows: bool = False) -> Iterator[Progress]:
+    """A bar on stderr, unless --json or --quiet; shown only past one second (:func:`_bar`).
+    ``grows``: ``total`` is the usual count, not the most: more moves the bar's end with it
+    (a bar never shows more done than its total)."""
     if args.json or args.quiet:
         yield None
         return
     bar = _bar(total=total, desc=desc, unit=unit)
+
+    def update(count: int) -> None:
+        if bar.n + count > bar.total:
+            bar.total = bar.n + count
+            if hasattr(bar, "refresh"):  # a tqdm bar redraws; plain lines show the total next time
+                bar.refresh()
+        bar.update(count)
+
     try:
-        yield bar.update
+        yield update if grows else bar.update
     finally:
         bar.close()
 
@@ -456,16 +467,8 @@ def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: A
     progress bar of its runs that never passes its total."""
     from ..analysis.ramp import shortest_ramp
 
-    with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run") as update:
-        bar = getattr(update, "__self__", None)
-
-        def advance(runs: int) -> None:
-            if bar is not None and bar.n + runs > bar.total:
-                bar.total = bar.n + runs  # more runs than usual: the bar's end moves, it is not overrun
-                bar.refresh()
-            if update is not None:
-                update(runs)
-
+    with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run",
+                      grows=True) as advance:
         return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,
                              dt=dt, scheme=args.scheme, control_period=args.control_period, progress=advance,
                              bounds=bounds)

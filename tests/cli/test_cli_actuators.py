@@ -209,29 +209,37 @@ def test_the_effort_warning_of_a_command_without_those_flags(capsys, tmp_path):
     assert all("--ramp" not in w and "ramp=" not in w and "--saturate" not in w for w in lines)
 
 
-def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch):
+@pytest.mark.parametrize("terminal", [True, False])
+def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch, terminal):
     """A search that makes more runs than the bar's usual total moves the bar's end: never
-    '13run' of 12."""
-    import tqdm
+    '13run' of 12 (a tqdm bar on a terminal, plain lines elsewhere)."""
+    import sys
 
     from pdg_pin.analysis import ramp
+    from pdg_pin.cli import _options
 
     seen = []
-    real_bar, real_search = tqdm.tqdm, ramp.shortest_ramp
+    real_bar, real_search = _options._bar, ramp.shortest_ramp
 
-    class Recording(real_bar):  # type: ignore[misc, valid-type]
-        def update(self, n=1):
-            result = super().update(n)
-            seen.append((self.n, self.total, self.desc))
-            return result
+    def recording_bar(**kwargs):
+        bar = real_bar(**kwargs)
+        update = bar.update
+
+        def recorded(n=1):
+            update(n)
+            seen.append((bar.n, bar.total, kwargs["desc"]))
+
+        bar.update = recorded
+        return bar
 
     def long_search(*args, progress=None, **kwargs):  # the real search, and 20 more runs on the bar
         for _ in range(20):
             progress(1)
         return real_search(*args, progress=progress, **kwargs)
 
-    monkeypatch.setattr(tqdm, "tqdm", Recording)
+    monkeypatch.setattr(_options, "_bar", recording_bar, raising=False)
     monkeypatch.setattr(ramp, "shortest_ramp", long_search)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal, raising=False)
     code, _, err = run(capsys, "check", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--ramp", "auto",
                        "--effort-limit", "2", "2", "--duration", "2", "--samples", "256")
     assert code in (0, 1), err
