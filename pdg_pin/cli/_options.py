@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..analysis.ramp import RampSearch
 from ..bounds.certify import DEFAULT_FLOOR, DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE, CertifyOptions
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
@@ -31,6 +32,7 @@ from ..tuning.rules import (
     Rule,
     rule_for,
 )
+from ..tuning.tune import Gains
 from ..validation import number_text, shown
 
 Progress = Callable[[int], None] | None
@@ -460,8 +462,8 @@ def fmt_vec(values: Any) -> str:
 _RAMP_RUNS_SHOWN = 6
 
 
-def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Any, qd: Any, q0: Any, dt: float,
-              bounds: DynamicsBounds | None = None) -> Any:
+def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Gains, qd: Any, q0: Any, dt: float,
+              bounds: DynamicsBounds | None = None) -> RampSearch:
     """--ramp auto: :func:`pdg_pin.analysis.ramp.shortest_ramp` for the command's task, drives and
     numerics (with the robot's bounds: runs that fit end once their tail is bounded), with a
     progress bar of its runs that never passes its total."""

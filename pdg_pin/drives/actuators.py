@@ -18,18 +18,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
 from ..exceptions import InputError
+from ..model.robot import Robot
+from ..tuning.tune import Gains
 from ..validation import count
 from .control_rate import max_control_period
-
-if TYPE_CHECKING:
-    from ..tuning.tune import Gains
 
 __all__ = ["DriveLimits", "GravityLoad", "drive_limits", "effort_limits", "gravity_load", "max_step"]
 
@@ -42,7 +41,7 @@ _LOAD_STARTS = 3
 _LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-14, "gtol": 1e-12}
 
 
-def effort_limits(robot: Any, effort_limit: Sequence[float] | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def effort_limits(robot: Robot, effort_limit: Sequence[float] | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """The effort limit per tuned joint [N m or N], shape (n,), ``inf`` where unlimited.
 
     Args:
@@ -92,7 +91,7 @@ class GravityLoad(ReadOnlyArrays):
     seed: int
 
 
-def gravity_load(robot: Any, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int = 0) -> GravityLoad:
+def gravity_load(robot: Robot, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int = 0) -> GravityLoad:
     """``max_x |G_i(x)|`` over the box of the bounds (joint limits; a full turn on periodic
     joints), per joint: uniform samples, the best few refined by L-BFGS-B."""
     from scipy.optimize import minimize
@@ -119,7 +118,7 @@ def gravity_load(robot: Any, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int =
     return GravityLoad(load=load, where=where, samples=samples, seed=int(seed))
 
 
-def max_step(robot: Any, gains: Any, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
+def max_step(robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
              load: GravityLoad | None = None) -> NDArray[np.float64]:
     """The largest step per joint the gains can take within the effort limit [rad or m].
 
@@ -186,7 +185,7 @@ class DriveLimits(ReadOnlyArrays):
         }
 
 
-def drive_limits(robot: Any, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
+def drive_limits(robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
                  seed: int = 0) -> DriveLimits:
     """The effort limits, the gravity load, :func:`max_step` and the control-period limit
     of ``gains`` on ``robot``.

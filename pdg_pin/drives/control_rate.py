@@ -64,6 +64,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..model.mechanism import TreeMechanism
+from ..model.robot import Robot
+from ..tuning.tune import Gains
 from ..validation import count
 
 __all__ = ["DEFAULT_PERIOD_SAMPLES", "batch_mass_matrices", "max_control_period", "period_limit", "worst_posture",
@@ -210,7 +212,7 @@ def _exact_limit(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray
     return float(brentq(lambda t: _radius(mass, kp, kd, t) - 1.0, low, high, xtol=_XTOL * low, rtol=_XTOL))
 
 
-def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
+def max_control_period(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
                        refine: bool = True, at: Sequence[float] | NDArray[np.float64] | None = None) -> float:
     """The longest control period [s] at which the gains' sampled loop, linearised at the
     worst-case inertia over the joint box, is stable (module docstring).
@@ -231,7 +233,7 @@ def max_control_period(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_
     return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
 
 
-def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
+def worst_posture(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
                   refine: bool = True) -> tuple[float, NDArray[np.float64]]:
     """(:func:`max_control_period`, the posture of the box where it is reached (n,))."""
     from threadpoolctl import threadpool_limits
@@ -240,7 +242,7 @@ def worst_posture(robot: Any, gains: Any, *, samples: int = DEFAULT_PERIOD_SAMPL
         return _worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)
 
 
-def _worst_posture(robot: Any, gains: Any, *, samples: int, seed: int,
+def _worst_posture(robot: Robot, gains: Gains, *, samples: int, seed: int,
                    refine: bool) -> tuple[float, NDArray[np.float64]]:
     from scipy.optimize import minimize
 
