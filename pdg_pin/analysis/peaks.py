@@ -57,6 +57,7 @@ from ..drives.control_rate import batch_mass_matrices, period_limit
 from ..model.robot import Robot
 from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, Samples, simulate
 from ..simulation.steppers import DEFAULT_SCHEME
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains, gain_vectors
 from ..validation import joint_target, time_grid
 
@@ -231,7 +232,7 @@ class _TailBound:
         with ``within`` (n,): None as soon as the bound cannot be within it."""
         e = self.x_d - x
         if self.continuous.any():
-            e = np.where(self.continuous, (e + math.pi) % (2 * math.pi) - math.pi, e)
+            e = np.where(self.continuous, wrap_angle(e), e)
         energy = max(0.5 * float(xdot @ self.mechanism.mass_matrix(x) @ xdot) + 0.5 * float(self.kp @ (e * e)), 0.0)
         scale = TAIL_SAFETY * math.sqrt(2 * energy)
         partial = self.gravity_at_target + scale * (np.sqrt(self.kp) + self.coupling)

@@ -55,6 +55,7 @@ from ..model.robot import Robot
 from ..simulation.setpoints import PEAK_ACCELERATION_FACTOR
 from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION
 from ..simulation.steppers import DEFAULT_SCHEME
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains
 from ..validation import finite_number, joint_target
 from .peaks import PeakRun, peak_run
@@ -287,7 +288,7 @@ def _check_path_gravity(robot: Robot, x_0: NDArray[np.float64], x_d: NDArray[np.
     mech = robot.mechanism
     step = x_d - x_0
     if mech.continuous.any():
-        step = np.where(mech.continuous, (step + math.pi) % (2 * math.pi) - math.pi, step)
+        step = np.where(mech.continuous, wrap_angle(step), step)
     fractions = np.linspace(0.0, 1.0, PATH_POINTS)
     loads = np.abs(np.array([mech.gravity(x_0 + s * step) for s in fractions]))  # (points, n)
     over = loads > limits

@@ -91,6 +91,7 @@ from numpy.typing import NDArray
 from .._frozen import ReadOnlyArrays
 from ..kernels.coupled import CoupledBatch
 from ..kernels.tree import Frames, TreeBatch
+from ..spatial import cross
 from .cell_queue import CellQueue
 from .levers import NormSearch, NormTasks
 
@@ -309,11 +310,6 @@ class _Tables:
         ).reshape(count, len(trios) + len(duos))
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross products of component-first arrays (3, ...)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 #: Coefficients kept of a weight polynomial: x^0 .. x^(_DEGREE - 1), then the sum of the
 #: higher ones (the terms of weight >= _DEGREE, bounded by the product of norms).
 _DEGREE = 4
@@ -460,11 +456,11 @@ class _CellBounds:
         u = np.ascontiguousarray(np.moveaxis(frames.lever, -1, 0))
         t2, t3 = tb.tuples[2], tb.tuples[3]
         count = v.shape[1]
-        v2 = _cross(v[:, :, t2[:, 0]], zeta[:, :, t2[:, 1]])  # (w x z_a) x z_b per sorted pair
+        v2 = cross(v[:, :, t2[:, 0]], zeta[:, :, t2[:, 1]], axis=0)  # (w x z_a) x z_b per sorted pair
         v3 = np.zeros((3, count, len(t3)))
-        v3[:, :, triples] = _cross(v2[:, :, tb.prefix[3][triples]], zeta[:, :, t3[triples, 2]])
+        v3[:, :, triples] = cross(v2[:, :, tb.prefix[3][triples]], zeta[:, :, t3[triples, 2]], axis=0)
         # (X x z_c) . u_d = X . (z_c x u_d): the pairs (c, d) closing every tuple, once
-        closing = _cross(zeta[:, :, t2[:, 0]], u[:, :, t2[:, 1]])
+        closing = cross(zeta[:, :, t2[:, 0]], u[:, :, t2[:, 1]], axis=0)
         out = []
         for k, need, head, tail in (
             (2, need2, lambda i: v[:, :, t2[i, 0]], lambda i: u[:, :, t2[i, 1]]),

@@ -68,16 +68,7 @@ from numpy.typing import NDArray
 
 from ..kernels.coupled import CoupledBatch
 from ..kernels.tree import TreeBatch
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross products over the last axis (3,) of broadcast arrays."""
-    return np.stack(
-        [a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-         a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-         a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]],
-        axis=-1,
-    )
+from ..spatial import cross
 
 
 def coordinate_max(t, f, coupling, r, turn, revolute) -> NDArray[np.float64]:
@@ -217,11 +208,11 @@ class NormTasks:
                 continue
             z = zeta[which]
             head = frames.z[which] if family else frames.lever[which]  # Z(m) = z_m, X(m) = u_m
-            level2 = _cross(z[:, self._t2[:, 0]], head[:, self._t2[:, 1]])
-            level3 = _cross(z[:, self._t3[:, 0]], level2[:, self._suffix3])
+            level2 = cross(z[:, self._t2[:, 0]], head[:, self._t2[:, 1]])
+            level3 = cross(z[:, self._t3[:, 0]], level2[:, self._suffix3])
             levels = [np.concatenate([a, zero[: len(which)]], axis=1) for a in (head, level2, level3)]
             if family:  # g = w x Z
-                levels = [_cross(self.tree.w, a) for a in levels]
+                levels = [cross(self.tree.w, a) for a in levels]
             t = tasks[which]
             rows = np.arange(len(which))
             coef = self._coef[t]  # (M, B)
@@ -232,9 +223,9 @@ class NormTasks:
                 turned = np.flatnonzero(self.axes[t - self.tree.n] >= 0)  # z_a x W: z_a is fixed on the cell's joints
                 if len(turned):
                     z = frames.z[which[turned], self.axes[t[turned] - self.tree.n]]  # (M', 3)
-                    v[turned] = _cross(z, v[turned])
-                    tt[turned] = _cross(z[:, None], tt[turned])
-                    ff[turned] = _cross(z[:, None, None], ff[turned])
+                    v[turned] = cross(z, v[turned])
+                    tt[turned] = cross(z[:, None], tt[turned])
+                    ff[turned] = cross(z[:, None, None], ff[turned])
             out_v[which, 0], out_t[which], out_f[which] = v, tt, ff
             if family:
                 heavy[which] = self.g

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import ModelError
+from ..spatial import wrap_angle
 from .objectives import TreeObjectives
 
 Progress = Callable[[str, int, int], None]
@@ -341,5 +342,5 @@ def _minimise(fun, x0, lower, upper, periodic) -> NDArray[np.float64]:
     box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, periodic)]
     scale = abs(fun(x0)) or 1.0
     result = minimize(lambda x: fun(x) / scale, x0, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
-    x = np.where(periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x)
+    x = np.where(periodic, wrap_angle(result.x), result.x)
     return x if fun(x) <= fun(x0) else x0.copy()

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from .._frozen import ReadOnlyArrays
 from ..exceptions import InputError
 from ..model.robot import Robot
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains
 from ..validation import count
 from .control_rate import max_control_period
@@ -111,7 +112,7 @@ def gravity_load(robot: Robot, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int
         for start in np.argsort(-values[:, i])[:_LOAD_STARTS]:
             result = minimize(lambda x, i=i: -abs(float(mech.gravity(x)[i])), xs[start], method="L-BFGS-B",
                               bounds=box, options=_LBFGSB_OPTIONS)
-            x = np.where(mech.periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x)
+            x = np.where(mech.periodic, wrap_angle(result.x), result.x)
             value = abs(float(mech.gravity(x)[i]))
             if value > load[i]:
                 load[i], where[i] = value, x

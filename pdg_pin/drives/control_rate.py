@@ -54,7 +54,6 @@ equilibrium is unstable.
 
 from __future__ import annotations
 
-import math
 import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -65,6 +64,7 @@ from numpy.typing import NDArray
 
 from ..model.mechanism import TreeMechanism
 from ..model.robot import Robot
+from ..spatial import wrap_angle
 from ..tuning.tune import Gains
 from ..validation import count
 
@@ -262,7 +262,7 @@ def _worst_posture(robot: Robot, gains: Gains, *, samples: int, seed: int,
             scale = objective(start)[0]  # optimise a number of order 1
             result = minimize(lambda x, scale=scale: tuple(-part / scale for part in objective(x)), start,
                               jac=True, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
-            candidates.append(np.where(mech.periodic, (result.x + math.pi) % (2 * math.pi) - math.pi, result.x))
+            candidates.append(np.where(mech.periodic, wrap_angle(result.x), result.x))
     flips = [2.0 / float(_damping_rates(mech.mass_matrix(x), kd)) for x in candidates]
     worst = int(np.argmin(flips))
     if 2.0 * float(np.min(kd / kp)) >= flips[worst]:
