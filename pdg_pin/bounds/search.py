@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import ModelError
-from ..spatial import wrap_angle
+from ..kernels.sampling import local_minimum, uniform_samples
 from .objectives import TreeObjectives
 
 Progress = Callable[[str, int, int], None]
@@ -62,9 +62,6 @@ _NEGLIGIBLE = 1e-10
 #: At most this many Christoffel entries (the largest sampled) are refined: a 7-DOF arm
 #: has 343 and k_c only feeds Method 1's eq. 29.
 _MAX_CHRISTOFFEL_REFINED = 6
-#: L-BFGS-B stops on a relative change of 1e-12 or a gradient of 1e-9 relative to the
-#: objective's size at the start (it is scaled by it): far below what the bounds resolve.
-_LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-12, "gtol": 1e-9}
 
 
 class Search:
@@ -82,8 +79,7 @@ class Search:
         self.samples = samples
         self.seed = seed
         self.progress = progress
-        rng = np.random.default_rng(seed)
-        self.xs = self.lower + (self.upper - self.lower) * rng.random((samples, n))
+        self.xs = uniform_samples(self.lower, self.upper, samples, seed)
         self.christoffel_samples = min(samples, max(_MIN_CHRISTOFFEL_SAMPLES, CHRISTOFFEL_WORK // n**3))
         self.gravity_starts = max(_MIN_GRAVITY_STARTS, min(_GRAVITY_STARTS, _GRAVITY_WORK // n))
         if not isinstance(objectives, TreeObjectives):  # one L-BFGS-B run per start: as before
@@ -334,13 +330,7 @@ def _winning_entries(magnitude: NDArray[np.float64]) -> tuple[NDArray[np.intp], 
 
 
 def _minimise(fun, x0, lower, upper, periodic) -> NDArray[np.float64]:
-    """Local minimisation of ``fun`` from ``x0`` in the box with L-BFGS-B and finite
-    differences (periodic axes unbounded, wrapped back into [-pi, pi) after), scaled by
-    |fun(x0)|; the start if nothing better was found."""
-    from scipy.optimize import minimize
-
-    box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, periodic)]
-    scale = abs(fun(x0)) or 1.0
-    result = minimize(lambda x: fun(x) / scale, x0, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
-    x = np.where(periodic, wrap_angle(result.x), result.x)
+    """Local minimisation of ``fun`` from ``x0`` in the box (finite differences;
+    :func:`pdg_pin.kernels.sampling.local_minimum`); the start if nothing better was found."""
+    x = local_minimum(fun, x0, lower, upper, periodic)
     return x if fun(x) <= fun(x0) else x0.copy()

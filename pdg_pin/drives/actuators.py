@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 
 from .._frozen import ReadOnlyArrays
 from ..exceptions import InputError
+from ..kernels.sampling import local_minimum, uniform_samples
 from ..model.robot import Robot
-from ..spatial import wrap_angle
 from ..tuning.tune import Gains
 from ..validation import count
 from .control_rate import max_control_period
@@ -39,7 +39,6 @@ __all__ = ["DriveLimits", "GravityLoad", "drive_limits", "effort_limits", "gravi
 DEFAULT_LOAD_SAMPLES = 2048
 #: Samples refined per joint by L-BFGS-B (the best ones).
 _LOAD_STARTS = 3
-_LBFGSB_OPTIONS = {"maxiter": 200, "ftol": 1e-14, "gtol": 1e-12}
 
 
 def effort_limits(robot: Robot, effort_limit: Sequence[float] | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -95,24 +94,21 @@ class GravityLoad(ReadOnlyArrays):
 def gravity_load(robot: Robot, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int = 0) -> GravityLoad:
     """``max_x |G_i(x)|`` over the box of the bounds (joint limits; a full turn on periodic
     joints), per joint: uniform samples, the best few refined by L-BFGS-B."""
-    from scipy.optimize import minimize
-
     samples = count(samples, "samples", high=1_000_000)
     mech = robot.mechanism
     lower, upper = np.asarray(mech.lower, float), np.asarray(mech.upper, float)
-    rng = np.random.default_rng(seed)
-    xs = lower + (upper - lower) * rng.random((samples, robot.n))
+    xs = uniform_samples(lower, upper, samples, seed)
     values = np.abs(np.array([mech.gravity(x) for x in xs]))  # (samples, n)
     load = values.max(axis=0)
     where = xs[values.argmax(axis=0)].copy()
-    box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, mech.periodic)]
     for i in range(robot.n):
         if load[i] == 0.0:
             continue
         for start in np.argsort(-values[:, i])[:_LOAD_STARTS]:
-            result = minimize(lambda x, i=i: -abs(float(mech.gravity(x)[i])), xs[start], method="L-BFGS-B",
-                              bounds=box, options=_LBFGSB_OPTIONS)
-            x = np.where(mech.periodic, wrap_angle(result.x), result.x)
+            def objective(x: NDArray[np.float64], i: int = i) -> float:
+                return -abs(float(mech.gravity(x)[i]))
+
+            x = local_minimum(objective, xs[start], lower, upper, mech.periodic)
             value = abs(float(mech.gravity(x)[i]))
             if value > load[i]:
                 load[i], where[i] = value, x

@@ -62,9 +62,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..kernels.sampling import local_minimum, uniform_samples
 from ..model.mechanism import TreeMechanism
 from ..model.robot import Robot
-from ..spatial import wrap_angle
 from ..tuning.tune import Gains
 from ..validation import count
 
@@ -83,7 +83,6 @@ _STARTS = 3
 _SCAN_FACTOR = 1.02
 #: Relative accuracy of the bracketed root (rho(F(T)) = 1).
 _XTOL = 1e-10
-_LBFGSB_OPTIONS = {"maxiter": 100, "ftol": 1e-12, "gtol": 1e-10}
 #: Central-difference step of dM/dx on a closed chain [rad or m] (its M comes from finite
 #: differences already; this step keeps the two well apart).
 _FD_STEP = 1e-5
@@ -244,25 +243,23 @@ def worst_posture(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_S
 
 def _worst_posture(robot: Robot, gains: Gains, *, samples: int, seed: int,
                    refine: bool) -> tuple[float, NDArray[np.float64]]:
-    from scipy.optimize import minimize
-
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     mech = robot.mechanism
     samples = count(samples, "samples", high=1_000_000)
     lower, upper = np.asarray(mech.lower, float), np.asarray(mech.upper, float)
-    rng = np.random.default_rng(seed)
-    xs = lower + (upper - lower) * rng.random((samples, robot.n))
+    xs = uniform_samples(lower, upper, samples, seed)
     masses = batch_mass_matrices(mech, xs)
     rates = _damping_rates(masses, kd)  # the flip limit of each sample is 2 / rate
     candidates = [xs[i] for i in np.argsort(-rates)[:_STARTS]]
     if refine:
-        box = [(None, None) if p else (lo, hi) for lo, hi, p in zip(lower, upper, mech.periodic)]
         objective = _rate_and_gradient(mech, kd)
+
+        def descent(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+            rate, gradient = objective(x)
+            return -rate, -gradient  # the largest damping rate: the shortest flip limit
+
         for start in list(candidates):
-            scale = objective(start)[0]  # optimise a number of order 1
-            result = minimize(lambda x, scale=scale: tuple(-part / scale for part in objective(x)), start,
-                              jac=True, method="L-BFGS-B", bounds=box, options=_LBFGSB_OPTIONS)
-            candidates.append(np.where(mech.periodic, wrap_angle(result.x), result.x))
+            candidates.append(local_minimum(descent, start, lower, upper, mech.periodic, jac=True))
     flips = [2.0 / float(_damping_rates(mech.mass_matrix(x), kd)) for x in candidates]
     worst = int(np.argmin(flips))
     if 2.0 * float(np.min(kd / kp)) >= flips[worst]:
