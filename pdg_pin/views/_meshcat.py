@@ -9,9 +9,11 @@ would, and its viewer's JavaScript API (``MeshCat.Viewer``, ``handle_command_byt
 
 from __future__ import annotations
 
+import functools
 import warnings
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from ..exceptions import PdgError
 
@@ -42,9 +44,22 @@ def viewer_script() -> str:
     return (Path(str(meshcat().__file__)).parent / _VIEWER_SCRIPT).read_text(encoding="utf-8")
 
 
+@functools.cache
 def meshcat_visualizer_class() -> type:
-    """Pinocchio's ``MeshcatVisualizer`` (imported after meshcat, with its hint)."""
+    """Pinocchio's ``MeshcatVisualizer`` (imported after meshcat, with its hint), drawing
+    mesh files as :mod:`pdg_pin.views.mesh_parts` reads them instead of sending the files
+    (meshcat's viewer leaves parts of a COLLADA file out): the HTML pages and the live
+    view draw the same triangles."""
     meshcat()
     from pinocchio.visualize import MeshcatVisualizer
 
-    return MeshcatVisualizer
+    from .mesh_parts import draw_mesh_file, is_mesh_file
+
+    class Visualizer(MeshcatVisualizer):  # type: ignore[misc, valid-type]
+        def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
+            if not is_mesh_file(geometry_object.meshPath):
+                super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+                return
+            draw_mesh_file(self.viewer[self.getViewerNodeName(geometry_object, geometry_type)], geometry_object, color)
+
+    return Visualizer

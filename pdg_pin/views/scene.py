@@ -126,14 +126,16 @@ def draw_floor(viewer: Any, framing: Framing, height: float) -> None:
 def load_robot_nodes(viewer: Any, robot: Robot, geometry: pin.GeometryModel, *, root: str,
                      rgba: Sequence[float] | None = None) -> Any:
     """A Pinocchio MeshcatVisualizer of ``robot`` drawing into ``viewer`` under ``root``
-    (meshcat's warnings passed on as :class:`PdgWarning`)."""
+    (mesh files drawn as :mod:`~pdg_pin.views.mesh_parts` reads them; meshcat's warnings
+    passed on as :class:`PdgWarning`)."""
     visualizer = meshcat_visualizer_class()(robot.model, collision_model=None, visual_model=geometry)
     visualizer.initViewer(viewer=viewer)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         visualizer.loadViewerModel(rootNodeName=root, visual_color=list(rgba) if rgba is not None else None)
     for w in caught:
-        warnings.warn(PdgWarning(f"{robot.name}: meshcat: {str(w.message).splitlines()[0]}"), stacklevel=3)
+        source = "" if isinstance(w.message, PdgWarning) else "meshcat: "
+        warnings.warn(PdgWarning(f"{robot.name}: {source}{str(w.message).splitlines()[0]}"), stacklevel=3)
     return visualizer
 
 
