@@ -34,6 +34,7 @@ def meshcat() -> ModuleType:
             import meshcat.animation
             import meshcat.geometry
             import meshcat.servers.tree
+            import meshcat.transformations
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         raise PdgError(f"the 3-D view needs meshcat ({exc}); {_INSTALL_HINT}") from None
     return mc

@@ -11,19 +11,29 @@ meshcat's pull request #170 describes the same bug).
 So pdg_pin reads every mesh file itself, with trimesh (COLLADA through pycollada), and sends
 plain triangle meshes (:class:`MeshPart`), each with one material:
 
-- a COLLADA file: one part per colour of its materials (the colours meshcat's COLLADA
-  loader gave them); geometry without a material takes the URDF's colour;
-- an STL or OBJ file: one part in the URDF's colour, as Pinocchio's viewer colours them.
+- a COLLADA file: one part per colour of its materials: the diffuse colour, as meshcat's
+  COLLADA loader (three.js's) coloured them; white where the diffuse is a texture (textures
+  are not drawn); the alpha of the ``<transparent>`` colour as opacity (its
+  ``<transparency>`` factor is not applied). Geometry without a material takes the URDF's
+  colour. The file's specular colour, shininess and emission are not carried over: every
+  part is shaded with meshcat's Phong defaults, as the STL and OBJ files always were;
+- an STL or OBJ file: one part in the URDF's colour, as Pinocchio's viewer colours them
+  (an OBJ file's material library is not read, as Pinocchio's viewer did not send it).
 
 A COLLADA file's parts are placed by its scene's nodes; its ``<unit>`` and ``<up_axis>``
-are not applied, as Pinocchio's own mesh loader (coal, on assimp) does not apply them: the
-drawing is the geometry Pinocchio places (``tests/test_views_meshes.py`` checks it
-against coal's copy). The file's vertex normals are kept (smooth shading) unless every
-corner's normal is its triangle's, which the browser computes itself (flat shading, and
-no normals sent). Textures are not drawn: a textured material shows its colour.
+are not applied, as neither Pinocchio's mesh loader (coal, on assimp) nor meshcat's
+viewer (which merged the parts under the scene's root, whose matrix three.js had not yet
+updated with them) applies them: the drawing is the geometry Pinocchio places
+(``tests/views/test_views_meshes.py`` checks it against coal's copy in every robot's page,
+``tests/views/test_mesh_parts.py`` on a file in millimetres and Y up). The file's vertex
+normals are kept (smooth shading) unless every corner's normal is its triangle's, which
+the browser computes itself (flat shading, and no normals sent).
 
-The file is read without a resolver: trimesh opens no other file (an OBJ's material library,
-a COLLADA file's images).
+The file is read without a resolver (trimesh opens no other file: an OBJ's material
+library, a COLLADA file's images), and a COLLADA file that declares a DTD is not parsed
+(pycollada's XML parser would expand its entities): such a file, and any file trimesh
+cannot read, is drawn from Pinocchio's copy of its triangles, in the URDF's colour, with a
+warning.
 """
 
 from __future__ import annotations
@@ -31,6 +41,7 @@ from __future__ import annotations
 import functools
 import io
 import os
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +64,9 @@ _FLAT_COSINE = float(np.cos(np.radians(1.0)))
 #: Triangles whose cross product is shorter than this [m^2] have no direction of their own
 #: (slivers, repeated corners): they do not decide flatness.
 _DEGENERATE_AREA = 1e-14
+
+#: An XML document type declaration (where entities are declared).
+_DTD = re.compile(rb"<!DOCTYPE|<!ENTITY", re.IGNORECASE)
 
 #: One scene node's mesh, placed: vertices (V, 3) [m], faces (F, 3), the file's normals (V, 3) or None.
 _Chunk = tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None]
@@ -102,8 +116,11 @@ def _read_parts(path: str, mtime_ns: int, size: int) -> tuple[MeshPart, ...]:
     import trimesh
 
     suffix = Path(path).suffix.lower()
+    data = Path(path).read_bytes()
+    if suffix == ".dae" and _DTD.search(data):
+        raise ValueError("it declares a DTD (entities), which a COLLADA file never needs")
     # bytes, not a path: trimesh then has no resolver and opens no other file
-    scene = trimesh.load_scene(io.BytesIO(Path(path).read_bytes()), file_type=suffix[1:], process=False)
+    scene = trimesh.load_scene(io.BytesIO(data), file_type=suffix[1:], process=False)
     pieces: dict[tuple[float, float, float, float] | None, list[_Chunk]] = {}
     for node in scene.graph.nodes_geometry:
         transform, name = scene.graph[node]
@@ -153,12 +170,12 @@ def _part(chunks: list[_Chunk], rgba: tuple[float, float, float, float] | None) 
     smooth = normals is not None and not _flat(vertices, faces, normals)
     corners = np.hstack([vertices, normals]) if smooth and normals is not None else vertices
     unique, inverse = np.unique(corners.astype(np.float32), axis=0, return_inverse=True)
-    return MeshPart(
-        vertices=np.ascontiguousarray(unique[:, :3]),
-        faces=inverse.reshape(-1)[faces].astype(np.uint32),
-        normals=np.ascontiguousarray(unique[:, 3:]) if smooth else None,
-        rgba=rgba,
-    )
+    arrays = (np.ascontiguousarray(unique[:, :3]), inverse.reshape(-1)[faces].astype(np.uint32),
+              np.ascontiguousarray(unique[:, 3:]) if smooth else None)
+    for array in arrays:
+        if array is not None:
+            array.flags.writeable = False  # shared by every view of the file (cached)
+    return MeshPart(vertices=arrays[0], faces=arrays[1], normals=arrays[2], rgba=rgba)
 
 
 def _flat(vertices: NDArray[np.float64], faces: NDArray[np.int64], normals: NDArray[np.float64]) -> bool:
@@ -172,7 +189,8 @@ def _flat(vertices: NDArray[np.float64], faces: NDArray[np.int64], normals: NDAr
 
 
 def _rgb_int(rgba: tuple[float, ...]) -> int:
-    r, g, b = (round(255 * min(max(c, 0.0), 1.0)) for c in rgba[:3])
+    """0xRRGGBB of colour components in [0, 1] (clipped), each to the nearest 8-bit step."""
+    r, g, b = (int(255 * min(max(c, 0.0), 1.0) + 0.5) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
 
 
