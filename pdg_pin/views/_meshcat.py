@@ -56,7 +56,7 @@ def meshcat_visualizer_class() -> type:
 
     from .mesh_parts import draw_mesh_file, is_mesh_file
 
-    class Visualizer(MeshcatVisualizer):  # type: ignore[misc, valid-type]
+    class Visualizer(MeshcatVisualizer):
         def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
             if not is_mesh_file(geometry_object.meshPath):
                 super().loadViewerGeometryObject(geometry_object, geometry_type, color)

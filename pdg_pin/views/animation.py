@@ -45,15 +45,35 @@ DEFAULT_FPS = 30
 _FOREVER = 2**31 - 1
 
 
+def keyframe_pose(transform: NDArray[np.float64]) -> tuple[list[float], list[float]]:
+    """(position, quaternion x y z w) of a visual's 4x4 transform, as three.js's
+    ``Matrix4.decompose`` splits it when meshcat sets it: the rotation left once the
+    columns' lengths (the mesh's scale) are divided out, the first negated when the
+    transform mirrors (a negative ``scale`` of the URDF). meshcat's own keyframes take the
+    quaternion of the whole matrix, which is no rotation of a mirrored mesh: the animation
+    turned such a mesh away from where the still view drew it. The scale itself is not
+    keyed: it does not move, and stays as the still view set it."""
+    linear = np.asarray(transform, dtype=float)[:3, :3]
+    scale = np.linalg.norm(linear, axis=0)
+    if np.linalg.det(linear) < 0:
+        scale[0] = -scale[0]
+    rotation = np.eye(4)
+    rotation[:3, :3] = linear / scale
+    w, x, y, z = meshcat().transformations.quaternion_from_matrix(rotation)
+    return [float(c) for c in transform[:3, 3]], [float(x), float(y), float(z), float(w)]
+
+
 def add_animation(viewer: Any, visualizer: Any, frames: NDArray[np.float64], *, fps: float,
                   repetitions: int = 1, play: bool = True) -> None:
     """Key every visual of ``visualizer`` at each configuration of ``frames`` (F, nq),
-    ``fps`` frames per second, as one meshcat animation."""
+    ``fps`` frames per second, as one meshcat animation (poses by :func:`keyframe_pose`)."""
     animation = meshcat().animation.Animation(default_framerate=fps)
     for k, qk in enumerate(frames):
         with animation.at_frame(viewer, k) as frame:
             for name, transform in node_transforms(visualizer, qk):
-                frame[name].set_transform(transform)
+                position, quaternion = keyframe_pose(transform)
+                frame[name].set_property("position", "vector3", position)
+                frame[name].set_property("quaternion", "quaternion", quaternion)
     viewer.set_animation(animation, play=play, repetitions=repetitions)
 
 

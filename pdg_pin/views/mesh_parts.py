@@ -200,7 +200,7 @@ def _triangles_class() -> type:
     (meshcat's ``TriangularMeshGeometry`` sends no normals)."""
     mg = meshcat().geometry
 
-    class Triangles(mg.Geometry):  # type: ignore[misc, name-defined]
+    class Triangles(mg.Geometry):  # type: ignore[name-defined]
         def __init__(self, part: MeshPart) -> None:
             super().__init__()
             self.part = part
