@@ -40,11 +40,10 @@ def find_browser() -> str | None:
     return None
 
 
-def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WINDOW, fragment: str = "") -> np.ndarray:
-    """Screenshot ``html`` (opened from disk, with ``#fragment`` if given) into ``png``;
-    return its pixels (H, W, 3)."""
-    from PIL import Image
-
+def _chromium(browser: str, page: str, extra: Sequence[str], *, window: tuple[int, int], what: str,
+              budget_ms: int = VIRTUAL_TIME_MS) -> str:
+    """Run headless ``browser`` on the ``page`` URL with the offline command line and
+    ``extra`` arguments; return its standard output."""
     with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
         args = [
             browser,
@@ -57,28 +56,45 @@ def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WIN
             "--proxy-server=http://127.0.0.1:9",  # nothing listens: no network
             f"--user-data-dir={profile}",
             f"--window-size={window[0]},{window[1]}",
-            f"--virtual-time-budget={VIRTUAL_TIME_MS}",
-            f"--screenshot={png}",
-            Path(html).resolve().as_uri() + (f"#{fragment}" if fragment else ""),
+            f"--virtual-time-budget={budget_ms}",
+            *extra,
+            page,
         ]
         proc = subprocess.Popen(
-            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+            args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
         )
         try:
-            _, err = proc.communicate(timeout=TIMEOUT_S)
+            out, err = proc.communicate(timeout=TIMEOUT_S)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)  # the browser and its helper processes
             proc.communicate()
-            raise AssertionError(f"{browser} did not finish rendering {html} in {TIMEOUT_S} s") from None
+            raise AssertionError(f"{browser} did not finish {what} in {TIMEOUT_S} s") from None
         finally:
             if proc.poll() is None:  # pragma: no cover
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
-    if proc.returncode != 0 or not png.is_file():
-        raise AssertionError(
-            f"{browser} failed on {html} (exit {proc.returncode}): {err.decode(errors='replace')[-800:]}"
-        )
+    if proc.returncode != 0:
+        raise AssertionError(f"{browser} failed {what} (exit {proc.returncode}): {err.decode(errors='replace')[-800:]}")
+    return out.decode(errors="replace")
+
+
+def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WINDOW, fragment: str = "") -> np.ndarray:
+    """Screenshot ``html`` (opened from disk, with ``#fragment`` if given) into ``png``;
+    return its pixels (H, W, 3)."""
+    from PIL import Image
+
+    url = Path(html).resolve().as_uri() + (f"#{fragment}" if fragment else "")
+    _chromium(browser, url, [f"--screenshot={png}"], window=window, what=f"rendering {html}")
+    if not png.is_file():
+        raise AssertionError(f"{browser} wrote no screenshot of {html}")
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
+
+
+def dump_dom(browser: str, html: Path, *, window: tuple[int, int] = WINDOW, budget_ms: int = VIRTUAL_TIME_MS) -> str:
+    """The document of ``html`` (opened from disk) serialized after its scripts ran for
+    ``budget_ms`` of virtual time: what a page's script wrote into it."""
+    return _chromium(browser, Path(html).resolve().as_uri(), ["--dump-dom"], window=window, what=f"loading {html}",
+                     budget_ms=budget_ms)
 
 
 #: Browser processes run at once: two cores, and SwiftShader keeps each busy.
