@@ -19,7 +19,9 @@ path (trimesh in pdg_pin, three.js in the browser):
   without those with two corners at one position (assimp drops them), and its vertices,
   placed where Pinocchio places the visual, must span the box the drawn corners span.
 
-Rendering is software WebGL: two pages at a time, about ten seconds each.
+Rendering is software WebGL, two pages at a time; most of a page's load is the
+browser's own start (an empty scene's takes nearly as long): a few minutes for the
+thirty robots on two busy cores.
 """
 
 from __future__ import annotations
@@ -147,7 +149,7 @@ def _scene_shift(page: str) -> np.ndarray:
     return np.array(shift["matrix"], dtype=float).reshape(4, 4).T  # meshcat sends it column-major
 
 
-def _expected(robot: Any, obj: pin.GeometryObject) -> Counter[str]:
+def _expected(obj: pin.GeometryObject) -> Counter[str]:
     """Colour -> triangles of a visual's file: the file's colours, the URDF's where it has none."""
     urdf = _hex(obj.meshColor)
     counts: Counter[str] = Counter()
@@ -157,10 +159,12 @@ def _expected(robot: Any, obj: pin.GeometryObject) -> Counter[str]:
 
 
 def test_every_robot_with_meshes_is_listed():
-    """The pages below cover the arms whose meshes this issue is about (and more)."""
+    """The pages cover the arms whose COLLADA files hold parts of several materials (ur5,
+    panda, z1, kinova), not only STL and OBJ files."""
     assert {"ur5", "panda", "z1", "kinova"} <= set(MESH_ROBOTS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", MESH_ROBOTS)
 def test_the_page_draws_every_triangle_of_every_mesh(name, pages):
     """For each mesh visual of the robot, the draws three.js made under its node:
@@ -170,7 +174,7 @@ def test_the_page_draws_every_triangle_of_every_mesh(name, pages):
     - their corners span the box of coal's vertices placed where Pinocchio places the
       visual (the file's ``<unit>`` and ``<up_axis>`` handled as Pinocchio does);
 
-    and nothing else is drawn but meshcat's background.
+    and no other node of meshcat's scene tree draws a mesh.
     """
     entry = pages[name]
     if isinstance(entry, str):
@@ -192,7 +196,7 @@ def test_the_page_draws_every_triangle_of_every_mesh(name, pages):
         raw: Counter[str] = Counter()
         for k in mine:
             raw[drawn[k]["color"]] += drawn[k]["triangles"]
-        got, want = _by_colour(raw), _expected(robot, obj)
+        got, want = _by_colour(raw), _expected(obj)
         if not _same(got, want):
             problems.append(f"{label}: drawn {dict(got)}, the file holds {dict(want)}")
             continue
