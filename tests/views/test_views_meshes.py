@@ -159,8 +159,8 @@ def _expected(obj: pin.GeometryObject) -> Counter[str]:
 
 
 def test_every_robot_with_meshes_is_listed():
-    """The pages cover the arms whose COLLADA files hold parts of several materials (ur5,
-    panda, z1, kinova), not only STL and OBJ files."""
+    """The pages cover ur5, whose COLLADA files hold parts of several materials, and other
+    arms drawn from COLLADA files (panda, z1, kinova), not only STL and OBJ files."""
     assert {"ur5", "panda", "z1", "kinova"} <= set(MESH_ROBOTS)
 
 
