@@ -1,7 +1,8 @@
 """Size and load time of a robot's HTML view, and the triangles three.js draws in it.
 
 For each robot: its still page (``animation_html`` at the neutral configuration, no
-floor, axes or path) is built ``--repeats`` times (build time) and loaded as many times
+floor, axes or path) is built ``--repeats`` times (the first build reads the mesh files,
+the others find them read) and loaded as many times
 in headless Chromium with the probe of ``tests/page_probe.py`` (load time: the browser's
 wall time from start to the probe's result, ``--virtual-time-budget`` 1 s; an empty
 scene's load is printed as the browser's own share). The triangles drawn under the
@@ -68,8 +69,8 @@ def main() -> None:
             browser.dump_dom(chromium, empty, budget_ms=page_probe.BUDGET_MS)
             loads.append(time.perf_counter() - start)
         print(f"empty scene: load [s] {_stats(loads)}")
-        print("| robot | page [MB] | build [s] | load [s] | drawn | file | assimp |")
-        print("|---|---|---|---|---|---|---|")
+        print("| robot | page [MB] | first build [s] | build again [s] | load [s] | drawn | file | assimp |")
+        print("|---|---|---|---|---|---|---|---|")
         for name in names:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -97,7 +98,8 @@ def main() -> None:
                 loads.append(time.perf_counter() - start)
                 drawn = sum(d["triangles"] for d in page_probe.draws(dom)
                             if any((d["path"] or "").startswith(node + "/") for node in nodes))
-            print(f"| {name} | {len(page.encode()) / 1e6:.2f} | {_stats(builds)} | {_stats(loads)} | {drawn} "
+            again = _stats(builds[1:]) if len(builds) > 1 else "-"
+            print(f"| {name} | {len(page.encode()) / 1e6:.2f} | {builds[0]:.2f} | {again} | {_stats(loads)} | {drawn} "
                   f"| {file_count} | {assimp} |", flush=True)
 
 
