@@ -19,6 +19,7 @@ checkout's probe: the before/after rows of docs/benchmarks.md come from two such
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -59,7 +60,8 @@ def main() -> None:
     names = args.robots
     if args.all:
         names = [n for n in robot_names() if "<mesh" in Path(resolve(n)[1]).read_text(errors="replace")]
-    print(f"pdg_pin from {args.code.resolve()}; {args.repeats} repeats")
+    print(f"pdg_pin from {args.code.resolve()}; {args.repeats} repeats; load at start "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     with tempfile.TemporaryDirectory(prefix="pdg-meshview-") as tmp:
         empty = Path(tmp, "empty.html")
         empty.write_text(page_probe.probed(empty_scene_html(style=plain)), encoding="utf-8")
@@ -101,6 +103,7 @@ def main() -> None:
             again = _stats(builds[1:]) if len(builds) > 1 else "-"
             print(f"| {name} | {len(page.encode()) / 1e6:.2f} | {builds[0]:.2f} | {again} | {_stats(loads)} | {drawn} "
                   f"| {file_count} | {assimp} |", flush=True)
+    print("load at end " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
 if __name__ == "__main__":

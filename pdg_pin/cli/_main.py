@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import codecs
 import errno
+import importlib
 import json
 import os
 import signal
@@ -13,10 +14,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from types import ModuleType
 
+from .._version import __version__
 from ..exceptions import OutputError, PdgError, PdgWarning, SimulationDiverged
 from ..outputs.writing import is_write_failure, jsonable, write_error
 from ..validation import shown
-from . import bounds, check, compare, crosscheck, export, reproduce, robots, simulate, sweep, tune
+from ._commands import PROG, top_parser
 from ._options import Outcome, UsageError
 from ._process import (
     StdoutFailed,
@@ -29,11 +31,6 @@ from ._process import (
     termination_signals,
 )
 
-PROG = "pdg"
-#: The commands, in the order ``pdg --help`` lists them.
-COMMANDS: tuple[ModuleType, ...] = (robots, bounds, tune, simulate, check, compare, sweep, export, crosscheck,
-                                    reproduce)
-
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
@@ -43,14 +40,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=PROG, description="Tune PD + gravity compensation controllers from URDF.")
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for command in COMMANDS:
-        p = sub.add_parser(command.NAME, help=command.HELP)
-        command.add_arguments(p)
-        p.set_defaults(_command=command, _parser=p)
-    return parser
+    """The full parser: every command's arguments (each command's module imported)."""
+    def configure(name: str, parser: argparse.ArgumentParser) -> None:
+        command: ModuleType = importlib.import_module(f".{name}", __package__)
+        command.add_arguments(parser)
+        parser.set_defaults(_command=command, _parser=parser)
+
+    return top_parser(_Parser, configure)
 
 
 def _exit_code(error: BaseException) -> int:
@@ -75,7 +71,7 @@ def _flags(parser: argparse.ArgumentParser | None) -> Callable[[str], str]:
     def name(parameter: str) -> str:
         if parameter in COMMAND_TERMS:
             return COMMAND_TERMS[parameter]
-        flag = "--" + parameter.replace("_", "-")
+        flag = "--" + parameter.replace("_", "-").replace(".", "-")  # certify.tolerance -> --certify-tolerance
         return flag if flag in options else parameter
 
     return name
@@ -93,9 +89,25 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
         _error(f"warning: {message}")
 
 
+#: Longest line of an error or warning [characters]: each quotation of the input is at
+#: most QUOTE_LIMIT (:func:`pdg_pin.validation.shown`), so only a message that quotes
+#: something unshortened (another engine's message holding a huge name) gets here; its
+#: middle is left out, keeping what it is about (the start) and the fix (the end).
+LINE_LIMIT = 2000
+
+
+def one_line(message: str, limit: int = LINE_LIMIT) -> str:
+    """``message`` on one line of at most about ``limit`` characters."""
+    text = " ".join(message.splitlines())
+    if len(text) <= limit:
+        return text
+    half = limit // 2
+    return f"{text[:half]} ... ({len(text) - 2 * half:,} characters left out) ... {text[-half:]}"
+
+
 def _error(message: str) -> None:
     """One ``pdg: ...`` line on stderr (never on stdout, whatever stderr is)."""
-    print(f"{PROG}: {message}", file=sys.stderr)
+    print(f"{PROG}: {one_line(message)}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -134,9 +146,7 @@ def _run(argv: list[str]) -> int:
     try:
         args = parser.parse_args(argv)
         if args.version:
-            from importlib.metadata import version
-
-            print(version("pdg_pin"))
+            print(__version__)
             return 0
         if args.command is None:
             parser.print_help()

@@ -8,6 +8,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ from ..drives.actuators import effort_limits
 from ..exceptions import ModelError
 from ..model.robot import Robot
 from ..tuning.tune import Gains
+from ..validation import shown
 
 #: The control period [s] written when none is given: pdg_pin's own simulation step
 #: (``pdg_pin.simulation.simulate.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
@@ -49,6 +51,8 @@ class ExportJob(ReadOnlyArrays):
         effort_limit_given: whether the caller gave the limits.
         bounds: the :class:`pdg_pin.bounds.compute.DynamicsBounds` the gains came from, or None.
         options: the tuning options, as given (for the provenance).
+        directory: the folder the file is written in (absolute), or None (text only):
+            where the files it names (MJCF meshes) are found from.
     """
 
     robot: Robot
@@ -64,6 +68,7 @@ class ExportJob(ReadOnlyArrays):
     effort_limit_given: bool = False
     bounds: DynamicsBounds | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    directory: Path | None = None
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -100,7 +105,7 @@ def refuse_closed_chain(robot: Robot, fmt: str) -> None:
     """
     if robot.is_closed_chain:
         raise ModelError(
-            f"{robot.name} is a closed chain; the {fmt} export writes open chains only (the loop closures "
+            f"{shown(robot.name)} is a closed chain; the {fmt} export writes open chains only (the loop closures "
             "would be lost): export its gains as json or ros2_control"
         )
 
@@ -123,14 +128,23 @@ def urdf_sha256(robot: Robot) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-#: Characters that would end or break a one-line comment in some format.
-_UNSAFE = re.compile(r"[\x00-\x1f\x7f]")
+#: Characters that would end or break a one-line comment in some format: the C0 and C1
+#: controls (YAML 1.1 reads NEL, U+0085, as a line break) and the Unicode line and
+#: paragraph separators.
+_UNSAFE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 def one_line(text: object) -> str:
     """``text`` with control characters (line breaks) replaced by spaces, for comments
     holding names from a URDF."""
     return _UNSAFE.sub(" ", str(text))
+
+
+def docstring_text(text: object) -> str:
+    """``text`` (names from a URDF) on one line, written to read back as itself inside a
+    generated Python script's triple-quoted docstring: backslashes and double quotes
+    escaped (a name like ``r\\x\"\"\"q`` neither ends the docstring nor makes a bad escape)."""
+    return one_line(text).replace("\\", "\\\\").replace('"', '\\"')
 
 
 def describe_gains(job: ExportJob) -> str:
