@@ -9,11 +9,9 @@ would, and its viewer's JavaScript API (``MeshCat.Viewer``, ``handle_command_byt
 
 from __future__ import annotations
 
-import functools
 import warnings
 from pathlib import Path
 from types import ModuleType
-from typing import Any
 
 from ..exceptions import PdgError
 
@@ -43,24 +41,3 @@ def meshcat() -> ModuleType:
 def viewer_script() -> str:
     """The JavaScript of meshcat's viewer (~0.85 MB), as shipped with the package."""
     return (Path(str(meshcat().__file__)).parent / _VIEWER_SCRIPT).read_text(encoding="utf-8")
-
-
-@functools.cache
-def meshcat_visualizer_class() -> type:
-    """Pinocchio's ``MeshcatVisualizer`` (imported after meshcat, with its hint), drawing
-    mesh files as :mod:`pdg_pin.views.mesh_parts` reads them instead of sending the files
-    (meshcat's viewer leaves parts of a COLLADA file out): the HTML pages and the live
-    view draw the same triangles."""
-    meshcat()
-    from pinocchio.visualize import MeshcatVisualizer
-
-    from .mesh_parts import draw_mesh_file, is_mesh_file
-
-    class Visualizer(MeshcatVisualizer):
-        def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
-            if not is_mesh_file(geometry_object.meshPath):
-                super().loadViewerGeometryObject(geometry_object, geometry_type, color)
-                return
-            draw_mesh_file(self.viewer[self.getViewerNodeName(geometry_object, geometry_type)], geometry_object, color)
-
-    return Visualizer

@@ -250,3 +250,22 @@ def _pinocchio_part(geometry_object: Any) -> MeshPart:
     faces = np.array([[t[0], t[1], t[2]] for t in (shape.tri_indices(k) for k in range(shape.num_tris))],
                      dtype=np.uint32).reshape(-1, 3)
     return MeshPart(vertices=vertices.astype(np.float32), faces=faces, normals=None, rgba=None)
+
+
+@functools.cache
+def meshcat_visualizer_class() -> type:
+    """Pinocchio's ``MeshcatVisualizer`` (imported after meshcat, with its hint), drawing
+    mesh files as this module reads them (:func:`draw_mesh_file`) instead of sending the files
+    (meshcat's viewer leaves parts of a COLLADA file out): the HTML pages and the live
+    view draw the same triangles."""
+    meshcat()
+    from pinocchio.visualize import MeshcatVisualizer
+
+    class Visualizer(MeshcatVisualizer):
+        def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
+            if not is_mesh_file(geometry_object.meshPath):
+                super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+                return
+            draw_mesh_file(self.viewer[self.getViewerNodeName(geometry_object, geometry_type)], geometry_object, color)
+
+    return Visualizer

@@ -29,9 +29,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError, PdgWarning
-from ._meshcat import meshcat, meshcat_visualizer_class
+from ._meshcat import meshcat
 from .camera import Framing, set_camera
 from .geometry import has_meshes
+from .mesh_parts import meshcat_visualizer_class
 from .motion import target_configuration
 
 if TYPE_CHECKING:
