@@ -21,7 +21,7 @@ path (trimesh in pdg_pin, three.js in the browser):
 
 Rendering is software WebGL, two pages at a time; most of a page's load is the
 browser's own start (an empty scene's takes nearly as long): a few minutes for the
-thirty robots on two busy cores.
+robots on two busy cores.
 """
 
 from __future__ import annotations
