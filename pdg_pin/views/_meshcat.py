@@ -32,6 +32,7 @@ def meshcat() -> ModuleType:
             import meshcat.animation
             import meshcat.geometry
             import meshcat.servers.tree
+            import meshcat.transformations
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         raise PdgError(f"the 3-D view needs meshcat ({exc}); {_INSTALL_HINT}") from None
     return mc
@@ -40,11 +41,3 @@ def meshcat() -> ModuleType:
 def viewer_script() -> str:
     """The JavaScript of meshcat's viewer (~0.85 MB), as shipped with the package."""
     return (Path(str(meshcat().__file__)).parent / _VIEWER_SCRIPT).read_text(encoding="utf-8")
-
-
-def meshcat_visualizer_class() -> type:
-    """Pinocchio's ``MeshcatVisualizer`` (imported after meshcat, with its hint)."""
-    meshcat()
-    from pinocchio.visualize import MeshcatVisualizer
-
-    return MeshcatVisualizer

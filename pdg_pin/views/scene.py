@@ -29,9 +29,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import InputError, PdgWarning
-from ._meshcat import meshcat, meshcat_visualizer_class
+from ._meshcat import meshcat
 from .camera import Framing, set_camera
 from .geometry import has_meshes
+from .mesh_parts import meshcat_visualizer_class
 from .motion import target_configuration
 
 if TYPE_CHECKING:
@@ -126,14 +127,16 @@ def draw_floor(viewer: Any, framing: Framing, height: float) -> None:
 def load_robot_nodes(viewer: Any, robot: Robot, geometry: pin.GeometryModel, *, root: str,
                      rgba: Sequence[float] | None = None) -> Any:
     """A Pinocchio MeshcatVisualizer of ``robot`` drawing into ``viewer`` under ``root``
-    (meshcat's warnings passed on as :class:`PdgWarning`)."""
+    (mesh files drawn as :mod:`~pdg_pin.views.mesh_parts` reads them; meshcat's warnings
+    passed on as :class:`PdgWarning`)."""
     visualizer = meshcat_visualizer_class()(robot.model, collision_model=None, visual_model=geometry)
     visualizer.initViewer(viewer=viewer)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         visualizer.loadViewerModel(rootNodeName=root, visual_color=list(rgba) if rgba is not None else None)
     for w in caught:
-        warnings.warn(PdgWarning(f"{robot.name}: meshcat: {str(w.message).splitlines()[0]}"), stacklevel=3)
+        source = "" if isinstance(w.message, PdgWarning) else "meshcat: "
+        warnings.warn(PdgWarning(f"{robot.name}: {source}{str(w.message).splitlines()[0]}"), stacklevel=3)
     return visualizer
 
 
