@@ -55,14 +55,21 @@ def global_k_g(robot, row: int) -> tuple[float, float]:
     start = time.perf_counter()
     result = differential_evolution(
         lambda x: -np.abs(dyn.gravity_jacobian(x)[row]).max(),
-        list(zip(dyn.lower, dyn.upper)), seed=0, popsize=20, maxiter=400, tol=1e-10, polish=True,
+        list(zip(dyn.lower, dyn.upper)),
+        seed=0,
+        popsize=20,
+        maxiter=400,
+        tol=1e-10,
+        polish=True,
     )
     return robot.n * -result.fun, time.perf_counter() - start
 
 
 def import_time() -> float:
     code = "import time; t = time.perf_counter(); import pdg_pin; print(time.perf_counter() - t)"
-    runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout) for _ in range(5)]
+    runs = [
+        float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout) for _ in range(5)
+    ]
     return min(runs)
 
 
@@ -84,8 +91,12 @@ def planar_chain(directory: str, n: int, seed: int = 0):
     """A planar chain of n links and its closed-form k_g (eq. 46: k_g = k_g1)."""
     rng = np.random.default_rng(seed)
     lengths, masses = rng.uniform(0.1, 0.5, n), rng.uniform(0.2, 2.0, n)
-    arm = PlanarArm(name=f"chain{n}", source=f"benchmarks/bounds_speed.py (seed {seed})",
-                    lengths=tuple(lengths), masses=tuple(masses))
+    arm = PlanarArm(
+        name=f"chain{n}",
+        source=f"benchmarks/bounds_speed.py (seed {seed})",
+        lengths=tuple(lengths),
+        masses=tuple(masses),
+    )
     path = Path(directory) / f"chain{n}.urdf"
     path.write_text(planar_arm_urdf(arm))
     k_g = n * G * sum(masses[j:].sum() * lengths[j] for j in range(n))
@@ -104,8 +115,10 @@ def main() -> None:
     print(f"import pdg_pin: {import_time():.3f} s (best of 5, fresh interpreter)")
 
     print("\n1. Arms, default settings; k_g against differential evolution (DE)")
-    print(f"{'arm':8s} {'n':>2s} {'runs [s]':>16s} {'lambda_min':>11s} {'beta':>8s} {'k_c':>9s} "
-          f"{'k_g':>9s} {'k_g (DE)':>9s} {'gap':>9s} {'DE [s]':>7s}  k_gi")
+    print(
+        f"{'arm':8s} {'n':>2s} {'runs [s]':>16s} {'lambda_min':>11s} {'beta':>8s} {'k_c':>9s} "
+        f"{'k_g':>9s} {'k_g (DE)':>9s} {'gap':>9s} {'DE [s]':>7s}  k_gi"
+    )
     default_times = {}
     for name, spec, lock in ARMS:
         with warnings.catch_warnings():
@@ -117,12 +130,16 @@ def main() -> None:
         default_times[name] = times
         reference, de_time = global_k_g(robot, int(np.argmax(b.k_gi)))
         gap = (reference - b.k_g) / reference
-        print(f"{name:8s} {b.n:2d} {runs(times):>16s} {b.lambda_min:11.4g} {b.beta:8.4g} {b.k_c:9.4g} "
-              f"{b.k_g:9.5g} {reference:9.5g} {gap:9.1e} {de_time:7.2f}  " + " ".join(f"{v:.4g}" for v in b.k_gi))
+        print(
+            f"{name:8s} {b.n:2d} {runs(times):>16s} {b.lambda_min:11.4g} {b.beta:8.4g} {b.k_c:9.4g} "
+            f"{b.k_g:9.5g} {reference:9.5g} {gap:9.1e} {de_time:7.2f}  " + " ".join(f"{v:.4g}" for v in b.k_gi)
+        )
 
     print("\n2. Certificate (compute_bounds(certify=True)): k_g best / certified / gap")
-    print(f"{'arm':8s} {'k_g best':>10s} {'certified':>10s} {'gap':>7s} {'certify runs [s]':>18s} "
-          f"{'total runs [s]':>18s} {'x default':>9s}  k_gi gaps")
+    print(
+        f"{'arm':8s} {'k_g best':>10s} {'certified':>10s} {'gap':>7s} {'certify runs [s]':>18s} "
+        f"{'total runs [s]':>18s} {'x default':>9s}  k_gi gaps"
+    )
     for name, spec, lock in ARMS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PdgWarning)
@@ -132,8 +149,10 @@ def main() -> None:
         certify = [r.certify_seconds for r in results]
         ratio = np.mean(times) / np.mean(default_times[name])
         gap = (b.k_g_upper - b.k_g) / b.k_g_upper
-        print(f"{name:8s} {b.k_g:10.6g} {b.k_g_upper:10.6g} {gap:7.3%} {runs(certify):>18s} {runs(times):>18s} "
-              f"{ratio:9.1f}  " + " ".join(f"{v:.2%}" for v in b.k_gi_gap))
+        print(
+            f"{name:8s} {b.k_g:10.6g} {b.k_g_upper:10.6g} {gap:7.3%} {runs(certify):>18s} {runs(times):>18s} "
+            f"{ratio:9.1f}  " + " ".join(f"{v:.2%}" for v in b.k_gi_gap)
+        )
 
     print("\n3. Scaling: planar chains, default settings; k_g against eq. 46")
     print(f"{'n':>3s} {'runs [s]':>24s} {'k_g':>12s} {'k_g (eq. 46)':>13s} {'error':>9s} {'k_c':>10s}")

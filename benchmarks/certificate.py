@@ -89,15 +89,25 @@ def measure(label: str, spec: str, repeats: int) -> dict:
     worst = int(np.flatnonzero(loaded)[np.argmax(gap[loaded])])
     excess = (b.k_gi_upper - b.k_gi)[~loaded]
     return {
-        "label": label, "n": b.n, "loaded": int(loaded.sum()), "k_g": b.k_g, "k_g_upper": b.k_g_upper,
-        "gap": float(gap[worst]), "worst": b.joint_names[worst],
-        "excess": float(excess.max(initial=0.0)), "slack": DEFAULT_TOLERANCE * DEFAULT_FLOOR * b.k_g,
-        "default": statistics.median(default_wall), "certified": statistics.median(cert_wall),
+        "label": label,
+        "n": b.n,
+        "loaded": int(loaded.sum()),
+        "k_g": b.k_g,
+        "k_g_upper": b.k_g_upper,
+        "gap": float(gap[worst]),
+        "worst": b.joint_names[worst],
+        "excess": float(excess.max(initial=0.0)),
+        "slack": DEFAULT_TOLERANCE * DEFAULT_FLOOR * b.k_g,
+        "default": statistics.median(default_wall),
+        "certified": statistics.median(cert_wall),
         "ratio": statistics.median(cert_wall) / statistics.median(default_wall),
         "cpu_ratio": statistics.median(cert_cpu) / statistics.median(default_cpu),
-        "cells": b.certify_cells, "complete": b.certificate_complete,
-        "rows": [(name, float(best), float(upper), float(g)) for name, best, upper, g
-                 in zip(b.joint_names, b.k_gi, b.k_gi_upper, gap)],
+        "cells": b.certify_cells,
+        "complete": b.certificate_complete,
+        "rows": [
+            (name, float(best), float(upper), float(g))
+            for name, best, upper, g in zip(b.joint_names, b.k_gi, b.k_gi_upper, gap)
+        ],
     }
 
 
@@ -112,15 +122,18 @@ def table(results: list[dict]) -> str:
             f"| {r['label']} | {r['n']} ({r['loaded']}) | {r['k_g']:.6g} | {r['k_g_upper']:.6g} | "
             f"{100 * r['gap']:.2f} % ({r['worst']}) | {r['excess']:.2g} ({r['slack']:.2g}) | {r['default']:.2f} | "
             f"{r['certified']:.2f} | {r['ratio']:.1f} | {r['cpu_ratio']:.1f} | {r['cells']} | "
-            f"{'yes' if r['complete'] else 'no'} |")
+            f"{'yes' if r['complete'] else 'no'} |"
+        )
     return "\n".join(lines)
 
 
 def rows(results: list[dict]) -> str:
     out = []
     for r in results:
-        out.append(f"**{r['label']}**: " + "; ".join(
-            f"{name} {best:.6g} / {upper:.6g} ({100 * g:.2f} %)" for name, best, upper, g in r["rows"]))
+        out.append(
+            f"**{r['label']}**: "
+            + "; ".join(f"{name} {best:.6g} / {upper:.6g} ({100 * g:.2f} %)" for name, best, upper, g in r["rows"])
+        )
     return "\n\n".join(out)
 
 
@@ -136,16 +149,18 @@ def main() -> None:
         results.append(measure(label, spec, args.repeats))
         print(table(results[-1:]).splitlines()[-1], flush=True)
     after = _uptime()
-    text = "\n".join([
-        f"`{command.strip()}` (median of {args.repeats} interleaved runs of each; load before: `{before}`; "
-        f"after: `{after}`):",
-        "",
-        table(results),
-        "",
-        "Every row, k_gi best / certified (gap):",
-        "",
-        rows(results),
-    ])
+    text = "\n".join(
+        [
+            f"`{command.strip()}` (median of {args.repeats} interleaved runs of each; load before: `{before}`; "
+            f"after: `{after}`):",
+            "",
+            table(results),
+            "",
+            "Every row, k_gi best / certified (gap):",
+            "",
+            rows(results),
+        ]
+    )
     print()
     print(text)
     if args.write:

@@ -30,10 +30,50 @@ from pathlib import Path
 
 CHECKOUT = Path(__file__).resolve().parent.parent
 
-PANDA = ["panda", "--lock", "panda_finger_joint1", "--method", "4", "--q0", "0", "0", "0", "-1.5", "0", "1.5", "0",
-         "--qd", "0.5", "-0.5", "0.3", "-2.0", "0.2", "2.0", "0.5", "--ramp", "auto", "--control-period", "0.00048"]
-IIWA = ["{data}/kuka_iiwa/model.urdf", "--method", "4", "--qd", "0.5", "1.0", "0.5", "-1.0", "0.3", "0.5", "0",
-        "--ramp", "auto", "--control-period", "0.0008"]
+PANDA = [
+    "panda",
+    "--lock",
+    "panda_finger_joint1",
+    "--method",
+    "4",
+    "--q0",
+    "0",
+    "0",
+    "0",
+    "-1.5",
+    "0",
+    "1.5",
+    "0",
+    "--qd",
+    "0.5",
+    "-0.5",
+    "0.3",
+    "-2.0",
+    "0.2",
+    "2.0",
+    "0.5",
+    "--ramp",
+    "auto",
+    "--control-period",
+    "0.00048",
+]
+IIWA = [
+    "{data}/kuka_iiwa/model.urdf",
+    "--method",
+    "4",
+    "--qd",
+    "0.5",
+    "1.0",
+    "0.5",
+    "-1.0",
+    "0.3",
+    "0.5",
+    "0",
+    "--ramp",
+    "auto",
+    "--control-period",
+    "0.0008",
+]
 
 
 def export_revision(revision: str, into: Path) -> Path:
@@ -53,8 +93,13 @@ def run(source: Path, arguments: list[str]) -> tuple[float, float, float, str]:
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "pdg_pin", "check", *arguments, "--quiet"], env=env,
-                          capture_output=True, text=True, cwd=source)
+    done = subprocess.run(
+        [sys.executable, "-m", "pdg_pin", "check", *arguments, "--quiet"],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=source,
+    )
     seconds = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -69,8 +114,10 @@ def _verdict(line: str) -> str:
     value = re.search(r"torque margin: .*?\(value ([0-9.e+-]+)", line)
     joint = re.search(r"\): (\S+) peaks at", line)
     ramp = re.search(r"task ramp: ([0-9.e+-]+) s", line)
-    return (f"margin {value.group(1) if value else '?'} on {joint.group(1) if joint else '?'}, "
-            f"ramp {ramp.group(1) if ramp else '-'} s")
+    return (
+        f"margin {value.group(1) if value else '?'} on {joint.group(1) if joint else '?'}, "
+        f"ramp {ramp.group(1) if ramp else '-'} s"
+    )
 
 
 def main() -> None:
@@ -95,18 +142,33 @@ def main() -> None:
                     seconds, cpu, load, line = run(source, arguments)
                     times[label].append((seconds, cpu, load))
                     verdicts[label] = _verdict(line)
-                    print(f"  {arm} run {repeat + 1} {label}: {seconds:.2f} s wall, {cpu:.2f} s CPU (load {load:.2f}); "
-                          f"{verdicts[label]}", flush=True)
+                    print(
+                        f"  {arm} run {repeat + 1} {label}: {seconds:.2f} s wall, {cpu:.2f} s CPU (load {load:.2f}); "
+                        f"{verdicts[label]}",
+                        flush=True,
+                    )
             for label, _ in sources:
                 walls = [s for s, _, _ in times[label]]
                 cpus = [c for _, c, _ in times[label]]
                 loads = [f"{load:.1f}" for _, _, load in times[label]]
-                rows.append((arm, label, statistics.median(walls), min(walls), max(walls), statistics.median(cpus),
-                             ", ".join(loads), verdicts[label]))
+                rows.append(
+                    (
+                        arm,
+                        label,
+                        statistics.median(walls),
+                        min(walls),
+                        max(walls),
+                        statistics.median(cpus),
+                        ", ".join(loads),
+                        verdicts[label],
+                    )
+                )
         command = "pdg check " + " ".join(PANDA) + " --quiet"
         print(f"\ncommand (panda): {command}")
         if args.pybullet_data:
-            print("command (kuka_iiwa): pdg check PYBULLET_DATA/kuka_iiwa/model.urdf " + " ".join(IIWA[1:]) + " --quiet")
+            print(
+                "command (kuka_iiwa): pdg check PYBULLET_DATA/kuka_iiwa/model.urdf " + " ".join(IIWA[1:]) + " --quiet"
+            )
         print("\n| arm | code | median wall [s] | spread [s] | median CPU [s] | load (1 min) per run | verdict |")
         print("|---|---|---|---|---|---|---|")
         for arm, label, median, low, high, cpu, loads, verdict in rows:
@@ -114,8 +176,9 @@ def main() -> None:
 
 
 def _commit(revision: str) -> str:
-    return subprocess.run(["git", "-C", str(CHECKOUT), "rev-parse", "--short", revision], capture_output=True,
-                          text=True, check=True).stdout.strip()
+    return subprocess.run(
+        ["git", "-C", str(CHECKOUT), "rev-parse", "--short", revision], capture_output=True, text=True, check=True
+    ).stdout.strip()
 
 
 if __name__ == "__main__":

@@ -68,12 +68,15 @@ def _checkout(rev: str, into: Path) -> Path:
 
 def _run(tree: Path, env: dict[str, str]) -> dict:
     env = {**env, "PYTHONPATH": str(tree)}
-    child = subprocess.run([sys.executable, "-c", _CHILD], cwd=tree, env=env, capture_output=True, text=True, check=True)
+    child = subprocess.run(
+        [sys.executable, "-c", _CHILD], cwd=tree, env=env, capture_output=True, text=True, check=True
+    )
     result = json.loads(child.stdout.strip().splitlines()[-1])
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pdg_pin", "bounds", "fourbar"], cwd=tree, env=env,
-                   capture_output=True, check=True)
+    subprocess.run(
+        [sys.executable, "-m", "pdg_pin", "bounds", "fourbar"], cwd=tree, env=env, capture_output=True, check=True
+    )
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     result["cli"] = [time.perf_counter() - start, cpu]
@@ -94,21 +97,28 @@ def main() -> None:
         if args.baseline:
             trees = {args.baseline: _checkout(args.baseline, Path(tmp)), **trees}
         print(f"before: {_uptime()}")
-        print(f"{'tree':14s} {'run':>3s}  {'pdg_pin [s]':>11s}  {'scipy.opt [s]':>13s}  {'set-up [s]':>11s}  "
-              f"{'sampling [s]':>13s}  {'bounds [s]':>11s}  {'CLI [s]':>11s}   (wall / CPU; set-up includes both imports)")
+        print(
+            f"{'tree':14s} {'run':>3s}  {'pdg_pin [s]':>11s}  {'scipy.opt [s]':>13s}  {'set-up [s]':>11s}  "
+            f"{'sampling [s]':>13s}  {'bounds [s]':>11s}  {'CLI [s]':>11s}   (wall / CPU; set-up includes both imports)"
+        )
         values = {}
         for run in range(1, args.runs + 1):
             for label, tree in trees.items():
                 r = _run(tree, env)
                 values[label] = r["values"]
-                print(f"{label:14s} {run:3d}  {r['import'][0]:5.2f}/{r['import'][1]:5.2f}  "
-                      f"{r['scipy'][0]:6.2f}/{r['scipy'][1]:6.2f}  {r['setup'][0]:5.2f}/{r['setup'][1]:5.2f}  "
-                      f"{r['sampling'][0]:6.2f}/{r['sampling'][1]:6.2f}  {r['bounds'][0]:5.2f}/{r['bounds'][1]:5.2f}  "
-                      f"{r['cli'][0]:5.2f}/{r['cli'][1]:5.2f}", flush=True)
+                print(
+                    f"{label:14s} {run:3d}  {r['import'][0]:5.2f}/{r['import'][1]:5.2f}  "
+                    f"{r['scipy'][0]:6.2f}/{r['scipy'][1]:6.2f}  {r['setup'][0]:5.2f}/{r['setup'][1]:5.2f}  "
+                    f"{r['sampling'][0]:6.2f}/{r['sampling'][1]:6.2f}  {r['bounds'][0]:5.2f}/{r['bounds'][1]:5.2f}  "
+                    f"{r['cli'][0]:5.2f}/{r['cli'][1]:5.2f}",
+                    flush=True,
+                )
         print(f"after:  {_uptime()}")
         for label, v in values.items():
-            print(f"{label}: k_g = {v['k_g']:.10g}, k_gi = ({', '.join(f'{k:.10g}' for k in v['k_gi'])}), "
-                  f"lambda_min = {v['lambda_min']:.10g}, beta = {v['beta']:.10g}, k_c = {v['k_c']:.10g}")
+            print(
+                f"{label}: k_g = {v['k_g']:.10g}, k_gi = ({', '.join(f'{k:.10g}' for k in v['k_gi'])}), "
+                f"lambda_min = {v['lambda_min']:.10g}, beta = {v['beta']:.10g}, k_c = {v['k_c']:.10g}"
+            )
 
 
 if __name__ == "__main__":

@@ -28,8 +28,16 @@ CONVERGED = 1e-2
 def _converges(robot, gains, period, *, qd, q0, duration, reference=None):
     steps = STEPS_PER_PERIOD if reference is None else 10
     try:
-        run = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=period / steps, control_period=period,
-                       check_stability=False)
+        run = simulate(
+            robot,
+            gains,
+            qd=qd,
+            q0=q0,
+            duration=duration,
+            dt=period / steps,
+            control_period=period,
+            check_stability=False,
+        )
     except SimulationDiverged:
         return False
     if reference is not None:
@@ -54,27 +62,53 @@ def main():
     g = tune(planar2, 4)
     limit = max_control_period(planar2, g)
     task = {"qd": (math.pi / 3, math.pi / 4), "q0": (0.0, 0.0), "duration": 10.0}
-    rows.append(("planar2 M4, Table 3's task", limit, max_control_period(planar2, g, at=task["qd"]),
-                 threshold(planar2, g, 0.9 * limit, 4 * limit, **task)))
+    rows.append(
+        (
+            "planar2 M4, Table 3's task",
+            limit,
+            max_control_period(planar2, g, at=task["qd"]),
+            threshold(planar2, g, 0.9 * limit, 4 * limit, **task),
+        )
+    )
     ur5 = load_robot("ur5")
     g = tune(ur5, 4)
     limit, worst = worst_posture(ur5, g)
     task = {"qd": (0.5, -1.0, 1.2, 0.0, 0.5, 0.0), "q0": None, "duration": 10.0}
-    rows.append(("ur5 M4, the issue's task", limit, max_control_period(ur5, g, at=task["qd"]),
-                 threshold(ur5, g, 0.9 * limit, 4 * limit, **task)))
+    rows.append(
+        (
+            "ur5 M4, the issue's task",
+            limit,
+            max_control_period(ur5, g, at=task["qd"]),
+            threshold(ur5, g, 0.9 * limit, 4 * limit, **task),
+        )
+    )
     task = {"qd": worst, "q0": worst - 0.1, "duration": 10.0}
-    rows.append(("ur5 M4, ending at the worst posture", limit, limit, threshold(ur5, g, 0.9 * limit, 4 * limit, **task)))
+    rows.append(
+        ("ur5 M4, ending at the worst posture", limit, limit, threshold(ur5, g, 0.9 * limit, 4 * limit, **task))
+    )
     planar6 = load_robot("planar6")
     g = tune(planar6, 1, kp=[450, 300, 200, 100, 50, 25])
     limit = max_control_period(planar6, g)
-    task = {"qd": (math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3), "q0": None,
-            "duration": 0.02, "reference": True}
-    rows.append(("planar6 M1 (eq. 29), the paper's task", limit, max_control_period(planar6, g, at=task["qd"]),
-                 threshold(planar6, g, 0.9 * limit, 4 * limit, **task)))
+    task = {
+        "qd": (math.pi / 4, math.pi / 6, math.pi / 2, 0.0, math.pi / 3, math.pi / 3),
+        "q0": None,
+        "duration": 0.02,
+        "reference": True,
+    }
+    rows.append(
+        (
+            "planar6 M1 (eq. 29), the paper's task",
+            limit,
+            max_control_period(planar6, g, at=task["qd"]),
+            threshold(planar6, g, 0.9 * limit, 4 * limit, **task),
+        )
+    )
     print(f"{'gains, task':40s} {'max_control_period':>19s} {'limit at qd':>12s} {'stops converging in':>24s}")
     for name, limit, at_qd, (low, high) in rows:
-        print(f"{name:40s} {limit * 1e3:16.4g} ms {at_qd * 1e3:9.4g} ms   [{low * 1e3:.4g}, {high * 1e3:.4g}] ms "
-              f"({high / limit:.2f}x)")
+        print(
+            f"{name:40s} {limit * 1e3:16.4g} ms {at_qd * 1e3:9.4g} ms   [{low * 1e3:.4g}, {high * 1e3:.4g}] ms "
+            f"({high / limit:.2f}x)"
+        )
 
 
 if __name__ == "__main__":

@@ -60,8 +60,10 @@ def main() -> None:
     names = args.robots
     if args.all:
         names = [n for n in robot_names() if "<mesh" in Path(resolve(n)[1]).read_text(errors="replace")]
-    print(f"pdg_pin from {args.code.resolve()}; {args.repeats} repeats; load at start "
-          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    print(
+        f"pdg_pin from {args.code.resolve()}; {args.repeats} repeats; load at start "
+        + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    )
     with tempfile.TemporaryDirectory(prefix="pdg-meshview-") as tmp:
         empty = Path(tmp, "empty.html")
         empty.write_text(page_probe.probed(empty_scene_html(style=plain)), encoding="utf-8")
@@ -98,11 +100,17 @@ def main() -> None:
                 start = time.perf_counter()
                 dom = browser.dump_dom(chromium, path, budget_ms=page_probe.BUDGET_MS)
                 loads.append(time.perf_counter() - start)
-                drawn = sum(d["triangles"] for d in page_probe.draws(dom)
-                            if any((d["path"] or "").startswith(node + "/") for node in nodes))
+                drawn = sum(
+                    d["triangles"]
+                    for d in page_probe.draws(dom)
+                    if any((d["path"] or "").startswith(node + "/") for node in nodes)
+                )
             again = _stats(builds[1:]) if len(builds) > 1 else "-"
-            print(f"| {name} | {len(page.encode()) / 1e6:.2f} | {builds[0]:.2f} | {again} | {_stats(loads)} | {drawn} "
-                  f"| {file_count} | {assimp} |", flush=True)
+            print(
+                f"| {name} | {len(page.encode()) / 1e6:.2f} | {builds[0]:.2f} | {again} | {_stats(loads)} | {drawn} "
+                f"| {file_count} | {assimp} |",
+                flush=True,
+            )
     print("load at end " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 

@@ -140,8 +140,11 @@ def _outcome(error: BaseException) -> dict:
 
     if isinstance(error, PdgError):
         return {"verdict": "refused", "reason": f"{type(error).__name__}: {_message(error)}"}
-    return {"verdict": "internal error", "reason": f"{type(error).__name__}: {_message(error)}"[:600],
-            "traceback": traceback.format_exc()[-1500:]}
+    return {
+        "verdict": "internal error",
+        "reason": f"{type(error).__name__}: {_message(error)}"[:600],
+        "traceback": traceback.format_exc()[-1500:],
+    }
 
 
 def _task(robot) -> tuple[list[float], list[float]]:
@@ -162,8 +165,12 @@ def _mesh_visuals(urdf: Path) -> list[str]:
     text = re.sub(r"<(/?)[A-Za-z_][\w.-]*:", r"<\1", urdf.read_text(encoding="utf-8-sig"))
     text = re.sub(r"\s[A-Za-z_][\w.-]*:[\w.-]+=\"[^\"]*\"", "", text)
     root = ET.fromstring(text)
-    return [str(link.get("name")) for link in root.findall("link") for v in link.findall("visual")
-            if v.find("geometry") is not None and len(v.find("geometry")) > 0]
+    return [
+        str(link.get("name"))
+        for link in root.findall("link")
+        for v in link.findall("visual")
+        if v.find("geometry") is not None and len(v.find("geometry")) > 0
+    ]
 
 
 def _browser() -> str | None:
@@ -180,15 +187,27 @@ def _probe_page(html: Path, browser: str) -> dict:
     at = head.end() if head else 0
     probed.write_text(text[:at] + _CATCHER + text[at:].replace("</body>", _PROBE + "</body>"), encoding="utf-8")
     with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
-        args = [browser, "--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                "--no-first-run", "--proxy-server=http://127.0.0.1:9", f"--user-data-dir={profile}",
-                "--window-size=400,300", f"--virtual-time-budget={PAGE_BUDGET_MS}", "--dump-dom",
-                probed.resolve().as_uri()]
+        args = [
+            browser,
+            "--headless=new",
+            "--no-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--no-first-run",
+            "--proxy-server=http://127.0.0.1:9",
+            f"--user-data-dir={profile}",
+            "--window-size=400,300",
+            f"--virtual-time-budget={PAGE_BUDGET_MS}",
+            "--dump-dom",
+            probed.resolve().as_uri(),
+        ]
         done = subprocess.run(args, capture_output=True, timeout=300, start_new_session=True)
     found = re.search(r'<pre id="pdg-probe">(.*?)</pre>', done.stdout.decode(errors="replace"), re.DOTALL)
     if not found:
-        raise RuntimeError(f"the page's probe did not run (chromium exit {done.returncode}: "
-                           f"{done.stderr.decode(errors='replace')[-300:]})")
+        raise RuntimeError(
+            f"the page's probe did not run (chromium exit {done.returncode}: "
+            f"{done.stderr.decode(errors='replace')[-300:]})"
+        )
     import html as html_module
 
     return json.loads(html_module.unescape(found.group(1)))
@@ -212,8 +231,13 @@ def run_arm(entry: dict, work: Path) -> dict:
     )
 
     urdf = Path(entry["urdf"])
-    row: dict = {"name": entry["name"], "package": entry["package"], "source": entry["source"],
-                 "moving_joints": entry["moving_joints"], "steps": {}}
+    row: dict = {
+        "name": entry["name"],
+        "package": entry["package"],
+        "source": entry["source"],
+        "moving_joints": entry["moving_joints"],
+        "steps": {},
+    }
     steps = row["steps"]
     caught: list[str] = []
 
@@ -266,8 +290,14 @@ def run_arm(entry: dict, work: Path) -> dict:
     load = steps.setdefault("load", {})
     load["seconds"] = round(time.perf_counter() - start, 3)
     if robot is not None:
-        load.update({"verdict": "passed" if not locks else "passed with locks", "locks_followed": locks,
-                     "n": robot.n, "joints": list(robot.joint_names)})
+        load.update(
+            {
+                "verdict": "passed" if not locks else "passed with locks",
+                "locks_followed": locks,
+                "n": robot.n,
+                "joints": list(robot.joint_names),
+            }
+        )
         if first_refusal:
             load["first_refusal"] = first_refusal["reason"]
         row["missing_meshes"] = list(robot.urdf.missing_meshes)
@@ -279,11 +309,21 @@ def run_arm(entry: dict, work: Path) -> dict:
     bounds = timed("bounds", lambda: compute_bounds(robot, certify=True))
     if bounds is not None:
         lam = float(bounds.lambda_min)
-        steps["bounds"].update({"k_g": float(bounds.k_g), "lambda_min": lam,
-                                "k_g_upper": None if bounds.k_g_upper is None else float(bounds.k_g_upper)})
+        steps["bounds"].update(
+            {
+                "k_g": float(bounds.k_g),
+                "lambda_min": lam,
+                "k_g_upper": None if bounds.k_g_upper is None else float(bounds.k_g_upper),
+            }
+        )
         if not lam > 0:
-            steps["bounds"].update({"verdict": "wrong", "reason": f"lambda_min = {lam:.3g}: M(q) is singular "
-                                    "somewhere, and the bounds say nothing about it"})
+            steps["bounds"].update(
+                {
+                    "verdict": "wrong",
+                    "reason": f"lambda_min = {lam:.3g}: M(q) is singular "
+                    "somewhere, and the bounds say nothing about it",
+                }
+            )
     gains = timed("tune", lambda: tune(robot, Method4(), bounds=bounds)) if bounds is not None else None
     if gains is None:
         row["warnings"] = list(dict.fromkeys(caught))
@@ -292,16 +332,26 @@ def run_arm(entry: dict, work: Path) -> dict:
     q0, qd = _task(robot)
     row["task"] = {"q0": q0, "qd": qd}
 
-    report = timed("check", lambda: check(robot, gains, bounds=bounds, q0=q0, qd=qd, control_period=1e-3,
-                                           duration=5.0))
+    report = timed("check", lambda: check(robot, gains, bounds=bounds, q0=q0, qd=qd, control_period=1e-3, duration=5.0))
     if report is not None:
         failed = [c for c in report.checks if c.holds is not True]
         if not report.passed:
-            shown = (f"stability shown by {report.stability_shown_by}" if report.stability_shown_by
-                     else "no sufficient set of conditions holds")
-            steps["check"].update({"verdict": "failed", "reason": shown + "; " + "; ".join(
-                f"{c.name} {'fails' if c.holds is False else 'not computed'}: {' '.join(str(c.detail).split())[:200]}"
-                for c in failed)[:900]})
+            shown = (
+                f"stability shown by {report.stability_shown_by}"
+                if report.stability_shown_by
+                else "no sufficient set of conditions holds"
+            )
+            steps["check"].update(
+                {
+                    "verdict": "failed",
+                    "reason": shown
+                    + "; "
+                    + "; ".join(
+                        f"{c.name} {'fails' if c.holds is False else 'not computed'}: {' '.join(str(c.detail).split())[:200]}"
+                        for c in failed
+                    )[:900],
+                }
+            )
 
     def mjcf() -> dict:
         import mujoco
@@ -319,8 +369,10 @@ def run_arm(entry: dict, work: Path) -> dict:
         final = [float(data.qpos[model.joint(name).qposadr[0]]) for name in robot.joint_names]
         error = float(np.max(np.abs(np.array(final) - np.array(qd))))
         if not np.isfinite(error) or error > MJCF_TOLERANCE:
-            raise _Missed(f"after {MJCF_SECONDS:g} s in MuJoCo the joints are {error:.3g} (rad or m) from the "
-                          f"target (worst joint {robot.joint_names[int(np.argmax(np.abs(np.array(final) - qd)))]})")
+            raise _Missed(
+                f"after {MJCF_SECONDS:g} s in MuJoCo the joints are {error:.3g} (rad or m) from the "
+                f"target (worst joint {robot.joint_names[int(np.argmax(np.abs(np.array(final) - qd)))]})"
+            )
         return {"error": error}
 
     extra = timed("mjcf", mjcf)
@@ -344,19 +396,34 @@ def run_arm(entry: dict, work: Path) -> dict:
         for link in visuals:
             leaves.add(f"{link}_{seen.get(link, 0)}".rsplit("/", 1)[-1])
             seen[link] = seen.get(link, 0) + 1
-        drawn = [n for n in nodes if n["path"].rsplit("/", 1)[-1] in leaves and "/collisions/" not in f"/{n['path']}/"
-                 and n["meshes"] > 0]
+        drawn = [
+            n
+            for n in nodes
+            if n["path"].rsplit("/", 1)[-1] in leaves and "/collisions/" not in f"/{n['path']}/" and n["meshes"] > 0
+        ]
         triangles = sum(n["triangles"] for n in drawn)
         drawable = sum(n["drawable"] for n in drawn)
-        result = {"visuals": len(visuals), "in_scene": len(drawn), "triangles": int(triangles),
-                  "drawable": int(drawable), "page_bytes": Path(page).stat().st_size, "page_errors": errors[:5]}
+        result = {
+            "visuals": len(visuals),
+            "in_scene": len(drawn),
+            "triangles": int(triangles),
+            "drawable": int(drawable),
+            "page_bytes": Path(page).stat().st_size,
+            "page_errors": errors[:5],
+        }
         if len(drawn) < len(visuals) or drawable < triangles:
             lost = len(visuals) - len(drawn)
-            raise _Missed(f"{len(drawn)} of {len(visuals)} visuals in the scene"
-                          + (f" ({lost} dropped)" if lost > 0 else "")
-                          + (f"; {int(triangles - drawable)} of {int(triangles)} triangles have no drawable material"
-                             if drawable < triangles else "")
-                          + (f"; the page reported: {' | '.join(errors[:3])}" if errors else ""), result)
+            raise _Missed(
+                f"{len(drawn)} of {len(visuals)} visuals in the scene"
+                + (f" ({lost} dropped)" if lost > 0 else "")
+                + (
+                    f"; {int(triangles - drawable)} of {int(triangles)} triangles have no drawable material"
+                    if drawable < triangles
+                    else ""
+                )
+                + (f"; the page reported: {' | '.join(errors[:3])}" if errors else ""),
+                result,
+            )
         return result
 
     extra = timed("html", html)
@@ -395,21 +462,38 @@ def run_all(cache: Path, only: set[str] | None, timeout: float) -> list[dict]:
             continue
         start = time.perf_counter()
         try:
-            done = subprocess.run([sys.executable, __file__, "--worker", entry.name, "--cache", str(cache)],
-                                  capture_output=True, timeout=timeout, env=env)
-            line = next((ln for ln in done.stdout.decode(errors="replace").splitlines()
-                         if ln.startswith("PDG-ROW ")), None)
+            done = subprocess.run(
+                [sys.executable, __file__, "--worker", entry.name, "--cache", str(cache)],
+                capture_output=True,
+                timeout=timeout,
+                env=env,
+            )
+            line = next(
+                (ln for ln in done.stdout.decode(errors="replace").splitlines() if ln.startswith("PDG-ROW ")), None
+            )
             if line is None:
-                row = {"name": entry.name, "package": entry.package, "source": entry.source,
-                       "moving_joints": entry.moving_joints,
-                       "steps": {"load": {"verdict": "crashed", "reason": f"exit {done.returncode}: "
-                                          + done.stderr.decode(errors="replace")[-400:]}}}
+                row = {
+                    "name": entry.name,
+                    "package": entry.package,
+                    "source": entry.source,
+                    "moving_joints": entry.moving_joints,
+                    "steps": {
+                        "load": {
+                            "verdict": "crashed",
+                            "reason": f"exit {done.returncode}: " + done.stderr.decode(errors="replace")[-400:],
+                        }
+                    },
+                }
             else:
-                row = json.loads(line[len("PDG-ROW "):])
+                row = json.loads(line[len("PDG-ROW ") :])
         except subprocess.TimeoutExpired:
-            row = {"name": entry.name, "package": entry.package, "source": entry.source,
-                   "moving_joints": entry.moving_joints,
-                   "steps": {"load": {"verdict": "timeout", "reason": f"the chain took more than {timeout:g} s"}}}
+            row = {
+                "name": entry.name,
+                "package": entry.package,
+                "source": entry.source,
+                "moving_joints": entry.moving_joints,
+                "steps": {"load": {"verdict": "timeout", "reason": f"the chain took more than {timeout:g} s"}},
+            }
         row["wall_seconds"] = round(time.perf_counter() - start, 1)
         rows.append(row)
         verdicts = " ".join(f"{s}={row['steps'].get(s, {}).get('verdict', '-')}" for s in STEPS)
@@ -425,19 +509,29 @@ def totals(rows: list[dict]) -> dict:
         "arms": len(rows),
         "loaded as shipped": sum(row["steps"].get("load", {}).get("verdict") == "passed" for row in rows),
         "loaded after following the refusal's lock": sum(
-            row["steps"].get("load", {}).get("verdict") == "passed with locks" for row in rows),
+            row["steps"].get("load", {}).get("verdict") == "passed with locks" for row in rows
+        ),
         **{f"{step} passed": sum(passed(row, step) for row in rows) for step in STEPS[1:]},
         "chain passed end to end": sum(all(passed(row, s) for s in STEPS) for row in rows),
-        "internal errors": sum(any(row["steps"].get(s, {}).get("verdict") in ("internal error", "crashed")
-                                   for s in STEPS) for row in rows),
+        "internal errors": sum(
+            any(row["steps"].get(s, {}).get("verdict") in ("internal error", "crashed") for s in STEPS) for row in rows
+        ),
     }
 
 
 def _cell(step: dict | None) -> str:
     if not step:
         return "-"
-    short = {"passed": "ok", "passed with locks": "ok (locks)", "refused": "refused", "failed": "failed",
-             "wrong": "WRONG", "internal error": "INTERNAL", "crashed": "CRASH", "timeout": "timeout"}
+    short = {
+        "passed": "ok",
+        "passed with locks": "ok (locks)",
+        "refused": "refused",
+        "failed": "failed",
+        "wrong": "WRONG",
+        "internal error": "INTERNAL",
+        "crashed": "CRASH",
+        "timeout": "timeout",
+    }
     return f"{short.get(step['verdict'], step['verdict'])} {step.get('seconds', 0):.1f}"
 
 
@@ -462,14 +556,21 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
         "",
     ]
     if run:
-        lines += [f"Run of {run['date']} on commit {run['commit']}: `{run['command']}`; load average (1 min) "
-                  f"{run['load_start']:.1f} at the start, {run['load_end']:.1f} at the end; {run['wall_seconds']:.0f} s "
-                  "in all" + (f"; {run['redone']}" if run.get("redone") else "") + ".", ""]
+        lines += [
+            f"Run of {run['date']} on commit {run['commit']}: `{run['command']}`; load average (1 min) "
+            f"{run['load_start']:.1f} at the start, {run['load_end']:.1f} at the end; {run['wall_seconds']:.0f} s "
+            "in all" + (f"; {run['redone']}" if run.get("redone") else "") + ".",
+            "",
+        ]
     if before is not None:
         then = (run or {}).get("before", {})
-        lines += ["The *before* column is the same script run on the code before the intake fixes of this",
-                  "page's change" + (f" (commit {then['commit']}, {then['date']})" if then.get("commit") else "")
-                  + ", its `--json` given as `--before`.", ""]
+        lines += [
+            "The *before* column is the same script run on the code before the intake fixes of this",
+            "page's change"
+            + (f" (commit {then['commit']}, {then['date']})" if then.get("commit") else "")
+            + ", its `--json` given as `--before`.",
+            "",
+        ]
     lines += [
         "## Totals",
         "",
@@ -481,13 +582,20 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
         lines += [f"| {key} | {then.get(key, '-')} | {value} |" for key, value in now.items()]
     else:
         lines += ["| | |", "|---|---|"] + [f"| {key} | {value} |" for key, value in now.items()]
-    lines += ["", "## Per arm", "",
-              "| arm | package | n | " + " | ".join(STEPS) + " |",
-              "|---|---|---|" + "---|" * len(STEPS)]
+    lines += [
+        "",
+        "## Per arm",
+        "",
+        "| arm | package | n | " + " | ".join(STEPS) + " |",
+        "|---|---|---|" + "---|" * len(STEPS),
+    ]
     for row in rows:
         n = row["steps"].get("load", {}).get("n", row.get("moving_joints"))
-        lines.append(f"| {row['name']} | {row['package']} | {n} | "
-                     + " | ".join(_cell(row["steps"].get(s)) for s in STEPS) + " |")
+        lines.append(
+            f"| {row['name']} | {row['package']} | {n} | "
+            + " | ".join(_cell(row["steps"].get(s)) for s in STEPS)
+            + " |"
+        )
     lines += ["", "## Every refusal and failure, with its reason", ""]
     for row in rows:
         for step in STEPS:
@@ -496,12 +604,16 @@ def markdown(rows: list[dict], before: list[dict] | None, cache: Path, run: dict
                 why = s.get("reason", "")
                 unique = list(dict.fromkeys(row.get("missing_meshes", [])))
                 if step == "html" and unique:
-                    why += (f"; {len(unique)} mesh file(s) are not where the file names them (the download does not "
-                            f"hold them there), e.g. '{unique[0]}'")
+                    why += (
+                        f"; {len(unique)} mesh file(s) are not where the file names them (the download does not "
+                        f"hold them there), e.g. '{unique[0]}'"
+                    )
                 lines.append(f"- **{row['name']}**, {step} ({s['verdict']}): {why}")
             if step == "load" and s and s.get("first_refusal"):
-                lines.append(f"- **{row['name']}**, load as shipped refused, then loaded with "
-                             f"`--lock {' '.join(s['locks_followed'])}`: {s['first_refusal']}")
+                lines.append(
+                    f"- **{row['name']}**, load as shipped refused, then loaded with "
+                    f"`--lock {' '.join(s['locks_followed'])}`: {s['first_refusal']}"
+                )
     lines += ["", "## What the intake changed or doubted (warnings of the load)", ""]
     for row in rows:
         for message in row.get("load_warnings", []):
@@ -522,8 +634,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--before", type=Path)
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT)
-    parser.add_argument("--redo", nargs="+", metavar="NAME",
-                        help="run these arms again and replace their rows in --json (the rest is kept)")
+    parser.add_argument(
+        "--redo",
+        nargs="+",
+        metavar="NAME",
+        help="run these arms again and replace their rows in --json (the rest is kept)",
+    )
     parser.add_argument("--render", action="store_true", help="only write --out again from --json (and --before)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -532,8 +648,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     out_json = args.json or args.cache / "real-arms.json"  # raw results: beside the corpus, not in git
     # shown without this machine's paths: a path argument by its file name
-    command = " ".join(["python", "benchmarks/real_arms.py",
-                        *(Path(a).name if os.path.isabs(a) else a for a in (argv if argv is not None else sys.argv[1:]))])
+    command = " ".join(
+        [
+            "python",
+            "benchmarks/real_arms.py",
+            *(Path(a).name if os.path.isabs(a) else a for a in (argv if argv is not None else sys.argv[1:])),
+        ]
+    )
     start, load_start = time.perf_counter(), os.getloadavg()[0]
     if args.render:
         earlier = json.loads(out_json.read_text(encoding="utf-8"))
@@ -546,10 +667,17 @@ def main(argv: list[str] | None = None) -> int:
         run = {**earlier["run"], "redone": "; ".join(filter(None, [earlier["run"].get("redone"), redone]))}
     else:
         rows = run_all(args.cache, set(args.only) if args.only else None, args.timeout)
-        run = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "commit": _commit(), "command": command,
-               "load_start": load_start, "load_end": os.getloadavg()[0], "wall_seconds": time.perf_counter() - start}
-    out_json.write_text(json.dumps({"rows": rows, "totals": totals(rows), "run": run}, indent=1) + "\n",
-                        encoding="utf-8")
+        run = {
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "commit": _commit(),
+            "command": command,
+            "load_start": load_start,
+            "load_end": os.getloadavg()[0],
+            "wall_seconds": time.perf_counter() - start,
+        }
+    out_json.write_text(
+        json.dumps({"rows": rows, "totals": totals(rows), "run": run}, indent=1) + "\n", encoding="utf-8"
+    )
     before_run = json.loads(args.before.read_text(encoding="utf-8")) if args.before else None
     before = before_run["rows"] if before_run else None
     if before_run and before_run.get("run"):

@@ -37,8 +37,11 @@ def main() -> None:
         bounds = compute_bounds(robot)
         for setup in exp.methods:
             gains = tune(robot, setup.rule, bounds=bounds)
-            ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration,
-                                                dt=args.dt, rtol=REF_RTOL, atol=REF_ATOL))
+            ref = evaluate(
+                reference_trajectory(
+                    robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration, dt=args.dt, rtol=REF_RTOL, atol=REF_ATOL
+                )
+            )
             for scheme in SCHEMES:
                 start = time.perf_counter()
                 traj = simulate(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration, dt=args.dt, scheme=scheme)
@@ -46,8 +49,11 @@ def main() -> None:
                 m = evaluate(traj)
                 errors = [abs(getattr(m, k) / getattr(ref, k) - 1) * 100 for k in ("l2_error", "tau_rms", "tau_mean")]
                 worst[scheme] = max(worst[scheme], *errors)
-                print(f"{exp.name + ' M' + str(setup.method):12s} {scheme:14s} "
-                      + " ".join(f"{e:9.4f}" for e in errors) + f" {elapsed * 1e3:10.1f}")
+                print(
+                    f"{exp.name + ' M' + str(setup.method):12s} {scheme:14s} "
+                    + " ".join(f"{e:9.4f}" for e in errors)
+                    + f" {elapsed * 1e3:10.1f}"
+                )
     for scheme, value in worst.items():
         print(f"worst relative error, {scheme}: {value:.4f} %")
 

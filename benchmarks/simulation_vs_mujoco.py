@@ -106,11 +106,13 @@ def cpu_seconds() -> float:
 
 def with_cpu(function, record):
     """``function`` appending (wall time, CPU time) [s] of each call to ``record``."""
+
     def timed():
         start, start_cpu = time.perf_counter(), cpu_seconds()
         result = function()
         record.append((time.perf_counter() - start, cpu_seconds() - start_cpu))
         return result
+
     return timed
 
 
@@ -135,12 +137,15 @@ def main() -> None:
     q0 = np.zeros(robot.n)
     print(f"ur5, Method 4 gains kp = {np.round(gains.kp, 3).tolist()}, kd = {np.round(gains.kd, 3).tolist()}")
     print(f"pdg_pin from {Path(pdg_pin.__file__).parent}")
-    print(f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time;"
-          f" {os.cpu_count()} cores, {load()}")
+    print(
+        f"pin {__import__('pinocchio').__version__}, mujoco {mujoco.__version__}, {args.repeats} repeats, best time;"
+        f" {os.cpu_count()} cores, {load()}"
+    )
 
     # (a) one rollout
     model = mujoco_model(robot)
     data = mujoco.MjData(model)
+
     def run_pdg(with_torque):
         traj = simulate(robot, gains, qd=qd, q0=q0, duration=DURATION, dt=DT)
         if with_torque:
@@ -157,12 +162,18 @@ def main() -> None:
     gap = np.abs(traj.q - q_mj).max()
     tau_gap = np.abs(traj.tau - tau_mj).max() / np.abs(tau_mj).max()
     print(f"\n(a) one 10 s rollout at 1 kHz ({STEPS} steps); after it: {load()}")
-    print(f"  q, qdot, tau:  pdg_pin.simulate {t_pin * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj * 1e3:7.1f} ms"
-          f"   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}")
-    print(f"  q, qdot only:  pdg_pin.simulate {t_pin_state * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj_state * 1e3:7.1f} ms"
-          f"   ratio pdg/MuJoCo = {t_pin_state / t_mj_state:.2f}")
-    print(f"  largest |q_pdg - q_mujoco| over the run: {gap:.2e} rad (implicit vs explicit damping);"
-          f" largest tau gap {tau_gap:.1e} of max |tau|")
+    print(
+        f"  q, qdot, tau:  pdg_pin.simulate {t_pin * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj * 1e3:7.1f} ms"
+        f"   ratio pdg/MuJoCo = {t_pin / t_mj:.2f}"
+    )
+    print(
+        f"  q, qdot only:  pdg_pin.simulate {t_pin_state * 1e3:7.1f} ms   MuJoCo mj_step loop {t_mj_state * 1e3:7.1f} ms"
+        f"   ratio pdg/MuJoCo = {t_pin_state / t_mj_state:.2f}"
+    )
+    print(
+        f"  largest |q_pdg - q_mujoco| over the run: {gap:.2e} rad (implicit vs explicit damping);"
+        f" largest tau gap {tau_gap:.1e} of max |tau|"
+    )
 
     # (b) batched rollouts
     starts = rng.uniform(-1.0, 1.0, (args.batch, robot.n))
@@ -182,8 +193,9 @@ def main() -> None:
         return rollout.rollout(act_model, datas, initial, control, nstep=STEPS, state=state_out, persistent_pool=True)
 
     def run_batch(with_torque):
-        trajs = simulate_batch(robot, gains, qd=qd, q0=starts, duration=DURATION, dt=DT,
-                               num_threads=args.threads, check_stability=False)
+        trajs = simulate_batch(
+            robot, gains, qd=qd, q0=starts, duration=DURATION, dt=DT, num_threads=args.threads, check_stability=False
+        )
         if with_torque:
             for traj in trajs:
                 _ = traj.tau  # computes the trace
@@ -191,23 +203,31 @@ def main() -> None:
 
     cpu_batch, cpu_roll = [], []  # the work done, whatever share of the cores the load left
     (t_batch, t_roll, t_batch_tau), (trajs, _, _) = best_of(
-        args.repeats, with_cpu(lambda: run_batch(False), cpu_batch), with_cpu(run_mujoco, cpu_roll),
-        lambda: run_batch(True)
+        args.repeats,
+        with_cpu(lambda: run_batch(False), cpu_batch),
+        with_cpu(run_mujoco, cpu_roll),
+        lambda: run_batch(True),
     )
     total = args.batch * STEPS
     gap = max(np.abs(trajs[b].q[1:] - state_out[b, :, 1 : 1 + robot.n]).max() for b in range(args.batch))
-    print(f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} workers (pdg_pin processes, MuJoCo threads);"
-          f" after it: {load()}")
+    print(
+        f"\n(b) {args.batch} rollouts x {STEPS} steps, {args.threads} workers (pdg_pin processes, MuJoCo threads);"
+        f" after it: {load()}"
+    )
     print(f"  pdg_pin.simulate_batch (states)         {t_batch:6.2f} s   {total / t_batch / 1e6:6.3f} M steps/s")
     print(f"  mujoco.rollout (states)                 {t_roll:6.2f} s   {total / t_roll / 1e6:6.3f} M steps/s")
     print(f"  ratio of steps/s pdg/MuJoCo = {t_roll / t_batch:.2f}   (goal >= 1.2)")
     c_batch, c_roll = min(c for _, c in cpu_batch), min(c for _, c in cpu_roll)
-    print(f"  CPU time, all processes and threads (least of the repeats): pdg_pin {c_batch:.2f} s,"
-          f" MuJoCo {c_roll:.2f} s, ratio MuJoCo/pdg = {c_roll / c_batch:.2f}")
+    print(
+        f"  CPU time, all processes and threads (least of the repeats): pdg_pin {c_batch:.2f} s,"
+        f" MuJoCo {c_roll:.2f} s, ratio MuJoCo/pdg = {c_roll / c_batch:.2f}"
+    )
     for name, record in (("pdg_pin", cpu_batch), ("MuJoCo", cpu_roll)):
         print(f"  every repeat, {name:7s} wall/CPU [s]: " + "  ".join(f"{w:.2f}/{c:.2f}" for w, c in record))
-    print(f"  pdg_pin.simulate_batch + all {args.batch:<3d}.tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
-          f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)")
+    print(
+        f"  pdg_pin.simulate_batch + all {args.batch:<3d}.tau    {t_batch_tau:6.2f} s   {total / t_batch_tau / 1e6:6.3f} M steps/s"
+        f"   ratio {t_roll / t_batch_tau:.2f} (mujoco.rollout gives no torque trace)"
+    )
     print(f"  largest |q_pdg - q_mujoco| over all rollouts: {gap:.2e} rad")
 
 

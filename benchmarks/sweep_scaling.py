@@ -60,8 +60,9 @@ def main() -> None:
     cells = math.prod(len(v) for v in PARAMS.values())
     print(f"planar6, Method 4, {cells} cells of {args.duration:g} s at dt = 1 ms; {args.repeats} interleaved repeats")
     print(f"uptime before: {uptime()}")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+    )
     client = distributed.Client(cluster)
     executors = {
         "in this process": {"executor": InProcess()},
@@ -85,8 +86,10 @@ def main() -> None:
                 if reference is None:
                     reference = result
                 else:
-                    same &= all(np.array_equal(getattr(reference, f), getattr(result, f), equal_nan=True)
-                                for f in ("final_error", "predicted_error", "peak_tau", "overshoot", "l2_error"))
+                    same &= all(
+                        np.array_equal(getattr(reference, f), getattr(result, f), equal_nan=True)
+                        for f in ("final_error", "predicted_error", "peak_tau", "overshoot", "l2_error")
+                    )
     finally:
         client.close()
         cluster.close()
@@ -95,8 +98,10 @@ def main() -> None:
     print(f"{'executor':18s}  {'runs [s]':>24s}  {'mean [s]':>9s}  {'cells/s':>8s}  {'speed-up':>8s}")
     for name, runs in times.items():
         mean = float(np.mean(runs))
-        print(f"{name:18s}  {', '.join(f'{t:.2f}' for t in runs):>24s}  {mean:9.2f}  {cells / mean:8.1f}  "
-              f"{base / mean:7.2f}x")
+        print(
+            f"{name:18s}  {', '.join(f'{t:.2f}' for t in runs):>24s}  {mean:9.2f}  {cells / mean:8.1f}  "
+            f"{base / mean:7.2f}x"
+        )
     print(f"same results on every executor: {same}")
 
 

@@ -73,10 +73,32 @@ _PUBLIC: dict[str, str] = {
 #: 0.2's top-level names that now live in their layer's package only: still served, with a
 #: DeprecationWarning naming the new home, until 0.4.
 _MOVED: dict[str, str] = {
-    **dict.fromkeys(("Check", "CheckReport", "Comparison", "CrossCheck", "EffortExcess", "RampSearch", "RuleRun",
-                     "effort_limit_exceeded", "shortest_ramp"), "analysis"),
-    **dict.fromkeys(("DriveLimits", "GravityLoad", "drive_limits", "effort_limits", "gravity_load", "max_step",
-                     "max_control_period"), "drives"),
+    **dict.fromkeys(
+        (
+            "Check",
+            "CheckReport",
+            "Comparison",
+            "CrossCheck",
+            "EffortExcess",
+            "RampSearch",
+            "RuleRun",
+            "effort_limit_exceeded",
+            "shortest_ramp",
+        ),
+        "analysis",
+    ),
+    **dict.fromkeys(
+        (
+            "DriveLimits",
+            "GravityLoad",
+            "drive_limits",
+            "effort_limits",
+            "gravity_load",
+            "max_step",
+            "max_control_period",
+        ),
+        "drives",
+    ),
     **dict.fromkeys(("LoopClosure", "robot_names"), "intake"),
     **dict.fromkeys(("ClosedChain", "ClosedChainMechanism", "Mechanism", "TreeMechanism"), "model"),
     "MinimumJerk": "simulation",
@@ -86,8 +108,24 @@ _MOVED: dict[str, str] = {
 }
 
 #: The subpackages, each a layer (docs/architecture.md).
-_LAYERS = frozenset(("outputs", "intake", "kernels", "model", "bounds", "tuning", "drives", "simulation", "analysis",
-                     "views", "exporters", "sweeps", "paper", "cli"))
+_LAYERS = frozenset(
+    (
+        "outputs",
+        "intake",
+        "kernels",
+        "model",
+        "bounds",
+        "tuning",
+        "drives",
+        "simulation",
+        "analysis",
+        "views",
+        "exporters",
+        "sweeps",
+        "paper",
+        "cli",
+    )
+)
 
 #: The names a user types; the rest lives in its layer's package.
 __all__ = [
@@ -134,8 +172,11 @@ def __getattr__(name: str) -> Any:
         return value
     if name in _MOVED:
         home = f"{__name__}.{_MOVED[name]}"
-        _warnings.warn(f"pdg_pin.{name} moved to {home}.{name} in 0.3; the top-level name goes in 0.4",
-                       DeprecationWarning, stacklevel=2)
+        _warnings.warn(
+            f"pdg_pin.{name} moved to {home}.{name} in 0.3; the top-level name goes in 0.4",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return getattr(_importlib.import_module(home), name)
     if name in _LAYERS:  # ``import pdg_pin as pdg; pdg.drives.max_step``
         return _importlib.import_module(f".{name}", __name__)

@@ -80,7 +80,9 @@ def check_batch_memory(rollouts: int, steps: int, nq: int, nv: int, *, max_memor
             f"{rollouts:,} rollouts of {steps:,} steps (q and qdot of {nq} + {nv} coordinates at every step) "
             f"need {_size(need)}, above the budget of {_size(budget)} ({{parameter}}); run fewer rollouts at "
             f"once, a shorter duration or a larger dt, or raise {{parameter}} (bytes) if the machine has the memory",
-            parameter="max_memory", expected=budget, got=need,
+            parameter="max_memory",
+            expected=budget,
+            got=need,
         )
     return need
 
@@ -98,7 +100,9 @@ def check_playback(duration: float, speed: object) -> float:
             f"{{parameter}} {value:g} plays the {duration:g} s run in {playback:.3g} s, beyond the limit of "
             f"{MAX_PLAYBACK:g} s ({MAX_PLAYBACK / 3600:g} h) of an animation; give {{parameter}} >= "
             f"{duration / MAX_PLAYBACK:.3g}",
-            parameter="speed", expected=MAX_PLAYBACK, got=value,
+            parameter="speed",
+            expected=MAX_PLAYBACK,
+            got=value,
         )
     return value
 
@@ -142,7 +146,8 @@ def check_visuals(robot: Any) -> int:
         raise ModelError(
             f"{robot.name} has {found:,} <visual> elements, above the {MAX_VISUALS:,} an animation draws "
             "(each is moved in every frame); leave out the animation, or merge the URDF's visual geometry",
-            expected=MAX_VISUALS, got=found,
+            expected=MAX_VISUALS,
+            got=found,
         )
     return found
 
@@ -168,7 +173,7 @@ def check_mesh_bytes(name: str, paths: Iterable[str]) -> int:
         raise ModelError(
             f"{name}'s mesh files total {_size(total)}, above the {_size(MAX_MESH_BYTES)} an animation embeds; "
             "leave out the animation, or use decimated meshes",
-            expected=MAX_MESH_BYTES, got=total,
+            expected=MAX_MESH_BYTES,
+            got=total,
         )
     return total
-

@@ -82,19 +82,27 @@ def usable_path(path: str | os.PathLike[str], parameter: str) -> Path:
         pass
     except UnicodeEncodeError:  # a ValueError too: a character the file names' encoding lacks
         encoding = sys.getfilesystemencoding()
-        raise InputError(f"{{parameter}} '{shown(str(text))}' has characters that file names cannot hold in this "
-                         f"system's encoding ({encoding}); use ASCII characters in the name, or a UTF-8 locale "
-                         "(e.g. LC_ALL=C.UTF-8)", parameter=parameter) from None
+        raise InputError(
+            f"{{parameter}} '{shown(str(text))}' has characters that file names cannot hold in this "
+            f"system's encoding ({encoding}); use ASCII characters in the name, or a UTF-8 locale "
+            "(e.g. LC_ALL=C.UTF-8)",
+            parameter=parameter,
+        ) from None
     except ValueError:  # an embedded NUL
-        raise InputError(f"{{parameter}} '{shown(str(text))}' contains a NUL character; give a real path",
-                         parameter=parameter) from None
+        raise InputError(
+            f"{{parameter}} '{shown(str(text))}' contains a NUL character; give a real path", parameter=parameter
+        ) from None
     except OSError as exc:
         if exc.errno == errno.ENAMETOOLONG:
-            raise InputError(f"{{parameter}} '{shown(str(text))}' is a name too long for the file system; "
-                             "give a shorter path", parameter=parameter) from None
+            raise InputError(
+                f"{{parameter}} '{shown(str(text))}' is a name too long for the file system; give a shorter path",
+                parameter=parameter,
+            ) from None
         if exc.errno == errno.ELOOP:
-            raise InputError(f"{{parameter}} '{shown(str(text))}' goes through a loop of symbolic links; "
-                             "give another path", parameter=parameter) from None
+            raise InputError(
+                f"{{parameter}} '{shown(str(text))}' goes through a loop of symbolic links; give another path",
+                parameter=parameter,
+            ) from None
         # another error (permission): the caller's own check says what it means for it
     return Path(text)
 
@@ -133,12 +141,14 @@ def _refuse_non_numbers(values: object, what: str) -> None:
                 raise InputError(f"{{parameter}} must be numbers, got an array of {value.dtype}", parameter=what)
             value = value.tolist()
         if _not_a_number(value):
-            raise InputError(f"{{parameter}} must be numbers, got {shown(value)} ({type(value).__name__})",
-                             parameter=what, got=value)
+            raise InputError(
+                f"{{parameter}} must be numbers, got {shown(value)} ({type(value).__name__})", parameter=what, got=value
+            )
         if isinstance(value, (list, tuple)):
             if depth >= _MAX_NESTING:
-                raise InputError(f"{{parameter}} is nested {depth + 1} lists deep; give a vector or a matrix",
-                                 parameter=what)
+                raise InputError(
+                    f"{{parameter}} is nested {depth + 1} lists deep; give a vector or a matrix", parameter=what
+                )
             pending.extend((v, depth + 1) for v in value)
 
 
@@ -151,8 +161,9 @@ def real_array(values: object, what: str) -> NDArray[np.float64]:
     try:
         return np.array(values, dtype=float)
     except OverflowError:
-        raise InputError(f"{{parameter}} has a value beyond the float range (|x| > 1.8e308), got {shown(values)}",
-                         parameter=what) from None
+        raise InputError(
+            f"{{parameter}} has a value beyond the float range (|x| > 1.8e308), got {shown(values)}", parameter=what
+        ) from None
     except (TypeError, ValueError):
         raise InputError(f"{{parameter}} must be numbers, got {shown(values)}", parameter=what) from None
 
@@ -162,8 +173,11 @@ def vector_array(values: object, what: str) -> NDArray[np.float64]:
     nested list or a matrix is refused (it is not a per-joint vector)."""
     array = real_array(values, what)
     if array.ndim > 1:
-        raise InputError(f"{{parameter}} must be a vector (one number per joint), got shape {array.shape}",
-                         parameter=what, got=array.shape)
+        raise InputError(
+            f"{{parameter}} must be a vector (one number per joint), got shape {array.shape}",
+            parameter=what,
+            got=array.shape,
+        )
     return array.reshape(-1)
 
 
@@ -173,8 +187,9 @@ def finite_number(value: object, what: str) -> float:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if _not_a_number(value):
-        raise InputError(f"{{parameter}} must be a number, got {shown(value)} ({type(value).__name__})",
-                         parameter=what, got=value)
+        raise InputError(
+            f"{{parameter}} must be a number, got {shown(value)} ({type(value).__name__})", parameter=what, got=value
+        )
     try:
         number = float(value)  # type: ignore[arg-type]
     except OverflowError:
@@ -212,8 +227,12 @@ def count(value: object, what: str, *, low: int = 1, high: int) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)):
         raise InputError(f"{{parameter}} must be an integer, got {shown(value)}", parameter=what)
     if not low <= int(value) <= high:
-        raise InputError(f"{{parameter}} must be between {low:,} and {high:,}, got {int(value):,}",
-                         parameter=what, expected=(low, high), got=int(value))
+        raise InputError(
+            f"{{parameter}} must be between {low:,} and {high:,}, got {int(value):,}",
+            parameter=what,
+            expected=(low, high),
+            got=int(value),
+        )
     return int(value)
 
 
@@ -226,15 +245,16 @@ def instance_argument(value: object, kind: type | tuple[type, ...], what: str, h
 def progress_argument(value: object) -> None:
     """``progress``: None or a function of the number of steps (or samples) done."""
     if value is not None and not callable(value):
-        raise InputError(f"{{parameter}} must be None or a function (the progress callback), got {type(value).__name__}",
-                         parameter="progress")
+        raise InputError(
+            f"{{parameter}} must be None or a function (the progress callback), got {type(value).__name__}",
+            parameter="progress",
+        )
 
 
 def seed_value(value: object, what: str = "seed") -> int:
     """A seed of NumPy's random generator: an integer >= 0 (NumPy refuses negative ones)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)) or value < 0:
-        raise InputError(f"{{parameter}} must be a non-negative integer, got {shown(value)}", parameter=what,
-                         got=value)
+        raise InputError(f"{{parameter}} must be a non-negative integer, got {shown(value)}", parameter=what, got=value)
     return int(value)
 
 
@@ -244,8 +264,9 @@ def positive_values(values: Any, what: str) -> NDArray[np.float64]:
     if array.size == 0:
         raise InputError("{parameter} is empty; give one value per joint", parameter=what)
     if not np.all(np.isfinite(array)):
-        raise InputError(f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers",
-                         parameter=what)
+        raise InputError(
+            f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers", parameter=what
+        )
     bad = [f"{v:g}" for v in array if v <= 0]
     if bad:
         raise InputError(f"{{parameter}} must be positive on every joint; got {', '.join(bad)}", parameter=what)
@@ -260,7 +281,8 @@ def positive_vector(robot: Any, values: Vector, what: str) -> NDArray[np.float64
         raise InputError(
             f"{{parameter}} must be positive on every joint; {', '.join(bad)} got "
             f"{', '.join(f'{v:g}' for v in array if v <= 0)}",
-            parameter=what, joint=bad[0],
+            parameter=what,
+            joint=bad[0],
         )
     return array
 
@@ -278,18 +300,25 @@ def joint_target(robot: Any, values: Vector, what: str = "qd") -> NDArray[np.flo
         raise InputError(
             f"{{parameter}} is absurdly large on joint(s) {', '.join(huge)} (|x| > {MAX_COORDINATE:g} rad or m); "
             "give angles in rad and positions in m",
-            parameter=what, joint=huge[0],
+            parameter=what,
+            joint=huge[0],
         )
     outside = outside_limits(robot, x)  # never a periodic joint: any angle is one of its configurations
     kinds = dict(zip(names, robot.joint_types))
-    far = [(name, value, lo, hi) for name, value, lo, hi in outside
-           if kinds[name] == "revolute" and max(lo - value, value - hi) > FAR_OUTSIDE]
+    far = [
+        (name, value, lo, hi)
+        for name, value, lo, hi in outside
+        if kinds[name] == "revolute" and max(lo - value, value - hi) > FAR_OUTSIDE
+    ]
     if far:
         listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]" for name, value, lo, hi in far)
         raise InputError(
             f"{{parameter}} is more than a turn ({FAR_OUTSIDE:.4g} rad) outside the limits of revolute joint(s) "
             f"{listed}; the joint cannot get there: give a value within its limits (in rad)",
-            parameter=what, joint=far[0][0], got=far[0][1], expected=(far[0][2], far[0][3]),
+            parameter=what,
+            joint=far[0][0],
+            got=far[0][1],
+            expected=(far[0][2], far[0][3]),
         )
     listed = ", ".join(f"{name} = {value:.4g} not in [{lo:.4g}, {hi:.4g}]" for name, value, lo, hi in outside)
     if listed:
@@ -330,9 +359,10 @@ def default_coordinates(robot: Any, what: str, *, meaning: str, given: str, advi
     outside = outside_limits(robot, x)
     if outside:
         listed = ", ".join(f"{name}: [{lo:.4g}, {hi:.4g}]" for name, _, lo, hi in outside)
-        warnings.warn(PdgWarning(
-            f"the default {meaning} {what} = 0 ({given}) is outside the joint limits of {listed}; {advice}"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(f"the default {meaning} {what} = 0 ({given}) is outside the joint limits of {listed}; {advice}"),
+            stacklevel=3,
+        )
     return x
 
 
@@ -354,14 +384,20 @@ def time_grid(dt: object, duration: object, *, max_steps: int = MAX_STEPS) -> in
     step = positive_number(dt, "dt")
     total = positive_number(duration, "duration")
     if step >= total:
-        raise InputError(f"{{parameter}} ({step:g} s) must be smaller than {{duration}} ({total:g} s)",
-                         parameter="dt", also=("duration",))
+        raise InputError(
+            f"{{parameter}} ({step:g} s) must be smaller than {{duration}} ({total:g} s)",
+            parameter="dt",
+            also=("duration",),
+        )
     ratio = total / step  # inf for dt = 5e-324: more steps than any limit
     steps = round(ratio) if math.isfinite(ratio) else max_steps + 1
     if steps > max_steps:
         raise InputError(
             f"{{duration}} {total:g} s at {{parameter}} {step:g} s is {_count(ratio)} steps, above the limit of "
             f"{max_steps:,}; raise {{parameter}} or shorten {{duration}}",
-            parameter="dt", also=("duration",), got=steps, expected=max_steps,
+            parameter="dt",
+            also=("duration",),
+            got=steps,
+            expected=max_steps,
         )
     return steps

@@ -9,8 +9,7 @@ from scipy.integrate import solve_ivp
 from pdg_pin.simulation.trajectory import Trajectory
 
 
-def reference_trajectory(robot, gains, *, qd, q0, duration, dt, rtol, atol, effort_limit=None,
-                         ramp=None) -> Trajectory:
+def reference_trajectory(robot, gains, *, qd, q0, duration, dt, rtol, atol, effort_limit=None, ramp=None) -> Trajectory:
     """The same closed loop integrated by DOP853, sampled on the simulator's grid.
 
     Independent of the simulator's path: the full model with gravity, CRBA for M and
@@ -50,10 +49,21 @@ def reference_trajectory(robot, gains, *, qd, q0, duration, dt, rtol, atol, effo
     q, v = sol.y[:n].T.copy(), sol.y[n:].T.copy()
     tau = np.array([law(tk, qk, vk) for tk, qk, vk in zip(t, q, v)])
     return Trajectory(
-        t=t, q=q, qdot=v, tau=tau, x=q.copy(), qd=x_d, q0=np.asarray(q0, float),
-        continuous=np.zeros(n, bool), joint_names=robot.joint_names, robot=robot.name, dt=dt, scheme="DOP853",
+        t=t,
+        q=q,
+        qdot=v,
+        tau=tau,
+        x=q.copy(),
+        qd=x_d,
+        q0=np.asarray(q0, float),
+        continuous=np.zeros(n, bool),
+        joint_names=robot.joint_names,
+        robot=robot.name,
+        dt=dt,
+        scheme="DOP853",
         effort_limit=None if effort_limit is None else np.asarray(effort_limit, float),
-        saturated=effort_limit is not None, ramp=ramp,
+        saturated=effort_limit is not None,
+        ramp=ramp,
     )
 
 

@@ -40,8 +40,15 @@ def find_browser() -> str | None:
     return None
 
 
-def _chromium(browser: str, page: str, extra: Sequence[str], *, window: tuple[int, int], what: str,
-              budget_ms: int = VIRTUAL_TIME_MS) -> str:
+def _chromium(
+    browser: str,
+    page: str,
+    extra: Sequence[str],
+    *,
+    window: tuple[int, int],
+    what: str,
+    budget_ms: int = VIRTUAL_TIME_MS,
+) -> str:
     """Run headless ``browser`` on the ``page`` URL with the offline command line and
     ``extra`` arguments; return its standard output."""
     with tempfile.TemporaryDirectory(prefix="pdg-chromium-") as profile:
@@ -60,9 +67,7 @@ def _chromium(browser: str, page: str, extra: Sequence[str], *, window: tuple[in
             *extra,
             page,
         ]
-        proc = subprocess.Popen(
-            args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
-        )
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
         try:
             out, err = proc.communicate(timeout=TIMEOUT_S)
         except subprocess.TimeoutExpired:
@@ -93,21 +98,34 @@ def render(browser: str, html: Path, png: Path, *, window: tuple[int, int] = WIN
 def dump_dom(browser: str, html: Path, *, window: tuple[int, int] = WINDOW, budget_ms: int = VIRTUAL_TIME_MS) -> str:
     """The document of ``html`` (opened from disk) serialized after its scripts ran for
     ``budget_ms`` of virtual time: what a page's script wrote into it."""
-    return _chromium(browser, Path(html).resolve().as_uri(), ["--dump-dom"], window=window, what=f"loading {html}",
-                     budget_ms=budget_ms)
+    return _chromium(
+        browser,
+        Path(html).resolve().as_uri(),
+        ["--dump-dom"],
+        window=window,
+        what=f"loading {html}",
+        budget_ms=budget_ms,
+    )
 
 
 #: Browser processes run at once: two cores, and SwiftShader keeps each busy.
 PARALLEL = 2
 
 
-def render_all(browser: str, pages: Sequence[tuple[Path, Path]], *, window: tuple[int, int] = WINDOW,
-               fragments: Sequence[str] = (), windows: Sequence[tuple[int, int]] = ()) -> list[np.ndarray]:
+def render_all(
+    browser: str,
+    pages: Sequence[tuple[Path, Path]],
+    *,
+    window: tuple[int, int] = WINDOW,
+    fragments: Sequence[str] = (),
+    windows: Sequence[tuple[int, int]] = (),
+) -> list[np.ndarray]:
     """Render several pages concurrently (one browser process each), each with its
     fragment of ``fragments`` (none by default) and its window of ``windows`` (default:
     ``window`` for all)."""
     frags = list(fragments) or [""] * len(pages)
     sizes = list(windows) or [window] * len(pages)
     with ThreadPoolExecutor(max_workers=min(len(pages), PARALLEL)) as pool:
-        return list(pool.map(lambda job: render(browser, *job[0], window=job[2], fragment=job[1]),
-                             zip(pages, frags, sizes)))
+        return list(
+            pool.map(lambda job: render(browser, *job[0], window=job[2], fragment=job[1]), zip(pages, frags, sizes))
+        )

@@ -72,9 +72,7 @@ class PlanarArm:
     def christoffel(self, q):
         """c[i, j, k] = 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) (paper Section II)."""
         d = self.mass_matrix_derivative(q)  # d[c, a, b] = dM_ab/dq_c
-        return 0.5 * (
-            np.einsum("ikj->ijk", d) + np.einsum("jki->ijk", d) - np.einsum("kij->ijk", d)
-        )
+        return 0.5 * (np.einsum("ikj->ijk", d) + np.einsum("jki->ijk", d) - np.einsum("kij->ijk", d))
 
     def coriolis_matrix(self, q, qd):
         """C[k, j] = sum_i c_ijk qd_i."""
@@ -115,7 +113,10 @@ def planar2_eq42(q, qd, inertia=POINT_INERTIA):
     c12 = np.cos(q[0] + q[1])
     M = np.array(
         [
-            [(m1 + m2) * l1**2 + 2 * m2 * l1 * l2 * c2 + m2 * l2**2 + 2 * inertia, m2 * l1 * l2 * c2 + m2 * l2**2 + inertia],
+            [
+                (m1 + m2) * l1**2 + 2 * m2 * l1 * l2 * c2 + m2 * l2**2 + 2 * inertia,
+                m2 * l1 * l2 * c2 + m2 * l2**2 + inertia,
+            ],
             [m2 * l1 * l2 * c2 + m2 * l2**2 + inertia, m2 * l2**2 + inertia],
         ]
     )

@@ -36,7 +36,9 @@ def random_chain_urdf(seed: int, n: int, *, prismatic: bool = True) -> str:
     lines = ['<?xml version="1.0"?>', f'<robot name="random{seed}">', '  <link name="base"/>']
     parent = "base"
     for i in range(n):
-        kind = str(rng.choice(["revolute", "revolute", "continuous", "prismatic"] if prismatic else ["revolute", "continuous"]))
+        kind = str(
+            rng.choice(["revolute", "revolute", "continuous", "prismatic"] if prismatic else ["revolute", "continuous"])
+        )
         axis = _unit(rng)
         xyz = rng.uniform(-0.4, 0.4, 3)
         rpy = rng.uniform(-math.pi, math.pi, 3)
@@ -88,11 +90,19 @@ def random_coupled_chain_urdf(seed: int, n: int) -> str:
             continue
         master = int(rng.choice([m for m in masters if m < k]))
         multiplier = rng.uniform(0.3, 1.5) * rng.choice([-1.0, 1.0])
-        blocks[k] += f'    <mimic joint="j{master}" multiplier="{_f(multiplier)}" offset="{_f(rng.uniform(-0.3, 0.3))}"/>\n'
+        blocks[k] += (
+            f'    <mimic joint="j{master}" multiplier="{_f(multiplier)}" offset="{_f(rng.uniform(-0.3, 0.3))}"/>\n'
+        )
         # a continuous master of a non-integer follower has no box that holds every posture
         # (the certificate refuses it): give it a one-turn range
-        blocks[master] = blocks[master].replace('type="continuous"', 'type="revolute"').replace(
-            '<limit effort="100" velocity="2"/>', f'<limit lower="{_f(-np.pi)}" upper="{_f(np.pi)}" effort="100" velocity="2"/>')
+        blocks[master] = (
+            blocks[master]
+            .replace('type="continuous"', 'type="revolute"')
+            .replace(
+                '<limit effort="100" velocity="2"/>',
+                f'<limit lower="{_f(-np.pi)}" upper="{_f(np.pi)}" effort="100" velocity="2"/>',
+            )
+        )
     return "  </joint>".join(blocks)
 
 
@@ -112,7 +122,9 @@ def planar_chain(directory: Path, n: int, seed: int = 0):
     """A planar chain of n links (lengths 0.1-0.5 m, masses 0.2-2 kg) and its closed-form k_gi."""
     rng = np.random.default_rng(seed)
     lengths, masses = rng.uniform(0.1, 0.5, n), rng.uniform(0.2, 2.0, n)
-    arm = PlanarArm(name=f"chain{n}", source=f"a random planar chain (seed {seed})", lengths=tuple(lengths), masses=tuple(masses))
+    arm = PlanarArm(
+        name=f"chain{n}", source=f"a random planar chain (seed {seed})", lengths=tuple(lengths), masses=tuple(masses)
+    )
     path = Path(directory) / f"chain{n}.urdf"
     path.write_text(planar_arm_urdf(arm))
     k_gi = np.array([n * G * sum(masses[j:].sum() * lengths[j] for j in range(i, n)) for i in range(n)])

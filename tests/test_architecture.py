@@ -26,8 +26,11 @@ def _edges() -> dict[str, set[str]]:
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 parts = base.split(".")
-                source = (".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
-                          if node.level else (node.module or ""))
+                source = (
+                    ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                    if node.level
+                    else (node.module or "")
+                )
                 targets = [f"{source}.{a.name}" if f"{source}.{a.name}" in modules else source for a in node.names]
             else:
                 continue
@@ -42,7 +45,7 @@ def test_no_import_circle():
         state[node] = "open"
         for nxt in sorted(edges[node]):
             if state.get(nxt) == "open":
-                circles.append([*path[path.index(nxt):], nxt])
+                circles.append([*path[path.index(nxt) :], nxt])
             elif nxt not in state:
                 visit(nxt, [*path, nxt])
         state[node] = "done"
@@ -57,8 +60,17 @@ def test_no_import_circle():
 #: and the layers before it, never one after it. A module belongs to the layer of the
 #: longest prefix it starts with; every module of the package must belong to one.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("core", ("pdg_pin._version", "pdg_pin._frozen", "pdg_pin.exceptions", "pdg_pin.validation", "pdg_pin.spatial",
-              "pdg_pin.resources")),
+    (
+        "core",
+        (
+            "pdg_pin._version",
+            "pdg_pin._frozen",
+            "pdg_pin.exceptions",
+            "pdg_pin.validation",
+            "pdg_pin.spatial",
+            "pdg_pin.resources",
+        ),
+    ),
     ("outputs", ("pdg_pin.outputs",)),
     ("intake", ("pdg_pin.intake",)),
     ("kernels", ("pdg_pin.kernels",)),
@@ -91,7 +103,8 @@ def layer_of(module: str) -> int | None:
 def upward_imports(edges: dict[str, set[str]]) -> list[str]:
     return sorted(
         f"{module} ({LAYERS[layer_of(module)][0]}) imports {target} ({LAYERS[layer_of(target)][0]})"
-        for module, imported in edges.items() for target in imported
+        for module, imported in edges.items()
+        for target in imported
         if layer_of(target) > layer_of(module) and (module, target) not in KNOWN_UPWARD
     )
 
@@ -108,9 +121,11 @@ def test_the_layer_check_sees_an_upward_import():
     """The check itself can fail: the model importing the simulation (what 0.2 did, for
     Mechanism.stepper) and an intake module importing the Robot are caught; a downward
     import is not."""
-    edges = {"pdg_pin.model.mechanism": {"pdg_pin.simulation.steppers"},
-             "pdg_pin.intake.locking": {"pdg_pin.model.robot", "pdg_pin.exceptions"},
-             "pdg_pin.cli.tune": {"pdg_pin.tuning.tune"}}
+    edges = {
+        "pdg_pin.model.mechanism": {"pdg_pin.simulation.steppers"},
+        "pdg_pin.intake.locking": {"pdg_pin.model.robot", "pdg_pin.exceptions"},
+        "pdg_pin.cli.tune": {"pdg_pin.tuning.tune"},
+    }
     assert upward_imports(edges) == [
         "pdg_pin.intake.locking (intake) imports pdg_pin.model.robot (model)",
         "pdg_pin.model.mechanism (model) imports pdg_pin.simulation.steppers (simulation)",
@@ -138,13 +153,21 @@ def test_library_messages_speak_of_parameters_not_flags():
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         docstrings = {
-            id(node.body[0].value) for node in ast.walk(tree)
+            id(node.body[0].value)
+            for node in ast.walk(tree)
             if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
-            and node.body and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)
+            and node.body
+            and isinstance(node.body[0], ast.Expr)
+            and isinstance(node.body[0].value, ast.Constant)
         }
-        found += [f"{path.relative_to(PACKAGE)}:{node.lineno}: {node.value[:80]!r}" for node in ast.walk(tree)
-                  if isinstance(node, ast.Constant) and isinstance(node.value, str)
-                  and id(node) not in docstrings and _CLI_WORDS.search(node.value)]
+        found += [
+            f"{path.relative_to(PACKAGE)}:{node.lineno}: {node.value[:80]!r}"
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and _CLI_WORDS.search(node.value)
+        ]
     assert found == [], "\n".join(found)
 
 
@@ -156,7 +179,14 @@ def test_no_test_module_imports_another():
     offenders = []
     for path in tests.rglob("test_*.py"):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
-            offenders += [f"{path.relative_to(tests)} imports {n}" for n in names if n.split(".")[0].startswith("test_")]
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom) and not node.level
+                else []
+            )
+            offenders += [
+                f"{path.relative_to(tests)} imports {n}" for n in names if n.split(".")[0].startswith("test_")
+            ]
     assert offenders == []

@@ -115,8 +115,7 @@ def planar_arm_urdf(arm: PlanarArm) -> str:
             "    </inertial>",
             "    <visual>",
             f'      <origin xyz="0 {_num(length / 2)} 0" rpy="{half_pi} 0 0"/>',
-            f'      <geometry><cylinder radius="{_num(link_radius)}" '
-            f'length="{_num(length)}"/></geometry>',
+            f'      <geometry><cylinder radius="{_num(link_radius)}" length="{_num(length)}"/></geometry>',
             '      <material name="link"/>',
             "    </visual>",
             "    <visual>",
@@ -181,10 +180,14 @@ FOURBAR = FourBar(
     bar_width=0.025,  # 25 x 6 mm flat bar, a common stock size
     bar_thickness=0.006,
     block_size=(0.02, 0.03, 0.03),
-    crank1_range=(min(_FOURBAR_Q0[0], _FOURBAR_QD[0]) - _FOURBAR_MARGIN,
-                  max(_FOURBAR_Q0[0], _FOURBAR_QD[0]) + _FOURBAR_MARGIN),
-    crank2_range=(min(_FOURBAR_Q0[1], _FOURBAR_QD[1]) - _FOURBAR_MARGIN,
-                  max(_FOURBAR_Q0[1], _FOURBAR_QD[1]) + _FOURBAR_MARGIN),
+    crank1_range=(
+        min(_FOURBAR_Q0[0], _FOURBAR_QD[0]) - _FOURBAR_MARGIN,
+        max(_FOURBAR_Q0[0], _FOURBAR_QD[0]) + _FOURBAR_MARGIN,
+    ),
+    crank2_range=(
+        min(_FOURBAR_Q0[1], _FOURBAR_QD[1]) - _FOURBAR_MARGIN,
+        max(_FOURBAR_Q0[1], _FOURBAR_QD[1]) + _FOURBAR_MARGIN,
+    ),
     slider_range=(0.02, 0.45),
 )
 
@@ -263,11 +266,9 @@ def fourbar_urdf(fb: FourBar) -> str:
     lines += joint("crank1_joint", "revolute", "base", "crank1", "0 0 0", "1 0 0", *fb.crank1_range)
     lines += bar("crank1", fb.c1)
     # continuous: the coupler turns all the way round relative to crank 1 over the crank's turn
-    lines += joint("coupler_joint", "continuous", "crank1", "coupler", f"0 {_num(fb.c1)} 0", "1 0 0",
-                   -math.pi, math.pi)
+    lines += joint("coupler_joint", "continuous", "crank1", "coupler", f"0 {_num(fb.c1)} 0", "1 0 0", -math.pi, math.pi)
     lines += bar("coupler", fb.coupler_length)
-    lines += joint("slider_joint", "prismatic", "coupler", "slider_block", "0 0 0", "0 1 0",
-                   *fb.slider_range)
+    lines += joint("slider_joint", "prismatic", "coupler", "slider_block", "0 0 0", "0 1 0", *fb.slider_range)
     lines += [
         '  <link name="slider_block">',
         "    <inertial>",
@@ -284,8 +285,7 @@ def fourbar_urdf(fb: FourBar) -> str:
         "    </visual>",
         "  </link>",
     ]
-    lines += joint("crank2_joint", "revolute", "base", "crank2", f"0 {_num(fb.c3)} 0", "1 0 0",
-                   *fb.crank2_range)
+    lines += joint("crank2_joint", "revolute", "base", "crank2", f"0 {_num(fb.c3)} 0", "1 0 0", *fb.crank2_range)
     lines += bar("crank2", fb.c2)
     lines += [
         "  <!-- Cut joint closing the loop: slider_block's origin turns about +x at crank2's tip. -->",

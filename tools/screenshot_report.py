@@ -45,8 +45,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     with tempfile.TemporaryDirectory(prefix="pdg-screenshot-") as tmp:
         out = Path(tmp) / "report"
-        subprocess.run([sys.executable, "-m", "pdg_pin", "reproduce", args.experiment, "--out", str(out),
-                        "--html", "--quiet"], check=True, cwd=ROOT)
+        subprocess.run(
+            [sys.executable, "-m", "pdg_pin", "reproduce", args.experiment, "--out", str(out), "--html", "--quiet"],
+            check=True,
+            cwd=ROOT,
+        )
         png = Path(tmp) / "page.png"
         browser.render(chromium, out / "report.html", png, window=WINDOW, fragment=f"t={args.at:g}")
         page = Image.open(png).convert("RGB").crop((0, 0, WINDOW[0], HEIGHT))

@@ -128,8 +128,11 @@ def compare(
     instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot))")
     for rule in rules:
         if not isinstance(rule, Rule):
-            raise InputError(f"{{parameter}} holds {rule!r}; give rule objects: Method1(kp), Method2(kd), Method3(), "
-                             "Method4(), Manual(kp, kd)", parameter="rules")
+            raise InputError(
+                f"{{parameter}} holds {rule!r}; give rule objects: Method1(kp), Method2(kd), Method3(), "
+                "Method4(), Manual(kp, kd)",
+                parameter="rules",
+            )
     qd = robot.vector(qd, "qd").tolist()  # checked before any run (each run checks it again, and warns)
     runs = []
     start = np.zeros(robot.n) if q0 is None else robot.vector(q0, "q0")
@@ -143,8 +146,25 @@ def compare(
             runs.append(RuleRun(label_of(rule), gains, None, None, exc, reference_kp=ref_kp, reference_kd=ref_kd))
             continue
         metrics = evaluate(traj)
-        runs.append(RuleRun(label_of(rule), gains, traj, metrics, effort=effort_limit_exceeded(robot, traj, metrics),
-                            reference_kp=ref_kp, reference_kd=ref_kd))
-    return Comparison(robot=robot.name, joint_names=tuple(robot.joint_names), bounds=bounds, runs=tuple(runs),
-                      qd=tuple(float(v) for v in qd), q0=tuple(float(v) for v in start),
-                      duration=float(duration), dt=float(dt), scheme=scheme)
+        runs.append(
+            RuleRun(
+                label_of(rule),
+                gains,
+                traj,
+                metrics,
+                effort=effort_limit_exceeded(robot, traj, metrics),
+                reference_kp=ref_kp,
+                reference_kd=ref_kd,
+            )
+        )
+    return Comparison(
+        robot=robot.name,
+        joint_names=tuple(robot.joint_names),
+        bounds=bounds,
+        runs=tuple(runs),
+        qd=tuple(float(v) for v in qd),
+        q0=tuple(float(v) for v in start),
+        duration=float(duration),
+        dt=float(dt),
+        scheme=scheme,
+    )

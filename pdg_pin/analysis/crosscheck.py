@@ -141,8 +141,10 @@ def mujoco_model_of(robot: Robot) -> Any:
         message = " ".join(str(exc).split())
         hint = ""
         if "mjMINVAL" in message:
-            hint = ("; MuJoCo refuses a moving link without mass or rotational inertia (a point mass): "
-                    "give it a small <inertia> (1e-9 kg m^2 changes nothing measurable)")
+            hint = (
+                "; MuJoCo refuses a moving link without mass or rotational inertia (a point mass): "
+                "give it a small <inertia> (1e-9 kg m^2 changes nothing measurable)"
+            )
         raise ModelError(f"MuJoCo cannot load the URDF of {shown(robot.name)}: {shown(message)}{hint}") from None
 
 
@@ -248,8 +250,11 @@ def _joint_map(mujoco: Any, mj_model: Any, robot: Robot) -> tuple[list[int], lis
     extra = [name for name in found if name not in tree and name not in robot.locked]
     wrong = [name for name in tree if found[name][2] not in one_dof]
     if extra or wrong:
-        what = (f"joint(s) {', '.join(extra)} that {robot.name} neither tunes nor locks" if extra
-                else f"joint(s) {', '.join(wrong)} that are not hinge or slide joints")
+        what = (
+            f"joint(s) {', '.join(extra)} that {robot.name} neither tunes nor locks"
+            if extra
+            else f"joint(s) {', '.join(wrong)} that are not hinge or slide joints"
+        )
         raise ModelError(f"the MuJoCo model has {what}; give a model of the same robot (or lock them)")
     locked = [(found[name][0], value) for name, value in robot.locked.items() if name in found]
     names = robot.tree.names

@@ -122,14 +122,16 @@ def _per_joint(
 def positions_figure(runs: Mapping[str, Trajectory], *, title: str) -> Figure:
     """Joint coordinates [rad or m] of every run against time, one panel per joint, the
     set point dashed (the paper's Figs. 2 and 6). ``runs``: label -> trajectory."""
-    return _per_joint(runs, title=title, values=lambda traj: traj.x, symbol="q",
-                      unit="rad", linewidth=1.2, setpoint=True)
+    return _per_joint(
+        runs, title=title, values=lambda traj: traj.x, symbol="q", unit="rad", linewidth=1.2, setpoint=True
+    )
 
 
 def torques_figure(runs: Mapping[str, Trajectory], *, title: str) -> Figure:
     """Applied torque [N m] of every run against time, one panel per joint."""
-    return _per_joint(runs, title=title, values=lambda traj: traj.tau, symbol="tau",
-                      unit="N m", linewidth=1.0, setpoint=False)
+    return _per_joint(
+        runs, title=title, values=lambda traj: traj.tau, symbol="tau", unit="N m", linewidth=1.0, setpoint=False
+    )
 
 
 def bars_figure(values: Mapping[str, float], *, title: str, ylabel: str) -> Figure:
@@ -141,8 +143,9 @@ def bars_figure(values: Mapping[str, float], *, title: str, ylabel: str) -> Figu
     heights = np.array([values[k] for k in labels], dtype=float)
     bars = ax.bar(labels, heights, color=[f"C{i}" for i in range(len(labels))])
     for bar, value in zip(bars, heights):
-        ax.annotate(f"{value:.4g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                    ha="center", va="bottom", fontsize=8)
+        ax.annotate(
+            f"{value:.4g}", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=8
+        )
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)

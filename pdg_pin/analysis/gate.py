@@ -100,8 +100,14 @@ class Check:
     needs: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "value": self.value, "limit": self.limit, "holds": self.holds,
-                "detail": self.detail, "needs": self.needs}
+        return {
+            "name": self.name,
+            "value": self.value,
+            "limit": self.limit,
+            "holds": self.holds,
+            "detail": self.detail,
+            "needs": self.needs,
+        }
 
 
 @dataclass(frozen=True)
@@ -192,26 +198,42 @@ def check(
     if dt is None and control_period is not None and qd is not None:
         period_step(control_period, duration)  # the step it sets, refused under the period's name
     if tuple(bounds.joint_names) != tuple(robot.joint_names):
-        raise InputError(f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
-                         f"{robot.name}'s ({', '.join(robot.joint_names)})", parameter="bounds")
+        raise InputError(
+            f"the {{parameter}} are for joints ({', '.join(bounds.joint_names)}), not "
+            f"{robot.name}'s ({', '.join(robot.joint_names)})",
+            parameter="bounds",
+        )
     names = robot.joint_names
     upper = bounds.k_gi_upper
     checks = [
-        Check(EQ21, float(min(kp.min(), kd.min())), 0.0, bool(kp.min() > 0 and kd.min() > 0),
-              f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g} (value: the smaller)"),
+        Check(
+            EQ21,
+            float(min(kp.min(), kd.min())),
+            0.0,
+            bool(kp.min() > 0 and kd.min() > 0),
+            f"min(kp) = {kp.min():.6g}, min(kd) = {kd.min():.6g} (value: the smaller)",
+        ),
         *_lyapunov_v2(kp, kd, bounds),
         _gravity_margin(EQ33_BEST, kp, np.asarray(bounds.k_gi, dtype=float), "k_gi", names),
-        (_gravity_margin(EQ33_CERTIFIED, kp, np.asarray(upper, dtype=float), "k_gi_upper", names)
-         if upper is not None else
-         Check(EQ33_CERTIFIED, None, None, None, "not computed: the bounds have no certified k_gi_upper "
-               "(compute_bounds(robot, certify=True))")),
+        (
+            _gravity_margin(EQ33_CERTIFIED, kp, np.asarray(upper, dtype=float), "k_gi_upper", names)
+            if upper is not None
+            else Check(
+                EQ33_CERTIFIED,
+                None,
+                None,
+                None,
+                "not computed: the bounds have no certified k_gi_upper (compute_bounds(robot, certify=True))",
+            )
+        ),
         _damping_below_stiffness(kp, kd),
     ]
     limits = effort_limits(robot, effort_limit)
     step = dt if dt is not None else (control_period / DEFAULT_STEPS_PER_PERIOD if control_period else DEFAULT_DT)
     if checks[0].holds:
-        checks.append(_torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme,
-                                     bounds))
+        checks.append(
+            _torque_margin(robot, gains, limits, qd, q0, ramp, control_period, duration, step, scheme, bounds)
+        )
         checks.append(_period(robot, gains, control_period, period_limit, qd, bounds.seed))
     else:  # a loop with a zero or negative gain is not a PD+G controller: nothing to simulate
         why = "not computed: the gains are not all positive (eq. 21)"
@@ -240,35 +262,66 @@ def _lyapunov_v2(kp: NDArray[np.float64], kd: NDArray[np.float64], bounds: Dynam
     factor = 0.5 + bounds.k_c + 3.0 * bounds.beta
     need = math.sqrt(kp.min()) * factor
     return [
-        Check(EQ27, float(kd.min()), float(need), bool(kd.min() >= need * (1 - _RTOL)),
-              f"min(kd) = {kd.min():.6g}, sqrt(min(kp)) (1/2 + k_c + 3 beta) = {need:.6g} "
-              f"(k_c = {bounds.k_c:.6g}, beta = {bounds.beta:.6g})"),
-        Check(EQ28, float(kp.min()), float(kd.min() ** 2 / 2), bool(kp.min() >= kd.min() ** 2 / 2 * (1 - _RTOL)),
-              f"min(kp) = {kp.min():.6g}, min(kd)^2 / 2 = {kd.min() ** 2 / 2:.6g}"),
+        Check(
+            EQ27,
+            float(kd.min()),
+            float(need),
+            bool(kd.min() >= need * (1 - _RTOL)),
+            f"min(kd) = {kd.min():.6g}, sqrt(min(kp)) (1/2 + k_c + 3 beta) = {need:.6g} "
+            f"(k_c = {bounds.k_c:.6g}, beta = {bounds.beta:.6g})",
+        ),
+        Check(
+            EQ28,
+            float(kp.min()),
+            float(kd.min() ** 2 / 2),
+            bool(kp.min() >= kd.min() ** 2 / 2 * (1 - _RTOL)),
+            f"min(kp) = {kp.min():.6g}, min(kd)^2 / 2 = {kd.min() ** 2 / 2:.6g}",
+        ),
     ]
 
 
-def _gravity_margin(name: str, kp: NDArray[np.float64], kg: NDArray[np.float64], bound: str,
-                    joints: Sequence[str]) -> Check:
+def _gravity_margin(
+    name: str, kp: NDArray[np.float64], kg: NDArray[np.float64], bound: str, joints: Sequence[str]
+) -> Check:
     """kp_i > kg_i on every joint: value the smallest kp_i - kg_i [N m/rad], limit 0 (strict)."""
     margin = kp - kg
     worst = int(np.argmin(margin))
-    return Check(name, float(margin[worst]), 0.0, bool(np.all(margin > 0)),
-                 f"smallest kp_i - {bound} = {margin[worst]:.6g} on {joints[worst]} "
-                 f"(kp = {kp[worst]:.6g}, {bound} = {kg[worst]:.6g})")
+    return Check(
+        name,
+        float(margin[worst]),
+        0.0,
+        bool(np.all(margin > 0)),
+        f"smallest kp_i - {bound} = {margin[worst]:.6g} on {joints[worst]} "
+        f"(kp = {kp[worst]:.6g}, {bound} = {kg[worst]:.6g})",
+    )
 
 
 def _damping_below_stiffness(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> Check:
     """Eq. 38's two inequalities as one: value max(min kd - min kp, max kd - max kp) <= 0."""
     value = max(kd.min() - kp.min(), kd.max() - kp.max())
-    return Check(EQ38, float(value), 0.0, bool(value <= 0),
-                 f"kd in [{kd.min():.6g}, {kd.max():.6g}], kp in [{kp.min():.6g}, {kp.max():.6g}] "
-                 "(value: the larger of min(kd) - min(kp) and max(kd) - max(kp))")
+    return Check(
+        EQ38,
+        float(value),
+        0.0,
+        bool(value <= 0),
+        f"kd in [{kd.min():.6g}, {kd.max():.6g}], kp in [{kp.min():.6g}, {kp.max():.6g}] "
+        "(value: the larger of min(kd) - min(kp) and max(kd) - max(kp))",
+    )
 
 
-def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: Any, q0: Any,
-                   ramp: float | RampSearch | None, control_period: float | None, duration: float, dt: float,
-                   scheme: str, bounds: DynamicsBounds) -> Check:
+def _torque_margin(
+    robot: Robot,
+    gains: Gains,
+    limits: NDArray[np.float64],
+    qd: Any,
+    q0: Any,
+    ramp: float | RampSearch | None,
+    control_period: float | None,
+    duration: float,
+    dt: float,
+    scheme: str,
+    bounds: DynamicsBounds,
+) -> Check:
     if qd is None:
         return _missing(TORQUE, "no task", "qd")
     search = ramp if isinstance(ramp, RampSearch) else None
@@ -280,27 +333,51 @@ def _torque_margin(robot: Robot, gains: Gains, limits: NDArray[np.float64], qd: 
         if search is not None and search.run is not None and search.run.task == key:
             run = search.run  # the search's own run of this ramp: the same run
         else:
-            run = peak_run(robot, gains, qd=x_d, q0=x_0, ramp=length, duration=duration, dt=dt, scheme=scheme,
-                           control_period=control_period, effort_limit=limits, bounds=bounds)
+            run = peak_run(
+                robot,
+                gains,
+                qd=x_d,
+                q0=x_0,
+                ramp=length,
+                duration=duration,
+                dt=dt,
+                scheme=scheme,
+                control_period=control_period,
+                effort_limit=limits,
+                bounds=bounds,
+            )
     except SimulationDiverged as exc:
         return Check(TORQUE, None, 1.0, False, f"the task's run diverged at t = {exc.time:.4g} s")
     peak = run.peak_tau
     ratio = peak / limits  # 0 where unlimited
     how = ("step from q0 to qd" if length is None else f"{length:g} s ramp to qd") + (
-        f", control period {control_period:g} s" if control_period is not None else "")
-    span = (f"{run.duration:g} s" if not run.cut else
-            f"{run.duration:g} s: simulated to {run.simulated:.3g} s, the rest bounded by the energy V1")
+        f", control period {control_period:g} s" if control_period is not None else ""
+    )
+    span = (
+        f"{run.duration:g} s"
+        if not run.cut
+        else f"{run.duration:g} s: simulated to {run.simulated:.3g} s, the rest bounded by the energy V1"
+    )
     if not np.isfinite(limits).any():
-        return Check(TORQUE, 0.0, 1.0, True, f"no joint of {robot.name} has an effort limit: every joint is "
-                     f"unlimited (largest peak {peak.max():.4g}; {how}, {span})")
+        return Check(
+            TORQUE,
+            0.0,
+            1.0,
+            True,
+            f"no joint of {robot.name} has an effort limit: every joint is "
+            f"unlimited (largest peak {peak.max():.4g}; {how}, {span})",
+        )
     worst = int(np.argmax(ratio))
-    return Check(TORQUE, float(ratio[worst]), 1.0, bool(ratio[worst] <= 1.0),
-                 f"{robot.joint_names[worst]} peaks at {peak[worst]:.4g} against {limits[worst]:.4g} ({how}, "
-                 f"{span})")
+    return Check(
+        TORQUE,
+        float(ratio[worst]),
+        1.0,
+        bool(ratio[worst] <= 1.0),
+        f"{robot.joint_names[worst]} peaks at {peak[worst]:.4g} against {limits[worst]:.4g} ({how}, {span})",
+    )
 
 
-def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any,
-            seed: int) -> Check:
+def _period(robot: Robot, gains: Gains, control_period: float | None, limit: float | None, qd: Any, seed: int) -> Check:
     if control_period is None:
         return _missing(PERIOD, "no control period", "control_period")
     if limit is None:
@@ -308,6 +385,10 @@ def _period(robot: Robot, gains: Gains, control_period: float | None, limit: flo
     if limit is None:
         limit = max_control_period(robot, gains, seed=seed)
     at_qd = "" if qd is None else f"; linearised at qd: {max_control_period(robot, gains, at=qd):.4g} s"
-    return Check(PERIOD, float(control_period), float(limit), bool(control_period <= limit),
-                 f"the sampled loop linearised at the worst-case inertia of the joint box is stable up to "
-                 f"{limit:.4g} s{at_qd}")
+    return Check(
+        PERIOD,
+        float(control_period),
+        float(limit),
+        bool(control_period <= limit),
+        f"the sampled loop linearised at the worst-case inertia of the joint box is stable up to {limit:.4g} s{at_qd}",
+    )

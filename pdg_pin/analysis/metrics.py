@@ -148,15 +148,23 @@ def evaluate(trajectory: Trajectory, qd: NDArray[np.float64] | None = None) -> M
 
 
 def _warn_if_not_finite(metrics: Metrics) -> None:
-    values = {"l2_error": metrics.l2_error, "tau_rms": metrics.tau_rms, "tau_mean": metrics.tau_mean,
-              "peak_tau": float(np.max(metrics.peak_tau)), "final_error": metrics.final_error}
+    values = {
+        "l2_error": metrics.l2_error,
+        "tau_rms": metrics.tau_rms,
+        "tau_mean": metrics.tau_mean,
+        "peak_tau": float(np.max(metrics.peak_tau)),
+        "final_error": metrics.final_error,
+    }
     bad = [name for name, value in values.items() if not np.isfinite(value)]
     if bad:
-        warnings.warn(PdgWarning(
-            f"{', '.join(bad)} of the run {'is' if len(bad) == 1 else 'are'} not finite (the torques or errors "
-            "overflow the float range): the model's masses, inertias or lengths, or the gains, are far from a "
-            "real arm's; check their values and units (kg, kg m^2, m)"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"{', '.join(bad)} of the run {'is' if len(bad) == 1 else 'are'} not finite (the torques or errors "
+                "overflow the float range): the model's masses, inertias or lengths, or the gains, are far from a "
+                "real arm's; check their values and units (kg, kg m^2, m)"
+            ),
+            stacklevel=3,
+        )
 
 
 def saturated_time(trajectory: Trajectory) -> NDArray[np.float64]:
@@ -187,7 +195,9 @@ class EffortExcess:
         return {"joint": self.joint, "peak": self.peak, "limit": self.limit}
 
 
-def effort_limit_exceeded(robot: Robot, trajectory: Trajectory, metrics: Metrics | None = None) -> tuple[EffortExcess, ...]:
+def effort_limit_exceeded(
+    robot: Robot, trajectory: Trajectory, metrics: Metrics | None = None
+) -> tuple[EffortExcess, ...]:
     """The joints of ``trajectory`` whose peak |tau| exceeds ``robot``'s effort limit.
 
     Args:
@@ -204,8 +214,12 @@ def effort_limit_exceeded(robot: Robot, trajectory: Trajectory, metrics: Metrics
     """
     peak = np.abs(trajectory.tau).max(axis=0) if metrics is None else np.asarray(metrics.peak_tau, dtype=float)
     recorded = trajectory.effort_limit  # a run made by simulate records its limits (None otherwise)
-    limits = dict(zip(trajectory.joint_names if recorded is not None else robot.joint_names,
-                      np.asarray(recorded if recorded is not None else robot.effort_limit, dtype=float)))
+    limits = dict(
+        zip(
+            trajectory.joint_names if recorded is not None else robot.joint_names,
+            np.asarray(recorded if recorded is not None else robot.effort_limit, dtype=float),
+        )
+    )
     found = []
     for name, value in zip(trajectory.joint_names, peak):
         limit = limits.get(name)

@@ -117,13 +117,30 @@ class PeakRun(ReadOnlyArrays):
         return self.simulated < self.duration * (1 - 1e-12)
 
 
-def task_key(gains: Gains, x_d: NDArray[np.float64], x_0: NDArray[np.float64], ramp: float | None,
-             duration: float, dt: float, scheme: str, control_period: float | None,
-             limits: NDArray[np.float64]) -> tuple[Any, ...]:
+def task_key(
+    gains: Gains,
+    x_d: NDArray[np.float64],
+    x_0: NDArray[np.float64],
+    ramp: float | None,
+    duration: float,
+    dt: float,
+    scheme: str,
+    control_period: float | None,
+    limits: NDArray[np.float64],
+) -> tuple[Any, ...]:
     """What makes two runs the same run (the task, the gains, the numerics)."""
-    return (np.asarray(gains.kp).tobytes(), np.asarray(gains.kd).tobytes(), x_d.tobytes(), x_0.tobytes(),
-            None if ramp is None else float(ramp), float(duration), float(dt), scheme,
-            None if control_period is None else float(control_period), limits.tobytes())
+    return (
+        np.asarray(gains.kp).tobytes(),
+        np.asarray(gains.kd).tobytes(),
+        x_d.tobytes(),
+        x_0.tobytes(),
+        None if ramp is None else float(ramp),
+        float(duration),
+        float(dt),
+        scheme,
+        None if control_period is None else float(control_period),
+        limits.tobytes(),
+    )
 
 
 def peak_run(
@@ -185,11 +202,30 @@ def peak_run(
             return True
         return False
 
-    run = simulate(robot, gains, qd=x_d, q0=x_0, duration=duration, dt=dt, scheme=scheme, ramp=ramp,
-                   control_period=control_period, effort_limit=limits, check_stability=check_stability,
-                   gravity_model=gravity_model, monitor=monitor)
-    return PeakRun(peak, limits, float(run.t[-1]), time_grid(dt, duration) * float(dt), bool(state["over"]),
-                   state["tail"], task_key(gains, x_d, x_0, ramp, duration, dt, scheme, control_period, limits))
+    run = simulate(
+        robot,
+        gains,
+        qd=x_d,
+        q0=x_0,
+        duration=duration,
+        dt=dt,
+        scheme=scheme,
+        ramp=ramp,
+        control_period=control_period,
+        effort_limit=limits,
+        check_stability=check_stability,
+        gravity_model=gravity_model,
+        monitor=monitor,
+    )
+    return PeakRun(
+        peak,
+        limits,
+        float(run.t[-1]),
+        time_grid(dt, duration) * float(dt),
+        bool(state["over"]),
+        state["tail"],
+        task_key(gains, x_d, x_0, ramp, duration, dt, scheme, control_period, limits),
+    )
 
 
 @dataclass(frozen=True)
@@ -209,8 +245,16 @@ class _TailBound:
     rng: np.random.Generator
 
     @classmethod
-    def of(cls, robot: Robot, kp: NDArray[np.float64], kd: NDArray[np.float64], x_d: NDArray[np.float64],
-           bounds: DynamicsBounds | None, control_period: float | None, gravity_model: Any) -> _TailBound | None:
+    def of(
+        cls,
+        robot: Robot,
+        kp: NDArray[np.float64],
+        kd: NDArray[np.float64],
+        x_d: NDArray[np.float64],
+        bounds: DynamicsBounds | None,
+        control_period: float | None,
+        gravity_model: Any,
+    ) -> _TailBound | None:
         """The bound, or None where it does not apply (module docstring)."""
         if bounds is None or gravity_model is not None or bounds.lambda_min is None or bounds.k_gi is None:
             return None
@@ -222,12 +266,23 @@ class _TailBound:
                 return None
         k_gi = np.asarray(bounds.k_gi_upper if bounds.k_gi_upper is not None else bounds.k_gi, float)
         entries = np.minimum.outer(k_gi, k_gi) / robot.n  # c_ij
-        return cls(mech, kp, kd, x_d, np.asarray(mech.continuous, bool), np.abs(mech.gravity(x_d)),
-                   np.asarray(mech.lower, float), np.asarray(mech.upper, float), 1.0 / float(bounds.lambda_min),
-                   np.sqrt((entries**2 / kp[None, :]).sum(axis=1)), np.random.default_rng(0))
+        return cls(
+            mech,
+            kp,
+            kd,
+            x_d,
+            np.asarray(mech.continuous, bool),
+            np.abs(mech.gravity(x_d)),
+            np.asarray(mech.lower, float),
+            np.asarray(mech.upper, float),
+            1.0 / float(bounds.lambda_min),
+            np.sqrt((entries**2 / kp[None, :]).sum(axis=1)),
+            np.random.default_rng(0),
+        )
 
-    def __call__(self, x: NDArray[np.float64], xdot: NDArray[np.float64],
-                 within: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+    def __call__(
+        self, x: NDArray[np.float64], xdot: NDArray[np.float64], within: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64] | None:
         """The bound on |tau_i| from the state (x, xdot) on, with the set point held, (n,);
         with ``within`` (n,): None as soon as the bound cannot be within it."""
         e = self.x_d - x

@@ -155,8 +155,10 @@ def shortest_ramp(
     if not 0 < tol < 1:
         raise InputError(f"{{parameter}} must be in (0, 1), got {tol:g}", parameter="tolerance", got=tol)
     if not np.isfinite(limits).any():
-        raise InputError(f"no joint of {robot.name} has an effort limit: there is nothing to fit the ramp to; "
-                         "give {parameter}", parameter="effort_limit")
+        raise InputError(
+            f"no joint of {robot.name} has an effort limit: there is nothing to fit the ramp to; give {{parameter}}",
+            parameter="effort_limit",
+        )
     x_d = joint_target(robot, qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
     gravity_peak = _check_path_gravity(robot, x_0, x_d, limits)
@@ -165,9 +167,22 @@ def shortest_ramp(
 
     def run(ramp: float | None) -> PeakRun:
         nonlocal runs
-        result = peak_run(robot, gains, qd=x_d, q0=x_0, ramp=ramp, duration=duration, dt=dt, scheme=scheme,
-                          control_period=control_period, effort_limit=limits, bounds=bounds, stop_over=True,
-                          check_stability=runs == 0, gravity_model=gravity_model)
+        result = peak_run(
+            robot,
+            gains,
+            qd=x_d,
+            q0=x_0,
+            ramp=ramp,
+            duration=duration,
+            dt=dt,
+            scheme=scheme,
+            control_period=control_period,
+            effort_limit=limits,
+            bounds=bounds,
+            stop_over=True,
+            check_stability=runs == 0,
+            gravity_model=gravity_model,
+        )
         runs += 1
         if progress is not None:
             progress(1)
@@ -177,8 +192,9 @@ def shortest_ramp(
         return float(np.max(np.where(np.isfinite(limits), result.ratio, 0.0)))
 
     def found(high: float, low: float | None, at_high: PeakRun) -> RampSearch:
-        return RampSearch(high, low, at_high.peak_tau.copy(), limits, gravity_peak, runs, tuple(robot.joint_names),
-                          at_high)
+        return RampSearch(
+            high, low, at_high.peak_tau.copy(), limits, gravity_peak, runs, tuple(robot.joint_names), at_high
+        )
 
     step = run(None)
     if step.fits:
@@ -199,7 +215,8 @@ def shortest_ramp(
                 f"no ramp within the run's {length:g} s keeps the torque within the effort limits: with a "
                 f"{length:g} s ramp {robot.joint_names[worst]} still peaks at {result.peak_tau[worst]:.4g} (limit "
                 f"{limits[worst]:.4g}); lengthen {{parameter}} or lower the gains",
-                parameter="duration", joint=robot.joint_names[worst],
+                parameter="duration",
+                joint=robot.joint_names[worst],
             )
         else:
             low = guess
@@ -214,29 +231,39 @@ def shortest_ramp(
         if result.fits:
             high, at_high = guess, result
         elif guess >= length:
-            raise InputError(f"no ramp within the run's {length:g} s keeps the torque within the effort limits; "
-                             "lengthen {parameter} or lower the gains", parameter="duration")
+            raise InputError(
+                f"no ramp within the run's {length:g} s keeps the torque within the effort limits; "
+                "lengthen {parameter} or lower the gains",
+                parameter="duration",
+            )
         else:
             low = guess
     return found(high, low, at_high)
 
 
-def _inertial_ramp(robot: Robot, x_0: NDArray[np.float64], x_d: NDArray[np.float64], limits: NDArray[np.float64],
-                 gravity_peak: NDArray[np.float64]) -> float:
+def _inertial_ramp(
+    robot: Robot,
+    x_0: NDArray[np.float64],
+    x_d: NDArray[np.float64],
+    limits: NDArray[np.float64],
+    gravity_peak: NDArray[np.float64],
+) -> float:
     """The ramp whose inertial torque ``M(x_r) x_r''`` (peak ``5.77 |qd - q0| / T^2``, at
     points of the path) fills each joint's headroom over its gravity load: the arm
     following the set point exactly."""
     mech = robot.mechanism
     step = np.abs(x_d - x_0)
-    torque = np.max([np.abs(mech.mass_matrix(x_0 + f * (x_d - x_0)) @ step) for f in (0.0, 0.25, 0.5, 0.75, 1.0)],
-                    axis=0)
+    torque = np.max(
+        [np.abs(mech.mass_matrix(x_0 + f * (x_d - x_0)) @ step) for f in (0.0, 0.25, 0.5, 0.75, 1.0)], axis=0
+    )
     headroom = np.maximum(limits - gravity_peak, 1e-9 * limits)
     finite = np.isfinite(limits)
     return float(np.sqrt(np.max(np.where(finite, PEAK_ACCELERATION_FACTOR * torque / headroom, 0.0))))
 
 
-def _next_guess(tried: list[tuple[float, float, float, bool]], low: float, high: float, tol: float,
-                length: float) -> float:
+def _next_guess(
+    tried: list[tuple[float, float, float, bool]], low: float, high: float, tol: float, length: float
+) -> float:
     """The next ramp to try, from the runs so far ``tried``: (T, ratio, the worst joint's
     gravity ratio, fits) (module docstring)."""
     last_fits = tried[-1][3]
@@ -263,8 +290,11 @@ def _next_guess(tried: list[tuple[float, float, float, bool]], low: float, high:
         e1, e2, target = math.log(max(r1 - g, 1e-12)), math.log(max(r2 - g, 1e-12)), math.log(max(1.0 - g, 1e-12))
         slope = (e2 - e1) / (math.log(t2) - math.log(t1)) if t1 != t2 else -2.0
         if not slope < -0.05:  # flat or rising: no prediction; halve the bracket
-            return math.sqrt(low * high) if low > 0 and not math.isinf(high) else (
-                high / 2 if math.isinf(low) or low == 0 else min(2 * low, length))
+            return (
+                math.sqrt(low * high)
+                if low > 0 and not math.isinf(high)
+                else (high / 2 if math.isinf(low) or low == 0 else min(2 * low, length))
+            )
         root = t1 * math.exp((target - e1) / slope)
     guess = root * aim
     if not last_fits and low > 0 and root * (1 + tol / 3) <= low / (1 - tol):
@@ -281,8 +311,9 @@ def _next_guess(tried: list[tuple[float, float, float, bool]], low: float, high:
     return float(guess)
 
 
-def _check_path_gravity(robot: Robot, x_0: NDArray[np.float64], x_d: NDArray[np.float64],
-                        limits: NDArray[np.float64]) -> NDArray[np.float64]:
+def _check_path_gravity(
+    robot: Robot, x_0: NDArray[np.float64], x_d: NDArray[np.float64], limits: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """max |G_i| along the segment from x_0 to x_d (the short way round on continuous
     joints); InputError where it exceeds a limit."""
     mech = robot.mechanism
@@ -299,6 +330,9 @@ def _check_path_gravity(robot: Robot, x_0: NDArray[np.float64], x_d: NDArray[np.
             f"the gravity load alone exceeds the effort limit of {name} on the path from q0 to qd: "
             f"|G| = {loads[point, joint]:.4g} > {limits[joint]:.4g} at {fractions[point]:.0%} of the way; "
             "no gain can hold that posture: change {parameter} or q0, or the actuators",
-            parameter="qd", joint=name, got=float(loads[point, joint]), expected=float(limits[joint]),
+            parameter="qd",
+            joint=name,
+            got=float(loads[point, joint]),
+            expected=float(limits[joint]),
         )
     return loads.max(axis=0)

@@ -118,11 +118,20 @@ def write_report(
     files: list[str] = []
     if done:
         figures.save_figure(figures.positions_figure(done, title=f"{title}: joint positions"), out / "positions.png")
-        figures.save_figure(figures.bars_figure({r.label: r.metrics.l2_error for r in runs if r.metrics},
-                                                title="L2[q~] (eq. 44)", ylabel="L2[q~] [rad]"), out / "l2.png")
-        figures.save_figure(figures.bars_figure({r.label: r.metrics.tau_rms for r in runs if r.metrics},
-                                                title="||tau|| (RMS over the run)", ylabel="||tau|| RMS [N m]"),
-                            out / "tau.png")
+        figures.save_figure(
+            figures.bars_figure(
+                {r.label: r.metrics.l2_error for r in runs if r.metrics}, title="L2[q~] (eq. 44)", ylabel="L2[q~] [rad]"
+            ),
+            out / "l2.png",
+        )
+        figures.save_figure(
+            figures.bars_figure(
+                {r.label: r.metrics.tau_rms for r in runs if r.metrics},
+                title="||tau|| (RMS over the run)",
+                ylabel="||tau|| RMS [N m]",
+            ),
+            out / "tau.png",
+        )
         figures.save_figure(figures.torques_figure(done, title=f"{title}: applied torques"), out / "torques.png")
         files += ["positions.png", "l2.png", "tau.png", "torques.png"]
     report = {
@@ -139,17 +148,27 @@ def write_report(
     return {**report, "files": files}
 
 
-def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any],
-              sections: Sequence[tuple[str, str]], paper: Mapping[str, str], files: Sequence[str],
-              notes: Sequence[str]) -> str:
+def _markdown(
+    title: str,
+    runs: Sequence[RuleRun],
+    conditions: Mapping[str, Any],
+    sections: Sequence[tuple[str, str]],
+    paper: Mapping[str, str],
+    files: Sequence[str],
+    notes: Sequence[str],
+) -> str:
     parts = [f"# {plain(title)}", ""]
     parts += ["## Conditions", "", _table(["", "value"], [[plain(k), plain(v)] for k, v in conditions.items()]), ""]
     has_paper = any(r.reference_kp for r in runs)
     header = ["method", "rule", "Kp", "Kd"] + (["paper Kp", "paper Kd"] if has_paper else [])
     rows = []
     for r in runs:
-        row = [r.label, r.gains.equation + (f", alpha = {r.gains.alpha:g}" if r.gains.alpha else ""),
-               _vec(r.gains.kp), _vec(r.gains.kd)]
+        row = [
+            r.label,
+            r.gains.equation + (f", alpha = {r.gains.alpha:g}" if r.gains.alpha else ""),
+            _vec(r.gains.kp),
+            _vec(r.gains.kd),
+        ]
         if has_paper:
             row += [_vec(r.reference_kp), _vec(r.reference_kd)]
         rows.append(row)
@@ -160,14 +179,38 @@ def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any]
             rows.append([r.label, "diverged", "-", "-", "-", "-", "-"])
             continue
         m = r.metrics
-        rows.append([r.label, f"{m.l2_error:.5g}", f"{m.tau_rms:.5g}", f"{m.tau_mean:.5g}",
-                     _opt(m.overshoot_percent), _opt(m.settling_time), f"{m.final_error:.3g}"])
-    parts += ["## Metrics", "",
-              _table(["method", "L2[q~] [rad]", "||tau|| RMS [N m]", "||tau|| mean [N m]",
-                      "overshoot per joint [%]", "2 % settling per joint [s]", "final ||q~|| [rad]"], rows), "",
-              "L2[q~] is eq. (44); ||tau|| = sqrt(tau^T tau) of the applied torque (PD + gravity "
-              "compensation), as RMS and time mean over the run (trapezoid rule). '-' where a joint has "
-              "no step (overshoot, settling undefined) or never settles.", ""]
+        rows.append(
+            [
+                r.label,
+                f"{m.l2_error:.5g}",
+                f"{m.tau_rms:.5g}",
+                f"{m.tau_mean:.5g}",
+                _opt(m.overshoot_percent),
+                _opt(m.settling_time),
+                f"{m.final_error:.3g}",
+            ]
+        )
+    parts += [
+        "## Metrics",
+        "",
+        _table(
+            [
+                "method",
+                "L2[q~] [rad]",
+                "||tau|| RMS [N m]",
+                "||tau|| mean [N m]",
+                "overshoot per joint [%]",
+                "2 % settling per joint [s]",
+                "final ||q~|| [rad]",
+            ],
+            rows,
+        ),
+        "",
+        "L2[q~] is eq. (44); ||tau|| = sqrt(tau^T tau) of the applied torque (PD + gravity "
+        "compensation), as RMS and time mean over the run (trapezoid rule). '-' where a joint has "
+        "no step (overshoot, settling undefined) or never settles.",
+        "",
+    ]
     for r in runs:
         if r.divergence is not None:
             parts += [f"- {plain(r.label)}: {plain(r.divergence)}"]
@@ -175,8 +218,12 @@ def _markdown(title: str, runs: Sequence[RuleRun], conditions: Mapping[str, Any]
         parts += [f"## {plain(heading)}", "", body, ""]
     if notes:
         parts += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
-    captions = {"positions.png": "Joint positions", "l2.png": "L2[q~] per method",
-                "tau.png": "||tau|| per method", "torques.png": "Applied torques"}
+    captions = {
+        "positions.png": "Joint positions",
+        "l2.png": "L2[q~] per method",
+        "tau.png": "||tau|| per method",
+        "torques.png": "Applied torques",
+    }
     figs = [f for f in files if f.endswith(".png")]
     if figs:
         parts += ["## Figures", ""]

@@ -55,8 +55,12 @@ class CellQueue:
         child[index] /= 2
         shift = np.zeros_like(r)
         shift[index] = child[index]
-        self.push(np.concatenate([c - shift, c + shift]), np.concatenate([child, child]),
-                  np.concatenate([task, task]), np.concatenate([bound, bound]))
+        self.push(
+            np.concatenate([c - shift, c + shift]),
+            np.concatenate([child, child]),
+            np.concatenate([task, task]),
+            np.concatenate([bound, bound]),
+        )
 
     def _remove(self, chosen: NDArray[np.intp]) -> None:
         size = self.size
@@ -80,8 +84,12 @@ class CellQueue:
         if count < len(candidates):
             ratio = self.inherited[candidates] / np.maximum(threshold[task[candidates]], 1e-300)
             candidates = candidates[np.argpartition(-ratio, count - 1)[:count]]
-        popped = (self.centers[candidates].copy(), self.halves[candidates].copy(),
-                  self.task[candidates].copy(), self.inherited[candidates].copy())
+        popped = (
+            self.centers[candidates].copy(),
+            self.halves[candidates].copy(),
+            self.task[candidates].copy(),
+            self.inherited[candidates].copy(),
+        )
         self._remove(candidates)
         return popped
 

@@ -78,6 +78,7 @@ form, over the box that holds ``S x + b``). A master whose followers do not repe
 Not certified here: the inertia bounds (lambda_min, beta, inertia_max) and k_c; closed
 chains, whose reduced gravity Jacobian comes from an assembled loop.
 """
+
 from __future__ import annotations
 
 import time
@@ -149,16 +150,24 @@ class CertifyOptions:
 
         for name, low, high in (("tolerance", 0.0, 0.5), ("floor", 0.0, 1.0)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                    or not (low <= float(value) < high) or (name == "tolerance" and float(value) == 0.0):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float, np.floating, np.integer))
+                or not (low <= float(value) < high)
+                or (name == "tolerance" and float(value) == 0.0)
+            ):
                 interval = f"({low:g}, {high:g})" if name == "tolerance" else f"[{low:g}, {high:g})"
-                raise InputError(f"{{parameter}} must be a number in {interval}, got {value!r}",
-                                 parameter=f"certify.{name}", got=value)
+                raise InputError(
+                    f"{{parameter}} must be a number in {interval}, got {value!r}",
+                    parameter=f"certify.{name}",
+                    got=value,
+                )
             object.__setattr__(self, name, float(value))
         cells = self.max_cells
         if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or cells < 1:
-            raise InputError(f"{{parameter}} must be a positive integer, got {cells!r}", parameter="certify.max_cells",
-                             got=cells)
+            raise InputError(
+                f"{{parameter}} must be a positive integer, got {cells!r}", parameter="certify.max_cells", got=cells
+            )
         object.__setattr__(self, "max_cells", int(cells))
 
 
@@ -269,17 +278,26 @@ class _Tables:
         self.prefix: dict[int, NDArray[np.intp]] = {}
         position: dict[tuple[int, ...], int] = {(a,): a for a in range(n)}
         for k in (2, 3, 4, 5):
-            grown = [(*t, d) for t in map(tuple, self.tuples[k - 1].tolist()) for d in range(t[-1], n) if tree.ancestor[t[-1], d]]
+            grown = [
+                (*t, d)
+                for t in map(tuple, self.tuples[k - 1].tolist())
+                for d in range(t[-1], n)
+                if tree.ancestor[t[-1], d]
+            ]
             self.tuples[k] = np.array(grown, dtype=np.intp).reshape(-1, k)
             self.prefix[k] = np.array([position[t[:-1]] for t in grown], dtype=np.intp)
             position.update({t: index for index, t in enumerate(grown)})
         # a 4-tuple (a, b, c, d) as the pair (a, b) and the pair (c, d); a 5-tuple as the
         # triple (a, b, c) and the pair (d, e)
         self.split = {
-            4: (np.array([position[t[:2]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1),
-                np.array([position[t[2:]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1)),
-            5: (np.array([position[t[:3]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1),
-                np.array([position[t[3:]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1)),
+            4: (
+                np.array([position[t[:2]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1),
+                np.array([position[t[2:]] for t in map(tuple, self.tuples[4].tolist())], dtype=np.intp).reshape(-1),
+            ),
+            5: (
+                np.array([position[t[:3]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1),
+                np.array([position[t[3:]] for t in map(tuple, self.tuples[5].tolist())], dtype=np.intp).reshape(-1),
+            ),
         }
         self.pairs = self.tuples[2]
         count = len(self.pairs)
@@ -293,7 +311,9 @@ class _Tables:
 
         joints = range(n)
         self.third = np.array([[find([a], p) for a in joints] for p in self.pairs], dtype=np.intp).reshape(count, n)
-        self.diagonal = np.array([[find([a, a], p) for a in joints] for p in self.pairs], dtype=np.intp).reshape(count, n)
+        self.diagonal = np.array([[find([a, a], p) for a in joints] for p in self.pairs], dtype=np.intp).reshape(
+            count, n
+        )
         misses = len(self.tuples[4])
         self.coupled = np.array(
             [[[find([a, b], p) if a != b else misses for b in joints] for a in joints] for p in self.pairs],
@@ -306,7 +326,8 @@ class _Tables:
         self.trios = np.array(trios, dtype=np.intp).reshape(-1, 3)
         self.duos = np.array(duos, dtype=np.intp).reshape(-1, 2)
         self.fifth = np.array(
-            [[find(list(t), p) for t in trios] + [find([a, b, b], p) for a, b in duos] for p in self.pairs], dtype=np.intp
+            [[find(list(t), p) for t in trios] + [find([a, b, b], p) for a, b in duos] for p in self.pairs],
+            dtype=np.intp,
         ).reshape(count, len(trios) + len(duos))
 
 
@@ -359,7 +380,12 @@ class _CellBounds:
         self.norm_entries = np.full(len(self.pairs), np.inf)  # set by norm_rows
         self._need_cache: dict[bytes, tuple[NDArray[np.intp], ...]] = {}
         self._closed_form = closed_form_entries(base, lower, upper)
-        self.margin = weight * ROUNDING_MARGIN * float(np.linalg.norm(base.w)) * float(closed_form_levers(base, lower, upper).max(initial=0.0))
+        self.margin = (
+            weight
+            * ROUNDING_MARGIN
+            * float(np.linalg.norm(base.w))
+            * float(closed_form_levers(base, lower, upper).max(initial=0.0))
+        )
         self.strict = base.ancestor & ~np.eye(n, dtype=bool)  # [a, d]: a strict ancestor of d
         self.parents_first = [np.flatnonzero(self.strict[:, d]) for d in range(n)]  # strict ancestors
 
@@ -406,7 +432,8 @@ class _CellBounds:
         # weight-3 terms at their exact coefficients, the higher ones by the product of norms
         trio, duo = tb.trios, tb.duos
         factors = np.concatenate(
-            [rho[:, trio[:, 0]] * rho[:, trio[:, 1]] * rho[:, trio[:, 2]], rho[:, duo[:, 0]] * eps[:, duo[:, 1]]], axis=1
+            [rho[:, trio[:, 0]] * rho[:, trio[:, 1]] * rho[:, trio[:, 2]], rho[:, duo[:, 0]] * eps[:, duo[:, 1]]],
+            axis=1,
         )
         exact = fifth[:, tb.fifth[pairs]]  # (N, P, K)
         tail = self._tail(sh, dp, rho, eps)[:, pairs]
@@ -534,8 +561,14 @@ class _NormRows:
     row's threshold (``thresholds()``, (n,)); the norms are asked for a third of the rows'
     ``tolerance``, and an absolute slack of a third of the smallest row slack."""
 
-    def __init__(self, bounds: _CellBounds, tolerance: float, thresholds: Callable[[], NDArray[np.float64]],
-                 open_rows: Callable[[], NDArray[np.bool_]], slack: float) -> None:
+    def __init__(
+        self,
+        bounds: _CellBounds,
+        tolerance: float,
+        thresholds: Callable[[], NDArray[np.float64]],
+        open_rows: Callable[[], NDArray[np.bool_]],
+        slack: float,
+    ) -> None:
         tree = bounds.tree
         n = tree.n
         pairs = bounds.tables.pairs
@@ -570,22 +603,35 @@ class _NormRows:
 
         def wanted(best: NDArray[np.float64]) -> NDArray[np.bool_]:
             rows = np.asarray(self._hopeful(best), dtype=bool)
-            useful = np.asarray(self.incidence[:, rows].any(axis=1), dtype=bool)[self.k_of]  # terms of entries of such rows
+            useful = np.asarray(self.incidence[:, rows].any(axis=1), dtype=bool)[
+                self.k_of
+            ]  # terms of entries of such rows
             chosen = np.zeros(len(best), dtype=bool)
             chosen[self.p_of[useful]] = chosen[self.task_of[useful]] = chosen[self.turned_of[useful]] = True
             return chosen & self._few
 
         keys = list(combos)
-        tasks = NormTasks(tree, np.array([key for _, key in keys], dtype=float).reshape(-1, n),
-                          closed_form_levers(tree, bounds.tree_lower, bounds.tree_upper),
-                          axes=np.array([axis for axis, _ in keys], dtype=np.intp))
+        tasks = NormTasks(
+            tree,
+            np.array([key for _, key in keys], dtype=float).reshape(-1, n),
+            closed_form_levers(tree, bounds.tree_lower, bounds.tree_upper),
+            axes=np.array([axis for axis, _ in keys], dtype=np.intp),
+        )
         # a norm of most of the arm's coordinates has ridges of its own: its row is
         # proven sooner by the row's branch and bound
         self._few = tasks.coordinates.sum(axis=1) <= _NORM_COORDINATES
         per_norm = np.full(tasks.count, slack / (3 * max(self.g, 1e-300) * max(1.0, float(self.scale_of.max()))))
-        self.search = NormSearch(tasks, bounds.lower, bounds.upper, coupling=bounds.coupling, tolerance=tolerance / 3,
-                                 slack=per_norm, wanted=wanted, margin=ROUNDING_MARGIN * tasks.scale,
-                                 width_margin=_WIDTH_MARGIN)
+        self.search = NormSearch(
+            tasks,
+            bounds.lower,
+            bounds.upper,
+            coupling=bounds.coupling,
+            tolerance=tolerance / 3,
+            slack=per_norm,
+            wanted=wanted,
+            margin=ROUNDING_MARGIN * tasks.scale,
+            width_margin=_WIDTH_MARGIN,
+        )
 
     def _hopeful(self, best: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The open rows that the norms refined, at their best values found, would close, (n,)."""

@@ -90,7 +90,6 @@ QUANTITIES = ("lambda_min", "beta", "k_c", "k_g", "inertia_max")
 _GAP_FLOOR = 1e-6
 
 
-
 @dataclass(frozen=True, eq=False)
 class DynamicsBounds(ReadOnlyArrays):
     """The paper's bounds of one robot (see the module docstring for definitions). A
@@ -186,9 +185,13 @@ class DynamicsBounds(ReadOnlyArrays):
             "certify_seconds": self.certify_seconds,
             "certificate_complete": self.certificate_complete,
             "k_gi_open": listed(self.k_gi_open),
-            "certify_options": None if self.certify_options is None else {
-                "tolerance": self.certify_options.tolerance, "floor": self.certify_options.floor,
-                "max_cells": self.certify_options.max_cells},
+            "certify_options": None
+            if self.certify_options is None
+            else {
+                "tolerance": self.certify_options.tolerance,
+                "floor": self.certify_options.floor,
+                "max_cells": self.certify_options.max_cells,
+            },
             "certify_cells": self.certify_cells,
             "samples": self.samples,
             "seed": self.seed,
@@ -300,8 +303,11 @@ def _certify_options(certify: object) -> CertifyOptions | None:
         return certify
     if isinstance(certify, (bool, np.bool_)):
         return CertifyOptions() if certify else None
-    raise InputError("{parameter} must be True, False or a CertifyOptions, got " + repr(certify),
-                     parameter="certify", got=repr(certify))
+    raise InputError(
+        "{parameter} must be True, False or a CertifyOptions, got " + repr(certify),
+        parameter="certify",
+        got=repr(certify),
+    )
 
 
 def _quantities(quantities: Iterable[str] | None) -> frozenset[str]:
@@ -361,8 +367,9 @@ def _check_certifiable(robot: Robot, name: str, wanted: frozenset[str], own: boo
         )
 
 
-def _result(search: Search, name: str, joint_names: tuple[str, ...], refined: bool, certificate,
-            options: CertifyOptions | None) -> DynamicsBounds:
+def _result(
+    search: Search, name: str, joint_names: tuple[str, ...], refined: bool, certificate, options: CertifyOptions | None
+) -> DynamicsBounds:
     n, value, where = search.n, search.value, search.where
     fields: dict[str, Any] = dict.fromkeys(
         ["lambda_min", "beta", "k_c", "k_gi", "k_g", "inertia_max", "q_lambda_min", "q_beta", "q_k_c", "q_k_gi"]

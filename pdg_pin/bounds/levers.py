@@ -112,8 +112,13 @@ class NormTasks:
         scale: (count,) the closed-form bound of each norm (|w|, sum_b |c_b| lever_b) [N/kg or kg m].
     """
 
-    def __init__(self, tree: TreeBatch, combos: NDArray[np.float64], levers: NDArray[np.float64],
-                 axes: NDArray[np.intp] | None = None) -> None:
+    def __init__(
+        self,
+        tree: TreeBatch,
+        combos: NDArray[np.float64],
+        levers: NDArray[np.float64],
+        axes: NDArray[np.intp] | None = None,
+    ) -> None:
         n = tree.n
         self.tree = tree
         combos = np.asarray(combos, dtype=float).reshape(-1, n)
@@ -258,7 +263,11 @@ class NormTasks:
         perp_t = np.linalg.norm(t - ta[..., None] * e0[:, None, :], axis=-1)
         perp_f = np.linalg.norm(f - fa[..., None] * e0[:, None, None, :], axis=-1)
         tail = heavy * heavy_weights(rho, eps)
-        rest = (np.einsum("sll->sl", perp_f) * eps).sum(-1) + 0.5 * np.einsum("slm,sl,sm->s", perp_f * off, rho, rho) + tail
+        rest = (
+            (np.einsum("sll->sl", perp_f) * eps).sum(-1)
+            + 0.5 * np.einsum("slm,sl,sm->s", perp_f * off, rho, rho)
+            + tail
+        )
         first = (perp_t * rho).sum(-1)  # W: the largest first-order perpendicular part
         plus = coordinate_max(ta, diagonal + 2 * coupling, coupling, r, turn, rev) * mask
         minus = coordinate_max(-ta, 2 * coupling - diagonal, coupling, r, turn, rev) * mask
@@ -341,8 +350,12 @@ class NormSearch:
         self._cost = 2.0 ** tasks.coordinates.sum(axis=1)
         self.queue = CellQueue(n, count)
         centre, half = (lower + upper) / 2, (upper - lower) / 2
-        self.queue.push(np.repeat(centre[None], count, axis=0), np.repeat(half[None], count, axis=0), np.arange(count),
-                        np.full(count, np.inf))
+        self.queue.push(
+            np.repeat(centre[None], count, axis=0),
+            np.repeat(half[None], count, axis=0),
+            np.arange(count),
+            np.full(count, np.inf),
+        )
         self.closed = np.maximum(self.closed, self.queue.drop(~wanted(self.best)))
 
     def _thresholds(self) -> NDArray[np.float64]:
@@ -376,7 +389,9 @@ class NormSearch:
             parts.append(queue.pop(left, self._thresholds(), chosen))
         c, r, task, inherited = (np.concatenate(column) for column in zip(*parts))
         self.spent += np.bincount(task, minlength=len(held))
-        value, bound, weights = tasks.evaluate(tasks.tree.frames(self._to_tree(c)), r @ self._spread + self.width_margin, task)
+        value, bound, weights = tasks.evaluate(
+            tasks.tree.frames(self._to_tree(c)), r @ self._spread + self.width_margin, task
+        )
         weights = weights @ self._depends
         bound = np.minimum(bound + self.margin[task], inherited)
         np.maximum.at(self.best, task, value)

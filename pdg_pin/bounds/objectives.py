@@ -96,7 +96,9 @@ class TreeObjectives:
             weights = np.array([0.5, 0.5, -0.5])
 
             def symbol(x, which):
-                values, gradients = tree.mass_derivative_entries_gradient(tree.frames(x), ks[which], as_[which], bs[which])
+                values, gradients = tree.mass_derivative_entries_gradient(
+                    tree.frames(x), ks[which], as_[which], bs[which]
+                )
                 s = signs[which]
                 return s * (values @ weights), s[:, None] * np.einsum("tel,e->tl", gradients, weights)
 
@@ -126,7 +128,8 @@ class PointObjectives:
         # christoffel(x)[i, j, k] = c_ijk where the dynamics have it (all at once), else
         # christoffel_column(x, i)[k, j] = c_ijk stacked
         christoffel = getattr(dyn, "christoffel", None) or (
-            lambda x: np.stack([dyn.christoffel_column(x, i).T for i in range(n)]))
+            lambda x: np.stack([dyn.christoffel_column(x, i).T for i in range(n)])
+        )
         batch = getattr(dyn, "batch_terms", None)  # all of a batch at once (a closed chain)
         for s, x in enumerate(xs if batch is None else ()):
             if groups & {"eig", "diag"}:
@@ -164,4 +167,3 @@ class PointObjectives:
             i, j, k = index
             return lambda x: -sign * float(dyn.christoffel_column(x, i)[k, j])
         raise ValueError(kind)
-

@@ -71,7 +71,9 @@ class Search:
     row i, |c_ijk|; each with the configuration where it was reached.
     """
 
-    def __init__(self, objectives, box, wanted: frozenset[str], samples: int, seed: int, progress: Progress | None) -> None:
+    def __init__(
+        self, objectives, box, wanted: frozenset[str], samples: int, seed: int, progress: Progress | None
+    ) -> None:
         self.obj = objectives
         self.n = n = objectives.n
         self.lower, self.upper, self.periodic = box
@@ -265,7 +267,9 @@ class Search:
                 best_points[t], best[t] = x, value
         return best_points, best
 
-    def refine_one(self, kind: str, entry: tuple[int, ...], x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    def refine_one(
+        self, kind: str, entry: tuple[int, ...], x0: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], float]:
         """Refine from x0 one start at a time (dynamics other than an open chain's):
         return the point and its score."""
         dyn = self.obj
@@ -273,7 +277,9 @@ class Search:
             (i,) = entry
             row = np.asarray(dyn.dyn.gravity_jacobian(x0))[i]
             j = int(np.argmax(np.abs(row)))
-            x = _minimise(dyn.objective(kind, (i, j), 1.0 if row[j] >= 0 else -1.0), x0, self.lower, self.upper, self.periodic)
+            x = _minimise(
+                dyn.objective(kind, (i, j), 1.0 if row[j] >= 0 else -1.0), x0, self.lower, self.upper, self.periodic
+            )
             return x, float(np.abs(np.asarray(dyn.dyn.gravity_jacobian(x))[i]).max())
         if kind == "lambda_min":
             sign = -1.0
@@ -299,8 +305,17 @@ class Search:
         report = self.progress
         progress = None if report is None else (lambda done, total: report("certifying", done, total))
         best = n * self.value["grav"]
-        certificate = certify_gravity(tree, self.lower, self.upper, best, self.where["grav"], progress=progress,
-                                      tolerance=options.tolerance, floor=options.floor, max_cells=options.max_cells)
+        certificate = certify_gravity(
+            tree,
+            self.lower,
+            self.upper,
+            best,
+            self.where["grav"],
+            progress=progress,
+            tolerance=options.tolerance,
+            floor=options.floor,
+            max_cells=options.max_cells,
+        )
         # The certificate's cell centres can beat the search: refine from them.
         better = np.flatnonzero(certificate.k_gi_best > best)
         if len(better):

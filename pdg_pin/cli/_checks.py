@@ -26,8 +26,13 @@ def targets(args: argparse.Namespace, robot: Robot) -> tuple[list[float], list[f
         qd = joint_target(robot, args.qd, "qd").tolist()
         q0 = None if args.q0 is None else joint_target(robot, args.q0, "q0").tolist()
     if q0 is None:
-        default_coordinates(robot, "q0", meaning="start", given="no --q0 given",
-                            advice="the bounds do not cover it: give a start inside the limits with --q0")
+        default_coordinates(
+            robot,
+            "q0",
+            meaning="start",
+            given="no --q0 given",
+            advice="the bounds do not cover it: give a start inside the limits with --q0",
+        )
     return qd, q0
 
 
@@ -53,20 +58,28 @@ def animation(args: argparse.Namespace, robot: Robot, duration: float) -> None:
         check_visuals(robot)
 
 
-def warn_effort(effort: tuple[EffortExcess, ...], robot: Robot, label: str = "", *,
-                ways_out: tuple[str, ...] = ("ramp", "saturate")) -> None:
+def warn_effort(
+    effort: tuple[EffortExcess, ...], robot: Robot, label: str = "", *, ways_out: tuple[str, ...] = ("ramp", "saturate")
+) -> None:
     """A warning naming the joints whose peak |tau| exceeds the effort limit (the URDF's, or
     --effort-limit), and the ways out: the parameters ``ways_out`` (a ramp of the set point,
     the clamp of a real drive; words of the command that has them) and lower gains or step."""
     if not effort:
         return
     units = dict(zip(robot.joint_names, ("N" if kind == "prismatic" else "N m" for kind in robot.joint_types)))
-    listed = ", ".join(f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort)
-    phrases = {"ramp": "ramp the set point ({ramp})", "saturate": "clamp the torque at the limits as a drive does "
-               "({saturate})"}
+    listed = ", ".join(
+        f"{e.joint} (peak {e.peak:.4g} {units.get(e.joint, 'N m')}, limit {e.limit:.4g})" for e in effort
+    )
+    phrases = {
+        "ramp": "ramp the set point ({ramp})",
+        "saturate": "clamp the torque at the limits as a drive does ({saturate})",
+    }
     ways = [phrases[w] for w in ways_out] + ["lower the gains or the step"]
-    warnings.warn(PdgWarning(
-        f"{label + ': ' if label else ''}peak |tau| exceeds the effort limit on {listed}; "
-        f"the actuators cannot follow this run: {', '.join(ways[:-1]) + ', or ' if len(ways) > 1 else ''}{ways[-1]}",
-        parameters=ways_out,
-    ), stacklevel=2)
+    warnings.warn(
+        PdgWarning(
+            f"{label + ': ' if label else ''}peak |tau| exceeds the effort limit on {listed}; "
+            f"the actuators cannot follow this run: {', '.join(ways[:-1]) + ', or ' if len(ways) > 1 else ''}{ways[-1]}",
+            parameters=ways_out,
+        ),
+        stacklevel=2,
+    )

@@ -29,8 +29,10 @@ COMMANDS: tuple[tuple[str, str], ...] = (
 )
 
 
-def top_parser(parser_class: type[argparse.ArgumentParser] = argparse.ArgumentParser,
-               configure: Callable[[str, argparse.ArgumentParser], None] | None = None) -> argparse.ArgumentParser:
+def top_parser(
+    parser_class: type[argparse.ArgumentParser] = argparse.ArgumentParser,
+    configure: Callable[[str, argparse.ArgumentParser], None] | None = None,
+) -> argparse.ArgumentParser:
     """``pdg``'s parser: ``--version`` and one sub-parser per command, each given to
     ``configure(name, sub_parser)`` to add its arguments (none without ``configure``)."""
     parser = parser_class(prog=PROG, description=DESCRIPTION)

@@ -41,6 +41,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser: every command's arguments (each command's module imported)."""
+
     def configure(name: str, parser: argparse.ArgumentParser) -> None:
         command: ModuleType = importlib.import_module(f".{name}", __package__)
         command.add_arguments(parser)
@@ -190,8 +191,9 @@ def _run(argv: list[str]) -> int:
         return _failure(exc, debug=debug, caught=caught, parser=command_parser)
 
 
-def _failure(exc: BaseException, *, debug: bool, caught: list[warnings.WarningMessage],
-             parser: argparse.ArgumentParser | None) -> int:
+def _failure(
+    exc: BaseException, *, debug: bool, caught: list[warnings.WarningMessage], parser: argparse.ArgumentParser | None
+) -> int:
     """The exit code of a command that raised ``exc`` (after saying what happened)."""
     signum = received_signal()
     if signum is not None and not isinstance(exc, StdoutFailed):
@@ -220,6 +222,8 @@ def _failure(exc: BaseException, *, debug: bool, caught: list[warnings.WarningMe
         _error(f"error: {_message(write_error(exc, repr(exc.filename) if exc.filename else 'an output'), None)}")
         return 1
     # a bug of pdg_pin: still one line, unless --debug
-    _error(f"internal error: {type(exc).__name__}: {shown(str(exc))} "
-           "(run again with --debug for the traceback and report it)")
+    _error(
+        f"internal error: {type(exc).__name__}: {shown(str(exc))} "
+        "(run again with --debug for the traceback and report it)"
+    )
     return 1

@@ -97,32 +97,70 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 def add_robot(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="shipped model (planar2), example-robot-data name (ur5) or path to a .urdf")
-    p.add_argument("--lock", nargs="+", default=[], metavar="J[=VALUE]",
-                   help="joints not to tune, locked at VALUE (rad or m, default 0)")
-    p.add_argument("--tune", nargs="+", metavar="JOINT",
-                   help="tune only these joints (in model order); lock the others at their --q0 value "
-                   "(give --q0 one value per joint of the URDF) or at their --lock value or 0")
-    p.add_argument("--allow-mesh-dir", action="append", default=[], metavar="DIR",
-                   help="a directory mesh files may also be in, besides the URDF's folder and package directories")
+    p.add_argument(
+        "--lock",
+        nargs="+",
+        default=[],
+        metavar="J[=VALUE]",
+        help="joints not to tune, locked at VALUE (rad or m, default 0)",
+    )
+    p.add_argument(
+        "--tune",
+        nargs="+",
+        metavar="JOINT",
+        help="tune only these joints (in model order); lock the others at their --q0 value "
+        "(give --q0 one value per joint of the URDF) or at their --lock value or 0",
+    )
+    p.add_argument(
+        "--allow-mesh-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a directory mesh files may also be in, besides the URDF's folder and package directories",
+    )
 
 
 def add_bounds(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=integer, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)")
+    p.add_argument(
+        "--samples", type=integer, default=DEFAULT_SAMPLES, help="random configurations (default %(default)s)"
+    )
     p.add_argument("--seed", type=integer, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the local refinement of the samples")
-    p.add_argument("--certify", action="store_true",
-                   help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)")
-    p.add_argument("--certify-tolerance", type=float, default=DEFAULT_TOLERANCE, metavar="GAP",
-                   help="certificate: each row's gap (upper - best) / upper at most GAP (default %(default)g)")
-    p.add_argument("--certify-floor", type=float, default=DEFAULT_FLOOR, metavar="FRACTION",
-                   help="certificate: rows below FRACTION k_g are held to upper - best <= GAP FRACTION k_g "
-                   "instead (default %(default)g)")
-    p.add_argument("--certify-max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="CELLS",
-                   help="certificate: budget of cell evaluations (default %(default)s); a row still open when "
-                   "it is spent keeps a proven, looser bound")
-    p.add_argument("--gravity", choices=("model", "paper"), default="model",
-                   help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
-                   "paper's printed G(q) of Section V (comparison only; M and C stay the model's)")
+    p.add_argument(
+        "--certify",
+        action="store_true",
+        help="also prove upper bounds of k_gi and k_g (branch and bound; open chains only)",
+    )
+    p.add_argument(
+        "--certify-tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE,
+        metavar="GAP",
+        help="certificate: each row's gap (upper - best) / upper at most GAP (default %(default)g)",
+    )
+    p.add_argument(
+        "--certify-floor",
+        type=float,
+        default=DEFAULT_FLOOR,
+        metavar="FRACTION",
+        help="certificate: rows below FRACTION k_g are held to upper - best <= GAP FRACTION k_g "
+        "instead (default %(default)g)",
+    )
+    p.add_argument(
+        "--certify-max-cells",
+        type=int,
+        default=DEFAULT_MAX_CELLS,
+        metavar="CELLS",
+        help="certificate: budget of cell evaluations (default %(default)s); a row still open when "
+        "it is spent keeps a proven, looser bound",
+    )
+    p.add_argument(
+        "--gravity",
+        choices=("model", "paper"),
+        default="model",
+        help="gravity of the bounds: the URDF model's (default) or, for fourbar only, the "
+        "paper's printed G(q) of Section V (comparison only; M and C stay the model's)",
+    )
 
 
 def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_required: bool = True) -> None:
@@ -134,38 +172,61 @@ def add_tuning(p: argparse.ArgumentParser, *, all_methods: bool = False, method_
     """
     if not all_methods:
         p.add_argument("--method", type=integer, required=method_required, choices=(1, 2, 3, 4), help="rule of Table 2")
-    p.add_argument("--kp", type=number, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint")
-    p.add_argument("--kd", type=number, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint")
+    p.add_argument(
+        "--kp", type=number, nargs="+", required=all_methods, help="Method 1: proportional gains, one per joint"
+    )
+    p.add_argument(
+        "--kd", type=number, nargs="+", required=all_methods, help="Method 2: derivative gains, one per joint"
+    )
     p.add_argument("--alpha", type=number, help=f"Method 4: kp = alpha k_gi (default {DEFAULT_ALPHA:g})")
     p.add_argument("--eq45", action="store_true", help="Method 1 with kd = sqrt(kp) (eq. 45)")
     share = p.add_mutually_exclusive_group()
-    share.add_argument("--uniform", action="store_true",
-                       help="Methods 3/4: one gain for every joint from k_g (default for closed chains)")
+    share.add_argument(
+        "--uniform",
+        action="store_true",
+        help="Methods 3/4: one gain for every joint from k_g (default for closed chains)",
+    )
     share.add_argument("--per-joint", action="store_true", help="Methods 3/4: k_gi per joint (default for open chains)")
-    p.add_argument("--min-bandwidth", type=non_negative, metavar="OMEGA",
-                   help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)")
-    p.add_argument("--floor-damping", type=positive, metavar="ZETA",
-                   help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})")
-    p.add_argument("--certified", action="store_true",
-                   help="Methods 3/4: from the certified upper bounds k_gi_upper (implies --certify), so that "
-                   "kp_i > k_gi is proven, not estimated")
+    p.add_argument(
+        "--min-bandwidth",
+        type=non_negative,
+        metavar="OMEGA",
+        help="Methods 3/4: bandwidth floor [rad/s] for joints with k_gi ~ 0 (default pi; 0 disables)",
+    )
+    p.add_argument(
+        "--floor-damping",
+        type=positive,
+        metavar="ZETA",
+        help=f"Methods 3/4: damping ratio of floored joints (default {DEFAULT_FLOOR_DAMPING:g})",
+    )
+    p.add_argument(
+        "--certified",
+        action="store_true",
+        help="Methods 3/4: from the certified upper bounds k_gi_upper (implies --certify), so that "
+        "kp_i > k_gi is proven, not estimated",
+    )
 
 
 def add_numerics(p: argparse.ArgumentParser, *, sampled: bool = False) -> None:
     """--dt and --scheme; ``sampled``: the command has --control-period, and --dt defaults
     to the period / DEFAULT_STEPS_PER_PERIOD when that is given (resolved by :func:`time_step`)."""
     if sampled:
-        p.add_argument("--dt", type=number, default=None,
-                       help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
-                       f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)")
+        p.add_argument(
+            "--dt",
+            type=number,
+            default=None,
+            help=f"time step of the plant [s] (default {DEFAULT_DT:g}, or the control period / "
+            f"{DEFAULT_STEPS_PER_PERIOD} with --control-period)",
+        )
     else:
         p.add_argument("--dt", type=number, default=DEFAULT_DT, help="time step [s] (default %(default)s)")
     p.add_argument("--scheme", choices=SCHEMES, default=DEFAULT_SCHEME, help="integrator (default %(default)s)")
 
 
 def add_task(p: argparse.ArgumentParser, *, required: bool = True, sampled: bool = False) -> None:
-    p.add_argument("--qd", type=number, nargs="+", required=required, metavar="V",
-                   help="set point, one value per joint [rad or m]")
+    p.add_argument(
+        "--qd", type=number, nargs="+", required=required, metavar="V", help="set point, one value per joint [rad or m]"
+    )
     p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
     p.add_argument("--duration", type=number, default=DEFAULT_DURATION, help="simulated time [s] (default %(default)s)")
     add_numerics(p, sampled=sampled)
@@ -184,23 +245,37 @@ def ramp_value(text: str) -> float | str:
 def add_effort_limit(p: argparse.ArgumentParser, purpose: str = "") -> None:
     """--effort-limit V ...: one limit per tuned joint, as
     :func:`pdg_pin.drives.actuators.effort_limits` takes it (None: the URDF's, 0: none)."""
-    p.add_argument("--effort-limit", type=number, nargs="+", metavar="V",
-                   help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
-                   + (f"; {purpose}" if purpose else ""))
+    p.add_argument(
+        "--effort-limit",
+        type=number,
+        nargs="+",
+        metavar="V",
+        help="actuator limit per tuned joint [N m or N] (0: none), instead of the URDF's <limit effort>"
+        + (f"; {purpose}" if purpose else ""),
+    )
 
 
 def add_actuators(p: argparse.ArgumentParser, *, ramp: bool = True, saturate: bool = True) -> None:
     """What the drives can do: --effort-limit, --saturate, --ramp, --control-period."""
     add_effort_limit(p)
     if saturate:
-        p.add_argument("--saturate", action="store_true",
-                       help="clamp the applied torque at the effort limits, like a real drive")
+        p.add_argument(
+            "--saturate", action="store_true", help="clamp the applied torque at the effort limits, like a real drive"
+        )
     if ramp:
-        p.add_argument("--ramp", type=ramp_value, metavar="T|auto",
-                       help="move the set point along a minimum-jerk path over T s (auto: the shortest within "
-                       "the effort limits, to 1 %%)")
-    p.add_argument("--control-period", type=positive, metavar="T",
-                   help="compute the torque every T s and hold it (zero-order hold; a multiple of --dt)")
+        p.add_argument(
+            "--ramp",
+            type=ramp_value,
+            metavar="T|auto",
+            help="move the set point along a minimum-jerk path over T s (auto: the shortest within "
+            "the effort limits, to 1 %%)",
+        )
+    p.add_argument(
+        "--control-period",
+        type=positive,
+        metavar="T",
+        help="compute the torque every T s and hold it (zero-order hold; a multiple of --dt)",
+    )
 
 
 def time_step(args: argparse.Namespace) -> float:
@@ -223,16 +298,27 @@ def add_out(p: argparse.ArgumentParser) -> None:
 def add_view(p: argparse.ArgumentParser, *, per_method: bool) -> None:
     """3-D views of the run(s): HTML animations, and (one run) the live meshcat view."""
     shown = "the --html animations" if per_method else "--view and --html"
-    p.add_argument("--speed", type=positive, default=1.0, metavar="S",
-                   help=f"playback speed of {shown} (1 = real time, default %(default)s)")
+    p.add_argument(
+        "--speed",
+        type=positive,
+        default=1.0,
+        metavar="S",
+        help=f"playback speed of {shown} (1 = real time, default %(default)s)",
+    )
     if per_method:
-        p.add_argument("--html", action="store_true",
-                       help="also write DIR/report.html: the report with the methods' 3-D animations side by side "
-                            "on one clock (self-contained, offline)")
+        p.add_argument(
+            "--html",
+            action="store_true",
+            help="also write DIR/report.html: the report with the methods' 3-D animations side by side "
+            "on one clock (self-contained, offline)",
+        )
         return
     p.add_argument("--html", metavar="FILE.html", help="write a self-contained 3-D animation of the run")
-    p.add_argument("--view", action="store_true",
-                   help="play the run in a live meshcat view (prints its URL; replays on Enter in a terminal)")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="play the run in a live meshcat view (prints its URL; replays on Enter in a terminal)",
+    )
 
 
 # ----------------------------------------------------------------------------- reading them back
@@ -287,13 +373,18 @@ def warn_ignored_options(args: argparse.Namespace) -> None:
     method = getattr(args, "method", None)  # None: pdg compare, every method runs
     if method is None:
         return
-    ignored = [f"{flag} (Method{'s' if len(methods) > 1 else ''} {'/'.join(map(str, methods))} only)"
-               for flag, name, methods in _METHOD_OPTIONS
-               if getattr(args, name) not in (None, False) and method not in methods]
+    ignored = [
+        f"{flag} (Method{'s' if len(methods) > 1 else ''} {'/'.join(map(str, methods))} only)"
+        for flag, name, methods in _METHOD_OPTIONS
+        if getattr(args, name) not in (None, False) and method not in methods
+    ]
     if ignored:
-        warnings.warn(PdgWarning(
-            f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
-        ), stacklevel=2)
+        warnings.warn(
+            PdgWarning(
+                f"{', '.join(ignored)} {'does' if len(ignored) == 1 else 'do'} not apply to Method {method}; ignored"
+            ),
+            stacklevel=2,
+        )
 
 
 def sharing(args: argparse.Namespace) -> bool | None:
@@ -339,15 +430,24 @@ def bounds_of(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
         dynamics = printed_gravity(robot)
     with phase_bars(args, robot.name) as update:
         certify = getattr(args, "certify", False) or getattr(args, "certified", False)
-        return compute_bounds(robot, samples=args.samples, seed=args.seed, refine=not args.no_refine,
-                              progress=update, dynamics=dynamics, certify=certify_options(args) if certify else False)
+        return compute_bounds(
+            robot,
+            samples=args.samples,
+            seed=args.seed,
+            refine=not args.no_refine,
+            progress=update,
+            dynamics=dynamics,
+            certify=certify_options(args) if certify else False,
+        )
 
 
 def certify_options(args: argparse.Namespace) -> CertifyOptions:
     """The certificate's --certify-tolerance, --certify-floor and --certify-max-cells."""
-    return CertifyOptions(tolerance=getattr(args, "certify_tolerance", DEFAULT_TOLERANCE),
-                          floor=getattr(args, "certify_floor", DEFAULT_FLOOR),
-                          max_cells=getattr(args, "certify_max_cells", DEFAULT_MAX_CELLS))
+    return CertifyOptions(
+        tolerance=getattr(args, "certify_tolerance", DEFAULT_TOLERANCE),
+        floor=getattr(args, "certify_floor", DEFAULT_FLOOR),
+        max_cells=getattr(args, "certify_max_cells", DEFAULT_MAX_CELLS),
+    )
 
 
 #: Units of compute_bounds' progress phases in the bars.
@@ -380,8 +480,9 @@ def phase_bars(args: argparse.Namespace, name: str) -> Iterator[Callable[[str, i
 
 
 @contextmanager
-def progress_bar(args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf",
-                 grows: bool = False) -> Iterator[Progress]:
+def progress_bar(
+    args: argparse.Namespace, *, total: int, desc: str, unit: str = "conf", grows: bool = False
+) -> Iterator[Progress]:
     """A bar on stderr, unless --json or --quiet; shown only past one second (:func:`_bar`).
     ``grows``: ``total`` is the usual count, not the most: more moves the bar's end with it
     (a bar never shows more done than its total)."""
@@ -462,15 +563,33 @@ def fmt_vec(values: Any) -> str:
 _RAMP_RUNS_SHOWN = 6
 
 
-def auto_ramp(args: argparse.Namespace, robot: Robot, gains: Gains, qd: Any, q0: Any, dt: float,
-              bounds: DynamicsBounds | None = None) -> RampSearch:
+def auto_ramp(
+    args: argparse.Namespace,
+    robot: Robot,
+    gains: Gains,
+    qd: Any,
+    q0: Any,
+    dt: float,
+    bounds: DynamicsBounds | None = None,
+) -> RampSearch:
     """--ramp auto: :func:`pdg_pin.analysis.ramp.shortest_ramp` for the command's task, drives and
     numerics (with the robot's bounds: runs that fit end once their tail is bounded), with a
     progress bar of its runs that never passes its total."""
     from ..analysis.ramp import shortest_ramp
 
-    with progress_bar(args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run",
-                      grows=True) as advance:
-        return shortest_ramp(robot, gains, qd=qd, q0=q0, effort_limit=args.effort_limit, duration=args.duration,
-                             dt=dt, scheme=args.scheme, control_period=args.control_period, progress=advance,
-                             bounds=bounds)
+    with progress_bar(
+        args, total=_RAMP_RUNS_SHOWN, desc=f"ramp search on {robot.name}", unit="run", grows=True
+    ) as advance:
+        return shortest_ramp(
+            robot,
+            gains,
+            qd=qd,
+            q0=q0,
+            effort_limit=args.effort_limit,
+            duration=args.duration,
+            dt=dt,
+            scheme=args.scheme,
+            control_period=args.control_period,
+            progress=advance,
+            bounds=bounds,
+        )

@@ -14,8 +14,9 @@ from ..model.robot import Robot
 from ._checks import warn_effort
 
 
-def write_run_animations(args: argparse.Namespace, robot: Robot, comparison: Comparison, out: Path,
-                         qd: Sequence[float]) -> list[str]:
+def write_run_animations(
+    args: argparse.Namespace, robot: Robot, comparison: Comparison, out: Path, qd: Sequence[float]
+) -> list[str]:
     """DIR/report.html: the runs' animations side by side on one clock, with report.md's
     tables and the figures (written into ``out`` before) inlined; nothing when every run
     diverged."""
@@ -23,11 +24,20 @@ def write_run_animations(args: argparse.Namespace, robot: Robot, comparison: Com
 
     if all(run.trajectory is None for run in comparison.runs):
         return []
-    shown = {run.label: run.trajectory if run.trajectory is not None else f"{run.label} diverged: {run.divergence}"
-             for run in comparison.runs}
+    shown = {
+        run.label: run.trajectory if run.trajectory is not None else f"{run.label} diverged: {run.divergence}"
+        for run in comparison.runs
+    }
     images = {path.name: path.read_bytes() for path in sorted(Path(out).glob("*.png"))}
-    path = write_report_html(Path(out) / "report.html", robot, shown, qd=qd, speed=args.speed,
-                             markdown=(Path(out) / "report.md").read_text(encoding="utf-8"), images=images)
+    path = write_report_html(
+        Path(out) / "report.html",
+        robot,
+        shown,
+        qd=qd,
+        speed=args.speed,
+        markdown=(Path(out) / "report.md").read_text(encoding="utf-8"),
+        images=images,
+    )
     return [path.name]
 
 

@@ -36,8 +36,7 @@ def closed_chain_info(robot: Robot, gravity: str) -> dict[str, Any]:
     """What the bounds of a closed chain are taken over."""
     lower, upper = robot.sample_lower, robot.sample_upper
     box = ", ".join(f"{n} in [{lo:.4g}, {hi:.4g}]" for n, lo, hi in zip(robot.joint_names, lower, upper))
-    source = ("finite differences of the paper's printed G(q)" if gravity == "paper"
-              else "dG_a/dq_a, G_a = S^T G")
+    source = "finite differences of the paper's printed G(q)" if gravity == "paper" else "dG_a/dq_a, G_a = S^T G"
     return {
         "actuated": list(robot.joint_names),
         "passive": list(robot.passive_joints),

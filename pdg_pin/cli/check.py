@@ -37,9 +37,12 @@ from ._options import (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot(p)
-    p.add_argument("--gains", metavar="FILE.json",
-                   help="the gains to check: what 'pdg tune --json' prints or 'pdg export --format json' writes "
-                   "(instead of --method; its control_period is used when --control-period is not given)")
+    p.add_argument(
+        "--gains",
+        metavar="FILE.json",
+        help="the gains to check: what 'pdg tune --json' prints or 'pdg export --format json' writes "
+        "(instead of --method; its control_period is used when --control-period is not given)",
+    )
     add_tuning(p, method_required=False)
     add_task(p, required=False, sampled=True)
     add_actuators(p, saturate=False)
@@ -58,8 +61,10 @@ def run(args: argparse.Namespace) -> Outcome:
     check_gravity(args, robot)
     qd, q0 = _checks.targets(args, robot) if args.qd is not None else (None, None)
     if args.qd is None and (args.q0 is not None or args.ramp is not None):
-        warnings.warn(PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"),
-                      stacklevel=2)
+        warnings.warn(
+            PdgWarning("--q0 and --ramp describe a task: without --qd there is none, and they are ignored"),
+            stacklevel=2,
+        )
     gains = read_gains(args.gains, robot) if args.gains is not None else None
     if gains is not None and args.control_period is None:
         args.control_period = recorded_control_period(args.gains)
@@ -73,12 +78,25 @@ def run(args: argparse.Namespace) -> Outcome:
     if ramp == "auto":
         search = auto_ramp(args, robot, gains, qd, q0, dt, bounds)
         ramp = search.duration if search.duration > 0 else None
-    report = check(robot, gains, bounds=bounds, qd=qd, q0=q0, control_period=args.control_period,
-                   effort_limit=args.effort_limit, ramp=search if search is not None else ramp,
-                   duration=args.duration, dt=dt, scheme=args.scheme)
-    result: dict[str, Any] = {**report.to_dict(), "gains": _gains_summary(gains, args.gains),
-                              "ramp_duration": search.duration if search is not None else ramp,
-                              "certified_bounds": bounds.k_gi_upper is not None}
+    report = check(
+        robot,
+        gains,
+        bounds=bounds,
+        qd=qd,
+        q0=q0,
+        control_period=args.control_period,
+        effort_limit=args.effort_limit,
+        ramp=search if search is not None else ramp,
+        duration=args.duration,
+        dt=dt,
+        scheme=args.scheme,
+    )
+    result: dict[str, Any] = {
+        **report.to_dict(),
+        "gains": _gains_summary(gains, args.gains),
+        "ramp_duration": search.duration if search is not None else ramp,
+        "certified_bounds": bounds.k_gi_upper is not None,
+    }
     result["checks"] = [{**c.to_dict(), "detail": worded(c), "needs": _flag(c.needs)} for c in report.checks]
     if not args.json:
         print_report(report, gains, args.gains, result["ramp_duration"])
@@ -90,9 +108,11 @@ def _recorded_hold(args: argparse.Namespace, dt: float) -> None:
     try:
         control_hold(args.control_period, dt)
     except InputError as exc:
-        raise UsageError(f"the control_period {args.control_period:g} s recorded in '{shown(args.gains)}' is not a "
-                         f"whole multiple of --dt {dt:g} s; give --control-period, or a --dt that divides it "
-                         f"(e.g. {args.control_period / DEFAULT_STEPS_PER_PERIOD:g} s)") from exc
+        raise UsageError(
+            f"the control_period {args.control_period:g} s recorded in '{shown(args.gains)}' is not a "
+            f"whole multiple of --dt {dt:g} s; give --control-period, or a --dt that divides it "
+            f"(e.g. {args.control_period / DEFAULT_STEPS_PER_PERIOD:g} s)"
+        ) from exc
 
 
 def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
@@ -105,8 +125,9 @@ def certified_bounds(args: argparse.Namespace, robot: Robot) -> DynamicsBounds:
             try:
                 return compute_bounds(robot, progress=update, **{**options, "certify": certify})
             except PdgError as exc:  # the certificate refuses this robot (e.g. too many joints)
-                warnings.warn(PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"),
-                              stacklevel=2)
+                warnings.warn(
+                    PdgWarning(f"no certified k_gi: {exc}; the certified check is not computed"), stacklevel=2
+                )
         return compute_bounds(robot, progress=update, **options)
 
 
@@ -123,8 +144,14 @@ def worded(c: Check) -> str:
 
 
 def _gains_summary(gains: Gains, source: str | None) -> dict[str, Any]:
-    return {"source": source, "method": gains.method, "equation": gains.equation, "kp": gains.kp.tolist(),
-            "kd": gains.kd.tolist(), "joint_names": list(gains.joint_names)}
+    return {
+        "source": source,
+        "method": gains.method,
+        "equation": gains.equation,
+        "kp": gains.kp.tolist(),
+        "kd": gains.kd.tolist(),
+        "joint_names": list(gains.joint_names),
+    }
 
 
 def print_report(report: CheckReport, gains: Gains, source: str | None, ramp: float | None) -> None:

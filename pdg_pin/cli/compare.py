@@ -52,8 +52,17 @@ def run(args: argparse.Namespace) -> Outcome:
         staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
         bounds = bounds_of(args, robot)
         with steps_bar(args, steps, len(rules), f"simulating {robot.name}") as update:
-            comparison = compare(robot, rules, bounds=bounds, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                                 scheme=args.scheme, progress=update)
+            comparison = compare(
+                robot,
+                rules,
+                bounds=bounds,
+                qd=qd,
+                q0=q0,
+                duration=args.duration,
+                dt=args.dt,
+                scheme=args.scheme,
+                progress=update,
+            )
         report = write_report(staging, comparison, title=f"{robot.name}: the four tuning rules")
         html = write_run_animations(args, robot, comparison, staging, qd) if args.html else []
     if not args.json:

@@ -44,12 +44,26 @@ def run(args: argparse.Namespace) -> Outcome:
     with staged_outputs() as stage:  # the report appears whole, or not at all
         staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
         with phase_bars(args, robot.name) as update:
-            bounds = study_bounds(robot, gravity=args.gravity, samples=args.samples, seed=args.seed,
-                                  refine=not args.no_refine, progress=update)
+            bounds = study_bounds(
+                robot,
+                gravity=args.gravity,
+                samples=args.samples,
+                seed=args.seed,
+                refine=not args.no_refine,
+                progress=update,
+            )
         with steps_bar(args, steps, len(exp.methods), f"reproducing {exp.name}") as update:
-            result = reproduce(exp.name, dt=args.dt, scheme=args.scheme, gravity=args.gravity,
-                               samples=args.samples, seed=args.seed, refine=not args.no_refine, bounds=bounds,
-                               progress=update)
+            result = reproduce(
+                exp.name,
+                dt=args.dt,
+                scheme=args.scheme,
+                gravity=args.gravity,
+                samples=args.samples,
+                seed=args.seed,
+                refine=not args.no_refine,
+                bounds=bounds,
+                progress=update,
+            )
         report = write_reproduction(staging, result)
         html = write_run_animations(args, result.robot, result.comparison, staging, exp.qd) if args.html else []
     if not args.json:
@@ -57,5 +71,6 @@ def run(args: argparse.Namespace) -> Outcome:
         for c in result.claims:
             print(f"  [{'holds' if c.holds else 'FAILS'}] {c.claim.says}: {c.measured}")
     failure = run_failures(result.comparison, result.robot, out)
-    return Outcome({"experiment": exp.name, "robot": result.robot.name, "out": str(out), **report, "html": html},
-                   failure=failure)
+    return Outcome(
+        {"experiment": exp.name, "robot": result.robot.name, "out": str(out), **report, "html": html}, failure=failure
+    )

@@ -59,29 +59,55 @@ AT_REST = 1e-9
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.description = ("The controller keeps the nominal model; each cell perturbs the plant or the gains. Parameters: "
-                     + "; ".join(f"{q.name} ({q.acts_on}: {q.meaning})" for q in PARAMETERS.values()))
+    p.description = (
+        "The controller keeps the nominal model; each cell perturbs the plant or the gains. Parameters: "
+        + "; ".join(f"{q.name} ({q.acts_on}: {q.meaning})" for q in PARAMETERS.values())
+    )
     add_robot(p)
     add_tuning(p)
-    p.add_argument("--param", action="append", required=True, metavar="NAME=START:STOP:COUNT",
-                   help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or "
-                   "NAME=VALUE; repeat for a grid")
-    p.add_argument("--qd", type=number, nargs="+", metavar="V",
-                   help="set point, one value per joint [rad or m] (default: the paper's for its robots)")
+    p.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="NAME=START:STOP:COUNT",
+        help=f"a swept parameter ({', '.join(PARAMETERS)}): COUNT values from START to STOP, or "
+        "NAME=VALUE; repeat for a grid",
+    )
+    p.add_argument(
+        "--qd",
+        type=number,
+        nargs="+",
+        metavar="V",
+        help="set point, one value per joint [rad or m] (default: the paper's for its robots)",
+    )
     p.add_argument("--q0", type=number, nargs="+", metavar="V", help="start, one value per joint (default zeros)")
-    p.add_argument("--duration", type=number, default=DEFAULT_DURATION,
-                   help="simulated time per cell [s] (default %(default)s)")
+    p.add_argument(
+        "--duration", type=number, default=DEFAULT_DURATION, help="simulated time per cell [s] (default %(default)s)"
+    )
     add_numerics(p)
     p.add_argument("--payload-frame", metavar="FRAME", help="where a payload is attached (default: the last link)")
     add_effort_limit(p, "what effort_excess is measured against (the torque is not clamped)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=integer, metavar="N", help="processes of the local pool (default: the usable cores; at most 2 per core and "
-                       "200 MiB of available memory each)")
-    where.add_argument("--dask-scheduler", metavar="ADDRESS",
-                       help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])")
-    p.add_argument("--dask-timeout", type=positive, default=DASK_CONNECT_TIMEOUT_S, metavar="S",
-                   help="with --dask-scheduler: seconds to wait for the scheduler to answer, then for a worker "
-                   "(default %(default)g)")
+    where.add_argument(
+        "--workers",
+        type=integer,
+        metavar="N",
+        help="processes of the local pool (default: the usable cores; at most 2 per core and "
+        "200 MiB of available memory each)",
+    )
+    where.add_argument(
+        "--dask-scheduler",
+        metavar="ADDRESS",
+        help="run the cells on a Dask cluster (tcp://host:8786; needs pdg_pin[dask])",
+    )
+    p.add_argument(
+        "--dask-timeout",
+        type=positive,
+        default=DASK_CONNECT_TIMEOUT_S,
+        metavar="S",
+        help="with --dask-scheduler: seconds to wait for the scheduler to answer, then for a worker "
+        "(default %(default)g)",
+    )
     add_out(p)
     add_bounds(p)
     add_common(p)
@@ -108,8 +134,10 @@ def _set_point(args: argparse.Namespace, robot: Robot) -> list[float]:
         if exp.robot == args.robot and not robot.locked:
             return list(exp.qd)
     paper = sorted({exp.robot for exp in EXPERIMENTS.values()})
-    raise UsageError(f"--qd is required for {robot.name} (only the paper's robots, {', '.join(paper)}, have a default "
-                     "set point); give one value per joint")
+    raise UsageError(
+        f"--qd is required for {robot.name} (only the paper's robots, {', '.join(paper)}, have a default "
+        "set point); give one value per joint"
+    )
 
 
 @contextmanager
@@ -128,8 +156,10 @@ def _executor(args: argparse.Namespace) -> Iterator[Any]:
         try:
             client.wait_for_workers(1, timeout=timeout)
         except (TimeoutError, OSError):
-            raise UsageError(f"the Dask scheduler at {shown(address)} has no workers after {timeout:g} s; start "
-                             f"some ('dask worker {shown(address)}') or raise --dask-timeout") from None
+            raise UsageError(
+                f"the Dask scheduler at {shown(address)} has no workers after {timeout:g} s; start "
+                f"some ('dask worker {shown(address)}') or raise --dask-timeout"
+            ) from None
         yield client.get_executor(pure=False)  # a cell never repeats: no hashing of its arguments
 
 
@@ -149,13 +179,17 @@ def _connect(client_class: Any, address: str, timeout: float) -> Any:
     worker.start()
     worker.join(timeout + CONNECT_GRACE_S)
     if worker.is_alive():
-        raise UsageError(f"the Dask scheduler at {shown(address)} accepted the connection but did not answer in "
-                         f"{timeout:g} s; is a Dask scheduler listening there (tcp://host:8786)?")
+        raise UsageError(
+            f"the Dask scheduler at {shown(address)} accepted the connection but did not answer in "
+            f"{timeout:g} s; is a Dask scheduler listening there (tcp://host:8786)?"
+        )
     error = made.get("error")
     if error is not None:
         if isinstance(error, (OSError, TimeoutError, ValueError)):
-            raise UsageError(f"cannot reach the Dask scheduler at {shown(address)} ({shown(str(error))}); check "
-                             "the address or start one with 'dask scheduler'") from None
+            raise UsageError(
+                f"cannot reach the Dask scheduler at {shown(address)} ({shown(str(error))}); check "
+                "the address or start one with 'dask scheduler'"
+            ) from None
         raise error
     return made["client"]
 
@@ -184,68 +218,110 @@ def run(args: argparse.Namespace) -> Outcome:
     with staged_outputs() as stage:  # the files appear together, or not at all
         staging = stage.directory(out, force=args.force)  # claimed before computing: one run per --out
         bounds = bounds_of(args, robot)
-        with _executor(args) as executor, progress_bar(args, total=cells, desc=f"sweeping {robot.name}",
-                                                       unit="cell") as update, _as_flags():
-            result = sweep(args.robot, rule, params=params, qd=qd, q0=q0, duration=args.duration, dt=args.dt,
-                           scheme=args.scheme, lock=robot.locked, allow_mesh_dirs=args.allow_mesh_dir,
-                           bounds=bounds, payload_frame=args.payload_frame, effort_limit=args.effort_limit,
-                           executor=executor, workers=args.workers, progress=update)
+        with (
+            _executor(args) as executor,
+            progress_bar(args, total=cells, desc=f"sweeping {robot.name}", unit="cell") as update,
+            _as_flags(),
+        ):
+            result = sweep(
+                args.robot,
+                rule,
+                params=params,
+                qd=qd,
+                q0=q0,
+                duration=args.duration,
+                dt=args.dt,
+                scheme=args.scheme,
+                lock=robot.locked,
+                allow_mesh_dirs=args.allow_mesh_dir,
+                bounds=bounds,
+                payload_frame=args.payload_frame,
+                effort_limit=args.effort_limit,
+                executor=executor,
+                workers=args.workers,
+                progress=update,
+            )
         files = write_sweep(result, staging)
     summary = result.summary()
     if summary["diverged"]:
-        warnings.warn(PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
-                      stacklevel=2)
+        warnings.warn(
+            PdgWarning(f"{summary['diverged']} of {result.size} cells diverged (diverged = 1 in sweep.csv)"),
+            stacklevel=2,
+        )
     if summary["effort_exceeded"]:
-        warnings.warn(PdgWarning(f"{summary['effort_exceeded']} of {result.size} cells exceed the effort limits "
-                                 "(effort_excess > 0 in sweep.csv)"), stacklevel=2)
+        warnings.warn(
+            PdgWarning(
+                f"{summary['effort_exceeded']} of {result.size} cells exceed the effort limits "
+                "(effort_excess > 0 in sweep.csv)"
+            ),
+            stacklevel=2,
+        )
     if not args.json:
         print_sweep(result, files, out)
     data: dict[str, Any] = {
-        "robot": result.robot, "method": result.method, "out": str(out), "files": files,
+        "robot": result.robot,
+        "method": result.method,
+        "out": str(out),
+        "files": files,
         "parameters": {name: list(axis) for name, axis in zip(result.parameters, result.axes)},
-        "shape": list(result.shape), "summary": summary, "elapsed": result.elapsed, "workers": result.workers,
+        "shape": list(result.shape),
+        "summary": summary,
+        "elapsed": result.elapsed,
+        "workers": result.workers,
     }
     failure = None
     if summary["diverged"] == result.size:
-        failure = SimulationDiverged(f"every cell diverged; the files were still written to {out}: lower --dt",
-                                     time=float(np.nanmin(result.divergence_time)))
+        failure = SimulationDiverged(
+            f"every cell diverged; the files were still written to {out}: lower --dt",
+            time=float(np.nanmin(result.divergence_time)),
+        )
     return Outcome(data, failure=failure)
 
 
 def print_sweep(result: SweepResult, files: list[str], out: Path) -> None:
     """The final error over the grid (rows: the first varied parameter) and the static
     prediction beside it, or a line per value of one varied parameter; where the files are."""
-    print(f"{result.robot}, Method {result.method}: {result.size} cells "
-          f"({' x '.join(f'{n} {len(a)}' for n, a in zip(result.parameters, result.axes))}), "
-          f"{result.duration:g} s each at dt = {result.dt:g} s")
+    print(
+        f"{result.robot}, Method {result.method}: {result.size} cells "
+        f"({' x '.join(f'{n} {len(a)}' for n, a in zip(result.parameters, result.axes))}), "
+        f"{result.duration:g} s each at dt = {result.dt:g} s"
+    )
     varied = [i for i, size in enumerate(result.shape) if size > 1]
     if len(varied) == 1:
         _print_line(result, varied[0])
     elif len(varied) == 2 and result.shape[varied[1]] <= TABLE_COLUMNS:
         _print_grid(result, *varied)
     summary = result.summary()
-    print(f"  diverged: {summary['diverged']} of {result.size}; over the effort limits: {summary['effort_exceeded']}; "
-          f"largest |simulated - predicted| error: {summary['prediction_gap_max']:.3g} rad")
+    print(
+        f"  diverged: {summary['diverged']} of {result.size}; over the effort limits: {summary['effort_exceeded']}; "
+        f"largest |simulated - predicted| error: {summary['prediction_gap_max']:.3g} rad"
+    )
     print(f"  ran on {result.workers} in {result.elapsed:.3g} s")
     print(f"wrote {', '.join(files)} to {out}")
 
 
 def _print_line(result: SweepResult, p: int) -> None:
-    print(f"  {result.parameters[p]:>14s}  {'||q~(t_f)||':>11s}  {'||e*||':>11s}  {'overshoot %':>11s}  "
-          f"{'peak |tau|':>10s}")
+    print(
+        f"  {result.parameters[p]:>14s}  {'||q~(t_f)||':>11s}  {'||e*||':>11s}  {'overshoot %':>11s}  "
+        f"{'peak |tau|':>10s}"
+    )
     for i, value in enumerate(result.axes[p]):
         index = np.ravel_multi_index(tuple(i if k == p else 0 for k in range(len(result.shape))), result.shape)
         cell = result.cell(int(index))
         error = cell["final_error"]
         shown = "diverged" if cell["diverged"] else "<1e-9" if 0 < error < AT_REST else f"{error:.4g}"
-        print(f"  {value:14.4g}  {shown:>11s}  {cell['predicted_error']:11.4g}  "
-              f"{cell['overshoot_percent']:11.3g}  {cell['peak_tau']:10.4g}")
+        print(
+            f"  {value:14.4g}  {shown:>11s}  {cell['predicted_error']:11.4g}  "
+            f"{cell['overshoot_percent']:11.3g}  {cell['peak_tau']:10.4g}"
+        )
 
 
 def _print_grid(result: SweepResult, rows: int, cols: int) -> None:
     simulated = np.where(result.diverged, np.nan, result.final_error_norm)
-    tables = (("final error ||q~(t_f)|| [rad]", simulated), ("static prediction ||e*|| [rad]",
-                                                               result.predicted_error_norm))
+    tables = (
+        ("final error ||q~(t_f)|| [rad]", simulated),
+        ("static prediction ||e*|| [rad]", result.predicted_error_norm),
+    )
     for title, values in tables:
         table = values.reshape([s for s in result.shape if s > 1])
         print(f"  {title}, rows {result.parameters[rows]}, columns {result.parameters[cols]}:")

@@ -52,8 +52,9 @@ def print_drive_limits(robot: Robot, drives: DriveLimits) -> None:
     print("Drives (max_step: the largest step from rest within the effort limit, kp_i |step| + max |G_i| <= limit):")
     width = max(len(name) for name in robot.joint_names)
     print(f"  {'joint':{width}s}  {'limit':>10s}  {'max |G_i|':>10s}  {'max_step':>10s}")
-    for name, kind, limit, g, step in zip(drives.joint_names, robot.joint_types, drives.effort_limit,
-                                          drives.gravity_load.load, drives.max_step):
+    for name, kind, limit, g, step in zip(
+        drives.joint_names, robot.joint_types, drives.effort_limit, drives.gravity_load.load, drives.max_step
+    ):
         unit = "m" if kind == "prismatic" else "rad"
         shown_limit = "none" if limit == math.inf else f"{limit:.4g}"
         shown_step = "unlimited" if step == math.inf else f"{step:.4g} {unit}"

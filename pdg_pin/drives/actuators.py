@@ -41,7 +41,9 @@ DEFAULT_LOAD_SAMPLES = 2048
 _LOAD_STARTS = 3
 
 
-def effort_limits(robot: Robot, effort_limit: Sequence[float] | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def effort_limits(
+    robot: Robot, effort_limit: Sequence[float] | NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """The effort limit per tuned joint [N m or N], shape (n,), ``inf`` where unlimited.
 
     Args:
@@ -63,13 +65,18 @@ def effort_limits(robot: Robot, effort_limit: Sequence[float] | NDArray[np.float
             raise InputError(
                 f"{{parameter}} has {values.size} value(s) but {robot.name} tunes {robot.n} joint(s) "
                 f"({', '.join(robot.joint_names)}); give one per joint (0 for none)",
-                parameter="effort_limit", expected=robot.n, got=values.size,
+                parameter="effort_limit",
+                expected=robot.n,
+                got=values.size,
             )
         bad = [name for name, v in zip(robot.joint_names, values) if math.isnan(v) or v < 0]
         if bad:
-            raise InputError(f"{{parameter}} must be >= 0 on every joint (0: no limit); {', '.join(bad)} got "
-                             + ", ".join(f"{v:g}" for v in values if math.isnan(v) or v < 0),
-                             parameter="effort_limit", joint=bad[0])
+            raise InputError(
+                f"{{parameter}} must be >= 0 on every joint (0: no limit); {', '.join(bad)} got "
+                + ", ".join(f"{v:g}" for v in values if math.isnan(v) or v < 0),
+                parameter="effort_limit",
+                joint=bad[0],
+            )
     return np.where(np.isfinite(values) & (values > 0), values, np.inf)
 
 
@@ -105,6 +112,7 @@ def gravity_load(robot: Robot, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int
         if load[i] == 0.0:
             continue
         for start in np.argsort(-values[:, i])[:_LOAD_STARTS]:
+
             def objective(x: NDArray[np.float64], i: int = i) -> float:
                 return -abs(float(mech.gravity(x)[i]))
 
@@ -115,8 +123,13 @@ def gravity_load(robot: Robot, *, samples: int = DEFAULT_LOAD_SAMPLES, seed: int
     return GravityLoad(load=load, where=where, samples=samples, seed=int(seed))
 
 
-def max_step(robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
-             load: GravityLoad | None = None) -> NDArray[np.float64]:
+def max_step(
+    robot: Robot,
+    gains: Gains,
+    *,
+    effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
+    load: GravityLoad | None = None,
+) -> NDArray[np.float64]:
     """The largest step per joint the gains can take within the effort limit [rad or m].
 
     At the start of a step from rest (``xdot = 0``) the PD+G law asks joint i for
@@ -182,8 +195,9 @@ class DriveLimits(ReadOnlyArrays):
         }
 
 
-def drive_limits(robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
-                 seed: int = 0) -> DriveLimits:
+def drive_limits(
+    robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | NDArray[np.float64] | None = None, seed: int = 0
+) -> DriveLimits:
     """The effort limits, the gravity load, :func:`max_step` and the control-period limit
     of ``gains`` on ``robot``.
 
@@ -204,8 +218,13 @@ def drive_limits(robot: Robot, gains: Gains, *, effort_limit: Sequence[float] | 
     period = gains.max_control_period
     if period is None:
         period = max_control_period(robot, gains, seed=seed)
-    return DriveLimits(joint_names=tuple(robot.joint_names), effort_limit=limits, gravity_load=load, max_step=steps,
-                       max_control_period=float(period))
+    return DriveLimits(
+        joint_names=tuple(robot.joint_names),
+        effort_limit=limits,
+        gravity_load=load,
+        max_step=steps,
+        max_control_period=float(period),
+    )
 
 
 def _finite_or_none(value: float) -> float | None:

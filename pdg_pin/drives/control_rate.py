@@ -68,8 +68,14 @@ from ..model.robot import Robot
 from ..tuning.tune import Gains
 from ..validation import count
 
-__all__ = ["DEFAULT_PERIOD_SAMPLES", "batch_mass_matrices", "max_control_period", "period_limit", "worst_posture",
-           "zoh_matrix"]
+__all__ = [
+    "DEFAULT_PERIOD_SAMPLES",
+    "batch_mass_matrices",
+    "max_control_period",
+    "period_limit",
+    "worst_posture",
+    "zoh_matrix",
+]
 
 #: Random postures of :func:`max_control_period`: lambda_max(M(x)^-1 Kd) is smooth in x
 #: and its maximum broad (a stretched or folded arm); 1024 samples put a start in its
@@ -88,8 +94,9 @@ _XTOL = 1e-10
 _FD_STEP = 1e-5
 
 
-def zoh_matrix(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64],
-               period: float) -> NDArray[np.float64]:
+def zoh_matrix(
+    mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64], period: float
+) -> NDArray[np.float64]:
     """F(T), shape (2n, 2n): the sampled loop's state [e; e'] from one sample to the next
     (module docstring), for an inertia matrix ``mass`` (n, n) and diagonal gains (n,)."""
     n = kp.size
@@ -112,8 +119,13 @@ def batch_mass_matrices(mechanism: Any, xs: NDArray[np.float64]) -> NDArray[np.f
         tree = _tree_batch(mechanism)
         if tree is not None:
             armature = np.diag(np.asarray(mechanism.model.armature, dtype=float))
-            return np.concatenate([tree.mass_matrix(tree.frames(xs[i : i + _BATCH])) + armature
-                                   for i in range(0, len(xs), _BATCH)]) if len(xs) else np.zeros((0, *armature.shape))
+            return (
+                np.concatenate(
+                    [tree.mass_matrix(tree.frames(xs[i : i + _BATCH])) + armature for i in range(0, len(xs), _BATCH)]
+                )
+                if len(xs)
+                else np.zeros((0, *armature.shape))
+            )
     return np.array([mechanism.mass_matrix(x) for x in xs])
 
 
@@ -147,8 +159,9 @@ def _damping_rates(masses: NDArray[np.float64], kd: NDArray[np.float64]) -> NDAr
     return np.linalg.eigvalsh(root[:, None] * inverse * root[None, :])[..., -1]
 
 
-def _rate_and_gradient(mech: Any, kd: NDArray[np.float64]) -> Callable[[NDArray[np.float64]],
-                                                                        tuple[float, NDArray[np.float64]]]:
+def _rate_and_gradient(
+    mech: Any, kd: NDArray[np.float64]
+) -> Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]:
     """x -> (lambda_max(M(x)^-1 Kd), its gradient (n,)). With Kd phi = lambda M phi and
     phi^T M phi = 1, d lambda / dx_j = -lambda phi^T (dM/dx_j) phi; on a tree (dM/dx_j) phi
     is column j of RNEA's derivative at zero velocity and acceleration phi without gravity
@@ -165,6 +178,7 @@ def _rate_and_gradient(mech: Any, kd: NDArray[np.float64]) -> Callable[[NDArray[
             dq, _, _ = pin.computeRNEADerivatives(model, data, mech.configuration(x), zero, phi)
             return np.asarray(dq)
     else:
+
         def directional(x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
             columns = []
             for j in range(x.size):
@@ -182,8 +196,9 @@ def _rate_and_gradient(mech: Any, kd: NDArray[np.float64]) -> Callable[[NDArray[
     return value
 
 
-def period_limit(mass: NDArray[np.float64], kp: Sequence[float] | NDArray[np.float64],
-                 kd: Sequence[float] | NDArray[np.float64]) -> float:
+def period_limit(
+    mass: NDArray[np.float64], kp: Sequence[float] | NDArray[np.float64], kd: Sequence[float] | NDArray[np.float64]
+) -> float:
     """The longest control period [s] at which the sampled loop with inertia ``mass``
     (n, n) [kg m^2] and gains ``kp``, ``kd`` (n,) is stable: ``T_flip`` where it is at most
     ``T_d``, else the first T with ``rho(F(T)) = 1`` (module docstring)."""
@@ -211,8 +226,15 @@ def _exact_limit(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray
     return float(brentq(lambda t: _radius(mass, kp, kd, t) - 1.0, low, high, xtol=_XTOL * low, rtol=_XTOL))
 
 
-def max_control_period(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
-                       refine: bool = True, at: Sequence[float] | NDArray[np.float64] | None = None) -> float:
+def max_control_period(
+    robot: Robot,
+    gains: Gains,
+    *,
+    samples: int = DEFAULT_PERIOD_SAMPLES,
+    seed: int = 0,
+    refine: bool = True,
+    at: Sequence[float] | NDArray[np.float64] | None = None,
+) -> float:
     """The longest control period [s] at which the gains' sampled loop, linearised at the
     worst-case inertia over the joint box, is stable (module docstring).
 
@@ -232,8 +254,9 @@ def max_control_period(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PER
     return worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)[0]
 
 
-def worst_posture(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0,
-                  refine: bool = True) -> tuple[float, NDArray[np.float64]]:
+def worst_posture(
+    robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_SAMPLES, seed: int = 0, refine: bool = True
+) -> tuple[float, NDArray[np.float64]]:
     """(:func:`max_control_period`, the posture of the box where it is reached (n,))."""
     from threadpoolctl import threadpool_limits
 
@@ -241,8 +264,9 @@ def worst_posture(robot: Robot, gains: Gains, *, samples: int = DEFAULT_PERIOD_S
         return _worst_posture(robot, gains, samples=samples, seed=seed, refine=refine)
 
 
-def _worst_posture(robot: Robot, gains: Gains, *, samples: int, seed: int,
-                   refine: bool) -> tuple[float, NDArray[np.float64]]:
+def _worst_posture(
+    robot: Robot, gains: Gains, *, samples: int, seed: int, refine: bool
+) -> tuple[float, NDArray[np.float64]]:
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     mech = robot.mechanism
     samples = count(samples, "samples", high=1_000_000)

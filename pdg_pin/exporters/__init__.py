@@ -45,8 +45,10 @@ FORMATS: dict[str, tuple[Callable[[ExportJob], str], tuple[str, ...]]] = {
 }
 
 #: The end of the warning about a default target outside the joint limits.
-_DEFAULT_TARGET_ADVICE = ("the file's target cannot be reached (MuJoCo and Drake hold the joint at its stop) and the "
-                          "gains' guarantees do not cover it: give a target inside the limits")
+_DEFAULT_TARGET_ADVICE = (
+    "the file's target cannot be reached (MuJoCo and Drake hold the joint at its stop) and the "
+    "gains' guarantees do not cover it: give a target inside the limits"
+)
 
 __all__ = [
     "DEFAULT_CONTROL_PERIOD",
@@ -74,9 +76,20 @@ def export_text(
     options: Mapping[str, Any] | None = None,
 ) -> str:
     """The text :func:`export` writes (arguments as there)."""
-    return _writer(fmt)(_job(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period,
-                             ros2_controller=ros2_controller, effort_limit=effort_limit, bounds=bounds,
-                             options=options))
+    return _writer(fmt)(
+        _job(
+            robot,
+            gains,
+            fmt,
+            qd=qd,
+            q0=q0,
+            control_period=control_period,
+            ros2_controller=ros2_controller,
+            effort_limit=effort_limit,
+            bounds=bounds,
+            options=options,
+        )
+    )
 
 
 def export(
@@ -131,35 +144,69 @@ def export(
     robot_argument(robot)
     _writer(fmt)
     if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
-        raise InputError(f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
-                         parameter="path", got=type(path).__name__)
+        raise InputError(
+            f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
+            parameter="path",
+            got=type(path).__name__,
+        )
     writer, suffixes = FORMATS[fmt]
     target = Path(path)
     if writer is not None and target.suffix.lower() not in suffixes:
         raise InputError(
             f"{{parameter}} '{target}' must end in {', '.join(suffixes)} for the {fmt} format, got "
             f"{target.suffix or 'no suffix'}; rename it",
-            parameter="path", expected=suffixes, got=target.suffix,
+            parameter="path",
+            expected=suffixes,
+            got=target.suffix,
         )
-    job = _job(robot, gains, fmt, qd=qd, q0=q0, control_period=control_period, ros2_controller=ros2_controller,
-               effort_limit=effort_limit, bounds=bounds, options=options,
-               directory=Path(os.path.abspath(target)).parent)
+    job = _job(
+        robot,
+        gains,
+        fmt,
+        qd=qd,
+        q0=q0,
+        control_period=control_period,
+        ros2_controller=ros2_controller,
+        effort_limit=effort_limit,
+        bounds=bounds,
+        options=options,
+        directory=Path(os.path.abspath(target)).parent,
+    )
     return atomic_write(target, writer(job))
 
 
 def _writer(fmt: str) -> Callable[[ExportJob], str]:
     if not isinstance(fmt, str):
-        raise InputError(f"{{parameter}} must be a format name ({', '.join(FORMATS)}), got {type(fmt).__name__}",
-                         parameter="fmt", expected=tuple(FORMATS), got=type(fmt).__name__)
+        raise InputError(
+            f"{{parameter}} must be a format name ({', '.join(FORMATS)}), got {type(fmt).__name__}",
+            parameter="fmt",
+            expected=tuple(FORMATS),
+            got=type(fmt).__name__,
+        )
     if fmt not in FORMATS:
-        raise InputError(f"unknown export format '{shown(fmt)}'; choose one of {', '.join(FORMATS)}",
-                         parameter="fmt", expected=tuple(FORMATS), got=shown(fmt))
+        raise InputError(
+            f"unknown export format '{shown(fmt)}'; choose one of {', '.join(FORMATS)}",
+            parameter="fmt",
+            expected=tuple(FORMATS),
+            got=shown(fmt),
+        )
     return FORMATS[fmt][0]
 
 
-def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_period: float | None,
-         ros2_controller: str, effort_limit: Any, bounds: DynamicsBounds | None,
-         options: Mapping[str, Any] | None, directory: Path | None = None) -> ExportJob:
+def _job(
+    robot: Robot,
+    gains: Gains,
+    fmt: str,
+    *,
+    qd: Any,
+    q0: Any,
+    control_period: float | None,
+    ros2_controller: str,
+    effort_limit: Any,
+    bounds: DynamicsBounds | None,
+    options: Mapping[str, Any] | None,
+    directory: Path | None = None,
+) -> ExportJob:
     """The request checked: gains for the robot's joints, target and start, period, controller,
     effort limits."""
     robot_argument(robot)
@@ -172,16 +219,34 @@ def _job(robot: Robot, gains: Gains, fmt: str, *, qd: Any, q0: Any, control_peri
     x_0 = None if q0 is None else joint_target(robot, q0, "q0")
     period = DEFAULT_CONTROL_PERIOD if control_period is None else positive_number(control_period, "control_period")
     if period < MIN_CONTROL_PERIOD:
-        raise InputError(f"{{parameter}} {period:g} s is below {MIN_CONTROL_PERIOD:g} s (a {1 / MIN_CONTROL_PERIOD:g} Hz "
-                         "loop, faster than any joint controller); give the controller's period in seconds",
-                         parameter="control_period", got=period, expected=MIN_CONTROL_PERIOD)
+        raise InputError(
+            f"{{parameter}} {period:g} s is below {MIN_CONTROL_PERIOD:g} s (a {1 / MIN_CONTROL_PERIOD:g} Hz "
+            "loop, faster than any joint controller); give the controller's period in seconds",
+            parameter="control_period",
+            got=period,
+            expected=MIN_CONTROL_PERIOD,
+        )
     if not isinstance(ros2_controller, str) or ros2_controller not in ros2_control.CONTROLLERS:
         raise InputError(
             f"unknown ros2_control controller '{shown(ros2_controller)}'; choose one of {', '.join(ros2_control.CONTROLLERS)}",
-            parameter="ros2_controller", expected=tuple(ros2_control.CONTROLLERS), got=ros2_controller,
+            parameter="ros2_controller",
+            expected=tuple(ros2_control.CONTROLLERS),
+            got=ros2_controller,
         )
     limits = actuator_limits(robot, effort_limit)
-    return ExportJob(robot=robot, gains=gains, kp=kp, kd=kd, qd=x_d, q0=x_0, control_period=period,
-                     control_period_given=control_period is not None, ros2_controller=ros2_controller,
-                     effort_limit=limits, effort_limit_given=effort_limit is not None,
-                     bounds=bounds, options=dict(options or {}), directory=directory)
+    return ExportJob(
+        robot=robot,
+        gains=gains,
+        kp=kp,
+        kd=kd,
+        qd=x_d,
+        q0=x_0,
+        control_period=period,
+        control_period_given=control_period is not None,
+        ros2_controller=ros2_controller,
+        effort_limit=limits,
+        effort_limit_given=effort_limit is not None,
+        bounds=bounds,
+        options=dict(options or {}),
+        directory=directory,
+    )

@@ -168,13 +168,18 @@ def write(job: ExportJob) -> str:
             moving joint of the plant, and a mimic joint follows its master unactuated.
     """
     if job.robot.mimic:
-        followers = shown_names([f"'{shown(m.joint)}' follows '{shown(m.master)}'" for m in job.robot.mimic],
-                                quote=False)
+        followers = shown_names(
+            [f"'{shown(m.joint)}' follows '{shown(m.master)}'" for m in job.robot.mimic], quote=False
+        )
         names = " ".join(shown(m.joint) for m in job.robot.mimic)
-        raise ModelError(f"the drake export needs every moving joint actuated (JointStiffnessController), but "
-                         f"{followers} (mimic); lock the follower(s) ({{lock}} {names}: each master is then tuned "
-                         "on its own) or their masters (the followers are locked with them), or export as mjcf or "
-                         "json", joint=job.robot.mimic[0].joint, also=("lock",))
+        raise ModelError(
+            f"the drake export needs every moving joint actuated (JointStiffnessController), but "
+            f"{followers} (mimic); lock the follower(s) ({{lock}} {names}: each master is then tuned "
+            "on its own) or their masters (the followers are locked with them), or export as mjcf or "
+            "json",
+            joint=job.robot.mimic[0].joint,
+            also=("lock",),
+        )
     return _write(job)
 
 
@@ -221,7 +226,7 @@ def _packages(robot: Robot) -> dict[str, str]:
         filename = mesh.get("filename", "")
         if not filename.startswith("package://"):
             continue
-        package, _, rest = filename[len("package://"):].partition("/")
+        package, _, rest = filename[len("package://") :].partition("/")
         if package in found:
             continue
         resolved = resolve_mesh(filename, base, robot.package_dirs)

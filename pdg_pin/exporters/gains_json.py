@@ -118,8 +118,11 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     """
 
     if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
-        raise InputError(f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
-                         parameter="gains", got=type(path).__name__)
+        raise InputError(
+            f"{{parameter}} must be a file name (str or os.PathLike), got {type(path).__name__}",
+            parameter="gains",
+            got=type(path).__name__,
+        )
     source = Path(path)
     data = _load(source)
     where = f"'{shown(str(source))}'"
@@ -128,21 +131,30 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         if not isinstance(data.get("bounds"), dict) or "kp" not in data:
             raise InputError(
                 f"{where} is neither a {GAINS_FORMAT} file nor a tuning record ({{tune_record}}): "
-                "it has no \"format\" key, no \"kp\" and \"bounds\"; write the gains with {json_export}",
-                parameter="gains", expected=GAINS_FORMAT, got=None, also=("tune_record", "json_export"),
+                'it has no "format" key, no "kp" and "bounds"; write the gains with {json_export}',
+                parameter="gains",
+                expected=GAINS_FORMAT,
+                got=None,
+                also=("tune_record", "json_export"),
             )
         names = data["bounds"].get("joint_names")
     else:
         match = _FORMAT.match(declared) if isinstance(declared, str) else None
         if match is None:
-            raise InputError(f"{where} has format {shown(declared if isinstance(declared, str) else repr(declared))}, "
-                             f"not a pdg_pin gains file ({GAINS_FORMAT})",
-                             parameter="gains", expected=GAINS_FORMAT, got=shown(declared))
+            raise InputError(
+                f"{where} has format {shown(declared if isinstance(declared, str) else repr(declared))}, "
+                f"not a pdg_pin gains file ({GAINS_FORMAT})",
+                parameter="gains",
+                expected=GAINS_FORMAT,
+                got=shown(declared),
+            )
         if int(match.group(1)) > _VERSION:
             raise InputError(
                 f"{where} is {declared}, written by a later pdg_pin; this version reads {GAINS_FORMAT}: "
                 "upgrade pdg_pin",
-                parameter="gains", expected=GAINS_FORMAT, got=declared,
+                parameter="gains",
+                expected=GAINS_FORMAT,
+                got=declared,
             )
         names = data.get("joint_names")
     joints = tuple(robot.actuated_joints)
@@ -151,7 +163,9 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         raise InputError(
             f"{where} holds gains of {shown(str(data.get('robot', 'another robot')))} for joints ({listed}), but "
             f"{shown(robot.name)} tunes ({shown_names(joints)}); give the gains file of this robot (and the same {{lock}})",
-            parameter="gains", expected=joints, got=tuple(names) if isinstance(names, list) else None,
+            parameter="gains",
+            expected=joints,
+            got=tuple(names) if isinstance(names, list) else None,
             also=("lock",),
         )
     record = _fields(data, where, joints)
@@ -159,13 +173,17 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
     kd = positive_vector(robot, _numbers(data, "kd", where), "kd")
     if declared is not None:
         _warn_provenance(source, record["provenance"], robot)
-    conditions = tuple(Condition(name, holds, detail) for name, holds, detail in record["conditions"]
-                       if not name.startswith(_FLOOR_RECORD))
+    conditions = tuple(
+        Condition(name, holds, detail)
+        for name, holds, detail in record["conditions"]
+        if not name.startswith(_FLOOR_RECORD)
+    )
     noted = data.get("notes")
     notes = tuple(n for n in noted if isinstance(n, str)) if isinstance(noted, list) else ()
     if not notes:  # a file of an earlier version recorded the floor as a condition
-        notes = tuple(detail for name, holds, detail in record["conditions"]
-                      if name.startswith(_FLOOR_RECORD) and not holds)
+        notes = tuple(
+            detail for name, holds, detail in record["conditions"] if name.startswith(_FLOOR_RECORD) and not holds
+        )
     try:
         rule = rule_from_record(record["method"], record["options"], kp=kp, kd=kd, alpha=record["alpha"])
     except (InputError, TypeError, ValueError, OverflowError) as exc:
@@ -203,8 +221,12 @@ def recorded_control_period(path: str | os.PathLike[str]) -> float | None:
 
 def _bad(where: str, key: str, problem: str) -> InputError:
     """One line naming the file, the field and what is wrong with it."""
-    return InputError(f"{where}: \"{key}\" {problem}; give a file written by {{json_export}}",
-                      parameter="gains", got=key, also=("json_export",))
+    return InputError(
+        f'{where}: "{key}" {problem}; give a file written by {{json_export}}',
+        parameter="gains",
+        got=key,
+        also=("json_export",),
+    )
 
 
 def _is_number(value: object) -> bool:
@@ -245,7 +267,9 @@ def _fields(data: dict[str, Any], where: str, joints: tuple[str, ...]) -> dict[s
     method = data.get("method")
     if method is not None:
         if not (_is_number(method) and method in (0, 1, 2, 3, 4)):
-            raise _bad(where, "method", f"must be a method number 1-4 or null (gains given by hand), got {shown(method)}")
+            raise _bad(
+                where, "method", f"must be a method number 1-4 or null (gains given by hand), got {shown(method)}"
+            )
         method = int(method)
     alpha = data.get("alpha")
     alpha = None if alpha is None else _positive(alpha, where, "alpha")
@@ -261,11 +285,17 @@ def _fields(data: dict[str, Any], where: str, joints: tuple[str, ...]) -> dict[s
     if conditions is None:
         conditions = []
     if not isinstance(conditions, list) or not all(
-        isinstance(c, dict) and isinstance(c.get("name", ""), str) and isinstance(c.get("holds", False), bool)
-        and isinstance(c.get("detail", ""), str) for c in conditions
+        isinstance(c, dict)
+        and isinstance(c.get("name", ""), str)
+        and isinstance(c.get("holds", False), bool)
+        and isinstance(c.get("detail", ""), str)
+        for c in conditions
     ):
-        raise _bad(where, "conditions", "must be a list of {\"name\": text, \"holds\": true or false, \"detail\": "
-                   f"text}}, got {shown(conditions)}")
+        raise _bad(
+            where,
+            "conditions",
+            f'must be a list of {{"name": text, "holds": true or false, "detail": text}}, got {shown(conditions)}',
+        )
     limits = data.get("effort_limit")
     if limits is not None:
         if not isinstance(limits, list) or len(limits) != len(joints):
@@ -294,7 +324,10 @@ def _fields(data: dict[str, Any], where: str, joints: tuple[str, ...]) -> dict[s
         for value in locked.values():
             _finite(value, where, "provenance.locked")
     return {
-        "method": method, "alpha": alpha, "options": options, "floored": tuple(floored),
+        "method": method,
+        "alpha": alpha,
+        "options": options,
+        "floored": tuple(floored),
         "conditions": [(c.get("name", ""), c.get("holds", False), c.get("detail", "")) for c in conditions],
         "provenance": provenance,
     }
@@ -310,31 +343,57 @@ def _bounds_seed(data: dict[str, Any]) -> int:
 def _load(source: Path) -> dict[str, Any]:
     source = usable_path(source, "gains")
     if not source.is_file():
-        raise InputError(f"gains file '{shown(str(source))}' does not exist (or is not a file); check the path",
-                         parameter="gains", got=str(source))
+        raise InputError(
+            f"gains file '{shown(str(source))}' does not exist (or is not a file); check the path",
+            parameter="gains",
+            got=str(source),
+        )
     try:
         size = source.stat().st_size
         text = source.read_bytes()[: _MAX_BYTES + 1] if size <= _MAX_BYTES else b""
     except OSError as exc:
-        raise InputError(f"cannot read gains file '{shown(str(source))}': {exc.strerror}; check its permissions",
-                         parameter="gains", got=str(source)) from None
+        raise InputError(
+            f"cannot read gains file '{shown(str(source))}': {exc.strerror}; check its permissions",
+            parameter="gains",
+            got=str(source),
+        ) from None
     if size > _MAX_BYTES:
-        raise InputError(f"gains file '{shown(str(source))}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
-                         parameter="gains", got=str(source))
+        raise InputError(
+            f"gains file '{shown(str(source))}' is above {_MAX_BYTES / 1e6:.0f} MB; is it a gains file?",
+            parameter="gains",
+            got=str(source),
+        )
     try:
         data = json.loads(text.decode("utf-8"), parse_constant=_no_constant)
     except _NotJson as exc:
-        raise InputError(f"gains file '{shown(str(source))}' holds {exc}, which JSON does not have; give a file "
-                         "written by {json_export}", parameter="gains", got=str(source), also=("json_export",)) from None
+        raise InputError(
+            f"gains file '{shown(str(source))}' holds {exc}, which JSON does not have; give a file "
+            "written by {json_export}",
+            parameter="gains",
+            got=str(source),
+            also=("json_export",),
+        ) from None
     except RecursionError:
-        raise InputError(f"gains file '{shown(str(source))}' nests its JSON too deeply to be a gains file; give a file "
-                         "written by {json_export}", parameter="gains", got=str(source), also=("json_export",)) from None
+        raise InputError(
+            f"gains file '{shown(str(source))}' nests its JSON too deeply to be a gains file; give a file "
+            "written by {json_export}",
+            parameter="gains",
+            got=str(source),
+            also=("json_export",),
+        ) from None
     except ValueError as exc:  # not UTF-8, not JSON, an integer of more digits than Python converts
-        raise InputError(f"gains file '{shown(str(source))}' is not JSON ({shown(str(exc))}); give a file written by {{json_export}}",
-                         parameter="gains", got=str(source), also=("json_export",)) from None
+        raise InputError(
+            f"gains file '{shown(str(source))}' is not JSON ({shown(str(exc))}); give a file written by {{json_export}}",
+            parameter="gains",
+            got=str(source),
+            also=("json_export",),
+        ) from None
     if not isinstance(data, dict):
-        raise InputError(f"gains file '{shown(str(source))}' holds a JSON {type(data).__name__}, not an object",
-                         parameter="gains", got=type(data).__name__)
+        raise InputError(
+            f"gains file '{shown(str(source))}' holds a JSON {type(data).__name__}, not an object",
+            parameter="gains",
+            got=type(data).__name__,
+        )
     return data
 
 
@@ -349,8 +408,9 @@ def _no_constant(name: str) -> Any:
 def _numbers(data: dict[str, Any], key: str, where: str) -> list[float]:
     values = data.get(key)
     if not isinstance(values, list) or not all(_is_number(v) for v in values):
-        raise InputError(f"{where}: \"{key}\" must be a list of numbers, got {shown(values)}",
-                         parameter=key, got=shown(values))
+        raise InputError(
+            f'{where}: "{key}" must be a list of numbers, got {shown(values)}', parameter=key, got=shown(values)
+        )
     return [_finite(v, where, key) for v in values]
 
 
@@ -358,16 +418,23 @@ def _warn_provenance(source: Path, provenance: dict[str, Any], robot: Robot) -> 
     """A warning when the file was tuned on another URDF or other locked values."""
     written = provenance.get("urdf_sha256")
     if isinstance(written, str) and written != urdf_sha256(robot):
-        warnings.warn(PdgWarning(
-            f"'{shown(str(source))}' was tuned on a URDF with SHA-256 {written[:12]}..., but {shown(robot.name)}'s is "
-            f"{urdf_sha256(robot)[:12]}...: the model changed since, so re-tune or check that the gains still fit"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"'{shown(str(source))}' was tuned on a URDF with SHA-256 {written[:12]}..., but {shown(robot.name)}'s is "
+                f"{urdf_sha256(robot)[:12]}...: the model changed since, so re-tune or check that the gains still fit"
+            ),
+            stacklevel=3,
+        )
     locked = provenance.get("locked")
     if isinstance(locked, dict) and not all(
         name in robot.locked and np.isclose(float(value), robot.locked[name], rtol=0, atol=1e-12)
-        for name, value in locked.items() if isinstance(value, (int, float))
+        for name, value in locked.items()
+        if isinstance(value, (int, float))
     ):
-        warnings.warn(PdgWarning(
-            f"'{shown(str(source))}' was tuned with locked joints {shown(locked)}, but {shown(robot.name)} has {shown(dict(robot.locked))}: "
-            "the gains may not fit"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"'{shown(str(source))}' was tuned with locked joints {shown(locked)}, but {shown(robot.name)} has {shown(dict(robot.locked))}: "
+                "the gains may not fit"
+            ),
+            stacklevel=3,
+        )

@@ -82,21 +82,35 @@ def write(job: ExportJob) -> str:
     root = ET.Element("mujoco", model=robot.name)
     for line in header(job):
         root.append(ET.Comment(_comment(line)))
-    root.append(ET.Comment(_comment(
-        "Each <position> actuator applies kp (ctrl - q) - kv qdot; gravcomp and actuatorgravcomp add "
-        f"G(q) through the actuators, clamped with them by the joint's actuatorfrcrange (the effort limit, "
-        f"{job.effort_source})."
-    )))
+    root.append(
+        ET.Comment(
+            _comment(
+                "Each <position> actuator applies kp (ctrl - q) - kv qdot; gravcomp and actuatorgravcomp add "
+                f"G(q) through the actuators, clamped with them by the joint's actuatorfrcrange (the effort limit, "
+                f"{job.effort_source})."
+            )
+        )
+    )
     compiler = ET.SubElement(root, "compiler", angle="radian", autolimits="true", inertiafromgeom="false")
     if _needs_floors(model):
         compiler.set("boundmass", number(MASS_FLOOR))
         compiler.set("boundinertia", number(INERTIA_FLOOR))
-        root.insert(list(root).index(compiler), ET.Comment(_comment(
-            f"boundmass/boundinertia: MuJoCo refuses moving bodies without mass or inertia (point masses); "
-            f"floors of {MASS_FLOOR:g} kg and {INERTIA_FLOOR:g} kg m^2 apply to those bodies only."
-        )))
-    ET.SubElement(root, "option", timestep=number(job.control_period), integrator="implicitfast",
-                  gravity=numbers(model.gravity.linear))
+        root.insert(
+            list(root).index(compiler),
+            ET.Comment(
+                _comment(
+                    f"boundmass/boundinertia: MuJoCo refuses moving bodies without mass or inertia (point masses); "
+                    f"floors of {MASS_FLOOR:g} kg and {INERTIA_FLOOR:g} kg m^2 apply to those bodies only."
+                )
+            ),
+        )
+    ET.SubElement(
+        root,
+        "option",
+        timestep=number(job.control_period),
+        integrator="implicitfast",
+        gravity=numbers(model.gravity.linear),
+    )
     _warn_period(job)
     asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
@@ -106,15 +120,31 @@ def write(job: ExportJob) -> str:
     effort = dict(zip(job.joints, job.effort_limit))
     for j in range(1, model.njoints):
         name = model.names[j]
-        body = ET.SubElement(bodies[model.parents[j]], "body",
-                             {"name": _body_name(model, j), **_pose(model.jointPlacements[j]), "gravcomp": "1"})
+        body = ET.SubElement(
+            bodies[model.parents[j]],
+            "body",
+            {"name": _body_name(model, j), **_pose(model.jointPlacements[j]), "gravcomp": "1"},
+        )
         inertia = model.inertias[j]
         inertia_matrix, change = balanced_inertia(np.asarray(inertia.inertia, dtype=float))
         if change:
             balanced.append(f"'{_body_name(model, j)}' ({change})")
-        ET.SubElement(body, "inertial", pos=numbers(inertia.lever), mass=number(inertia.mass),
-                      fullinertia=numbers([inertia_matrix[0, 0], inertia_matrix[1, 1], inertia_matrix[2, 2],
-                                           inertia_matrix[0, 1], inertia_matrix[0, 2], inertia_matrix[1, 2]]))
+        ET.SubElement(
+            body,
+            "inertial",
+            pos=numbers(inertia.lever),
+            mass=number(inertia.mass),
+            fullinertia=numbers(
+                [
+                    inertia_matrix[0, 0],
+                    inertia_matrix[1, 1],
+                    inertia_matrix[2, 2],
+                    inertia_matrix[0, 1],
+                    inertia_matrix[0, 2],
+                    inertia_matrix[1, 2],
+                ]
+            ),
+        )
         kind, axis = axes[j]
         attributes = {"name": name, "type": kind, "axis": numbers(axis), "actuatorgravcomp": "true"}
         index = robot.tree.names.index(name)  # every joint of the tree, tuned or following a master
@@ -136,8 +166,13 @@ def write(job: ExportJob) -> str:
     if robot.mimic:  # a mimic joint follows its master: q = offset + multiplier q_master
         equality = ET.SubElement(root, "equality")
         for m in robot.mimic:
-            ET.SubElement(equality, "joint", joint1=m.joint, joint2=m.master,
-                          polycoef=numbers([m.offset, m.multiplier, 0.0, 0.0, 0.0]))
+            ET.SubElement(
+                equality,
+                "joint",
+                joint1=m.joint,
+                joint2=m.master,
+                polycoef=numbers([m.offset, m.multiplier, 0.0, 0.0, 0.0]),
+            )
     actuators = ET.SubElement(root, "actuator")
     for name, kp, kd in zip(job.joints, job.kp, job.kd):
         ET.SubElement(actuators, "position", name=name, joint=name, kp=number(kp), kv=number(kd))
@@ -146,21 +181,27 @@ def write(job: ExportJob) -> str:
     if job.q0 is not None:
         ET.SubElement(keys, "key", name="start", qpos=numbers(_tree_position(robot, job.q0)), ctrl=numbers(job.qd))
     if balanced:
-        warnings.warn(PdgWarning(
-            f"MJCF of {shown(robot.name)}: the inertia of {', '.join(balanced[:_LISTED])}"
-            f"{f' and {len(balanced) - _LISTED} more' if len(balanced) > _LISTED else ''} breaks the triangle "
-            "inequality of principal moments (A + B >= C), which MuJoCo refuses: the two smaller moments were "
-            "raised until it holds, so the file's dynamics differ from pdg_pin's by that much; fix the URDF's "
-            "<inertia> to remove the difference"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"MJCF of {shown(robot.name)}: the inertia of {', '.join(balanced[:_LISTED])}"
+                f"{f' and {len(balanced) - _LISTED} more' if len(balanced) > _LISTED else ''} breaks the triangle "
+                "inequality of principal moments (A + B >= C), which MuJoCo refuses: the two smaller moments were "
+                "raised until it holds, so the file's dynamics differ from pdg_pin's by that much; fix the URDF's "
+                "<inertia> to remove the difference"
+            ),
+            stacklevel=3,
+        )
     if dropped:
         listed = ", ".join(f"'{Path(m).name}'" for m in dropped[:_LISTED])
         more = f" and {len(dropped) - _LISTED} more" if len(dropped) > _LISTED else ""
-        warnings.warn(PdgWarning(
-            f"MJCF of {shown(robot.name)}: left out mesh(es) {listed}{more}, which MuJoCo cannot read (it reads "
-            f"{', '.join(MUJOCO_MESH_SUFFIXES)}); the dynamics do not use them: convert them to .stl or .obj "
-            "to see them"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"MJCF of {shown(robot.name)}: left out mesh(es) {listed}{more}, which MuJoCo cannot read (it reads "
+                f"{', '.join(MUJOCO_MESH_SUFFIXES)}); the dynamics do not use them: convert them to .stl or .obj "
+                "to see them"
+            ),
+            stacklevel=3,
+        )
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -178,11 +219,14 @@ def _warn_period(job: ExportJob) -> None:
     if limit is None:  # gains made without a robot (Gains.manual)
         limit = max_control_period(job.robot, job.gains)
     if job.control_period > limit:
-        warnings.warn(PdgWarning(
-            f"MJCF of {shown(job.robot.name)}: its time step, the control period {job.control_period:g} s, is above "
-            f"these gains' max_control_period {limit:.4g} s, so the loop MuJoCo simulates may be unstable; "
-            f"export with a control period <= {limit:.4g} s"
-        ), stacklevel=4)
+        warnings.warn(
+            PdgWarning(
+                f"MJCF of {shown(job.robot.name)}: its time step, the control period {job.control_period:g} s, is above "
+                f"these gains' max_control_period {limit:.4g} s, so the loop MuJoCo simulates may be unstable; "
+                f"export with a control period <= {limit:.4g} s"
+            ),
+            stacklevel=4,
+        )
 
 
 def balanced_inertia(inertia: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:
@@ -197,8 +241,9 @@ def balanced_inertia(inertia: NDArray[np.float64]) -> tuple[NDArray[np.float64],
     raise_by = (need - (a + b)) / 2
     fixed = np.array([a + raise_by, b + raise_by, c])
     matrix = axes @ np.diag(fixed) @ axes.T
-    return (matrix + matrix.T) / 2, (f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 written as "
-                                     f"{fixed[0]:.4g}, {fixed[1]:.4g}, {c:.4g}")
+    return (matrix + matrix.T) / 2, (
+        f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 written as {fixed[0]:.4g}, {fixed[1]:.4g}, {c:.4g}"
+    )
 
 
 def _needs_floors(model: pin.Model) -> bool:
@@ -232,8 +277,10 @@ def _joint_axes(model: pin.Model) -> dict[int, tuple[str, NDArray[np.float64]]]:
 
 def _body_name(model: pin.Model, joint: int) -> str:
     """The URDF link a joint moves (its child body frame), else ``<joint>_link``."""
-    joint_frame = next((f for f, frame in enumerate(model.frames)
-                        if frame.type == pin.FrameType.JOINT and frame.parentJoint == joint), None)
+    joint_frame = next(
+        (f for f, frame in enumerate(model.frames) if frame.type == pin.FrameType.JOINT and frame.parentJoint == joint),
+        None,
+    )
     for frame in model.frames:
         if frame.type == pin.FrameType.BODY and frame.parentJoint == joint and frame.parentFrame == joint_frame:
             return frame.name
@@ -284,8 +331,17 @@ def _add_geoms(robot: Robot, bodies: dict[int, ET.Element], asset: ET.Element) -
                 shape = _shape(geometry, base, robot.package_dirs, asset, meshes, dropped)
                 if shape is None:
                     continue
-                geom = ET.SubElement(body, "geom", {**shape, **_pose(frame.placement * _origin(element)),
-                                                    "group": group, "contype": "0", "conaffinity": "0"})
+                geom = ET.SubElement(
+                    body,
+                    "geom",
+                    {
+                        **shape,
+                        **_pose(frame.placement * _origin(element)),
+                        "group": group,
+                        "contype": "0",
+                        "conaffinity": "0",
+                    },
+                )
                 if kind == "visual":
                     rgba = _rgba(element, colours)
                     if rgba is not None:
@@ -293,8 +349,14 @@ def _add_geoms(robot: Robot, bodies: dict[int, ET.Element], asset: ET.Element) -
     return dropped
 
 
-def _shape(geometry: ET.Element | None, base: Path, package_dirs: Any, asset: ET.Element,
-           meshes: dict[tuple[str, str], str], dropped: list[str]) -> dict[str, str] | None:
+def _shape(
+    geometry: ET.Element | None,
+    base: Path,
+    package_dirs: Any,
+    asset: ET.Element,
+    meshes: dict[tuple[str, str], str],
+    dropped: list[str],
+) -> dict[str, str] | None:
     """MJCF geom attributes of a URDF ``<geometry>``, or None (nothing MuJoCo can show)."""
     if geometry is None or not len(geometry):
         return None
@@ -304,7 +366,10 @@ def _shape(geometry: ET.Element | None, base: Path, package_dirs: Any, asset: ET
     if shape.tag == "sphere":
         return {"type": "sphere", "size": number(float(shape.get("radius", "0")))}
     if shape.tag in ("cylinder", "capsule"):
-        return {"type": shape.tag, "size": numbers([float(shape.get("radius", "0")), float(shape.get("length", "0")) / 2])}
+        return {
+            "type": shape.tag,
+            "size": numbers([float(shape.get("radius", "0")), float(shape.get("length", "0")) / 2]),
+        }
     if shape.tag != "mesh":
         return None
     filename = shape.get("filename", "")

@@ -54,10 +54,13 @@ def write(job: ExportJob) -> str:
     the URDF's ``<ros2_control>`` and ``<limit>``): given ones are left out with a warning.
     """
     if job.effort_limit_given:
-        warnings.warn(PdgWarning(
-            "the ros2_control parameters carry no effort limits (the hardware interface reads them from the "
-            "URDF); the effort_limit given is not in the file: set it in the URDF's <limit effort>"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                "the ros2_control parameters carry no effort limits (the hardware interface reads them from the "
+                "URDF); the effort_limit given is not in the file: set it in the URDF's <limit effort>"
+            ),
+            stacklevel=3,
+        )
     lines = [f"# {line}" for line in header(job)]
     name = job.ros2_controller
     rate = update_rate(job)
@@ -99,8 +102,10 @@ def _trajectory_controller(job: ExportJob) -> list[str]:
         "      - position",
         "      - velocity",
         "    gains:",
-        *[f"      {_string(joint)}: {{p: {_float(kp)}, d: {_float(kd)}, i: 0.0, ff_velocity_scale: 0.0}}"
-          for joint, kp, kd in zip(job.joints, job.kp, job.kd)],
+        *[
+            f"      {_string(joint)}: {{p: {_float(kp)}, d: {_float(kd)}, i: 0.0, ff_velocity_scale: 0.0}}"
+            for joint, kp, kd in zip(job.joints, job.kp, job.kd)
+        ],
     ]
     return lines
 
@@ -151,10 +156,13 @@ def _chain_ends(job: ExportJob) -> tuple[str, str]:
     tip = max((child_of[j] for j in tuned), key=lambda link: len(path(link)))
     missing = [j for j in tuned if j not in path(tip)]
     if missing:
-        warnings.warn(PdgWarning(
-            f"the tuned joints of {shown(job.robot.name)} are not one chain: {', '.join(missing)} are not on the chain "
-            f"from '{root}' to '{tip}' that the dynamics solver uses; lock them, or configure one controller per chain"
-        ), stacklevel=4)
+        warnings.warn(
+            PdgWarning(
+                f"the tuned joints of {shown(job.robot.name)} are not one chain: {', '.join(missing)} are not on the chain "
+                f"from '{root}' to '{tip}' that the dynamics solver uses; lock them, or configure one controller per chain"
+            ),
+            stacklevel=4,
+        )
     return root, tip
 
 

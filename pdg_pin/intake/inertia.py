@@ -100,11 +100,10 @@ def check_inertial(link: ET.Element, what: str) -> NDArray[np.float64] | None:
     inertia = inertial.find("inertia")
     if inertia is None or any(inertia.get(k) is None for k in _INERTIA_KEYS):
         raise UrdfError(
-            f"{what}: <inertial> needs <inertia ixx ixy ixz iyy iyz izz> (all six, kg m^2; "
-            'all "0" for a point mass)'
+            f'{what}: <inertial> needs <inertia ixx ixy ixz iyy iyz izz> (all six, kg m^2; all "0" for a point mass)'
         )
     if mass < 0:
-        raise UrdfError(f"{what}: <mass value=\"{mass:g}\"> is negative; masses are in kg and positive")
+        raise UrdfError(f'{what}: <mass value="{mass:g}"> is negative; masses are in kg and positive')
     if mass == 0:
         return None
     ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k, "0")) for k in _INERTIA_KEYS)
@@ -173,11 +172,14 @@ def check_turned_inertias(inertias: Mapping[str, LinkInertia], tuned: Collection
         slack = max(INERTIA_RTOL * max(sum(moments), 0.0), floor)
         listed = ", ".join(f"{m:.4g}" for m in moments)
         if moments[0] < -slack:
-            indefinite.append((f"'{shown(link)}' (principal moments {listed} kg m^2, turned by '{shown(joint)}')",
-                               joint))
+            indefinite.append(
+                (f"'{shown(link)}' (principal moments {listed} kg m^2, turned by '{shown(joint)}')", joint)
+            )
         elif moments[0] + moments[1] < moments[2] - slack:
-            triangle.append(f"'{shown(link)}' (principal moments {listed} kg m^2: "
-                            f"{moments[0]:.4g} + {moments[1]:.4g} < {moments[2]:.4g})")
+            triangle.append(
+                f"'{shown(link)}' (principal moments {listed} kg m^2: "
+                f"{moments[0]:.4g} + {moments[1]:.4g} < {moments[2]:.4g})"
+            )
     if indefinite:
         one = len(indefinite) == 1
         raise UrdfError(
@@ -206,8 +208,10 @@ def _warn_radius_of_gyration(inertias: Mapping[str, LinkInertia]) -> None:
     for link, inertia in inertias.items():
         radius = math.sqrt(max(inertia.moments[2], 0.0) / inertia.mass)
         if radius > MAX_RADIUS_OF_GYRATION:
-            wide.append(f"'{shown(link)}' ({inertia.mass:.4g} kg, largest moment {inertia.moments[2]:.4g} kg m^2: "
-                        f"radius of gyration {radius:.4g} m)")
+            wide.append(
+                f"'{shown(link)}' ({inertia.mass:.4g} kg, largest moment {inertia.moments[2]:.4g} kg m^2: "
+                f"radius of gyration {radius:.4g} m)"
+            )
     if wide:
         one = len(wide) == 1
         warnings.warn(
@@ -292,7 +296,7 @@ def warn_zero_mass_links(
     warnings.warn(
         PdgWarning(
             f"link{'' if one else 's'} {shown_names(parts, quote=False)} {'has' if one else 'have'} "
-            f"<mass value=\"0\"> and a non-zero <inertia>; a body without mass has no rotational inertia: "
+            f'<mass value="0"> and a non-zero <inertia>; a body without mass has no rotational inertia: '
             f"taken as massless (the inertia dropped); give {'the link its' if one else 'a link its'} mass if it has one"
         ),
         stacklevel=3,

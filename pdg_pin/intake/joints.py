@@ -87,8 +87,14 @@ class JointSet(ReadOnlyArrays):
     def subset(self, names: Sequence[str]) -> JointSet:
         """The joints ``names`` of this set (in the order given)."""
         i = self.index(names)
-        return JointSet(tuple(names), tuple(self.types[k] for k in i), self.lower[i], self.upper[i],
-                        self.effort_limit[i], self.velocity_limit[i])
+        return JointSet(
+            tuple(names),
+            tuple(self.types[k] for k in i),
+            self.lower[i],
+            self.upper[i],
+            self.effort_limit[i],
+            self.velocity_limit[i],
+        )
 
 
 def joint_type(model: pin.Model, joint_id: int) -> str:

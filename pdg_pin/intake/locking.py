@@ -29,10 +29,15 @@ MAX_LOCKED_MAGNITUDE = 1e3
 def mimic_note(coupled: Sequence[Mimic], followers: Sequence[Mimic], locked: dict[str, float]) -> str:
     """One line on the URDF's mimic couplings: the joints that follow a tuned master (not
     tuned themselves), and those locked with their locked master."""
-    parts = [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset "
-             f"{m.offset:g}): it follows its master and is not tuned" for m in coupled]
-    parts += [f"joint '{shown(m.joint)}' mimics '{shown(m.master)}', which is locked: locked with it at "
-              f"{locked[m.joint]:g}" for m in followers]
+    parts = [
+        f"joint '{shown(m.joint)}' mimics '{shown(m.master)}' (multiplier {m.multiplier:g}, offset "
+        f"{m.offset:g}): it follows its master and is not tuned"
+        for m in coupled
+    ]
+    parts += [
+        f"joint '{shown(m.joint)}' mimics '{shown(m.master)}', which is locked: locked with it at {locked[m.joint]:g}"
+        for m in followers
+    ]
     return shown_names(parts, quote=False) + " (lock a mimic joint to leave its coupling out)"
 
 
@@ -45,8 +50,11 @@ def tuned_followers(couplings: Iterable[Mimic], tune: Sequence[str] | str) -> se
 def lock_followers(couplings: Iterable[Mimic], locked: dict[str, float]) -> dict[str, float]:
     """``locked`` plus every mimic joint whose master is locked, at the value the coupling
     gives it (``multiplier * master + offset``)."""
-    extra = {m.joint: m.multiplier * locked[m.master] + m.offset for m in couplings
-             if m.master in locked and m.joint not in locked}
+    extra = {
+        m.joint: m.multiplier * locked[m.master] + m.offset
+        for m in couplings
+        if m.master in locked and m.joint not in locked
+    }
     return {**locked, **extra}
 
 
@@ -54,13 +62,14 @@ def unknown_joint(name: str, names: Sequence[str], robot_name: str, action: str)
     """``cannot lock 'elbow': ur5 has no such joint; did you mean ...``"""
     close = difflib.get_close_matches(name, names, n=3, cutoff=0.4) if len(name) <= QUOTE_LIMIT else []
     hint = f"did you mean {', '.join(close)}?" if close else f"its joints: {shown(', '.join(names))}"
-    return ModelError(
-        f"cannot {action} '{shown(name)}': {shown(robot_name)} has no such joint; {hint}", joint=name
-    )
+    return ModelError(f"cannot {action} '{shown(name)}': {shown(robot_name)} has no such joint; {hint}", joint=name)
 
 
 def locks_of_tune(
-    full: pin.Model, tune: Sequence[str] | str, locked: dict[str, float], robot_name: str,
+    full: pin.Model,
+    tune: Sequence[str] | str,
+    locked: dict[str, float],
+    robot_name: str,
     couplings: Iterable[Mimic] = (),
 ) -> dict[str, float]:
     """The locks that leave exactly ``tune`` (and the mimic joints that follow a tuned
@@ -111,11 +120,15 @@ def locks_of_tune(
             parameter="lock",
             joint=both[0],
         )
-    held = {n: locked[n] if n in locked else default_lock(full, n) for n in names if n not in chosen and n not in followers}
+    held = {
+        n: locked[n] if n in locked else default_lock(full, n) for n in names if n not in chosen and n not in followers
+    }
     moved = {n: v for n, v in held.items() if n not in locked and v != 0.0}
     if moved:
         one = len(moved) == 1
-        parts = [f"'{shown(n)}' at {v:.6g} {_unit(full, n)} (its range: {_range_text(full, n)})" for n, v in moved.items()]
+        parts = [
+            f"'{shown(n)}' at {v:.6g} {_unit(full, n)} (its range: {_range_text(full, n)})" for n, v in moved.items()
+        ]
         warnings.warn(
             PdgWarning(
                 f"tune holds the joints it does not name at 0, which is outside the limits of "
@@ -169,7 +182,8 @@ def parse_locks(lock: Sequence[str] | dict[str, float] | str) -> dict[str, float
             raise InputError(
                 f"locked joint '{shown(texts[0][0])}' is given as text {shown(repr(texts[0][1]))}; "
                 "give the value as a number (rad or m)",
-                parameter="lock", joint=texts[0][0],
+                parameter="lock",
+                joint=texts[0][0],
             )
     else:
         for entry in lock:
@@ -235,7 +249,8 @@ def _reduced(full: pin.Model, ids: list[int], reference: np.ndarray) -> pin.Mode
     renamed while it runs, and named back after."""
     bodies = {frame.name for frame in full.frames if frame.type == pin.FrameType.BODY}
     shared = {name for name in full.names[1:] if name in bodies} | {
-        frame.name for frame in full.frames if frame.type != pin.FrameType.BODY and frame.name in bodies}
+        frame.name for frame in full.frames if frame.type != pin.FrameType.BODY and frame.name in bodies
+    }
     if not shared:
         return pin.buildReducedModel(full, ids, reference)
     renamed = full.copy()

@@ -70,9 +70,7 @@ class MeshCheck:
     recoloured: tuple[str, ...] = ()
 
 
-def resolve_mesh(
-    filename: str, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]] = ()
-) -> Path | None:
+def resolve_mesh(filename: str, base_dir: Path, package_dirs: Sequence[str | os.PathLike[str]] = ()) -> Path | None:
     """The file a URDF file name names, or None when it does not exist (not confined:
     see :func:`confine_meshes`).
 
@@ -149,7 +147,7 @@ def _manifest_name(root: Path) -> str | None:
     except OSError:
         return None
     start, end = text.find("<name>"), text.find("</name>")
-    return text[start + len("<name>"):end].strip() if 0 <= start < end else None
+    return text[start + len("<name>") : end].strip() if 0 <= start < end else None
 
 
 def ros_package_path() -> list[Path]:
@@ -259,8 +257,9 @@ def confine_meshes(
         if textures and material.find("texture") is None and material.find("color") is None:
             ET.SubElement(material, "color", {"rgba": NEUTRAL_RGBA})
             recoloured.append(material.get("name") or "(unnamed)")
-    return MeshCheck(missing=tuple(missing), refused=tuple(refused), changed=changed,
-                     recoloured=tuple(dict.fromkeys(recoloured)))
+    return MeshCheck(
+        missing=tuple(missing), refused=tuple(refused), changed=changed, recoloured=tuple(dict.fromkeys(recoloured))
+    )
 
 
 def _dae_images_inside(path: Path, roots: Sequence[Path]) -> bool:

@@ -37,9 +37,7 @@ def example_robot_data_arms() -> list[str]:
         import example_robot_data as erd
     except ImportError:  # pragma: no cover - a dependency, but stay usable without it
         return []
-    return sorted(
-        name for name, loader in erd.ROBOTS.items() if not loader.free_flyer and loader.urdf_filename
-    )
+    return sorted(name for name, loader in erd.ROBOTS.items() if not loader.free_flyer and loader.urdf_filename)
 
 
 def robot_names() -> list[str]:
@@ -66,7 +64,8 @@ def _example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
         raise ModelError(
             f"'{name}' is a floating-base robot in example-robot-data; pdg_pin tunes fixed-base "
             "arms ({robot_list} lists them)",
-            parameter="robot", also=("robot_list",),
+            parameter="robot",
+            also=("robot_list",),
         )
     relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
     root = getModelPath(relative)
@@ -108,7 +107,8 @@ def resolve(spec: str | os.PathLike[str]) -> tuple[str, Path, tuple[str, ...]]:
     hint = f"did you mean {', '.join(close)}? " if close else ""
     raise ModelError(
         f"unknown robot '{shown(spec)}'; {hint}{{robot_list}} lists the names, or give a path to a .urdf file",
-        parameter="robot", also=("robot_list",),
+        parameter="robot",
+        also=("robot_list",),
     )
 
 

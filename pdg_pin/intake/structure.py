@@ -63,8 +63,6 @@ _MIN_AXIS_NORM = 1e-9
 _SUSPICIOUS_LENGTH = 50.0
 
 
-
-
 @dataclass(frozen=True)
 class Mimic:
     """A ``<mimic>`` coupling of the URDF: ``joint = multiplier * master + offset``.
@@ -121,9 +119,7 @@ def check_numbers(element: ET.Element, what: str) -> None:
             tokens = value.split()
             given = shown(value)
             if len(tokens) != size:
-                raise UrdfError(
-                    f'{what}: <{child.tag} {key}="{given}"> needs {size} number(s), got {len(tokens)}'
-                )
+                raise UrdfError(f'{what}: <{child.tag} {key}="{given}"> needs {size} number(s), got {len(tokens)}')
             for token in tokens:
                 if _NON_FINITE.match(token) or (_NUMBER.match(token) and not math.isfinite(float(token))):
                     raise UrdfError(f'{what}: <{child.tag} {key}="{given}"> is not finite; give a finite number')
@@ -138,7 +134,9 @@ def attribute_floats(element: ET.Element, key: str, default: str) -> list[float]
     return [float(t) for t in element.get(key, default).split()]
 
 
-def moving_depths(links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], joint_type: dict[str, str]) -> dict[str, int]:
+def moving_depths(
+    links: dict[str, ET.Element], tree: dict[str, tuple[str, str]], joint_type: dict[str, str]
+) -> dict[str, int]:
     """Number of moving joints between each link and the root (0: welded to the root).
 
     Linear in the number of links (each is resolved once), so a long chain stays fast.
@@ -171,7 +169,7 @@ def check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) -> 
         names.add(jname)
         jtype = joint.get("type")
         if jtype is None:
-            raise UrdfError(f"{what} has no type; add type=\"revolute\" (or continuous, prismatic, fixed)")
+            raise UrdfError(f'{what} has no type; add type="revolute" (or continuous, prismatic, fixed)')
         if jtype not in JOINT_TYPES:
             raise UrdfError(f"{what} has unknown type '{shown(jtype)}'; use revolute, continuous, prismatic or fixed")
         if jtype in ("floating", "planar"):
@@ -207,7 +205,9 @@ def check_joints(root: ET.Element, where: str, links: dict[str, ET.Element]) -> 
 def check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
     axis = joint.find("axis")
     if axis is not None and math.hypot(*attribute_floats(axis, "xyz", "1 0 0")) < _MIN_AXIS_NORM:
-        raise UrdfError(f'{what} has a zero-length <axis xyz="{shown(axis.get("xyz"))}">; give its direction, e.g. "0 0 1"')
+        raise UrdfError(
+            f'{what} has a zero-length <axis xyz="{shown(axis.get("xyz"))}">; give its direction, e.g. "0 0 1"'
+        )
     limit = joint.find("limit")
     if jtype not in _LIMITED_TYPES:
         return
@@ -228,7 +228,7 @@ def check_axis_and_limits(joint: ET.Element, what: str, jtype: str) -> None:
         raise UrdfError(f"{what} has lower limit {lower:g} > upper limit {upper:g}; swap them")
     if jtype == "prismatic" and lower == upper:
         raise UrdfError(
-            f'{what} is prismatic with no range (lower = upper = {lower:g}); add <limit lower=... upper=...> '
+            f"{what} is prismatic with no range (lower = upper = {lower:g}); add <limit lower=... upper=...> "
             'or make it type="fixed"'
         )
     for key in ("effort", "velocity"):
@@ -244,9 +244,7 @@ def check_tree(where: str, links: dict[str, ET.Element], tree: dict[str, tuple[s
         raise UrdfError(f"{where} has no root link (every link has a parent): the joints form a cycle")
     if len(roots) > 1:
         listed = ", ".join(f"'{shown(r)}'" for r in roots[:5]) + (", ..." if len(roots) > 5 else "")
-        raise UrdfError(
-            f"{where} has {len(roots)} root links ({listed}); connect them into one tree with joints"
-        )
+        raise UrdfError(f"{where} has {len(roots)} root links ({listed}); connect them into one tree with joints")
     children: dict[str, list[str]] = {}
     for child, (_, parent) in tree.items():
         children.setdefault(parent, []).append(child)
@@ -293,9 +291,12 @@ def check_mimic(root: ET.Element, joint_type: dict[str, str]) -> dict[str, Mimic
             continue
         target = element.get("joint") or ""
         problem = (
-            "which does not exist" if target not in joint_type
-            else "itself" if target == name
-            else f"a {joint_type[target]} joint" if joint_type[target] not in MOVING_JOINT_TYPES
+            "which does not exist"
+            if target not in joint_type
+            else "itself"
+            if target == name
+            else f"a {joint_type[target]} joint"
+            if joint_type[target] not in MOVING_JOINT_TYPES
             else None
         )
         if problem is not None:
@@ -308,7 +309,9 @@ def check_mimic(root: ET.Element, joint_type: dict[str, str]) -> dict[str, Mimic
                 stacklevel=4,
             )
             continue
-        multiplier, offset = (attribute_floats(element, key, default)[0] for key, default in (("multiplier", "1"), ("offset", "0")))
+        multiplier, offset = (
+            attribute_floats(element, key, default)[0] for key, default in (("multiplier", "1"), ("offset", "0"))
+        )
         mimic[name] = Mimic(joint=name, master=target, multiplier=multiplier, offset=offset)
     return mimic
 

@@ -87,6 +87,7 @@ MAX_MOVING_JOINTS = 150
 #: Elements of this namespace are xacro macros: the file needs ``xacro`` first.
 _XACRO_NAMESPACE = "{http://www.ros.org/wiki/xacro}"
 
+
 @dataclass(frozen=True)
 class UrdfDocument:
     """A URDF that passed the intake checks.

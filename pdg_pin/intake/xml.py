@@ -96,8 +96,7 @@ def _parse(text: str, where: str) -> ET.Element:
         return DET.fromstring(text, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except DefusedXmlException:
         raise UrdfError(
-            f"{where} declares a DTD or entities, which pdg_pin refuses for safety; "
-            "remove the <!DOCTYPE ...> block"
+            f"{where} declares a DTD or entities, which pdg_pin refuses for safety; remove the <!DOCTYPE ...> block"
         ) from None
 
 
@@ -127,9 +126,7 @@ def _unbound_prefixes(text: str, exc: ET.ParseError) -> list[str]:
     if tag is None:
         return []
     names = [tag.group(1), *_ATTRIBUTE_NAME.findall(tag.group(2))]
-    prefixes = dict.fromkeys(
-        name.split(":", 1)[0] for name in names if ":" in name and not name.startswith("xmlns")
-    )
+    prefixes = dict.fromkeys(name.split(":", 1)[0] for name in names if ":" in name and not name.startswith("xmlns"))
     return [p for p in prefixes if p != "xml" and _NCNAME.match(p)]
 
 

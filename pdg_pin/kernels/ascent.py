@@ -189,7 +189,10 @@ def quasi_newton_ascent(
             u = np.flatnonzero(update)
             rho = 1.0 / curvature[u]
             sy = eye - rho[:, None, None] * s_vec[u, :, None] * y_vec[u, None, :]
-            inverse[which[u]] = sy @ inverse[which[u]] @ np.swapaxes(sy, 1, 2) + rho[:, None, None] * s_vec[u, :, None] * s_vec[u, None, :]
+            inverse[which[u]] = (
+                sy @ inverse[which[u]] @ np.swapaxes(sy, 1, 2)
+                + rho[:, None, None] * s_vec[u, :, None] * s_vec[u, None, :]
+            )
         gain = trial_f - fa
         x[which], f[which], g[which] = trial_x, trial_f, trial_g
         small_gradient = np.abs(trial_g * free).max(axis=1) <= _GRADIENT * (np.abs(trial_f) + 1e-300)

@@ -81,7 +81,9 @@ class CoupledBatch:
         """q = S x + b, shape (N, n) -> (N, nv)."""
         return np.asarray(x, dtype=float).reshape(-1, self.n) @ self.s.T + self.b
 
-    def tree_box(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def tree_box(
+        self, lower: NDArray[np.float64], upper: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The smallest box of tree coordinates (nv,) that holds S x + b for every x in
         [lower, upper] (n,)."""
         positive, negative = np.maximum(self.s, 0.0), np.minimum(self.s, 0.0)
@@ -166,14 +168,16 @@ class CoupledBatch:
             rows.append(r)
             weight = weight * w
         full = np.broadcast_shapes(*(r.shape for r in rows))
-        flat = (*full[: -count], width**count)
+        flat = (*full[:-count], width**count)
         weight = np.broadcast_to(weight, full).reshape(flat)
         # the terms first, the padding after, cut to the most terms any entry has
         order = np.argsort(weight == 0, axis=-1, kind="stable")
         terms = max(1, int((weight != 0).sum(axis=-1).max(initial=1)))
         order = order[..., :terms]
-        return ([np.take_along_axis(np.broadcast_to(r, full).reshape(flat), order, axis=-1) for r in rows],
-                np.take_along_axis(weight, order, axis=-1))
+        return (
+            [np.take_along_axis(np.broadcast_to(r, full).reshape(flat), order, axis=-1) for r in rows],
+            np.take_along_axis(weight, order, axis=-1),
+        )
 
     def mass_derivative_entries_gradient(
         self, frames: Frames, k: NDArray[np.intp], a: NDArray[np.intp], b: NDArray[np.intp]
@@ -183,7 +187,9 @@ class CoupledBatch:
         (tk, ta, tb), weight = self._expand(*(np.asarray(v, dtype=np.intp) for v in (k, a, b)))
         shape = tk.shape  # (..., E, W)
         flat = (*shape[:-2], shape[-2] * shape[-1])
-        values, gradients = self.tree.mass_derivative_entries_gradient(frames, tk.reshape(flat), ta.reshape(flat), tb.reshape(flat))
+        values, gradients = self.tree.mass_derivative_entries_gradient(
+            frames, tk.reshape(flat), ta.reshape(flat), tb.reshape(flat)
+        )
         count = len(values)
         w = np.broadcast_to(weight, (count, *shape[-2:]))
         values = (values.reshape(count, *shape[-2:]) * w).sum(-1)
@@ -213,7 +219,9 @@ class CoupledBatch:
                 continue
             every = len(rows) == count
             part = frames if every else _take(frames, rows)
-            v, g, h = self.tree.gravity_entry_derivatives(part, tree_index if every else tree_index.take(rows), hessian=hessian)
+            v, g, h = self.tree.gravity_entry_derivatives(
+                part, tree_index if every else tree_index.take(rows), hessian=hessian
+            )
             w = weight[rows]
             value[rows] += w * v
             gradient[rows] += w[:, None] * g
@@ -224,5 +232,11 @@ class CoupledBatch:
 
 def _take(frames: Frames, rows: NDArray[np.intp]) -> Frames:
     """The kinematics of the configurations ``rows`` only (the spatial terms recomputed on use)."""
-    return Frames(z=frames.z[rows], o=frames.o[rows], h=frames.h[rows], lever=frames.lever[rows],
-                  rotation=frames.rotation[rows], com=frames.com[rows])
+    return Frames(
+        z=frames.z[rows],
+        o=frames.o[rows],
+        h=frames.h[rows],
+        lever=frames.lever[rows],
+        rotation=frames.rotation[rows],
+        com=frames.com[rows],
+    )

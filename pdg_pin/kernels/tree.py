@@ -134,8 +134,12 @@ class TreeBatch:
         kinds = [_joint_axis(model.joints[j]) for j in range(1, n + 1)]
         self.revolute = np.array([k[0] for k in kinds], dtype=bool)
         self.axis = np.array([k[1] for k in kinds]).reshape(n, 3)
-        self.placement_rotation = np.array([model.jointPlacements[j].rotation for j in range(1, n + 1)]).reshape(n, 3, 3)
-        self.placement_translation = np.array([model.jointPlacements[j].translation for j in range(1, n + 1)]).reshape(n, 3)
+        self.placement_rotation = np.array([model.jointPlacements[j].rotation for j in range(1, n + 1)]).reshape(
+            n, 3, 3
+        )
+        self.placement_translation = np.array([model.jointPlacements[j].translation for j in range(1, n + 1)]).reshape(
+            n, 3
+        )
         self.mass = np.array([model.inertias[j].mass for j in range(1, n + 1)], dtype=float)
         self.body_com = np.array([model.inertias[j].lever for j in range(1, n + 1)]).reshape(n, 3)
         self.body_inertia = np.array([model.inertias[j].inertia for j in range(1, n + 1)]).reshape(n, 3, 3)
@@ -273,7 +277,9 @@ class TreeBatch:
         rot = frames.rotation
         body = rot @ self.body_inertia @ np.swapaxes(rot, -1, -2)
         c = frames.com
-        body += self.mass[:, None, None] * ((c * c).sum(-1)[..., None, None] * np.eye(3) - c[..., :, None] * c[..., None, :])
+        body += self.mass[:, None, None] * (
+            (c * c).sum(-1)[..., None, None] * np.eye(3) - c[..., :, None] * c[..., None, :]
+        )
         inertia = (self._subtree_sum @ body.reshape(len(z), self.n, 9)).reshape(len(z), self.n, 3, 3)
         momentum = self._apply(self.subtree_mass, frames.h, inertia, twist)
         return twist, momentum, inertia
@@ -386,8 +392,14 @@ class TreeBatch:
         # strictly inside J's subtree, Q_l = (S_l x)^T I_l + I_l (S_l x)
         p = self._apply(mJ, hJ, IJ, sk_s1)  # I_J X
         bent = _force_cross(S2, p)
-        vectors = np.stack([_force_cross(Sk, _force_cross(S1, f)), -_force_cross(S1, _force_cross(Sk, f)),
-                            -_force_cross(sk_s1, f) - bent, bent])  # (4, N, T, 6)
+        vectors = np.stack(
+            [
+                _force_cross(Sk, _force_cross(S1, f)),
+                -_force_cross(S1, _force_cross(Sk, f)),
+                -_force_cross(sk_s1, f) - bent,
+                bent,
+            ]
+        )  # (4, N, T, 6)
         turns = self.ancestor.T.astype(float)  # [x, l]: l at or before x
         masks = np.stack([turns[kk], turns[first], turns[joint], turns[second]])  # (4, N, T, n)
         term_gradients = ((vectors @ np.swapaxes(twist, 1, 2)) * masks).sum(0)  # (N, T, n)
@@ -416,7 +428,9 @@ class TreeBatch:
             first = np.concatenate([a, b, a, b], axis=1)
             second = np.concatenate([b, a, b, a], axis=1)
             joint = np.concatenate([b, a, k, k], axis=1)  # whose subtree inertia
-            coef = np.concatenate([self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1)
+            coef = np.concatenate(
+                [self._middle[k, a, b], self._middle[k, b, a], self._after[k, a, b], self._after[k, b, a]], axis=1
+            )
             keep = (coef != 0).any(axis=0)
             gather = np.zeros((int(keep.sum()), width))
             gather[np.arange(len(gather)), entry[keep]] = 1.0
@@ -501,6 +515,7 @@ class TreeBatch:
         after = np.einsum("kb,sbd->skd", self.ancestor.astype(float), u[:, :, None] * momentum)  # P_k
         pushed = self._apply(self.subtree_mass, frames.h, inertia, before)  # I_k W_k
         return -2.0 * (_motion_cross(twist, before) * (after + pushed)).sum(-1)
+
 
 #: Index tables of dM entries kept between calls (:meth:`TreeBatch._term_index`) at most.
 _KEPT_INDICES = 256

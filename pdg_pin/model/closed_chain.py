@@ -119,8 +119,9 @@ class ClosedChain:
             range, or the closure's mobility differs from the number of actuated joints.
     """
 
-    def __init__(self, model: pin.Model, closures: Sequence[LoopClosure], tree: JointSet,
-                 actuated: Sequence[str], name: str) -> None:
+    def __init__(
+        self, model: pin.Model, closures: Sequence[LoopClosure], tree: JointSet, actuated: Sequence[str], name: str
+    ) -> None:
         if not closures:
             raise ModelError(f"'{name}' has no loop closure; it is an open chain")
         self.name = name
@@ -131,7 +132,9 @@ class ClosedChain:
             parent = model.frames[model.getFrameId(c.parent)]
             child = model.frames[model.getFrameId(c.child)]
             fp = model.addFrame(
-                pin.Frame(f"{c.name}_parent", parent.parentJoint, parent.placement * c.placement, pin.FrameType.OP_FRAME)
+                pin.Frame(
+                    f"{c.name}_parent", parent.parentJoint, parent.placement * c.placement, pin.FrameType.OP_FRAME
+                )
             )
             fc = model.addFrame(
                 pin.Frame(f"{c.name}_child", child.parentJoint, child.placement, pin.FrameType.OP_FRAME)
@@ -209,8 +212,15 @@ class ClosedChain:
         for c, (fp, fc) in zip(self.closures, self._frames):
             point = np.flatnonzero(active[row : row + 3])
             axis = np.flatnonzero(active[row + 3 : row + c.rows])  # empty unless revolute
-            self.layout.append((fp, fc, np.asarray(c.axis, dtype=float),
-                                 _index(point) if point.size else None, _index(axis) if axis.size else None))
+            self.layout.append(
+                (
+                    fp,
+                    fc,
+                    np.asarray(c.axis, dtype=float),
+                    _index(point) if point.size else None,
+                    _index(axis) if axis.size else None,
+                )
+            )
             row += c.rows
 
     def residual(self, q: NDArray[np.float64], *, kinematics: bool = True) -> NDArray[np.float64]:
@@ -358,7 +368,9 @@ class ClosedChain:
         delta[self._ia] = x_a - self.actuated(q)
         return pin.integrate(self.model, q, delta)
 
-    def assemble(self, x_a: Sequence[float] | NDArray[np.float64], *, guess: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def assemble(
+        self, x_a: Sequence[float] | NDArray[np.float64], *, guess: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """Configuration q (nq,) of the assembled mechanism at actuated coordinates x_a.
 
         Args:
@@ -395,8 +407,9 @@ class ClosedChain:
             )
         return q, jac
 
-    def _continue(self, start_x: NDArray[np.float64], q: NDArray[np.float64],
-                  x_a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _continue(
+        self, start_x: NDArray[np.float64], q: NDArray[np.float64], x_a: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Newton along the straight path from an assembly (start_x, q) to x_a: (q, its
         closure Jacobian)."""
         span = float(np.max(np.abs(x_a - start_x))) if x_a.size else 0.0
@@ -442,6 +455,7 @@ class ClosedChain:
         x = np.zeros(self.nv)
         x[self.ia] = x_a
         for start in starts:
+
             def fun(xp: NDArray[np.float64]) -> NDArray[np.float64]:
                 x[self.ip] = xp
                 return self.residual(self.tree_configuration(x))
@@ -503,8 +517,12 @@ class ClosedChain:
                 out[:, i, j] = out[:, j, i] = (self.drift(q, columns[i] + columns[j]) - out[:, i, i] - out[:, j, j]) / 2
         return out
 
-    def basis_derivative(self, q: NDArray[np.float64], basis: NDArray[np.float64] | None = None,
-                         jacobian: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def basis_derivative(
+        self,
+        q: NDArray[np.float64],
+        basis: NDArray[np.float64] | None = None,
+        jacobian: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """dS/dx_a at an assembled q, shape (nv, n_a, n_a): entry [:, i, j] = dS[:, i]/dx_a,j,
         the second derivative of q(x_a), symmetric in (i, j). From ``J(q) S = 0`` along the
         manifold: the actuated rows are 0 and ``J_p dS_p[:, i, j] = -H(s_i, s_j)``
@@ -514,7 +532,9 @@ class ClosedChain:
         s = self.basis(q, jac) if basis is None else basis
         h = self.closure_hessian(q, s)
         out = np.zeros((self.nv, self.na, self.na))
-        out[self.ip] = -self._solve_passive(jac[:, self.ip], h.reshape(len(h), -1), q).reshape(len(self.ip), self.na, self.na)
+        out[self.ip] = -self._solve_passive(jac[:, self.ip], h.reshape(len(h), -1), q).reshape(
+            len(self.ip), self.na, self.na
+        )
         return out
 
     # -- reduced dynamics
@@ -557,7 +577,9 @@ class ClosedChain:
         tau = pin.rnea(self.model, self.data, q, v, a0)
         return s, self.mass_matrix(q, s), s.T @ tau
 
-    def acceleration(self, q: NDArray[np.float64], v_a: NDArray[np.float64], tau_a: NDArray[np.float64]) -> NDArray[np.float64]:
+    def acceleration(
+        self, q: NDArray[np.float64], v_a: NDArray[np.float64], tau_a: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """Actuated accelerations xdd_a (n_a,) under actuated torques tau_a (n_a,) at an
         assembled q with actuated velocities v_a (reduced Lagrange equations)."""
         _, m_a, b_a = self.bias(q, v_a)
@@ -590,5 +612,3 @@ class ClosedChain:
             datas.append(cm.createData())
         pin.initConstraintDynamics(self.model, self.data, models, datas)
         return models, datas
-
-

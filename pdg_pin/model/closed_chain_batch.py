@@ -60,8 +60,12 @@ class ClosedChainBatch:
     """Assembly and reduced terms of a closed chain for a batch of actuated configurations
     (module docstring). Build with :meth:`build`."""
 
-    def __init__(self, chain: ClosedChain, tree: TreeBatch,
-                 frames: list[tuple[int, NDArray[np.float64], int, NDArray[np.float64], NDArray[np.intp]]]) -> None:
+    def __init__(
+        self,
+        chain: ClosedChain,
+        tree: TreeBatch,
+        frames: list[tuple[int, NDArray[np.float64], int, NDArray[np.float64], NDArray[np.intp]]],
+    ) -> None:
         self.chain = chain
         self.tree = tree
         self._frames = frames  # per closure: parent joint, offset, child joint, offset, point rows
@@ -88,8 +92,15 @@ class ClosedChainBatch:
                 continue
             rows_index = np.arange(3)[point]
             parent, child = model.frames[fp], model.frames[fc]
-            frames.append((parent.parentJoint - 1, np.array(parent.placement.translation, dtype=float),
-                           child.parentJoint - 1, np.array(child.placement.translation, dtype=float), rows_index))
+            frames.append(
+                (
+                    parent.parentJoint - 1,
+                    np.array(parent.placement.translation, dtype=float),
+                    child.parentJoint - 1,
+                    np.array(child.placement.translation, dtype=float),
+                    rows_index,
+                )
+            )
         return cls(chain, tree, frames)
 
     # -- closure
@@ -150,8 +161,9 @@ class ClosedChainBatch:
 
     # -- assembly
 
-    def assemble(self, x_a: NDArray[np.float64], start: NDArray[np.float64] | None = None
-                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def assemble(
+        self, x_a: NDArray[np.float64], start: NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Tree coordinates (N, nv) of the assemblies at actuated coordinates x_a (N, n_a),
         and which of them converged within the passive limits (N,). Each configuration
         starts from its row of ``start`` (assembled tree coordinates (N, nv); default the
@@ -235,8 +247,9 @@ class ClosedChainBatch:
         directional = np.einsum("slab,slk->skab", dm, s)  # [k] = dM/dq . s_k
         dma = half + np.swapaxes(half, 2, 3) + st[:, None] @ directional @ s[:, None]
         symbols = 0.5 * (np.swapaxes(dma, 2, 3) + np.moveaxis(dma, 3, 1) - np.moveaxis(dma, 1, 3))
-        return BatchTerms(mass=mass, gravity_jacobian=gravity, christoffel=symbols, basis=s, jacobian=jac,
-                          regular=regular)
+        return BatchTerms(
+            mass=mass, gravity_jacobian=gravity, christoffel=symbols, basis=s, jacobian=jac, regular=regular
+        )
 
 
 def _regular(jp: NDArray[np.float64]) -> NDArray[np.bool_]:

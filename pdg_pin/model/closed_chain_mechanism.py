@@ -57,8 +57,9 @@ _MAX_ANCHORS = 20_000
 _NEIGHBOUR_DIMS = 3
 
 
-def central_difference(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64],
-                       i: int, step: float) -> NDArray[np.float64]:
+def central_difference(
+    fun: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64], i: int, step: float
+) -> NDArray[np.float64]:
     """``d fun / d x_i`` at x (shape (n,)) by the central difference with ``step``:
     ``(fun(x + h e_i) - fun(x - h e_i)) / (2 h)``, shaped like ``fun(x)``."""
     e = np.zeros(x.size)
@@ -211,7 +212,9 @@ class ClosedChainMechanism:
 
     # -- many x at once (the bounds' sampling)
 
-    def batch_terms(self, xs: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def batch_terms(
+        self, xs: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """M_a (N, n_a, n_a), dG_a/dx_a (N, n_a, n_a) and the Christoffel symbols
         c[:, i, j, k] = c_ijk (N, n_a, n_a, n_a) at actuated coordinates xs (N, n_a): the
         values of :meth:`mass_matrix`, :meth:`gravity_jacobian` and :meth:`christoffel`,
@@ -253,7 +256,11 @@ class ClosedChainMechanism:
                 symbols[settled] = terms.christoffel[settled]
         for k in range(len(xs)):
             if not settled[k]:
-                mass[k], gravity[k], symbols[k] = self.mass_matrix(xs[k]), self.gravity_jacobian(xs[k]), self.christoffel(xs[k])
+                mass[k], gravity[k], symbols[k] = (
+                    self.mass_matrix(xs[k]),
+                    self.gravity_jacobian(xs[k]),
+                    self.christoffel(xs[k]),
+                )
                 continue
             state = None
             cell = cells[k]
@@ -353,8 +360,9 @@ class ClosedChainMechanism:
 
     # -- along a run
 
-    def gravity_trajectory(self, q: NDArray[np.float64], *, model: pin.Model | None = None,
-                           threads: int | None = None) -> NDArray[np.float64]:
+    def gravity_trajectory(
+        self, q: NDArray[np.float64], *, model: pin.Model | None = None, threads: int | None = None
+    ) -> NDArray[np.float64]:
         """G_a = S^T G at every assembled configuration q (N, nq) -> (N, n_a), with G from
         ``model`` (a tree model with the same joints; default: the chain's own)."""
         source = self.chain.model if model is None else model

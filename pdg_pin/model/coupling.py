@@ -55,11 +55,17 @@ class LinearCoupling:
         by_joint = {m.joint: m for m in couplings}
         for m in couplings:
             if m.master in by_joint:
-                raise ModelError(f"'{name}': joint '{m.joint}' mimics '{m.master}', which mimics another joint; "
-                                 "pdg_pin couples a mimic joint to an independent master only", joint=m.joint)
+                raise ModelError(
+                    f"'{name}': joint '{m.joint}' mimics '{m.master}', which mimics another joint; "
+                    "pdg_pin couples a mimic joint to an independent master only",
+                    joint=m.joint,
+                )
             if m.master not in tree.names:
-                raise ModelError(f"'{name}': joint '{m.joint}' mimics '{m.master}', which is not in the model "
-                                 "(locked?); lock the mimic joint too", joint=m.joint)
+                raise ModelError(
+                    f"'{name}': joint '{m.joint}' mimics '{m.master}', which is not in the model "
+                    "(locked?); lock the mimic joint too",
+                    joint=m.joint,
+                )
         self.actuated_joints = tuple(n for n in tree.names if n not in by_joint)
         self.ia = tree.index(self.actuated_joints)
         self.na = len(self.ia)
@@ -99,8 +105,9 @@ class LinearCoupling:
         """S = dq/dx_a, shape (nv, n), constant."""
         return self.s
 
-    def bias(self, q: NDArray[np.float64], v_a: NDArray[np.float64], *,
-             jacobian: object = None) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def bias(
+        self, q: NDArray[np.float64], v_a: NDArray[np.float64], *, jacobian: object = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(S, M_a, b_a) at q with independent velocities v_a: b_a = S^T (C(q, v) v + G), v = S v_a."""
         m_a = self.s.T @ mass_matrix(self.model, self.data, q) @ self.s
         h = pin.rnea(self.model, self.data, q, self.s @ v_a, np.zeros(self.model.nv))
@@ -179,8 +186,9 @@ class CoupledMechanism:
         c = pin.computeCoriolisMatrix(self.model, self._data, self.configuration(x), self._s[:, i].copy())
         return self._s.T @ c @ self._s
 
-    def gravity_trajectory(self, q: NDArray[np.float64], *, model: pin.Model | None = None,
-                           threads: int | None = None) -> NDArray[np.float64]:
+    def gravity_trajectory(
+        self, q: NDArray[np.float64], *, model: pin.Model | None = None, threads: int | None = None
+    ) -> NDArray[np.float64]:
         """G_a = S^T G at every configuration q (N, nq) -> (N, n)."""
         return gravity_trajectory(self.model if model is None else model, q, threads) @ self._s
 

@@ -72,8 +72,9 @@ class Mechanism(Dynamics, Protocol):
 
     def gravity(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
 
-    def gravity_trajectory(self, q: NDArray[np.float64], *, model: pin.Model | None = None,
-                           threads: int | None = None) -> NDArray[np.float64]: ...
+    def gravity_trajectory(
+        self, q: NDArray[np.float64], *, model: pin.Model | None = None, threads: int | None = None
+    ) -> NDArray[np.float64]: ...
 
     def closure_error_trajectory(self, q: NDArray[np.float64]) -> NDArray[np.float64] | None: ...
 
@@ -159,8 +160,9 @@ class TreeMechanism:
 
     # -- along a run
 
-    def gravity_trajectory(self, q: NDArray[np.float64], *, model: pin.Model | None = None,
-                           threads: int | None = None) -> NDArray[np.float64]:
+    def gravity_trajectory(
+        self, q: NDArray[np.float64], *, model: pin.Model | None = None, threads: int | None = None
+    ) -> NDArray[np.float64]:
         """G at every configuration q (N, nq) -> (N, n), from ``model`` (default: this one)."""
         return gravity_trajectory(self.model if model is None else model, q, threads)
 

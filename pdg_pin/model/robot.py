@@ -224,11 +224,14 @@ class Robot(ReadOnlyArrays):
             raise InputError(
                 f"{{parameter}} has {array.size} value(s) but {self.name} has {len(joints)} {kind} "
                 f"({', '.join(joints)}); give one value per joint",
-                parameter=what, expected=len(joints), got=int(array.size),
+                parameter=what,
+                expected=len(joints),
+                got=int(array.size),
             )
         if not np.all(np.isfinite(array)):
-            raise InputError(f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers",
-                             parameter=what)
+            raise InputError(
+                f"{{parameter}} contains NaN or inf ({shown(array.tolist())}); give finite numbers", parameter=what
+            )
         return array
 
 
@@ -286,8 +289,11 @@ def load_robot(
     if not document.inertias or set(full.names[1:]) <= set(document.massless_joints):
         # one refusal at once, instead of "lock this joint" after "lock that joint" until
         # nothing is left to tune
-        what = ("no link of '{0}' has a mass (no <inertial>, or mass 0)" if not document.inertias else
-                "no link that a joint of '{0}' moves has a mass (only links fixed to the base have an <inertial>)")
+        what = (
+            "no link of '{0}' has a mass (no <inertial>, or mass 0)"
+            if not document.inertias
+            else "no link that a joint of '{0}' moves has a mass (only links fixed to the base have an <inertial>)"
+        )
         raise ModelError(
             what.format(shown(robot_name)) + ": the gains come from the arm's dynamics, and this file describes only "
             "its kinematics; give the links their <inertial> (mass, centre of mass, inertia), e.g. from the maker's "
@@ -299,7 +305,8 @@ def load_robot(
             raise ModelError(
                 f"joint '{shown(joint)}' moves no mass (every link after it is massless), so its inertia is "
                 f"zero and no gain is meaningful; {{parameter}} {shown(joint)} or give those links an <inertial>",
-                parameter="lock", joint=joint,
+                parameter="lock",
+                joint=joint,
             )
     mimic = tuple(m for m in document.mimic.values() if m.joint in model.names and m.master in model.names)
     followers = [m for m in document.mimic.values() if m.joint in locked and m.joint not in given]
@@ -331,8 +338,11 @@ def load_robot(
     closures = document.closures
     actuated = closed_chain_of(closures, document.transmissions, model, robot_name)
     if closures and mimic:
-        raise ModelError(f"'{shown(robot_name)}' is a closed chain with mimic joints ({shown_names([m.joint for m in mimic])}); "
-                         "pdg_pin models one kind of coupling at a time: lock the mimic joints", joint=mimic[0].joint)
+        raise ModelError(
+            f"'{shown(robot_name)}' is a closed chain with mimic joints ({shown_names([m.joint for m in mimic])}); "
+            "pdg_pin models one kind of coupling at a time: lock the mimic joints",
+            joint=mimic[0].joint,
+        )
     if mimic:
         actuated = tuple(n for n in tree.names if n not in {m.joint for m in mimic})
     robot = Robot(
@@ -402,15 +412,19 @@ def check_regular_mass_matrix(robot: Robot) -> None:
     weight = np.abs(null) / np.max(np.abs(null))
     joints = [name for name, w in zip(robot.joint_names, weight) if w > 0.1]
     one = len(joints) == 1
-    moves = (f"joint '{shown(joints[0])}' moves no inertia" if one
-             else f"joints {shown_names(joints)} together move no inertia")
+    moves = (
+        f"joint '{shown(joints[0])}' moves no inertia"
+        if one
+        else f"joints {shown_names(joints)} together move no inertia"
+    )
     named = [robot.joint_names[i] for i in sorted(locks)]
     raise ModelError(
         f"M(q) of '{shown(robot.name)}' is singular at every configuration tried: {moves} (the mass after "
         f"{'it' if one else 'them'} sits on {'its' if one else 'their'} axis, with no inertia about it), so no gain is "
         f"meaningful; {{parameter}} {' '.join(shown(j) for j in named)} or give the links after "
         f"{'it' if one else 'them'} an inertia about {'its' if one else 'their'} axis",
-        parameter="lock", joint=named[0],
+        parameter="lock",
+        joint=named[0],
     )
 
 
@@ -439,8 +453,9 @@ def moving_joint_names(
     _, path, dirs = resolve(spec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
-        document = read_urdf(path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs),
-                             allow_mesh_dirs=allow_mesh_dirs)
+        document = read_urdf(
+            path, package_dirs=tuple(dirs) + tuple(os.fspath(d) for d in package_dirs), allow_mesh_dirs=allow_mesh_dirs
+        )
     return tuple(build_model(document).names[1:])
 
 
@@ -449,5 +464,6 @@ def robot_argument(value: object, what: str = "robot") -> None:
     if isinstance(value, Robot):
         return
     hint = f"; load it first: load_robot({shown(value)!r})" if isinstance(value, (str, os.PathLike)) else ""
-    raise InputError(f"{{parameter}} must be a Robot (from load_robot(...)), got {type(value).__name__}{hint}",
-                     parameter=what)
+    raise InputError(
+        f"{{parameter}} must be a Robot (from load_robot(...)), got {type(value).__name__}{hint}", parameter=what
+    )

@@ -89,14 +89,19 @@ def _reason(exc: OSError) -> str:
     return text[:1].lower() + text[1:]
 
 
-def write_error(exc: OSError, shown: str, path: str | os.PathLike[str] | None = None,
-                parameter: str | None = None) -> OutputError:
+def write_error(
+    exc: OSError, shown: str, path: str | os.PathLike[str] | None = None, parameter: str | None = None
+) -> OutputError:
     """The :class:`OutputError` of an OSError (one of :data:`_WRITE_ERRNOS`) met writing
     the output ``shown`` (as messages name it, ``{parameter}`` standing for ``parameter``)
     at ``path``."""
     reason = _reason(exc)
-    return OutputError(f"{reason} writing {shown}; nothing was written",
-                       path=None if path is None else os.fspath(path), reason=reason, parameter=parameter)
+    return OutputError(
+        f"{reason} writing {shown}; nothing was written",
+        path=None if path is None else os.fspath(path),
+        reason=reason,
+        parameter=parameter,
+    )
 
 
 def is_write_failure(exc: BaseException) -> bool:
@@ -193,8 +198,11 @@ def atomic_write(target: str | os.PathLike[str], content: str | bytes | Callable
 
 
 def _not_empty(path: Path, what: str) -> InputError:
-    return InputError(f"output directory '{path}' is not empty; choose another {{parameter}} or pass {{force}}",
-                      parameter=what, also=("force",))
+    return InputError(
+        f"output directory '{path}' is not empty; choose another {{parameter}} or pass {{force}}",
+        parameter=what,
+        also=("force",),
+    )
 
 
 def _probe_writable(directory: Path, target: Path, what: str) -> None:
@@ -203,21 +211,22 @@ def _probe_writable(directory: Path, target: Path, what: str) -> None:
     where = nearest_existing(directory)
     if not where.is_dir():
         kind = "a symbolic link to nothing" if where.is_symlink() and not where.exists() else "a file"
-        raise InputError(f"cannot create directory '{directory}' for {{parameter}} '{target}': '{where}' is {kind}",
-                         parameter=what)
+        raise InputError(
+            f"cannot create directory '{directory}' for {{parameter}} '{target}': '{where}' is {kind}", parameter=what
+        )
     try:
         fd, name = tempfile.mkstemp(prefix=prefix("probe"), suffix=".tmp", dir=where)
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):  # the device, not the place chosen (a read-only one is)
             raise write_error(exc, f"{{parameter}} '{target}'", parameter=what) from None
-        raise InputError(f"cannot write {{parameter}} '{target}' in '{where}': {exc.strerror}", parameter=what) from None
+        raise InputError(
+            f"cannot write {{parameter}} '{target}' in '{where}': {exc.strerror}", parameter=what
+        ) from None
     os.close(fd)
     os.unlink(name)
 
 
-def check_output_file(
-    target: str | os.PathLike[str], *, what: str, suffixes: Sequence[str] | None = None
-) -> Path:
+def check_output_file(target: str | os.PathLike[str], *, what: str, suffixes: Sequence[str] | None = None) -> Path:
     """Check, before any computation, that the file ``target`` can be written; create
     nothing (but remove the leftovers of dead runs into it, :func:`sweep_leftovers`).
 
@@ -278,9 +287,7 @@ def _refuse_locked(real: Path, shown: Path, what: str) -> None:
 _DEFAULT_DIR_MODE = 0o777
 #: The signals that end a run (see :mod:`pdg_pin.cli._signals`): held back while the
 #: outputs are renamed into place, so that they appear all together or not at all.
-_HELD_SIGNALS = frozenset(
-    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
-)
+_HELD_SIGNALS = frozenset(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
 #: Depth of the sections that put outputs in place (:func:`_signals_held`), and what a
@@ -417,8 +424,9 @@ class Staging:
                 raise
             return
         _refuse_locked(real, shown, what)
-        raise InputError(f"cannot claim '{shown}': another run keeps taking it; choose another {{parameter}}",
-                         parameter=what)
+        raise InputError(
+            f"cannot claim '{shown}': another run keeps taking it; choose another {{parameter}}", parameter=what
+        )
 
     def target_of(self, path: str | os.PathLike[str] | None) -> str:
         """How messages name the output a temporary ``path`` stands for (all of them
@@ -547,8 +555,9 @@ def staged_outputs() -> Iterator[Staging]:
         stage.discard()
         if output is None:
             raise
-        raise OutputError(f"{exc.reason} writing '{output}'; nothing was written", path=os.fspath(output),
-                          reason=exc.reason) from None
+        raise OutputError(
+            f"{exc.reason} writing '{output}'; nothing was written", path=os.fspath(output), reason=exc.reason
+        ) from None
     except OSError as exc:
         stage.discard()
         if is_write_failure(exc):

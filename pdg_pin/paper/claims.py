@@ -55,8 +55,14 @@ class ClaimResult:
     holds: bool
 
     def to_dict(self) -> dict[str, Any]:
-        return {"paper_says": self.claim.says, "where": self.claim.where, "kind": self.claim.kind,
-                "methods": list(self.claim.methods), "we_measure": self.measured, "holds": self.holds}
+        return {
+            "paper_says": self.claim.says,
+            "where": self.claim.where,
+            "kind": self.claim.kind,
+            "methods": list(self.claim.methods),
+            "we_measure": self.measured,
+            "holds": self.holds,
+        }
 
 
 def _slowest(m: Metrics) -> float:
@@ -87,7 +93,11 @@ def check_claims(claims: Sequence[Claim], runs: Sequence[RuleRun]) -> list[Claim
             key = {"lowest_l2": lambda m: m.l2_error, "lowest_tau": lambda m: m.tau_rms, "faster": _slowest}[claim.kind]
             values = {k: key(m) for k, m in sorted(metrics.items())}
             holds = all(values[a] < values[b] for a in chosen for b in others)
-            name = {"lowest_l2": "L2[q~] [rad]", "lowest_tau": "||tau|| RMS [N m]", "faster": "slowest 2 % settling [s]"}
+            name = {
+                "lowest_l2": "L2[q~] [rad]",
+                "lowest_tau": "||tau|| RMS [N m]",
+                "faster": "slowest 2 % settling [s]",
+            }
             measured = f"{name[claim.kind]}: {_fmt(values)}"
         elif claim.kind == "greater_tau":
             a, b = claim.methods

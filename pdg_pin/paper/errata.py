@@ -30,23 +30,51 @@ class Erratum:
 
 
 ERRATA: tuple[Erratum, ...] = (
-    Erratum("eq. 42 (2-DOF inertia matrix)", "2 m1 l1 l2 cos q2 in M11", "2 m2 l1 l2 cos q2",
-            "with m1 the matrix is not positive definite at q2 = pi; with m2 lambda_min = 0.0024494 as printed"),
-    Erratum("eq. 43 (2-DOF Coriolis matrix)", "C21 qdot2", "[[-h qd2, -h (qd1 + qd2)], [h qd1, 0]], h = m2 l1 l2 sin q2",
-            "the corrected matrix equals Pinocchio's computeCoriolisMatrix on the 2-DOF model "
-            "(tests/kernels/test_dynamics_identities.py)"),
-    Erratum("Table 2, Method 1", "kd_i = sqrt(kp_i (1/2 + k_c + 3 beta))", "eq. 29: kd_i = sqrt(kp_i) (1/2 + k_c + 3 beta)",
-            "the literal form gives Kd = (1.5512, 0.8292) on the 2-DOF arm; eq. 29 gives Table 3's (1.2862, 0.6875)"),
-    Erratum("Table 5, Method 3/4", "k_gi rounded, partly with g = 9.8", "eq. 46 with g = 9.81",
-            "eq. 46 gives (444.393, 282.528, ...); Table 5 differs by up to 0.1 %"),
+    Erratum(
+        "eq. 42 (2-DOF inertia matrix)",
+        "2 m1 l1 l2 cos q2 in M11",
+        "2 m2 l1 l2 cos q2",
+        "with m1 the matrix is not positive definite at q2 = pi; with m2 lambda_min = 0.0024494 as printed",
+    ),
+    Erratum(
+        "eq. 43 (2-DOF Coriolis matrix)",
+        "C21 qdot2",
+        "[[-h qd2, -h (qd1 + qd2)], [h qd1, 0]], h = m2 l1 l2 sin q2",
+        "the corrected matrix equals Pinocchio's computeCoriolisMatrix on the 2-DOF model "
+        "(tests/kernels/test_dynamics_identities.py)",
+    ),
+    Erratum(
+        "Table 2, Method 1",
+        "kd_i = sqrt(kp_i (1/2 + k_c + 3 beta))",
+        "eq. 29: kd_i = sqrt(kp_i) (1/2 + k_c + 3 beta)",
+        "the literal form gives Kd = (1.5512, 0.8292) on the 2-DOF arm; eq. 29 gives Table 3's (1.2862, 0.6875)",
+    ),
+    Erratum(
+        "Table 5, Method 3/4",
+        "k_gi rounded, partly with g = 9.8",
+        "eq. 46 with g = 9.81",
+        "eq. 46 gives (444.393, 282.528, ...); Table 5 differs by up to 0.1 %",
+    ),
     Erratum("Table 5, Method 4, Kd of joint 2", "840744", "84.744", "Kp2 / 4 = 338.98 / 4"),
     Erratum("Section IV, initial state", "not stated", "q0 = 0, qdot0 = 0", "the natural reading of Figs. 2 and 6"),
-    Erratum("eq. 47 (four-bar)", "A = arctan(Y / X), B = X / cos A", "A = atan2(Y, X), B = hypot(X, Y)",
-            "the printed form is 0/0 at the stated start q0 = (0, pi/2) and jumps for X < 0"),
-    Erratum("Section V, printed G(q)", "a gravity vector", "a fitted model (comparison only)",
-            "dG1/dq2 != dG2/dq1: it is not the gradient of any potential"),
-    Erratum("Section V, k_g = 2.9235", "k_g of the printed G", "the model's own k_g, shown beside the paper's",
-            "eq. 7 with n = 2 on the printed G gives about 5.7 over the box spanned by q0 and qd (2.87 without n)"),
+    Erratum(
+        "eq. 47 (four-bar)",
+        "A = arctan(Y / X), B = X / cos A",
+        "A = atan2(Y, X), B = hypot(X, Y)",
+        "the printed form is 0/0 at the stated start q0 = (0, pi/2) and jumps for X < 0",
+    ),
+    Erratum(
+        "Section V, printed G(q)",
+        "a gravity vector",
+        "a fitted model (comparison only)",
+        "dG1/dq2 != dG2/dq1: it is not the gradient of any potential",
+    ),
+    Erratum(
+        "Section V, k_g = 2.9235",
+        "k_g of the printed G",
+        "the model's own k_g, shown beside the paper's",
+        "eq. 7 with n = 2 on the printed G gives about 5.7 over the box spanned by q0 and qd (2.87 without n)",
+    ),
     Erratum("Table 6, Method 4", "alpha = 1.2 (text)", "alpha = 2", "the row's Kp = 5.85 = 2 x 2.9235"),
 )
 

@@ -141,7 +141,9 @@ _PLANAR6 = Experiment(
             "overshoot",
             (1, 2),
         ),
-        Claim("method 3 and 4 have smooth responses without overshoots", "Section IV-B, Fig. 6", "no_overshoot", (3, 4)),
+        Claim(
+            "method 3 and 4 have smooth responses without overshoots", "Section IV-B, Fig. 6", "no_overshoot", (3, 4)
+        ),
         Claim(
             "our approach presents less RMS error [L2] in comparison to the other tuning methods",
             "Section IV-B, Fig. 7",
@@ -179,7 +181,9 @@ _FOURBAR = Experiment(
             "faster",
             (3, 4),
         ),
-        Claim("[methods 3 and 4] without overshoots and any oscillations", "Section V, Fig. 10", "no_overshoot", (3, 4)),
+        Claim(
+            "[methods 3 and 4] without overshoots and any oscillations", "Section V, Fig. 10", "no_overshoot", (3, 4)
+        ),
         Claim("our tuning approach is fast and has minor RMS error", "Section V, Fig. 11a", "lowest_l2", (3, 4)),
     ),
     notes=(

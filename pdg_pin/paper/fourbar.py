@@ -120,8 +120,10 @@ def printed_gravity(robot: Robot) -> PaperGravityDynamics:
         InputError: another robot: the printed G is the four-bar's.
     """
     if robot.name != ROBOT:
-        raise InputError(f"{{parameter}} paper is the paper's printed G(q) of the four-bar; it does not apply to "
-                         f"{robot.name}", parameter="gravity")
+        raise InputError(
+            f"{{parameter}} paper is the paper's printed G(q) of the four-bar; it does not apply to {robot.name}",
+            parameter="gravity",
+        )
     return PaperGravityDynamics(robot.mechanism)
 
 
@@ -228,8 +230,9 @@ TABLE6_FILE = "table6.md"
 TABLE6_HEADING = "Table 6 side by side (one gain for both joints)"
 
 
-def table6(robot: Robot, *, ours: DynamicsBounds | None = None, samples: int = DEFAULT_SAMPLES,
-           seed: int = DEFAULT_SEED) -> Table6:
+def table6(
+    robot: Robot, *, ours: DynamicsBounds | None = None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED
+) -> Table6:
     """Table 6 from the paper, the shipped model's bounds (``ours``, computed when None)
     and the paper's printed G."""
     ours = ours if ours is not None else compute_bounds(robot, samples=samples, seed=seed)
@@ -239,6 +242,7 @@ def table6(robot: Robot, *, ours: DynamicsBounds | None = None, samples: int = D
         for m in (1, 2, 3, 4)
     )
     if ours.k_gi is None or ours.k_g is None or paper.k_gi is None or paper.k_g is None:
-        raise InputError("{parameter} were computed without k_g; compute them with k_g among the quantities",
-                         parameter="ours")
+        raise InputError(
+            "{parameter} were computed without k_g; compute them with k_g among the quantities", parameter="ours"
+        )
     return Table6(rows, ours.k_g, paper.k_g, tuple(ours.k_gi.tolist()), tuple(paper.k_gi.tolist()))

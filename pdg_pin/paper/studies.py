@@ -58,13 +58,21 @@ def experiment(name: str) -> Experiment:
     from ..exceptions import InputError
 
     if name not in EXPERIMENTS:
-        raise InputError(f"unknown {{parameter}} '{name}'; choose one of {', '.join(sorted(EXPERIMENTS))}",
-                         parameter="experiment")
+        raise InputError(
+            f"unknown {{parameter}} '{name}'; choose one of {', '.join(sorted(EXPERIMENTS))}", parameter="experiment"
+        )
     return EXPERIMENTS[name]
 
 
-def study_bounds(robot: Robot, *, gravity: str = "model", samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED,
-                 refine: bool = True, progress: Callable[[str, int, int], None] | None = None) -> DynamicsBounds:
+def study_bounds(
+    robot: Robot,
+    *,
+    gravity: str = "model",
+    samples: int = DEFAULT_SAMPLES,
+    seed: int = DEFAULT_SEED,
+    refine: bool = True,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> DynamicsBounds:
     """The bounds a study tunes on: of the model, or (``gravity="paper"``, the four-bar
     only) with the paper's printed G."""
     dynamics = printed_gravity(robot) if gravity == "paper" else None
@@ -97,17 +105,28 @@ def reproduce(
     robot = load_robot(exp.robot)
     if bounds is None:
         bounds = study_bounds(robot, gravity=gravity, samples=samples, seed=seed, refine=refine)
-    comparison = compare(robot, [m.rule for m in exp.methods], bounds=bounds, qd=exp.qd, q0=exp.q0,
-                         duration=exp.duration, dt=dt, scheme=scheme,
-                         references=[(m.paper_kp, m.paper_kd) for m in exp.methods], progress=progress)
+    comparison = compare(
+        robot,
+        [m.rule for m in exp.methods],
+        bounds=bounds,
+        qd=exp.qd,
+        q0=exp.q0,
+        duration=exp.duration,
+        dt=dt,
+        scheme=scheme,
+        references=[(m.paper_kp, m.paper_kd) for m in exp.methods],
+        progress=progress,
+    )
     claims = tuple(check_claims(exp.claims, comparison.runs))
     notes = list(exp.notes or _SECTION_IV_NOTES)
     six = None
     if robot.name == FOURBAR:
         # "ours" is the model's gravity; with the printed G the runs' bounds are the printed G's
         six = table6(robot, ours=bounds if gravity == "model" else None, samples=samples, seed=seed)
-        notes.append(f"Table 6 from three sources (the paper's, our model's, the paper's printed G): the section "
-                     f"'{TABLE6_HEADING}' above, also in {TABLE6_FILE}.")
+        notes.append(
+            f"Table 6 from three sources (the paper's, our model's, the paper's printed G): the section "
+            f"'{TABLE6_HEADING}' above, also in {TABLE6_FILE}."
+        )
     return Reproduction(exp, robot, comparison, claims, six, tuple(notes))
 
 
@@ -119,19 +138,31 @@ def write_reproduction(out: str | os.PathLike[str], reproduction: Reproduction) 
     r, out = reproduction, Path(out)
     conditions = conditions_of(r.comparison)
     if r.robot.is_closed_chain:
-        errors = [float(np.max(run.trajectory.closure_error)) for run in r.comparison.runs
-                  if run.trajectory is not None and run.trajectory.closure_error is not None]
+        errors = [
+            float(np.max(run.trajectory.closure_error))
+            for run in r.comparison.runs
+            if run.trajectory is not None and run.trajectory.closure_error is not None
+        ]
         conditions["closure error max [m]"] = f"{max(errors):.3g}" if errors else "- (every run diverged)"
     rows = [[c.claim.says, c.claim.where, c.measured, "yes" if c.holds else "**no**"] for c in r.claims]
-    sections = [("Paper says / we measure", table(["paper says", "where", "we measure", "holds"], rows))] if rows else []
+    sections = (
+        [("Paper says / we measure", table(["paper says", "where", "we measure", "holds"], rows))] if rows else []
+    )
     extra: dict[str, Any] = {}
     if r.table6 is not None:  # in report.md too, so that report.html (report.md's page) holds it
         sections.append((TABLE6_HEADING, r.table6.body()))
         path = atomic_write(out / TABLE6_FILE, r.table6.markdown())
         extra = {"file": path.name, **r.table6.to_dict()}
-    report = write_report(out, r.comparison, title=r.experiment.title, conditions=conditions, sections=sections,
-                          data={"claims": [c.to_dict() for c in r.claims]}, paper_figures=r.experiment.figures,
-                          notes=r.notes)
+    report = write_report(
+        out,
+        r.comparison,
+        title=r.experiment.title,
+        conditions=conditions,
+        sections=sections,
+        data={"claims": [c.to_dict() for c in r.claims]},
+        paper_figures=r.experiment.figures,
+        notes=r.notes,
+    )
     if extra:
         report["table6"] = extra
         report["files"].append(extra["file"])

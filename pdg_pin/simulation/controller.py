@@ -88,18 +88,29 @@ class Controller:
             return tau
         return np.clip(tau, -self.effort_limit, self.effort_limit)
 
-    def command(self, x: NDArray[np.float64], xdot: NDArray[np.float64], gravity: NDArray[np.float64],
-                t: float | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def command(
+        self,
+        x: NDArray[np.float64],
+        xdot: NDArray[np.float64],
+        gravity: NDArray[np.float64],
+        t: float | NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """The law before the clamp at states x, xdot (shape (..., n)) at times t."""
         return self.kp * self.error(x, t) - self.kd * xdot + gravity
 
-    def torque(self, x: NDArray[np.float64], xdot: NDArray[np.float64], gravity: NDArray[np.float64],
-               t: float | NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def torque(
+        self,
+        x: NDArray[np.float64],
+        xdot: NDArray[np.float64],
+        gravity: NDArray[np.float64],
+        t: float | NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """The applied law (clamped) at states x, xdot (shape (..., n)) at times t."""
         return self.clamp(self.command(x, xdot, gravity, t))
 
-    def applied_torque(self, t: NDArray[np.float64], x: NDArray[np.float64], xdot: NDArray[np.float64],
-                       gravity: NDArray[np.float64]) -> NDArray[np.float64]:
+    def applied_torque(
+        self, t: NDArray[np.float64], x: NDArray[np.float64], xdot: NDArray[np.float64], gravity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """The torque applied along a recorded run (samples t (N,), x and xdot (N, n), the
         controller's G there (N, n)): the law at each sample, or with a zero-order hold
         the law at the last control instant (every ``hold`` samples), clamped."""

@@ -143,22 +143,39 @@ def simulate_batch(
             return np.zeros((batch, robot.n))
         array = given[what]
         if array.shape[0] not in (1, batch):
-            raise InputError(f"{{parameter}} has {array.shape[0]} rows but the batch has {batch}; give 1 or {batch}",
-                             parameter=what, expected=batch, got=array.shape[0])
+            raise InputError(
+                f"{{parameter}} has {array.shape[0]} rows but the batch has {batch}; give 1 or {batch}",
+                parameter=what,
+                expected=batch,
+                got=array.shape[0],
+            )
         return np.array([check(robot, row, what) for row in np.broadcast_to(array, (batch, array.shape[1]))])
 
     # Targets and starts get simulate's checks (magnitude, a warning outside the limits).
     x_d, x_0 = per_rollout("qd", joint_target), per_rollout("q0", joint_target)
     v_0 = per_rollout("qdot0", lambda r, row, what: r.vector(row, what))
     if gain_list is not None and len(gain_list) != batch:
-        raise InputError(f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}",
-                         parameter="gains", expected=batch, got=len(gain_list))
+        raise InputError(
+            f"{len(gain_list)} gains for a batch of {batch}; give one Gains or {batch}",
+            parameter="gains",
+            expected=batch,
+            got=len(gain_list),
+        )
     rollout_gains: list[Gains] = gain_list if gain_list is not None else [cast(Gains, gains)] * batch
     if not isinstance(robot.mechanism, TreeMechanism):
         # A loop closure's projection or a mimic coupling's reduced step has no parallel
         # ABA form: one run after the other, each by simulate's own stepper.
-        return _one_by_one(robot, rollout_gains, x_d, x_0, v_0, duration=duration, dt=dt,
-                           progress=progress, check_stability=check_stability)
+        return _one_by_one(
+            robot,
+            rollout_gains,
+            x_d,
+            x_0,
+            v_0,
+            duration=duration,
+            dt=dt,
+            progress=progress,
+            check_stability=check_stability,
+        )
     vectors = [gain_vectors(robot, g) for g in (gain_list or [gains])]
     kp = np.array([v[0] for v in vectors]) * np.ones((batch, 1))
     kd = np.array([v[1] for v in vectors]) * np.ones((batch, 1))
@@ -178,8 +195,9 @@ def simulate_batch(
     order = np.array([b for idx in groups.values() for b in idx])
     spans = list(itertools.pairwise(np.cumsum([0] + [len(idx) for idx in groups.values()])))
     cuts = np.linspace(0, batch, _processes(threads, batch, steps) + 1).round().astype(int)
-    shares = [_Share(model, lo, hi, spans, kp[order], kd[order], qd_conf[order], dt)
-              for lo, hi in itertools.pairwise(cuts)]
+    shares = [
+        _Share(model, lo, hi, spans, kp[order], kd[order], qd_conf[order], dt) for lo, hi in itertools.pairwise(cuts)
+    ]
     arrays = _RolloutArrays(int(cuts[1]), batch - int(cuts[1]), steps + 1, model.nq, model.nv)
     q_rows, v_rows = arrays.q, arrays.v
     for slot, b in enumerate(order):
@@ -199,32 +217,61 @@ def simulate_batch(
     result = []
     for b, c in enumerate(controllers):
         q_b, v_b = arrays.result(int(slot_of[b]))
-        result.append(trajectory_of(robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b],
-                                    threads=threads, gravity_source=plant))
+        result.append(
+            trajectory_of(
+                robot, c, q_b, v_b, dt=dt, scheme=DEFAULT_SCHEME, x_0=x_0[b], threads=threads, gravity_source=plant
+            )
+        )
     return result
 
 
-def _advice(robot: Robot, controller: Controller, x_0: NDArray[np.float64], v_0: NDArray[np.float64], *,
-            duration: float) -> Advice:
+def _advice(
+    robot: Robot, controller: Controller, x_0: NDArray[np.float64], v_0: NDArray[np.float64], *, duration: float
+) -> Advice:
     """The advice of a rollout's divergence: a suggested dt checked by a run of ``duration``."""
-    return Advice(robot.mechanism, controller, (x_0, controller.x_d), DEFAULT_SCHEME,
-                  check=lambda candidate: stays_finite(robot, controller, x_0, v_0, scheme=DEFAULT_SCHEME,
-                                                       dt=candidate, duration=duration))
+    return Advice(
+        robot.mechanism,
+        controller,
+        (x_0, controller.x_d),
+        DEFAULT_SCHEME,
+        check=lambda candidate: stays_finite(
+            robot, controller, x_0, v_0, scheme=DEFAULT_SCHEME, dt=candidate, duration=duration
+        ),
+    )
 
 
-def _one_by_one(robot: Robot, gains: Sequence[Gains], x_d: NDArray[np.float64], x_0: NDArray[np.float64],
-                v_0: NDArray[np.float64], *, duration: float, dt: float, progress: Callable[[int], None] | None,
-                check_stability: bool) -> list[Trajectory]:
+def _one_by_one(
+    robot: Robot,
+    gains: Sequence[Gains],
+    x_d: NDArray[np.float64],
+    x_0: NDArray[np.float64],
+    v_0: NDArray[np.float64],
+    *,
+    duration: float,
+    dt: float,
+    progress: Callable[[int], None] | None,
+    check_stability: bool,
+) -> list[Trajectory]:
     """The batch as one :func:`simulate` per rollout (closed chains, mimic couplings)."""
     runs = []
     for b, g in enumerate(gains):
         try:
-            runs.append(simulate(robot, g, qd=x_d[b], q0=x_0[b], qdot0=v_0[b], duration=duration, dt=dt,
-                                 progress=progress, check_stability=check_stability))
+            runs.append(
+                simulate(
+                    robot,
+                    g,
+                    qd=x_d[b],
+                    q0=x_0[b],
+                    qdot0=v_0[b],
+                    duration=duration,
+                    dt=dt,
+                    progress=progress,
+                    check_stability=check_stability,
+                )
+            )
         except SimulationDiverged as exc:
             raise SimulationDiverged(f"rollout {b}: {exc}", time=exc.time, suggested_dt=exc.suggested_dt) from None
     return runs
-
 
 
 def _rows(values: Any, what: str) -> NDArray[np.float64]:
@@ -301,8 +348,17 @@ class _Share:
     arrays (velocities divided by dt on the way) and checked (one reduction).
     """
 
-    def __init__(self, model: pin.Model, lo: int, hi: int, spans: Sequence[tuple[int, int]], kp: NDArray,
-                 kd: NDArray, qd: NDArray, dt: float) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        lo: int,
+        hi: int,
+        spans: Sequence[tuple[int, int]],
+        kp: NDArray,
+        kd: NDArray,
+        qd: NDArray,
+        dt: float,
+    ) -> None:
         self.lo, self.hi = lo, hi
         size = hi - lo
         self._ring_q = np.empty((CHECK_EVERY + 1, size, model.nq))
@@ -315,8 +371,16 @@ class _Share:
                 stepper = _BatchStepper(model, kp[a:b], kd[a], qd[a:b], dt)
                 self._groups.append((stepper, [r[rows] for r in self._ring_q], [r[rows] for r in self._ring_w]))
 
-    def run(self, q_rows: Sequence[NDArray], v_rows: Sequence[NDArray], status: NDArray[np.int64], index: int,
-            steps: int, dt: float, report: Callable[[], None] | None = None) -> None:
+    def run(
+        self,
+        q_rows: Sequence[NDArray],
+        v_rows: Sequence[NDArray],
+        status: NDArray[np.int64],
+        index: int,
+        steps: int,
+        dt: float,
+        report: Callable[[], None] | None = None,
+    ) -> None:
         """Step every rollout of the share to the end, or to its first divergence (written
         into ``status[index]``), or until another share's divergence is earlier than
         the steps done here (nothing later can come first). ``q_rows[slot]``,
@@ -352,8 +416,15 @@ class _Share:
                     report()
 
 
-def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[NDArray],
-         status: NDArray[np.int64], steps: int, dt: float, progress: Callable[[int], None] | None) -> None:
+def _run(
+    shares: Sequence[_Share],
+    q_rows: Sequence[NDArray],
+    v_rows: Sequence[NDArray],
+    status: NDArray[np.int64],
+    steps: int,
+    dt: float,
+    progress: Callable[[int], None] | None,
+) -> None:
     """Every share to its end: the first here, each other one in a forked worker process
     (writing into its rollouts' shared rows and ``status``); progress reported as the
     steps that every share has done."""
@@ -367,8 +438,15 @@ def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[N
             reported = done
 
     fork = _FORK if len(shares) > 1 else None  # _processes() gave one share where nothing forks
-    workers = [fork.Process(target=_work, args=(share, q_rows, v_rows, status, i, steps, dt), daemon=True)
-               for i, share in enumerate(shares) if i > 0] if fork is not None else []
+    workers = (
+        [
+            fork.Process(target=_work, args=(share, q_rows, v_rows, status, i, steps, dt), daemon=True)
+            for i, share in enumerate(shares)
+            if i > 0
+        ]
+        if fork is not None
+        else []
+    )
     started: list[BaseProcess] = []
     try:
         for w in workers:
@@ -393,8 +471,15 @@ def _run(shares: Sequence[_Share], q_rows: Sequence[NDArray], v_rows: Sequence[N
         raise RuntimeError(f"a simulate_batch worker process failed (exit code {failed[0]}); its error is on stderr")
 
 
-def _work(share: _Share, q_rows: Sequence[NDArray], v_rows: Sequence[NDArray], status: NDArray[np.int64],
-          index: int, steps: int, dt: float) -> None:
+def _work(
+    share: _Share,
+    q_rows: Sequence[NDArray],
+    v_rows: Sequence[NDArray],
+    status: NDArray[np.int64],
+    index: int,
+    steps: int,
+    dt: float,
+) -> None:
     """A worker process's run of its share (Ctrl-C is the parent's to handle)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     share.run(q_rows, v_rows, status, index, steps, dt)
@@ -436,8 +521,10 @@ class _RolloutArrays:
             return q, v
         if self._maps:  # arrays over a read-only view of the map: no copy, and no way back to writing
             frozen = memoryview(self._maps[slot - self._mine]).toreadonly()
-            return (np.frombuffer(frozen, np.float64, q.size).reshape(q.shape),
-                    np.frombuffer(frozen, np.float64, v.size, q.nbytes).reshape(v.shape))
+            return (
+                np.frombuffer(frozen, np.float64, q.size).reshape(q.shape),
+                np.frombuffer(frozen, np.float64, v.size, q.nbytes).reshape(v.shape),
+            )
         q, v = np.array(q), np.array(v)
         q.flags.writeable = v.flags.writeable = False
         return q, v

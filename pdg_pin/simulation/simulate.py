@@ -52,8 +52,16 @@ from .setpoints import MinimumJerk
 from .steppers import CHECK_EVERY, DEFAULT_SCHEME, SCHEMES, stepper_for
 from .trajectory import Trajectory
 
-__all__ = ["CHECK_EVERY", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_SCHEME", "DEFAULT_STEPS_PER_PERIOD", "SCHEMES",
-           "Samples", "simulate"]
+__all__ = [
+    "CHECK_EVERY",
+    "DEFAULT_DT",
+    "DEFAULT_DURATION",
+    "DEFAULT_SCHEME",
+    "DEFAULT_STEPS_PER_PERIOD",
+    "SCHEMES",
+    "Samples",
+    "simulate",
+]
 
 DEFAULT_DURATION = 10.0  # [s], the paper's runs (Section IV)
 DEFAULT_DT = 1e-3  # [s], 1 kHz, a usual joint-control rate
@@ -158,10 +166,17 @@ def simulate(
     kp, kd = gain_vectors(robot, gains)
     limits = effort_limits(robot, effort_limit)
     hold = control_hold(control_period, dt)
-    controller = Controller(kp, kd, x_d, mech.configuration(x_d), mech.continuous,
-                            _gravity_model(gravity_model, robot.model),
-                            effort_limit=limits if saturate and np.isfinite(limits).any() else None,
-                            ramp=_ramp(ramp, x_0, x_d, mech.continuous), hold=hold)
+    controller = Controller(
+        kp,
+        kd,
+        x_d,
+        mech.configuration(x_d),
+        mech.continuous,
+        _gravity_model(gravity_model, robot.model),
+        effort_limit=limits if saturate and np.isfinite(limits).any() else None,
+        ramp=_ramp(ramp, x_0, x_d, mech.continuous),
+        hold=hold,
+    )
     if check_stability:
         if hold is None:
             warn_if_unstable(mech, controller, (x_0, x_d), dt, scheme)
@@ -170,21 +185,47 @@ def simulate(
 
     def advice(time: float) -> Advice:
         if hold is not None:  # a dt is the advice for a continuous controller only
-            return Advice(mech, controller, (x_0, x_d), scheme,
-                          hint=_period_hint(mech, controller, (x_0, x_d), hold * dt))
-        return Advice(mech, controller, (x_0, x_d), scheme,
-                      check=lambda candidate: stays_finite(robot, controller, x_0, xdot_0, scheme=scheme, dt=candidate,
-                                                           duration=min(steps * dt, 2 * time)))
+            return Advice(
+                mech, controller, (x_0, x_d), scheme, hint=_period_hint(mech, controller, (x_0, x_d), hold * dt)
+            )
+        return Advice(
+            mech,
+            controller,
+            (x_0, x_d),
+            scheme,
+            check=lambda candidate: stays_finite(
+                robot, controller, x_0, xdot_0, scheme=scheme, dt=candidate, duration=min(steps * dt, 2 * time)
+            ),
+        )
 
-    q_traj, v_traj = _integrate(robot, controller, x_0, xdot_0, steps=steps, dt=dt, scheme=scheme,
-                                advice=advice, progress=progress, monitor=monitor)
+    q_traj, v_traj = _integrate(
+        robot,
+        controller,
+        x_0,
+        xdot_0,
+        steps=steps,
+        dt=dt,
+        scheme=scheme,
+        advice=advice,
+        progress=progress,
+        monitor=monitor,
+    )
     return trajectory_of(robot, controller, q_traj, v_traj, dt=dt, scheme=scheme, x_0=x_0, effort_limit=limits)
 
 
-def _integrate(robot: Robot, controller: Controller, x_0: NDArray[np.float64], xdot_0: NDArray[np.float64], *,
-               steps: int, dt: float, scheme: str, advice: Callable[[float], Advice],
-               progress: Callable[[int], None] | None,
-               monitor: Callable[[Samples], bool] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _integrate(
+    robot: Robot,
+    controller: Controller,
+    x_0: NDArray[np.float64],
+    xdot_0: NDArray[np.float64],
+    *,
+    steps: int,
+    dt: float,
+    scheme: str,
+    advice: Callable[[float], Advice],
+    progress: Callable[[int], None] | None,
+    monitor: Callable[[Samples], bool] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The recorded tree states q (steps + 1, nq), v (steps + 1, nv) of a run (read-only;
     fewer rows when ``monitor`` ended it)."""
     mech = robot.mechanism
@@ -204,26 +245,51 @@ def _integrate(robot: Robot, controller: Controller, x_0: NDArray[np.float64], x
     return q_traj, v_traj
 
 
-def stays_finite(robot: Robot, controller: Controller, x_0: NDArray[np.float64], xdot_0: NDArray[np.float64], *,
-                 scheme: str, dt: float, duration: float) -> bool:
+def stays_finite(
+    robot: Robot,
+    controller: Controller,
+    x_0: NDArray[np.float64],
+    xdot_0: NDArray[np.float64],
+    *,
+    scheme: str,
+    dt: float,
+    duration: float,
+) -> bool:
     """Whether a run of ``controller`` (a continuous one: no control period) from
     (x_0, xdot_0) at time step ``dt`` stays finite and bounded for ``duration`` [s] (at
     most :data:`MAX_CHECK_STEPS` steps): the check of a time step suggested after a
     divergence."""
     steps = max(1, min(math.ceil(duration / dt), MAX_CHECK_STEPS))
     try:
-        _integrate(robot, controller, x_0, xdot_0, steps=steps, dt=dt, scheme=scheme,
-                   advice=lambda time: Advice(robot.mechanism, controller, (x_0, controller.x_d), scheme),
-                   progress=None)
+        _integrate(
+            robot,
+            controller,
+            x_0,
+            xdot_0,
+            steps=steps,
+            dt=dt,
+            scheme=scheme,
+            advice=lambda time: Advice(robot.mechanism, controller, (x_0, controller.x_d), scheme),
+            progress=None,
+        )
     except SimulationDiverged:
         return False
     return True
 
 
-def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], v: NDArray[np.float64], *,
-                  dt: float, scheme: str, x_0: NDArray[np.float64], threads: int | None = None,
-                  gravity_source: pin.Model | None = None,
-                  effort_limit: NDArray[np.float64] | None = None) -> Trajectory:
+def trajectory_of(
+    robot: Robot,
+    controller: Controller,
+    q: NDArray[np.float64],
+    v: NDArray[np.float64],
+    *,
+    dt: float,
+    scheme: str,
+    x_0: NDArray[np.float64],
+    threads: int | None = None,
+    gravity_source: pin.Model | None = None,
+    effort_limit: NDArray[np.float64] | None = None,
+) -> Trajectory:
     """The :class:`Trajectory` of recorded tree states q (N, nq), v (N, nv) under
     ``controller``; its torque (and a closed chain's closure error) computed on first read,
     from the models as they are now (``gravity_source``: a copy of the controller's
@@ -241,8 +307,9 @@ def trajectory_of(robot: Robot, controller: Controller, q: NDArray[np.float64], 
         t=np.arange(q.shape[0], dtype=float) * dt,
         q=q,
         qdot=v,
-        tau=cast("NDArray[np.float64]", _TorqueTrace(controller, mech, source, q, x, xdot, float(dt),
-                                                     threads)),  # on first read
+        tau=cast(
+            "NDArray[np.float64]", _TorqueTrace(controller, mech, source, q, x, xdot, float(dt), threads)
+        ),  # on first read
         x=x,
         qd=controller.x_d,
         q0=x_0,
@@ -297,8 +364,12 @@ class _ClosureTrace:
 
 def _check_scheme(scheme: str) -> None:
     if scheme not in SCHEMES:
-        raise InputError(f"unknown {{parameter}} '{scheme}'; choose one of {', '.join(SCHEMES)}",
-                         parameter="scheme", expected=SCHEMES, got=scheme)
+        raise InputError(
+            f"unknown {{parameter}} '{scheme}'; choose one of {', '.join(SCHEMES)}",
+            parameter="scheme",
+            expected=SCHEMES,
+            got=scheme,
+        )
 
 
 #: A control period within this relative distance of a whole number of time steps is
@@ -321,13 +392,18 @@ def period_step(control_period: object, duration: object) -> float:
     try:
         time_grid(step, total)
     except InputError as exc:
-        problem = ("not smaller than {duration} " + f"{total:g} s" if step >= total
-                   else f"{total / step:.3g} steps over {{duration}} {total:g} s, above the limit")
+        problem = (
+            "not smaller than {duration} " + f"{total:g} s"
+            if step >= total
+            else f"{total / step:.3g} steps over {{duration}} {total:g} s, above the limit"
+        )
         raise InputError(
             f"{{parameter}} {period:g} s makes the plant step {step:g} s (the period / {DEFAULT_STEPS_PER_PERIOD}, "
             f"no {{dt}} being given), {problem}; give a {'shorter' if step >= total else 'longer'} {{parameter}}, "
             f"another {{duration}}, or {{dt}}",
-            parameter="control_period", also=("duration", "dt"), got=period,
+            parameter="control_period",
+            also=("duration", "dt"),
+            got=period,
         ) from exc
     return step
 
@@ -349,19 +425,25 @@ def control_hold(control_period: float | None, dt: float) -> int | None:
             f"{{parameter}} {period:g} s is not a whole multiple of {{dt}} {dt:g} s; the plant steps at dt "
             f"and the torque is held for whole steps: use {below * dt:g} or {above * dt:g} s, or a dt that "
             f"divides it (e.g. {period / 20:g} s)",
-            parameter="control_period", also=("dt",), got=period,
+            parameter="control_period",
+            also=("dt",),
+            got=period,
         )
     return int(hold)
 
 
-def _ramp(duration: float | None, x_0: NDArray[np.float64], x_d: NDArray[np.float64],
-          continuous: NDArray[np.bool_]) -> MinimumJerk | None:
+def _ramp(
+    duration: float | None, x_0: NDArray[np.float64], x_d: NDArray[np.float64], continuous: NDArray[np.bool_]
+) -> MinimumJerk | None:
     """The ramp from x_0 to x_d (the short way round on continuous joints), or None."""
     if duration is None:
         return None
     if isinstance(duration, str):
-        raise InputError(f"{{parameter}} must be a duration in s, got {duration!r}; find the shortest one "
-                         "within the effort limits with pdg_pin.analysis.ramp.shortest_ramp", parameter="ramp")
+        raise InputError(
+            f"{{parameter}} must be a duration in s, got {duration!r}; find the shortest one "
+            "within the effort limits with pdg_pin.analysis.ramp.shortest_ramp",
+            parameter="ramp",
+        )
     length = positive_number(duration, "ramp")
     step = x_d - x_0
     if continuous.any():
@@ -374,15 +456,19 @@ def _gravity_model(value: pin.Model | Robot | None, model: pin.Model) -> pin.Mod
         return None
     other = value.model if isinstance(value, Robot) else value
     if not isinstance(other, pin.Model):
-        raise InputError(f"{{parameter}} must be a pinocchio Model or a Robot, got {type(value).__name__}",
-                         parameter="gravity_model")
+        raise InputError(
+            f"{{parameter}} must be a pinocchio Model or a Robot, got {type(value).__name__}", parameter="gravity_model"
+        )
     if other.nq != model.nq or other.nv != model.nv or list(other.names) != list(model.names):
-        raise InputError("{parameter} has other joints than the robot; give a model of the same robot",
-                         parameter="gravity_model")
+        raise InputError(
+            "{parameter} has other joints than the robot; give a model of the same robot", parameter="gravity_model"
+        )
     return other
 
 
-def stability_numbers(mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64]) -> tuple[float, float]:
+def stability_numbers(
+    mass: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64]
+) -> tuple[float, float]:
     """(lambda_max(M^-1 Kd) [1/s], sqrt(lambda_max(M^-1 Kp)) [rad/s]) for an inertia matrix M."""
     inv_chol = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T: eig(M^-1 K) = eig(L^-1 K L^-T)
     lam_d = np.linalg.eigvalsh(inv_chol @ np.diag(kd) @ inv_chol.T).max()
@@ -398,8 +484,9 @@ def _worst(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.f
     return lam_d, omega
 
 
-def suggested_dt(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
-                 scheme: str) -> float | None:
+def suggested_dt(
+    mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]], scheme: str
+) -> float | None:
     """A time step inside the scheme's stability region (with :data:`_DT_SAFETY`) on the
     linearised loop at ``configurations`` (tuned coordinates), or None when any works."""
     lam_d, omega = _worst(mech, c, configurations)
@@ -410,8 +497,9 @@ def suggested_dt(mech: Mechanism, c: Controller, configurations: Sequence[NDArra
     return dt if math.isfinite(dt) else None
 
 
-def warn_if_unstable(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
-                     dt: float, scheme: str) -> None:
+def warn_if_unstable(
+    mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]], dt: float, scheme: str
+) -> None:
     """A PdgWarning when dt is outside the scheme's stability region at ``configurations``."""
     lam_d, omega = _worst(mech, c, configurations)
     problems = []
@@ -433,28 +521,33 @@ def warn_if_unstable(mech: Mechanism, c: Controller, configurations: Sequence[ND
         )
 
 
-def warn_if_period_unstable(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
-                            period: float) -> None:
+def warn_if_period_unstable(
+    mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]], period: float
+) -> None:
     """A PdgWarning when the sampled loop with ``period`` [s] is unstable, linearised at
     one of ``configurations`` (:func:`pdg_pin.drives.control_rate.period_limit`)."""
     limit = _period_limit_at(mech, c, configurations)
     if period > limit:
-        warnings.warn(PdgWarning(
-            f"control period {period:g} s is beyond the sampled loop's stability limit at q0/qd ({limit:.4g} s, "
-            "zero-order hold linearised there); the run may not converge: use a shorter period or lower gains"
-        ), stacklevel=3)
+        warnings.warn(
+            PdgWarning(
+                f"control period {period:g} s is beyond the sampled loop's stability limit at q0/qd ({limit:.4g} s, "
+                "zero-order hold linearised there); the run may not converge: use a shorter period or lower gains"
+            ),
+            stacklevel=3,
+        )
 
 
 def _period_limit_at(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]]) -> float:
     return min(period_limit(mech.mass_matrix(x), c.kp, c.kd) for x in configurations)
 
 
-def _period_hint(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]],
-                 period: float) -> str:
+def _period_hint(mech: Mechanism, c: Controller, configurations: Sequence[NDArray[np.float64]], period: float) -> str:
     limit = _period_limit_at(mech, c, configurations)
     if period > limit:
-        return (f"the control period {period:g} s is beyond the sampled loop's limit {limit:.4g} s at q0/qd: "
-                "use a shorter period or lower gains")
+        return (
+            f"the control period {period:g} s is beyond the sampled loop's limit {limit:.4g} s at q0/qd: "
+            "use a shorter period or lower gains"
+        )
     return "the control period is within the linearised limit at q0/qd: lower the gains, the period or dt"
 
 
@@ -483,8 +576,10 @@ def diverged(time: float, dt: float, advice: Advice) -> SimulationDiverged:
     qd instead, with no suggested dt. With ``advice.hint`` (a sampled controller) no dt
     is suggested; the hint is the advice.
     """
-    what = (f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
-            f"|q| > {EXPLODING_COORDINATE:g})")
+    what = (
+        f"simulation diverged at t = {time:.4g} s (state not finite, |qdot| > {EXPLODING_VELOCITY:g} or "
+        f"|q| > {EXPLODING_COORDINATE:g})"
+    )
     if advice.hint is not None:
         return SimulationDiverged(f"{what}; {advice.hint}", time=time, suggested_dt=None)
     suggested = suggested_dt(advice.mechanism, advice.controller, advice.configurations, advice.scheme)
@@ -498,10 +593,11 @@ def diverged(time: float, dt: float, advice: Advice) -> SimulationDiverged:
             f"{what}; a run at dt = {candidate:.3g} s diverges too, so the time step is not the cause: the step "
             f"from q0 to qd (largest {float(step.max()):.4g} rad or m, on {joint}) or the gains are too large: "
             "give a nearer qd or lower gains",
-            time=time, suggested_dt=None, joint=joint,
+            time=time,
+            suggested_dt=None,
+            joint=joint,
         )
-    return SimulationDiverged(f"{what}; use dt <= {candidate:.3g} s or lower gains", time=time,
-                              suggested_dt=candidate)
+    return SimulationDiverged(f"{what}; use dt <= {candidate:.3g} s or lower gains", time=time, suggested_dt=candidate)
 
 
 def finite_rows(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -515,9 +611,15 @@ def finite_rows(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.bo
 class _DivergenceCheck:
     """Called by a stepper every CHECK_EVERY steps: checks the new rows, reports progress."""
 
-    def __init__(self, q_traj: NDArray[np.float64], v_traj: NDArray[np.float64],
-                 advice: Callable[[float], Advice], dt: float,
-                 progress: Callable[[int], None] | None, watch: _Watch | None = None) -> None:
+    def __init__(
+        self,
+        q_traj: NDArray[np.float64],
+        v_traj: NDArray[np.float64],
+        advice: Callable[[float], Advice],
+        dt: float,
+        progress: Callable[[int], None] | None,
+        watch: _Watch | None = None,
+    ) -> None:
         self._q, self._v, self._advice, self._dt = q_traj, v_traj, advice, dt
         self._progress = progress
         self._watch = watch
@@ -567,8 +669,15 @@ class Samples:
 class _Watch:
     """The applied torque of each chunk of a run, given to the run's monitor."""
 
-    def __init__(self, robot: Robot, controller: Controller, q_traj: NDArray[np.float64],
-                 v_traj: NDArray[np.float64], dt: float, monitor: Callable[[Samples], bool]) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        controller: Controller,
+        q_traj: NDArray[np.float64],
+        v_traj: NDArray[np.float64],
+        dt: float,
+        monitor: Callable[[Samples], bool],
+    ) -> None:
         self._mech, self._c, self._q, self._v, self._dt = robot.mechanism, controller, q_traj, v_traj, dt
         self._model = controller.gravity_model or robot.model
         self._monitor = monitor

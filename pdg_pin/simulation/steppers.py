@@ -100,8 +100,9 @@ class ReducedKinematics(Protocol):
 
     def project(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, Any]: ...
 
-    def bias(self, q: NDArray[np.float64], v_a: NDArray[np.float64], *,
-             jacobian: Any = None) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def bias(
+        self, q: NDArray[np.float64], v_a: NDArray[np.float64], *, jacobian: Any = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
 
     def describe(self, x_a: NDArray[np.float64]) -> str: ...
 
@@ -109,8 +110,14 @@ class ReducedKinematics(Protocol):
 class Stepper(Protocol):
     """Advances a closed loop from (q, v), writing ``q_out.shape[0]`` steps at most."""
 
-    def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def run(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         """Rows written (fewer when ``keep_going`` returned False)."""
         ...
 
@@ -161,9 +168,13 @@ def stepper_for(mechanism: Mechanism, controller: Controller, dt: float, scheme:
     return tree_stepper(mechanism.model, controller, dt, scheme)
 
 
-def clamped_step(solve: Callable[[NDArray[np.bool_], NDArray[np.float64]], NDArray[np.float64]],
-                 command: NDArray[np.float64], damping: NDArray[np.float64], limit: NDArray[np.float64],
-                 state: NDArray[np.int8]) -> NDArray[np.float64]:
+def clamped_step(
+    solve: Callable[[NDArray[np.bool_], NDArray[np.float64]], NDArray[np.float64]],
+    command: NDArray[np.float64],
+    damping: NDArray[np.float64],
+    limit: NDArray[np.float64],
+    state: NDArray[np.int8],
+) -> NDArray[np.float64]:
     """One implicit-damping step with the applied torque clamped at ``limit``, by active set.
 
     The step solves ``(M + dt Kd_free) dv = dt (tau - b)`` where a free joint's torque is
@@ -236,8 +247,14 @@ class TreeSemiImplicit:
         self._data = self._model.createData()
         self._vector = is_vector_space(model)
 
-    def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def run(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         c = self._c
         if c.hold is not None:
             return self._run_sampled(q, v, q_out, v_out, keep_going)
@@ -253,9 +270,15 @@ class TreeSemiImplicit:
 
         return self._loop(q, v, q_out, v_out, keep_going, increment)
 
-    def _loop(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-              v_out: NDArray[np.float64], keep_going: KeepGoing,
-              increment: Callable[[int, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]) -> int:
+    def _loop(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+        increment: Callable[[int, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]],
+    ) -> int:
         """The step loop in scaled variables w = dt v: w += increment(k, q_k, w_k), then
         q_{k+1} = q_k (+) w_{k+1}; each new state written, the checks every CHECK_EVERY."""
         dt, plant = self._dt, self._plant
@@ -268,8 +291,14 @@ class TreeSemiImplicit:
                 return k + 1
         return int(q_out.shape[0])
 
-    def _run_clamped(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-                     v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def _run_clamped(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         """The implicit step with the torque clamped (:func:`clamped_step`, scaled w = dt v)."""
         c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
         assert c.effort_limit is not None
@@ -295,8 +324,14 @@ class TreeSemiImplicit:
         finally:
             model.armature = damped
 
-    def _run_sampled(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-                     v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def _run_sampled(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         """Zero-order hold: the clamped law from the state every ``hold`` steps, held."""
         c, dt, law, model, data = self._c, self._dt, self._law, self._model, self._data
         hold = c.hold
@@ -313,8 +348,14 @@ class TreeSemiImplicit:
 
         return self._loop(q, v, q_out, v_out, keep_going, increment)
 
-    def _run_sampled_vector(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-                            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def _run_sampled_vector(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         """The zero-order hold on a vector-space configuration (q (+) w = q + w exactly):
         the same steps as the general loop, written in place into the output rows (no
         copy per step)."""
@@ -343,8 +384,14 @@ class TreeSemiImplicit:
                 return done
         return int(total)
 
-    def _run_fast(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-                  v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def _run_fast(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         """Vector-space configuration (q (+) w = q + w exactly) and G cancelling.
 
         Row k of ``history`` is z_k = [q_k, w_k, 1] (a step) or [q_k, w_k, q_r(t_k)] (a
@@ -400,13 +447,20 @@ class TreeRK4:
             self._model.gravity = pin.Motion.Zero()  # G cancels exactly
         self._data = self._model.createData()
 
-    def _accel(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float,
-               held: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    def _accel(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], t: float, held: NDArray[np.float64] | None
+    ) -> NDArray[np.float64]:
         tau = held if held is not None else self._c.clamp(self._law.command(q, v, t))
         return pin.aba(self._model, self._data, q, v, tau)
 
-    def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def run(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         model, dt, h, c = self._plant, self._dt, self._dt / 2, self._c
         held = None
         for k in range(q_out.shape[0]):
@@ -440,8 +494,9 @@ class ReducedStepper:
         g = controller.gravity_model
         self._g_data = None if g is None else g.createData()
 
-    def _project(self, q_guess: NDArray[np.float64], x_a: NDArray[np.float64],
-                 t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _project(
+        self, q_guess: NDArray[np.float64], x_a: NDArray[np.float64], t: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         q, err, jac = self.c.project(self.c.with_actuated(q_guess, x_a))
         if not err < PROJECTION_FAIL:
             raise SimulationDiverged(
@@ -462,8 +517,14 @@ class ReducedStepper:
             g_c = s.T @ pin.computeGeneralizedGravity(g, self._g_data, q)
         return s, m_a, b_a, g_c
 
-    def run(self, q: NDArray[np.float64], v: NDArray[np.float64], q_out: NDArray[np.float64],
-            v_out: NDArray[np.float64], keep_going: KeepGoing) -> int:
+    def run(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_out: NDArray[np.float64],
+        v_out: NDArray[np.float64],
+        keep_going: KeepGoing,
+    ) -> int:
         c, ctl, dt = self.c, self.ctl, self.dt
         kd = ctl.kd
         damping = dt * np.diag(kd)
@@ -485,8 +546,13 @@ class ReducedStepper:
                 if held is not None:  # explicit: the held torque does not see v_{k+1}
                     v_a = v_a + np.linalg.solve(m_a, dt * (tau - b_a))
                 elif ctl.effort_limit is not None:
-                    def solve(free: NDArray[np.bool_], torque: NDArray[np.float64], m: NDArray[np.float64] = m_a,
-                              b: NDArray[np.float64] = b_a) -> NDArray[np.float64]:
+
+                    def solve(
+                        free: NDArray[np.bool_],
+                        torque: NDArray[np.float64],
+                        m: NDArray[np.float64] = m_a,
+                        b: NDArray[np.float64] = b_a,
+                    ) -> NDArray[np.float64]:
                         return np.asarray(np.linalg.solve(m + dt * np.diag(kd * free), dt * (torque - b)), dtype=float)
 
                     v_a = v_a + clamped_step(solve, command, kd, ctl.effort_limit, state)

@@ -50,8 +50,11 @@ class _ComputedOnRead:
 
 def _same_memory(a: NDArray[Any], b: NDArray[Any]) -> bool:
     """True when ``a`` and ``b`` view the very same elements (same start, shape, strides)."""
-    return (a.shape == b.shape and a.strides == b.strides
-            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
+    return (
+        a.shape == b.shape
+        and a.strides == b.strides
+        and a.__array_interface__["data"][0] == b.__array_interface__["data"][0]
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,13 +171,19 @@ def set_point(qd: Any, joint_names: Sequence[str]) -> NDArray[np.float64]:
     """A set point given for an existing run: one finite number per joint of the run."""
     target = real_array(qd, "qd")
     if target.shape != (len(joint_names),):
-        raise InputError(f"{{parameter}} has shape {target.shape} but the run has {len(joint_names)} joint(s) "
-                         f"({', '.join(joint_names)}); give one value per joint", parameter="qd",
-                         expected=len(joint_names), got=target.shape)
+        raise InputError(
+            f"{{parameter}} has shape {target.shape} but the run has {len(joint_names)} joint(s) "
+            f"({', '.join(joint_names)}); give one value per joint",
+            parameter="qd",
+            expected=len(joint_names),
+            got=target.shape,
+        )
     if not np.all(np.isfinite(target)):
         raise InputError(f"{{parameter}} contains NaN or inf ({target.tolist()}); give finite numbers", parameter="qd")
     if np.any(np.abs(target) > MAX_COORDINATE):
-        raise InputError(f"{{parameter}} is absurdly large (|x| > {MAX_COORDINATE:g} rad or m); give angles in rad "
-                         "and positions in m", parameter="qd")
+        raise InputError(
+            f"{{parameter}} is absurdly large (|x| > {MAX_COORDINATE:g} rad or m); give angles in rad "
+            "and positions in m",
+            parameter="qd",
+        )
     return target
-

@@ -103,8 +103,13 @@ def urdf_digest(robot: Robot) -> str:
 
 
 @functools.lru_cache(maxsize=_ROBOTS_KEPT)
-def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: tuple[str, ...],
-                  allow_mesh_dirs: tuple[str, ...], digest: str) -> Robot:
+def nominal_robot(
+    spec: str,
+    lock: tuple[tuple[str, float], ...],
+    package_dirs: tuple[str, ...],
+    allow_mesh_dirs: tuple[str, ...],
+    digest: str,
+) -> Robot:
     """The nominal :class:`pdg_pin.Robot`, loaded once per process (its warnings were
     shown where the sweep started).
 
@@ -116,9 +121,12 @@ def nominal_robot(spec: str, lock: tuple[tuple[str, float], ...], package_dirs: 
         warnings.simplefilter("ignore", PdgWarning)
         robot = load_robot(spec, lock=dict(lock), package_dirs=package_dirs, allow_mesh_dirs=allow_mesh_dirs)
     if urdf_digest(robot) != digest:
-        raise ModelError(f"the URDF of '{spec}' read by this worker differs from the one the sweep started with "
-                         "(another SHA-256); give every worker the same file", got=urdf_digest(robot),
-                         expected=digest)
+        raise ModelError(
+            f"the URDF of '{spec}' read by this worker differs from the one the sweep started with "
+            "(another SHA-256); give every worker the same file",
+            got=urdf_digest(robot),
+            expected=digest,
+        )
     return robot
 
 
@@ -152,15 +160,35 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
             plant = perturbed_robot(nominal, frame=task.payload_frame, **plant_options)
             gravity_model = nominal.model
         n = len(task.qd)
-        predicted = (np.zeros(n) if gravity_model is None
-                     else static_error(plant.model, nominal.model, gains.kp, nominal.configuration(task.qd)))
+        predicted = (
+            np.zeros(n)
+            if gravity_model is None
+            else static_error(plant.model, nominal.model, gains.kp, nominal.configuration(task.qd))
+        )
         try:
-            trajectory = simulate(plant, gains, qd=task.qd, q0=task.q0, duration=task.duration, dt=task.dt,
-                                  scheme=task.scheme, gravity_model=gravity_model)
+            trajectory = simulate(
+                plant,
+                gains,
+                qd=task.qd,
+                q0=task.q0,
+                duration=task.duration,
+                dt=task.dt,
+                scheme=task.scheme,
+                gravity_model=gravity_model,
+            )
         except SimulationDiverged as exc:
             empty = np.full(n, np.nan)
-            return CellResult(True, float(exc.time), empty, predicted, math.nan, math.nan, empty,
-                              np.array(gains.kp), np.array(gains.kd))
+            return CellResult(
+                True,
+                float(exc.time),
+                empty,
+                predicted,
+                math.nan,
+                math.nan,
+                empty,
+                np.array(gains.kp),
+                np.array(gains.kd),
+            )
     metrics = evaluate(trajectory)
     steps = [o for o in metrics.overshoot_percent if o is not None]
     return CellResult(
@@ -174,4 +202,3 @@ def run_cell(task: Task, values: tuple[float, ...]) -> CellResult:
         kp=np.array(gains.kp),
         kd=np.array(gains.kd),
     )
-

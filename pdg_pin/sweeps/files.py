@@ -51,15 +51,32 @@ def csv_text(result: SweepResult) -> str:
     diverged cell has no value."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["cell", *result.parameters, *SCALAR_COLUMNS,
-                     *(f"{column}[{joint}]" for column in JOINT_COLUMNS for joint in result.joint_names)])
+    writer.writerow(
+        [
+            "cell",
+            *result.parameters,
+            *SCALAR_COLUMNS,
+            *(f"{column}[{joint}]" for column in JOINT_COLUMNS for joint in result.joint_names),
+        ]
+    )
     for index in range(result.size):
         cell = result.cell(index)
-        per_joint = {"final_error": cell["final_error_per_joint"], "predicted_error": cell["predicted_error_per_joint"],
-                     "peak_tau": cell["peak_tau_per_joint"], "kp": cell["kp"], "kd": cell["kd"]}
+        per_joint = {
+            "final_error": cell["final_error_per_joint"],
+            "predicted_error": cell["predicted_error_per_joint"],
+            "peak_tau": cell["peak_tau_per_joint"],
+            "kp": cell["kp"],
+            "kd": cell["kd"],
+        }
         scalars = [int(cell["diverged"]), *(cell[name] for name in list(SCALAR_COLUMNS)[1:])]
-        writer.writerow([index, *(_field(v) for v in cell["params"].values()), *(_field(v) for v in scalars),
-                         *(_field(v) for column in JOINT_COLUMNS for v in per_joint[column])])
+        writer.writerow(
+            [
+                index,
+                *(_field(v) for v in cell["params"].values()),
+                *(_field(v) for v in scalars),
+                *(_field(v) for column in JOINT_COLUMNS for v in per_joint[column]),
+            ]
+        )
     return buffer.getvalue()
 
 
@@ -101,7 +118,9 @@ def sweep_figure(result: SweepResult) -> Figure:
 
     shown = plotted_parameters(result)
     if not shown:
-        raise ValueError(f"a figure shows one or two varied parameters; this sweep varies {sum(s > 1 for s in result.shape)}")
+        raise ValueError(
+            f"a figure shows one or two varied parameters; this sweep varies {sum(s > 1 for s in result.shape)}"
+        )
     simulated = np.where(result.diverged, np.nan, result.final_error_norm)
     predicted = result.predicted_error_norm
     with_prediction = bool(np.nanmax(np.abs(predicted), initial=0.0) > 0)
@@ -131,8 +150,9 @@ def sweep_figure(result: SweepResult) -> Figure:
     top = float(finite.max()) if finite.size else 1.0
     x, y = np.asarray(result.axes[cols]), np.asarray(result.axes[rows])
     for ax, (name, values) in zip(axes, panels):
-        image = ax.pcolormesh(x, y, _squeeze(result, values), shading="nearest", vmin=0.0, vmax=top or 1.0,
-                              cmap="viridis")
+        image = ax.pcolormesh(
+            x, y, _squeeze(result, values), shading="nearest", vmin=0.0, vmax=top or 1.0, cmap="viridis"
+        )
         failed = _squeeze(result, result.diverged.astype(float)) > 0
         yy, xx = np.nonzero(failed)
         if yy.size:

@@ -75,15 +75,20 @@ class Parameter:
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{{parameter}} {self.name} takes numbers, got {shown(value)}", parameter="params",
-                             got=shown(value)) from None
+            raise InputError(
+                f"{{parameter}} {self.name} takes numbers, got {shown(value)}", parameter="params", got=shown(value)
+            ) from None
         low_ok = number > self.lowest if self.strict else number >= self.lowest
         if not (math.isfinite(number) and low_ok and number <= self.highest):
             bound = f"> {self.lowest:g}" if self.strict else f">= {self.lowest:g}"
             if math.isfinite(self.highest):
                 bound += f" and <= {self.highest:g}"
-            raise InputError(f"{{parameter}} {self.name} must be finite and {bound} ({self.meaning}), got {number:g}",
-                             parameter="params", expected=bound, got=number)
+            raise InputError(
+                f"{{parameter}} {self.name} must be finite and {bound} ({self.meaning}), got {number:g}",
+                parameter="params",
+                expected=bound,
+                got=number,
+            )
         return number
 
 
@@ -93,8 +98,15 @@ PARAMETERS: dict[str, Parameter] = {
     for p in (
         Parameter("alpha", "controller", "-", 0.0, True, "Method 4's kp = alpha k_gi"),
         Parameter("kp_scale", "controller", "-", 0.0, True, "factor on every tuned kp, kd unchanged"),
-        Parameter("mass_scale", "plant", "-", MASS_SCALE_RANGE[0], False, "factor on every link's mass and inertia",
-                  MASS_SCALE_RANGE[1]),
+        Parameter(
+            "mass_scale",
+            "plant",
+            "-",
+            MASS_SCALE_RANGE[0],
+            False,
+            "factor on every link's mass and inertia",
+            MASS_SCALE_RANGE[1],
+        ),
         Parameter("payload", "plant", "kg", 0.0, False, "point mass at the payload frame"),
         Parameter("gravity_scale", "plant", "-", 0.0, False, "factor on the plant's gravity"),
     )
@@ -111,8 +123,12 @@ def parameter(name: str) -> Parameter:
         return PARAMETERS[name]
     close = difflib.get_close_matches(name, PARAMETERS, n=1, cutoff=0.5)
     hint = f"did you mean {close[0]}? " if close else ""
-    raise InputError(f"{{parameter}}: unknown parameter '{shown(name)}'; {hint}choose from {', '.join(PARAMETERS)}",
-                     parameter="params", expected=tuple(PARAMETERS), got=name)
+    raise InputError(
+        f"{{parameter}}: unknown parameter '{shown(name)}'; {hint}choose from {', '.join(PARAMETERS)}",
+        parameter="params",
+        expected=tuple(PARAMETERS),
+        got=name,
+    )
 
 
 def parse_param(text: str) -> tuple[str, tuple[float, ...]]:
@@ -127,17 +143,21 @@ def parse_param(text: str) -> tuple[str, tuple[float, ...]]:
     name = name.strip()
     form = "write NAME=START:STOP:COUNT (e.g. mass_scale=0.8:1.2:9) or NAME=VALUE"
     if not sep or not name or not spec.strip():
-        raise InputError(f"{{parameter}} '{shown(text)}' is not a parameter range; {form}", parameter="params", got=text)
+        raise InputError(
+            f"{{parameter}} '{shown(text)}' is not a parameter range; {form}", parameter="params", got=text
+        )
     param = parameter(name)
     parts = spec.split(":")
     if len(parts) not in (1, 3):
-        raise InputError(f"{{parameter}} '{shown(text)}' has {len(parts)} ':'-separated fields; {form}",
-                         parameter="params", got=text)
+        raise InputError(
+            f"{{parameter}} '{shown(text)}' has {len(parts)} ':'-separated fields; {form}", parameter="params", got=text
+        )
     try:
         numbers = [number_text(p) for p in parts[:2]]
     except ValueError:
-        raise InputError(f"{{parameter}} '{shown(text)}': START and STOP must be numbers; {form}",
-                         parameter="params", got=text) from None
+        raise InputError(
+            f"{{parameter}} '{shown(text)}': START and STOP must be numbers; {form}", parameter="params", got=text
+        ) from None
     if len(parts) == 1:
         return name, (param.check(numbers[0]),)
     try:
@@ -145,15 +165,26 @@ def parse_param(text: str) -> tuple[str, tuple[float, ...]]:
     except ValueError:
         cells = 0
     if cells < 1 or parts[2].strip() != str(cells):
-        raise InputError(f"{{parameter}} '{shown(text)}': COUNT must be a whole number >= 1, got '{shown(parts[2])}'",
-                         parameter="params", got=text)
+        raise InputError(
+            f"{{parameter}} '{shown(text)}': COUNT must be a whole number >= 1, got '{shown(parts[2])}'",
+            parameter="params",
+            got=text,
+        )
     start, stop = numbers
     if cells == 1 and start != stop:
-        raise InputError(f"{{parameter}} '{shown(text)}': one value cannot span {start:g} to {stop:g}; "
-                         f"write {name}={start:g} or a COUNT >= 2", parameter="params", got=text)
+        raise InputError(
+            f"{{parameter}} '{shown(text)}': one value cannot span {start:g} to {stop:g}; "
+            f"write {name}={start:g} or a COUNT >= 2",
+            parameter="params",
+            got=text,
+        )
     if cells > MAX_CELLS:
-        raise InputError(f"{{parameter}} '{shown(text)}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
-                         parameter="params", expected=MAX_CELLS, got=cells)
+        raise InputError(
+            f"{{parameter}} '{shown(text)}': {cells:,} values is above the limit of {MAX_CELLS:,} cells",
+            parameter="params",
+            expected=MAX_CELLS,
+            got=cells,
+        )
     for bound in (start, stop):
         param.check(bound)
     return name, tuple(float(v) for v in np.linspace(start, stop, cells))
@@ -169,8 +200,9 @@ def parse_params(texts: Sequence[str]) -> dict[str, tuple[float, ...]]:
     for text in texts:
         name, values = parse_param(text)
         if name in params:
-            raise InputError(f"{{parameter}} {name} is given twice; give each parameter once", parameter="params",
-                             got=text)
+            raise InputError(
+                f"{{parameter}} {name} is given twice; give each parameter once", parameter="params", got=text
+            )
         params[name] = values
     return params
 
@@ -212,8 +244,9 @@ def grid(params: Mapping[str, Sequence[float]]) -> Grid:
             values, or more than :data:`MAX_CELLS` cells.
     """
     if not params:
-        raise InputError("{parameter} is empty; give at least one parameter to sweep, e.g. {'alpha': [1.2, 2.0]}",
-                         parameter="params")
+        raise InputError(
+            "{parameter} is empty; give at least one parameter to sweep, e.g. {'alpha': [1.2, 2.0]}", parameter="params"
+        )
     names, axes = [], []
     for name, values in params.items():
         param = parameter(str(name))
@@ -227,7 +260,11 @@ def grid(params: Mapping[str, Sequence[float]]) -> Grid:
         axes.append(tuple(param.check(v) for v in listed))
     result = Grid(tuple(names), tuple(axes))
     if result.size > MAX_CELLS:
-        raise InputError(f"{{parameter}} make {result.size:,} cells ({' x '.join(map(str, result.shape))}), above the "
-                         f"limit of {MAX_CELLS:,}; use fewer values", parameter="params", expected=MAX_CELLS,
-                         got=result.size)
+        raise InputError(
+            f"{{parameter}} make {result.size:,} cells ({' x '.join(map(str, result.shape))}), above the "
+            f"limit of {MAX_CELLS:,}; use fewer values",
+            parameter="params",
+            expected=MAX_CELLS,
+            got=result.size,
+        )
     return result

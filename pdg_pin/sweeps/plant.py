@@ -48,8 +48,11 @@ def attachment_frame(model: pin.Model, name: str | None = None) -> str:
         return bodies[-1]
     if not model.existFrame(name):
         links = ", ".join(f.name for f in model.frames if f.type == pin.FrameType.BODY)
-        raise InputError(f"{{parameter}} '{name}' is not a frame of the robot; choose a link: {links}",
-                         parameter="payload_frame", got=name)
+        raise InputError(
+            f"{{parameter}} '{name}' is not a frame of the robot; choose a link: {links}",
+            parameter="payload_frame",
+            got=name,
+        )
     return name
 
 
@@ -77,8 +80,12 @@ def perturbed_model(
     """
     low, high = MASS_SCALE_RANGE
     if not low <= finite_number(mass_scale, "mass_scale") <= high:
-        raise InputError(f"{{parameter}} must be between {low:g} and {high:g} (a factor on every link's mass), got "
-                         f"{mass_scale:g}", parameter="mass_scale", expected=MASS_SCALE_RANGE, got=mass_scale)
+        raise InputError(
+            f"{{parameter}} must be between {low:g} and {high:g} (a factor on every link's mass), got {mass_scale:g}",
+            parameter="mass_scale",
+            expected=MASS_SCALE_RANGE,
+            got=mass_scale,
+        )
     for value, what in ((payload, "payload"), (gravity_scale, "gravity_scale")):
         if finite_number(value, what) < 0:
             raise InputError(f"{{parameter}} must be >= 0, got {value:g}", parameter=what, got=value)
@@ -130,8 +137,11 @@ def static_error(
             plant, plant_data, q
         )
         residual = kp * pin.difference(plant, q, qd) + mismatch
-        jacobian = (pin.computeGeneralizedGravityDerivatives(model, model_data, q)
-                    - pin.computeGeneralizedGravityDerivatives(plant, plant_data, q) - stiffness)
+        jacobian = (
+            pin.computeGeneralizedGravityDerivatives(model, model_data, q)
+            - pin.computeGeneralizedGravityDerivatives(plant, plant_data, q)
+            - stiffness
+        )
         try:
             step = np.linalg.solve(jacobian, -residual)
         except np.linalg.LinAlgError:

@@ -134,8 +134,12 @@ def sweep(
     """
     time_grid(dt, duration)
     if scheme not in SCHEMES:
-        raise InputError(f"{{parameter}}: unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}",
-                         parameter="scheme", expected=SCHEMES, got=scheme)
+        raise InputError(
+            f"{{parameter}}: unknown scheme '{scheme}'; choose one of {', '.join(SCHEMES)}",
+            parameter="scheme",
+            expected=SCHEMES,
+            got=scheme,
+        )
     if executor is not None and workers is not None:
         raise InputError("{parameter}: give an executor or a number of workers, not both", parameter="workers")
     pool_size = min(usable_cores(), worker_limit()[0]) if workers is None else check_workers(workers)
@@ -153,10 +157,19 @@ def sweep(
     for cell_rule in _distinct_rules(request.rule, cells_grid):  # the rule's warnings, once each
         tune(nominal, cell_rule, bounds=bounds)
     task = Task(
-        robot=spec, urdf_sha256=urdf_digest(nominal), lock=tuple(nominal.locked.items()), package_dirs=dirs,
+        robot=spec,
+        urdf_sha256=urdf_digest(nominal),
+        lock=tuple(nominal.locked.items()),
+        package_dirs=dirs,
         allow_mesh_dirs=mesh_dirs,
-        rule=request.rule, bounds=bounds, parameters=cells_grid.names, qd=tuple(x_d.tolist()),
-        q0=tuple(x_0.tolist()), duration=float(duration), dt=float(dt), scheme=scheme,
+        rule=request.rule,
+        bounds=bounds,
+        parameters=cells_grid.names,
+        qd=tuple(x_d.tolist()),
+        q0=tuple(x_0.tolist()),
+        duration=float(duration),
+        dt=float(dt),
+        scheme=scheme,
         payload_frame=request.payload_frame,
     )
     cells = cells_grid.cells()
@@ -164,18 +177,23 @@ def sweep(
     if executor is None:
         context = multiprocessing.get_context("forkserver")
         try:
-            with concurrent.futures.ProcessPoolExecutor(max_workers=min(pool_size, cells_grid.size),
-                                                        mp_context=context, initializer=watch_parent,
-                                                        initargs=(os.getpid(), PARENT_POLL)) as pool:
+            with concurrent.futures.ProcessPoolExecutor(
+                max_workers=min(pool_size, cells_grid.size),
+                mp_context=context,
+                initializer=watch_parent,
+                initargs=(os.getpid(), PARENT_POLL),
+            ) as pool:
                 try:
                     results = run_all(pool, task, cells, progress, cancel=False)
                 except BaseException:
                     _stop_workers(pool)  # a signal, Ctrl-C, a cell's bug: no waiting for the running cells
                     raise
         except BrokenProcessPool:
-            raise PdgError("a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
-                           "under `if __name__ == \"__main__\":` (each worker imports the main module), and a "
-                           "worker may have run out of memory") from None
+            raise PdgError(
+                "a worker process of the sweep ended abruptly; a script that runs a sweep must do it "
+                'under `if __name__ == "__main__":` (each worker imports the main module), and a '
+                "worker may have run out of memory"
+            ) from None
         where = f"process pool, {pool_size} worker{'s' if pool_size != 1 else ''}"
     else:
         results = run_all(executor, task, cells, progress)
@@ -216,13 +234,21 @@ def check_sweep(
     cells_grid = grid(params)
     chosen = _rule(robot, rule, tuning)
     if "alpha" in cells_grid.names and not isinstance(chosen, Method4):
-        raise InputError(f"{{parameter}}: alpha is Method 4's factor; it does not change the gains of "
-                         f"{_rule_name(chosen)} (sweep kp_scale instead)", parameter="params", got="alpha")
+        raise InputError(
+            f"{{parameter}}: alpha is Method 4's factor; it does not change the gains of "
+            f"{_rule_name(chosen)} (sweep kp_scale instead)",
+            parameter="params",
+            got="alpha",
+        )
     plant_params = [n for n in cells_grid.names if PARAMETERS[n].acts_on == "plant"]
     if robot.is_closed_chain and plant_params:
-        raise InputError(f"{{parameter}}: {robot.name} is a closed chain; the perturbed plant and its static "
-                         f"prediction are for open chains: sweep only alpha and kp_scale on it (not "
-                         f"{', '.join(plant_params)})", parameter="params", got=tuple(plant_params))
+        raise InputError(
+            f"{{parameter}}: {robot.name} is a closed chain; the perturbed plant and its static "
+            f"prediction are for open chains: sweep only alpha and kp_scale on it (not "
+            f"{', '.join(plant_params)})",
+            parameter="params",
+            got=tuple(plant_params),
+        )
     frame = attachment_frame(robot.model, payload_frame)
     return SweepRequest(cells_grid, chosen, frame)
 
@@ -230,20 +256,29 @@ def check_sweep(
 def _rule(robot: Robot, rule: Rule | int, tuning: Mapping[str, Any] | None) -> Rule:
     """The rule object of ``rule`` (an int with the ``tuning`` options), checked against ``robot``."""
     if isinstance(rule, bool) or not isinstance(rule, (Rule, int, np.integer)):
-        raise InputError(f"{{parameter}} must be a rule (Method1 ... Method4, Manual) or a method number 1-4, "
-                         f"got {rule!r}", parameter="rule", got=repr(rule))
+        raise InputError(
+            f"{{parameter}} must be a rule (Method1 ... Method4, Manual) or a method number 1-4, got {rule!r}",
+            parameter="rule",
+            got=repr(rule),
+        )
     if isinstance(rule, (int, np.integer)):
         options = dict(tuning or {})
         unknown = sorted(set(options) - set(TUNING_OPTIONS))
         if unknown:
-            raise InputError(f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from "
-                             f"{', '.join(TUNING_OPTIONS)}", parameter="tuning", got=tuple(unknown))
+            raise InputError(
+                f"{{parameter}}: unknown option(s) {', '.join(unknown)}; choose from {', '.join(TUNING_OPTIONS)}",
+                parameter="tuning",
+                got=tuple(unknown),
+            )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PdgWarning)  # tune warns when the sweep starts
             return rule_for(int(rule), robot=robot, **options)
     if tuning:
-        raise InputError("{parameter}: options go into the rule object itself (Method4(alpha=...)); give "
-                         "tuning= only with a method number", parameter="tuning")
+        raise InputError(
+            "{parameter}: options go into the rule object itself (Method4(alpha=...)); give "
+            "tuning= only with a method number",
+            parameter="tuning",
+        )
     rule.check(robot)
     return rule
 
@@ -260,8 +295,14 @@ def _distinct_rules(rule: Rule, cells_grid: Grid) -> list[Rule]:
     return [dataclasses.replace(rule, alpha=a) for a in sorted(set(alphas))]  # type: ignore[type-var]
 
 
-def run_all(executor: concurrent.futures.Executor, task: Task, cells: np.ndarray,
-            progress: Callable[[int], None] | None = None, *, cancel: bool = True) -> list[CellResult]:
+def run_all(
+    executor: concurrent.futures.Executor,
+    task: Task,
+    cells: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+    *,
+    cancel: bool = True,
+) -> list[CellResult]:
     """Every cell of ``cells`` (C, P) run on ``executor``, in cell order; ``progress(1)``
     as each finishes. The first cell that raises (a bug, not a divergence) cancels the rest
     (``cancel=False``: the caller stops the executor itself; a ``ProcessPoolExecutor``
@@ -311,8 +352,10 @@ def worker_limit() -> tuple[int, str]:
     if available is None:
         return by_cores, f"{cores} core{'s' if cores != 1 else ''}, {WORKERS_PER_CORE} workers per core"
     by_memory = max(1, available // WORKER_MEMORY)
-    why = (f"{cores} core{'s' if cores != 1 else ''} ({WORKERS_PER_CORE} workers per core) and "
-           f"{available / 2**30:.3g} GiB of memory available ({WORKER_MEMORY // 2**20} MiB per worker)")
+    why = (
+        f"{cores} core{'s' if cores != 1 else ''} ({WORKERS_PER_CORE} workers per core) and "
+        f"{available / 2**30:.3g} GiB of memory available ({WORKER_MEMORY // 2**20} MiB per worker)"
+    )
     return int(min(by_cores, by_memory)), why
 
 
@@ -340,9 +383,13 @@ def check_workers(workers: object, what: str = "workers") -> int:
     number = count(workers, what, high=MAX_WORKERS)
     limit, why = worker_limit()
     if number > limit:
-        raise InputError(f"{{parameter}} {number} is more than this machine runs usefully: {why} make room for at "
-                         f"most {limit}; give {{parameter}} {limit} or fewer (or run on a cluster)",
-                         parameter=what, expected=limit, got=number)
+        raise InputError(
+            f"{{parameter}} {number} is more than this machine runs usefully: {why} make room for at "
+            f"most {limit}; give {{parameter}} {limit} or fewer (or run on a cluster)",
+            parameter=what,
+            expected=limit,
+            got=number,
+        )
     return number
 
 
@@ -379,29 +426,56 @@ def _running(pid: int) -> bool:
 def _spec(robot: str | os.PathLike[str]) -> str:
     """The robot's spec as a worker elsewhere can read it: a URDF path made absolute."""
     if not isinstance(robot, (str, os.PathLike)):
-        raise InputError(f"{{parameter}} must be a robot's name or URDF path (each worker loads it), got a "
-                         f"{type(robot).__name__}; pass the name or path it was loaded from, and lock=",
-                         parameter="robot", got=type(robot).__name__)
+        raise InputError(
+            f"{{parameter}} must be a robot's name or URDF path (each worker loads it), got a "
+            f"{type(robot).__name__}; pass the name or path it was loaded from, and lock=",
+            parameter="robot",
+            got=type(robot).__name__,
+        )
     text = os.fspath(robot)
     path = Path(text).expanduser()
     looks_like_path = text.endswith(".urdf") or os.sep in text or "/" in text
     return str(path.resolve()) if looks_like_path or path.is_file() else text
 
 
-def _collect(results: list[CellResult], task: Task, limits: np.ndarray, nominal: Robot, cells_grid: Grid,
-             cells: np.ndarray, elapsed: float, where: str) -> SweepResult:
+def _collect(
+    results: list[CellResult],
+    task: Task,
+    limits: np.ndarray,
+    nominal: Robot,
+    cells_grid: Grid,
+    cells: np.ndarray,
+    elapsed: float,
+    where: str,
+) -> SweepResult:
     def stacked(field: str) -> np.ndarray:
         return np.array([getattr(r, field) for r in results], dtype=float)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return SweepResult(
-            robot=nominal.name, rule=task.rule, joint_names=tuple(nominal.actuated_joints),
-            parameters=cells_grid.names, axes=cells_grid.axes, values=cells, qd=np.array(task.qd),
-            q0=np.array(task.q0), duration=task.duration, dt=task.dt, scheme=task.scheme,
-            payload_frame=task.payload_frame, effort_limit=limits,
-            diverged=np.array([r.diverged for r in results], dtype=bool), divergence_time=stacked("divergence_time"),
-            final_error=stacked("final_error"), predicted_error=stacked("predicted_error"),
-            l2_error=stacked("l2_error"), overshoot=stacked("overshoot"), peak_tau=stacked("peak_tau"),
-            kp=stacked("kp"), kd=stacked("kd"), elapsed=elapsed, workers=where,
+            robot=nominal.name,
+            rule=task.rule,
+            joint_names=tuple(nominal.actuated_joints),
+            parameters=cells_grid.names,
+            axes=cells_grid.axes,
+            values=cells,
+            qd=np.array(task.qd),
+            q0=np.array(task.q0),
+            duration=task.duration,
+            dt=task.dt,
+            scheme=task.scheme,
+            payload_frame=task.payload_frame,
+            effort_limit=limits,
+            diverged=np.array([r.diverged for r in results], dtype=bool),
+            divergence_time=stacked("divergence_time"),
+            final_error=stacked("final_error"),
+            predicted_error=stacked("predicted_error"),
+            l2_error=stacked("l2_error"),
+            overshoot=stacked("overshoot"),
+            peak_tau=stacked("peak_tau"),
+            kp=stacked("kp"),
+            kd=stacked("kd"),
+            elapsed=elapsed,
+            workers=where,
         )

@@ -75,8 +75,9 @@ def lyapunov_v2(kp: NDArray[np.float64], kd: NDArray[np.float64], b: DynamicsBou
     return [c27, c28]
 
 
-def gravity_conditions(kp: NDArray[np.float64], kd: NDArray[np.float64], kg: NDArray[np.float64],
-                       bound: str) -> list[Condition]:
+def gravity_conditions(
+    kp: NDArray[np.float64], kd: NDArray[np.float64], kg: NDArray[np.float64], bound: str
+) -> list[Condition]:
     """Conditions of Section III-C: kp_i > ``bound`` (eqs. 33-35; ``bound`` names what kg
     holds: ``k_gi``, ``k_g``, or their certified upper bounds) and Kd below Kp (eq. 38)."""
     on_boundary = np.isclose(kp, kg, rtol=_BOUNDARY_RTOL, atol=0.0)
@@ -101,6 +102,9 @@ def gravity_conditions(kp: NDArray[np.float64], kd: NDArray[np.float64], kg: NDA
 
 def required(value: float | None, name: str) -> float:
     if value is None:
-        raise TuningError(f"the bounds were computed without {name}, which this rule needs; "
-                          "compute them with it (or with every quantity)", parameter="bounds")
+        raise TuningError(
+            f"the bounds were computed without {name}, which this rule needs; "
+            "compute them with it (or with every quantity)",
+            parameter="bounds",
+        )
     return float(value)

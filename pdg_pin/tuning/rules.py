@@ -229,16 +229,23 @@ class BandwidthFloor:
         omega = finite_number(self.omega, "min_bandwidth")
         zeta = finite_number(self.zeta, "floor_damping")
         if omega < 0:
-            raise InputError(f"{{parameter}} must be >= 0 rad/s (0 disables the floor), got {omega:g}",
-                             parameter="min_bandwidth", got=omega)
+            raise InputError(
+                f"{{parameter}} must be >= 0 rad/s (0 disables the floor), got {omega:g}",
+                parameter="min_bandwidth",
+                got=omega,
+            )
         if zeta <= 0:
-            raise InputError(f"{{parameter}} must be > 0 (a damping ratio, 1 = critical), got {zeta:g}",
-                             parameter="floor_damping", got=zeta)
+            raise InputError(
+                f"{{parameter}} must be > 0 (a damping ratio, 1 = critical), got {zeta:g}",
+                parameter="floor_damping",
+                got=zeta,
+            )
         object.__setattr__(self, "omega", omega)
         object.__setattr__(self, "zeta", zeta)
 
-    def apply(self, kp: NDArray[np.float64], kd: NDArray[np.float64], inertia_max: NDArray[np.float64],
-              names: Sequence[str]) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...], str | None]:
+    def apply(
+        self, kp: NDArray[np.float64], kd: NDArray[np.float64], inertia_max: NDArray[np.float64], names: Sequence[str]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...], str | None]:
         """Raise the joints below the floor: (kp, kd, floored joints, the note saying
         which, None when none is)."""
         omega, zeta = np.float64(self.omega), np.float64(self.zeta)  # overflow gives inf, reported by tune
@@ -308,7 +315,8 @@ class _GravityRule:
                 raise TuningError(
                     "{parameter} gains need certified bounds, and these have no k_gi_upper or k_g_upper: compute "
                     "them with compute_bounds(robot, certify=True), or leave bounds=None and tune computes them",
-                    parameter="certified")
+                    parameter="certified",
+                )
             k_gi, k_g, name = upper, upper_g, "k_gi_upper"
         kg = np.full(bounds.n, required(k_g, "k_g")) if uniform else np.asarray(_required_array(k_gi), float).copy()
         bound = ("k_g_upper" if self.certified else "k_g") if uniform else name
@@ -320,14 +328,21 @@ class _GravityRule:
         return Derived(kp, kd, conditions, floored, () if note is None else (note,))
 
     def _shared_options(self) -> dict[str, Any]:
-        return {"sharing": self.sharing, "min_bandwidth": self.floor.omega, "floor_damping": self.floor.zeta,
-                "certified": self.certified}
+        return {
+            "sharing": self.sharing,
+            "min_bandwidth": self.floor.omega,
+            "floor_damping": self.floor.zeta,
+            "certified": self.certified,
+        }
 
 
 def _required_array(value: NDArray[np.float64] | None) -> NDArray[np.float64]:
     if value is None:
-        raise TuningError("the bounds were computed without k_gi or inertia_max, which Methods 3/4 need; "
-                          "compute them with those quantities", parameter="bounds")
+        raise TuningError(
+            "the bounds were computed without k_gi or inertia_max, which Methods 3/4 need; "
+            "compute them with those quantities",
+            parameter="bounds",
+        )
     return value
 
 
@@ -381,8 +396,9 @@ class Method4(_GravityRule):
     def __post_init__(self) -> None:
         alpha = finite_number(self.alpha, "alpha")
         if alpha <= 0:
-            raise InputError(f"{{parameter}} must be > 0 (Method 4 asks for alpha > 1), got {alpha}",
-                             parameter="alpha", got=alpha)
+            raise InputError(
+                f"{{parameter}} must be > 0 (Method 4 asks for alpha > 1), got {alpha}", parameter="alpha", got=alpha
+            )
         object.__setattr__(self, "alpha", alpha)
         _sharing(self.sharing)
 
@@ -460,13 +476,13 @@ def rule_for(
             its tuned joints (the message names them) and the example has the right length.
     """
     if isinstance(method, (bool, np.bool_)) or method not in METHODS:  # True == 1 is not a method
-        raise InputError(f"unknown {{parameter}} {method!r}; choose 1, 2, 3 or 4 (Table 2)", parameter="method",
-                         got=method)
+        raise InputError(
+            f"unknown {{parameter}} {method!r}; choose 1, 2, 3 or 4 (Table 2)", parameter="method", got=method
+        )
     method = int(method)
     for flag, given_flag in (("per_joint", per_joint), ("eq45", eq45), ("certified", certified)):
         if given_flag is not None and not isinstance(given_flag, (bool, np.bool_)):  # "no" is truthy
-            raise InputError(f"{{parameter}} must be True or False, got {given_flag!r}", parameter=flag,
-                             got=given_flag)
+            raise InputError(f"{{parameter}} must be True or False, got {given_flag!r}", parameter=flag, got=given_flag)
     given = {1: "kp", 2: "kd"}.get(method)
     for name, value in (("kp", kp), ("kd", kd)):
         if value is not None and name != given:
@@ -479,8 +495,9 @@ def rule_for(
         what = "the proportional gains" if given == "kp" else "the derivative gains"
         count = f"{n} values" if n else "one value per joint"
         example = f" (e.g. {' '.join(['1.0'] * n)})" if n else ""
-        raise TuningError(f"Method {method} needs {given}, {what}: give {{parameter}} with {count}{example}",
-                          parameter=given)
+        raise TuningError(
+            f"Method {method} needs {given}, {what}: give {{parameter}} with {count}{example}", parameter=given
+        )
     vector = kp if given == "kp" else kd
     if robot is not None and given is not None and vector is not None:
         positive_vector(robot, vector, given)
@@ -497,8 +514,9 @@ def rule_for(
     return Method4(alpha, sharing, floor, bool(certified))
 
 
-def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: Vector, kd: Vector,
-                     alpha: float | None = None) -> Rule:
+def rule_from_record(
+    method: int | None, options: dict[str, Any] | None, *, kp: Vector, kd: Vector, alpha: float | None = None
+) -> Rule:
     """The rule a record of gains names (``Gains.to_dict()``: its ``method`` and
     ``options``; an older record without options gives the method's defaults and its
     ``alpha``): the inverse of :meth:`Rule.options` for reading gains back, built by
@@ -512,10 +530,14 @@ def rule_from_record(method: int | None, options: dict[str, Any] | None, *, kp: 
     if variant not in ("eq29", "eq45"):
         raise InputError(f"{{parameter}} must be 'eq29' or 'eq45', got {variant!r}", parameter="variant")
     sharing = _sharing(opts.get("sharing"))
-    return rule_for(int(method), kp=opts.get("kp", kp) if method == 1 else None,
-                    kd=opts.get("kd", kd) if method == 2 else None,
-                    alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA), eq45=variant == "eq45",
-                    per_joint=None if sharing is None else sharing == "per_joint",
-                    min_bandwidth=opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
-                    floor_damping=opts.get("floor_damping", DEFAULT_FLOOR_DAMPING),
-                    certified=bool(opts.get("certified", False)))
+    return rule_for(
+        int(method),
+        kp=opts.get("kp", kp) if method == 1 else None,
+        kd=opts.get("kd", kd) if method == 2 else None,
+        alpha=opts.get("alpha", alpha if alpha is not None else DEFAULT_ALPHA),
+        eq45=variant == "eq45",
+        per_joint=None if sharing is None else sharing == "per_joint",
+        min_bandwidth=opts.get("min_bandwidth", DEFAULT_MIN_BANDWIDTH),
+        floor_damping=opts.get("floor_damping", DEFAULT_FLOOR_DAMPING),
+        certified=bool(opts.get("certified", False)),
+    )

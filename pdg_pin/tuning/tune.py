@@ -34,8 +34,7 @@ from .rules import (
     rule_for,
 )
 
-__all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains",
-           "tune"]
+__all__ = ["DEFAULT_ALPHA", "DEFAULT_FLOOR_DAMPING", "DEFAULT_MIN_BANDWIDTH", "METHODS", "Condition", "Gains", "tune"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,18 +95,27 @@ class Gains(ReadOnlyArrays):
         return self.rule.alpha if isinstance(self.rule, Method4) else None
 
     @classmethod
-    def manual(cls, kp: Sequence[float] | NDArray[np.float64], kd: Sequence[float] | NDArray[np.float64],
-               joint_names: Sequence[str]) -> Gains:
+    def manual(
+        cls,
+        kp: Sequence[float] | NDArray[np.float64],
+        kd: Sequence[float] | NDArray[np.float64],
+        joint_names: Sequence[str],
+    ) -> Gains:
         """Gains chosen by hand, checked for positivity only (copies of kp and kd are kept)."""
         rule = Manual(kp, kd)
         kp_a, kd_a = np.array(rule.kp, dtype=float), np.array(rule.kd, dtype=float)
         names = () if isinstance(joint_names, (str, bytes)) else tuple(joint_names)
         if not names or not all(isinstance(n, str) for n in names):  # "ab" is not the joints ("a", "b")
-            raise InputError(f"{{parameter}} must be a sequence of joint names (str), got {shown(joint_names)}",
-                             parameter="joint_names")
+            raise InputError(
+                f"{{parameter}} must be a sequence of joint names (str), got {shown(joint_names)}",
+                parameter="joint_names",
+            )
         if len(names) != kp_a.size or kd_a.size != kp_a.size:
-            raise InputError(f"{{parameter}}: kp has {kp_a.size} values, kd {kd_a.size}, joint_names "
-                             f"{len(names)}; give one of each per joint", parameter="joint_names")
+            raise InputError(
+                f"{{parameter}}: kp has {kp_a.size} values, kd {kd_a.size}, joint_names "
+                f"{len(names)}; give one of each per joint",
+                parameter="joint_names",
+            )
         return cls(kp_a, kd_a, rule, (positivity(kp_a, kd_a),), names)
 
     def to_dict(self) -> dict[str, Any]:
@@ -165,19 +173,40 @@ def tune(
     if bounds is not None:
         instance_argument(bounds, DynamicsBounds, "bounds", "a DynamicsBounds (from compute_bounds(robot)) or None")
     if isinstance(rule, (int, np.integer)) or isinstance(rule, bool):
-        rule = rule_for(cast(int, rule), kp=kp, kd=kd, alpha=alpha, eq45=eq45, per_joint=per_joint,
-                        min_bandwidth=min_bandwidth, floor_damping=floor_damping, certified=certified, robot=robot)
-    elif any(v is not None for v in (kp, kd, per_joint)) or eq45 or certified or alpha != DEFAULT_ALPHA \
-            or min_bandwidth != DEFAULT_MIN_BANDWIDTH or floor_damping != DEFAULT_FLOOR_DAMPING:
-        raise InputError("a rule object carries its own options; give them to the rule, e.g. Method4(alpha=2.0)",
-                         parameter="rule")
+        rule = rule_for(
+            cast(int, rule),
+            kp=kp,
+            kd=kd,
+            alpha=alpha,
+            eq45=eq45,
+            per_joint=per_joint,
+            min_bandwidth=min_bandwidth,
+            floor_damping=floor_damping,
+            certified=certified,
+            robot=robot,
+        )
+    elif (
+        any(v is not None for v in (kp, kd, per_joint))
+        or eq45
+        or certified
+        or alpha != DEFAULT_ALPHA
+        or min_bandwidth != DEFAULT_MIN_BANDWIDTH
+        or floor_damping != DEFAULT_FLOOR_DAMPING
+    ):
+        raise InputError(
+            "a rule object carries its own options; give them to the rule, e.g. Method4(alpha=2.0)", parameter="rule"
+        )
     elif not isinstance(rule, Rule):
-        raise InputError(f"unknown {{parameter}} {rule!r}; give Method1(kp), Method2(kd), Method3(), Method4() or "
-                         "Manual(kp, kd), or a method number 1-4", parameter="rule")
+        raise InputError(
+            f"unknown {{parameter}} {rule!r}; give Method1(kp), Method2(kd), Method3(), Method4() or "
+            "Manual(kp, kd), or a method number 1-4",
+            parameter="rule",
+        )
     rule.check(robot)
     if isinstance(rule, Method4) and rule.alpha <= 1:
-        warnings.warn(PdgWarning(f"alpha = {rule.alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"),
-                      stacklevel=2)
+        warnings.warn(
+            PdgWarning(f"alpha = {rule.alpha} <= 1: below Method 4's condition alpha > 1 (eq. 41)"), stacklevel=2
+        )
     if rule.needs and bounds is None:  # only what the rule reads
         bounds = compute_bounds(robot, quantities=rule.needs - {"certificate"}, certify="certificate" in rule.needs)
     if bounds is not None and tuple(bounds.joint_names) != tuple(robot.joint_names):
@@ -193,10 +222,18 @@ def tune(
             raise InputError(
                 f"{gain} overflows on joint(s) {', '.join(bad)}: the rule's inputs are too large "
                 "(the given gains, alpha or the bandwidth floor); give realistic values",
-                parameter="rule", joint=bad[0],
+                parameter="rule",
+                joint=bad[0],
             )
-    return Gains(kp=derived.kp, kd=derived.kd, rule=rule, conditions=derived.conditions,
-                 joint_names=tuple(robot.joint_names), floored=derived.floored, notes=derived.notes)
+    return Gains(
+        kp=derived.kp,
+        kd=derived.kd,
+        rule=rule,
+        conditions=derived.conditions,
+        joint_names=tuple(robot.joint_names),
+        floored=derived.floored,
+        notes=derived.notes,
+    )
 
 
 def _gains_digest(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> bytes:
@@ -204,7 +241,9 @@ def _gains_digest(kp: NDArray[np.float64], kd: NDArray[np.float64]) -> bytes:
     return np.asarray(kp, dtype=float).tobytes() + np.asarray(kd, dtype=float).tobytes()
 
 
-def gain_vectors(robot: Robot, gains: Gains, *, positive: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def gain_vectors(
+    robot: Robot, gains: Gains, *, positive: bool = True
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(kp, kd) of ``gains`` given for ``robot``, shapes (n,): one finite number per tuned
     joint, for the robot's joints (when the gains name theirs), strictly positive (eq. 21)
     unless ``positive`` is False (:func:`pdg_pin.analysis.gate.check` reports eq. 21 itself).
@@ -219,7 +258,9 @@ def gain_vectors(robot: Robot, gains: Gains, *, positive: bool = True) -> tuple[
             f"the gains are for joints ({shown_names(gains.joint_names, quote=False)}) but {robot.name} tunes "
             f"({shown_names(robot.joint_names, quote=False)}); tune for this robot or give "
             "Gains.manual(kp, kd, robot.joint_names)",
-            parameter="gains", expected=tuple(robot.joint_names), got=tuple(gains.joint_names),
+            parameter="gains",
+            expected=tuple(robot.joint_names),
+            got=tuple(gains.joint_names),
         )
     if positive:
         return positive_vector(robot, gains.kp, "kp"), positive_vector(robot, gains.kd, "kd")

@@ -74,7 +74,7 @@ def _image(alt: str, src: str, images: Mapping[str, bytes]) -> str:
     data = images.get(src)
     if data is None and _NOT_RELATIVE.match(src):
         return f"<p>{inline(f'![{alt}]({src})')}</p>"
-    suffix = src[src.rfind("."):].lower() if "." in src else ""
+    suffix = src[src.rfind(".") :].lower() if "." in src else ""
     if data is not None and suffix in _MIME:
         src = f"data:{_MIME[suffix]};base64,{base64.b64encode(data).decode('ascii')}"
     return f'<p><img alt="{escape(text_of(alt))}" src="{escape(src)}"></p>'
@@ -97,7 +97,15 @@ def markdown_html(text: str, *, images: Mapping[str, bytes] | None = None) -> st
             out.append(f"<h{level}>{inline(line[level:].strip())}</h{level}>")
             i += 1
             continue
-        kind = "table" if line.startswith("|") else "list" if line.startswith("- ") else "image" if _IMAGE.match(line) else "p"
+        kind = (
+            "table"
+            if line.startswith("|")
+            else "list"
+            if line.startswith("- ")
+            else "image"
+            if _IMAGE.match(line)
+            else "p"
+        )
         i += 1
         while kind in ("table", "list", "p") and i < len(lines) and lines[i].strip():
             nxt = lines[i].rstrip()

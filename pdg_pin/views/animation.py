@@ -64,8 +64,9 @@ def keyframe_pose(transform: NDArray[np.float64]) -> tuple[list[float], list[flo
     return [float(c) for c in transform[:3, 3]], [float(x), float(y), float(z), float(w)]
 
 
-def add_animation(viewer: Any, visualizer: Any, frames: NDArray[np.float64], *, fps: float,
-                  repetitions: int = 1, play: bool = True) -> None:
+def add_animation(
+    viewer: Any, visualizer: Any, frames: NDArray[np.float64], *, fps: float, repetitions: int = 1, play: bool = True
+) -> None:
     """Key every visual of ``visualizer`` at each configuration of ``frames`` (F, nq),
     ``fps`` frames per second, as one meshcat animation (poses by :func:`keyframe_pose`)."""
     animation = meshcat().animation.Animation(default_framerate=fps)
@@ -160,7 +161,9 @@ def export_html(robot: Robot, t: Any, q: Any, path: str | os.PathLike[str], **op
         InputError: ``robot`` is a path (the order of 0.2, ``export_html(path, robot, t, q)``).
     """
     if isinstance(robot, (str, os.PathLike)):
-        raise InputError("export_html takes the robot first and the path last since 0.3: "
-                         "export_html(robot, t, q, path)", parameter="robot")
+        raise InputError(
+            "export_html takes the robot first and the path last since 0.3: export_html(robot, t, q, path)",
+            parameter="robot",
+        )
     html = animation_html(robot, t, q, **options)
     return atomic_write(path, html)

@@ -138,8 +138,14 @@ def _camera_basis(direction: NDArray[np.float64]) -> tuple[NDArray[np.float64], 
     return forward, right, np.cross(right, forward)
 
 
-def project(points: NDArray[np.float64], target: NDArray[np.float64], position: NDArray[np.float64], *,
-            aspect: float, fov_deg: float = CAMERA_FOV_DEG) -> NDArray[np.float64]:
+def project(
+    points: NDArray[np.float64],
+    target: NDArray[np.float64],
+    position: NDArray[np.float64],
+    *,
+    aspect: float,
+    fov_deg: float = CAMERA_FOV_DEG,
+) -> NDArray[np.float64]:
     """Normalised device coordinates (x right, y up, both in [-1, 1] inside the view) of
     world ``points`` (K, 3) seen by a camera at ``position`` looking at ``target``, with a
     view of ``aspect`` = width / height: shape (K, 2). Points behind the camera get inf."""
@@ -164,16 +170,23 @@ def _bisect(decreasing: Any, lo: float, hi: float, level: float, steps: int) -> 
     return 0.5 * (lo + hi)
 
 
-def _distance_bracket(ahead: NDArray[np.float64], radius: float, fill: float, tan_half: float,
-                      aspect: float) -> tuple[float, float]:
+def _distance_bracket(
+    ahead: NDArray[np.float64], radius: float, fill: float, tan_half: float, aspect: float
+) -> tuple[float, float]:
     """Camera distances between which the fit lies: every point in front of the camera
     (by :data:`NEAR_GAP` radii), and far enough for the bounding sphere to fit."""
     lo = max(float(np.max(-ahead)), 0.0) + NEAR_GAP * radius
     return lo, max(lo, radius * (1 + 1 / (fill * tan_half * min(aspect, 1.0))))
 
 
-def fit_distance(rel: NDArray[np.float64], direction: NDArray[np.float64], *, aspect: float,
-                 fill: float = FILL, fov_deg: float = CAMERA_FOV_DEG) -> float:
+def fit_distance(
+    rel: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    *,
+    aspect: float,
+    fill: float = FILL,
+    fov_deg: float = CAMERA_FOV_DEG,
+) -> float:
     """Camera distance [m] from the target at which points ``rel`` (K, 3) [m, relative to
     the target] span ``fill`` of the view's width or height, whichever binds, the camera
     looking at the target along ``-direction``. The extent shrinks monotonically with
@@ -202,8 +215,9 @@ def _hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
         return points
 
 
-def frame_points(points: NDArray[np.float64], direction: NDArray[np.float64], *,
-                 aspect: float = NOMINAL_ASPECT, fill: float = FILL) -> Framing:
+def frame_points(
+    points: NDArray[np.float64], direction: NDArray[np.float64], *, aspect: float = NOMINAL_ASPECT, fill: float = FILL
+) -> Framing:
     """The framing along ``direction`` whose view of ``aspect`` shows the points'
     projection centred, spanning ``fill`` of the width or the height.
 

@@ -63,8 +63,9 @@ def _visuals(robot: Robot) -> _Visuals:
         check_visuals(robot)  # before Pinocchio loads every mesh
         dirs = [d for d in robot.package_dirs if d]
         try:
-            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf.text, pin.GeometryType.VISUAL,
-                                                   package_dirs=dirs)
+            geometry = pin.buildGeomFromUrdfString(
+                robot.model, robot.urdf.text, pin.GeometryType.VISUAL, package_dirs=dirs
+            )
         except (RuntimeError, ValueError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise ModelError(f"cannot build the visual geometry of {shown(robot.name)}: {shown(first)}") from None
@@ -120,7 +121,9 @@ def _shape_points(shape: object) -> NDArray[np.float64]:
     if isinstance(shape, coal.Cylinder):
         return np.vstack([_circle(shape.radius, -shape.halfLength), _circle(shape.radius, shape.halfLength)])
     if isinstance(shape, coal.Capsule):
-        return np.vstack([shape.radius * sphere + [0, 0, -shape.halfLength], shape.radius * sphere + [0, 0, shape.halfLength]])
+        return np.vstack(
+            [shape.radius * sphere + [0, 0, -shape.halfLength], shape.radius * sphere + [0, 0, shape.halfLength]]
+        )
     if isinstance(shape, coal.Cone):
         return np.vstack([_circle(shape.radius, -shape.halfLength), [[0.0, 0.0, shape.halfLength]]])
     shape.computeLocalAABB()  # type: ignore[attr-defined]

@@ -48,7 +48,6 @@ _SERVER_REQUEST_TIMEOUT_MS = 20_000
 _SERVER_STOP_TIMEOUT = 5.0
 
 
-
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
     """Ask Linux to SIGTERM this (child) process when its parent dies: no orphan server."""
     try:
@@ -152,8 +151,16 @@ class LiveView:
             rest = rest_configuration(robot)
             extent = scene_extent(robot, [rest[None]])
             framing = frame_points(extent, view_direction(robot.model))
-            self.viz = draw_scene(self.viewer, robot, visual_model(robot), framing=framing, style=style,
-                                  floor=floor_height(extent), qd=qd, rest=rest)
+            self.viz = draw_scene(
+                self.viewer,
+                robot,
+                visual_model(robot),
+                framing=framing,
+                style=style,
+                floor=floor_height(extent),
+                qd=qd,
+                rest=rest,
+            )
         except BaseException:
             self.close()
             raise

@@ -170,8 +170,11 @@ def _part(chunks: list[_Chunk], rgba: tuple[float, float, float, float] | None) 
     smooth = normals is not None and not _flat(vertices, faces, normals)
     corners = np.hstack([vertices, normals]) if smooth and normals is not None else vertices
     unique, inverse = np.unique(corners.astype(np.float32), axis=0, return_inverse=True)
-    arrays = (np.ascontiguousarray(unique[:, :3]), inverse.reshape(-1)[faces].astype(np.uint32),
-              np.ascontiguousarray(unique[:, 3:]) if smooth else None)
+    arrays = (
+        np.ascontiguousarray(unique[:, :3]),
+        inverse.reshape(-1)[faces].astype(np.uint32),
+        np.ascontiguousarray(unique[:, 3:]) if smooth else None,
+    )
     for array in arrays:
         if array is not None:
             array.flags.writeable = False  # shared by every view of the file (cached)
@@ -209,8 +212,11 @@ def _triangles_class() -> type:
             attributes = {"position": mg.pack_numpy_array(self.part.vertices.T)}
             if self.part.normals is not None:
                 attributes["normal"] = mg.pack_numpy_array(self.part.normals.T)
-            return {"uuid": self.uuid, "type": "BufferGeometry",
-                    "data": {"attributes": attributes, "index": mg.pack_numpy_array(self.part.faces.T)}}
+            return {
+                "uuid": self.uuid,
+                "type": "BufferGeometry",
+                "data": {"attributes": attributes, "index": mg.pack_numpy_array(self.part.faces.T)},
+            }
 
     return Triangles
 
@@ -228,16 +234,22 @@ def draw_mesh_file(node: Any, geometry_object: Any, rgba: Any = None) -> int:
     try:
         parts = mesh_parts(geometry_object.meshPath)
     except Exception as exc:  # trimesh and pycollada raise many kinds; Pinocchio read the file
-        warnings.warn(PdgWarning(f"cannot read {Path(geometry_object.meshPath).name} for drawing "
-                                 f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
-                                 "drawn from Pinocchio's copy, in one colour"), stacklevel=2)
+        warnings.warn(
+            PdgWarning(
+                f"cannot read {Path(geometry_object.meshPath).name} for drawing "
+                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                "drawn from Pinocchio's copy, in one colour"
+            ),
+            stacklevel=2,
+        )
         parts = (_pinocchio_part(geometry_object),)
     fallback = tuple(float(c) for c in geometry_object.meshColor)
     triangles = _triangles_class()
     for k, part in enumerate(parts):
         colour = tuple(float(c) for c in rgba) if rgba is not None else part.rgba or fallback
-        material = mg.MeshPhongMaterial(color=_rgb_int(colour), opacity=colour[3], transparent=colour[3] < 1.0,
-                                        flatShading=part.normals is None)
+        material = mg.MeshPhongMaterial(
+            color=_rgb_int(colour), opacity=colour[3], transparent=colour[3] < 1.0, flatShading=part.normals is None
+        )
         node[str(k)].set_object(triangles(part), material)
     return len(parts)
 
@@ -247,8 +259,9 @@ def _pinocchio_part(geometry_object: Any) -> MeshPart:
     undone, the viewer applies it), flat, in the URDF's colour."""
     shape = geometry_object.geometry
     vertices = np.asarray(shape.vertices(), dtype=float).reshape(-1, 3) / np.asarray(geometry_object.meshScale)
-    faces = np.array([[t[0], t[1], t[2]] for t in (shape.tri_indices(k) for k in range(shape.num_tris))],
-                     dtype=np.uint32).reshape(-1, 3)
+    faces = np.array(
+        [[t[0], t[1], t[2]] for t in (shape.tri_indices(k) for k in range(shape.num_tris))], dtype=np.uint32
+    ).reshape(-1, 3)
     return MeshPart(vertices=vertices.astype(np.float32), faces=faces, normals=None, rgba=None)
 
 

@@ -36,7 +36,9 @@ def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], N
     if q_a.ndim != 2 or q_a.shape[0] != t_a.size or t_a.size == 0:
         raise InputError(
             f"trajectory shapes do not match: t has shape {t_a.shape}, q {np.shape(q)}; give t (N,) and q (N, nq)",
-            parameter="q", expected=(t_a.size, robot.nq), got=np.shape(q),
+            parameter="q",
+            expected=(t_a.size, robot.nq),
+            got=np.shape(q),
         )
     if not (np.all(np.isfinite(t_a)) and np.all(np.isfinite(q_a))):
         raise InputError("trajectory contains NaN or inf; give finite times and configurations", parameter="q")
@@ -51,7 +53,9 @@ def configurations(robot: Robot, t: Any, q: Any) -> tuple[NDArray[np.float64], N
     raise InputError(
         f"q has {q_a.shape[1]} columns but {robot.name} has nq = {robot.nq}, nv = {robot.nv}, n = {robot.n}; "
         "give Pinocchio configurations, tree joint coordinates or tuned coordinates",
-        parameter="q", expected=robot.nq, got=q_a.shape[1],
+        parameter="q",
+        expected=robot.nq,
+        got=q_a.shape[1],
     )
 
 
@@ -83,8 +87,9 @@ def frame_times(t: NDArray[np.float64], fps: float, speed: float) -> NDArray[np.
     return np.minimum(t[0] + np.arange(frames) * speed / rate, t[-1])
 
 
-def resample(model: pin.Model, t: NDArray[np.float64], q: NDArray[np.float64],
-             times: NDArray[np.float64]) -> NDArray[np.float64]:
+def resample(
+    model: pin.Model, t: NDArray[np.float64], q: NDArray[np.float64], times: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Configurations at ``times`` (inside [t0, tN]), interpolated on the configuration
     manifold with ``pin.interpolate`` (right for continuous joints too): (len(times), nq)."""
     index = np.clip(np.searchsorted(t, times, side="right") - 1, 0, max(t.size - 2, 0))

@@ -131,5 +131,10 @@ pdgKeepFramed(viewer, {framing});
 def scene_page(recorder: SceneRecorder, *, title: str, framing: Framing | None) -> str:
     """One self-contained HTML page showing the recorded scene in a full-window viewer,
     its camera refitted to the window (when ``framing`` keeps points)."""
-    return _PAGE.format(title=html_escape(title), script=viewer_script(), fit=asset("fit.js"),
-                        commands=js_commands(recorder.commands()), framing=js_framing(framing))
+    return _PAGE.format(
+        title=html_escape(title),
+        script=viewer_script(),
+        fit=asset("fit.js"),
+        commands=js_commands(recorder.commands()),
+        framing=js_framing(framing),
+    )

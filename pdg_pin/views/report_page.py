@@ -88,8 +88,11 @@ pdgTimeline(pdgViewers, {{
 
 
 def _panel(index: int, label: str, note: str | None) -> str:
-    inner = f'<div class="pdg-note">{html_escape(note)}</div>' if note is not None else (
-        f'<div class="pdg-pane" id="pdg-pane-{index}"></div>')
+    inner = (
+        f'<div class="pdg-note">{html_escape(note)}</div>'
+        if note is not None
+        else (f'<div class="pdg-pane" id="pdg-pane-{index}"></div>')
+    )
     return f'<div class="pdg-panel"><span class="pdg-label">{html_escape(label)}</span>{inner}</div>'
 
 
@@ -139,8 +142,16 @@ def report_html(
     base = SceneRecorder()
     mc = meshcat()
     first = next(iter(frames.values()))
-    visualizer = draw_scene(mc.Visualizer(window=base), robot, geometry, framing=framing, style=style,
-                            floor=floor_height(extent), qd=qd, rest=first[0])
+    visualizer = draw_scene(
+        mc.Visualizer(window=base),
+        robot,
+        geometry,
+        framing=framing,
+        style=style,
+        floor=floor_height(extent),
+        qd=qd,
+        rest=first[0],
+    )
     per_run: list[list[bytes] | None] = []
     panels = []
     for index, (label, run) in enumerate(runs.items()):
@@ -157,16 +168,27 @@ def report_html(
         panels.append(_panel(index, label, None))
     heading, body = _split_heading(markdown, title or f"pdg_pin: {robot.name}")
     starts = [float(np.asarray(run.t)[0]) for run in runs.values() if not isinstance(run, str)]
-    legend = ("The runs play on one clock: the button plays and pauses them, the slider scrubs them. "
-              "Green: the target posture. Red line: the tool's path over the run. "
-              "Drag in a view to turn it, scroll to zoom.")
+    legend = (
+        "The runs play on one clock: the button plays and pauses them, the slider scrubs them. "
+        "Green: the target posture. Red line: the tool's path over the run. "
+        "Drag in a view to turn it, scroll to zoom."
+    )
     return _PAGE.format(
-        title=html_escape(heading), heading=html_escape(heading), css=asset("report.css"), panels="\n".join(panels),
-        legend=legend, report=markdown_html(body, images=images), script=viewer_script(), fit=asset("fit.js"),
-        timeline=asset("report.js"), base=js_commands(base.commands()),
+        title=html_escape(heading),
+        heading=html_escape(heading),
+        css=asset("report.css"),
+        panels="\n".join(panels),
+        legend=legend,
+        report=markdown_html(body, images=images),
+        script=viewer_script(),
+        fit=asset("fit.js"),
+        timeline=asset("report.js"),
+        base=js_commands(base.commands()),
         runs="[" + ",\n".join("null" if c is None else js_commands(c) for c in per_run) + "]",
-        framing=js_framing(framing), duration=json.dumps(max((len(f) - 1) / fps for f in frames.values())),
-        speed=json.dumps(float(speed)), t0=json.dumps(min(starts)),
+        framing=js_framing(framing),
+        duration=json.dumps(max((len(f) - 1) / fps for f in frames.values())),
+        speed=json.dumps(float(speed)),
+        t0=json.dumps(min(starts)),
     )
 
 
@@ -178,8 +200,9 @@ def _split_heading(markdown: str, default: str) -> tuple[str, str]:
     return default, markdown
 
 
-def write_report_html(path: str | os.PathLike[str], robot: Robot, runs: Mapping[str, Trajectory | str],
-                      **options: Any) -> Path:
+def write_report_html(
+    path: str | os.PathLike[str], robot: Robot, runs: Mapping[str, Trajectory | str], **options: Any
+) -> Path:
     """Write :func:`report_html` to ``path`` (atomically); ``options`` are its keywords.
     Returns the path written."""
     return atomic_write(path, report_html(robot, runs, **options))

@@ -86,8 +86,11 @@ def apply_style(viewer: Any, style: SceneStyle) -> None:
     if style.background is not None:
         rgb = [float(c) for c in style.background]
         if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
-            raise InputError(f"background must be 3 numbers in [0, 1], got {style.background}",
-                             parameter="background", got=style.background)
+            raise InputError(
+                f"background must be 3 numbers in [0, 1], got {style.background}",
+                parameter="background",
+                got=style.background,
+            )
         viewer["/Background"].set_property("top_color", rgb)
         viewer["/Background"].set_property("bottom_color", rgb)
 
@@ -124,8 +127,9 @@ def draw_floor(viewer: Any, framing: Framing, height: float) -> None:
     )
 
 
-def load_robot_nodes(viewer: Any, robot: Robot, geometry: pin.GeometryModel, *, root: str,
-                     rgba: Sequence[float] | None = None) -> Any:
+def load_robot_nodes(
+    viewer: Any, robot: Robot, geometry: pin.GeometryModel, *, root: str, rgba: Sequence[float] | None = None
+) -> Any:
     """A Pinocchio MeshcatVisualizer of ``robot`` drawing into ``viewer`` under ``root``
     (mesh files drawn as :mod:`~pdg_pin.views.mesh_parts` reads them; meshcat's warnings
     passed on as :class:`PdgWarning`)."""
@@ -174,8 +178,9 @@ def draw_target(viewer: Any, robot: Robot, geometry: pin.GeometryModel, qd: Any,
 def draw_path(viewer: Any, points: NDArray[np.float64]) -> None:
     """The tool point's path (N, 3) [m, world], as one line."""
     mg = meshcat().geometry
-    viewer["path"].set_object(mg.Line(mg.PointsGeometry(np.asarray(points, dtype=np.float32).T),
-                                      mg.LineBasicMaterial(color=PATH_RGB)))
+    viewer["path"].set_object(
+        mg.Line(mg.PointsGeometry(np.asarray(points, dtype=np.float32).T), mg.LineBasicMaterial(color=PATH_RGB))
+    )
 
 
 def node_transforms(visualizer: Any, q: NDArray[np.float64]) -> list[tuple[str, NDArray[np.float64]]]:
@@ -195,8 +200,17 @@ def node_transforms(visualizer: Any, q: NDArray[np.float64]) -> list[tuple[str, 
     return out
 
 
-def draw_scene(viewer: Any, robot: Robot, geometry: pin.GeometryModel, *, framing: Framing, style: SceneStyle,
-               floor: float, qd: Any | None, rest: NDArray[np.float64]) -> Any:
+def draw_scene(
+    viewer: Any,
+    robot: Robot,
+    geometry: pin.GeometryModel,
+    *,
+    framing: Framing,
+    style: SceneStyle,
+    floor: float,
+    qd: Any | None,
+    rest: NDArray[np.float64],
+) -> Any:
     """Style, camera, floor (at height ``floor`` [m]), target ghost and the robot shown at
     ``rest`` (nq,): the static part of every pdg_pin scene. Returns the robot's
     MeshcatVisualizer (its nodes are under ``/meshcat/pinocchio``)."""

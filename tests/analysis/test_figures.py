@@ -26,8 +26,10 @@ DURATION = 0.3
 @pytest.fixture(scope="module")
 def runs(planar2, b2):
     qd = [1.0, 0.5]
-    return {f"Method {k}": simulate(planar2, tune(planar2, k, bounds=b2, **options), qd=qd, duration=DURATION)
-            for k, options in ((3, {}), (4, {"alpha": 1.2}))}
+    return {
+        f"Method {k}": simulate(planar2, tune(planar2, k, bounds=b2, **options), qd=qd, duration=DURATION)
+        for k, options in ((3, {}), (4, {"alpha": 1.2}))
+    }
 
 
 def test_figures_are_objects_of_the_object_oriented_api_and_leave_pyplot_alone(tmp_path):
@@ -44,7 +46,7 @@ run = simulate(robot, tune(robot, 2, kd=[3.0, 2.0]), qd=[1.0, 0.5], duration=0.1
 figures = [positions_figure({{"a": run}}, title="p"), torques_figure({{"a": run}}, title="t"),
            bars_figure({{"a": 1.0}}, title="b", ylabel="y"), run_figure(run, title="r")]
 assert all(type(f) is Figure for f in figures)
-save_figure(figures[0], r"{tmp_path / 'p.png'}")
+save_figure(figures[0], r"{tmp_path / "p.png"}")
 print("matplotlib.pyplot" in sys.modules, matplotlib.rcParams._get_backend_or_none() == before)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

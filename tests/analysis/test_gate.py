@@ -129,8 +129,14 @@ def test_the_certificate_supersedes_the_best_found_estimate(planar2, b2):
     report = check(planar2, gains, bounds=certified)
     assert report[EQ33_BEST].holds and report[EQ33_CERTIFIED].holds is False
     assert report.stability_shown_by is None and not report.passed
-    proven = check(planar2, tune(planar2, 4, alpha=1.2, bounds=b2), bounds=certified, qd=PLANAR2_QD,
-                   duration=2.0, control_period=0.01)
+    proven = check(
+        planar2,
+        tune(planar2, 4, alpha=1.2, bounds=b2),
+        bounds=certified,
+        qd=PLANAR2_QD,
+        duration=2.0,
+        control_period=0.01,
+    )
     assert proven.stability_shown_by == "eqs. 33-35 + 38 (certified k_gi)" and proven.passed
 
 

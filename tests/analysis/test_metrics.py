@@ -24,9 +24,18 @@ def _trajectory(t, x, qd, tau=None):
     n = x.shape[1]
     tau = np.zeros_like(x) if tau is None else np.asarray(tau, float).reshape(t.size, -1)
     return Trajectory(
-        t=t, q=x.copy(), qdot=np.gradient(x, t, axis=0), tau=tau, x=x, qd=np.asarray(qd, float),
-        q0=x[0].copy(), continuous=np.zeros(n, bool), joint_names=tuple(f"j{i}" for i in range(n)),
-        robot="hand-made", dt=float(t[1] - t[0]), scheme="exact",
+        t=t,
+        q=x.copy(),
+        qdot=np.gradient(x, t, axis=0),
+        tau=tau,
+        x=x,
+        qd=np.asarray(qd, float),
+        q0=x[0].copy(),
+        continuous=np.zeros(n, bool),
+        joint_names=tuple(f"j{i}" for i in range(n)),
+        robot="hand-made",
+        dt=float(t[1] - t[0]),
+        scheme="exact",
     )
 
 
@@ -71,7 +80,9 @@ def test_torque_norms():
     amplitude, omega = 3.0, 2 * math.pi
     t = np.arange(0.0, 4.0 + DT / 2, DT)
     x = np.zeros((t.size, 2))
-    both = _trajectory(t, x, [0.0, 0.0], np.column_stack([amplitude * np.sin(omega * t), amplitude * np.cos(omega * t)]))
+    both = _trajectory(
+        t, x, [0.0, 0.0], np.column_stack([amplitude * np.sin(omega * t), amplitude * np.cos(omega * t)])
+    )
     m = evaluate(both)
     assert m.tau_rms == pytest.approx(amplitude, rel=QUADRATURE)
     assert m.tau_mean == pytest.approx(amplitude, rel=QUADRATURE)
@@ -98,8 +109,9 @@ def test_continuous_joint_error_wraps():
     assert evaluate(traj).final_error == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("qd,match", [([1.0, 1.0], "shape"), ([[1.0]], "shape"), ([math.nan], "NaN"),
-                                      (["one"], "numbers")])
+@pytest.mark.parametrize(
+    "qd,match", [([1.0, 1.0], "shape"), ([[1.0]], "shape"), ([math.nan], "NaN"), (["one"], "numbers")]
+)
 def test_a_bad_set_point_is_refused(qd, match):
     """No silent broadcast of a wrong-length qd, no NaN metrics."""
     t = np.arange(0.0, 1.0 + DT / 2, DT)

@@ -49,8 +49,9 @@ def test_a_cut_run_has_the_full_runs_largest_ratio(name, q0, qd, ramp, period, d
     dt = period / 20 if period else 1e-3
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
-        cut = peak_run(robot, gains, qd=qd, q0=q0, ramp=ramp, duration=duration, dt=dt, control_period=period,
-                       bounds=bounds)
+        cut = peak_run(
+            robot, gains, qd=qd, q0=q0, ramp=ramp, duration=duration, dt=dt, control_period=period, bounds=bounds
+        )
         full = simulate(robot, gains, qd=qd, q0=q0, ramp=ramp, duration=duration, dt=dt, control_period=period)
     ratio = evaluate(full).peak_tau / effort_limits(robot)
     assert cut.cut, "the run should have been cut"
@@ -98,8 +99,10 @@ def _bisection(robot, gains, *, qd, q0, duration, dt, period, tol=0.01):
     return high
 
 
-@pytest.mark.parametrize("name, q0, qd, period", [("ur5", None, UR5_QD, None), ("ur5", None, UR5_QD, 0.004),
-                                                  ("panda", PANDA_Q0, PANDA_QD, None)])
+@pytest.mark.parametrize(
+    "name, q0, qd, period",
+    [("ur5", None, UR5_QD, None), ("ur5", None, UR5_QD, 0.004), ("panda", PANDA_Q0, PANDA_QD, None)],
+)
 def test_the_search_finds_the_bisections_ramp_in_fewer_runs(name, q0, qd, period):
     """Both answers are ramps that fit within 1 % of one that does not: they agree to 2 %."""
     robot, bounds, gains = _arm(name)
@@ -120,7 +123,6 @@ def test_check_reuses_the_searchs_run():
         warnings.simplefilter("ignore", PdgWarning)
         search = shortest_ramp(robot, gains, qd=UR5_QD, duration=3.0, dt=2e-4, control_period=0.004, bounds=bounds)
         reused = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search, control_period=0.004, duration=3.0)
-        again = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search.duration, control_period=0.004,
-                      duration=3.0)
+        again = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search.duration, control_period=0.004, duration=3.0)
     assert reused[TORQUE].value == pytest.approx(search.run.ratio.max(), rel=1e-15)
     assert reused[TORQUE].value == pytest.approx(again[TORQUE].value, rel=1e-12)

@@ -22,7 +22,12 @@ def global_k_gi(robot, i, seed=0):
     box = list(zip(dyn.lower, dyn.upper))
     result = differential_evolution(
         lambda x: -np.abs(dyn.gravity_jacobian(x)[i]).max(),
-        box, seed=seed, popsize=20, maxiter=400, tol=1e-10, polish=True,
+        box,
+        seed=seed,
+        popsize=20,
+        maxiter=400,
+        tol=1e-10,
+        polish=True,
     )
     return robot.n * -result.fun
 

@@ -77,8 +77,10 @@ def _dense_k_gi(robot, seed):
     box = [(None, None) if p else (a, b) for a, b, p in zip(lo, hi, robot.periodic)]
     for i in range(n):
         for s in np.argsort(-rows[:, i])[:3]:
+
             def fun(x, i=i):
                 return -np.abs(mechanism.gravity_jacobian(x)[i]).max()
+
             best[i] = max(best[i], -minimize(fun, xs[s], method="L-BFGS-B", bounds=box).fun)
     return n * best, xs
 
@@ -115,7 +117,9 @@ def test_certified_bound_is_above_a_dense_search_and_below_the_closed_form(tmp_p
     robot = _chain(tmp_path_factory, seed, n)
     tree = TreeBatch(robot.model)
     found = compute_bounds(robot, quantities={"k_g"})
-    certificate = certify_gravity(tree, robot.sample_lower, robot.sample_upper, found.k_gi, found.q_k_gi, max_cells=CELLS)
+    certificate = certify_gravity(
+        tree, robot.sample_lower, robot.sample_upper, found.k_gi, found.q_k_gi, max_cells=CELLS
+    )
     dense, xs = _dense_k_gi(robot, seed)
     # Rounding slack: both sides evaluate the same sums in double precision.
     assert np.all(certificate.k_gi_upper >= dense - 1e-9 * (1 + dense.max())), certificate.k_gi_upper - dense
@@ -133,7 +137,9 @@ def test_an_incomplete_certificate_still_holds(tmp_path_factory, seed, n):
     robot = _chain(tmp_path_factory, seed, n)
     found = compute_bounds(robot, samples=256, quantities={"k_g"})
     tree = TreeBatch(robot.model)
-    certificate = certify_gravity(tree, robot.sample_lower, robot.sample_upper, found.k_gi, found.q_k_gi, max_cells=FEW_CELLS)
+    certificate = certify_gravity(
+        tree, robot.sample_lower, robot.sample_upper, found.k_gi, found.q_k_gi, max_cells=FEW_CELLS
+    )
     assert not certificate.complete
     dense, _ = _dense_k_gi(robot, seed)
     assert np.all(certificate.k_gi_upper >= dense - 1e-9 * (1 + dense.max()))

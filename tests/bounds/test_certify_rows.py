@@ -103,14 +103,17 @@ def test_a_looser_tolerance_is_kept():
     assert np.all(gap[loose.k_gi >= LOADED * loose.k_g] <= 0.05)
 
 
-@pytest.mark.parametrize("options, parameter", [
-    (dict(tolerance=0.0), "certify.tolerance"),
-    (dict(tolerance=0.7), "certify.tolerance"),
-    (dict(tolerance=float("nan")), "certify.tolerance"),
-    (dict(floor=-1e-3), "certify.floor"),
-    (dict(max_cells=0), "certify.max_cells"),
-    (dict(max_cells=1.5), "certify.max_cells"),
-])
+@pytest.mark.parametrize(
+    "options, parameter",
+    [
+        (dict(tolerance=0.0), "certify.tolerance"),
+        (dict(tolerance=0.7), "certify.tolerance"),
+        (dict(tolerance=float("nan")), "certify.tolerance"),
+        (dict(floor=-1e-3), "certify.floor"),
+        (dict(max_cells=0), "certify.max_cells"),
+        (dict(max_cells=1.5), "certify.max_cells"),
+    ],
+)
 def test_bad_options_name_their_parameter(options, parameter):
     with pytest.raises(InputError) as info:
         CertifyOptions(**options)

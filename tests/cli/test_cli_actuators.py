@@ -26,8 +26,9 @@ def run(capsys, *argv):
 
 
 def test_simulate_saturate_json(capsys):
-    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2",
-                         "--saturate", "--json", *FAST)
+    code, out, err = run(
+        capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "2", "--saturate", "--json", *FAST
+    )
     assert code == 0, err
     data = json.loads(out)
     assert data["saturate"] is True and data["effort_limit"] == [150, 150, 150, 28, 28, 28]
@@ -38,20 +39,48 @@ def test_simulate_saturate_json(capsys):
 
 
 def test_simulate_effort_limit_overrides_and_is_checked(capsys):
-    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "1",
-                         "--effort-limit", "2.5", "0", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "1",
+        "--effort-limit",
+        "2.5",
+        "0",
+        "--json",
+        *FAST,
+    )
     assert code == 0, err
     data = json.loads(out)
     assert data["effort_limit"] == [2.5, None]  # 0: unlimited
     assert data["effort_limit_exceeded"] == ["joint1"] and data["metrics"]["saturated_time"][1] == 0
-    code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--effort-limit", "1",
-                       *FAST)
+    code, _, err = run(
+        capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--effort-limit", "1", *FAST
+    )
     assert code == 2 and "--effort-limit has 1 value(s) but planar2 tunes 2 joint(s)" in err
 
 
 def test_simulate_ramp_auto_json(capsys):
-    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--duration", "4",
-                         "--ramp", "auto", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "ur5",
+        "--method",
+        "4",
+        "--qd",
+        *UR5_QD,
+        "--duration",
+        "4",
+        "--ramp",
+        "auto",
+        "--json",
+        *FAST,
+    )
     assert code == 0, err
     data = json.loads(out)
     assert 0 < data["ramp_duration"] < 4 and data["ramp_search"]["runs"] >= 5
@@ -60,8 +89,25 @@ def test_simulate_ramp_auto_json(capsys):
 
 
 def test_simulate_ramp_auto_says_when_gravity_alone_is_too_much(capsys):
-    code, out, err = run(capsys, "simulate", "ur5", "--method", "4", "--qd", *UR5_QD, "--ramp", "auto",
-                         "--effort-limit", "150", "40", "150", "28", "28", "28", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "ur5",
+        "--method",
+        "4",
+        "--qd",
+        *UR5_QD,
+        "--ramp",
+        "auto",
+        "--effort-limit",
+        "150",
+        "40",
+        "150",
+        "28",
+        "28",
+        "28",
+        *FAST,
+    )
     assert code == 2 and out == ""
     (line,) = [line for line in err.splitlines() if "error" in line]
     assert "gravity load alone exceeds the effort limit of shoulder_lift_joint" in line
@@ -69,36 +115,88 @@ def test_simulate_ramp_auto_says_when_gravity_alone_is_too_much(capsys):
 
 
 def test_simulate_fixed_ramp_and_bad_ramp(capsys):
-    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "3",
-                         "--ramp", "1.5", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "3",
+        "--ramp",
+        "1.5",
+        "--json",
+        *FAST,
+    )
     assert code == 0 and json.loads(out)["ramp_duration"] == 1.5
     code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--ramp", "soon", *FAST)
     assert code == 2 and "--ramp" in err
 
 
 def test_simulate_control_period_warns_beyond_the_limit(capsys):
-    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
-                         "--control-period", "0.03", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "2",
+        "--control-period",
+        "0.03",
+        "--json",
+        *FAST,
+    )
     assert code == 0
     data = json.loads(out)
     assert data["max_control_period"] == pytest.approx(0.01705, rel=1e-3)
     assert data["dt"] == pytest.approx(0.03 / 20)  # no --dt: the period / 20
     assert "--control-period 0.03 s is beyond max_control_period" in err
-    code, out, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
-                         "--control-period", "0.01", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "2",
+        "--control-period",
+        "0.01",
+        "--json",
+        *FAST,
+    )
     assert code == 0 and "beyond" not in err and json.loads(out)["metrics"]["final_error"] < 1e-3
 
 
 def test_simulate_control_period_not_a_multiple_of_dt(capsys):
-    code, _, err = run(capsys, "simulate", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--dt", "0.001",
-                       "--control-period", "0.0025", *FAST)
+    code, _, err = run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--dt",
+        "0.001",
+        "--control-period",
+        "0.0025",
+        *FAST,
+    )
     assert code == 2
     assert "--control-period 0.0025 s is not a whole multiple of --dt 0.001 s" in err
 
 
 def test_tune_json_has_max_step_and_max_control_period(capsys):
-    code, out, err = run(capsys, "tune", "ur5", "--method", "4", "--effort-limit", "0", "150", "150", "28", "28",
-                         "28", "--json", *FAST)
+    code, out, err = run(
+        capsys, "tune", "ur5", "--method", "4", "--effort-limit", "0", "150", "150", "28", "28", "28", "--json", *FAST
+    )
     assert code == 0, err
     data = json.loads(out)
     assert data["max_step"][0] is None  # unlimited
@@ -133,8 +231,21 @@ def _tune_file(capsys, tmp_path, *options):
 
 
 def test_check_passes_and_fails_with_exit_codes(capsys, tmp_path):
-    code, out, err = run(capsys, "check", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--duration", "2",
-                         "--control-period", "0.01", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "check",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "2",
+        "--control-period",
+        "0.01",
+        "--json",
+        *FAST,
+    )
     assert code == 0, err
     data = json.loads(out)
     # pdg check certifies k_gi on an open chain: the certified set shows stability
@@ -159,12 +270,37 @@ def test_check_reads_the_gains_of_tune_json_and_of_export_json(capsys, tmp_path)
     needs = {c["name"]: c["needs"] for c in data["checks"]}
     assert needs[TORQUE] == "--qd" and needs[PERIOD] == "--control-period"
     assert {c["name"]: c["detail"] for c in data["checks"]}[TORQUE].endswith("give --qd")
-    code, out, err = run(capsys, "check", "planar2", "--gains", path, "--qd", *PLANAR2_QD, "--duration", "2",
-                         "--control-period", "0.01", "--json", *FAST)
+    code, out, err = run(
+        capsys,
+        "check",
+        "planar2",
+        "--gains",
+        path,
+        "--qd",
+        *PLANAR2_QD,
+        "--duration",
+        "2",
+        "--control-period",
+        "0.01",
+        "--json",
+        *FAST,
+    )
     assert code == 0, err
     exported = tmp_path / "export.json"
-    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", exported,
-                       "--control-period", "0.03", *FAST)
+    code, _, err = run(
+        capsys,
+        "export",
+        "planar2",
+        "--method",
+        "4",
+        "--format",
+        "json",
+        "-o",
+        exported,
+        "--control-period",
+        "0.03",
+        *FAST,
+    )
     assert code == 0, err
     code, out, _ = run(capsys, "check", "planar2", "--gains", exported, "--json", *FAST)
     data = json.loads(out)
@@ -202,8 +338,32 @@ def test_the_effort_warning_names_the_commands_own_ways_out(capsys):
 
 
 def test_the_effort_warning_of_a_command_without_those_flags(capsys, tmp_path):
-    _, _, err = run(capsys, "compare", "ur5", "--kp", "400", "400", "400", "3", "3", "1", "--kd", "20", "20", "20",
-                       "1", "1", "1", "--qd", *UR5_QD, "--duration", "0.2", "--out", tmp_path / "r", *FAST)
+    _, _, err = run(
+        capsys,
+        "compare",
+        "ur5",
+        "--kp",
+        "400",
+        "400",
+        "400",
+        "3",
+        "3",
+        "1",
+        "--kd",
+        "20",
+        "20",
+        "20",
+        "1",
+        "1",
+        "1",
+        "--qd",
+        *UR5_QD,
+        "--duration",
+        "0.2",
+        "--out",
+        tmp_path / "r",
+        *FAST,
+    )
     lines = [w for w in err.splitlines() if "exceeds the effort limit" in w]
     assert lines, err
     assert all("--ramp" not in w and "ramp=" not in w and "--saturate" not in w for w in lines)
@@ -240,8 +400,24 @@ def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch, termina
     monkeypatch.setattr(_options, "_bar", recording_bar, raising=False)
     monkeypatch.setattr(ramp, "shortest_ramp", long_search)
     monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal, raising=False)
-    code, _, err = run(capsys, "check", "planar2", "--method", "4", "--qd", *PLANAR2_QD, "--ramp", "auto",
-                       "--effort-limit", "2", "2", "--duration", "2", "--samples", "256")
+    code, _, err = run(
+        capsys,
+        "check",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        *PLANAR2_QD,
+        "--ramp",
+        "auto",
+        "--effort-limit",
+        "2",
+        "2",
+        "--duration",
+        "2",
+        "--samples",
+        "256",
+    )
     assert code in (0, 1), err
     bar = [(n, total) for n, total, desc in seen if desc.startswith("ramp search")]
     assert len(bar) > 20 and all(n <= total for n, total in bar)

@@ -29,16 +29,34 @@ def test_a_small_budget_lists_the_open_rows(capsys):
 
 
 def test_the_options_reach_the_certificate(capsys):
-    code, out, _ = run(capsys, "bounds", "ur5", "--samples", "256", "--certify", "--certify-tolerance", "0.05",
-                       "--certify-floor", "0.01", "--json")
+    code, out, _ = run(
+        capsys,
+        "bounds",
+        "ur5",
+        "--samples",
+        "256",
+        "--certify",
+        "--certify-tolerance",
+        "0.05",
+        "--certify-floor",
+        "0.01",
+        "--json",
+    )
     assert code == 0
     data = json.loads(out)
     assert data["certify_options"] == {"tolerance": 0.05, "floor": 0.01, "max_cells": 400_000}
     assert data["certificate_complete"] is True and all(gap <= 0.05 for gap in data["k_gi_gap"])
 
 
-@pytest.mark.parametrize("flag, value", [("--certify-tolerance", "0"), ("--certify-tolerance", "0.5"),
-                                         ("--certify-floor", "1"), ("--certify-max-cells", "0")])
+@pytest.mark.parametrize(
+    "flag, value",
+    [
+        ("--certify-tolerance", "0"),
+        ("--certify-tolerance", "0.5"),
+        ("--certify-floor", "1"),
+        ("--certify-max-cells", "0"),
+    ],
+)
 def test_bad_options_are_refused_in_one_line(capsys, flag, value):
     code, out, err = run(capsys, "bounds", "planar2", "--samples", "64", "--certify", flag, value)
     assert code != 0 and out == ""

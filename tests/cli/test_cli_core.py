@@ -60,8 +60,15 @@ def test_tune_method1_and_2_with_given_gains(capsys):
 
 def test_lock_reduces_the_joints(capsys):
     code, out, _ = run(
-        capsys, "bounds", "panda", "--lock", "panda_finger_joint1", "panda_finger_joint2",
-        "--samples", "200", "--json",
+        capsys,
+        "bounds",
+        "panda",
+        "--lock",
+        "panda_finger_joint1",
+        "panda_finger_joint2",
+        "--samples",
+        "200",
+        "--json",
     )
     assert code == 0
     data = json.loads(out)
@@ -104,7 +111,9 @@ def test_human_output_is_a_table(capsys):
 def test_python_dash_m_entry_point():
     result = subprocess.run(
         [sys.executable, "-m", "pdg_pin", "tune", "planar2", "--method", "4", "--json"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["kp"] == pytest.approx([4.1437, 0.8476], rel=6e-5)

@@ -20,12 +20,21 @@ def run(capsys, *argv):
     return code, out, err
 
 
-@pytest.mark.parametrize(("fmt", "name"), [("mjcf", "arm.xml"), ("ros2_control", "arm.yaml"), ("drake", "arm.py"),
-                                           ("isaaclab", "arm.py"), ("json", "arm.json")])
+@pytest.mark.parametrize(
+    ("fmt", "name"),
+    [
+        ("mjcf", "arm.xml"),
+        ("ros2_control", "arm.yaml"),
+        ("drake", "arm.py"),
+        ("isaaclab", "arm.py"),
+        ("json", "arm.json"),
+    ],
+)
 def test_export_every_format(capsys, tmp_path, fmt, name):
     target = tmp_path / name
-    code, out, err = run(capsys, "export", "planar2", "--method", "4", "--format", fmt, "-o", str(target),
-                         "--qd", "0.5", "1.0", "--json")
+    code, out, err = run(
+        capsys, "export", "planar2", "--method", "4", "--format", fmt, "-o", str(target), "--qd", "0.5", "1.0", "--json"
+    )
     assert code == 0, err
     data = json.loads(out)
     assert data["file"] == str(target) and data["format"] == fmt and target.is_file()
@@ -39,8 +48,21 @@ def test_export_every_format(capsys, tmp_path, fmt, name):
 def test_export_ros2_options_and_text_output(capsys, tmp_path):
     yaml = pytest.importorskip("yaml")
     target = tmp_path / "pdg.yaml"
-    code, out, _ = run(capsys, "export", "planar2", "--method", "3", "--format", "ros2_control", "-o", str(target),
-                       "--control-period", "0.004", "--ros2-controller", "gravity_compensation_pd_controller")
+    code, out, _ = run(
+        capsys,
+        "export",
+        "planar2",
+        "--method",
+        "3",
+        "--format",
+        "ros2_control",
+        "-o",
+        str(target),
+        "--control-period",
+        "0.004",
+        "--ros2-controller",
+        "gravity_compensation_pd_controller",
+    )
     assert code == 0 and out.startswith(f"wrote {target} (ros2_control: planar2, Method 3")
     data = yaml.safe_load(target.read_text())
     assert data["controller_manager"]["ros__parameters"]["update_rate"] == 250
@@ -66,8 +88,24 @@ def test_crosscheck_exit_codes(capsys):
 
 def test_export_effort_limit_and_default_target(capsys, tmp_path, monkeypatch):
     target = tmp_path / "arm.json"
-    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "json", "-o", str(target),
-                       "--qd", "0.5", "1.0", "--effort-limit", "5", "0", "--quiet")
+    code, _, err = run(
+        capsys,
+        "export",
+        "planar2",
+        "--method",
+        "4",
+        "--format",
+        "json",
+        "-o",
+        str(target),
+        "--qd",
+        "0.5",
+        "1.0",
+        "--effort-limit",
+        "5",
+        "0",
+        "--quiet",
+    )
     assert code == 0, err
     data = json.loads(target.read_text())
     assert data["effort_limit"] == [5.0, None] and data["provenance"]["effort_limit"] == "given"
@@ -77,15 +115,40 @@ def test_export_effort_limit_and_default_target(capsys, tmp_path, monkeypatch):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
     monkeypatch.setattr(pdg_pin.cli._options, "compute_bounds", refuse)
-    code, _, err = run(capsys, "export", "planar2", "--method", "4", "--format", "mjcf", "-o", str(tmp_path / "a.xml"),
-                       "--effort-limit", "5", "--quiet")
+    code, _, err = run(
+        capsys,
+        "export",
+        "planar2",
+        "--method",
+        "4",
+        "--format",
+        "mjcf",
+        "-o",
+        str(tmp_path / "a.xml"),
+        "--effort-limit",
+        "5",
+        "--quiet",
+    )
     assert code == 2 and err.startswith("pdg: error: --effort-limit has 1 value(s)") and err.count("\n") == 1
     assert not (tmp_path / "a.xml").exists()
 
 
 def test_export_warns_about_a_default_target_outside_the_limits(capsys, tmp_path):
-    code, _, err = run(capsys, "export", "panda", "--method", "4", "--format", "json", "-o", str(tmp_path / "p.json"),
-                       "--samples", "256", "--no-refine", "--quiet")
+    code, _, err = run(
+        capsys,
+        "export",
+        "panda",
+        "--method",
+        "4",
+        "--format",
+        "json",
+        "-o",
+        str(tmp_path / "p.json"),
+        "--samples",
+        "256",
+        "--no-refine",
+        "--quiet",
+    )
     assert code == 0, err
     lines = [line for line in err.splitlines() if "outside the joint limits" in line]
     assert len(lines) == 1 and "default target qd = 0" in lines[0] and "panda_joint4" in lines[0]

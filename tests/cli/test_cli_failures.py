@@ -46,7 +46,13 @@ def no_bounds(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
 
-    for module in (pdg_pin.bounds.compute, pdg_pin.cli._options, pdg_pin.cli.check, pdg_pin.paper.studies, pdg_pin.tuning.tune):
+    for module in (
+        pdg_pin.bounds.compute,
+        pdg_pin.cli._options,
+        pdg_pin.cli.check,
+        pdg_pin.paper.studies,
+        pdg_pin.tuning.tune,
+    ):
         monkeypatch.setattr(module, "compute_bounds", refuse)
 
 
@@ -80,8 +86,26 @@ def test_plot_format_follows_the_suffix(capsys, tmp_path, suffix, magic):
 
 
 def test_a_diverged_run_writes_no_figure(capsys, tmp_path):
-    argv = ["simulate", "planar2", "--method", "2", "--kd", "300", "300", "--qd", "1", "1", "--dt", "0.01",
-            "--scheme", "rk4", "--quiet", "--plot", str(tmp_path / "out" / "run.png"), *FAST_BOUNDS]
+    argv = [
+        "simulate",
+        "planar2",
+        "--method",
+        "2",
+        "--kd",
+        "300",
+        "300",
+        "--qd",
+        "1",
+        "1",
+        "--dt",
+        "0.01",
+        "--scheme",
+        "rk4",
+        "--quiet",
+        "--plot",
+        str(tmp_path / "out" / "run.png"),
+        *FAST_BOUNDS,
+    ]
     assert main(argv) == 1
     assert _entries(tmp_path) == []  # not even the parent directory it would have made
 
@@ -154,8 +178,9 @@ def test_compare_json_every_run_diverged(capsys, tmp_path):
 
 
 def test_reproduce_every_run_diverged_is_an_error(capsys, tmp_path):
-    code, _, err = run(capsys, ["reproduce", "planar2", "--dt", "0.5", "--scheme", "rk4", "--quiet",
-                                "--out", str(tmp_path / "r")])
+    code, _, err = run(
+        capsys, ["reproduce", "planar2", "--dt", "0.5", "--scheme", "rk4", "--quiet", "--out", str(tmp_path / "r")]
+    )
     lines = err.strip().splitlines()
     assert code == 1 and lines[-1].startswith("pdg: error: every run diverged")
     assert sum("diverged: " in line and line.startswith("pdg: warning:") for line in lines) == 4
@@ -163,8 +188,29 @@ def test_reproduce_every_run_diverged_is_an_error(capsys, tmp_path):
 
 def test_some_runs_diverged_is_a_warning(capsys, tmp_path):
     # Method 2 with kd = 300 diverges at dt = 0.01 (rk4, explicit damping); the others do not
-    argv = ["compare", "planar2", "--kp", "3.5", "1", "--kd", "300", "300", "--qd", "1", "1", "--dt", "0.01",
-            "--duration", "2", "--scheme", "rk4", "--quiet", "--out", str(tmp_path / "c"), *FAST_BOUNDS]
+    argv = [
+        "compare",
+        "planar2",
+        "--kp",
+        "3.5",
+        "1",
+        "--kd",
+        "300",
+        "300",
+        "--qd",
+        "1",
+        "1",
+        "--dt",
+        "0.01",
+        "--duration",
+        "2",
+        "--scheme",
+        "rk4",
+        "--quiet",
+        "--out",
+        str(tmp_path / "c"),
+        *FAST_BOUNDS,
+    ]
     code, _, err = run(capsys, argv)
     assert code == 0
     assert "pdg: warning: Method 2 diverged: " in err and "pdg: error" not in err
@@ -173,8 +219,26 @@ def test_some_runs_diverged_is_a_warning(capsys, tmp_path):
 
 
 def test_simulate_json_divergence_warnings_before_error_and_simulated_duration(capsys):
-    argv = ["simulate", "planar2", "--method", "2", "--kd", "300", "300", "--qd", "1.047", "0.785",
-            "--dt", "0.01", "--duration", "20", "--scheme", "rk4", "--json", *FAST_BOUNDS]
+    argv = [
+        "simulate",
+        "planar2",
+        "--method",
+        "2",
+        "--kd",
+        "300",
+        "300",
+        "--qd",
+        "1.047",
+        "0.785",
+        "--dt",
+        "0.01",
+        "--duration",
+        "20",
+        "--scheme",
+        "rk4",
+        "--json",
+        *FAST_BOUNDS,
+    ]
     code, out, err = run(capsys, argv)
     lines = err.strip().splitlines()
     assert code == 1
@@ -193,7 +257,9 @@ def test_closed_stdout_ends_quietly():
     """The reader of stdout is gone before the JSON is written (as ``| head -c 100``)."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "pdg_pin", "tune", "planar2", "--method", "4", "--json", *FAST_BOUNDS],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=Path(__file__).resolve().parents[2],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=Path(__file__).resolve().parents[2],
     )
     proc.stdout.close()  # the only reading end: every write of the child now fails (EPIPE)
     _, err = proc.communicate(timeout=120)
@@ -216,14 +282,32 @@ def test_effort_limit_exceeded_skips_joints_without_a_limit():
 
 
 def test_simulate_warns_about_the_effort_limit(capsys):
-    argv = ["simulate", "ur5", "--method", "4", "--qd", "0.5", "-0.5", "0.5", "0.3", "0.2", "0.1",
-            "--duration", "1", "--json", *FAST_BOUNDS]
+    argv = [
+        "simulate",
+        "ur5",
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "-0.5",
+        "0.5",
+        "0.3",
+        "0.2",
+        "0.1",
+        "--duration",
+        "1",
+        "--json",
+        *FAST_BOUNDS,
+    ]
     code, out, err = run(capsys, argv)
     assert code == 0
     result = json.loads(out)
     ur5 = load_robot("ur5")
-    over = [name for name, peak, limit in zip(ur5.joint_names, result["metrics"]["peak_tau"], ur5.effort_limit)
-            if limit > 0 and peak > limit]
+    over = [
+        name
+        for name, peak, limit in zip(ur5.joint_names, result["metrics"]["peak_tau"], ur5.effort_limit)
+        if limit > 0 and peak > limit
+    ]
     assert over == ["shoulder_lift_joint"]  # 273 N m against 150 N m (the reviewer's run)
     assert result["effort_limit_exceeded"] == over
     line = next(line for line in err.splitlines() if "effort limit" in line)
@@ -263,8 +347,23 @@ def test_bad_targets_fail_before_the_bounds(capsys, no_bounds, argv, fragment):
 def test_default_start_outside_the_limits_says_it_is_the_default(capsys):
     # panda's joint 4 has range [-3.07, -0.07]: the default start q0 = 0 is outside it
     qd = ["0", "0", "0", "-1.5", "0", "1.5", "0"]
-    argv = ["simulate", "panda", "--lock", "panda_finger_joint1", "panda_finger_joint2", "--method", "4",
-            "--qd", *qd, "--duration", "0.2", "--quiet", "--samples", "64", "--no-refine"]
+    argv = [
+        "simulate",
+        "panda",
+        "--lock",
+        "panda_finger_joint1",
+        "panda_finger_joint2",
+        "--method",
+        "4",
+        "--qd",
+        *qd,
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--samples",
+        "64",
+        "--no-refine",
+    ]
     code, _, err = run(capsys, argv)
     assert code == 0
     limit_lines = [line for line in err.splitlines() if "joint limits" in line]
@@ -314,8 +413,9 @@ def test_options_a_method_ignores_are_warned(capsys, method, options, named):
 
 
 def test_options_of_the_method_are_not_warned(capsys):
-    code, _, err = run(capsys, ["tune", "planar2", "--method", "4", "--alpha", "2", "--min-bandwidth", "1",
-                                "--quiet", *FAST_BOUNDS])
+    code, _, err = run(
+        capsys, ["tune", "planar2", "--method", "4", "--alpha", "2", "--min-bandwidth", "1", "--quiet", *FAST_BOUNDS]
+    )
     assert code == 0 and "apply" not in err
 
 

@@ -12,11 +12,29 @@ from pdg_pin.cli import main
 
 
 @pytest.mark.parametrize("command", ["simulate", "check"])
-@pytest.mark.parametrize(("period", "duration", "says"), [("20", "1", "not smaller than --duration 1 s"),
-                                                          ("1e-6", "100", "above the limit")])
+@pytest.mark.parametrize(
+    ("period", "duration", "says"), [("20", "1", "not smaller than --duration 1 s"), ("1e-6", "100", "above the limit")]
+)
 def test_the_period_given_is_named(capsys, command, period, duration, says):
-    code = main([command, "planar2", "--method", "4", "--qd", "0.5", "0.5", "--control-period", period,
-                 "--duration", duration, "--samples", "64", "--no-refine", "--quiet"])
+    code = main(
+        [
+            command,
+            "planar2",
+            "--method",
+            "4",
+            "--qd",
+            "0.5",
+            "0.5",
+            "--control-period",
+            period,
+            "--duration",
+            duration,
+            "--samples",
+            "64",
+            "--no-refine",
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
     assert err.startswith(f"pdg: error: --control-period {float(period):g} s makes the plant step") and says in err
@@ -33,8 +51,25 @@ def test_check_names_control_period_in_the_library(planar2):
 
 
 def test_a_given_dt_is_still_named_dt(capsys):
-    code = main(["simulate", "planar2", "--method", "4", "--qd", "0.5", "0.5", "--dt", "1", "--duration", "1",
-                 "--samples", "64", "--no-refine", "--quiet"])
+    code = main(
+        [
+            "simulate",
+            "planar2",
+            "--method",
+            "4",
+            "--qd",
+            "0.5",
+            "0.5",
+            "--dt",
+            "1",
+            "--duration",
+            "1",
+            "--samples",
+            "64",
+            "--no-refine",
+            "--quiet",
+        ]
+    )
     assert code == 2 and "--dt (1 s) must be smaller than --duration" in capsys.readouterr().err
 
 

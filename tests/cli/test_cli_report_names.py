@@ -33,8 +33,26 @@ def _pendulum(tmp_path):
 
 def test_names_cannot_make_markdown_or_fetch_from_a_host(capsys, tmp_path):
     out = tmp_path / "report"
-    code = main(["compare", str(_pendulum(tmp_path)), "--qd", "0.5", "--duration", "0.3", "--samples", "32",
-                 "--kp", "20", "--kd", "5", "--quiet", "--out", str(out), "--html"])
+    code = main(
+        [
+            "compare",
+            str(_pendulum(tmp_path)),
+            "--qd",
+            "0.5",
+            "--duration",
+            "0.3",
+            "--samples",
+            "32",
+            "--kp",
+            "20",
+            "--kd",
+            "5",
+            "--quiet",
+            "--out",
+            str(out),
+            "--html",
+        ]
+    )
     _, err = capsys.readouterr()
     assert code == 0, err
     md = (out / "report.md").read_text(encoding="utf-8")

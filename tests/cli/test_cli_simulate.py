@@ -12,8 +12,16 @@ from pdg_pin.paper import EXPERIMENTS
 
 #: A small sample count: the CLI contract does not depend on how tight the bounds are.
 FAST_BOUNDS = ["--samples", "256", "--no-refine"]
-METRIC_KEYS = {"l2_error", "tau_rms", "tau_mean", "overshoot_percent", "settling_time", "peak_tau", "final_error",
-               "saturated_time"}
+METRIC_KEYS = {
+    "l2_error",
+    "tau_rms",
+    "tau_mean",
+    "overshoot_percent",
+    "settling_time",
+    "peak_tau",
+    "final_error",
+    "saturated_time",
+}
 SIMULATE_KEYS = {"robot", "method", "kp", "kd", "qd", "q0", "duration", "dt", "steps", "q_final", "diverged", "metrics"}
 
 
@@ -26,8 +34,24 @@ def _json(capsys, argv, code=0):
 
 def test_simulate_json_contract(capsys, tmp_path):
     plot = tmp_path / "run.png"
-    result = _json(capsys, ["simulate", "planar2", "--method", "4", "--qd", "1.0472", "0.7854", "--duration", "3",
-                            "--plot", str(plot), "--json", *FAST_BOUNDS])
+    result = _json(
+        capsys,
+        [
+            "simulate",
+            "planar2",
+            "--method",
+            "4",
+            "--qd",
+            "1.0472",
+            "0.7854",
+            "--duration",
+            "3",
+            "--plot",
+            str(plot),
+            "--json",
+            *FAST_BOUNDS,
+        ],
+    )
     assert SIMULATE_KEYS <= set(result)
     assert set(result["metrics"]) == METRIC_KEYS
     assert result["diverged"] is False and result["steps"] == 3000 and result["q0"] == [0.0, 0.0]
@@ -36,8 +60,27 @@ def test_simulate_json_contract(capsys, tmp_path):
 
 
 def test_simulate_divergence_json_exit_1(capsys):
-    argv = ["simulate", "planar2", "--method", "1", "--kp", "40000", "40000", "--eq45", "--qd", "1", "1",
-            "--dt", "0.01", "--duration", "5", "--scheme", "rk4", "--json", *FAST_BOUNDS]
+    argv = [
+        "simulate",
+        "planar2",
+        "--method",
+        "1",
+        "--kp",
+        "40000",
+        "40000",
+        "--eq45",
+        "--qd",
+        "1",
+        "1",
+        "--dt",
+        "0.01",
+        "--duration",
+        "5",
+        "--scheme",
+        "rk4",
+        "--json",
+        *FAST_BOUNDS,
+    ]
     assert main(argv) == 1
     captured = capsys.readouterr()
     result = json.loads(captured.out)
@@ -60,8 +103,28 @@ def test_compare_requires_method_1_2_gains(capsys, tmp_path):
 
 def test_compare_writes_report(capsys, tmp_path):
     out = tmp_path / "cmp"
-    result = _json(capsys, ["compare", "planar2", "--qd", "0.5", "0.5", "--kp", "3.5", "1", "--kd", "3", "2",
-                            "--duration", "2", "--out", str(out), "--json", *FAST_BOUNDS])
+    result = _json(
+        capsys,
+        [
+            "compare",
+            "planar2",
+            "--qd",
+            "0.5",
+            "0.5",
+            "--kp",
+            "3.5",
+            "1",
+            "--kd",
+            "3",
+            "2",
+            "--duration",
+            "2",
+            "--out",
+            str(out),
+            "--json",
+            *FAST_BOUNDS,
+        ],
+    )
     assert [r["method"] for r in result["runs"]] == [1, 2, 3, 4]
     for name in result["files"]:
         assert (out / name).stat().st_size > 0
@@ -90,8 +153,25 @@ def test_reproduce_planar2_writes_all_files(capsys, tmp_path):
 
 def test_warnings_that_explain_a_runtime_failure_are_kept(capsys):
     """A diverged run (exit 1) keeps the pre-run stability warning before the error line."""
-    code = main(["simulate", "planar2", "--method", "2", "--kd", "300", "300", "--qd", "1.047", "0.785",
-                 "--dt", "0.01", "--scheme", "rk4", "--quiet"])
+    code = main(
+        [
+            "simulate",
+            "planar2",
+            "--method",
+            "2",
+            "--kd",
+            "300",
+            "300",
+            "--qd",
+            "1.047",
+            "0.785",
+            "--dt",
+            "0.01",
+            "--scheme",
+            "rk4",
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 1
     assert err[0].startswith("pdg: warning: ") and "stability region" in err[0]

@@ -34,14 +34,21 @@ def no_bounds(monkeypatch):
 
 def test_two_parameters(capsys, tmp_path):
     out_dir = tmp_path / "s"
-    code, out, err = run(capsys, [*SWEEP, "--param", "alpha=1.2:2.0:3", "--param", "mass_scale=0.9:1.1:2",
-                                  "--out", str(out_dir)])
+    code, out, err = run(
+        capsys, [*SWEEP, "--param", "alpha=1.2:2.0:3", "--param", "mass_scale=0.9:1.1:2", "--out", str(out_dir)]
+    )
     assert code == 0, err
     assert sorted(p.name for p in out_dir.iterdir()) == ["sweep.csv", "sweep.json", "sweep.png"]
     with open(out_dir / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(float(r["alpha"]), float(r["mass_scale"])) for r in rows] == [
-        (1.2, 0.9), (1.2, 1.1), (1.6, 0.9), (1.6, 1.1), (2.0, 0.9), (2.0, 1.1)]
+        (1.2, 0.9),
+        (1.2, 1.1),
+        (1.6, 0.9),
+        (1.6, 1.1),
+        (2.0, 0.9),
+        (2.0, 1.1),
+    ]
     assert "final error ||q~(t_f)|| [rad], rows alpha, columns mass_scale" in out
     assert "static prediction" in out and f"to {out_dir}" in out
 
@@ -84,28 +91,32 @@ def test_bad_requests_are_one_line_before_the_bounds(capsys, tmp_path, no_bounds
 
 
 def test_alpha_on_another_method(capsys, tmp_path, no_bounds):
-    code, _, err = run(capsys, ["sweep", "planar2", "--method", "3", "--param", "alpha=1:2:2", "--quiet",
-                                  "--out", str(tmp_path / "s")])
+    code, _, err = run(
+        capsys, ["sweep", "planar2", "--method", "3", "--param", "alpha=1:2:2", "--quiet", "--out", str(tmp_path / "s")]
+    )
     assert code == 2 and "alpha is Method 4's factor" in err and err.count("\n") == 1
 
 
 def test_set_point_needed_off_the_paper(capsys, tmp_path, no_bounds):
-    code, _, err = run(capsys, ["sweep", "ur5", "--method", "4", "--param", "payload=0:1:2", "--quiet",
-                                  "--out", str(tmp_path / "s")])
+    code, _, err = run(
+        capsys, ["sweep", "ur5", "--method", "4", "--param", "payload=0:1:2", "--quiet", "--out", str(tmp_path / "s")]
+    )
     assert code == 2 and "--qd is required for ur5" in err
 
 
 def test_executor_flags_exclusive(capsys, tmp_path):
-    code, _, err = run(capsys, [*SWEEP, "--param", "alpha=1.5", "--dask-scheduler", "tcp://127.0.0.1:1",
-                                  "--out", str(tmp_path / "s")])
+    code, _, err = run(
+        capsys, [*SWEEP, "--param", "alpha=1.5", "--dask-scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s")]
+    )
     assert code == 2 and "not allowed with argument" in err
 
 
 def test_unreachable_scheduler(capsys, tmp_path):
     pytest.importorskip("distributed", reason="--dask-scheduler needs distributed (pdg_pin[dask])")
     argv = [a for a in SWEEP if a not in ("--workers", "1")]
-    code, _, err = run(capsys, [*argv, "--param", "alpha=1.5", "--dask-scheduler", "tcp://127.0.0.1:9",
-                                  "--out", str(tmp_path / "s")])
+    code, _, err = run(
+        capsys, [*argv, "--param", "alpha=1.5", "--dask-scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "s")]
+    )
     assert code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
     assert err.strip().splitlines()[-1].startswith("pdg: error: ")
 
@@ -113,9 +124,32 @@ def test_unreachable_scheduler(capsys, tmp_path):
 def test_tuned_subset_reaches_the_workers(capsys, tmp_path):
     """--tune locks the other joints (at their --q0 values); the workers load the same robot."""
     out_dir = tmp_path / "s"
-    code, _, err = run(capsys, [SWEEP[0], "planar6", *SWEEP[2:], "--tune", "joint1", "joint2",
-                                  "--q0", "0", "0", "0.3", "0", "0", "0", "--qd", "0.5", "0.5",
-                                  "--param", "payload=0:0.5:2", "--out", str(out_dir), "--json"])
+    code, _, err = run(
+        capsys,
+        [
+            SWEEP[0],
+            "planar6",
+            *SWEEP[2:],
+            "--tune",
+            "joint1",
+            "joint2",
+            "--q0",
+            "0",
+            "0",
+            "0.3",
+            "0",
+            "0",
+            "0",
+            "--qd",
+            "0.5",
+            "0.5",
+            "--param",
+            "payload=0:0.5:2",
+            "--out",
+            str(out_dir),
+            "--json",
+        ],
+    )
     assert code == 0, err
     data = json.loads((out_dir / "sweep.json").read_text())
     assert data["joint_names"] == ["joint1", "joint2"] and data["q0"] == [0.0, 0.0]
@@ -124,8 +158,9 @@ def test_tuned_subset_reaches_the_workers(capsys, tmp_path):
 
     robot = load_robot("planar6", lock=["joint3=0.3", "joint4", "joint5", "joint6"])
     gains = tune(robot, 4, bounds=pdg_pin.bounds.compute.compute_bounds(robot, samples=256, refine=False))
-    run_here = simulate(perturbed_robot(robot, payload=0.5), gains, qd=[0.5, 0.5], duration=0.5,
-                        gravity_model=robot.model)
+    run_here = simulate(
+        perturbed_robot(robot, payload=0.5), gains, qd=[0.5, 0.5], duration=0.5, gravity_model=robot.model
+    )
     assert data["cells"][1]["final_error_per_joint"] == pytest.approx(run_here.error()[-1].tolist(), abs=1e-12)
 
 

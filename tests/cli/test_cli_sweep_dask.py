@@ -13,8 +13,22 @@ from pdg_pin.cli import main
 
 pytest.importorskip("distributed", reason="--dask-scheduler needs distributed (pdg_pin[dask])")
 
-SWEEP = ["sweep", "planar2", "--method", "4", "--param", "alpha=1.5", "--duration", "0.2", "--quiet",
-         "--samples", "64", "--no-refine", "--dask-timeout", "1"]
+SWEEP = [
+    "sweep",
+    "planar2",
+    "--method",
+    "4",
+    "--param",
+    "alpha=1.5",
+    "--duration",
+    "0.2",
+    "--quiet",
+    "--samples",
+    "64",
+    "--no-refine",
+    "--dask-timeout",
+    "1",
+]
 
 
 @pytest.fixture

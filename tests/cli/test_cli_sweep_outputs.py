@@ -10,8 +10,22 @@ from pdg_pin.cli import main
 from pdg_pin.outputs._temporaries import lock_path
 from pdg_pin.outputs.writing import check_output_dir
 
-SWEEP = ["sweep", "planar2", "--method", "4", "--duration", "0.2", "--workers", "1", "--quiet",
-         "--samples", "256", "--no-refine", "--param", "alpha=1.5"]
+SWEEP = [
+    "sweep",
+    "planar2",
+    "--method",
+    "4",
+    "--duration",
+    "0.2",
+    "--workers",
+    "1",
+    "--quiet",
+    "--samples",
+    "256",
+    "--no-refine",
+    "--param",
+    "alpha=1.5",
+]
 
 
 def test_force_replaces_a_non_empty_directory(capsys, tmp_path):

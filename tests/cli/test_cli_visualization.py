@@ -43,7 +43,23 @@ def test_simulate_html_writes_an_animation_and_reports_it(tmp_path, capsys):
 
 
 def test_simulate_view_plays_prints_the_url_and_leaves_no_server(capsys):
-    code = main(["simulate", "planar2", "--method", "4", *TASK, "--duration", "0.5", "--samples", "256", "--view", "--speed", "8", "--json"])
+    code = main(
+        [
+            "simulate",
+            "planar2",
+            "--method",
+            "4",
+            *TASK,
+            "--duration",
+            "0.5",
+            "--samples",
+            "256",
+            "--view",
+            "--speed",
+            "8",
+            "--json",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 0, captured.err
     json.loads(captured.out)  # the URL went to stderr, stdout holds the JSON only
@@ -55,8 +71,25 @@ def test_simulate_view_plays_prints_the_url_and_leaves_no_server(capsys):
 def test_compare_html_writes_one_report_page_with_every_method(tmp_path, capsys):
     """report.html holds report.md's tables, the figures and one animation per method."""
     out = tmp_path / "cmp"
-    code = main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", *TASK, *SHORT,
-                 "--out", str(out), "--html", "--json", "--quiet"])
+    code = main(
+        [
+            "compare",
+            "planar2",
+            "--kp",
+            "3.5",
+            "1",
+            "--kd",
+            "3",
+            "2",
+            *TASK,
+            *SHORT,
+            "--out",
+            str(out),
+            "--html",
+            "--json",
+            "--quiet",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 0, captured.err
     result = json.loads(captured.out)
@@ -70,8 +103,25 @@ def test_compare_html_writes_one_report_page_with_every_method(tmp_path, capsys)
 
 def test_bad_speed_is_refused_before_anything_runs(tmp_path, capsys):
     for bad in ("0", "-1", "nan", "fast"):
-        code = main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", *TASK, *SHORT,
-                     "--out", str(tmp_path / "cmp"), "--html", "--speed", bad])
+        code = main(
+            [
+                "compare",
+                "planar2",
+                "--kp",
+                "3.5",
+                "1",
+                "--kd",
+                "3",
+                "2",
+                *TASK,
+                *SHORT,
+                "--out",
+                str(tmp_path / "cmp"),
+                "--html",
+                "--speed",
+                bad,
+            ]
+        )
         err = capsys.readouterr().err
         assert code == 2 and err.startswith("pdg: error: argument --speed:") and err.count("\n") == 1, err
     assert not (tmp_path / "cmp").exists()

@@ -30,8 +30,11 @@ TASK = ["--qd", "0.5", "--duration", "2"]
 
 
 def _pendulum(kind: str) -> str:
-    limit = '<limit lower="-3.14159" upper="3.14159" effort="50" velocity="10"/>' if kind == "revolute" else (
-        '<limit effort="50" velocity="10"/>')
+    limit = (
+        '<limit lower="-3.14159" upper="3.14159" effort="50" velocity="10"/>'
+        if kind == "revolute"
+        else ('<limit effort="50" velocity="10"/>')
+    )
     return f"""<?xml version="1.0"?>
 <robot name="pendulum">
   <link name="base"/>
@@ -85,15 +88,18 @@ def _reference_final(kp: float, kd: float, qd: float, duration: float) -> float:
     """M q'' = -kp (q - qd) - kd q' (G cancels), from rest at 0: the final angle."""
     solution = solve_ivp(
         lambda t, y: [y[1], (-kp * (y[0] - qd) - kd * y[1]) / M_PENDULUM],
-        (0.0, duration), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-12,
+        (0.0, duration),
+        [0.0, 0.0],
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-12,
     )
     return float(solution.y[0, -1])
 
 
 def test_simulate_matches_a_reference_integration_and_plots(pendulum, capsys, tmp_path):
     plot = tmp_path / "run.png"
-    result = _run(capsys, "simulate", pendulum, "--method", "4", *TASK, "--scheme", "rk4", *BOUNDS,
-                  "--plot", plot)
+    result = _run(capsys, "simulate", pendulum, "--method", "4", *TASK, "--scheme", "rk4", *BOUNDS, "--plot", plot)
     final = _reference_final(result["kp"][0], result["kd"][0], 0.5, 2.0)
     # RK4 at 1 ms on a 1-DOF linear loop: far below 1e-8 rad from the reference
     assert result["q_final"][0] == pytest.approx(final, abs=1e-8)
@@ -112,10 +118,37 @@ def test_compare_writes_its_report(pendulum, capsys, tmp_path):
 
 def test_one_joint_left_by_tune_runs_like_the_pendulum(capsys):
     """--tune down to one joint of planar2: the same as locking the other."""
-    tuned = _run(capsys, "simulate", "planar2", "--tune", "joint2", "--q0", "0.3", "0", "--method", "4",
-                 "--qd", "0.5", "--duration", "0.5", *BOUNDS)
-    locked = _run(capsys, "simulate", "planar2", "--lock", "joint1=0.3", "--method", "4",
-                  "--qd", "0.5", "--duration", "0.5", *BOUNDS)
+    tuned = _run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--tune",
+        "joint2",
+        "--q0",
+        "0.3",
+        "0",
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "--duration",
+        "0.5",
+        *BOUNDS,
+    )
+    locked = _run(
+        capsys,
+        "simulate",
+        "planar2",
+        "--lock",
+        "joint1=0.3",
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "--duration",
+        "0.5",
+        *BOUNDS,
+    )
     assert tuned["metrics"] == locked["metrics"] and tuned["q0"] == [0.0]
     robot = load_robot("planar2", tune=["joint2"], lock={"joint1": 0.3})
     assert robot.n == 1 and math.isclose(robot.locked["joint1"], 0.3)
@@ -140,9 +173,27 @@ def test_sweep_predicts_the_static_error_of_the_closed_form(pendulum, capsys, tm
     """A 2 x 2 grid (alpha, gravity_scale) of 0.5 s runs; the predicted static error against
     kp (qd - q) = (s - 1) m g l cos(q) solved here (the controller compensates the nominal G)."""
     out = tmp_path / "sweep"
-    result = _run(capsys, "sweep", pendulum, "--method", "4", "--param", "alpha=1.2:2:2",
-                  "--param", "gravity_scale=0.9:1.1:2", "--qd", "0.5", "--duration", "0.5", "--workers", "1",
-                  "--quiet", *BOUNDS, "--out", out)
+    result = _run(
+        capsys,
+        "sweep",
+        pendulum,
+        "--method",
+        "4",
+        "--param",
+        "alpha=1.2:2:2",
+        "--param",
+        "gravity_scale=0.9:1.1:2",
+        "--qd",
+        "0.5",
+        "--duration",
+        "0.5",
+        "--workers",
+        "1",
+        "--quiet",
+        *BOUNDS,
+        "--out",
+        out,
+    )
     assert result["shape"] == [2, 2] and result["summary"]["cells"] == 4 and result["summary"]["diverged"] == 0
     assert {"sweep.csv", "sweep.json", "sweep.png"} <= {p.name for p in out.iterdir()}
     cells = json.loads((out / "sweep.json").read_text())["cells"]
@@ -151,8 +202,9 @@ def test_sweep_predicts_the_static_error_of_the_closed_form(pendulum, capsys, tm
         alpha, scale = cell["params"]["alpha"], cell["params"]["gravity_scale"]
         kp = cell["kp"][0]
         assert kp == pytest.approx(alpha * K_G, rel=1e-4)
-        q = brentq(lambda x, kp=kp, scale=scale: kp * (0.5 - x) - (scale - 1) * K_G * math.cos(x), -1.0, 2.0,
-                   xtol=1e-14)
+        q = brentq(
+            lambda x, kp=kp, scale=scale: kp * (0.5 - x) - (scale - 1) * K_G * math.cos(x), -1.0, 2.0, xtol=1e-14
+        )
         assert cell["predicted_error_per_joint"][0] == pytest.approx(0.5 - q, abs=1e-9)
 
 

@@ -14,13 +14,31 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: NumPy functions added in 2.x, with the release that added them (NumPy's release notes).
 NUMPY_ADDED = {
-    "trapezoid": (2, 0), "vecdot": (2, 0), "matrix_transpose": (2, 0), "permute_dims": (2, 0),
-    "concat": (2, 0), "isdtype": (2, 0), "unique_values": (2, 0), "unique_counts": (2, 0),
-    "unique_inverse": (2, 0), "unique_all": (2, 0), "bitwise_count": (2, 0), "astype": (2, 0),
-    "acos": (2, 0), "asin": (2, 0), "atan": (2, 0), "atan2": (2, 0), "pow": (2, 0),
-    "vector_norm": (2, 0), "matrix_norm": (2, 0), "svdvals": (2, 0),
-    "unstack": (2, 1), "cumulative_sum": (2, 1), "cumulative_prod": (2, 1),
-    "matvec": (2, 2), "vecmat": (2, 2),
+    "trapezoid": (2, 0),
+    "vecdot": (2, 0),
+    "matrix_transpose": (2, 0),
+    "permute_dims": (2, 0),
+    "concat": (2, 0),
+    "isdtype": (2, 0),
+    "unique_values": (2, 0),
+    "unique_counts": (2, 0),
+    "unique_inverse": (2, 0),
+    "unique_all": (2, 0),
+    "bitwise_count": (2, 0),
+    "astype": (2, 0),
+    "acos": (2, 0),
+    "asin": (2, 0),
+    "atan": (2, 0),
+    "atan2": (2, 0),
+    "pow": (2, 0),
+    "vector_norm": (2, 0),
+    "matrix_norm": (2, 0),
+    "svdvals": (2, 0),
+    "unstack": (2, 1),
+    "cumulative_sum": (2, 1),
+    "cumulative_prod": (2, 1),
+    "matvec": (2, 2),
+    "vecmat": (2, 2),
 }
 #: The first releases that run on NumPy 2.
 ON_NUMPY_2 = {"scipy": (1, 13), "matplotlib": (3, 9)}

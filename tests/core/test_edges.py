@@ -77,9 +77,13 @@ def test_nested_lists_and_matrices_are_not_vectors(setup):
 
 @pytest.mark.parametrize(
     ("dt", "duration", "fragment"),
-    [(5e-324, 1.0, "steps, above the limit"), (1e-3, 1e308, "steps, above the limit"),
-     (float("nan"), 1.0, "dt must be a finite number"), (1e-3, 10**400, "duration must be a finite number"),
-     (-0.0, 1.0, "dt must be > 0")],
+    [
+        (5e-324, 1.0, "steps, above the limit"),
+        (1e-3, 1e308, "steps, above the limit"),
+        (float("nan"), 1.0, "dt must be a finite number"),
+        (1e-3, 10**400, "duration must be a finite number"),
+        (-0.0, 1.0, "dt must be > 0"),
+    ],
 )
 def test_huge_tiny_nan_and_negative_zero_time_steps(setup, dt, duration, fragment):
     robot, _, gains = setup
@@ -105,8 +109,9 @@ def test_numpy_and_other_number_types_work_and_stay_json(setup):
     assert json.loads(json.dumps(b.to_dict(), allow_nan=False))["samples"] == 16
     kp = np.array([4.0, 1.0], dtype=np.float16)
     manual = Gains.manual(kp, np.array([1, 1], dtype=np.int32), robot.joint_names)
-    run = simulate(robot, manual, qd=np.array([0.5, 0.5], dtype=np.float32), duration=np.float32(0.05),
-                   dt=np.float64(1e-3))
+    run = simulate(
+        robot, manual, qd=np.array([0.5, 0.5], dtype=np.float32), duration=np.float32(0.05), dt=np.float64(1e-3)
+    )
     assert run.steps == 50 and manual.kp.dtype == np.float64
     assert tune(robot, Method1(kp=np.array([3.5, 1])), bounds=bounds).kp.tolist() == [3.5, 1.0]
 
@@ -148,8 +153,21 @@ def test_crosscheck_arguments(setup):
         (["tune", "planar2", "--method", "1", "--kp", "-0", "1"], "--kp must be positive"),
         (["tune", "planar2", "--method", "4", "--alpha", "nan"], "--alpha must be a finite number"),
         (["tune", "planar2", "--method", "4", "--samples", "99999999999999999999"], "--samples must be between"),
-        (["export", "planar2", "--format", "ros2_control", "--method", "4", "-o", "x.yaml", "--control-period",
-          "1e-320"], "s is below 1e-06 s"),
+        (
+            [
+                "export",
+                "planar2",
+                "--format",
+                "ros2_control",
+                "--method",
+                "4",
+                "-o",
+                "x.yaml",
+                "--control-period",
+                "1e-320",
+            ],
+            "s is below 1e-06 s",
+        ),
         (["crosscheck", "planar2", "--seed", "-1"], "--seed must be a non-negative integer"),
     ],
 )
@@ -198,8 +216,17 @@ def test_hostile_gains_files_are_one_line_errors(capsys, tmp_path, planar2):
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000 + "]" * 100_000)
     named = tmp_path / "named.json"
-    named.write_text(json.dumps({"format": "pdg_pin.gains/1", "robot": "r" * 10**6, "joint_names": ["j" * 10**6],
-                                 "kp": [1, 1], "kd": [1, 1]}))
+    named.write_text(
+        json.dumps(
+            {
+                "format": "pdg_pin.gains/1",
+                "robot": "r" * 10**6,
+                "joint_names": ["j" * 10**6],
+                "kp": [1, 1],
+                "kd": [1, 1],
+            }
+        )
+    )
     for path, fragment in ((deep, "nests its JSON too deeply"), (named, "holds gains of")):
         code = main(["check", "planar2", "--gains", str(path), "--qd", "1", "1", "--quiet", *FAST])
         err = capsys.readouterr().err

@@ -41,8 +41,13 @@ def test_result_arrays_are_read_only(planar2):
     traj = simulate(robot, gains, qd=[1.0, 0.5], duration=0.2)
     batch = simulate_batch(robot, gains, qd=[1.0, 0.5], q0=[[0.0, 0.0], [0.2, 0.1]], duration=0.2)
     arrays = {
-        "robot.lower": robot.lower, "bounds.k_gi": bounds.k_gi, "gains.kp": gains.kp,
-        "traj.q": traj.q, "traj.tau": traj.tau, "batch[0].t": batch[0].t, "batch[1].tau": batch[1].tau,
+        "robot.lower": robot.lower,
+        "bounds.k_gi": bounds.k_gi,
+        "gains.kp": gains.kp,
+        "traj.q": traj.q,
+        "traj.tau": traj.tau,
+        "batch[0].t": batch[0].t,
+        "batch[1].tau": batch[1].tau,
         "metrics.peak_tau": evaluate(traj).peak_tau,
     }
     for name, array in arrays.items():
@@ -55,8 +60,20 @@ def test_a_callers_arrays_stay_writable():
     """Constructing a result marks a view read-only, not the caller's array."""
     t = np.linspace(0.0, 1.0, 5)
     x = np.zeros((5, 1))
-    traj = Trajectory(t=t, q=x, qdot=x, tau=x, x=x, qd=np.zeros(1), q0=np.zeros(1),
-                      continuous=np.zeros(1, bool), joint_names=("j",), robot="r", dt=0.25, scheme="exact")
+    traj = Trajectory(
+        t=t,
+        q=x,
+        qdot=x,
+        tau=x,
+        x=x,
+        qd=np.zeros(1),
+        q0=np.zeros(1),
+        continuous=np.zeros(1, bool),
+        joint_names=("j",),
+        robot="r",
+        dt=0.25,
+        scheme="exact",
+    )
     x[0, 0] = 1.0
     assert traj.q[0, 0] == 1.0  # the caller chose to share it
     assert not traj.q.flags.writeable

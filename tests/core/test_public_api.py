@@ -15,10 +15,38 @@ from pdg_pin import Manual, Method1, Method2, Method3, Method4
 #: What the top level offers: the chain URDF -> Robot -> bounds -> Gains -> Trajectory ->
 #: Metrics, the gate and its neighbours, and the errors.
 EXPECTED = {
-    "load_robot", "Robot", "compute_bounds", "DynamicsBounds", "CertifyOptions", "tune", "Gains", "Rule", "Method1", "Method2",
-    "Method3", "Method4", "Manual", "simulate", "simulate_batch", "Trajectory", "evaluate", "Metrics", "check",
-    "compare", "crosscheck", "export", "read_gains", "sweep", "InputError", "ModelError", "OutputError", "PdgError",
-    "PdgWarning", "SimulationDiverged", "TuningError", "UrdfError",
+    "load_robot",
+    "Robot",
+    "compute_bounds",
+    "DynamicsBounds",
+    "CertifyOptions",
+    "tune",
+    "Gains",
+    "Rule",
+    "Method1",
+    "Method2",
+    "Method3",
+    "Method4",
+    "Manual",
+    "simulate",
+    "simulate_batch",
+    "Trajectory",
+    "evaluate",
+    "Metrics",
+    "check",
+    "compare",
+    "crosscheck",
+    "export",
+    "read_gains",
+    "sweep",
+    "InputError",
+    "ModelError",
+    "OutputError",
+    "PdgError",
+    "PdgWarning",
+    "SimulationDiverged",
+    "TuningError",
+    "UrdfError",
 }
 
 
@@ -29,9 +57,16 @@ def test_all_is_the_expected_names_sorted_and_each_resolves():
     assert set(pdg_pin.__all__) <= set(dir(pdg_pin))
 
 
-@pytest.mark.parametrize("name, home", [("shortest_ramp", "analysis"), ("max_control_period", "drives"),
-                                        ("export_html", "views"), ("ClosedChain", "model"),
-                                        ("BandwidthFloor", "tuning")])
+@pytest.mark.parametrize(
+    "name, home",
+    [
+        ("shortest_ramp", "analysis"),
+        ("max_control_period", "drives"),
+        ("export_html", "views"),
+        ("ClosedChain", "model"),
+        ("BandwidthFloor", "tuning"),
+    ],
+)
 def test_a_moved_name_is_served_from_its_layer_with_a_warning(name, home):
     with pytest.warns(DeprecationWarning, match=rf"pdg_pin\.{home}\.{name}"):
         value = getattr(pdg_pin, name)
@@ -47,14 +82,23 @@ def test_an_unknown_name_is_an_attribute_error_and_layers_load_on_use():
 
 
 def _modules_after(code: str) -> set[str]:
-    out = subprocess.run([sys.executable, "-c", code + "\nimport sys; print(' '.join(sys.modules))"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code + "\nimport sys; print(' '.join(sys.modules))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     return set(out.split())
 
 
-@pytest.mark.parametrize("code", ["import pdg_pin",
-                                  "from pdg_pin.cli import main; main(['--version'])",
-                                  "from pdg_pin.cli import main\ntry: main(['--help'])\nexcept SystemExit: pass"])
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import pdg_pin",
+        "from pdg_pin.cli import main; main(['--version'])",
+        "from pdg_pin.cli import main\ntry: main(['--help'])\nexcept SystemExit: pass",
+    ],
+)
 def test_import_version_and_help_load_neither_numpy_nor_pinocchio(code):
     loaded = _modules_after(code)
     assert not {"numpy", "pinocchio"} & loaded

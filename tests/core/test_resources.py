@@ -87,8 +87,20 @@ def test_batch_memory_estimate_is_what_the_results_hold(planar2):
 
 def test_speed_far_too_slow_is_refused_up_front(capsys, tmp_path, no_bounds):
     for speed in ("1e-300", "1e-5"):
-        argv = ["simulate", "planar2", "--method", "4", "--qd", "1", "1", "--html", str(tmp_path / "a.html"),
-                "--speed", speed, *FAST]
+        argv = [
+            "simulate",
+            "planar2",
+            "--method",
+            "4",
+            "--qd",
+            "1",
+            "1",
+            "--html",
+            str(tmp_path / "a.html"),
+            "--speed",
+            speed,
+            *FAST,
+        ]
         err = _one_line(capsys, main(argv))
         assert "--speed" in err and f"limit of {MAX_PLAYBACK:g} s" in err and "internal error" not in err
     err = _one_line(capsys, main(["reproduce", "planar2", "--html", "--speed", "1e-300", "--out", str(tmp_path / "r")]))
@@ -123,10 +135,12 @@ def test_a_slow_playback_stays_small(planar2):
 
 def test_visual_elements_beyond_the_limit_are_refused_before_computing(capsys, tmp_path, no_bounds):
     text = (ROOT / "urdf" / "planar2.urdf").read_text()
-    spheres = "".join(f'<visual><origin xyz="0 {i * 1e-4} 0"/><geometry><sphere radius="0.01"/></geometry></visual>'
-                      for i in range(MAX_VISUALS))
+    spheres = "".join(
+        f'<visual><origin xyz="0 {i * 1e-4} 0"/><geometry><sphere radius="0.01"/></geometry></visual>'
+        for i in range(MAX_VISUALS)
+    )
     heavy = tmp_path / "spheres.urdf"
-    heavy.write_text(text.replace("<link name=\"link1\">", "<link name=\"link1\">" + spheres, 1))
+    heavy.write_text(text.replace('<link name="link1">', '<link name="link1">' + spheres, 1))
     argv = ["simulate", str(heavy), "--method", "4", "--qd", "1", "1", "--html", str(tmp_path / "a.html"), *FAST]
     err = _one_line(capsys, main(argv))
     assert f"{MAX_VISUALS + 4:,} <visual> elements" in err and f"above the {MAX_VISUALS:,}" in err

@@ -20,7 +20,10 @@ from pdg_pin.validation import (
 )
 
 
-@pytest.mark.parametrize("dt, duration, steps", [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), (np.float32(0.5), np.int64(2), 4)])
+@pytest.mark.parametrize(
+    "dt, duration, steps",
+    [(1e-3, 10.0, 10_000), (0.1, 1.0, 10), (0.3, 1.0, 3), (0.4, 1.0, 2), (np.float32(0.5), np.int64(2), 4)],
+)
 def test_time_grid_counts_steps(dt, duration, steps):
     assert time_grid(dt, duration) == steps
 

@@ -25,10 +25,19 @@ def test_every_top_level_name_is_in_the_reference():
 
 def test_the_reference_builds_strictly(tmp_path):
     pytest.importorskip("mkdocstrings", reason="the API reference needs the [docs] extra (mkdocs, mkdocstrings)")
-    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
-                         cwd=ROOT, capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     page = (tmp_path / "site" / "api" / "index.html").read_text()
-    for anchor in ("bounds.compute.compute_bounds", "bounds.compute.DynamicsBounds", "tuning.rules.Method4",
-                   "simulation.rollouts.simulate_batch", "exporters.read_gains"):
+    for anchor in (
+        "bounds.compute.compute_bounds",
+        "bounds.compute.DynamicsBounds",
+        "tuning.rules.Method4",
+        "simulation.rollouts.simulate_batch",
+        "exporters.read_gains",
+    ):
         assert f'id="pdg_pin.{anchor}"' in page, anchor

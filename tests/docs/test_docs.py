@@ -135,7 +135,7 @@ def _line_pattern(shown: str) -> re.Pattern[str]:
     """``shown`` as a pattern: its text literally, each placeholder as what it stands for."""
     pieces, at = [], 0
     for match in _PLACEHOLDER.finditer(shown):
-        pieces += [re.escape(shown[at:match.start()]), PLACEHOLDERS[match.group()]]
+        pieces += [re.escape(shown[at : match.start()]), PLACEHOLDERS[match.group()]]
         at = match.end()
     return re.compile("".join([*pieces, re.escape(shown[at:])]))
 
@@ -157,8 +157,9 @@ def shows(written: list[str], shown: list[str]) -> bool:
         return False
     at = len(parts[0])
     for part in parts[1:]:
-        found = next((i for i in range(at, len(written) - len(part) + 1) if _same(written[i:i + len(part)], part)),
-                     None)
+        found = next(
+            (i for i in range(at, len(written) - len(part) + 1) if _same(written[i : i + len(part)], part)), None
+        )
         if found is None:
             return False
         at = found + len(part)

@@ -41,18 +41,24 @@ def test_the_limits_are_the_constants():
         "animation playback (`--speed`)": f"{pdg_pin.resources.MAX_PLAYBACK:g} s",
         "visual elements an animation draws": f"{pdg_pin.resources.MAX_VISUALS}",
         "mesh bytes an animation embeds": f"{mib:g} MiB",
-        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.simulate.MAX_CHECK_STEPS:,} steps".replace(",", " "),
+        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.simulate.MAX_CHECK_STEPS:,} steps".replace(
+            ",", " "
+        ),
     }
     for name, value in expected.items():
         assert rows[name] == value, (name, rows[name], value)
     assert rows["random samples of the bounds"] == f"1 .. {pdg_pin.bounds.compute.MAX_SAMPLES:,}".replace(",", " ")
     assert rows["`simulate_batch` memory (q and qdot of every step of every rollout, twice)"] == f"{gib:g} GiB"
     keyframes = f"{pdg_pin.resources.MAX_KEYFRAMES:,}".replace(",", " ")
-    assert rows["animation keyframes"] == f"{pdg_pin.resources.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
+    assert (
+        rows["animation keyframes"]
+        == f"{pdg_pin.resources.MAX_FRAMES}, and {keyframes} (keyframe, visual element) pairs"
+    )
     intake = pdg_pin.intake.urdf
     assert rows["URDF file size, links, moving joints, chain depth"] == (
         f"{intake.MAX_URDF_BYTES // 10**6} MB, {pdg_pin.intake.structure.MAX_LINKS}, {intake.MAX_MOVING_JOINTS}, "
-        f"{intake.MAX_CHAIN_JOINTS}")
+        f"{intake.MAX_CHAIN_JOINTS}"
+    )
     assert float(rows["target or start"].split()[0]) == pdg_pin.validation.MAX_COORDINATE
     assert rows["XML nesting of a URDF"] == f"{pdg_pin.intake.xml.MAX_XML_DEPTH} elements"
     assert f"; {pdg_pin.intake.locking.MAX_LOCKED_MAGNITUDE:g} rad or m" in rows["locked coordinate (`--lock J=V`)"]

@@ -58,10 +58,14 @@ def g_ur5(ur5):
 def test_effort_limits_come_from_the_urdf_and_none_or_zero_is_unlimited(ur5, tmp_path):
     np.testing.assert_array_equal(effort_limits(ur5), [150, 150, 150, 28, 28, 28])  # ur5's <limit effort>
     urdf = tmp_path / "two.urdf"
-    link = ('<link name="{}"><inertial><mass value="1"/><origin xyz="0.1 0 0"/><inertia ixx="0.01" iyy="0.01" '
-            'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    link = (
+        '<link name="{}"><inertial><mass value="1"/><origin xyz="0.1 0 0"/><inertia ixx="0.01" iyy="0.01" '
+        'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+    )
     urdf.write_text(
-        '<robot name="two"><link name="base"/>' + link.format("l1") + link.format("l2")
+        '<robot name="two"><link name="base"/>'
+        + link.format("l1")
+        + link.format("l2")
         + '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/></joint>'
         '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0"/>'
         '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint></robot>'
@@ -71,9 +75,14 @@ def test_effort_limits_come_from_the_urdf_and_none_or_zero_is_unlimited(ur5, tmp
     np.testing.assert_array_equal(effort_limits(robot, [5.0, 0.0]), [5.0, np.inf])
 
 
-@pytest.mark.parametrize("bad, says", [([1.0, 2.0], "has 2 value(s) but ur5 tunes 6"),
-                                       ([1, 1, 1, -1, 1, 1], "must be >= 0 on every joint"),
-                                       ([1, 1, 1, float("nan"), 1, 1], "must be >= 0 on every joint")])
+@pytest.mark.parametrize(
+    "bad, says",
+    [
+        ([1.0, 2.0], "has 2 value(s) but ur5 tunes 6"),
+        ([1, 1, 1, -1, 1, 1], "must be >= 0 on every joint"),
+        ([1, 1, 1, float("nan"), 1, 1], "must be >= 0 on every joint"),
+    ],
+)
 def test_effort_limit_override_is_checked(ur5, bad, says):
     with pytest.raises(InputError, match=re.escape(says)) as info:
         effort_limits(ur5, bad)
@@ -102,13 +111,16 @@ def fourbar_setup():
     return robot, _quiet_tune(robot, 4), {"qd": (math.pi / 2, -math.pi / 4), "q0": (0.0, math.pi / 2)}
 
 
-@pytest.mark.parametrize("scheme, dt, tolerance", [("semi-implicit", 1e-3, SEMI_IMPLICIT_CLAMPED),
-                                                   ("rk4", 1e-3, RK4_CLAMPED)])
+@pytest.mark.parametrize(
+    "scheme, dt, tolerance", [("semi-implicit", 1e-3, SEMI_IMPLICIT_CLAMPED), ("rk4", 1e-3, RK4_CLAMPED)]
+)
 def test_clamped_run_matches_dop853_on_the_clamped_law(planar2, g2, scheme, dt, tolerance):
-    ours = simulate(planar2, g2, qd=PLANAR2_QD, duration=3.0, dt=dt, scheme=scheme, saturate=True,
-                    effort_limit=PLANAR2_LIMITS)
-    ref = reference_trajectory(planar2, g2, qd=PLANAR2_QD, q0=(0, 0), duration=3.0, dt=dt, rtol=1e-10, atol=1e-12,
-                               effort_limit=PLANAR2_LIMITS)
+    ours = simulate(
+        planar2, g2, qd=PLANAR2_QD, duration=3.0, dt=dt, scheme=scheme, saturate=True, effort_limit=PLANAR2_LIMITS
+    )
+    ref = reference_trajectory(
+        planar2, g2, qd=PLANAR2_QD, q0=(0, 0), duration=3.0, dt=dt, rtol=1e-10, atol=1e-12, effort_limit=PLANAR2_LIMITS
+    )
     assert np.abs(ours.q - ref.q).max() < tolerance
     m, m_ref = evaluate(ours), evaluate(ref)
     np.testing.assert_array_equal(m.peak_tau, PLANAR2_LIMITS)  # both joints reach their limit ...
@@ -139,9 +151,12 @@ def test_lazy_tau_is_the_applied_clamped_torque(planar2, g2):
     """The trace is clip(Kp e - Kd v + G) at each sample, recomputed here from the states."""
     run = simulate(planar2, g2, qd=PLANAR2_QD, duration=1.0, saturate=True, effort_limit=PLANAR2_LIMITS)
     data = planar2.model.createData()
-    law = np.array([g2.kp * (np.asarray(PLANAR2_QD) - q) - g2.kd * v + pin.computeGeneralizedGravity(planar2.model,
-                                                                                                     data, q)
-                    for q, v in zip(run.q, run.qdot)])
+    law = np.array(
+        [
+            g2.kp * (np.asarray(PLANAR2_QD) - q) - g2.kd * v + pin.computeGeneralizedGravity(planar2.model, data, q)
+            for q, v in zip(run.q, run.qdot)
+        ]
+    )
     np.testing.assert_allclose(run.tau, np.clip(law, -np.asarray(PLANAR2_LIMITS), PLANAR2_LIMITS), atol=1e-12)
     assert np.abs(law).max(axis=0)[0] > PLANAR2_LIMITS[0]  # the clamp did act
 
@@ -182,8 +197,9 @@ def test_minimum_jerk_path_rests_at_both_ends():
 @pytest.mark.parametrize("scheme, tolerance", [("semi-implicit", 1e-3), ("rk4", RK4_SMOOTH)])
 def test_ramped_run_matches_dop853(planar2, g2, scheme, tolerance):
     ours = simulate(planar2, g2, qd=PLANAR2_QD, duration=3.0, scheme=scheme, ramp=1.5)
-    ref = reference_trajectory(planar2, g2, qd=PLANAR2_QD, q0=(0, 0), duration=3.0, dt=1e-3, rtol=1e-10, atol=1e-12,
-                               ramp=1.5)
+    ref = reference_trajectory(
+        planar2, g2, qd=PLANAR2_QD, q0=(0, 0), duration=3.0, dt=1e-3, rtol=1e-10, atol=1e-12, ramp=1.5
+    )
     assert np.abs(ours.q - ref.q).max() < tolerance
     assert ours.ramp == 1.5
 
@@ -302,4 +318,3 @@ def test_shortest_ramp_says_when_gravity_alone_exceeds_a_limit(ur5, g_ur5):
 def test_shortest_ramp_needs_a_limit(planar2, g2):
     with pytest.raises(InputError, match="no joint of planar2 has an effort limit"):
         shortest_ramp(planar2, g2, qd=PLANAR2_QD, effort_limit=[0, 0], duration=2.0)
-

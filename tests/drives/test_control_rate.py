@@ -55,10 +55,10 @@ def test_sampled_run_matches_a_period_by_period_dop853_twin(planar2, b2, scheme,
     Euler is first order in the plant's dt (1.3e-4 rad at T / 100, measured)."""
     gains = tune(planar2, 4, bounds=b2)
     period = 0.01
-    run = simulate(planar2, gains, qd=PLANAR2_QD, duration=1.0, dt=period / steps, scheme=scheme,
-                   control_period=period)
-    qs, _ = sampled_reference(planar2, gains, qd=PLANAR2_QD, q0=(0, 0), period=period, periods=100, rtol=1e-11,
-                              atol=1e-13)
+    run = simulate(planar2, gains, qd=PLANAR2_QD, duration=1.0, dt=period / steps, scheme=scheme, control_period=period)
+    qs, _ = sampled_reference(
+        planar2, gains, qd=PLANAR2_QD, q0=(0, 0), period=period, periods=100, rtol=1e-11, atol=1e-13
+    )
     assert np.abs(run.q[::steps] - qs).max() < tolerance
     assert run.control_period == pytest.approx(period)
 
@@ -79,8 +79,17 @@ def test_sampled_clamped_closed_chain_runs():
         gains = tune(robot, 4)
     limit = max_control_period(robot, gains, samples=64)
     period = 0.5 * limit
-    run = simulate(robot, gains, qd=(math.pi / 2, -math.pi / 4), q0=(0.0, math.pi / 2), duration=2.0,
-                   dt=period / 4, control_period=period, saturate=True, effort_limit=[2.0, 2.0])
+    run = simulate(
+        robot,
+        gains,
+        qd=(math.pi / 2, -math.pi / 4),
+        q0=(0.0, math.pi / 2),
+        duration=2.0,
+        dt=period / 4,
+        control_period=period,
+        saturate=True,
+        effort_limit=[2.0, 2.0],
+    )
     m = evaluate(run)
     assert np.all(m.peak_tau <= 2.0) and m.saturated_time.max() > 0 and m.final_error < CONVERGED
 
@@ -148,8 +157,11 @@ def test_max_control_period_is_the_minimum_over_a_dense_grid(planar2, planar2_m4
     """planar2's box is 2-D: a 201 x 201 grid of period_limit(M(x)) (the grid's best is at
     most 1e-4 above the true minimum; sampling + refinement must be within it)."""
     grid = np.linspace(-math.pi, math.pi, 201)
-    dense = min(period_limit(planar2.mechanism.mass_matrix(np.array([a, b])), planar2_m4.kp, planar2_m4.kd)
-                for a in grid[:1] for b in grid)  # M depends on q2 only
+    dense = min(
+        period_limit(planar2.mechanism.mass_matrix(np.array([a, b])), planar2_m4.kp, planar2_m4.kd)
+        for a in grid[:1]
+        for b in grid
+    )  # M depends on q2 only
     found, where = worst_posture(planar2, planar2_m4)
     assert found <= dense * (1 + 1e-9)
     assert found >= dense * (1 - 1e-4)
@@ -159,8 +171,16 @@ def test_max_control_period_is_the_minimum_over_a_dense_grid(planar2, planar2_m4
 def _final_error(robot, gains, period, *, qd, q0, duration):
     """The final error [rad] of the sampled run, inf if it diverged."""
     try:
-        run = simulate(robot, gains, qd=qd, q0=q0, duration=duration, dt=period / STEPS_PER_PERIOD,
-                       control_period=period, check_stability=False)
+        run = simulate(
+            robot,
+            gains,
+            qd=qd,
+            q0=q0,
+            duration=duration,
+            dt=period / STEPS_PER_PERIOD,
+            control_period=period,
+            check_stability=False,
+        )
     except SimulationDiverged:
         return math.inf
     return evaluate(run).final_error
@@ -219,14 +239,22 @@ def test_planar6_method1_eq29_tracks_the_continuous_loop_at_0_9x_and_diverges_at
     assert np.abs(sampled.x[-1] - continuous.x[-1]).max() < 1e-5
     assert evaluate(sampled).final_error < np.linalg.norm(PLANAR6_QD)  # on its way
     with pytest.raises(SimulationDiverged):
-        simulate(planar6, gains, qd=PLANAR6_QD, duration=0.02, dt=2 * limit / 10, control_period=2 * limit,
-                 check_stability=False)
+        simulate(
+            planar6,
+            gains,
+            qd=PLANAR6_QD,
+            duration=0.02,
+            dt=2 * limit / 10,
+            control_period=2 * limit,
+            check_stability=False,
+        )
 
 
 def test_max_control_period_at_a_posture(planar2, planar2_m4):
     at_qd = max_control_period(planar2, planar2_m4, at=PLANAR2_QD)
-    assert at_qd == pytest.approx(period_limit(planar2.mechanism.mass_matrix(np.array(PLANAR2_QD)),
-                                               planar2_m4.kp, planar2_m4.kd))
+    assert at_qd == pytest.approx(
+        period_limit(planar2.mechanism.mass_matrix(np.array(PLANAR2_QD)), planar2_m4.kp, planar2_m4.kd)
+    )
     assert at_qd > max_control_period(planar2, planar2_m4)  # the box's worst is another posture
 
 
@@ -267,9 +295,16 @@ def test_manual_gains_get_it_from_the_function(planar2):
     kp, kd = [4.0, 1.0], [1.0, 0.25]
     assert Gains.manual(kp, kd, planar2.joint_names).max_control_period is None  # no robot to take M from
     tuned = tune(planar2, Manual(kp, kd))
-    assert max_control_period(planar2, tuned) == pytest.approx(2 / max(
-        np.linalg.eigvalsh(np.diag(np.sqrt(kd)) @ np.linalg.inv(planar2.mechanism.mass_matrix(x))
-                           @ np.diag(np.sqrt(kd)))[-1] for x in [worst_posture(planar2, tuned)[1]]), rel=1e-9)
+    assert max_control_period(planar2, tuned) == pytest.approx(
+        2
+        / max(
+            np.linalg.eigvalsh(
+                np.diag(np.sqrt(kd)) @ np.linalg.inv(planar2.mechanism.mass_matrix(x)) @ np.diag(np.sqrt(kd))
+            )[-1]
+            for x in [worst_posture(planar2, tuned)[1]]
+        ),
+        rel=1e-9,
+    )
 
 
 # ----------------------------------------------------------------------------- the batched search
@@ -301,7 +336,8 @@ def test_the_batched_search_gives_the_one_posture_at_a_time_searchs_limit(name, 
         warnings.simplefilter("ignore", PdgWarning)
         gains = tune(robot, 4)
     fast = max_control_period(robot, gains)
-    monkeypatch.setattr(control_rate, "batch_mass_matrices",
-                        lambda mech, xs: np.array([mech.mass_matrix(x) for x in xs]))
+    monkeypatch.setattr(
+        control_rate, "batch_mass_matrices", lambda mech, xs: np.array([mech.mass_matrix(x) for x in xs])
+    )
     slow = max_control_period(robot, gains)
     assert fast == pytest.approx(slow, rel=1e-9)

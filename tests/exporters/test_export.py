@@ -172,7 +172,8 @@ def test_ros2_control_yaml_lists_the_gains(planar2, g2):
     data = yaml.safe_load(text)
     assert data["controller_manager"]["ros__parameters"]["update_rate"] == 500
     assert data["controller_manager"]["ros__parameters"]["joint_trajectory_controller"]["type"] == (
-        "joint_trajectory_controller/JointTrajectoryController")
+        "joint_trajectory_controller/JointTrajectoryController"
+    )
     params = data["joint_trajectory_controller"]["ros__parameters"]
     assert params["joints"] == list(planar2.joint_names)
     assert params["command_interfaces"] == ["effort"]
@@ -218,7 +219,9 @@ def test_ros2_control_warns_when_the_joints_are_not_one_chain():
 def _run_drake(text: str, tmp_path, duration: float):
     script = tmp_path / "pdg_drake.py"
     script.write_text(text)
-    return subprocess.run([sys.executable, str(script), str(duration)], capture_output=True, text=True, timeout=300, check=False)
+    return subprocess.run(
+        [sys.executable, str(script), str(duration)], capture_output=True, text=True, timeout=300, check=False
+    )
 
 
 @pytest.mark.parametrize(("lock", "step"), [({}, [0.2] * 6), ({"elbow_joint": 0.3}, [0.2] * 5)])
@@ -247,7 +250,9 @@ def test_drake_script_compiles_and_lists_the_numbers(planar2, g2):
     """Always (no Drake needed): the constants the script runs on are the gains."""
     namespace: dict = {}
     text = export_text(planar2, g2, "drake", qd=[0.5, 1.0])
-    code = text.split("\ndef _weld")[0].split("from pydrake")[0] + text[text.index("URDF = "):text.index("\ndef _weld")]
+    code = (
+        text.split("\ndef _weld")[0].split("from pydrake")[0] + text[text.index("URDF = ") : text.index("\ndef _weld")]
+    )
     exec(compile(code, "drake_export", "exec"), namespace)
     compile(text, "drake_export", "exec")
     assert namespace["JOINTS"] == planar2.joint_names
@@ -351,7 +356,10 @@ def test_export_checks_format_suffix_and_closed_chains(planar2, g2, tmp_path):
             pdg_pin.export(fourbar, gains, fmt, tmp_path / name)
     assert not list(tmp_path.iterdir())  # nothing written, not even a temporary
     pdg_pin.export(fourbar, gains, "ros2_control", tmp_path / "fourbar.yaml")
-    assert read_gains(pdg_pin.export(fourbar, gains, "json", tmp_path / "fourbar.json"), fourbar).kp.tolist() == gains.kp.tolist()
+    assert (
+        read_gains(pdg_pin.export(fourbar, gains, "json", tmp_path / "fourbar.json"), fourbar).kp.tolist()
+        == gains.kp.tolist()
+    )
 
 
 # ----------------------------------------------------------------------------- effort limits and targets
@@ -370,7 +378,7 @@ def _limits_of(fmt: str, text: str, joints, monkeypatch) -> list[float]:
         return [np.inf if v is None else v for v in json.loads(text)["effort_limit"]]
     if fmt == "drake":
         namespace: dict = {}
-        exec(compile(text[text.index("URDF = "):text.index("\ndef _weld")], "drake_export", "exec"), namespace)
+        exec(compile(text[text.index("URDF = ") : text.index("\ndef _weld")], "drake_export", "exec"), namespace)
         return list(namespace["EFFORT_LIMIT"])
     module = types.ModuleType("isaaclab.actuators")
     module.ImplicitActuatorCfg = lambda **kwargs: kwargs  # type: ignore[attr-defined]
@@ -415,8 +423,9 @@ def test_mjcf_clamps_at_the_given_limits(planar2, g2):
     mujoco = pytest.importorskip("mujoco")
 
     def peak(effort_limit):
-        model = mujoco.MjModel.from_xml_string(_mjcf(planar2, g2, qd=[0.5, 1.0], q0=[0.0, 0.0],
-                                                     effort_limit=effort_limit))
+        model = mujoco.MjModel.from_xml_string(
+            _mjcf(planar2, g2, qd=[0.5, 1.0], q0=[0.0, 0.0], effort_limit=effort_limit)
+        )
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, 1)  # 'start'
         largest = np.zeros(planar2.n)

@@ -28,11 +28,15 @@ def _urdf(robot: str, joints: tuple[str, ...]) -> str:
     parent = "base"
     for i, name in enumerate(joints):
         child = f"l{i}"
-        parts.append(f'<joint name="{attr(name)}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
-                     '<axis xyz="0 0 1"/><origin xyz="0.3 0 0"/>'
-                     '<limit lower="-3" upper="3" effort="100" velocity="5"/></joint>')
-        links.append(f'<link name="{child}"><inertial><origin xyz="0.15 0 0"/><mass value="1"/>'
-                     '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
+        parts.append(
+            f'<joint name="{attr(name)}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+            '<axis xyz="0 0 1"/><origin xyz="0.3 0 0"/>'
+            '<limit lower="-3" upper="3" effort="100" velocity="5"/></joint>'
+        )
+        links.append(
+            f'<link name="{child}"><inertial><origin xyz="0.15 0 0"/><mass value="1"/>'
+            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+        )
         parent = child
     # the axes vertical but the first tilted, so that gravity loads the joints
     parts[0] = parts[0].replace('<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>')
@@ -84,10 +88,12 @@ def _strings(node):
 
 def test_export_refuses_bad_arguments_as_input_errors(named, tmp_path):
     robot, gains = named
-    for args, says in [((robot, gains, "json", 123), "path must be a file name"),
-                       ((robot, gains, ["json"], tmp_path / "g.json"), "fmt must be a format name"),
-                       (("planar2", gains, "json", tmp_path / "g.json"), "robot must be a Robot"),
-                       ((robot, gains, "json", b"g.json"), "path must be a file name")]:
+    for args, says in [
+        ((robot, gains, "json", 123), "path must be a file name"),
+        ((robot, gains, ["json"], tmp_path / "g.json"), "fmt must be a format name"),
+        (("planar2", gains, "json", tmp_path / "g.json"), "robot must be a Robot"),
+        ((robot, gains, "json", b"g.json"), "path must be a file name"),
+    ]:
         with pytest.raises(InputError, match=says):
             export(*args)
 

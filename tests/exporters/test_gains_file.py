@@ -121,8 +121,24 @@ def test_the_recorded_period_sets_the_plant_step(written, tmp_path, capsys):
 
     path = _file(tmp_path, written)
     assert recorded_control_period(path) == 0.0015
-    code = main(["check", "planar2", "--gains", str(path), "--qd", "0.5", "0.5", "--duration", "0.3",
-                 "--samples", "64", "--no-refine", "--quiet", "--json"])
+    code = main(
+        [
+            "check",
+            "planar2",
+            "--gains",
+            str(path),
+            "--qd",
+            "0.5",
+            "0.5",
+            "--duration",
+            "0.3",
+            "--samples",
+            "64",
+            "--no-refine",
+            "--quiet",
+            "--json",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code in (0, 1), err
     assert "--control-period" not in err
@@ -133,8 +149,23 @@ def test_the_recorded_period_sets_the_plant_step(written, tmp_path, capsys):
 
 def test_the_recorded_period_against_a_given_dt_names_the_file(written, tmp_path, capsys):
     path = _file(tmp_path, written)
-    code = main(["check", "planar2", "--gains", str(path), "--qd", "0.5", "0.5", "--dt", "0.001",
-                 "--samples", "64", "--no-refine", "--quiet"])
+    code = main(
+        [
+            "check",
+            "planar2",
+            "--gains",
+            str(path),
+            "--qd",
+            "0.5",
+            "0.5",
+            "--dt",
+            "0.001",
+            "--samples",
+            "64",
+            "--no-refine",
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert "control_period 0.0015 s recorded in" in err and "--dt 0.001 s" in err

@@ -19,6 +19,7 @@ mujoco = pytest.importorskip("mujoco")
 
 CORPUS = Path(__file__).resolve().parents[1] / "corpus"
 
+
 def _stl() -> bytes:
     """A tetrahedron as a binary STL (MuJoCo reads binary STL, of 4 vertices or more)."""
     corners = [(0, 0, 0), (0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)]

@@ -113,19 +113,25 @@ EXPECTED: dict[str, tuple[int, tuple[str, ...]]] = {
     "ok_millimetres": (0, ("joint 'joint2'", "200 m", "millimetres")),
     "ok_xinclude_ignored": (0, ()),  # XInclude is not processed: /etc/passwd is never read
     # what the ecosystem ships: accepted, silently unless something is off
-    "ok_zero_mass_static_base": (0, ("links 'base' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped), 'stand' (", 'mass value="0"',
-                                     "taken as massless")),
+    "ok_zero_mass_static_base": (
+        0,
+        ("links 'base' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped), 'stand' (", 'mass value="0"', "taken as massless"),
+    ),
     "ok_undeclared_prefix": (0, ()),
     "ok_implicit_world": (0, ()),
     "ok_welded_impossible_inertia": (0, ()),  # no noise about links that cannot matter
     # what third-party packages ship
     "ok_material_texture_only": (0, ("material(s) 'painted', 'decal'", "neutral grey")),
-    "ok_zero_mass_placeholder_inertia": (0, ("link 'flange' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
-                                             "'joint2')", "taken as massless")),
+    "ok_zero_mass_placeholder_inertia": (
+        0,
+        ("link 'flange' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'joint2')", "taken as massless"),
+    ),
     "ok_radius_of_gyration_unit_slip": (0, ("link 'link2' (7.4 kg", "radius of gyration 4.159 m", "unit slip")),
     "ok_link_and_fixed_joint_same_name": (0, ()),  # locked and tuned in test_third_party_traits
-    "ok_pybullet_panda_inertials": (0, ("'panda_link8' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by "
-                                        "'panda_joint7')", "taken as massless")),
+    "ok_pybullet_panda_inertials": (
+        0,
+        ("'panda_link8' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'panda_joint7')", "taken as massless"),
+    ),
     "ok_tune_zero_outside_limits": (0, ()),  # tuned in test_third_party_traits
     # ... while every safety check stays
     "undeclared_prefix_with_doctype": (2, ("DTD or entities",)),
@@ -206,7 +212,12 @@ def _planar2_text() -> str:
 
 def _with_doctype(text: str, doctype: str, *, name: str) -> str:
     body = text.split("?>", 1)[1]
-    return '<?xml version="1.0"?>\n' + doctype + "\n" + re.sub(r'<robot name="[^"]*"', f'<robot name="{name}"', body, count=1)
+    return (
+        '<?xml version="1.0"?>\n'
+        + doctype
+        + "\n"
+        + re.sub(r'<robot name="[^"]*"', f'<robot name="{name}"', body, count=1)
+    )
 
 
 @pytest.mark.parametrize(
@@ -450,8 +461,11 @@ def bad_number(draw):
     return text[:start] + value + text[end:], tag, key
 
 
-_ELEMENT = re.compile(r"<(link|joint|inertial|mass|inertia|limit|origin|axis|parent|child|visual)\b[^>]*/>|"
-                      r"<(link|joint|inertial|visual)\b.*?</\2>", re.DOTALL)
+_ELEMENT = re.compile(
+    r"<(link|joint|inertial|mass|inertia|limit|origin|axis|parent|child|visual)\b[^>]*/>|"
+    r"<(link|joint|inertial|visual)\b.*?</\2>",
+    re.DOTALL,
+)
 
 
 @st.composite
@@ -567,8 +581,9 @@ def test_simulate_target_outside_limits_warns_once(capsys, sandbox):
     qd = ["0", "5", "-1", "0", "0", "0", "-0.5"]  # z1's joint2 is limited to [0, 2.97]
     # (the bandwidth floor stays on: z1's vertical base joint has k_g1 = 0 exactly, so
     # Method 4 alone would give it kp = 0)
-    code, out, err = _run(capsys, ["simulate", "z1", "--method", "4", "--qd", *qd, "--duration", "0.05",
-                                   *FEW_SAMPLES, "--json"])
+    code, out, err = _run(
+        capsys, ["simulate", "z1", "--method", "4", "--qd", *qd, "--duration", "0.05", *FEW_SAMPLES, "--json"]
+    )
     assert code == 0, err
     assert json.loads(out)["diverged"] is False
     warnings_shown = [line for line in err.splitlines() if "outside the joint limits" in line]
@@ -577,8 +592,25 @@ def test_simulate_target_outside_limits_warns_once(capsys, sandbox):
 
 def test_diverged_run_exits_1_and_leaves_no_figure(capsys, sandbox):
     plot = sandbox / "figs" / "run.png"
-    argv = ["simulate", "planar2", "--method", "1", "--kp", "3.5", "1", "--qd", "1.0472", "0.7854",
-            "--scheme", "rk4", "--dt", "0.05", "--plot", str(plot), *FEW_SAMPLES]
+    argv = [
+        "simulate",
+        "planar2",
+        "--method",
+        "1",
+        "--kp",
+        "3.5",
+        "1",
+        "--qd",
+        "1.0472",
+        "0.7854",
+        "--scheme",
+        "rk4",
+        "--dt",
+        "0.05",
+        "--plot",
+        str(plot),
+        *FEW_SAMPLES,
+    ]
     code, out, err = _run(capsys, argv)
     _assert_clean_failure(code, out, "\n".join(l for l in err.splitlines() if "warning" not in l), 1, ("diverged",))
     assert not (sandbox / "figs").exists()  # not even the figure's directory
@@ -596,8 +628,25 @@ def test_compare_refuses_a_non_empty_out_without_force(capsys, sandbox, tmp_path
     out_dir = tmp_path / "report"
     out_dir.mkdir()
     (out_dir / "mine.txt").write_text("precious")
-    argv = ["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", "--qd", "1", "1", "--duration", "0.1",
-            "--out", str(out_dir), *FEW_SAMPLES, "--json"]
+    argv = [
+        "compare",
+        "planar2",
+        "--kp",
+        "3.5",
+        "1",
+        "--kd",
+        "3",
+        "2",
+        "--qd",
+        "1",
+        "1",
+        "--duration",
+        "0.1",
+        "--out",
+        str(out_dir),
+        *FEW_SAMPLES,
+        "--json",
+    ]
     code, out, err = _run(capsys, argv)
     _assert_clean_failure(code, out, err, 2, ("not empty", "--force"))
     assert _entries(out_dir) == ["mine.txt"] and (out_dir / "mine.txt").read_text() == "precious"

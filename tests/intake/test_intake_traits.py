@@ -92,12 +92,18 @@ ZERO_MASS_ARM = _robot(
     _link("link2"),
 )
 #: ... and a flange-like link3 of the same kind, then a tool with mass.
-ZERO_MASS_TOOL = ZERO_MASS_ARM.replace("</robot>", "") + "".join([
-    _joint("joint3", "link2", "link3"),
-    _link("link3", 0, "0.3 0 0 0.3 0 0.3"),
-    _joint("weld", "link3", "tool", kind="fixed"),
-    _link("tool"),
-]) + "</robot>"
+ZERO_MASS_TOOL = (
+    ZERO_MASS_ARM.replace("</robot>", "")
+    + "".join(
+        [
+            _joint("joint3", "link2", "link3"),
+            _link("link3", 0, "0.3 0 0 0.3 0 0.3"),
+            _joint("weld", "link3", "tool", kind="fixed"),
+            _link("tool"),
+        ]
+    )
+    + "</robot>"
+)
 
 
 #: What the warning says each link of ZERO_MASS_TOOL lost.
@@ -121,8 +127,10 @@ def test_zero_mass_links_a_tuned_joint_turns_are_massless_frames_in_one_warning(
     messages = _pdg_warnings(caught)
     assert len(messages) == 1, messages
     # every such link in one message, with what was dropped and the nearest tuned joint turning it
-    assert (f"links 'base' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1'), 'link3' ({DROPPED}, turned by "
-            "'joint3') have <mass value=\"0\">") in messages[0]
+    assert (
+        f"links 'base' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1'), 'link3' ({DROPPED}, turned by "
+        "'joint3') have <mass value=\"0\">"
+    ) in messages[0]
     assert "taken as massless" in messages[0]
     reference = pin.buildModelFromXML(_without_zero_mass_inertials(ZERO_MASS_TOOL, ["base", "link1", "link3"]))
     _assert_same_dynamics(robot.model, reference)
@@ -169,10 +177,14 @@ def test_zero_mass_links_behind_a_slider_and_a_revolute_joint_are_massless_frame
     path = _write(tmp_path, SLIDER)
     assert parse_urdf(SLIDER).zero_mass_links == {"carriage": (), "link1": ("joint1",)}
     # the slider only translates the carriage; joint1 turns link1: both massless frames
-    with pytest.warns(PdgWarning, match=re.escape(f"links 'carriage' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1')")):
+    with pytest.warns(
+        PdgWarning, match=re.escape(f"links 'carriage' ({DROPPED}), 'link1' ({DROPPED}, turned by 'joint1')")
+    ):
         robot = load_robot(path)
     assert robot.joint_names == ("slide", "joint1", "joint2")
-    _assert_same_dynamics(robot.model, pin.buildModelFromXML(_without_zero_mass_inertials(SLIDER, ["carriage", "link1"])))
+    _assert_same_dynamics(
+        robot.model, pin.buildModelFromXML(_without_zero_mass_inertials(SLIDER, ["carriage", "link1"]))
+    )
     with pytest.warns(PdgWarning, match=re.escape(f"'link1' ({DROPPED}) have")):  # welded by the lock: no joint named
         robot = load_robot(path, lock=["joint1"])
     assert robot.joint_names == ("slide", "joint2")
@@ -184,9 +196,12 @@ def test_zero_mass_links_behind_a_slider_and_a_revolute_joint_are_massless_frame
 #: inequality, each turned by the joint above it; then a point mass.
 BAD_INERTIA = _robot(
     _link("base", None),
-    _joint("j1", "base", "l1"), _link("l1", 1.0, "-0.01 0 0 1 0 1"),
-    _joint("j2", "l1", "l2"), _link("l2", 1.0, "1 0 0 1 0 3"),
-    _joint("j3", "l2", "l3"), _link("l3"),
+    _joint("j1", "base", "l1"),
+    _link("l1", 1.0, "-0.01 0 0 1 0 1"),
+    _joint("j2", "l1", "l2"),
+    _link("l2", 1.0, "1 0 0 1 0 3"),
+    _joint("j3", "l2", "l3"),
+    _link("l3"),
 )
 
 
@@ -220,7 +235,9 @@ def test_inertia_checks_follow_the_tuned_joints(how, refused, warned, tmp_path):
     # what was not checked cannot matter: M(q) and G(q) as with rigid-body inertias there
     fixed = BAD_INERTIA.replace("-0.01 0 0 1 0 1", "1 0 0 1 0 1")
     if warned is None:
-        fixed = fixed.replace('ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="3"', 'ixx="2" ixy="0" ixz="0" iyy="2" iyz="0" izz="2"')
+        fixed = fixed.replace(
+            'ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="3"', 'ixx="2" ixy="0" ixz="0" iyy="2" iyz="0" izz="2"'
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)  # l2's triangle inequality, said above
         reference = load_robot(_write(tmp_path, fixed, "fixed.urdf"), **how)
@@ -235,11 +252,14 @@ def test_inertia_a_prismatic_joint_only_translates_is_not_checked(tmp_path):
         robot = load_robot(path, lock=["joint1"])  # link1's zero-mass inertia aside: the slider alone
     assert robot.joint_names == ("slide", "joint2")
     messages = _pdg_warnings(caught)
-    assert len(messages) == 1 and f"link 'link1' ({DROPPED}) has <mass value=\"0\">" in messages[0]  # nothing on the carriage
+    assert (
+        len(messages) == 1 and f"link 'link1' ({DROPPED}) has <mass value=\"0\">" in messages[0]
+    )  # nothing on the carriage
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
-        reference = load_robot(_write(tmp_path, text.replace("-0.01 0 0 1 0 1", "0 0 0 0 0 0"), "ref.urdf"),
-                               lock=["joint1"])
+        reference = load_robot(
+            _write(tmp_path, text.replace("-0.01 0 0 1 0 1", "0 0 0 0 0 0"), "ref.urdf"), lock=["joint1"]
+        )
     _assert_same_dynamics(robot.model, reference.model)  # the carriage never rotates
 
 
@@ -248,8 +268,10 @@ def _noisy(ixz: float) -> str:
     ixz: principal moments -ixz, 0, ixz (iCub's 'head' has ixz = 2.4e-35)."""
     return _robot(
         _link("base", None),
-        _joint("j1", "base", "l1"), _link("l1", 1.0, "0.01 0 0 0.01 0 0.01"),
-        _joint("j2", "l1", "l2"), _link("l2", 0.5, f"0 0 {ixz!r} 0 0 0"),
+        _joint("j1", "base", "l1"),
+        _link("l1", 1.0, "0.01 0 0 0.01 0 0.01"),
+        _joint("j2", "l1", "l2"),
+        _link("l2", 0.5, f"0 0 {ixz!r} 0 0 0"),
     )
 
 
@@ -284,7 +306,8 @@ def test_rounding_noise_on_a_zero_inertia_passes_and_a_real_negative_moment_is_r
 FOREIGN = _robot(
     _link("base", None),
     _joint("joint1", "base", "link1", extra='<drake:gear_ratio value="100"/>').replace(
-        '<joint name="joint1"', '<joint drake:rotor_inertia="0.5" name="joint1"'),
+        '<joint name="joint1"', '<joint drake:rotor_inertia="0.5" name="joint1"'
+    ),
     _link("link1").replace("<inertial>", '<inertial gz:foo="1">'),
     _joint("joint2", "link1", "link2"),
     _link("link2"),
@@ -302,8 +325,11 @@ def test_undeclared_prefixes_are_ignored_like_declared_extensions():
         document = parse_urdf(FOREIGN)
     assert document.text == FOREIGN  # nothing to rewrite: Pinocchio reads the file as it is
     foreign_tags = {e.tag for e in document.root.iter() if str(e.tag).startswith("{")}
-    assert foreign_tags == {f"{{{UNDECLARED_NAMESPACE}drake}}gear_ratio", f"{{{UNDECLARED_NAMESPACE}gz}}plugin",
-                            f"{{{UNDECLARED_NAMESPACE}gz}}nested"}
+    assert foreign_tags == {
+        f"{{{UNDECLARED_NAMESPACE}drake}}gear_ratio",
+        f"{{{UNDECLARED_NAMESPACE}gz}}plugin",
+        f"{{{UNDECLARED_NAMESPACE}gz}}nested",
+    }
     _assert_same_dynamics(pin.buildModelFromXML(document.text), pin.buildModelFromXML(PLAIN))
 
 
@@ -354,8 +380,12 @@ def test_truncated_is_said_only_when_the_text_ends_early(text, truncated):
 
 
 def test_parent_world_without_a_world_link_becomes_the_fixed_base():
-    implicit = _robot(_joint("mount", "world", "base", kind="fixed"), _link("base", None),
-                      _joint("joint1", "base", "link1"), _link("link1"))
+    implicit = _robot(
+        _joint("mount", "world", "base", kind="fixed"),
+        _link("base", None),
+        _joint("joint1", "base", "link1"),
+        _link("link1"),
+    )
     explicit = implicit.replace('<robot name="t">', '<robot name="t"><link name="world"/>')
     document = parse_urdf(implicit)
     _assert_same_dynamics(pin.buildModelFromXML(document.text), pin.buildModelFromXML(explicit))
@@ -370,10 +400,14 @@ def test_parent_world_without_a_world_link_becomes_the_fixed_base():
 
 MIMIC = _robot(
     _link("base", None),
-    _joint("joint1", "base", "link1"), _link("link1"),
-    _joint("joint2", "link1", "link2", extra='<mimic joint="joint1" multiplier="-0.5" offset="0.1"/>'), _link("link2"),
-    _joint("joint3", "link2", "link3", extra='<mimic joint="joint1"/>'), _link("link3"),
-    _joint("weld", "link3", "tool", kind="fixed", extra='<mimic joint="joint1"/>'), _link("tool", None),
+    _joint("joint1", "base", "link1"),
+    _link("link1"),
+    _joint("joint2", "link1", "link2", extra='<mimic joint="joint1" multiplier="-0.5" offset="0.1"/>'),
+    _link("link2"),
+    _joint("joint3", "link2", "link3", extra='<mimic joint="joint1"/>'),
+    _link("link3"),
+    _joint("weld", "link3", "tool", kind="fixed", extra='<mimic joint="joint1"/>'),
+    _link("tool", None),
 )
 
 
@@ -406,8 +440,10 @@ def test_mimic_of_a_locked_master_is_locked_with_it(tmp_path):
 #: An arm joint, then a gripper whose finger f2 mimics f1.
 GRIPPER = _robot(
     _link("base", None),
-    _joint("j1", "base", "palm"), _link("palm"),
-    _joint("f1", "palm", "finger1", kind="prismatic", axis="0 0 1"), _link("finger1"),
+    _joint("j1", "base", "palm"),
+    _link("palm"),
+    _joint("f1", "palm", "finger1", kind="prismatic", axis="0 0 1"),
+    _link("finger1"),
     _joint("f2", "palm", "finger2", kind="prismatic", axis="0 0 1", extra='<mimic joint="f1" multiplier="-1"/>'),
     _link("finger2"),
 )
@@ -440,9 +476,14 @@ def test_pinocchio_mimic_support_is_as_documented():
     m_full = pin.crba(full, full_data, q)
     m_full = np.triu(m_full) + np.triu(m_full, 1).T
     np.testing.assert_allclose(pin.crba(mimic, data, x), s.T @ m_full @ s, atol=SAME)
-    np.testing.assert_allclose(pin.rnea(mimic, data, x, xdot, xddot), s.T @ pin.rnea(full, full_data, q, v, a), atol=SAME)
-    np.testing.assert_allclose(pin.computeGeneralizedGravity(mimic, data, x),
-                               s.T @ pin.computeGeneralizedGravity(full, full_data, q), atol=SAME)
+    np.testing.assert_allclose(
+        pin.rnea(mimic, data, x, xdot, xddot), s.T @ pin.rnea(full, full_data, q, v, a), atol=SAME
+    )
+    np.testing.assert_allclose(
+        pin.computeGeneralizedGravity(mimic, data, x),
+        s.T @ pin.computeGeneralizedGravity(full, full_data, q),
+        atol=SAME,
+    )
     # computeCoriolisMatrix runs but is not S^T C S (for n = 1 the Christoffel form is unique)
     c_reduced = s.T @ pin.computeCoriolisMatrix(full, full_data, q, v) @ s
     assert not np.allclose(pin.computeCoriolisMatrix(mimic, data, x, xdot), c_reduced, rtol=1e-3)
@@ -523,14 +564,32 @@ def test_cli_tune_locks_the_others_at_their_q0(capsys):
     "extra, fragment",
     [
         (["--tune", "joint2", "joint7", "--q0", "0", "0"], "cannot tune 'joint7'"),
-        (["--tune", "joint2", "joint5", "--q0", "0", "0", "0"], "--q0 has 3 value(s); with --tune give one per tuned joint (2)"),
-        (["--tune", "joint2", "joint5", "--lock", "joint1=0.5", "--q0", "0", "0", "0", "0", "0", "0"],
-         "joint 'joint1' is locked at 0.5 by --lock but at 0 by --q0"),
+        (
+            ["--tune", "joint2", "joint5", "--q0", "0", "0", "0"],
+            "--q0 has 3 value(s); with --tune give one per tuned joint (2)",
+        ),
+        (
+            ["--tune", "joint2", "joint5", "--lock", "joint1=0.5", "--q0", "0", "0", "0", "0", "0", "0"],
+            "joint 'joint1' is locked at 0.5 by --lock but at 0 by --q0",
+        ),
         (["--tune", "joint2", "--lock", "joint2"], "both tuned and locked"),
     ],
 )
 def test_cli_tune_errors(extra, fragment, capsys):
-    argv = ["simulate", "planar6", "--method", "4", "--qd", "0.5", "-0.2", *extra, "--samples", "8", "--no-refine", "--json"]
+    argv = [
+        "simulate",
+        "planar6",
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "-0.2",
+        *extra,
+        "--samples",
+        "8",
+        "--no-refine",
+        "--json",
+    ]
     code, out, err = _cli(capsys, argv)
     assert code == 2 and out == ""
     assert fragment in err and len(err.strip().splitlines()) == 1, err
@@ -542,7 +601,11 @@ def test_cli_tune_errors(extra, fragment, capsys):
 @pytest.mark.parametrize(
     "robot, lock, fragment",
     [
-        ("planar6", {"joint6": 1e308}, "cannot lock 'joint6' at 1e\\+308 rad: outside its limits \\[-3.14159, 3.14159\\]"),
+        (
+            "planar6",
+            {"joint6": 1e308},
+            "cannot lock 'joint6' at 1e\\+308 rad: outside its limits \\[-3.14159, 3.14159\\]",
+        ),
         ("planar6", {"joint6": -3.2}, "outside its limits"),
         ("panda", {"panda_finger_joint1": 1e308}, "at 1e\\+308 m: outside its limits \\[0, 0.04\\] m"),
         ("kinova", {"j2s6s200_joint_1": 1e308}, "a continuous joint without limits is locked within \\+-1000 rad"),
@@ -621,7 +684,9 @@ def test_huge_names_make_short_messages(tmp_path, capsys):
         lambda: load_robot("planar6", lock={"joint6": huge}),
         lambda: parse_urdf(_robot(_link(huge, -1.0))),
         lambda: parse_urdf(_robot(_link("a"), _joint("j", "a", huge))),
-        lambda: parse_urdf(_robot(_link("a"), f"<{huge}/>").replace("<robot", f"<{huge}", 1).replace("</robot>", f"</{huge}>")),
+        lambda: parse_urdf(
+            _robot(_link("a"), f"<{huge}/>").replace("<robot", f"<{huge}", 1).replace("</robot>", f"</{huge}>")
+        ),
     ):
         with pytest.raises((InputError, ModelError, UrdfError)) as info:
             call()

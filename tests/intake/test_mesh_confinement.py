@@ -21,8 +21,10 @@ from pdg_pin.intake.urdf import read_urdf
 TOKEN = "SECRET-7f3a9c-MESH"
 #: A one-triangle ASCII STL that every mesh loader reads: had it been embedded, the
 #: page would carry these bytes (the token in its ``solid`` line).
-SECRET_STL = f"solid {TOKEN}\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 0.1 0 0\n" \
-             f"   vertex 0 0.1 0\n  endloop\n endfacet\nendsolid {TOKEN}\n"
+SECRET_STL = (
+    f"solid {TOKEN}\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 0.1 0 0\n"
+    f"   vertex 0 0.1 0\n  endloop\n endfacet\nendsolid {TOKEN}\n"
+)
 
 
 @pytest.fixture
@@ -47,8 +49,10 @@ def _urdf(package: Path, filenames: list[str], *, texture: str | None = None) ->
     text = shipped_models()["planar2"].read_text()
     visuals = "".join(f'<visual><geometry><mesh filename="{f}"/></geometry></visual>' for f in filenames)
     if texture is not None:
-        visuals += (f'<visual><geometry><box size="0.1 0.1 0.1"/></geometry>'
-                    f'<material name="tex"><texture filename="{texture}"/></material></visual>')
+        visuals += (
+            f'<visual><geometry><box size="0.1 0.1 0.1"/></geometry>'
+            f'<material name="tex"><texture filename="{texture}"/></material></visual>'
+        )
     path = package / "urdf" / "arm.urdf"
     path.write_text(text.replace("</inertial>", "</inertial>" + visuals, 1))
     return path
@@ -127,8 +131,11 @@ def test_the_package_root_is_the_folder_of_package_xml_or_of_urdf(tmp_path, monk
     assert package_root(marked / "model" / "v2") == marked.resolve()
     for folder, names, kept in [
         (plain / "arm", ["../meshes/link.stl"], []),
-        (marked / "model" / "v2", ["../../meshes/link.stl", "package://my_arm_description/meshes/link.stl"],
-         [str((marked / "meshes" / "link.stl").resolve())] * 2),
+        (
+            marked / "model" / "v2",
+            ["../../meshes/link.stl", "package://my_arm_description/meshes/link.stl"],
+            [str((marked / "meshes" / "link.stl").resolve())] * 2,
+        ),
     ]:
         path = folder / "arm.urdf"
         text = shipped_models()["planar2"].read_text()
@@ -176,19 +183,27 @@ def test_a_collada_file_naming_an_image_outside_is_dropped(layout):
     package, secret = layout
     image = secret.parent / "photo.png"
     image.write_bytes(b"\x89PNG secret")
-    collada = ('<?xml version="1.0"?><COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
-               '<library_images><image id="i"><init_from>{}</init_from></image></library_images></COLLADA>')
+    collada = (
+        '<?xml version="1.0"?><COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
+        '<library_images><image id="i"><init_from>{}</init_from></image></library_images></COLLADA>'
+    )
     meshes = package / "urdf" / "meshes"
     (meshes / "evil.dae").write_text(collada.format(image))
     (meshes / "evil_relative.dae").write_text(collada.format("../../../../home/.secret/photo.png"))
     # an entity could spell the path: a COLLADA file with a DTD is not vetted, so dropped
     (meshes / "evil_entity.dae").write_text(
-        f'<?xml version="1.0"?><!DOCTYPE COLLADA [<!ENTITY p "{image}">]>' + collada.format("&p;").split("?>", 1)[1])
+        f'<?xml version="1.0"?><!DOCTYPE COLLADA [<!ENTITY p "{image}">]>' + collada.format("&p;").split("?>", 1)[1]
+    )
     (meshes / "tex.png").write_bytes(b"\x89PNG fine")
     (meshes / "fine.dae").write_text(collada.format("tex.png"))
     (meshes / "plain.dae").write_text('<?xml version="1.0"?><COLLADA version="1.4.1"/>')
-    names = ["meshes/evil.dae", "meshes/evil_relative.dae", "meshes/evil_entity.dae", "meshes/fine.dae",
-             "meshes/plain.dae"]
+    names = [
+        "meshes/evil.dae",
+        "meshes/evil_relative.dae",
+        "meshes/evil_entity.dae",
+        "meshes/fine.dae",
+        "meshes/plain.dae",
+    ]
     with pytest.warns(PdgWarning, match="lie outside"):
         document = read_urdf(_urdf(package, names))
     assert set(document.refused_meshes) == set(names[:3])
@@ -244,8 +259,23 @@ def test_simulate_html_never_embeds_a_secret(allowed, layout, capsys):
     package, secret = layout
     path = _urdf(package, [str(secret)])
     out = package.parent / "run.html"
-    argv = ["simulate", str(path), "--method", "4", "--qd", "0.5", "0.2", "--duration", "0.05",
-            "--samples", "8", "--no-refine", "--html", str(out), "--quiet"]
+    argv = [
+        "simulate",
+        str(path),
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "0.2",
+        "--duration",
+        "0.05",
+        "--samples",
+        "8",
+        "--no-refine",
+        "--html",
+        str(out),
+        "--quiet",
+    ]
     if allowed:  # the positive control: the same mesh, allowed, is in the page
         argv += ["--allow-mesh-dir", str(secret.parent)]
     code = main(argv)

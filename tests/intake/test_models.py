@@ -14,7 +14,8 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_committed_urdfs_equal_generator_output():
     result = subprocess.run(
         [sys.executable, str(ROOT / "tools" / "generate_models.py"), "--check"],
-        capture_output=True, text=True,
+        capture_output=True,
+        text=True,
     )
     assert result.returncode == 0, result.stderr
 

@@ -36,8 +36,9 @@ def _assert_same_dynamics(model: pin.Model, reference: pin.Model) -> None:
     for _ in range(5):
         q = RNG.uniform(-1, 1, model.nq)
         np.testing.assert_allclose(pin.crba(model, data, q), pin.crba(reference, ref, q), atol=1e-12)
-        np.testing.assert_allclose(pin.computeGeneralizedGravity(model, data, q),
-                                   pin.computeGeneralizedGravity(reference, ref, q), atol=1e-12)
+        np.testing.assert_allclose(
+            pin.computeGeneralizedGravity(model, data, q), pin.computeGeneralizedGravity(reference, ref, q), atol=1e-12
+        )
 
 
 def _bounds_json(capsys, path: Path, *extra: str) -> tuple[dict, str]:
@@ -55,13 +56,16 @@ def _bounds_json(capsys, path: Path, *extra: str) -> tuple[dict, str]:
 MOVING_SAME_NAME = SAME_NAME.read_text().replace('<joint name="joint1"', '<joint name="link1"')
 
 
-@pytest.mark.parametrize("text, how, tuned", [
-    (None, {"lock": ["joint1=0.3"]}, ("joint2",)),
-    (None, {"tune": ["joint2"]}, ("joint2",)),
-    (None, {"tune": ["joint1"]}, ("joint1",)),
-    (MOVING_SAME_NAME, {"lock": ["link1=0.3"]}, ("joint2",)),
-    (MOVING_SAME_NAME, {"tune": ["link1"]}, ("link1",)),
-])
+@pytest.mark.parametrize(
+    "text, how, tuned",
+    [
+        (None, {"lock": ["joint1=0.3"]}, ("joint2",)),
+        (None, {"tune": ["joint2"]}, ("joint2",)),
+        (None, {"tune": ["joint1"]}, ("joint1",)),
+        (MOVING_SAME_NAME, {"lock": ["link1=0.3"]}, ("joint2",)),
+        (MOVING_SAME_NAME, {"tune": ["link1"]}, ("link1",)),
+    ],
+)
 def test_a_joint_and_a_link_of_one_name_lock_and_tune(text, how, tuned, tmp_path):
     """Joints and links are named apart in URDF; Pinocchio's reduction looked frames up by
     name alone. Locked, the model is the one of the file with the names made distinct."""
@@ -92,14 +96,17 @@ def test_cli_lock_and_tune_with_a_joint_named_like_a_link(extra, capsys):
 
 #: SINGULAR with a third joint on the same axis as joint2 and another point mass on it: two
 #: joints that move no inertia, so one lock is not enough.
-TWO_ON_AXIS = SINGULAR.read_text().replace("</robot>", """
+TWO_ON_AXIS = SINGULAR.read_text().replace(
+    "</robot>",
+    """
   <joint name="joint3" type="revolute">
     <parent link="link2"/><child link="link3"/><origin xyz="0 0.1 0"/><axis xyz="0 1 0"/>
     <limit lower="-3.14" upper="3.14" effort="100.0" velocity="20.0"/>
   </joint>
   <link name="link3"><inertial><origin xyz="0 0.05 0"/><mass value="0.2"/>
     <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
-</robot>""")
+</robot>""",
+)
 
 
 @pytest.mark.parametrize("text, locks", [(None, ["joint2"]), (TWO_ON_AXIS, ["joint2", "joint3"])])
@@ -119,6 +126,7 @@ def test_a_singular_mass_matrix_is_refused_naming_the_locks_that_work(text, lock
 
 
 # ----------------------------------------------------------------------------- tune's default lock
+
 
 def test_tune_holds_a_joint_whose_range_excludes_zero_at_the_nearest_limit():
     with warnings.catch_warnings(record=True) as caught:
@@ -148,6 +156,7 @@ def test_cli_tune_with_a_joint_whose_range_excludes_zero(capsys):
 
 # ----------------------------------------------------------------------------- pybullet's panda
 
+
 def _zeroed(text: str, links: list[str]) -> str:
     """``text`` with the inertia of each of ``links`` set to zero (mass 0 already)."""
     for link in links:
@@ -165,8 +174,10 @@ def test_pybullet_panda_loads_as_shipped_with_the_bounds_of_its_inertias_zeroed(
     lines = err.strip().splitlines()
     dropped = [line for line in lines if 'mass value="0"' in line]
     assert len(dropped) == 1, lines
-    assert ("'panda_link8' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'panda_joint7'), 'panda_grasptarget' "
-            "(ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'panda_joint7')") in dropped[0]
+    assert (
+        "'panda_link8' (ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'panda_joint7'), 'panda_grasptarget' "
+        "(ixx=0.1, iyy=0.1, izz=0.1 kg m^2 dropped, turned by 'panda_joint7')"
+    ) in dropped[0]
     zeroed_path = tmp_path / "panda_zeroed.urdf"
     zeroed_path.write_text(_zeroed(PANDA.read_text(), ["panda_link8", "panda_grasptarget"]))
     zeroed, err = _bounds_json(capsys, zeroed_path)

@@ -136,10 +136,14 @@ def test_mesh_uris_resolve(tmp_path, monkeypatch):
 )
 def test_inertia_tolerances(inertia, accepted, tmp_path):
     ixx, ixy, ixz, iyy, iyz, izz = inertia.split()
-    text = shipped_models()["planar2"].read_text().replace(
-        '<inertia ixx="1e-09" ixy="0" ixz="0" iyy="1e-09" iyz="0" izz="1e-09"/>',
-        f'<inertia ixx="{ixx}" ixy="{ixy}" ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/>',
-        1,
+    text = (
+        shipped_models()["planar2"]
+        .read_text()
+        .replace(
+            '<inertia ixx="1e-09" ixy="0" ixz="0" iyy="1e-09" iyz="0" izz="1e-09"/>',
+            f'<inertia ixx="{ixx}" ixy="{ixy}" ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/>',
+            1,
+        )
     )
     path = tmp_path / "planar2.urdf"
     path.write_text(text)

@@ -55,8 +55,10 @@ def test_eq42_as_printed_is_not_positive_definite():
     m1, m2 = PLANAR2["masses"]
     c2 = np.cos(np.pi)
     printed = np.array(
-        [[(m1 + m2) * l1**2 + 2 * m1 * l1 * l2 * c2 + m2 * l2**2, m2 * l1 * l2 * c2 + m2 * l2**2],
-         [m2 * l1 * l2 * c2 + m2 * l2**2, m2 * l2**2]]
+        [
+            [(m1 + m2) * l1**2 + 2 * m1 * l1 * l2 * c2 + m2 * l2**2, m2 * l1 * l2 * c2 + m2 * l2**2],
+            [m2 * l1 * l2 * c2 + m2 * l2**2, m2 * l2**2],
+        ]
     )
     assert np.linalg.eigvalsh(printed)[0] < 0
     corrected, _, _ = planar2_eq42([0.0, np.pi], [0.0, 0.0])
@@ -84,7 +86,10 @@ def test_rnea_crba_gravity_identities(name):
         np.testing.assert_allclose(tau, M @ a + C @ v + G, rtol=1e-9, atol=1e-9)
         # Skew symmetry (P2, eq. 4): Mdot - 2C is skew, Mdot = C + C^T (eq. 5).
         eps = 1e-6
-        Mdot = (pin.crba(model, data, pin.integrate(model, q, eps * v)).copy() - pin.crba(model, data, pin.integrate(model, q, -eps * v)).copy()) / (2 * eps)
+        Mdot = (
+            pin.crba(model, data, pin.integrate(model, q, eps * v)).copy()
+            - pin.crba(model, data, pin.integrate(model, q, -eps * v)).copy()
+        ) / (2 * eps)
         Mdot = np.triu(Mdot) + np.triu(Mdot, 1).T
         np.testing.assert_allclose(Mdot, C + C.T, atol=1e-6)
         dG = pin.computeGeneralizedGravityDerivatives(model, data, q).copy()

@@ -12,8 +12,9 @@ from pdg_pin.spatial import cross, skew, wrap_angle
 RNG = np.random.default_rng(7)
 
 
-@pytest.mark.parametrize("shape_a, shape_b", [((3,), (3,)), ((5, 3), (5, 3)), ((4, 1, 3), (1, 6, 3)),
-                                              ((900, 3), (900, 3)), ((2, 3), (3,))])
+@pytest.mark.parametrize(
+    "shape_a, shape_b", [((3,), (3,)), ((5, 3), (5, 3)), ((4, 1, 3), (1, 6, 3)), ((900, 3), (900, 3)), ((2, 3), (3,))]
+)
 def test_cross_is_numpys_on_the_last_axis(shape_a, shape_b):
     a, b = RNG.normal(size=shape_a), RNG.normal(size=shape_b)
     assert np.allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-15)

@@ -77,7 +77,9 @@ def test_higher_gravity_derivatives_equal_central_differences(robot):
     for l in range(n):
         e = STEP * np.eye(n)[l]
         dH = (tree.gravity_jacobian(tree.frames(x + e)) - tree.gravity_jacobian(tree.frames(x - e)))[0] / (2 * STEP)
-        dT = (tree.gravity_jacobian_derivative(tree.frames(x + e)) - tree.gravity_jacobian_derivative(tree.frames(x - e)))[0]
+        dT = (
+            tree.gravity_jacobian_derivative(tree.frames(x + e)) - tree.gravity_jacobian_derivative(tree.frames(x - e))
+        )[0]
         assert np.abs(T[:, :, l] - dH).max() <= DIFFERENCE * max(1.0, np.abs(T).max())
         assert np.abs(F[:, :, :, l] - dT / (2 * STEP)).max() <= DIFFERENCE * max(1.0, np.abs(F).max())
     assert np.abs(T - np.transpose(T, (1, 2, 0))).max() < EXACT * np.abs(T).max() + 1e-300  # symmetric
@@ -117,5 +119,7 @@ def test_mass_derivatives_and_their_gradients(robot):
         assert np.abs(dM[:, l] - (dplus - dminus) / (2 * STEP)).max() <= DIFFERENCE * max(1.0, np.abs(dM).max())
     u = rng.normal(size=(2, n))
     np.testing.assert_allclose(
-        tree.quadratic_form_gradient(frames, u), np.einsum("skab,sa,sb->sk", dM, u, u), atol=1e-12 * max(1.0, np.abs(dM).max())
+        tree.quadratic_form_gradient(frames, u),
+        np.einsum("skab,sa,sb->sk", dM, u, u),
+        atol=1e-12 * max(1.0, np.abs(dM).max()),
     )

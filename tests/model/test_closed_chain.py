@@ -72,9 +72,7 @@ def test_fourbar_loads_as_closed_chain(fourbar):
 def test_other_urdf_tools_ignore_the_extension():
     path = str(shipped_models()["fourbar"])
     model = pin.buildModelFromUrdf(path)  # Pinocchio: the tree only, the closure ignored
-    assert model.nv == 4 and list(model.names[1:]) == [
-        "crank1_joint", "coupler_joint", "slider_joint", "crank2_joint"
-    ]
+    assert model.nv == 4 and list(model.names[1:]) == ["crank1_joint", "coupler_joint", "slider_joint", "crank2_joint"]
     import yourdfpy
 
     assert len(yourdfpy.URDF.load(path, load_meshes=False).joint_names) == 4
@@ -102,8 +100,10 @@ _GENERIC = """<?xml version="1.0"?>
   </pdg:loop_closure>
   {transmission}
 </robot>"""
-_LINK = ('<link name="{0}"><inertial><origin xyz="0 0.1 0"/><mass value="0.1"/>'
-         '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-4"/></inertial></link>')
+_LINK = (
+    '<link name="{0}"><inertial><origin xyz="0 0.1 0"/><mass value="0.1"/>'
+    '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-4"/></inertial></link>'
+)
 _TRANSMISSION = '<transmission name="t"><joint name="a"/><actuator name="m"/></transmission>'
 
 
@@ -150,7 +150,7 @@ def test_mobility_must_match_the_actuated_joints(tmp_path):
     text = shipped_models()["fourbar"].read_text()
     start = text.index('<transmission name="crank2_transmission">')
     path = tmp_path / "fourbar_one_motor.urdf"
-    path.write_text(text[:start] + text[text.index("</transmission>", start) + len("</transmission>"):])
+    path.write_text(text[:start] + text[text.index("</transmission>", start) + len("</transmission>") :])
     with pytest.raises(ModelError, match="2 degree"):
         _ = load_robot(path).closed_chain  # the mobility is checked when the chain is built
 
@@ -212,7 +212,9 @@ def test_jacobian_and_basis(chain):
     for x_a in _grid(chain, 3):
         q = chain.assemble(x_a)
         v = rng.standard_normal(chain.nv)
-        fd = (chain.residual(pin.integrate(chain.model, q, h * v)) - chain.residual(pin.integrate(chain.model, q, -h * v))) / (2 * h)
+        fd = (
+            chain.residual(pin.integrate(chain.model, q, h * v)) - chain.residual(pin.integrate(chain.model, q, -h * v))
+        ) / (2 * h)
         np.testing.assert_allclose(chain.jacobian(q) @ v, fd, atol=1e-8)
         s = chain.basis(q)
         np.testing.assert_allclose(chain.jacobian(q) @ s, 0.0, atol=1e-12)
@@ -235,7 +237,9 @@ def test_reduced_gravity_is_the_gradient_of_the_potential(fourbar, chain):
         for i in range(2):
             e = np.zeros(2)
             e[i] = h
-            du = (chain.potential_energy(chain.assemble(x_a + e)) - chain.potential_energy(chain.assemble(x_a - e))) / (2 * h)
+            du = (chain.potential_energy(chain.assemble(x_a + e)) - chain.potential_energy(chain.assemble(x_a - e))) / (
+                2 * h
+            )
             assert g[i] == pytest.approx(du, abs=1e-8)
 
 
@@ -286,9 +290,16 @@ def test_closure_derivatives_on_every_row(chain):
         jac, hess = tilted.jacobian(q), tilted.closure_hessian(q, basis)
         assert np.abs(hess[3:]).max() > 1e-2 and np.abs(jac[3:]).max() > 1e-2  # the axis rows are there
         for j in range(3):
-            plus, minus = pin.integrate(tilted.model, q, h * basis[:, j]), pin.integrate(tilted.model, q, -h * basis[:, j])
-            np.testing.assert_allclose(jac @ basis[:, j], (tilted.residual(plus) - tilted.residual(minus)) / (2 * h), atol=1e-8)
-            np.testing.assert_allclose(hess[:, :, j], (tilted.jacobian(plus) - tilted.jacobian(minus)) / (2 * h) @ basis, atol=1e-8)
+            plus, minus = (
+                pin.integrate(tilted.model, q, h * basis[:, j]),
+                pin.integrate(tilted.model, q, -h * basis[:, j]),
+            )
+            np.testing.assert_allclose(
+                jac @ basis[:, j], (tilted.residual(plus) - tilted.residual(minus)) / (2 * h), atol=1e-8
+            )
+            np.testing.assert_allclose(
+                hess[:, :, j], (tilted.jacobian(plus) - tilted.jacobian(minus)) / (2 * h) @ basis, atol=1e-8
+            )
     assert chain.jacobian(chain.reference_q).shape == (2, chain.nv)  # the original is untouched
 
 
@@ -302,7 +313,9 @@ def test_basis_derivative_is_the_second_derivative_of_the_assembly(chain):
         for j in range(chain.na):
             e = np.zeros(chain.na)
             e[j] = h
-            fd = (chain.basis(chain.assemble(x_a + e, guess=q)) - chain.basis(chain.assemble(x_a - e, guess=q))) / (2 * h)
+            fd = (chain.basis(chain.assemble(x_a + e, guess=q)) - chain.basis(chain.assemble(x_a - e, guess=q))) / (
+                2 * h
+            )
             np.testing.assert_allclose(ds[:, :, j], fd, atol=1e-8)
         np.testing.assert_allclose(ds, np.transpose(ds, (0, 2, 1)), atol=1e-12)  # d2q/dx_i dx_j
 
@@ -313,8 +326,10 @@ def _potential_hessian(chain, x_a, h):
     step = np.eye(n) * h
     for i in range(n):
         for j in range(n):
-            u = [chain.potential_energy(chain.assemble(x_a + a * step[i] + b * step[j])) for a, b in
-                 ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+            u = [
+                chain.potential_energy(chain.assemble(x_a + a * step[i] + b * step[j]))
+                for a, b in ((1, 1), (1, -1), (-1, 1), (-1, -1))
+            ]
             out[i, j] = (u[0] - u[1] - u[2] + u[3]) / (4 * h * h)
     return out
 
@@ -368,7 +383,9 @@ def test_batched_terms_equal_one_at_a_time(robot, fourbar, tmp_path):
     if robot == "fourbar":
         chain = fourbar.closed_chain
     else:
-        chain = load_robot(_generic(tmp_path, kind="revolute" if robot.endswith("revolute") else "spherical")).closed_chain
+        chain = load_robot(
+            _generic(tmp_path, kind="revolute" if robot.endswith("revolute") else "spherical")
+        ).closed_chain
     batched, single = ClosedChainMechanism(chain), ClosedChainMechanism(chain)
     rng = np.random.default_rng(5)
     xs = chain.lower + (chain.upper - chain.lower) * rng.random((64, chain.na))
@@ -376,9 +393,11 @@ def test_batched_terms_equal_one_at_a_time(robot, fourbar, tmp_path):
     assert batched._batch is not None  # the vectorised path ran
     for k, x_a in enumerate(xs):
         inertia = np.abs(mass[k]).max()  # the scale of M_a and of its derivatives (c_ijk)
-        for got, want, scale in ((mass[k], single.mass_matrix(x_a), inertia),
-                                 (gravity[k], single.gravity_jacobian(x_a), np.abs(gravity[k]).max()),
-                                 (symbols[k], single.christoffel(x_a), inertia)):
+        for got, want, scale in (
+            (mass[k], single.mass_matrix(x_a), inertia),
+            (gravity[k], single.gravity_jacobian(x_a), np.abs(gravity[k]).max()),
+            (symbols[k], single.christoffel(x_a), inertia),
+        ):
             np.testing.assert_allclose(got, want, rtol=BATCH_RTOL, atol=BATCH_RTOL * scale)
     # the batch's assemblies became anchors: later single queries start from them
     assert len(batched._anchors) > 10
@@ -519,12 +538,41 @@ def test_semi_implicit_agrees_with_rk4(fourbar, bounds):
 
 
 def test_cli_simulate_fourbar_json(capsys):
-    argv = ["simulate", "fourbar", "--method", "3", "--q0", "0", "1.5708", "--qd", "1.5708", "-0.7854",
-            "--duration", "2", "--samples", "64", "--json"]
+    argv = [
+        "simulate",
+        "fourbar",
+        "--method",
+        "3",
+        "--q0",
+        "0",
+        "1.5708",
+        "--qd",
+        "1.5708",
+        "-0.7854",
+        "--duration",
+        "2",
+        "--samples",
+        "64",
+        "--json",
+    ]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("robot", "method", "kp", "kd", "qd", "q0", "duration", "dt", "steps", "q_final", "diverged",
-                "metrics", "q_final_full", "closure_error_max"):
+    for key in (
+        "robot",
+        "method",
+        "kp",
+        "kd",
+        "qd",
+        "q0",
+        "duration",
+        "dt",
+        "steps",
+        "q_final",
+        "diverged",
+        "metrics",
+        "q_final_full",
+        "closure_error_max",
+    ):
         assert key in out, key
     assert len(out["q_final"]) == len(out["kp"]) == len(out["kd"]) == 2
     assert len(out["q_final_full"]) == 4 and out["steps"] == 2000
@@ -536,8 +584,24 @@ def test_cli_reproduce_fourbar_writes_table6(tmp_path, capsys):
     page is self-contained: it names no other file for its content)."""
     from pdg_pin.views._markdown import markdown_html
 
-    assert main(["reproduce", "fourbar", "--out", str(tmp_path / "r"), "--samples", "64", "--no-refine", "--html",
-                 "--speed", "4", "--json"]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "fourbar",
+                "--out",
+                str(tmp_path / "r"),
+                "--samples",
+                "64",
+                "--no-refine",
+                "--html",
+                "--speed",
+                "4",
+                "--json",
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert {"positions.png", "l2.png", "tau.png", "table6.md", "report.md"} <= set(out["files"])
     heading, _, body = (tmp_path / "r" / "table6.md").read_text(encoding="utf-8").partition("\n")
@@ -585,8 +649,9 @@ def test_reduced_run_equals_pinocchio_constraint_dynamics_run(fourbar, chain):
     RK4 and the full-coordinate constraintDynamics RK4 end at the same crank angles."""
     kp, kd = np.full(2, 5.34), np.full(2, 1.335)
     x_ref, drift = _constraint_dynamics_run(chain, kp, kd, QD, Q0, duration=1.0, dt=2.5e-4)
-    run = simulate(fourbar, Gains.manual(kp, kd, fourbar.actuated_joints), qd=QD, q0=Q0,
-                   duration=1.0, dt=5e-4, scheme="rk4")
+    run = simulate(
+        fourbar, Gains.manual(kp, kd, fourbar.actuated_joints), qd=QD, q0=Q0, duration=1.0, dt=5e-4, scheme="rk4"
+    )
     np.testing.assert_allclose(run.x[-1], x_ref, atol=1e-7)  # measured 5e-10
     assert drift < 1e-6  # Baumgarte alone drifts (measured 2e-9 m here); ours is projected
     assert run.closure_error.max() < CLOSURE_TOL

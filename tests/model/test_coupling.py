@@ -30,8 +30,10 @@ URDF = """<?xml version="1.0"?>
     <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="5" velocity="1"/>
     <mimic joint="j2" multiplier="0.05" offset="0.0"/></joint>
 </robot>"""
-_LINK = ('<link name="{0}"><inertial><origin xyz="0 0.1 0.02"/><mass value="{1}"/>'
-         '<inertia ixx="2e-3" ixy="1e-4" ixz="0" iyy="1e-3" iyz="0" izz="2e-3"/></inertial></link>')
+_LINK = (
+    '<link name="{0}"><inertial><origin xyz="0 0.1 0.02"/><mass value="{1}"/>'
+    '<inertia ixx="2e-3" ixy="1e-4" ixz="0" iyy="1e-3" iyz="0" izz="2e-3"/></inertial></link>'
+)
 #: Pinocchio's mimic model and ours evaluate the same sums in another order.
 SAME = 1e-12
 
@@ -119,8 +121,7 @@ def test_a_batch_equals_one_simulate_per_rollout(coupled):
         alone = simulate(robot, gains, qd=qd, duration=0.5)
         np.testing.assert_array_equal(run.q, alone.q)
         tree = np.array([robot.tree_coordinates(q) for q in run.q[::50]])
-        np.testing.assert_allclose(tree[:, names.index("finger")], -0.5 * tree[:, names.index("j1")] + 0.2,
-                                   atol=1e-12)
+        np.testing.assert_allclose(tree[:, names.index("finger")], -0.5 * tree[:, names.index("j1")] + 0.2, atol=1e-12)
 
 
 def test_semi_implicit_agrees_with_rk4(coupled):
@@ -169,6 +170,7 @@ def test_exports_keep_or_refuse_the_coupling(coupled):
 
 # ----------------------------------------------------------------------------- bounds
 
+
 def _batch(robot):
     from pdg_pin.kernels.coupled import CoupledBatch
     from pdg_pin.kernels.tree import TreeBatch
@@ -212,16 +214,21 @@ def test_the_batched_coupled_gradients_equal_finite_differences(coupled):
     values, gradients = batch.mass_derivative_entries_gradient(batch.frames(xs), k, a, b)
     _, dM = batch.mass_matrix_and_derivative(batch.frames(xs))
     np.testing.assert_allclose(values, dM[:, k, a, b], atol=1e-12)
-    np.testing.assert_allclose(gradients, central(lambda x: batch.mass_matrix_and_derivative(batch.frames(x))[1][:, k, a, b]),
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        gradients, central(lambda x: batch.mass_matrix_and_derivative(batch.frames(x))[1][:, k, a, b]), atol=1e-7
+    )
     for i, j in ((0, 0), (0, 1), (1, 1)):
         index = batch.entry_index(np.full(len(xs), i), np.full(len(xs), j))
         value, gradient, hessian = batch.gravity_entry_derivatives(batch.frames(xs), index)
         np.testing.assert_allclose(value, batch.gravity_jacobian(batch.frames(xs))[:, i, j], atol=1e-12)
-        np.testing.assert_allclose(gradient, central(lambda x, i=i, j=j: batch.gravity_jacobian(batch.frames(x))[:, i, j]),
-                                   atol=1e-7)
-        np.testing.assert_allclose(hessian, central(lambda x, index=index: batch.gravity_entry_derivatives(
-            batch.frames(x), index, hessian=False)[1]), atol=1e-6)
+        np.testing.assert_allclose(
+            gradient, central(lambda x, i=i, j=j: batch.gravity_jacobian(batch.frames(x))[:, i, j]), atol=1e-7
+        )
+        np.testing.assert_allclose(
+            hessian,
+            central(lambda x, index=index: batch.gravity_entry_derivatives(batch.frames(x), index, hessian=False)[1]),
+            atol=1e-6,
+        )
 
 
 def _same_bounds(fast, slow, rtol):
@@ -264,10 +271,18 @@ def test_coupled_bounds_equal_a_dense_search_on_pinocchios_mimic_model(coupled):
 
     def jacobian(x):
         x = np.asarray(x, float)
-        return np.stack([(pin.computeGeneralizedGravity(mimic, data, x + e) - pin.computeGeneralizedGravity(mimic, data, x - e))
-                         / (2 * h) for e in np.eye(2) * h], axis=1)
+        return np.stack(
+            [
+                (pin.computeGeneralizedGravity(mimic, data, x + e) - pin.computeGeneralizedGravity(mimic, data, x - e))
+                / (2 * h)
+                for e in np.eye(2) * h
+            ],
+            axis=1,
+        )
 
-    grid = np.stack(np.meshgrid(*(np.linspace(lo, hi, 61) for lo, hi in zip(robot.sample_lower, robot.sample_upper))), -1)
+    grid = np.stack(
+        np.meshgrid(*(np.linspace(lo, hi, 61) for lo, hi in zip(robot.sample_lower, robot.sample_upper))), -1
+    )
     grid = grid.reshape(-1, 2)
     box = list(zip(robot.sample_lower, robot.sample_upper))
 
@@ -276,8 +291,10 @@ def test_coupled_bounds_equal_a_dense_search_on_pinocchios_mimic_model(coupled):
         values = np.array([f(x) for x in grid]) if values is None else values
         starts = grid[np.argsort(-values)[:4]]
         options = {"xatol": 1e-10, "fatol": 1e-15, "maxiter": 2000}
-        return max(values.max(), *(-minimize(lambda x: -f(x), x0, method="Nelder-Mead", bounds=box, options=options).fun
-                                   for x0 in starts))
+        return max(
+            values.max(),
+            *(-minimize(lambda x: -f(x), x0, method="Nelder-Mead", bounds=box, options=options).fun for x0 in starts),
+        )
 
     def found(bound, reference):
         assert bound == pytest.approx(reference, rel=1e-8)
@@ -288,8 +305,15 @@ def test_coupled_bounds_equal_a_dense_search_on_pinocchios_mimic_model(coupled):
     for i in range(2):
         found(b.inertia_max[i], sup(lambda x, i=i: mass(x)[i, i]))
         # each entry with each sign; the central differences are good to ~1e-9 relative
-        found(b.k_gi[i], 2 * max(sup(lambda x, i=i, j=j, sign=sign: sign * jacobian(x)[i, j], sign * on_grid[:, i, j])
-                                 for j in range(2) for sign in (1, -1)))
+        found(
+            b.k_gi[i],
+            2
+            * max(
+                sup(lambda x, i=i, j=j, sign=sign: sign * jacobian(x)[i, j], sign * on_grid[:, i, j])
+                for j in range(2)
+                for sign in (1, -1)
+            ),
+        )
         assert b.k_gi[i] == pytest.approx(2 * np.abs(jacobian(b.q_k_gi[i])[i]).max(), rel=1e-9)
 
 

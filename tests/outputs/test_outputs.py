@@ -235,9 +235,12 @@ def test_leftovers_of_a_dead_run_are_swept(tmp_path):
     (tmp_path / f".out.pdg-{_HOST}-{dead}.abc123.tmp" / "report.json").write_text("{}")
     (tmp_path / f".fig.png.pdg-{_HOST}-{dead}.x_y.tmp.png").write_bytes(b"png")
     (tmp_path / ".out.pdg-lock").write_text(f"{_HOST} {dead}\n")
-    keep = [f".out.pdg-{_HOST}-{alive}.def456.tmp",  # a live run's (this process)
-            f".out.pdg-00000000-{dead}.ghi789.tmp",  # another host's: its pid means nothing here
-            ".out.tmp", "out.pdg-lock"]  # not names pdg_pin makes
+    keep = [
+        f".out.pdg-{_HOST}-{alive}.def456.tmp",  # a live run's (this process)
+        f".out.pdg-00000000-{dead}.ghi789.tmp",  # another host's: its pid means nothing here
+        ".out.tmp",
+        "out.pdg-lock",
+    ]  # not names pdg_pin makes
     for name in keep:
         (tmp_path / name).write_text("keep")
     assert check_output_dir(tmp_path / "out") == tmp_path / "out"

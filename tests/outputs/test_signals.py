@@ -34,8 +34,14 @@ pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGHUP"), reason="POSIX sig
 
 
 def _start(argv: list[str]) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "pdg_pin", *argv], cwd=ROOT, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "pdg_pin", *argv],
+        cwd=ROOT,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _entries(directory: Path) -> list[str]:
@@ -48,6 +54,7 @@ def _staging(parent: Path) -> list[Path]:
 
 def _moment(name: str, parent: Path):
     """A test of ``parent`` that is true at the moment ``name`` of a run into parent/out."""
+
     def contents() -> list[list[str]]:
         return [_entries(d) for d in _staging(parent)]
 
@@ -110,8 +117,15 @@ def test_a_killed_runs_leftovers_are_swept_by_the_next_run(tmp_path):
     proc.communicate(timeout=WAIT)
     left = _entries(tmp_path)
     assert ".out.pdg-lock" in left and any(".pdg-" in name and name.endswith(".tmp") for name in left)
-    again = subprocess.run([sys.executable, "-m", "pdg_pin", *REPRODUCE, "--out", str(tmp_path / "out")],
-                           cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=WAIT, check=False)
+    again = subprocess.run(
+        [sys.executable, "-m", "pdg_pin", *REPRODUCE, "--out", str(tmp_path / "out")],
+        cwd=ROOT,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=WAIT,
+        check=False,
+    )
     assert again.returncode == 0, again.stderr
     assert _entries(tmp_path) == ["out"]  # the dead run's staging and lock are gone
     assert "report.html" in _entries(tmp_path / "out")
@@ -120,8 +134,25 @@ def test_a_killed_runs_leftovers_are_swept_by_the_next_run(tmp_path):
 def test_two_runs_into_one_new_out_one_wins(tmp_path):
     """Started together; the duration tells whose report is in place."""
     out = tmp_path / "out"
-    compare = ["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", "--qd", "1", "1", "--samples", "64",
-               "--no-refine", "--quiet", "--out", str(out)]
+    compare = [
+        "compare",
+        "planar2",
+        "--kp",
+        "3.5",
+        "1",
+        "--kd",
+        "3",
+        "2",
+        "--qd",
+        "1",
+        "1",
+        "--samples",
+        "64",
+        "--no-refine",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     procs = {seconds: _start([*compare, "--duration", str(seconds)]) for seconds in (1.0, 0.5)}
     results = {seconds: (p.wait(timeout=WAIT), p.communicate()[1]) for seconds, p in procs.items()}
     codes = sorted(code for code, _ in results.values())

@@ -36,8 +36,9 @@ TMPFS_SIZE = 64 * 1024
 def _pdg(args: str, *, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """``pdg ARGS`` through the shell (for redirections such as ``>&-``)."""
     command = f"exec {sys.executable} -m pdg_pin {args}"
-    return subprocess.run(["sh", "-c", command], cwd=ROOT, env=env or ENV, capture_output=True, text=True,
-                          timeout=300, check=False)
+    return subprocess.run(
+        ["sh", "-c", command], cwd=ROOT, env=env or ENV, capture_output=True, text=True, timeout=300, check=False
+    )
 
 
 def _entries(directory: Path) -> list[str]:
@@ -50,8 +51,9 @@ def _tmpfs(where: Path, options: str):
     if sys.platform != "linux" or shutil.which("mount") is None:
         pytest.skip("a tmpfs needs Linux and mount(8)")
     where.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)],
-                          capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True, text=True, check=False
+    )
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
     try:
@@ -133,8 +135,10 @@ def test_enospc_inside_a_staged_report_names_the_file_and_leaves_nothing(tmp_pat
         return real(self, text, *args, **kwargs)
 
     monkeypatch.setattr(Path, "write_text", half_then_full)
-    with pytest.raises(OutputError, match=r"no space left on device writing '.*report/report\.json'") as caught, \
-            staged_outputs() as stage:
+    with (
+        pytest.raises(OutputError, match=r"no space left on device writing '.*report/report\.json'") as caught,
+        staged_outputs() as stage,
+    ):
         atomic_write(stage.directory(tmp_path / "report") / "report.json", "{}" * 100)
     assert caught.value.reason == "no space left on device"
     assert _entries(tmp_path) == []

@@ -57,8 +57,11 @@ PAPER_RUNS = [(e, m) for e in ("planar2", "planar6") for m in (1, 2, 3, 4)]
 def test_paper_runs_match_dop853(exp_name, method):
     exp, robot, gains = _paper_gains(exp_name, method)
     ours = evaluate(simulate(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration))
-    ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration,
-                                        dt=1e-3, rtol=REF_RTOL, atol=REF_ATOL))
+    ref = evaluate(
+        reference_trajectory(
+            robot, gains, qd=exp.qd, q0=exp.q0, duration=exp.duration, dt=1e-3, rtol=REF_RTOL, atol=REF_ATOL
+        )
+    )
     for name in ("l2_error", "tau_rms", "tau_mean"):
         assert getattr(ours, name) == pytest.approx(getattr(ref, name), rel=ACCURACY), name
 
@@ -67,8 +70,9 @@ def test_rk4_matches_dop853_closely():
     exp, robot, gains = _paper_gains("planar6", 4)
     duration = 2.0  # the transient, where the error is made
     ours = evaluate(simulate(robot, gains, qd=exp.qd, q0=exp.q0, duration=duration, scheme="rk4"))
-    ref = evaluate(reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=duration,
-                                        dt=1e-3, rtol=1e-9, atol=1e-11))
+    ref = evaluate(
+        reference_trajectory(robot, gains, qd=exp.qd, q0=exp.q0, duration=duration, dt=1e-3, rtol=1e-9, atol=1e-11)
+    )
     assert ours.l2_error == pytest.approx(ref.l2_error, rel=RK4_ACCURACY)
     assert ours.tau_rms == pytest.approx(ref.tau_rms, rel=RK4_ACCURACY)
 
@@ -104,7 +108,9 @@ def test_payload_error_leaves_the_predicted_offset():
     exp, robot, gains = _paper_gains("planar2", 4)
     light = robot.model.copy()
     for i in range(1, light.njoints):
-        light.inertias[i] = pin.Inertia(0.8 * light.inertias[i].mass, light.inertias[i].lever, light.inertias[i].inertia)
+        light.inertias[i] = pin.Inertia(
+            0.8 * light.inertias[i].mass, light.inertias[i].lever, light.inertias[i].inertia
+        )
     traj = simulate(robot, gains, qd=exp.qd, duration=30.0, gravity_model=light)
     q_end = traj.q[-1]
     g_plant = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q_end)
@@ -185,8 +191,6 @@ def test_bad_inputs_are_input_errors():
         simulate(robot, gains, qd=exp.qd, gravity_model=_robot("planar6")[0])
 
 
-
-
 def test_continuous_joint_takes_the_short_way_round(tmp_path):
     """From -pi + 0.1 to pi - 0.1 the error is -0.2 rad through pi, not 2 pi - 0.2."""
     path = tmp_path / "pendulum.urdf"
@@ -239,8 +243,9 @@ def test_torque_trace_is_the_law_of_the_models_at_simulation_time():
     batch = simulate_batch(robot, gains, qd=exp.qd, q0=[[0.0, 0.0], [0.3, -0.2]], duration=1.0)
     expected = _law(robot.model, light, gains, traj)
     for i in range(1, light.njoints):  # after the run, before the first read
-        light.inertias[i] = pin.Inertia(0.5 * light.inertias[i].mass, light.inertias[i].lever,
-                                        light.inertias[i].inertia)
+        light.inertias[i] = pin.Inertia(
+            0.5 * light.inertias[i].mass, light.inertias[i].lever, light.inertias[i].inertia
+        )
     np.testing.assert_allclose(traj.tau, expected, atol=1e-12)
     assert traj.tau is traj.tau  # computed once, then kept
     for run in batch:
@@ -327,8 +332,9 @@ def test_batch_results_do_not_depend_on_the_processes(workers_for_any_size, monk
     runs, reports = {}, {}
     for threads in (1, 2, 3):
         steps: list[int] = []
-        runs[threads] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=threads,
-                                       progress=steps.append)
+        runs[threads] = simulate_batch(
+            robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=threads, progress=steps.append
+        )
         reports[threads] = steps
     monkeypatch.setattr(workers_for_any_size, "_MAX_MAPS", 2)  # the workers' 4 or 5 rollouts in one map
     runs["one map"] = simulate_batch(robot, gain_list, qd=target, q0=starts, duration=0.6, num_threads=3)
@@ -395,8 +401,11 @@ def test_a_failed_worker_process_is_an_error(workers_for_any_size, monkeypatch):
 def test_batch_rollouts_own_their_memory_and_take_scalars_on_one_joint(tmp_path):
     """Keeping one rollout of a batch does not keep the batch; a 1-DOF robot takes qd = 0.5."""
     path = tmp_path / "pendulum.urdf"
-    path.write_text(CONTINUOUS_PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
-        '<limit effort="50" velocity="10"/>', '<limit lower="-3" upper="3" effort="50" velocity="10"/>'))
+    path.write_text(
+        CONTINUOUS_PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
+            '<limit effort="50" velocity="10"/>', '<limit lower="-3" upper="3" effort="50" velocity="10"/>'
+        )
+    )
     robot = load_robot(path)
     gains = Gains.manual([20.0], [5.0], robot.joint_names)
     runs = simulate_batch(robot, gains, qd=0.5, q0=[[0.0], [0.2], [0.4]], duration=0.2)

@@ -12,8 +12,26 @@ from pdg_pin.sweeps.plant import perturbed_model
 
 @pytest.mark.parametrize("value", ["1e-300", "1e-30", "1e300"])
 def test_an_absurd_mass_scale_is_one_line(capsys, tmp_path, value):
-    code = main(["sweep", "planar2", "--method", "4", "--param", f"mass_scale={value}", "--workers", "1",
-                 "--duration", "0.2", "--samples", "64", "--no-refine", "--quiet", "--out", str(tmp_path / "s")])
+    code = main(
+        [
+            "sweep",
+            "planar2",
+            "--method",
+            "4",
+            "--param",
+            f"mass_scale={value}",
+            "--workers",
+            "1",
+            "--duration",
+            "0.2",
+            "--samples",
+            "64",
+            "--no-refine",
+            "--quiet",
+            "--out",
+            str(tmp_path / "s"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
     assert "--param mass_scale must be finite and >= 1e-06 and <= 1e+06" in err

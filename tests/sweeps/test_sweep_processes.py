@@ -44,8 +44,21 @@ def test_workers_are_bounded_by_the_machine(capsys, tmp_path):
     with pytest.raises(InputError, match=f"make room for at most {limit}"):
         check_workers(limit + 1)
     assert check_workers(1) == 1
-    code = main(["sweep", "planar2", "--method", "4", "--param", "alpha=1.5", "--workers", "1000", "--quiet",
-                 "--out", str(tmp_path / "s")])
+    code = main(
+        [
+            "sweep",
+            "planar2",
+            "--method",
+            "4",
+            "--param",
+            "alpha=1.5",
+            "--workers",
+            "1000",
+            "--quiet",
+            "--out",
+            str(tmp_path / "s"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--workers 1000 is more than this machine runs usefully" in err
 
@@ -66,8 +79,16 @@ def test_an_interrupt_while_the_workers_die_is_no_pool_traceback(monkeypatch):
 
     began = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
-        sweep("planar2", 4, params={"alpha": [1.2 + 0.05 * i for i in range(30)]}, qd=[0.5, 0.5], duration=0.5,
-              bounds=bounds, workers=2, progress=progress)
+        sweep(
+            "planar2",
+            4,
+            params={"alpha": [1.2 + 0.05 * i for i in range(30)]},
+            qd=[0.5, 0.5],
+            duration=0.5,
+            bounds=bounds,
+            workers=2,
+            progress=progress,
+        )
     time.sleep(0.5)  # the pool's thread has seen the dead workers
     assert failures == []
     assert time.monotonic() - began < 30
@@ -109,8 +130,10 @@ def _alive(pid: int) -> bool:
 def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     script = tmp_path / "run_sweep.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]),
-                                                         os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]), os.environ.get("PYTHONPATH", "")]),
+    }
     process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
     try:
         line = process.stdout.readline()  # type: ignore[union-attr]

@@ -100,8 +100,15 @@ def _analytic_plant(*, mass_scale=1.0, payload=0.0, gravity_scale=1.0) -> Planar
     return PlanarArm(PLANAR2["lengths"], masses, inertia=POINT_INERTIA * mass_scale, g=9.81 * gravity_scale)
 
 
-@pytest.mark.parametrize("change", [{"mass_scale": 1.3}, {"payload": 0.4}, {"gravity_scale": 0.9},
-                                    {"mass_scale": 0.7, "payload": 0.25, "gravity_scale": 1.1}])
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"mass_scale": 1.3},
+        {"payload": 0.4},
+        {"gravity_scale": 0.9},
+        {"mass_scale": 0.7, "payload": 0.25, "gravity_scale": 1.1},
+    ],
+)
 def test_perturbed_model_matches_a_hand_derived_arm(planar2, change):
     plant = perturbed_model(planar2.model, **change)
     data = plant.createData()
@@ -172,10 +179,22 @@ def test_a_worker_with_another_urdf_refuses(planar2):
 
 
 def _task(robot, bounds, parameters, *, duration=SHORT) -> Task:
-    return Task(robot="planar2", urdf_sha256=urdf_digest(robot), lock=(), package_dirs=(), allow_mesh_dirs=(),
-                rule=Method4(alpha=1.2),
-                bounds=bounds, parameters=parameters, qd=QD2, q0=(0.0, 0.0),
-                duration=duration, dt=1e-3, scheme="semi-implicit", payload_frame="link2")
+    return Task(
+        robot="planar2",
+        urdf_sha256=urdf_digest(robot),
+        lock=(),
+        package_dirs=(),
+        allow_mesh_dirs=(),
+        rule=Method4(alpha=1.2),
+        bounds=bounds,
+        parameters=parameters,
+        qd=QD2,
+        q0=(0.0, 0.0),
+        duration=duration,
+        dt=1e-3,
+        scheme="semi-implicit",
+        payload_frame="link2",
+    )
 
 
 # ----------------------------------------------------------------------------- executors
@@ -197,7 +216,6 @@ def test_one_and_two_workers_agree(one_worker, b2):
     assert one_worker.size == 50 and sum(counted) == 50
     _same(one_worker, two)  # the same arithmetic in any process: bitwise equal
     assert one_worker.workers == "process pool, 1 worker" and two.workers == "process pool, 2 workers"
-
 
 
 def test_a_cell_here_agrees_with_the_pool(one_worker, planar2, b2):
@@ -226,8 +244,9 @@ class _ReversedExecutor(concurrent.futures.Executor):
 
 
 def test_any_executor_and_any_completion_order(one_worker, b2):
-    reversed_run = sweep("planar2", 4, params=SMALL_GRID, qd=QD2, duration=SHORT, bounds=b2,
-                         executor=_ReversedExecutor(50))
+    reversed_run = sweep(
+        "planar2", 4, params=SMALL_GRID, qd=QD2, duration=SHORT, bounds=b2, executor=_ReversedExecutor(50)
+    )
     _same(one_worker, reversed_run)
     assert reversed_run.workers == "_ReversedExecutor"
 
@@ -236,8 +255,9 @@ def test_dask_local_cluster(one_worker, b2):
     distributed = pytest.importorskip("distributed", reason="the Dask path needs distributed (pdg_pin[dask])")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
     with cluster, distributed.Client(cluster) as client:
-        on_dask = sweep("planar2", 4, params=SMALL_GRID, qd=QD2, duration=SHORT, bounds=b2,
-                        executor=client.get_executor())  # Dask's default pure=True: cells still distinct
+        on_dask = sweep(
+            "planar2", 4, params=SMALL_GRID, qd=QD2, duration=SHORT, bounds=b2, executor=client.get_executor()
+        )  # Dask's default pure=True: cells still distinct
     _same(one_worker, on_dask)
 
 
@@ -249,8 +269,15 @@ def test_request_errors_before_any_cell(planar2, b2):
     with pytest.raises(InputError, match="options go into the rule object"):
         sweep("planar2", Method4(), params={"alpha": [1.5]}, qd=QD2, bounds=b2, tuning={"alpha": 2.0})
     with pytest.raises(InputError, match="not both"):
-        sweep("planar2", 4, params={"alpha": [1.5]}, qd=QD2, bounds=b2, workers=1,
-              executor=concurrent.futures.ThreadPoolExecutor(1))
+        sweep(
+            "planar2",
+            4,
+            params={"alpha": [1.5]},
+            qd=QD2,
+            bounds=b2,
+            workers=1,
+            executor=concurrent.futures.ThreadPoolExecutor(1),
+        )
     with pytest.raises(InputError, match="closed chain"):
         sweep("fourbar", 4, params={"mass_scale": [1.1]}, qd=(0.5,))
     with pytest.raises(InputError, match="must be a robot's name or URDF path"):
@@ -266,8 +293,9 @@ def test_effort_excess_against_given_limits(b2):
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         urdf = sweep("planar2", 4, params=params, qd=QD2, duration=SHORT, bounds=b2, executor=pool)
         limit = float(urdf.peak_tau[:, 0].min()) / 2  # below every cell's joint-1 peak
-        given = sweep("planar2", 4, params=params, qd=QD2, duration=SHORT, bounds=b2, executor=pool,
-                      effort_limit=[limit, 0.0])
+        given = sweep(
+            "planar2", 4, params=params, qd=QD2, duration=SHORT, bounds=b2, executor=pool, effort_limit=[limit, 0.0]
+        )
     assert urdf.effort_limit.tolist() == [1000.0, 1000.0] and urdf.summary()["effort_exceeded"] == 0
     np.testing.assert_array_equal(given.peak_tau, urdf.peak_tau)
     assert given.effort_limit[0] == limit and np.isinf(given.effort_limit[1])
@@ -319,8 +347,15 @@ def test_alpha_shrinks_the_static_error_as_one_over_alpha(b2):
     """The robustness claim on planar2: with a +-20 % mass error, the steady-state error is
     the static equilibrium's and halves when alpha doubles (e* = (s - 1) Kp^-1 G(q*), Kp = alpha k_gi;
     only the equilibrium's small shift with alpha breaks the exact 1/alpha)."""
-    result = sweep("planar2", 4, params={"alpha": [1.5, 3.0], "mass_scale": [0.8, 1.2]}, qd=QD2, duration=20.0,
-                   bounds=b2, workers=1)
+    result = sweep(
+        "planar2",
+        4,
+        params={"alpha": [1.5, 3.0], "mass_scale": [0.8, 1.2]},
+        qd=QD2,
+        duration=20.0,
+        bounds=b2,
+        workers=1,
+    )
     np.testing.assert_allclose(result.final_error, result.predicted_error, atol=1e-8)  # settled after 20 s
     error = result.grid(result.final_error_norm)
     assert np.all(error > 1e-3)  # alpha does not remove the error

@@ -146,9 +146,13 @@ def _decompose(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _rotation(quaternion: list[float]) -> np.ndarray:
     x, y, z, w = quaternion
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def test_a_mirrored_mesh_moves_where_pinocchio_places_it(tmp_path):
@@ -161,16 +165,18 @@ def test_a_mirrored_mesh_moves_where_pinocchio_places_it(tmp_path):
     from pdg_pin.views.recorder import SceneRecorder
     from pdg_pin.views.scene import load_robot_nodes, node_transforms
 
-    (tmp_path / "robot.urdf").write_text(_URDF.replace('scale="0.001 0.001 0.001"', 'scale="0.001 -0.001 0.001"'),
-                                         encoding="utf-8")
+    (tmp_path / "robot.urdf").write_text(
+        _URDF.replace('scale="0.001 0.001 0.001"', 'scale="0.001 -0.001 0.001"'), encoding="utf-8"
+    )
     _write(tmp_path)
     robot = load_robot(tmp_path / "robot.urdf")
     t = np.linspace(0.0, 1.0, 4)
     q = np.outer(t, [1.2])
     page = animation_html(robot, t, q, style=SceneStyle(grid=False, axes=False, path=False))
     commands = views_pages.commands(page)
-    visualizer = load_robot_nodes(meshcat().Visualizer(window=SceneRecorder()), robot, visual_model(robot),
-                                  root="pinocchio")
+    visualizer = load_robot_nodes(
+        meshcat().Visualizer(window=SceneRecorder()), robot, visual_model(robot), root="pinocchio"
+    )
     ((name, _),) = node_transforms(visualizer, q[0])
     (still,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/meshcat/" + name]
     scale, _ = _decompose(np.array(still["matrix"], dtype=float).reshape(4, 4).T)

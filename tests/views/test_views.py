@@ -89,8 +89,12 @@ def test_locked_joint_geometry_matches_full_model(planar2):
 
 
 def _with_missing_mesh(planar2) -> str:
-    return re.sub(r'<geometry><sphere radius="[^"]*"/></geometry>',
-                  '<geometry><mesh filename="package://nowhere/ball.stl"/></geometry>', planar2.urdf.text, count=1)
+    return re.sub(
+        r'<geometry><sphere radius="[^"]*"/></geometry>',
+        '<geometry><mesh filename="package://nowhere/ball.stl"/></geometry>',
+        planar2.urdf.text,
+        count=1,
+    )
 
 
 def test_missing_mesh_is_dropped_by_the_intake_and_the_rest_drawn(planar2, tmp_path):
@@ -121,8 +125,12 @@ def test_relative_mesh_path_is_found(tmp_path, planar2):
     (tmp_path / "meshes").mkdir()
     with open(tmp_path / "meshes" / "tri.stl", "wb") as f:
         f.write(b"\0" * 80 + struct.pack("<I", 1) + struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 0.1, 0, 0, 0, 0.1, 0, 0))
-    text = re.sub(r'<geometry><sphere radius="[^"]*"/></geometry>',
-                  '<geometry><mesh filename="meshes/tri.stl"/></geometry>', planar2.urdf.text, count=1)
+    text = re.sub(
+        r'<geometry><sphere radius="[^"]*"/></geometry>',
+        '<geometry><mesh filename="meshes/tri.stl"/></geometry>',
+        planar2.urdf.text,
+        count=1,
+    )
     (tmp_path / "arm.urdf").write_text(text)
     robot = load_robot(tmp_path / "arm.urdf")
     paths = [o.meshPath for o in visual_model(robot).geometryObjects]
@@ -297,10 +305,13 @@ def test_tool_path_follows_the_run_not_the_frames(planar2):
     t, x = _sweep(planar2, samples=201)
     q = np.array([planar2.configuration(xi) for xi in x])
     assert len(animation_frames(planar2, t, x, fps=DEFAULT_FPS, speed=8.0)) < 10
-    (line,) = [c for c in views_pages.commands(animation_html(planar2, t, x, speed=8.0)) if c["path"] == "/meshcat/path"]
+    (line,) = [
+        c for c in views_pages.commands(animation_html(planar2, t, x, speed=8.0)) if c["path"] == "/meshcat/path"
+    ]
     np.testing.assert_allclose(views_pages.positions(line), tool_path(planar2.model, q), atol=1e-6)  # float32
-    _, (own, _) = views_pages.report_commands(report_html(planar2, {"a": views_pages.Run(t, x), "b": "a note"},
-                                                          speed=8.0))
+    _, (own, _) = views_pages.report_commands(
+        report_html(planar2, {"a": views_pages.Run(t, x), "b": "a note"}, speed=8.0)
+    )
     (line,) = [c for c in own if c["path"] == "/meshcat/path"]
     np.testing.assert_allclose(views_pages.positions(line), tool_path(planar2.model, q), atol=1e-6)
     t, x = _sweep(planar2, samples=2 * PATH_POINTS + 1)
@@ -352,8 +363,10 @@ def test_report_html_holds_the_viewer_and_the_shared_scene_once(planar2):
     t, x = _sweep(planar2, samples=21)
     run = views_pages.Run(t, np.array([planar2.configuration(xi) for xi in x]))
     runs = {"Method 1": run, "Method 2": run, "Method 3": "diverged at t = 0.5 s", "Method 4": run}
-    markdown = ("# planar2: the rules\n\n| a | b \\| c |\n|---|---|\n| **no** | 1 |\n\n"
-                "![Joint positions](positions.png)\n\n![L2[q~] per method](l2.png)\n")
+    markdown = (
+        "# planar2: the rules\n\n| a | b \\| c |\n|---|---|\n| **no** | 1 |\n\n"
+        "![Joint positions](positions.png)\n\n![L2[q~] per method](l2.png)\n"
+    )
     images = {"positions.png": b"\x89PNG-bytes", "l2.png": b"\x89PNG-other"}
     html = report_html(planar2, runs, qd=[0.5, 0.5], markdown=markdown, images=images)
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)\s*=\s*\"(?!data:)", html, re.IGNORECASE)

@@ -69,8 +69,12 @@ def chromium():
     return path
 
 
-def _render(chromium, tmp_path: Path, pages: dict[str, str], window: tuple[int, int] | dict[str, tuple[int, int]],
-            ) -> dict[str, np.ndarray]:
+def _render(
+    chromium,
+    tmp_path: Path,
+    pages: dict[str, str],
+    window: tuple[int, int] | dict[str, tuple[int, int]],
+) -> dict[str, np.ndarray]:
     """Render each named page (HTML text) at ``window`` (or at its own, by name)."""
     jobs = []
     for name, html in pages.items():
@@ -78,8 +82,14 @@ def _render(chromium, tmp_path: Path, pages: dict[str, str], window: tuple[int, 
         page.write_text(html, encoding="utf-8")
         jobs.append((page, tmp_path / f"{name}.png"))
     windows = [window[name] for name in pages] if isinstance(window, dict) else []
-    return dict(zip(pages, browser.render_all(chromium, jobs, window=VIEW, windows=windows) if windows
-                    else browser.render_all(chromium, jobs, window=window)))
+    return dict(
+        zip(
+            pages,
+            browser.render_all(chromium, jobs, window=VIEW, windows=windows)
+            if windows
+            else browser.render_all(chromium, jobs, window=window),
+        )
+    )
 
 
 def _differing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,16 +115,22 @@ def test_exported_html_draws_and_moves_the_robot_in_a_browser(chromium, planar2,
     rest, end = [0.0, 0.0], [math.pi / 2, -math.pi / 2]
     t = np.linspace(0.0, 1.0, 101)
     camera = frame_camera(planar2, [rest, end])
-    images = _render(chromium, tmp_path, {
-        "empty": empty_scene_html(style=PLAIN),
-        "end": animation_html(planar2, [0.0], [end], style=PLAIN, camera=camera),
-        "moving": animation_html(planar2, t, np.outer(t, end), style=PLAIN, camera=camera),
-    }, browser.WINDOW)
+    images = _render(
+        chromium,
+        tmp_path,
+        {
+            "empty": empty_scene_html(style=PLAIN),
+            "end": animation_html(planar2, [0.0], [end], style=PLAIN, camera=camera),
+            "moving": animation_html(planar2, t, np.outer(t, end), style=PLAIN, camera=camera),
+        },
+        browser.WINDOW,
+    )
     assert np.count_nonzero(_drawn(images["empty"])) == 0, "empty scene is not one colour"
     drawn = int(np.count_nonzero(_differing(images["end"], images["empty"])))
     assert drawn >= MIN_ROBOT_PIXELS, f"the robot covers only {drawn} px"
-    assert np.count_nonzero(_differing(images["moving"], images["end"])) <= SAME_SCENE_PIXELS, \
+    assert np.count_nonzero(_differing(images["moving"], images["end"])) <= SAME_SCENE_PIXELS, (
         "animation did not reach its end"
+    )
 
 
 #: A motion per robot, (start, target) in tuned coordinates, played in one second: from
@@ -153,10 +169,15 @@ def ur5_renders(chromium, ur5, tmp_path_factory):
     """ur5's task on white, with the tool path, with and without the floor grid."""
     t, q = _task(ur5, "ur5")
     white = (1.0, 1.0, 1.0)
-    return _render(chromium, tmp_path_factory.mktemp("ur5"), {
-        "floor": animation_html(ur5, t, q, style=SceneStyle(grid=True, axes=False, background=white, path=True)),
-        "bare": animation_html(ur5, t, q, style=SceneStyle(grid=False, axes=False, background=white, path=True)),
-    }, VIEW)
+    return _render(
+        chromium,
+        tmp_path_factory.mktemp("ur5"),
+        {
+            "floor": animation_html(ur5, t, q, style=SceneStyle(grid=True, axes=False, background=white, path=True)),
+            "bare": animation_html(ur5, t, q, style=SceneStyle(grid=False, axes=False, background=white, path=True)),
+        },
+        VIEW,
+    )
 
 
 #: Fractions of the run at which the robot is rendered still, to outline its swept
@@ -184,8 +205,10 @@ def stills(chromium, tmp_path_factory):
         if name not in made:
             page = animation_html(robot, *_task(robot, name), style=PLAIN)
             camera = views_pages.framing(page)
-            pages = {f"still{k}": animation_html(robot, [0.0], [_posture(robot, name, s)], style=PLAIN, camera=camera)
-                     for k, s in enumerate(STILL_FRACTIONS)}
+            pages = {
+                f"still{k}": animation_html(robot, [0.0], [_posture(robot, name, s)], style=PLAIN, camera=camera)
+                for k, s in enumerate(STILL_FRACTIONS)
+            }
             images = _render(chromium, tmp_path_factory.mktemp(name), {"page": page, **pages}, VIEW)
             made[name] = Stills(camera, images["page"], [images[key] for key in pages])
         return made[name]
@@ -239,7 +262,7 @@ def test_the_fourbar_is_drawn_closed(fourbar, stills):
         (c1, r1), (c2, r2) = _screen(shown.framing, ends)
         assert math.hypot(c1 - c2, r1 - r2) < 1.0, f"the loop is open at s = {s:.2f}"
         column, row = round(c1), round(r1)
-        near = _drawn(image)[row - NEAR_PX: row + NEAR_PX + 1, column - NEAR_PX: column + NEAR_PX + 1]
+        near = _drawn(image)[row - NEAR_PX : row + NEAR_PX + 1, column - NEAR_PX : column + NEAR_PX + 1]
         assert near.all(), f"nothing drawn at the cut joint ({column}, {row}) at s = {s:.2f}"
 
 
@@ -251,13 +274,13 @@ def test_the_floor_is_under_the_base_of_ur5(ur5, ur5_renders):
     floor = _differing(ur5_renders["floor"], ur5_renders["bare"])
     # where the base is on the screen: the page refits the camera distance to its aspect
     framing = frame_camera(ur5, animation_frames(ur5, t, q, fps=30, speed=1.0))
-    (x, y), = _screen(framing, np.zeros((1, 3)))
+    ((x, y),) = _screen(framing, np.zeros((1, 3)))
     column, row = round(x), round(y)
     assert 0 < column < VIEW[0] and 0 < row < VIEW[1]
-    below = int(np.count_nonzero(floor[row + 1:]))
+    below = int(np.count_nonzero(floor[row + 1 :]))
     assert below >= MIN_FLOOR_PIXELS_BELOW, f"only {below} floor pixels below the base (row {row})"
-    assert floor[VIEW[1] - 30:].any(), "the floor does not reach the bottom of the view"
-    band = floor[max(row - 15, 0): row + 15]
+    assert floor[VIEW[1] - 30 :].any(), "the floor does not reach the bottom of the view"
+    band = floor[max(row - 15, 0) : row + 15]
     assert band[:, :column].any() and band[:, column:].any(), "no floor beside the base"
 
 
@@ -277,14 +300,25 @@ def test_report_panels_render_and_advance_together(chromium, planar2, tmp_path):
     four panels show the same start posture; opened plainly, the shared clock plays them
     to the end: every panel differs from its t = 0 picture, and from the others."""
     t = np.linspace(0.0, 1.0, 21)
-    runs = {f"Method {k}": views_pages.Run(t, np.array([planar2.configuration(0.4 * k * s * np.ones(2)) for s in t]))
-            for k in (1, 2, 3, 4)}
-    html = report_html(planar2, runs, qd=[1.6, 1.6], markdown="# four runs\n",
-                       style=SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=False))
+    runs = {
+        f"Method {k}": views_pages.Run(t, np.array([planar2.configuration(0.4 * k * s * np.ones(2)) for s in t]))
+        for k in (1, 2, 3, 4)
+    }
+    html = report_html(
+        planar2,
+        runs,
+        qd=[1.6, 1.6],
+        markdown="# four runs\n",
+        style=SceneStyle(grid=False, axes=False, background=(1.0, 1.0, 1.0), path=False),
+    )
     page = tmp_path / "report.html"
     page.write_text(html, encoding="utf-8")
-    start, end = browser.render_all(chromium, [(page, tmp_path / "start.png"), (page, tmp_path / "end.png")],
-                                    window=REPORT_WINDOW, fragments=["t=0", ""])
+    start, end = browser.render_all(
+        chromium,
+        [(page, tmp_path / "start.png"), (page, tmp_path / "end.png")],
+        window=REPORT_WINDOW,
+        fragments=["t=0", ""],
+    )
     panels = _panels(end)
     assert len(panels) == 4, panels
     crops = [(start[a:b, c:d], end[a:b, c:d]) for a, b, c, d in panels]
@@ -317,10 +351,13 @@ def _placed(robot, q: np.ndarray) -> list[bytes]:
     from pdg_pin.views.recorder import SceneRecorder
     from pdg_pin.views.scene import load_robot_nodes, node_transforms
 
-    visualizer = load_robot_nodes(meshcat().Visualizer(window=SceneRecorder()), robot, visual_model(robot),
-                                  root="pinocchio")
-    return [umsgpack.packb(SetTransform(transform, "/meshcat/" + name).lower())
-            for name, transform in node_transforms(visualizer, q)]
+    visualizer = load_robot_nodes(
+        meshcat().Visualizer(window=SceneRecorder()), robot, visual_model(robot), root="pinocchio"
+    )
+    return [
+        umsgpack.packb(SetTransform(transform, "/meshcat/" + name).lower())
+        for name, transform in node_transforms(visualizer, q)
+    ]
 
 
 def test_cli_report_shows_one_moment_in_every_panel(chromium, planar2, tmp_path, capsys):
@@ -336,12 +373,37 @@ def test_cli_report_shows_one_moment_in_every_panel(chromium, planar2, tmp_path,
 
     out = tmp_path / "cmp"
     qd = [1.0472, 0.7854]
-    assert main(["compare", "planar2", "--kp", "3.5", "1", "--kd", "3", "2", "--qd", *map(str, qd), "--duration", "1",
-                 "--samples", "256", "--out", str(out), "--html", "--json", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                "planar2",
+                "--kp",
+                "3.5",
+                "1",
+                "--kd",
+                "3",
+                "2",
+                "--qd",
+                *map(str, qd),
+                "--duration",
+                "1",
+                "--samples",
+                "256",
+                "--out",
+                str(out),
+                "--html",
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     runs = json.loads(capsys.readouterr().out)["runs"]
     html = (out / "report.html").read_text(encoding="utf-8")
-    (shown,) = browser.render_all(chromium, [(out / "report.html", tmp_path / "report.png")], window=REPORT_WINDOW,
-                                  fragments=[f"t={MID_RUN}"])
+    (shown,) = browser.render_all(
+        chromium, [(out / "report.html", tmp_path / "report.png")], window=REPORT_WINDOW, fragments=[f"t={MID_RUN}"]
+    )
     panels = _panels(shown)
     assert len(panels) == len(runs) == 4, panels
     pages, sizes = {}, {}
@@ -356,8 +418,10 @@ def test_cli_report_shows_one_moment_in_every_panel(chromium, planar2, tmp_path,
     stills = _render(chromium, tmp_path, pages, sizes)
     for k, (a, b, c, d) in enumerate(panels):
         panel = shown[a:b, c:d][LABEL_ROWS:]
-        differ = {name: int(np.count_nonzero(_differing(panel, stills[f"{name}{k}"][LABEL_ROWS:])))
-                  for name in ("mid", "earlier", "later")}
+        differ = {
+            name: int(np.count_nonzero(_differing(panel, stills[f"{name}{k}"][LABEL_ROWS:])))
+            for name in ("mid", "earlier", "later")
+        }
         label = runs[k]["label"]
         # measured: 0 px at 0.5 s (a keyframe of the 30 fps animation), 3500-4300 px at 0.3 and 0.7 s
         assert differ["mid"] <= SAME_SCENE_PIXELS, f"{label} at t = {MID_RUN} s differs from its run there: {differ}"

@@ -57,9 +57,16 @@ def test_recorder_lists_the_scene_as_the_meshcat_server_replays_it(planar2):
         t = np.linspace(0.0, 1.0, 11)
         frames = np.array([planar2.configuration(s * np.array([math.pi / 3, math.pi / 4])) for s in t])
         framing = camera.frame_camera(planar2, frames)
-        visualizer = scene.draw_scene(viewer, planar2, visual_model(planar2), framing=framing,
-                                      style=scene.SceneStyle(background=(1.0, 1.0, 1.0)), floor=0.0,
-                                      qd=[math.pi / 3, math.pi / 4], rest=frames[0])
+        visualizer = scene.draw_scene(
+            viewer,
+            planar2,
+            visual_model(planar2),
+            framing=framing,
+            style=scene.SceneStyle(background=(1.0, 1.0, 1.0)),
+            floor=0.0,
+            qd=[math.pi / 3, math.pi / 4],
+            rest=frames[0],
+        )
         scene.draw_path(viewer, tool_path(planar2.model, frames))
         viewer["scratch"].set_object(mc.geometry.Box([0.1, 0.1, 0.1]))
         viewer["scratch"].delete()
@@ -82,12 +89,11 @@ VIEWER_API = {
     "this.animator=new": "viewer.animator",
     "this.controls=new": "viewer.controls (orbit): refit after a resize until the user moves it",
     'this.set_object(["Cameras","default","rotated"],': "the camera under /Cameras/default/rotated",
-    "makeRotationX(Math.PI/2),this.set_transform([\"Cameras\",\"default\",\"rotated\"]": "rotated: z-up world",
+    'makeRotationX(Math.PI/2),this.set_transform(["Cameras","default","rotated"]': "rotated: z-up world",
     "PerspectiveCamera(75,1,.01,100)": "a perspective camera, whose fov the views set",
     'else this.object[e]="top_color"==e||"bottom_color"==e?t.map((e=>255*e)):t': "set_property('fov') assigns",
     "render(){this.controls.update(),this.camera.updateProjectionMatrix()": "... and each render applies it",
-    "void 0===e&&(e=this.dom_element.offsetWidth),void 0===t&&(t=window.innerHeight)":
-        "pdgFitPane: meshcat sizes a pane to the window's height",
+    "void 0===e&&(e=this.dom_element.offsetWidth),void 0===t&&(t=window.innerHeight)": "pdgFitPane: meshcat sizes a pane to the window's height",
     'rotateX(Math.PI/2),this.set_object(["Grid"]': "meshcat's own grid, hidden for the floor of pdg_pin",
     "new THREE.AxesHelper(.5)": "the axes are 0.5 m long (scaled to the scene)",
 }

@@ -59,13 +59,14 @@ BOX_TOL = 1e-5
 #: file's: one step of rounding a channel to 8 bits.
 COLOUR_TOL = 1
 
+
 def _hex(rgb: Any) -> str:
     """Colour components in [0, 1] as the 6 hex digits three.js reports (nearest step)."""
     return "".join(f"{int(255 * min(max(float(c), 0.0), 1.0) + 0.5):02x}" for c in list(rgb)[:3])
 
 
 def _close_colour(a: str, b: str) -> bool:
-    return all(abs(int(a[i:i + 2], 16) - int(b[i:i + 2], 16)) <= COLOUR_TOL for i in (0, 2, 4))
+    return all(abs(int(a[i : i + 2], 16) - int(b[i : i + 2], 16)) <= COLOUR_TOL for i in (0, 2, 4))
 
 
 def _by_colour(counts: Counter[str]) -> Counter[str]:
@@ -80,7 +81,8 @@ def _by_colour(counts: Counter[str]) -> Counter[str]:
 def _same(a: Counter[str], b: Counter[str]) -> bool:
     """The same triangles of the same colours (to :data:`COLOUR_TOL`)."""
     return len(a) == len(b) and all(
-        any(_close_colour(colour, other) and n == m for other, m in b.items()) for colour, n in a.items())
+        any(_close_colour(colour, other) and n == m for other, m in b.items()) for colour, n in a.items()
+    )
 
 
 def _mesh_robots() -> list[str]:
@@ -130,17 +132,25 @@ def pages(chromium, request, tmp_path_factory):
     """name -> (robot, page, probe records), or the reason it has no page, of every robot
     of :data:`MESH_ROBOTS` this run tests: each page built in turn while the browser loads
     the previous ones, two at a time."""
-    selected = {item.callspec.params["name"] for item in request.session.items
-                if item.module is request.module and hasattr(item, "callspec") and "name" in item.callspec.params}
+    selected = {
+        item.callspec.params["name"]
+        for item in request.session.items
+        if item.module is request.module and hasattr(item, "callspec") and "name" in item.callspec.params
+    }
     folder = tmp_path_factory.mktemp("meshes")
     made: dict[str, Any] = {}
     with ThreadPoolExecutor(max_workers=browser.PARALLEL) as pool:
         for name in (n for n in MESH_ROBOTS if n in selected):
             entry = _page(name, folder)  # in this thread: it catches warnings
-            made[name] = entry if isinstance(entry, str) else (
-                *entry[:2], pool.submit(browser.dump_dom, chromium, entry[2], budget_ms=page_probe.BUDGET_MS))
-        return {name: entry if isinstance(entry, str) else (entry[0], entry[1], page_probe.draws(entry[2].result()))
-                for name, entry in made.items()}
+            made[name] = (
+                entry
+                if isinstance(entry, str)
+                else (*entry[:2], pool.submit(browser.dump_dom, chromium, entry[2], budget_ms=page_probe.BUDGET_MS))
+            )
+        return {
+            name: entry if isinstance(entry, str) else (entry[0], entry[1], page_probe.draws(entry[2].result()))
+            for name, entry in made.items()
+        }
 
 
 def _scene_shift(page: str) -> np.ndarray:
