@@ -8,7 +8,7 @@ pdg_pin's import time.
    the bounds, and k_g against an independent global search (SciPy differential evolution
    on the row of dG/dq that gives k_g). ``panda`` has its fingers locked, ``panda+f`` is
    panda as loaded (finger 2 mimics finger 1, n = 8).
-2. Certificate: compute_bounds(certify=True) on the issue's arms: k_g best / certified /
+2. Certificate: compute_bounds(certify=True) on ur5, ur10, panda and z1: k_g best / certified /
    gap, its time and the ratio to the default run's.
 3. Scaling: planar chains of n = 6, 12, 24, 48 joints (random lengths and masses, the
    shipped planar arms' convention, generated here, not shipped), whose k_gi is known in

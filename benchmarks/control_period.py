@@ -1,11 +1,11 @@
-"""How tight is max_control_period? The predicted limit of each gain set of issue 11 beside
+"""How tight is max_control_period? The predicted limit of each gain set beside
 the simulated period at which its task stops converging (final error > 1e-2 rad after the
 run, or diverged), found by bisection on the simulations to 1 %.
 
     python benchmarks/control_period.py
 
 Tasks: planar2 Method 4 and planar6 Method 1 (eq. 29) on the paper's set points from rest
-at 0; ur5 Method 4 on the issue's set point (0.5, -1.0, 1.2, 0, 0.5, 0) and on a task
+at 0; ur5 Method 4 on the set point (0.5, -1.0, 1.2, 0, 0.5, 0) and on a task
 ending at the box's worst posture (a start 0.1 rad away on every joint). planar6's eq. 29
 loop takes minutes to converge even in continuous time, so it "converges" when the sampled
 run stays within 1e-3 rad of the continuous one over 20 ms.
@@ -76,7 +76,7 @@ def main():
     task = {"qd": (0.5, -1.0, 1.2, 0.0, 0.5, 0.0), "q0": None, "duration": 10.0}
     rows.append(
         (
-            "ur5 M4, the issue's task",
+            "ur5 M4, the reference task",
             limit,
             max_control_period(ur5, g, at=task["qd"]),
             threshold(ur5, g, 0.9 * limit, 4 * limit, **task),

@@ -24,7 +24,7 @@ fresh process each (a crash or a hang is that arm's verdict, not the run's end):
    (meshes, triangles, and triangles whose material three.js can draw). Passed when every
    ``<visual>`` of the file is in the scene with all its triangles drawable.
 
-Only ``pdg_pin``'s top-level API is used. The results go to ``--json`` (default:
+Only ``pdg_pin``'s public API is used (the top level and ``pdg_pin.views``). The results go to ``--json`` (default:
 ``real-arms.json`` in the cache) and ``--out``, a Markdown page with one row per arm, the totals and every
 refusal with its reason; ``--before FILE`` (an earlier ``--json``) adds the totals of
 that run beside this one's.
@@ -224,11 +224,11 @@ def run_arm(entry: dict, work: Path) -> dict:
         check,
         compute_bounds,
         export,
-        export_html,
         load_robot,
         simulate,
         tune,
     )
+    from pdg_pin.views import export_html
 
     urdf = Path(entry["urdf"])
     row: dict = {
@@ -384,7 +384,7 @@ def run_arm(entry: dict, work: Path) -> dict:
         if browser is None:
             raise RuntimeError("no chromium on this machine (apt-get install chromium)")
         run = simulate(robot, gains, q0=q0, qd=qd, duration=1.0)
-        page = export_html(work / f"{entry['name']}.html", robot, run.t, run.q, qd=qd)
+        page = export_html(robot, run.t, run.q, work / f"{entry['name']}.html", qd=qd)
         probe = _probe_page(Path(page), browser)
         nodes, errors = probe["nodes"], list(dict.fromkeys(probe["errors"]))
         visuals = _mesh_visuals(urdf)

@@ -222,7 +222,7 @@ def test_certify_refuses_what_it_cannot_prove(planar2, tmp_path):
         compute_bounds(big, certify=True)
 
 
-#: The issue's arms: k_g_upper at most 1 % above the best found (panda also as loaded,
+#: The arms: k_g_upper at most 1 % above the best found (panda also as loaded,
 #: with its mimic fingers).
 ARMS = [("ur5", []), ("ur10", []), ("z1", []), ("panda", ["panda_finger_joint1", "panda_finger_joint2"]), ("panda", [])]
 

@@ -21,7 +21,7 @@ from pdg_pin.simulation import MinimumJerk
 from pdg_pin.simulation.setpoints import PEAK_VELOCITY_FACTOR
 
 PLANAR2_QD = (math.pi / 3, math.pi / 4)
-UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)  # the issue's task
+UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)  # the reference task (docs/real-arm.md)
 #: planar2 Method 4's limits for the clamp tests: below its step's peaks (6.07, 1.22 N m),
 #: above its gravity load at qd (~1.4, ~0.3 N m), so the clamp acts and the arm still gets there.
 PLANAR2_LIMITS = (2.5, 0.5)
@@ -299,7 +299,7 @@ def test_shortest_ramp_fits_and_one_percent_less_does_not(ur5, g_ur5, ur5_search
     np.testing.assert_allclose(at, s.peak_tau, rtol=1e-12)
     assert np.all(at <= limits) and not np.all(below <= limits)
     step = evaluate(simulate(ur5, g_ur5, qd=UR5_QD, duration=3.0)).peak_tau
-    assert step[1] > 3 * limits[1]  # the issue's 486 N m against 150
+    assert step[1] > 3 * limits[1]  # 486 N m against 150
     assert s.runs <= 16
 
 

@@ -1,7 +1,7 @@
 """The control-rate limit: the sampled controller (zero-order hold)
 against a DOP853 twin integrated period by period, period_limit against Jury's closed
 form and a brute-force spectral-radius scan, max_control_period against a
-reference limit and a dense grid, and the issue's convergence tests (0.9x converges, 2x does not)."""
+reference limit and a dense grid, and convergence tests (0.9x the limit converges, 2x does not)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ PLANAR6_KP = (450.0, 300.0, 200.0, 100.0, 50.0, 25.0)  # Table 5's Method 1
 #: planar2 Method 4's exact ZOH limit at the worst posture (a dense scan of the sampled loop's
 #: spectral radius over the period).
 PLANAR2_M4_LIMIT = 17.05e-3
-#: "Converges" in the issue's sense: the final error below this [rad] ...
+#: "Converges": the final error below this [rad] ...
 CONVERGED = 1e-2
 #: ... from this many plant steps per control period (the plant's integration error within
 #: a period stays at ~5 % of the held torque's effect).
@@ -195,7 +195,7 @@ def test_planar2_method4_converges_at_0_9x_and_not_at_2x(planar2, planar2_m4):
 
 def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     """A task ending at the box's worst posture (a start 0.1 rad away on every joint): the
-    linearised limit there is the box's. (The issue's task ends where the limit is 2.85x
+    linearised limit there is the box's. (The reference task ends where the limit is 2.85x
     longer: the next test holds it to its own limit at qd.)"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
@@ -206,12 +206,12 @@ def test_ur5_method4_converges_at_0_9x_and_not_at_2x(ur5):
     assert _final_error(ur5, gains, 2.0 * limit, **task) > CONVERGED
 
 
-#: The issue's ur5 task (docs/real-arm.md), from rest at 0.
+#: The reference ur5 task (docs/real-arm.md), from rest at 0.
 UR5_QD = (0.5, -1.0, 1.2, 0.0, 0.5, 0.0)
 
 
-def test_ur5_method4_on_the_issues_task_converges_at_0_9x_and_not_at_2x_of_its_own_limit(ur5):
-    """The issue's task ends where the loop linearised at qd is stable up to 15.87 ms
+def test_ur5_method4_on_the_reference_task_converges_at_0_9x_and_not_at_2x_of_its_own_limit(ur5):
+    """The reference task ends where the loop linearised at qd is stable up to 15.87 ms
     (measured: it stops converging at 16.0-16.1 ms): 0.9x of max_control_period(at=qd)
     converges (2.5e-4 rad left after 5 s, measured), 2x diverges. The box-wide limit
     (5.58 ms) is 2.85x shorter: at 2x of it this task still converges."""

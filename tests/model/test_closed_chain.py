@@ -25,12 +25,12 @@ from pdg_pin.simulation.controller import Controller
 from pdg_pin.simulation.steppers import stepper_for
 from pdg_pin.tuning.tune import Gains
 
-#: The issue's tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].
+#: The tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].
 CLOSURE_TOL = 1e-9
 KINEMATICS_TOL = 1e-9
-#: Final error of a controlled run [rad] (issue).
+#: Final error of a controlled run [rad].
 CONVERGED = 1e-3
-#: Relative energy drift over 2 s of free motion (issue).
+#: Relative energy drift over 2 s of free motion.
 ENERGY_RTOL = 1e-4
 #: Samples for bounds in tests: a 2-D box; refinement closes the gap to the supremum.
 SAMPLES = 256

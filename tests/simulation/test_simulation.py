@@ -19,14 +19,14 @@ from pdg_pin.paper import EXPERIMENTS
 from pdg_pin.simulation.steppers import stepping_model
 from pdg_pin.tuning.tune import Gains
 
-#: The issue's accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
+#: The accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
 ACCURACY = 5e-3
 #: DOP853 tolerances: moderate for speed, yet resolving 0.05 % on the metrics (checked:
 #: tightening to rtol 1e-9 changes them by < 1e-5 relative).
 REF_RTOL, REF_ATOL = 1e-7, 1e-9
 #: RK4 at 1 kHz is within 1e-4 relative of the reference on these runs (measured < 4e-5).
 RK4_ACCURACY = 1e-4
-#: The issue's convergence criterion: final error after 10 s.
+#: The convergence criterion: final error after 10 s.
 CONVERGED = 1e-3  # [rad]
 #: Two paths through floating point doing the same arithmetic in another order.
 ROUNDING = 1e-9

@@ -38,7 +38,7 @@ QD2 = (math.pi / 3, math.pi / 4)
 #: Seconds per cell of the small sweeps: the transient is not over, but every metric
 #: is defined, and 50 cells stay well under a second of CPU.
 SHORT = 0.5
-#: 10 x 5 = 50 cells, the size the issue asks of the 1- vs 2-worker comparison.
+#: 10 x 5 = 50 cells, the size of the 1- vs 2-worker comparison.
 SMALL_GRID = {"alpha": np.linspace(1.1, 3.0, 10).tolist(), "mass_scale": [0.8, 0.9, 1.0, 1.1, 1.2]}
 
 

@@ -43,10 +43,10 @@ MIN_ROBOT_PIXELS = 1200
 #: Pixels by which two renders of the same scene may differ (a few anti-aliased edge
 #: pixels at most; different postures differ by thousands).
 SAME_SCENE_PIXELS = 150
-#: The view the issue measured (a browser window's viewer), width x height [px].
+#: A browser window's viewer, width x height [px].
 VIEW = (800, 457)
-#: Least fraction of the view's width or height the robot's drawing must span (issue
-#: 15); the framing aims at 80 % for the swept outline.
+#: Least fraction of the view's width or height the robot's drawing must span; the
+#: framing aims at 80 % for the swept outline.
 MIN_FILL = 0.6
 #: Rows of meshcat's "Open Controls" bar along the top edge of a full-window viewer.
 GUI_ROWS = 20
@@ -218,7 +218,7 @@ def stills(chromium, tmp_path_factory):
 
 @pytest.mark.parametrize("name", list(TASKS))
 def test_the_swept_volume_fills_the_view(name, request, stills):
-    """At the issue's 800 x 457 view, the robot itself (no path, no floor) over its
+    """At an 800 x 457 view, the robot itself (no path, no floor) over its
     motion spans >= 60 % of the width or the height, and touches no edge (nothing cut
     off). The robot is rendered still at several times of the run from the animation
     page's own camera (read back from the page); the animation's last picture matches
