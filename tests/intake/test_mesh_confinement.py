@@ -10,6 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pdg_pin import PdgWarning, load_robot
@@ -27,6 +28,16 @@ SECRET_STL = (
 )
 
 
+#: A coordinate only the secret mesh has: the views send a mesh's triangles, not its file,
+#: so what of the secret would reach a page is this vertex (as float32), not the token.
+SECRET_VERTEX = 0.0731953
+
+
+def _leaks(page: bytes) -> bool:
+    """Whether a page's commands hold anything of the secret mesh file."""
+    return TOKEN.encode() in page or np.float32(SECRET_VERTEX).tobytes() in page
+
+
 @pytest.fixture
 def layout(tmp_path, monkeypatch):
     """pkgs/arm_description/{urdf,meshes} (a ROS-style package) and a secret outside it."""
@@ -39,7 +50,7 @@ def layout(tmp_path, monkeypatch):
     (package / "meshes" / "link.stl").write_text(SECRET_STL.replace(TOKEN, "package"))
     secret = tmp_path / "home" / ".secret" / "key.stl"
     secret.parent.mkdir(parents=True)
-    secret.write_text(SECRET_STL)
+    secret.write_text(SECRET_STL.replace("vertex 0.1 0 0", f"vertex {SECRET_VERTEX} 0 0"))
     (package / "urdf" / "meshes" / "link_to_secret.stl").symlink_to(secret)
     return package, secret
 
@@ -247,7 +258,7 @@ def test_a_refused_secret_is_never_opened(layout):
 
 
 def _embedded(html: str) -> bytes:
-    """Every command of an exported page, decoded (meshes are embedded byte for byte)."""
+    """Every command of an exported page, decoded."""
     payloads = re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.MULTILINE)
     assert payloads
     return b"".join(base64.b64decode(p) for p in payloads)
@@ -281,5 +292,5 @@ def test_simulate_html_never_embeds_a_secret(allowed, layout, capsys):
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 0, err
-    assert (TOKEN.encode() in _embedded(out.read_text())) is allowed
+    assert _leaks(_embedded(out.read_text())) is allowed
     assert ("lie outside" in err) is not allowed

@@ -2,7 +2,8 @@
 Chromium (offline, from disk, see ``browser.py``) against the mesh files.
 
 One page per robot that has mesh files (the shipped models and example-robot-data's
-fixed-base arms): its still export at the neutral configuration, with the probe of
+fixed-base arms; by default the robots of :data:`DEFAULT_MESH_ROBOTS`, every one with
+``PDG_TEST_ALL_MESHES=1``): its still export at the neutral configuration, with the probe of
 ``page_probe.py`` appended, which wraps three.js's ``WebGLRenderer.renderBufferDirect`` for
 one render of the page's camera and records every draw call: the meshcat node drawn, its
 material group, the triangles three.js counted for it (``renderer.info``), its colour, how
@@ -26,6 +27,7 @@ robots on two busy cores.
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 from collections import Counter
@@ -98,6 +100,18 @@ def _mesh_robots() -> list[str]:
 
 
 MESH_ROBOTS = _mesh_robots()
+#: The robots the default run pages: every kind of file and fault the drawing has met —
+#: COLLADA parts of several materials (ur5; ur3, ur5_gripper and ur5_limited draw the same
+#: files), COLLADA arms (panda, z1, kinova), OBJ files (alex_sake_hands), mirrored meshes
+#: (tiago_pro), STL files (xarm7) and the largest scene (baxter). A page costs a browser
+#: start, so every robot is paged only with PDG_TEST_ALL_MESHES=1 (as
+#: ``benchmarks/mesh_views.py --all`` counts them all).
+DEFAULT_MESH_ROBOTS = ("ur5", "panda", "z1", "kinova", "alex_sake_hands", "tiago_pro", "xarm7", "baxter")
+PAGED_ROBOTS = (
+    MESH_ROBOTS
+    if os.environ.get("PDG_TEST_ALL_MESHES") == "1"
+    else [n for n in MESH_ROBOTS if n in DEFAULT_MESH_ROBOTS]
+)
 
 
 @pytest.fixture(scope="module")
@@ -172,10 +186,11 @@ def test_every_robot_with_meshes_is_listed():
     """The pages cover ur5, whose COLLADA files hold parts of several materials, and other
     arms drawn from COLLADA files (panda, z1, kinova), not only STL and OBJ files."""
     assert {"ur5", "panda", "z1", "kinova"} <= set(MESH_ROBOTS)
+    assert set(DEFAULT_MESH_ROBOTS) <= set(MESH_ROBOTS)  # none of the default pages is skipped silently
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", MESH_ROBOTS)
+@pytest.mark.parametrize("name", PAGED_ROBOTS)
 def test_the_page_draws_every_triangle_of_every_mesh(name, pages):
     """For each mesh visual of the robot, the draws three.js made under its node:
 
