@@ -49,15 +49,15 @@ _PUBLIC: dict[str, str] = {
     "compute_bounds": "bounds.compute",
     "DynamicsBounds": "bounds.compute",
     "CertifyOptions": "bounds.certify",
-    "tune": "tuning.tune",
-    "Gains": "tuning.tune",
+    "tune": "tuning.gains",
+    "Gains": "tuning.gains",
     "Rule": "tuning.rules",
     "Method1": "tuning.rules",
     "Method2": "tuning.rules",
     "Method3": "tuning.rules",
     "Method4": "tuning.rules",
     "Manual": "tuning.rules",
-    "simulate": "simulation.simulate",
+    "simulate": "simulation.driver",
     "simulate_batch": "simulation.rollouts",
     "Trajectory": "simulation.trajectory",
     "evaluate": "analysis.metrics",
@@ -196,9 +196,9 @@ if TYPE_CHECKING:  # what static checkers and editors see: the same names, impor
     from .bounds.compute import DynamicsBounds, compute_bounds
     from .exporters import export, read_gains
     from .model.robot import Robot, load_robot
+    from .simulation.driver import simulate
     from .simulation.rollouts import simulate_batch
-    from .simulation.simulate import simulate
     from .simulation.trajectory import Trajectory
     from .sweeps import sweep
+    from .tuning.gains import Gains, tune
     from .tuning.rules import Manual, Method1, Method2, Method3, Method4, Rule
-    from .tuning.tune import Gains, tune

@@ -8,7 +8,7 @@ several stages need on top of it:
 
 - :func:`finite_number`, :func:`positive_number`, :func:`count`, :func:`seed_value`: scalars;
   :func:`real_array`: numbers as an array (no text, booleans or None passed as numbers);
-- :func:`positive_values`, :func:`positive_vector`: gains (a Gains: :func:`pdg_pin.tuning.tune.gain_vectors`)
+- :func:`positive_values`, :func:`positive_vector`: gains (a Gains: :func:`pdg_pin.tuning.gains.gain_vectors`)
   object given to a simulation;
 - :func:`joint_target`: a configuration (``qd``, ``q0``), warned about outside the joint
   limits;

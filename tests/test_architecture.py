@@ -124,7 +124,7 @@ def test_the_layer_check_sees_an_upward_import():
     edges = {
         "pdg_pin.model.mechanism": {"pdg_pin.simulation.steppers"},
         "pdg_pin.intake.locking": {"pdg_pin.model.robot", "pdg_pin.exceptions"},
-        "pdg_pin.cli.tune": {"pdg_pin.tuning.tune"},
+        "pdg_pin.cli.tune": {"pdg_pin.tuning.gains"},
     }
     assert upward_imports(edges) == [
         "pdg_pin.intake.locking (intake) imports pdg_pin.model.robot (model)",

@@ -16,11 +16,11 @@ import numpy as np
 from ..bounds.compute import DynamicsBounds
 from ..exceptions import InputError, SimulationDiverged
 from ..model.robot import Robot, robot_argument
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, simulate
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION, simulate
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..simulation.trajectory import Trajectory
+from ..tuning.gains import Gains, tune
 from ..tuning.rules import Rule
-from ..tuning.tune import Gains, tune
 from ..validation import instance_argument
 from .metrics import EffortExcess, Metrics, effort_limit_exceeded, evaluate
 

@@ -46,9 +46,9 @@ from ..drives.actuators import effort_limits
 from ..drives.control_rate import max_control_period
 from ..exceptions import InputError, SimulationDiverged
 from ..model.robot import Robot
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
 from ..simulation.steppers import DEFAULT_SCHEME
-from ..tuning.tune import Gains, gain_vectors
+from ..tuning.gains import Gains, gain_vectors
 from ..validation import joint_target, positive_number
 from .peaks import peak_run, task_key
 from .ramp import RampSearch
@@ -167,7 +167,7 @@ def check(
 
     Args:
         robot: a :class:`pdg_pin.model.robot.Robot`.
-        gains: its :class:`pdg_pin.tuning.tune.Gains` (tuned, or read back with
+        gains: its :class:`pdg_pin.tuning.gains.Gains` (tuned, or read back with
             :func:`pdg_pin.read_gains`); a zero or negative gain fails eq. 21 (and the
             task checks are then not computed).
         bounds: the robot's :class:`pdg_pin.bounds.compute.DynamicsBounds`; with certified upper

@@ -55,10 +55,10 @@ from ..bounds.compute import DynamicsBounds
 from ..drives.actuators import effort_limits
 from ..drives.control_rate import batch_mass_matrices, period_limit
 from ..model.robot import Robot
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, Samples, simulate
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION, Samples, simulate
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..spatial import wrap_angle
-from ..tuning.tune import Gains, gain_vectors
+from ..tuning.gains import Gains, gain_vectors
 from ..validation import joint_target, time_grid
 
 __all__ = ["TAIL_PERIOD_FRACTION", "TAIL_SAFETY", "PeakRun", "peak_run"]
@@ -165,7 +165,7 @@ def peak_run(
 
     Args:
         robot, gains, qd, q0, ramp, duration, dt, scheme, control_period, gravity_model:
-            the run, as :func:`pdg_pin.simulation.simulate.simulate` (unclamped).
+            the run, as :func:`pdg_pin.simulation.driver.simulate` (unclamped).
         effort_limit: as :func:`pdg_pin.drives.actuators.effort_limits` (None: the URDF's).
         bounds: the robot's bounds (lambda_min and k_gi: the energy bound of the rest of
             the run); None: the run goes to its end (or to ``stop_over``'s end).
@@ -173,7 +173,7 @@ def peak_run(
         check_stability: as simulate's.
 
     Raises:
-        InputError, SimulationDiverged: as :func:`pdg_pin.simulation.simulate.simulate`.
+        InputError, SimulationDiverged: as :func:`pdg_pin.simulation.driver.simulate`.
     """
     limits = effort_limits(robot, effort_limit)
     x_d = joint_target(robot, qd, "qd")

@@ -52,11 +52,11 @@ from ..bounds.compute import DynamicsBounds
 from ..drives.actuators import effort_limits
 from ..exceptions import InputError
 from ..model.robot import Robot
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION
 from ..simulation.setpoints import PEAK_ACCELERATION_FACTOR
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..spatial import wrap_angle
-from ..tuning.tune import Gains
+from ..tuning.gains import Gains
 from ..validation import finite_number, joint_target
 from .peaks import PeakRun, peak_run
 
@@ -136,7 +136,7 @@ def shortest_ramp(
 
     Args:
         robot, gains, qd, q0, duration, dt, scheme, control_period, gravity_model: the
-            run, as :func:`pdg_pin.simulation.simulate.simulate` (unclamped: the search keeps the
+            run, as :func:`pdg_pin.simulation.driver.simulate` (unclamped: the search keeps the
             clamp from acting).
         effort_limit: as :func:`pdg_pin.drives.actuators.effort_limits` (None: the URDF's).
         tolerance: relative accuracy of the duration (0 < tolerance < 1).

@@ -7,7 +7,7 @@ turn [-pi, pi] for periodic revolute joints):
 - ``k_c = n^2 max_{i,j,k,q} |c_ijk(q)|`` (eq. 7, Christoffel symbols of the first kind);
 - ``k_gi = n max_{j,q} |dG_i/dq_j(q)|`` and ``k_g = max_i k_gi`` (eqs. 7 and 36);
 - ``inertia_max_i = max_q M_ii(q)``, the joint's worst-case inertia (used by the
-  bandwidth floor of :func:`pdg_pin.tuning.tune.tune`, not by the paper).
+  bandwidth floor of :func:`pdg_pin.tuning.gains.tune`, not by the paper).
 
 **Search.** Each extremum is first estimated from uniformly random configurations
 (seeded), then the best samples are refined by a local optimiser (SciPy L-BFGS-B): the

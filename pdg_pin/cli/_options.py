@@ -23,8 +23,9 @@ from ..bounds.certify import DEFAULT_FLOOR, DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..exceptions import PdgError, PdgWarning
 from ..model.robot import Robot, load_robot, moving_joint_names
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION, DEFAULT_STEPS_PER_PERIOD, period_step
 from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning.gains import Gains
 from ..tuning.rules import (
     DEFAULT_ALPHA,
     DEFAULT_FLOOR_DAMPING,
@@ -32,7 +33,6 @@ from ..tuning.rules import (
     Rule,
     rule_for,
 )
-from ..tuning.tune import Gains
 from ..validation import number_text, shown
 
 Progress = Callable[[int], None] | None

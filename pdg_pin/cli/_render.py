@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..analysis.metrics import Metrics
 from ..bounds.compute import DynamicsBounds
 from ..simulation.trajectory import Trajectory
-from ..tuning.tune import Gains
+from ..tuning.gains import Gains
 
 
 def print_bounds(b: DynamicsBounds) -> None:

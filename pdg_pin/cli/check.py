@@ -11,8 +11,8 @@ from ..bounds.compute import DynamicsBounds, compute_bounds
 from ..exceptions import InputError, PdgError, PdgWarning
 from ..exporters import read_gains, recorded_control_period
 from ..model.robot import Robot
-from ..simulation.simulate import DEFAULT_STEPS_PER_PERIOD, control_hold
-from ..tuning.tune import Gains, tune
+from ..simulation.driver import DEFAULT_STEPS_PER_PERIOD, control_hold
+from ..tuning.gains import Gains, tune
 from ..validation import shown
 from . import _checks
 from ._options import (

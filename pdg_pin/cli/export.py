@@ -10,7 +10,7 @@ from ..exceptions import PdgWarning
 from ..exporters import FORMATS, export
 from ..exporters.ros2_control import CONTROLLERS, DEFAULT_CONTROLLER
 from ..outputs.writing import check_output_file
-from ..tuning.tune import tune
+from ..tuning.gains import tune
 from ..validation import joint_target
 from ._options import (
     Outcome,

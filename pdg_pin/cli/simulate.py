@@ -15,9 +15,9 @@ from ..drives.control_rate import max_control_period
 from ..exceptions import PdgWarning, SimulationDiverged
 from ..model.robot import Robot
 from ..outputs.writing import staged_outputs
-from ..simulation.simulate import control_hold, simulate
+from ..simulation.driver import control_hold, simulate
 from ..simulation.trajectory import Trajectory
-from ..tuning.tune import Gains, tune
+from ..tuning.gains import Gains, tune
 from ..validation import time_grid
 from . import _checks
 from ._options import (

@@ -16,7 +16,7 @@ from ..drives.actuators import effort_limits
 from ..exceptions import InputError, PdgWarning, SimulationDiverged
 from ..model.robot import Robot
 from ..outputs.writing import check_output_dir, staged_outputs
-from ..simulation.simulate import DEFAULT_DURATION
+from ..simulation.driver import DEFAULT_DURATION
 from ..sweeps import PARAMETERS, SweepResult, check_sweep, grid, parse_params, sweep, write_sweep
 from ..sweeps.runner import check_workers
 from ..validation import shown, time_grid

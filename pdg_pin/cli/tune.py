@@ -7,7 +7,7 @@ import math
 
 from ..drives.actuators import DriveLimits, drive_limits, effort_limits
 from ..model.robot import Robot
-from ..tuning.tune import tune
+from ..tuning.gains import tune
 from ._options import (
     Outcome,
     add_bounds,

@@ -27,7 +27,7 @@ from .._frozen import ReadOnlyArrays
 from ..exceptions import InputError
 from ..kernels.sampling import local_minimum, uniform_samples
 from ..model.robot import Robot
-from ..tuning.tune import Gains
+from ..tuning.gains import Gains
 from ..validation import count
 from .control_rate import max_control_period
 
@@ -148,7 +148,7 @@ def max_step(
 
     Args:
         robot: a :class:`pdg_pin.model.robot.Robot`.
-        gains: its :class:`pdg_pin.tuning.tune.Gains`.
+        gains: its :class:`pdg_pin.tuning.gains.Gains`.
         effort_limit: as :func:`effort_limits` (None: the URDF's).
         load: the robot's :func:`gravity_load` (computed when None).
 
@@ -203,11 +203,11 @@ def drive_limits(
 
     Args:
         robot: a :class:`pdg_pin.model.robot.Robot`.
-        gains: its :class:`pdg_pin.tuning.tune.Gains`.
+        gains: its :class:`pdg_pin.tuning.gains.Gains`.
         effort_limit: as :func:`effort_limits` (None: the URDF's).
         seed: seed of :func:`gravity_load`, and of
             :func:`pdg_pin.drives.control_rate.max_control_period` for gains that have no
-            recorded limit (tuned, or :meth:`pdg_pin.tuning.tune.Gains.manual`).
+            recorded limit (tuned, or :meth:`pdg_pin.tuning.gains.Gains.manual`).
 
     Raises:
         InputError: as :func:`effort_limits`; gains of another size.

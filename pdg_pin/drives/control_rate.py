@@ -65,7 +65,7 @@ from numpy.typing import NDArray
 from ..kernels.sampling import local_minimum, uniform_samples
 from ..model.mechanism import TreeMechanism
 from ..model.robot import Robot
-from ..tuning.tune import Gains
+from ..tuning.gains import Gains
 from ..validation import count
 
 __all__ = [
@@ -241,7 +241,7 @@ def max_control_period(
     Args:
         robot: a :class:`pdg_pin.model.robot.Robot` (open or closed chain: M is the mechanism's
             inertia of the tuned coordinates).
-        gains: its :class:`pdg_pin.tuning.tune.Gains` (or anything with ``kp``, ``kd`` (n,)).
+        gains: its :class:`pdg_pin.tuning.gains.Gains` (or anything with ``kp``, ``kd`` (n,)).
         samples: random postures of the box (1..1e6).
         seed: seed of the random generator.
         refine: refine the worst samples by L-BFGS-B.

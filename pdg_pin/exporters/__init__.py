@@ -12,7 +12,7 @@ format                    what is written                                 suffix
 
 :func:`export` (also ``pdg_pin.export``) writes a file atomically; :func:`export_text`
 returns the text. :func:`read_gains` reads a ``json`` export (or what ``pdg tune --json``
-prints) back into :class:`pdg_pin.tuning.tune.Gains`. One module per format.
+prints) back into :class:`pdg_pin.tuning.gains.Gains`. One module per format.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from ..bounds.compute import DynamicsBounds
 from ..exceptions import InputError
 from ..model.robot import Robot, robot_argument
 from ..outputs.writing import atomic_write
-from ..tuning.tune import Gains, gain_vectors
+from ..tuning.gains import Gains, gain_vectors
 from ..validation import default_coordinates, joint_target, positive_number, shown
 from . import drake, gains_json, isaaclab, mjcf, ros2_control
 from ._common import DEFAULT_CONTROL_PERIOD, MIN_CONTROL_PERIOD, ExportJob, actuator_limits
@@ -111,7 +111,7 @@ def export(
 
     Args:
         robot: the :class:`pdg_pin.model.robot.Robot` the gains were tuned for.
-        gains: its :class:`pdg_pin.tuning.tune.Gains`.
+        gains: its :class:`pdg_pin.tuning.gains.Gains`.
         fmt: ``mjcf``, ``ros2_control``, ``drake``, ``isaaclab`` or ``json``.
         path: the file; its suffix must suit the format (see the module docstring).
         qd: the target, joint coordinates of the actuated joints [rad or m], shape (n,);

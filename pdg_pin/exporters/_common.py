@@ -20,11 +20,11 @@ from ..bounds.compute import DynamicsBounds
 from ..drives.actuators import effort_limits
 from ..exceptions import ModelError
 from ..model.robot import Robot
-from ..tuning.tune import Gains
+from ..tuning.gains import Gains
 from ..validation import shown
 
 #: The control period [s] written when none is given: pdg_pin's own simulation step
-#: (``pdg_pin.simulation.simulate.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
+#: (``pdg_pin.simulation.driver.DEFAULT_DT``, 1 kHz, a usual joint-control rate).
 DEFAULT_CONTROL_PERIOD = 1e-3
 #: Shortest controller period accepted [s]: a 1 MHz loop, beyond any joint controller (and
 #: ros2_control's integer update_rate of 1/period stays a sane number).
@@ -37,7 +37,7 @@ class ExportJob(ReadOnlyArrays):
 
     Attributes:
         robot: the :class:`pdg_pin.model.robot.Robot` the gains were tuned for.
-        gains: the :class:`pdg_pin.tuning.tune.Gains`.
+        gains: the :class:`pdg_pin.tuning.gains.Gains`.
         kp, kd: the gains per actuated joint, shape (n,) [N m/rad, N m s/rad or N/m, N s/m].
         qd: the target, joint coordinates of the actuated joints, shape (n,) [rad or m].
         q0: a start, shape (n,), or None.

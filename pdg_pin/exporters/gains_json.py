@@ -50,8 +50,8 @@ from ..drives.control_rate import max_control_period
 from ..exceptions import InputError, PdgWarning
 from ..model.robot import Robot
 from ..outputs.writing import jsonable
+from ..tuning.gains import Gains
 from ..tuning.rules import Condition, rule_from_record
-from ..tuning.tune import Gains
 from ..validation import positive_vector, shown, shown_names, usable_path
 from ._common import ExportJob, finite_or_none, urdf_sha256
 
@@ -105,7 +105,7 @@ def read_gains(path: str | os.PathLike[str], robot: Robot) -> Gains:
         robot: the :class:`pdg_pin.model.robot.Robot` the gains are for.
 
     Returns:
-        the :class:`pdg_pin.tuning.tune.Gains` (its conditions as written in the file; its
+        the :class:`pdg_pin.tuning.gains.Gains` (its conditions as written in the file; its
         ``max_control_period`` computed for ``robot``, with the seed of the file's bounds).
 
     Raises:

@@ -28,8 +28,8 @@ from ..exceptions import InputError
 from ..model.closed_chain_mechanism import central_difference
 from ..model.mechanism import Dynamics
 from ..model.robot import Robot
+from ..tuning.gains import Gains, tune
 from ..tuning.rules import Method1, Method2, Method3, Method4, Rule
-from ..tuning.tune import Gains, tune
 from .experiments import EXPERIMENTS
 
 #: Kinematic parameters printed in Section V [m].

@@ -15,7 +15,7 @@ from ..analysis.report import conditions_of, table, write_report
 from ..bounds.compute import DEFAULT_SAMPLES, DEFAULT_SEED, DynamicsBounds, compute_bounds
 from ..model.robot import Robot, load_robot
 from ..outputs.writing import atomic_write
-from ..simulation.simulate import DEFAULT_DT
+from ..simulation.driver import DEFAULT_DT
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..validation import time_grid
 from .claims import ClaimResult, check_claims

@@ -2,7 +2,7 @@
 
 :mod:`.controller` is the PD+G law (set point or ramp, effort clamp, zero-order hold),
 :mod:`.setpoints` the minimum-jerk ramp, :mod:`.steppers` the integration steps (chosen by
-the mechanism's kind), :mod:`.simulate` the driver, :mod:`.trajectory` its result and
+the mechanism's kind), :mod:`.driver` the driver (``simulate``), :mod:`.trajectory` its result and
 :mod:`.rollouts` many runs at once (``simulate_batch``).
 """
 

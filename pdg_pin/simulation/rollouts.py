@@ -1,7 +1,7 @@
 """Many closed-loop runs at once: :func:`simulate_batch`.
 
 Sweeps over starts, set points or gains of one open chain, same scheme as
-:func:`pdg_pin.simulation.simulate.simulate` (``"semi-implicit"``). The batch is cut into contiguous
+:func:`pdg_pin.simulation.driver.simulate` (``"semi-implicit"``). The batch is cut into contiguous
 shares of rollouts, one per process (the caller's and forked workers, ``num_threads`` in
 all), and each process steps its share from start to end: per step, the rollouts of one Kd
 are one call of Pinocchio's ``abaInParallel`` on one thread. Whole rollouts per process,
@@ -10,7 +10,7 @@ at each step (a barrier per step made 2 threads slower than 1 when another job h
 core), and Pinocchio's bindings hold the GIL, so threads could not step in parallel.
 A closed chain's step is a Newton projection per rollout (no parallel algorithm for it),
 and a mimic coupling's is the reduced step on its independent joints, so the batch of
-any mechanism but a plain tree runs :func:`pdg_pin.simulation.simulate.simulate` once per rollout.
+any mechanism but a plain tree runs :func:`pdg_pin.simulation.driver.simulate` once per rollout.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from ..kernels.dynamics import default_threads, is_vector_space
 from ..model.mechanism import TreeMechanism
 from ..model.robot import Robot, robot_argument
 from ..resources import DEFAULT_BATCH_MEMORY, check_batch_memory
-from ..tuning.tune import Gains, gain_vectors
+from ..tuning.gains import Gains, gain_vectors
 from ..validation import (
     count,
     joint_target,
@@ -43,7 +43,7 @@ from ..validation import (
     time_grid,
 )
 from .controller import Controller
-from .simulate import (
+from .driver import (
     DEFAULT_DT,
     DEFAULT_DURATION,
     EXPLODING_COORDINATE,

@@ -3,7 +3,7 @@
 Every stepper advances the full tree state (q (nq,), v (nv,)) and writes the state after
 each step into ``q_out[k]``, ``v_out[k]``; every :data:`CHECK_EVERY` steps it calls
 ``keep_going(rows written)``, which checks the new rows (and reports progress) and may stop
-the run. :func:`pdg_pin.simulation.simulate.simulate` is the one driver around them.
+the run. :func:`pdg_pin.simulation.driver.simulate` is the one driver around them.
 
 Open trees (:class:`TreeSemiImplicit`, :class:`TreeRK4`)
 -------------------------------------------------------

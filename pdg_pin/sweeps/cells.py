@@ -25,9 +25,9 @@ from ..analysis.metrics import evaluate
 from ..bounds.compute import DynamicsBounds
 from ..exceptions import ModelError, PdgWarning, SimulationDiverged
 from ..model.robot import Robot, load_robot
-from ..simulation.simulate import simulate
+from ..simulation.driver import simulate
+from ..tuning.gains import tune
 from ..tuning.rules import Rule
-from ..tuning.tune import tune
 from .plant import perturbed_robot, static_error
 
 #: Robots a worker process keeps loaded (a sweep uses one; a notebook may run a few).

@@ -42,10 +42,10 @@ from ..bounds.compute import DynamicsBounds, compute_bounds
 from ..drives.actuators import effort_limits
 from ..exceptions import InputError, PdgError, PdgWarning
 from ..model.robot import Robot, load_robot
-from ..simulation.simulate import DEFAULT_DT, DEFAULT_DURATION
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION
 from ..simulation.steppers import DEFAULT_SCHEME, SCHEMES
+from ..tuning.gains import tune
 from ..tuning.rules import Method4, Rule, rule_for
-from ..tuning.tune import tune
 from ..validation import count, joint_target, time_grid
 from .cells import CellResult, Task, run_cell, urdf_digest
 from .parameters import PARAMETERS, Grid, grid

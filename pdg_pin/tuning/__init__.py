@@ -1,7 +1,7 @@
 """Gains from the bounds: the rules of Table 2 and their stability conditions.
 
 :mod:`.conditions` evaluates the conditions, :mod:`.rules` holds the rules as objects
-(``Method1`` ... ``Method4``, ``Manual``), :mod:`.tune` the ``tune`` function and its result
+(``Method1`` ... ``Method4``, ``Manual``), :mod:`.gains` the ``tune`` function and its result
 ``Gains``.
 """
 

@@ -467,7 +467,7 @@ def rule_for(
     robot: Robot | None = None,
 ) -> Rule:
     """The rule object of Table 2's ``method`` with the options of the int form of
-    :func:`pdg_pin.tuning.tune.tune` (``per_joint``: True/False/None for sharing).
+    :func:`pdg_pin.tuning.gains.tune` (``per_joint``: True/False/None for sharing).
 
     Raises:
         InputError: an unknown method or a bad option value.

@@ -33,7 +33,7 @@ from .scene import DEFAULT_STYLE, SceneStyle, draw_path, draw_scene, floor_heigh
 
 if TYPE_CHECKING:
     from ..model.robot import Robot
-    from ..simulation.simulate import Trajectory
+    from ..simulation.driver import Trajectory
 
 _PAGE = """<!DOCTYPE html>
 <html>

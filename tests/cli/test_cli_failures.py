@@ -41,7 +41,7 @@ def no_bounds(monkeypatch):
     import pdg_pin.cli._options
     import pdg_pin.cli.check
     import pdg_pin.paper.studies
-    import pdg_pin.tuning.tune
+    import pdg_pin.tuning.gains
 
     def refuse(*args, **kwargs):
         raise AssertionError("the bounds were computed before the inputs were checked")
@@ -51,7 +51,7 @@ def no_bounds(monkeypatch):
         pdg_pin.cli._options,
         pdg_pin.cli.check,
         pdg_pin.paper.studies,
-        pdg_pin.tuning.tune,
+        pdg_pin.tuning.gains,
     ):
         monkeypatch.setattr(module, "compute_bounds", refuse)
 

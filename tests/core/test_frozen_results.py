@@ -8,7 +8,7 @@ import pytest
 
 from pdg_pin import compute_bounds, evaluate, load_robot, simulate, simulate_batch, tune
 from pdg_pin.simulation.trajectory import Trajectory
-from pdg_pin.tuning.tune import Gains
+from pdg_pin.tuning.gains import Gains
 
 
 @pytest.fixture(scope="module")

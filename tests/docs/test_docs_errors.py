@@ -12,7 +12,7 @@ import pdg_pin.intake.structure
 import pdg_pin.intake.urdf
 import pdg_pin.intake.xml
 import pdg_pin.resources
-import pdg_pin.simulation.simulate
+import pdg_pin.simulation.driver
 import pdg_pin.validation
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "errors.md"
@@ -41,7 +41,7 @@ def test_the_limits_are_the_constants():
         "animation playback (`--speed`)": f"{pdg_pin.resources.MAX_PLAYBACK:g} s",
         "visual elements an animation draws": f"{pdg_pin.resources.MAX_VISUALS}",
         "mesh bytes an animation embeds": f"{mib:g} MiB",
-        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.simulate.MAX_CHECK_STEPS:,} steps".replace(
+        "check run of a suggested `dt` after a divergence": f"{pdg_pin.simulation.driver.MAX_CHECK_STEPS:,} steps".replace(
             ",", " "
         ),
     }

@@ -23,7 +23,7 @@ from pdg_pin.paper import errata
 from pdg_pin.paper.fourbar import PAPER_KG, Q0, QD, PaperGravityDynamics, coupler, paper_gravity, table6_gains
 from pdg_pin.simulation.controller import Controller
 from pdg_pin.simulation.steppers import stepper_for
-from pdg_pin.tuning.tune import Gains
+from pdg_pin.tuning.gains import Gains
 
 #: The tolerances: closure after projection and over a run [m]; eq. 47 [rad, m].
 CLOSURE_TOL = 1e-9

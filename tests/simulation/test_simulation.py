@@ -17,7 +17,7 @@ from pdg_pin.analysis.metrics import evaluate
 from pdg_pin.exceptions import InputError, PdgWarning
 from pdg_pin.paper import EXPERIMENTS
 from pdg_pin.simulation.steppers import stepping_model
-from pdg_pin.tuning.tune import Gains
+from pdg_pin.tuning.gains import Gains
 
 #: The accuracy contract: metrics of the paper's runs within 0.5 % of the reference.
 ACCURACY = 5e-3
@@ -422,7 +422,7 @@ def test_a_monitor_ends_the_run_and_sees_the_applied_torque():
     """The run a monitor ends is the full run's first samples, bitwise; the monitor is
     shown the torque the trajectory records at each control instant."""
     import pdg_pin
-    from pdg_pin.simulation.simulate import CHECK_EVERY
+    from pdg_pin.simulation.driver import CHECK_EVERY
 
     robot = pdg_pin.load_robot("planar2")
     gains = pdg_pin.tune(robot, 4)

@@ -39,7 +39,7 @@ from ..exceptions import InputError, PdgWarning, SimulationDiverged
 from ..model.mechanism import Mechanism
 from ..model.robot import Robot, robot_argument
 from ..spatial import wrap_angle
-from ..tuning.tune import Gains, gain_vectors
+from ..tuning.gains import Gains, gain_vectors
 from ..validation import (
     MAX_COORDINATE,
     joint_target,
@@ -112,7 +112,7 @@ def simulate(
 
     Args:
         robot: a :class:`pdg_pin.model.robot.Robot` (open or closed chain).
-        gains: a :class:`pdg_pin.tuning.tune.Gains` for its n tuned joints.
+        gains: a :class:`pdg_pin.tuning.gains.Gains` for its n tuned joints.
         qd: set point, tuned coordinates [rad or m], shape (n,).
         q0: initial tuned coordinates, shape (n,); zeros by default.
         qdot0: initial tuned velocities, shape (n,); zeros by default.
