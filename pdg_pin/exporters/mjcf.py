@@ -26,8 +26,10 @@ MuJoCo refuses an inertia whose principal moments break the triangle inequality
 :class:`PdgWarning` naming the body and the change (the file's dynamics then differ from
 pdg_pin's model by that much). Mesh files are named relative to the written file's folder
 (:func:`pdg_pin.export` writes it; :func:`pdg_pin.export_text` knows no folder and names
-them absolute), so that the file and the meshes move together. A time step (the control
-period) above the gains' ``max_control_period`` is written with a :class:`PdgWarning`.
+them absolute), so that the file and the meshes move together. The time step (the control
+period) is not held to ``max_control_period``: that limit is a torque held over the period,
+while MuJoCo takes the actuators' ``kv`` implicitly, which keeps its step stable far above
+it (the tests run 4x above it).
 
 Left out: the URDF ``<dynamics>`` damping and friction (pdg_pin's simulation does not
 model them) and meshes MuJoCo cannot read (``.dae``), dropped with a
@@ -46,7 +48,6 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..drives.control_rate import max_control_period
 from ..exceptions import PdgWarning
 from ..intake.meshes import resolve_mesh
 from ..model.robot import Robot
@@ -111,7 +112,6 @@ def write(job: ExportJob) -> str:
         integrator="implicitfast",
         gravity=numbers(model.gravity.linear),
     )
-    _warn_period(job)
     asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
     bodies = {0: world}
@@ -210,23 +210,6 @@ def _tree_position(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """MuJoCo's qpos (one coordinate per hinge/slide, model order) of tuned coordinates x:
     the tree's coordinates, mimic joints where their masters put them."""
     return np.asarray(robot.tree_coordinates(robot.configuration(x)), dtype=float)
-
-
-def _warn_period(job: ExportJob) -> None:
-    """A warning when the time step (the control period) exceeds the gains' max_control_period:
-    MuJoCo's loop, stepped at it, may be unstable although the gains are not."""
-    limit = job.gains.max_control_period
-    if limit is None:  # gains made without a robot (Gains.manual)
-        limit = max_control_period(job.robot, job.gains)
-    if job.control_period > limit:
-        warnings.warn(
-            PdgWarning(
-                f"MJCF of {shown(job.robot.name)}: its time step, the control period {job.control_period:g} s, is above "
-                f"these gains' max_control_period {limit:.4g} s, so the loop MuJoCo simulates may be unstable; "
-                f"export with a control period <= {limit:.4g} s"
-            ),
-            stacklevel=4,
-        )
 
 
 def balanced_inertia(inertia: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:

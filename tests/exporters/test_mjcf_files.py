@@ -1,6 +1,6 @@
 """The MJCF export writes files MuJoCo loads: inertias that break the triangle inequality
 balanced (with a warning saying what changed), meshes named relative to the file (the
-folder moves as a whole), and a warning when the time step exceeds max_control_period."""
+folder moves as a whole), and a time step above max_control_period that MuJoCo still settles at."""
 
 from __future__ import annotations
 
@@ -87,11 +87,23 @@ def test_meshes_are_named_relative_to_the_file(tmp_path):
     assert model.nmesh == 1 and model.ngeom == 1
 
 
-def test_a_time_step_above_max_control_period_warns(tmp_path):
+def _mujoco_settles(path, qd, steps) -> bool:
+    """MuJoCo's run of the exported file from ``start`` stays finite and ends near ``qd``."""
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("start").id)
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    return bool(np.all(np.isfinite(data.qpos)) and np.abs(data.qpos - qd).max() < 1e-2)
+
+
+def test_a_time_step_well_above_max_control_period_settles_in_mujoco(tmp_path):
+    """max_control_period bounds a torque held over the period; MuJoCo takes the position
+    actuators' kv implicitly, so its loop settles at 4x that step, and the export says
+    nothing about it (a warning there would be false)."""
     robot, gains = _tuned(CORPUS.parent.parent / "urdf" / "planar2.urdf")
-    limit = max_control_period(robot, gains)
-    with pytest.warns(PdgWarning, match="above these gains' max_control_period"):
-        export(robot, gains, "mjcf", tmp_path / "slow.xml", qd=[0.5, 0.5], control_period=limit * 1.5)
+    qd, step = [0.5, 0.5], 4.0 * max_control_period(robot, gains)
     with warnings.catch_warnings():
         warnings.simplefilter("error", PdgWarning)
-        export(robot, gains, "mjcf", tmp_path / "fast.xml", qd=[0.5, 0.5], control_period=limit / 2)
+        export(robot, gains, "mjcf", tmp_path / "arm.xml", qd=qd, q0=[0.0, 0.0], control_period=step)
+    assert _mujoco_settles(tmp_path / "arm.xml", qd, steps=int(20.0 / step))
