@@ -42,7 +42,7 @@ MAX_FRAMES = 3000
 #: elements the robot has.
 MAX_KEYFRAMES = 100_000
 #: Most ``<visual>`` elements an animation draws: each is a scene object moved in every
-#: keyframe (a 3000-element URDF took 74 s for a 2 s animation).
+#: keyframe, so the work grows with their number times the keyframes.
 MAX_VISUALS = 1000
 #: Most bytes of mesh files an animation embeds (byte for byte, base64 in the page):
 #: 100 MiB, ten times ur5's meshes.

@@ -72,10 +72,10 @@ from .search import Progress, Search
 #: global search (benchmarks/bounds_speed.py prints the gap).
 DEFAULT_SAMPLES = 4096
 DEFAULT_SEED = 0
-#: Largest sample count accepted: ~2 minutes on a 7-DOF arm; more only adds time.
+#: Largest sample count accepted: minutes on a 7-DOF arm; more only adds time.
 MAX_SAMPLES = 1_000_000
-#: Largest number of tuned joints: a default run on a 48-joint chain takes 7-8 s on a quiet
-#: 2-core machine (see the module docstring); lock the joints that are not tuned instead.
+#: Largest number of tuned joints: a default run's time grows with n^3 (docs/benchmarks.md
+#: has the 48-joint chain's); lock the joints that are not tuned instead.
 MAX_JOINTS = 50
 #: Largest number of tuned coordinates the certificate accepts: its cells, in the tuned
 #: coordinates, grow as (range / cell)^n (mimic followers move with their master and add

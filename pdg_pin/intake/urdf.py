@@ -75,8 +75,8 @@ MAX_URDF_BYTES = 20_000_000
 
 
 #: Longest chain of moving joints accepted (root to tip). Pinocchio's ``createData``
-#: grows as the cube of the depth (0.18 s at 100 joints in a chain, 3.9 s at 300,
-#: so about 20 minutes at 2000): a deeper chain would look like a hang. Serial arms
+#: grows as the cube of the depth (minutes at a few thousand joints): a deeper chain would
+#: look like a hang. Serial arms
 #: have under 10, hands and humanoid arms under 30.
 MAX_CHAIN_JOINTS = 100
 #: Most moving joints accepted in all. Pinocchio's ``createData`` memory grows as the

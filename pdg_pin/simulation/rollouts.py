@@ -316,7 +316,7 @@ class _BatchStepper:
         self._plant = model
         self._model = stepping_model(model, dt, kd, gravity=False)
         self._pool = pin.ModelPool(self._model, 1)
-        # Gains as full (B, nv) blocks: a same-shape product is ~2x faster than a broadcast one.
+        # Gains as full (B, nv) blocks: a same-shape product is cheaper than a broadcast one.
         self._kp, self._kd_dt, self._qd = kp, np.tile(kd / dt, (len(kp), 1)), qd
         self._vector = is_vector_space(model)
         self._error, self._tau, self._tmp, self._dw = (np.empty((len(kp), model.nv)) for _ in range(4))

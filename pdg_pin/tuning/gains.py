@@ -65,7 +65,9 @@ class Gains(ReadOnlyArrays):
     joint_names: tuple[str, ...]
     floored: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
-    period_limit: tuple[float, bytes] | None = field(default=None, repr=False)
+    #: the recorded control-period limit and the digest of the kp, kd it is for (keyword-only:
+    #: :meth:`with_control_period` sets it, :attr:`max_control_period` reads it)
+    period_limit: tuple[float, bytes] | None = field(default=None, repr=False, kw_only=True)
 
     @property
     def max_control_period(self) -> float | None:

@@ -117,12 +117,21 @@ def test_the_search_finds_the_bisections_ramp_in_fewer_runs(name, q0, qd, period
     assert search.run is not None and search.run.fits
 
 
-def test_check_reuses_the_searchs_run():
+def test_check_reuses_the_searchs_run(monkeypatch):
+    """Given the search, check simulates nothing again for the torque check (peak_run is
+    not called) and finds what a fresh run of the same ramp finds."""
+    import pdg_pin.analysis.gate as gate
+
     robot, bounds, gains = _arm("ur5")
+    calls = []
+    fresh_run = gate.peak_run
+    monkeypatch.setattr(gate, "peak_run", lambda *a, **k: calls.append(1) or fresh_run(*a, **k))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PdgWarning)
         search = shortest_ramp(robot, gains, qd=UR5_QD, duration=3.0, dt=2e-4, control_period=0.004, bounds=bounds)
         reused = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search, control_period=0.004, duration=3.0)
+        assert calls == []  # the search's run was reused
         again = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search.duration, control_period=0.004, duration=3.0)
+        assert calls == [1]  # a bare ramp length is simulated
     assert reused[TORQUE].value == pytest.approx(search.run.ratio.max(), rel=1e-15)
     assert reused[TORQUE].value == pytest.approx(again[TORQUE].value, rel=1e-12)
