@@ -76,8 +76,17 @@ def run(args: argparse.Namespace) -> Outcome:
         gains = tune(robot, rule, bounds=bounds)  # type: ignore[arg-type]
     ramp, search = args.ramp if qd is not None else None, None
     if ramp == "auto":
-        search = auto_ramp(args, robot, gains, qd, q0, dt, bounds)
-        ramp = search.duration if search.duration > 0 else None
+        try:
+            search = auto_ramp(args, robot, gains, qd, q0, dt, bounds)
+            ramp = search.duration if search.duration > 0 else None
+        except InputError as exc:  # no ramp fits: a verdict on the gains and the task, not bad input
+            warnings.warn(
+                PdgWarning(
+                    f"--ramp auto found no ramp within the effort limits ({exc}); checked with the step instead"
+                ),
+                stacklevel=2,
+            )
+            ramp = None
     report = check(
         robot,
         gains,

@@ -421,3 +421,30 @@ def test_the_ramp_search_bar_never_passes_its_total(capsys, monkeypatch, termina
     assert code in (0, 1), err
     bar = [(n, total) for n, total, desc in seen if desc.startswith("ramp search")]
     assert len(bar) > 20 and all(n <= total for n, total in bar)
+
+
+def test_check_ramp_auto_without_a_fitting_ramp_is_a_failed_check(capsys):
+    """When no ramp fits the effort limits (here gravity alone exceeds them), pdg check
+    still reports: the torque check fails (exit 1, the JSON report printed), and a warning
+    says the search found no ramp and why; it is not a bad-input error (exit 2)."""
+    code, out, err = run(
+        capsys,
+        "check",
+        "planar2",
+        "--method",
+        "4",
+        "--qd",
+        "0.5",
+        "0.5",
+        "--ramp",
+        "auto",
+        "--effort-limit",
+        "0.5",
+        "0.5",
+        "--json",
+    )
+    assert code == 1
+    data = json.loads(out)
+    torque = next(c for c in data["checks"] if c["name"] == TORQUE)
+    assert data["passed"] is False and torque["holds"] is False and data["ramp_duration"] is None
+    assert "--ramp auto found no ramp within the effort limits" in err and "gravity load alone" in err
