@@ -52,7 +52,7 @@ from ..bounds.compute import DynamicsBounds
 from ..drives.actuators import effort_limits
 from ..exceptions import InputError
 from ..model.robot import Robot
-from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION
+from ..simulation.driver import DEFAULT_DT, DEFAULT_DURATION, period_step
 from ..simulation.setpoints import PEAK_ACCELERATION_FACTOR
 from ..simulation.steppers import DEFAULT_SCHEME
 from ..spatial import wrap_angle
@@ -123,7 +123,7 @@ def shortest_ramp(
     q0: Sequence[float] | NDArray[np.float64] | None = None,
     effort_limit: Sequence[float] | NDArray[np.float64] | None = None,
     duration: float = DEFAULT_DURATION,
-    dt: float = DEFAULT_DT,
+    dt: float | None = None,
     scheme: str = DEFAULT_SCHEME,
     control_period: float | None = None,
     gravity_model: Any = None,
@@ -137,7 +137,8 @@ def shortest_ramp(
     Args:
         robot, gains, qd, q0, duration, dt, scheme, control_period, gravity_model: the
             run, as :func:`pdg_pin.simulation.driver.simulate` (unclamped: the search keeps the
-            clamp from acting).
+            clamp from acting); ``dt`` None: a twentieth of ``control_period``, else 1 ms,
+            as :func:`pdg_pin.check` chooses it, so that check reuses the search's run.
         effort_limit: as :func:`pdg_pin.drives.actuators.effort_limits` (None: the URDF's).
         tolerance: relative accuracy of the duration (0 < tolerance < 1).
         progress: called with 1 after each simulation.
@@ -161,6 +162,8 @@ def shortest_ramp(
         )
     x_d = joint_target(robot, qd, "qd")
     x_0 = np.zeros(robot.n) if q0 is None else joint_target(robot, q0, "q0")
+    if dt is None:  # as check and the CLI choose it: a twentieth of the control period, else 1 ms
+        dt = DEFAULT_DT if control_period is None else period_step(control_period, duration)
     gravity_peak = _check_path_gravity(robot, x_0, x_d, limits)
     length = float(duration)
     runs = 0

@@ -135,3 +135,19 @@ def test_check_reuses_the_searchs_run(monkeypatch):
         assert calls == [1]  # a bare ramp length is simulated
     assert reused[TORQUE].value == pytest.approx(search.run.ratio.max(), rel=1e-15)
     assert reused[TORQUE].value == pytest.approx(again[TORQUE].value, rel=1e-12)
+
+
+def test_search_and_check_choose_the_same_step_for_a_control_period(monkeypatch):
+    """Without dt, shortest_ramp steps a twentieth of the control period as check does, so
+    a period that is no whole number of milliseconds is accepted and check reuses the run."""
+    import pdg_pin.analysis.gate as gate
+
+    robot, bounds, gains = _arm("ur5")
+    calls = []
+    fresh_run = gate.peak_run
+    monkeypatch.setattr(gate, "peak_run", lambda *a, **k: calls.append(1) or fresh_run(*a, **k))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PdgWarning)
+        search = shortest_ramp(robot, gains, qd=UR5_QD, duration=2.0, control_period=0.0015, bounds=bounds)
+        report = check(robot, gains, bounds=bounds, qd=UR5_QD, ramp=search, control_period=0.0015, duration=2.0)
+    assert calls == [] and report[TORQUE].value == pytest.approx(search.run.ratio.max(), rel=1e-15)
