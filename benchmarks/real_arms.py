@@ -396,23 +396,28 @@ def run_arm(entry: dict, work: Path) -> dict:
         for link in visuals:
             leaves.add(f"{link}_{seen.get(link, 0)}".rsplit("/", 1)[-1])
             seen[link] = seen.get(link, 0) + 1
+
+        # a visual is its node or, drawn in parts (one plain mesh per colour), the nodes under it
+        def visual_of(path: str) -> str | None:
+            parts = path.split("/")
+            at = next((k for k in range(len(parts) - 1, -1, -1) if parts[k] in leaves), None)
+            return None if at is None else "/".join(parts[: at + 1])
+
         drawn = [
-            n
-            for n in nodes
-            if n["path"].rsplit("/", 1)[-1] in leaves and "/collisions/" not in f"/{n['path']}/" and n["meshes"] > 0
+            n for n in nodes if visual_of(n["path"]) and "/collisions/" not in f"/{n['path']}/" and n["meshes"] > 0
         ]
         triangles = sum(n["triangles"] for n in drawn)
         drawable = sum(n["drawable"] for n in drawn)
         result = {
             "visuals": len(visuals),
-            "in_scene": len(drawn),
+            "in_scene": len({visual_of(n["path"]) for n in drawn}),
             "triangles": int(triangles),
             "drawable": int(drawable),
             "page_bytes": Path(page).stat().st_size,
             "page_errors": errors[:5],
         }
-        if len(drawn) < len(visuals) or drawable < triangles:
-            lost = len(visuals) - len(drawn)
+        if result["in_scene"] < len(visuals) or drawable < triangles:
+            lost = len(visuals) - result["in_scene"]
             raise _Missed(
                 f"{len(drawn)} of {len(visuals)} visuals in the scene"
                 + (f" ({lost} dropped)" if lost > 0 else "")
