@@ -115,7 +115,18 @@ def test_unreachable_scheduler(capsys, tmp_path):
     pytest.importorskip("distributed", reason="--dask-scheduler needs distributed (pdg_pin[dask])")
     argv = [a for a in SWEEP if a not in ("--workers", "1")]
     code, _, err = run(
-        capsys, [*argv, "--param", "alpha=1.5", "--dask-scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "s")]
+        capsys,
+        [
+            *argv,
+            "--param",
+            "alpha=1.5",
+            "--dask-scheduler",
+            "tcp://127.0.0.1:9",
+            "--dask-timeout",
+            "1",
+            "--out",
+            str(tmp_path / "s"),
+        ],
     )
     assert code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
     assert err.strip().splitlines()[-1].startswith("pdg: error: ")

@@ -216,7 +216,12 @@ def stills(chromium, tmp_path_factory):
     return of
 
 
-@pytest.mark.parametrize("name", list(TASKS))
+#: The swept-volume framing on a planar arm, a 6-DOF arm and the closed chain (planar2 is
+#: framed as planar6 is: one more page of the same kind costs a browser start).
+SWEPT = ("planar6", "ur5", "fourbar")
+
+
+@pytest.mark.parametrize("name", SWEPT)
 def test_the_swept_volume_fills_the_view(name, request, stills):
     """At an 800 x 457 view, the robot itself (no path, no floor) over its
     motion spans >= 60 % of the width or the height, and touches no edge (nothing cut

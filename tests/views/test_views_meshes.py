@@ -102,11 +102,11 @@ def _mesh_robots() -> list[str]:
 MESH_ROBOTS = _mesh_robots()
 #: The robots the default run pages: every kind of file and fault the drawing has met —
 #: COLLADA parts of several materials (ur5; ur3, ur5_gripper and ur5_limited draw the same
-#: files), COLLADA arms (panda, z1, kinova), OBJ files (alex_sake_hands), mirrored meshes
-#: (tiago_pro), STL files (xarm7) and the largest scene (baxter). A page costs a browser
-#: start, so every robot is paged only with PDG_TEST_ALL_MESHES=1 (as
-#: ``benchmarks/mesh_views.py --all`` counts them all).
-DEFAULT_MESH_ROBOTS = ("ur5", "panda", "z1", "kinova", "alex_sake_hands", "tiago_pro", "xarm7", "baxter")
+#: files), a COLLADA arm of one material per part (panda; z1 and kinova are the same
+#: kind), OBJ files (alex_sake_hands), mirrored meshes (tiago_pro) and STL files (xarm7).
+#: A page costs a browser start, so every robot is paged only with PDG_TEST_ALL_MESHES=1
+#: (as ``benchmarks/mesh_views.py --all`` counts them all).
+DEFAULT_MESH_ROBOTS = ("ur5", "panda", "alex_sake_hands", "tiago_pro", "xarm7")
 PAGED_ROBOTS = (
     MESH_ROBOTS
     if os.environ.get("PDG_TEST_ALL_MESHES") == "1"
