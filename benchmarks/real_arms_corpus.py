@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 #: Where the corpus is cached unless ``--cache`` or ``PDG_CORPUS`` says otherwise (not in git).
-DEFAULT_CACHE = Path(os.environ.get("PDG_CORPUS", "/work/cache/corpus"))
+DEFAULT_CACHE = Path(os.environ.get("PDG_CORPUS", Path.home() / ".cache" / "pdg_pin" / "corpus"))
 #: Suffix of a URDF this script expanded from a xacro file (written beside the source, so
 #: that its relative paths and ``package://`` URIs mean what the package meant).
 EXPANDED_SUFFIX = ".pdg-expanded.urdf"
